@@ -1,0 +1,18 @@
+"""prr-dyn: dynamics and control of closed-chain (parallel) manipulators.
+
+Describe a mechanism once, as URDF with loop closures; query its dynamics in
+actuated coordinates (Ren 2006, ch. 2: natural orthogonal complement):
+
+>>> import prr_dyn
+>>> mech = prr_dyn.load()                      # the built-in P-R-R
+>>> s = mech.state([0.01, 0.0, -0.01], [0.1, 0.0, 0.0])
+>>> s.H, s.C, s.G                              # (2.8), (2.9), gravity
+>>> prr_dyn.forward_dynamics(s, [1.0, 0.0, 0.0])
+"""
+from .errors import PrrDynError
+from .mechanism import BUILTIN, Mechanism, load
+from .state import State, bias_force, forward_dynamics, inverse_dynamics
+
+__all__ = ["load", "Mechanism", "State", "forward_dynamics", "inverse_dynamics",
+           "bias_force", "BUILTIN", "PrrDynError"]
+__version__ = "0.1.0"

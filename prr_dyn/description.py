@@ -1,0 +1,308 @@
+"""Reading a closed-chain mechanism description: URDF tree + loop closures.
+
+A mechanism is described once, in files:
+
+* the kinematic **tree** as plain URDF (read by Pinocchio's
+  ``buildModelFromXML``; yourdfpy validates it first);
+* the **loop closures** either as URDF+-style ``<loop>`` elements inside
+  ``<robot>`` (Chignoli, Slotine, Wensing, Kim, arXiv 2411.19753)::
+
+      <loop name="wrist_2" type="revolute">
+        <predecessor link="link_2"><origin xyz="0.14 0 0"/></predecessor>
+        <successor link="platform"><origin xyz="0.05 0 0"/></successor>
+        <axis xyz="0 0 1"/>
+      </loop>
+
+  or in the Extended-URDF YAML side file of Gepetto's
+  example-parallel-robots (Batto et al., arXiv 2504.04767)::
+
+      closed_loop: [[tip_1, tip_2]]   # pairs of frame (link) names
+      type: [3d]                      # 3d = point anchor, 6d = frame anchor
+      name_mot: [motor_1, motor_2]    # actuated joints
+
+* the **actuated joints** as standard ``<transmission>`` elements (the
+  ros_control convention) or ``name_mot`` in the YAML file;
+* optionally the **task frame** as ``<task frame="..." coordinates="x y rz"/>``
+  (a prr-dyn element; urdfdom and yourdfpy ignore it).
+
+XML is parsed with lxml with entity resolution, DTD loading and network
+access off; a document that declares a DOCTYPE with entities is refused
+(:class:`~prr_dyn.errors.UnsafeXMLError`), so nothing external is ever read.
+This module only reads files; :mod:`prr_dyn.mechanism` turns a
+:class:`Description` into Pinocchio objects.
+"""
+from __future__ import annotations
+
+import io
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from lxml import etree
+
+from .errors import InertiaError, LoopDefinitionError, ModelFileError, UnsafeXMLError
+
+#: Loop joint types of URDF+ and the closure they impose. A revolute,
+#: cylindrical-free or spherical cut joint makes two points coincide
+#: ("point"); a fixed cut makes two frames coincide ("frame").
+LOOP_KINDS = {"revolute": "point", "continuous": "point", "spherical": "point",
+              "ball": "point", "fixed": "frame", "3d": "point", "6d": "frame"}
+
+TASK_COORDINATES = ("x", "y", "z", "rx", "ry", "rz")
+
+
+@dataclass(frozen=True)
+class Anchor:
+    """One side of a loop closure: a link (or frame) name and a placement
+    (rotation matrix R, translation p in metres) in that link's frame."""
+    frame: str
+    rotation: np.ndarray
+    translation: np.ndarray
+
+
+@dataclass(frozen=True)
+class LoopClosure:
+    """A cut joint: ``kind`` is "point" (the two anchor origins coincide:
+    revolute/spherical cut) or "frame" (the two anchor frames coincide)."""
+    name: str
+    kind: str
+    predecessor: Anchor
+    successor: Anchor
+    axis: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class Description:
+    """Everything read from the files, before any Pinocchio object exists."""
+    urdf_xml: str
+    source: str
+    loops: tuple[LoopClosure, ...]
+    actuated: tuple[str, ...]
+    task_frame: str | None = None
+    task_coordinates: tuple[str, ...] | None = None
+    link_names: tuple[str, ...] = field(default=())
+
+
+_PARSER = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False,
+                          dtd_validation=False, huge_tree=False, remove_comments=True)
+
+
+def parse_xml_safely(text: str | bytes, source: str) -> etree._Element:
+    """Parse XML with external entities, DTDs and network access disabled.
+
+    Raises :class:`UnsafeXMLError` if the document has a DOCTYPE declaring
+    entities, :class:`ModelFileError` if it is not well-formed XML.
+    """
+    if isinstance(text, str):
+        text = text.encode("utf-8")
+    try:
+        root = etree.fromstring(text, _PARSER)
+    except etree.XMLSyntaxError as exc:
+        raise ModelFileError(f"{source}: malformed XML: {exc}") from None
+    docinfo = root.getroottree().docinfo
+    if docinfo.doctype or docinfo.internalDTD is not None or docinfo.externalDTD is not None:
+        raise UnsafeXMLError(f"{source}: a DOCTYPE declaration is not allowed in a model file "
+                             "(entities are never resolved)")
+    for node in root.iter():
+        if isinstance(node, etree._Entity):
+            raise UnsafeXMLError(f"{source}: entity reference &{node.name}; is not allowed")
+    return root
+
+
+def _floats(text: str | None, n: int, what: str, source: str) -> np.ndarray:
+    if text is None:
+        return np.zeros(n)
+    try:
+        values = np.array([float(s) for s in text.split()])
+    except ValueError:
+        raise ModelFileError(f"{source}: {what}={text!r} is not {n} numbers") from None
+    if values.shape != (n,) or not np.all(np.isfinite(values)):
+        raise ModelFileError(f"{source}: {what}={text!r} is not {n} finite numbers")
+    return values
+
+
+def rpy_to_matrix(rpy: np.ndarray) -> np.ndarray:
+    """URDF fixed-axis roll-pitch-yaw (rad) to a rotation matrix, R = Rz Ry Rx."""
+    r, p, y = rpy
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                     [-sp, cp * sr, cp * cr]])
+
+
+def _origin(elem, source: str) -> tuple[np.ndarray, np.ndarray]:
+    origin = elem.find("origin")
+    if origin is None:
+        return np.eye(3), np.zeros(3)
+    xyz = _floats(origin.get("xyz"), 3, "origin xyz", source)
+    rpy = _floats(origin.get("rpy"), 3, "origin rpy", source)
+    return rpy_to_matrix(rpy), xyz
+
+
+def read_loops(robot: etree._Element, link_names: set[str], source: str) -> tuple[LoopClosure, ...]:
+    """Read URDF+ ``<loop>`` elements (see module docstring)."""
+    loops = []
+    for elem in robot.findall("loop"):
+        name = elem.get("name")
+        kind = LOOP_KINDS.get((elem.get("type") or "").lower())
+        if not name:
+            raise LoopDefinitionError(f"{source}: a <loop> has no name")
+        if kind is None:
+            raise LoopDefinitionError(f"{source}: loop {name!r} has type {elem.get('type')!r}; "
+                                      f"expected one of {sorted(LOOP_KINDS)}")
+        anchors = []
+        for role in ("predecessor", "successor"):
+            side = elem.find(role)
+            if side is None or not side.get("link"):
+                raise LoopDefinitionError(f"{source}: loop {name!r} lacks <{role} link=...>")
+            if side.get("link") not in link_names:
+                raise LoopDefinitionError(f"{source}: loop {name!r} names unknown link "
+                                          f"{side.get('link')!r} as its {role}")
+            rotation, translation = _origin(side, source)
+            anchors.append(Anchor(side.get("link"), rotation, translation))
+        axis_elem = elem.find("axis")
+        axis = _floats(axis_elem.get("xyz"), 3, "loop axis", source) if axis_elem is not None else None
+        loops.append(LoopClosure(name, kind, anchors[0], anchors[1], axis))
+    names = [lp.name for lp in loops]
+    if len(set(names)) != len(names):
+        raise LoopDefinitionError(f"{source}: duplicate loop names {names}")
+    return tuple(loops)
+
+
+def read_transmissions(robot: etree._Element) -> tuple[str, ...]:
+    """Actuated joints: the ``<joint name=...>`` of each ``<transmission>``, in order."""
+    joints = []
+    for trans in robot.findall("transmission"):
+        for joint in trans.findall("joint"):
+            if joint.get("name"):
+                joints.append(joint.get("name"))
+    return tuple(joints)
+
+
+def read_task(robot: etree._Element, source: str):
+    task = robot.find("task")
+    if task is None:
+        return None, None
+    coords = tuple((task.get("coordinates") or "").split()) or None
+    if coords is not None:
+        bad = [c for c in coords if c not in TASK_COORDINATES]
+        if bad:
+            raise ModelFileError(f"{source}: <task coordinates> {bad} not in {TASK_COORDINATES}")
+    return task.get("frame"), coords
+
+
+def check_inertials(robot: etree._Element, source: str) -> None:
+    """Reject non-physical ``<inertial>`` data (mass < 0, rotational inertia
+    not positive semidefinite or violating the triangle inequality)."""
+    for link in robot.findall("link"):
+        inertial = link.find("inertial")
+        if inertial is None:
+            continue
+        name = link.get("name")
+        mass_elem, inertia_elem = inertial.find("mass"), inertial.find("inertia")
+        mass = float(_floats(mass_elem.get("value") if mass_elem is not None else "0", 1,
+                             f"link {name!r} mass", source)[0])
+        if mass < 0:
+            raise InertiaError(f"{source}: link {name!r} has negative mass {mass} kg")
+        if inertia_elem is None:
+            continue
+        keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+        ixx, ixy, ixz, iyy, iyz, izz = (float(_floats(inertia_elem.get(k, "0"), 1,
+                                                      f"link {name!r} {k}", source)[0]) for k in keys)
+        inertia = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+        eig = np.linalg.eigvalsh(inertia)
+        scale = max(abs(eig).max(), 1e-300)
+        # 1e-12 relative: tolerance of the 6-8 digit decimals a URDF carries
+        if eig[0] < -1e-12 * scale or eig[0] + eig[1] < eig[2] - 1e-12 * scale:
+            raise InertiaError(f"{source}: link {name!r} has non-physical rotational inertia "
+                               f"(principal moments {eig.tolist()} kg m^2 must be >= 0 and "
+                               "satisfy the triangle inequality)")
+
+
+def _validate_with_yourdfpy(xml: bytes, source: str) -> None:
+    """Schema-level validation of the tree (links, joints, inertials) by yourdfpy."""
+    import yourdfpy  # imported lazily: it pulls in trimesh
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            urdf = yourdfpy.URDF.load(io.BytesIO(xml), build_scene_graph=False,
+                                      load_meshes=False, load_collision_meshes=False)
+    except Exception as exc:  # yourdfpy raises many kinds on bad trees
+        raise ModelFileError(f"{source}: not a valid URDF tree: {exc}") from None
+    if not urdf.validate():
+        raise ModelFileError(f"{source}: not a valid URDF tree (yourdfpy validation failed)")
+
+
+def read_yaml_side_file(path: Path, frame_names: set[str]):
+    """Read the Extended-URDF YAML side file (``closed_loop``, ``type``, ``name_mot``).
+
+    Frame names are link names of the URDF (each link is a Pinocchio frame);
+    both anchors sit at the frames' origins.
+    """
+    import yaml
+
+    source = str(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ModelFileError(f"{source}: cannot read YAML side file: {exc.strerror}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ModelFileError(f"{source}: malformed YAML: {exc}") from None
+    if not isinstance(data, dict):
+        raise ModelFileError(f"{source}: expected a mapping with closed_loop, type, name_mot")
+    pairs = data.get("closed_loop") or []
+    types = data.get("type") or []
+    motors = data.get("name_mot") or []
+    if not isinstance(pairs, list) or not isinstance(types, list) or len(types) != len(pairs):
+        raise LoopDefinitionError(f"{source}: 'closed_loop' and 'type' must be lists of equal length")
+    loops = []
+    for k, (pair, kind) in enumerate(zip(pairs, types)):
+        if not (isinstance(pair, (list, tuple)) and len(pair) == 2):
+            raise LoopDefinitionError(f"{source}: closed_loop[{k}] is not a pair of frame names")
+        kind = LOOP_KINDS.get(str(kind).lower())
+        if kind is None or str(types[k]).lower() not in ("3d", "6d"):
+            raise LoopDefinitionError(f"{source}: type[{k}]={types[k]!r}; expected '3d' or '6d'")
+        for name in pair:
+            if name not in frame_names:
+                raise LoopDefinitionError(f"{source}: closed_loop[{k}] names unknown frame {name!r}")
+        anchors = [Anchor(str(n), np.eye(3), np.zeros(3)) for n in pair]
+        loops.append(LoopClosure(f"{pair[0]}__{pair[1]}", kind, anchors[0], anchors[1]))
+    if not isinstance(motors, list) or not all(isinstance(m, str) for m in motors):
+        raise ModelFileError(f"{source}: 'name_mot' must be a list of joint names")
+    return tuple(loops), tuple(motors)
+
+
+def read_description(urdf_path: str | Path, yaml_path: str | Path | None = None) -> Description:
+    """Read a URDF (+ optional YAML side file) into a :class:`Description`.
+
+    With a YAML side file, its ``closed_loop``/``type``/``name_mot`` replace
+    any ``<loop>``/``<transmission>`` of the URDF.
+    """
+    path = Path(urdf_path)
+    source = str(path)
+    try:
+        xml = path.read_bytes()
+    except FileNotFoundError:
+        raise ModelFileError(f"{source}: no such model file") from None
+    except OSError as exc:
+        raise ModelFileError(f"{source}: cannot read: {exc.strerror}") from None
+    robot = parse_xml_safely(xml, source)
+    if robot.tag != "robot":
+        raise ModelFileError(f"{source}: root element is <{robot.tag}>, not <robot>")
+    _validate_with_yourdfpy(xml, source)
+    check_inertials(robot, source)
+    link_names = {link.get("name") for link in robot.findall("link")}
+    task_frame, task_coordinates = read_task(robot, source)
+    if yaml_path is not None:
+        loops, actuated = read_yaml_side_file(Path(yaml_path), link_names)
+        source = f"{source} + {yaml_path}"
+    else:
+        loops = read_loops(robot, link_names, source)
+        actuated = read_transmissions(robot)
+    return Description(urdf_xml=etree.tostring(robot, encoding="unicode"), source=source,
+                       loops=loops, actuated=actuated, task_frame=task_frame,
+                       task_coordinates=task_coordinates, link_names=tuple(sorted(link_names)))

@@ -1,0 +1,228 @@
+"""Numerical property checks of the model in actuated coordinates.
+
+Used by ``prr-dyn check`` and by the test suite (one implementation for
+both). Every residual is relative to the scale of the matrices it compares
+(Frobenius norms), so it is dimensionless and independent of units:
+
+============================  ===============================================
+name                          residual
+============================  ===============================================
+symmetry_H                    ‖H − Hᵀ‖ / ‖H‖
+min_eig_H                     λ_min(H) (kg or kg·m²; must be > 0)
+skew                          ‖S + Sᵀ‖ / (‖Ḣ‖ + 2‖C‖), S = Ḣ − 2C, Ḣ by
+                              Richardson-extrapolated central differences of
+                              H along the constrained motion
+skew_fd_order                 log₂ of the ratio of the plain central-difference
+                              skew residuals at h, h/2 (h = 1e-2, 5e-3, 2.5e-3 s)
+Tdot                          ‖Ṫ_fd − Ṫ‖ / ‖Ṫ‖ (Richardson)
+Mdot                          ‖Ṁ_fd − (C_tree + C_treeᵀ)‖ / ‖Ṁ‖ (Richardson)
+forward_dynamics              ‖q̈ − q̈_pin‖ / ‖q̈_pin‖, q̈ = H⁻¹(τ − Cq̇ − G),
+                              q̈_pin from ``pin.constraintDynamics`` on the tree
+closure                       max |Φ(q)| (m, rad)
+velocity_constraint           ‖K v‖ / (‖K‖ ‖v‖)
+============================  ===============================================
+
+The analytic Ḣ = ṪᵀMT + Tᵀ(C_tree + C_treeᵀ)T + TᵀMṪ makes Ḣ − 2C skew by
+construction whatever Ṫ is, so it proves nothing; the evidence here is the
+finite difference of H itself, with the closure solved at every point.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import PrrDynError
+from .state import State, forward_dynamics
+
+#: Step (s) of the Richardson-extrapolated central differences. With
+#: ‖v‖ ≈ 0.2 m/s (1 rad/s) the motion over ±h is ≈ 0.4 mm (2 mrad):
+#: truncation ~h⁴·‖d⁵H/dt⁵‖ ≈ 1e-11 relative, round-off ≈ ε_closure/h ≈ 1e-11.
+RICHARDSON_STEP = 2e-3
+
+#: Steps (s) of the plain central differences whose observed order is reported.
+ORDER_STEPS = (1e-2, 5e-3, 2.5e-3)
+
+#: Thresholds and why they are that size.
+THRESHOLDS = {
+    # TᵀMT in float64: a few ulps per entry after O(nv²) products.
+    "max_symmetry_residual_H": 1e-13,
+    # H must be positive definite (kg or kg·m²).
+    "min_eig_H": 0.0,
+    # Richardson truncation ~1e-11 and round-off ~1e-11 (see RICHARDSON_STEP);
+    # 1e-8 leaves three decades of margin while a wrong C gives O(1).
+    "max_skew_residual": 1e-8,
+    # the plain central difference is second order: 2 ± 0.3 (issue #2).
+    "skew_fd_order": (1.7, 2.3),
+    # Same Richardson error budget as the skew check, on T and on M.
+    "max_Tdot_residual": 1e-7,
+    "max_Mdot_residual": 1e-8,
+    # Two independent O(nv³) factorizations of a matrix with condition
+    # number ≲ 1e4, proximal regularization mu = 1e-12: ~1e-12; margin 1e3.
+    "max_forward_dynamics_residual": 1e-9,
+    # Newton stops at CLOSURE_TOLERANCE (1e-14 m per metre of mechanism).
+    "max_closure_residual": 1e-13,
+    # K T = 0 to round-off of the least-squares solve for T.
+    "max_velocity_constraint_residual": 1e-12,
+}
+
+
+def _rel(a: np.ndarray, b: np.ndarray, scale: float | None = None) -> float:
+    d = np.linalg.norm(a - b)
+    s = np.linalg.norm(b) if scale is None else scale
+    return float(d / s) if s > 0 else float(d)
+
+
+def sample_states(mech, n: int, seed: int = 0, q_scale: float = 1.0):
+    """``n`` random consistent states around the neutral configuration.
+
+    q_a = neutral + U(−Δ, Δ) with Δ = 20 mm (prismatic) or 0.2 rad
+    (revolute) times ``q_scale``; v_a ~ N(0, 0.2 m/s or 1 rad/s). A draw
+    whose closure fails or that is singular is rejected and counted.
+    Returns (states, rejected).
+    """
+    rng = np.random.default_rng(seed)
+    revolute = np.array([mech.model.joints[mech.model.getJointId(j)].shortname().startswith("JointModelR")
+                         for j in mech.actuated_joints])
+    dq = np.where(revolute, 0.2, 0.02) * q_scale
+    dv = np.where(revolute, 1.0, 0.2)
+    q_a0 = mech.neutral[mech.idx_a]
+    states, rejected = [], 0
+    while len(states) < n:
+        q_a = q_a0 + rng.uniform(-1, 1, mech.n) * dq
+        v_a = rng.normal(size=mech.n) * dv
+        try:
+            states.append(mech.state(q_a, v_a))
+        except PrrDynError:
+            rejected += 1
+            if rejected > 10 * n + 100:
+                raise
+    return states, rejected
+
+
+def along(state: State, t: float) -> State:
+    """The state reached from ``state`` along q_a(t) = q_a + t q̇_a (constant
+    actuated velocity; any actuated path is a constrained motion), with the
+    closure solved (warm start at ``state.q``)."""
+    return state.mechanism.state(state.q_a + t * state.v_a, state.v_a, q_guess=state.q)
+
+
+def central_difference(f, h: float) -> np.ndarray:
+    return (f(h) - f(-h)) / (2 * h)
+
+
+def richardson(f, h: float) -> np.ndarray:
+    """(4 D(h/2) − D(h)) / 3: fourth-order derivative estimate at t = 0."""
+    return (4 * central_difference(f, h / 2) - central_difference(f, h)) / 3
+
+
+def skew_residual(Hdot: np.ndarray, C: np.ndarray) -> float:
+    S = Hdot - 2 * C
+    scale = np.linalg.norm(Hdot) + 2 * np.linalg.norm(C)
+    return float(np.linalg.norm(S + S.T) / scale) if scale > 0 else 0.0
+
+
+def check_state(state: State, rng: np.random.Generator) -> dict:
+    """All residuals of the module docstring at one state."""
+    mech, model = state.mechanism, state.mechanism.model
+    H_of = lambda t: along(state, t).H
+    out = {"symmetry_H": _rel(state.H, state.H.T),
+           "min_eig_H": float(np.linalg.eigvalsh(0.5 * (state.H + state.H.T))[0]),
+           "skew": skew_residual(richardson(H_of, RICHARDSON_STEP), state.C)}
+    plain = [skew_residual(central_difference(H_of, h), state.C) for h in ORDER_STEPS]
+    out["skew_fd_plain"] = plain
+    out["skew_fd_order"] = float(np.mean(np.log2(np.array(plain[:-1]) / np.array(plain[1:]))))
+    Tdot_fd = richardson(lambda t: along(state, t).T, RICHARDSON_STEP)
+    out["Tdot"] = _rel(Tdot_fd, state.Tdot) if np.linalg.norm(state.Tdot) > 0 else float(np.linalg.norm(Tdot_fd))
+    data = model.createData()
+
+    def M_of(t):
+        M = pin.crba(model, data, state.q + t * state.v)
+        return np.triu(M) + np.triu(M, 1).T
+    Mdot_fd = richardson(M_of, RICHARDSON_STEP)
+    Mdot = state.C_tree + state.C_tree.T
+    out["Mdot"] = _rel(Mdot_fd, Mdot) if np.linalg.norm(Mdot) > 0 else float(np.linalg.norm(Mdot_fd))
+    tau_a = state.H @ rng.normal(size=mech.n)
+    qdd = forward_dynamics(state, tau_a)
+    out["forward_dynamics"] = _rel(qdd, constraint_dynamics(state, tau_a))
+    from . import closure
+    out["closure"] = float(np.abs(closure.residual(mech, data, state.q)).max()) if mech.loops else 0.0
+    Kv, scale = state.K @ state.v, np.linalg.norm(state.K) * np.linalg.norm(state.v)
+    out["velocity_constraint"] = float(np.linalg.norm(Kv) / scale) if scale > 0 else 0.0
+    return out
+
+
+def constraint_dynamics(state: State, tau_a: np.ndarray) -> np.ndarray:
+    """Reference q̈_a from ``pin.constraintDynamics`` on the tree with the
+    legacy rigid constraints (proximal mu = 1e-12: mu = 0 gives NaN on the
+    rank-deficient out-of-plane rows of planar loops)."""
+    mech, model = state.mechanism, state.mechanism.model
+    tau = np.zeros(model.nv)
+    tau[mech.idx_a] = tau_a
+    data = model.createData()
+    if not mech.loops:
+        return pin.aba(model, data, state.q, state.v, tau)[mech.idx_a]
+    cdatas = pin.StdVec_RigidConstraintData()
+    for cm in mech.rigid_constraint_models:
+        cdatas.append(cm.createData())
+    pin.initConstraintDynamics(model, data, mech.rigid_constraint_models, cdatas)
+    prox = pin.ProximalSettings(1e-14, 1e-12, 50)
+    a = pin.constraintDynamics(model, data, state.q, state.v, tau, mech.rigid_constraint_models,
+                               cdatas, prox)
+    return a[mech.idx_a]
+
+
+@dataclass
+class Report:
+    """Aggregated property-check results (see :data:`THRESHOLDS`)."""
+    mechanism: str
+    samples: int
+    rejected_samples: int
+    values: dict = field(default_factory=dict)
+    thresholds: dict = field(default_factory=lambda: dict(THRESHOLDS))
+
+    def verdicts(self) -> dict:
+        out = {}
+        for key, bound in self.thresholds.items():
+            v = self.values[key]
+            if key == "min_eig_H":
+                out[key] = v > bound
+            elif key == "skew_fd_order":
+                out[key] = bound[0] <= v <= bound[1]
+            else:
+                out[key] = v <= bound
+        return out
+
+    @property
+    def passed(self) -> bool:
+        return all(self.verdicts().values())
+
+    def as_dict(self) -> dict:
+        d = {"mechanism": self.mechanism, "samples": self.samples,
+             "rejected_samples": self.rejected_samples}
+        d.update(self.values)
+        d["thresholds"] = {k: list(v) if isinstance(v, tuple) else v for k, v in self.thresholds.items()}
+        d["checks"] = self.verdicts()
+        d["passed"] = self.passed
+        return d
+
+
+def run(mech, samples: int = 50, seed: int = 0) -> Report:
+    """Sample consistent states and aggregate the worst residuals."""
+    states, rejected = sample_states(mech, samples, seed)
+    rng = np.random.default_rng(seed + 1)
+    rows = [check_state(s, rng) for s in states]
+    worst = lambda k: float(max(r[k] for r in rows))
+    orders = np.array([r["skew_fd_order"] for r in rows])
+    values = {"min_eig_H": float(min(r["min_eig_H"] for r in rows)),
+              "max_symmetry_residual_H": worst("symmetry_H"),
+              "max_skew_residual": worst("skew"),
+              "skew_fd_order": float(np.median(orders)),
+              "skew_fd_order_range": [float(orders.min()), float(orders.max())],
+              "max_Tdot_residual": worst("Tdot"),
+              "max_Mdot_residual": worst("Mdot"),
+              "max_forward_dynamics_residual": worst("forward_dynamics"),
+              "max_closure_residual": worst("closure"),
+              "max_velocity_constraint_residual": worst("velocity_constraint")}
+    return Report(mech.name, len(states), rejected, values)

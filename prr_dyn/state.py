@@ -1,0 +1,134 @@
+"""One consistent state of a closed chain and the dynamics in actuated
+coordinates (thesis ch. 2, natural orthogonal complement).
+
+A :class:`State` is built from the actuated coordinates q_a (m or rad) and
+velocities q̇_a (m/s or rad/s). Construction solves the closure once
+(:func:`prr_dyn.closure.solve`) and evaluates, at that (q, v):
+
+    T  = ∂q/∂q_a = [I; −K_p⁺K_a]          (twist-shaping matrix, KT = 0)
+    Ṫ  : K_p Ṫ_p = −K̇ T,  Ṫ_a = 0
+    H  = Tᵀ M T                                 (2.8)
+    C  = Tᵀ (M Ṫ + C_tree T)                    (2.9)
+    G  = Tᵀ g                                   (2.7)
+
+with M, C_tree and g the tree's mass matrix (``crba``), Coriolis matrix
+(``computeCoriolisMatrix``, for which Ṁ = C_tree + C_treeᵀ) and generalized
+gravity. (2.9)'s angular-velocity-dyad term TᵀWMT is contained in
+TᵀC_tree T. Then Ḣ − 2C = TᵀṀT + ṪᵀMT + TᵀMṪ − 2TᵀMṪ − 2TᵀC_treeT is
+skew-symmetric (property (i) of ch. 2): :mod:`prr_dyn.properties` checks it
+numerically against finite differences.
+
+Units: H in kg (prismatic rows/columns) or kg·m² (revolute), forces in N,
+torques in N·m, T dimensionless or m/rad or rad/m.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from . import closure
+from .errors import InputValueError, SingularConfiguration
+
+
+def as_vector(x, n: int, name: str) -> np.ndarray:
+    """``x`` as a float vector of length ``n``; :class:`InputValueError` on a
+    wrong shape, NaN or inf."""
+    try:
+        a = np.asarray(x, dtype=float)
+    except (TypeError, ValueError):
+        raise InputValueError(f"{name} must be a vector of {n} numbers, got {x!r}") from None
+    if a.shape != (n,):
+        raise InputValueError(f"{name} must have shape ({n},), got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise InputValueError(f"{name} holds NaN or inf: {a}")
+    return a
+
+
+class State:
+    """Consistent state (q, v) of a mechanism with the model queries at it.
+
+    Attributes (all numpy arrays, computed once at construction)
+    ------------------------------------------------------------
+    q_a, v_a : actuated coordinates and velocities (n,)
+    q, v : full tree configuration and velocity (nv,), Φ(q) = 0, K v = 0
+    K, Kdot : constraint Jacobian and its time derivative (rows × nv)
+    T, Tdot : twist-shaping matrix ∂q/∂q_a and its time derivative (nv × n)
+    M, C_tree, g_tree : tree mass matrix, Coriolis matrix, gravity
+    H, C, G : inertia (2.8), Coriolis (2.9) and gravity in actuated coordinates
+    singularity : homogenized inverse condition number of K_p (1 = best)
+    """
+
+    def __init__(self, mech, q_a, v_a=None, q_guess=None):
+        n, model = mech.n, mech.model
+        self.mechanism = mech
+        self.q_a = as_vector(q_a, n, "q_a")
+        self.v_a = np.zeros(n) if v_a is None else as_vector(v_a, n, "v_a")
+        if q_guess is not None:
+            q_guess = as_vector(q_guess, model.nq, "q_guess")
+        data = mech.data
+        self.q = closure.solve(mech, data, self.q_a, q_guess)
+        pin.computeJointJacobians(model, data, self.q)
+        pin.updateFramePlacements(model, data)
+        self.K = closure.jacobian(mech, data)
+        self.singularity = closure.check_regular(mech, self.K, self.q_a)
+        self.T = twist_shaping_matrix(mech, self.K)
+        self.v = self.T @ self.v_a
+        pin.computeJointJacobiansTimeVariation(model, data, self.q, self.v)
+        self.Kdot = closure.jacobian_time_variation(mech, data)
+        self.Tdot = twist_shaping_derivative(mech, self.K, self.Kdot, self.T, self.v_a)
+        M = pin.crba(model, data, self.q)
+        self.M = np.triu(M) + np.triu(M, 1).T
+        self.C_tree = pin.computeCoriolisMatrix(model, data, self.q, self.v).copy()
+        self.g_tree = pin.computeGeneralizedGravity(model, data, self.q).copy()
+        MT = self.M @ self.T
+        self.H = self.T.T @ MT  # not symmetrized: its symmetry is a checked property
+        self.C = self.T.T @ (self.M @ self.Tdot + self.C_tree @ self.T)
+        self.G = self.T.T @ self.g_tree
+
+    def __repr__(self) -> str:
+        return f"State(q_a={self.q_a}, v_a={self.v_a})"
+
+
+def twist_shaping_matrix(mech, K: np.ndarray) -> np.ndarray:
+    """T = ∂q/∂q_a with T_a = I, T_p = −K_p⁺ K_a (nv × n), so that K T = 0."""
+    T = np.zeros((mech.model.nv, mech.n))
+    T[mech.idx_a] = np.eye(mech.n)
+    if mech.n_p:
+        T[mech.idx_p] = -np.linalg.lstsq(K[:, mech.idx_p], K[:, mech.idx_a], rcond=None)[0]
+    return T
+
+
+def twist_shaping_derivative(mech, K, Kdot, T, v_a) -> np.ndarray:
+    """Ṫ along the motion with velocity v_a: Ṫ_a = 0, K_p Ṫ_p = −K̇ T.
+
+    K̇ is the time derivative along v = T v_a, so Ṫ depends linearly on v_a.
+    """
+    Tdot = np.zeros_like(T)
+    if mech.n_p:
+        Tdot[mech.idx_p] = -np.linalg.lstsq(K[:, mech.idx_p], Kdot @ T, rcond=None)[0]
+    return Tdot
+
+
+def inverse_dynamics(state: State, qdd_a) -> np.ndarray:
+    """τ_a = H q̈_a + C q̇_a + G (2.7), computed as Tᵀ·rnea(q, v, T q̈_a + Ṫ q̇_a)."""
+    mech = state.mechanism
+    qdd_a = as_vector(qdd_a, mech.n, "qdd_a")
+    a = state.T @ qdd_a + state.Tdot @ state.v_a
+    return state.T.T @ pin.rnea(mech.model, mech.data, state.q, state.v, a)
+
+
+def bias_force(state: State) -> np.ndarray:
+    """C q̇_a + G (N or N·m): the inverse dynamics at q̈_a = 0."""
+    mech = state.mechanism
+    return state.T.T @ pin.rnea(mech.model, mech.data, state.q, state.v, state.Tdot @ state.v_a)
+
+
+def forward_dynamics(state: State, tau_a) -> np.ndarray:
+    """q̈_a = H⁻¹(τ_a − C q̇_a − G) (2.7), by a Cholesky solve."""
+    tau_a = as_vector(tau_a, state.mechanism.n, "tau_a")
+    try:
+        L = np.linalg.cholesky(state.H)
+    except np.linalg.LinAlgError:
+        raise SingularConfiguration(f"H is not positive definite at q_a={state.q_a}") from None
+    rhs = tau_a - bias_force(state)
+    return np.linalg.solve(L.T, np.linalg.solve(L, rhs))
