@@ -96,6 +96,9 @@ def parse_xml_safely(text: str | bytes, source: str) -> etree._Element:
     """
     if isinstance(text, str):
         text = text.encode("utf-8")
+    if b"<!doctype" in text[:4096].lower() or b"<!entity" in text.lower():
+        raise UnsafeXMLError(f"{source}: a DOCTYPE/ENTITY declaration is not allowed in a model "
+                             "file (entities are never resolved)")
     try:
         root = etree.fromstring(text, _PARSER)
     except etree.XMLSyntaxError as exc:

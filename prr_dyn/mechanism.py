@@ -12,7 +12,7 @@ actuated coordinates must be a set of independent generalized coordinates):
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 
@@ -249,13 +249,14 @@ def _rank(A: np.ndarray) -> int:
 
 
 def load(model: str | Path | None = None, yaml_path: str | Path | None = None, *,
-         task_frame: str | None = None, task_coordinates=None) -> Mechanism:
+         actuated=None, task_frame: str | None = None, task_coordinates=None) -> Mechanism:
     """Load a mechanism.
 
     ``load()`` gives the built-in P-R-R; ``load("five_bar")`` another
     built-in (see :data:`BUILTIN`); ``load(path)`` any URDF with ``<loop>``
     and ``<transmission>`` elements; ``load(path, yaml_path)`` a URDF with
-    an Extended-URDF YAML side file. Raises a subclass of
+    an Extended-URDF YAML side file. ``actuated`` (joint names) overrides the
+    declared actuation, e.g. for a serial robot without transmissions. Raises a subclass of
     :class:`~prr_dyn.errors.PrrDynError` naming the cause on bad input.
     """
     name = None
@@ -267,5 +268,7 @@ def load(model: str | Path | None = None, yaml_path: str | Path | None = None, *
         model = builtin_path(urdf_file)
         yaml_path = builtin_path(yaml_file) if yaml_file else None
     description = read_description(model, yaml_path)
+    if actuated is not None:
+        description = replace(description, actuated=tuple(actuated))
     return Mechanism(description, task_frame=task_frame, task_coordinates=task_coordinates,
                      name=name or Path(model).stem)

@@ -292,6 +292,14 @@ def test_spherical_is_unsupported():
                   np.zeros(20))
 
 
+def test_non_unit_axis_is_rejected():
+    model = pin.Model()
+    model.addJoint(0, pin.JointModelPrismaticUnaligned(np.array([0.0, 0, 2])),
+                   pin.SE3.Identity(), "slide")
+    with pytest.raises(UnsupportedJointError, match="'slide'.*not a unit"):
+        tree.tree_functions(model)
+
+
 @pytest.mark.parametrize("bad", [
     dict(q=np.zeros(3)),
     dict(v=np.full(8, np.nan)),

@@ -97,7 +97,11 @@ def joint_axes(model: pin.Model) -> list[tuple[str, np.ndarray]]:
             out.append((kind, np.array(axis)))
         elif name in _UNALIGNED:
             axis = np.asarray(joint.extract().axis, dtype=float).reshape(3)
-            out.append((_UNALIGNED[name], axis / np.linalg.norm(axis)))
+            if abs(np.linalg.norm(axis) - 1.0) > 1e-9:
+                # Pinocchio uses the axis as given and assumes it is unit
+                raise UnsupportedJointError(
+                    f"{label}: axis {axis} is not a unit vector")
+            out.append((_UNALIGNED[name], axis))
         else:
             raise UnsupportedJointError(
                 f"{label}: unsupported joint type; the symbolic tree handles "
@@ -119,7 +123,7 @@ def pi0(model: pin.Model) -> np.ndarray:
 # spatial algebra on 3-vectors (casadi SX / MX / DM)
 # --------------------------------------------------------------------------
 
-def _rot(kind: str, axis: np.ndarray, qi):
+def _rot(axis: np.ndarray, qi):
     """Joint rotation R_J(qi) for a revolute about the unit ``axis``."""
     c, s = ca.cos(qi), ca.sin(qi)
     if np.count_nonzero(axis) == 1:          # about x, y or z: no round-off
@@ -253,7 +257,7 @@ def rnea(model: pin.Model, q, v, a, pi, gravity=None):
         e = ca.DM(axis)
         if kind == "R":
             X[i] = [(ca.DM(M0.rotation), ca.DM(M0.translation)),
-                    (_rot(kind, axis, qi), zero)]
+                    (_rot(axis, qi), zero)]
             S[i] = (zero, e)
         else:
             X[i] = [(ca.DM(M0.rotation), ca.DM(M0.translation)),

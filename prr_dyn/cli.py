@@ -1,0 +1,79 @@
+"""The ``prr-dyn`` command line.
+
+``prr-dyn check [MODEL] [--yaml FILE] [--samples N] [--seed S] [--json]``
+    Sample consistent states around the neutral configuration, run the
+    property suite (:mod:`prr_dyn.properties`) and print each residual beside
+    its threshold. Exit status 0 if every check passes, 1 if one fails, 2 on
+    bad input (one line on stderr naming the cause, no traceback).
+
+``prr-dyn export [MODEL] --out DIR [--yaml FILE] [--compile]``
+    Write C sources and header, ``.casadi`` files and a README of the
+    symbolic model (:mod:`prr_dyn.symbolic.export`).
+
+MODEL is a built-in name (``prr``, ``five_bar``, ``five_bar_yaml``) or a
+URDF path; default ``prr``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from .errors import PrrDynError
+
+
+def _check(args) -> int:
+    from . import properties
+    from .mechanism import load
+
+    mech = load(args.model, args.yaml)
+    if args.samples < 1:
+        raise PrrDynError("--samples must be at least 1")
+    report = properties.run(mech, samples=args.samples, seed=args.seed)
+    if args.json:
+        print(json.dumps(report.as_dict(), indent=2))
+    else:
+        print(f"{mech!r}")
+        print(f"samples: {report.samples} consistent states (rejected {report.rejected_samples}), "
+              f"seed {args.seed}")
+        print(f"{'property':36s} {'value':>24s} {'threshold':>16s}  result")
+        verdicts = report.verdicts()
+        for key, bound in report.thresholds.items():
+            value = report.values[key]
+            if key == "skew_fd_order":
+                lo, hi = report.values["skew_fd_order_range"]
+                shown, limit = f"{value:.3f} [{lo:.2f}, {hi:.2f}]", f"[{bound[0]}, {bound[1]}]"
+            else:
+                shown, limit = f"{value:.3e}", (f"> {bound:g}" if key == "min_eig_H" else f"<= {bound:.0e}")
+            print(f"{key:36s} {shown:>24s} {limit:>16s}  {'ok' if verdicts[key] else 'FAIL'}")
+        print("PASSED" if report.passed else "FAILED")
+    return 0 if report.passed else 1
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="prr-dyn", description=__doc__.split("\n\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    check = sub.add_parser("check", help="run the model property checks")
+    check.add_argument("model", nargs="?", default="prr",
+                       help="built-in name (prr, five_bar, five_bar_yaml) or URDF path")
+    check.add_argument("--yaml", default=None, help="Extended-URDF YAML side file")
+    check.add_argument("--samples", type=int, default=50, help="number of random states (default 50)")
+    check.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    check.add_argument("--json", action="store_true", help="print the report as JSON")
+    check.set_defaults(func=_check)
+    from .symbolic.export import add_subparser as add_export
+    add_export(sub)     # prr-dyn export [MODEL] --out DIR (prr_dyn/symbolic/export.py)
+    return parser
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except PrrDynError as exc:
+        print(f"prr-dyn: error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,166 @@
+"""Bad input: each case raises a typed error from prr_dyn.errors naming the
+cause; never a silent NaN, a hang or a traceback at the command line."""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import prr_dyn
+from prr_dyn import errors, kinematics
+from prr_dyn.mechanism import builtin_path
+
+FIVE_BAR = builtin_path("five_bar.urdf").read_text()
+
+
+def write(tmp_path, text, name="m.urdf"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(errors.ModelFileError, match="no such model file"):
+        prr_dyn.load(tmp_path / "absent.urdf")
+
+
+def test_malformed_xml(tmp_path):
+    with pytest.raises(errors.ModelFileError, match="malformed XML"):
+        prr_dyn.load(write(tmp_path, FIVE_BAR.replace("</robot>", "")))
+
+
+def test_root_is_not_robot(tmp_path):
+    with pytest.raises(errors.ModelFileError, match="not <robot>"):
+        prr_dyn.load(write(tmp_path, "<?xml version='1.0'?><world/>"))
+
+
+def test_external_entity_is_never_resolved(tmp_path):
+    secret = tmp_path / "secret.txt"
+    secret.write_text("0.5")
+    text = FIVE_BAR.replace('<?xml version="1.0"?>',
+                            f'<?xml version="1.0"?>\n<!DOCTYPE robot [<!ENTITY x SYSTEM "file://{secret}">]>')
+    text = text.replace('<mass value="0.2"/>', '<mass value="&x;"/>', 1)
+    with pytest.raises(errors.UnsafeXMLError, match="DOCTYPE"):
+        prr_dyn.load(write(tmp_path, text))
+
+
+def test_loop_names_unknown_link(tmp_path):
+    text = FIVE_BAR.replace('<predecessor link="distal_2">', '<predecessor link="distal_9">')
+    with pytest.raises(errors.LoopDefinitionError, match="unknown link 'distal_9'"):
+        prr_dyn.load(write(tmp_path, text))
+
+
+def test_loop_not_closed_at_neutral(tmp_path):
+    text = FIVE_BAR.replace('<successor link="distal_1"><origin xyz="0.16 0 0"/>',
+                            '<successor link="distal_1"><origin xyz="0.15 0 0"/>')
+    assert text != FIVE_BAR
+    with pytest.raises(errors.LoopDefinitionError, match="not closed at the neutral"):
+        prr_dyn.load(write(tmp_path, text))
+
+
+def test_loop_cannot_close(five_bar):
+    """Proximal links turned outward (elbows 0.337 m apart > 2 × 0.16 m):
+    the distal links cannot meet."""
+    with pytest.raises(errors.ClosureError, match="loop 'tip' does not close"):
+        five_bar.state([-1.2, 1.2])
+
+
+def test_nan_and_inf_inputs(five_bar):
+    with pytest.raises(errors.InputValueError, match="NaN"):
+        five_bar.state([np.nan, 0.0])
+    s = five_bar.state([0.0, 0.0])
+    with pytest.raises(errors.InputValueError, match="NaN or inf"):
+        prr_dyn.forward_dynamics(s, [np.inf, 0.0])
+
+
+def test_wrong_shape(five_bar):
+    with pytest.raises(errors.InputValueError, match=r"shape \(2,\)"):
+        five_bar.state([0.0, 0.0, 0.0])
+    s = five_bar.state([0.0, 0.0])
+    with pytest.raises(errors.InputValueError, match="qdd_a"):
+        prr_dyn.inverse_dynamics(s, np.zeros((2, 2)))
+    with pytest.raises(errors.InputValueError):
+        five_bar.state("not a vector")
+
+
+def test_actuated_joint_does_not_exist(tmp_path):
+    text = FIVE_BAR.replace('<joint name="motor_2"><hardwareInterface>', '<joint name="motor_7"><hardwareInterface>')
+    with pytest.raises(errors.ActuationError, match="'motor_7' does not exist"):
+        prr_dyn.load(write(tmp_path, text))
+
+
+def test_no_actuated_joint(tmp_path):
+    text = FIVE_BAR.split("  <transmission")[0] + "</robot>\n"
+    with pytest.raises(errors.ActuationError, match="no actuated joint"):
+        prr_dyn.load(write(tmp_path, text))
+
+
+def test_under_determined_mechanism():
+    """One motor only: the five-bar keeps one free degree of freedom."""
+    with pytest.raises(errors.MobilityError, match="under-determined"):
+        prr_dyn.load(builtin_path("five_bar.urdf"), actuated=["motor_1"])
+
+
+def test_over_constrained_mechanism(tmp_path):
+    """A 6d (frame) anchor at a revolute cut also locks the relative rotation."""
+    yaml_text = builtin_path("five_bar.yaml").read_text().replace("[3d]", "[6d]")
+    with pytest.raises(errors.MobilityError, match="over-constrained"):
+        prr_dyn.load(builtin_path("five_bar.urdf"), write(tmp_path, yaml_text, "m.yaml"))
+
+
+def test_yaml_names_unknown_frame(tmp_path):
+    yaml_text = builtin_path("five_bar.yaml").read_text().replace("tip_2, tip_1", "tip_2, tip_9")
+    with pytest.raises(errors.LoopDefinitionError, match="unknown frame 'tip_9'"):
+        prr_dyn.load(builtin_path("five_bar.urdf"), write(tmp_path, yaml_text, "m.yaml"))
+
+
+def test_malformed_yaml(tmp_path):
+    with pytest.raises(errors.ModelFileError, match="malformed YAML"):
+        prr_dyn.load(builtin_path("five_bar.urdf"), write(tmp_path, "closed_loop: [[a, b]\n", "m.yaml"))
+
+
+def test_non_physical_inertia(tmp_path):
+    text = FIVE_BAR.replace('<mass value="0.2"/>', '<mass value="-0.2"/>', 1)
+    with pytest.raises(errors.InertiaError, match="negative mass"):
+        prr_dyn.load(write(tmp_path, text))
+    text = FIVE_BAR.replace('ixx="1.3333333333333335e-05"', 'ixx="0.01"', 1)   # ixx > iyy + izz
+    with pytest.raises(errors.InertiaError, match="triangle inequality"):
+        prr_dyn.load(write(tmp_path, text))
+
+
+def test_continuous_joint_is_rejected(tmp_path):
+    text = FIVE_BAR.replace('<joint name="elbow_1" type="revolute">', '<joint name="elbow_1" type="continuous">')
+    with pytest.raises(errors.UnsupportedJointError, match="elbow_1"):
+        prr_dyn.load(write(tmp_path, text))
+
+
+def stretched_five_bar_configuration():
+    """Actuated angles at which branch 1 is fully stretched (a type-I
+    singularity: the tip cannot move along branch 1), from the geometry of
+    urdf/five_bar.urdf: motors at x = ∓0.05 m, links 0.12 m and 0.16 m,
+    direction angle of a proximal link = neutral angle − joint value."""
+    alpha = np.radians(60.0)
+    tip = np.array([-0.05, 0.0]) + 0.28 * np.array([np.cos(alpha), np.sin(alpha)])
+    m2 = np.array([0.05, 0.0])
+    d = np.linalg.norm(tip - m2)
+    gamma = np.arctan2(*(tip - m2)[::-1]) + np.arccos((0.12 ** 2 + d ** 2 - 0.16 ** 2) / (2 * 0.12 * d))
+    return np.array([np.radians(120.0) - alpha, np.radians(60.0) - gamma])
+
+
+def test_singular_configuration(five_bar):
+    q_a = stretched_five_bar_configuration()
+    s = five_bar.state(q_a)          # the passive coordinates are still determined
+    assert kinematics.task_singularity(s) < 1e-6
+    with pytest.raises(errors.SingularConfiguration, match="task Jacobian singular"):
+        kinematics.check_task_regular(s)
+
+
+def test_cli_reports_one_line_without_traceback(tmp_path):
+    bad = write(tmp_path, FIVE_BAR.replace("</robot>", ""))
+    proc = subprocess.run([sys.executable, "-m", "prr_dyn.cli", "check", str(bad)],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    assert proc.stderr.strip().count("\n") == 0 and "ModelFileError" in proc.stderr
