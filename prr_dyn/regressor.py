@@ -1,0 +1,85 @@
+"""The filtered regressor of the composite adaptive law (THESIS_NOTES item 4).
+
+The adaptive synchronized law (5.7)-(5.10), in the implementable composite
+form of Slotine & Li (1989), needs two regressors:
+
+* the tracking term, Y(q, q̇, ū, dū/dt) θ = H dū/dt + C(q, q̇) ū + G: the
+  Slotine-Li regressor ``Y_slotine_li`` of :mod:`prr_dyn.symbolic.reduced`;
+* the prediction term, a *filtered* torque-prediction error W θ̂ − τ_f, where
+  W and τ_f are the regressor and the applied force passed through the same
+  stable low-pass filter F(s) = λ/(s + λ), so that no q̈ is needed.
+
+The second is built from the momentum form of (2.7): since Ḣ = C + Cᵀ
+(property (i) of ch. 2, exact for the Christoffel C used here),
+
+    τ = H q̈ + C q̇ + G = d/dt(H q̇) − Cᵀq̇ + G = d/dt(Y_p θ) + Y_b θ
+
+with Y_p θ = H q̇ (``Y_momentum``) and Y_b θ = G − Cᵀq̇
+(``Y_momentum_bias``). Filtering, F(s)·s = λ(1 − F(s)), gives
+
+    τ_f = F[τ] = W θ,   W = λ (Y_p − F[Y_p]) + F[Y_b]
+
+exactly in continuous time when the state of F[Y_p] starts at Y_p(0) and
+the others at 0 (then Wθ and τ_f solve the same ODE from the same value).
+:class:`FilteredRegressor` discretizes F by the trapezoidal (Tustin) rule at
+the controller's sample time; the identity then holds to O(Δt²) for smooth
+signals (tests/test_symbolic_filtered.py measures the order). The
+regressors are those of π; for physical parameters use
+``ParameterSet.regressor(W)`` and subtract ``W π_fixed`` from τ_f
+(:mod:`prr_dyn.parameters`).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import InputValueError
+
+__all__ = ["FilteredRegressor"]
+
+
+class FilteredRegressor:
+    """First-order low-pass F(s) = λ/(s + λ) (λ in 1/s) on the regressors and
+    the applied force, sampled every ``dt`` (s); Tustin discretization.
+
+    Call :meth:`update` once per sample with Y_p = ``Y_momentum(q, q̇_a)``,
+    Y_b = ``Y_momentum_bias(q, q̇_a)`` (n × γ each) and the applied force τ
+    (n,) [N | N m]; it returns (W, τ_f) with W θ ≈ τ_f.
+    """
+
+    def __init__(self, lam: float, dt: float):
+        if not (np.isfinite(lam) and lam > 0):
+            raise InputValueError(f"filter bandwidth lam must be > 0 (1/s), got {lam!r}")
+        if not (np.isfinite(dt) and dt > 0):
+            raise InputValueError(f"sample time dt must be > 0 (s), got {dt!r}")
+        self.lam, self.dt = float(lam), float(dt)
+        h = 0.5 * self.lam * self.dt
+        self._a, self._b = (1 - h) / (1 + h), h / (1 + h)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the filter states; the next :meth:`update` starts them."""
+        self._z1 = self._z2 = self._tf = None
+        self._prev = None
+
+    def update(self, Y_p, Y_b, tau):
+        """Advance one sample; returns (W, τ_f) (copies)."""
+        Y_p, Y_b = np.asarray(Y_p, float), np.asarray(Y_b, float)
+        tau = np.asarray(tau, float).ravel()
+        if Y_p.ndim != 2 or Y_p.shape != Y_b.shape or tau.shape != (Y_p.shape[0],):
+            raise InputValueError(f"Y_p {Y_p.shape}, Y_b {Y_b.shape} and tau {tau.shape} do not "
+                                  "match (n × γ, n × γ, n)")
+        if not (np.all(np.isfinite(Y_p)) and np.all(np.isfinite(Y_b)) and np.all(np.isfinite(tau))):
+            raise InputValueError("Y_p, Y_b or tau holds NaN or inf")
+        if self._z1 is None:
+            self._z1, self._z2, self._tf = Y_p.copy(), np.zeros_like(Y_b), np.zeros_like(tau)
+        else:
+            if self._z1.shape != Y_p.shape:
+                raise InputValueError(f"regressor shape changed from {self._z1.shape} to {Y_p.shape}")
+            a, b = self._a, self._b
+            pp, pb, pt = self._prev
+            self._z1 = a * self._z1 + b * (Y_p + pp)
+            self._z2 = a * self._z2 + b * (Y_b + pb)
+            self._tf = a * self._tf + b * (tau + pt)
+        self._prev = (Y_p.copy(), Y_b.copy(), tau.copy())
+        W = self.lam * (Y_p - self._z1) + self._z2
+        return W, self._tf.copy()

@@ -1,0 +1,399 @@
+"""Symbolic (CasADi) dynamics of a closed chain in actuated coordinates.
+
+Built on :mod:`prr_dyn.symbolic.tree` (RNEA on CasADi symbols driven by the
+``pin.Model``'s data) and on the :class:`~prr_dyn.mechanism.Mechanism`'s loop
+anchor frames. Nothing here knows which mechanism it holds.
+
+Closure (thesis ch. 2, (2.6)). Forward kinematics of the anchor frames
+(:func:`frame_placement`) gives the residual, identical to
+:func:`prr_dyn.closure.residual`::
+
+    Φ(q) = p_pred(q) − p_succ(q)                 (m, world axes)
+           [+ log₃(R_pred R_succᵀ)  (rad) for a frame closure]
+    K    = ∂Φ/∂q                                 (casadi.jacobian)
+
+Rows of K that are identically zero (the out-of-plane rows of a planar
+mechanism) are found once, at build time, structurally and numerically at
+the neutral configuration and random ones, and dropped; the kept rows K_r
+must have full column rank in the passive coordinates (checked at load by
+the Mechanism). The passive blocks are then solved exactly: a square K_r,p
+by CasADi's symbolic QR, a taller one through its normal equations.
+
+Reduced model (ch. 2, natural orthogonal complement), from a *consistent*
+full state (q with Φ(q) = 0, actuated velocity q̇_a; the closure is not
+solved inside these functions)::
+
+    T   = ∂q/∂q_a = [I; −K_p⁺K_a]                 K T = 0
+    v   = T q̇_a
+    K̇   = ∂(K v)/∂q                               (symmetry of ∂²Φ)
+    Ṫ_p = −K_p⁺ K̇ T,  Ṫ_a = 0
+    H   = Tᵀ M T                                  (2.8)
+    C   = Tᵀ (M Ṫ + C_tree T)                     (2.9)
+    G   = Tᵀ g                                    (2.7)
+    Y π = H q̈_a + C q̇_a + G                       Y = Tᵀ Y_tree(q, v, T q̈_a + Ṫ q̇_a)
+    Y_SL π = H u̇ + C(q, q̇) u + G                  Slotine-Li form, (5.7)
+    Y_p π = H q̇_a,  Y_b π = G − Cᵀ q̇_a            τ = d/dt(Y_p π) + Y_b π
+                                                  (Ḣ = C + Cᵀ), for the
+                                                  filtered regressor
+
+with M, C_tree (Christoffel, Ṁ = C_tree + C_treeᵀ), g and Y_tree the tree's
+(:func:`prr_dyn.symbolic.tree.tree_functions`). π are the standard inertial
+parameters of the tree, 10 per body (see :mod:`prr_dyn.symbolic.tree`).
+Y excludes the armature term Tᵀ diag(armature) (T q̈_a + Ṫ q̇_a), as
+Pinocchio's regressor does (zero for the built-in mechanisms).
+
+All functions (:class:`ReducedFunctions`) are SX ``casadi.Function`` s with
+named inputs and outputs, dense outputs, SI units.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+
+from prr_dyn import closure as _closure
+from prr_dyn.errors import InputValueError, MobilityError
+
+from . import tree
+
+__all__ = ["ReducedFunctions", "reduced_functions", "frame_placement", "joint_placements",
+           "log3", "NEWTON_ITERATIONS", "ROW_TOLERANCE"]
+
+#: Maximum Newton iterations of the closure solve. Newton converges
+#: quadratically: from a warm start within 1 mm (a 1 kHz step at 1 m/s) the
+#: error goes 1e-3 → 1e-6 → 1e-12 → round-off in 3 steps; a cold start from
+#: the neutral configuration at ±20 mm / ±0.2 rad needs 5-6 (measured). The
+#: solve stops early at convergence; the converged flag tells when it did not.
+NEWTON_ITERATIONS = 12
+
+#: A row of K is "identically zero" if no entry exceeds this, relative to
+#: max |K|, at the neutral and at random configurations.
+ROW_TOLERANCE = 1e-12
+
+
+# --------------------------------------------------------------------------
+# forward kinematics of frames
+# --------------------------------------------------------------------------
+
+def _compose(A, B):
+    """(R_A, p_A) (R_B, p_B) = (R_A R_B, p_A + R_A p_B)."""
+    return ca.mtimes(A[0], B[0]), A[1] + ca.mtimes(A[0], B[1])
+
+
+def _se3(M: pin.SE3):
+    return ca.DM(M.rotation), ca.DM(M.translation)
+
+
+def joint_placements(model: pin.Model, q) -> list:
+    """World placements oMi = (R, p) of joints 0 .. njoints-1 at q (casadi),
+    from ``model.parents``, ``model.jointPlacements`` and the joint axes
+    (the same transcription as :func:`prr_dyn.symbolic.tree.rnea`)."""
+    axes = tree.joint_axes(model)
+    q = tree._column(q, model.nv, "q")
+    oMi = [(ca.DM.eye(3), ca.DM.zeros(3))]
+    for i in range(1, model.njoints):
+        kind, axis = axes[i - 1]
+        qi = q[model.joints[i].idx_v]
+        XJ = (tree._rot(axis, qi), ca.DM.zeros(3)) if kind == "R" else (ca.DM.eye(3), qi * ca.DM(axis))
+        oMi.append(_compose(_compose(oMi[model.parents[i]], _se3(model.jointPlacements[i])), XJ))
+    return oMi
+
+
+def frame_placement(model: pin.Model, oMi: list, frame_id: int):
+    """World placement (R, p) of an operational frame: oMi[parent] · placement."""
+    frame = model.frames[frame_id]
+    return _compose(oMi[frame.parentJoint], _se3(frame.placement))
+
+
+def log3(R):
+    """log₃ of a rotation matrix (rad, axis-angle vector), as ``pin.log3``
+    (|θ| < π; the closure residual lives near θ = 0).
+
+    w = vee(R − Rᵀ)/2 = sin θ · axis, θ = atan2(‖w‖, (tr R − 1)/2),
+    log₃ R = θ/sin θ · w. Below θ = 1e-4 the ratio is the series in
+    s² = ‖w‖² = sin²θ, 1 + s²/6 + 3s⁴/40 (error < 1e-17), which has no square
+    root: value and first and second derivatives are finite at R = I.
+    """
+    w = 0.5 * ca.vertcat(R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1])
+    s2 = ca.dot(w, w)
+    c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1)
+    s = ca.sqrt(s2 + 1e-300)
+    theta = ca.atan2(s, c)
+    small = 1 + s2 / 6 + 3 * s2 * s2 / 40
+    ratio = ca.if_else(theta < 1e-4, small, theta / s)
+    return ratio * w
+
+
+# --------------------------------------------------------------------------
+# the functions
+# --------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class ReducedFunctions:
+    """Named casadi Functions of a mechanism's closure and reduced dynamics.
+
+    Inputs: ``q`` the full tree configuration (nv,) [m | rad], consistent
+    (Φ(q) = 0) except for ``phi``, ``K`` and ``closure``; ``dq_a`` actuated
+    velocities (n,) [m/s | rad/s]; ``ddq_a``, ``u``, ``du``, ``tau_a`` likewise
+    (u [m/s | rad/s], du [m/s² | rad/s²], tau_a [N | N m]).
+
+    =================  ===============================  =====================
+    name               inputs → outputs                 thesis
+    =================  ===============================  =====================
+    phi                q → phi (rows)                   (2.6) closure residual
+    K                  q → K (rows × nv)                constraint Jacobian
+    closure            q_a, q_guess → q, residual,      Newton from q_guess
+                       converged
+    T                  q, dq_a → T, Tdot                twist-shaping matrix
+    hcg                q, dq_a → H, C, G                (2.7)-(2.9)
+    Y                  q, dq_a, ddq_a → Y (n × n_pi)    Y π = H q̈ + C q̇ + G
+    Y_slotine_li       q, dq_a, u, du → Y (n × n_pi)    Y π = H u̇ + C u + G, (5.7)
+    Y_momentum         q, dq_a → Y (n × n_pi)           Y π = H q̇_a
+    Y_momentum_bias    q, dq_a → Y (n × n_pi)           Y π = G − Cᵀ q̇_a
+    inverse_dynamics   q, dq_a, ddq_a → tau_a           (2.7)
+    forward_dynamics   q, dq_a, tau_a → ddq_a           H⁻¹(τ − C q̇ − G)
+    =================  ===============================  =====================
+
+    hcg, inverse_dynamics and forward_dynamics use the model's own π
+    (``pi``, embedded as constants); Y and Y_slotine_li multiply any π.
+    ``rows`` are the indices of the closure rows kept (non-zero rows of K).
+    """
+
+    phi: ca.Function
+    K: ca.Function
+    closure: ca.Function
+    T: ca.Function
+    hcg: ca.Function
+    Y: ca.Function
+    Y_slotine_li: ca.Function
+    Y_momentum: ca.Function
+    Y_momentum_bias: ca.Function
+    inverse_dynamics: ca.Function
+    forward_dynamics: ca.Function
+    pi: np.ndarray
+    rows: np.ndarray
+    tolerance: float
+    names: tuple = field(default=("closure", "hcg", "Y", "Y_slotine_li", "forward_dynamics",
+                                  "inverse_dynamics", "Y_momentum", "Y_momentum_bias", "T",
+                                  "phi", "K"))
+
+    def functions(self) -> dict:
+        """name → casadi.Function, in export order."""
+        return {k: getattr(self, k) for k in self.names}
+
+
+def _residual(mech, oMi):
+    out = []
+    for lf in mech.loop_frames:
+        Rp, pp = frame_placement(mech.model, oMi, lf.pred_frame)
+        Rs, ps = frame_placement(mech.model, oMi, lf.succ_frame)
+        out.append(pp - ps)
+        if lf.kind == "frame":
+            out.append(log3(ca.mtimes(Rp, Rs.T)))
+    return ca.vertcat(*out) if out else ca.SX(0, 1)
+
+
+def _kept_rows(mech, phi_fun, K_sx) -> np.ndarray:
+    """Rows of K that are not identically zero (structurally or numerically)."""
+    nrows = K_sx.shape[0]
+    structural = [i for i in range(nrows) if K_sx[i, :].nnz() > 0
+                  and not all(K_sx[i, j].is_zero() for j in range(K_sx.shape[1]))]
+    Kf = ca.Function("K", [phi_fun.sx_in(0)], [K_sx])
+    rng = np.random.default_rng(0)
+    qs = [mech.neutral] + [mech.neutral + rng.uniform(-0.3, 0.3, mech.model.nv) for _ in range(4)]
+    Ks = np.array([np.array(Kf(q)) for q in qs])
+    peak = np.abs(Ks).max(axis=(0, 2))
+    scale = max(peak.max(), 1e-300) if peak.size else 1.0
+    return np.array([i for i in structural if peak[i] > ROW_TOLERANCE * scale], int)
+
+
+def _solve(A, B):
+    """A⁻¹B for square A, (AᵀA)⁻¹AᵀB for tall A of full column rank."""
+    if A.shape[0] == A.shape[1]:
+        return ca.solve(A, B)
+    return ca.solve(ca.mtimes(A.T, A), ca.mtimes(A.T, B))
+
+
+def _fun(name, ins, outs):
+    return ca.Function(name, [x for _, x in ins], [ca.densify(ca.cse(y)) for _, y in outs],
+                       [k for k, _ in ins], [k for k, _ in outs])
+
+
+def _closure_function(mech, q, phi, Kr, rows, tol, max_iter, method="rootfinder"):
+    """closure(q_a, q_guess) -> (q, residual, converged).
+
+    Newton on the passive coordinates of the kept rows, Δq_p = −K_r,p⁻¹ Φ_r,
+    from q_guess with q[actuated] = q_a. Square K_r,p (every built-in
+    mechanism): CasADi's ``fast_newton`` rootfinder, which stops as soon as
+    max |Φ_r| ≤ tol (code-generated as a loop with early exit: a warm start
+    takes 2-3 iterations), at most ``max_iter``. Tall K_r,p, or
+    ``method="unrolled"``: ``max_iter`` unrolled Newton steps (Gauss-Newton
+    by the normal equations if tall), all of them executed. ``converged`` is 1 iff
+    max |Φ(q)| ≤ tol over all rows (NaN counts as not converged).
+    """
+    nv, n = mech.model.nv, mech.n
+    ia, ip = [int(i) for i in mech.idx_a], [int(i) for i in mech.idx_p]
+    r_idx = [int(r) for r in rows]
+    phi_fun = ca.Function("closure_phi", [q], [phi if phi.shape[0] else ca.SX.zeros(1)])
+
+    def result(sym, q_guess, q_a, qp):
+        qk = sym(q_guess)
+        for k, i in enumerate(ia):
+            qk[i] = q_a[k]
+        for k, i in enumerate(ip):
+            qk[i] = qp[k]
+        res = phi_fun(qk)
+        ok = ca.if_else(ca.mmax(ca.fabs(res)) <= tol, 1, 0)
+        return [qk, res, ok]
+
+    names = (["q_a", "q_guess"], ["q", "residual", "converged"])
+    if method not in ("rootfinder", "unrolled"):
+        raise InputValueError(f"closure_method must be 'rootfinder' or 'unrolled', got {method!r}")
+    if method == "rootfinder" and ip and Kr.shape[0] == len(ip):
+        x, p = ca.SX.sym("q_p", len(ip)), ca.SX.sym("q_a", n)
+        qx = ca.SX.zeros(nv)
+        for k, i in enumerate(ia):
+            qx[i] = p[k]
+        for k, i in enumerate(ip):
+            qx[i] = x[k]
+        g = ca.Function("closure_residual", [x, p], [ca.substitute(phi[r_idx], q, qx)])
+        rf = ca.rootfinder("closure_newton", "fast_newton", g,
+                           {"abstol": tol, "abstolStep": 0.0, "max_iter": max_iter,
+                            "error_on_fail": False})
+        q_a, q_guess = ca.MX.sym("q_a", n), ca.MX.sym("q_guess", nv)
+        qp = rf(ca.vertcat(*[q_guess[i] for i in ip]), q_a)
+        outs = result(ca.MX, q_guess, q_a, [qp[k] for k in range(len(ip))])
+        return ca.Function("closure", [q_a, q_guess], [ca.densify(o) for o in outs], *names)
+    q_a, q_guess = ca.SX.sym("q_a", n), ca.SX.sym("q_guess", nv)
+    rfun = ca.Function("phi_r", [q], [phi[r_idx] if r_idx else ca.SX(0, 1),
+                                      Kr[:, ip] if ip else ca.SX(0, 0)])
+    qk = ca.SX(q_guess)
+    for k, i in enumerate(ia):
+        qk[i] = q_a[k]
+    if ip and r_idx:
+        for _ in range(max_iter):
+            r_k, Kp_k = rfun(qk)
+            dq = _solve(Kp_k, r_k)
+            for k, i in enumerate(ip):
+                qk[i] = qk[i] - dq[k]
+    outs = result(ca.SX, q_guess, q_a, [qk[i] for i in ip])
+    return ca.Function("closure", [q_a, q_guess], [ca.densify(ca.cse(o)) for o in outs], *names)
+
+
+def reduced_functions(mech, *, newton_iterations: int = NEWTON_ITERATIONS,
+                      closure_method: str = "rootfinder") -> ReducedFunctions:
+    """Build the :class:`ReducedFunctions` of a :class:`~prr_dyn.mechanism.Mechanism`.
+
+    Takes a few hundred ms for the built-in mechanisms; build once and keep.
+    ``newton_iterations`` bounds the closure's Newton iterations;
+    ``closure_method`` is "rootfinder" (early exit) or "unrolled" (see
+    :func:`_closure_function`).
+    """
+    if newton_iterations < 1:
+        raise InputValueError(f"newton_iterations must be >= 1, got {newton_iterations}")
+    model = mech.model
+    nv, n = model.nv, mech.n
+    ia, ip = [int(i) for i in mech.idx_a], [int(i) for i in mech.idx_p]
+    tf = tree.tree_functions(model)
+    pi0 = tf.pi0
+    n_pi = pi0.size
+
+    q = ca.SX.sym("q", nv)
+    phi = _residual(mech, joint_placements(model, q))
+    K = ca.jacobian(phi, q)
+    phi_fun = ca.Function("phi", [q], [phi])
+    rows = _kept_rows(mech, phi_fun, K) if phi.shape[0] else np.zeros(0, int)
+    Kr = K[[int(r) for r in rows], :] if rows.size else ca.SX(0, nv)
+    if Kr.shape[0] < len(ip):
+        raise MobilityError(f"{mech.name}: {Kr.shape[0]} non-zero closure rows cannot determine "
+                            f"{len(ip)} passive coordinates")
+
+    # T, Tdot at a consistent q
+    dq_a = ca.SX.sym("dq_a", n)
+    T = ca.SX(nv, n)
+    for k, i in enumerate(ia):
+        T[i, k] = 1
+    if ip:
+        Tp = -_solve(Kr[:, ip], Kr[:, ia])
+        for k, i in enumerate(ip):
+            T[i, :] = Tp[k, :]
+    v = ca.mtimes(T, dq_a)
+    w = ca.SX.sym("w", nv)
+    Kdot = ca.substitute(ca.jacobian(ca.mtimes(Kr, w), q), w, v) if ip else ca.SX(0, nv)
+    Tdot = ca.SX(nv, n)
+    if ip:
+        Tdp = -_solve(Kr[:, ip], ca.mtimes(Kdot, T))
+        for k, i in enumerate(ip):
+            Tdot[i, :] = Tdp[k, :]
+
+    # tree quantities with the model's pi (constants) and with symbolic pi
+    pi = ca.SX.sym("pi", n_pi)
+    zero = ca.DM.zeros(nv)
+    g0 = ca.DM.zeros(3)
+
+    def tree_terms(p):
+        M = tf.M(q, p)
+        Ct = tf.C(q, v, p)
+        g = tf.g(q, p)
+        return M, Ct, g
+
+    M, Ct, g = tree_terms(ca.DM(pi0))
+    MT = ca.mtimes(M, T)
+    H = ca.mtimes(T.T, MT)
+    H = ca.triu(H) + ca.triu(H, False).T       # exactly symmetric
+    C = ca.mtimes(T.T, ca.mtimes(M, Tdot) + ca.mtimes(Ct, T))
+    G = ca.mtimes(T.T, g)
+
+    ddq_a = ca.SX.sym("ddq_a", n)
+    a = ca.mtimes(T, ddq_a) + ca.mtimes(Tdot, dq_a)
+    Y = ca.mtimes(T.T, tf.Y(q, v, a))
+    tau_id = ca.mtimes(T.T, tree.rnea(model, q, v, a, ca.DM(pi0)))
+
+    # Slotine-Li: tau = T^T [M (T du + Tdot u) + C_tree(q, v) T u + g], linear in pi
+    u, du = ca.SX.sym("u", n), ca.SX.sym("du", n)
+    # C_tree(q, v) w = 1/2 (Mdot w + J w - J^T w), J = d(M v)/dq at fixed v, w
+    # (tree.py's closed form, applied to a vector: O(nv) instead of O(nv^2))
+    vs, ws = ca.SX.sym("vs", nv), ca.SX.sym("ws", nv)
+    Mw = tree.rnea(model, q, zero, ws, pi, gravity=g0)             # M w
+    Mv = tree.rnea(model, q, zero, vs, pi, gravity=g0)             # M v
+    Cw = 0.5 * (ca.jtimes(Mw, q, vs) + ca.jtimes(Mv, q, ws) - ca.jtimes(Mv, q, ws, True))
+    Cw = ca.substitute(Cw, ca.vertcat(vs, ws), ca.vertcat(v, ca.mtimes(T, u)))
+    Ma = tree.rnea(model, q, zero, ca.mtimes(T, du) + ca.mtimes(Tdot, u), pi, gravity=g0)
+    gp = tree.rnea(model, q, zero, zero, pi)
+    tau_sl = ca.mtimes(T.T, Ma + Cw + gp)
+    Y_sl = ca.jacobian(tau_sl, pi)
+
+    # momentum form, for the filtered (prediction) regressor of the composite
+    # law: tau = d/dt(H dq_a) - C^T dq_a + G, since Hdot = C + C^T (ch. 2 (i)).
+    # C^T dq_a = Tdot^T M v + T^T C_tree^T v,  C_tree^T v = 1/2 d(v^T M v)/dq |_v
+    Y_mom = ca.jacobian(ca.mtimes(T.T, ca.substitute(Mv, vs, v)), pi)
+    kin = ca.substitute(ca.gradient(0.5 * ca.dot(vs, Mv), q), vs, v)
+    CTv = ca.mtimes(Tdot.T, ca.substitute(Mv, vs, v)) + ca.mtimes(T.T, kin)
+    Y_mb = ca.jacobian(ca.mtimes(T.T, gp) - CTv, pi)
+
+    tau_a = ca.SX.sym("tau_a", n)
+    bias = ca.mtimes(T.T, tree.rnea(model, q, v, ca.mtimes(Tdot, dq_a), ca.DM(pi0)))
+    ddq = ca.solve(H, tau_a - bias)
+
+    tol = _closure.CLOSURE_TOLERANCE * max(1.0, mech.characteristic_length)
+    closure_fun = _closure_function(mech, q, phi, Kr, rows, tol, newton_iterations, closure_method)
+
+    return ReducedFunctions(
+        phi=_fun("phi", [("q", q)], [("phi", phi)]),
+        K=_fun("K", [("q", q)], [("K", K)]),
+        closure=closure_fun,
+        T=_fun("T", [("q", q), ("dq_a", dq_a)], [("T", T), ("Tdot", Tdot)]),
+        hcg=_fun("hcg", [("q", q), ("dq_a", dq_a)], [("H", H), ("C", C), ("G", G)]),
+        Y=_fun("Y", [("q", q), ("dq_a", dq_a), ("ddq_a", ddq_a)], [("Y", Y)]),
+        Y_slotine_li=_fun("Y_slotine_li", [("q", q), ("dq_a", dq_a), ("u", u), ("du", du)],
+                          [("Y", Y_sl)]),
+        Y_momentum=_fun("Y_momentum", [("q", q), ("dq_a", dq_a)], [("Y", Y_mom)]),
+        Y_momentum_bias=_fun("Y_momentum_bias", [("q", q), ("dq_a", dq_a)], [("Y", Y_mb)]),
+        inverse_dynamics=_fun("inverse_dynamics", [("q", q), ("dq_a", dq_a), ("ddq_a", ddq_a)],
+                              [("tau_a", tau_id)]),
+        forward_dynamics=_fun("forward_dynamics", [("q", q), ("dq_a", dq_a), ("tau_a", tau_a)],
+                              [("ddq_a", ddq)]),
+        pi=pi0, rows=rows, tolerance=tol,
+    )
