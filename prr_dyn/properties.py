@@ -36,13 +36,19 @@ import pinocchio as pin
 from .errors import PrrDynError
 from .state import State, forward_dynamics
 
-#: Step (s) of the Richardson-extrapolated central differences. With
-#: ‖v‖ ≈ 0.2 m/s (1 rad/s) the motion over ±h is ≈ 0.4 mm (2 mrad):
-#: truncation ~h⁴·‖d⁵H/dt⁵‖ ≈ 1e-11 relative, round-off ≈ ε_closure/h ≈ 1e-11.
-RICHARDSON_STEP = 2e-3
+#: Motion of the fastest joint (rad, or m per characteristic length L) over
+#: one step of the Richardson-extrapolated central differences, h = δ/ω_max.
+#: Truncation ~δ⁴ ≈ 1e-12 relative, round-off ≈ ε_closure/δ ≈ 1e-12 (measured:
+#: the residual falls 16× per halving of h down to ≈ 1e-11).
+RICHARDSON_DISPLACEMENT = 1e-3
 
 #: Steps (s) of the plain central differences whose observed order is reported.
 ORDER_STEPS = (1e-2, 5e-3, 2.5e-3)
+
+#: Samples with a homogenized inverse condition number (passive K_p or task
+#: Jacobian) below this are rejected: the checks' finite-difference steps
+#: (up to 1e-2 s × 0.2 m/s = 2 mm) must stay inside the workspace.
+SAMPLE_REGULARITY = 0.1
 
 #: Thresholds and why they are that size.
 THRESHOLDS = {
@@ -50,13 +56,13 @@ THRESHOLDS = {
     "max_symmetry_residual_H": 1e-13,
     # H must be positive definite (kg or kg·m²).
     "min_eig_H": 0.0,
-    # Richardson truncation ~1e-11 and round-off ~1e-11 (see RICHARDSON_STEP);
+    # Richardson truncation and round-off ~1e-12 (see RICHARDSON_DISPLACEMENT);
     # 1e-8 leaves three decades of margin while a wrong C gives O(1).
     "max_skew_residual": 1e-8,
     # the plain central difference is second order: 2 ± 0.3 (issue #2).
     "skew_fd_order": (1.7, 2.3),
     # Same Richardson error budget as the skew check, on T and on M.
-    "max_Tdot_residual": 1e-7,
+    "max_Tdot_residual": 1e-8,
     "max_Mdot_residual": 1e-8,
     # Two independent O(nv³) factorizations of a matrix with condition
     # number ≲ 1e4, proximal regularization mu = 1e-12: ~1e-12; margin 1e3.
@@ -79,9 +85,14 @@ def sample_states(mech, n: int, seed: int = 0, q_scale: float = 1.0):
 
     q_a = neutral + U(−Δ, Δ) with Δ = 20 mm (prismatic) or 0.2 rad
     (revolute) times ``q_scale``; v_a ~ N(0, 0.2 m/s or 1 rad/s). A draw
-    whose closure fails or that is singular is rejected and counted.
-    Returns (states, rejected).
+    whose closure fails, or whose passive or task homogenized inverse
+    condition number is below :data:`SAMPLE_REGULARITY` (closed chains only:
+    near a singularity,
+    where a finite-difference step of the checks may leave the workspace),
+    is rejected and counted. Returns (states, rejected).
     """
+    from .kinematics import task_singularity
+
     rng = np.random.default_rng(seed)
     revolute = np.array([mech.model.joints[mech.model.getJointId(j)].shortname().startswith("JointModelR")
                          for j in mech.actuated_joints])
@@ -93,7 +104,10 @@ def sample_states(mech, n: int, seed: int = 0, q_scale: float = 1.0):
         q_a = q_a0 + rng.uniform(-1, 1, mech.n) * dq
         v_a = rng.normal(size=mech.n) * dv
         try:
-            states.append(mech.state(q_a, v_a))
+            state = mech.state(q_a, v_a)
+            if mech.loops and min(state.singularity, task_singularity(state)) < SAMPLE_REGULARITY:
+                raise PrrDynError("near-singular sample")
+            states.append(state)
         except PrrDynError:
             rejected += 1
             if rejected > 10 * n + 100:
@@ -117,6 +131,19 @@ def richardson(f, h: float) -> np.ndarray:
     return (4 * central_difference(f, h / 2) - central_difference(f, h)) / 3
 
 
+def richardson_step(state: State) -> float:
+    """h (s) such that the fastest tree joint moves RICHARDSON_DISPLACEMENT."""
+    mech = state.mechanism
+    rate = np.abs(state.v) / np.where(_revolute_tree(mech), 1.0, mech.characteristic_length)
+    return RICHARDSON_DISPLACEMENT / max(float(rate.max()), 1e-3)
+
+
+def _revolute_tree(mech) -> np.ndarray:
+    model = mech.model
+    return np.array([model.joints[j].shortname().startswith("JointModelR")
+                     for j in range(1, model.njoints) for _ in range(model.nvs[j])])
+
+
 def skew_residual(Hdot: np.ndarray, C: np.ndarray) -> float:
     S = Hdot - 2 * C
     scale = np.linalg.norm(Hdot) + 2 * np.linalg.norm(C)
@@ -127,20 +154,21 @@ def check_state(state: State, rng: np.random.Generator) -> dict:
     """All residuals of the module docstring at one state."""
     mech, model = state.mechanism, state.mechanism.model
     H_of = lambda t: along(state, t).H
+    h = richardson_step(state)
     out = {"symmetry_H": _rel(state.H, state.H.T),
            "min_eig_H": float(np.linalg.eigvalsh(0.5 * (state.H + state.H.T))[0]),
-           "skew": skew_residual(richardson(H_of, RICHARDSON_STEP), state.C)}
+           "skew": skew_residual(richardson(H_of, h), state.C)}
     plain = [skew_residual(central_difference(H_of, h), state.C) for h in ORDER_STEPS]
     out["skew_fd_plain"] = plain
     out["skew_fd_order"] = float(np.mean(np.log2(np.array(plain[:-1]) / np.array(plain[1:]))))
-    Tdot_fd = richardson(lambda t: along(state, t).T, RICHARDSON_STEP)
+    Tdot_fd = richardson(lambda t: along(state, t).T, h)
     out["Tdot"] = _rel(Tdot_fd, state.Tdot) if np.linalg.norm(state.Tdot) > 0 else float(np.linalg.norm(Tdot_fd))
     data = model.createData()
 
     def M_of(t):
         M = pin.crba(model, data, state.q + t * state.v)
         return np.triu(M) + np.triu(M, 1).T
-    Mdot_fd = richardson(M_of, RICHARDSON_STEP)
+    Mdot_fd = richardson(M_of, h)
     Mdot = state.C_tree + state.C_tree.T
     out["Mdot"] = _rel(Mdot_fd, Mdot) if np.linalg.norm(Mdot) > 0 else float(np.linalg.norm(Mdot_fd))
     tau_a = state.H @ rng.normal(size=mech.n)

@@ -140,7 +140,8 @@ def jacobian_p_as_printed(geom: PRRGeometry, pose, q=None) -> np.ndarray:
 
 
 def homogenized_inverse_condition(geom: PRRGeometry, J_p: np.ndarray) -> float:
-    """κ⁻¹ = σ_min/σ_max of J_p·diag(1, 1, L), L = platform joint radius (m):
-    the rotation column is turned into the motion of a platform joint."""
-    s = np.linalg.svd(J_p * np.array([1.0, 1.0, geom.platform_radius]), compute_uv=False)
+    """κ⁻¹ = σ_min/σ_max of J_p·diag(1, 1, 1/L), L = platform joint radius
+    max‖c_i‖ (m): the task velocity is taken as (ẋ, ẏ, L φ̇), all in m/s, so
+    the rotation column (m/rad) becomes dimensionless."""
+    s = np.linalg.svd(J_p * np.array([1.0, 1.0, 1.0 / geom.platform_radius]), compute_uv=False)
     return float(s[-1] / s[0])

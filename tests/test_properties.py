@@ -35,7 +35,7 @@ def test_wrong_coriolis_is_detected(five_bar):
     """The skew check can fail: with C replaced by C_tree-free TᵀMṪ only
     (a plausible mistake) the residual is O(1), far above 1e-8."""
     state = properties.sample_states(five_bar, 1, seed=3)[0][0]
-    Hdot = properties.richardson(lambda t: properties.along(state, t).H, properties.RICHARDSON_STEP)
+    Hdot = properties.richardson(lambda t: properties.along(state, t).H, properties.richardson_step(state))
     wrong_C = state.T.T @ state.M @ state.Tdot
     assert properties.skew_residual(Hdot, wrong_C) > 1e-2
     assert properties.skew_residual(Hdot, state.C) < properties.THRESHOLDS["max_skew_residual"]
