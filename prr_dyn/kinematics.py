@@ -56,8 +56,7 @@ def task_singularity(state: State) -> float:
     J = task_jacobian(state)
     L = mech.characteristic_length
     rows = np.array([L if c.startswith("r") else 1.0 for c in mech.task_coordinates])
-    cols = np.array([1.0 / L if mech.model.joints[mech.model.getJointId(j)].shortname().startswith("JointModelR")
-                     else 1.0 for j in mech.actuated_joints])
+    cols = np.where(mech.revolute_v[mech.idx_a], 1.0 / L, 1.0)
     s = np.linalg.svd(rows[:, None] * J * cols[None, :], compute_uv=False)
     return float(s[-1] / s[0]) if s[0] > 0 else 0.0
 

@@ -68,6 +68,8 @@ class Mechanism:
     actuated_joints, passive_joints : tuple of str
     idx_a, idx_p : np.ndarray of int
         Indices of the actuated / passive coordinates in q and v (nq = nv).
+    revolute_v : np.ndarray of bool
+        Per velocity coordinate: angle (rad) or length (m).
     neutral : np.ndarray
         The assembled configuration with all actuated values 0; it defines
         the assembly branch (warm start of every closure solve).
@@ -148,6 +150,9 @@ class Mechanism:
         self.idx_p = np.array([model.idx_vs[model.getJointId(j)] + k for j in self.passive_joints
                                for k in range(model.nvs[model.getJointId(j)])], int)
         self.n, self.n_p = len(self.idx_a), len(self.idx_p)
+        #: True for velocity coordinates of revolute joints (rad), False for prismatic (m)
+        self.revolute_v = np.array([is_revolute(model, j) for j in range(1, model.njoints)
+                                    for _ in range(model.nvs[j])], bool)
 
     def _set_task(self, frame, coordinates) -> None:
         if frame is None:
@@ -183,9 +188,7 @@ class Mechanism:
         points = np.array(points)
         L = float(np.sqrt(np.mean(np.sum((points - points.mean(0)) ** 2, axis=1)))) if len(points) > 1 else 1.0
         self.characteristic_length = max(L, 1e-3)
-        revolute = np.array([self.model.joints[self.model.getJointId(j)].shortname().startswith("JointModelR")
-                             for j in self.passive_joints], bool)
-        self.passive_column_scale = np.where(revolute, 1.0 / self.characteristic_length, 1.0)
+        self.passive_column_scale = np.where(self.revolute_v[self.idx_p], 1.0 / self.characteristic_length, 1.0)
         self.row_scale = np.array([1.0 if (k % 6 if lf.kind == "frame" else 0) < 3
                                    else self.characteristic_length
                                    for lf in self.loop_frames
@@ -239,6 +242,11 @@ class Mechanism:
     def __repr__(self) -> str:
         return (f"Mechanism({self.name!r}: {self.n} actuated {list(self.actuated_joints)}, "
                 f"{self.n_p} passive, {len(self.loops)} loop(s), nv={self.model.nv})")
+
+
+def is_revolute(model: pin.Model, joint_id: int) -> bool:
+    """Whether a joint's coordinate is an angle (rad) rather than a length (m)."""
+    return model.joints[joint_id].shortname().startswith("JointModelR")
 
 
 def _rank(A: np.ndarray) -> int:

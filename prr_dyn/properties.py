@@ -94,8 +94,7 @@ def sample_states(mech, n: int, seed: int = 0, q_scale: float = 1.0):
     from .kinematics import task_singularity
 
     rng = np.random.default_rng(seed)
-    revolute = np.array([mech.model.joints[mech.model.getJointId(j)].shortname().startswith("JointModelR")
-                         for j in mech.actuated_joints])
+    revolute = mech.revolute_v[mech.idx_a]
     dq = np.where(revolute, 0.2, 0.02) * q_scale
     dv = np.where(revolute, 1.0, 0.2)
     q_a0 = mech.neutral[mech.idx_a]
@@ -134,14 +133,8 @@ def richardson(f, h: float) -> np.ndarray:
 def richardson_step(state: State) -> float:
     """h (s) such that the fastest tree joint moves RICHARDSON_DISPLACEMENT."""
     mech = state.mechanism
-    rate = np.abs(state.v) / np.where(_revolute_tree(mech), 1.0, mech.characteristic_length)
+    rate = np.abs(state.v) / np.where(mech.revolute_v, 1.0, mech.characteristic_length)
     return RICHARDSON_DISPLACEMENT / max(float(rate.max()), 1e-3)
-
-
-def _revolute_tree(mech) -> np.ndarray:
-    model = mech.model
-    return np.array([model.joints[j].shortname().startswith("JointModelR")
-                     for j in range(1, model.njoints) for _ in range(model.nvs[j])])
 
 
 def skew_residual(Hdot: np.ndarray, C: np.ndarray) -> float:
