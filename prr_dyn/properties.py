@@ -45,10 +45,11 @@ RICHARDSON_DISPLACEMENT = 1e-3
 #: Steps (s) of the plain central differences whose observed order is reported.
 ORDER_STEPS = (1e-2, 5e-3, 2.5e-3)
 
-#: Samples with a homogenized inverse condition number (passive K_p or task
-#: Jacobian) below this are rejected: the checks' finite-difference steps
+#: Samples of a closed chain whose homogenized inverse condition number
+#: (passive K_p or task Jacobian) is below this fraction of its value at the
+#: neutral configuration are rejected: the checks' finite-difference steps
 #: (up to 1e-2 s × 0.2 m/s = 2 mm) must stay inside the workspace.
-SAMPLE_REGULARITY = 0.1
+SAMPLE_REGULARITY = 0.25
 
 #: Thresholds and why they are that size.
 THRESHOLDS = {
@@ -83,29 +84,43 @@ def _rel(a: np.ndarray, b: np.ndarray, scale: float | None = None) -> float:
 def sample_states(mech, n: int, seed: int = 0, q_scale: float = 1.0):
     """``n`` random consistent states around the neutral configuration.
 
-    q_a = neutral + U(−Δ, Δ) with Δ = 20 mm (prismatic) or 0.2 rad
-    (revolute) times ``q_scale``; v_a ~ N(0, 0.2 m/s or 1 rad/s). A draw
+    q_a = neutral + U(−Δ, Δ) with Δ = 0.1·L (prismatic; L the
+    characteristic length) or 0.2 rad (revolute), times ``q_scale``; v_a in
+    a random direction, scaled so that the fastest tree joint turns at
+    U(0.5, 2) rad/s (or moves at that many characteristic lengths per
+    second), so finite-difference stencils in seconds mean the same motion
+    on every mechanism. A draw
     whose closure fails, or whose passive or task homogenized inverse
-    condition number is below :data:`SAMPLE_REGULARITY` (closed chains only:
-    near a singularity,
+    condition number is below :data:`SAMPLE_REGULARITY` times its neutral
+    value (closed chains only: near a singularity,
     where a finite-difference step of the checks may leave the workspace),
-    is rejected and counted. Returns (states, rejected).
+    is rejected and counted, and so is one where the closure fails at the
+    widest finite-difference stencil point (±1e-2 s). Returns (states, rejected).
     """
     from .kinematics import task_singularity
 
     rng = np.random.default_rng(seed)
     revolute = mech.revolute_v[mech.idx_a]
-    dq = np.where(revolute, 0.2, 0.02) * q_scale
-    dv = np.where(revolute, 1.0, 0.2)
+    dq = np.where(revolute, 0.2, 0.1 * mech.characteristic_length) * q_scale
+    dv = np.where(revolute, 1.0, mech.characteristic_length)
     q_a0 = mech.neutral[mech.idx_a]
     states, rejected = [], 0
+    if mech.loops:
+        s0 = mech.state(q_a0)
+        min_passive = SAMPLE_REGULARITY * s0.singularity
+        min_task = SAMPLE_REGULARITY * task_singularity(s0)
     while len(states) < n:
         q_a = q_a0 + rng.uniform(-1, 1, mech.n) * dq
-        v_a = rng.normal(size=mech.n) * dv
+        direction = rng.normal(size=mech.n) * dv
+        target = rng.uniform(0.5, 2.0)
         try:
-            state = mech.state(q_a, v_a)
-            if mech.loops and min(state.singularity, task_singularity(state)) < SAMPLE_REGULARITY:
+            state = mech.state(q_a)
+            state = mech.state(q_a, direction * target / max(tree_rate(state, direction), 1e-12),
+                               q_guess=state.q)
+            if mech.loops and (state.singularity < min_passive or task_singularity(state) < min_task):
                 raise PrrDynError("near-singular sample")
+            for t in (-max(ORDER_STEPS), max(ORDER_STEPS)):   # the widest stencil must close
+                along(state, t)
             states.append(state)
         except PrrDynError:
             rejected += 1
@@ -130,11 +145,17 @@ def richardson(f, h: float) -> np.ndarray:
     return (4 * central_difference(f, h / 2) - central_difference(f, h)) / 3
 
 
+def tree_rate(state: State, v_a=None) -> float:
+    """Fastest tree-joint rate (rad/s, or characteristic lengths per second
+    for prismatic joints) for actuated velocity v_a (default the state's)."""
+    mech = state.mechanism
+    v = state.v if v_a is None else state.T @ v_a
+    return float((np.abs(v) / np.where(mech.revolute_v, 1.0, mech.characteristic_length)).max())
+
+
 def richardson_step(state: State) -> float:
     """h (s) such that the fastest tree joint moves RICHARDSON_DISPLACEMENT."""
-    mech = state.mechanism
-    rate = np.abs(state.v) / np.where(mech.revolute_v, 1.0, mech.characteristic_length)
-    return RICHARDSON_DISPLACEMENT / max(float(rate.max()), 1e-3)
+    return RICHARDSON_DISPLACEMENT / max(tree_rate(state), 1e-3)
 
 
 def skew_residual(Hdot: np.ndarray, C: np.ndarray) -> float:

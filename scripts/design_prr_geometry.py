@@ -34,41 +34,67 @@ Conventions (SI: metres, radians)
   q_dot = J_p (x_dot, y_dot, phi_dot),
   row i = [b_ix, b_iy, r_ix b_iy - r_iy b_ix] / (a_i.b_i).
 * Homogenized inverse condition number:
-  kappa^-1 = sigma_min / sigma_max of J_p diag(1, 1, L),
-  L = max_i ||c_i|| (the platform joint radius).
-* Home: q = 0 at P_home = (x0, y0, phi0); the design variables are the c_i
-  (inside the 150 x 30 mm plate rectangle) and the link angles beta_i at home
-  (angle of B_i -> C_i); then A_i = C_i(home) - l (cos beta_i, sin beta_i).
+  kappa^-1 = sigma_min / sigma_max of J_p diag(1, 1, 1/L),
+  L = max_i ||c_i|| (the platform joint radius).  The rotation column of J_p
+  is in m/rad, so it is *divided* by L (phi_dot is measured as the speed
+  L*phi_dot of a point at radius L); this is the dimensionally consistent
+  reading of "scale the rotation column by a characteristic length".  The
+  literal J_p diag(1, 1, L) (units m^2/rad) is printed as a diagnostic only.
+* Home: q = 0 at P_home = (x0, y0, phi0) = (35 mm, 35 mm, 45 deg), the centre
+  of the region.  Design variables: the c_i (inside the 150 x 30 mm plate
+  rectangle, platform frame x along the 150 mm side) and the link angles
+  beta_i at home (angle of B_i -> C_i); then
+  A_i = C_i(home) - l (cos beta_i, sin beta_i).  (The choice of P_home only
+  fixes where q = 0 is: any layout can be written this way.)
 
-Criteria checked on the region (all hard constraints of the search)
--------------------------------------------------------------------
-* |a_i.b_i| >= AB_MIN (equivalently l^2 - S_i^2 >= (AB_MIN l)^2): no branch
-  (inverse-kinematic) singularity and the home branch is kept.
-* |q_i| <= Q_LIM (400 mm stroke, home at mid stroke).
+Criteria checked on the region (hard constraints of the search)
+---------------------------------------------------------------
+* |a_i.b_i| >= AB_MIN = 0.3 (equivalently l^2 - S_i^2 >= (0.3 l)^2): no
+  branch (inverse-kinematic) singularity, the home branch is kept and the
+  rows of J_p stay bounded.
+* |q_i| <= Q_LIM = 0.2 m (400 mm stroke, home at mid stroke).
 * "The link does not fold onto the platform": (i) the link points outward,
-  (B_i - C_i).r_i / (l ||r_i||) >= OUT_MIN (angle between link C->B and the
-  platform radius through C_i at most arccos(OUT_MIN)); (ii) the slider joint
-  B_i stays outside the plate footprint by at least FOOT_MIN (half the 30 mm
-  link width), measured in the platform frame.
-* The three link centre lines stay at least SEP_MIN = 30 mm (the link width)
-  apart, so the links (all in one layer) do not collide.
-* kappa^-1 >= KINV_MIN; the search maximises the worst case over the grid.
+  (B_i - C_i).r_i / (l ||r_i||) >= cos(OUT_MAX_DEG) (the link C_i -> B_i makes
+  at most 75 deg with the platform radius through C_i); (ii) the slider joint
+  B_i stays at least FOOT_MIN = 15 mm outside the plate footprint (platform
+  frame); (iii) ||c_i|| >= 10 mm so that "outward" is defined.
+* Links do not collide: each link is modelled as the 15 mm-radius stadium
+  around the segment B_iC_i (the 170 x 30 mm body with rounded ends, all
+  three in one layer), so the segments must stay SEP_MIN = 30 mm apart.
+* kappa^-1 >= KINV_MIN = 0.2; the search maximises the worst case.
+
+Search (deterministic): a Sobol sample (seed 0) of the 9 design variables is
+scored by a penalised worst-case objective on a 3x3x3 pose grid; from the
+best 128, SLSQP solves the epigraph form "max t s.t. kappa^-1(x, X_k) >= t and
+all constraints at every grid pose X_k" on 3x3x3, the best distinct results
+again on 7x7x3, the best once more on 15x15x5.  Verification on the 15x15x5
+and 71x71x21 grids and densely along every experiment path; the Jacobian is
+asserted against central finite differences of the IK.  The landscape is
+strongly multimodal (local optima at kappa^-1 ~ 0.31, 0.41, 0.49, 0.53,
+0.56, 0.58), hence the multi-start.
 
 The guide rails are allowed to pass under the platform (they sit lower);
 whether two rails' stroke segments cross in plan view is reported only.
 
-Run:  /work/venv/bin/python scripts/design_prr_geometry.py [--json]
+Run:  /work/venv/bin/python scripts/design_prr_geometry.py [--json] [--workers N]
+(about 25 s with 2 workers, 40 s with 1; exit status 1 if a check fails)
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 
-import numpy as np
-from scipy.optimize import differential_evolution, minimize
+# small matrices only: one BLAS thread per process (the multi-start uses processes)
+for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+import numpy as np  # noqa: E402
+from scipy.optimize import minimize  # noqa: E402
+from scipy.stats import qmc  # noqa: E402
 
 # ----------------------------------------------------------------------------
 # fixed data (thesis + brief)
@@ -91,13 +117,18 @@ PHI0 = np.deg2rad(45.0)
 
 # constraint levels
 AB_MIN = 0.30      # min |a_i.b_i|  (angle link/guide <= 72.5 deg)
-OUT_MIN = 0.0      # min (B-C).r/(l|r|): link C->B within 90 deg of the radius
+OUT_MAX_DEG = 75.0  # max angle between the link (C_i -> B_i) and the radius r_i
+OUT_MIN = float(np.cos(np.deg2rad(OUT_MAX_DEG)))
 FOOT_MIN = 0.015   # min distance of B_i outside the plate footprint [m]
-SEP_MIN = 0.030    # min distance between link centre lines [m]
+SEP_MIN = 0.030    # min distance between link centre-line segments B_iC_i [m]
+LINK_EXT = 0.0     # extra length added to the segments in the separation check
 KINV_MIN = 0.20    # required worst-case kappa^-1
 C_MIN = 0.010      # min ||c_i|| so that "outward" is defined [m]
 
-SEEDS = (1, 2, 3, 4)  # deterministic restarts of the global search
+SOBOL_SEED = 0       # seed of the multi-start sample (the only randomness)
+N_SAMPLES = 2 ** 14  # Sobol candidates scored by the penalised objective
+N_STARTS = 128       # best candidates refined by SLSQP (stage 1)
+N_STAGE2 = 6         # best stage-1 results refined on the 7x7x3 grid
 
 EXPERIMENT_PATHS = {
     "ch4_line": [(0.005, 0.0, 45.0), (0.040, 0.010, 45.04)],
@@ -147,25 +178,34 @@ def kinematics(c, A, s, poses):
     Returns dict of arrays with shape (G, N, 3[, ...]).
     """
     poses = np.asarray(poses, dtype=float)
-    R = rot(poses[:, 2])                                   # (N,2,2)
-    r = np.einsum("nij,gkj->gnki", R, c)                   # (G,N,3,2)
-    C = poses[None, :, None, :2] + r
-    d = C - A[:, None]
-    M = np.sum(d * A_DIR, -1)                              # (G,N,3)
-    S = cross2(d, A_DIR)
+    cph = np.cos(poses[:, 2])[None, :, None]               # (1,N,1)
+    sph = np.sin(poses[:, 2])[None, :, None]
+    cx, cy = c[:, None, :, 0], c[:, None, :, 1]            # (G,1,3)
+    rx = cph * cx - sph * cy                               # (G,N,3)  r_i = R(phi) c_i
+    ry = sph * cx + cph * cy
+    Cx = poses[None, :, None, 0] + rx
+    Cy = poses[None, :, None, 1] + ry
+    ax, ay = A_DIR[:, 0], A_DIR[:, 1]
+    dx = Cx - A[:, None, :, 0]
+    dy = Cy - A[:, None, :, 1]
+    M = dx * ax + dy * ay                                  # (C - A).a
+    S = dx * ay - dy * ax                                  # (C - A) x a
     disc = L_LINK ** 2 - S ** 2
     root = np.sqrt(np.maximum(disc, 0.0))
     q = M + s[:, None, :] * root
-    B = A[:, None] + q[..., None] * A_DIR
-    b = (C - B) / L_LINK
-    ab = np.sum(A_DIR * b, -1)
+    Bx = A[:, None, :, 0] + q * ax
+    By = A[:, None, :, 1] + q * ay
+    bx = (Cx - Bx) / L_LINK
+    by = (Cy - By) / L_LINK
+    ab = bx * ax + by * ay
     # signed |a.b| measure, negative where the leg does not assemble
     ab_meas = np.sign(disc) * np.sqrt(np.abs(disc)) / L_LINK
-    rb = cross2(r, b)
+    rb = rx * by - ry * bx
     with np.errstate(divide="ignore", invalid="ignore"):
-        J = np.concatenate([b, rb[..., None]], -1) / ab[..., None]
-    return dict(q=q, disc=disc, B=B, C=C, b=b, r=r, ab=ab, ab_meas=ab_meas,
-                J=J, R=R)
+        J = np.stack([bx, by, rb], -1) / ab[..., None]      # (G,N,3 rows,3 cols)
+    return dict(q=q, disc=disc, B=np.stack([Bx, By], -1), C=np.stack([Cx, Cy], -1),
+                b=np.stack([bx, by], -1), r=np.stack([rx, ry], -1), ab=ab,
+                ab_meas=ab_meas, J=J, cph=cph, sph=sph)
 
 
 def ik_single(c, A, s, pose):
@@ -174,62 +214,104 @@ def ik_single(c, A, s, pose):
     return k["q"][0, 0]
 
 
-def kinv_of(J, Lh):
-    """sigma_min/sigma_max of J diag(1,1,Lh). J (G,N,3,3), Lh (G,)."""
-    Jh = J * np.stack([np.ones_like(Lh), np.ones_like(Lh), Lh], -1)[:, None, None, :]
+def homogenize(J, Lh):
+    """J diag(1, 1, 1/Lh): rotation column divided by the length Lh (G,)."""
+    return J * np.stack([np.ones_like(Lh), np.ones_like(Lh), 1.0 / Lh], -1)[:, None, None, :]
+
+
+def kinv_exact(J, Lh):
+    """sigma_min/sigma_max of J diag(1, 1, 1/Lh) by SVD. J (G,N,3,3), Lh (G,)."""
+    Jh = homogenize(J, Lh)
+    bad = ~np.all(np.isfinite(Jh), axis=(-1, -2))
+    sv = np.linalg.svd(np.where(bad[..., None, None], 1.0, Jh), compute_uv=False)
+    return np.where(bad, 0.0, sv[..., -1] / sv[..., 0])
+
+
+def kinv_fast(J, Lh):
+    """Same as kinv_exact from the closed-form eigenvalues of Jh^T Jh (search)."""
+    Jh = homogenize(J, Lh)
     bad = ~np.all(np.isfinite(Jh), axis=(-1, -2))
     Jh = np.where(bad[..., None, None], 0.0, Jh)
-    ev = np.linalg.eigvalsh(np.swapaxes(Jh, -1, -2) @ Jh)
-    ev = np.clip(ev, 0.0, None)
+    c0, c1, c2 = Jh[..., 0], Jh[..., 1], Jh[..., 2]        # columns (G,N,3)
+    a00 = np.sum(c0 * c0, -1); a11 = np.sum(c1 * c1, -1); a22 = np.sum(c2 * c2, -1)
+    a01 = np.sum(c0 * c1, -1); a02 = np.sum(c0 * c2, -1); a12 = np.sum(c1 * c2, -1)
+    qm = (a00 + a11 + a22) / 3.0
+    p1 = a01 ** 2 + a02 ** 2 + a12 ** 2
+    p2 = (a00 - qm) ** 2 + (a11 - qm) ** 2 + (a22 - qm) ** 2 + 2.0 * p1
+    p = np.sqrt(p2 / 6.0)
+    ps = np.where(p > 0, p, 1.0)
+    b00, b11, b22 = (a00 - qm) / ps, (a11 - qm) / ps, (a22 - qm) / ps
+    b01, b02, b12 = a01 / ps, a02 / ps, a12 / ps
+    detB = (b00 * (b11 * b22 - b12 ** 2) - b01 * (b01 * b22 - b12 * b02)
+            + b02 * (b01 * b12 - b11 * b02))
+    ang = np.arccos(np.clip(detB / 2.0, -1.0, 1.0)) / 3.0
+    emax = qm + 2.0 * p * np.cos(ang)
+    emin = np.maximum(qm + 2.0 * p * np.cos(ang + 2.0 * np.pi / 3.0), 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
-        k = np.sqrt(ev[..., 0] / ev[..., 2])
+        k = np.sqrt(emin / emax)
+    k = np.where(p > 0, k, 1.0)
     return np.where(bad | ~np.isfinite(k), 0.0, k)
 
 
-def seg_point_dist(p, a, b):
-    ab = b - a
-    t = np.clip(np.sum((p - a) * ab, -1) / np.maximum(np.sum(ab * ab, -1), 1e-300), 0, 1)
-    return np.linalg.norm(p - (a + t[..., None] * ab), axis=-1)
+def seg_point_dist2(px, py, ax_, ay_, bx_, by_):
+    ux, uy = bx_ - ax_, by_ - ay_
+    wx, wy = px - ax_, py - ay_
+    t = np.clip((wx * ux + wy * uy) / np.maximum(ux * ux + uy * uy, 1e-300), 0.0, 1.0)
+    ex, ey = wx - t * ux, wy - t * uy
+    return ex * ex + ey * ey
 
 
 def seg_seg_dist(p1, p2, q1, q2):
-    """Distance between 2-D segments p1p2 and q1q2 (vectorized)."""
+    """Distance between 2-D segments p1p2 and q1q2 (vectorized, last axis 2)."""
     d1 = cross2(p2 - p1, q1 - p1)
     d2 = cross2(p2 - p1, q2 - p1)
     d3 = cross2(q2 - q1, p1 - q1)
     d4 = cross2(q2 - q1, p2 - q1)
     inter = (d1 * d2 < 0) & (d3 * d4 < 0)
-    dist = np.minimum.reduce([seg_point_dist(p1, q1, q2), seg_point_dist(p2, q1, q2),
-                              seg_point_dist(q1, p1, p2), seg_point_dist(q2, p1, p2)])
-    return np.where(inter, 0.0, dist)
+    P1, P2, Q1, Q2 = ((v[..., 0], v[..., 1]) for v in (p1, p2, q1, q2))
+    d = np.minimum(np.minimum(seg_point_dist2(*P1, *Q1, *Q2), seg_point_dist2(*P2, *Q1, *Q2)),
+                   np.minimum(seg_point_dist2(*Q1, *P1, *P2), seg_point_dist2(*Q2, *P1, *P2)))
+    return np.where(inter, 0.0, np.sqrt(d))
 
 
-def footprint_dist(pB):
+def footprint_dist(pBx, pBy):
     """Signed distance of points (platform frame) outside the plate rectangle."""
-    dx = np.abs(pB[..., 0]) - PLATE_HX
-    dy = np.abs(pB[..., 1]) - PLATE_HY
+    dx = np.abs(pBx) - PLATE_HX
+    dy = np.abs(pBy) - PLATE_HY
     outside = np.hypot(np.maximum(dx, 0), np.maximum(dy, 0))
     return np.where((dx <= 0) & (dy <= 0), np.maximum(dx, dy), outside)
 
 
-def metrics(x, poses):
+def metrics(x, poses, exact=False):
     """All region quantities for a batch of design vectors x (G, 9)."""
     x = np.atleast_2d(x)
+    poses = np.asarray(poses, dtype=float)
     c, beta = unpack(x)
     A, s = derive(c, beta)
     k = kinematics(c, A, s, poses)
-    Lh = np.max(np.linalg.norm(c, axis=-1), -1)                 # (G,)
-    kinv = kinv_of(k["J"], Lh)                                  # (G,N)
-    rn = np.linalg.norm(k["r"], axis=-1)
-    out = np.sum((k["B"] - k["C"]) * k["r"], -1) / (L_LINK * np.maximum(rn, 1e-12))
-    pB = np.einsum("nji,gnkj->gnki", k["R"], k["B"] - poses[None, :, None, :2])
-    foot = footprint_dist(pB)
-    seps = [seg_seg_dist(k["B"][..., i, :], k["C"][..., i, :],
-                         k["B"][..., j, :], k["C"][..., j, :])
-            for i, j in ((0, 1), (0, 2), (1, 2))]
-    sep = np.stack(seps, -1)
+    cnorm = np.linalg.norm(c, axis=-1)
+    Lh = np.max(cnorm, -1)                                       # (G,)
+    kinv = (kinv_exact if exact else kinv_fast)(k["J"], Lh)      # (G,N)
+    rx, ry = k["r"][..., 0], k["r"][..., 1]
+    rn = np.sqrt(rx * rx + ry * ry)
+    ux = k["B"][..., 0] - k["C"][..., 0]
+    uy = k["B"][..., 1] - k["C"][..., 1]
+    out = (ux * rx + uy * ry) / (L_LINK * np.maximum(rn, 1e-12))
+    # B_i in the platform frame: R(phi)^T (B_i - P)
+    wx = k["B"][..., 0] - poses[None, :, None, 0]
+    wy = k["B"][..., 1] - poses[None, :, None, 1]
+    pBx = k["cph"] * wx + k["sph"] * wy
+    pBy = -k["sph"] * wx + k["cph"] * wy
+    foot = footprint_dist(pBx, pBy)
+    # link bodies: stadium of radius SEP_MIN/2 around B_iC_i (LINK_EXT = 0: the
+    # 15 mm rounded ends already make it 170 mm long)
+    bb = k["b"]
+    B = k["B"] - LINK_EXT * bb
+    C = k["C"] + LINK_EXT * bb
+    sep = np.stack([seg_seg_dist(B[..., i, :], C[..., i, :], B[..., j, :], C[..., j, :])
+                    for i, j in ((0, 1), (0, 2), (1, 2))], -1)
     return dict(c=c, beta=beta, A=A, s=s, Lh=Lh, kinv=kinv, out=out, foot=foot,
-                sep=sep, cnorm=np.linalg.norm(c, axis=-1), **k)
+                sep=sep, cnorm=cnorm, **k)
 
 
 def objective_batch(x, poses):
@@ -271,36 +353,115 @@ def path_poses(n_per_seg=50):
 
 
 # ----------------------------------------------------------------------------
-# search
+# search: multi-start SLSQP on the max-min ("maximise t s.t. kappa_k^-1 >= t")
 # ----------------------------------------------------------------------------
 BOUNDS = ([(-PLATE_HX, PLATE_HX), (-PLATE_HY, PLATE_HY)] * 3
           + [(-np.pi, np.pi)] * 3)
 
 
-def search(verbose=False):
+def constraint_vector(x, poses):
+    """Smooth(ish) inequality constraints g(x) >= 0 on a pose grid; the first
+    len(poses) entries are kappa^-1 at each pose (the epigraph variable t is
+    subtracted by the caller)."""
+    m = metrics(x[None], poses)
+    return np.concatenate([
+        m["kinv"][0].ravel(),
+        (m["ab_meas"][0] - AB_MIN).ravel(),
+        (m["out"][0] - OUT_MIN).ravel(),
+        10.0 * (m["foot"][0] - FOOT_MIN).ravel(),
+        10.0 * (m["sep"][0] - SEP_MIN).ravel(),
+        (Q_LIM - np.abs(m["q"][0])).ravel(),
+        10.0 * (m["cnorm"][0] - C_MIN),
+    ])
+
+
+def slsqp_maximin(x0, poses, maxiter):
+    """Maximise t subject to kappa^-1(x, X_k) >= t and all constraints."""
+    nk = len(poses)
+    k0 = metrics(x0[None], poses)["kinv"].min()
+    z0 = np.r_[x0, max(0.0, float(k0))]
+
+    def g(z):
+        c = constraint_vector(z[:-1], poses)
+        c[:nk] -= z[-1]
+        return c
+
+    bnds = list(BOUNDS[:6]) + [(b - np.pi, b + np.pi) for b in x0[6:]] + [(0.0, 1.0)]
+    with np.errstate(all="ignore"):
+        r = minimize(lambda z: -z[-1], z0, method="SLSQP", bounds=bnds,
+                     constraints=[dict(type="ineq", fun=g)],
+                     options=dict(maxiter=maxiter, ftol=1e-10))
+    x = r.x[:-1].copy()
+    x[6:] = np.angle(np.exp(1j * x[6:]))  # wrap beta to (-pi, pi]
+    return x
+
+
+def _stage(args):
+    x0, grid_n, maxiter = args
+    return slsqp_maximin(np.asarray(x0), region_grid(*grid_n), maxiter)
+
+
+def _pmap(fun, items, workers):
+    if workers <= 1:
+        return [fun(it) for it in items]
+    import multiprocessing as mp
+    with mp.get_context("fork").Pool(workers) as pool:
+        return pool.map(fun, items, chunksize=1)
+
+
+def penalised(x, poses):
+    return float(objective_batch(np.atleast_2d(x), poses)[0])
+
+
+def search(workers=2, verbose=False):
+    """Deterministic global search; returns (x, info)."""
+    log = (lambda *a: print(*a, file=sys.stderr, flush=True)) if verbose else (lambda *a: None)
+    t0 = time.perf_counter()
+    lo = np.array([b[0] for b in BOUNDS])
+    hi = np.array([b[1] for b in BOUNDS])
+    X = lo + (hi - lo) * qmc.Sobol(9, seed=SOBOL_SEED).random(N_SAMPLES)
+    small = region_grid(3, 3, 3)
+    f = np.concatenate([objective_batch(X[i:i + 1024], small)
+                        for i in range(0, len(X), 1024)])
+    starts = X[np.argsort(f, kind="stable")[:N_STARTS]]
+    log(f"  sampled {N_SAMPLES} candidates in {time.perf_counter() - t0:.1f} s")
+    # stage 1: SLSQP on the 3x3x3 grid from every start
+    s1 = _pmap(_stage, [(x, (3, 3, 3), 60) for x in starts], workers)
     coarse = region_grid(7, 7, 3)
+    v1 = np.array([penalised(x, coarse) for x in s1])
+    order = np.argsort(v1, kind="stable")
+    log(f"  stage 1 ({len(s1)} starts) done at {time.perf_counter() - t0:.1f} s; "
+        f"best worst-case kappa^-1 on 7x7x3: {np.round(-v1[order[:8]], 4).tolist()}")
+    # stage 2: the best distinct results on the 7x7x3 grid
+    picked = []
+    for i in order:
+        if len(picked) == N_STAGE2:
+            break
+        if all(abs(v1[i] - v1[j]) > 1e-4 or np.max(np.abs(s1[i] - s1[j])) > 1e-3 for j in picked):
+            picked.append(i)
+    s2 = _pmap(_stage, [(s1[i], (7, 7, 3), 150) for i in picked], workers)
     medium = region_grid(15, 15, 5)
-    f_coarse = lambda X: objective_batch(X.T, coarse)
-    f_med = lambda x: float(objective_batch(np.atleast_2d(x), medium)[0])
-    best = None
-    for seed in SEEDS:
-        res = differential_evolution(
-            f_coarse, BOUNDS, seed=seed, popsize=20, maxiter=400, tol=1e-8,
-            mutation=(0.5, 1.0), recombination=0.9, polish=False,
-            vectorized=True, updating="deferred", init="sobol")
-        # local refinement of the worst case on the 15 x 15 x 5 grid
-        x = np.clip(res.x, [b[0] for b in BOUNDS], [b[1] for b in BOUNDS])
-        loc = minimize(f_med, x, method="Nelder-Mead",
-                       options=dict(xatol=1e-7, fatol=1e-9, maxiter=4000,
-                                    maxfev=6000, adaptive=True))
-        xl = np.clip(loc.x, [b[0] for b in BOUNDS], [b[1] for b in BOUNDS])
-        fl = f_med(xl)
-        if verbose:
-            print(f"  seed {seed}: coarse {-res.fun:.4f}  medium {-fl:.4f}",
-                  file=sys.stderr)
-        if best is None or fl < best[1]:
-            best = (xl, fl, seed)
-    return best
+    v2 = np.array([penalised(x, medium) for x in s2])
+    log(f"  stage 2 done at {time.perf_counter() - t0:.1f} s; worst-case kappa^-1 on "
+        f"15x15x5: {np.round(-v2, 4).tolist()}")
+    # stage 3: polish the best on the 15x15x5 grid
+    ib = int(np.argmin(v2))
+    x3 = slsqp_maximin(s2[ib], medium, 100)
+    v3 = penalised(x3, medium)
+    x_best, v_best = (x3, v3) if v3 <= v2[ib] else (s2[ib], v2[ib])
+    log(f"  stage 3 done at {time.perf_counter() - t0:.1f} s; kappa^-1 {-v_best:.6f}")
+    info = dict(
+        method=("Sobol sample (scipy.stats.qmc, seed %d, %d points) scored by the "
+                "penalised objective on a 3x3x3 grid; SLSQP max-min from the best %d "
+                "(3x3x3 grid), then the best %d distinct ones on 7x7x3, then the best "
+                "on 15x15x5" % (SOBOL_SEED, N_SAMPLES, N_STARTS, N_STAGE2)),
+        stage1_best_kinv_7x7x3=(-v1[order[:10]]).tolist(),
+        stage2_kinv_15x15x5=(-v2).tolist(),
+        final_kinv_15x15x5=-v_best,
+        workers=workers,
+        time_s=time.perf_counter() - t0,
+    )
+    return np.asarray(x_best), info
 
 
 # ----------------------------------------------------------------------------
@@ -351,22 +512,32 @@ def summarize(m, poses, g=0):
     )
 
 
-def reachable_scan(x):
-    """Connected reachable set around home (all constraints except kappa)."""
-    c, beta = unpack(x)
+def feasible_mask(m, mode):
+    """Pose-wise feasibility from metrics (G=1). mode 'design': every design
+    criterion except kappa; mode 'kinematic': assembles on the home branch
+    (|a_i.b_i| >= 0.05, i.e. away from the branch singularity) within the
+    joint limits."""
+    ok = np.abs(m["q"][0]).max(-1) <= Q_LIM
+    if mode == "kinematic":
+        return ok & (m["ab_meas"][0].min(-1) >= 0.05)
+    return (ok & (m["ab_meas"][0].min(-1) >= AB_MIN)
+            & (m["out"][0].min(-1) >= OUT_MIN)
+            & (m["foot"][0].min(-1) >= FOOT_MIN)
+            & (m["sep"][0].min(-1) >= SEP_MIN))
+
+
+def reachable_scan(x, mode):
+    """Connected reachable set around home (5 mm / 0.5 deg scan)."""
     out = {}
-    # planar scan at phi0, +-0.3 m around home, 5 mm step
-    xs = P_HOME[0] + np.arange(-0.3, 0.3 + 1e-9, 0.005)
-    ys = P_HOME[1] + np.arange(-0.3, 0.3 + 1e-9, 0.005)
+    step = 0.005
+    xs = P_HOME[0] + np.arange(-0.3, 0.3 + 1e-9, step)
+    ys = P_HOME[1] + np.arange(-0.3, 0.3 + 1e-9, step)
+    rnd = lambda v: float(np.round(v, 6))
     for phi_deg in (40.0, 45.0, 50.0):
         X, Y = np.meshgrid(xs, ys, indexing="ij")
         poses = np.stack([X.ravel(), Y.ravel(), np.full(X.size, np.deg2rad(phi_deg))], -1)
-        m = metrics(x[None], poses)
-        ok = ((m["ab_meas"][0].min(-1) >= AB_MIN)
-              & (np.abs(m["q"][0]).max(-1) <= Q_LIM)
-              & (m["out"][0].min(-1) >= OUT_MIN)
-              & (m["foot"][0].min(-1) >= FOOT_MIN)
-              & (m["sep"][0].min(-1) >= SEP_MIN)).reshape(X.shape)
+        m = metrics(x[None], poses, exact=True)
+        ok = feasible_mask(m, mode).reshape(X.shape)
         kin = m["kinv"][0].reshape(X.shape)
         # connected component containing the home (x, y)
         i0 = int(np.argmin(np.abs(xs - P_HOME[0])))
@@ -393,26 +564,22 @@ def reachable_scan(x):
             half = h
         kc = kin[comp]
         out[f"phi_{phi_deg:g}deg"] = dict(
-            x_range=[float(X[comp].min()), float(X[comp].max())] if comp.any() else None,
-            y_range=[float(Y[comp].min()), float(Y[comp].max())] if comp.any() else None,
-            area_m2=float(comp.sum() * 0.005 ** 2),
-            centred_square_half_side=float(half * 0.005),
-            kinv_min=float(kc.min()) if kc.size else None,
-            kinv_median=float(np.median(kc)) if kc.size else None,
-            frac_kinv_ge_0p2=float(np.mean(kc >= 0.2)) if kc.size else None,
+            x_range=[rnd(X[comp].min()), rnd(X[comp].max())] if comp.any() else None,
+            y_range=[rnd(Y[comp].min()), rnd(Y[comp].max())] if comp.any() else None,
+            area_m2=rnd(comp.sum() * step ** 2),
+            centred_square_half_side=rnd(half * step),
+            kinv_min=rnd(kc.min()) if kc.size else None,
+            kinv_median=rnd(np.median(kc)) if kc.size else None,
+            frac_kinv_ge_0p2=rnd(np.mean(kc >= 0.2)) if kc.size else None,
         )
-    # orientation range at the home position (and at the region corners)
+    # orientation range connected to phi0 at the home position and two corners
     phis = PHI0 + np.deg2rad(np.arange(-90.0, 90.0 + 1e-9, 0.5))
     res = {}
     for name, (px, py) in {"home": tuple(P_HOME), "(0,0)": (0.0, 0.0),
                            "(0.07,0.07)": (0.07, 0.07)}.items():
         poses = np.stack([np.full(phis.size, px), np.full(phis.size, py), phis], -1)
         m = metrics(x[None], poses)
-        ok = ((m["ab_meas"][0].min(-1) >= AB_MIN)
-              & (np.abs(m["q"][0]).max(-1) <= Q_LIM)
-              & (m["out"][0].min(-1) >= OUT_MIN)
-              & (m["foot"][0].min(-1) >= FOOT_MIN)
-              & (m["sep"][0].min(-1) >= SEP_MIN))
+        ok = feasible_mask(m, mode)
         k0 = int(np.argmin(np.abs(phis - PHI0)))
         lo = hi = k0
         if ok[k0]:
@@ -420,10 +587,10 @@ def reachable_scan(x):
                 lo -= 1
             while hi + 1 < ok.size and ok[hi + 1]:
                 hi += 1
-            res[name] = [float(np.degrees(phis[lo])), float(np.degrees(phis[hi]))]
+            res[name] = [rnd(np.degrees(phis[lo])), rnd(np.degrees(phis[hi]))]
         else:
             res[name] = None
-    out["phi_range_deg_connected_to_45"] = res
+    out["phi_range_deg_connected_to_45 (scan limited to 45+-90)"] = res
     return out
 
 
@@ -437,45 +604,76 @@ def rails_cross(A):
     return res
 
 
-def build_report(x, seed, t_search):
+def kinv_scaled_column(J, scale):
+    """sigma_min/sigma_max of J diag(1, 1, scale) (diagnostics only)."""
+    Jh = J * np.array([1.0, 1.0, scale])
+    sv = np.linalg.svd(Jh, compute_uv=False)
+    return sv[..., -1] / sv[..., 0]
+
+
+def build_report(x, info):
     c, beta = unpack(x)
     A, s = derive(c, beta)
     t0 = time.perf_counter()
     home = np.array([[P_HOME[0], P_HOME[1], PHI0]])
-    mh = metrics(x[None], home)
+    mh = metrics(x[None], home, exact=True)
     q_home = mh["q"][0, 0]
     assert np.max(np.abs(q_home)) < 1e-12, q_home
     fd_err = jacobian_fd_check(c, A, s)
     med = region_grid(15, 15, 5)
     fine = region_grid(71, 71, 21)
     paths = path_poses()
-    m_med, m_fine, m_path = metrics(x[None], med), metrics(x[None], fine), metrics(x[None], paths)
+    m_med = metrics(x[None], med, exact=True)
+    m_fine = metrics(x[None], fine, exact=True)
+    m_path = metrics(x[None], paths, exact=True)
+    # the fast closed-form kappa used by the search agrees with the SVD
+    kf = metrics(x[None], med)["kinv"]
+    assert np.max(np.abs(kf - m_med["kinv"])) < 1e-8
     s_med, s_fine, s_path = summarize(m_med, med), summarize(m_fine, fine), summarize(m_path, paths)
     checks = {}
     for name, sm in (("grid_15x15x5", s_med), ("grid_71x71x21", s_fine), ("paths", s_path)):
         checks[name] = dict(
             assembles_on_home_branch=sm["branch_sign_kept"] and sm["disc_min"] > 0,
-            ab_ok=sm["ab_abs_min"] >= AB_MIN - 1e-9,
+            ab_ok=sm["ab_abs_min"] >= AB_MIN - 1e-6,
             q_ok=sm["q_abs_max"] <= Q_LIM,
-            outward_ok=sm["outward_min"] >= OUT_MIN - 1e-9,
-            footprint_ok=sm["footprint_clearance_min"] >= FOOT_MIN - 1e-9,
-            separation_ok=sm["link_separation_min"] >= SEP_MIN - 1e-9,
+            outward_ok=sm["outward_min"] >= OUT_MIN - 1e-6,
+            footprint_ok=sm["footprint_clearance_min"] >= FOOT_MIN - 1e-6,
+            separation_ok=sm["link_separation_min"] >= SEP_MIN - 1e-6,
             kinv_ok=sm["kinv_min"] >= KINV_MIN,
         )
-    all_ok = all(all(v.values()) for v in checks.values())
-    reach = reachable_scan(x)
+    c_in_plate = bool(np.all(np.abs(c[:, 0]) <= PLATE_HX + 1e-12)
+                      and np.all(np.abs(c[:, 1]) <= PLATE_HY + 1e-12))
+    all_ok = all(all(v.values()) for v in checks.values()) and c_in_plate
+    reach = dict(design_criteria=reachable_scan(x, "design"),
+                 kinematic_only=reachable_scan(x, "kinematic"))
     Lh = float(np.max(np.linalg.norm(c, axis=-1)))
     b_home = np.stack([np.cos(beta), np.sin(beta)], -1)
-    # polar description of the platform joints
+    Jf = m_fine["J"][0]
+    diag = dict(
+        note="alternative scalings of the rotation column, for comparison only",
+        kinv_min_unscaled_SI=float(kinv_scaled_column(Jf, 1.0).min()),
+        kinv_min_times_L_as_literally_briefed=float(kinv_scaled_column(Jf, Lh).min()),
+        kinv_min_divided_by_L_used=float(kinv_scaled_column(Jf, 1.0 / Lh).min()),
+    )
+    pair = {f"{i + 1}-{j + 1}": float(np.linalg.norm(c[i] - c[j]))
+            for i, j in ((0, 1), (0, 2), (1, 2))}
     rep = dict(
         conventions=dict(
             units="SI (m, rad)",
+            frame="fixed frame at the base centre, z up; pose (x, y, phi) of P",
             cross="u x v = u_x v_y - u_y v_x",
             S_i="(C_i - A_i) x a_i",
             ik="q_i = M_i + s_i sqrt(l^2 - S_i^2), s_i = -sign(a_i.b_i) at home",
             jacobian="row i = [b_ix, b_iy, r_ix b_iy - r_iy b_ix] / (a_i.b_i), r_i = C_i - P",
-            kinv="sigma_min/sigma_max of J_p diag(1, 1, L), L = max_i ||c_i||",
+            kinv=("sigma_min/sigma_max of J_p diag(1, 1, 1/L), L = max_i ||c_i||: the "
+                  "rotation column (m/rad) divided by L, i.e. phi_dot measured as the "
+                  "speed L*phi_dot of a point at radius L"),
             beta_i="angle of B_i -> C_i at home, in the fixed frame",
+            fold_criterion=("(B_i - C_i).r_i/(l ||r_i||) >= cos(%g deg) and B_i at least "
+                            "%g m outside the 150x30 mm plate footprint" % (OUT_MAX_DEG, FOOT_MIN)),
+            link_collision=("link i modelled as the stadium of radius 15 mm around segment "
+                            "B_iC_i (170 x 30 mm with rounded ends, one layer): segments >= "
+                            "%g m apart" % SEP_MIN),
         ),
         guide_angles_deg=ALPHA_DEG.tolist(),
         guide_dirs=A_DIR.tolist(),
@@ -484,9 +682,13 @@ def build_report(x, seed, t_search):
         P_home=[float(P_HOME[0]), float(P_HOME[1])],
         phi0=float(PHI0),
         phi0_deg=float(np.degrees(PHI0)),
+        home_pose=[float(P_HOME[0]), float(P_HOME[1]), float(PHI0)],
         c_platform=c.tolist(),
+        c=c.tolist(),  # alias of c_platform (platform frame, 3x2)
+        c_in_plate_rectangle=c_in_plate,
         c_polar=dict(radius=np.linalg.norm(c, axis=-1).tolist(),
                      angle=np.arctan2(c[:, 1], c[:, 0]).tolist()),
+        c_pair_distances=pair,
         beta_home=beta.tolist(),
         beta_home_deg=np.degrees(beta).tolist(),
         link_vs_guide_angle_home_deg=np.degrees(
@@ -494,24 +696,23 @@ def build_report(x, seed, t_search):
         branch_sign=s.tolist(),
         A=A.tolist(),
         A_norm=np.linalg.norm(A, axis=-1).tolist(),
-        B_home=(A).tolist(),
+        guide_line_offset_from_P_home=cross2(P_HOME - A, A_DIR).tolist(),
         C_home=mh["C"][0, 0].tolist(),
         homogenizing_length_L=Lh,
         J_home=mh["J"][0, 0].tolist(),
         kinv_home=float(mh["kinv"][0, 0]),
         constraint_levels=dict(AB_MIN=AB_MIN, disc_min_required=(AB_MIN * L_LINK) ** 2,
-                               OUT_MIN=OUT_MIN, FOOT_MIN=FOOT_MIN, SEP_MIN=SEP_MIN,
-                               KINV_MIN=KINV_MIN, Q_LIM=Q_LIM),
+                               OUT_MAX_DEG=OUT_MAX_DEG, OUT_MIN=OUT_MIN, FOOT_MIN=FOOT_MIN,
+                               SEP_MIN=SEP_MIN, LINK_EXT=LINK_EXT, KINV_MIN=KINV_MIN,
+                               Q_LIM=Q_LIM, C_MIN=C_MIN),
         region=dict(x=list(X_RANGE), y=list(Y_RANGE), phi=list(PHI_RANGE),
                     phi_deg=[float(np.degrees(p)) for p in PHI_RANGE]),
-        search=dict(method="scipy differential_evolution (7x7x3 grid, popsize 20, "
-                    "maxiter 400, sobol init) + Nelder-Mead on the 15x15x5 grid",
-                    seeds=list(SEEDS), best_seed=int(seed),
-                    objective="maximise worst-case kappa^-1 subject to the constraints",
-                    time_s=t_search),
+        search=dict(objective="maximise the worst-case kappa^-1 over the grid subject to "
+                    "the constraints", **info),
         region_15x15x5=s_med,
         region_71x71x21=s_fine,
         paths=s_path,
+        kinv_scaling_diagnostics=diag,
         jacobian_fd_max_rel_error=fd_err,
         checks=checks,
         all_checks_pass=bool(all_ok),
@@ -526,16 +727,18 @@ def print_summary(rep):
     f6 = lambda v: "(" + ", ".join(f"{a:+.6f}" for a in v) + ")"
     print("P-R-R geometry (SI units: m, rad)")
     print(f"  guides alpha = {rep['guide_angles_deg']} deg, l = {rep['l']} m, "
-          f"q in [{rep['joint_limits'][0]}, {rep['joint_limits'][1]}] m")
+          f"q in [{rep['joint_limits'][0]}, {rep['joint_limits'][1]}] m (home at mid stroke)")
     print(f"  P_home = {f6(rep['P_home'])}, phi0 = {rep['phi0']:.6f} rad "
           f"({rep['phi0_deg']:.4f} deg)")
     for i in range(3):
-        print(f"  leg {i + 1}: c = {f6(rep['c_platform'][i])}  "
-              f"(r = {rep['c_polar']['radius'][i]:.6f}, ang = {rep['c_polar']['angle'][i]:+.6f})  "
-              f"beta = {rep['beta_home'][i]:+.6f} rad ({rep['beta_home_deg'][i]:+.4f} deg)  "
-              f"A = {f6(rep['A'][i])}  s = {rep['branch_sign'][i]:+.0f}")
-    print(f"  homogenizing length L = max||c_i|| = {rep['homogenizing_length_L']:.6f} m; "
-          f"kappa^-1 at home = {rep['kinv_home']:.4f}")
+        print(f"  leg {i + 1}: c = {f6(rep['c_platform'][i])} (|c| = {rep['c_polar']['radius'][i]:.6f}, "
+              f"ang {rep['c_polar']['angle'][i]:+.6f})  beta = {rep['beta_home'][i]:+.6f} rad "
+              f"({rep['beta_home_deg'][i]:+.4f} deg, {rep['link_vs_guide_angle_home_deg'][i]:.2f} deg "
+              f"from a_i)  A = {f6(rep['A'][i])}  s = {rep['branch_sign'][i]:+.0f}")
+    print(f"  platform joint spacing: {rep['c_pair_distances']}; c_i inside the plate: "
+          f"{rep['c_in_plate_rectangle']}")
+    print(f"  homogenizing length L = max||c_i|| = {rep['homogenizing_length_L']:.6f} m "
+          f"(kappa^-1 of J_p diag(1,1,1/L)); kappa^-1 at home = {rep['kinv_home']:.4f}")
     for key in ("region_15x15x5", "region_71x71x21", "paths"):
         s = rep[key]
         wp = s["kinv_worst_pose"]
@@ -544,27 +747,46 @@ def print_summary(rep):
               f"{s['kinv_median']:.4f}, max {s['kinv_max']:.4f}")
         print(f"      max|q| {s['q_abs_max']:.6f} m; min l^2-S^2 {s['disc_min']:.6e} m^2; "
               f"min|a.b| {s['ab_abs_min']:.4f}; outward min {s['outward_min']:.4f} "
-              f"({s['outward_max_angle_deg']:.1f} deg); B clearance {s['footprint_clearance_min']:.4f} m; "
-              f"link sep {s['link_separation_min']:.4f} m; branch kept {s['branch_sign_kept']}")
-    print(f"  Jacobian vs finite differences: max rel error {rep['jacobian_fd_max_rel_error']:.2e}")
-    print(f"  checks: {'ALL PASS' if rep['all_checks_pass'] else 'FAIL'} {rep['checks']}")
-    print("  reachable set (all constraints but kappa), connected to home:")
-    for k, v in rep["reachable"].items():
+              f"(<= {s['outward_max_angle_deg']:.1f} deg); B clearance {s['footprint_clearance_min']:.4f} m; "
+              f"link sep {s['link_separation_min']:.4f} m; branch kept {s['branch_sign_kept']}; "
+              f"closure residual {s['closure_residual_max']:.1e} m")
+    d = rep["kinv_scaling_diagnostics"]
+    print(f"  worst kappa^-1 with other scalings (71x71x21): unscaled SI {d['kinv_min_unscaled_SI']:.4f}, "
+          f"diag(1,1,L) {d['kinv_min_times_L_as_literally_briefed']:.4f}, "
+          f"diag(1,1,1/L) {d['kinv_min_divided_by_L_used']:.4f} (used)")
+    print(f"  Jacobian vs central finite differences of the IK: max rel error "
+          f"{rep['jacobian_fd_max_rel_error']:.2e}")
+    print(f"  checks: {'ALL PASS' if rep['all_checks_pass'] else 'FAIL'}")
+    for k, v in rep["checks"].items():
         print(f"    {k}: {v}")
-    print(f"  rail stroke segments cross in plan view: {rep['rails_stroke_segments_cross_in_plan']}")
-    print(f"  search {rep['search']['time_s']:.1f} s (best seed {rep['search']['best_seed']}), "
+    print("  reachable set connected to home, 5 mm / 0.5 deg scan of home +- 0.3 m:")
+    for mode, rr in rep["reachable"].items():
+        print(f"   {mode}:")
+        for k, v in rr.items():
+            print(f"    {k}: {v}")
+    print(f"  rail stroke segments (A_i +- 0.2 a_i) cross in plan view: "
+          f"{rep['rails_stroke_segments_cross_in_plan']}")
+    print(f"  search {rep['search']['time_s']:.1f} s on {rep['search']['workers']} worker(s), "
           f"verification {rep['verify_time_s']:.1f} s")
 
 
 def main(argv=None):
+    global OUT_MAX_DEG, OUT_MIN, SEP_MIN
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--json", action="store_true", help="print the result as JSON")
     ap.add_argument("--verbose", action="store_true", help="progress on stderr")
+    ap.add_argument("--workers", type=int, default=2, help="processes for the multi-start")
+    ap.add_argument("--out-max-deg", type=float, default=OUT_MAX_DEG,
+                    help="max angle link/platform radius (fold criterion)")
+    ap.add_argument("--sep-min", type=float, default=SEP_MIN,
+                    help="min distance between link centre lines [m]")
     args = ap.parse_args(argv)
+    OUT_MAX_DEG = args.out_max_deg
+    OUT_MIN = float(np.cos(np.deg2rad(OUT_MAX_DEG)))
+    SEP_MIN = args.sep_min
     t0 = time.perf_counter()
-    x, _, seed = search(verbose=args.verbose)
-    t_search = time.perf_counter() - t0
-    rep = build_report(x, seed, t_search)
+    x, info = search(workers=args.workers, verbose=args.verbose)
+    rep = build_report(x, info)
     rep["total_time_s"] = time.perf_counter() - t0
     if args.json:
         json.dump(rep, sys.stdout, indent=2)

@@ -59,8 +59,9 @@ def energy(state):
 
 def test_power_balance(closed_chain):
     """d/dt(½q̇ᵀHq̇ + V) = q̇ᵀτ along q_a(t) = q_a + q̇t + ½q̈t², τ from the
-    inverse dynamics; Richardson difference with h = 1e-3 s: error
-    ~h⁴·E⁽⁵⁾ ≈ 1e-11 relative to |q̇ᵀτ| + |d/dt ½q̇ᵀHq̇|, bound 1e-8."""
+    inverse dynamics; Richardson difference with the step of the property
+    suite (fastest joint moves 1 mrad): error ~(1e-3)⁴ ≈ 1e-12 relative to
+    |q̇ᵀτ| + |d/dt ½q̇ᵀHq̇|, bound 1e-8."""
     rng = np.random.default_rng(1)
     for s in states(closed_chain, 20):
         qdd = rng.normal(size=closed_chain.n) * np.abs(s.v_a).max()
@@ -69,7 +70,7 @@ def test_power_balance(closed_chain):
         def E(t):
             st = closed_chain.state(s.q_a + s.v_a * t + 0.5 * qdd * t * t, s.v_a + qdd * t, q_guess=s.q)
             return np.array([energy(st)])
-        dE = properties.richardson(E, 1e-3)[0]
+        dE = properties.richardson(E, properties.richardson_step(s))[0]
         power = s.v_a @ tau
         scale = abs(power) + abs(s.v_a @ s.H @ qdd)
         assert abs(dE - power) <= 1e-8 * scale

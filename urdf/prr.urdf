@@ -9,7 +9,7 @@
   <joint name="slider_1" type="prismatic">
     <parent link="base"/>
     <child link="bracket_1"/>
-    <origin xyz="0.2060728549903456 -0.009134330765465923 0" rpy="0 0 2.0943951023931953"/>
+    <origin xyz="0.1197693155377472 -0.0961903703837638 0" rpy="0 0 2.0943951023931953"/>
     <axis xyz="1 0 0"/>
     <limit lower="-0.2" upper="0.2" effort="1000.0" velocity="0.5"/>
   </joint>
@@ -23,7 +23,7 @@
   <joint name="elbow_1" type="revolute">
     <parent link="bracket_1"/>
     <child link="link_1"/>
-    <origin xyz="0.0 0.0 0" rpy="0 0 0.4630488936502677"/>
+    <origin xyz="0.0 0.0 0" rpy="0 0 0.16024601712252995"/>
     <axis xyz="0 0 1"/>
     <limit lower="-3.141592653589793" upper="3.141592653589793" effort="0.0" velocity="20.0"/>
   </joint>
@@ -37,7 +37,7 @@
   <joint name="slider_2" type="prismatic">
     <parent link="base"/>
     <child link="bracket_2"/>
-    <origin xyz="0.07363106158781318 -0.12216728746149966 0" rpy="0 0 4.71238898038469"/>
+    <origin xyz="0.09274024997993088 0.1780302783352118 0" rpy="0 0 4.71238898038469"/>
     <axis xyz="1 0 0"/>
     <limit lower="-0.2" upper="0.2" effort="1000.0" velocity="0.5"/>
   </joint>
@@ -51,7 +51,7 @@
   <joint name="elbow_2" type="revolute">
     <parent link="bracket_2"/>
     <child link="link_2"/>
-    <origin xyz="0.0 0.0 0" rpy="0 0 -2.8473506603295773"/>
+    <origin xyz="0.0 0.0 0" rpy="0 0 -6.5442058535032945"/>
     <axis xyz="0 0 1"/>
     <limit lower="-3.141592653589793" upper="3.141592653589793" effort="0.0" velocity="20.0"/>
   </joint>
@@ -65,7 +65,7 @@
   <joint name="slider_3" type="prismatic">
     <parent link="base"/>
     <child link="bracket_3"/>
-    <origin xyz="-0.14909565633726476 -0.05617537680504092 0" rpy="0 0 0.5235987755982988"/>
+    <origin xyz="-0.11315941098564884 0.010290126081256595 0" rpy="0 0 0.5235987755982988"/>
     <axis xyz="1 0 0"/>
     <limit lower="-0.2" upper="0.2" effort="1000.0" velocity="0.5"/>
   </joint>
@@ -79,7 +79,7 @@
   <joint name="elbow_3" type="revolute">
     <parent link="bracket_3"/>
     <child link="link_3"/>
-    <origin xyz="0.0 0.0 0" rpy="0 0 -0.2733228419970425"/>
+    <origin xyz="0.0 0.0 0" rpy="0 0 -0.2808089834767292"/>
     <axis xyz="0 0 1"/>
     <limit lower="-3.141592653589793" upper="3.141592653589793" effort="0.0" velocity="20.0"/>
   </joint>
@@ -93,13 +93,13 @@
   <joint name="wrist_1" type="revolute">
     <parent link="link_1"/>
     <child link="platform"/>
-    <origin xyz="0.14 0.0 0" rpy="0 0 -1.7720458326460147"/>
+    <origin xyz="0.14 0.0 0" rpy="0 0 -1.469242956118277"/>
     <axis xyz="0 0 1"/>
     <limit lower="-3.141592653589793" upper="3.141592653589793" effort="0.0" velocity="20.0"/>
   </joint>
   <link name="platform">
     <inertial>
-      <origin xyz="-0.06177396286951701 0.015 0.0"/>
+      <origin xyz="0.01863159584941528 0.01342785425600347 0.0"/>
       <mass value="4.045"/>
       <inertia ixx="0.0003087683333333333" ixy="0" ixz="0" iyy="0.0075897683333333325" iyz="0" izz="0.00788775"/>
     </inertial>
@@ -107,17 +107,17 @@
   <joint name="platform_center_joint" type="fixed">
     <parent link="platform"/>
     <child link="platform_center"/>
-    <origin xyz="-0.06177396286951701 0.015 0"/>
+    <origin xyz="0.01863159584941528 0.01342785425600347 0"/>
   </joint>
   <link name="platform_center"/>
   <loop name="wrist_2" type="revolute">
     <predecessor link="link_2"><origin xyz="0.14 0 0"/></predecessor>
-    <successor link="platform"><origin xyz="-0.07956133395956255 0.0 0"/></successor>
+    <successor link="platform"><origin xyz="0.03940879702421385 0.0036426034034972576 0"/></successor>
     <axis xyz="0 0 1"/>
   </loop>
   <loop name="wrist_3" type="revolute">
     <predecessor link="link_3"><origin xyz="0.14 0 0"/></predecessor>
-    <successor link="platform"><origin xyz="-0.1359910943571446 0.009312093715908694 0"/></successor>
+    <successor link="platform"><origin xyz="0.016285611295839962 0.02842785425600238 0"/></successor>
     <axis xyz="0 0 1"/>
   </loop>
   <transmission name="slider_1_transmission">
