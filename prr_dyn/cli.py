@@ -10,6 +10,9 @@
     Write C sources and header, ``.casadi`` files and a README of the
     symbolic model (:mod:`prr_dyn.symbolic.export`).
 
+``prr-dyn run EXPERIMENT [--controller NAME] [--payload] [--out DIR] [--json]``
+    Simulate a thesis experiment (:mod:`prr_dyn.runner`).
+
 MODEL is a built-in name (``prr``, ``five_bar``, ``five_bar_yaml``) or a
 URDF path; default ``prr``.
 """
@@ -63,6 +66,8 @@ def build_parser() -> argparse.ArgumentParser:
     check.set_defaults(func=_check)
     from .symbolic.export import add_subparser as add_export
     add_export(sub)     # prr-dyn export [MODEL] --out DIR (prr_dyn/symbolic/export.py)
+    from .runner import add_subparser as add_run
+    add_run(sub)        # prr-dyn run EXPERIMENT [--controller NAME] ... (prr_dyn/runner.py)
     return parser
 
 

@@ -1,0 +1,284 @@
+"""The controller interface shared by every controller of prr_dyn (issues 4-6).
+
+A controller is a discrete-time system driven by the simulator
+(:class:`prr_dyn.simulation.Simulator`) or by real hardware at a fixed
+sample period Δt (1 ms in the thesis):
+
+    ctrl = make("pid", context)          # prr_dyn.control.registry
+    ctrl.reset(t0, y0, ref0)             # first encoder reading and reference sample
+    for each sample k:  τ_k = ctrl.step(t_k, y_k, ref_k)
+
+* ``y_k`` (n,) are encoder positions of the actuated joints (m | rad), as
+  measured (quantized, noisy). Nothing else of the plant is visible.
+* ``ref_k`` is a :class:`prr_dyn.trajectory.ReferenceSample`: desired joint
+  q, q̇, q̈ and task x, ẋ, ẍ and J_p^d = J_p at the desired pose (4.7), i.e.
+  everything the synchronization errors (3.5)/(5.1) and (6.15)-(6.19) need
+  on the reference side.
+* τ_k (n,) are actuator forces (N | N m), held over [t_k, t_{k+1}); the
+  drive clips them at ``context.force_limit`` (the controller knows the
+  limit, e.g. for anti-windup).
+
+Velocities are formed by the controller, from the encoder readings only
+(:class:`VelocityEstimator`: backward difference through a first-order
+low-pass, the same default for every controller so that comparisons are
+fair): ``dy`` = v̂ of the reading, and ``self.error_velocity`` the same
+estimator applied to the error e = q_d − y. A D-term should use the latter
+("derivative of the error"): the backward difference of a perfectly tracked
+reference is q̇_d at t_k − Δt/2 (and lags more through the filter), so
+comparing v̂ with q̇_d(t_k) would feed back a spurious error of about
+½ q̈_d Δt wherever the reference accelerates; differencing e treats q_d and
+y alike, and e ≡ 0 gives ė̂ ≡ 0. A controller that needs q̈ (the synchronized law's dū/dt contains ë,
+THESIS_NOTES item 3) must form it likewise, e.g. by a second estimator on
+the velocity estimate, and say so.
+
+Model queries come through :class:`ControllerModel` (ARCHITECTURE §6: no
+Pinocchio in the controllers): H, C, G of the *controller's* model (URDF +
+armature, no damping, no payload; another π can be given), the Slotine-Li
+regressor Y(q, q̇, u, u̇) of (5.7), the task pose and Jacobian of the
+measured configuration (forward kinematics: closure solve warm-started from
+the previous sample), J_p = J_x⁻¹ (4.7). All compiled CasADi calls (~1 µs).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from prr_dyn.errors import ClosureError, InputValueError, SingularConfiguration
+
+__all__ = ["Controller", "ControllerContext", "ControllerModel", "VelocityEstimator",
+           "ZeroController", "DEFAULT_VELOCITY_CUTOFF_HZ", "gain_vector"]
+
+#: Cut-off of the velocity estimator's low-pass (Hz). The encoder's 1.5 µm
+#: count differentiated at 1 kHz is a 1.5 mm/s velocity quantum; a 200 Hz
+#: first-order filter (α = e^{−2π·200·Δt} ≈ 0.28 at 1 kHz) spreads it over
+#: ~1 ms at a lag of ~0.8 ms — below the 1 ms sample period, so it costs
+#: little phase at the loop bandwidths the baselines reach (≤ 40 Hz).
+DEFAULT_VELOCITY_CUTOFF_HZ = 200.0
+
+
+def gain_vector(value, n: int, name: str) -> np.ndarray:
+    """A gain as an (n,) vector (a scalar is repeated); finite and >= 0."""
+    a = np.asarray(value, float)
+    if a.ndim == 0:
+        a = np.full(n, float(a))
+    if a.shape != (n,) or not np.all(np.isfinite(a)) or np.any(a < 0):
+        raise InputValueError(f"gain {name} must be a number or {n} numbers, finite and >= 0, "
+                              f"got {value!r}")
+    return a
+
+
+class VelocityEstimator:
+    """v̂_k = α v̂_{k−1} + (1 − α)(y_k − y_{k−1})/Δt, α = exp(−2π f_c Δt).
+
+    ``cutoff_hz = inf`` gives the plain backward difference. Started at rest
+    (v̂ = 0 at the first reading)."""
+
+    def __init__(self, dt: float, cutoff_hz: float = DEFAULT_VELOCITY_CUTOFF_HZ):
+        if not (cutoff_hz > 0):
+            raise InputValueError(f"velocity cut-off must be > 0 Hz, got {cutoff_hz!r}")
+        self.dt = dt
+        self.alpha = 0.0 if np.isinf(cutoff_hz) else float(np.exp(-2 * np.pi * cutoff_hz * dt))
+        self._gain = (1.0 - self.alpha) / dt
+        self.y = None
+        self.v = None
+
+    def reset(self, y0) -> None:
+        self.y = np.array(y0, float)
+        self.v = np.zeros_like(self.y)
+
+    def update(self, y) -> np.ndarray:
+        """The new estimate (a new array) from the reading y."""
+        self.v = self.alpha * self.v + self._gain * (y - self.y)
+        self.y = y.copy()
+        return self.v
+
+
+class ControllerModel:
+    """The controller's model of the plant, as compiled model queries.
+
+    ``ControllerModel(mech, armature, pi=None, resources=None)``. ``pi`` are
+    the inertial parameters the controller believes (default: the URDF's);
+    ``armature`` (n,) the reflected motor inertias it knows (added to H).
+
+    Methods take actuated coordinates (as measured) and return numpy arrays
+    that are *views reused by the next call of the same method*: use or copy
+    them before calling it again.
+    """
+
+    def __init__(self, mech, armature, pi=None, resources=None):
+        from prr_dyn.simulation import resources as _resources
+        self.mech = mech
+        self.n = mech.n
+        self.res = resources or _resources(mech)
+        c = self.res.compiled
+        self._closure, self._hcg, self._task = c.closure, c.hcg, self.res.step.task
+        self._ysl = c.Y_slotine_li
+        self.armature = np.asarray(armature, float).copy()
+        self._arm_diag = np.diag(self.armature)
+        self.pi = self.res.funcs.pi.copy() if pi is None else np.asarray(pi, float).copy()
+        self.custom_pi = pi is not None
+        self._guess = mech.neutral.copy()
+        self._model = self.res.step.model
+        mi = self._model.inputs
+        mi[4][:] = self.armature
+        self._mi = mi
+        self._mo = self._model.outputs
+        self._mv = self._model.views
+
+    # -- configuration ---------------------------------------------------
+    def closure(self, q_a) -> np.ndarray:
+        """Full closed configuration q (nv,) at q_a, Newton warm-started from
+        the previous call's solution."""
+        q, _, ok = self._closure(q_a, self._guess)
+        if ok[0] != 1.0:
+            q, _, ok = self._closure(q_a, self.mech.neutral)
+            if ok[0] != 1.0:
+                raise ClosureError(f"{self.mech.name}: controller model: no closure at q_a = {q_a}")
+        self._guess[:] = q
+        return self._guess
+
+    def reset(self, q_guess=None) -> None:
+        self._guess[:] = self.mech.neutral if q_guess is None else q_guess
+
+    # -- dynamics ---------------------------------------------------------
+    def hcg(self, q_a, dq_a):
+        """(H + diag(armature), C, G) (2.7)-(2.9) at (q_a, q̇_a), the closure
+        solved in the same compiled call. URDF π only; with a custom π use
+        :meth:`inertia`, :meth:`coriolis_times`, :meth:`gravity`."""
+        self._query(q_a, dq_a)
+        v = self._mv
+        return v[2], v[3], v[4]
+
+    def _query(self, q_a, dq_a, ddq_a=None):
+        if self.custom_pi:
+            raise InputValueError("hcg() and inverse_dynamics() use the URDF's π; with a custom "
+                                  "π use inertia(), coriolis_times(), gravity()")
+        mi = self._mi
+        mi[0][:] = q_a
+        mi[1][:] = dq_a
+        if ddq_a is not None:
+            mi[2][:] = ddq_a
+        mi[3][:] = self._guess
+        self._model.eval()
+        mo = self._mo
+        if mo[1][0] != 1.0:
+            self.closure(q_a)              # falls back to a cold start, or raises
+            mi[3][:] = self._guess
+            self._model.eval()
+        self._guess[:] = mo[0]
+
+    def inverse_dynamics(self, q_a, dq_a, ddq_a) -> np.ndarray:
+        """τ = (H + diag(armature)) q̈_a + C q̇_a + G (2.7) at the configuration
+        q_a (one compiled call with the closure)."""
+        self._query(q_a, dq_a, ddq_a)
+        return self._mo[5]
+
+    def slotine_li(self, q_a, dq_a, u, du) -> np.ndarray:
+        """Y (n × n_π) with Y π = H u̇ + C(q, q̇) u + G, (5.7), *without* the
+        armature term diag(armature) u̇ (known, added by the caller)."""
+        q = self.closure(q_a)
+        return self._ysl(q, dq_a, u, du)
+
+    def inertia(self, q_a) -> np.ndarray:
+        """H(q; π) + diag(armature) for this model's π."""
+        n = self.n
+        H = np.zeros((n, n))
+        z = np.zeros(n)
+        for i in range(n):
+            e = np.zeros(n)
+            e[i] = 1.0
+            H[:, i] = self.slotine_li(q_a, z, z, e) @ self.pi - self.gravity(q_a)
+        return H + self._arm_diag
+
+    def coriolis_times(self, q_a, dq_a, u) -> np.ndarray:
+        """C(q, q̇) u for this model's π."""
+        z = np.zeros(self.n)
+        return self.slotine_li(q_a, dq_a, u, z) @ self.pi - self.gravity(q_a)
+
+    def gravity(self, q_a) -> np.ndarray:
+        z = np.zeros(self.n)
+        return self.slotine_li(q_a, z, z, z) @ self.pi
+
+    # -- kinematics ---------------------------------------------------------
+    def task(self, q_a, dq_a=None):
+        """(pose, J_x, J̇_x q̇_a) of the configuration q_a: forward kinematics."""
+        q = self.closure(q_a)
+        return self._task(q, np.zeros(self.n) if dq_a is None else dq_a)
+
+    def jacobian_p(self, q_a) -> np.ndarray:
+        """J_p (4.7) = J_x⁻¹ at the measured configuration (a new array)."""
+        _, Jx, _ = self.task(q_a)
+        try:
+            return np.linalg.inv(Jx)
+        except np.linalg.LinAlgError:
+            raise SingularConfiguration(f"{self.mech.name}: task Jacobian singular at q_a = {q_a}") from None
+
+
+@dataclass
+class ControllerContext:
+    """What a controller factory gets: the mechanism, its :class:`ControllerModel`,
+    the sample period ``dt`` (s), the drives' ``force_limit`` (n,), the
+    experiment (a :class:`prr_dyn.experiments.Experiment` or None, e.g. for
+    the ρ of (6.11)) and the reference (for design-time quantities)."""
+    mech: object
+    model: ControllerModel
+    dt: float
+    force_limit: np.ndarray
+    experiment: object = None
+    reference: object = None
+    options: dict = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        return self.mech.n
+
+
+class Controller:
+    """Base class. Subclasses implement :meth:`compute`; :meth:`step` forms the
+    velocity estimate first. ``name`` is the registry name."""
+    name = "base"
+
+    def __init__(self, context: ControllerContext, *, velocity_cutoff_hz: float = DEFAULT_VELOCITY_CUTOFF_HZ):
+        self.context = context
+        self.model = context.model
+        self.n = context.n
+        self.dt = float(context.dt)
+        self.force_limit = np.asarray(context.force_limit, float)
+        self.velocity = VelocityEstimator(self.dt, velocity_cutoff_hz)
+        self.error_velocity = VelocityEstimator(self.dt, velocity_cutoff_hz)
+
+    def reset(self, t0: float, y0, ref0) -> None:
+        """Start at time t0 with the first reading y0 and reference sample ref0."""
+        self.velocity.reset(y0)
+        self.error_velocity.reset(np.zeros(self.n) if ref0 is None else ref0.q - y0)
+        self.model.reset(None if ref0 is None or getattr(self.context.reference, "q_full", None) is None
+                         else self.context.reference.q_full[ref0.k])
+        self._reset(t0, np.asarray(y0, float), ref0)
+
+    def _reset(self, t0, y0, ref0) -> None:
+        pass
+
+    def step(self, t: float, y, ref) -> np.ndarray:
+        """τ_k (n,) from the reading y_k and the reference sample ref_k."""
+        dy = self.velocity.update(y)
+        return self.compute(t, y, dy, ref)
+
+    def compute(self, t, y, dy, ref) -> np.ndarray:
+        raise NotImplementedError
+
+    def gains(self) -> dict:
+        """The gains, as {name: list} in SI units (for reports)."""
+        return {}
+
+    def diagnostics(self) -> dict:
+        """Anything to report after a run (e.g. θ̂ of an adaptive law)."""
+        return {}
+
+
+class ZeroController(Controller):
+    """τ = 0 (open loop; energy and free-motion tests)."""
+    name = "zero"
+
+    def compute(self, t, y, dy, ref):
+        return np.zeros(self.n)

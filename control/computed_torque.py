@@ -1,0 +1,87 @@
+"""Computed-torque control (model-based PD, inverse dynamics), baseline.
+
+With the controller's model (H including the armature, C, G; no damping,
+no payload: :class:`~prr_dyn.control.base.ControllerModel`), evaluated at
+the measured configuration y and velocity estimate v̂:
+
+    τ = Ĥ(y) (q̈_d + K_d ė̂ + K_p e) + Ĉ(y, v̂) v̂ + Ĝ(y),   e = q_d − y
+
+with ė̂ the filtered difference of e (``error_velocity``, see
+:mod:`prr_dyn.control.base`).
+
+the inverse-dynamics form of (2.7). With an exact model and exact
+measurements the closed loop is ë + K_d ė + K_p e = 0 per joint (the
+feedback-linearized loop of (6.23)); K_p = ω², K_d = 2ω places a double
+pole at −ω (critical damping).
+
+Feed-forward acceleration: τ_k is held over [t_k, t_{k+1}), so by default
+(``feedforward="hold"``) q̈_d is the mean desired acceleration over that
+interval, (q̇_d(t_{k+1}) − q̇_d(t_k))/Δt (``ReferenceSample.ddq_hold``): the
+discrete-time inverse of the held double integrator. The trapezoids of the
+thesis switch acceleration inside a sample (their 80-124 m/s² phases last
+2 ms); ``feedforward="sample"`` uses q̈_d(t_k) instead and leaves an error of
+up to ½ q̈ Δt² per misaligned switch. ω (rad/s) is chosen by
+``scripts/tune_baselines.py``, the same protocol as the PID's; explicit
+``kp`` (s⁻²), ``kd`` (s⁻¹) override it. An optional integral gain ``ki``
+(s⁻³) adds Ĥ K_i ∫e dt (default 0: plain computed torque).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from prr_dyn.errors import InputValueError
+
+from .base import Controller, ControllerContext, gain_vector
+
+__all__ = ["ComputedTorque", "make", "TUNED_BANDWIDTH"]
+
+#: ω (rad/s) chosen by scripts/tune_baselines.py (same protocol as the PID;
+#: max joint error 0.0145 mm on the tuning triangle; ripple-limited above).
+TUNED_BANDWIDTH = 286.4
+
+
+class ComputedTorque(Controller):
+    name = "ct"
+
+    def __init__(self, context: ControllerContext, *, bandwidth=None, kp=None, kd=None, ki=0.0,
+                 feedforward: str = "hold", **kw):
+        super().__init__(context, **kw)
+        if feedforward not in ("hold", "sample"):
+            raise InputValueError(f"ct feedforward must be 'hold' or 'sample', got {feedforward!r}")
+        self.feedforward = feedforward
+        n = self.n
+        if bandwidth is None and kp is None:
+            bandwidth = TUNED_BANDWIDTH
+        if bandwidth is not None:
+            w = float(bandwidth)
+            if not (np.isfinite(w) and w > 0):
+                raise InputValueError(f"ct bandwidth must be > 0 rad/s, got {bandwidth!r}")
+            kp0, kd0 = w ** 2, 2 * w
+        else:
+            kp0, kd0 = None, 0.0
+        self.kp = gain_vector(kp if kp is not None else kp0, n, "kp")
+        self.kd = gain_vector(kd if kd is not None else kd0, n, "kd")
+        self.ki = gain_vector(ki, n, "ki")
+        self.bandwidth = bandwidth
+        self.integral = np.zeros(n)
+
+    def _reset(self, t0, y0, ref0):
+        self.integral = np.zeros(self.n)
+
+    def compute(self, t, y, dy, ref):
+        e = ref.q - y
+        de = self.error_velocity.update(e)          # ė from differences of e (base docstring)
+        v = (ref.ddq_hold if self.feedforward == "hold" else ref.ddq) + self.kd * de + self.kp * e
+        if self.ki.any():
+            v = v + self.ki * self.integral
+            self.integral += e * self.dt
+        return self.model.inverse_dynamics(y, dy, v).copy()   # Ĥ v + Ĉ v̂ + Ĝ, one call
+
+    def gains(self) -> dict:
+        return {"kp_per_s2": self.kp.tolist(), "kd_per_s": self.kd.tolist(),
+                "ki_per_s3": self.ki.tolist(), "bandwidth_rad_s": self.bandwidth}
+
+
+def make(context: ControllerContext, **options) -> ComputedTorque:
+    """Registry factory: ``ComputedTorque(context, **options)``."""
+    return ComputedTorque(context, **options)

@@ -1,0 +1,179 @@
+"""The convex synchronized (C-S) controller for the simulator and runner
+(``prr-dyn run ch6-step --controller cs``), ch. 6.4.
+
+Per 1 kHz sample, with the encoder reading y_k and the velocity estimate v̂_k
+of :class:`~prr_dyn.control.base.VelocityEstimator` (backward difference
+through the shared 200 Hz first-order low-pass; the controller never sees
+the plant's velocity or acceleration):
+
+    e_k = y_k − q^d_k,  ė_k = v̂_k − q̇^d_k           (thesis sign: e = q − q^d)
+    v_k = K̄*_d(e, ė)                                    (6.8)-(6.10), Tustin, 1 kHz
+    τ_k = Ĥ(y_k)(q̈^d_k + v_k) + Ĉ(y_k, v̂_k) v̂_k + Ĝ(y_k)   (6.21), (6.86)
+
+K̄* is the Youla-realized combination of :mod:`.youla` for the λ of the LP
+(:mod:`.design`), discretized by the bilinear transform (see there); a
+sample controller alone (``--set sample=H1``) is the static PD −K̂ᵢ (6.87).
+Ĥ, Ĉ, Ĝ are the controller model's (:class:`~prr_dyn.control.base.ControllerModel`:
+URDF + armature, no damping, no payload).
+
+After a run, :meth:`CSController.run_summary` adds ``specs`` to the runner's
+summary: for the combination and each sample, each specification's
+``value``, ``bound`` and ``met`` on the linear loop (:mod:`.specs`) and
+measured in the nonlinear simulation (the same experiment, plant and
+sensors, one run per sample): PPA and ST from the true platform pose of the
+run; for R the value is the loop's ‖T*‖∞ and the bound 1/M* with M*
+measured along the run (eigenvalues of H_p⁻¹Ĥ at the visited
+configurations, :func:`.specs.run_mismatch`), the perturbation gain the run
+actually had (inf when plant and model inertias agree, reported as null).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from prr_dyn.errors import InputValueError
+
+from ..base import Controller, ControllerContext
+from . import design as design_mod
+from . import specs
+from .statespace import StateSpace
+
+__all__ = ["CSController", "make"]
+
+_DESIGNS = {}
+
+
+def _design_for(context: ControllerContext, **kw):
+    """The design of the context's experiment (cached per experiment and options)."""
+    from prr_dyn import experiments
+    from prr_dyn.simulation import PlantConfig
+    exp, ref = context.experiment, context.reference
+    if exp is None or ref is None:
+        raise InputValueError("the cs controller needs an experiment and its reference "
+                              "(rho of (6.11) and the specifications come from them)")
+    key = (exp.name, id(ref), tuple(sorted(kw.items())))
+    if key not in _DESIGNS:
+        st = experiments.Setup(context.mech, exp, False, ref, PlantConfig.default(context.mech),
+                               context.dt)
+        _DESIGNS[key] = design_mod.design(st, **kw)
+    return _DESIGNS[key]
+
+
+class CSController(Controller):
+    """C-S controller; ``sample=None`` runs the combination, ``sample="H1"``
+    one sample controller of the design."""
+    name = "cs"
+
+    def __init__(self, context: ControllerContext, *, sample: str | None = None,
+                 with_summary: bool = True, **design_options):
+        super().__init__(context)
+        self.design = _design_for(context, **design_options)
+        self.sample = sample
+        self.with_summary = with_summary
+        d = self.design
+        if sample is None:
+            if d.combination is None:
+                raise InputValueError("the specifications are infeasible: " + d.lp.message())
+            K = d.combination.K
+        else:
+            names = [s.name for s in d.samples]
+            if sample not in names:
+                raise InputValueError(f"unknown sample {sample!r} (samples: {', '.join(names)})")
+            K = d.samples[names.index(sample)].controller()
+        self.K = K
+        self.Kd = K.discretize(self.dt, "tustin")
+        self.x = np.zeros(self.Kd.nx)
+        self._summary = None
+
+    def _reset(self, t0, y0, ref0):
+        self.x = np.zeros(self.Kd.nx)
+
+    def compute(self, t, y, dy, ref):
+        yy = np.concatenate([y - ref.q, dy - ref.dq])
+        Kd = self.Kd
+        v = Kd.C @ self.x + Kd.D @ yy
+        self.x = Kd.A @ self.x + Kd.B @ yy
+        H, C, G = self.model.hcg(y, dy)
+        return H @ (ref.ddq + v) + C @ dy + G
+
+    def gains(self) -> dict:
+        d = self.design
+        out = {"sigma_m": d.sigma, "rho_m": d.rho.tolist(),
+               "samples": {s.name: {"kp_per_s2": s.kp.tolist(), "kd_per_s": s.kd.tolist()}
+                           for s in d.samples},
+               "controller_order": int(self.K.nx), "discretization": "tustin"}
+        if self.sample is None:
+            out["lambda"] = d.lp.lam.tolist()
+        else:
+            out["sample"] = self.sample
+        return out
+
+    # -- the runner's summary --------------------------------------------------
+    def run_summary(self, run) -> dict:
+        """``{"specs": ...}`` for the runner's JSON (module docstring)."""
+        if not self.with_summary:
+            return {}
+        if self._summary is None:
+            self._summary = {"specs": spec_report(self.design, run)}
+        return self._summary
+
+
+def _nonlinear_values(design, run) -> dict:
+    prob = design.problem
+    ref, res = run.setup.reference, run.result
+    err = np.linalg.norm(res.pose[:, :2] - ref.x[:, :2], axis=1)
+    after = ref.t >= prob.t_f + prob.settle_after - 1e-12
+    L, U, M = specs.run_mismatch(run.setup.mech, res.q_full[::10], run.setup.plant)
+    return {"PPA": 100.0 * float(err.max()) / prob.translation,
+            "ST": float(err[after].max()) if after.any() else 0.0,
+            "settling_time_s": specs.settling_time(ref.t, err, prob.band, prob.t_f),
+            "R_bound": (1.0 / M) if M > 0 else None, "M_star_run": M}
+
+
+def _entry(value, bound):
+    met = True if bound is None else bool(value <= bound)
+    return {"value": float(value), "bound": None if bound is None or not np.isfinite(bound) else float(bound),
+            "met": met}
+
+
+def spec_report(design, run) -> dict:
+    """Linear and nonlinear specification values of the combination and the samples."""
+    from prr_dyn import runner
+    b = design.problem.bounds
+    runs = {}
+    ctrl = run.controller
+    main = "combination" if ctrl.sample is None else ctrl.sample
+    runs[main] = run
+    for name in ["combination"] + [s.name for s in design.samples]:
+        if name in runs or (name == "combination" and design.combination is None):
+            continue
+        opts = {"with_summary": False}
+        if name != "combination":
+            opts["sample"] = name
+        runs[name] = runner.simulate(run.setup.experiment.name, "cs", setup=run.setup,
+                                     controller_options=opts)
+    out = {"bounds": {k: float(b[k]) for k in specs.SPEC_NAMES},
+           "units": specs.SPEC_UNITS,
+           "definition": {"PPA": "100 max_t |platform xy error| / translation (%)",
+                          "ST": f"max |platform xy error| (m) for t >= t_f + {design.problem.settle_after} s "
+                                f"(t_f = {design.problem.t_f} s end of motion), bound = band",
+                          "R": "||T*||_inf (ratio) <= 1/M*, (6.84)-(6.85)"},
+           "M_star": design.problem.mismatch.M_star if design.problem.mismatch else None,
+           "lambda": design.lp.lam.tolist() if design.lp.feasible else None,
+           "lp": design.lp.message(), "diagnostic_6_7": design.lp.diagnostic_67,
+           "loops": {}}
+    for name, r in runs.items():
+        lin = design.values[name]
+        nl = _nonlinear_values(design, r)
+        out["loops"][name] = {
+            "linear": {k: _entry(lin[k], b[k]) for k in specs.SPEC_NAMES}
+            | {"settling_time_s": lin["settling_time_s"], "R_dB": lin["R_dB"]},
+            "nonlinear": {"PPA": _entry(nl["PPA"], b["PPA"]), "ST": _entry(nl["ST"], b["ST"]),
+                          "R": _entry(lin["R"], nl["R_bound"]),
+                          "settling_time_s": nl["settling_time_s"], "M_star_run": nl["M_star_run"]},
+        }
+    return out
+
+
+def make(context: ControllerContext, **options) -> CSController:
+    """Registry factory: ``CSController(context, **options)``."""
+    return CSController(context, **options)

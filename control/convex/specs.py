@@ -1,0 +1,317 @@
+"""Convex specifications of the C-S design (ch. 6.4) as functionals of a
+closed loop, and the robustness bound M* (6.84)-(6.85).
+
+Every specification is φ(H̄) ≤ α with φ convex in the closed loop H̄ (6.1),
+so that Jensen's inequality φ(Σλᵢ H̄ᵢ) ≤ Σλᵢ φ(H̄ᵢ) holds and the LP (6.6)
+applies. Values are ratios or lengths (never dB, which is not convex); dB is
+for display only.
+
+The test signal (what the linear loop is driven by)
+----------------------------------------------------
+With the exact feedforward q̈^d of (6.21) the nominal loop tracks a consistent
+reference (g = N r) exactly, for every sample and every combination (each
+H̄ᵢ maps it to p = g and Σλᵢ = 1). The error therefore comes only from the
+perturbation ς of (6.49): along the reference, to first order (e, v ≈ 0),
+
+    ς(t) = (H_p⁻¹ Ĥ − I) q̈^d − H_p⁻¹ η,   η = (C_p − Ĉ) q̇^d + G_p − Ĝ + B q̇^d
+
+(the explicit form of (6.47)-(6.48); the thesis's I − HĤ⁻¹ has its factors in
+the wrong order), with the *plant*'s H_p, C_p, G_p and drive damping B and
+the *controller model*'s Ĥ, Ĉ, Ĝ (:mod:`prr_dyn.simulation`'s defaults: the
+model has the armature but not the damping). ς is a fixed signal of the
+reference, so e = E ς with E = H̄_{qς} (:func:`samples.error_map`) is linear
+in H̄. It is simulated exactly (first-order hold of ς between the 1 kHz
+samples of the reference).
+
+Specifications
+--------------
+* ``PPA`` (percent path accuracy, ch. 6.4): the platform position error
+  through the *linearized* task map, Δx(t) = J_x(q^d(t)) e(t), J_x = J_p⁻¹
+  (4.7), as a percentage of the commanded translation:
+  φ_PPA = 100 · max_t ‖Δx_xy(t)‖₂ / ‖x_end − x_start‖₂  [%]. A maximum of
+  norms of linear maps of H̄: convex.
+* ``ST`` (settling, THESIS_NOTES item 8): settling time is only quasi-convex;
+  the convex form is "the error is within the band after T":
+  φ_ST = max_{t ≥ t_f + T} ‖Δx_xy(t)‖₂ [m] ≤ band, t_f the end of the motion.
+  The settling time in seconds (first time after t_f from which the error
+  stays in the band) is reported for display.
+* ``R`` (robustness, (6.85)): φ_R = ‖T*‖∞ (ratio; H∞ norm by the
+  Hamiltonian level-set algorithm, :mod:`.hinf`) ≤ 1/M*, M* = max(1 − L, U − 1)
+  (6.84), L, U the extreme eigenvalues of H_p⁻¹Ĥ over the workspace and the
+  parameter box (:func:`mismatch_bound`). H_p⁻¹Ĥ is similar to the symmetric
+  H_p^{-1/2} Ĥ H_p^{-1/2}: its eigenvalues are real and positive, and M* is
+  exactly the gain of Δ = H_p⁻¹Ĥ − I in the H_p-weighted norm (the small-gain
+  argument (6.73)-(6.78) holds in that norm).
+"""
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from prr_dyn.errors import InputValueError
+
+from .hinf import hinf_norm
+from .samples import T_star, error_map
+from .statespace import StateSpace
+
+SPEC_NAMES = ("PPA", "ST", "R")
+SPEC_UNITS = {"PPA": "%", "ST": "m", "R": "ratio"}
+
+
+# --------------------------------------------------------------------------
+# model queries on the compiled functions of prr_dyn.simulation
+# --------------------------------------------------------------------------
+
+class Dynamics:
+    """H(q; π), C(q, q̇; π)q̇ + G(q; π) of a mechanism for any π, from the
+    compiled Slotine-Li regressor Y (Y π = H u̇ + C(q, q̇)u + G), at closed
+    configurations q (nv,). Inertias exclude the armature (added by callers)."""
+
+    def __init__(self, mech):
+        from prr_dyn.simulation import resources
+        self.mech = mech
+        self.res = resources(mech)
+        self.Y = self.res.compiled.Y_slotine_li
+        self.n = mech.n
+
+    def inertia_regressors(self, q_full) -> np.ndarray:
+        """(n, n, n_π): H(π)[:, i] = Yh[i] π."""
+        n = self.n
+        z = np.zeros(n)
+        Y0 = np.array(self.Y(q_full, z, z, z), float)
+        out = []
+        for i in range(n):
+            e = np.zeros(n)
+            e[i] = 1.0
+            out.append(np.array(self.Y(q_full, z, z, e), float) - Y0)
+        return np.array(out)
+
+    def inertia(self, q_full, pi) -> np.ndarray:
+        return np.einsum("ijk,k->ji", self.inertia_regressors(q_full), pi)
+
+    def bias(self, q_full, dq_a, pi) -> np.ndarray:
+        """C(q, q̇)q̇ + G."""
+        z = np.zeros(self.n)
+        return np.array(self.Y(q_full, dq_a, dq_a, z), float) @ pi
+
+
+def perturbation_signal(mech, reference, plant, model_pi=None, model_armature=None) -> np.ndarray:
+    """ς(t_k) (N, n) along ``reference`` (module docstring): plant =
+    :class:`prr_dyn.simulation.PlantConfig`; model: π (default the URDF's)
+    and armature (default the plant's, the datasheet value)."""
+    from prr_dyn.parameters import _pi0
+    dyn = Dynamics(mech)
+    pi_m = _pi0(mech.model) if model_pi is None else np.asarray(model_pi, float)
+    arm_m = plant.armature if model_armature is None else np.asarray(model_armature, float)
+    out = np.zeros_like(reference.q)
+    for k in range(len(reference)):
+        qf, dq, ddq = reference.q_full[k], reference.dq[k], reference.ddq[k]
+        Yh = dyn.inertia_regressors(qf)
+        Hp = np.einsum("ijk,k->ji", Yh, plant.pi) + np.diag(plant.armature)
+        Hm = np.einsum("ijk,k->ji", Yh, pi_m) + np.diag(arm_m)
+        eta = dyn.bias(qf, dq, plant.pi) - dyn.bias(qf, dq, pi_m) + plant.damping * dq
+        out[k] = np.linalg.solve(Hp, Hm @ ddq - eta) - ddq
+    return out
+
+
+# --------------------------------------------------------------------------
+# M* (6.84)
+# --------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class ParameterBox:
+    """Bounds of the plant's physical parameters the robustness
+    specification must cover: the thesis masses θ = (m_platform, m_link,
+    m_bracket) (kg, :func:`prr_dyn.parameters.thesis_set`) and the reflected
+    drive inertia (kg, same on every joint), as (lower, upper) pairs.
+
+    Default (a choice; the thesis gives no bounds): the masses between the
+    initial estimate of ch. 5, θ̂(0) = (3.90, 0.32, 3.3) kg, and the true
+    values with the ch. 5 payload (4.891 kg platform, 0.363, 3.512 kg); the
+    drive inertia between half and twice the datasheet motor value
+    J_m(2π/lead)² (the thesis gives the motor's rotor only: ball screw and
+    coupling add an unknown inertia of the same order, and a smaller motor
+    would halve it).
+    """
+    m_platform: tuple = (3.90, 4.891)
+    m_link: tuple = (0.32, 0.363)
+    m_bracket: tuple = (3.3, 3.512)
+    armature_factor: tuple = (0.5, 2.0)
+
+    def __post_init__(self):
+        for k in ("m_platform", "m_link", "m_bracket", "armature_factor"):
+            lo, hi = getattr(self, k)
+            if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo <= hi):
+                raise InputValueError(f"parameter box {k} must be 0 < lower <= upper, got {(lo, hi)}")
+
+    def vertices(self):
+        """All 16 corners (θ (3,), armature factor)."""
+        for a, b, c, f in itertools.product(self.m_platform, self.m_link, self.m_bracket,
+                                            self.armature_factor):
+            yield np.array([a, b, c]), f
+
+
+@dataclass(frozen=True)
+class MismatchBound:
+    """L, U (extreme eigenvalues of H_p⁻¹Ĥ), M* (6.84), the bound 1/M* (6.85)
+    and where each extreme occurs (pose (x, y, φ), θ, armature factor)."""
+    L: float
+    U: float
+    M_star: float
+    where_L: dict
+    where_U: dict
+
+    @property
+    def bound(self) -> float:
+        return np.inf if self.M_star == 0 else 1.0 / self.M_star
+
+
+def workspace_poses(n_xy: int = 5, n_phi: int = 3):
+    """The thesis's workspace: the square [0, 70] mm × [0, 70] mm at
+    φ ∈ [40°, 50°] (THESIS_NOTES), as a grid."""
+    xs = np.linspace(0.0, 0.07, n_xy)
+    ph = np.deg2rad(np.linspace(40.0, 50.0, n_phi))
+    return [np.array([x, y, p]) for x in xs for y in xs for p in ph]
+
+
+def mismatch_bound(mech, box: ParameterBox | None = None, poses=None, model_pi=None,
+                   model_armature=None) -> MismatchBound:
+    """L, U over ``poses`` (default :func:`workspace_poses`) and the box.
+
+    For a fixed direction x the ratio xᵀĤx / xᵀH_p(θ)x is a ratio of a fixed
+    number and an affine function of θ (H_p is affine in θ and in the drive
+    inertia), so its extremes over the box are at vertices: U and L are
+    exact over the box (maxima over the 16 vertices) and sampled over the
+    workspace."""
+    from prr_dyn import prr
+    from prr_dyn.parameters import _pi0, thesis_set
+    from prr_dyn.simulation import drive_armature
+    box = box or ParameterBox()
+    dyn = Dynamics(mech)
+    pset = thesis_set(mech)
+    pi_m = _pi0(mech.model) if model_pi is None else np.asarray(model_pi, float)
+    arm0 = drive_armature(mech)
+    arm_m = arm0 if model_armature is None else np.asarray(model_armature, float)
+    geom = prr.geometry(mech)
+    poses = workspace_poses() if poses is None else poses
+    L, U = np.inf, -np.inf
+    wL = wU = {}
+    verts = list(box.vertices())
+    guess = mech.neutral
+    from prr_dyn import closure
+    for pose in poses:
+        qa = prr.inverse_kinematics(geom, pose)
+        qf = closure.solve(mech, mech.data, qa, guess)
+        Yh = dyn.inertia_regressors(qf)
+        Hm = np.einsum("ijk,k->ji", Yh, pi_m) + np.diag(arm_m)
+        for theta, f in verts:
+            Hp = np.einsum("ijk,k->ji", Yh, pset.pi(theta)) + np.diag(f * arm0)
+            ev = np.sort(np.linalg.eigvals(np.linalg.solve(Hp, Hm)).real)
+            where = {"pose": pose.tolist(), "theta_kg": theta.tolist(), "armature_factor": f}
+            if ev[0] < L:
+                L, wL = float(ev[0]), where
+            if ev[-1] > U:
+                U, wU = float(ev[-1]), where
+    return MismatchBound(L, U, max(1.0 - L, U - 1.0, 0.0), wL, wU)
+
+
+def run_mismatch(mech, q_full, plant, model_pi=None, model_armature=None) -> tuple[float, float, float]:
+    """(L, U, M*) of H_p⁻¹Ĥ along configurations ``q_full`` (N, nv) actually
+    visited (e.g. a simulation), for a given plant: the perturbation gain the
+    run really had."""
+    from prr_dyn.parameters import _pi0
+    dyn = Dynamics(mech)
+    pi_m = _pi0(mech.model) if model_pi is None else np.asarray(model_pi, float)
+    arm_m = plant.armature if model_armature is None else np.asarray(model_armature, float)
+    L, U = np.inf, -np.inf
+    for qf in q_full:
+        Yh = dyn.inertia_regressors(qf)
+        Hp = np.einsum("ijk,k->ji", Yh, plant.pi) + np.diag(plant.armature)
+        Hm = np.einsum("ijk,k->ji", Yh, pi_m) + np.diag(arm_m)
+        ev = np.linalg.eigvals(np.linalg.solve(Hp, Hm)).real
+        L, U = min(L, ev.min()), max(U, ev.max())
+    return float(L), float(U), float(max(1 - L, U - 1, 0.0))
+
+
+# --------------------------------------------------------------------------
+# the specifications
+# --------------------------------------------------------------------------
+
+@dataclass
+class SpecProblem:
+    """Everything the specifications of one experiment need.
+
+    t (N,) s; varsigma (N, n) the test signal ς; J_task (N, 2, n): rows x, y of
+    J_x = J_p⁻¹ at the desired configurations; translation (m) the commanded
+    platform translation; t_f (s) end of the motion; settle_after T (s) and
+    band (m) of ST; robustness bound 1/M*.
+    """
+    t: np.ndarray
+    varsigma: np.ndarray
+    J_task: np.ndarray
+    translation: float
+    t_f: float
+    settle_after: float
+    band: float
+    r_bound: float
+    ppa_bound: float
+    mismatch: MismatchBound | None = None
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def bounds(self) -> dict:
+        return {"PPA": self.ppa_bound, "ST": self.band, "R": self.r_bound}
+
+    def task_error(self, cl: StateSpace, n: int) -> np.ndarray:
+        """Δx_xy(t_k) (N, 2) of closed loop ``cl`` (linearized task map)."""
+        e = error_map(cl, n).simulate(self.t, self.varsigma)
+        return np.einsum("kij,kj->ki", self.J_task, e)
+
+    def evaluate(self, cl: StateSpace, n: int) -> dict:
+        """{"PPA", "ST", "R"} values plus display quantities."""
+        dx = self.task_error(cl, n)
+        err = np.linalg.norm(dx, axis=1)
+        ppa = 100.0 * err.max() / self.translation
+        after = self.t >= self.t_f + self.settle_after - 1e-12
+        st = float(err[after].max()) if after.any() else 0.0
+        h = hinf_norm(T_star(cl, n))
+        return {"PPA": float(ppa), "ST": st, "R": h.value,
+                "settling_time_s": settling_time(self.t, err, self.band, self.t_f),
+                "R_dB": h.db, "R_frequency_rad_s": h.frequency,
+                "max_task_error_m": float(err.max())}
+
+
+def settling_time(t, err, band, t_f) -> float:
+    """Time after t_f from which ‖Δx‖ stays ≤ band (s; quasi-convex, for
+    display); inf if it never settles within the horizon."""
+    out = np.nonzero(err > band)[0]
+    if out.size == 0:
+        return 0.0
+    last = out[-1]
+    if last == len(t) - 1:
+        return float("inf")
+    return max(0.0, float(t[last + 1] - t_f))
+
+
+def problem_for(setup, *, settle_after: float = 0.05, band: float = 5e-6, ppa_bound: float = 0.25,
+                box: ParameterBox | None = None, r_bound: float | None = None) -> SpecProblem:
+    """The :class:`SpecProblem` of an experiment setup
+    (:func:`prr_dyn.experiments.setup`): ς from the setup's plant against the
+    default controller model, J_x along the reference, M* over ``box``."""
+    ref = setup.reference
+    mech = setup.mech
+    vs = perturbation_signal(mech, ref, setup.plant)
+    J = np.linalg.inv(ref.Jp)[:, :2, :]
+    moving = np.nonzero(np.abs(ref.dx).max(axis=1) > 0)[0]
+    t_f = float(ref.t[moving[-1] + 1]) if moving.size and moving[-1] + 1 < len(ref) else float(ref.t[-1])
+    trans = float(np.linalg.norm(ref.x[-1, :2] - ref.x[0, :2]))
+    if trans <= 0:
+        raise InputValueError("the experiment does not translate the platform: PPA is undefined")
+    mb = None
+    if r_bound is None:
+        mb = mismatch_bound(mech, box)
+        r_bound = mb.bound
+    return SpecProblem(ref.t.copy(), vs, J, trans, t_f, settle_after, band, float(r_bound),
+                       ppa_bound, mb)

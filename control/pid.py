@@ -1,0 +1,99 @@
+"""Independent-joint PID control: the thesis's industrial baseline (ch. 4, 5).
+
+Per actuated joint i, with e = q_d − y (encoder reading) and ė̂ the
+filtered difference of e (:class:`~prr_dyn.control.base.VelocityEstimator`,
+``error_velocity``; see :mod:`prr_dyn.control.base` for why e and not y):
+
+    τ_i = K_p,i e_i + K_i,i ∫ e_i dt + K_d,i ė_i
+
+No model, no feed-forward, no coupling between joints: each slider is
+treated as an isolated mass, as in the thesis's experiments (Table 5.1:
+"PID Control" K_p, K_i, K_d). The thesis's printed gains (K_p = 1.8 "N",
+K_d = 0.015 "N·s") are in the units of its DSP software, not SI
+(THESIS_NOTES item 7). Here the gains are placed by one parameter, the
+closed-loop bandwidth ω (rad/s), on the nominal joint mass m̂_i (the i-th
+diagonal entry of the controller's H + armature at the reference's start):
+the closed loop of m̂ s² + K_d s + K_p + K_i/s then has a triple pole at −ω,
+
+    K_p = 3 m̂ ω²,   K_i = m̂ ω³,   K_d = 3 m̂ ω          (SI: N/m, N/(m s), N s/m)
+
+and ω is chosen by ``scripts/tune_baselines.py`` (the one tuning protocol
+for every controller). Explicit ``kp``, ``ki``, ``kd`` override it.
+
+Integration is rectangular (forward Euler) at Δt with conditional
+anti-windup: the integrator holds while the command is saturated and the
+error would drive it further into saturation.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from prr_dyn.errors import InputValueError
+
+from .base import Controller, ControllerContext, gain_vector
+
+__all__ = ["PID", "make", "TUNED_BANDWIDTH"]
+
+#: Closed-loop bandwidth ω (rad/s) chosen by scripts/tune_baselines.py
+#: (grid point 19 of 24; max joint error 0.290 mm on the tuning triangle;
+#: the next point, 332 rad/s, exceeds the 40 N ripple bound; triangle tuning
+#: path, default sensors and force limits: see that script).
+TUNED_BANDWIDTH = 286.4
+
+
+def nominal_masses(context: ControllerContext) -> np.ndarray:
+    """diag(H + armature) (kg | kg m²) of the controller's model at the
+    reference's first sample (the neutral configuration without one)."""
+    mech = context.mech
+    ref = context.reference
+    q_a = ref.q[0] if ref is not None else mech.neutral[mech.idx_a]
+    H, _, _ = context.model.hcg(q_a, np.zeros(mech.n))
+    return np.diag(H).copy()
+
+
+class PID(Controller):
+    name = "pid"
+
+    def __init__(self, context: ControllerContext, *, bandwidth=None, kp=None, ki=None, kd=None,
+                 **kw):
+        super().__init__(context, **kw)
+        n = self.n
+        if bandwidth is None and kp is None:
+            bandwidth = TUNED_BANDWIDTH
+        if bandwidth is not None:
+            w = float(bandwidth)
+            if not (np.isfinite(w) and w > 0):
+                raise InputValueError(f"pid bandwidth must be > 0 rad/s, got {bandwidth!r}")
+            m = nominal_masses(context)
+            kp0, ki0, kd0 = 3 * m * w ** 2, m * w ** 3, 3 * m * w
+        else:
+            kp0 = ki0 = kd0 = None
+        self.kp = gain_vector(kp if kp is not None else kp0, n, "kp")
+        self.ki = gain_vector(ki if ki is not None else (ki0 if ki0 is not None else 0.0), n, "ki")
+        self.kd = gain_vector(kd if kd is not None else (kd0 if kd0 is not None else 0.0), n, "kd")
+        self.bandwidth = bandwidth
+        self.integral = np.zeros(n)
+
+    def _reset(self, t0, y0, ref0):
+        self.integral = np.zeros(self.n)
+
+    def compute(self, t, y, dy, ref):
+        e = ref.q - y
+        de = self.error_velocity.update(e)          # ė from differences of e (base docstring)
+        tau = self.kp * e + self.ki * self.integral + self.kd * de
+        lim = self.force_limit
+        if (np.abs(tau) > lim).any():
+            # conditional integration: hold where saturated and e pushes further out
+            hold = ((tau > lim) & (e > 0)) | ((tau < -lim) & (e < 0))
+            e = np.where(hold, 0.0, e)
+        self.integral += e * self.dt
+        return tau
+
+    def gains(self) -> dict:
+        return {"kp_N_per_m": self.kp.tolist(), "ki_N_per_m_s": self.ki.tolist(),
+                "kd_N_s_per_m": self.kd.tolist(), "bandwidth_rad_s": self.bandwidth}
+
+
+def make(context: ControllerContext, **options) -> PID:
+    """Registry factory: ``PID(context, **options)``."""
+    return PID(context, **options)

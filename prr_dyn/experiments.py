@@ -1,0 +1,191 @@
+"""The thesis's experiments as named presets, on the built-in P-R-R.
+
+Everything specific to the P-R-R experiments lives here: the paths, the
+limits, the payload, the thesis's tables. Numbers from the thesis (ch. 4-6;
+THESIS_NOTES "Numbers the thesis gives"); poses (x, y, φ) in the thesis's
+task frame, converted to SI here:
+
+=============  ==============================================  =========  ===========  ========  ==============
+preset         path (mm, mm, deg)                              v_max m/s  a_max m/s²   dwell s   duration s
+=============  ==============================================  =========  ===========  ========  ==============
+ch4-line       (5, 0, 45) → (40, 10, 45.04)                    0.16       80           –         1.5 (printed)
+ch4-quad       (5,0) → (40,10) → (60,70) → (30,50) → (5,0),    0.16       80           0.5       motion + dwells
+               φ = 44.3
+ch5-line       (0, 0, 44.33) → (5, 3, 45.03)                   0.261      124          –         0.2 (printed)
+ch5-quad       as ch4-quad                                     0.2        100          0.2       motion + dwells
+ch6-step       (0, 0, 45) → (0, 30, 45)                        0.16       80           –         0.5 (chosen)
+=============  ==============================================  =========  ===========  ========  ==============
+
+Each moves under its limits (the printed durations are longer than the
+motions: the ch. 4 line moves in 0.23 s) and then dwells at the end until
+the duration. The dwell "at each vertex" of the quadrangles follows every
+arrival, the last one included. ch6-step's duration is not printed; 0.5 s
+holds the 0.19 s step and its settling (the specification ϕ_ST ≤ 0.14 s).
+
+Payload (ch. 5 only, Tables 5.5, 5.6): the platform with payload weighs
+4.891 kg against 4.045 kg, so 0.846 kg "fixed on the platform at its
+geometry center", modelled as a point mass at the platform centre
+(``platform_center``; its own rotational inertia is not given). It is in
+the plant, never in the controllers' model.
+
+The thesis's tables hold the maximum absolute errors of the experiments, in
+the metric names of :mod:`prr_dyn.metrics`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import InputValueError
+
+__all__ = ["Experiment", "PRESETS", "get", "names", "Setup", "setup", "PAYLOAD_MASS",
+           "THESIS_TABLES", "prr_inverse_kinematics"]
+
+MM, DEG = 1e-3, np.pi / 180
+
+#: kg: platform with payload 4.891 kg − platform 4.045 kg (ch. 5).
+PAYLOAD_MASS = 4.891 - 4.045
+
+_QUAD = [(5, 0), (40, 10), (60, 70), (30, 50), (5, 0)]
+
+
+def _poses(points_mm_deg):
+    return np.array([(x * MM, y * MM, p * DEG) for x, y, p in points_mm_deg])
+
+
+def _table(cols, rows):
+    """{controller: {metric: value}} from the printed row order
+    x, y, φ, q1, q2, q3."""
+    keys = ["max_abs_error_x_mm", "max_abs_error_y_mm", "max_abs_error_phi_deg",
+            "max_abs_error_q1_mm", "max_abs_error_q2_mm", "max_abs_error_q3_mm"]
+    return {c: dict(zip(keys, [r[i] for r in rows])) for i, c in enumerate(cols)}
+
+
+#: The thesis's tables of maximum absolute errors (mm, deg), keyed
+#: (preset, payload) → (table label, {controller column: {metric: value}}).
+THESIS_TABLES = {
+    ("ch4-line", False): ("Table 4.2", _table(
+        ["sync", "pid"], [(0.2126, 0.6930), (0.1519, 0.1928), (0.1210, 0.0519),
+                          (0.3790, 0.6873), (0.2793, 0.5833), (0.0825, 0.1853)])),
+    ("ch4-quad", False): ("Table 4.3", _table(
+        ["sync", "pid"], [(0.1392, 0.6873), (0.1871, 0.6614), (0.0899, 0.1321),
+                          (0.2455, 0.7043), (0.1463, 0.5998), (0.2618, 0.5601)])),
+    ("ch5-line", False): ("Table 5.2", _table(
+        ["as", "adaptive", "pid"], [(0.0701, 0.2053, 0.1946), (0.0402, 0.1094, 0.1015),
+                                    (0.0021, 0.0231, 0.0158), (0.2120, 0.6720, 0.6763),
+                                    (0.1313, 0.3584, 0.3933), (0.0671, 0.2463, 0.2642)])),
+    ("ch5-quad", False): ("Table 5.4", _table(
+        ["as", "adaptive", "pid"], [(0.3207, 0.4249, 0.7523), (0.3107, 0.5696, 0.7352),
+                                    (0.1403, 0.1356, 0.1454), (0.2785, 0.4910, 0.7261),
+                                    (0.3220, 0.2959, 0.6851), (0.1213, 0.5237, 0.6043)])),
+    ("ch5-line", True): ("Table 5.5", _table(
+        ["as", "adaptive", "pid"], [(0.3929, 0.5855, 0.7862), (0.2429, 0.3813, 0.4874),
+                                    (0.0717, 0.0903, 0.1139), (0.2774, 0.4757, 0.7993),
+                                    (0.2808, 0.4313, 0.5487), (0.1269, 0.2504, 0.2422)])),
+    ("ch5-quad", True): ("Table 5.6", _table(
+        ["as", "adaptive", "pid"], [(0.4223, 0.9073, 0.8016), (0.2430, 0.4391, 0.8549),
+                                    (0.0963, 0.1077, 0.1325), (0.4408, 0.5997, 0.8663),
+                                    (0.4833, 0.5439, 0.6954), (0.3366, 0.8414, 0.6878)])),
+}
+
+#: Table 6.1 of ch. 6 gives specifications of the sample controllers, not
+#: errors; the convex synchronized controller (issue 6) reports against it.
+CH6_NOTE = ("Table 6.1 (ch. 6) lists specifications (ϕ_PPA, ϕ_ST, ϕ_R) of the sample "
+            "controllers, not maximum errors: see `--controller cs` (issue 6).")
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """A thesis experiment: vertices (k × 3, m and rad), limits, dwell (s)
+    after each arrival, duration (s, None = end of the last dwell), whether
+    the thesis ran it with a payload too, and its thesis section."""
+    name: str
+    title: str
+    section: str
+    vertices: np.ndarray
+    v_max: float
+    a_max: float
+    dwell: float = 0.0
+    duration: float | None = None
+    payload_variant: bool = False
+    notes: str = ""
+
+    def thesis_table(self, payload: bool):
+        """(label, {controller: {metric: value}}) or None."""
+        return THESIS_TABLES.get((self.name, bool(payload)))
+
+
+PRESETS = {
+    "ch4-line": Experiment("ch4-line", "straight line, PID vs synchronized", "4.4.1",
+                           _poses([(5, 0, 45), (40, 10, 45.04)]), 0.16, 80.0, duration=1.5),
+    "ch4-quad": Experiment("ch4-quad", "quadrangle, PID vs synchronized", "4.4.2",
+                           _poses([(x, y, 44.3) for x, y in _QUAD]), 0.16, 80.0, dwell=0.5),
+    "ch5-line": Experiment("ch5-line", "straight line, A-S vs adaptive vs PID", "5.4.1 / 5.4.3",
+                           _poses([(0, 0, 44.33), (5, 3, 45.03)]), 0.261, 124.0, duration=0.2,
+                           payload_variant=True),
+    "ch5-quad": Experiment("ch5-quad", "quadrangle, A-S vs adaptive vs PID", "5.4.2 / 5.4.4",
+                           _poses([(x, y, 44.3) for x, y in _QUAD]), 0.2, 100.0, dwell=0.2,
+                           payload_variant=True),
+    "ch6-step": Experiment("ch6-step", "y step, convex synchronized", "6.4",
+                           _poses([(0, 0, 45), (0, 30, 45)]), 0.16, 80.0, duration=0.5,
+                           notes=CH6_NOTE),
+}
+
+
+def names() -> list:
+    return list(PRESETS)
+
+
+def get(name: str) -> Experiment:
+    if name not in PRESETS:
+        raise InputValueError(f"unknown experiment {name!r} (known: {', '.join(PRESETS)})")
+    return PRESETS[name]
+
+
+def prr_inverse_kinematics(mech):
+    """pose → q_a by the P-R-R's analytic IK (4.4), geometry of ``mech``."""
+    from . import prr
+    geom = prr.geometry(mech)
+    return lambda pose: prr.inverse_kinematics(geom, pose)
+
+
+@dataclass
+class Setup:
+    """Everything a run needs: mechanism, experiment, reference, plant."""
+    mech: object
+    experiment: Experiment
+    payload: bool
+    reference: object
+    plant: object
+    dt: float
+    extra: dict = field(default_factory=dict)
+
+
+def payload_pi(mech, mass: float = PAYLOAD_MASS) -> np.ndarray:
+    """π of the P-R-R with ``mass`` (kg) at the platform centre."""
+    from .parameters import _pi0, payload_set
+    ps = payload_set(mech, "platform_center", (0.0, 0.0, 0.0), mass=mass)
+    return _pi0(mech.model) + ps.pi(ps.nominal)
+
+
+def setup(name: str, *, payload: bool = False, mech=None, dt: float = 1e-3,
+          profile: str = "trapezoid", j_max: float | None = None, plant=None) -> Setup:
+    """Build the reference (through (4.4)) and plant of preset ``name``.
+    ``payload`` only where the thesis has it (ch5-*): :class:`InputValueError`
+    otherwise."""
+    from . import mechanism, trajectory
+    from .simulation import PlantConfig
+    exp = get(name)
+    if payload and not exp.payload_variant:
+        with_payload = [k for k, e in PRESETS.items() if e.payload_variant]
+        raise InputValueError(f"the thesis has no payload run of {name!r} "
+                              f"(--payload is for {', '.join(with_payload)})")
+    mech = mech or mechanism.load("prr")
+    task = trajectory.task_trajectory(exp.vertices, v_max=exp.v_max, a_max=exp.a_max,
+                                      dwell=exp.dwell, duration=exp.duration, dt=dt,
+                                      profile=profile, j_max=j_max)
+    ref = trajectory.to_joint_space(task, mech, prr_inverse_kinematics(mech))
+    if plant is None:
+        plant = PlantConfig.default(mech, pi=payload_pi(mech) if payload else None)
+    return Setup(mech, exp, bool(payload), ref, plant, dt)

@@ -1,0 +1,272 @@
+"""``prr-dyn run EXPERIMENT [--controller NAME] [--payload] [--out DIR] [--json]``.
+
+Simulates a thesis preset (:mod:`prr_dyn.experiments`) under a registered
+controller (:mod:`prr_dyn.control.registry`) with the default plant and
+sensors (:mod:`prr_dyn.simulation`), and writes into DIR (default
+``runs/<experiment>[-payload]-<controller>``):
+
+* ``signals.csv``: one row per 1 ms sample, SI units in the column names
+  (desired and true joint positions, encoder readings, desired and true
+  task pose, commanded and applied forces, residuals);
+* ``pose_errors.png``, ``joint_errors.png`` (errors against time, as the
+  thesis's Figures 4.14/4.15, 5.5/5.6) and ``path.png`` (platform path);
+* ``table.md``: the metrics beside the thesis's table for that experiment;
+* ``metrics.json``: the metrics, gains, ``wall_s`` and ``real_time_factor``.
+
+``--json`` prints the metrics plus ``wall_s`` and ``real_time_factor`` on
+stdout. A progress bar appears on stderr (a terminal only) once a run has
+taken more than a second. Bad input (unknown experiment or controller, bad
+options) raises :class:`~prr_dyn.errors.InputValueError`: one line on
+stderr, exit status 2.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import experiments, metrics
+from .errors import InputValueError, PrrDynError
+
+__all__ = ["Run", "simulate", "write_outputs", "markdown_table", "add_subparser"]
+
+
+@dataclass
+class Run:
+    setup: object
+    controller: object
+    result: object
+    metrics: dict
+
+    @property
+    def summary(self) -> dict:
+        out = dict(self.metrics)
+        out.update(experiment=self.setup.experiment.name, controller=self.controller.name,
+                   payload=self.setup.payload, duration_s=self.result.duration,
+                   wall_s=self.result.wall_s, real_time_factor=self.result.real_time_factor,
+                   gains=self.controller.gains())
+        out.update(self.result.diagnostics or {})
+        if hasattr(self.controller, "run_summary"):      # e.g. cs: "specs" (issue 6)
+            out.update(self.controller.run_summary(self))
+        return out
+
+
+def _parse_options(pairs) -> dict:
+    """``["kp=3e5", "bandwidth=100"]`` → {"kp": 300000.0, "bandwidth": 100.0}."""
+    out = {}
+    for p in pairs or []:
+        key, sep, val = p.partition("=")
+        if not sep or not key.isidentifier():
+            raise InputValueError(f"--set expects NAME=VALUE, got {p!r}")
+        try:
+            out[key] = json.loads(val)
+        except json.JSONDecodeError:
+            raise InputValueError(f"--set {key}: {val!r} is not a number or JSON value") from None
+    return out
+
+
+def simulate(experiment: str, controller: str = "pid", *, payload: bool = False, sensors=None,
+             plant=None, setup=None, controller_options=None, progress: bool = False,
+             model_armature=None) -> Run:
+    """Set up ``experiment``, build ``controller`` through the registry, simulate.
+
+    ``plant`` (a :class:`~prr_dyn.simulation.PlantConfig`) and ``sensors``
+    override the defaults; ``model_armature`` the controller model's armature
+    (default: the plant's, a datasheet value)."""
+    from .control import base, registry
+    from .simulation import Simulator
+    st = setup or experiments.setup(experiment, payload=payload, plant=plant)
+    if plant is not None and setup is not None:
+        st.plant = plant
+    sim = Simulator(st.mech, st.plant, sensors, dt=st.dt)
+    arm = st.plant.armature if model_armature is None else np.asarray(model_armature, float)
+    model = base.ControllerModel(st.mech, arm, resources=sim.res)
+    ctx = base.ControllerContext(st.mech, model, st.dt, st.plant.force_limit, st.experiment,
+                                 st.reference)
+    ctrl = registry.make(controller, ctx, **(controller_options or {}))
+    res = sim.run(ctrl, st.reference, progress=progress,
+                  label=f"{st.experiment.name} {controller}")
+    return Run(st, ctrl, res, metrics.compute(st.mech, res, st.reference, st.plant.force_limit))
+
+
+# --------------------------------------------------------------------------
+# outputs
+# --------------------------------------------------------------------------
+
+def _labels(mech):
+    """(name, SI unit) per task coordinate, named as in the metrics (φ → "phi")."""
+    return [(c, "rad" if u == "deg" else "m") for c, u, _ in metrics.task_metric_names(mech)]
+
+
+def write_csv(run: Run, path: Path) -> None:
+    mech, r, ref = run.setup.mech, run.result, run.setup.reference
+    n = mech.n
+    joint_unit = [u for _, u, _ in metrics.joint_metric_names(mech)]
+    ju = ["m" if u == "mm" else "rad" for u in joint_unit]
+    fu = ["N" if u == "m" else "N_m" for u in ju]
+    task = _labels(mech)
+    head = ["t_s"]
+    head += [f"q{i + 1}_desired_{ju[i]}" for i in range(n)]
+    head += [f"q{i + 1}_{ju[i]}" for i in range(n)]
+    head += [f"q{i + 1}_encoder_{ju[i]}" for i in range(n)]
+    head += [f"dq{i + 1}_{ju[i]}_per_s" for i in range(n)]
+    head += [f"{c}_desired_{u}" for c, u in task] + [f"{c}_{u}" for c, u in task]
+    head += [f"tau{i + 1}_commanded_{fu[i]}" for i in range(n)]
+    head += [f"tau{i + 1}_{fu[i]}" for i in range(n)]
+    head += ["closure_residual_m", "velocity_residual_m_per_s"]
+    data = np.column_stack([r.t, ref.q, r.q, r.y, r.dq, ref.x, r.pose, r.tau_cmd, r.tau,
+                            r.closure_residual, r.velocity_residual])
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(head)
+        for row in data:
+            w.writerow([f"{v:.9g}" for v in row])
+
+
+def write_figures(run: Run, out: Path, extra_runs=()) -> list:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    mech, r, ref = run.setup.mech, run.result, run.setup.reference
+    title = f"{run.setup.experiment.name}{' + payload' if run.setup.payload else ''}: {run.controller.name}"
+    files = []
+    names = metrics.task_metric_names(mech)
+    fig, axes = plt.subplots(len(names), 1, sharex=True, figsize=(7, 2.2 * len(names)))
+    for k, (c, unit, s) in enumerate(names):
+        e = ref.x[:, k] - r.pose[:, k]
+        axes[k].plot(r.t, e * s, lw=0.8)
+        axes[k].set_ylabel(f"{c} error ({unit})")
+        axes[k].grid(alpha=0.3)
+    axes[-1].set_xlabel("t (s)")
+    axes[0].set_title(f"pose errors, {title}")
+    fig.tight_layout()
+    fig.savefig(out / "pose_errors.png", dpi=110)
+    plt.close(fig)
+    files.append(out / "pose_errors.png")
+    jn = metrics.joint_metric_names(mech)
+    fig, axes = plt.subplots(len(jn), 1, sharex=True, figsize=(7, 2.2 * len(jn)))
+    for i, (c, unit, s) in enumerate(jn):
+        axes[i].plot(r.t, (ref.q[:, i] - r.q[:, i]) * s, lw=0.8)
+        axes[i].set_ylabel(f"e_{c} ({unit})")
+        axes[i].grid(alpha=0.3)
+    axes[-1].set_xlabel("t (s)")
+    axes[0].set_title(f"joint position errors, {title}")
+    fig.tight_layout()
+    fig.savefig(out / "joint_errors.png", dpi=110)
+    plt.close(fig)
+    files.append(out / "joint_errors.png")
+    pos = [k for k, (c, u, _) in enumerate(names) if u == "mm"][:2]
+    if len(pos) == 2:
+        fig, ax = plt.subplots(figsize=(5, 5))
+        a, b = pos
+        ax.plot(ref.x[:, a] * 1e3, ref.x[:, b] * 1e3, "k:", lw=1.5, label="desired")
+        ax.plot(r.pose[:, a] * 1e3, r.pose[:, b] * 1e3, lw=0.8, label="actual")
+        ax.set_xlabel(f"{names[a][0]} (mm)")
+        ax.set_ylabel(f"{names[b][0]} (mm)")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.legend()
+        ax.grid(alpha=0.3)
+        ax.set_title(f"platform path, {title}")
+        fig.tight_layout()
+        fig.savefig(out / "path.png", dpi=110)
+        plt.close(fig)
+        files.append(out / "path.png")
+    return files
+
+
+def markdown_table(run: Run) -> str:
+    """The run's metrics beside the thesis's table for the experiment."""
+    exp, payload = run.setup.experiment, run.setup.payload
+    thesis = exp.thesis_table(payload)
+    name = run.controller.name
+    lines = [f"# {exp.name}{' with payload' if payload else ''}: {exp.title} (thesis §{exp.section})", "",
+             f"Controller `{name}`; simulated {run.result.duration:.3f} s at 1 kHz "
+             f"(wall {run.result.wall_s:.2f} s, {run.result.real_time_factor:.0f}× real time).", ""]
+    keys = [k for k in run.metrics if k.startswith("max_abs_error_") and not isinstance(run.metrics[k], list)]
+    if thesis:
+        label, cols = thesis
+        head = ["metric", f"simulated `{name}`"] + [f"thesis {c} ({label})" for c in cols]
+        lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        for k in keys:
+            row = [k, f"{run.metrics[k]:.4f}"] + [
+                f"{cols[c][k]:.4f}" if k in cols[c] else "–" for c in cols]
+            lines.append("| " + " | ".join(row) + " |")
+        lines += ["", f"Thesis values: {label}, measured on the laboratory P-R-R "
+                  "(maximum absolute errors)."]
+    else:
+        lines += ["| metric | simulated |", "|---|---|"]
+        lines += [f"| {k} | {run.metrics[k]:.4f} |" for k in keys]
+        if exp.notes:
+            lines += ["", exp.notes]
+    lines += ["", "| other metric | value |", "|---|---|"]
+    for k, v in run.metrics.items():
+        if k in keys:
+            continue
+        shown = ", ".join(f"{x:.4g}" for x in v) if isinstance(v, list) else f"{v:.4g}"
+        lines.append(f"| {k} | {shown} |")
+    g = run.controller.gains()
+    if g:
+        lines += ["", "Gains (SI): " + "; ".join(f"{k} = {v}" for k, v in g.items())]
+    return "\n".join(lines) + "\n"
+
+
+def write_outputs(run: Run, out) -> dict:
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise InputValueError(f"--out {out}: exists and is not a directory")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        write_csv(run, out / "signals.csv")
+        figs = write_figures(run, out)
+        (out / "table.md").write_text(markdown_table(run))
+        (out / "metrics.json").write_text(json.dumps(run.summary, indent=2))
+    except OSError as exc:
+        raise PrrDynError(f"cannot write the run into {out}: {exc.strerror or exc}") from None
+    return {"csv": out / "signals.csv", "table": out / "table.md", "json": out / "metrics.json",
+            "figures": figs}
+
+
+# --------------------------------------------------------------------------
+# command line
+# --------------------------------------------------------------------------
+
+def _cli(args) -> int:
+    from .control import registry
+    experiments.get(args.experiment)          # typed errors before any work
+    registry.factory(args.controller)
+    t0 = time.perf_counter()
+    run = simulate(args.experiment, args.controller, payload=args.payload,
+                   controller_options=_parse_options(args.set), progress=True)
+    out = Path(args.out) if args.out else Path("runs") / (
+        f"{args.experiment}{'-payload' if args.payload else ''}-{args.controller}")
+    paths = write_outputs(run, out)
+    summary = run.summary
+    summary["total_wall_s"] = time.perf_counter() - t0
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(markdown_table(run))
+        print(f"wrote {paths['csv']}, {paths['table']}, {paths['json']}, "
+              f"{', '.join(str(p) for p in paths['figures'])}")
+    return 0
+
+
+def add_subparser(sub) -> None:
+    """Register ``prr-dyn run``."""
+    from .control import registry
+    p = sub.add_parser("run", help="simulate a thesis experiment under a controller")
+    p.add_argument("experiment", help=f"preset: {', '.join(experiments.names())}")
+    p.add_argument("--controller", default="pid",
+                   help="registered controller: " + ", ".join(f"{k} ({v})" for k, v in
+                                                            registry.describe().items()))
+    p.add_argument("--payload", action="store_true",
+                   help="0.846 kg payload at the platform centre (ch5-* only, as in the thesis)")
+    p.add_argument("--out", default=None, help="output directory (default runs/<experiment>-<controller>)")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help="controller option, e.g. --set bandwidth=100 (repeatable)")
+    p.add_argument("--json", action="store_true", help="print metrics, wall_s, real_time_factor as JSON")
+    p.set_defaults(func=_cli)

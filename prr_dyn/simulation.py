@@ -1,0 +1,387 @@
+"""Closed-chain simulator with a discrete-time controller (issue 4; ARCHITECTURE §6).
+
+The plant is integrated **in actuated coordinates** (q_a, q̇_a) and the loop
+closure is solved at every Runge-Kutta stage and at the end of every step
+(:mod:`prr_dyn.symbolic.step`), so the loop never drifts: the logged
+closure residual max |Φ(q)| and velocity-constraint residual max |K T q̇_a|
+stay at round-off. One plant step — RK4 substeps, closure solves, residuals —
+is **one call of a compiled CasADi function**.
+
+The controller is discrete-time: at t_k = k Δt (default Δt = 1 ms, the
+thesis's 1 kHz) it receives only the encoder reading
+
+    y_k = δ · round((q_a(t_k) + n_k) / δ)
+
+(quantization δ, seeded Gaussian noise n_k) and the reference sample k, and
+returns τ_k, which the drive holds (zero-order hold) over [t_k, t_{k+1})
+after clipping to the force limits. Velocities are the controller's own
+business (differences of y, :class:`prr_dyn.control.base.VelocityEstimator`);
+it never sees q̇_a, q̈_a or the plant's parameters.
+
+The plant (:class:`PlantConfig`) is the URDF model plus, per actuated joint,
+the reflected motor inertia (armature) and viscous damping of the thesis's
+drives, (4.x Table 4.1): J_m (2π/lead)² = 1.3e-5 kg m² · (2π/0.006 m)² ≈ 14.26 kg
+and b_m (2π/lead)² = 7.559e-6 · (2π/0.006)² ≈ 8.29 N s/m for a prismatic
+joint driven by a ball screw (none for a revolute one), and optionally a
+different π (a payload). The controllers' model
+(:class:`prr_dyn.control.base.ControllerModel`) has the armature, which is a
+datasheet value, but neither the damping nor the payload.
+
+SI units: m, rad, s, kg, N (N m for revolute joints).
+"""
+from __future__ import annotations
+
+import sys
+import time
+import weakref
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from .errors import ClosureError, InputValueError
+from .state import as_vector
+
+__all__ = ["PlantConfig", "SensorConfig", "Simulator", "SimResult", "Resources", "resources",
+           "MOTOR_INERTIA", "MOTOR_DAMPING", "SCREW_LEAD", "ENCODER_COUNTS", "reflected",
+           "drive_armature", "drive_damping", "DEFAULT_FORCE_LIMIT"]
+
+#: Thesis Table 4.1: motor inertia J_m (kg m²), viscous damping b_m (N m s/rad,
+#: printed with the unit "kg m²"), ball-screw lead (m).
+MOTOR_INERTIA = 1.3e-5
+MOTOR_DAMPING = 7.559e-6
+SCREW_LEAD = 6e-3
+
+#: Encoder counts per motor revolution. The thesis names the motor (Aerotech
+#: BM200 with built-in rotary encoder) but not the resolution; 4000 counts
+#: (a 1000-line encoder read in quadrature) is that motor's standard option,
+#: giving δ = lead / 4000 = 1.5 µm per count at the slider.
+ENCODER_COUNTS = 4000
+
+#: Actuator force limit per prismatic joint (N), applied by the drive
+#: (clipping) for every controller alike. The thesis gives no amplifier
+#: current limit. 4000 N is about 1.4 times the largest feed-forward force
+#: H q̈_d + C q̇_d + G of any preset (2815 N on ch5-line, whose 124 m/s²
+#: trapezoid gives joint accelerations up to 139 m/s² on ~20 kg per joint;
+#: ``scripts/tune_baselines.py --report-forces`` prints them), i.e. a
+#: 3.8 N m motor torque through the 6 mm screw: every preset is feasible
+#: with a margin for feedback, and a controller that asks for much more is
+#: limited as a real drive would be.
+DEFAULT_FORCE_LIMIT = 4000.0
+
+
+def reflected(rotary: float, lead: float = SCREW_LEAD) -> float:
+    """A rotary inertia (kg m²) or damping (N m s/rad) reflected through a
+    ball screw of ``lead`` (m/rev) onto the slider: × (2π/lead)²."""
+    return rotary * (2 * np.pi / lead) ** 2
+
+
+def _prismatic(mech) -> np.ndarray:
+    m = mech.model
+    return np.array([m.joints[m.getJointId(j)].shortname().startswith("JointModelP")
+                     for j in mech.actuated_joints], bool)
+
+
+def drive_armature(mech) -> np.ndarray:
+    """Reflected motor inertia per actuated joint: ≈ 14.26 kg for a prismatic
+    joint (thesis drive), 0 for a revolute one (kg | kg m²)."""
+    return np.where(_prismatic(mech), reflected(MOTOR_INERTIA), 0.0)
+
+
+def drive_damping(mech) -> np.ndarray:
+    """Reflected viscous damping per actuated joint: ≈ 8.29 N s/m (prismatic), 0 (revolute)."""
+    return np.where(_prismatic(mech), reflected(MOTOR_DAMPING), 0.0)
+
+
+# --------------------------------------------------------------------------
+# compiled resources, shared per mechanism
+# --------------------------------------------------------------------------
+
+@dataclass
+class Resources:
+    """Symbolic and compiled functions of one mechanism: ``funcs``
+    (:class:`~prr_dyn.symbolic.reduced.ReducedFunctions`), ``compiled``
+    (:class:`~prr_dyn.symbolic.export.Compiled`: closure, hcg, Y, ...),
+    ``step`` (:class:`~prr_dyn.symbolic.step.CompiledStep`: step, task, plant_fd)."""
+    funcs: object
+    compiled: object
+    step: object
+
+
+_RESOURCES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def resources(mech, substeps: int | None = None) -> Resources:
+    """The :class:`Resources` of ``mech``, built (and compiled, cached on
+    disk) on first use and kept for the mechanism's lifetime."""
+    from .symbolic import export, reduced, step
+    substeps = step.DEFAULT_SUBSTEPS if substeps is None else substeps
+    per = _RESOURCES.setdefault(mech, {})
+    if substeps not in per:
+        base = next(iter(per.values()), None)
+        funcs = base.funcs if base else reduced.reduced_functions(mech)
+        compiled = base.compiled if base else export.load_compiled(mech, funcs=funcs)
+        per[substeps] = Resources(funcs, compiled, step.load_step(mech, funcs, substeps=substeps))
+    return per[substeps]
+
+
+# --------------------------------------------------------------------------
+# configuration
+# --------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """What the simulated plant is.
+
+    pi : inertial parameters (n_pi,) of the plant (default the URDF's);
+    armature, damping : (n,) per actuated joint (kg | kg m², N s/m | N m s/rad);
+    force_limit : (n,) |τ_i| ≤ force_limit_i (N | N m), inf for none.
+    """
+    pi: np.ndarray
+    armature: np.ndarray
+    damping: np.ndarray
+    force_limit: np.ndarray
+
+    @classmethod
+    def default(cls, mech, *, pi=None, armature=None, damping=None, force_limit=None):
+        """URDF model + thesis drives (:func:`drive_armature`, :func:`drive_damping`),
+        force limit :data:`DEFAULT_FORCE_LIMIT` on prismatic joints (none on revolute)."""
+        from .parameters import _pi0
+        n = mech.n
+        pi = _pi0(mech.model) if pi is None else np.asarray(pi, float)
+        arm = drive_armature(mech) if armature is None else _vec(armature, n, "armature")
+        dmp = drive_damping(mech) if damping is None else _vec(damping, n, "damping")
+        if force_limit is None:
+            lim = np.where(_prismatic(mech), DEFAULT_FORCE_LIMIT, np.inf)
+        else:
+            lim = _vec(force_limit, n, "force_limit", allow_inf=True)
+        if np.any(arm < 0) or np.any(dmp < 0) or np.any(lim <= 0):
+            raise InputValueError("armature and damping must be >= 0 and force limits > 0")
+        return cls(np.asarray(pi, float), arm, dmp, lim)
+
+    def with_(self, **kw) -> "PlantConfig":
+        return replace(self, **{k: (np.asarray(v, float) if v is not None else v) for k, v in kw.items()})
+
+
+def _vec(x, n, name, allow_inf=False):
+    a = np.broadcast_to(np.asarray(x, float), (n,)).copy() if np.ndim(x) == 0 else as_vector(x, n, name)
+    if np.any(np.isnan(a)) or (not allow_inf and not np.all(np.isfinite(a))):
+        raise InputValueError(f"{name} holds NaN{'' if allow_inf else ' or inf'}: {a}")
+    return a
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """Encoders: quantization ``resolution`` (m | rad per count; 0 = none),
+    additive Gaussian noise of standard deviation ``noise_std`` (same unit)
+    before quantization, from ``numpy.random.default_rng(seed)``.
+
+    Default: δ = lead / :data:`ENCODER_COUNTS` = 1.5 µm and noise of 0.5
+    count (electrical noise and the screw's small backlash/compliance that a
+    rigid-body plant does not model), seed 0.
+    """
+    resolution: float = SCREW_LEAD / ENCODER_COUNTS
+    noise_std: float = 0.5 * SCREW_LEAD / ENCODER_COUNTS
+    seed: int = 0
+
+    @classmethod
+    def exact(cls) -> "SensorConfig":
+        """No quantization, no noise (model-checking runs)."""
+        return cls(0.0, 0.0, 0)
+
+    def __post_init__(self):
+        for k in ("resolution", "noise_std"):
+            v = getattr(self, k)
+            if not (np.isfinite(v) and v >= 0):
+                raise InputValueError(f"sensor {k} must be >= 0, got {v!r}")
+
+
+# --------------------------------------------------------------------------
+# result
+# --------------------------------------------------------------------------
+
+@dataclass
+class SimResult:
+    """Logged signals at the samples t_k (N,): true q_a, q̇_a (N, n), full
+    closed q (N, nv), encoder reading y (N, n), commanded and applied τ
+    (N, n; τ_k acts on [t_k, t_{k+1}), the last one is not applied),
+    per-step closure residual and velocity-constraint residual (N,),
+    task pose (N, m) of the true configuration; wall time (s)."""
+    t: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    q_full: np.ndarray
+    y: np.ndarray
+    tau_cmd: np.ndarray
+    tau: np.ndarray
+    closure_residual: np.ndarray
+    velocity_residual: np.ndarray
+    pose: np.ndarray
+    wall_s: float
+    dt: float
+    controller: str = ""
+    diagnostics: dict = field(default_factory=dict)
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1] - self.t[0])
+
+    @property
+    def real_time_factor(self) -> float:
+        return self.duration / self.wall_s if self.wall_s > 0 else float("inf")
+
+
+class _Progress:
+    """A one-line progress bar on stderr, shown only once a run has taken
+    more than ``after`` seconds of wall time and only on a terminal."""
+
+    def __init__(self, total: int, label: str, after: float = 1.0, stream=None):
+        self.total, self.label, self.after = total, label, after
+        self.stream = stream or sys.stderr
+        self.enabled = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.t0 = time.perf_counter()
+        self.shown = False
+
+    def __call__(self, k: int) -> None:
+        if not self.enabled:
+            return
+        el = time.perf_counter() - self.t0
+        if el < self.after:
+            return
+        frac = k / max(self.total - 1, 1)
+        bar = "#" * int(30 * frac)
+        self.stream.write(f"\r{self.label} [{bar:30s}] {100 * frac:5.1f}%  {el:6.1f} s")
+        self.stream.flush()
+        self.shown = True
+
+    def close(self) -> None:
+        if self.shown:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+class Simulator:
+    """Simulate a mechanism under a discrete-time controller.
+
+    ``Simulator(mech, plant=None, sensors=None, dt=1e-3, substeps=None)``;
+    :meth:`run` takes a controller (:class:`prr_dyn.control.base.Controller`)
+    and a :class:`prr_dyn.trajectory.Reference` sampled at ``dt``.
+    """
+
+    def __init__(self, mech, plant: PlantConfig | None = None, sensors: SensorConfig | None = None,
+                 dt: float = 1e-3, substeps: int | None = None):
+        if not (np.isfinite(dt) and dt > 0):
+            raise InputValueError(f"dt must be > 0 s, got {dt!r}")
+        self.mech = mech
+        self.plant = plant or PlantConfig.default(mech)
+        if self.plant.pi.shape != (10 * (mech.model.njoints - 1),):
+            raise InputValueError(f"plant pi must have {10 * (mech.model.njoints - 1)} entries")
+        self.sensors = sensors or SensorConfig()
+        self.dt = float(dt)
+        self.res = resources(mech, substeps)
+
+    def run(self, controller, reference=None, *, steps: int | None = None, q0=None, dq0=None,
+            progress: bool = True, label: str = "") -> SimResult:
+        """Run from (q0, dq0) (default: the reference's first sample, at rest)
+        for ``len(reference)`` samples (or ``steps`` + 1 without a reference).
+        ``controller.reset`` is called with the first measurement."""
+        mech, n, dt = self.mech, self.mech.n, self.dt
+        if reference is not None:
+            if reference.t.size > 1 and abs(reference.dt - dt) > 1e-12 * dt:
+                raise InputValueError(f"reference sampled at {reference.dt} s, simulator at {dt} s")
+            N = len(reference)
+        else:
+            if steps is None or steps < 1:
+                raise InputValueError("run() needs a reference or steps >= 1")
+            N = int(steps) + 1
+        q_a = (reference.q[0].copy() if reference is not None else mech.neutral[mech.idx_a].copy()) \
+            if q0 is None else as_vector(q0, n, "q0").copy()
+        v_a = np.zeros(n) if dq0 is None else as_vector(dq0, n, "dq0").copy()
+        guess = reference.q_full[0] if reference is not None else mech.neutral
+        full, _, ok = self.res.compiled.closure(q_a, guess)
+        if not ok[0]:
+            raise ClosureError(f"{mech.name}: the loop does not close at the initial q_a = {q_a}")
+
+        step = self.res.step.step
+        si, so = step.inputs, step.outputs
+        si[4][:] = self.plant.pi
+        si[5][:] = self.plant.armature
+        si[6][:] = self.plant.damping
+        si[7][:] = dt
+        d = self.sensors.resolution
+        si[9][:] = d
+        lim = self.plant.force_limit
+        nlim = -lim
+        rng = np.random.default_rng(self.sensors.seed)
+        noise = rng.normal(size=(N, n)) * self.sensors.noise_std if self.sensors.noise_std > 0 \
+            else np.zeros((N, n))
+
+        t = np.arange(N) * dt
+        Q, DQ, Y = np.zeros((N, n)), np.zeros((N, n)), np.zeros((N, n))
+        QF = np.zeros((N, mech.model.nv))
+        TC, TA = np.zeros((N, n)), np.zeros((N, n))
+        RES, VRES = np.zeros(N), np.zeros(N)
+        si[0][:], si[1][:], si[2][:] = q_a, v_a, full
+        Q[0], DQ[0], QF[0] = q_a, v_a, full
+        if reference is not None:
+            rs = reference.sample(0)
+            at = rs.at
+        else:
+            at = lambda k: None  # noqa: E731
+        bar = _Progress(N, label or getattr(controller, "name", "run")) if progress else None
+        every = max(N // 200, 1)
+        o_q, o_v, o_full, o_res, o_vres, o_ok, o_y = so
+        i_q, i_v, i_full, i_tau, i_noise = si[0], si[1], si[2], si[3], si[8]
+        ctrl_step = controller.step
+        maximum, minimum = np.maximum, np.minimum
+
+        wall0 = time.perf_counter()
+        y = Q[0] + noise[0]
+        if d > 0:
+            y = d * np.round(y / d)
+        controller.reset(t[0], y, at(0))
+        last = N - 1
+        for k in range(N):
+            Y[k] = y
+            tau = ctrl_step(t[k], y, at(k))
+            TC[k] = tau
+            tau = minimum(maximum(tau, nlim), lim)
+            TA[k] = tau
+            if k == last:
+                break
+            i_tau[:] = tau
+            i_noise[:] = noise[k + 1]
+            step.eval()
+            if o_ok[0] != 1.0:
+                raise ClosureError(f"{mech.name}: the closure did not converge during the step at "
+                                   f"t = {t[k]:.4f} s (q_a = {o_q}): the motion left the "
+                                   "workspace or met a singularity")
+            i_q[:] = o_q
+            i_v[:] = o_v
+            i_full[:] = o_full
+            k1 = k + 1
+            Q[k1] = o_q
+            DQ[k1] = o_v
+            QF[k1] = o_full
+            RES[k1] = o_res[0]
+            VRES[k1] = o_vres[0]
+            y = o_y.copy()
+            if bar is not None and k % every == 0:
+                bar(k)
+        wall = time.perf_counter() - wall0
+        if bar is not None:
+            bar.close()
+        # residuals of the initial configuration
+        RES[0] = float(np.abs(self.res.compiled.phi(QF[0])).max()) if mech.loop_frames else 0.0
+        pose = self.poses(QF)
+        diag = controller.diagnostics() if hasattr(controller, "diagnostics") else {}
+        return SimResult(t, Q, DQ, QF, Y, TC, TA, RES, VRES, pose, wall, dt,
+                         getattr(controller, "name", type(controller).__name__), diag)
+
+    def poses(self, q_full: np.ndarray) -> np.ndarray:
+        """Task poses of closed configurations (N, nv) → (N, m)."""
+        taskf = self.res.step.task
+        z = np.zeros(self.mech.n)
+        out = np.zeros((q_full.shape[0], len(self.mech.task_coordinates)))
+        for k in range(q_full.shape[0]):
+            out[k] = taskf(q_full[k], z)[0]
+        return out

@@ -1,0 +1,233 @@
+"""Compiled plant step and task kinematics for the simulator (issue 4).
+
+Built on :mod:`prr_dyn.symbolic.reduced` (closure solve, T, Ṫ) and
+:mod:`prr_dyn.symbolic.tree` (RNEA with the inertial parameters π as an
+input), for any mechanism the model core loads. Three functions:
+
+``plant_fd(q, dq_a, tau_a, pi, armature, damping) -> ddq_a``
+    Forward dynamics of the *plant* in actuated coordinates, (2.7) with the
+    drive terms the URDF does not hold::
+
+        (H(q; π) + diag(armature)) q̈_a = τ_a − C(q, q̇_a; π) q̇_a − G(q; π) − diag(damping) q̇_a
+
+    H = Tᵀ M(q; π) T (2.8); C q̇_a + G = Tᵀ RNEA(q, T q̇_a, Ṫ q̇_a; π) (2.9),
+    (2.7). π is an input so that the plant can carry what the controller's
+    model lacks (a payload: ``ParameterSet.pi``). ``q`` must be consistent
+    (Φ(q) = 0).
+
+``step(q_a, dq_a, q_guess, tau_a, pi, armature, damping, h, noise, resolution) -> q_a⁺, dq_a⁺, q⁺, residual, velocity_residual, converged, y⁺``
+    One plant step of length ``h`` (s) under a constant (zero-order-hold)
+    τ_a: ``substeps`` classical Runge-Kutta-4 steps of the ODE
+    d/dt (q_a, q̇_a) = (q̇_a, plant_fd(closure(q_a), q̇_a, τ_a)) — the state is
+    in actuated coordinates and *every stage* solves the closure (Newton,
+    warm-started from ``q_guess``), so the loop never drifts. ``q⁺`` is the
+    closed configuration at the end, ``residual`` = max |Φ(q⁺)| (m),
+    ``velocity_residual`` = max |K(q⁺) T(q⁺) q̇_a⁺| (m/s), ``converged`` = 1 iff
+    every closure solve of the step converged, ``y⁺`` the encoder reading
+    δ·⌊(q_a⁺ + noise)/δ + ½⌉ (δ = ``resolution``; δ = 0: no quantization).
+    One call of the compiled library per control sample.
+
+``model(q_a, dq_a, ddq_a, q_guess, armature) -> q, converged, H, C, G, tau_a``
+    The controllers' model queries in one call: the closure at q_a
+    (Newton from q_guess), then H + diag(armature) (2.8), C (2.9), G and the
+    inverse dynamics τ_a = (H + diag(armature)) q̈_a + C q̇_a + G (2.7) with
+    the URDF's π.
+
+``task(q, dq_a) -> pose, J_x, Jdot_dq``
+    Task pose of ``mech.task_frame`` reduced to ``mech.task_coordinates``
+    (m; planar angles rad, as :func:`prr_dyn.kinematics.task_pose`), the task
+    Jacobian J_x = ∂pose/∂q · T (ẋ = J_x q̇_a; for the P-R-R J_x = J_p⁻¹ of
+    (4.7)) and the velocity-product term J̇_x q̇_a (ẍ = J_x q̈_a + J̇_x q̇_a).
+
+:func:`load_step` compiles them (with the cache and compiler of
+:mod:`prr_dyn.symbolic.export`) and returns :class:`StepFunctions`.
+"""
+from __future__ import annotations
+
+import subprocess
+import tempfile
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from prr_dyn.errors import InputValueError, PrrDynError
+
+from . import export, reduced, tree
+
+__all__ = ["StepFunctions", "step_functions", "load_step", "DEFAULT_SUBSTEPS"]
+
+#: RK4 substeps per plant step. Between two control samples τ is constant
+#: and the plant's own time scales are slow (reflected mass ~20 kg against
+#: 8 N·s/m of damping), so one RK4 step per 1 ms sample already has a local
+#: error of O(h⁵): on ch5-line (the fastest preset) one substep and eight
+#: differ by 2.4e-12 m, six orders below the encoder's 1.5 µm count
+#: (tests/test_simulation.py measures the order, scripts/bench_sim.py the cost).
+DEFAULT_SUBSTEPS = 1
+
+
+def _planar_angle(R, axis):
+    if axis == "rz":
+        return ca.atan2(R[1, 0], R[0, 0])
+    if axis == "ry":
+        return ca.atan2(R[0, 2], R[2, 2])
+    return ca.atan2(R[2, 1], R[1, 1])
+
+
+@dataclass(frozen=True)
+class StepFunctions:
+    """The casadi Functions (SX or MX) of the plant step and task kinematics."""
+    plant_fd: ca.Function
+    step: ca.Function
+    task: ca.Function
+    model: ca.Function
+    substeps: int
+
+    def functions(self) -> dict:
+        return {"plant_fd": self.plant_fd, "step": self.step, "task": self.task,
+                "model": self.model}
+
+
+def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
+                   substeps: int = DEFAULT_SUBSTEPS) -> StepFunctions:
+    """Build the :class:`StepFunctions` of ``mech`` (a few hundred ms)."""
+    if not (isinstance(substeps, (int, np.integer)) and substeps >= 1):
+        raise InputValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+    funcs = funcs or reduced.reduced_functions(mech)
+    model = mech.model
+    nv, n = model.nv, mech.n
+    n_pi = tree.N_PI * (model.njoints - 1)
+    tf = tree.tree_functions(model)
+
+    # -- plant forward dynamics with pi, armature and damping as inputs ----
+    q = ca.SX.sym("q", nv)
+    dq_a = ca.SX.sym("dq_a", n)
+    tau = ca.SX.sym("tau_a", n)
+    pi = ca.SX.sym("pi", n_pi)
+    arm = ca.SX.sym("armature", n)
+    damp = ca.SX.sym("damping", n)
+    T, Tdot = funcs.T(q, dq_a)
+    M = tf.M(q, pi)
+    H = ca.mtimes(T.T, ca.mtimes(M, T))
+    H = ca.triu(H) + ca.triu(H, False).T + ca.diag(arm)
+    bias = ca.mtimes(T.T, tree.rnea(model, q, ca.mtimes(T, dq_a), ca.mtimes(Tdot, dq_a), pi))
+    ddq = ca.solve(H, tau - bias - damp * dq_a)
+    plant_fd = ca.Function("plant_fd", [q, dq_a, tau, pi, arm, damp], [ca.cse(ddq)],
+                           ["q", "dq_a", "tau_a", "pi", "armature", "damping"], ["ddq_a"])
+
+    # -- task kinematics -------------------------------------------------------
+    oMi = reduced.joint_placements(model, q)
+    R, p = reduced.frame_placement(model, oMi, mech.task_frame)
+    pose = ca.vertcat(*[p["xyz".index(c)] if c in "xyz" else _planar_angle(R, c)
+                        for c in mech.task_coordinates])
+    Jx = ca.mtimes(ca.jacobian(pose, q), T)
+    w = ca.SX.sym("w", n)
+    Jw = ca.mtimes(Jx, w)
+    Jdot_dq = ca.substitute(ca.mtimes(ca.jacobian(Jw, q), ca.mtimes(T, w)), w, dq_a)
+    task = ca.Function("task", [q, dq_a], [ca.densify(ca.cse(x)) for x in (pose, Jx, Jdot_dq)],
+                       ["q", "dq_a"], ["pose", "J_x", "Jdot_dq"])
+
+    # -- velocity constraint residual  K T dq_a --------------------------------
+    Kfull = funcs.K(q)
+    vres = ca.Function("velocity_residual", [q, dq_a],
+                       [ca.mmax(ca.fabs(ca.mtimes(Kfull, ca.mtimes(T, dq_a))))])
+
+    # -- RK4 step (MX: the closure is a rootfinder) ------------------------------
+    Q_a, V_a, Qg = ca.MX.sym("q_a", n), ca.MX.sym("dq_a", n), ca.MX.sym("q_guess", nv)
+    Tau, Pi = ca.MX.sym("tau_a", n), ca.MX.sym("pi", n_pi)
+    Arm, Damp, h = ca.MX.sym("armature", n), ca.MX.sym("damping", n), ca.MX.sym("h")
+    Noise, Res = ca.MX.sym("noise", n), ca.MX.sym("resolution")
+    oks = []
+
+    def closed(qa, guess):
+        qf, _, ok = funcs.closure(qa, guess)
+        oks.append(ok)
+        return qf
+
+    def f(qa, va, guess):
+        qf = closed(qa, guess)
+        return va, plant_fd(qf, va, Tau, Pi, Arm, Damp), qf
+
+    hs = h / substeps
+    qa, va, guess = Q_a, V_a, Qg
+    for _ in range(substeps):
+        k1q, k1v, q1 = f(qa, va, guess)
+        k2q, k2v, _ = f(qa + 0.5 * hs * k1q, va + 0.5 * hs * k1v, q1)
+        k3q, k3v, _ = f(qa + 0.5 * hs * k2q, va + 0.5 * hs * k2v, q1)
+        k4q, k4v, _ = f(qa + hs * k3q, va + hs * k3v, q1)
+        qa = qa + hs / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
+        va = va + hs / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+        guess = q1
+    q_end = closed(qa, guess)
+    res = funcs.phi(q_end)
+    res_max = ca.mmax(ca.fabs(res)) if res.shape[0] else ca.MX(0)
+    ok = oks[0]
+    for o in oks[1:]:
+        ok = ca.fmin(ok, o)
+    chk = ca.sum1(qa) + ca.sum1(va)
+    ok = ca.if_else(chk == chk, ok, 0)         # NaN (singular H) counts as not converged
+    raw = qa + Noise
+    y = ca.if_else(Res > 0, Res * ca.floor(raw / ca.fmax(Res, 1e-300) + 0.5), raw)
+    step = ca.Function("step", [Q_a, V_a, Qg, Tau, Pi, Arm, Damp, h, Noise, Res],
+                       [qa, va, q_end, res_max, vres(q_end, va), ok, y],
+                       ["q_a", "dq_a", "q_guess", "tau_a", "pi", "armature", "damping", "h",
+                        "noise", "resolution"],
+                       ["q_a_next", "dq_a_next", "q_next", "residual", "velocity_residual",
+                        "converged", "y_next"])
+
+    # -- fused controller-model query ---------------------------------------------
+    ddq_m, arm_m = ca.MX.sym("ddq_a", n), ca.MX.sym("armature", n)
+    qm, _, okm = funcs.closure(Q_a, Qg)
+    Hm, Cm, Gm = funcs.hcg(qm, V_a)
+    taum = funcs.inverse_dynamics(qm, V_a, ddq_m) + arm_m * ddq_m
+    model_fun = ca.Function("model", [Q_a, V_a, ddq_m, Qg, arm_m],
+                            [qm, okm, Hm + ca.diag(arm_m), Cm, Gm, taum],
+                            ["q_a", "dq_a", "ddq_a", "q_guess", "armature"],
+                            ["q", "converged", "H", "C", "G", "tau_a"])
+    return StepFunctions(plant_fd, step, task, model_fun, int(substeps))
+
+
+class CompiledStep:
+    """:class:`StepFunctions` compiled (``backend`` "compiled") or on the
+    CasADi VM ("vm"), each with its :class:`~prr_dyn.symbolic.export.FastFunction`
+    (attribute access: ``s.step``, ``s.task``, ``s.plant_fd``)."""
+
+    def __init__(self, functions: dict, backend: str, library, symbolic: StepFunctions):
+        self.functions, self.backend, self.library, self.symbolic = functions, backend, library, symbolic
+        self.fast = {k: export.FastFunction(f) for k, f in functions.items()}
+
+    def __getattr__(self, name):
+        fast = self.__dict__.get("fast", {})
+        if name in fast:
+            return fast[name]
+        raise AttributeError(name)
+
+
+def load_step(mech, funcs: reduced.ReducedFunctions | None = None, *,
+              substeps: int = DEFAULT_SUBSTEPS, cache=None) -> CompiledStep:
+    """Compile (once, cached like :func:`prr_dyn.symbolic.export.load_compiled`)
+    and load the step functions; the VM with a warning if no compiler works."""
+    sf = step_functions(mech, funcs, substeps=substeps)
+    prefix = f"{export.c_prefix(mech)}_step{sf.substeps}"
+    cc = export.find_compiler()
+    problem = None if cc else "no C compiler found (set $CC)"
+    if cc:
+        directory = Path(cache) if cache is not None else export.cache_dir()
+        try:
+            directory.mkdir(parents=True, exist_ok=True)
+            fns = {k: export._renamed(f, f"{prefix}_{k}") for k, f in sf.functions().items()}
+            with tempfile.TemporaryDirectory(dir=directory) as tmp:
+                c_path, _ = export.generate_c(fns, Path(tmp), f"{prefix}_sim")
+                key = export.cache_key(mech, c_path.read_bytes(), cc)
+                so = directory / f"{prefix}_{key}.so"
+                if not so.is_file():
+                    export._compile(c_path, so, cc)
+            functions = {k: ca.external(f"{prefix}_{k}", str(so)) for k in sf.functions()}
+            return CompiledStep(functions, "compiled", so, sf)
+        except (PrrDynError, OSError, RuntimeError, subprocess.SubprocessError) as exc:
+            problem = f"building or loading the compiled step failed: {exc}"
+    warnings.warn(f"prr_dyn: {problem}; simulating on CasADi's virtual machine (slower)",
+                  RuntimeWarning, stacklevel=2)
+    return CompiledStep(dict(sf.functions()), "vm", None, sf)

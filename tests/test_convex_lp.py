@@ -1,0 +1,94 @@
+"""The combination LP (6.6) on the thesis's numbers (6.90)-(6.91) and its
+infeasibility certificate."""
+import numpy as np
+import pytest
+
+from prr_dyn.control.convex import lp
+from prr_dyn.errors import InputValueError
+
+PHI = np.array([[1.13, 1.52, 3.28], [0.193, 0.014, 0.204], [0.604, 2.01, 0.424]])
+PSI = np.array([1.8, 0.14, 1.0])
+NAMES = ("PPA", "ST", "R")
+PRINTED_LAMBDA = np.array([0.4597, 0.3102, 0.2300])
+
+#: The printed λ has 4 decimals (rounding ≤ 5e-5 per entry) and sums to
+#: 0.9999 (THESIS_NOTES item 6), so it can only be checked to 1e-4.
+PRINTED_TOL = 1e-4
+#: HiGHS's primal feasibility tolerance is 1e-7 (on the rows scaled by |Ψ|).
+HIGHS_TOL = 1e-7
+
+
+def test_thesis_lp_feasible_and_printed_lambda_satisfies_it():
+    r = lp.solve(PHI, PSI, NAMES)
+    assert r.feasible and r.min_slack >= 0
+    assert np.all(PHI @ r.lam <= PSI * (1 + HIGHS_TOL))
+    assert abs(r.lam.sum() - 1) < 1e-12 and np.all(r.lam >= 0)
+    assert np.all(PHI @ PRINTED_LAMBDA <= PSI + PRINTED_TOL)
+    assert abs(PRINTED_LAMBDA.sum() - 1) <= PRINTED_TOL
+    assert np.all(PRINTED_LAMBDA >= 0)
+    # row 2 (ST) is the tight one for the printed λ, as the thesis says
+    slack = PSI - PHI @ PRINTED_LAMBDA
+    assert np.argmin(slack / PSI) == 1
+
+
+def test_lp_maximizes_the_smallest_relative_slack():
+    r = lp.solve(PHI, PSI, NAMES)
+    rel = (PSI - PHI @ r.lam) / PSI
+    assert rel.min() == pytest.approx(r.min_slack, abs=HIGHS_TOL)
+    # no other λ on a fine simplex grid does better (grid step 0.01)
+    best = -np.inf
+    for a in np.linspace(0, 1, 101):
+        for b in np.linspace(0, 1 - a, max(int(round((1 - a) * 100)) + 1, 1)):
+            lam = np.array([a, b, 1 - a - b])
+            best = max(best, ((PSI - PHI @ lam) / PSI).min())
+    assert best <= r.min_slack + HIGHS_TOL
+
+
+def _check_certificate(r, Phi, Psi):
+    y = r.certificate
+    assert np.all(y >= 0)
+    mu = -(Phi.T @ y).min()
+    assert np.all(Phi.T @ y + mu >= -1e-12) and Psi @ y + mu < 0
+
+
+def test_infeasible_single_spec_is_named():
+    Psi = np.array([1.8, 0.01, 1.0])       # ST below every sample's value
+    r = lp.solve(PHI, Psi, NAMES)
+    assert not r.feasible
+    assert r.conflict == ("ST",)
+    _check_certificate(r, PHI, Psi)
+    assert "ST" in r.message()
+
+
+def test_infeasible_pair_is_named():
+    # each bound alone is met by some sample, but ST and R conflict
+    Psi = np.array([1.8, 0.05, 1.0])
+    assert np.all(PHI.min(axis=1) <= Psi)
+    r = lp.solve(PHI, Psi, NAMES)
+    assert not r.feasible
+    assert set(r.conflict) == {"ST", "R"}
+    _check_certificate(r, PHI, Psi)
+
+
+def test_condition_67_is_only_a_diagnostic():
+    """(6.7) disagrees with the LP both ways on random 3×3 problems
+    (THESIS_NOTES item 6); the LP's answer is the one reported."""
+    rng = np.random.default_rng(0)
+    false_pos = false_neg = 0
+    for _ in range(400):
+        Phi = rng.uniform(0.1, 2.0, (3, 3))
+        Psi = rng.uniform(0.3, 1.5, 3)
+        r = lp.solve(Phi, Psi)
+        claim = r.diagnostic_67["claims_feasible"]
+        false_pos += claim and not r.feasible
+        false_neg += (not claim) and r.feasible
+    assert false_pos > 0 and false_neg > 0
+
+
+def test_bad_input_is_typed():
+    with pytest.raises(InputValueError):
+        lp.solve(PHI, PSI[:2])
+    with pytest.raises(InputValueError):
+        lp.solve(PHI, [1.8, 0.0, 1.0])
+    with pytest.raises(InputValueError):
+        lp.solve(np.full((3, 3), np.nan), PSI)

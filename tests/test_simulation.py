@@ -1,0 +1,129 @@
+"""Simulator: energy, closure residuals, integrator order, sensors (issue 4 item 6)."""
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import prr_dyn
+from prr_dyn import simulation, state
+from prr_dyn.control.base import ControllerContext, ControllerModel, ZeroController
+from prr_dyn.errors import InputValueError
+
+
+def _ctx(mech, sim, dt=1e-3):
+    return ControllerContext(mech, ControllerModel(mech, sim.plant.armature, resources=sim.res),
+                             dt, sim.plant.force_limit)
+
+
+def _energy(mech, r, k, arm, tau0=None):
+    s = mech.state(r.q[k], r.dq[k], r.q_full[k])
+    d = mech.model.createData()
+    E = pin.computeKineticEnergy(mech.model, d, s.q, s.v) + 0.5 * np.sum(arm * r.dq[k] ** 2) \
+        + pin.computePotentialEnergy(mech.model, d, s.q)
+    return E - (0.0 if tau0 is None else tau0 @ r.q[k])
+
+
+def test_plant_fd_matches_pinocchio(prr):
+    """plant_fd with zero armature/damping is H⁻¹(τ − Cq̇ − G) of the model
+    core; 1e-10 relative: both are exact solves of the same 3×3 system, so
+    only round-off (~1e-15 × cond(H) ~ 1e2) separates them."""
+    sim = simulation.Simulator(prr)
+    s = prr.state([0.01, -0.005, 0.008], [0.1, -0.05, 0.02])
+    tau = np.array([20.0, -5.0, 7.0])
+    ref = state.forward_dynamics(s, tau)
+    got = sim.res.step.plant_fd(s.q, s.v_a, tau, sim.plant.pi, np.zeros(3), np.zeros(3))
+    assert np.allclose(got, ref, rtol=1e-10, atol=1e-12)
+
+
+def test_prr_energy_conserved_over_2s(prr):
+    """τ = 0, no damping: E = T + ½ J_m q̇² + U conserved to ≤ 1e-6 relative
+    over 2 s (the issue's bound; RK4 at 1 ms on this slow motion is
+    ~1e-14). Started at a few mm/s so that the platform stays in the
+    workspace (≤ 10 mm of travel in 2 s)."""
+    plant = simulation.PlantConfig.default(prr, damping=0.0, force_limit=np.inf)
+    sim = simulation.Simulator(prr, plant, simulation.SensorConfig.exact())
+    r = sim.run(ZeroController(_ctx(prr, sim)), steps=2000, dq0=[0.004, -0.002, 0.003])
+    E = np.array([_energy(prr, r, k, plant.armature) for k in range(0, 2001, 100)])
+    assert np.abs(E - E[0]).max() <= 1e-6 * abs(E[0])
+    assert r.closure_residual.max() <= 1e-10 and r.velocity_residual.max() <= 1e-10
+
+
+def test_five_bar_energy_with_gravity(five_bar):
+    """Vertical five-bar, gravity in the plane, τ = 0, no damping: kinetic
+    plus potential energy conserved to ≤ 1e-6 of the energy exchanged.
+    Over 0.1 s only: released from the neutral configuration (an unstable
+    equilibrium of this five-bar) it falls into a singular (stretched)
+    configuration after ~0.16 s; every τ = 0 or constant-τ motion tried
+    reaches one within 1 s (see the closing note of issue 4)."""
+    plant = simulation.PlantConfig.default(five_bar, damping=0.0, force_limit=np.inf)
+    sim = simulation.Simulator(five_bar, plant, simulation.SensorConfig.exact())
+    r = sim.run(ZeroController(_ctx(five_bar, sim)), steps=100)
+    E = np.array([_energy(five_bar, r, k, plant.armature) for k in range(0, 101, 5)])
+    d = five_bar.model.createData()
+    U = np.array([pin.computePotentialEnergy(five_bar.model, d, r.q_full[k]) for k in range(0, 101, 5)])
+    exchanged = np.ptp(U)
+    assert exchanged > 1e-3                      # it did fall: the test is not vacuous
+    assert np.abs(E - E[0]).max() <= 1e-6 * exchanged
+    assert r.closure_residual.max() <= 1e-10 and r.velocity_residual.max() <= 1e-10
+
+
+def test_integrator_fourth_order(prr):
+    """Constant τ from a moving start, final state at 0.12 s for h = 4, 2,
+    1, 0.5 ms against h = 0.125 ms: the observed order log2(e_h / e_h/2)
+    lies in [3.5, 4.6] (RK4: 4; the band allows the pre-asymptotic first
+    halving and the reference's own error, 2⁻¹² of e_0.5ms)."""
+    class Const(ZeroController):
+        def compute(self, t, y, dy, ref):
+            return np.array([150.0, -80.0, 60.0])
+    plant = simulation.PlantConfig.default(prr, force_limit=np.inf)
+    finals = {}
+    for h in (4e-3, 2e-3, 1e-3, 5e-4, 1.25e-4):
+        sim = simulation.Simulator(prr, plant, simulation.SensorConfig.exact(), dt=h)
+        r = sim.run(Const(_ctx(prr, sim, h)), steps=int(round(0.12 / h)), dq0=[0.05, 0.0, -0.05])
+        finals[h] = np.concatenate([r.q[-1], r.dq[-1]])
+    errs = np.array([np.abs(finals[h] - finals[1.25e-4]).max() for h in (4e-3, 2e-3, 1e-3, 5e-4)])
+    orders = np.log2(errs[:-1] / errs[1:])
+    assert np.all((orders > 3.5) & (orders < 4.6)), orders
+
+
+def test_sensors_quantize_and_are_seeded(prr):
+    """Readings are integer multiples of δ (to 1e-9 δ: float round-off of
+    δ·k); the same seed gives the same readings, another seed other ones."""
+    logs = {}
+    for seed in (0, 0, 1):
+        sens = simulation.SensorConfig(seed=seed)
+        sim = simulation.Simulator(prr, sensors=sens)
+        r = sim.run(ZeroController(_ctx(prr, sim)), steps=50, dq0=[0.01, 0.0, 0.0])
+        d = sens.resolution
+        assert np.abs(r.y / d - np.round(r.y / d)).max() < 1e-9
+        logs.setdefault(seed, []).append(r.y)
+    assert np.array_equal(logs[0][0], logs[0][1])
+    assert not np.array_equal(logs[0][0], logs[1][0])
+
+
+def test_force_limits_clip(prr):
+    class Big(ZeroController):
+        def compute(self, t, y, dy, ref):
+            return np.array([1e5, -1e5, 10.0])
+    sim = simulation.Simulator(prr)
+    r = sim.run(Big(_ctx(prr, sim)), steps=3)
+    lim = sim.plant.force_limit
+    assert np.allclose(r.tau[:, 0], lim[0]) and np.allclose(r.tau[:, 1], -lim[1])
+    assert np.allclose(r.tau[:, 2], 10.0) and r.tau_cmd[0, 0] == 1e5
+
+
+def test_drive_constants():
+    """Reflected drive values of THESIS_NOTES: ≈ 14.3 kg and ≈ 8.3 N s/m
+    (the notes round to 3 digits, hence 0.05)."""
+    assert abs(simulation.reflected(simulation.MOTOR_INERTIA) - 14.3) < 0.05
+    assert abs(simulation.reflected(simulation.MOTOR_DAMPING) - 8.3) < 0.05
+
+
+def test_bad_configuration(prr):
+    with pytest.raises(InputValueError):
+        simulation.Simulator(prr, dt=0.0)
+    with pytest.raises(InputValueError):
+        simulation.SensorConfig(resolution=-1.0)
+    with pytest.raises(InputValueError):
+        simulation.PlantConfig.default(prr, damping=[1.0, 2.0])
