@@ -44,6 +44,7 @@ import scipy.linalg
 
 from .description import _origin, parse_xml_safely
 from .errors import InputValueError
+from .state import as_vector
 
 __all__ = ["ParameterSet", "BaseParameters", "Identification", "full_set", "mass_set",
            "thesis_set", "payload_set", "link_inertia", "base_parameters", "identify",
@@ -84,7 +85,7 @@ class ParameterSet:
 
     def pi(self, theta) -> np.ndarray:
         """π (n_pi,) of the parameters θ (p,)."""
-        theta = _vector(theta, self.size, "theta")
+        theta = as_vector(theta, self.size, "theta")
         return self.E @ theta + self.pi_fixed
 
     def regressor(self, Y) -> np.ndarray:
@@ -118,18 +119,6 @@ class ParameterSet:
     def describe(self) -> str:
         return "\n".join(f"theta[{k}] {n} [{u}] nominal {v:.6g}"
                          for k, (n, u, v) in enumerate(zip(self.names, self.units, self.nominal)))
-
-
-def _vector(x, n, what):
-    try:
-        a = np.asarray(x, dtype=float)
-    except (TypeError, ValueError):
-        raise InputValueError(f"{what} must be {n} numbers, got {x!r}") from None
-    if a.shape != (n,):
-        raise InputValueError(f"{what} must have shape ({n},), got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise InputValueError(f"{what} holds NaN or inf")
-    return a
 
 
 def _pi0(model) -> np.ndarray:
@@ -231,7 +220,7 @@ def payload_set(mech, link: str, point, *, mass: float = 1.0, inertia=None,
     model = mech.model
     if not model.existFrame(link) or model.frames[model.getFrameId(link)].type != pin.FrameType.BODY:
         raise InputValueError(f"{mech.name}: no link named {link!r}")
-    point = _vector(point, 3, "point")
+    point = as_vector(point, 3, "point")
     if not (np.isfinite(mass) and mass > 0):
         raise InputValueError(f"payload mass must be > 0 kg, got {mass!r}")
     I = np.zeros((3, 3)) if inertia is None else np.asarray(inertia, float)
