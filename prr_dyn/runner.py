@@ -211,6 +211,8 @@ def markdown_table(run: Run) -> str:
     g = run.controller.gains()
     if g:
         lines += ["", "Gains (SI): " + "; ".join(f"{k} = {v}" for k, v in g.items())]
+    if hasattr(run.controller, "run_markdown"):            # e.g. cs: Table 6.1 (issue 6)
+        lines += ["", run.controller.run_markdown(run)]
     return "\n".join(lines) + "\n"
 
 

@@ -108,6 +108,13 @@ class CSController(Controller):
         return out
 
     # -- the runner's summary --------------------------------------------------
+    def run_markdown(self, run) -> str:
+        """Table 6.1 and (6.93) in simulation: each sample's and the
+        combination's specification values, linear loop and nonlinear run,
+        beside the thesis's printed values."""
+        summary = self.run_summary(run)
+        return specs_markdown(summary["specs"]) if summary else ""
+
     def run_summary(self, run) -> dict:
         """``{"specs": ...}`` for the runner's JSON (module docstring)."""
         if not self.with_summary:
@@ -172,6 +179,41 @@ def spec_report(design, run) -> dict:
                           "settling_time_s": nl["settling_time_s"], "M_star_run": nl["M_star_run"]},
         }
     return out
+
+
+#: Table 6.1 and (6.93) as printed: PPA (×100 %), ST (s), R (dB); bounds (6.90).
+THESIS_TABLE_6_1 = {"H1": (1.13, 0.193, 0.604), "H2": (1.52, 0.014, 2.010), "H3": (3.28, 0.204, 0.424),
+                    "combination": (1.08, 0.016, 0.637), "bound": (1.8, 0.14, 1.0)}
+
+
+def specs_markdown(report: dict) -> str:
+    """Markdown table of a :func:`spec_report`: one row per loop."""
+    units = report["units"]
+    head = ["loop"] + [f"{k} linear ({units[k]})" for k in specs.SPEC_NAMES] + \
+        [f"{k} nonlinear ({units[k]})" for k in ("PPA", "ST")] + ["met (linear)", "met (nonlinear)"] + \
+        ["thesis PPA (%)", "thesis ST (s)", "thesis R (dB)"]
+    lines = ["## Table 6.1 / (6.93) in simulation", "",
+             f"λ = {report['lambda']}; M* = {report['M_star']}; LP: {report['lp']}", "",
+             "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+
+    def cell(entry):
+        return f"{entry['value']:.4g}" + ("" if entry["met"] else " ✗")
+    for name, loop in report["loops"].items():
+        lin, nl = loop["linear"], loop["nonlinear"]
+        thesis = THESIS_TABLE_6_1.get(name, ("–", "–", "–"))
+        lines.append("| " + " | ".join(
+            [name] + [cell(lin[k]) for k in specs.SPEC_NAMES] + [cell(nl["PPA"]), cell(nl["ST"])]
+            + [str(all(lin[k]["met"] for k in specs.SPEC_NAMES)),
+               str(nl["PPA"]["met"] and nl["ST"]["met"] and nl["R"]["met"])]
+            + [str(x) for x in thesis]) + " |")
+    b = report["bounds"]
+    lines.append("| bound | " + " | ".join(f"{b[k]:.4g}" for k in specs.SPEC_NAMES) + " | "
+                 + f"{b['PPA']:.4g} | {b['ST']:.4g} | | | "
+                 + " | ".join(str(x) for x in THESIS_TABLE_6_1["bound"]) + " |")
+    lines += ["", "Definitions: " + "; ".join(f"{k}: {v}" for k, v in report["definition"].items()) + ".",
+              "The thesis's values were measured with its own specification definitions and "
+              "laboratory gains (not SI); ✗ marks a specification not met."]
+    return "\n".join(lines)
 
 
 def make(context: ControllerContext, **options) -> CSController:
