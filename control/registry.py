@@ -19,6 +19,9 @@ CONTROLLERS = {
     "pid": ("prr_dyn.control.pid:make", "independent-joint PID (thesis baseline)"),
     "ct": ("prr_dyn.control.computed_torque:make", "computed torque (model-based PD)"),
     "cs": ("prr_dyn.control.convex.controller:make", "convex synchronized (C-S, ch. 6)"),
+    "sync": ("prr_dyn.control.synchronized:make", "synchronized control (3.10), ch. 3-4"),
+    "as": ("prr_dyn.control.adaptive:make_as", "adaptive synchronized (A-S) (5.7)-(5.10), ch. 5"),
+    "adaptive": ("prr_dyn.control.adaptive:make_adaptive", "adaptive control, (5.7)-(5.10) with Γ = 0"),
 }
 
 

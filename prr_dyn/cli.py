@@ -13,6 +13,9 @@
 ``prr-dyn run EXPERIMENT [--controller NAME] [--payload] [--out DIR] [--json]``
     Simulate a thesis experiment (:mod:`prr_dyn.runner`).
 
+``prr-dyn reproduce [--out DIR]``
+    Every thesis experiment implemented so far, one report (:mod:`prr_dyn.reproduce`).
+
 MODEL is a built-in name (``prr``, ``five_bar``, ``five_bar_yaml``) or a
 URDF path; default ``prr``.
 """
@@ -29,9 +32,9 @@ def _check(args) -> int:
     from . import properties
     from .mechanism import load
 
+    if args.samples < 1 or args.seed < 0:
+        raise PrrDynError("--samples must be at least 1 and --seed at least 0")
     mech = load(args.model, args.yaml)
-    if args.samples < 1:
-        raise PrrDynError("--samples must be at least 1")
     report = properties.run(mech, samples=args.samples, seed=args.seed)
     if args.json:
         print(json.dumps(report.as_dict(), indent=2))
@@ -68,6 +71,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_export(sub)     # prr-dyn export [MODEL] --out DIR (prr_dyn/symbolic/export.py)
     from .runner import add_subparser as add_run
     add_run(sub)        # prr-dyn run EXPERIMENT [--controller NAME] ... (prr_dyn/runner.py)
+    from .reproduce import add_subparser as add_reproduce
+    add_reproduce(sub)  # prr-dyn reproduce [--out DIR] (prr_dyn/reproduce.py)
     return parser
 
 

@@ -96,7 +96,8 @@ def parse_xml_safely(text: str | bytes, source: str) -> etree._Element:
     """
     if isinstance(text, str):
         text = text.encode("utf-8")
-    if b"<!doctype" in text[:4096].lower() or b"<!entity" in text.lower():
+    prolog = text.split(b"<robot", 1)[0].lower()       # a DOCTYPE can only precede the root
+    if b"<!doctype" in prolog or b"<!entity" in prolog:
         raise UnsafeXMLError(f"{source}: a DOCTYPE/ENTITY declaration is not allowed in a model "
                              "file (entities are never resolved)")
     try:

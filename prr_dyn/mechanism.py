@@ -105,6 +105,7 @@ class Mechanism:
                        task_coordinates or description.task_coordinates)
         self.constraint_models, self.rigid_constraint_models = self._pinocchio_constraints()
         self._set_scales(np.zeros(model.nq))
+        self._check_assembled()
         self._check_mobility()
         self.neutral = self._assemble_neutral()
         self._set_scales(self.neutral)
@@ -137,7 +138,10 @@ class Mechanism:
                                  "(<transmission> elements or 'name_mot')")
         if len(set(actuated)) != len(actuated):
             raise ActuationError(f"{self.name}: actuated joints {list(actuated)} repeat a joint")
+        fixed = {f.name for f in model.frames if f.type == pin.FrameType.FIXED_JOINT}
         for j in actuated:
+            if not model.existJointName(j) and j in fixed:
+                raise ActuationError(f"{self.name}: actuated joint {j!r} is a fixed joint (0 DoF)")
             if not model.existJointName(j):
                 raise ActuationError(f"{self.name}: actuated joint {j!r} does not exist in the tree "
                                      f"(joints: {list(model.names)[1:]})")
@@ -160,8 +164,12 @@ class Mechanism:
             frame = self.model.frames[bodies[-1]].name
         self.task_frame = self._frame(frame, "the task")
         coords = tuple(coordinates) if coordinates else ("x", "y", "z", "rx", "ry", "rz")[: self.n]
-        self.task_coordinates = coords
         rows = {"x": 0, "y": 1, "z": 2, "rx": 3, "ry": 4, "rz": 5}
+        bad = [c for c in coords if c not in rows]
+        if bad or len(set(coords)) != len(coords):
+            raise ModelFileError(f"{self.name}: task coordinates {list(coords)} must be distinct "
+                                 f"names from {list(rows)}")
+        self.task_coordinates = coords
         self.task_rows = np.array([rows[c] for c in coords], int)
 
     def _pinocchio_constraints(self):
@@ -197,6 +205,10 @@ class Mechanism:
     def _check_mobility(self) -> None:
         """Structural rank of K at the zero configuration and random ones."""
         if not self.loop_frames:
+            if self.n_p:
+                raise MobilityError(
+                    f"{self.name}: under-determined: no loop closure fixes the passive joints "
+                    f"{list(self.passive_joints)} (actuate them or close a loop)")
             return
         rng = np.random.default_rng(0)
         rank, rank_p = 0, 0
@@ -221,14 +233,16 @@ class Mechanism:
         pin.updateFramePlacements(self.model, self.data)
         return closure.jacobian(self, self.data)
 
-    def _assemble_neutral(self) -> np.ndarray:
-        q0 = np.zeros(self.model.nq)
-        r0 = closure.residual(self, self.data, q0)
-        if r0.size and np.abs(r0).max() > ASSEMBLY_TOLERANCE:
-            worst = self.loop_of_row[int(np.argmax(np.abs(r0)))]
+    def _check_assembled(self) -> None:
+        r0 = closure.residual(self, self.data, np.zeros(self.model.nq))
+        if r0.size and not np.abs(r0).max() <= ASSEMBLY_TOLERANCE:
+            worst = self.loop_of_row[int(np.argmax(np.abs(np.nan_to_num(r0, nan=np.inf))))]
             raise LoopDefinitionError(
                 f"{self.name}: loop {worst!r} is not closed at the neutral configuration "
                 f"(all joints 0): residual {np.abs(r0).max():.3g} > {ASSEMBLY_TOLERANCE:g}")
+
+    def _assemble_neutral(self) -> np.ndarray:
+        q0 = np.zeros(self.model.nq)
         self.neutral = q0
         return closure.solve(self, self.data, np.zeros(self.n), q0)
 
@@ -270,11 +284,12 @@ def load(model: str | Path | None = None, yaml_path: str | Path | None = None, *
     name = None
     if model is None:
         model = "prr"
-    if isinstance(model, str) and model in BUILTIN and yaml_path is None:
+    if isinstance(model, str) and model in BUILTIN and not Path(model).exists():
         name = model
         urdf_file, yaml_file = BUILTIN[model]
         model = builtin_path(urdf_file)
-        yaml_path = builtin_path(yaml_file) if yaml_file else None
+        if yaml_path is None:
+            yaml_path = builtin_path(yaml_file) if yaml_file else None
     description = read_description(model, yaml_path)
     if actuated is not None:
         description = replace(description, actuated=tuple(actuated))

@@ -33,13 +33,15 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from .errors import PrrDynError
+from .errors import InputValueError, PrrDynError
 from .state import State, forward_dynamics
 
 #: Motion of the fastest joint (rad, or m per characteristic length L) over
 #: one step of the Richardson-extrapolated central differences, h = δ/ω_max.
-#: Truncation ~δ⁴ ≈ 1e-12 relative, round-off ≈ ε_closure/δ ≈ 1e-12 (measured:
-#: the residual falls 16× per halving of h down to ≈ 1e-11).
+#: Truncation ~δ⁴ and round-off ≈ ε_closure/δ, each ~1e-12 times the
+#: mechanism's constants (measured by ``prr-dyn check --samples 200``: worst
+#: skew residual 1.5e-10 on the P-R-R, 3e-12 on the five-bar; the residual
+#: falls 16× per halving of h down to the round-off floor).
 RICHARDSON_DISPLACEMENT = 1e-3
 
 #: Steps (s) of the plain central differences whose observed order is reported.
@@ -57,7 +59,7 @@ THRESHOLDS = {
     "max_symmetry_residual_H": 1e-13,
     # H must be positive definite (kg or kg·m²).
     "min_eig_H": 0.0,
-    # Richardson truncation and round-off ~1e-12 (see RICHARDSON_DISPLACEMENT);
+    # Richardson truncation and round-off, measured ≤ 1.5e-10 (RICHARDSON_DISPLACEMENT);
     # 1e-8 leaves three decades of margin while a wrong C gives O(1).
     "max_skew_residual": 1e-8,
     # the plain central difference is second order: 2 ± 0.3 (issue #2).
@@ -230,8 +232,9 @@ class Report:
             v = self.values[key]
             if key == "min_eig_H":
                 out[key] = v > bound
-            elif key == "skew_fd_order":
-                out[key] = bound[0] <= v <= bound[1]
+            elif key == "skew_fd_order":      # every sample, not only the median
+                lo, hi = self.values["skew_fd_order_range"]
+                out[key] = bound[0] <= lo and hi <= bound[1]
             else:
                 out[key] = v <= bound
         return out
@@ -252,6 +255,10 @@ class Report:
 
 def run(mech, samples: int = 50, seed: int = 0) -> Report:
     """Sample consistent states and aggregate the worst residuals."""
+    if not (isinstance(samples, (int, np.integer)) and samples >= 1):
+        raise InputValueError(f"samples must be a whole number >= 1, got {samples!r}")
+    if not (isinstance(seed, (int, np.integer)) and seed >= 0):
+        raise InputValueError(f"seed must be a whole number >= 0, got {seed!r}")
     states, rejected = sample_states(mech, samples, seed)
     rng = np.random.default_rng(seed + 1)
     rows = [check_state(s, rng) for s in states]

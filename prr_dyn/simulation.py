@@ -43,7 +43,7 @@ from .state import as_vector
 
 __all__ = ["PlantConfig", "SensorConfig", "Simulator", "SimResult", "Resources", "resources",
            "MOTOR_INERTIA", "MOTOR_DAMPING", "SCREW_LEAD", "ENCODER_COUNTS", "reflected",
-           "drive_armature", "drive_damping", "DEFAULT_FORCE_LIMIT"]
+           "drive_armature", "drive_damping", "urdf_force_limit"]
 
 #: Thesis Table 4.1: motor inertia J_m (kg m²), viscous damping b_m (N m s/rad,
 #: printed with the unit "kg m²"), ball-screw lead (m).
@@ -57,16 +57,16 @@ SCREW_LEAD = 6e-3
 #: giving δ = lead / 4000 = 1.5 µm per count at the slider.
 ENCODER_COUNTS = 4000
 
-#: Actuator force limit per prismatic joint (N), applied by the drive
-#: (clipping) for every controller alike. The thesis gives no amplifier
-#: current limit. 4000 N is about 1.4 times the largest feed-forward force
-#: H q̈_d + C q̇_d + G of any preset (2815 N on ch5-line, whose 124 m/s²
-#: trapezoid gives joint accelerations up to 139 m/s² on ~20 kg per joint;
-#: ``scripts/tune_baselines.py --report-forces`` prints them), i.e. a
-#: 3.8 N m motor torque through the 6 mm screw: every preset is feasible
-#: with a margin for feedback, and a controller that asks for much more is
-#: limited as a real drive would be.
-DEFAULT_FORCE_LIMIT = 4000.0
+def urdf_force_limit(mech) -> np.ndarray:
+    """Actuator force limits (N | N m) of the actuated joints: the URDF's
+    ``<limit effort=...>`` (inf where it is 0, i.e. not given). Applied by
+    the drive (clipping) for every controller alike. For the P-R-R the
+    URDF's 4000 N is a choice (the thesis gives no amplifier limit): about
+    1.5 times the largest feed-forward force H q̈_d + C q̇_d + G of any
+    preset (``python scripts/tune_baselines.py --report-forces``: 2611 N on
+    ch5-line), a 3.8 N m motor torque through the 6 mm screw."""
+    lim = np.asarray(mech.model.effortLimit, float)[mech.idx_a]
+    return np.where(lim > 0, lim, np.inf)
 
 
 def reflected(rotary: float, lead: float = SCREW_LEAD) -> float:
@@ -76,9 +76,7 @@ def reflected(rotary: float, lead: float = SCREW_LEAD) -> float:
 
 
 def _prismatic(mech) -> np.ndarray:
-    m = mech.model
-    return np.array([m.joints[m.getJointId(j)].shortname().startswith("JointModelP")
-                     for j in mech.actuated_joints], bool)
+    return ~mech.revolute_v[mech.idx_a]
 
 
 def drive_armature(mech) -> np.ndarray:
@@ -144,14 +142,14 @@ class PlantConfig:
     @classmethod
     def default(cls, mech, *, pi=None, armature=None, damping=None, force_limit=None):
         """URDF model + thesis drives (:func:`drive_armature`, :func:`drive_damping`),
-        force limit :data:`DEFAULT_FORCE_LIMIT` on prismatic joints (none on revolute)."""
+        force limits from the URDF (:func:`urdf_force_limit`)."""
         from .parameters import _pi0
         n = mech.n
         pi = _pi0(mech.model) if pi is None else np.asarray(pi, float)
         arm = drive_armature(mech) if armature is None else _vec(armature, n, "armature")
         dmp = drive_damping(mech) if damping is None else _vec(damping, n, "damping")
         if force_limit is None:
-            lim = np.where(_prismatic(mech), DEFAULT_FORCE_LIMIT, np.inf)
+            lim = urdf_force_limit(mech)
         else:
             lim = _vec(force_limit, n, "force_limit", allow_inf=True)
         if np.any(arm < 0) or np.any(dmp < 0) or np.any(lim <= 0):

@@ -84,6 +84,9 @@ class State:
         self.H = self.T.T @ MT  # not symmetrized: its symmetry is a checked property
         self.C = self.T.T @ (self.M @ self.Tdot + self.C_tree @ self.T)
         self.G = self.T.T @ self.g_tree
+        if not (np.all(np.isfinite(self.H)) and np.all(np.isfinite(self.C)) and np.all(np.isfinite(self.G))):
+            raise InputValueError(f"{mech.name}: H, C or G is not finite at q_a={self.q_a}, "
+                                  f"v_a={self.v_a} (velocity or inertia out of floating-point range)")
 
     def __repr__(self) -> str:
         return f"State(q_a={self.q_a}, v_a={self.v_a})"
@@ -131,4 +134,7 @@ def forward_dynamics(state: State, tau_a) -> np.ndarray:
     except np.linalg.LinAlgError:
         raise SingularConfiguration(f"H is not positive definite at q_a={state.q_a}") from None
     rhs = tau_a - bias_force(state)
-    return np.linalg.solve(L.T, np.linalg.solve(L, rhs))
+    qdd = np.linalg.solve(L.T, np.linalg.solve(L, rhs))
+    if not np.all(np.isfinite(qdd)):
+        raise InputValueError(f"forward dynamics overflows at q_a={state.q_a} for tau_a={tau_a}")
+    return qdd

@@ -23,7 +23,7 @@ M_PLATFORM, M_LINK, M_BRACKET = 4.045, 0.363, 3.512   # kg, Table 4.1
 PLATFORM_BOX = (0.150, 0.030, 0.004)        # m, Table 4.1
 LINK_BOX = (0.170, 0.030, 0.030)            # m, Table 4.1
 BRACKET_BOX = (0.100, 0.080, 0.050)         # m, assumed (brackets only translate)
-FORCE_LIMIT = 1000.0                        # N, assumed actuator limit
+FORCE_LIMIT = 4000.0                        # N, assumed drive limit (prr_dyn.simulation.urdf_force_limit)
 
 
 def box_inertia(m, a, b, c):

@@ -103,11 +103,49 @@ def test_under_determined_mechanism():
         prr_dyn.load(builtin_path("five_bar.urdf"), actuated=["motor_1"])
 
 
-def test_over_constrained_mechanism(tmp_path):
-    """A 6d (frame) anchor at a revolute cut also locks the relative rotation."""
-    yaml_text = builtin_path("five_bar.yaml").read_text().replace("[3d]", "[6d]")
+def test_over_constrained_mechanism(tmp_path, five_bar):
+    """A fixed (frame) cut at the tip, assembled at neutral (its successor
+    origin rotated to match), also locks the relative rotation of a
+    revolute cut: the loops then restrict the actuated joints."""
+    import pinocchio as pin
+    data = five_bar.model.createData()
+    pin.framesForwardKinematics(five_bar.model, data, five_bar.neutral)
+    R_pred = data.oMf[five_bar.model.getFrameId("distal_2")].rotation
+    R_succ = data.oMf[five_bar.model.getFrameId("distal_1")].rotation
+    rpy = pin.rpy.matrixToRpy(R_succ.T @ R_pred)
+    text = FIVE_BAR.replace('<loop name="tip" type="revolute">', '<loop name="tip" type="fixed">').replace(
+        '<successor link="distal_1"><origin xyz="0.16 0 0"/>',
+        f'<successor link="distal_1"><origin xyz="0.16 0 0" rpy="{rpy[0]:.17g} {rpy[1]:.17g} {rpy[2]:.17g}"/>')
     with pytest.raises(errors.MobilityError, match="over-constrained"):
+        prr_dyn.load(write(tmp_path, text))
+
+
+def test_loop_without_closure_leaves_passive_joints_free(tmp_path):
+    yaml_text = "closed_loop: []\ntype: []\nname_mot: [motor_1, motor_2]\n"
+    with pytest.raises(errors.MobilityError, match="under-determined"):
         prr_dyn.load(builtin_path("five_bar.urdf"), write(tmp_path, yaml_text, "m.yaml"))
+
+
+def test_fixed_joint_is_not_actuable():
+    with pytest.raises(errors.ActuationError, match="fixed joint"):
+        prr_dyn.load("five_bar", actuated=["motor_1", "tip_2_joint"])
+
+
+def test_unknown_task_coordinate():
+    with pytest.raises(errors.ModelFileError, match="task coordinates"):
+        prr_dyn.load("five_bar", task_coordinates=["x", "q"])
+
+
+def test_overflowing_velocity(five_bar):
+    """A finite but absurd velocity overflows the Coriolis forces: typed error, no NaN."""
+    with pytest.raises(errors.InputValueError, match="overflows|not finite"):
+        prr_dyn.forward_dynamics(five_bar.state([0.0, 0.0], [1e300, 0.0]), [0.0, 0.0])
+
+
+def test_bad_sample_count(five_bar):
+    from prr_dyn import properties
+    with pytest.raises(errors.InputValueError, match="samples"):
+        properties.run(five_bar, samples=0)
 
 
 def test_yaml_names_unknown_frame(tmp_path):
@@ -155,6 +193,22 @@ def test_singular_configuration(five_bar):
     assert kinematics.task_singularity(s) < 1e-6
     with pytest.raises(errors.SingularConfiguration, match="task Jacobian singular"):
         kinematics.check_task_regular(s)
+
+
+def test_entity_mentioned_in_a_comment_is_harmless(tmp_path):
+    text = FIVE_BAR.replace('<link name="base"/>', '<link name="base"/><!-- no <!ENTITY here, nor a DOCTYPE -->', 1)
+    assert prr_dyn.load(write(tmp_path, text)).n == 2
+
+
+def test_builtin_name_with_yaml_side_file():
+    assert prr_dyn.load("five_bar", builtin_path("five_bar.yaml")).loops[0].kind == "point"
+
+
+@pytest.mark.parametrize("args", [["check", "--seed", "-1"], ["check", "--samples", "0"]])
+def test_cli_rejects_bad_options(args):
+    proc = subprocess.run([sys.executable, "-m", "prr_dyn.cli", *args], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
 
 
 def test_cli_reports_one_line_without_traceback(tmp_path):

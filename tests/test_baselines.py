@@ -42,7 +42,9 @@ def test_bounds_with_default_sensors(setups, key):
         assert max(m["max_abs_error_q_mm"]) <= bound, (name, m["max_abs_error_q_mm"])
         assert m["max_closure_residual"] <= RESIDUAL_BOUND
         assert m["max_velocity_constraint_residual"] <= RESIDUAL_BOUND
-        assert m["peak_force_N"] <= float(np.min(st.plant.force_limit))
+        # the tuning protocol (scripts/tune_baselines.py, criterion (b)) admits
+        # clipping at the trapezoids' acceleration steps on at most 2 % of samples
+        assert m["saturated_fraction"] <= 0.02, (name, m["saturated_fraction"])
 
 
 @pytest.mark.parametrize("name", experiments.names())

@@ -126,22 +126,24 @@ def test_one_closure_solve_per_state(five_bar, monkeypatch):
 
 
 def test_pinocchio_constraint_models_agree(closed_chain):
-    """The closures as Pinocchio PointAnchorConstraintModels: same residual
-    norm as prr_dyn's (world-frame) residual, and their Jacobian annihilates
-    T on the constraint manifold (1e-12: round-off of K·T)."""
+    """The closures as Pinocchio PointAnchorConstraintModels: their residual
+    is ours, p_succ − p_pred, expressed in the predecessor anchor frame
+    (measured convention of pin 4.1), away from closure; and their Jacobian
+    annihilates T on the constraint manifold (1e-12: round-off of K·T)."""
+    from prr_dyn import closure
     mech = closed_chain
     data = mech.model.createData()
     for s in states(mech, 10):
         q_off = s.q.copy(); q_off[mech.idx_p] += 0.01
         pin.forwardKinematics(mech.model, data, q_off)
         pin.computeJointJacobians(mech.model, data, q_off)
-        from prr_dyn import closure
-        ours = closure.residual(mech, mech.model.createData(), q_off)
-        theirs = []
-        for cm in mech.constraint_models:
+        pin.updateFramePlacements(mech.model, data)
+        ours = closure.residual(mech, mech.model.createData(), q_off).reshape(-1, 3)
+        for k, (cm, lf) in enumerate(zip(mech.constraint_models, mech.loop_frames)):
             cd = cm.createData(); cm.calc(mech.model, data, cd)
-            theirs.append(cd.constraint_position_error.copy())
-        np.testing.assert_allclose(np.linalg.norm(ours), np.linalg.norm(np.concatenate(theirs)), rtol=1e-12)
+            R_pred = data.oMf[lf.pred_frame].rotation
+            # 1e-15 m: both are differences of the same placements (≈ 0.1 m)
+            np.testing.assert_allclose(cd.constraint_position_error, -R_pred.T @ ours[k], rtol=0, atol=1e-15)
         pin.forwardKinematics(mech.model, data, s.q)
         pin.computeJointJacobians(mech.model, data, s.q)
         for cm in mech.constraint_models:

@@ -216,8 +216,6 @@ def test_standalone_c(setup, tmp_path):
 
 @pytest.mark.parametrize("model", ["five_bar", "prr"])
 def test_cli_export(model, tmp_path, capsys):
-    if not builtin_path(BUILTIN[model][0]).is_file():
-        pytest.skip(f"urdf/{BUILTIN[model][0]} not present")
     assert cli.main(["export", model, "--out", str(tmp_path / "x")]) == 0
     assert (tmp_path / "x" / f"{model}_dyn.c").is_file()
     assert (tmp_path / "x" / "hcg.casadi").is_file()

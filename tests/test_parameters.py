@@ -19,8 +19,6 @@ def five_bar_samples():
 
 @pytest.fixture(scope="module")
 def prr_samples():
-    if not builtin_path(BUILTIN["prr"][0]).is_file():
-        pytest.skip("urdf/prr.urdf not present")
     mech = prr_dyn.load("prr")
     W, tau = P.stacked_regressor(mech, n_states=40, seed=3)
     return mech, W, tau

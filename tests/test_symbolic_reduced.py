@@ -31,8 +31,6 @@ def _have(name):
 @pytest.fixture(scope="module", params=["five_bar", "prr"])
 def case(request):
     """(mech, functions, states, qdd): functions built once per mechanism."""
-    if not _have(request.param):
-        pytest.skip(f"urdf/{BUILTIN[request.param][0]} not present")
     mech = prr_dyn.load(request.param)
     F = reduced.reduced_functions(mech)
     states, _ = sample_states(mech, N_STATES, seed=11)

@@ -11,7 +11,7 @@
     <child link="bracket_1"/>
     <origin xyz="0.1197693155377472 -0.0961903703837638 0" rpy="0 0 2.0943951023931953"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.2" upper="0.2" effort="1000.0" velocity="0.5"/>
+    <limit lower="-0.2" upper="0.2" effort="4000.0" velocity="0.5"/>
   </joint>
   <link name="bracket_1">
     <inertial>
@@ -39,7 +39,7 @@
     <child link="bracket_2"/>
     <origin xyz="0.09274024997993088 0.1780302783352118 0" rpy="0 0 4.71238898038469"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.2" upper="0.2" effort="1000.0" velocity="0.5"/>
+    <limit lower="-0.2" upper="0.2" effort="4000.0" velocity="0.5"/>
   </joint>
   <link name="bracket_2">
     <inertial>
@@ -67,7 +67,7 @@
     <child link="bracket_3"/>
     <origin xyz="-0.11315941098564884 0.010290126081256595 0" rpy="0 0 0.5235987755982988"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.2" upper="0.2" effort="1000.0" velocity="0.5"/>
+    <limit lower="-0.2" upper="0.2" effort="4000.0" velocity="0.5"/>
   </joint>
   <link name="bracket_3">
     <inertial>

@@ -1,0 +1,315 @@
+"""Adaptive synchronized (A-S) control (thesis ch. 5) and adaptive control (Γ = 0).
+
+Control law (5.7), with the errors of :mod:`prr_dyn.control.synchronized`
+((5.1)-(5.4): ε, e*, ū, r̄ := q̇ − ū, the same estimators of ė, ė* and dū/dt)::
+
+    τ = Y(q, q̇, ū, dū/dt) θ̂ + τ_fixed − K_r r̄ − K_e e*
+
+where Y θ + τ_fixed = Ĥ dū/dt + Ĉ(q, q̇) ū + Ĝ is the Slotine-Li regressor
+of the symbolic layer (``ControllerModel.slotine_li``) times the parameter
+set's E, and τ_fixed = Y_π π_fixed + diag(armature) dū/dt is the part θ does
+not change (the known armature, the rest of the model). θ defaults to the
+thesis's (m_platform, m_link, m_bracket) (:func:`prr_dyn.parameters.thesis_set`),
+θ̂(0) = (3.90, 0.32, 3.3) kg; any :class:`~prr_dyn.parameters.ParameterSet`
+can be given (``parameter_set=``, ``theta0=``).
+
+Bounded-gain-forgetting estimator (5.8)-(5.10) in the composite form of
+Slotine & Li (1989) (THESIS_NOTES item 4), continuous time::
+
+    dθ̂/dt      = −P̄ (Yᵀ r̄ + Wᵀ R (W θ̂ + w₀ − τ_f))                 (5.8)
+    d(P̄⁻¹)/dt  = −λ(t) P̄⁻¹ + Wᵀ R W                                 (5.9)
+    λ(t)       = λ₀ (1 − ‖P̄‖₂ / k₀)                                  (5.10)
+
+* Y: the control-law regressor above (tracking term);
+* W, w₀, τ_f: the prediction regressor, its θ-independent column and the
+  applied force, passed through the same low-pass F(s) = λ_f/(s + λ_f)
+  (:class:`prr_dyn.regressor.FilteredRegressor`, the momentum form
+  τ = d/dt(H q̇) − Cᵀq̇ + G): W θ + w₀ = τ_f, no q̈ needed. P̄ is γ×γ
+  (γ = number of estimated parameters), symmetric, not diagonal.
+* R = ρ diag(1/K_r) (s/kg) weights the prediction error and gives (5.8)/(5.9)
+  consistent units (with ρ = 1 the two terms of (5.8) are commensurate:
+  r̄ ≈ Yθ̃/K_r where the feedback carries the model error). For Γ = 0 and
+  τ_f = Wθ + w₀, V (5.12) = ½[r̄ᵀHr̄ + θ̃ᵀP̄⁻¹θ̃ + e*ᵀK_e e*] then has
+  V̇ = −r̄ᵀK_r r̄ − e*ᵀΛK_e e* − ½θ̃ᵀWᵀRWθ̃ − ½λθ̃ᵀP̄⁻¹θ̃ ≤ 0 (5.15), for any ρ.
+  Default ρ = 1000, k₀ = 100, c = 10 (kg s²/m² for masses), λ₀ = 10 s⁻¹,
+  λ_f = 50 s⁻¹, from an estimator study (default plant and sensors; the
+  multi-sine of :func:`prr_dyn.reproduce.excitation_reference` and the ch. 5
+  presets): the tracking term's regressor carries the unfiltered q̈^d
+  pulses of the trapezoids and the differentiated encoder noise through
+  dū/dt, and with ρ = 1 it drove the estimates far off (−77 % on m_link on
+  the multi-sine with k₀ρ = 10³); what sets the convergence rate along the
+  weakest direction is the product k₀ρ (adaptation rate ≈ k₀ρ × the
+  information rate, ≈ 4·10⁻⁵ s⁻¹ at ρ = 1 there): k₀ρ = 10⁵ reaches 0.01 %
+  in 6 s with exact measurements.
+* λ₀ is a rate (1/s): the thesis's per-sample factor 0.95-0.997 at 1 kHz is
+  −ln(λ₀)/Δt = 3-51 s⁻¹; default 0.99 per sample ↔ 10.05 s⁻¹. k₀ bounds
+  ‖P̄‖₂ (spectral norm); P̄(0) = c I, c = ``p0`` < k₀.
+
+**Discretization (1 kHz).** At sample k, with Δt the period:
+
+1. prediction data of the last hold interval [t_{k−1}, t_k): configuration
+   q_m = (y_k + y_{k−1})/2, velocity v_m = (y_k − y_{k−1})/Δt (plain
+   difference: second-order accurate at the interval's midpoint), and the
+   force τ_{k−1} the drive held over it (clipped at the force limit, which
+   the controller knows) — all three belong to t_{k−1/2}, so the sampled
+   momentum identity is consistent and the Tustin filter integrates the
+   piecewise-constant force exactly. Y_p, Y_b at (q_m, v_m) go through the
+   filter → W, w₀, τ_f (skipped at k = 0);
+2. information matrix, exact for the forgetting: Q = P̄⁻¹,
+   Q_k = e^{−λ_{k−1}Δt} Q_{k−1} + Δt WᵀRW with λ_{k−1} = λ₀ max(0, 1 −
+   ‖P̄_{k−1}‖₂/k₀); P̄_k = Q_k⁻¹ (symmetrized). With no excitation,
+   ‖P̄‖ grows as p ↦ p e^{λ₀Δt(1 − p/k₀)}, monotone for λ₀Δt < 1 with fixed
+   point k₀, so ‖P̄‖₂ < k₀ and P̄ stays positive definite;
+3. estimate, the prediction term implicit (backward Euler, unconditionally
+   stable) and the tracking term explicit::
+
+       (Q_k + Δt WᵀRW) θ̂_k = Q_k θ̂_{k−1} − Δt Yᵀ r̄ + Δt WᵀR (τ_f − w₀)
+
+   with Y, r̄ of sample k (Y at θ-independent arguments q̂, q̇̂, ū, dū/dt);
+4. τ_k from (5.7) with θ̂_k.
+
+``make_adaptive`` is the same controller with Γ = 0 ("adaptive control
+without synchronization", the thesis's comparison); ``make_as`` the A-S
+law with Γ of the synchronized gain rule (ΛΓ = 0.06). Gains K_r, K_e, Λ by
+the bandwidth rule of :mod:`prr_dyn.control.synchronized`, ω tuned by
+``scripts/tune_baselines.py --controllers as adaptive``.
+
+After a run, :meth:`AdaptiveSynchronized.run_summary` adds ``theta_hat``
+(final estimate) and ``theta_true`` (the plant's masses: least squares of
+the plant's π onto the set's mass rows, e.g. 4.891 kg for the platform
+with the 0.846 kg payload) to the runner's JSON, objects keyed by
+parameter name (kg); ``history`` holds θ̂, ‖P̄‖₂, λ_min(P̄), λ(t) and
+Q = P̄⁻¹ per sample.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from prr_dyn.errors import InputValueError
+
+from .base import ControllerContext
+from .synchronized import Synchronized
+
+__all__ = ["AdaptiveSynchronized", "BGFEstimator", "make_as", "make_adaptive", "THETA0",
+           "TUNED_BANDWIDTH_AS", "TUNED_BANDWIDTH_ADAPTIVE", "DEFAULT_LAMBDA0", "DEFAULT_K0",
+           "DEFAULT_P0", "DEFAULT_FILTER"]
+
+#: θ̂(0) of the thesis's experiments (ch. 5.4): m_platform, m_link, m_bracket (kg).
+THETA0 = (3.90, 0.32, 3.3)
+#: λ₀ (1/s): per-sample forgetting factor 0.99 at 1 kHz (−ln 0.99 / 1 ms).
+DEFAULT_LAMBDA0 = -np.log(0.99) / 1e-3
+#: k₀ and c = P̄(0) (kg s²/m² for the thesis set): see scripts/tune_baselines.py.
+DEFAULT_K0 = 100.0
+DEFAULT_P0 = 10.0
+#: λ_f (1/s) of the prediction filter F(s) = λ_f/(s + λ_f).
+DEFAULT_FILTER = 50.0
+#: ρ: R = ρ diag(1/K_r) (see the module docstring).
+DEFAULT_RHO = 1000.0
+#: ω (rad/s) chosen by ``scripts/tune_baselines.py --controllers as adaptive``
+#: (the runner's one protocol: grid point 18 of 24 for both; max joint error
+#: 0.0149 mm (as), 0.0151 mm (adaptive) on the tuning triangle; ripple-limited
+#: above 446 rad/s; the error is at the encoder-noise floor from ~200 rad/s on).
+TUNED_BANDWIDTH_AS = 247.1
+TUNED_BANDWIDTH_ADAPTIVE = 247.1
+
+
+class BGFEstimator:
+    """The discrete bounded-gain-forgetting composite estimator (module
+    docstring, steps 2-3). ``theta0`` (γ,), ``p0`` = c, ``k0``, ``lambda0``
+    (1/s), ``dt`` (s). State: ``theta``, ``Q`` = P̄⁻¹, ``P`` = P̄, ``lam``."""
+
+    def __init__(self, theta0, *, p0: float, k0: float, lambda0: float, dt: float):
+        theta0 = np.asarray(theta0, float).ravel()
+        for name, v in (("p0", p0), ("k0", k0), ("dt", dt)):
+            if not (np.isfinite(v) and v > 0):
+                raise InputValueError(f"estimator {name} must be > 0, got {v!r}")
+        if not (np.isfinite(lambda0) and lambda0 >= 0) or lambda0 * dt >= 1:
+            raise InputValueError(f"lambda0 must be a rate in [0, 1/dt) 1/s, got {lambda0!r}")
+        if not p0 < k0:
+            raise InputValueError(f"P(0) = p0 I needs p0 < k0 (got {p0} >= {k0})")
+        if not np.all(np.isfinite(theta0)):
+            raise InputValueError("theta0 holds NaN or inf")
+        self.theta0, self.p0, self.k0, self.lambda0, self.dt = theta0, float(p0), float(k0), \
+            float(lambda0), float(dt)
+        self.reset()
+
+    def reset(self) -> None:
+        g = self.theta0.size
+        self.theta = self.theta0.copy()
+        self.P = np.eye(g) * self.p0
+        self.Q = np.eye(g) / self.p0
+        self.p_norm = self.p_min = self.p0
+        self.lam = self.lambda0 * max(0.0, 1.0 - self.p_norm / self.k0)
+
+    def update(self, Y=None, r=None, W=None, pred_rhs=None, R=None) -> np.ndarray:
+        """One sample: tracking data Y (n × γ), r̄ (n,); prediction data W
+        (n × γ), pred_rhs = τ_f − w₀ (n,), weight R (n,) (diagonal). Either
+        pair may be None. Returns θ̂_k (a view: copy to keep)."""
+        dt = self.dt
+        Qp = np.exp(-self.lam * dt) * self.Q
+        A = Qp.copy()
+        b = Qp @ self.theta
+        if W is not None:
+            WR = W.T * R                                   # Wᵀ R  (γ × n)
+            WRW = WR @ W
+            Qp = Qp + dt * WRW
+            A = Qp + dt * WRW
+            b = Qp @ self.theta + dt * (WR @ pred_rhs)
+        if Y is not None:
+            b = b - dt * (Y.T @ r)
+        self.Q = 0.5 * (Qp + Qp.T)
+        self.theta = np.linalg.solve(A, b)
+        self.P = np.linalg.inv(self.Q)
+        self.P = 0.5 * (self.P + self.P.T)
+        ev = np.linalg.eigvalsh(self.Q)
+        self.p_norm = 1.0 / float(ev[0])                     # ‖P̄‖₂ = 1/λ_min(Q)
+        self.p_min = 1.0 / float(ev[-1])                     # λ_min(P̄)
+        self.lam = self.lambda0 * max(0.0, 1.0 - self.p_norm / self.k0)
+        return self.theta
+
+
+class AdaptiveSynchronized(Synchronized):
+    """A-S (5.7)-(5.10) (module docstring). Options as
+    :class:`~prr_dyn.control.synchronized.Synchronized` plus
+    ``parameter_set`` (a ParameterSet; default the thesis set), ``theta0``
+    (kg), ``lambda0`` (1/s), ``k0``, ``p0``, ``filter`` λ_f (1/s), ``weight``
+    R (s/kg; number or n numbers; default 1/K_r), ``adapt`` (False freezes θ̂)."""
+    name = "as"
+
+    def __init__(self, context: ControllerContext, *, parameter_set=None, theta0=None,
+                 lambda0: float = DEFAULT_LAMBDA0, k0: float = DEFAULT_K0, p0: float = DEFAULT_P0,
+                 filter: float = DEFAULT_FILTER, weight=None, rho: float = DEFAULT_RHO,
+                 adapt: bool = True, **kw):
+        super().__init__(context, **kw)
+        from prr_dyn.parameters import thesis_set
+        from prr_dyn.regressor import FilteredRegressor
+        self.pset = parameter_set if parameter_set is not None else thesis_set(context.mech)
+        g = self.pset.size
+        if theta0 is None:
+            theta0 = THETA0 if parameter_set is None else self.pset.nominal
+        theta0 = np.asarray(theta0, float).ravel()
+        if theta0.shape != (g,):
+            raise InputValueError(f"theta0 must have {g} entries ({', '.join(self.pset.names)}), "
+                                  f"got {theta0.shape}")
+        self.estimator = BGFEstimator(theta0, p0=p0, k0=k0, lambda0=lambda0, dt=self.dt)
+        self.filter = FilteredRegressor(filter, self.dt)
+        if not (np.isfinite(rho) and rho > 0):
+            raise InputValueError(f"rho must be > 0, got {rho!r}")
+        R = (rho / np.maximum(self.kr, 1e-300)) if weight is None else np.asarray(weight, float)
+        self.R = np.broadcast_to(R, (self.n,)).astype(float).copy()
+        if not (np.all(np.isfinite(self.R)) and np.all(self.R >= 0)):
+            raise InputValueError(f"weight R must be >= 0 and finite, got {weight!r}")
+        self.adapt = bool(adapt)
+        self.lambda0, self.k0, self.p0, self.lam_f = float(lambda0), float(k0), float(p0), float(filter)
+        self._E, self._pi_fixed = self.pset.E, self.pset.pi_fixed
+        self._arm = self.model.armature
+        c = self.model.res.compiled
+        self._Yp, self._Yb = c.Y_momentum, c.Y_momentum_bias
+        self._hist = []
+
+    # -- state ---------------------------------------------------------------------
+    def _reset(self, t0, y0, ref0):
+        super()._reset(t0, y0, ref0)
+        self.estimator.reset()
+        self.filter.reset()
+        self._y_prev = None
+        self._tau_prev = None
+        self._hist = []
+
+    @property
+    def theta_hat(self) -> np.ndarray:
+        return self.estimator.theta.copy()
+
+    # -- one sample -------------------------------------------------------------
+    def _prediction(self, y):
+        """(W, τ_f − w₀) of the last hold interval (step 1), or (None, None)."""
+        if self._y_prev is None:
+            return None, None
+        qm = 0.5 * (y + self._y_prev)
+        vm = (y - self._y_prev) / self.dt
+        q = self.model.closure(qm).copy()
+        Yp, Yb = self._Yp(q, vm), self._Yb(q, vm)
+        Ap = np.column_stack([Yp @ self._E, Yp @ self._pi_fixed + self._arm * vm])
+        Ab = np.column_stack([Yb @ self._E, Yb @ self._pi_fixed])
+        Wa, tf = self.filter.update(Ap, Ab, self._tau_prev)
+        g = self.pset.size
+        return Wa[:, :g], tf - Wa[:, g]
+
+    def compute(self, t, y, dy, ref):
+        err = self.errors(y, ref)
+        W, rhs = self._prediction(y)
+        Ypi = self.model.slotine_li(y, dy, err["u"], err["du"])
+        Y = Ypi @ self._E
+        fixed = Ypi @ self._pi_fixed + self._arm * err["du"]
+        est = self.estimator
+        if self.adapt:
+            est.update(Y, err["r"], W, rhs, self.R)
+        theta = est.theta
+        tau = Y @ theta + fixed + self.feedback(err)                       # (5.7)
+        lim = self.force_limit
+        self._tau_prev = np.minimum(np.maximum(tau, -lim), lim)
+        self._y_prev = y.copy()
+        self._hist.append(np.concatenate([[t], theta, [est.p_norm, est.p_min, est.lam],
+                                          est.Q.ravel()]))
+        self.last = err
+        return tau
+
+    # -- reports -----------------------------------------------------------------
+    @property
+    def history(self) -> dict:
+        """Per sample: t (s), theta_hat (N × γ, kg), P_norm (‖P̄‖₂), P_min_eig
+        (λ_min(P̄)), forgetting (λ(t), 1/s)."""
+        g = self.pset.size
+        h = np.array(self._hist) if self._hist else np.zeros((0, g + 4 + g * g))
+        return {"t": h[:, 0], "theta_hat": h[:, 1:1 + g], "P_norm": h[:, 1 + g],
+                "P_min_eig": h[:, 2 + g], "forgetting": h[:, 3 + g],
+                "Q": h[:, 4 + g:].reshape(-1, g, g), "names": list(self.pset.names)}
+
+    def gains(self) -> dict:
+        out = super().gains()
+        out.update(lambda0_per_s=self.lambda0, k0=self.k0, p0=self.p0, filter_per_s=self.lam_f,
+                   weight_R_s_per_kg=self.R.tolist(), theta0_kg=self.estimator.theta0.tolist(),
+                   parameters=list(self.pset.names))
+        return out
+
+    def diagnostics(self) -> dict:
+        return {}
+
+    def theta_true(self, plant_pi) -> np.ndarray:
+        """The plant's θ: least squares of its π onto the set's mass rows."""
+        rows = np.arange(0, self._E.shape[0], 10)
+        Em = self._E[rows]
+        used = np.any(Em != 0, axis=1)
+        b = np.asarray(plant_pi, float)[rows] - self._pi_fixed[rows]
+        th, *_ = np.linalg.lstsq(Em[used], b[used], rcond=None)
+        return th
+
+    def run_summary(self, run) -> dict:
+        """``theta_hat``, ``theta_true`` (kg, keyed by name) and ``theta_error_percent``."""
+        names = self.pset.names
+        th, tt = self.theta_hat, self.theta_true(run.setup.plant.pi)
+        return {"theta_hat": dict(zip(names, th.tolist())),
+                "theta_true": dict(zip(names, tt.tolist())),
+                "theta_error_percent": dict(zip(names, (100 * (th - tt) / tt).tolist())),
+                "theta0": dict(zip(names, self.estimator.theta0.tolist())),
+                "P_norm_final": self.estimator.p_norm}
+
+
+class Adaptive(AdaptiveSynchronized):
+    """Adaptive control without synchronization: (5.7)-(5.10) with Γ = 0."""
+    name = "adaptive"
+
+
+def make_as(context: ControllerContext, **options) -> AdaptiveSynchronized:
+    """Registry factory of ``as``: Γ by the synchronized gain rule (ΛΓ = 0.06)."""
+    options.setdefault("bandwidth", TUNED_BANDWIDTH_AS if options.get("kr") is None else None)
+    return AdaptiveSynchronized(context, **options)
+
+
+def make_adaptive(context: ControllerContext, **options) -> Adaptive:
+    """Registry factory of ``adaptive``: Γ = 0."""
+    if "gamma" in options and np.any(np.asarray(options["gamma"], float) != 0):
+        raise InputValueError("the adaptive controller has Γ = 0; use --controller as for Γ ≠ 0")
+    options["gamma"] = 0.0
+    options.setdefault("bandwidth", TUNED_BANDWIDTH_ADAPTIVE if options.get("kr") is None else None)
+    return Adaptive(context, **options)

@@ -1,0 +1,288 @@
+"""``prr-dyn reproduce [--out DIR]``: every thesis experiment implemented so far, one report.
+
+Runs, with the default plant (URDF + drives: armature, unmodelled viscous
+damping, 4000 N limits) and sensors (1.5 µm encoder counts, 0.5-count noise),
+each controller with its gains from the runner's one tuning protocol
+(``scripts/tune_baselines.py``):
+
+=========================  ============================  ==============
+preset                     controllers                   thesis table
+=========================  ============================  ==============
+ch4-line                   sync, pid                     Table 4.2
+ch4-quad                   sync, pid                     Table 4.3
+ch5-line                   as, adaptive, pid             Table 5.2
+ch5-quad                   as, adaptive, pid             Table 5.4
+ch5-line + payload         as, adaptive, pid             Table 5.5
+ch5-quad + payload         as, adaptive, pid             Table 5.6
+ch6-step                   cs (issue 6)                  ch. 6 specifications
+excitation (multi-sine)    as, adaptive                  estimator convergence (Theorem 2)
+=========================  ============================  ==============
+
+and writes into DIR (default ``runs/reproduce``): ``report.md`` (every
+table beside the thesis's numbers, the parameter estimates, the qualitative
+claims checked), figures (``<run>_pose_errors_mm_deg.png``,
+``<run>_joint_errors_mm.png``: errors of all controllers of a table against
+time, as Figs 4.14/4.15, 5.5/5.6; ``<run>_estimates_kg.png``: θ̂ against time,
+as Fig. 5.8), and ``json/<run>-<controller>.json``, the runner's JSON
+summary of every run. About 15 s on one core.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from . import experiments, metrics
+from .errors import PrrDynError
+from .experiments import DEG, MM
+
+#: The persistently exciting trajectory of the estimator studies (THESIS_NOTES:
+#: ch. 5's presets are not exciting enough): around (35 mm, 35 mm, 45°), the
+#: centre of the thesis's [0, 70] mm square, per coordinate
+#: a₁(1 − cos ω₁t) + a₂(1 − cos ω₂t) − (a₁ + a₂), so that it starts at rest:
+#: x: 12 mm @ 1.3 Hz + 6 mm @ 4.7 Hz; y: 12 mm @ 1.9 Hz + 6 mm @ 5.3 Hz;
+#: φ: 2.5° @ 2.3 Hz + 2° @ 6.1 Hz. Range x, y ∈ [17, 53] mm, φ ∈ [40.5°, 49.5°].
+EXCITATION = {"centre": (35 * MM, 35 * MM, 45 * DEG),
+              "terms": [((12 * MM, 1.3), (6 * MM, 4.7)), ((12 * MM, 1.9), (6 * MM, 5.3)),
+                        ((2.5 * DEG, 2.3), (2 * DEG, 6.1))]}
+
+
+def excitation_reference(mech, duration: float = 6.0, dt: float = 1e-3, scale: float = 1.0):
+    """The multi-sine :data:`EXCITATION` (amplitudes × ``scale``) as a
+    :class:`~prr_dyn.trajectory.Reference` through the P-R-R's IK (4.4)."""
+    from . import experiments, trajectory
+    N = int(round(duration / dt)) + 1
+    t = np.arange(N) * dt
+    m = len(EXCITATION["centre"])
+    x, dx, ddx = np.zeros((N, m)), np.zeros((N, m)), np.zeros((N, m))
+    for k, (c, terms) in enumerate(zip(EXCITATION["centre"], EXCITATION["terms"])):
+        x[:, k] = c
+        for a, f in terms:
+            a, w = a * scale, 2 * np.pi * f
+            x[:, k] += a * (1 - np.cos(w * t)) - a
+            dx[:, k] += a * w * np.sin(w * t)
+            ddx[:, k] += a * w * w * np.cos(w * t)
+    task = trajectory.TaskTrajectory(t, x, dx, ddx, [], np.array([0.0]),
+                                     {"profile": "multi-sine", "duration": float(t[-1])})
+    return trajectory.to_joint_space(task, mech, experiments.prr_inverse_kinematics(mech))
+
+
+def excitation_setup(mech=None, duration: float = 6.0, dt: float = 1e-3, plant=None, scale=1.0):
+    """An :class:`~prr_dyn.experiments.Setup` on the excitation trajectory
+    (default plant: URDF + drives)."""
+    from . import experiments, mechanism
+    from .simulation import PlantConfig
+    mech = mech or mechanism.load("prr")
+    ref = excitation_reference(mech, duration, dt, scale)
+    c = np.array(EXCITATION["centre"])
+    exp = experiments.Experiment("excitation", "multi-sine (estimator study, not a thesis preset)",
+                                 "5.3 (Theorem 2)", np.array([ref.x[0], c]), 0.0, 0.0,
+                                 duration=float(ref.t[-1]))
+    return experiments.Setup(mech, exp, False, ref, plant or PlantConfig.default(mech), dt)
+
+
+#: (preset, payload, controllers) in report order.
+RUNS = [("ch4-line", False, ("sync", "pid")), ("ch4-quad", False, ("sync", "pid")),
+        ("ch5-line", False, ("as", "adaptive", "pid")), ("ch5-quad", False, ("as", "adaptive", "pid")),
+        ("ch5-line", True, ("as", "adaptive", "pid")), ("ch5-quad", True, ("as", "adaptive", "pid"))]
+ROWS = [("max_abs_error_x_mm", "max |x error| (mm)"), ("max_abs_error_y_mm", "max |y error| (mm)"),
+        ("max_abs_error_phi_deg", "max |φ error| (deg)"), ("max_abs_error_q1_mm", "max |q1 error| (mm)"),
+        ("max_abs_error_q2_mm", "max |q2 error| (mm)"), ("max_abs_error_q3_mm", "max |q3 error| (mm)")]
+STYLE = {"as": "-", "sync": "-", "adaptive": "--", "pid": ":", "cs": "-"}
+
+
+def _label(name, payload):
+    return f"{name}{'-payload' if payload else ''}"
+
+
+def _worst(m):
+    return max(m[k] for k, _ in ROWS[3:])
+
+
+def _figures(out: Path, label, runs) -> list:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    files = []
+    any_run = next(iter(runs.values()))
+    mech, ref = any_run.setup.mech, any_run.setup.reference
+    for kind, names in (("pose_errors_mm_deg", metrics.task_metric_names(mech)),
+                        ("joint_errors_mm", metrics.joint_metric_names(mech))):
+        fig, axes = plt.subplots(len(names), 1, sharex=True, figsize=(7, 2.1 * len(names)))
+        for c, run in runs.items():
+            r = run.result
+            for k, (coord, unit, sc) in enumerate(names):
+                e = (ref.x[:, k] - r.pose[:, k]) if kind.startswith("pose") else (ref.q[:, k] - r.q[:, k])
+                axes[k].plot(r.t, e * sc, STYLE.get(c, "-"), lw=0.8, label=c)
+                axes[k].set_ylabel(f"{coord} error ({unit})")
+        for a in axes:
+            a.grid(alpha=0.3)
+        axes[0].legend(loc="upper right", fontsize=8)
+        axes[0].set_title(f"{label}: {'pose' if kind.startswith('pose') else 'joint position'} errors "
+                          "(desired − actual)")
+        axes[-1].set_xlabel("t (s)")
+        fig.tight_layout()
+        f = out / f"{label}_{kind}.png"
+        fig.savefig(f, dpi=100)
+        plt.close(fig)
+        files.append(f)
+    adaptive = {c: r for c, r in runs.items() if hasattr(r.controller, "history")}
+    if adaptive:
+        fig, axes = plt.subplots(3, 1, sharex=True, figsize=(7, 6.3))
+        for c, run in adaptive.items():
+            h = run.controller.history
+            true = run.controller.theta_true(run.setup.plant.pi)
+            for k, name in enumerate(h["names"]):
+                axes[k].plot(h["t"], h["theta_hat"][:, k], STYLE.get(c, "-"), lw=1, label=f"{c} θ̂")
+                axes[k].axhline(true[k], color="k", lw=0.6, ls="-.")
+                axes[k].set_ylabel(f"{name} (kg)")
+        for a in axes:
+            a.grid(alpha=0.3)
+        axes[0].legend(loc="best", fontsize=8)
+        axes[0].set_title(f"{label}: parameter estimates (dash-dot: plant's value)")
+        axes[-1].set_xlabel("t (s)")
+        fig.tight_layout()
+        f = out / f"{label}_estimates_kg.png"
+        fig.savefig(f, dpi=100)
+        plt.close(fig)
+        files.append(f)
+    return files
+
+
+def _table(label_md, runs, thesis):
+    cols = list(runs)
+    tcols = [c for c in (thesis[1] if thesis else {})]
+    head = ["maximum absolute error"] + [f"sim `{c}`" for c in cols] + \
+        [f"thesis {c}" for c in tcols]
+    lines = [label_md, "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for key, text in ROWS:
+        row = [text] + [f"{runs[c].metrics[key]:.4f}" for c in cols] + \
+            [f"{thesis[1][c][key]:.4f}" for c in tcols]
+        lines.append("| " + " | ".join(row) + " |")
+    return lines
+
+
+def _estimates(runs):
+    lines = []
+    for c, run in runs.items():
+        if not hasattr(run.controller, "history"):
+            continue
+        s = run.summary
+        names = list(s["theta_hat"])
+        lines.append(f"- `{c}`: θ̂(end) = (" + ", ".join(f"{s['theta_hat'][k]:.4f}" for k in names) +
+                     ") kg, plant (" + ", ".join(f"{s['theta_true'][k]:.4f}" for k in names) +
+                     ") kg, error (" + ", ".join(f"{s['theta_error_percent'][k]:+.2f}" for k in names) +
+                     ") %")
+    return lines
+
+
+def reproduce(out="runs/reproduce", progress: bool = False) -> dict:
+    """Run everything (module docstring); returns {"report": path, "runs": {...}}."""
+    from .runner import simulate
+    out = Path(out)
+    (out / "json").mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    md = ["# prr-dyn: the thesis's experiments reproduced in simulation", "",
+          "Every run: default plant (URDF + thesis drives: 14.26 kg reflected motor inertia, "
+          "8.29 N s/m viscous damping that no controller models, 4000 N drive limits), default "
+          "encoders (1.5 µm counts, 0.5-count noise, seed 0), 1 kHz controllers, gains from the "
+          "one tuning protocol (`scripts/tune_baselines.py`). Thesis columns: measured on the "
+          "laboratory P-R-R. Simulated geometry: `urdf/README.md` (the thesis does not give it).", ""]
+    verdicts, all_runs = [], {}
+    for name, payload, ctrls in RUNS:
+        label = _label(name, payload)
+        st = experiments.setup(name, payload=payload)
+        runs = {}
+        for c in ctrls:
+            runs[c] = simulate(name, c, setup=st, progress=progress)
+            (out / "json" / f"{label}-{c}.json").write_text(json.dumps(runs[c].summary, indent=2))
+        all_runs[label] = runs
+        thesis = st.experiment.thesis_table(payload)
+        md += _table(f"## {thesis[0] if thesis else label}: {label} ({st.experiment.title}, "
+                     f"§{st.experiment.section}; {st.reference.t[-1]:.3f} s)", runs, thesis)
+        md += [""] + _estimates(runs)
+        figs = _figures(out, label, runs)
+        md += [""] + [f"![{f.stem}]({f.name})" for f in figs] + [""]
+        w = {c: _worst(r.metrics) for c, r in runs.items()}
+        if "sync" in w:
+            verdicts.append((label, "synchronized beats PID (max joint error)", w["sync"] < w["pid"],
+                             f"{w['sync']:.4f} vs {w['pid']:.4f} mm"))
+        if "as" in w:
+            verdicts.append((label, "A-S beats adaptive (max joint error)", w["as"] < w["adaptive"],
+                             f"{w['as']:.4f} vs {w['adaptive']:.4f} mm"))
+            verdicts.append((label, "adaptive beats PID (max joint error)", w["adaptive"] < w["pid"],
+                             f"{w['adaptive']:.4f} vs {w['pid']:.4f} mm"))
+            th = runs["as"].summary["theta_error_percent"]
+            ok = max(abs(v) for v in th.values()) <= 1.0
+            verdicts.append((label, "A-S estimates reach the true masses (≤ 1 %)", ok,
+                             ", ".join(f"{k} {v:+.1f} %" for k, v in th.items())))
+    # estimator convergence on the exciting trajectory
+    from .simulation import PlantConfig, SensorConfig
+    md += ["## Estimator convergence on a persistently exciting trajectory (Theorem 2)", "",
+           "The ch. 5 presets are not persistently exciting (the 0.2 s line has milliseconds of "
+           "acceleration, and G = 0 on the horizontal plane): the information matrix of the "
+           "prediction regressor has a condition number of ~10⁴-10⁵ on them, its weakest direction "
+           "a combination of m_link with m_platform and m_bracket (each link's mass is carried "
+           "half by its bracket, half by the platform). The multi-sine of "
+           "`prr_dyn.reproduce.EXCITATION` (6 s, x, y ∈ [17, 53] mm, φ ∈ [40.5°, 49.5°]):", ""]
+    st = excitation_setup(duration=6.0)
+    exc = {}
+    for label, plant, sens in (("matched structure, exact encoders",
+                                PlantConfig.default(st.mech, damping=0.0), SensorConfig.exact()),
+                               ("default plant and encoders", None, None)):
+        s2 = excitation_setup(st.mech, duration=6.0, plant=plant)
+        runs = {c: simulate("excitation", c, setup=s2, sensors=sens) for c in ("as", "adaptive")}
+        key = "excitation-" + ("exact" if plant is not None else "default")
+        for c, r in runs.items():
+            (out / "json" / f"{key}-{c}.json").write_text(json.dumps(r.summary, indent=2))
+        md += [f"- {label}:"] + ["  " + x for x in _estimates(runs)]
+        figs = _figures(out, key, runs)
+        md += [f"  ![{f.stem}]({f.name})" for f in figs if "estimates" in f.name]
+        exc[key] = runs
+    all_runs.update(exc)
+    md += [""]
+    # ch. 6
+    try:
+        st6 = experiments.setup("ch6-step")
+        r6 = simulate("ch6-step", "cs", setup=st6)
+        s6 = r6.summary
+        (out / "json" / "ch6-step-cs.json").write_text(json.dumps(s6, indent=2, default=float))
+        sp = s6["specs"]
+        md += ["## ch. 6: convex synchronized control (`cs`, issue 6), ch6-step", "",
+               f"LP λ = {sp.get('lambda')} (thesis: (0.4597, 0.3102, 0.2300)); bounds: " +
+               ", ".join(f"{k} ≤ {v:.4g}" for k, v in sp["bounds"].items()), "",
+               "| loop | PPA lin. | ST lin. (m) | R lin. | all met (lin.) | PPA sim. | ST sim. (m) | met (sim.) |",
+               "|---|---|---|---|---|---|---|---|"]
+        for loop, d in sp["loops"].items():
+            lin, nl = d["linear"], d["nonlinear"]
+            md.append(f"| {loop} | {lin['PPA']['value']:.4g} | {lin['ST']['value']:.3g} | "
+                      f"{lin['R']['value']:.4g} | {all(lin[k]['met'] for k in ('PPA', 'ST', 'R'))} | "
+                      f"{nl['PPA']['value']:.4g} | {nl['ST']['value']:.3g} | "
+                      f"{nl['PPA']['met'] and nl['ST']['met']} |")
+        md += ["", "Thesis claim: the combination meets all three specifications while no sample "
+               "controller does (on the linear loop; see issue 6's notes for the simulation).", ""]
+        all_runs["ch6-step"] = {"cs": r6}
+    except PrrDynError as exc6:
+        md += ["## ch. 6", "", f"not run: {exc6}", ""]
+    md += ["## The thesis's qualitative claims in simulation", "",
+           "| run | claim | holds | numbers |", "|---|---|---|---|"]
+    md += [f"| {a} | {b} | {'yes' if c else 'no'} | {d} |" for a, b, c, d in verdicts]
+    md += ["", f"Wall time {time.perf_counter() - t0:.1f} s."]
+    (out / "report.md").write_text("\n".join(md) + "\n")
+    return {"report": out / "report.md", "runs": all_runs, "verdicts": verdicts}
+
+
+def _cli(args) -> int:
+    res = reproduce(args.out, progress=False)
+    print(f"wrote {res['report']} and {len(list((Path(args.out) / 'json').glob('*.json')))} run summaries")
+    return 0
+
+
+def add_subparser(sub) -> None:
+    """Register ``prr-dyn reproduce``."""
+    p = sub.add_parser("reproduce", help="run every thesis experiment, write one report")
+    p.add_argument("--out", default="runs/reproduce", help="output directory (default runs/reproduce)")
+    p.set_defaults(func=_cli)

@@ -1,0 +1,161 @@
+"""Synchronized control (3.5)-(3.16): the synchronization error and the closed loop (issue 5)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from prr_dyn import experiments, trajectory
+from prr_dyn import prr as prr_mod
+from prr_dyn.control.base import ControllerModel
+from prr_dyn.control.synchronized import SynchronizationError
+from prr_dyn.errors import InputValueError
+from prr_dyn.runner import simulate
+from prr_dyn.simulation import PlantConfig, SensorConfig, drive_armature
+
+#: Fine step of the Lyapunov checks (s): 5 kHz, plain differences (no low-pass).
+FINE_DT = 2e-4
+#: Initial joint offset (m) of the Lyapunov runs: V(0) > 0.
+OFFSET = np.array([0.4e-3, -0.3e-3, 0.25e-3])
+PLAIN = dict(velocity_cutoff_hz=np.inf, accel_cutoff_hz=np.inf)
+
+
+def fine_setup(mech, name="ch4-line", duration=0.4):
+    """Preset ``name``'s path at FINE_DT, cut at ``duration``, plant = the
+    controllers' model (no damping, no payload)."""
+    exp = experiments.get(name)
+    task = trajectory.task_trajectory(exp.vertices, v_max=exp.v_max, a_max=exp.a_max,
+                                      dt=FINE_DT, duration=max(duration, 0.25))
+    ref = trajectory.to_joint_space(task, mech, experiments.prr_inverse_kinematics(mech))
+    N = int(round(duration / FINE_DT)) + 1
+    ref = trajectory.Reference(ref.t[:N], ref.q[:N], ref.dq[:N], ref.ddq[:N], ref.x[:N],
+                               ref.dx[:N], ref.ddx[:N], ref.Jp[:N], ref.q_full[:N], None)
+    plant = PlantConfig.default(mech, damping=0.0)
+    return experiments.Setup(mech, exp, False, ref, plant, FINE_DT)
+
+
+def run_from_offset(mech, st, controller, **options):
+    """Simulate ``controller`` on ``st`` with exact sensors from q_d(0) + OFFSET
+    (at rest); returns (result, controller, controller model)."""
+    from prr_dyn.control import base, registry
+    from prr_dyn.simulation import Simulator
+    sim = Simulator(mech, st.plant, SensorConfig.exact(), dt=st.dt)
+    model = base.ControllerModel(mech, st.plant.armature, resources=sim.res)
+    ctx = base.ControllerContext(mech, model, st.dt, st.plant.force_limit, st.experiment, st.reference)
+    ctrl = registry.make(controller, ctx, **options)
+    res = sim.run(ctrl, st.reference, q0=st.reference.q[0] + OFFSET, progress=False)
+    return res, ctrl, model
+
+
+def true_errors(mech, res, ref, gains, zeta=1.0):
+    """e, ė, ε, e*, ū, r̄ (N × n) from the plant's true q, q̇ (thesis sign), and H, C."""
+    model = ControllerModel(mech, drive_armature(mech))
+    sync = SynchronizationError(zeta)
+    lam, gam = np.asarray(gains["lambda_per_s"]), np.asarray(gains["gamma_s"])
+    N = len(res.t)
+    out = {k: np.zeros((N, mech.n)) for k in ("e", "de", "eps", "estar", "u", "r")}
+    H = np.zeros((N, mech.n, mech.n))
+    C = np.zeros((N, mech.n, mech.n))
+    for k in range(N):
+        q, dq = res.q[k], res.dq[k]
+        e, de = q - ref.q[k], dq - ref.dq[k]
+        eps = sync(de, model.jacobian_p(q), ref.Jp[k], ref.dq[k])
+        estar = e + gam * eps
+        u = ref.dq[k] - lam * estar
+        for key, v in (("e", e), ("de", de), ("eps", eps), ("estar", estar), ("u", u), ("r", dq - u)):
+            out[key][k] = v
+        H[k] = model.hcg(q, dq)[0]
+        C[k] = model.hcg(q, dq)[1]
+    out["H"], out["C"] = H, C
+    return out
+
+
+def lyapunov_313(err, gains):
+    """V (3.13) = ½[r̄ᵀHr̄ + e*ᵀK_e e*] per sample."""
+    ke = np.asarray(gains["ke_N_per_m"])
+    r, es = err["r"], err["estar"]
+    return 0.5 * (np.einsum("ki,kij,kj->k", r, err["H"], r) + np.einsum("ki,i,ki->k", es, ke, es))
+
+
+# ---------------------------------------------------------------------------
+# the synchronization error (3.5)
+# ---------------------------------------------------------------------------
+
+def test_synchronization_error_is_the_reflected_platform_velocity_error(prr):
+    """ζ = 1, ‖I − J_p(J_p^d)⁻¹‖∞ ≤ 1: ε = ė + E = J_p(q)(ẋ − ẋ^d) exactly (3.4);
+    J_p = J_p^d gives E = 0; beyond ζ, E is the normalized branch of (3.5)."""
+    geom = prr_mod.geometry(prr)
+    xd = np.array([0.030, 0.020, np.deg2rad(45.0)])
+    x = xd + np.array([0.4e-3, -0.3e-3, np.deg2rad(0.05)])
+    Jd, J = prr_mod.jacobian_p(geom, xd), prr_mod.jacobian_p(geom, x)
+    dxd = np.array([0.12, -0.05, 0.3])
+    dx = dxd + np.array([2e-3, 1e-3, -0.01])
+    dqd, dq = Jd @ dxd, J @ dx
+    s = SynchronizationError(1.0)
+    E, norm = s.coupling_term(J, Jd, dqd)
+    assert 0 < norm < 1
+    np.testing.assert_allclose(s(dq - dqd, J, Jd, dqd), J @ (dx - dxd), atol=1e-15)
+    E0, n0 = s.coupling_term(Jd, Jd, dqd)
+    assert n0 < 1e-12 and np.abs(E0).max() < 1e-15
+    small = SynchronizationError(norm / 2)          # ‖M‖∞ > ζ: E = M q̇^d / ‖M‖∞
+    M = np.eye(3) - J @ np.linalg.inv(Jd)
+    np.testing.assert_allclose(small.coupling_term(J, Jd, dqd)[0], M @ dqd / norm, rtol=1e-12)
+    with pytest.raises(InputValueError):
+        SynchronizationError(0.0)
+
+
+# ---------------------------------------------------------------------------
+# closed loop
+# ---------------------------------------------------------------------------
+
+def test_lyapunov_313_non_increasing_gamma_zero(prr):
+    """Γ = 0, exact model, exact measurements, 5 kHz: V (3.13) never rises by
+    more than the discretization error (1e-4 V(0) per step) and decays."""
+    st = fine_setup(prr)
+    res, ctrl, _ = run_from_offset(prr, st, "sync", gamma=0.0, **PLAIN)
+    g = ctrl.gains()
+    V = lyapunov_313(true_errors(prr, res, st.reference, g), g)
+    dV = np.diff(V)
+    print(f"V(0) = {V[0]:.3g} J, max step increase {dV.max():.3g} J, V(end) = {V[-1]:.3g} J")
+    assert V[0] > 0
+    assert dV.max() <= 1e-4 * V[0], (dV.max(), V[0])
+    assert V[-1] < 1e-3 * V[0]
+
+
+def test_closed_loop_312_gamma_nonzero(prr):
+    """Γ ≠ 0 (ΛΓ = 0.06): the closed loop satisfies (3.12) within the
+    discretization error, and V̇ = −r̄ᵀK_r r̄ − e*ᵀΛK_e e* + e*ᵀK_eΓε̇: the
+    extra term (THESIS_NOTES item 3) is reported, not assumed away."""
+    st = fine_setup(prr, duration=0.3)
+    res, ctrl, _ = run_from_offset(prr, st, "sync", **PLAIN)
+    g = ctrl.gains()
+    assert min(g["gamma_s"]) > 0
+    err = true_errors(prr, res, st.reference, g)
+    kr, ke = np.asarray(g["kr_N_s_per_m"]), np.asarray(g["ke_N_per_m"])
+    lam, gam = np.asarray(g["lambda_per_s"]), np.asarray(g["gamma_s"])
+    h = FINE_DT
+    r, es, H, C = err["r"], err["estar"], err["H"], err["C"]
+    k = slice(1, -1)
+    dr = (r[2:] - r[:-2]) / (2 * h)
+    lhs = np.einsum("kij,kj->ki", H[k], dr) + np.einsum("kij,kj->ki", C[k], r[k]) \
+        + kr * r[k] + ke * es[k]                                           # (3.12)
+    scale = np.abs(kr * r[k]).max() + np.abs(ke * es[k]).max()
+    # away from the trapezoid's acceleration switches (±1 ms; the first
+    # acceleration phase of ch4-line lasts 2 ms) and the start (5 ms)
+    t = res.t[k]
+    ok = t >= 5e-3
+    for tj in res.t[np.flatnonzero(np.abs(np.diff(st.reference.ddq, axis=0)).max(axis=1) > 1.0)]:
+        ok &= np.abs(t - tj) > 1e-3
+    rel = np.abs(lhs[ok]).max() / scale
+    V = lyapunov_313(err, g)
+    dV = (V[2:] - V[:-2]) / (2 * h)
+    deps = (err["eps"][2:] - err["eps"][:-2]) / (2 * h)
+    extra = np.einsum("ki,i,ki->k", es[k], ke * gam, deps)
+    model_dV = -np.einsum("ki,i,ki->k", r[k], kr, r[k]) \
+        - np.einsum("ki,i,ki->k", es[k], lam * ke, es[k]) + extra
+    mis = np.abs(dV[ok] - model_dV[ok]).max() / np.abs(dV[ok]).max()
+    print(f"(3.12) residual / feedback scale: {rel:.3g}; max |e*ᵀK_eΓε̇| = {np.abs(extra).max():.3g} W "
+          f"against max |V̇| = {np.abs(dV).max():.3g} W; V̇ model mismatch {mis:.3g}; "
+          f"samples with V̇ > 0: {int(np.sum(dV > 0))} of {dV.size}")
+    assert rel < 0.02, rel                           # O(Δt): 0.019, 0.0086, 0.0041 at 0.4, 0.2, 0.1 ms
+    assert mis < 0.03, mis
+    assert np.abs(extra).max() > 0                    # Γ ≠ 0: the extra term is there
