@@ -88,9 +88,9 @@ def excitation_setup(mech=None, duration: float = 6.0, dt: float = 1e-3, plant=N
 RUNS = [("ch4-line", False, ("sync", "pid")), ("ch4-quad", False, ("sync", "pid")),
         ("ch5-line", False, ("as", "adaptive", "pid")), ("ch5-quad", False, ("as", "adaptive", "pid")),
         ("ch5-line", True, ("as", "adaptive", "pid")), ("ch5-quad", True, ("as", "adaptive", "pid"))]
-ROWS = [("max_abs_error_x_mm", "max |x error| (mm)"), ("max_abs_error_y_mm", "max |y error| (mm)"),
-        ("max_abs_error_phi_deg", "max |φ error| (deg)"), ("max_abs_error_q1_mm", "max |q1 error| (mm)"),
-        ("max_abs_error_q2_mm", "max |q2 error| (mm)"), ("max_abs_error_q3_mm", "max |q3 error| (mm)")]
+ROWS = [("max_abs_error_x_mm", "max abs x error (mm)"), ("max_abs_error_y_mm", "max abs y error (mm)"),
+        ("max_abs_error_phi_deg", "max abs φ error (deg)"), ("max_abs_error_q1_mm", "max abs q1 error (mm)"),
+        ("max_abs_error_q2_mm", "max abs q2 error (mm)"), ("max_abs_error_q3_mm", "max abs q3 error (mm)")]
 STYLE = {"as": "-", "sync": "-", "adaptive": "--", "pid": ":", "cs": "-"}
 
 

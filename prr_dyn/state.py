@@ -133,8 +133,9 @@ def forward_dynamics(state: State, tau_a) -> np.ndarray:
         L = np.linalg.cholesky(state.H)
     except np.linalg.LinAlgError:
         raise SingularConfiguration(f"H is not positive definite at q_a={state.q_a}") from None
-    rhs = tau_a - bias_force(state)
-    qdd = np.linalg.solve(L.T, np.linalg.solve(L, rhs))
+    with np.errstate(over="ignore", invalid="ignore"):       # checked just below
+        rhs = tau_a - bias_force(state)
+        qdd = np.linalg.solve(L.T, np.linalg.solve(L, rhs))
     if not np.all(np.isfinite(qdd)):
         raise InputValueError(f"forward dynamics overflows at q_a={state.q_a} for tau_a={tau_a}")
     return qdd
