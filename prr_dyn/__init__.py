@@ -1,13 +1,18 @@
 """prr-dyn: dynamics and control of closed-chain (parallel) manipulators.
 
 Describe a mechanism once, as URDF with loop closures; query its dynamics in
-actuated coordinates (Ren 2006, ch. 2: natural orthogonal complement):
+actuated coordinates (Ren 2006, ch. 2: natural orthogonal complement)::
 
->>> import prr_dyn
->>> mech = prr_dyn.load()                      # the built-in P-R-R
->>> s = mech.state([0.01, 0.0, -0.01], [0.1, 0.0, 0.0])
->>> s.H, s.C, s.G                              # (2.8), (2.9), gravity
->>> prr_dyn.forward_dynamics(s, [1.0, 0.0, 0.0])
+    import prr_dyn
+    mech = prr_dyn.load()                            # the built-in P-R-R
+    s = mech.state([0.01, 0.0, -0.01], [0.1, 0.0, 0.0])   # m, m/s
+    s.H, s.C, s.G                                    # (2.8), (2.9), gravity
+    prr_dyn.forward_dynamics(s, [1.0, 0.0, 0.0])     # m/s² from N
+
+Modules: ``mechanism`` (load), ``state`` (dynamics), ``kinematics``,
+``closure``, ``properties`` (checks), ``prr`` (P-R-R IK and J_p),
+``symbolic`` (CasADi export), ``simulation``, ``runner``, ``reproduce``;
+controllers in ``prr_dyn.control``.
 """
 from .errors import PrrDynError
 from .mechanism import BUILTIN, Mechanism, load

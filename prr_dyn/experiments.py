@@ -184,7 +184,8 @@ def setup(name: str, *, payload: bool = False, mech=None, dt: float = 1e-3,
     mech = mech or mechanism.load("prr")
     task = trajectory.task_trajectory(exp.vertices, v_max=exp.v_max, a_max=exp.a_max,
                                       dwell=exp.dwell, duration=exp.duration, dt=dt,
-                                      profile=profile, j_max=j_max)
+                                      profile=profile, j_max=j_max,
+                                      angle_rows=trajectory.angle_rows(mech))
     ref = trajectory.to_joint_space(task, mech, prr_inverse_kinematics(mech))
     if plant is None:
         plant = PlantConfig.default(mech, pi=payload_pi(mech) if payload else None)

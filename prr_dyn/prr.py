@@ -129,16 +129,6 @@ def jacobian_p(geom: PRRGeometry, pose, q=None) -> np.ndarray:
     return np.column_stack([b[:, 0], b[:, 1], r[:, 0] * b[:, 1] - r[:, 1] * b[:, 0]]) / ab[:, None]
 
 
-def jacobian_p_as_printed(geom: PRRGeometry, pose, q=None) -> np.ndarray:
-    """(4.7) exactly as printed, with the *normalized* ē_i in the third
-    column. Kept only to show numerically how it departs (tests)."""
-    J = jacobian_p(geom, pose, q)
-    phi = float(pose[2])
-    r = geom.c @ _rotation(phi).T
-    J[:, 2] /= np.linalg.norm(r, axis=1)
-    return J
-
-
 def homogenized_inverse_condition(geom: PRRGeometry, J_p: np.ndarray) -> float:
     """κ⁻¹ = σ_min/σ_max of J_p·diag(1, 1, 1/L), L = platform joint radius
     max‖c_i‖ (m): the task velocity is taken as (ẋ, ẏ, L φ̇), all in m/s, so

@@ -176,6 +176,11 @@ class TaskTrajectory:
     limits: dict = field(default_factory=dict)
 
 
+def angle_rows(mech) -> list:
+    """Indices of the angular task coordinates ("rx", "ry", "rz") of ``mech``."""
+    return [i for i, c in enumerate(mech.task_coordinates) if c.startswith("r")]
+
+
 def task_trajectory(vertices, *, v_max: float, a_max: float, dwell: float = 0.0,
                     duration: float | None = None, dt: float = 1e-3, profile: str = "trapezoid",
                     j_max: float | None = None, angle_rows=None, omega_max: float = 1.0,
@@ -184,8 +189,8 @@ def task_trajectory(vertices, *, v_max: float, a_max: float, dwell: float = 0.0,
     the limits, with ``dwell`` (s) after each arrival, then at rest at the
     last vertex until ``duration`` (s; default: end of the last dwell).
 
-    ``angle_rows``: indices of the angular coordinates (default: the last
-    one if m = 3, none otherwise); the path length and the limits are those
+    ``angle_rows``: indices of the angular coordinates (default none; pass
+    :func:`angle_rows` of the mechanism); the path length and the limits are those
     of the other (position) coordinates. ``omega_max``/``alpha_max`` limit a
     pure rotation (rad/s, rad/s²). Sampled at t_k = k dt, k = 0 .. N-1 with
     t_{N-1} ≥ the end.
@@ -202,9 +207,7 @@ def task_trajectory(vertices, *, v_max: float, a_max: float, dwell: float = 0.0,
         raise InputValueError("profile 'jerk' needs j_max (m/s³)")
     m = V.shape[1]
     angles = np.zeros(m, bool)
-    if angle_rows is None:
-        angle_rows = [m - 1] if m == 3 else []
-    angles[list(angle_rows)] = True
+    angles[list(angle_rows or [])] = True
 
     t_j = a_max / _positive(j_max, "j_max") if profile == "jerk" else 0.0
 

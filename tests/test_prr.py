@@ -63,13 +63,21 @@ def test_jacobian_p_is_inverse_of_generic_task_jacobian(prr, g):
         np.testing.assert_allclose(P.jacobian_p(g, x) @ J_x, np.eye(3), atol=1e-10)
 
 
+def jacobian_p_as_printed(g, pose):
+    """(4.7) exactly as printed, with the *normalized* ē_i in the third column."""
+    J = P.jacobian_p(g, pose)
+    r = g.c @ np.array([[np.cos(pose[2]), np.sin(pose[2])], [-np.sin(pose[2]), np.cos(pose[2])]])
+    J[:, 2] /= np.linalg.norm(r, axis=1)
+    return J
+
+
 def test_printed_jacobian_departs_from_the_mathematics(g):
     """(4.7) as printed (normalized ē_i) differs from ∂q/∂x in the third
     column by the factor ‖r_i‖ (≈ 0.02-0.07 m here): an O(1) relative error."""
     x = np.array([0.04, 0.01, np.radians(45.04)])
     h = 1e-7
     col_fd = (P.inverse_kinematics(g, x + h * np.eye(3)[2]) - P.inverse_kinematics(g, x - h * np.eye(3)[2])) / (2 * h)
-    printed = P.jacobian_p_as_printed(g, x)[:, 2]
+    printed = jacobian_p_as_printed(g, x)[:, 2]
     assert np.linalg.norm(printed - col_fd) > 0.5 * np.linalg.norm(col_fd)
     np.testing.assert_allclose(P.jacobian_p(g, x)[:, 2], col_fd, rtol=1e-6)
 
