@@ -96,8 +96,10 @@ def test_thesis_set_recovery(prr_samples):
     mech, W, _ = prr_samples
     pset = P.thesis_set(mech)
     assert pset.names == ("m_platform", "m_link", "m_bracket")
+    # π(θ_nominal) rebuilds the URDF's π: same sums of the same decimals, ulps of ~10 kg·m
     np.testing.assert_allclose(pset.pi(pset.nominal), _pi0(mech), rtol=0, atol=1e-14)
     theta, ident = _recover(pset, W, np.random.default_rng(1))
+    # noiseless least squares: error ≈ cond(W E) (25 here) × ε·‖θ‖ ≈ 1e-14, bound 1e-10 for other draws
     np.testing.assert_allclose(ident.theta, theta, rtol=1e-10)
 
 

@@ -68,9 +68,11 @@ def test_presets_respect_limits_and_end(presets):
 
 
 def test_joint_space_consistent(prr):
-    """A smooth task path (sines): central differences of q match q̇ and of
-    q̇ match q̈ to 1e-6 (truncation Δt²/6·max|q⃛| ≈ 1e-8 at Δt = 0.1 ms and
-    |q⃛| ≲ 100 m/s³), and q̇ = J_p ẋ with the analytic (4.7) to 1e-10."""
+    """A smooth task path (sines at 2 Hz): central differences of q match q̇
+    to 1e-6 m/s and of q̇ match q̈ to 3e-6 relative: the truncation is
+    Δt²/6·max|d³q| ≈ 4e-8 m/s and Δt²/6·max|d⁴q| ≈ 3e-7·max|q̈| at
+    Δt = 0.1 ms (measured), so a 10× margin; q̇ = J_p ẋ with the analytic
+    (4.7) to 1e-10 (both exact, round-off)."""
     dt = 1e-4
     t = np.arange(0, 0.5, dt)
     w = 2 * np.pi * 2
@@ -84,7 +86,7 @@ def test_joint_space_consistent(prr):
     cq = (ref.q[2:] - ref.q[:-2]) / (2 * dt)
     cv = (ref.dq[2:] - ref.dq[:-2]) / (2 * dt)
     assert np.abs(cq - ref.dq[1:-1]).max() < 1e-6
-    assert np.abs(cv - ref.ddq[1:-1]).max() < 1e-4 * np.abs(ref.ddq).max()
+    assert np.abs(cv - ref.ddq[1:-1]).max() < 3e-6 * np.abs(ref.ddq).max()
     g = prr_mod.geometry(prr)
     for k in (0, 1234, 4321):
         assert np.allclose(ref.Jp[k], prr_mod.jacobian_p(g, x[k]), atol=1e-10)
