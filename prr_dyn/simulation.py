@@ -278,9 +278,12 @@ class Simulator:
         self.res = resources(mech, substeps)
 
     def run(self, controller, reference=None, *, steps: int | None = None, q0=None, dq0=None,
-            progress: bool = True, label: str = "") -> SimResult:
+            q_guess=None, progress: bool = True, label: str = "") -> SimResult:
         """Run from (q0, dq0) (default: the reference's first sample, at rest)
         for ``len(reference)`` samples (or ``steps`` + 1 without a reference).
+        The initial closure is warm-started from ``q_guess`` (full q; default
+        the reference's first sample or the neutral configuration), which
+        selects the assembly branch far from neutral.
         ``controller.reset`` is called with the first measurement."""
         mech, n, dt = self.mech, self.mech.n, self.dt
         if reference is not None:
@@ -295,6 +298,8 @@ class Simulator:
             if q0 is None else as_vector(q0, n, "q0").copy()
         v_a = np.zeros(n) if dq0 is None else as_vector(dq0, n, "dq0").copy()
         guess = reference.q_full[0] if reference is not None else mech.neutral
+        if q_guess is not None:
+            guess = as_vector(q_guess, mech.model.nq, "q_guess")
         full, _, ok = self.res.compiled.closure(q_a, guess)
         if not ok[0]:
             raise ClosureError(f"{mech.name}: the loop does not close at the initial q_a = {q_a}")
