@@ -21,7 +21,9 @@ A mechanism is described once, in files:
       name_mot: [motor_1, motor_2]    # actuated joints
 
 * the **actuated joints** as standard ``<transmission>`` elements (the
-  ros_control convention) or ``name_mot`` in the YAML file;
+  ros_control convention) or ``name_mot`` in the YAML file; a transmission
+  may describe its drive (:class:`Drive`: reduction, motor inertia and
+  damping, reflected onto the joint as armature and viscous damping);
 * optionally the **task frame** as ``<task frame="..." coordinates="x y rz"/>``
   (a prr-dyn element; urdfdom and yourdfpy ignore it).
 
@@ -82,6 +84,7 @@ class Description:
     task_frame: str | None = None
     task_coordinates: tuple[str, ...] | None = None
     link_names: tuple[str, ...] = field(default=())
+    drives: dict = field(default_factory=dict)
 
 
 _PARSER = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False,
@@ -174,14 +177,47 @@ def read_loops(robot: etree._Element, link_names: set[str], source: str) -> tupl
     return tuple(loops)
 
 
-def read_transmissions(robot: etree._Element) -> tuple[str, ...]:
-    """Actuated joints: the ``<joint name=...>`` of each ``<transmission>``, in order."""
-    joints = []
+@dataclass(frozen=True)
+class Drive:
+    """A joint's drive, from its ``<transmission>``: reduction N (motor rad
+    per joint m or rad; ``<mechanicalReduction>``, e.g. 2π/lead for a ball
+    screw), and the prr-dyn extensions ``<motorInertia>`` J_m (kg·m²) and
+    ``<motorDamping>`` b_m (N·m·s/rad) inside ``<actuator>``. Reflected onto
+    the joint: armature N²J_m, damping N²b_m."""
+    reduction: float = 1.0
+    motor_inertia: float = 0.0
+    motor_damping: float = 0.0
+
+    @property
+    def armature(self) -> float:
+        return self.reduction ** 2 * self.motor_inertia
+
+    @property
+    def damping(self) -> float:
+        return self.reduction ** 2 * self.motor_damping
+
+
+def read_transmissions(robot: etree._Element, source: str = "") -> tuple[tuple[str, ...], dict]:
+    """Actuated joints (the ``<joint name=...>`` of each ``<transmission>``,
+    in order) and their :class:`Drive` s."""
+    joints, drives = [], {}
     for trans in robot.findall("transmission"):
+        actuator = trans.find("actuator")
+        values = {}
+        for tag, key in (("mechanicalReduction", "reduction"), ("motorInertia", "motor_inertia"),
+                         ("motorDamping", "motor_damping")):
+            elem = actuator.find(tag) if actuator is not None else None
+            if elem is not None and elem.text is not None:
+                values[key] = float(_floats(elem.text, 1, f"transmission {trans.get('name')!r} {tag}",
+                                            source)[0])
+        if values.get("motor_inertia", 0.0) < 0 or values.get("motor_damping", 0.0) < 0:
+            raise ModelFileError(f"{source}: transmission {trans.get('name')!r} has a negative "
+                                 "motor inertia or damping")
         for joint in trans.findall("joint"):
             if joint.get("name"):
                 joints.append(joint.get("name"))
-    return tuple(joints)
+                drives[joint.get("name")] = Drive(**values)
+    return tuple(joints), drives
 
 
 def read_task(robot: etree._Element, source: str):
@@ -301,12 +337,14 @@ def read_description(urdf_path: str | Path, yaml_path: str | Path | None = None)
     check_inertials(robot, source)
     link_names = {link.get("name") for link in robot.findall("link")}
     task_frame, task_coordinates = read_task(robot, source)
+    _, drives = read_transmissions(robot, source)
     if yaml_path is not None:
         loops, actuated = read_yaml_side_file(Path(yaml_path), link_names)
         source = f"{source} + {yaml_path}"
     else:
         loops = read_loops(robot, link_names, source)
-        actuated = read_transmissions(robot)
+        actuated, _ = read_transmissions(robot, source)
     return Description(urdf_xml=etree.tostring(robot, encoding="unicode"), source=source,
                        loops=loops, actuated=actuated, task_frame=task_frame,
-                       task_coordinates=task_coordinates, link_names=tuple(sorted(link_names)))
+                       task_coordinates=task_coordinates, link_names=tuple(sorted(link_names)),
+                       drives=drives)

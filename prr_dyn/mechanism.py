@@ -101,6 +101,11 @@ class Mechanism:
                             for _ in range(6 if lf.kind == "frame" else 3)]
         self.data = model.createData()
         self._set_actuation(description.actuated)
+        drives = [description.drives.get(j) for j in self.actuated_joints]
+        #: reflected motor inertia N²J_m (kg | kg·m²) and viscous damping N²b_m
+        #: (N·s/m | N·m·s/rad) per actuated joint, from the transmissions (0 if none)
+        self.drive_armature = np.array([d.armature if d else 0.0 for d in drives])
+        self.drive_damping = np.array([d.damping if d else 0.0 for d in drives])
         self._set_task(task_frame or description.task_frame,
                        task_coordinates or description.task_coordinates)
         self.constraint_models, self.rigid_constraint_models = self._pinocchio_constraints()

@@ -25,8 +25,7 @@ __all__ = ["compute", "task_metric_names", "joint_metric_names"]
 
 
 def _is_prismatic(mech):
-    m = mech.model
-    return [m.joints[m.getJointId(j)].shortname().startswith("JointModelP") for j in mech.actuated_joints]
+    return list(~mech.revolute_v[mech.idx_a])
 
 
 def task_metric_names(mech) -> list:

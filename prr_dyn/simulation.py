@@ -19,11 +19,12 @@ business (differences of y, :class:`prr_dyn.control.base.VelocityEstimator`);
 it never sees q̇_a, q̈_a or the plant's parameters.
 
 The plant (:class:`PlantConfig`) is the URDF model plus, per actuated joint,
-the reflected motor inertia (armature) and viscous damping of the thesis's
-drives, (4.x Table 4.1): J_m (2π/lead)² = 1.3e-5 kg m² · (2π/0.006 m)² ≈ 14.26 kg
-and b_m (2π/lead)² = 7.559e-6 · (2π/0.006)² ≈ 8.29 N s/m for a prismatic
-joint driven by a ball screw (none for a revolute one), and optionally a
-different π (a payload). The controllers' model
+the reflected motor inertia (armature) and viscous damping of the drive its
+``<transmission>`` declares (:class:`prr_dyn.description.Drive`; for the
+P-R-R the thesis's, Table 4.1: J_m (2π/lead)² = 1.3e-5 kg m² · (2π/0.006 m)²
+≈ 14.26 kg and b_m (2π/lead)² = 7.559e-6 · (2π/0.006)² ≈ 8.29 N s/m), the
+force limits of its ``<limit effort>``, and optionally a different π (a
+payload). The controllers' model
 (:class:`prr_dyn.control.base.ControllerModel`) has the armature, which is a
 datasheet value, but neither the damping nor the payload.
 
@@ -42,13 +43,10 @@ from .errors import ClosureError, InputValueError
 from .state import as_vector
 
 __all__ = ["PlantConfig", "SensorConfig", "Simulator", "SimResult", "Resources", "resources",
-           "MOTOR_INERTIA", "MOTOR_DAMPING", "SCREW_LEAD", "ENCODER_COUNTS", "reflected",
-           "drive_armature", "drive_damping", "urdf_force_limit"]
+           "SCREW_LEAD", "ENCODER_COUNTS", "drive_armature", "drive_damping", "urdf_force_limit"]
 
-#: Thesis Table 4.1: motor inertia J_m (kg m²), viscous damping b_m (N m s/rad,
-#: printed with the unit "kg m²"), ball-screw lead (m).
-MOTOR_INERTIA = 1.3e-5
-MOTOR_DAMPING = 7.559e-6
+#: Thesis Table 4.1: ball-screw lead (m), for the default encoder resolution.
+#: (The drives' motor inertia and damping are in the URDF's transmissions.)
 SCREW_LEAD = 6e-3
 
 #: Encoder counts per motor revolution. The thesis names the motor (Aerotech
@@ -69,25 +67,16 @@ def urdf_force_limit(mech) -> np.ndarray:
     return np.where(lim > 0, lim, np.inf)
 
 
-def reflected(rotary: float, lead: float = SCREW_LEAD) -> float:
-    """A rotary inertia (kg m²) or damping (N m s/rad) reflected through a
-    ball screw of ``lead`` (m/rev) onto the slider: × (2π/lead)²."""
-    return rotary * (2 * np.pi / lead) ** 2
-
-
-def _prismatic(mech) -> np.ndarray:
-    return ~mech.revolute_v[mech.idx_a]
-
-
 def drive_armature(mech) -> np.ndarray:
-    """Reflected motor inertia per actuated joint: ≈ 14.26 kg for a prismatic
-    joint (thesis drive), 0 for a revolute one (kg | kg m²)."""
-    return np.where(_prismatic(mech), reflected(MOTOR_INERTIA), 0.0)
+    """Reflected motor inertia per actuated joint from the URDF's
+    transmissions (kg | kg m²): ≈ 14.26 kg on each P-R-R slider (thesis drive)."""
+    return mech.drive_armature.copy()
 
 
 def drive_damping(mech) -> np.ndarray:
-    """Reflected viscous damping per actuated joint: ≈ 8.29 N s/m (prismatic), 0 (revolute)."""
-    return np.where(_prismatic(mech), reflected(MOTOR_DAMPING), 0.0)
+    """Reflected viscous damping per actuated joint from the URDF's
+    transmissions: ≈ 8.29 N s/m on each P-R-R slider."""
+    return mech.drive_damping.copy()
 
 
 # --------------------------------------------------------------------------

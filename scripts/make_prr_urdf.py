@@ -23,6 +23,9 @@ M_PLATFORM, M_LINK, M_BRACKET = 4.045, 0.363, 3.512   # kg, Table 4.1
 PLATFORM_BOX = (0.150, 0.030, 0.004)        # m, Table 4.1
 LINK_BOX = (0.170, 0.030, 0.030)            # m, Table 4.1
 BRACKET_BOX = (0.100, 0.080, 0.050)         # m, assumed (brackets only translate)
+SCREW_LEAD = 0.006                          # m/rev, Table 4.1
+MOTOR_INERTIA = 1.3e-5                      # kg m², Table 4.1
+MOTOR_DAMPING = 7.559e-6                    # N m s/rad, Table 4.1 (printed unit kg m²)
 FORCE_LIMIT = 4000.0                        # N, assumed drive limit (prr_dyn.simulation.urdf_force_limit)
 
 
@@ -95,7 +98,9 @@ def make(geometry: dict) -> str:
                    '    <type>transmission_interface/SimpleTransmission</type>\n'
                    f'    <joint name="slider_{k}"><hardwareInterface>hardware_interface/EffortJointInterface'
                    '</hardwareInterface></joint>\n'
-                   f'    <actuator name="motor_{k}"><mechanicalReduction>1</mechanicalReduction></actuator>\n'
+                   f'    <actuator name="motor_{k}"><mechanicalReduction>{f(2 * np.pi / SCREW_LEAD)}</mechanicalReduction>'
+                   f'<motorInertia>{f(MOTOR_INERTIA)}</motorInertia><motorDamping>{f(MOTOR_DAMPING)}</motorDamping>'
+                   '</actuator>\n'
                    '  </transmission>\n')
     out.append('  <task frame="platform_center" coordinates="x y rz"/>\n</robot>\n')
     return "".join(out)

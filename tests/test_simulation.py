@@ -138,11 +138,13 @@ def test_force_limits_clip(prr):
     assert np.allclose(r.tau[:, 2], 10.0) and r.tau_cmd[0, 0] == 1e5
 
 
-def test_drive_constants():
-    """Reflected drive values of THESIS_NOTES: ≈ 14.3 kg and ≈ 8.3 N s/m
-    (the notes round to 3 digits, hence 0.05)."""
-    assert abs(simulation.reflected(simulation.MOTOR_INERTIA) - 14.3) < 0.05
-    assert abs(simulation.reflected(simulation.MOTOR_DAMPING) - 8.3) < 0.05
+def test_drive_constants(prr, five_bar):
+    """Reflected drive values of THESIS_NOTES, read from the P-R-R's
+    transmissions: ≈ 14.3 kg and ≈ 8.3 N s/m (the notes round to 3 digits,
+    hence 0.05); the five-bar declares no drive."""
+    assert np.all(np.abs(simulation.drive_armature(prr) - 14.3) < 0.05)
+    assert np.all(np.abs(simulation.drive_damping(prr) - 8.3) < 0.05)
+    assert not five_bar.drive_armature.any() and not five_bar.drive_damping.any()
 
 
 def test_bad_configuration(prr):

@@ -123,17 +123,17 @@
   <transmission name="slider_1_transmission">
     <type>transmission_interface/SimpleTransmission</type>
     <joint name="slider_1"><hardwareInterface>hardware_interface/EffortJointInterface</hardwareInterface></joint>
-    <actuator name="motor_1"><mechanicalReduction>1</mechanicalReduction></actuator>
+    <actuator name="motor_1"><mechanicalReduction>1047.1975511965977</mechanicalReduction><motorInertia>1.3e-05</motorInertia><motorDamping>7.559e-06</motorDamping></actuator>
   </transmission>
   <transmission name="slider_2_transmission">
     <type>transmission_interface/SimpleTransmission</type>
     <joint name="slider_2"><hardwareInterface>hardware_interface/EffortJointInterface</hardwareInterface></joint>
-    <actuator name="motor_2"><mechanicalReduction>1</mechanicalReduction></actuator>
+    <actuator name="motor_2"><mechanicalReduction>1047.1975511965977</mechanicalReduction><motorInertia>1.3e-05</motorInertia><motorDamping>7.559e-06</motorDamping></actuator>
   </transmission>
   <transmission name="slider_3_transmission">
     <type>transmission_interface/SimpleTransmission</type>
     <joint name="slider_3"><hardwareInterface>hardware_interface/EffortJointInterface</hardwareInterface></joint>
-    <actuator name="motor_3"><mechanicalReduction>1</mechanicalReduction></actuator>
+    <actuator name="motor_3"><mechanicalReduction>1047.1975511965977</mechanicalReduction><motorInertia>1.3e-05</motorInertia><motorDamping>7.559e-06</motorDamping></actuator>
   </transmission>
   <task frame="platform_center" coordinates="x y rz"/>
 </robot>

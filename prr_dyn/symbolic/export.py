@@ -26,6 +26,7 @@ in CasADi; SI units (m, rad, s, kg, N, N m).
 """
 from __future__ import annotations
 
+
 import hashlib
 import json
 import os
@@ -41,6 +42,7 @@ import numpy as np
 import pinocchio as pin
 
 from prr_dyn.errors import InputValueError, PrrDynError
+from prr_dyn.mechanism import is_revolute
 
 from . import reduced
 from .tree import N_PI
@@ -91,7 +93,7 @@ def _coordinate_table(mech) -> list[tuple[int, str, str, str]]:
     model = mech.model
     rows = []
     for j in range(1, model.njoints):
-        kind = "rad" if model.joints[j].shortname().startswith("JointModelR") else "m"
+        kind = "rad" if is_revolute(model, j) else "m"
         k = model.idx_vs[j]
         role = "actuated" if k in mech.idx_a else "passive"
         rows.append((k, model.names[j], kind, role))
