@@ -35,8 +35,10 @@ from .base import Controller, ControllerContext, gain_vector
 
 __all__ = ["ComputedTorque", "make", "TUNED_BANDWIDTH"]
 
-#: ω (rad/s) chosen by scripts/tune_baselines.py (same protocol as the PID;
-#: max joint error 0.0145 mm on the tuning triangle; ripple-limited above).
+#: ω (rad/s) chosen by scripts/tune_baselines.py (same protocol as the PID):
+#: the minimum of the max joint error on the tuning triangle (0.0131 mm;
+#: larger ω admissible up to 446 rad/s but with larger error, ripple-limited
+#: from 517 rad/s).
 TUNED_BANDWIDTH = 286.4
 
 

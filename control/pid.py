@@ -35,7 +35,7 @@ from .base import Controller, ControllerContext, gain_vector
 __all__ = ["PID", "make", "TUNED_BANDWIDTH"]
 
 #: Closed-loop bandwidth ω (rad/s) chosen by scripts/tune_baselines.py
-#: (grid point 18 of 24; max joint error 0.298 mm on the tuning triangle;
+#: (grid point 18 of 24; max joint error 0.288 mm on the tuning triangle;
 #: the next point, 286 rad/s, exceeds the 40 N ripple bound; triangle tuning
 #: path, default sensors and force limits: see that script).
 TUNED_BANDWIDTH = 247.1
