@@ -127,6 +127,21 @@ def write_csv(run: Run, path: Path) -> None:
             w.writerow([f"{v:.9g}" for v in row])
 
 
+def _error_figure(plt, path: Path, t, errors, labels, title: str) -> Path:
+    """One panel per error signal against time (s), saved as PNG."""
+    fig, axes = plt.subplots(len(errors), 1, sharex=True, figsize=(7, 2.2 * len(errors)), squeeze=False)
+    for ax, e, label in zip(axes[:, 0], errors, labels):
+        ax.plot(t, e, lw=0.8)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("t (s)")
+    axes[0, 0].set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def write_figures(run: Run, out: Path, extra_runs=()) -> list:
     import matplotlib
     matplotlib.use("Agg")
@@ -135,30 +150,13 @@ def write_figures(run: Run, out: Path, extra_runs=()) -> list:
     title = f"{run.setup.experiment.name}{' + payload' if run.setup.payload else ''}: {run.controller.name}"
     files = []
     names = metrics.task_metric_names(mech)
-    fig, axes = plt.subplots(len(names), 1, sharex=True, figsize=(7, 2.2 * len(names)))
-    for k, (c, unit, s) in enumerate(names):
-        e = ref.x[:, k] - r.pose[:, k]
-        axes[k].plot(r.t, e * s, lw=0.8)
-        axes[k].set_ylabel(f"{c} error ({unit})")
-        axes[k].grid(alpha=0.3)
-    axes[-1].set_xlabel("t (s)")
-    axes[0].set_title(f"pose errors, {title}")
-    fig.tight_layout()
-    fig.savefig(out / "pose_errors.png", dpi=110)
-    plt.close(fig)
-    files.append(out / "pose_errors.png")
+    files.append(_error_figure(plt, out / "pose_errors.png", r.t,
+                               [(ref.x[:, k] - r.pose[:, k]) * s for k, (c, unit, s) in enumerate(names)],
+                               [f"{c} error ({unit})" for c, unit, _ in names], f"pose errors, {title}"))
     jn = metrics.joint_metric_names(mech)
-    fig, axes = plt.subplots(len(jn), 1, sharex=True, figsize=(7, 2.2 * len(jn)))
-    for i, (c, unit, s) in enumerate(jn):
-        axes[i].plot(r.t, (ref.q[:, i] - r.q[:, i]) * s, lw=0.8)
-        axes[i].set_ylabel(f"e_{c} ({unit})")
-        axes[i].grid(alpha=0.3)
-    axes[-1].set_xlabel("t (s)")
-    axes[0].set_title(f"joint position errors, {title}")
-    fig.tight_layout()
-    fig.savefig(out / "joint_errors.png", dpi=110)
-    plt.close(fig)
-    files.append(out / "joint_errors.png")
+    files.append(_error_figure(plt, out / "joint_errors.png", r.t,
+                               [(ref.q[:, i] - r.q[:, i]) * s for i, (c, unit, s) in enumerate(jn)],
+                               [f"e_{c} ({unit})" for c, unit, _ in jn], f"joint position errors, {title}"))
     pos = [k for k, (c, u, _) in enumerate(names) if u == "mm"][:2]
     if len(pos) == 2:
         fig, ax = plt.subplots(figsize=(5, 5))
