@@ -83,6 +83,9 @@ def main(argv=None) -> int:
     except PrrDynError as exc:
         print(f"prr-dyn: error: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:            # an output directory that cannot be written, a full disk
+        print(f"prr-dyn: error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

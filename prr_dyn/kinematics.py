@@ -18,13 +18,16 @@ from .state import State
 
 
 
-def planar_angle(R: np.ndarray, axis: str) -> float:
-    """Rotation angle (rad) of R about world axis ``axis`` ("rx", "ry", "rz")."""
+def planar_angle(R, axis: str, atan2=np.arctan2):
+    """Rotation angle (rad) of R about world axis ``axis`` ("rx", "ry", "rz").
+
+    ``atan2`` selects the back end (``casadi.atan2`` for symbolic R), so the
+    numeric and the symbolic task pose share this one definition."""
     if axis == "rz":
-        return float(np.arctan2(R[1, 0], R[0, 0]))
+        return atan2(R[1, 0], R[0, 0])
     if axis == "ry":
-        return float(np.arctan2(R[0, 2], R[2, 2]))
-    return float(np.arctan2(R[2, 1], R[1, 1]))
+        return atan2(R[0, 2], R[2, 2])
+    return atan2(R[2, 1], R[1, 1])
 
 
 def task_pose(state: State) -> np.ndarray:
@@ -32,7 +35,7 @@ def task_pose(state: State) -> np.ndarray:
     mech = state.mechanism
     pin.framesForwardKinematics(mech.model, mech.data, state.q)
     M = mech.data.oMf[mech.task_frame]
-    return np.array([M.translation["xyz".index(c)] if c in "xyz" else planar_angle(M.rotation, c)
+    return np.array([M.translation["xyz".index(c)] if c in "xyz" else float(planar_angle(M.rotation, c))
                      for c in mech.task_coordinates])
 
 

@@ -204,7 +204,8 @@ def test_builtin_name_with_yaml_side_file():
     assert prr_dyn.load("five_bar", builtin_path("five_bar.yaml")).loops[0].kind == "point"
 
 
-@pytest.mark.parametrize("args", [["check", "--seed", "-1"], ["check", "--samples", "0"]])
+@pytest.mark.parametrize("args", [["check", "--seed", "-1"], ["check", "--samples", "0"],
+                                  ["run", "ch4-line", "--out", "/proc/no/such/dir"]])
 def test_cli_rejects_bad_options(args):
     proc = subprocess.run([sys.executable, "-m", "prr_dyn.cli", *args], capture_output=True, text=True,
                           timeout=120)

@@ -54,6 +54,7 @@ import casadi as ca
 import numpy as np
 
 from prr_dyn.errors import InputValueError, PrrDynError
+from prr_dyn.kinematics import planar_angle
 
 from . import export, reduced, tree
 
@@ -66,14 +67,6 @@ __all__ = ["StepFunctions", "step_functions", "load_step", "DEFAULT_SUBSTEPS"]
 #: differ by 2.4e-12 m, six orders below the encoder's 1.5 µm count
 #: (tests/test_simulation.py measures the order, scripts/bench_sim.py the cost).
 DEFAULT_SUBSTEPS = 1
-
-
-def _planar_angle(R, axis):
-    if axis == "rz":
-        return ca.atan2(R[1, 0], R[0, 0])
-    if axis == "ry":
-        return ca.atan2(R[0, 2], R[2, 2])
-    return ca.atan2(R[2, 1], R[1, 1])
 
 
 @dataclass(frozen=True)
@@ -120,7 +113,7 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
     # -- task kinematics -------------------------------------------------------
     oMi = reduced.joint_placements(model, q)
     R, p = reduced.frame_placement(model, oMi, mech.task_frame)
-    pose = ca.vertcat(*[p["xyz".index(c)] if c in "xyz" else _planar_angle(R, c)
+    pose = ca.vertcat(*[p["xyz".index(c)] if c in "xyz" else planar_angle(R, c, atan2=ca.atan2)
                         for c in mech.task_coordinates])
     Jx = ca.mtimes(ca.jacobian(pose, q), T)
     w = ca.SX.sym("w", n)
