@@ -85,6 +85,7 @@ class Description:
     task_coordinates: tuple[str, ...] | None = None
     link_names: tuple[str, ...] = field(default=())
     drives: dict = field(default_factory=dict)
+    inertials: dict = field(default_factory=dict)
 
 
 _PARSER = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False,
@@ -232,9 +233,23 @@ def read_task(robot: etree._Element, source: str):
     return task.get("frame"), coords
 
 
-def check_inertials(robot: etree._Element, source: str) -> None:
-    """Reject non-physical ``<inertial>`` data (mass < 0, rotational inertia
-    not positive semidefinite or violating the triangle inequality)."""
+@dataclass(frozen=True)
+class LinkInertial:
+    """A link's ``<inertial>``: mass (kg), centre of mass c (m) and rotation
+    R of the inertial frame in the link frame, rotational inertia I about c
+    in that frame (kg·m²)."""
+    mass: float
+    com: np.ndarray
+    rotation: np.ndarray
+    inertia: np.ndarray
+
+
+def read_inertials(robot: etree._Element, source: str) -> dict:
+    """link name → :class:`LinkInertial` for every link with an ``<inertial>``;
+    non-physical data (mass < 0, rotational inertia not positive
+    semidefinite or violating the triangle inequality) raise
+    :class:`InertiaError`."""
+    out = {}
     for link in robot.findall("link"):
         inertial = link.find("inertial")
         if inertial is None:
@@ -245,11 +260,10 @@ def check_inertials(robot: etree._Element, source: str) -> None:
                              f"link {name!r} mass", source)[0])
         if mass < 0:
             raise InertiaError(f"{source}: link {name!r} has negative mass {mass} kg")
-        if inertia_elem is None:
-            continue
         keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
-        ixx, ixy, ixz, iyy, iyz, izz = (float(_floats(inertia_elem.get(k, "0"), 1,
-                                                      f"link {name!r} {k}", source)[0]) for k in keys)
+        ixx, ixy, ixz, iyy, iyz, izz = (
+            float(_floats(inertia_elem.get(k, "0") if inertia_elem is not None else "0", 1,
+                          f"link {name!r} {k}", source)[0]) for k in keys)
         inertia = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
         eig = np.linalg.eigvalsh(inertia)
         scale = max(abs(eig).max(), 1e-300)
@@ -258,6 +272,9 @@ def check_inertials(robot: etree._Element, source: str) -> None:
             raise InertiaError(f"{source}: link {name!r} has non-physical rotational inertia "
                                f"(principal moments {eig.tolist()} kg m^2 must be >= 0 and "
                                "satisfy the triangle inequality)")
+        rotation, com = _origin(inertial, source)
+        out[name] = LinkInertial(mass, com, rotation, inertia)
+    return out
 
 
 def _validate_with_yourdfpy(xml: bytes, source: str) -> None:
@@ -334,7 +351,7 @@ def read_description(urdf_path: str | Path, yaml_path: str | Path | None = None)
     if robot.tag != "robot":
         raise ModelFileError(f"{source}: root element is <{robot.tag}>, not <robot>")
     _validate_with_yourdfpy(xml, source)
-    check_inertials(robot, source)
+    inertials = read_inertials(robot, source)
     link_names = {link.get("name") for link in robot.findall("link")}
     task_frame, task_coordinates = read_task(robot, source)
     _, drives = read_transmissions(robot, source)
@@ -347,4 +364,4 @@ def read_description(urdf_path: str | Path, yaml_path: str | Path | None = None)
     return Description(urdf_xml=etree.tostring(robot, encoding="unicode"), source=source,
                        loops=loops, actuated=actuated, task_frame=task_frame,
                        task_coordinates=task_coordinates, link_names=tuple(sorted(link_names)),
-                       drives=drives)
+                       drives=drives, inertials=inertials)

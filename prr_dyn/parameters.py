@@ -42,7 +42,6 @@ import numpy as np
 import pinocchio as pin
 import scipy.linalg
 
-from .description import _origin, parse_xml_safely
 from .errors import InputValueError
 from .state import as_vector
 
@@ -153,20 +152,10 @@ def link_inertia(mech, link: str) -> tuple[int, pin.Inertia]:
         bodies = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
         raise InputValueError(f"{mech.name}: no link named {link!r} (links: {bodies})")
     frame = model.frames[model.getFrameId(link)]
-    robot = parse_xml_safely(mech.description.urdf_xml, mech.description.source)
-    elem = next(e for e in robot.findall("link") if e.get("name") == link)
-    inertial = elem.find("inertial")
-    if inertial is None:
+    li = mech.description.inertials.get(link)
+    if li is None:
         return frame.parentJoint, pin.Inertia.Zero()
-    R, c = _origin(inertial, mech.description.source)
-    mass_elem, I_elem = inertial.find("mass"), inertial.find("inertia")
-    m = float(mass_elem.get("value")) if mass_elem is not None else 0.0
-    I = np.zeros((3, 3))
-    if I_elem is not None:
-        g = lambda k: float(I_elem.get(k, 0.0))
-        I = np.array([[g("ixx"), g("ixy"), g("ixz")], [g("ixy"), g("iyy"), g("iyz")],
-                      [g("ixz"), g("iyz"), g("izz")]])
-    inertia = pin.Inertia(m, c, R @ I @ R.T)
+    inertia = pin.Inertia(li.mass, li.com, li.rotation @ li.inertia @ li.rotation.T)
     return frame.parentJoint, frame.placement.act(inertia)
 
 
