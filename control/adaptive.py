@@ -118,8 +118,17 @@ class BGFEstimator:
     docstring, steps 2-3). ``theta0`` (γ,), ``p0`` = c, ``k0``, ``lambda0``
     (1/s), ``dt`` (s). State: ``theta``, ``Q`` = P̄⁻¹, ``P`` = P̄, ``lam``."""
 
-    def __init__(self, theta0, *, p0: float, k0: float, lambda0: float, dt: float):
+    def __init__(self, theta0, *, p0: float, k0: float, lambda0: float, dt: float, bounds=None):
         theta0 = np.asarray(theta0, float).ravel()
+        #: optional projection box (lower, upper) of θ̂ (same units as θ): the
+        #: update is clipped onto it. Not in the thesis. With masses ≥ 0 the
+        #: controller's Ĥ stays ≥ the known armature > 0 whatever the
+        #: estimates do; without excitation, encoder noise makes θ̂ drift
+        #: (to negative masses unprojected, to the bound projected).
+        self.bounds = None if bounds is None else tuple(
+            np.broadcast_to(np.asarray(b, float), theta0.shape).copy() for b in bounds)
+        if self.bounds is not None and not np.all(self.bounds[0] <= self.bounds[1]):
+            raise InputValueError(f"estimator bounds need lower <= upper, got {bounds!r}")
         for name, v in (("p0", p0), ("k0", k0), ("dt", dt)):
             if not (np.isfinite(v) and v > 0):
                 raise InputValueError(f"estimator {name} must be > 0, got {v!r}")
@@ -159,6 +168,8 @@ class BGFEstimator:
             b = b - dt * (Y.T @ r)
         self.Q = 0.5 * (Qp + Qp.T)
         self.theta = np.linalg.solve(A, b)
+        if self.bounds is not None:
+            self.theta = np.clip(self.theta, *self.bounds)
         self.P = np.linalg.inv(self.Q)
         self.P = 0.5 * (self.P + self.P.T)
         ev = np.linalg.eigvalsh(self.Q)
@@ -173,13 +184,15 @@ class AdaptiveSynchronized(Synchronized):
     :class:`~prr_dyn.control.synchronized.Synchronized` plus
     ``parameter_set`` (a ParameterSet; default the thesis set), ``theta0``
     (kg), ``lambda0`` (1/s), ``k0``, ``p0``, ``filter`` λ_f (1/s), ``weight``
-    R (s/kg; number or n numbers; default 1/K_r), ``adapt`` (False freezes θ̂)."""
+    R (s/kg; number or n numbers; default 1/K_r), ``adapt`` (False freezes θ̂),
+    ``theta_bounds`` (lower, upper) projection box of θ̂ (default for the
+    thesis set: masses ≥ 0 kg; ``None`` switches it off)."""
     name = "as"
 
     def __init__(self, context: ControllerContext, *, parameter_set=None, theta0=None,
                  lambda0: float = DEFAULT_LAMBDA0, k0: float = DEFAULT_K0, p0: float = DEFAULT_P0,
                  filter: float = DEFAULT_FILTER, weight=None, rho: float = DEFAULT_RHO,
-                 adapt: bool = True, **kw):
+                 adapt: bool = True, theta_bounds="default", **kw):
         super().__init__(context, **kw)
         from prr_dyn.parameters import thesis_set
         from prr_dyn.regressor import FilteredRegressor
@@ -191,7 +204,10 @@ class AdaptiveSynchronized(Synchronized):
         if theta0.shape != (g,):
             raise InputValueError(f"theta0 must have {g} entries ({', '.join(self.pset.names)}), "
                                   f"got {theta0.shape}")
-        self.estimator = BGFEstimator(theta0, p0=p0, k0=k0, lambda0=lambda0, dt=self.dt)
+        if isinstance(theta_bounds, str) and theta_bounds == "default":
+            theta_bounds = (0.0, np.inf) if parameter_set is None else None
+        self.estimator = BGFEstimator(theta0, p0=p0, k0=k0, lambda0=lambda0, dt=self.dt,
+                                      bounds=theta_bounds)
         self.filter = FilteredRegressor(filter, self.dt)
         if not (np.isfinite(rho) and rho > 0):
             raise InputValueError(f"rho must be > 0, got {rho!r}")

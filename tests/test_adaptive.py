@@ -97,6 +97,7 @@ def test_P_positive_definite_and_bounded_through_long_dwell(prr):
     Q = h["Q"]
     np.testing.assert_allclose(Q, np.transpose(Q, (0, 2, 1)), atol=0)
     assert np.all(np.isfinite(h["theta_hat"]))
+    assert np.all(h["theta_hat"] >= 0.0)        # projection: the masses stay physical
     print(f"after 8 s at rest: ||P||2 = {h['P_norm'][-1]:.4g} (k0 = {ctrl.k0}), theta_hat "
           f"{h['theta_hat'][-1]}")
 
