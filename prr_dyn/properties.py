@@ -40,7 +40,7 @@ from .state import State, forward_dynamics
 #: one step of the Richardson-extrapolated central differences, h = δ/ω_max.
 #: Truncation ~δ⁴ and round-off ≈ ε_closure/δ, each ~1e-12 times the
 #: mechanism's constants (measured by ``prr-dyn check --samples 200``: worst
-#: skew residual 1.5e-10 on the P-R-R, 3e-12 on the five-bar; the residual
+#: skew residual 6.1e-10 on the P-R-R, 2.8e-12 on the five-bar; the residual
 #: falls 16× per halving of h down to the round-off floor).
 RICHARDSON_DISPLACEMENT = 1e-3
 
@@ -59,7 +59,7 @@ THRESHOLDS = {
     "max_symmetry_residual_H": 1e-13,
     # H must be positive definite (kg or kg·m²).
     "min_eig_H": 0.0,
-    # Richardson truncation and round-off, measured ≤ 1.5e-10 (RICHARDSON_DISPLACEMENT);
+    # Richardson truncation and round-off, measured ≤ 6.1e-10 (RICHARDSON_DISPLACEMENT);
     # 1e-8 leaves three decades of margin while a wrong C gives O(1).
     "max_skew_residual": 1e-8,
     # the plain central difference is second order: 2 ± 0.3 (issue #2).
