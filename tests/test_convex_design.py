@@ -191,3 +191,36 @@ def test_cs_runs_on_the_nonlinear_plant_and_reports_specs(setup):
     assert max(run.result.closure_residual) <= 1e-10
     # the nonlinear loop stays near the reference (the step is 30 mm)
     assert s["max_abs_error_y_mm"] < 1.0
+
+
+#: The sampled-data linear loop omits only the second-order terms of (6.49)
+#: and the encoder (1.5 µm counts, 0.75 µm noise): measured on ch6-step it
+#: agrees with the nonlinear run to ≤ 0.05 % of the PPA value and ≤ 0.8 µm
+#: in ST. Tolerances: 2 % relative on PPA, 2 µm (≈ one count) on ST.
+SD_PPA_RTOL = 0.02
+SD_ST_ATOL = 2e-6
+
+
+def test_sampled_data_linear_loop_predicts_the_nonlinear_run(setup):
+    """The continuous linear loop is not predictive of the 1 kHz run (the
+    held feedforward is one sample late on the 2 ms acceleration pulses,
+    the velocity estimator lags q̇^d); the sampled-data linear model is."""
+    from prr_dyn import runner
+    run = runner.simulate("ch6-step", "cs", setup=setup)
+    loops = run.summary["specs"]["loops"]
+    for name, loop in loops.items():
+        sd, nl = loop["sampled_data"], loop["nonlinear"]
+        assert sd["PPA"]["value"] == pytest.approx(nl["PPA"]["value"], rel=SD_PPA_RTOL), name
+        assert abs(sd["ST"]["value"] - nl["ST"]["value"]) <= SD_ST_ATOL, name
+        # and the continuous linear loop misses the run by far (the measured gap)
+        assert nl["PPA"]["value"] > 5 * loop["linear"]["PPA"]["value"], name
+
+
+def test_sampled_data_needs_the_reference(des):
+    import dataclasses
+    P = dataclasses.replace(des.problem, extra={})
+    Kd = des.combination.discrete(1e-3)
+    with pytest.raises(InputValueError):
+        specs.sampled_data_values(P, Kd, 0.28)
+    with pytest.raises(InputValueError):
+        specs.sampled_data_values(des.problem, Kd, 1.0)

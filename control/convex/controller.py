@@ -25,6 +25,13 @@ run; for R the value is the loop's ‖T*‖∞ and the bound 1/M* with M*
 measured along the run (eigenvalues of H_p⁻¹Ĥ at the visited
 configurations, :func:`.specs.run_mismatch`), the perturbation gain the run
 actually had (inf when plant and model inertias agree, reported as null).
+
+Each loop also gets ``sampled_data``: PPA and ST of the sampled-data linear
+loop (:func:`.specs.sampled_data_values`: the same discrete K_d, velocity
+estimator and sampled feedforward as the run, linearized plant), a
+diagnostic that explains the gap between ``linear`` and ``nonlinear`` (on
+ch6-step it agrees with the nonlinear run to ~0.001 % PPA and ~1 µm ST; the
+continuous loop omits the one-sample feedforward lag and the estimator lag).
 """
 from __future__ import annotations
 
@@ -171,12 +178,15 @@ def spec_report(design, run) -> dict:
     for name, r in runs.items():
         lin = design.values[name]
         nl = _nonlinear_values(design, r)
+        sd = specs.sampled_data_values(design.problem, r.controller.Kd, r.controller.velocity.alpha)
         out["loops"][name] = {
             "linear": {k: _entry(lin[k], b[k]) for k in specs.SPEC_NAMES}
             | {"settling_time_s": lin["settling_time_s"], "R_dB": lin["R_dB"]},
             "nonlinear": {"PPA": _entry(nl["PPA"], b["PPA"]), "ST": _entry(nl["ST"], b["ST"]),
                           "R": _entry(lin["R"], nl["R_bound"]),
                           "settling_time_s": nl["settling_time_s"], "M_star_run": nl["M_star_run"]},
+            "sampled_data": {"PPA": _entry(sd["PPA"], b["PPA"]), "ST": _entry(sd["ST"], b["ST"]),
+                             "settling_time_s": sd["settling_time_s"]},
         }
     return out
 
@@ -190,7 +200,9 @@ def specs_markdown(report: dict) -> str:
     """Markdown table of a :func:`spec_report`: one row per loop."""
     units = report["units"]
     head = ["loop"] + [f"{k} linear ({units[k]})" for k in specs.SPEC_NAMES] + \
-        [f"{k} nonlinear ({units[k]})" for k in ("PPA", "ST")] + ["met (linear)", "met (nonlinear)"] + \
+        [f"{k} nonlinear ({units[k]})" for k in ("PPA", "ST")] + \
+        [f"{k} sampled-data linear ({units[k]})" for k in ("PPA", "ST")] + \
+        ["met (linear)", "met (nonlinear)"] + \
         ["thesis PPA (%)", "thesis ST (s)", "thesis R (dB)"]
     lines = ["## Table 6.1 / (6.93) in simulation", "",
              f"λ = {report['lambda']}; M* = {report['M_star']}; LP: {report['lp']}", "",
@@ -203,14 +215,18 @@ def specs_markdown(report: dict) -> str:
         thesis = THESIS_TABLE_6_1.get(name, ("–", "–", "–"))
         lines.append("| " + " | ".join(
             [name] + [cell(lin[k]) for k in specs.SPEC_NAMES] + [cell(nl["PPA"]), cell(nl["ST"])]
+            + [cell(loop["sampled_data"][k]) for k in ("PPA", "ST")]
             + [str(all(lin[k]["met"] for k in specs.SPEC_NAMES)),
                str(nl["PPA"]["met"] and nl["ST"]["met"] and nl["R"]["met"])]
             + [str(x) for x in thesis]) + " |")
     b = report["bounds"]
     lines.append("| bound | " + " | ".join(f"{b[k]:.4g}" for k in specs.SPEC_NAMES) + " | "
-                 + f"{b['PPA']:.4g} | {b['ST']:.4g} | | | "
+                 + f"{b['PPA']:.4g} | {b['ST']:.4g} | {b['PPA']:.4g} | {b['ST']:.4g} | | | "
                  + " | ".join(str(x) for x in THESIS_TABLE_6_1["bound"]) + " |")
     lines += ["", "Definitions: " + "; ".join(f"{k}: {v}" for k, v in report["definition"].items()) + ".",
+              "Sampled-data linear: the linearized plant under the run's own 1 kHz loop "
+              "(held q̈^d_k, velocity estimator, Tustin K_d; specs.sampled_data_values), a "
+              "diagnostic of the linear/nonlinear gap, not used by the LP.",
               "The thesis's values were measured with its own specification definitions and "
               "laboratory gains (not SI); ✗ marks a specification not met."]
     return "\n".join(lines)

@@ -31,6 +31,18 @@ bandwidth); the conflict the thesis exploited comes from what the linear
 loop leaves out (sampling, velocity estimation, encoder noise, force
 limits). The samples are chosen, as in the thesis, so that each meets only
 some specifications.
+
+Measured on the 1 kHz nonlinear run (``--controller cs``), every loop misses
+PPA and ST by about 10× (PPA 0.458-0.480 %, ST 31-100 µm), and the
+sampled-data linear loop (:func:`.specs.sampled_data_values`) reproduces this
+to ≤ 0.0002 % and ≤ 0.8 µm. Encoder noise and quantization account for less
+than 0.5 µm of it. PPA comes from the held feedforward: ``Reference.ddq`` puts
+each 2 ms, 80 m/s² pulse one sample late, which gives ≈ 144 µm at t = 3 ms,
+before feedback acts, and so does not depend on the gains. At Δt = 0.1 ms the
+run gives 0.22-0.36 %. ST comes from the 200 Hz estimator lag: with a plain
+backward difference ST is 18-24 µm. These specifications are therefore not
+the continuous ones, and a predictive design needs the Youla combination on
+the discrete loop, which is not done here.
 """
 from __future__ import annotations
 

@@ -42,6 +42,24 @@ Specifications
   H_p^{-1/2} Ĥ H_p^{-1/2}: its eigenvalues are real and positive, and M* is
   exactly the gain of Δ = H_p⁻¹Ĥ − I in the H_p-weighted norm (the small-gain
   argument (6.73)-(6.78) holds in that norm).
+
+What the continuous test signal leaves out (diagnostic, :func:`sampled_data_task_error`)
+-----------------------------------------------------------------------------------------
+The 1 kHz loop of :mod:`.controller` differs from the continuous loop above in
+three ways, all linear and known in advance: the drive holds τ_k, hence
+q̈^d_k, over [t_k, t_{k+1}) while the reference moves with the interval's
+mean acceleration ā_k = (q̇^d_{k+1} − q̇^d_k)/Δt (on ``ch6-step`` the
+80 m/s² trapezoid accelerates for 2 ms and ``Reference.ddq`` gives q̈^d_0 = 0,
+q̈^d_1 = q̈^d_2 = 80: the feedforward is one sample late, 0.16 m/s · 1 ms
+≈ 160 µm of joint error at t = 3 ms, before any feedback can act); ė is
+v̂ − q̇^d with v̂ the low-passed backward difference of the reading, so the
+estimator's lag on q̇^d enters as a known measurement error; and the
+controller is K̄*'s Tustin discretization with a zero-order-held output.
+:func:`sampled_data_task_error` simulates this exact sampled-data linear
+loop (double integrator exact at the samples, estimator, K_d, the ς above
+plus q̈^d_k − ā_k); it is not convex in the continuous H̄ (the Youla
+combination is made in continuous time), so it is reported beside the
+specifications, not used by the LP.
 """
 from __future__ import annotations
 
@@ -283,6 +301,78 @@ class SpecProblem:
                 "max_task_error_m": float(err.max())}
 
 
+def sampled_data_task_error(problem: "SpecProblem", Kd, alpha: float) -> np.ndarray:
+    """Δx_xy(t_k) (N, 2) of the sampled-data linear loop (module docstring):
+    discrete controller ``Kd`` (:class:`~.statespace.DiscreteStateSpace`,
+    input (e_k, ė_k), output v_k, as :class:`~.controller.CSController` runs
+    it), velocity estimator v̂_k = α v̂_{k−1} + (1 − α)(y_k − y_{k−1})/Δt
+    (:class:`prr_dyn.control.base.VelocityEstimator`, α = exp(−2π f_c Δt)),
+    started at rest on the first reading. Needs the reference samples of
+    :func:`problem_for` (``problem.extra``: ``q``, ``dq``, ``ddq``).
+
+    To first order the plant is q̈ = q̈^d_k + v_k + ς_k on [t_k, t_{k+1})
+    (the (H_p⁻¹Ĥ − I) v term of (6.49) is second order). In error
+    coordinates e = q − q^d, exactly at the samples:
+
+        e_{k+1} = e_k + Δt ė_k + Δt²/2 (v_k + ς_k + q̈^d_k − ā_k) − r_k,
+        ė_{k+1} = ė_k + Δt (v_k + ς_k + q̈^d_k − ā_k),
+
+    ā_k = (q̇^d_{k+1} − q̇^d_k)/Δt, r_k = q^d_{k+1} − q^d_k − (q̇^d_k + q̇^d_{k+1})Δt/2
+    (zero for piecewise-constant q̈^d with switches on samples). The
+    estimator is linear, v̂ = F(e) + F(q^d), so the measured rate is
+    ė_meas = F(e)_k + (F(q^d)_k − q̇^d_k)."""
+    ex = problem.extra
+    if not {"q", "dq", "ddq"} <= set(ex):
+        raise InputValueError("sampled_data_task_error needs the reference in problem.extra "
+                              "(build the problem with problem_for)")
+    qd, dqd, ddqd = ex["q"], ex["dq"], ex["ddq"]
+    t = problem.t
+    N, n = qd.shape
+    dt = float(t[1] - t[0])
+    if not (0 <= alpha < 1):
+        raise InputValueError(f"estimator alpha must be in [0, 1), got {alpha!r}")
+    g = (1.0 - alpha) / dt
+    abar = np.diff(dqd, axis=0) / dt
+    w = problem.varsigma[:-1] + ddqd[:-1] - abar
+    r = np.diff(qd, axis=0) - 0.5 * dt * (dqd[:-1] + dqd[1:])
+    # estimator applied to the reference alone: the known measurement error
+    m = np.zeros((N, n))
+    vh = np.zeros(n)
+    for k in range(1, N):
+        vh = alpha * vh + g * (qd[k] - qd[k - 1])
+        m[k] = vh
+    m -= dqd
+    A, B, C, D = Kd.A, Kd.B, Kd.C, Kd.D
+    x = np.zeros(Kd.nx)
+    e, de = np.zeros(n), np.zeros(n)
+    e_prev, ve = e.copy(), np.zeros(n)
+    E = np.zeros((N, n))
+    for k in range(N):
+        E[k] = e
+        if k:
+            ve = alpha * ve + g * (e - e_prev)
+        e_prev = e
+        yy = np.concatenate([e, ve + m[k]])
+        v = C @ x + D @ yy
+        x = A @ x + B @ yy
+        if k == N - 1:
+            break
+        a = v + w[k]
+        e = e + dt * de + 0.5 * dt * dt * a - r[k]
+        de = de + dt * a
+    return np.einsum("kij,kj->ki", problem.J_task, E)
+
+
+def sampled_data_values(problem: "SpecProblem", Kd, alpha: float) -> dict:
+    """PPA and ST (and the settling time) of :func:`sampled_data_task_error`."""
+    err = np.linalg.norm(sampled_data_task_error(problem, Kd, alpha), axis=1)
+    after = problem.t >= problem.t_f + problem.settle_after - 1e-12
+    return {"PPA": 100.0 * float(err.max()) / problem.translation,
+            "ST": float(err[after].max()) if after.any() else 0.0,
+            "settling_time_s": settling_time(problem.t, err, problem.band, problem.t_f),
+            "max_task_error_m": float(err.max())}
+
+
 def settling_time(t, err, band, t_f) -> float:
     """Time after t_f from which ‖Δx‖ stays ≤ band (s; quasi-convex, for
     display); inf if it never settles within the horizon."""
@@ -314,4 +404,5 @@ def problem_for(setup, *, settle_after: float = 0.05, band: float = 5e-6, ppa_bo
         mb = mismatch_bound(mech, box)
         r_bound = mb.bound
     return SpecProblem(ref.t.copy(), vs, J, trans, t_f, settle_after, band, float(r_bound),
-                       ppa_bound, mb)
+                       ppa_bound, mb, extra={"q": ref.q.copy(), "dq": ref.dq.copy(),
+                                             "ddq": ref.ddq.copy()})
