@@ -35,7 +35,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import InputValueError, PrrDynError, UnreachablePose
+from .closure import SINGULARITY_THRESHOLD
+from .errors import InputValueError, SingularConfiguration, UnreachablePose
 
 __all__ = ["Profile", "trapezoid", "jerk_limited", "Segment", "TaskTrajectory",
            "task_trajectory", "Reference", "ReferenceSample", "to_joint_space",
@@ -359,10 +360,12 @@ def to_joint_space(task: TaskTrajectory, mech, ik=None, *, compiled=None) -> Ref
                                   f"{task.x[k]} (t = {task.t[k]:.4f} s)")
         guess = full.copy()
         pose, Jx, _ = taskf(guess, np.zeros(n))
-        try:
-            J = np.linalg.inv(Jx)
-        except np.linalg.LinAlgError:
-            raise PrrDynError(f"{mech.name}: task Jacobian singular at t = {task.t[k]:.4f} s") from None
+        Jx = np.asarray(Jx)
+        s = np.linalg.svd(Jx, compute_uv=False)
+        if not s[-1] > SINGULARITY_THRESHOLD * s[0]:
+            raise SingularConfiguration(f"{mech.name}: task Jacobian singular at the pose {task.x[k]} "
+                                        f"(t = {task.t[k]:.4f} s, σ_min/σ_max = {s[-1] / s[0]:.2e})")
+        J = np.linalg.inv(Jx)
         v = J @ task.dx[k]
         _, _, jd = taskf(guess, v)
         q[k], dq[k], ddq[k], Jp[k], qf[k] = qa, v, J @ (task.ddx[k] - jd), J, guess
