@@ -202,9 +202,12 @@ SD_ST_ATOL = 2e-6
 
 
 def test_sampled_data_linear_loop_predicts_the_nonlinear_run(setup):
-    """The continuous linear loop is not predictive of the 1 kHz run (the
-    held feedforward is one sample late on the 2 ms acceleration pulses,
-    the velocity estimator lags q̇^d); the sampled-data linear model is."""
+    """The sampled-data linear model predicts the 1 kHz run: PPA to 2 %
+    relative (measured ≤ 0.7 %) and ST to 2 µm (about one encoder count;
+    measured ≤ 0.3 µm). The continuous linear loop predicts ST to 1 µm
+    (measured ≤ 0.6 µm) but not PPA, which the run raises by a transient
+    common to every loop (the first 2 ms acceleration pulse, before feedback
+    acts: +0.03 % measured)."""
     from prr_dyn import runner
     run = runner.simulate("ch6-step", "cs", setup=setup)
     loops = run.summary["specs"]["loops"]
@@ -212,8 +215,7 @@ def test_sampled_data_linear_loop_predicts_the_nonlinear_run(setup):
         sd, nl = loop["sampled_data"], loop["nonlinear"]
         assert sd["PPA"]["value"] == pytest.approx(nl["PPA"]["value"], rel=SD_PPA_RTOL), name
         assert abs(sd["ST"]["value"] - nl["ST"]["value"]) <= SD_ST_ATOL, name
-        # and the continuous linear loop misses the run by far (the measured gap)
-        assert nl["PPA"]["value"] > 5 * loop["linear"]["PPA"]["value"], name
+        assert abs(nl["ST"]["value"] - loop["linear"]["ST"]["value"]) <= 1e-6, name
 
 
 def test_sampled_data_needs_the_reference(des):

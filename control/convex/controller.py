@@ -95,12 +95,15 @@ class CSController(Controller):
         self.x = np.zeros(self.Kd.nx)
 
     def compute(self, t, y, dy, ref):
-        yy = np.concatenate([y - ref.q, dy - ref.dq])
+        # ė from differences of e = q_d − y (base docstring: differencing e
+        # treats q_d and y alike), held-interval mean acceleration feed-forward
+        de = self.error_velocity.update(ref.q - y)
+        yy = np.concatenate([y - ref.q, -de])
         Kd = self.Kd
         v = Kd.C @ self.x + Kd.D @ yy
         self.x = Kd.A @ self.x + Kd.B @ yy
         H, C, G = self.model.hcg(y, dy)
-        return H @ (ref.ddq + v) + C @ dy + G
+        return H @ (ref.ddq_hold + v) + C @ dy + G
 
     def gains(self) -> dict:
         d = self.design
@@ -131,6 +134,10 @@ class CSController(Controller):
         return self._summary
 
 
+#: M* below this is floating-point round-off of H_p⁻¹Ĥ − I (no mismatch).
+M_STAR_ROUNDOFF = 1e-9
+
+
 def _nonlinear_values(design, run) -> dict:
     prob = design.problem
     ref, res = run.setup.reference, run.result
@@ -140,11 +147,13 @@ def _nonlinear_values(design, run) -> dict:
     return {"PPA": 100.0 * float(err.max()) / prob.translation,
             "ST": float(err[after].max()) if after.any() else 0.0,
             "settling_time_s": specs.settling_time(ref.t, err, prob.band, prob.t_f),
-            "R_bound": (1.0 / M) if M > 0 else None, "M_star_run": M}
+            # M* of a run whose plant is the model is round-off (~1e-16): no
+            # mismatch, so no robustness bound to check (reported as null)
+            "R_bound": (1.0 / M) if M > M_STAR_ROUNDOFF else None, "M_star_run": M}
 
 
 def _entry(value, bound):
-    met = True if bound is None else bool(value <= bound)
+    met = None if bound is None else bool(value <= bound)      # None: nothing to check
     return {"value": float(value), "bound": None if bound is None or not np.isfinite(bound) else float(bound),
             "met": met}
 
@@ -217,7 +226,7 @@ def specs_markdown(report: dict) -> str:
             [name] + [cell(lin[k]) for k in specs.SPEC_NAMES] + [cell(nl["PPA"]), cell(nl["ST"])]
             + [cell(loop["sampled_data"][k]) for k in ("PPA", "ST")]
             + [str(all(lin[k]["met"] for k in specs.SPEC_NAMES)),
-               str(nl["PPA"]["met"] and nl["ST"]["met"] and nl["R"]["met"])]
+               str(nl["PPA"]["met"] and nl["ST"]["met"] and nl["R"]["met"] is not False)]
             + [str(x) for x in thesis]) + " |")
     b = report["bounds"]
     lines.append("| bound | " + " | ".join(f"{b[k]:.4g}" for k in specs.SPEC_NAMES) + " | "

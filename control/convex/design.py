@@ -32,17 +32,19 @@ loop leaves out (sampling, velocity estimation, encoder noise, force
 limits). The samples are chosen, as in the thesis, so that each meets only
 some specifications.
 
-Measured on the 1 kHz nonlinear run (``--controller cs``), every loop misses
-PPA and ST by about 10× (PPA 0.458-0.480 %, ST 31-100 µm), and the
-sampled-data linear loop (:func:`.specs.sampled_data_values`) reproduces this
-to ≤ 0.0002 % and ≤ 0.8 µm. Encoder noise and quantization account for less
-than 0.5 µm of it. PPA comes from the held feedforward: ``Reference.ddq`` puts
-each 2 ms, 80 m/s² pulse one sample late, which gives ≈ 144 µm at t = 3 ms,
-before feedback acts, and so does not depend on the gains. At Δt = 0.1 ms the
-run gives 0.22-0.36 %. ST comes from the 200 Hz estimator lag: with a plain
-backward difference ST is 18-24 µm. These specifications are therefore not
-the continuous ones, and a predictive design needs the Youla combination on
-the discrete loop, which is not done here.
+Measured on the 1 kHz nonlinear run (``prr-dyn run ch6-step --controller
+cs``; the controller feeds forward the held-interval mean acceleration and
+differences the error, as the base class advises): ST is what the
+continuous linear loop predicts to ≤ 0.6 µm, and the combination meets ST
+(2.8 µm) and R; PPA rises by ≈ 0.03 % on every loop (combination 0.074 %,
+samples 0.054-0.091 %), a transient of the first 2 ms acceleration pulse
+that acts before feedback can, so the combination misses the 0.05 % PPA
+bound on the run by 1.5×. The sampled-data linear loop
+(:func:`.specs.sampled_data_values`) reproduces the run to ≤ 0.7 % (PPA) and
+≤ 0.3 µm (ST); a design that meets PPA on the run needs the LP on those
+sampled-data loops (the Youla combination on the discrete loop), not done
+here. (With ``ReferenceSample.ddq`` fed forward, one sample late, and the
+velocity error v̂ − q̇^d, every loop was at PPA ≈ 0.47 %, ST 31-100 µm.)
 """
 from __future__ import annotations
 

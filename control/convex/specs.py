@@ -310,17 +310,18 @@ def sampled_data_task_error(problem: "SpecProblem", Kd, alpha: float) -> np.ndar
     started at rest on the first reading. Needs the reference samples of
     :func:`problem_for` (``problem.extra``: ``q``, ``dq``, ``ddq``).
 
-    To first order the plant is q̈ = q̈^d_k + v_k + ς_k on [t_k, t_{k+1})
-    (the (H_p⁻¹Ĥ − I) v term of (6.49) is second order). In error
-    coordinates e = q − q^d, exactly at the samples:
+    The controller feeds forward the held-interval mean acceleration
+    ā_k = (q̇^d_{k+1} − q̇^d_k)/Δt and differences the error itself, so to
+    first order the plant is q̈ = ā_k + v_k + ς_k on [t_k, t_{k+1}) (the
+    (H_p⁻¹Ĥ − I) v term of (6.49) is second order). In error coordinates
+    e = q − q^d, exactly at the samples:
 
-        e_{k+1} = e_k + Δt ė_k + Δt²/2 (v_k + ς_k + q̈^d_k − ā_k) − r_k,
-        ė_{k+1} = ė_k + Δt (v_k + ς_k + q̈^d_k − ā_k),
+        e_{k+1} = e_k + Δt ė_k + Δt²/2 (v_k + ς_k) − r_k,
+        ė_{k+1} = ė_k + Δt (v_k + ς_k),
 
-    ā_k = (q̇^d_{k+1} − q̇^d_k)/Δt, r_k = q^d_{k+1} − q^d_k − (q̇^d_k + q̇^d_{k+1})Δt/2
-    (zero for piecewise-constant q̈^d with switches on samples). The
-    estimator is linear, v̂ = F(e) + F(q^d), so the measured rate is
-    ė_meas = F(e)_k + (F(q^d)_k − q̇^d_k)."""
+    r_k = q^d_{k+1} − q^d_k − (q̇^d_k + q̇^d_{k+1})Δt/2 (zero for
+    piecewise-constant q̈^d with switches on samples), and the measured
+    rate is the estimator applied to e, ė_meas = F(e)_k."""
     ex = problem.extra
     if not {"q", "dq", "ddq"} <= set(ex):
         raise InputValueError("sampled_data_task_error needs the reference in problem.extra "
@@ -332,16 +333,8 @@ def sampled_data_task_error(problem: "SpecProblem", Kd, alpha: float) -> np.ndar
     if not (0 <= alpha < 1):
         raise InputValueError(f"estimator alpha must be in [0, 1), got {alpha!r}")
     g = (1.0 - alpha) / dt
-    abar = np.diff(dqd, axis=0) / dt
-    w = problem.varsigma[:-1] + ddqd[:-1] - abar
+    w = problem.varsigma[:-1]
     r = np.diff(qd, axis=0) - 0.5 * dt * (dqd[:-1] + dqd[1:])
-    # estimator applied to the reference alone: the known measurement error
-    m = np.zeros((N, n))
-    vh = np.zeros(n)
-    for k in range(1, N):
-        vh = alpha * vh + g * (qd[k] - qd[k - 1])
-        m[k] = vh
-    m -= dqd
     A, B, C, D = Kd.A, Kd.B, Kd.C, Kd.D
     x = np.zeros(Kd.nx)
     e, de = np.zeros(n), np.zeros(n)
@@ -352,7 +345,7 @@ def sampled_data_task_error(problem: "SpecProblem", Kd, alpha: float) -> np.ndar
         if k:
             ve = alpha * ve + g * (e - e_prev)
         e_prev = e
-        yy = np.concatenate([e, ve + m[k]])
+        yy = np.concatenate([e, ve])
         v = C @ x + D @ yy
         x = A @ x + B @ yy
         if k == N - 1:
