@@ -30,7 +30,9 @@ Slotine & Li (1989) (THESIS_NOTES item 4), continuous time::
   consistent units (with ρ = 1 the two terms of (5.8) are commensurate:
   r̄ ≈ Yθ̃/K_r where the feedback carries the model error). For Γ = 0 and
   τ_f = Wθ + w₀, V (5.12) = ½[r̄ᵀHr̄ + θ̃ᵀP̄⁻¹θ̃ + e*ᵀK_e e*] then has
-  V̇ = −r̄ᵀK_r r̄ − e*ᵀΛK_e e* − ½θ̃ᵀWᵀRWθ̃ − ½λθ̃ᵀP̄⁻¹θ̃ ≤ 0 (5.15), for any ρ.
+  V̇ = −r̄ᵀK_r r̄ − e*ᵀΛK_e e* − ½θ̃ᵀWᵀRWθ̃ − ½λθ̃ᵀP̄⁻¹θ̃ ≤ 0 (5.15), for any ρ,
+  while the optional projection θ̂ ≥ 0 is inactive (the clip is per
+  coordinate, not in the P̄⁻¹ metric, so the argument does not cover it).
   Default ρ = 1000, k₀ = 100, c = 10 (kg s²/m² for masses), λ₀ = 10 s⁻¹,
   λ_f = 50 s⁻¹, from an estimator study (default plant and sensors; the
   multi-sine of :func:`prr_dyn.reproduce.excitation_reference` and the ch. 5
@@ -184,7 +186,8 @@ class AdaptiveSynchronized(Synchronized):
     :class:`~prr_dyn.control.synchronized.Synchronized` plus
     ``parameter_set`` (a ParameterSet; default the thesis set), ``theta0``
     (kg), ``lambda0`` (1/s), ``k0``, ``p0``, ``filter`` λ_f (1/s), ``weight``
-    R (s/kg; number or n numbers; default 1/K_r), ``adapt`` (False freezes θ̂),
+    R (s/kg; number or n numbers; default ρ/K_r), ``rho`` ρ (default 1000),
+    ``adapt`` (False freezes θ̂),
     ``theta_bounds`` (lower, upper) projection box of θ̂ (default for the
     thesis set: masses ≥ 0 kg; ``None`` switches it off)."""
     name = "as"
@@ -312,8 +315,15 @@ class AdaptiveSynchronized(Synchronized):
 
 
 class Adaptive(AdaptiveSynchronized):
-    """Adaptive control without synchronization: (5.7)-(5.10) with Γ = 0."""
+    """Adaptive control without synchronization: (5.7)-(5.10) with Γ = 0
+    (enforced: a ``gamma`` option is refused)."""
     name = "adaptive"
+
+    def __init__(self, context: ControllerContext, **options):
+        if options.get("gamma") is not None and np.any(np.asarray(options["gamma"], float) != 0):
+            raise InputValueError("the adaptive controller has Γ = 0; use --controller as for Γ ≠ 0")
+        options["gamma"] = 0.0
+        super().__init__(context, **options)
 
 
 def make_as(context: ControllerContext, **options) -> AdaptiveSynchronized:
@@ -323,9 +333,6 @@ def make_as(context: ControllerContext, **options) -> AdaptiveSynchronized:
 
 
 def make_adaptive(context: ControllerContext, **options) -> Adaptive:
-    """Registry factory of ``adaptive``: Γ = 0."""
-    if "gamma" in options and np.any(np.asarray(options["gamma"], float) != 0):
-        raise InputValueError("the adaptive controller has Γ = 0; use --controller as for Γ ≠ 0")
-    options["gamma"] = 0.0
+    """Registry factory of ``adaptive``: Γ = 0 (enforced by :class:`Adaptive`)."""
     options.setdefault("bandwidth", TUNED_BANDWIDTH_ADAPTIVE if options.get("kr") is None else None)
     return Adaptive(context, **options)

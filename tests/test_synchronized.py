@@ -158,4 +158,6 @@ def test_closed_loop_312_gamma_nonzero(prr):
           f"samples with V̇ > 0: {int(np.sum(dV > 0))} of {dV.size}")
     assert rel < 0.02, rel                           # O(Δt): 0.019, 0.0086, 0.0041 at 0.4, 0.2, 0.1 ms
     assert mis < 0.03, mis
-    assert np.abs(extra).max() > 0                    # Γ ≠ 0: the extra term is there
+    # Γ ≠ 0: the extra term is there and not negligible (measured 0.87 W
+    # against |V̇| up to 236 W, i.e. 4e-3; a tenth of that is the bound)
+    assert np.abs(extra).max() > 3e-4 * np.abs(dV).max()

@@ -39,7 +39,7 @@ MIN_TRAVEL = 1e-6
 #: position error corrected by the synchronization error, so it must stay a
 #: well-conditioned weighting of e. Above 100 the synchronization term
 #: outweighs e by two orders of magnitude (σ = 0.2 m on the ch6-step travels
-#: gives 293; the intended σ = 0.2 mm gives 1.09).
+#: gives 698; the intended σ = 0.2 mm gives 1.080).
 MAX_COUPLING_CONDITION = 100.0
 
 
