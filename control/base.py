@@ -47,7 +47,7 @@ import numpy as np
 from prr_dyn.errors import ClosureError, InputValueError, SingularConfiguration
 
 __all__ = ["Controller", "ControllerContext", "ControllerModel", "VelocityEstimator",
-           "ZeroController", "DEFAULT_VELOCITY_CUTOFF_HZ", "gain_vector"]
+           "ZeroController", "DEFAULT_VELOCITY_CUTOFF_HZ", "gain_vector", "checked_bandwidth"]
 
 #: Cut-off of the velocity estimator's low-pass (Hz). The encoder's 1.5 µm
 #: count differentiated at 1 kHz is a 1.5 mm/s velocity quantum; a 200 Hz
@@ -55,6 +55,14 @@ __all__ = ["Controller", "ControllerContext", "ControllerModel", "VelocityEstima
 #: ~1 ms at a lag of ~0.8 ms — below the 1 ms sample period, so it costs
 #: little phase at the loop bandwidths the baselines reach (≤ 40 Hz).
 DEFAULT_VELOCITY_CUTOFF_HZ = 200.0
+
+
+def checked_bandwidth(value, controller: str) -> float:
+    """A closed-loop bandwidth ω (rad/s): finite and > 0, else InputValueError."""
+    w = float(value)
+    if not (np.isfinite(w) and w > 0):
+        raise InputValueError(f"{controller} bandwidth must be > 0 rad/s, got {value!r}")
+    return w
 
 
 def gain_vector(value, n: int, name: str) -> np.ndarray:
@@ -258,6 +266,12 @@ class Controller:
 
     def _reset(self, t0, y0, ref0) -> None:
         pass
+
+    def tracking_error(self, y, ref) -> tuple[np.ndarray, np.ndarray]:
+        """(e, ė̂): e = q_d − y and its rate from differences of e (call once
+        per sample; module docstring: why the error, not v̂ − q̇_d)."""
+        e = ref.q - y
+        return e, self.error_velocity.update(e)
 
     def step(self, t: float, y, ref) -> np.ndarray:
         """τ_k (n,) from the reading y_k and the reference sample ref_k."""

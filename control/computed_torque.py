@@ -31,7 +31,7 @@ import numpy as np
 
 from prr_dyn.errors import InputValueError
 
-from .base import Controller, ControllerContext, gain_vector
+from .base import Controller, ControllerContext, checked_bandwidth, gain_vector
 
 __all__ = ["ComputedTorque", "make", "TUNED_BANDWIDTH"]
 
@@ -55,9 +55,7 @@ class ComputedTorque(Controller):
         if bandwidth is None and kp is None:
             bandwidth = TUNED_BANDWIDTH
         if bandwidth is not None:
-            w = float(bandwidth)
-            if not (np.isfinite(w) and w > 0):
-                raise InputValueError(f"ct bandwidth must be > 0 rad/s, got {bandwidth!r}")
+            w = checked_bandwidth(bandwidth, "ct")
             kp0, kd0 = w ** 2, 2 * w
         else:
             kp0, kd0 = None, 0.0
@@ -71,8 +69,7 @@ class ComputedTorque(Controller):
         self.integral = np.zeros(self.n)
 
     def compute(self, t, y, dy, ref):
-        e = ref.q - y
-        de = self.error_velocity.update(e)          # ė from differences of e (base docstring)
+        e, de = self.tracking_error(y, ref)
         v = (ref.ddq_hold if self.feedforward == "hold" else ref.ddq) + self.kd * de + self.kp * e
         if self.ki.any():
             v = v + self.ki * self.integral

@@ -28,9 +28,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from prr_dyn.errors import InputValueError
 
-from .base import Controller, ControllerContext, gain_vector
+from .base import Controller, ControllerContext, checked_bandwidth, gain_vector
 
 __all__ = ["PID", "make", "TUNED_BANDWIDTH"]
 
@@ -61,9 +60,7 @@ class PID(Controller):
         if bandwidth is None and kp is None:
             bandwidth = TUNED_BANDWIDTH
         if bandwidth is not None:
-            w = float(bandwidth)
-            if not (np.isfinite(w) and w > 0):
-                raise InputValueError(f"pid bandwidth must be > 0 rad/s, got {bandwidth!r}")
+            w = checked_bandwidth(bandwidth, "pid")
             m = nominal_masses(context)
             kp0, ki0, kd0 = 3 * m * w ** 2, m * w ** 3, 3 * m * w
         else:
@@ -78,8 +75,7 @@ class PID(Controller):
         self.integral = np.zeros(self.n)
 
     def compute(self, t, y, dy, ref):
-        e = ref.q - y
-        de = self.error_velocity.update(e)          # ė from differences of e (base docstring)
+        e, de = self.tracking_error(y, ref)
         tau = self.kp * e + self.ki * self.integral + self.kd * de
         lim = self.force_limit
         if (np.abs(tau) > lim).any():
