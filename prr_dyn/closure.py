@@ -45,11 +45,6 @@ def residual(mech, data: pin.Data, q: np.ndarray) -> np.ndarray:
     """Closure residual Φ(q) (m and rad), all loops stacked; updates
     ``data.oMf`` by forward kinematics."""
     pin.framesForwardKinematics(mech.model, data, q)
-    return residual_from_placements(mech, data)
-
-
-def residual_from_placements(mech, data: pin.Data) -> np.ndarray:
-    """Φ from the frame placements already in ``data.oMf``."""
     out = []
     for loop in mech.loop_frames:
         M_pred, M_succ = data.oMf[loop.pred_frame], data.oMf[loop.succ_frame]

@@ -83,7 +83,6 @@ class Description:
     actuated: tuple[str, ...]
     task_frame: str | None = None
     task_coordinates: tuple[str, ...] | None = None
-    link_names: tuple[str, ...] = field(default=())
     drives: dict = field(default_factory=dict)
     inertials: dict = field(default_factory=dict)
 
@@ -363,5 +362,4 @@ def read_description(urdf_path: str | Path, yaml_path: str | Path | None = None)
         actuated, _ = read_transmissions(robot, source)
     return Description(urdf_xml=etree.tostring(robot, encoding="unicode"), source=source,
                        loops=loops, actuated=actuated, task_frame=task_frame,
-                       task_coordinates=task_coordinates, link_names=tuple(sorted(link_names)),
-                       drives=drives, inertials=inertials)
+                       task_coordinates=task_coordinates, drives=drives, inertials=inertials)

@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import numpy as np
 
-import argparse
 import json
 import time
 from pathlib import Path

@@ -35,7 +35,7 @@ from __future__ import annotations
 import sys
 import time
 import weakref
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -144,9 +144,6 @@ class PlantConfig:
         if np.any(arm < 0) or np.any(dmp < 0) or np.any(lim <= 0):
             raise InputValueError("armature and damping must be >= 0 and force limits > 0")
         return cls(np.asarray(pi, float), arm, dmp, lim)
-
-    def with_(self, **kw) -> "PlantConfig":
-        return replace(self, **{k: (np.asarray(v, float) if v is not None else v) for k, v in kw.items()})
 
 
 def _vec(x, n, name, allow_inf=False):

@@ -76,10 +76,6 @@ class Profile:
     def duration(self) -> float:
         return 2 * self.t_acc + self.t_flat + self.t_j
 
-    @property
-    def v_peak(self) -> float:
-        return self.a_max * self.t_acc
-
     # trapezoid pieces (t may be an array); s, sdot, sddot and S = ∫ s
     def _trap(self, t):
         t = np.asarray(t, float)

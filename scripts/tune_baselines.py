@@ -41,7 +41,7 @@ import json
 
 import numpy as np
 
-from prr_dyn import experiments, mechanism, metrics, trajectory
+from prr_dyn import experiments, mechanism, trajectory
 from prr_dyn.errors import PrrDynError
 from prr_dyn.experiments import DEG, MM
 from prr_dyn.runner import simulate

@@ -140,9 +140,9 @@ def slotine_li_composite(mech, ref, log, *, lam, kr, ke, dt, armature, force_lim
     theta, Q = np.array(theta0, float), np.eye(3) / p0
     pn = p0
     taus = []
-    ev_e = ev_v = ev_d = None
+    ev_e = None
     yp = tp = None
-    z = None
+    z = prev = None
     model.reset(ref.q_full[0])
     for t, y, k, _ in log:
         qd, dqd = ref.q[k], ref.dq[k]

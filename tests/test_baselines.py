@@ -3,13 +3,12 @@ from __future__ import annotations
 
 import json
 
-import numpy as np
 import pytest
 
 from prr_dyn import cli, experiments
 from prr_dyn.control import registry
 from prr_dyn.errors import InputValueError
-from prr_dyn.runner import markdown_table, simulate, write_outputs
+from prr_dyn.runner import simulate
 from prr_dyn.simulation import PlantConfig, SensorConfig
 
 PRESETS = [(n, p) for n in experiments.names()

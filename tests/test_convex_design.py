@@ -32,7 +32,7 @@ def des(setup):
 # -- (6.11)-(6.19) --------------------------------------------------------------
 
 def test_rho_from_inverse_kinematics_and_S(prr):
-    geom = prr_geom = prr_module_geometry(prr)
+    geom = prr_module_geometry(prr)
     start, end = experiments.get("ch6-step").vertices[[0, -1]]
     rho = sync_error.joint_travel(geom, start, end)
     # the 270° guide moves by exactly −30 mm under a 30 mm y-translation
@@ -164,7 +164,7 @@ def test_design_reproduces_the_thesis_pattern(des):
 
 
 def test_mismatch_bound(setup):
-    mb = des_box = specs.mismatch_bound(setup.mech)
+    mb = specs.mismatch_bound(setup.mech)
     assert 0 < mb.L < 1 < mb.U and mb.M_star == pytest.approx(max(1 - mb.L, mb.U - 1))
     # a box that is only the nominal point: H_p = Ĥ, M* = 0 (round-off)
     from prr_dyn.parameters import thesis_set

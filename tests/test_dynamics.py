@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
-import pytest
 
 import prr_dyn
 from prr_dyn import kinematics, properties

@@ -11,7 +11,6 @@ import pytest
 
 import prr_dyn
 from prr_dyn import cli
-from prr_dyn.mechanism import BUILTIN, builtin_path
 from prr_dyn.properties import sample_states
 from prr_dyn.symbolic import export, reduced
 

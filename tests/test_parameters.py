@@ -5,7 +5,6 @@ import pytest
 import prr_dyn
 from prr_dyn import parameters as P
 from prr_dyn.errors import InputValueError
-from prr_dyn.mechanism import BUILTIN, builtin_path
 
 FIVE_BAR_GROUPS = {"m_proximal": ("proximal_1", "proximal_2"), "m_distal": ("distal_1", "distal_2")}
 

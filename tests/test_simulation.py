@@ -5,7 +5,6 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-import prr_dyn
 from prr_dyn import simulation, state
 from prr_dyn.control.base import ControllerContext, ControllerModel, ZeroController
 from prr_dyn.errors import InputValueError

@@ -11,7 +11,6 @@ import pytest
 import prr_dyn
 from prr_dyn import closure
 from prr_dyn.errors import ClosureError
-from prr_dyn.mechanism import BUILTIN, builtin_path
 from prr_dyn.properties import sample_states
 from prr_dyn.symbolic import reduced
 
@@ -22,10 +21,6 @@ N_STATES = 100
 #: solver (symbolic QR vs LAPACK SVD); K_p has condition ≲ 1e2 at the sampled
 #: states, so the difference is ≲ 1e2·100 eps ≈ 2e-12 at worst, measured ≤ 5e-15.
 RTOL = 1e-12
-
-
-def _have(name):
-    return builtin_path(BUILTIN[name][0]).is_file()
 
 
 @pytest.fixture(scope="module", params=["five_bar", "prr"])

@@ -9,7 +9,6 @@ from prr_dyn import prr as prr_mod
 from prr_dyn.control.base import ControllerModel
 from prr_dyn.control.synchronized import SynchronizationError
 from prr_dyn.errors import InputValueError
-from prr_dyn.runner import simulate
 from prr_dyn.simulation import PlantConfig, SensorConfig, drive_armature
 
 #: Fine step of the Lyapunov checks (s): 5 kHz, plain differences (no low-pass).

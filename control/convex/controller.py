@@ -42,7 +42,6 @@ from prr_dyn.errors import InputValueError
 from ..base import Controller, ControllerContext
 from . import design as design_mod
 from . import specs
-from .statespace import StateSpace
 
 __all__ = ["CSController", "make"]
 

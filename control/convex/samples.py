@@ -44,14 +44,6 @@ class Channels:
 
     # inputs w = (g, r, ς), then u
     @property
-    def w_g(self):
-        return slice(0, 2 * self.n)
-
-    @property
-    def w_r(self):
-        return slice(2 * self.n, 3 * self.n)
-
-    @property
     def w_varsigma(self):
         return slice(3 * self.n, 4 * self.n)
 
@@ -72,14 +64,6 @@ class Channels:
     @property
     def z_delta(self):
         return slice(2 * self.n, 3 * self.n)
-
-    @property
-    def n_w(self):
-        return 4 * self.n
-
-    @property
-    def n_z(self):
-        return 3 * self.n
 
 
 def augmented_plant(n: int) -> StateSpace:
@@ -103,7 +87,6 @@ def augmented_plant(n: int) -> StateSpace:
 def plant_yu(n: int) -> StateSpace:
     """P_yu = N(s) (6.28), (6.40): v → y, 2n × n."""
     P = augmented_plant(n)
-    ch = Channels(n)
     return P.sub(slice(3 * n, 5 * n), slice(4 * n, 5 * n))
 
 
@@ -146,13 +129,6 @@ class SampleController:
         """The augmented closed loop w = (g, r, ς) → z = (p, δ) (6.42), (6.54)-(6.57)."""
         return closed_loop(self.controller(), self.n)
 
-    def natural_frequency(self) -> np.ndarray:
-        """√K_p (rad/s) per joint, ignoring the coupling (for display)."""
-        return np.sqrt(self.kp)
-
-    def damping_ratio(self) -> np.ndarray:
-        """K_d / (2√K_p) per joint, ignoring the coupling (for display)."""
-        return self.kd / (2 * np.sqrt(self.kp))
 
 
 def closed_loop(K: StateSpace, n: int) -> StateSpace:

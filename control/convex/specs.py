@@ -326,7 +326,7 @@ def sampled_data_task_error(problem: "SpecProblem", Kd, alpha: float) -> np.ndar
     if not {"q", "dq", "ddq"} <= set(ex):
         raise InputValueError("sampled_data_task_error needs the reference in problem.extra "
                               "(build the problem with problem_for)")
-    qd, dqd, ddqd = ex["q"], ex["dq"], ex["ddq"]
+    qd, dqd = ex["q"], ex["dq"]
     t = problem.t
     N, n = qd.shape
     dt = float(t[1] - t[0])

@@ -236,7 +236,6 @@ def lft(P: StateSpace, K: StateSpace, n_y: int, n_u: int) -> StateSpace:
     if np.linalg.cond(M) > 1e12:
         raise InputValueError("ill-posed feedback loop: I − D_K D_yu is singular")
     R = np.linalg.inv(M)
-    n, nk = P.nx, K.nx
     # u = R (Dk C2 x + Ck xk + Dk D21 w) ;  y = C2 x + D21 w + D22 u
     Ux = R @ Dk @ C2
     Uk = R @ Ck
