@@ -34,7 +34,7 @@ import json
 import time
 from pathlib import Path
 
-from . import experiments, metrics
+from . import experiments, metrics, runner
 from .errors import PrrDynError
 from .experiments import DEG, MM
 
@@ -110,44 +110,24 @@ def _figures(out: Path, label, runs) -> list:
     mech, ref = any_run.setup.mech, any_run.setup.reference
     for kind, names in (("pose_errors_mm_deg", metrics.task_metric_names(mech)),
                         ("joint_errors_mm", metrics.joint_metric_names(mech))):
-        fig, axes = plt.subplots(len(names), 1, sharex=True, figsize=(7, 2.1 * len(names)))
-        for c, run in runs.items():
-            r = run.result
-            for k, (coord, unit, sc) in enumerate(names):
-                e = (ref.x[:, k] - r.pose[:, k]) if kind.startswith("pose") else (ref.q[:, k] - r.q[:, k])
-                axes[k].plot(r.t, e * sc, STYLE.get(c, "-"), lw=0.8, label=c)
-                axes[k].set_ylabel(f"{coord} error ({unit})")
-        for a in axes:
-            a.grid(alpha=0.3)
-        axes[0].legend(loc="upper right", fontsize=8)
-        axes[0].set_title(f"{label}: {'pose' if kind.startswith('pose') else 'joint position'} errors "
-                          "(desired − actual)")
-        axes[-1].set_xlabel("t (s)")
-        fig.tight_layout()
-        f = out / f"{label}_{kind}.png"
-        fig.savefig(f, dpi=100)
-        plt.close(fig)
-        files.append(f)
+        pose = kind.startswith("pose")
+        panels = [{c: (run.result.t, ((ref.x[:, k] - run.result.pose[:, k]) if pose
+                                      else (ref.q[:, k] - run.result.q[:, k])) * sc)
+                   for c, run in runs.items()} for k, (coord, unit, sc) in enumerate(names)]
+        files.append(runner.panel_figure(
+            plt, out / f"{label}_{kind}.png", panels, [f"{coord} error ({unit})" for coord, unit, _ in names],
+            f"{label}: {'pose' if pose else 'joint position'} errors (desired − actual)", styles=STYLE))
     adaptive = {c: r for c, r in runs.items() if hasattr(r.controller, "history")}
     if adaptive:
-        fig, axes = plt.subplots(3, 1, sharex=True, figsize=(7, 6.3))
-        for c, run in adaptive.items():
-            h = run.controller.history
-            true = run.controller.theta_true(run.setup.plant.pi)
-            for k, name in enumerate(h["names"]):
-                axes[k].plot(h["t"], h["theta_hat"][:, k], STYLE.get(c, "-"), lw=1, label=f"{c} θ̂")
-                axes[k].axhline(true[k], color="k", lw=0.6, ls="-.")
-                axes[k].set_ylabel(f"{name} (kg)")
-        for a in axes:
-            a.grid(alpha=0.3)
-        axes[0].legend(loc="best", fontsize=8)
-        axes[0].set_title(f"{label}: parameter estimates (dash-dot: plant's value)")
-        axes[-1].set_xlabel("t (s)")
-        fig.tight_layout()
-        f = out / f"{label}_estimates_kg.png"
-        fig.savefig(f, dpi=100)
-        plt.close(fig)
-        files.append(f)
+        first = next(iter(adaptive.values()))
+        names = first.controller.history["names"]
+        true = first.controller.theta_true(first.setup.plant.pi)
+        panels = [{f"{c} θ̂": (run.controller.history["t"], run.controller.history["theta_hat"][:, k])
+                   for c, run in adaptive.items()} for k in range(len(names))]
+        files.append(runner.panel_figure(
+            plt, out / f"{label}_estimates_kg.png", panels, [f"{n} (kg)" for n in names],
+            f"{label}: parameter estimates (dash-dot: plant's value)",
+            styles={f"{c} θ̂": STYLE.get(c, "-") for c in adaptive}, hlines=true))
     return files
 
 

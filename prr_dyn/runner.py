@@ -127,13 +127,22 @@ def write_csv(run: Run, path: Path) -> None:
             w.writerow([f"{v:.9g}" for v in row])
 
 
-def _error_figure(plt, path: Path, t, errors, labels, title: str) -> Path:
-    """One panel per error signal against time (s), saved as PNG."""
-    fig, axes = plt.subplots(len(errors), 1, sharex=True, figsize=(7, 2.2 * len(errors)), squeeze=False)
-    for ax, e, label in zip(axes[:, 0], errors, labels):
-        ax.plot(t, e, lw=0.8)
-        ax.set_ylabel(label)
+def panel_figure(plt, path: Path, panels, ylabels, title: str, *, styles=None, hlines=None) -> Path:
+    """Stacked panels against time (s), saved as PNG. ``panels``: one dict
+    per panel, series label → (t, y); ``styles``: label → line style;
+    ``hlines``: one value per panel (dash-dot reference line) or None. A
+    legend is drawn when a panel has more than one series."""
+    styles = styles or {}
+    fig, axes = plt.subplots(len(panels), 1, sharex=True, figsize=(7, 2.2 * len(panels)), squeeze=False)
+    for k, (ax, series, ylabel) in enumerate(zip(axes[:, 0], panels, ylabels)):
+        for label, (t, y) in series.items():
+            ax.plot(t, y, styles.get(label, "-"), lw=0.8, label=label)
+        if hlines is not None:
+            ax.axhline(hlines[k], color="k", lw=0.6, ls="-.")
+        ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3)
+    if len(panels[0]) > 1:
+        axes[0, 0].legend(loc="best", fontsize=8)
     axes[-1, 0].set_xlabel("t (s)")
     axes[0, 0].set_title(title)
     fig.tight_layout()
@@ -150,13 +159,13 @@ def write_figures(run: Run, out: Path, extra_runs=()) -> list:
     title = f"{run.setup.experiment.name}{' + payload' if run.setup.payload else ''}: {run.controller.name}"
     files = []
     names = metrics.task_metric_names(mech)
-    files.append(_error_figure(plt, out / "pose_errors.png", r.t,
-                               [(ref.x[:, k] - r.pose[:, k]) * s for k, (c, unit, s) in enumerate(names)],
-                               [f"{c} error ({unit})" for c, unit, _ in names], f"pose errors, {title}"))
+    files.append(panel_figure(plt, out / "pose_errors.png",
+                              [{"": (r.t, (ref.x[:, k] - r.pose[:, k]) * s)} for k, (c, unit, s) in enumerate(names)],
+                              [f"{c} error ({unit})" for c, unit, _ in names], f"pose errors, {title}"))
     jn = metrics.joint_metric_names(mech)
-    files.append(_error_figure(plt, out / "joint_errors.png", r.t,
-                               [(ref.q[:, i] - r.q[:, i]) * s for i, (c, unit, s) in enumerate(jn)],
-                               [f"e_{c} ({unit})" for c, unit, _ in jn], f"joint position errors, {title}"))
+    files.append(panel_figure(plt, out / "joint_errors.png",
+                              [{"": (r.t, (ref.q[:, i] - r.q[:, i]) * s)} for i, (c, unit, s) in enumerate(jn)],
+                              [f"e_{c} ({unit})" for c, unit, _ in jn], f"joint position errors, {title}"))
     pos = [k for k, (c, u, _) in enumerate(names) if u == "mm"][:2]
     if len(pos) == 2:
         fig, ax = plt.subplots(figsize=(5, 5))
