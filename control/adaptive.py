@@ -9,8 +9,8 @@ where Y θ + τ_fixed = Ĥ dū/dt + Ĉ(q, q̇) ū + Ĝ is the Slotine-Li regress
 of the symbolic layer (``ControllerModel.slotine_li``) times the parameter
 set's E, and τ_fixed = Y_π π_fixed + diag(armature) dū/dt is the part θ does
 not change (the known armature, the rest of the model). θ defaults to the
-thesis's (m_platform, m_link, m_bracket) (:func:`prr_dyn.parameters.thesis_set`),
-θ̂(0) = (3.90, 0.32, 3.3) kg; any :class:`~prr_dyn.parameters.ParameterSet`
+thesis's (m_platform, m_link, m_bracket) (:func:`prr_dyn.identification.parameters.thesis_set`),
+θ̂(0) = (3.90, 0.32, 3.3) kg; any :class:`~prr_dyn.identification.parameters.ParameterSet`
 can be given (``parameter_set=``, ``theta0=``).
 
 Bounded-gain-forgetting estimator (5.8)-(5.10) in the composite form of
@@ -23,7 +23,7 @@ Slotine & Li (1989) (THESIS_NOTES item 4), continuous time::
 * Y: the control-law regressor above (tracking term);
 * W, w₀, τ_f: the prediction regressor, its θ-independent column and the
   applied force, passed through the same low-pass F(s) = λ_f/(s + λ_f)
-  (:class:`prr_dyn.regressor.FilteredRegressor`, the momentum form
+  (:class:`prr_dyn.identification.regressor.FilteredRegressor`, the momentum form
   τ = d/dt(H q̇) − Cᵀq̇ + G): W θ + w₀ = τ_f, no q̈ needed. P̄ is γ×γ
   (γ = number of estimated parameters), symmetric, not diagonal.
 * R = ρ diag(1/K_r) (s/kg) weights the prediction error and gives (5.8)/(5.9)
@@ -35,7 +35,7 @@ Slotine & Li (1989) (THESIS_NOTES item 4), continuous time::
   coordinate, not in the P̄⁻¹ metric, so the argument does not cover it).
   Default ρ = 1000, k₀ = 100, c = 10 (kg s²/m² for masses), λ₀ = 10 s⁻¹,
   λ_f = 50 s⁻¹, from an estimator study (default plant and sensors; the
-  multi-sine of :func:`prr_dyn.reproduce.excitation_reference` and the ch. 5
+  multi-sine of :func:`prr_dyn.thesis.reproduce.excitation_reference` and the ch. 5
   presets): the tracking term's regressor carries the unfiltered q̈^d
   pulses of the trapezoids and the differentiated encoder noise through
   dū/dt, and with ρ = 1 it drove the estimates far off (−77 % on m_link on
@@ -197,8 +197,8 @@ class AdaptiveSynchronized(Synchronized):
                  filter: float = DEFAULT_FILTER, weight=None, rho: float = DEFAULT_RHO,
                  adapt: bool = True, theta_bounds="default", **kw):
         super().__init__(context, **kw)
-        from prr_dyn.parameters import thesis_set
-        from prr_dyn.regressor import FilteredRegressor
+        from prr_dyn.identification.parameters import thesis_set
+        from prr_dyn.identification.regressor import FilteredRegressor
         self.pset = parameter_set if parameter_set is not None else thesis_set(context.mech)
         g = self.pset.size
         if theta0 is None:

@@ -1,7 +1,7 @@
 """The controller interface shared by every controller of prr_dyn (issues 4-6).
 
 A controller is a discrete-time system driven by the simulator
-(:class:`prr_dyn.simulation.Simulator`) or by real hardware at a fixed
+(:class:`prr_dyn.simulation.simulator.Simulator`) or by real hardware at a fixed
 sample period Δt (1 ms in the thesis):
 
     ctrl = make("pid", context)          # prr_dyn.control.registry
@@ -10,7 +10,7 @@ sample period Δt (1 ms in the thesis):
 
 * ``y_k`` (n,) are encoder positions of the actuated joints (m | rad), as
   measured (quantized, noisy). Nothing else of the plant is visible.
-* ``ref_k`` is a :class:`prr_dyn.trajectory.ReferenceSample`: desired joint
+* ``ref_k`` is a :class:`prr_dyn.simulation.trajectory.ReferenceSample`: desired joint
   q, q̇, q̈ and task x, ẋ, ẍ and J_p^d = J_p at the desired pose (4.7), i.e.
   everything the synchronization errors (3.5)/(5.1) and (6.15)-(6.19) need
   on the reference side.
@@ -115,7 +115,7 @@ class ControllerModel:
     """
 
     def __init__(self, mech, armature, pi=None, resources=None):
-        from prr_dyn.simulation import resources as _resources
+        from prr_dyn.simulation.simulator import resources as _resources
         self.mech = mech
         self.n = mech.n
         self.res = resources or _resources(mech)
@@ -227,7 +227,7 @@ class ControllerModel:
 class ControllerContext:
     """What a controller factory gets: the mechanism, its :class:`ControllerModel`,
     the sample period ``dt`` (s), the drives' ``force_limit`` (n,), the
-    experiment (a :class:`prr_dyn.experiments.Experiment` or None, e.g. for
+    experiment (a :class:`prr_dyn.thesis.experiments.Experiment` or None, e.g. for
     the ρ of (6.11)) and the reference (for design-time quantities)."""
     mech: object
     model: ControllerModel

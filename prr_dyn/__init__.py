@@ -9,14 +9,15 @@ actuated coordinates (Ren 2006, ch. 2: natural orthogonal complement)::
     s.H, s.C, s.G                                    # (2.8), (2.9), gravity
     prr_dyn.forward_dynamics(s, [1.0, 0.0, 0.0])     # m/s² from N
 
-Modules: ``mechanism`` (load), ``state`` (dynamics), ``kinematics``,
-``closure``, ``properties`` (checks), ``prr`` (P-R-R IK and J_p),
-``symbolic`` (CasADi export), ``simulation``, ``runner``, ``reproduce``;
-controllers in ``prr_dyn.control``.
+Layers (sub-packages): ``model`` (description, mechanism, closure, state,
+kinematics, properties), ``identification`` (parameters, regressor),
+``symbolic`` (CasADi model and export), ``simulation`` (simulator,
+trajectory, metrics, runner), ``thesis`` (the P-R-R's analytic IK, the
+thesis's presets, ``prr-dyn reproduce``); controllers in ``prr_dyn.control``.
 """
-from .errors import PrrDynError
-from .mechanism import BUILTIN, Mechanism, load
-from .state import State, bias_force, forward_dynamics, inverse_dynamics
+from prr_dyn.errors import PrrDynError
+from prr_dyn.model.mechanism import BUILTIN, Mechanism, load
+from prr_dyn.model.state import State, bias_force, forward_dynamics, inverse_dynamics
 
 __all__ = ["load", "Mechanism", "State", "forward_dynamics", "inverse_dynamics",
            "bias_force", "BUILTIN", "PrrDynError"]

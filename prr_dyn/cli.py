@@ -2,7 +2,7 @@
 
 ``prr-dyn check [MODEL] [--yaml FILE] [--samples N] [--seed S] [--json]``
     Sample consistent states around the neutral configuration, run the
-    property suite (:mod:`prr_dyn.properties`) and print each residual beside
+    property suite (:mod:`prr_dyn.model.properties`) and print each residual beside
     its threshold. Exit status 0 if every check passes, 1 if one fails, 2 on
     bad input (one line on stderr naming the cause, no traceback).
 
@@ -11,10 +11,10 @@
     symbolic model (:mod:`prr_dyn.symbolic.export`).
 
 ``prr-dyn run EXPERIMENT [--controller NAME] [--payload] [--out DIR] [--json]``
-    Simulate a thesis experiment (:mod:`prr_dyn.runner`).
+    Simulate a thesis experiment (:mod:`prr_dyn.simulation.runner`).
 
 ``prr-dyn reproduce [--out DIR]``
-    Every thesis experiment implemented so far, one report (:mod:`prr_dyn.reproduce`).
+    Every thesis experiment implemented so far, one report (:mod:`prr_dyn.thesis.reproduce`).
 
 MODEL is a built-in name (``prr``, ``five_bar``, ``five_bar_yaml``) or a
 URDF path; default ``prr``.
@@ -25,12 +25,12 @@ import argparse
 import json
 import sys
 
-from .errors import PrrDynError
+from prr_dyn.errors import PrrDynError
 
 
 def _check(args) -> int:
-    from . import properties
-    from .mechanism import load
+    from prr_dyn.model import properties
+    from prr_dyn.model.mechanism import load
 
     if args.samples < 1 or args.seed < 0:
         raise PrrDynError("--samples must be at least 1 and --seed at least 0")
@@ -67,12 +67,12 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     check.add_argument("--json", action="store_true", help="print the report as JSON")
     check.set_defaults(func=_check)
-    from .symbolic.export import add_subparser as add_export
+    from prr_dyn.symbolic.export import add_subparser as add_export
     add_export(sub)     # prr-dyn export [MODEL] --out DIR (prr_dyn/symbolic/export.py)
-    from .runner import add_subparser as add_run
-    add_run(sub)        # prr-dyn run EXPERIMENT [--controller NAME] ... (prr_dyn/runner.py)
-    from .reproduce import add_subparser as add_reproduce
-    add_reproduce(sub)  # prr-dyn reproduce [--out DIR] (prr_dyn/reproduce.py)
+    from prr_dyn.simulation.runner import add_subparser as add_run
+    add_run(sub)        # prr-dyn run EXPERIMENT [--controller NAME] ... (prr_dyn/simulation/runner.py)
+    from prr_dyn.thesis.reproduce import add_subparser as add_reproduce
+    add_reproduce(sub)  # prr-dyn reproduce [--out DIR] (prr_dyn/thesis/reproduce.py)
     return parser
 
 

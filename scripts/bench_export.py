@@ -7,7 +7,7 @@ For each query, the median over repeated runs of the time per call (µs),
 side by side in one run:
 
 * ``closure``: full q from the actuated q_a, warm-started at the state a
-  1 kHz step earlier (Pinocchio path: :func:`prr_dyn.closure.solve`);
+  1 kHz step earlier (Pinocchio path: :func:`prr_dyn.model.closure.solve`);
 * from a consistent full state (q, q̇_a), closure excluded:
   ``hcg`` (reduced H, C, G), ``Y`` (Y π = H q̈ + C q̇ + G), ``Y_slotine_li``
   (Y π = H u̇ + C(q, q̇) u + G; Pinocchio path built numerically from H, C, G
@@ -44,9 +44,9 @@ import numpy as np
 import pinocchio as pin
 
 import prr_dyn
-from prr_dyn import closure
-from prr_dyn.properties import sample_states
-from prr_dyn.state import twist_shaping_derivative, twist_shaping_matrix
+from prr_dyn.model import closure
+from prr_dyn.model.properties import sample_states
+from prr_dyn.model.state import twist_shaping_derivative, twist_shaping_matrix
 from prr_dyn.symbolic import export, reduced
 
 NAMES = ("closure", "hcg", "Y", "Y_slotine_li", "forward_dynamics")

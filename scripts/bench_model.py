@@ -17,7 +17,8 @@ import json
 import numpy as np
 
 import prr_dyn
-from prr_dyn import closure, properties
+from prr_dyn.model import closure
+from prr_dyn.model import properties
 
 from bench_export import median_us   # one timing protocol for every benchmark (scripts/)
 

@@ -16,9 +16,9 @@ import time
 
 import numpy as np
 
-from prr_dyn import experiments
+from prr_dyn.thesis import experiments
 from prr_dyn.control import registry
-from prr_dyn.runner import simulate
+from prr_dyn.simulation.runner import simulate
 
 
 def main(argv=None) -> int:
@@ -43,7 +43,7 @@ def main(argv=None) -> int:
                      "wall_best_s": float(walls.min()), "wall_median_s": float(np.median(walls)),
                      "rtf_best": dur / walls.min(), "rtf_median": dur / np.median(walls),
                      "us_per_sample_median": 1e6 * float(np.median(walls)) / len(st.reference)})
-    from prr_dyn.simulation import resources
+    from prr_dyn.simulation.simulator import resources
     step = resources(st.mech).step.step
     n = 20000
     t0 = time.perf_counter()

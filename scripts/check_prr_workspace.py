@@ -18,7 +18,7 @@ import json
 import numpy as np
 
 import prr_dyn
-from prr_dyn import prr
+from prr_dyn.thesis import prr
 
 
 def main() -> None:

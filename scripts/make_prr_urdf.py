@@ -26,7 +26,7 @@ BRACKET_BOX = (0.100, 0.080, 0.050)         # m, assumed (brackets only translat
 SCREW_LEAD = 0.006                          # m/rev, Table 4.1
 MOTOR_INERTIA = 1.3e-5                      # kg m², Table 4.1
 MOTOR_DAMPING = 7.559e-6                    # N m s/rad, Table 4.1 (printed unit kg m²)
-FORCE_LIMIT = 4000.0                        # N, assumed drive limit (prr_dyn.simulation.urdf_force_limit)
+FORCE_LIMIT = 4000.0                        # N, assumed drive limit (prr_dyn.simulation.simulator.urdf_force_limit)
 
 
 def box_inertia(m, a, b, c):

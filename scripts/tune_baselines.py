@@ -8,8 +8,8 @@ comparisons of the presets are fair:
    100 m/s² (trapezoid), 0.3 s dwell after each vertex. It spans the
    presets' workspace and speeds without being one of them.
 2. **Same plant, drives and sensors** as ``prr-dyn run``: the default
-   :class:`~prr_dyn.simulation.PlantConfig` (armature, damping, 4000 N force
-   limits) and :class:`~prr_dyn.simulation.SensorConfig` (1.5 µm encoder
+   :class:`~prr_dyn.simulation.simulator.PlantConfig` (armature, damping, 4000 N force
+   limits) and :class:`~prr_dyn.simulation.simulator.SensorConfig` (1.5 µm encoder
    counts, 0.5-count noise, seed 0), the controller's model with armature,
    without damping.
 3. **One parameter per controller**, the closed-loop bandwidth ω (rad/s):
@@ -41,11 +41,13 @@ import json
 
 import numpy as np
 
-from prr_dyn import experiments, mechanism, trajectory
+from prr_dyn.thesis import experiments
+from prr_dyn.model import mechanism
+from prr_dyn.simulation import trajectory
 from prr_dyn.errors import PrrDynError
-from prr_dyn.experiments import DEG, MM
-from prr_dyn.runner import simulate
-from prr_dyn.simulation import PlantConfig
+from prr_dyn.thesis.experiments import DEG, MM
+from prr_dyn.simulation.runner import simulate
+from prr_dyn.simulation.simulator import PlantConfig
 
 TUNING_VERTICES = np.array([(15 * MM, 10 * MM, 45 * DEG), (55 * MM, 25 * MM, 45.5 * DEG),
                             (25 * MM, 60 * MM, 44.5 * DEG), (15 * MM, 10 * MM, 45 * DEG)])
@@ -97,7 +99,7 @@ def tune(controller, st, grid=GRID) -> dict:
 def report_forces():
     mech = mechanism.load("prr")
     from prr_dyn.control.base import ControllerModel
-    from prr_dyn.simulation import drive_armature
+    from prr_dyn.simulation.simulator import drive_armature
     model = ControllerModel(mech, drive_armature(mech))
     for name in experiments.names():
         for payload in ([False, True] if experiments.get(name).payload_variant else [False]):

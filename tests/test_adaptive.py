@@ -5,12 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from prr_dyn import experiments, reproduce, trajectory
+from prr_dyn.thesis import experiments
+from prr_dyn.thesis import reproduce
+from prr_dyn.simulation import trajectory
 from prr_dyn.control import base, registry
 from prr_dyn.control.adaptive import THETA0, BGFEstimator
-from prr_dyn.parameters import thesis_set
-from prr_dyn.runner import simulate
-from prr_dyn.simulation import PlantConfig, SensorConfig, Simulator
+from prr_dyn.identification.parameters import thesis_set
+from prr_dyn.simulation.runner import simulate
+from prr_dyn.simulation.simulator import PlantConfig, SensorConfig, Simulator
 
 from test_synchronized import PLAIN, fine_setup, run_from_offset, true_errors
 

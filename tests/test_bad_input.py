@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 import prr_dyn
-from prr_dyn import errors, kinematics
-from prr_dyn.mechanism import builtin_path
+from prr_dyn import errors
+from prr_dyn.model import kinematics
+from prr_dyn.model.mechanism import builtin_path
 
 FIVE_BAR = builtin_path("five_bar.urdf").read_text()
 
@@ -143,7 +144,7 @@ def test_overflowing_velocity(five_bar):
 
 
 def test_bad_sample_count(five_bar):
-    from prr_dyn import properties
+    from prr_dyn.model import properties
     with pytest.raises(errors.InputValueError, match="samples"):
         properties.run(five_bar, samples=0)
 

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from prr_dyn import experiments, prr
+from prr_dyn.thesis import experiments
+from prr_dyn.thesis import prr
 from prr_dyn.control.convex import design, samples, specs, sync_error, youla
 from prr_dyn.control.convex.statespace import parallel
 from prr_dyn.errors import InputValueError, SingularConfiguration
@@ -167,7 +168,7 @@ def test_mismatch_bound(setup):
     mb = specs.mismatch_bound(setup.mech)
     assert 0 < mb.L < 1 < mb.U and mb.M_star == pytest.approx(max(1 - mb.L, mb.U - 1))
     # a box that is only the nominal point: H_p = Ĥ, M* = 0 (round-off)
-    from prr_dyn.parameters import thesis_set
+    from prr_dyn.identification.parameters import thesis_set
     th = thesis_set(setup.mech).nominal
     box = specs.ParameterBox(*[(v, v) for v in th], armature_factor=(1.0, 1.0))
     assert specs.mismatch_bound(setup.mech, box, poses=specs.workspace_poses(2, 1)).M_star < 1e-12
@@ -178,7 +179,7 @@ def test_mismatch_bound(setup):
 # -- the cs controller on the nonlinear plant ---------------------------------------------------
 
 def test_cs_runs_on_the_nonlinear_plant_and_reports_specs(setup):
-    from prr_dyn import runner
+    from prr_dyn.simulation import runner
     run = runner.simulate("ch6-step", "cs", setup=setup)
     s = run.summary
     rep = s["specs"]
@@ -208,7 +209,7 @@ def test_sampled_data_linear_loop_predicts_the_nonlinear_run(setup):
     (measured ≤ 0.6 µm) but not PPA, which the run raises by a transient
     common to every loop (the first 2 ms acceleration pulse, before feedback
     acts: +0.03 % measured)."""
-    from prr_dyn import runner
+    from prr_dyn.simulation import runner
     run = runner.simulate("ch6-step", "cs", setup=setup)
     loops = run.summary["specs"]["loops"]
     for name, loop in loops.items():

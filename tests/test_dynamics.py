@@ -7,7 +7,8 @@ import numpy as np
 import pinocchio as pin
 
 import prr_dyn
-from prr_dyn import kinematics, properties
+from prr_dyn.model import kinematics
+from prr_dyn.model import properties
 
 
 def states(mech, n=30, seed=5):
@@ -114,7 +115,7 @@ def test_task_jacobian_against_forward_kinematics(closed_chain):
 
 def test_one_closure_solve_per_state(five_bar, monkeypatch):
     """All queries of a State come from one closure solve."""
-    from prr_dyn import closure
+    from prr_dyn.model import closure
     calls = []
     original = closure.solve
     monkeypatch.setattr(closure, "solve", lambda *a, **k: calls.append(1) or original(*a, **k))
@@ -129,7 +130,7 @@ def test_pinocchio_constraint_models_agree(closed_chain):
     is ours, p_succ − p_pred, expressed in the predecessor anchor frame
     (measured convention of pin 4.1), away from closure; and their Jacobian
     annihilates T on the constraint manifold (1e-12: round-off of K·T)."""
-    from prr_dyn import closure
+    from prr_dyn.model import closure
     mech = closed_chain
     data = mech.model.createData()
     for s in states(mech, 10):

@@ -11,7 +11,7 @@ import pytest
 
 import prr_dyn
 from prr_dyn import cli
-from prr_dyn.properties import sample_states
+from prr_dyn.model.properties import sample_states
 from prr_dyn.symbolic import export, reduced
 
 #: Compiled C (gcc -O2, no -ffast-math, x86-64 SSE2 without FMA contraction)

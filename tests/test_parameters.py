@@ -1,9 +1,9 @@
-"""Parameter sets, base parameters and identification (prr_dyn.parameters)."""
+"""Parameter sets, base parameters and identification (prr_dyn.identification.parameters)."""
 import numpy as np
 import pytest
 
 import prr_dyn
-from prr_dyn import parameters as P
+from prr_dyn.identification import parameters as P
 from prr_dyn.errors import InputValueError
 
 FIVE_BAR_GROUPS = {"m_proximal": ("proximal_1", "proximal_2"), "m_distal": ("distal_1", "distal_2")}

@@ -1,4 +1,4 @@
-"""The property suite (prr_dyn.properties) on 200 random consistent states of
+"""The property suite (prr_dyn.model.properties) on 200 random consistent states of
 each closed chain, and on two serial robots, where the reduced model must
 equal the tree model. Thresholds and their reasons: properties.THRESHOLDS."""
 from __future__ import annotations
@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from prr_dyn import properties
+from prr_dyn.model import properties
 from conftest import load_serial
 
 N_STATES = 200

@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-import prr_dyn.prr as P
-from prr_dyn import errors, kinematics
+import prr_dyn.thesis.prr as P
+from prr_dyn import errors
+from prr_dyn.model import kinematics
 
 # Region holding every thesis path (THESIS_NOTES): [0, 70 mm]² at φ ∈ [40°, 50°]
 REGION = dict(x=(0.0, 0.07), y=(0.0, 0.07), phi=(np.radians(40), np.radians(50)))

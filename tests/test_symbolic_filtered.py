@@ -1,11 +1,11 @@
-"""The filtered regressor of the composite law (prr_dyn.regressor) along a
+"""The filtered regressor of the composite law (prr_dyn.identification.regressor) along a
 smooth closed-chain motion of the five-bar (vertical plane: gravity acts)."""
 import numpy as np
 import pytest
 
 import prr_dyn
 from prr_dyn.errors import InputValueError
-from prr_dyn.regressor import FilteredRegressor
+from prr_dyn.identification.regressor import FilteredRegressor
 from prr_dyn.symbolic import reduced
 
 LAM = 20.0          # 1/s: a 3 Hz prediction filter

@@ -9,9 +9,9 @@ import pinocchio as pin
 import pytest
 
 import prr_dyn
-from prr_dyn import closure
+from prr_dyn.model import closure
 from prr_dyn.errors import ClosureError
-from prr_dyn.properties import sample_states
+from prr_dyn.model.properties import sample_states
 from prr_dyn.symbolic import reduced
 
 N_STATES = 100

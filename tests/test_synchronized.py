@@ -4,12 +4,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from prr_dyn import experiments, trajectory
-from prr_dyn import prr as prr_mod
+from prr_dyn.thesis import experiments
+from prr_dyn.simulation import trajectory
+from prr_dyn.thesis import prr as prr_mod
 from prr_dyn.control.base import ControllerModel
 from prr_dyn.control.synchronized import SynchronizationError
 from prr_dyn.errors import InputValueError
-from prr_dyn.simulation import PlantConfig, SensorConfig, drive_armature
+from prr_dyn.simulation.simulator import PlantConfig, SensorConfig, drive_armature
 
 #: Fine step of the Lyapunov checks (s): 5 kHz, plain differences (no low-pass).
 FINE_DT = 2e-4
@@ -36,7 +37,7 @@ def run_from_offset(mech, st, controller, **options):
     """Simulate ``controller`` on ``st`` with exact sensors from q_d(0) + OFFSET
     (at rest); returns (result, controller, controller model)."""
     from prr_dyn.control import base, registry
-    from prr_dyn.simulation import Simulator
+    from prr_dyn.simulation.simulator import Simulator
     sim = Simulator(mech, st.plant, SensorConfig.exact(), dt=st.dt)
     model = base.ControllerModel(mech, st.plant.armature, resources=sim.res)
     ctx = base.ControllerContext(mech, model, st.dt, st.plant.force_limit, st.experiment, st.reference)

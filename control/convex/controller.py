@@ -50,8 +50,8 @@ _DESIGNS = {}
 
 def _design_for(context: ControllerContext, **kw):
     """The design of the context's experiment (cached per experiment and options)."""
-    from prr_dyn import experiments
-    from prr_dyn.simulation import PlantConfig
+    from prr_dyn.thesis import experiments
+    from prr_dyn.simulation.simulator import PlantConfig
     exp, ref = context.experiment, context.reference
     if exp is None or ref is None:
         raise InputValueError("the cs controller needs an experiment and its reference "
@@ -159,7 +159,7 @@ def _entry(value, bound):
 
 def spec_report(design, run) -> dict:
     """Linear and nonlinear specification values of the combination and the samples."""
-    from prr_dyn import runner
+    from prr_dyn.simulation import runner
     b = design.problem.bounds
     runs = {}
     ctrl = run.controller

@@ -98,8 +98,8 @@ def make_samples(coupling, table=DEFAULT_SAMPLES):
 def design(setup, *, samples=DEFAULT_SAMPLES, sigma: float = DEFAULT_SIGMA,
            ppa_bound: float = DEFAULT_PPA_BOUND, band: float = DEFAULT_BAND,
            settle_after: float = DEFAULT_SETTLE_AFTER, box=None, r_bound=None) -> Design:
-    """The full design for an experiment setup (:func:`prr_dyn.experiments.setup`)."""
-    from prr_dyn import prr
+    """The full design for an experiment setup (:func:`prr_dyn.thesis.experiments.setup`)."""
+    from prr_dyn.thesis import prr
     exp = setup.experiment
     geom = prr.geometry(setup.mech)
     rho = sync_error.joint_travel(geom, exp.vertices[0], exp.vertices[-1])

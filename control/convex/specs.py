@@ -17,7 +17,7 @@ perturbation ς of (6.49): along the reference, to first order (e, v ≈ 0),
 
 (the explicit form of (6.47)-(6.48); the thesis's I − HĤ⁻¹ has its factors in
 the wrong order), with the *plant*'s H_p, C_p, G_p and drive damping B and
-the *controller model*'s Ĥ, Ĉ, Ĝ (:mod:`prr_dyn.simulation`'s defaults: the
+the *controller model*'s Ĥ, Ĉ, Ĝ (:mod:`prr_dyn.simulation.simulator`'s defaults: the
 model has the armature but not the damping). ς is a fixed signal of the
 reference, so e = E ς with E = H̄_{qς} (:func:`samples.error_map`) is linear
 in H̄. It is simulated exactly (first-order hold of ς between the 1 kHz
@@ -79,7 +79,7 @@ SPEC_UNITS = {"PPA": "%", "ST": "m", "R": "ratio"}
 
 
 # --------------------------------------------------------------------------
-# model queries on the compiled functions of prr_dyn.simulation
+# model queries on the compiled functions of prr_dyn.simulation.simulator
 # --------------------------------------------------------------------------
 
 class Dynamics:
@@ -88,7 +88,7 @@ class Dynamics:
     configurations q (nv,). Inertias exclude the armature (added by callers)."""
 
     def __init__(self, mech):
-        from prr_dyn.simulation import resources
+        from prr_dyn.simulation.simulator import resources
         self.mech = mech
         self.res = resources(mech)
         self.Y = self.res.compiled.Y_slotine_li
@@ -117,9 +117,9 @@ class Dynamics:
 
 def perturbation_signal(mech, reference, plant, model_pi=None, model_armature=None) -> np.ndarray:
     """ς(t_k) (N, n) along ``reference`` (module docstring): plant =
-    :class:`prr_dyn.simulation.PlantConfig`; model: π (default the URDF's)
+    :class:`prr_dyn.simulation.simulator.PlantConfig`; model: π (default the URDF's)
     and armature (default the plant's, the datasheet value)."""
-    from prr_dyn.parameters import _pi0
+    from prr_dyn.identification.parameters import _pi0
     dyn = Dynamics(mech)
     pi_m = _pi0(mech.model) if model_pi is None else np.asarray(model_pi, float)
     arm_m = plant.armature if model_armature is None else np.asarray(model_armature, float)
@@ -142,7 +142,7 @@ def perturbation_signal(mech, reference, plant, model_pi=None, model_armature=No
 class ParameterBox:
     """Bounds of the plant's physical parameters the robustness
     specification must cover: the thesis masses θ = (m_platform, m_link,
-    m_bracket) (kg, :func:`prr_dyn.parameters.thesis_set`) and the reflected
+    m_bracket) (kg, :func:`prr_dyn.identification.parameters.thesis_set`) and the reflected
     drive inertia (kg, same on every joint), as (lower, upper) pairs.
 
     Default (a choice; the thesis gives no bounds): the masses between the
@@ -203,9 +203,9 @@ def mismatch_bound(mech, box: ParameterBox | None = None, poses=None, model_pi=N
     inertia), so its extremes over the box are at vertices: U and L are
     exact over the box (maxima over the 16 vertices) and sampled over the
     workspace."""
-    from prr_dyn import prr
-    from prr_dyn.parameters import _pi0, thesis_set
-    from prr_dyn.simulation import drive_armature
+    from prr_dyn.thesis import prr
+    from prr_dyn.identification.parameters import _pi0, thesis_set
+    from prr_dyn.simulation.simulator import drive_armature
     box = box or ParameterBox()
     dyn = Dynamics(mech)
     pset = thesis_set(mech)
@@ -218,7 +218,7 @@ def mismatch_bound(mech, box: ParameterBox | None = None, poses=None, model_pi=N
     wL = wU = {}
     verts = list(box.vertices())
     guess = mech.neutral
-    from prr_dyn import closure
+    from prr_dyn.model import closure
     for pose in poses:
         qa = prr.inverse_kinematics(geom, pose)
         qf = closure.solve(mech, mech.data, qa, guess)
@@ -239,7 +239,7 @@ def run_mismatch(mech, q_full, plant, model_pi=None, model_armature=None) -> tup
     """(L, U, M*) of H_p⁻¹Ĥ along configurations ``q_full`` (N, nv) actually
     visited (e.g. a simulation), for a given plant: the perturbation gain the
     run really had."""
-    from prr_dyn.parameters import _pi0
+    from prr_dyn.identification.parameters import _pi0
     dyn = Dynamics(mech)
     pi_m = _pi0(mech.model) if model_pi is None else np.asarray(model_pi, float)
     arm_m = plant.armature if model_armature is None else np.asarray(model_armature, float)
@@ -381,7 +381,7 @@ def settling_time(t, err, band, t_f) -> float:
 def problem_for(setup, *, settle_after: float = 0.05, band: float = 5e-6, ppa_bound: float = 0.25,
                 box: ParameterBox | None = None, r_bound: float | None = None) -> SpecProblem:
     """The :class:`SpecProblem` of an experiment setup
-    (:func:`prr_dyn.experiments.setup`): ς from the setup's plant against the
+    (:func:`prr_dyn.thesis.experiments.setup`): ς from the setup's plant against the
     default controller model, J_x along the reference, M* over ``box``."""
     ref = setup.reference
     mech = setup.mech

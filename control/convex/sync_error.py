@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from prr_dyn.errors import InputValueError, SingularConfiguration
-from prr_dyn.state import as_vector
+from prr_dyn.model.state import as_vector
 
 #: σ of the thesis, "diag{0.2}" read as 0.2 mm (m).
 SIGMA_THESIS = 2e-4
@@ -46,7 +46,7 @@ MAX_COUPLING_CONDITION = 100.0
 def joint_travel(geom, start_pose, end_pose) -> np.ndarray:
     """ρ = q(end) − q(start) (m) by the P-R-R inverse kinematics (4.4) of the
     end points (x, y, φ) (m, m, rad) of the desired trajectory (6.11)."""
-    from prr_dyn import prr
+    from prr_dyn.thesis import prr
     return prr.inverse_kinematics(geom, end_pose) - prr.inverse_kinematics(geom, start_pose)
 
 

@@ -42,7 +42,7 @@ import numpy as np
 import pinocchio as pin
 
 from prr_dyn.errors import InputValueError, PrrDynError
-from prr_dyn.mechanism import is_revolute
+from prr_dyn.model.mechanism import is_revolute
 
 from . import reduced
 from .tree import N_PI
@@ -417,7 +417,7 @@ def load_compiled(mech, *, funcs: reduced.ReducedFunctions | None = None,
 # --------------------------------------------------------------------------
 
 def _cli(args) -> int:
-    from prr_dyn.mechanism import load
+    from prr_dyn.model.mechanism import load
     mech = load(args.model, args.yaml)
     paths = write_export(mech, args.out, compile=args.compile)
     print(f"{mech!r}")

@@ -1,12 +1,12 @@
 """Symbolic (CasADi) dynamics of a closed chain in actuated coordinates.
 
 Built on :mod:`prr_dyn.symbolic.tree` (RNEA on CasADi symbols driven by the
-``pin.Model``'s data) and on the :class:`~prr_dyn.mechanism.Mechanism`'s loop
+``pin.Model``'s data) and on the :class:`~prr_dyn.model.mechanism.Mechanism`'s loop
 anchor frames. Nothing here knows which mechanism it holds.
 
 Closure (thesis ch. 2, (2.6)). Forward kinematics of the anchor frames
 (:func:`frame_placement`) gives the residual, identical to
-:func:`prr_dyn.closure.residual`::
+:func:`prr_dyn.model.closure.residual`::
 
     Φ(q) = p_pred(q) − p_succ(q)                 (m, world axes)
            [+ log₃(R_pred R_succᵀ)  (rad) for a frame closure]
@@ -53,7 +53,7 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
-from prr_dyn import closure as _closure
+from prr_dyn.model import closure as _closure
 from prr_dyn.errors import InputValueError, MobilityError
 
 from . import tree
@@ -284,7 +284,7 @@ def _closure_function(mech, q, phi, Kr, rows, tol, max_iter, method="rootfinder"
 
 def reduced_functions(mech, *, newton_iterations: int = NEWTON_ITERATIONS,
                       closure_method: str = "rootfinder") -> ReducedFunctions:
-    """Build the :class:`ReducedFunctions` of a :class:`~prr_dyn.mechanism.Mechanism`.
+    """Build the :class:`ReducedFunctions` of a :class:`~prr_dyn.model.mechanism.Mechanism`.
 
     Takes a few hundred ms for the built-in mechanisms; build once and keep.
     ``newton_iterations`` bounds the closure's Newton iterations;

@@ -35,7 +35,7 @@ input), for any mechanism the model core loads. Three functions:
 
 ``task(q, dq_a) -> pose, J_x, Jdot_dq``
     Task pose of ``mech.task_frame`` reduced to ``mech.task_coordinates``
-    (m; planar angles rad, as :func:`prr_dyn.kinematics.task_pose`), the task
+    (m; planar angles rad, as :func:`prr_dyn.model.kinematics.task_pose`), the task
     Jacobian J_x = ∂pose/∂q · T (ẋ = J_x q̇_a; for the P-R-R J_x = J_p⁻¹ of
     (4.7)) and the velocity-product term J̇_x q̇_a (ẍ = J_x q̈_a + J̇_x q̇_a).
 
@@ -54,7 +54,7 @@ import casadi as ca
 import numpy as np
 
 from prr_dyn.errors import InputValueError, PrrDynError
-from prr_dyn.kinematics import planar_angle
+from prr_dyn.model.kinematics import planar_angle
 
 from . import export, reduced, tree
 

@@ -30,7 +30,7 @@ A mechanism is described once, in files:
 XML is parsed with lxml with entity resolution, DTD loading and network
 access off; a document that declares a DOCTYPE with entities is refused
 (:class:`~prr_dyn.errors.UnsafeXMLError`), so nothing external is ever read.
-This module only reads files; :mod:`prr_dyn.mechanism` turns a
+This module only reads files; :mod:`prr_dyn.model.mechanism` turns a
 :class:`Description` into Pinocchio objects.
 """
 from __future__ import annotations
@@ -43,7 +43,7 @@ from pathlib import Path
 import numpy as np
 from lxml import etree
 
-from .errors import InertiaError, LoopDefinitionError, ModelFileError, UnsafeXMLError
+from prr_dyn.errors import InertiaError, LoopDefinitionError, ModelFileError, UnsafeXMLError
 
 #: Loop joint types of URDF+ and the closure they impose. A revolute,
 #: cylindrical-free or spherical cut joint makes two points coincide

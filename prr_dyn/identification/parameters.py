@@ -42,8 +42,8 @@ import numpy as np
 import pinocchio as pin
 import scipy.linalg
 
-from .errors import InputValueError
-from .state import as_vector
+from prr_dyn.errors import InputValueError
+from prr_dyn.model.state import as_vector
 
 __all__ = ["ParameterSet", "BaseParameters", "Identification", "full_set", "mass_set",
            "thesis_set", "payload_set", "link_inertia", "base_parameters", "identify",
@@ -238,8 +238,8 @@ def stacked_regressor(mech, n_states: int = 50, seed: int = 0, regressor=None,
     ``regressor(state, qdd_a) -> Y`` defaults to the Pinocchio path
     Tᵀ computeJointTorqueRegressor(q, T q̇_a, T q̈_a + Ṫ q̇_a).
     """
-    from .properties import sample_states
-    from .state import inverse_dynamics
+    from prr_dyn.model.properties import sample_states
+    from prr_dyn.model.state import inverse_dynamics
     if n_states < 1:
         raise InputValueError(f"n_states must be >= 1, got {n_states}")
     if regressor is None:

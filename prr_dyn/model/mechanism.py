@@ -1,7 +1,7 @@
 """The :class:`Mechanism`: a Pinocchio tree, its loop closures and its actuation.
 
 Nothing here knows which mechanism it holds: everything comes from the
-description files (:mod:`prr_dyn.description`). At load the structural rank
+description files (:mod:`prr_dyn.model.description`). At load the structural rank
 of the closure Jacobian K = [K_a K_p] is found once (thesis ch. 2: the
 actuated coordinates must be a set of independent generalized coordinates):
 
@@ -19,9 +19,9 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from . import closure
-from .description import Description, read_description
-from .errors import (ActuationError, LoopDefinitionError, ModelFileError, MobilityError,
+from prr_dyn.model import closure
+from prr_dyn.model.description import Description, read_description
+from prr_dyn.errors import (ActuationError, LoopDefinitionError, ModelFileError, MobilityError,
                      UnsupportedJointError)
 
 #: Built-in mechanisms: name → (URDF, YAML side file or None), in ``urdf/``.
@@ -58,7 +58,7 @@ class Mechanism:
     name : str
     model : pin.Model
         The spanning tree, with one operational frame per loop anchor.
-    loops : tuple of :class:`~prr_dyn.description.LoopClosure`
+    loops : tuple of :class:`~prr_dyn.model.description.LoopClosure`
     constraint_models : list
         The closures as Pinocchio constraint models
         (``PointAnchorConstraintModel`` / ``FrameAnchorConstraintModel``).
@@ -253,9 +253,9 @@ class Mechanism:
 
     # -- queries ------------------------------------------------------------
     def state(self, q_a, v_a=None, q_guess=None):
-        """The consistent :class:`~prr_dyn.state.State` at actuated
+        """The consistent :class:`~prr_dyn.model.state.State` at actuated
         coordinates ``q_a`` (m or rad) and velocities ``v_a``."""
-        from .state import State
+        from prr_dyn.model.state import State
         return State(self, q_a, v_a, q_guess)
 
     def __repr__(self) -> str:

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from .errors import SingularConfiguration, UnreachablePose
-from .state import as_vector
+from prr_dyn.errors import SingularConfiguration, UnreachablePose
+from prr_dyn.model.state import as_vector
 
 #: |a_i · b_i| below which the link is (numerically) perpendicular to its
 #: guide: the IK root is double, J_p (4.7) unbounded (type-I singularity).

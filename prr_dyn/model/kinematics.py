@@ -12,9 +12,9 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from .closure import SINGULARITY_THRESHOLD
-from .errors import SingularConfiguration
-from .state import State
+from prr_dyn.model.closure import SINGULARITY_THRESHOLD
+from prr_dyn.errors import SingularConfiguration
+from prr_dyn.model.state import State
 
 
 
@@ -66,7 +66,7 @@ def task_singularity(state: State) -> float:
 
 def check_task_regular(state: State) -> float:
     """:func:`task_singularity`, raising :class:`SingularConfiguration` below
-    :data:`prr_dyn.closure.SINGULARITY_THRESHOLD` (a type-I singularity:
+    :data:`prr_dyn.model.closure.SINGULARITY_THRESHOLD` (a type-I singularity:
     some task direction cannot be moved)."""
     mu = task_singularity(state)
     if not mu >= SINGULARITY_THRESHOLD:

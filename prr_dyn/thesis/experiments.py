@@ -29,7 +29,7 @@ geometry center", modelled as a point mass at the platform centre
 the plant, never in the controllers' model.
 
 The thesis's tables hold the maximum absolute errors of the experiments, in
-the metric names of :mod:`prr_dyn.metrics`.
+the metric names of :mod:`prr_dyn.simulation.metrics`.
 """
 from __future__ import annotations
 
@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import InputValueError
+from prr_dyn.errors import InputValueError
 
 __all__ = ["Experiment", "PRESETS", "get", "names", "Setup", "setup", "PAYLOAD_MASS",
            "THESIS_TABLES", "prr_inverse_kinematics"]
@@ -145,7 +145,7 @@ def get(name: str) -> Experiment:
 
 def prr_inverse_kinematics(mech):
     """pose → q_a by the P-R-R's analytic IK (4.4), geometry of ``mech``."""
-    from . import prr
+    from prr_dyn.thesis import prr
     geom = prr.geometry(mech)
     return lambda pose: prr.inverse_kinematics(geom, pose)
 
@@ -164,7 +164,7 @@ class Setup:
 
 def payload_pi(mech, mass: float = PAYLOAD_MASS) -> np.ndarray:
     """π of the P-R-R with ``mass`` (kg) at the platform centre."""
-    from .parameters import _pi0, payload_set
+    from prr_dyn.identification.parameters import _pi0, payload_set
     ps = payload_set(mech, "platform_center", (0.0, 0.0, 0.0), mass=mass)
     return _pi0(mech.model) + ps.pi(ps.nominal)
 
@@ -174,8 +174,9 @@ def setup(name: str, *, payload: bool = False, mech=None, dt: float = 1e-3,
     """Build the reference (through (4.4)) and plant of preset ``name``.
     ``payload`` only where the thesis has it (ch5-*): :class:`InputValueError`
     otherwise."""
-    from . import mechanism, trajectory
-    from .simulation import PlantConfig
+    from prr_dyn.model import mechanism
+    from prr_dyn.simulation import trajectory
+    from prr_dyn.simulation.simulator import PlantConfig
     exp = get(name)
     if payload and not exp.payload_variant:
         with_payload = [k for k, e in PRESETS.items() if e.payload_variant]

@@ -26,13 +26,13 @@ the controller's sample time; the identity then holds to O(Δt²) for smooth
 signals (tests/test_symbolic_filtered.py measures the order). The
 regressors are those of π; for physical parameters use
 ``ParameterSet.regressor(W)`` and subtract ``W π_fixed`` from τ_f
-(:mod:`prr_dyn.parameters`).
+(:mod:`prr_dyn.identification.parameters`).
 """
 from __future__ import annotations
 
 import numpy as np
 
-from .errors import InputValueError
+from prr_dyn.errors import InputValueError
 
 __all__ = ["FilteredRegressor"]
 

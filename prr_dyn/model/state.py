@@ -3,7 +3,7 @@ coordinates (thesis ch. 2, natural orthogonal complement).
 
 A :class:`State` is built from the actuated coordinates q_a (m or rad) and
 velocities q̇_a (m/s or rad/s). Construction solves the closure once
-(:func:`prr_dyn.closure.solve`) and evaluates, at that (q, v):
+(:func:`prr_dyn.model.closure.solve`) and evaluates, at that (q, v):
 
     T  = ∂q/∂q_a = [I; −K_p⁺K_a]          (twist-shaping matrix, KT = 0)
     Ṫ  : K_p Ṫ_p = −K̇ T,  Ṫ_a = 0
@@ -15,7 +15,7 @@ with M, C_tree and g the tree's mass matrix (``crba``), Coriolis matrix
 (``computeCoriolisMatrix``, for which Ṁ = C_tree + C_treeᵀ) and generalized
 gravity. (2.9)'s angular-velocity-dyad term TᵀWMT is contained in
 TᵀC_tree T. Then Ḣ − 2C = TᵀṀT + ṪᵀMT + TᵀMṪ − 2TᵀMṪ − 2TᵀC_treeT is
-skew-symmetric (property (i) of ch. 2): :mod:`prr_dyn.properties` checks it
+skew-symmetric (property (i) of ch. 2): :mod:`prr_dyn.model.properties` checks it
 numerically against finite differences.
 
 Units: H in kg (prismatic rows/columns) or kg·m² (revolute), forces in N,
@@ -26,8 +26,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from . import closure
-from .errors import InputValueError, SingularConfiguration
+from prr_dyn.model import closure
+from prr_dyn.errors import InputValueError, SingularConfiguration
 
 
 def as_vector(x, n: int, name: str) -> np.ndarray:

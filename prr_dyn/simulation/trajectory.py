@@ -35,8 +35,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .closure import SINGULARITY_THRESHOLD
-from .errors import InputValueError, SingularConfiguration, UnreachablePose
+from prr_dyn.model.closure import SINGULARITY_THRESHOLD
+from prr_dyn.errors import InputValueError, SingularConfiguration, UnreachablePose
 
 __all__ = ["Profile", "trapezoid", "jerk_limited", "Segment", "TaskTrajectory",
            "task_trajectory", "Reference", "ReferenceSample", "to_joint_space",
@@ -332,7 +332,7 @@ def to_joint_space(task: TaskTrajectory, mech, ik=None, *, compiled=None) -> Ref
     are consistent to round-off. Raises :class:`UnreachablePose` /
     :class:`~prr_dyn.errors.SingularConfiguration` as the IK does.
     """
-    from .simulation import resources
+    from prr_dyn.simulation.simulator import resources
     res = resources(mech) if compiled is None else compiled
     closure, taskf = res.compiled.closure, res.step.task
     N, m, n = task.t.size, task.x.shape[1], mech.n
@@ -385,7 +385,7 @@ def _newton_ik(mech, closure, taskf, target, qa, guess, iters=30, tol=1e-13):
 
 def constant_reference(mech, q_a, N: int, dt: float = 1e-3) -> Reference:
     """Hold at q_a for N samples (task pose from the model): regulation runs."""
-    from .simulation import resources
+    from prr_dyn.simulation.simulator import resources
     res = resources(mech)
     full, _, _ = res.compiled.closure(np.asarray(q_a, float), mech.neutral)
     full = full.copy()

@@ -33,8 +33,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from .errors import InputValueError, PrrDynError
-from .state import State, forward_dynamics
+from prr_dyn.errors import InputValueError, PrrDynError
+from prr_dyn.model.state import State, forward_dynamics
 
 #: Motion of the fastest joint (rad, or m per characteristic length L) over
 #: one step of the Richardson-extrapolated central differences, h = δ/ω_max.
@@ -99,7 +99,7 @@ def sample_states(mech, n: int, seed: int = 0, q_scale: float = 1.0):
     is rejected and counted, and so is one where the closure fails at the
     widest finite-difference stencil point (±1e-2 s). Returns (states, rejected).
     """
-    from .kinematics import task_singularity
+    from prr_dyn.model.kinematics import task_singularity
 
     rng = np.random.default_rng(seed)
     revolute = mech.revolute_v[mech.idx_a]
@@ -190,7 +190,7 @@ def check_state(state: State, rng: np.random.Generator) -> dict:
     tau_a = state.H @ rng.normal(size=mech.n)
     qdd = forward_dynamics(state, tau_a)
     out["forward_dynamics"] = _rel(qdd, constraint_dynamics(state, tau_a))
-    from . import closure
+    from prr_dyn.model import closure
     out["closure"] = float(np.abs(closure.residual(mech, data, state.q)).max()) if mech.loops else 0.0
     Kv, scale = state.K @ state.v, np.linalg.norm(state.K) * np.linalg.norm(state.v)
     out["velocity_constraint"] = float(np.linalg.norm(Kv) / scale) if scale > 0 else 0.0

@@ -17,14 +17,14 @@ variation, so that K̇ T q̇ + K Ṫ q̇ = 0 holds to round-off.
 Rows of K that vanish identically (e.g. the out-of-plane rows of a planar
 mechanism) are kept: every solve below is a least-squares solve that is
 exact when the system is consistent, i.e. when rank K = rank K_p (checked at
-load, :mod:`prr_dyn.mechanism`).
+load, :mod:`prr_dyn.model.mechanism`).
 """
 from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
 
-from .errors import ClosureError, SingularConfiguration
+from prr_dyn.errors import ClosureError, SingularConfiguration
 
 LWA = pin.LOCAL_WORLD_ALIGNED
 

@@ -34,9 +34,11 @@ import json
 import time
 from pathlib import Path
 
-from . import experiments, metrics, runner
-from .errors import PrrDynError
-from .experiments import DEG, MM
+from prr_dyn.thesis import experiments
+from prr_dyn.simulation import metrics
+from prr_dyn.simulation import runner
+from prr_dyn.errors import PrrDynError
+from prr_dyn.thesis.experiments import DEG, MM
 
 #: The persistently exciting trajectory of the estimator studies (THESIS_NOTES:
 #: ch. 5's presets are not exciting enough): around (35 mm, 35 mm, 45°), the
@@ -51,8 +53,9 @@ EXCITATION = {"centre": (35 * MM, 35 * MM, 45 * DEG),
 
 def excitation_reference(mech, duration: float = 6.0, dt: float = 1e-3, scale: float = 1.0):
     """The multi-sine :data:`EXCITATION` (amplitudes × ``scale``) as a
-    :class:`~prr_dyn.trajectory.Reference` through the P-R-R's IK (4.4)."""
-    from . import experiments, trajectory
+    :class:`~prr_dyn.simulation.trajectory.Reference` through the P-R-R's IK (4.4)."""
+    from prr_dyn.thesis import experiments
+    from prr_dyn.simulation import trajectory
     N = int(round(duration / dt)) + 1
     t = np.arange(N) * dt
     m = len(EXCITATION["centre"])
@@ -70,10 +73,11 @@ def excitation_reference(mech, duration: float = 6.0, dt: float = 1e-3, scale: f
 
 
 def excitation_setup(mech=None, duration: float = 6.0, dt: float = 1e-3, plant=None, scale=1.0):
-    """An :class:`~prr_dyn.experiments.Setup` on the excitation trajectory
+    """An :class:`~prr_dyn.thesis.experiments.Setup` on the excitation trajectory
     (default plant: URDF + drives)."""
-    from . import experiments, mechanism
-    from .simulation import PlantConfig
+    from prr_dyn.thesis import experiments
+    from prr_dyn.model import mechanism
+    from prr_dyn.simulation.simulator import PlantConfig
     mech = mech or mechanism.load("prr")
     ref = excitation_reference(mech, duration, dt, scale)
     c = np.array(EXCITATION["centre"])
@@ -160,7 +164,7 @@ def _estimates(runs):
 
 def reproduce(out="runs/reproduce", progress: bool = False) -> dict:
     """Run everything (module docstring); returns {"report": path, "runs": {...}}."""
-    from .runner import simulate
+    from prr_dyn.simulation.runner import simulate
     out = Path(out)
     (out / "json").mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -199,14 +203,14 @@ def reproduce(out="runs/reproduce", progress: bool = False) -> dict:
             verdicts.append((label, "A-S estimates reach the true masses (≤ 1 %)", ok,
                              ", ".join(f"{k} {v:+.1f} %" for k, v in th.items())))
     # estimator convergence on the exciting trajectory
-    from .simulation import PlantConfig, SensorConfig
+    from prr_dyn.simulation.simulator import PlantConfig, SensorConfig
     md += ["## Estimator convergence on a persistently exciting trajectory (Theorem 2)", "",
            "The ch. 5 presets are not persistently exciting (the 0.2 s line has milliseconds of "
            "acceleration, and G = 0 on the horizontal plane): the information matrix of the "
            "prediction regressor has a condition number of ~10⁴-10⁵ on them, its weakest direction "
            "a combination of m_link with m_platform and m_bracket (each link's mass is carried "
            "half by its bracket, half by the platform). The multi-sine of "
-           "`prr_dyn.reproduce.EXCITATION` (6 s, x, y ∈ [17, 53] mm, φ ∈ [40.5°, 49.5°]):", ""]
+           "`prr_dyn.thesis.reproduce.EXCITATION` (6 s, x, y ∈ [17, 53] mm, φ ∈ [40.5°, 49.5°]):", ""]
     st = excitation_setup(duration=6.0)
     exc = {}
     for label, plant, sens in (("matched structure, exact encoders",

@@ -47,8 +47,8 @@ def joint_metric_names(mech) -> list:
 
 
 def compute(mech, result, reference, force_limit=None) -> dict:
-    """The metrics of a :class:`~prr_dyn.simulation.SimResult` against its
-    :class:`~prr_dyn.trajectory.Reference` (a dict of floats and lists)."""
+    """The metrics of a :class:`~prr_dyn.simulation.simulator.SimResult` against its
+    :class:`~prr_dyn.simulation.trajectory.Reference` (a dict of floats and lists)."""
     out = {}
     ex = reference.x - result.pose
     for k, (c, unit, s) in enumerate(task_metric_names(mech)):

@@ -20,7 +20,7 @@ it never sees q̇_a, q̈_a or the plant's parameters.
 
 The plant (:class:`PlantConfig`) is the URDF model plus, per actuated joint,
 the reflected motor inertia (armature) and viscous damping of the drive its
-``<transmission>`` declares (:class:`prr_dyn.description.Drive`; for the
+``<transmission>`` declares (:class:`prr_dyn.model.description.Drive`; for the
 P-R-R the thesis's, Table 4.1: J_m (2π/lead)² = 1.3e-5 kg m² · (2π/0.006 m)²
 ≈ 14.26 kg and b_m (2π/lead)² = 7.559e-6 · (2π/0.006)² ≈ 8.29 N s/m), the
 force limits of its ``<limit effort>``, and optionally a different π (a
@@ -39,8 +39,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import ClosureError, InputValueError
-from .state import as_vector
+from prr_dyn.errors import ClosureError, InputValueError
+from prr_dyn.model.state import as_vector
 
 __all__ = ["PlantConfig", "SensorConfig", "Simulator", "SimResult", "Resources", "resources",
            "SCREW_LEAD", "ENCODER_COUNTS", "drive_armature", "drive_damping", "urdf_force_limit"]
@@ -100,7 +100,7 @@ _RESOURCES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 def resources(mech, substeps: int | None = None) -> Resources:
     """The :class:`Resources` of ``mech``, built (and compiled, cached on
     disk) on first use and kept for the mechanism's lifetime."""
-    from .symbolic import export, reduced, step
+    from prr_dyn.symbolic import export, reduced, step
     substeps = step.DEFAULT_SUBSTEPS if substeps is None else substeps
     per = _RESOURCES.setdefault(mech, {})
     if substeps not in per:
@@ -132,7 +132,7 @@ class PlantConfig:
     def default(cls, mech, *, pi=None, armature=None, damping=None, force_limit=None):
         """URDF model + thesis drives (:func:`drive_armature`, :func:`drive_damping`),
         force limits from the URDF (:func:`urdf_force_limit`)."""
-        from .parameters import _pi0
+        from prr_dyn.identification.parameters import _pi0
         n = mech.n
         pi = _pi0(mech.model) if pi is None else np.asarray(pi, float)
         arm = drive_armature(mech) if armature is None else _vec(armature, n, "armature")
@@ -248,7 +248,7 @@ class Simulator:
 
     ``Simulator(mech, plant=None, sensors=None, dt=1e-3, substeps=None)``;
     :meth:`run` takes a controller (:class:`prr_dyn.control.base.Controller`)
-    and a :class:`prr_dyn.trajectory.Reference` sampled at ``dt``.
+    and a :class:`prr_dyn.simulation.trajectory.Reference` sampled at ``dt``.
     """
 
     def __init__(self, mech, plant: PlantConfig | None = None, sensors: SensorConfig | None = None,

@@ -1,8 +1,8 @@
 """``prr-dyn run EXPERIMENT [--controller NAME] [--payload] [--out DIR] [--json]``.
 
-Simulates a thesis preset (:mod:`prr_dyn.experiments`) under a registered
+Simulates a thesis preset (:mod:`prr_dyn.thesis.experiments`) under a registered
 controller (:mod:`prr_dyn.control.registry`) with the default plant and
-sensors (:mod:`prr_dyn.simulation`), and writes into DIR (default
+sensors (:mod:`prr_dyn.simulation.simulator`), and writes into DIR (default
 ``runs/<experiment>[-payload]-<controller>``):
 
 * ``signals.csv``: one row per 1 ms sample, SI units in the column names
@@ -29,8 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import experiments, metrics
-from .errors import InputValueError, PrrDynError
+from prr_dyn.thesis import experiments
+from prr_dyn.simulation import metrics
+from prr_dyn.errors import InputValueError, PrrDynError
 
 __all__ = ["Run", "simulate", "write_outputs", "markdown_table", "add_subparser"]
 
@@ -74,11 +75,11 @@ def simulate(experiment: str, controller: str = "pid", *, payload: bool = False,
              model_armature=None) -> Run:
     """Set up ``experiment``, build ``controller`` through the registry, simulate.
 
-    ``plant`` (a :class:`~prr_dyn.simulation.PlantConfig`) and ``sensors``
+    ``plant`` (a :class:`~prr_dyn.simulation.simulator.PlantConfig`) and ``sensors``
     override the defaults; ``model_armature`` the controller model's armature
     (default: the plant's, a datasheet value)."""
-    from .control import base, registry
-    from .simulation import Simulator
+    from prr_dyn.control import base, registry
+    from prr_dyn.simulation.simulator import Simulator
     st = setup or experiments.setup(experiment, payload=payload, plant=plant)
     if plant is not None and setup is not None:
         st.plant = plant
@@ -244,7 +245,7 @@ def write_outputs(run: Run, out) -> dict:
 # --------------------------------------------------------------------------
 
 def _cli(args) -> int:
-    from .control import registry
+    from prr_dyn.control import registry
     experiments.get(args.experiment)          # typed errors before any work
     registry.factory(args.controller)
     t0 = time.perf_counter()
@@ -266,7 +267,7 @@ def _cli(args) -> int:
 
 def add_subparser(sub) -> None:
     """Register ``prr-dyn run``."""
-    from .control import registry
+    from prr_dyn.control import registry
     p = sub.add_parser("run", help="simulate a thesis experiment under a controller")
     p.add_argument("experiment", help=f"preset: {', '.join(experiments.names())}")
     p.add_argument("--controller", default="pid",

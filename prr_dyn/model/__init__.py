@@ -1,0 +1,10 @@
+"""The model layer: from a mechanism description to its dynamics in actuated
+coordinates (thesis ch. 2).
+
+``description`` (safe reading of URDF/YAML: tree, loops, transmissions) →
+``mechanism`` (``load``, :class:`~prr_dyn.model.mechanism.Mechanism`: the
+Pinocchio model and its loop constraints) → ``closure`` (Φ(q), K, the Newton
+solve) → ``state`` (:class:`~prr_dyn.model.state.State`: T, Ṫ, H, C, G) →
+``kinematics`` (task pose, task Jacobian) and ``properties`` (the property
+suite of ``prr-dyn check``). Nothing here is specific to one mechanism.
+"""
