@@ -14,7 +14,7 @@ thesis's (m_platform, m_link, m_bracket) (:func:`prr_dyn.identification.paramete
 can be given (``parameter_set=``, ``theta0=``).
 
 Bounded-gain-forgetting estimator (5.8)-(5.10) in the composite form of
-Slotine & Li (1989) (THESIS_NOTES item 4), continuous time::
+Slotine & Li (1989) (docs/departures.md §4), continuous time::
 
     dθ̂/dt      = −P̄ (Yᵀ r̄ + Wᵀ R (W θ̂ + w₀ − τ_f))                 (5.8)
     d(P̄⁻¹)/dt  = −λ(t) P̄⁻¹ + Wᵀ R W                                 (5.9)

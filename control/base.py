@@ -1,4 +1,4 @@
-"""The controller interface shared by every controller of prr_dyn (issues 4-6).
+"""The controller interface shared by every controller of prr_dyn.
 
 A controller is a discrete-time system driven by the simulator
 (:class:`prr_dyn.simulation.simulator.Simulator`) or by real hardware at a fixed
@@ -28,10 +28,10 @@ reference is q̇_d at t_k − Δt/2 (and lags more through the filter), so
 comparing v̂ with q̇_d(t_k) would feed back a spurious error of about
 ½ q̈_d Δt wherever the reference accelerates; differencing e treats q_d and
 y alike, and e ≡ 0 gives ė̂ ≡ 0. A controller that needs q̈ (the synchronized law's dū/dt contains ë,
-THESIS_NOTES item 3) must form it likewise, e.g. by a second estimator on
+docs/departures.md §3) must form it likewise, e.g. by a second estimator on
 the velocity estimate, and say so.
 
-Model queries come through :class:`ControllerModel` (ARCHITECTURE §6: no
+Model queries come through :class:`ControllerModel` (docs/architecture.md, "Simulation and control": no
 Pinocchio in the controllers): H, C, G of the *controller's* model (URDF +
 armature, no damping, no payload; another π can be given), the Slotine-Li
 regressor Y(q, q̇, u, u̇) of (5.7), the task pose and Jacobian of the

@@ -10,7 +10,7 @@ No model, no feed-forward, no coupling between joints: each slider is
 treated as an isolated mass, as in the thesis's experiments (Table 5.1:
 "PID Control" K_p, K_i, K_d). The thesis's printed gains (K_p = 1.8 "N",
 K_d = 0.015 "N·s") are in the units of its DSP software, not SI
-(THESIS_NOTES item 7). Here the gains are placed by one parameter, the
+(docs/departures.md §7). Here the gains are placed by one parameter, the
 closed-loop bandwidth ω (rad/s), on the nominal joint mass m̂_i (the i-th
 diagonal entry of the controller's H + armature at the reference's start):
 the closed loop of m̂ s² + K_d s + K_p + K_i/s then has a triple pole at −ω,

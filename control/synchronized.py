@@ -1,7 +1,7 @@
 """Synchronized control of a parallel manipulator (thesis ch. 3, used in ch. 4).
 
 Errors, thesis sign (e = q − q^d, actual minus desired), with the corrections
-of THESIS_NOTES items 1-3:
+of docs/departures.md §1-§3:
 
 * synchronization error (3.5)/(5.1), read with ė(t) as its first term::
 
@@ -21,9 +21,9 @@ of THESIS_NOTES items 1-3:
 * coupling error (3.6) e* = e + Γ ε;
 * command vector (3.7) ū = q̇^d − Λ e*;
 * r̄ := q̇ − ū = ė + Λ e* (not ė* + Λ e*, which it is only for Γ = 0:
-  THESIS_NOTES item 3).
+  docs/departures.md §3).
 
-Control law (3.10) as corrected (THESIS_NOTES item 2; the form (5.7) prints)::
+Control law (3.10) as corrected (docs/departures.md §2; the form (5.7) prints)::
 
       τ = Ĥ(q) dū/dt + Ĉ(q, q̇) ū + Ĝ(q) − K_r r̄ − K_e e*
 
@@ -54,7 +54,7 @@ the (one-sample-old, filtered) acceleration estimate back through −ĤΛΓë̂:
 for ΛΓ ≪ 1 (0.06 below) this is a small, stable addition of inertia.
 
 **Gains (SI).** The thesis's printed gains are in its DSP software's units
-(THESIS_NOTES item 7), but two ratios of them are dimensionless and are
+(docs/departures.md §7), but two ratios of them are dimensionless and are
 kept: ΛΓ = 0.06 (Table 4.2 text: Λ = 0.06, Γ = 1.0; Table 5.1: Λ = 1.04,
 Γ = 0.06 → 0.062; Table 5.3: 0.052) and K_e / (K_r Λ) = 2.2 / (15 · 1.04) =
 0.141 (Table 5.1, A-S). One parameter, the bandwidth ω (rad/s), then places
@@ -110,7 +110,7 @@ def design_gains(masses, bandwidth: float, *, kappa: float = KAPPA,
 
 class SynchronizationError:
     """ε = ė + E, E = (I − J_p (J_p^d)⁻¹) q̇^d / max(‖I − J_p (J_p^d)⁻¹‖∞, ζ):
-    (3.5)/(5.1) with ė as the first term (THESIS_NOTES item 1)."""
+    (3.5)/(5.1) with ė as the first term (docs/departures.md §1)."""
 
     def __init__(self, zeta: float = DEFAULT_ZETA):
         z = float(zeta)

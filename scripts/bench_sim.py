@@ -1,4 +1,4 @@
-"""Wall time and real-time factor of the simulator (issue 4 item 7).
+"""Wall time and real-time factor of the simulator.
 
 Runs ``ch4-line`` (1.5 s simulated, 1501 samples at 1 kHz) with each
 controller, default plant and sensors, ``--repeat`` times after one warm-up

@@ -30,7 +30,7 @@ Conventions (SI: metres, radians)
   fixed by the home configuration.  The branch can only change where
   l^2 - S_i^2 = 0 (a_i.b_i = 0), so keeping l^2 - S_i^2 > 0 with margin on the
   (connected) region keeps the home branch.
-* Jacobian (4.7) with the actual r_i (THESIS_NOTES item 5):
+* Jacobian (4.7) with the actual r_i (docs/departures.md §5):
   q_dot = J_p (x_dot, y_dot, phi_dot),
   row i = [b_ix, b_iy, r_ix b_iy - r_iy b_ix] / (a_i.b_i).
 * Homogenized inverse condition number:

@@ -1,4 +1,4 @@
-"""The one tuning protocol for every controller of prr-dyn (issue 4, item 3).
+"""The one tuning protocol for every controller of prr-dyn.
 
 Every controller is tuned by this script, the same way, so that the
 comparisons of the presets are fair:

@@ -1,4 +1,4 @@
-"""Adaptive synchronized (A-S) control (5.7)-(5.10) and its estimator (issue 5 item 6)."""
+"""Adaptive synchronized (A-S) control (5.7)-(5.10) and its estimator."""
 from __future__ import annotations
 
 

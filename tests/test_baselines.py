@@ -1,4 +1,4 @@
-"""PID and computed torque on every preset; registry and CLI (issue 4 items 3, 5, 6)."""
+"""PID and computed torque on every preset; registry and CLI."""
 from __future__ import annotations
 
 import json

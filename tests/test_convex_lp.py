@@ -12,7 +12,7 @@ NAMES = ("PPA", "ST", "R")
 PRINTED_LAMBDA = np.array([0.4597, 0.3102, 0.2300])
 
 #: The printed λ has 4 decimals (rounding ≤ 5e-5 per entry) and sums to
-#: 0.9999 (THESIS_NOTES item 6), so it can only be checked to 1e-4.
+#: 0.9999 (docs/departures.md §6), so it can only be checked to 1e-4.
 PRINTED_TOL = 1e-4
 #: HiGHS's primal feasibility tolerance is 1e-7 (on the rows scaled by |Ψ|).
 HIGHS_TOL = 1e-7
@@ -72,7 +72,7 @@ def test_infeasible_pair_is_named():
 
 def test_condition_67_is_only_a_diagnostic():
     """(6.7) disagrees with the LP both ways on random 3×3 problems
-    (THESIS_NOTES item 6); the LP's answer is the one reported."""
+    (docs/departures.md §6); the LP's answer is the one reported."""
     rng = np.random.default_rng(0)
     false_pos = false_neg = 0
     for _ in range(400):

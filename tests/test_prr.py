@@ -1,5 +1,5 @@
 """P-R-R specifics: analytic inverse kinematics (4.4), J_p (4.7) as
-corrected (THESIS_NOTES item 5), and the geometry of urdf/prr.urdf holding
+corrected (docs/departures.md §5), and the geometry of urdf/prr.urdf holding
 every path of the thesis's experiments."""
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import prr_dyn.thesis.prr as P
 from prr_dyn import errors
 from prr_dyn.model import kinematics
 
-# Region holding every thesis path (THESIS_NOTES): [0, 70 mm]² at φ ∈ [40°, 50°]
+# Region holding every thesis path (docs/departures.md, "Numbers taken from the thesis"): [0, 70 mm]² at φ ∈ [40°, 50°]
 REGION = dict(x=(0.0, 0.07), y=(0.0, 0.07), phi=(np.radians(40), np.radians(50)))
 
 pose_strategy = st.tuples(st.floats(*REGION["x"]), st.floats(*REGION["y"]), st.floats(*REGION["phi"]))

@@ -1,4 +1,4 @@
-"""Simulator: energy, closure residuals, integrator order, sensors (issue 4 item 6)."""
+"""Simulator: energy, closure residuals, integrator order, sensors."""
 from __future__ import annotations
 
 import numpy as np
@@ -139,7 +139,7 @@ def test_force_limits_clip(prr):
 
 
 def test_drive_constants(prr, five_bar):
-    """Reflected drive values of THESIS_NOTES, read from the P-R-R's
+    """Reflected drive values of docs/departures.md ("Numbers taken from the thesis"), read from the P-R-R's
     transmissions: ≈ 14.3 kg and ≈ 8.3 N s/m (the notes round to 3 digits,
     hence 0.05); the five-bar declares no drive."""
     assert np.all(np.abs(simulation.drive_armature(prr) - 14.3) < 0.05)

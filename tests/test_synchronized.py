@@ -1,4 +1,4 @@
-"""Synchronized control (3.5)-(3.16): the synchronization error and the closed loop (issue 5)."""
+"""Synchronized control (3.5)-(3.16): the synchronization error and the closed loop."""
 from __future__ import annotations
 
 import numpy as np
@@ -124,7 +124,7 @@ def test_lyapunov_313_non_increasing_gamma_zero(prr):
 def test_closed_loop_312_gamma_nonzero(prr):
     """Γ ≠ 0 (ΛΓ = 0.06): the closed loop satisfies (3.12) within the
     discretization error, and V̇ = −r̄ᵀK_r r̄ − e*ᵀΛK_e e* + e*ᵀK_eΓε̇: the
-    extra term (THESIS_NOTES item 3) is reported, not assumed away."""
+    extra term (docs/departures.md §3) is reported, not assumed away."""
     st = fine_setup(prr, duration=0.3)
     res, ctrl, _ = run_from_offset(prr, st, "sync", **PLAIN)
     g = ctrl.gains()

@@ -1,4 +1,4 @@
-"""Trajectories: profiles, presets, joint-space consistency (issue 4 item 2)."""
+"""Trajectories: profiles, presets, joint-space consistency."""
 from __future__ import annotations
 
 import numpy as np
@@ -36,7 +36,7 @@ def test_jerk_limited():
 
 
 def test_ch4_line_motion_time():
-    """THESIS_NOTES: the ch. 4 line moves in ~0.23 s at 0.16 m/s, 80 m/s²."""
+    """docs/departures.md, "Numbers taken from the thesis": the ch. 4 line moves in ~0.23 s at 0.16 m/s, 80 m/s²."""
     e = experiments.get("ch4-line")
     task = trajectory.task_trajectory(e.vertices, v_max=e.v_max, a_max=e.a_max, duration=e.duration)
     assert abs(task.arrivals[-1] - 0.2295) < 1e-3

@@ -1,7 +1,7 @@
 """The ch. 6.4 design on the ``ch6-step`` experiment: three synchronized PD
 samples, the specifications, the LP and the combined controller.
 
-Gains (SI; THESIS_NOTES item 7: the printed K_p = 2.0, 1.8, 3.2 and
+Gains (SI; docs/departures.md §7: the printed K_p = 2.0, 1.8, 3.2 and
 K_d = 0.016, 0.012, 0.012 are in the units of the laboratory's software and
 give settling times of minutes in SI). K_p = ω², K_d = 2ζω (1/s², 1/s) on the
 feedback-linearized double integrator (6.22), chosen by a small search

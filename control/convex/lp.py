@@ -20,7 +20,7 @@ reported.
 
 The existence test (6.7) (Fu et al. 2003) is computed only as a diagnostic:
 it is neither necessary nor sufficient for feasibility of (6.6)
-(THESIS_NOTES item 6); the LP decides.
+(docs/departures.md §6); the LP decides.
 """
 from __future__ import annotations
 

@@ -14,7 +14,7 @@ p = (q, q̇), g = (q^d, q̇^d), r = q̈^d, the augmented plant (6.61)-(6.62) is
 with exogenous input w = (g, r, ς) (4n) and control input u = v (n).
 
 A sample controller is the synchronized PD (6.86)-(6.87) with **negative**
-feedback (THESIS_NOTES item 6: the printed (6.29)-(6.34), (6.86)-(6.87) are
+feedback (docs/departures.md §6: the printed (6.29)-(6.34), (6.86)-(6.87) are
 positive feedback; Appendix B's loops have poles at +1.33, +1.52, +1.71):
 
     v = −(K_p + K_d s)(I + σS) e = −K̂ y,   K̂ = [K_p M, K_d M],  M = I + σS   (6.33)

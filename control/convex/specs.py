@@ -30,7 +30,7 @@ Specifications
   (4.7), as a percentage of the commanded translation:
   φ_PPA = 100 · max_t ‖Δx_xy(t)‖₂ / ‖x_end − x_start‖₂  [%]. A maximum of
   norms of linear maps of H̄: convex.
-* ``ST`` (settling, THESIS_NOTES item 8): settling time is only quasi-convex;
+* ``ST`` (settling, docs/departures.md §8): settling time is only quasi-convex;
   the convex form is "the error is within the band after T":
   φ_ST = max_{t ≥ t_f + T} ‖Δx_xy(t)‖₂ [m] ≤ band, t_f the end of the motion.
   The settling time in seconds (first time after t_f from which the error
@@ -188,7 +188,7 @@ class MismatchBound:
 
 def workspace_poses(n_xy: int = 5, n_phi: int = 3):
     """The thesis's workspace: the square [0, 70] mm × [0, 70] mm at
-    φ ∈ [40°, 50°] (THESIS_NOTES), as a grid."""
+    φ ∈ [40°, 50°] (docs/departures.md, "Numbers taken from the thesis"), as a grid."""
     xs = np.linspace(0.0, 0.07, n_xy)
     ph = np.deg2rad(np.linspace(40.0, 50.0, n_phi))
     return [np.array([x, y, p]) for x in xs for y in xs for p in ph]

@@ -3,7 +3,7 @@
 Used for the feedback-linearized plant of ch. 6 (6.23)-(6.28), (6.62), the
 sample closed loops (6.42)-(6.43), the Youla parameters and the combined
 controller (6.8)-(6.10). python-control is not a dependency (and its import
-name clashes with ours, ARCHITECTURE §1); scipy.signal's LTI classes carry no
+name clashes with ours, docs/architecture.md, "Layout"); scipy.signal's LTI classes carry no
 LFT, no minimal realization and no H∞ norm, so the few operations needed are
 written here:
 

@@ -8,7 +8,7 @@ gives the synchronization error (6.15)-(6.16)
 
 and the coupling error (6.19)  ē* = (I + σS) e.
 
-Read with care (THESIS_NOTES item 6):
+Read with care (docs/departures.md §6):
 
 * ρ comes from the inverse kinematics (4.4) of the trajectory's end points,
   ρ = q(x_end) − q(x_start) (m), never the printed (23.025, 9.159, −30.583) mm.

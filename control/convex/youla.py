@@ -2,7 +2,7 @@
 realized by a Youla (Q) parametrization of the augmented plant (6.62).
 
 (6.9) cannot be evaluated as printed (P_zu is 2n × n, P_yw is 2n × 3n; neither
-is invertible), THESIS_NOTES item 6. Instead:
+is invertible), docs/departures.md §6. Instead:
 
 1. Pick a stabilizing nominal controller K₀ (here a sample, u = K₀ y static)
    and close it around the plant: u = K₀ y + u'. The resulting plant P₀

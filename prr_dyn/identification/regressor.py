@@ -1,4 +1,4 @@
-"""The filtered regressor of the composite adaptive law (THESIS_NOTES item 4).
+"""The filtered regressor of the composite adaptive law (docs/departures.md §4).
 
 The adaptive synchronized law (5.7)-(5.10), in the implementable composite
 form of Slotine & Li (1989), needs two regressors:

@@ -51,7 +51,7 @@ class Run:
                    wall_s=self.result.wall_s, real_time_factor=self.result.real_time_factor,
                    gains=self.controller.gains())
         out.update(self.result.diagnostics or {})
-        if hasattr(self.controller, "run_summary"):      # e.g. cs: "specs" (issue 6)
+        if hasattr(self.controller, "run_summary"):      # e.g. cs: "specs"
             out.update(self.controller.run_summary(self))
         return out
 
@@ -219,7 +219,7 @@ def markdown_table(run: Run) -> str:
     g = run.controller.gains()
     if g:
         lines += ["", "Gains (SI): " + "; ".join(f"{k} = {v}" for k, v in g.items())]
-    if hasattr(run.controller, "run_markdown"):            # e.g. cs: Table 6.1 (issue 6)
+    if hasattr(run.controller, "run_markdown"):            # e.g. cs: Table 6.1
         lines += ["", run.controller.run_markdown(run)]
     return "\n".join(lines) + "\n"
 

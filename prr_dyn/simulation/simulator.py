@@ -1,4 +1,4 @@
-"""Closed-chain simulator with a discrete-time controller (issue 4; ARCHITECTURE §6).
+"""Closed-chain simulator with a discrete-time controller (docs/architecture.md, "Simulation and control").
 
 The plant is integrated **in actuated coordinates** (q_a, q̇_a) and the loop
 closure is solved at every Runge-Kutta stage and at the end of every step

@@ -1,4 +1,4 @@
-"""Compiled plant step and task kinematics for the simulator (issue 4).
+"""Compiled plant step and task kinematics for the simulator.
 
 Built on :mod:`prr_dyn.symbolic.reduced` (closure solve, T, Ṫ) and
 :mod:`prr_dyn.symbolic.tree` (RNEA with the inertial parameters π as an

@@ -2,7 +2,7 @@
 
 Everything specific to the P-R-R experiments lives here: the paths, the
 limits, the payload, the thesis's tables. Numbers from the thesis (ch. 4-6;
-THESIS_NOTES "Numbers the thesis gives"); poses (x, y, φ) in the thesis's
+docs/departures.md, "Numbers taken from the thesis"); poses (x, y, φ) in the thesis's
 task frame, converted to SI here:
 
 =============  ==============================================  =========  ===========  ========  ==============
@@ -90,9 +90,9 @@ THESIS_TABLES = {
 }
 
 #: Table 6.1 of ch. 6 gives specifications of the sample controllers, not
-#: errors; the convex synchronized controller (issue 6) reports against it.
+#: errors; the convex synchronized controller reports against it.
 CH6_NOTE = ("Table 6.1 (ch. 6) lists specifications (ϕ_PPA, ϕ_ST, ϕ_R) of the sample "
-            "controllers, not maximum errors: see `--controller cs` (issue 6).")
+            "controllers, not maximum errors: see `--controller cs`.")
 
 
 @dataclass(frozen=True)

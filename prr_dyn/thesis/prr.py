@@ -115,7 +115,7 @@ def jacobian_p(geom: PRRGeometry, pose, q=None) -> np.ndarray:
 
         [b_ix, b_iy, r_ix b_iy − r_iy b_ix] / (a_i·b_i),
 
-    with the actual r_i = C_i − P (THESIS_NOTES item 5: the printed (4.7)
+    with the actual r_i = C_i − P (docs/departures.md §5: the printed (4.7)
     uses the normalized vector ē_i, which is wrong by the factor ‖r_i‖).
     Units: rows (1, 1, m/rad).
     """

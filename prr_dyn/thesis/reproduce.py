@@ -14,7 +14,7 @@ ch5-line                   as, adaptive, pid             Table 5.2
 ch5-quad                   as, adaptive, pid             Table 5.4
 ch5-line + payload         as, adaptive, pid             Table 5.5
 ch5-quad + payload         as, adaptive, pid             Table 5.6
-ch6-step                   cs (issue 6)                  ch. 6 specifications
+ch6-step                   cs                  ch. 6 specifications
 excitation (multi-sine)    as, adaptive                  estimator convergence (Theorem 2)
 =========================  ============================  ==============
 
@@ -40,8 +40,9 @@ from prr_dyn.simulation import runner
 from prr_dyn.errors import PrrDynError
 from prr_dyn.thesis.experiments import DEG, MM
 
-#: The persistently exciting trajectory of the estimator studies (THESIS_NOTES:
-#: ch. 5's presets are not exciting enough): around (35 mm, 35 mm, 45°), the
+#: The persistently exciting trajectory of the estimator studies (ch. 5's
+#: presets are not exciting enough, docs/departures.md, "Numbers taken from
+#: the thesis"): around (35 mm, 35 mm, 45°), the
 #: centre of the thesis's [0, 70] mm square, per coordinate
 #: a₁(1 − cos ω₁t) + a₂(1 − cos ω₂t) − (a₁ + a₂), so that it starts at rest:
 #: x: 12 mm @ 1.3 Hz + 6 mm @ 4.7 Hz; y: 12 mm @ 1.9 Hz + 6 mm @ 5.3 Hz;
@@ -234,7 +235,7 @@ def reproduce(out="runs/reproduce", progress: bool = False) -> dict:
         s6 = r6.summary
         (out / "json" / "ch6-step-cs.json").write_text(json.dumps(s6, indent=2, default=float))
         sp = s6["specs"]
-        md += ["## ch. 6: convex synchronized control (`cs`, issue 6), ch6-step", "",
+        md += ["## ch. 6: convex synchronized control (`cs`), ch6-step", "",
                f"LP λ = {sp.get('lambda')} (thesis: (0.4597, 0.3102, 0.2300)); bounds: " +
                ", ".join(f"{k} ≤ {v:.4g}" for k, v in sp["bounds"].items()), "",
                "| loop | PPA lin. | ST lin. (m) | R lin. | all met (lin.) | PPA sim. | ST sim. (m) | met (sim.) |",
@@ -246,7 +247,7 @@ def reproduce(out="runs/reproduce", progress: bool = False) -> dict:
                       f"{nl['PPA']['value']:.4g} | {nl['ST']['value']:.3g} | "
                       f"{nl['PPA']['met'] and nl['ST']['met']} |")
         md += ["", "Thesis claim: the combination meets all three specifications while no sample "
-               "controller does (on the linear loop; see issue 6's notes for the simulation).", ""]
+               "controller does (on the linear loop; the 1 kHz run is in the table above).", ""]
         all_runs["ch6-step"] = {"cs": r6}
     except PrrDynError as exc6:
         md += ["## ch. 6", "", f"not run: {exc6}", ""]
