@@ -32,7 +32,8 @@ comparisons of the presets are fair:
 ``--report-forces`` prints the feed-forward force H q̈_d + C q̇_d + G of the
 controllers' model along every preset (the basis of the force limit).
 
-Run: ``python scripts/tune_baselines.py [--controllers pid ct] [--quick]``.
+Run: ``python scripts/tune_baselines.py [--controllers pid ct] [--quick] [--json]``
+(a progress bar on stderr, terminal only, not with ``--json``).
 """
 from __future__ import annotations
 
@@ -45,6 +46,7 @@ from prr_dyn.thesis import experiments
 from prr_dyn.model import mechanism
 from prr_dyn.simulation import trajectory
 from prr_dyn.errors import PrrDynError
+from prr_dyn.progress import bar as progress_bar
 from prr_dyn.thesis.experiments import DEG, MM
 from prr_dyn.simulation.runner import simulate
 from prr_dyn.simulation.simulator import PlantConfig
@@ -89,8 +91,16 @@ def evaluate(st, controller, bandwidth) -> dict:
             "peak_force_N": m["peak_force_N"]}
 
 
-def tune(controller, st, grid=GRID) -> dict:
-    rows = [evaluate(st, controller, w) for w in grid]
+def tune(controller, st, grid=GRID, bar=None) -> dict:
+    """Evaluate ``controller`` at every bandwidth of ``grid``; ``bar``: a
+    progress bar advanced once per bandwidth."""
+    rows = []
+    for w in grid:
+        if bar is not None:
+            bar.set_postfix_str(f"{controller} ω = {w:.0f} rad/s")
+        rows.append(evaluate(st, controller, w))
+        if bar is not None:
+            bar.update(1)
     feasible = [r for r in rows if r["ok"]]
     best = min(feasible, key=lambda r: r["max_error_q_mm"]) if feasible else None
     return {"controller": controller, "rows": rows, "best": best}
@@ -123,7 +133,9 @@ def main(argv=None) -> int:
         return 0
     st = tuning_setup()
     grid = np.geomspace(20.0, 600.0, 8) if args.quick else GRID
-    results = [tune(c, st, grid) for c in args.controllers]
+    with progress_bar(len(grid) * len(args.controllers), "tuning", enabled=not args.json,
+                      unit="run") as bar:
+        results = [tune(c, st, grid, bar) for c in args.controllers]
     if args.json:
         print(json.dumps(results, indent=2))
         return 0

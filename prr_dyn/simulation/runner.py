@@ -14,8 +14,8 @@ sensors (:mod:`prr_dyn.simulation.simulator`), and writes into DIR (default
 * ``metrics.json``: the metrics, gains, ``wall_s`` and ``real_time_factor``.
 
 ``--json`` prints the metrics plus ``wall_s`` and ``real_time_factor`` on
-stdout. A progress bar appears on stderr (a terminal only) once a run has
-taken more than a second. Bad input (unknown experiment or controller, bad
+stdout. A progress bar (tqdm) appears on stderr once a run has taken more
+than a second, only on a terminal and never with ``--json``. Bad input (unknown experiment or controller, bad
 options) raises :class:`~prr_dyn.errors.InputValueError`: one line on
 stderr, exit status 2.
 """
@@ -250,7 +250,7 @@ def _cli(args) -> int:
     registry.factory(args.controller)
     t0 = time.perf_counter()
     run = simulate(args.experiment, args.controller, payload=args.payload,
-                   controller_options=_parse_options(args.set), progress=True)
+                   controller_options=_parse_options(args.set), progress=not args.json)
     out = Path(args.out) if args.out else Path("runs") / (
         f"{args.experiment}{'-payload' if args.payload else ''}-{args.controller}")
     paths = write_outputs(run, out)

@@ -32,7 +32,6 @@ SI units: m, rad, s, kg, N (N m for revolute joints).
 """
 from __future__ import annotations
 
-import sys
 import time
 import weakref
 from dataclasses import dataclass, field
@@ -40,6 +39,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from prr_dyn.errors import ClosureError, InputValueError
+from prr_dyn.progress import bar as progress_bar
 from prr_dyn.model.state import as_vector
 
 __all__ = ["PlantConfig", "SensorConfig", "Simulator", "SimResult", "Resources", "resources",
@@ -214,35 +214,6 @@ class SimResult:
         return self.duration / self.wall_s if self.wall_s > 0 else float("inf")
 
 
-class _Progress:
-    """A one-line progress bar on stderr, shown only once a run has taken
-    more than ``after`` seconds of wall time and only on a terminal."""
-
-    def __init__(self, total: int, label: str, after: float = 1.0, stream=None):
-        self.total, self.label, self.after = total, label, after
-        self.stream = stream or sys.stderr
-        self.enabled = hasattr(self.stream, "isatty") and self.stream.isatty()
-        self.t0 = time.perf_counter()
-        self.shown = False
-
-    def __call__(self, k: int) -> None:
-        if not self.enabled:
-            return
-        el = time.perf_counter() - self.t0
-        if el < self.after:
-            return
-        frac = k / max(self.total - 1, 1)
-        bar = "#" * int(30 * frac)
-        self.stream.write(f"\r{self.label} [{bar:30s}] {100 * frac:5.1f}%  {el:6.1f} s")
-        self.stream.flush()
-        self.shown = True
-
-    def close(self) -> None:
-        if self.shown:
-            self.stream.write("\n")
-            self.stream.flush()
-
-
 class Simulator:
     """Simulate a mechanism under a discrete-time controller.
 
@@ -270,7 +241,9 @@ class Simulator:
         The initial closure is warm-started from ``q_guess`` (full q; default
         the reference's first sample or the neutral configuration), which
         selects the assembly branch far from neutral.
-        ``controller.reset`` is called with the first measurement."""
+        ``controller.reset`` is called with the first measurement.
+        ``progress``: a bar on stderr (:func:`prr_dyn.progress.bar`: terminal
+        only, after 1 s of wall time)."""
         mech, n, dt = self.mech, self.mech.n, self.dt
         if reference is not None:
             if reference.t.size > 1 and abs(reference.dt - dt) > 1e-12 * dt:
@@ -316,7 +289,8 @@ class Simulator:
             at = rs.at
         else:
             at = lambda k: None  # noqa: E731
-        bar = _Progress(N, label or getattr(controller, "name", "run")) if progress else None
+        bar = progress_bar(N - 1, label or getattr(controller, "name", "run"), enabled=progress,
+                           delay=1.0, unit="sample")
         every = max(N // 200, 1)
         o_q, o_v, o_full, o_res, o_vres, o_ok, o_y = so
         i_q, i_v, i_full, i_tau, i_noise = si[0], si[1], si[2], si[3], si[8]
@@ -354,11 +328,10 @@ class Simulator:
             RES[k1] = o_res[0]
             VRES[k1] = o_vres[0]
             y = o_y.copy()
-            if bar is not None and k % every == 0:
-                bar(k)
+            if k % every == 0:
+                bar.update(k - bar.n)
         wall = time.perf_counter() - wall0
-        if bar is not None:
-            bar.close()
+        bar.close()
         # residuals of the initial configuration
         RES[0] = float(np.abs(self.res.compiled.phi(QF[0])).max()) if mech.loop_frames else 0.0
         pose = self.poses(QF)

@@ -168,24 +168,39 @@ def readme_text(mech, funcs: reduced.ReducedFunctions, prefix: str, basename: st
 
 
 def write_export(mech, out_dir, *, funcs: reduced.ReducedFunctions | None = None,
-                 compile: bool = False) -> dict:
+                 compile: bool = False, progress: bool = False) -> dict:
     """Write C sources + header, ``.casadi`` files and README.md into
     ``out_dir``; with ``compile`` also ``lib<basename>.so``. Returns
-    {kind: path}."""
+    {kind: path}. ``progress``: a bar over the steps (symbolic build, C code,
+    one ``.casadi`` file per function, compilation) on stderr, shown on a
+    terminal once the export has taken a second (:func:`prr_dyn.progress.bar`)."""
+    from prr_dyn.progress import bar as progress_bar
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise InputValueError(f"--out {out}: exists and is not a directory")
+    n_steps = 2 + len(reduced.ReducedFunctions.names) + bool(compile)
+    with progress_bar(n_steps, f"export {mech.name}", enabled=progress, delay=1.0, unit="step") as bar:
+        return _write_export(mech, out, funcs, compile, bar)
+
+
+def _write_export(mech, out: Path, funcs, compile: bool, bar) -> dict:
+    bar.set_postfix_str("symbolic model", refresh=False)
     funcs = funcs or reduced.reduced_functions(mech)
+    bar.update(1)
     prefix = c_prefix(mech)
     basename = f"{prefix}_dyn"
     try:
         out.mkdir(parents=True, exist_ok=True)
         fns = prefixed_functions(funcs, prefix)
+        bar.set_postfix_str("C code", refresh=False)
         c_path, h_path = generate_c(fns, out, basename)
+        bar.update(1)
         paths = {"c": c_path, "h": h_path}
         for name, f in funcs.functions().items():
             p = out / f"{name}.casadi"
+            bar.set_postfix_str(p.name, refresh=False)
             f.save(str(p))
+            bar.update(1)
             paths[f"casadi:{name}"] = p
         (out / "README.md").write_text(readme_text(mech, funcs, prefix, basename))
         paths["readme"] = out / "README.md"
@@ -195,7 +210,9 @@ def write_export(mech, out_dir, *, funcs: reduced.ReducedFunctions | None = None
         cc = find_compiler()
         if cc is None:
             raise PrrDynError("--compile: no C compiler found (set $CC)")
+        bar.set_postfix_str("compiling", refresh=False)
         paths["so"] = _compile(c_path, out / f"lib{basename}.so", cc)
+        bar.update(1)
     return paths
 
 
@@ -419,7 +436,7 @@ def load_compiled(mech, *, funcs: reduced.ReducedFunctions | None = None,
 def _cli(args) -> int:
     from prr_dyn.model.mechanism import load
     mech = load(args.model, args.yaml)
-    paths = write_export(mech, args.out, compile=args.compile)
+    paths = write_export(mech, args.out, compile=args.compile, progress=True)
     print(f"{mech!r}")
     for kind, p in paths.items():
         if not kind.startswith("casadi:"):

@@ -24,12 +24,19 @@ claims checked), figures (``<run>_pose_errors_mm_deg.png``,
 ``<run>_joint_errors_mm.png``: errors of all controllers of a table against
 time, as Figs 4.14/4.15, 5.5/5.6; ``<run>_estimates_kg.png``: θ̂ against time,
 as Fig. 5.8), and ``json/<run>-<controller>.json``, the runner's JSON
-summary of every run. About 15 s on one core.
+summary of every run.
+
+``--quick`` runs the same code path in a few seconds: one mechanism, every
+reference cut to its first :data:`QUICK_DURATION` s, no figures; the report
+says so at its top, and its numbers are not to be compared with the
+thesis's. The full run's wall time is stated in the README. A progress bar
+over the runs (tqdm, on stderr) shows only on a terminal.
 """
 from __future__ import annotations
 
 import numpy as np
 
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -38,6 +45,7 @@ from prr_dyn.thesis import experiments
 from prr_dyn.simulation import metrics
 from prr_dyn.simulation import runner
 from prr_dyn.errors import PrrDynError
+from prr_dyn.progress import bar as progress_bar
 from prr_dyn.thesis.experiments import DEG, MM
 
 #: The persistently exciting trajectory of the estimator studies (ch. 5's
@@ -96,6 +104,25 @@ ROWS = [("max_abs_error_x_mm", "max abs x error (mm)"), ("max_abs_error_y_mm", "
         ("max_abs_error_phi_deg", "max abs φ error (deg)"), ("max_abs_error_q1_mm", "max abs q1 error (mm)"),
         ("max_abs_error_q2_mm", "max abs q2 error (mm)"), ("max_abs_error_q3_mm", "max abs q3 error (mm)")]
 STYLE = {"as": "-", "sync": "-", "adaptive": "--", "pid": ":", "cs": "-"}
+#: Excitation runs: (key, description, matched plant and exact encoders?), controllers.
+EXCITATION_RUNS = (("excitation-exact", "matched structure, exact encoders", True),
+                   ("excitation-default", "default plant and encoders", False))
+EXCITATION_CONTROLLERS = ("as", "adaptive")
+#: Length (s) of every run in ``--quick`` mode (ch6-step's 0.5 s is kept whole).
+QUICK_DURATION = 0.5
+#: Number of simulations of a full report (the progress bar's total).
+N_RUNS = sum(len(c) for _, _, c in RUNS) + len(EXCITATION_RUNS) * len(EXCITATION_CONTROLLERS) + 1
+
+
+def truncated(st, duration: float):
+    """``st`` (an :class:`~prr_dyn.thesis.experiments.Setup`) with its reference
+    cut to its first ``duration`` s (unchanged if shorter)."""
+    r = st.reference
+    n = min(len(r), int(round(duration / st.dt)) + 1)
+    if n == len(r):
+        return st
+    cut = {f.name: getattr(r, f.name)[:n] for f in dataclasses.fields(r) if f.name != "task"}
+    return dataclasses.replace(st, reference=dataclasses.replace(r, **cut))
 
 
 def _label(name, payload):
@@ -163,32 +190,56 @@ def _estimates(runs):
     return lines
 
 
-def reproduce(out="runs/reproduce", progress: bool = False) -> dict:
-    """Run everything (module docstring); returns {"report": path, "runs": {...}}."""
+def reproduce(out="runs/reproduce", progress: bool = True, quick: bool = False) -> dict:
+    """Run everything (module docstring); returns {"report": path, "runs": {...},
+    "verdicts": [...]}. ``quick``: every run cut to :data:`QUICK_DURATION` s and
+    no figures (a smoke test of the whole pipeline); ``progress``: one bar over
+    the runs on stderr (terminal only)."""
+    from prr_dyn.model import mechanism
     from prr_dyn.simulation.runner import simulate
+    from prr_dyn.simulation.simulator import PlantConfig, SensorConfig
     out = Path(out)
     (out / "json").mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    md = ["# prr-dyn: the thesis's experiments reproduced in simulation", "",
-          "Every run: default plant (URDF + thesis drives: 14.26 kg reflected motor inertia, "
-          "8.29 N s/m viscous damping that no controller models, 4000 N drive limits), default "
-          "encoders (1.5 µm counts, 0.5-count noise, seed 0), 1 kHz controllers, gains from the "
-          "one tuning protocol (`scripts/tune_baselines.py`). Thesis columns: measured on the "
-          "laboratory P-R-R. Simulated geometry: `urdf/README.md` (the thesis does not give it).", ""]
+    mech = mechanism.load("prr")          # one mechanism: its compiled functions are built once
+    bar = progress_bar(N_RUNS, "reproduce", enabled=progress, unit="run")
+
+    def run(label, c, st, **kw):
+        bar.set_postfix_str(f"{label} {c}")
+        r = simulate(st.experiment.name, c, setup=truncated(st, QUICK_DURATION) if quick else st, **kw)
+        bar.update(1)
+        return r
+
+    def figures(label, runs):
+        return [] if quick else _figures(out, label, runs)
+
+    md = ["# prr-dyn: the thesis's experiments reproduced in simulation", ""]
+    if quick:
+        md += [f"**Quick run** (`prr-dyn reproduce --quick`): every run cut to its first "
+               f"{QUICK_DURATION} s and no figures. It checks that the pipeline works; its "
+               "numbers are not comparable with the thesis's. Run `prr-dyn reproduce` for "
+               "the report.", ""]
+    md += ["Every run: default plant (URDF + thesis drives: 14.26 kg reflected motor inertia, "
+           "8.29 N s/m viscous damping that no controller models, 4000 N drive limits), default "
+           "encoders (1.5 µm counts, 0.5-count noise, seed 0), 1 kHz controllers, gains from the "
+           "one tuning protocol (`scripts/tune_baselines.py`). Thesis columns: measured on the "
+           "laboratory P-R-R. Simulated geometry: `urdf/README.md` (the thesis does not give it). "
+           "Where prr-dyn departs from the printed thesis: `docs/departures.md`.", ""]
     verdicts, all_runs = [], {}
     for name, payload, ctrls in RUNS:
         label = _label(name, payload)
-        st = experiments.setup(name, payload=payload)
+        st = experiments.setup(name, payload=payload, mech=mech)
         runs = {}
         for c in ctrls:
-            runs[c] = simulate(name, c, setup=st, progress=progress)
+            runs[c] = run(label, c, st)
             (out / "json" / f"{label}-{c}.json").write_text(json.dumps(runs[c].summary, indent=2))
         all_runs[label] = runs
         thesis = st.experiment.thesis_table(payload)
+        ref = runs[ctrls[0]].setup.reference
         md += _table(f"## {thesis[0] if thesis else label}: {label} ({st.experiment.title}, "
-                     f"§{st.experiment.section}; {st.reference.t[-1]:.3f} s)", runs, thesis)
+                     f"§{st.experiment.section}; {ref.t[-1]:.3f} s)", runs, thesis)
         md += [""] + _estimates(runs)
-        figs = _figures(out, label, runs)
+        figs = figures(label, runs)
         md += [""] + [f"![{f.stem}]({f.name})" for f in figs] + [""]
         w = {c: _worst(r.metrics) for c, r in runs.items()}
         if "sync" in w:
@@ -204,34 +255,31 @@ def reproduce(out="runs/reproduce", progress: bool = False) -> dict:
             verdicts.append((label, "A-S estimates reach the true masses (≤ 1 %)", ok,
                              ", ".join(f"{k} {v:+.1f} %" for k, v in th.items())))
     # estimator convergence on the exciting trajectory
-    from prr_dyn.simulation.simulator import PlantConfig, SensorConfig
+    duration = QUICK_DURATION if quick else 6.0
     md += ["## Estimator convergence on a persistently exciting trajectory (Theorem 2)", "",
            "The ch. 5 presets are not persistently exciting (the 0.2 s line has milliseconds of "
            "acceleration, and G = 0 on the horizontal plane): the information matrix of the "
            "prediction regressor has a condition number of ~10⁴-10⁵ on them, its weakest direction "
            "a combination of m_link with m_platform and m_bracket (each link's mass is carried "
            "half by its bracket, half by the platform). The multi-sine of "
-           "`prr_dyn.thesis.reproduce.EXCITATION` (6 s, x, y ∈ [17, 53] mm, φ ∈ [40.5°, 49.5°]):", ""]
-    st = excitation_setup(duration=6.0)
-    exc = {}
-    for label, plant, sens in (("matched structure, exact encoders",
-                                PlantConfig.default(st.mech, damping=0.0), SensorConfig.exact()),
-                               ("default plant and encoders", None, None)):
-        s2 = excitation_setup(st.mech, duration=6.0, plant=plant)
-        runs = {c: simulate("excitation", c, setup=s2, sensors=sens) for c in ("as", "adaptive")}
-        key = "excitation-" + ("exact" if plant is not None else "default")
+           f"`prr_dyn.thesis.reproduce.EXCITATION` ({duration:g} s, x, y ∈ [17, 53] mm, "
+           "φ ∈ [40.5°, 49.5°]):", ""]
+    for key, label, matched in EXCITATION_RUNS:
+        plant = PlantConfig.default(mech, damping=0.0) if matched else None
+        sens = SensorConfig.exact() if matched else None
+        s2 = excitation_setup(mech, duration=duration, plant=plant)
+        runs = {c: run(key, c, s2, sensors=sens) for c in EXCITATION_CONTROLLERS}
         for c, r in runs.items():
             (out / "json" / f"{key}-{c}.json").write_text(json.dumps(r.summary, indent=2))
         md += [f"- {label}:"] + ["  " + x for x in _estimates(runs)]
-        figs = _figures(out, key, runs)
+        figs = figures(key, runs)
         md += [f"  ![{f.stem}]({f.name})" for f in figs if "estimates" in f.name]
-        exc[key] = runs
-    all_runs.update(exc)
+        all_runs[key] = runs
     md += [""]
     # ch. 6
     try:
-        st6 = experiments.setup("ch6-step")
-        r6 = simulate("ch6-step", "cs", setup=st6)
+        st6 = experiments.setup("ch6-step", mech=mech)
+        r6 = run("ch6-step", "cs", st6)
         s6 = r6.summary
         (out / "json" / "ch6-step-cs.json").write_text(json.dumps(s6, indent=2, default=float))
         sp = s6["specs"]
@@ -250,7 +298,9 @@ def reproduce(out="runs/reproduce", progress: bool = False) -> dict:
                "controller does (on the linear loop; the 1 kHz run is in the table above).", ""]
         all_runs["ch6-step"] = {"cs": r6}
     except PrrDynError as exc6:
+        bar.update(1)
         md += ["## ch. 6", "", f"not run: {exc6}", ""]
+    bar.close()
     md += ["## The thesis's qualitative claims in simulation", "",
            "| run | claim | holds | numbers |", "|---|---|---|---|"]
     md += [f"| {a} | {b} | {'yes' if c else 'no'} | {d} |" for a, b, c, d in verdicts]
@@ -260,7 +310,7 @@ def reproduce(out="runs/reproduce", progress: bool = False) -> dict:
 
 
 def _cli(args) -> int:
-    res = reproduce(args.out, progress=False)
+    res = reproduce(args.out, quick=args.quick)
     print(f"wrote {res['report']} and {len(list((Path(args.out) / 'json').glob('*.json')))} run summaries")
     return 0
 
@@ -269,4 +319,6 @@ def add_subparser(sub) -> None:
     """Register ``prr-dyn reproduce``."""
     p = sub.add_parser("reproduce", help="run every thesis experiment, write one report")
     p.add_argument("--out", default="runs/reproduce", help="output directory (default runs/reproduce)")
+    p.add_argument("--quick", action="store_true",
+                   help=f"smoke run: every run cut to {QUICK_DURATION} s, no figures (a few seconds)")
     p.set_defaults(func=_cli)
