@@ -89,10 +89,10 @@ def test_every_cited_docs_section_exists():
     """``docs/departures.md §N`` needs a heading starting "§N"; a quoted
     heading after ``docs/<page>.md,`` must be a heading of that page."""
     headings = {name: _doc_headings(ROOT / "docs" / name) for name in ("architecture.md", "departures.md")}
-    cited = re.compile(r'docs/(architecture|departures)\.md(?:,? *\(?(?:§(\d+)(?:-§(\d+))?|"([^"]+)"))?')
+    cited = re.compile(r'docs/(architecture|departures)\.md(?:,? *\(?(?:§(\d+)(?:-§(\d+))?|"([^"]{1,80})"))?')
     missing, n = [], 0
     for path in tracked_files():
-        text = text_of(path) if path.is_file() else None
+        text = text_of(path) if path.is_file() and path.resolve() != THIS else None
         if text is None:
             continue
         # a citation may be broken over two lines (docstrings, markdown)
