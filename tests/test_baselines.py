@@ -24,7 +24,8 @@ PRESETS = [(n, p) for n in experiments.names()
 #: so they test for regressions, not for the current numbers.
 PID_BOUND_MM = 0.6
 CT_BOUND_MM = 0.05
-#: Closure and velocity-constraint residuals along every run (issue item 6).
+#: Closure and velocity-constraint residuals along every run: round-off only,
+#: since the closure is solved at every integration stage.
 RESIDUAL_BOUND = 1e-10
 
 

@@ -109,12 +109,14 @@ def test_every_cited_docs_section_exists():
     assert not missing, missing
 
 
-def test_reproduce_report_points_nowhere_outside(tmp_path):
+def test_reproduce_report_points_nowhere_outside(tmp_path, capsys):
     """The report (and every run summary) that ``prr-dyn reproduce`` writes,
-    from the real report code path on short runs (``--quick``: every run cut
-    to 0.5 s, no figures; the full report takes tens of seconds)."""
+    from the real report code path on short runs (``--quick``: 0.1 s runs and
+    the whole ch6-step, no figures; the full report takes tens of seconds). Its
+    progress bar is on, and silent because stderr is not a terminal here."""
     from prr_dyn.thesis import reproduce
-    res = reproduce.reproduce(tmp_path, progress=False, quick=True)
+    res = reproduce.reproduce(tmp_path, progress=True, quick=True)
+    assert capsys.readouterr().err == ""
     report = Path(res["report"]).read_text()
     for heading in ("Table 4.2", "Table 4.3", "Table 5.2", "Table 5.4", "Table 5.5", "Table 5.6",
                     "persistently exciting", "ch. 6: convex synchronized control",

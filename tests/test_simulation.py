@@ -38,7 +38,7 @@ def test_plant_fd_matches_pinocchio(prr):
 
 def test_prr_energy_conserved_over_2s(prr):
     """τ = 0, no damping: E = T + ½ J_m q̇² + U conserved to ≤ 1e-6 relative
-    over 2 s (the issue's bound; RK4 at 1 ms on this slow motion is
+    over 2 s (a required bound; RK4 at 1 ms on this slow motion is
     ~1e-14). Started at a few mm/s so that the platform stays in the
     workspace (≤ 10 mm of travel in 2 s)."""
     plant = simulation.PlantConfig.default(prr, damping=0.0, force_limit=np.inf)
@@ -140,8 +140,7 @@ def test_force_limits_clip(prr):
 
 def test_drive_constants(prr, five_bar):
     """Reflected drive values of docs/departures.md ("Numbers taken from the thesis"), read from the P-R-R's
-    transmissions: ≈ 14.3 kg and ≈ 8.3 N s/m (the notes round to 3 digits,
-    hence 0.05); the five-bar declares no drive."""
+    transmissions: ≈ 14.3 kg and ≈ 8.3 N s/m (3 digits, hence 0.05); the five-bar declares no drive."""
     assert np.all(np.abs(simulation.drive_armature(prr) - 14.3) < 0.05)
     assert np.all(np.abs(simulation.drive_damping(prr) - 8.3) < 0.05)
     assert not five_bar.drive_armature.any() and not five_bar.drive_damping.any()

@@ -62,7 +62,7 @@ THRESHOLDS = {
     # Richardson truncation and round-off, measured ≤ 6.1e-10 (RICHARDSON_DISPLACEMENT);
     # 1e-8 leaves three decades of margin while a wrong C gives O(1).
     "max_skew_residual": 1e-8,
-    # the plain central difference is second order: 2 ± 0.3 (issue #2).
+    # the plain central difference is second order: 2 ± 0.3.
     "skew_fd_order": (1.7, 2.3),
     # Same Richardson error budget as the skew check, on T and on M.
     "max_Tdot_residual": 1e-8,

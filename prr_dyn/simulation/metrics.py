@@ -9,7 +9,7 @@ kinematics of the true closed configuration. Over the whole run:
   for the planar angle (``<c>_deg`` if there are several angles);
 * ``max_abs_error_q<i>_mm`` / ``rms_error_q<i>_mm`` per actuated joint
   (``_deg`` for a revolute one), and the lists ``max_abs_error_q_mm``,
-  ``rms_error_q_mm`` (one per joint, as the issue asks);
+  ``rms_error_q_mm`` (one per joint);
 * ``peak_force_N`` (max |τ| applied, all joints; N m for revolute drives),
   ``peak_force_per_joint_N``, ``saturated_fraction`` (share of samples with
   any joint at its limit);

@@ -26,9 +26,10 @@ time, as Figs 4.14/4.15, 5.5/5.6; ``<run>_estimates_kg.png``: θ̂ against time,
 as Fig. 5.8), and ``json/<run>-<controller>.json``, the runner's JSON
 summary of every run.
 
-``--quick`` runs the same code path in a few seconds: one mechanism, every
-reference cut to its first :data:`QUICK_DURATION` s, no figures; the report
-says so at its top, and its numbers are not to be compared with the
+``--quick`` runs the same code path in a few seconds: every reference cut
+to its first :data:`QUICK_DURATION` s (ch6-step's 0.5 s step is kept whole:
+its settling specification needs the end of the motion), no figures; the
+report says so at its top, and its numbers are not to be compared with the
 thesis's. The full run's wall time is stated in the README. A progress bar
 over the runs (tqdm, on stderr) shows only on a terminal.
 """
@@ -108,8 +109,8 @@ STYLE = {"as": "-", "sync": "-", "adaptive": "--", "pid": ":", "cs": "-"}
 EXCITATION_RUNS = (("excitation-exact", "matched structure, exact encoders", True),
                    ("excitation-default", "default plant and encoders", False))
 EXCITATION_CONTROLLERS = ("as", "adaptive")
-#: Length (s) of every run in ``--quick`` mode (ch6-step's 0.5 s is kept whole).
-QUICK_DURATION = 0.5
+#: Length (s) of every run in ``--quick`` mode, except ch6-step (kept whole).
+QUICK_DURATION = 0.1
 #: Number of simulations of a full report (the progress bar's total).
 N_RUNS = sum(len(c) for _, _, c in RUNS) + len(EXCITATION_RUNS) * len(EXCITATION_CONTROLLERS) + 1
 
@@ -192,9 +193,9 @@ def _estimates(runs):
 
 def reproduce(out="runs/reproduce", progress: bool = True, quick: bool = False) -> dict:
     """Run everything (module docstring); returns {"report": path, "runs": {...},
-    "verdicts": [...]}. ``quick``: every run cut to :data:`QUICK_DURATION` s and
-    no figures (a smoke test of the whole pipeline); ``progress``: one bar over
-    the runs on stderr (terminal only)."""
+    "verdicts": [...]}. ``quick``: every run but ch6-step cut to
+    :data:`QUICK_DURATION` s, and no figures (a smoke test of the whole
+    pipeline); ``progress``: one bar over the runs on stderr (terminal only)."""
     from prr_dyn.model import mechanism
     from prr_dyn.simulation.runner import simulate
     from prr_dyn.simulation.simulator import PlantConfig, SensorConfig
@@ -204,9 +205,10 @@ def reproduce(out="runs/reproduce", progress: bool = True, quick: bool = False) 
     mech = mechanism.load("prr")          # one mechanism: its compiled functions are built once
     bar = progress_bar(N_RUNS, "reproduce", enabled=progress, unit="run")
 
-    def run(label, c, st, **kw):
+    def run(label, c, st, *, whole=False, **kw):
         bar.set_postfix_str(f"{label} {c}")
-        r = simulate(st.experiment.name, c, setup=truncated(st, QUICK_DURATION) if quick else st, **kw)
+        cut = quick and not whole
+        r = simulate(st.experiment.name, c, setup=truncated(st, QUICK_DURATION) if cut else st, **kw)
         bar.update(1)
         return r
 
@@ -215,8 +217,8 @@ def reproduce(out="runs/reproduce", progress: bool = True, quick: bool = False) 
 
     md = ["# prr-dyn: the thesis's experiments reproduced in simulation", ""]
     if quick:
-        md += [f"**Quick run** (`prr-dyn reproduce --quick`): every run cut to its first "
-               f"{QUICK_DURATION} s and no figures. It checks that the pipeline works; its "
+        md += [f"**Quick run** (`prr-dyn reproduce --quick`): every run but ch6-step cut to its "
+               f"first {QUICK_DURATION} s, and no figures. It checks that the pipeline works; its "
                "numbers are not comparable with the thesis's. Run `prr-dyn reproduce` for "
                "the report.", ""]
     md += ["Every run: default plant (URDF + thesis drives: 14.26 kg reflected motor inertia, "
@@ -279,7 +281,7 @@ def reproduce(out="runs/reproduce", progress: bool = True, quick: bool = False) 
     # ch. 6
     try:
         st6 = experiments.setup("ch6-step", mech=mech)
-        r6 = run("ch6-step", "cs", st6)
+        r6 = run("ch6-step", "cs", st6, whole=True)
         s6 = r6.summary
         (out / "json" / "ch6-step-cs.json").write_text(json.dumps(s6, indent=2, default=float))
         sp = s6["specs"]
@@ -320,5 +322,6 @@ def add_subparser(sub) -> None:
     p = sub.add_parser("reproduce", help="run every thesis experiment, write one report")
     p.add_argument("--out", default="runs/reproduce", help="output directory (default runs/reproduce)")
     p.add_argument("--quick", action="store_true",
-                   help=f"smoke run: every run cut to {QUICK_DURATION} s, no figures (a few seconds)")
+                   help=f"smoke run of the pipeline: runs cut to {QUICK_DURATION} s (ch6-step whole), "
+                   "no figures; a few seconds")
     p.set_defaults(func=_cli)
