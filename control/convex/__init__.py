@@ -7,7 +7,9 @@ Modules (each cites its equations):
 * :mod:`.samples`: the augmented feedback-linearized plant (6.62) and the PD
   sample loops (6.23)-(6.43), T* (6.67);
 * :mod:`.hinf`: the H∞ norm (Hamiltonian level set, Bruinsma-Steinbuch);
-* :mod:`.specs`: PPA, ST (band form), R = ‖T*‖∞ ≤ 1/M* (6.84)-(6.85);
+* :mod:`.mismatch`: the perturbation ς (6.47)-(6.49) and M* (6.84) over the
+  workspace and a parameter box;
+* :mod:`.specs`: PPA, ST (band form), R = ‖T*‖∞ ≤ 1/M* (6.85);
 * :mod:`.lp`: the LP (6.6), infeasibility certificate, (6.7) as a diagnostic;
 * :mod:`.youla`: K̄* via Q* = Σλᵢ Qᵢ (replaces the uncomputable (6.9));
 * :mod:`.design`: the ch6-step design; :mod:`.controller`: ``--controller cs``.
