@@ -315,6 +315,7 @@ class Simulator:
             i_noise[:] = noise[k + 1]
             step.eval()
             if o_ok[0] != 1.0:
+                bar.close()
                 raise ClosureError(f"{mech.name}: the closure did not converge during the step at "
                                    f"t = {t[k]:.4f} s (q_a = {o_q}): the motion left the "
                                    "workspace or met a singularity")

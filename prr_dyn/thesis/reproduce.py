@@ -196,14 +196,17 @@ def reproduce(out="runs/reproduce", progress: bool = True, quick: bool = False) 
     "verdicts": [...]}. ``quick``: every run but ch6-step cut to
     :data:`QUICK_DURATION` s, and no figures (a smoke test of the whole
     pipeline); ``progress``: one bar over the runs on stderr (terminal only)."""
+    with progress_bar(N_RUNS, "reproduce", enabled=progress, unit="run") as bar:
+        return _reproduce(Path(out), quick, bar)
+
+
+def _reproduce(out: Path, quick: bool, bar) -> dict:
     from prr_dyn.model import mechanism
     from prr_dyn.simulation.runner import simulate
     from prr_dyn.simulation.simulator import PlantConfig, SensorConfig
-    out = Path(out)
     (out / "json").mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     mech = mechanism.load("prr")          # one mechanism: its compiled functions are built once
-    bar = progress_bar(N_RUNS, "reproduce", enabled=progress, unit="run")
 
     def run(label, c, st, *, whole=False, **kw):
         bar.set_postfix_str(f"{label} {c}")
@@ -302,7 +305,6 @@ def reproduce(out="runs/reproduce", progress: bool = True, quick: bool = False) 
     except PrrDynError as exc6:
         bar.update(1)
         md += ["## ch. 6", "", f"not run: {exc6}", ""]
-    bar.close()
     md += ["## The thesis's qualitative claims in simulation", "",
            "| run | claim | holds | numbers |", "|---|---|---|---|"]
     md += [f"| {a} | {b} | {'yes' if c else 'no'} | {d} |" for a, b, c, d in verdicts]
