@@ -1,14 +1,18 @@
 #!/usr/bin/env python3
-"""Microseconds per model query through Pinocchio from Python, median of
-repeated runs, for each built-in mechanism.
+"""Microseconds per model query from Python, on both back ends of
+``mech.state`` (compiled, pinocchio), median of repeated runs, for each
+built-in mechanism.
 
     python scripts/bench_model.py [--json]
 
-closure           Newton closure solve warm-started 1e-4 (m or rad) away
-state_hcg         State at a solved configuration (T, Ṫ, H, C, G; the
-                  closure check costs one residual evaluation, no iteration)
+state             mech.state(q_a, v_a): closure from the neutral
+                  configuration, T, Ṫ, H, C, G (the README's first example)
+state_warm        the same warm-started at the solved q (``q_guess``)
 forward_dynamics  q̈ = H⁻¹(τ − Cq̇ − G) given the State
-inverse_dynamics  τ = Tᵀ rnea(q, v, Tq̈ + Ṫq̇) given the State
+inverse_dynamics  τ = H q̈ + C q̇ + G given the State
+closure           Pinocchio Newton closure solve warm-started 1e-4 (m or rad) away
+
+The compiled library is built (or loaded from the cache) before timing.
 """
 from __future__ import annotations
 
@@ -22,18 +26,28 @@ from prr_dyn.model import properties
 
 from bench_export import median_us   # one timing protocol for every benchmark (scripts/)
 
+BACKENDS = ("compiled", "pinocchio")
+
 
 def bench(name: str) -> dict:
     mech = prr_dyn.load(name)
-    s = properties.sample_states(mech, 1, seed=0)[0][0]
-    guess = mech.state(s.q_a + 1e-4, q_guess=s.q).q
-    tau = s.H @ np.ones(mech.n)
-    return {
-        "closure": median_us(lambda: closure.solve(mech, mech.data, s.q_a, guess)),
-        "state_hcg": median_us(lambda: mech.state(s.q_a, s.v_a, q_guess=s.q)),
-        "forward_dynamics": median_us(lambda: prr_dyn.forward_dynamics(s, tau)),
-        "inverse_dynamics": median_us(lambda: prr_dyn.inverse_dynamics(s, np.ones(mech.n))),
-    }
+    ref = properties.sample_states(mech, 1, seed=0)[0][0]
+    q_a, v_a, q = ref.q_a, ref.v_a, ref.q
+    out = {}
+    for backend in BACKENDS:
+        s = mech.state(q_a, v_a, backend=backend)
+        tau = s.H @ np.ones(mech.n)
+        qdd = np.ones(mech.n)
+        out[backend] = {
+            "state": median_us(lambda: mech.state(q_a, v_a, backend=backend)),
+            "state_warm": median_us(lambda: mech.state(q_a, v_a, q, backend=backend)),
+            "forward_dynamics": median_us(lambda: prr_dyn.forward_dynamics(s, tau)),
+            "inverse_dynamics": median_us(lambda: prr_dyn.inverse_dynamics(s, qdd)),
+        }
+    guess = mech.state(q_a + 1e-4, q_guess=q).q
+    out["pinocchio"]["closure"] = median_us(lambda: closure.solve(mech, mech.data, q_a, guess))
+    out["library"] = mech._queries.backend if mech._queries else "none"
+    return out
 
 
 def main() -> None:
@@ -44,9 +58,12 @@ def main() -> None:
     if args.json:
         print(json.dumps(results, indent=2))
         return
-    print(f"{'query (µs, median)':20s}" + "".join(f"{n:>12s}" for n in results))
-    for key in next(iter(results.values())):
-        print(f"{key:20s}" + "".join(f"{results[n][key]:12.1f}" for n in results))
+    cols = [(n, b) for n in results for b in BACKENDS]
+    print(f"{'query (µs, median)':20s}" + "".join(f"{n + ' ' + b:>20s}" for n, b in cols))
+    for key in results["prr"]["pinocchio"]:
+        cells = [results[n][b].get(key) for n, b in cols]
+        print(f"{key:20s}" + "".join(f"{c:20.1f}" if c is not None else f"{'-':>20s}" for c in cells))
+    print("compiled library: " + ", ".join(f"{n} {r['library']}" for n, r in results.items()))
 
 
 if __name__ == "__main__":

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from prr_dyn.model import closure
+from prr_dyn.model import backend as _backend, closure
 from prr_dyn.model.description import Description, read_description
 from prr_dyn.errors import (ActuationError, LoopDefinitionError, ModelFileError, MobilityError,
                      UnsupportedJointError)
@@ -252,11 +252,18 @@ class Mechanism:
         return closure.solve(self, self.data, np.zeros(self.n), q0)
 
     # -- queries ------------------------------------------------------------
-    def state(self, q_a, v_a=None, q_guess=None):
+    #: Default back end of :meth:`state`, "compiled" or "pinocchio"
+    #: (:mod:`prr_dyn.model.backend`); set it on one mechanism to change its default.
+    backend = "compiled"
+    #: Lazy hook: the compiled queries, built on first use by :mod:`prr_dyn.model.backend`.
+    _queries = None
+
+    def state(self, q_a, v_a=None, q_guess=None, *, backend: str | None = None):
         """The consistent :class:`~prr_dyn.model.state.State` at actuated
-        coordinates ``q_a`` (m or rad) and velocities ``v_a``."""
-        from prr_dyn.model.state import State
-        return State(self, q_a, v_a, q_guess)
+        coordinates ``q_a`` (m or rad) and velocities ``v_a`` (m/s or rad/s),
+        Newton warm-started from the full configuration ``q_guess``, from
+        ``backend`` (default :attr:`backend`; see :mod:`prr_dyn.model.backend`)."""
+        return _backend.state(self, q_a, v_a, q_guess, backend)
 
     def __repr__(self) -> str:
         return (f"Mechanism({self.name!r}: {self.n} actuated {list(self.actuated_joints)}, "

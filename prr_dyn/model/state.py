@@ -47,8 +47,15 @@ def as_vector(x, n: int, name: str) -> np.ndarray:
 class State:
     """Consistent state (q, v) of a mechanism with the model queries at it.
 
-    Attributes (all numpy arrays, computed once at construction)
-    ------------------------------------------------------------
+    Built by ``mech.state(q_a, v_a, q_guess, backend=...)``
+    (:mod:`prr_dyn.model.backend`): ``State(mech, ...)`` is the Pinocchio
+    path, the reference; the compiled path
+    (:class:`prr_dyn.symbolic.queries.CompiledQueries`) gives the same
+    attributes, computing K, K̇, M, C_tree, g_tree and ``singularity`` with
+    Pinocchio on first access.
+
+    Attributes (numpy arrays)
+    -------------------------
     q_a, v_a : actuated coordinates and velocities (n,)
     q, v : full tree configuration and velocity (nv,), Φ(q) = 0, K v = 0
     K, Kdot : constraint Jacobian and its time derivative (rows × nv)
@@ -56,7 +63,10 @@ class State:
     M, C_tree, g_tree : tree mass matrix, Coriolis matrix, gravity
     H, C, G : inertia (2.8), Coriolis (2.9) and gravity in actuated coordinates
     singularity : homogenized inverse condition number of K_p (1 = best)
+    backend : "pinocchio", "compiled" or "vm" (CasADi's virtual machine)
     """
+
+    backend = "pinocchio"
 
     def __init__(self, mech, q_a, v_a=None, q_guess=None):
         n, model = mech.n, mech.model
@@ -65,31 +75,75 @@ class State:
         self.v_a = np.zeros(n) if v_a is None else as_vector(v_a, n, "v_a")
         if q_guess is not None:
             q_guess = as_vector(q_guess, model.nq, "q_guess")
-        data = mech.data
-        self.q = closure.solve(mech, data, self.q_a, q_guess)
-        pin.computeJointJacobians(model, data, self.q)
-        pin.updateFramePlacements(model, data)
-        self.K = closure.jacobian(mech, data)
+        self.q = closure.solve(mech, mech.data, self.q_a, q_guess)
+        self.K = constraint_jacobian(mech, self.q)
         self.singularity = closure.check_regular(mech, self.K, self.q_a)
         self.T = twist_shaping_matrix(mech, self.K)
         self.v = self.T @ self.v_a
-        pin.computeJointJacobiansTimeVariation(model, data, self.q, self.v)
-        self.Kdot = closure.jacobian_time_variation(mech, data)
+        self.Kdot = constraint_rate(mech, self.q, self.v)
         self.Tdot = twist_shaping_derivative(mech, self.K, self.Kdot, self.T, self.v_a)
-        M = pin.crba(model, data, self.q)
-        self.M = np.triu(M) + np.triu(M, 1).T
-        self.C_tree = pin.computeCoriolisMatrix(model, data, self.q, self.v).copy()
-        self.g_tree = pin.computeGeneralizedGravity(model, data, self.q).copy()
+        self.M, self.C_tree, self.g_tree = tree_terms(mech, self.q, self.v)
         MT = self.M @ self.T
         self.H = self.T.T @ MT  # not symmetrized: its symmetry is a checked property
         self.C = self.T.T @ (self.M @ self.Tdot + self.C_tree @ self.T)
         self.G = self.T.T @ self.g_tree
+        self._check_finite()
+
+    def _check_finite(self) -> None:
         if not (np.all(np.isfinite(self.H)) and np.all(np.isfinite(self.C)) and np.all(np.isfinite(self.G))):
-            raise InputValueError(f"{mech.name}: H, C or G is not finite at q_a={self.q_a}, "
+            raise InputValueError(f"{self.mechanism.name}: H, C or G is not finite at q_a={self.q_a}, "
                                   f"v_a={self.v_a} (velocity or inertia out of floating-point range)")
+
+    def __getattr__(self, name):
+        # only reached for attributes not yet computed (a compiled-path state)
+        fill = _LAZY.get(name)
+        if fill is None or "q" not in self.__dict__:
+            raise AttributeError(f"{type(self).__name__!s} has no attribute {name!r}")
+        self.__dict__.update(fill(self))
+        return self.__dict__[name]
 
     def __repr__(self) -> str:
         return f"State(q_a={self.q_a}, v_a={self.v_a})"
+
+
+def constraint_jacobian(mech, q: np.ndarray) -> np.ndarray:
+    """K at q (rows × nv), by Pinocchio (:func:`prr_dyn.model.closure.jacobian`)."""
+    pin.computeJointJacobians(mech.model, mech.data, q)
+    pin.updateFramePlacements(mech.model, mech.data)
+    return closure.jacobian(mech, mech.data)
+
+
+def constraint_rate(mech, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """K̇ at (q, v), by Pinocchio (:func:`prr_dyn.model.closure.jacobian_time_variation`)."""
+    pin.computeJointJacobiansTimeVariation(mech.model, mech.data, q, v)
+    pin.updateFramePlacements(mech.model, mech.data)
+    return closure.jacobian_time_variation(mech, mech.data)
+
+
+def tree_terms(mech, q: np.ndarray, v: np.ndarray):
+    """Tree mass matrix M (symmetric), Coriolis matrix C_tree (Ṁ = C_tree + C_treeᵀ)
+    and generalized gravity g at (q, v), by Pinocchio."""
+    model, data = mech.model, mech.data
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    return (M, pin.computeCoriolisMatrix(model, data, q, v).copy(),
+            pin.computeGeneralizedGravity(model, data, q).copy())
+
+
+def _lazy_K(s):
+    K = constraint_jacobian(s.mechanism, s.q)
+    return {"K": K, "singularity": closure.homogenized_inverse_condition(s.mechanism, K[:, s.mechanism.idx_p])}
+
+
+def _lazy_tree(s):
+    return dict(zip(("M", "C_tree", "g_tree"), tree_terms(s.mechanism, s.q, s.v)))
+
+
+#: attribute → function of the state giving it (and its companions), for
+#: the attributes the compiled path leaves to first access
+_LAZY = {"K": _lazy_K, "singularity": _lazy_K,
+         "Kdot": lambda s: {"Kdot": constraint_rate(s.mechanism, s.q, s.v)},
+         "M": _lazy_tree, "C_tree": _lazy_tree, "g_tree": _lazy_tree}
 
 
 def twist_shaping_matrix(mech, K: np.ndarray) -> np.ndarray:
@@ -113,8 +167,11 @@ def twist_shaping_derivative(mech, K, Kdot, T, v_a) -> np.ndarray:
 
 
 def inverse_dynamics(state: State, qdd_a) -> np.ndarray:
-    """τ_a = H q̈_a + C q̇_a + G (2.7), computed as Tᵀ·rnea(q, v, T q̈_a + Ṫ q̇_a)."""
+    """τ_a = H q̈_a + C q̇_a + G (2.7), computed as Tᵀ·rnea(q, v, T q̈_a + Ṫ q̇_a)
+    (N | N·m), by the back end that built ``state``."""
     mech = state.mechanism
+    if state.backend != "pinocchio":
+        return mech._queries.inverse_dynamics(state, qdd_a)
     qdd_a = as_vector(qdd_a, mech.n, "qdd_a")
     a = state.T @ qdd_a + state.Tdot @ state.v_a
     return state.T.T @ pin.rnea(mech.model, mech.data, state.q, state.v, a)
@@ -123,11 +180,17 @@ def inverse_dynamics(state: State, qdd_a) -> np.ndarray:
 def bias_force(state: State) -> np.ndarray:
     """C q̇_a + G (N or N·m): the inverse dynamics at q̈_a = 0."""
     mech = state.mechanism
+    if state.backend != "pinocchio":
+        return mech._queries.bias_force(state)
     return state.T.T @ pin.rnea(mech.model, mech.data, state.q, state.v, state.Tdot @ state.v_a)
 
 
 def forward_dynamics(state: State, tau_a) -> np.ndarray:
-    """q̈_a = H⁻¹(τ_a − C q̇_a − G) (2.7), by a Cholesky solve."""
+    """q̈_a = H⁻¹(τ_a − C q̇_a − G) (2.7) (m/s² | rad/s²), by a Cholesky solve
+    (LDLᵀ on the compiled back end). :class:`SingularConfiguration` if H is
+    not positive definite, :class:`InputValueError` if q̈_a overflows."""
+    if state.backend != "pinocchio":
+        return state.mechanism._queries.forward_dynamics(state, tau_a)
     tau_a = as_vector(tau_a, state.mechanism.n, "tau_a")
     try:
         L = np.linalg.cholesky(state.H)

@@ -382,34 +382,72 @@ class Compiled:
         raise AttributeError(name)
 
 
+def source_fingerprint() -> str:
+    """sha256 of the sources that generate the compiled functions (every
+    module of :mod:`prr_dyn.symbolic` and :mod:`prr_dyn.model`): part of the
+    cache key, so that a library is rebuilt whenever the code that derives it
+    changes, without deriving it to find out."""
+    global _fingerprint
+    if _fingerprint is None:
+        h = hashlib.sha256()
+        root = Path(__file__).resolve().parent.parent
+        for sub in ("symbolic", "model"):
+            for f in sorted((root / sub).glob("*.py")):
+                h.update(f.name.encode())
+                h.update(f.read_bytes())
+        _fingerprint = h.hexdigest()
+    return _fingerprint
+
+
+_fingerprint = None
+
+
+def load_library(mech, prefix: str, names, build, *, cache: str | Path | None = None,
+                 flags=CFLAGS):
+    """Functions ``names`` of ``mech`` compiled into ``<prefix>_<key>.so`` in the
+    cache (see the module docstring), as ``(functions, backend, library,
+    problem)``.
+
+    ``build()`` returns {name: casadi.Function} and is called only when the
+    library is not cached (or cannot be built): with a warm cache the library
+    is loaded by ``casadi.external`` without deriving anything. The key hashes
+    the model description, CasADi, the compiler, ``flags``, ``prefix`` and
+    :func:`source_fingerprint`. Without a working compiler, or if building
+    fails, ``backend`` is "vm" (the functions ``build()`` returns, on CasADi's
+    virtual machine) and ``problem`` says why; the caller warns.
+    """
+    cc = find_compiler()
+    problem = None if cc else "no C compiler found (set $CC)"
+    if cc:
+        directory = Path(cache) if cache is not None else cache_dir()
+        try:
+            key = cache_key(mech, f"{prefix}:{source_fingerprint()}".encode(), cc, flags)
+            so = directory / f"{prefix}_{key}.so"
+            if not so.is_file():
+                directory.mkdir(parents=True, exist_ok=True)
+                fns = {k: _renamed(f, f"{prefix}_{k}") for k, f in build().items()}
+                with tempfile.TemporaryDirectory(dir=directory) as tmp:
+                    c_path, _ = generate_c(fns, Path(tmp), f"{prefix}_lib")
+                    _compile(c_path, so, cc, flags)
+            return {k: ca.external(f"{prefix}_{k}", str(so)) for k in names}, "compiled", so, None
+        except (PrrDynError, OSError, RuntimeError, subprocess.SubprocessError) as exc:
+            problem = f"building or loading the compiled library failed: {exc}"
+    return dict(build()), "vm", None, problem
+
+
 def load_compiled(mech, *, funcs: reduced.ReducedFunctions | None = None,
                   cache: str | Path | None = None, flags=CFLAGS) -> Compiled:
     """The compiled library of ``mech`` from the cache, built if absent (see
     the module docstring); the VM with one warning if no compiler works."""
     global _warned_vm
     funcs = funcs or reduced.reduced_functions(mech)
-    prefix = c_prefix(mech)
-    cc = find_compiler()
-    problem = None if cc else "no C compiler found (set $CC)"
-    if cc:
-        directory = Path(cache) if cache is not None else cache_dir()
-        try:
-            directory.mkdir(parents=True, exist_ok=True)
-            with tempfile.TemporaryDirectory(dir=directory) as tmp:
-                c_path, _ = generate_c(prefixed_functions(funcs, prefix), Path(tmp), f"{prefix}_dyn")
-                key = cache_key(mech, c_path.read_bytes(), cc, flags)
-                so = directory / f"{prefix}_{key}.so"
-                if not so.is_file():
-                    _compile(c_path, so, cc, flags)
-            functions = {k: ca.external(f"{prefix}_{k}", str(so)) for k in funcs.names}
-            return Compiled(functions, "compiled", so, funcs)
-        except (PrrDynError, OSError, RuntimeError, subprocess.SubprocessError) as exc:
-            problem = f"building or loading the compiled library failed: {exc}"
-    if not _warned_vm:
+    functions, backend, so, problem = load_library(
+        mech, c_prefix(mech), funcs.names, funcs.functions, cache=cache, flags=flags)
+    if problem and not _warned_vm:
         warnings.warn(f"prr_dyn: {problem}; using CasADi's virtual machine instead "
                       "(same results, roughly 3-10x slower)", RuntimeWarning, stacklevel=2)
         _warned_vm = True
-    return Compiled(dict(funcs.functions()), "vm", None, funcs)
+    return Compiled(functions, backend, so, funcs)
 
 
 # --------------------------------------------------------------------------

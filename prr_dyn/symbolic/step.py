@@ -44,16 +44,13 @@ input), for any mechanism the model core loads. Three functions:
 """
 from __future__ import annotations
 
-import subprocess
-import tempfile
 import warnings
 from dataclasses import dataclass
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-from prr_dyn.errors import InputValueError, PrrDynError
+from prr_dyn.errors import InputValueError
 from prr_dyn.model.kinematics import planar_angle
 
 from . import export, reduced, tree
@@ -68,6 +65,9 @@ __all__ = ["StepFunctions", "step_functions", "load_step", "DEFAULT_SUBSTEPS"]
 #: (tests/test_simulation.py measures the order, scripts/bench_sim.py the cost).
 DEFAULT_SUBSTEPS = 1
 
+#: The functions of :class:`StepFunctions`, in library order.
+STEP_NAMES = ("plant_fd", "step", "task", "model")
+
 
 @dataclass(frozen=True)
 class StepFunctions:
@@ -79,15 +79,18 @@ class StepFunctions:
     substeps: int
 
     def functions(self) -> dict:
-        return {"plant_fd": self.plant_fd, "step": self.step, "task": self.task,
-                "model": self.model}
+        return {k: getattr(self, k) for k in STEP_NAMES}
+
+
+def _check_substeps(substeps) -> None:
+    if not (isinstance(substeps, (int, np.integer)) and substeps >= 1):
+        raise InputValueError(f"substeps must be an integer >= 1, got {substeps!r}")
 
 
 def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
                    substeps: int = DEFAULT_SUBSTEPS) -> StepFunctions:
     """Build the :class:`StepFunctions` of ``mech`` (a few hundred ms)."""
-    if not (isinstance(substeps, (int, np.integer)) and substeps >= 1):
-        raise InputValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+    _check_substeps(substeps)
     funcs = funcs or reduced.reduced_functions(mech)
     model = mech.model
     nv, n = model.nv, mech.n
@@ -200,27 +203,19 @@ class CompiledStep:
 
 def load_step(mech, funcs: reduced.ReducedFunctions | None = None, *,
               substeps: int = DEFAULT_SUBSTEPS, cache=None) -> CompiledStep:
-    """Compile (once, cached like :func:`prr_dyn.symbolic.export.load_compiled`)
-    and load the step functions; the VM with a warning if no compiler works."""
-    sf = step_functions(mech, funcs, substeps=substeps)
-    prefix = f"{export.c_prefix(mech)}_step{sf.substeps}"
-    cc = export.find_compiler()
-    problem = None if cc else "no C compiler found (set $CC)"
-    if cc:
-        directory = Path(cache) if cache is not None else export.cache_dir()
-        try:
-            directory.mkdir(parents=True, exist_ok=True)
-            fns = {k: export._renamed(f, f"{prefix}_{k}") for k, f in sf.functions().items()}
-            with tempfile.TemporaryDirectory(dir=directory) as tmp:
-                c_path, _ = export.generate_c(fns, Path(tmp), f"{prefix}_sim")
-                key = export.cache_key(mech, c_path.read_bytes(), cc)
-                so = directory / f"{prefix}_{key}.so"
-                if not so.is_file():
-                    export._compile(c_path, so, cc)
-            functions = {k: ca.external(f"{prefix}_{k}", str(so)) for k in sf.functions()}
-            return CompiledStep(functions, "compiled", so, sf)
-        except (PrrDynError, OSError, RuntimeError, subprocess.SubprocessError) as exc:
-            problem = f"building or loading the compiled step failed: {exc}"
-    warnings.warn(f"prr_dyn: {problem}; simulating on CasADi's virtual machine (slower)",
-                  RuntimeWarning, stacklevel=2)
-    return CompiledStep(dict(sf.functions()), "vm", None, sf)
+    """Compile (once, cached by :func:`prr_dyn.symbolic.export.load_library`)
+    and load the step functions; the VM with a warning if no compiler works.
+    With a warm cache nothing is derived and ``symbolic`` is None."""
+    _check_substeps(substeps)
+    built = []
+
+    def build():
+        built.append(step_functions(mech, funcs, substeps=substeps))
+        return built[0].functions()
+
+    functions, backend, so, problem = export.load_library(
+        mech, f"{export.c_prefix(mech)}_step{int(substeps)}", STEP_NAMES, build, cache=cache)
+    if problem:
+        warnings.warn(f"prr_dyn: {problem}; simulating on CasADi's virtual machine (slower)",
+                      RuntimeWarning, stacklevel=2)
+    return CompiledStep(functions, backend, so, built[0] if built else None)
