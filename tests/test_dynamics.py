@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+import pytest
 
 import prr_dyn
 from prr_dyn.model import kinematics
@@ -113,16 +114,18 @@ def test_task_jacobian_against_forward_kinematics(closed_chain):
         assert np.linalg.norm(J_fd - J) <= 1e-7 * np.linalg.norm(J)
 
 
-def test_one_closure_solve_per_state(five_bar, monkeypatch):
-    """All queries of a State come from one closure solve."""
+@pytest.mark.parametrize("backend, solves", [("pinocchio", 1), ("compiled", 0)])
+def test_one_closure_solve_per_state(five_bar, monkeypatch, backend, solves):
+    """All queries of a State come from one closure solve: Pinocchio's, or
+    the compiled library's (no Pinocchio solve at all)."""
     from prr_dyn.model import closure
     calls = []
     original = closure.solve
     monkeypatch.setattr(closure, "solve", lambda *a, **k: calls.append(1) or original(*a, **k))
-    s = five_bar.state([0.05, -0.02], [0.1, 0.3])
-    _ = (s.H, s.C, s.G, s.T, s.Tdot, prr_dyn.forward_dynamics(s, [0.1, 0.0]),
+    s = five_bar.state([0.05, -0.02], [0.1, 0.3], backend=backend)
+    _ = (s.H, s.C, s.G, s.T, s.Tdot, s.K, s.Kdot, s.M, prr_dyn.forward_dynamics(s, [0.1, 0.0]),
          prr_dyn.inverse_dynamics(s, [0.0, 1.0]), kinematics.task_pose(s), kinematics.task_jacobian(s))
-    assert len(calls) == 1
+    assert len(calls) == solves
 
 
 def test_pinocchio_constraint_models_agree(closed_chain):

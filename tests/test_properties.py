@@ -43,7 +43,11 @@ def test_wrong_coriolis_is_detected(five_bar):
 
 @pytest.mark.parametrize("name", ["ur5", "panda"])
 def test_serial_robot_reduced_equals_tree(name):
+    """Pinocchio back end (the per-mechanism default set to it): with T = I
+    its reduced model is the tree's bit for bit (the compiled back end
+    agrees with it to round-off, tests/test_backends.py)."""
     mech = load_serial(name)
+    mech.backend = "pinocchio"
     states, rejected = properties.sample_states(mech, 20, seed=2)
     assert rejected == 0
     for s in states:

@@ -210,7 +210,7 @@ class CompiledQueries:
             v, T, Tdot, H, C, G, checks = self.fast["at"](q, va)
         s = object.__new__(State)
         d = s.__dict__
-        if not checks[-1] >= _LOG_THRESHOLD:       # near a singularity: the exact check
+        if not checks[-1] >= math.log(closure.SINGULARITY_THRESHOLD) + _MARGIN:   # else exact check
             d["K"] = K = constraint_jacobian(mech, q)
             d["singularity"] = closure.check_regular(mech, K, qa)
         d["mechanism"], d["backend"] = mech, self.backend
@@ -241,5 +241,3 @@ class CompiledQueries:
             raise InputValueError(f"forward dynamics overflows at q_a={state.q_a} for tau_a={tau_a}")
         return ddq.copy()
 
-
-_LOG_THRESHOLD = math.log(closure.SINGULARITY_THRESHOLD) + _MARGIN
