@@ -40,7 +40,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-import scipy.linalg
 
 from prr_dyn.errors import InputValueError
 from prr_dyn.model.state import as_vector
@@ -294,6 +293,7 @@ def base_parameters(W, names=None, tol: float = 1e-9) -> BaseParameters:
     scale = np.linalg.norm(W, axis=0)
     scale[scale == 0] = 1.0
     Ws = W / scale
+    import scipy.linalg           # lazily: over 0.5 s to import, needed only here
     _, R, P = scipy.linalg.qr(Ws, mode="economic", pivoting=True)
     d = np.abs(np.diag(R))
     r = int(np.sum(d > tol * d[0])) if d.size and d[0] > 0 else 0

@@ -35,6 +35,7 @@ This module only reads files; :mod:`prr_dyn.model.mechanism` turns a
 """
 from __future__ import annotations
 
+import hashlib
 import io
 import warnings
 from dataclasses import dataclass, field
@@ -277,7 +278,22 @@ def read_inertials(robot: etree._Element, source: str) -> dict:
 
 
 def _validate_with_yourdfpy(xml: bytes, source: str) -> None:
-    """Schema-level validation of the tree (links, joints, inertials) by yourdfpy."""
+    """Schema-level validation of the tree (links, joints, inertials) by yourdfpy.
+
+    yourdfpy pulls in trimesh and scipy (over a second to import), so a pass
+    is remembered in the cache (:mod:`prr_dyn.cache`) under the hash of the
+    XML and the yourdfpy version: the same file is validated once."""
+    from importlib import metadata
+
+    from prr_dyn import cache
+
+    try:
+        marker = cache.cache_dir() / "urdf_valid" / cache.key(xml=hashlib.sha256(xml).hexdigest(),
+                                                              yourdfpy=metadata.version("yourdfpy"))
+    except metadata.PackageNotFoundError:
+        marker = None
+    if marker is not None and marker.is_file():
+        return
     import yourdfpy  # imported lazily: it pulls in trimesh
 
     try:
@@ -289,6 +305,11 @@ def _validate_with_yourdfpy(xml: bytes, source: str) -> None:
         raise ModelFileError(f"{source}: not a valid URDF tree: {exc}") from None
     if not urdf.validate():
         raise ModelFileError(f"{source}: not a valid URDF tree (yourdfpy validation failed)")
+    try:
+        marker.parent.mkdir(parents=True, exist_ok=True)
+        marker.touch()
+    except (OSError, AttributeError):      # no cache, or not writable: validate next time
+        pass
 
 
 def read_yaml_side_file(path: Path, frame_names: set[str]):

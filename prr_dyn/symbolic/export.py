@@ -6,15 +6,18 @@
   ``<model>_<function>``, CasADi's calling convention), one serialized
   ``<function>.casadi`` file per function (``casadi.Function.load``), and a
   README listing inputs, outputs, units and the parameter order.
-* :func:`load_compiled` builds the same C into a shared library, once, in a
-  cache directory (``$PRR_DYN_CACHE``, else ``$XDG_CACHE_HOME/prr_dyn``, else
-  ``~/.cache/prr_dyn``) under a key hashing the model description, the
-  CasADi version, the compiler (path and ``--version``), its flags and the
-  generated source; the library is written to a temporary name and renamed
-  (atomic on POSIX), so concurrent processes never load a half-written file.
-  It is loaded with ``casadi.external``. Without a working C compiler it
-  falls back to CasADi's virtual machine (the SX functions) with one
-  :class:`RuntimeWarning`.
+* :func:`load_library` builds functions into a shared library, once, in the
+  cache (:mod:`prr_dyn.cache`: ``$PRR_DYN_CACHE``, else
+  ``$XDG_CACHE_HOME/prr_dyn``, else ``~/.cache/prr_dyn``) under a key hashing
+  the model description, the CasADi version, the compiler (path and
+  ``--version``), its flags and the sources that derive the functions
+  (:func:`prr_dyn.cache.source_fingerprint`), so a warm cache is loaded with
+  ``casadi.external`` without deriving anything; the library is written to a
+  temporary name and renamed (atomic on POSIX), so concurrent processes never
+  load a half-written file. Without a working C compiler it falls back to
+  CasADi's virtual machine (the SX functions) with a :class:`RuntimeWarning`.
+  :func:`load_compiled` is it for the functions above;
+  :mod:`prr_dyn.symbolic.step` and :mod:`prr_dyn.symbolic.queries` use it too.
 * :class:`FastFunction` is the fast call path: ``Function.buffer()`` with
   input and output numpy arrays bound once (no argument conversion per call):
   ``f.eval()`` after writing ``f.inputs`` costs 0.2-0.8 µs for the built-in
@@ -28,7 +31,6 @@ from __future__ import annotations
 
 
 import hashlib
-import json
 import os
 import re
 import shutil
@@ -41,6 +43,8 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
+from prr_dyn import cache as _cache
+from prr_dyn.cache import cache_dir
 from prr_dyn.errors import InputValueError, PrrDynError
 from prr_dyn.model.mechanism import is_revolute
 
@@ -218,33 +222,11 @@ def find_compiler() -> tuple[str, str] | None:
     return cc, (r.stdout.splitlines() or [""])[0]
 
 
-def cache_dir() -> Path:
-    """``$PRR_DYN_CACHE``, else ``$XDG_CACHE_HOME/prr_dyn``, else ``~/.cache/prr_dyn``."""
-    if os.environ.get("PRR_DYN_CACHE"):
-        return Path(os.environ["PRR_DYN_CACHE"])
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "prr_dyn"
-
-
-def _model_hash(mech) -> str:
-    d = mech.description
-    h = hashlib.sha256()
-    xml = d.urdf_xml.encode() if isinstance(d.urdf_xml, str) else bytes(d.urdf_xml)
-    h.update(xml)
-    for lp in mech.loop_frames:
-        h.update(repr((lp.name, lp.kind, lp.pred_frame, lp.succ_frame)).encode())
-        for f in (lp.pred_frame, lp.succ_frame):
-            h.update(np.asarray(mech.model.frames[f].placement.homogeneous).tobytes())
-    h.update(repr(tuple(mech.actuated_joints)).encode())
-    return h.hexdigest()
-
-
-def cache_key(mech, c_source: bytes, compiler: tuple[str, str], flags=CFLAGS) -> str:
-    """sha256 of (model description, CasADi version, compiler, flags, C source)."""
-    blob = json.dumps({"model": _model_hash(mech), "casadi": ca.__version__,
-                       "compiler": list(compiler), "flags": list(flags),
-                       "source": hashlib.sha256(c_source).hexdigest()}, sort_keys=True)
-    return hashlib.sha256(blob.encode()).hexdigest()[:32]
+def cache_key(mech, source: bytes, compiler: tuple[str, str], flags=CFLAGS) -> str:
+    """Key of a compiled library: model description, CasADi version,
+    compiler, flags and ``source`` (what identifies the generated code)."""
+    return _cache.key(model=_cache.model_hash(mech), casadi=ca.__version__, compiler=list(compiler),
+                      flags=list(flags), source=hashlib.sha256(source).hexdigest())
 
 
 def _compile(c_path: Path, so_path: Path, compiler: tuple[str, str], flags=CFLAGS) -> Path:
@@ -382,26 +364,6 @@ class Compiled:
         raise AttributeError(name)
 
 
-def source_fingerprint() -> str:
-    """sha256 of the sources that generate the compiled functions (every
-    module of :mod:`prr_dyn.symbolic` and :mod:`prr_dyn.model`): part of the
-    cache key, so that a library is rebuilt whenever the code that derives it
-    changes, without deriving it to find out."""
-    global _fingerprint
-    if _fingerprint is None:
-        h = hashlib.sha256()
-        root = Path(__file__).resolve().parent.parent
-        for sub in ("symbolic", "model"):
-            for f in sorted((root / sub).glob("*.py")):
-                h.update(f.name.encode())
-                h.update(f.read_bytes())
-        _fingerprint = h.hexdigest()
-    return _fingerprint
-
-
-_fingerprint = None
-
-
 def load_library(mech, prefix: str, names, build, *, cache: str | Path | None = None,
                  flags=CFLAGS):
     """Functions ``names`` of ``mech`` compiled into ``<prefix>_<key>.so`` in the
@@ -412,7 +374,7 @@ def load_library(mech, prefix: str, names, build, *, cache: str | Path | None = 
     library is not cached (or cannot be built): with a warm cache the library
     is loaded by ``casadi.external`` without deriving anything. The key hashes
     the model description, CasADi, the compiler, ``flags``, ``prefix`` and
-    :func:`source_fingerprint`. Without a working compiler, or if building
+    :func:`prr_dyn.cache.source_fingerprint`. Without a working compiler, or if building
     fails, ``backend`` is "vm" (the functions ``build()`` returns, on CasADi's
     virtual machine) and ``problem`` says why; the caller warns.
     """
@@ -421,7 +383,7 @@ def load_library(mech, prefix: str, names, build, *, cache: str | Path | None = 
     if cc:
         directory = Path(cache) if cache is not None else cache_dir()
         try:
-            key = cache_key(mech, f"{prefix}:{source_fingerprint()}".encode(), cc, flags)
+            key = cache_key(mech, f"{prefix}:{_cache.source_fingerprint()}".encode(), cc, flags)
             so = directory / f"{prefix}_{key}.so"
             if not so.is_file():
                 directory.mkdir(parents=True, exist_ok=True)

@@ -47,12 +47,18 @@ named inputs and outputs, dense outputs, SI units.
 """
 from __future__ import annotations
 
+import json
+import os
+import shutil
+import tempfile
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
 import pinocchio as pin
 
+from prr_dyn import cache as _cache
 from prr_dyn.model import closure as _closure
 from prr_dyn.errors import InputValueError, MobilityError
 
@@ -249,8 +255,6 @@ def _closure_function(mech, q, phi, Kr, rows, tol, max_iter, method="rootfinder"
         return [qk, res, ok]
 
     names = (["q_a", "q_guess"], ["q", "residual", "converged"])
-    if method not in ("rootfinder", "unrolled"):
-        raise InputValueError(f"closure_method must be 'rootfinder' or 'unrolled', got {method!r}")
     if method == "rootfinder" and ip and Kr.shape[0] == len(ip):
         x, p = ca.SX.sym("q_p", len(ip)), ca.SX.sym("q_a", n)
         qx = ca.SX.zeros(nv)
@@ -284,15 +288,59 @@ def _closure_function(mech, q, phi, Kr, rows, tol, max_iter, method="rootfinder"
 
 def reduced_functions(mech, *, newton_iterations: int = NEWTON_ITERATIONS,
                       closure_method: str = "rootfinder") -> ReducedFunctions:
-    """Build the :class:`ReducedFunctions` of a :class:`~prr_dyn.model.mechanism.Mechanism`.
+    """The :class:`ReducedFunctions` of a :class:`~prr_dyn.model.mechanism.Mechanism`.
 
-    Takes a few hundred ms for the built-in mechanisms; build once and keep.
+    Building takes a few hundred ms for the built-in mechanisms; the result
+    is serialized into the cache (:mod:`prr_dyn.cache`, ``casadi.Function.save``)
+    and loaded from there in tens of ms by later calls and processes.
     ``newton_iterations`` bounds the closure's Newton iterations;
     ``closure_method`` is "rootfinder" (early exit) or "unrolled" (see
     :func:`_closure_function`).
     """
     if newton_iterations < 1:
         raise InputValueError(f"newton_iterations must be >= 1, got {newton_iterations}")
+    if closure_method not in ("rootfinder", "unrolled"):
+        raise InputValueError(f"closure_method must be 'rootfinder' or 'unrolled', got {closure_method!r}")
+    key = _cache.key(model=_cache.model_hash(mech), casadi=ca.__version__,
+                     source=_cache.source_fingerprint(), newton=int(newton_iterations),
+                     closure=closure_method)
+    directory = _cache.cache_dir() / f"reduced_{key}"
+    try:
+        return _load(directory)
+    except (OSError, RuntimeError, ValueError, KeyError):
+        pass
+    funcs = _build(mech, newton_iterations, closure_method)
+    _save(funcs, directory)
+    return funcs
+
+
+def _save(funcs: ReducedFunctions, directory: Path) -> None:
+    """Serialize into ``directory`` (via a temporary directory renamed; a
+    cache that cannot be written is skipped)."""
+    try:
+        directory.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{directory.name}.", dir=directory.parent))
+        for name, f in funcs.functions().items():
+            f.save(str(tmp / f"{name}.casadi"))
+        (tmp / "meta.json").write_text(json.dumps({"pi": funcs.pi.tolist(), "rows": funcs.rows.tolist(),
+                                                   "tolerance": funcs.tolerance}))
+        try:
+            os.rename(tmp, directory)
+        except OSError:                      # another process was first
+            shutil.rmtree(tmp, ignore_errors=True)
+    except OSError:
+        pass
+
+
+def _load(directory: Path) -> ReducedFunctions:
+    meta = json.loads((directory / "meta.json").read_text())
+    fns = {name: ca.Function.load(str(directory / f"{name}.casadi"))
+           for name in ReducedFunctions.__dataclass_fields__["names"].default}
+    return ReducedFunctions(**fns, pi=np.array(meta["pi"], float), rows=np.array(meta["rows"], int),
+                            tolerance=float(meta["tolerance"]))
+
+
+def _build(mech, newton_iterations: int, closure_method: str) -> ReducedFunctions:
     model = mech.model
     nv, n = model.nv, mech.n
     ia, ip = [int(i) for i in mech.idx_a], [int(i) for i in mech.idx_p]
