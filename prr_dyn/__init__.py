@@ -16,9 +16,29 @@ trajectory, metrics, runner), ``thesis`` (the P-R-R's analytic IK, the
 thesis's presets, ``prr-dyn reproduce``); controllers in ``prr_dyn.control``.
 """
 from prr_dyn.errors import PrrDynError
-from prr_dyn.model.mechanism import BUILTIN, Mechanism, load
-from prr_dyn.model.state import State, bias_force, forward_dynamics, inverse_dynamics
 
 __all__ = ["load", "Mechanism", "State", "forward_dynamics", "inverse_dynamics",
            "bias_force", "BUILTIN", "PrrDynError"]
 __version__ = "0.1.0"
+
+#: The public names, imported on first access (PEP 562), so that importing
+#: ``prr_dyn`` (e.g. for the command line or the errors) costs nothing until
+#: a model is loaded; Pinocchio is then imported with the model layer.
+_LAZY = {"load": "prr_dyn.model.mechanism", "Mechanism": "prr_dyn.model.mechanism",
+         "BUILTIN": "prr_dyn.model.mechanism", "State": "prr_dyn.model.state",
+         "forward_dynamics": "prr_dyn.model.state", "inverse_dynamics": "prr_dyn.model.state",
+         "bias_force": "prr_dyn.model.state"}
+
+
+def __getattr__(name):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'prr_dyn' has no attribute {name!r}")
+    import importlib
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))

@@ -6,5 +6,9 @@ coordinates (thesis ch. 2).
 Pinocchio model and its loop constraints) → ``closure`` (Φ(q), K, the Newton
 solve) → ``state`` (:class:`~prr_dyn.model.state.State`: T, Ṫ, H, C, G) →
 ``kinematics`` (task pose, task Jacobian) and ``properties`` (the property
-suite of ``prr-dyn check``). Nothing here is specific to one mechanism.
+suite of ``prr-dyn check``); ``backend`` chooses who answers ``mech.state``:
+Pinocchio (``state``) or the compiled library of
+:mod:`prr_dyn.symbolic.queries`, which this layer imports only lazily (the
+symbolic layer depends on the model layer, never the reverse at import
+time). Nothing here is specific to one mechanism.
 """
