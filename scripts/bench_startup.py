@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """Start-up time of the command line: seconds from spawning
 ``prr-dyn run EXPERIMENT --controller NAME`` to its first simulated sample
-(the controller's first step), median of fresh processes, and the import
-time of ``prr_dyn.cli`` (``python -X importtime``).
+(the controller's first step), median of fresh processes, and how much of
+it is imports (``python -X importtime``, a separate set of runs).
 
     python scripts/bench_startup.py [--experiment ch4-line] [--controller pid]
                                     [--runs 5] [--json]
@@ -39,23 +39,26 @@ sys.exit(cli.main(["run", sys.argv[2], "--controller", sys.argv[3], "--out", sys
 """
 
 
-def first_sample_s(experiment: str, controller: str, out: str) -> float:
+def first_sample(experiment: str, controller: str, out: str, importtime: bool = False):
+    """(seconds to the first sample, seconds of imports before it or None)."""
     t0 = time.time()
-    r = subprocess.run([sys.executable, "-c", CHILD, repr(t0), experiment, controller, out],
+    flags = ["-X", "importtime"] if importtime else []
+    r = subprocess.run([sys.executable, *flags, "-c", CHILD, repr(t0), experiment, controller, out],
                        capture_output=True, text=True, check=True)
-    line = next(l for l in r.stdout.splitlines() if l.startswith("FIRST "))
-    return float(line.split()[1])
+    line = next(ln for ln in r.stdout.splitlines() if ln.startswith("FIRST "))
+    return float(line.split()[1]), (import_seconds(r.stderr) if importtime else None)
 
 
-def import_time_s(module: str = "prr_dyn.cli") -> float:
-    """Cumulative import time of ``module`` (s), from ``-X importtime``."""
-    r = subprocess.run([sys.executable, "-X", "importtime", "-c", f"import {module}"],
-                       capture_output=True, text=True, check=True)
-    for line in r.stderr.splitlines():
-        parts = [p.strip() for p in line.split("|")]
-        if len(parts) == 3 and parts[2] == module:
-            return int(parts[1]) * 1e-6
-    raise RuntimeError(f"no import line for {module}")
+def import_seconds(importtime_log: str) -> float:
+    """Total import time (s) of a ``-X importtime`` log: the cumulative
+    times of the top-level imports (those not nested in another)."""
+    total = 0
+    for ln in importtime_log.splitlines():
+        parts = ln.split("|")
+        if len(parts) == 3 and ln.startswith("import time:") and not parts[2].startswith("  ") \
+                and parts[1].strip().isdigit():
+            total += int(parts[1])
+    return total * 1e-6
 
 
 def main() -> None:
@@ -66,12 +69,13 @@ def main() -> None:
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as out:
-        first_sample_s(args.experiment, args.controller, out)       # warm the cache
-        times = [first_sample_s(args.experiment, args.controller, out) for _ in range(args.runs)]
-    imports = [import_time_s() for _ in range(args.runs)]
+        first_sample(args.experiment, args.controller, out)       # warm the cache
+        times = [first_sample(args.experiment, args.controller, out)[0] for _ in range(args.runs)]
+        imports = [first_sample(args.experiment, args.controller, out, True)[1]
+                   for _ in range(args.runs)]
     result = {"command": f"prr-dyn run {args.experiment} --controller {args.controller}",
               "first_sample_s_median": statistics.median(times), "first_sample_s": times,
-              "import_prr_dyn_cli_s_median": statistics.median(imports),
+              "imports_before_first_sample_s_median": statistics.median(imports),
               "cache": os.environ.get("PRR_DYN_CACHE", "default")}
     if args.json:
         print(json.dumps(result, indent=2))
@@ -79,7 +83,8 @@ def main() -> None:
     print(f"{result['command']}: first simulated sample after "
           f"{result['first_sample_s_median']:.3f} s (median of {args.runs}; "
           f"{', '.join(f'{t:.3f}' for t in times)})")
-    print(f"import prr_dyn.cli: {result['import_prr_dyn_cli_s_median']:.3f} s (median, -X importtime)")
+    print(f"imports before it: {result['imports_before_first_sample_s_median']:.3f} s "
+          "(median, python -X importtime)")
 
 
 if __name__ == "__main__":

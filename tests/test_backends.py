@@ -98,6 +98,27 @@ def test_singular_configuration_same_on_both(sampled, monkeypatch):
     assert mech.state(s.q_a).singularity == pytest.approx(mu, rel=RTOL)
 
 
+def test_newton_miss_falls_back_to_the_reference_solve(sampled, monkeypatch):
+    """Where the compiled Newton reports no convergence, Pinocchio's solve
+    (with backtracking) decides: same State, or its ClosureError."""
+    mech, states = sampled
+    cq = mech._queries
+    evaluate = cq._state_eval
+
+    def missed():
+        evaluate()
+        cq._state_out[-1][1] = 0.0              # the converged flag
+
+    monkeypatch.setattr(cq, "_state_eval", missed)
+    calls, solve = [], closure.solve
+    monkeypatch.setattr(closure, "solve", lambda *a, **k: calls.append(1) or solve(*a, **k))
+    s = states[2]
+    a = mech.state(s.q_a, s.v_a)
+    assert calls == [1]
+    b = mech.state(s.q_a, s.v_a, backend="pinocchio")
+    assert all(close(getattr(a, k), getattr(b, k)) for k in ATTRIBUTES)
+
+
 BAD_INPUTS = [
     (([-1.2, 1.2],), {}, errors.ClosureError),                 # the loop cannot close
     (([np.nan, 0.0],), {}, errors.InputValueError),
