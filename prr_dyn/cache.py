@@ -1,5 +1,5 @@
 """The on-disk cache of derived artefacts: compiled libraries, serialized
-CasADi functions, URDF validation verdicts.
+CasADi functions (:func:`save_functions`), URDF validation verdicts.
 
 Location: ``$PRR_DYN_CACHE``, else ``$XDG_CACHE_HOME/prr_dyn``, else
 ``~/.cache/prr_dyn``. Entries are named by a key hashing everything they
@@ -14,9 +14,12 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import shutil
+import tempfile
 from pathlib import Path
 
-__all__ = ["cache_dir", "source_fingerprint", "model_hash", "key"]
+__all__ = ["cache_dir", "source_fingerprint", "model_hash", "key", "save_functions",
+           "load_functions"]
 
 _fingerprint: str | None = None
 
@@ -64,3 +67,29 @@ def key(**parts) -> str:
     """32 hex digits of sha256 over the JSON of ``parts``."""
     blob = json.dumps(parts, sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:32]
+
+
+def save_functions(directory: Path, functions: dict, meta: dict) -> None:
+    """Serialize casadi Functions (``<name>.casadi``) and a JSON-able ``meta``
+    into ``directory``, through a temporary directory renamed into place;
+    a cache that cannot be written is skipped."""
+    try:
+        directory.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{directory.name}.", dir=directory.parent))
+        for name, f in functions.items():
+            f.save(str(tmp / f"{name}.casadi"))
+        (tmp / "meta.json").write_text(json.dumps(meta))
+        try:
+            os.rename(tmp, directory)
+        except OSError:                      # another process was first
+            shutil.rmtree(tmp, ignore_errors=True)
+    except OSError:
+        pass
+
+
+def load_functions(directory: Path, names) -> tuple[dict, dict]:
+    """({name: casadi.Function}, meta) saved by :func:`save_functions`;
+    OSError if absent."""
+    import casadi as ca
+    meta = json.loads((directory / "meta.json").read_text())
+    return {name: ca.Function.load(str(directory / f"{name}.casadi")) for name in names}, meta

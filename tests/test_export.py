@@ -24,6 +24,7 @@ RTOL = 1e-14
 @pytest.fixture(scope="module")
 def setup(tmp_path_factory):
     mech = prr_dyn.load("five_bar")
+    mech.backend = "pinocchio"          # reference states, independent of CasADi
     F = reduced.reduced_functions(mech)
     out = tmp_path_factory.mktemp("export")
     paths = export.write_export(mech, out, funcs=F)

@@ -15,6 +15,7 @@ DURATION = 0.4      # s
 @pytest.fixture(scope="module")
 def five_bar_functions():
     mech = prr_dyn.load("five_bar")
+    mech.backend = "pinocchio"          # τ from the reference, independent of CasADi
     return mech, reduced.reduced_functions(mech)
 
 

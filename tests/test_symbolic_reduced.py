@@ -27,6 +27,7 @@ RTOL = 1e-12
 def case(request):
     """(mech, functions, states, qdd): functions built once per mechanism."""
     mech = prr_dyn.load(request.param)
+    mech.backend = "pinocchio"          # the reference, independent of CasADi
     F = reduced.reduced_functions(mech)
     states, _ = sample_states(mech, N_STATES, seed=11)
     rng = np.random.default_rng(5)
@@ -227,3 +228,22 @@ def test_log3_derivatives_finite_at_identity():
     R = ca.SX.eye(3) + ca.skew(x)                  # first order is enough here
     H = ca.Function("h", [x], [ca.hessian(reduced.log3(R)[0] + reduced.log3(R)[1], x)[0]])
     assert np.all(np.isfinite(np.array(H(np.zeros(3)))))
+
+
+def test_reduced_functions_come_from_the_cache(monkeypatch, tmp_path):
+    """Built once, serialized; a second call (or process) deserializes the
+    same functions (bitwise-equal outputs) without building."""
+    mech = prr_dyn.load("five_bar")
+    monkeypatch.setenv("PRR_DYN_CACHE", str(tmp_path))
+    F = reduced.reduced_functions(mech)
+    monkeypatch.setattr(reduced, "_build", lambda *a: pytest.fail("rebuilt"))
+    G = reduced.reduced_functions(mech)
+    np.testing.assert_array_equal(G.pi, F.pi)
+    np.testing.assert_array_equal(G.rows, F.rows)
+    assert G.tolerance == F.tolerance
+    rng = np.random.default_rng(3)
+    for name in F.names:
+        f, g = getattr(F, name), getattr(G, name)
+        args = [rng.normal(size=f.size_in(i)) for i in range(f.n_in())]
+        for a, b in zip(f.call(args), g.call(args)):
+            np.testing.assert_array_equal(np.array(a), np.array(b))

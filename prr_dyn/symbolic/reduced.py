@@ -47,12 +47,7 @@ named inputs and outputs, dense outputs, SI units.
 """
 from __future__ import annotations
 
-import json
-import os
-import shutil
-import tempfile
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -305,39 +300,17 @@ def reduced_functions(mech, *, newton_iterations: int = NEWTON_ITERATIONS,
                      source=_cache.source_fingerprint(), newton=int(newton_iterations),
                      closure=closure_method)
     directory = _cache.cache_dir() / f"reduced_{key}"
+    names = ReducedFunctions.__dataclass_fields__["names"].default
     try:
-        return _load(directory)
+        fns, meta = _cache.load_functions(directory, names)
+        return ReducedFunctions(**fns, pi=np.array(meta["pi"], float), rows=np.array(meta["rows"], int),
+                                tolerance=float(meta["tolerance"]))
     except (OSError, RuntimeError, ValueError, KeyError):
         pass
     funcs = _build(mech, newton_iterations, closure_method)
-    _save(funcs, directory)
+    _cache.save_functions(directory, funcs.functions(), {"pi": funcs.pi.tolist(), "rows": funcs.rows.tolist(),
+                                                         "tolerance": funcs.tolerance})
     return funcs
-
-
-def _save(funcs: ReducedFunctions, directory: Path) -> None:
-    """Serialize into ``directory`` (via a temporary directory renamed; a
-    cache that cannot be written is skipped)."""
-    try:
-        directory.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{directory.name}.", dir=directory.parent))
-        for name, f in funcs.functions().items():
-            f.save(str(tmp / f"{name}.casadi"))
-        (tmp / "meta.json").write_text(json.dumps({"pi": funcs.pi.tolist(), "rows": funcs.rows.tolist(),
-                                                   "tolerance": funcs.tolerance}))
-        try:
-            os.rename(tmp, directory)
-        except OSError:                      # another process was first
-            shutil.rmtree(tmp, ignore_errors=True)
-    except OSError:
-        pass
-
-
-def _load(directory: Path) -> ReducedFunctions:
-    meta = json.loads((directory / "meta.json").read_text())
-    fns = {name: ca.Function.load(str(directory / f"{name}.casadi"))
-           for name in ReducedFunctions.__dataclass_fields__["names"].default}
-    return ReducedFunctions(**fns, pi=np.array(meta["pi"], float), rows=np.array(meta["rows"], int),
-                            tolerance=float(meta["tolerance"]))
 
 
 def _build(mech, newton_iterations: int, closure_method: str) -> ReducedFunctions:
