@@ -39,7 +39,11 @@ check of the Pinocchio path runs, so both back ends raise
 
 Every check that fails falls back to the Pinocchio path's own code for the
 error (or, for a closure the compiled Newton misses, for the solve): the
-two back ends raise the same typed errors with the same messages.
+two back ends raise the same typed errors with the same messages. Both
+Newton solves take the same full steps Δq_p = −K_p⁺Φ from the same start
+while a full step decreases max|Φ| (always from a warm start); only where
+the Pinocchio solve would backtrack, far from ``q_guess``, could the two
+reach different assembly branches. Pass ``q_guess`` to choose the branch.
 """
 from __future__ import annotations
 
