@@ -305,11 +305,12 @@ def _validate_with_yourdfpy(xml: bytes, source: str) -> None:
         raise ModelFileError(f"{source}: not a valid URDF tree: {exc}") from None
     if not urdf.validate():
         raise ModelFileError(f"{source}: not a valid URDF tree (yourdfpy validation failed)")
-    try:
-        marker.parent.mkdir(parents=True, exist_ok=True)
-        marker.touch()
-    except (OSError, AttributeError):      # no cache, or not writable: validate next time
-        pass
+    if marker is not None:
+        try:
+            marker.parent.mkdir(parents=True, exist_ok=True)
+            marker.touch()
+        except OSError:                    # a cache that cannot be written: validate next time
+            pass
 
 
 def read_yaml_side_file(path: Path, frame_names: set[str]):
