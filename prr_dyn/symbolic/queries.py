@@ -205,23 +205,25 @@ class CompiledQueries:
         i_qg[:] = qg
         self._state_eval()
         q, v, T, Tdot, H, C, G, residual, checks = self._state_out
-        if checks[0] != 1.0:
+        inputs_finite, converged, outputs_finite, bound = checks.tolist()
+        if inputs_finite != 1.0:
             self._validate(q_a, v_a, q_guess)      # raises on NaN/inf; else an overflowing sum
-        if checks[1] == 1.0:
+        if converged == 1.0:
             q = q.copy()
         else:                                      # Newton missed: the reference solve decides
             q = closure.solve(mech, mech.data, qa, None if q_guess is None else qg)
             v, T, Tdot, H, C, G, checks = self.fast["at"](q, va)
+            outputs_finite, bound = checks.tolist()
         s = object.__new__(State)
         d = s.__dict__
-        if not checks[-1] >= math.log(closure.SINGULARITY_THRESHOLD) + _MARGIN:   # else exact check
+        if not bound >= math.log(closure.SINGULARITY_THRESHOLD) + _MARGIN:   # else exact check
             d["K"] = K = constraint_jacobian(mech, q)
             d["singularity"] = closure.check_regular(mech, K, qa)
         d["mechanism"], d["backend"] = mech, self.backend
         d["q_a"], d["v_a"], d["q"], d["v"] = qa.copy(), va.copy(), q, v.copy()
         d["T"], d["Tdot"] = T.copy(), Tdot.copy()
         d["H"], d["C"], d["G"] = H.copy(), C.copy(), G.copy()
-        if checks[-2] != 1.0:
+        if outputs_finite != 1.0:
             s._check_finite()
         return s
 
