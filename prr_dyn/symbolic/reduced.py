@@ -53,6 +53,7 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
+from prr_dyn import cache as _cache
 from prr_dyn.model import closure as _closure
 from prr_dyn.errors import InputValueError, MobilityError
 
@@ -249,8 +250,6 @@ def _closure_function(mech, q, phi, Kr, rows, tol, max_iter, method="rootfinder"
         return [qk, res, ok]
 
     names = (["q_a", "q_guess"], ["q", "residual", "converged"])
-    if method not in ("rootfinder", "unrolled"):
-        raise InputValueError(f"closure_method must be 'rootfinder' or 'unrolled', got {method!r}")
     if method == "rootfinder" and ip and Kr.shape[0] == len(ip):
         x, p = ca.SX.sym("q_p", len(ip)), ca.SX.sym("q_a", n)
         qx = ca.SX.zeros(nv)
@@ -284,15 +283,37 @@ def _closure_function(mech, q, phi, Kr, rows, tol, max_iter, method="rootfinder"
 
 def reduced_functions(mech, *, newton_iterations: int = NEWTON_ITERATIONS,
                       closure_method: str = "rootfinder") -> ReducedFunctions:
-    """Build the :class:`ReducedFunctions` of a :class:`~prr_dyn.model.mechanism.Mechanism`.
+    """The :class:`ReducedFunctions` of a :class:`~prr_dyn.model.mechanism.Mechanism`.
 
-    Takes a few hundred ms for the built-in mechanisms; build once and keep.
+    Building takes a few hundred ms for the built-in mechanisms; the result
+    is serialized into the cache (:mod:`prr_dyn.cache`, ``casadi.Function.save``)
+    and loaded from there in tens of ms by later calls and processes.
     ``newton_iterations`` bounds the closure's Newton iterations;
     ``closure_method`` is "rootfinder" (early exit) or "unrolled" (see
     :func:`_closure_function`).
     """
     if newton_iterations < 1:
         raise InputValueError(f"newton_iterations must be >= 1, got {newton_iterations}")
+    if closure_method not in ("rootfinder", "unrolled"):
+        raise InputValueError(f"closure_method must be 'rootfinder' or 'unrolled', got {closure_method!r}")
+    key = _cache.key(model=_cache.model_hash(mech), casadi=ca.__version__,
+                     source=_cache.source_fingerprint(), newton=int(newton_iterations),
+                     closure=closure_method)
+    directory = _cache.cache_dir() / f"reduced_{key}"
+    names = ReducedFunctions.__dataclass_fields__["names"].default
+    try:
+        fns, meta = _cache.load_functions(directory, names)
+        return ReducedFunctions(**fns, pi=np.array(meta["pi"], float), rows=np.array(meta["rows"], int),
+                                tolerance=float(meta["tolerance"]))
+    except (OSError, RuntimeError, ValueError, KeyError):
+        pass
+    funcs = _build(mech, newton_iterations, closure_method)
+    _cache.save_functions(directory, funcs.functions(), {"pi": funcs.pi.tolist(), "rows": funcs.rows.tolist(),
+                                                         "tolerance": funcs.tolerance})
+    return funcs
+
+
+def _build(mech, newton_iterations: int, closure_method: str) -> ReducedFunctions:
     model = mech.model
     nv, n = model.nv, mech.n
     ia, ip = [int(i) for i in mech.idx_a], [int(i) for i in mech.idx_p]
