@@ -1,15 +1,73 @@
 """The property suite (prr_dyn.model.properties) on 200 random consistent states of
 each closed chain, and on two serial robots, where the reduced model must
-equal the tree model. Thresholds and their reasons: properties.THRESHOLDS."""
+equal the tree model.
+
+The bounds are this test's own (``BOUNDS`` below, each with its reason), not
+the library's ``properties.THRESHOLDS``: loosening the library must not
+loosen the test. Values measured with ``properties.run(mech, samples=200,
+seed=1)`` (P-R-R / five-bar) and ``samples=20, seed=2`` (UR5 / Panda) are
+quoted beside each bound.
+"""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
 from prr_dyn.model import properties
-from conftest import load_serial
 
 N_STATES = 200
+
+#: name → upper bound of the residual (dimensionless unless stated).
+BOUNDS = {
+    # ‖H − Hᵀ‖/‖H‖ of H = TᵀMT in float64: each entry is a sum of O(nv²)
+    # products, so a few ulps (measured ≤ 1.9e-16); 1e-13 is ~500 ulps, while
+    # a T or M mixed up with its transpose gives O(1e-2) or more.
+    "max_symmetry_residual_H": 1e-13,
+    # ‖S + Sᵀ‖/(‖Ḣ‖ + 2‖C‖), Ḣ Richardson-extrapolated: truncation ~δ⁴ and
+    # round-off ≈ ε_closure/δ with δ = 1e-3 (measured ≤ 1.4e-9 on the
+    # P-R-R, ≤ 7.6e-12 elsewhere); 1e-8 leaves a factor 7, a wrong C gives O(1)
+    # (test_wrong_coriolis_is_detected).
+    "max_skew_residual": 1e-8,
+    # Ṫ: same Richardson budget as the skew check (measured ≤ 6.9e-10).
+    "max_Tdot_residual": 1e-8,
+    # Ṁ against C_tree + C_treeᵀ: no closure in M's own derivative beyond the
+    # path's, Richardson error only (measured ≤ 1.3e-11 on the UR5); 1e-10
+    # leaves a factor 8.
+    "max_Mdot_residual": 1e-10,
+    # H⁻¹(τ − Cq̇ − G) against pin.constraintDynamics (proximal, μ = 1e-12):
+    # two O(nv³) factorizations of matrices with condition ≲ 1e4 plus the
+    # regularization's O(μ) bias, ~1e-12 (measured ≤ 8.6e-15); 1e-10.
+    "max_forward_dynamics_residual": 1e-10,
+    # max |Φ(q)| (m, rad): Newton stops at 1e-14 m per metre of mechanism
+    # (measured ≤ 8.9e-15); 1e-13 is ten such tolerances.
+    "max_closure_residual": 1e-13,
+    # ‖K T q̇_a‖/(‖K‖‖v‖): round-off of the least-squares solve for T,
+    # eps × cond(K_p) (≲ 1e3) ~ 1e-13 (measured ≤ 2.8e-16); 1e-12.
+    "max_velocity_constraint_residual": 1e-12,
+}
+#: λ_min(H) must be > 0 (kg or kg·m²): a mass matrix is positive definite.
+#: Measured ≥ 2.6e-3 (five-bar, kg·m²).
+MIN_EIG_H = 0.0
+#: Observed order of the plain central-difference skew residual at h = 1e-2,
+#: 5e-3, 2.5e-3 s: 2 for a skew Ḣ − 2C (truncation only). The next term of
+#: the error is relatively O((ω h)²) ≤ (2 rad/s · 1e-2 s)² = 4e-4, which
+#: moves the order by ~1e-3 (measured 1.99990 … 2.0044); 2 ± 0.1.
+FD_ORDER = (1.9, 2.1)
+
+
+def check(values: dict) -> dict:
+    """name → (value, bound, holds) for every bound above."""
+    out = {k: (values[k], b, values[k] <= b) for k, b in BOUNDS.items()}
+    out["min_eig_H"] = (values["min_eig_H"], MIN_EIG_H, values["min_eig_H"] > MIN_EIG_H)
+    lo, hi = values["skew_fd_order_range"]
+    out["skew_fd_order"] = ((lo, hi), FD_ORDER, FD_ORDER[0] <= lo and hi <= FD_ORDER[1])
+    return out
+
+
+def test_bounds_cover_every_library_check():
+    """Every check the library reports has a bound here (a new check cannot
+    pass unnoticed)."""
+    assert set(BOUNDS) | {"min_eig_H", "skew_fd_order"} == set(properties.THRESHOLDS)
 
 
 @pytest.fixture(scope="module", params=["prr", "five_bar"])
@@ -18,17 +76,14 @@ def report(request):
     return properties.run(prr_dyn.load(request.param), samples=N_STATES, seed=1)
 
 
-@pytest.mark.parametrize("check", list(properties.THRESHOLDS))
-def test_property_holds(report, check):
+@pytest.mark.parametrize("name", list(BOUNDS) + ["min_eig_H", "skew_fd_order"])
+def test_property_holds(report, name):
+    """Each residual within this test's bound; the plain central-difference
+    skew residual falls as h² at every sample (the exact Ḣ − 2C is skew,
+    what is left is the O(h²) truncation)."""
     assert report.samples == N_STATES
-    assert report.verdicts()[check], (check, report.values[check], report.thresholds[check])
-
-
-def test_skew_residual_is_truncation_error(report):
-    """The plain central-difference residual falls as h² at every sample:
-    the exact Ḣ − 2C is skew, what is left is the O(h²) truncation."""
-    lo, hi = report.values["skew_fd_order_range"]
-    assert 1.7 <= lo and hi <= 2.3
+    value, bound, holds = check(report.values)[name]
+    assert holds, (name, value, bound)
 
 
 def test_wrong_coriolis_is_detected(five_bar):
@@ -38,12 +93,11 @@ def test_wrong_coriolis_is_detected(five_bar):
     Hdot = properties.richardson(lambda t: properties.along(state, t).H, properties.richardson_step(state))
     wrong_C = state.T.T @ state.M @ state.Tdot
     assert properties.skew_residual(Hdot, wrong_C) > 1e-2
-    assert properties.skew_residual(Hdot, state.C) < properties.THRESHOLDS["max_skew_residual"]
+    assert properties.skew_residual(Hdot, state.C) < BOUNDS["max_skew_residual"]
 
 
-@pytest.mark.parametrize("name", ["ur5", "panda"])
-def test_serial_robot_reduced_equals_tree(name):
-    mech = load_serial(name)
+def test_serial_robot_reduced_equals_tree(serial_robot):
+    mech = serial_robot
     states, rejected = properties.sample_states(mech, 20, seed=2)
     assert rejected == 0
     for s in states:
@@ -53,4 +107,5 @@ def test_serial_robot_reduced_equals_tree(name):
         np.testing.assert_allclose(s.C, s.C_tree, rtol=0, atol=1e-15 * np.abs(s.C_tree).max())
         np.testing.assert_allclose(s.G, s.g_tree, rtol=0, atol=1e-15 * np.abs(s.g_tree).max())
     report = properties.run(mech, samples=20, seed=2)
-    assert report.passed, report.as_dict()
+    failed = {k: v for k, v in check(report.values).items() if not v[2]}
+    assert not failed, failed

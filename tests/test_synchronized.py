@@ -4,69 +4,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from prr_dyn.thesis import experiments
-from prr_dyn.simulation import trajectory
 from prr_dyn.thesis import prr as prr_mod
-from prr_dyn.control.base import ControllerModel
 from prr_dyn.control.synchronized import SynchronizationError
 from prr_dyn.errors import InputValueError
-from prr_dyn.simulation.simulator import PlantConfig, SensorConfig, drive_armature
-
-#: Fine step of the Lyapunov checks (s): 5 kHz, plain differences (no low-pass).
-FINE_DT = 2e-4
-#: Initial joint offset (m) of the Lyapunov runs: V(0) > 0.
-OFFSET = np.array([0.4e-3, -0.3e-3, 0.25e-3])
-PLAIN = dict(velocity_cutoff_hz=np.inf, accel_cutoff_hz=np.inf)
-
-
-def fine_setup(mech, name="ch4-line", duration=0.4):
-    """Preset ``name``'s path at FINE_DT, cut at ``duration``, plant = the
-    controllers' model (no damping, no payload)."""
-    exp = experiments.get(name)
-    task = trajectory.task_trajectory(exp.vertices, v_max=exp.v_max, a_max=exp.a_max,
-                                      dt=FINE_DT, duration=max(duration, 0.25))
-    ref = trajectory.to_joint_space(task, mech, experiments.prr_inverse_kinematics(mech))
-    N = int(round(duration / FINE_DT)) + 1
-    ref = trajectory.Reference(ref.t[:N], ref.q[:N], ref.dq[:N], ref.ddq[:N], ref.x[:N],
-                               ref.dx[:N], ref.ddx[:N], ref.Jp[:N], ref.q_full[:N], None)
-    plant = PlantConfig.default(mech, damping=0.0)
-    return experiments.Setup(mech, exp, False, ref, plant, FINE_DT)
-
-
-def run_from_offset(mech, st, controller, **options):
-    """Simulate ``controller`` on ``st`` with exact sensors from q_d(0) + OFFSET
-    (at rest); returns (result, controller, controller model)."""
-    from prr_dyn.control import base, registry
-    from prr_dyn.simulation.simulator import Simulator
-    sim = Simulator(mech, st.plant, SensorConfig.exact(), dt=st.dt)
-    model = base.ControllerModel(mech, st.plant.armature, resources=sim.res)
-    ctx = base.ControllerContext(mech, model, st.dt, st.plant.force_limit, st.experiment, st.reference)
-    ctrl = registry.make(controller, ctx, **options)
-    res = sim.run(ctrl, st.reference, q0=st.reference.q[0] + OFFSET, progress=False)
-    return res, ctrl, model
-
-
-def true_errors(mech, res, ref, gains, zeta=1.0):
-    """e, ė, ε, e*, ū, r̄ (N × n) from the plant's true q, q̇ (thesis sign), and H, C."""
-    model = ControllerModel(mech, drive_armature(mech))
-    sync = SynchronizationError(zeta)
-    lam, gam = np.asarray(gains["lambda_per_s"]), np.asarray(gains["gamma_s"])
-    N = len(res.t)
-    out = {k: np.zeros((N, mech.n)) for k in ("e", "de", "eps", "estar", "u", "r")}
-    H = np.zeros((N, mech.n, mech.n))
-    C = np.zeros((N, mech.n, mech.n))
-    for k in range(N):
-        q, dq = res.q[k], res.dq[k]
-        e, de = q - ref.q[k], dq - ref.dq[k]
-        eps = sync(de, model.jacobian_p(q), ref.Jp[k], ref.dq[k])
-        estar = e + gam * eps
-        u = ref.dq[k] - lam * estar
-        for key, v in (("e", e), ("de", de), ("eps", eps), ("estar", estar), ("u", u), ("r", dq - u)):
-            out[key][k] = v
-        H[k] = model.hcg(q, dq)[0]
-        C[k] = model.hcg(q, dq)[1]
-    out["H"], out["C"] = H, C
-    return out
 
 
 def lyapunov_313(err, gains):
@@ -107,13 +47,13 @@ def test_synchronization_error_is_the_reflected_platform_velocity_error(prr):
 # closed loop
 # ---------------------------------------------------------------------------
 
-def test_lyapunov_313_non_increasing_gamma_zero(prr):
+def test_lyapunov_313_non_increasing_gamma_zero(prr, fine_loop):
     """Γ = 0, exact model, exact measurements, 5 kHz: V (3.13) never rises by
     more than the discretization error (1e-4 V(0) per step) and decays."""
-    st = fine_setup(prr)
-    res, ctrl, _ = run_from_offset(prr, st, "sync", gamma=0.0, **PLAIN)
+    st = fine_loop.fine_setup(prr)
+    res, ctrl, _ = fine_loop.run_from_offset(prr, st, "sync", gamma=0.0, **fine_loop.PLAIN)
     g = ctrl.gains()
-    V = lyapunov_313(true_errors(prr, res, st.reference, g), g)
+    V = lyapunov_313(fine_loop.true_errors(prr, res, st.reference, g), g)
     dV = np.diff(V)
     print(f"V(0) = {V[0]:.3g} J, max step increase {dV.max():.3g} J, V(end) = {V[-1]:.3g} J")
     assert V[0] > 0
@@ -121,18 +61,18 @@ def test_lyapunov_313_non_increasing_gamma_zero(prr):
     assert V[-1] < 1e-3 * V[0]
 
 
-def test_closed_loop_312_gamma_nonzero(prr):
+def test_closed_loop_312_gamma_nonzero(prr, fine_loop):
     """Γ ≠ 0 (ΛΓ = 0.06): the closed loop satisfies (3.12) within the
     discretization error, and V̇ = −r̄ᵀK_r r̄ − e*ᵀΛK_e e* + e*ᵀK_eΓε̇: the
     extra term (docs/departures.md §3) is reported, not assumed away."""
-    st = fine_setup(prr, duration=0.3)
-    res, ctrl, _ = run_from_offset(prr, st, "sync", **PLAIN)
+    st = fine_loop.fine_setup(prr, duration=0.3)
+    res, ctrl, _ = fine_loop.run_from_offset(prr, st, "sync", **fine_loop.PLAIN)
     g = ctrl.gains()
     assert min(g["gamma_s"]) > 0
-    err = true_errors(prr, res, st.reference, g)
+    err = fine_loop.true_errors(prr, res, st.reference, g)
     kr, ke = np.asarray(g["kr_N_s_per_m"]), np.asarray(g["ke_N_per_m"])
     lam, gam = np.asarray(g["lambda_per_s"]), np.asarray(g["gamma_s"])
-    h = FINE_DT
+    h = fine_loop.FINE_DT
     r, es, H, C = err["r"], err["estar"], err["H"], err["C"]
     k = slice(1, -1)
     dr = (r[2:] - r[:-2]) / (2 * h)
