@@ -61,24 +61,34 @@ def test_mass_set_nominal_reproduces_model(five_bar_samples):
     np.testing.assert_allclose(ps.pi(ps.nominal), _pi0(mech), rtol=0, atol=1e-17)
 
 
-def _recover(pset, W, rng):
-    theta = pset.nominal * rng.uniform(0.5, 1.5, pset.size)
-    tau = W @ pset.pi(theta)              # noiseless samples
-    ident = P.identify(pset, W, tau)
-    return theta, ident
+def _dynamics_torque(with_masses, name, masses, payload=None):
+    """(W, τ) at the states of the fixtures (n_states=40, seed=3), with τ from
+    the inverse dynamics (State, Pinocchio RNEA) of the built-in ``name`` whose
+    URDF carries the given link masses and payload, not from W."""
+    mech = with_masses(name, masses, payload)
+    return P.stacked_regressor(mech, n_states=40, seed=3)
 
 
-def test_exact_recovery_mass_set_with_payload(five_bar_samples):
-    """θ̂ = θ from noiseless data: least squares loses ≲ κ·eps (κ ≲ 1e3 here),
-    so 1e-10 relative leaves a margin of ~1e3."""
+def test_exact_recovery_mass_set_with_payload(five_bar_samples, with_masses):
+    """θ̂ = θ from noiseless torques of a five-bar whose URDF holds the masses
+    θ and a 0.05 kg point payload on distal_1 (τ from its RNEA, W from the
+    nominal model): a wrong regressor, E or π_fixed cannot cancel out. Least
+    squares loses ≲ κ·eps (κ ≲ 1e3 here), plus the round-off of the two
+    dynamics paths (~1e-15 relative), so 1e-10 relative leaves ~1e3."""
     mech, W, _ = five_bar_samples
     pset = P.mass_set(mech, FIVE_BAR_GROUPS) + P.payload_set(mech, "distal_1", [0.16, 0, 0],
                                                              mass=0.05)
     assert pset.names == ("m_proximal", "m_distal", "m_payload")
-    theta, ident = _recover(pset, W, np.random.default_rng(0))
+    theta = pset.nominal * np.random.default_rng(0).uniform(0.5, 1.5, pset.size)
+    masses = {link: theta[k] for k, name in enumerate(FIVE_BAR_GROUPS)
+              for link in FIVE_BAR_GROUPS[name]}
+    W_true, tau = _dynamics_torque(with_masses, "five_bar", masses, ("distal_1", [0.16, 0, 0], theta[2]))
+    # same states (the sampling is kinematic) and the π-regressor does not depend on π
+    np.testing.assert_array_equal(W_true, W)
+    ident = P.identify(pset, W, tau)
     assert ident.rank == 3 and np.isfinite(ident.condition_number)
     np.testing.assert_allclose(ident.theta, theta, rtol=1e-10)
-    assert ident.residual_rms <= 1e-12 * np.sqrt(np.mean((W @ pset.pi(theta)) ** 2))
+    assert ident.residual_rms <= 1e-12 * np.sqrt(np.mean(tau ** 2))
 
 
 def test_payload_with_inertia_scales_with_mass(five_bar_samples):
@@ -91,14 +101,20 @@ def test_payload_with_inertia_scales_with_mass(five_bar_samples):
     np.testing.assert_allclose(pi, 2 * ps.pi([0.1])[body:body + 10], rtol=1e-15)
 
 
-def test_thesis_set_recovery(prr_samples):
+def test_thesis_set_recovery(prr_samples, with_masses):
     mech, W, _ = prr_samples
     pset = P.thesis_set(mech)
     assert pset.names == ("m_platform", "m_link", "m_bracket")
     # π(θ_nominal) rebuilds the URDF's π: same sums of the same decimals, ulps of ~10 kg·m
     np.testing.assert_allclose(pset.pi(pset.nominal), _pi0(mech), rtol=0, atol=1e-14)
-    theta, ident = _recover(pset, W, np.random.default_rng(1))
-    # noiseless least squares: error ≈ cond(W E) (25 here) × ε·‖θ‖ ≈ 1e-14, bound 1e-10 for other draws
+    theta = pset.nominal * np.random.default_rng(1).uniform(0.5, 1.5, pset.size)
+    masses = {link: theta[k] for k, name in enumerate(P.THESIS_GROUPS)
+              for link in P.THESIS_GROUPS[name]}
+    W_true, tau = _dynamics_torque(with_masses, "prr", masses)
+    np.testing.assert_array_equal(W_true, W)
+    ident = P.identify(pset, W, tau)
+    # noiseless least squares on torques of the edited URDF's RNEA: error ≈
+    # cond(W E) (25 here) × ε·‖θ‖ ≈ 1e-14, bound 1e-10 for other draws
     np.testing.assert_allclose(ident.theta, theta, rtol=1e-10)
 
 
