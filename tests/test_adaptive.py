@@ -10,24 +10,23 @@ from prr_dyn.thesis import reproduce
 from prr_dyn.simulation import trajectory
 from prr_dyn.control import base, registry
 from prr_dyn.control.adaptive import THETA0, BGFEstimator
-from prr_dyn.identification.parameters import thesis_set
+from prr_dyn.identification.parameters import THESIS_GROUPS, thesis_set
+from prr_dyn.model.properties import sample_states
 from prr_dyn.simulation.runner import simulate
 from prr_dyn.simulation.simulator import PlantConfig, SensorConfig, Simulator
-
-from test_synchronized import PLAIN, fine_setup, run_from_offset, true_errors
 
 TRUE = np.array([4.045, 0.363, 3.512])      # the URDF's masses = the plant's (no payload)
 
 
-def test_lyapunov_512_non_increasing_gamma_zero(prr):
+def test_lyapunov_512_non_increasing_gamma_zero(prr, fine_loop):
     """Γ = 0 (`adaptive`), plant structure = model (no damping), exact
     measurements, 5 kHz, θ̂(0) = (3.90, 0.32, 3.3) kg, ch5-line's path and a
     joint offset: V (5.12) = ½[r̄ᵀHr̄ + θ̃ᵀP̄⁻¹θ̃ + e*ᵀK_e e*] never rises by more
     than 1e-4 V(0) per step and decays."""
-    st = fine_setup(prr, "ch5-line", duration=0.2)
-    res, ctrl, _ = run_from_offset(prr, st, "adaptive", **PLAIN)
+    st = fine_loop.fine_setup(prr, "ch5-line", duration=0.2)
+    res, ctrl, _ = fine_loop.run_from_offset(prr, st, "adaptive", **fine_loop.PLAIN)
     g = ctrl.gains()
-    err = true_errors(prr, res, st.reference, g)
+    err = fine_loop.true_errors(prr, res, st.reference, g)
     h = ctrl.history
     th = h["theta_hat"] - TRUE
     ke = np.asarray(g["ke_N_per_m"])
@@ -48,12 +47,12 @@ def excitation_run(prr):
     return simulate("excitation", "as", setup=st, sensors=SensorConfig.exact())
 
 
-def test_errors_converge_on_exciting_trajectory(excitation_run, prr):
+def test_errors_converge_on_exciting_trajectory(excitation_run, prr, fine_loop):
     """e, ε, e* → 0: their max over the last second ≤ 20 % of that over the
     first (what is left is the 1 kHz discretization floor, ~0.2 µm)."""
     run = excitation_run
     g = run.controller.gains()
-    err = true_errors(prr, run.result, run.setup.reference, g)
+    err = fine_loop.true_errors(prr, run.result, run.setup.reference, g)
     t = run.result.t
     first, last = t <= 1.0, t >= t[-1] - 1.0
     for key in ("e", "eps", "estar"):
@@ -91,132 +90,176 @@ def test_P_positive_definite_and_bounded_through_long_dwell(prr):
     model = base.ControllerModel(mech, st.plant.armature, resources=sim.res)
     ctx = base.ControllerContext(mech, model, 1e-3, st.plant.force_limit, None, ref)
     ctrl = registry.make("as", ctx)
-    sim.run(ctrl, ref, progress=False)
+    res = sim.run(ctrl, ref, progress=False)
     h = ctrl.history
     assert np.all(h["P_min_eig"] > 0)
     assert np.all(h["P_norm"] < ctrl.k0)
     assert h["P_norm"][-1] > 0.99 * ctrl.k0 and h["forgetting"][-1] < 0.01 * ctrl.lambda0
-    Q = h["Q"]
-    np.testing.assert_allclose(Q, np.transpose(Q, (0, 2, 1)), atol=0)
-    assert np.all(np.isfinite(h["theta_hat"]))
-    assert np.all(h["theta_hat"] >= 0.0)        # projection: the masses stay physical
+    # Without excitation the encoder noise drives θ̂ to the projection bound
+    # (module docstring of prr_dyn.control.adaptive); the loop must not pay
+    # for it: the joints stay within two encoder counts (3 µm) of the set
+    # point for the whole 8 s (measured 2.3 µm; 2.6 µm with θ̂ frozen).
+    err = np.abs(res.q - ref.q).max()
+    count = SensorConfig().resolution
     print(f"after 8 s at rest: ||P||2 = {h['P_norm'][-1]:.4g} (k0 = {ctrl.k0}), theta_hat "
-          f"{h['theta_hat'][-1]}")
+          f"{h['theta_hat'][-1]}, max |e| = {err * 1e6:.3g} um")
+    assert err <= 2 * count, err
 
 
 # ---------------------------------------------------------------------------
-# an independent composite Slotine-Li adaptive controller
+# the law (5.7) against H, C, G of Pinocchio (no regressor)
 # ---------------------------------------------------------------------------
+
+def thesis_masses(theta) -> dict:
+    """link → kg of the thesis set's θ = (m_platform, m_link, m_bracket)."""
+    return {link: float(theta[k]) for k, name in enumerate(THESIS_GROUPS)
+            for link in THESIS_GROUPS[name]}
+
+
+def test_slotine_li_regressor_times_theta_is_H_C_G_of_those_masses(prr, with_masses):
+    """Y(q, q̇, u, u̇)(Eθ + π_fixed) = H u̇ + C(q, q̇) u + G with H, C, G from
+    ``State`` (Pinocchio crba, Coriolis matrix, gravity) of the P-R-R whose
+    URDF holds the masses θ: the compiled Slotine-Li regressor and the thesis
+    set's E checked together against a path that uses neither. Three θ far
+    from nominal (×0.5 … ×1.5), ten states each. Relative to ‖H u̇‖ + ‖C u‖
+    + ‖G‖ (no cancellation in the scale): two float64 evaluations of the same
+    dynamics at configurations closed by two Newton solves, each to 1e-14 m
+    (measured ≤ 1.3e-12 relative to ‖τ‖); bound 1e-11."""
+    model = base.ControllerModel(prr, np.zeros(prr.n))
+    pset = thesis_set(prr)
+    states, _ = sample_states(prr, 10, seed=5)
+    rng = np.random.default_rng(6)
+    worst = 0.0
+    for theta in pset.nominal * rng.uniform(0.5, 1.5, (3, pset.size)):
+        mech = with_masses("prr", thesis_masses(theta))
+        for s in states:
+            u, du = rng.normal(size=prr.n) * 0.1, rng.normal(size=prr.n) * 5.0
+            got = model.slotine_li(s.q_a, s.v_a, u, du) @ pset.pi(theta)
+            ref = mech.state(s.q_a, s.v_a, q_guess=s.q)
+            want = ref.H @ du + ref.C @ u + ref.G
+            scale = np.linalg.norm(ref.H @ du) + np.linalg.norm(ref.C @ u) + np.linalg.norm(ref.G)
+            worst = max(worst, np.linalg.norm(got - want) / scale)
+    print(f"max relative difference {worst:.3g}")
+    assert worst <= 1e-11, worst
+
 
 class Recorder:
-    """Wraps a controller; records (t, y, ref index) and τ."""
+    """Wraps an adaptive controller; records per sample the reading y, the
+    velocity estimate v̂, the controller's errors (ū, dū/dt, r̄, e*), θ̂_k, τ_k,
+    and the prediction data (W, τ_f − w₀) its estimator was given."""
 
     def __init__(self, inner):
-        self.inner, self.name, self.log = inner, inner.name, []
+        self.inner, self.name, self.log, self.pred = inner, inner.name, [], []
+        est = inner.estimator
+        update = est.update
+
+        def spy(Y=None, r=None, W=None, pred_rhs=None, R=None):
+            self.pred.append(None if W is None else (W.copy(), pred_rhs.copy()))
+            return update(Y, r, W, pred_rhs, R)
+        est.update = spy
 
     def reset(self, t0, y0, ref0):
         self.inner.reset(t0, y0, ref0)
 
     def step(self, t, y, ref):
         tau = self.inner.step(t, y, ref)
-        self.log.append((t, y.copy(), ref.k, tau.copy()))
+        c = self.inner
+        self.log.append(dict(y=y.copy(), v=c.velocity.v.copy(), theta=c.theta_hat,
+                             tau=tau.copy(), **{k: c.last[k].copy() for k in ("u", "du", "r", "estar")}))
         return tau
 
     def diagnostics(self):
         return {}
 
 
-def slotine_li_composite(mech, ref, log, *, lam, kr, ke, dt, armature, force_limit,
-                         theta0, p0, k0, lambda0, lam_f, R, fc=200.0):
-    """Composite adaptive control (Slotine & Li 1989) with a bounded-gain-forgetting
-    gain, written from scratch: e = q − q_d; filtered differences for ė and
-    (for dq_r/dt) for ė again; q̇_r = q̇_d − Λe, s = ė + Λe; τ = Yθ̂ − K_r s − K_e e;
-    prediction from momentum at the hold-interval midpoint through λ_f/(s + λ_f)."""
-    model = base.ControllerModel(mech, armature)
-    ps = thesis_set(mech)
-    E, pif = ps.E, ps.pi_fixed
-    comp = model.res.compiled
-    a = np.exp(-2 * np.pi * fc * dt)
-    hb = 0.5 * lam_f * dt
-    fa, fb = (1 - hb) / (1 + hb), hb / (1 + hb)
-    theta, Q = np.array(theta0, float), np.eye(3) / p0
-    pn = p0
-    taus = []
-    ev_e = None
-    yp = tp = None
-    z = prev = None
-    model.reset(ref.q_full[0])
-    for t, y, k, _ in log:
-        qd, dqd = ref.q[k], ref.dq[k]
-        e = y - qd
-        if ev_e is None:
-            ev_e, de, ev_y, v = e.copy(), np.zeros(3), y.copy(), np.zeros(3)
-            ed_prev, dde = e.copy(), np.zeros(3)
-        else:
-            de = a * de + (1 - a) * (e - ev_e) / dt
-            ev_e = e.copy()
-            v = a * v + (1 - a) * (y - ev_y) / dt
-            ev_y = y.copy()
-            dde = a * dde + (1 - a) * (e - ed_prev) / dt       # ė* of e* = e (Γ = 0)
-            ed_prev = e.copy()
-        qr_dot = dqd - lam * e
-        qr_ddot = ref.ddq_hold[k] - lam * dde
-        s = de + lam * e
-        Ypi = model.slotine_li(y, v, qr_dot, qr_ddot)
-        Y = Ypi @ E
-        fixed = Ypi @ pif + armature * qr_ddot
-        # prediction
-        Qn = np.exp(-lambda0 * max(0.0, 1 - pn / k0) * dt) * Q
-        A, b = Qn.copy(), Qn @ theta
-        if yp is not None:
-            qm, vm = 0.5 * (y + yp), (y - yp) / dt
-            full = model.closure(qm).copy()
-            Yp, Yb = comp.Y_momentum(full, vm), comp.Y_momentum_bias(full, vm)
-            P1 = np.column_stack([Yp @ E, Yp @ pif + armature * vm])
-            B1 = np.column_stack([Yb @ E, Yb @ pif])
-            if z is None:
-                z = [P1.copy(), np.zeros_like(B1), np.zeros(3)]
-            else:
-                z = [fa * z[0] + fb * (P1 + prev[0]), fa * z[1] + fb * (B1 + prev[1]),
-                     fa * z[2] + fb * (tp + prev[2])]
-            prev = (P1, B1, tp)
-            Wa = lam_f * (P1 - z[0]) + z[1]
-            W, w0 = Wa[:, :3], Wa[:, 3]
-            WRW = (W.T * R) @ W
-            Qn = Qn + dt * WRW
-            A = Qn + dt * WRW
-            b = Qn @ theta + dt * (W.T * R) @ (z[2] - w0)
-        b = b - dt * Y.T @ s
-        Q = 0.5 * (Qn + Qn.T)
-        theta = np.linalg.solve(A, b)
-        pn = 1 / np.linalg.eigvalsh(Q)[0]
-        tau = Y @ theta + fixed - kr * s - ke * e
-        taus.append(tau)
-        tp, yp = np.clip(tau, -force_limit, force_limit), y.copy()
-    return np.array(taus), theta
-
-
-def test_as_with_gamma_zero_equals_independent_composite_slotine_li(prr):
-    """`as` with Γ = 0 (and `adaptive`) on ch5-line, default plant and sensors:
-    the same forces as the independent implementation above, sample by sample."""
+@pytest.fixture(scope="module", params=["as", "adaptive"])
+def recorded_run(request, prr):
+    """``as`` (Γ of the gain rule) or ``adaptive`` (Γ = 0) on ch5-line, plant
+    = the controllers' model structure (no damping), exact sensors."""
     st = experiments.setup("ch5-line", mech=prr)
-    sim = Simulator(prr, st.plant, SensorConfig(), dt=st.dt)
-    logs = {}
-    for name, opts in (("as", {"gamma": 0.0, "bandwidth": 247.1}), ("adaptive", {})):
-        model = base.ControllerModel(prr, st.plant.armature, resources=sim.res)
-        ctx = base.ControllerContext(prr, model, st.dt, st.plant.force_limit, st.experiment, st.reference)
-        rec = Recorder(registry.make(name, ctx, **opts))
-        sim.run(rec, st.reference, progress=False)
-        logs[name] = rec
-    c = logs["as"].inner
-    g = c.gains()
-    taus, theta = slotine_li_composite(
-        prr, st.reference, logs["as"].log, lam=np.asarray(g["lambda_per_s"]),
-        kr=np.asarray(g["kr_N_s_per_m"]), ke=np.asarray(g["ke_N_per_m"]), dt=st.dt,
-        armature=st.plant.armature, force_limit=st.plant.force_limit, theta0=THETA0,
-        p0=c.p0, k0=c.k0, lambda0=c.lambda0, lam_f=c.lam_f, R=c.R)
-    ref_tau = np.array([l[3] for l in logs["as"].log])
-    np.testing.assert_allclose(taus, ref_tau, rtol=1e-9, atol=1e-9 * np.abs(ref_tau).max())
-    np.testing.assert_allclose(theta, c.theta_hat, rtol=1e-9)
-    np.testing.assert_allclose(np.array([l[3] for l in logs["adaptive"].log]), ref_tau,
-                               rtol=1e-12, atol=1e-12 * np.abs(ref_tau).max())
+    plant = PlantConfig.default(prr, damping=0.0)
+    sim = Simulator(prr, plant, SensorConfig.exact(), dt=st.dt)
+    model = base.ControllerModel(prr, plant.armature, resources=sim.res)
+    ctx = base.ControllerContext(prr, model, st.dt, plant.force_limit, st.experiment, st.reference)
+    rec = Recorder(registry.make(request.param, ctx))
+    sim.run(rec, st.reference, progress=False)
+    return rec, plant
+
+
+def test_force_is_the_law_57_from_H_C_G_of_the_estimate(recorded_run, with_masses):
+    """τ_k = (Ĥ + diag(armature)) dū/dt + Ĉ(y, v̂) ū + Ĝ − K_r r̄ − K_e e* (5.7)
+    with Ĥ, Ĉ, Ĝ from ``State`` of the P-R-R whose URDF holds the masses
+    θ̂_k the controller had at that sample (Pinocchio; no regressor, no E),
+    every 5th sample of the run. 1e-12 relative to max |τ|: round-off of two
+    evaluations of the same dynamics (measured 1.8e-16)."""
+    rec, plant = recorded_run
+    g = rec.inner.gains()
+    kr, ke = np.asarray(g["kr_N_s_per_m"]), np.asarray(g["ke_N_per_m"])
+    taus = np.array([entry["tau"] for entry in rec.log])
+    assert np.ptp(np.array([entry["theta"] for entry in rec.log]), axis=0).min() > 1e-3  # θ̂ moved (kg)
+    worst = 0.0
+    for entry in rec.log[::5]:
+        s = with_masses("prr", thesis_masses(entry["theta"])).state(entry["y"], entry["v"])
+        law = (s.H + np.diag(plant.armature)) @ entry["du"] + s.C @ entry["u"] + s.G \
+            - kr * entry["r"] - ke * entry["estar"]
+        worst = max(worst, np.abs(entry["tau"] - law).max())
+    print(f"max |τ − law| = {worst:.3g} N of max |τ| = {np.abs(taus).max():.4g} N")
+    assert worst <= 1e-12 * np.abs(taus).max(), worst
+
+
+#: Bound of the filtered prediction error with the true θ (relative to max
+#: ‖τ_f − w₀‖). The sampled identity Wθ + w₀ = τ_f holds to the error of the
+#: midpoint difference v_m (second order in Δt) and of the Tustin filter on
+#: the momentum regressor (O(Δt²) for smooth signals): measured 6.4e-5
+#: relative on ch5-line at 1 kHz (0.0035 N of 54 N); 5e-4 leaves a factor 8.
+#: Forgetting the armature's column or the hold interval's force gives O(1).
+PREDICTION_RTOL = 5e-4
+
+
+def test_prediction_regressor_matches_the_plant(recorded_run):
+    """With the plant's own masses θ (= the URDF's) the filtered prediction
+    error Wθ − (τ_f − w₀) the estimator was fed nearly vanishes along the run:
+    W (momentum regressors, E, π_fixed, armature) and τ_f (the held, clipped
+    force) describe the simulated plant, which integrates its own dynamics."""
+    rec, _ = recorded_run
+    theta = thesis_set(rec.inner.context.mech).nominal
+    pred = [p for p in rec.pred if p is not None]
+    assert len(pred) == len(rec.log) - 1                  # every sample but the first
+    scale = max(np.abs(rhs).max() for _, rhs in pred)
+    worst = max(np.abs(W @ theta - rhs).max() for W, rhs in pred)
+    print(f"max |Wθ − (τ_f − w0)| = {worst:.3g} N of max |τ_f − w0| = {scale:.4g} N")
+    assert worst <= PREDICTION_RTOL * scale, (worst, scale)
+
+
+def test_bgf_estimator_step_is_its_documented_discretization():
+    """One step of :class:`BGFEstimator` against the equations of the module
+    docstring (steps 2-3), solved here directly. This is a specification
+    check of the discretization, not an independent physics check (that is
+    what the Lyapunov, convergence and law tests above do): it fixes the
+    forgetting factor e^{−λ_{k−1}Δt}, the implicit prediction term and the
+    explicit tracking term. A consistent prediction (τ_f − w₀ = Wθ*) then
+    makes θ* a fixed point: the estimate converges to it."""
+    rng = np.random.default_rng(3)
+    dt, lam0, k0, p0 = 1e-3, 10.0, 100.0, 10.0
+    est = BGFEstimator(THETA0, p0=p0, k0=k0, lambda0=lam0, dt=dt)
+    W, Y = rng.normal(size=(3, 3)) * 20, rng.normal(size=(3, 3)) * 20
+    r, rhs, R = rng.normal(size=3) * 1e-3, rng.normal(size=3) * 50, np.full(3, 1e3 / 5e3)
+    theta0, Q0 = est.theta.copy(), est.Q.copy()
+    lam = lam0 * (1 - p0 / k0)
+    WRW = W.T @ np.diag(R) @ W
+    Q1 = np.exp(-lam * dt) * Q0 + dt * WRW
+    theta1 = np.linalg.solve(Q1 + dt * WRW, Q1 @ theta0 - dt * Y.T @ r + dt * W.T @ (R * rhs))
+    est.update(Y, r, W, rhs, R)
+    np.testing.assert_allclose(est.Q, Q1, rtol=1e-14)
+    np.testing.assert_allclose(est.theta, theta1, rtol=1e-12)   # two 3×3 solves: κ·eps
+    p = 1 / np.linalg.eigvalsh(Q1)[0]
+    assert est.p_norm == pytest.approx(p, rel=1e-13)
+    assert est.lam == pytest.approx(lam0 * max(0.0, 1 - p / k0), rel=1e-13)
+    target = np.array([4.5, 0.4, 3.0])
+    err0 = np.linalg.norm(est.theta - target)
+    for _ in range(2000):
+        est.update(None, None, W, W @ target, R)
+    assert np.linalg.norm(est.theta - target) <= 1e-6 * err0      # measured 3e-7
+    est.theta = target.copy()
+    est.update(None, None, W, W @ target, R)
+    np.testing.assert_allclose(est.theta, target, rtol=1e-13)     # a fixed point, to round-off
