@@ -24,7 +24,8 @@ PRESETS = [(n, p) for n in experiments.names()
 #: so they test for regressions, not for the current numbers.
 PID_BOUND_MM = 0.6
 CT_BOUND_MM = 0.05
-#: Closure and velocity-constraint residuals along every run (issue item 6).
+#: Closure and velocity-constraint residuals along every run: every RK4 stage
+#: closes the loop by Newton (to ~1e-14 m), so 1e-10 flags a drifting loop.
 RESIDUAL_BOUND = 1e-10
 
 
@@ -47,16 +48,26 @@ def test_bounds_with_default_sensors(setups, key):
         assert m["saturated_fraction"] <= 0.02, (name, m["saturated_fraction"])
 
 
+#: CT/PID ratio of the max joint errors with an exact model and exact
+#: sensors. What is left of CT's error then is the 1 kHz hold of τ (the
+#: discretization floor): measured 0.040-0.047 of PID's on the five presets.
+#: A model error shows at once: armature 10 % low gives 0.12-0.14, 30 % low
+#: 0.31-0.35, 30 % high 0.23-0.25 (``model_armature=``, same runs). 0.08
+#: allows the floor to grow by 70 % and is still below a 10 % armature error.
+CT_PID_RATIO = 0.08
+
+
 @pytest.mark.parametrize("name", experiments.names())
-def test_ct_halves_pid_with_exact_model(setups, name):
+def test_ct_beats_pid_by_its_model_with_exact_model(setups, name):
     """Exact model (plant = the controllers' model: no damping, no payload)
-    and exact sensors: computed torque's max joint error ≤ ½ PID's."""
+    and exact sensors: computed torque's max joint error ≤ CT_PID_RATIO × PID's."""
     st = setups[(name, False)]
     exact = PlantConfig.default(st.mech, damping=0.0)
     st_exact = experiments.Setup(st.mech, st.experiment, False, st.reference, exact, st.dt)
     err = {c: max(simulate(name, c, setup=st_exact, sensors=SensorConfig.exact())
                   .metrics["max_abs_error_q_mm"]) for c in ("pid", "ct")}
-    assert err["ct"] <= 0.5 * err["pid"], err
+    print(f"{name}: CT/PID = {err['ct'] / err['pid']:.3g}")
+    assert err["ct"] <= CT_PID_RATIO * err["pid"], err
 
 
 def test_registry_errors(prr):
