@@ -49,6 +49,43 @@ def test_prr_energy_conserved_over_2s(prr):
     assert r.closure_residual.max() <= 1e-10 and r.velocity_residual.max() <= 1e-10
 
 
+#: Power balance of a damped free motion, relative to the energy dissipated:
+#: RK4's global error and composite Simpson's quadrature error are both
+#: O((h/T)⁴); at h = 1 ms with the motion's time scale T = (H + J_m)/B ≈
+#: 20 kg / 8.3 N·s/m ≈ 2.4 s that is ~1e-13, and the round-off of E (~1e-16
+#: of E(0), three times the dissipated energy) ~1e-15; measured 3.8e-15.
+#: Bound 1e-10: a damping wrong by one part in 1e9 would show.
+POWER_BALANCE_RTOL = 1e-10
+
+
+def test_prr_energy_drop_is_the_damping_dissipation(prr):
+    """τ = 0 with the drives' viscous damping B (≈ 8.3 N·s/m per joint):
+    E(0) − E(t) = ∫₀ᵗ q̇ᵀ B q̇ dt at every sample (power balance Ė = −q̇ᵀBq̇),
+    E from Pinocchio's kinetic and potential energy plus ½ q̇ᵀ J_m q̇, the
+    integral by composite Simpson over the samples. Started at 2 cm/s, 0.5 s
+    (≤ 10 mm of travel): the damping removes about a third of the kinetic
+    energy, so an unsigned or missing damping term cannot pass."""
+    from scipy.integrate import simpson
+    plant = simulation.PlantConfig.default(prr, force_limit=np.inf)
+    B = plant.damping
+    assert np.all(B > 8.0)
+    sim = simulation.Simulator(prr, plant, simulation.SensorConfig.exact())
+    r = sim.run(ZeroController(_ctx(prr, sim)), steps=500, dq0=[0.02, -0.015, 0.01])
+    E = np.array([_energy(prr, r, k, plant.armature) for k in range(501)])
+    power = np.einsum("ki,i,ki->k", r.dq, B, r.dq)                       # W
+    ks = np.arange(2, 501, 2)                                           # even: Simpson panels
+    dissipated = np.array([simpson(power[:k + 1], x=r.t[:k + 1]) for k in ks])
+    drop = E[0] - E[ks]
+    s0 = prr.state(r.q[0], r.dq[0], r.q_full[0])
+    kinetic0 = pin.computeKineticEnergy(prr.model, prr.model.createData(), s0.q, s0.v) \
+        + 0.5 * np.sum(plant.armature * r.dq[0] ** 2)
+    worst = np.abs(drop - dissipated).max() / dissipated[-1]
+    print(f"dissipated {dissipated[-1]:.4g} J of T(0) = {kinetic0:.4g} J; power-balance error "
+          f"{worst:.3g} relative")
+    assert dissipated[-1] > 0.2 * kinetic0            # the damping did work: not vacuous
+    assert worst <= POWER_BALANCE_RTOL, worst
+
+
 def hanging_equilibrium(mech):
     """The five-bar's stable equilibrium hanging below the motors (both
     proximal links pointing down): G(q_a) = 0 by Newton (scipy ``root``)
