@@ -77,9 +77,11 @@ def test_sample_loops_negative_feedback_and_exact_tracking(des):
             # consistent reference g = N r: p = g (the feedforward of (6.21))
             p = Hw[:, :2 * N] @ Nw + Hw[:, 2 * N:]
             assert np.allclose(p, Nw, rtol=1e-10, atol=1e-14 * np.abs(Nw).max())
-        # T*(0) = −I (integral action of the double integrator), T*(∞) = 0
+        # T*(0) = −I (integral action of the double integrator): T*(jω) + I
+        # = O(ω²/k_p) ≤ (1e-6)²/3600 here, below the round-off (~1e-15) of
+        # evaluating the 12-state loop; measured ≤ 4.4e-16, bound 1e-12
         T = samples.T_star(cl, N)
-        assert np.allclose(T(1e-6j), -np.eye(N), atol=1e-6)
+        assert np.abs(T(1e-6j) + np.eye(N)).max() <= 1e-12
 
 
 def test_positive_feedback_as_printed_is_unstable(des):
@@ -178,6 +180,16 @@ def test_mismatch_bound(setup):
 
 # -- the cs controller on the nonlinear plant ---------------------------------------------------
 
+#: Max |y error| (mm) of the cs run on ch6-step (default plant and sensors,
+#: seeded). Measured 0.0222 mm: the transient of the step's first 2 ms
+#: acceleration pulse, before the feedback acts (0.074 % of the 30 mm step,
+#: the PPA of the nonlinear run; the sampled-data linear loop predicts
+#: 0.0223 mm). 0.025 mm leaves two encoder counts (1.5 µm each) for the
+#: noise realization and is below what the combination's worst samples
+#: reach alone (H1: 0.0271 mm, H2: 0.0273 mm, same run).
+CS_MAX_ERROR_Y_MM = 0.025
+
+
 def test_cs_runs_on_the_nonlinear_plant_and_reports_specs(setup):
     from prr_dyn.simulation import runner
     run = runner.simulate("ch6-step", "cs", setup=setup)
@@ -191,7 +203,7 @@ def test_cs_runs_on_the_nonlinear_plant_and_reports_specs(setup):
                 assert set(e) == {"value", "bound", "met"} and np.isfinite(e["value"])
     assert max(run.result.closure_residual) <= 1e-10
     # the nonlinear loop stays near the reference (the step is 30 mm)
-    assert s["max_abs_error_y_mm"] < 1.0
+    assert s["max_abs_error_y_mm"] <= CS_MAX_ERROR_Y_MM, s["max_abs_error_y_mm"]
 
 
 #: The sampled-data linear loop omits only the second-order terms of (6.49)
