@@ -1,7 +1,10 @@
 """Export: C code + header, .casadi files, the compiled library, the CLI.
 
-The library is compiled once per session (five-bar, into a temporary cache);
-the standalone test compiles the exported C with a small main.c (no Python).
+Tests that need no C compiler (the export directory, the .casadi round
+trip, the cache key, the VM fallback, the CLI) always run. Those that
+compile (the in-process library, compiled once for the module into a
+temporary cache; the standalone main.c) skip, saying so, when no compiler
+works (``export.find_compiler() is None``; e.g. ``CC=/nonexistent``).
 """
 import subprocess
 
@@ -23,17 +26,25 @@ RTOL = 1e-14
 
 @pytest.fixture(scope="module")
 def setup(tmp_path_factory):
+    """The five-bar's functions, their export directory and 30 states (no compiler)."""
     mech = prr_dyn.load("five_bar")
     F = reduced.reduced_functions(mech)
     out = tmp_path_factory.mktemp("export")
     paths = export.write_export(mech, out, funcs=F)
-    cache = tmp_path_factory.mktemp("cache")
+    states, _ = sample_states(mech, 30, seed=21)
+    return mech, F, out, paths, states
+
+
+@pytest.fixture(scope="module")
+def compiled(setup, tmp_path_factory):
+    """(compiled library, its cache directory); skips without a C compiler."""
     if export.find_compiler() is None:
-        pytest.skip("no C compiler")
+        pytest.skip("no working C compiler ($CC or cc): the compiled library cannot be built")
+    mech, F, *_ = setup
+    cache = tmp_path_factory.mktemp("cache")
     lib = export.load_compiled(mech, funcs=F, cache=cache)
     assert lib.backend == "compiled"
-    states, _ = sample_states(mech, 30, seed=21)
-    return mech, F, out, paths, cache, lib, states
+    return lib, cache
 
 
 def _inputs(mech, F, name, s, rng):
@@ -54,7 +65,7 @@ def _rel(x, ref):
 
 
 def test_export_directory(setup):
-    mech, F, out, paths, *_ = setup
+    mech, F, out, paths, _ = setup
     assert (out / "five_bar_dyn.c").is_file() and (out / "five_bar_dyn.h").is_file()
     header = (out / "five_bar_dyn.h").read_text()
     readme = (out / "README.md").read_text()
@@ -65,8 +76,9 @@ def test_export_directory(setup):
     assert "Inertial parameter order" in readme and "motor_1" in readme
 
 
-def test_compiled_equals_symbolic(setup):
-    mech, F, _, _, _, lib, states = setup
+def test_compiled_equals_symbolic(setup, compiled):
+    mech, F, _, _, states = setup
+    lib, _ = compiled
     rng = np.random.default_rng(0)
     for name in F.names:
         sym, fast = getattr(F, name), lib.fast[name]
@@ -82,8 +94,17 @@ def test_compiled_equals_symbolic(setup):
         assert worst <= RTOL, (name, worst)
 
 
-def test_fast_function_shapes(setup):
-    mech, F, _, _, _, lib, states = setup
+@pytest.mark.parametrize("backend", ["compiled", "vm"])
+def test_fast_function_shapes(setup, backend, request, monkeypatch):
+    """The fast call path on both backends (the VM needs no compiler)."""
+    mech, F, _, _, states = setup
+    if backend == "compiled":
+        lib, _ = request.getfixturevalue("compiled")
+    else:
+        monkeypatch.setattr(export, "find_compiler", lambda: None)
+        monkeypatch.setattr(export, "_warned_vm", True)          # the warning has its own test
+        lib = export.load_compiled(mech, funcs=F)
+    assert lib.backend == backend
     s = states[0]
     H, C, G = lib.hcg(s.q, s.v_a)
     assert H.shape == (mech.n, mech.n) and G.shape == (mech.n,)
@@ -97,7 +118,7 @@ def test_fast_function_shapes(setup):
 def test_casadi_round_trip(setup):
     """.casadi files load to functions with the same names and the same
     values (serialization stores doubles exactly: bitwise equal)."""
-    mech, F, out, _, _, _, states = setup
+    mech, F, out, _, states = setup
     rng = np.random.default_rng(1)
     for name in F.names:
         g = ca.Function.load(str(out / f"{name}.casadi"))
@@ -108,8 +129,9 @@ def test_casadi_round_trip(setup):
             np.testing.assert_array_equal(np.array(a), np.array(b))
 
 
-def test_cache_is_reused_and_keyed(setup, monkeypatch):
-    mech, F, _, _, cache, lib, _ = setup
+def test_cache_is_reused(setup, compiled, monkeypatch):
+    mech, F, *_ = setup
+    lib, cache = compiled
     mtime = lib.library.stat().st_mtime_ns
     calls = []
     real = export._compile
@@ -117,13 +139,29 @@ def test_cache_is_reused_and_keyed(setup, monkeypatch):
     again = export.load_compiled(mech, funcs=F, cache=cache)
     assert again.library == lib.library and again.library.stat().st_mtime_ns == mtime
     assert calls == []
-    cc = export.find_compiler()
+    assert not list(cache.glob("*.tmp"))                  # no temporary left behind
+
+
+def test_cache_key_covers_flags_compiler_and_source(setup):
+    """The key changes with each of its inputs (a compiler given by name and
+    version: none needs to exist)."""
+    mech = setup[0]
+    cc = ("/usr/bin/cc", "cc (GCC) 12.2.0")
     src = b"int x;"
     k0 = export.cache_key(mech, src, cc)
+    assert export.cache_key(mech, src, cc) == k0
     assert export.cache_key(mech, src, cc, ("-O3", "-fPIC", "-shared")) != k0
     assert export.cache_key(mech, src, (cc[0], cc[1] + "x")) != k0
     assert export.cache_key(mech, b"int y;", cc) != k0
-    assert not list(cache.glob("*.tmp"))                  # no temporary left behind
+    assert export.cache_key(prr_dyn.load("prr"), src, cc) != k0
+
+
+def test_cache_dir_follows_the_environment(monkeypatch, tmp_path):
+    monkeypatch.setenv("PRR_DYN_CACHE", str(tmp_path / "c"))
+    assert export.cache_dir() == tmp_path / "c"
+    monkeypatch.delenv("PRR_DYN_CACHE")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "x"))
+    assert export.cache_dir() == tmp_path / "x" / "prr_dyn"
 
 
 def test_vm_fallback_warns_once(setup, monkeypatch):
@@ -135,7 +173,7 @@ def test_vm_fallback_warns_once(setup, monkeypatch):
         export.load_compiled(mech, funcs=F)
     assert len([w for w in record if issubclass(w.category, RuntimeWarning)]) == 1
     assert vm.backend == "vm"
-    s = setup[6][0]
+    s = setup[4][0]
     H, _, _ = vm.hcg(s.q, s.v_a)
     np.testing.assert_allclose(H, s.H, rtol=0, atol=1e-12 * np.abs(s.H).max())
 
@@ -188,8 +226,10 @@ int main(void) {
 
 def test_standalone_c(setup, tmp_path):
     """gcc main.c <model>_dyn.c -lm, run without Python, compare with Python."""
-    mech, F, out, *_ , states = setup
+    mech, F, out, _, states = setup
     cc = export.find_compiler()
+    if cc is None:
+        pytest.skip("no working C compiler ($CC or cc): main.c cannot be built")
     main = tmp_path / "main.c"
     main.write_text(MAIN_C.replace("PREFIX", "five_bar"))
     exe = tmp_path / "main"
