@@ -2,8 +2,8 @@
 
 Tests that need no C compiler (the export directory, the .casadi round
 trip, the cache key, the VM fallback, the CLI) always run. Those that
-compile (the in-process library, compiled once for the module into a
-temporary cache; the standalone main.c) skip, saying so, when no compiler
+compile (the in-process library, in the session's temporary cache of
+conftest.py; the standalone main.c) skip, saying so, when no compiler
 works (``export.find_compiler() is None``; e.g. ``CC=/nonexistent``).
 """
 import subprocess
@@ -36,12 +36,13 @@ def setup(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def compiled(setup, tmp_path_factory):
-    """(compiled library, its cache directory); skips without a C compiler."""
+def compiled(setup, private_compile_cache):
+    """(compiled library, its cache directory: the session's, so that the
+    five-bar is compiled once per session); skips without a C compiler."""
     if export.find_compiler() is None:
         pytest.skip("no working C compiler ($CC or cc): the compiled library cannot be built")
     mech, F, *_ = setup
-    cache = tmp_path_factory.mktemp("cache")
+    cache = private_compile_cache
     lib = export.load_compiled(mech, funcs=F, cache=cache)
     assert lib.backend == "compiled"
     return lib, cache
