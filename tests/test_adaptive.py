@@ -75,8 +75,9 @@ def test_estimates_converge_to_true_masses(excitation_run):
 
 def test_P_positive_definite_and_bounded_through_long_dwell(prr):
     """No excitation: 8 s at rest (default sensors: encoder noise only), after
-    a 5 s estimator-only dwell of 10⁵ steps: P̄ stays symmetric positive
-    definite, ‖P̄‖₂ < k₀, and the forgetting stops as ‖P̄‖₂ → k₀."""
+    a 5 s estimator-only dwell of 10⁵ steps: P̄ stays positive definite,
+    ‖P̄‖₂ < k₀, the forgetting stops as ‖P̄‖₂ → k₀, and the joints hold the
+    set point to the encoder's resolution."""
     est = BGFEstimator(THETA0, p0=10.0, k0=100.0, lambda0=10.0, dt=1e-3)
     for _ in range(100_000):
         est.update()
@@ -259,7 +260,7 @@ def test_bgf_estimator_step_is_its_documented_discretization():
     err0 = np.linalg.norm(est.theta - target)
     for _ in range(2000):
         est.update(None, None, W, W @ target, R)
-    assert np.linalg.norm(est.theta - target) <= 1e-6 * err0      # measured 3e-7
+    assert np.linalg.norm(est.theta - target) <= 1e-6 * err0      # measured 2.8e-8
     est.theta = target.copy()
     est.update(None, None, W, W @ target, R)
     np.testing.assert_allclose(est.theta, target, rtol=1e-13)     # a fixed point, to round-off
