@@ -52,15 +52,15 @@ def test_prr_energy_conserved_over_2s(prr):
 #: Power balance of a damped free motion, relative to the energy dissipated:
 #: RK4's global error and composite Simpson's quadrature error are both
 #: O((h/T)⁴); at h = 1 ms with the motion's time scale T = (H + J_m)/B ≈
-#: 20 kg / 8.3 N·s/m ≈ 2.4 s that is ~1e-13, and the round-off of E (~1e-16
-#: of E(0), three times the dissipated energy) ~1e-15; measured 3.8e-15.
-#: Bound 1e-10: a damping wrong by one part in 1e9 would show.
+#: 20 kg / 8.3 N·s/m ≈ 2.4 s that is ~1e-13, above the round-off of E
+#: (~1e-16 of E(0)); measured 3.8e-15. Bound 1e-10: a damping coefficient
+#: wrong by one part in 1e9 would show.
 POWER_BALANCE_RTOL = 1e-10
 
 
 def test_prr_energy_drop_is_the_damping_dissipation(prr):
     """τ = 0 with the drives' viscous damping B (≈ 8.3 N·s/m per joint):
-    E(0) − E(t) = ∫₀ᵗ q̇ᵀ B q̇ dt at every sample (power balance Ė = −q̇ᵀBq̇),
+    E(0) − E(t) = ∫₀ᵗ q̇ᵀ B q̇ dt at every other sample (power balance Ė = −q̇ᵀBq̇),
     E from Pinocchio's kinetic and potential energy plus ½ q̇ᵀ J_m q̇, the
     integral by composite Simpson over the samples. Started at 2 cm/s, 0.5 s
     (≤ 10 mm of travel): the damping removes about a third of the kinetic
