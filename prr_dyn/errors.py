@@ -24,6 +24,11 @@ class LoopDefinitionError(ModelFileError):
     """A loop closure names an unknown link/frame or is otherwise ill-formed."""
 
 
+class AssemblyError(LoopDefinitionError):
+    """No start configuration closes the loops: the files describe a
+    mechanism that cannot be assembled (the message names the worst loop)."""
+
+
 class ActuationError(PrrDynError):
     """An actuated joint does not exist, is duplicated or is not 1-DoF."""
 

@@ -17,7 +17,10 @@ variation, so that K̇ T q̇ + K Ṫ q̇ = 0 holds to round-off.
 Rows of K that vanish identically (e.g. the out-of-plane rows of a planar
 mechanism) are kept: every solve below is a least-squares solve that is
 exact when the system is consistent, i.e. when rank K = rank K_p (checked at
-load, :mod:`prr_dyn.model.mechanism`).
+load, :mod:`prr_dyn.model.mobility`); numpy's least squares is an SVD-based,
+rank-revealing pseudo-inverse, so redundant rows (rank K < rows) are
+harmless. Configurations live on the joints' Lie groups (nq ≥ nv);
+velocities, K and steps are in the nv velocity coordinates.
 """
 from __future__ import annotations
 
@@ -88,7 +91,8 @@ def solve(mech, data: pin.Data, q_a: np.ndarray, q_guess: np.ndarray | None = No
           max_iter: int = 60) -> np.ndarray:
     """Full configuration q with q[actuated] = q_a and Φ(q) = 0.
 
-    Newton on the passive coordinates, Δq_p = −K_p⁺Φ, with backtracking on
+    Newton on the passive coordinates, Δv_p = −K_p⁺Φ applied as
+    q ← q ⊕ Δv (``pin.integrate``: exact on SO(3) for spherical joints), with backtracking on
     ‖Φ‖, from ``q_guess`` (warm start; default the neutral configuration),
     to max|Φ| ≤ ``CLOSURE_TOLERANCE``·max(1, L). Raises
     :class:`ClosureError` naming the loop with the largest residual if it
@@ -97,7 +101,7 @@ def solve(mech, data: pin.Data, q_a: np.ndarray, q_guess: np.ndarray | None = No
     """
     model = mech.model
     q = (mech.neutral if q_guess is None else q_guess).copy()
-    q[mech.idx_a] = q_a
+    q[mech.idx_qa] = q_a
     tol = CLOSURE_TOLERANCE * max(1.0, mech.characteristic_length)
     if not mech.loop_frames:
         return q
@@ -112,8 +116,9 @@ def solve(mech, data: pin.Data, q_a: np.ndarray, q_guess: np.ndarray | None = No
         dq = np.linalg.lstsq(K_p, r, rcond=None)[0]
         step = 1.0
         for _ in range(30):
-            q_try = q.copy()
-            q_try[mech.idx_p] -= step * dq
+            dv = np.zeros(model.nv)
+            dv[mech.idx_p] = -step * dq
+            q_try = pin.integrate(model, q, dv)       # on the configuration Lie group
             r_try = residual(mech, data, q_try)
             norm_try = np.abs(r_try).max()
             if norm_try < norm or norm_try <= tol:

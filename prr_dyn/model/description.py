@@ -16,9 +16,12 @@ A mechanism is described once, in files:
   or in the Extended-URDF YAML side file of Gepetto's
   example-parallel-robots (Batto et al., arXiv 2504.04767)::
 
-      closed_loop: [[tip_1, tip_2]]   # pairs of frame (link) names
+      closed_loop: [[tip_1, tip_2]]   # pairs of frame names (links, joints, fixed joints)
       type: [3d]                      # 3d = point anchor, 6d = frame anchor
       name_mot: [motor_1, motor_2]    # actuated joints
+      joint_name: [ball_1, cardan_1]  # optional: tree joints whose type changes ...
+      joint_type: [SPHERICAL, UJOINT_XY]   # ... to SPHERICAL, UJOINT_<ab> or FIXED
+      q0: {motor_1: 0.3}              # optional prr-dyn key: assembly start (rad | m)
 
 * the **actuated joints** as standard ``<transmission>`` elements (the
   ros_control convention) or ``name_mot`` in the YAML file; a transmission
@@ -53,6 +56,11 @@ LOOP_KINDS = {"revolute": "point", "continuous": "point", "spherical": "point",
 
 TASK_COORDINATES = ("x", "y", "z", "rx", "ry", "rz")
 
+#: YAML ``joint_type`` values: a ball joint (Pinocchio's spherical joint,
+#: nq = 4, nv = 3), a universal joint of two revolutes about the named axes
+#: of the joint frame, or a joint frozen at 0.
+JOINT_TYPES = ("SPHERICAL", "FIXED") + tuple(f"UJOINT_{a}{b}" for a in "XYZ" for b in "XYZ" if a != b)
+
 
 @dataclass(frozen=True)
 class Anchor:
@@ -85,6 +93,15 @@ class Description:
     task_coordinates: tuple[str, ...] | None = None
     drives: dict = field(default_factory=dict)
     inertials: dict = field(default_factory=dict)
+    #: (joint name, new type) from the YAML ``joint_name``/``joint_type``;
+    #: types in :data:`JOINT_TYPES` (applied by :mod:`prr_dyn.model.build`)
+    joint_types: tuple = ()
+    #: joints whose ``<limit>`` has no lower/upper: unbounded
+    unbounded_joints: tuple = ()
+    #: assembly start: joint name → value(s) (YAML key ``q0``), or None
+    q0: dict | None = None
+    #: remarks made while reading (entries ignored, with the reason)
+    notes: tuple = ()
 
 
 _PARSER = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False,
@@ -147,8 +164,15 @@ def _origin(elem, source: str) -> tuple[np.ndarray, np.ndarray]:
     return rpy_to_matrix(rpy), xyz
 
 
+def frame_names(robot: etree._Element) -> set[str]:
+    """Names Pinocchio makes frames of: every link and every joint (movable
+    joints give JOINT frames, fixed joints FIXED_JOINT frames)."""
+    return {e.get("name") for e in robot.findall("link") + robot.findall("joint") if e.get("name")}
+
+
 def read_loops(robot: etree._Element, link_names: set[str], source: str) -> tuple[LoopClosure, ...]:
-    """Read URDF+ ``<loop>`` elements (see module docstring)."""
+    """Read URDF+ ``<loop>`` elements (see module docstring); ``link_names``
+    are the names an anchor may use (:func:`frame_names`)."""
     loops = []
     for elem in robot.findall("loop"):
         name = elem.get("name")
@@ -165,7 +189,8 @@ def read_loops(robot: etree._Element, link_names: set[str], source: str) -> tupl
                 raise LoopDefinitionError(f"{source}: loop {name!r} lacks <{role} link=...>")
             if side.get("link") not in link_names:
                 raise LoopDefinitionError(f"{source}: loop {name!r} names unknown link "
-                                          f"{side.get('link')!r} as its {role}")
+                                          f"{side.get('link')!r} as its {role} (no link or "
+                                          "joint of that name)")
             rotation, translation = _origin(side, source)
             anchors.append(Anchor(side.get("link"), rotation, translation))
         axis_elem = elem.find("axis")
@@ -276,8 +301,20 @@ def read_inertials(robot: etree._Element, source: str) -> dict:
     return out
 
 
-def _validate_with_yourdfpy(xml: bytes, source: str) -> None:
-    """Schema-level validation of the tree (links, joints, inertials) by yourdfpy."""
+def unbounded_joints(robot: etree._Element) -> tuple[str, ...]:
+    """Joints whose ``<limit>`` gives neither ``lower`` nor ``upper``: urdfdom
+    and Pinocchio accept them (bounds read as 0); prr-dyn reads them as
+    unbounded."""
+    return tuple(j.get("name") for j in robot.findall("joint")
+                 if j.find("limit") is not None and j.find("limit").get("lower") is None
+                 and j.find("limit").get("upper") is None)
+
+
+def _validate_with_yourdfpy(xml: bytes, source: str, robot: etree._Element) -> None:
+    """Schema-level validation of the tree (links, joints, inertials) by
+    yourdfpy, without meshes (geometry is never read). A ``<limit>`` without
+    lower/upper is accepted (:func:`unbounded_joints`); any other finding
+    is reported with yourdfpy's reason."""
     import yourdfpy  # imported lazily: it pulls in trimesh
 
     try:
@@ -287,15 +324,31 @@ def _validate_with_yourdfpy(xml: bytes, source: str) -> None:
                                       load_meshes=False, load_collision_meshes=False)
     except Exception as exc:  # yourdfpy raises many kinds on bad trees
         raise ModelFileError(f"{source}: not a valid URDF tree: {exc}") from None
-    if not urdf.validate():
-        raise ModelFileError(f"{source}: not a valid URDF tree (yourdfpy validation failed)")
+    findings = []
+    urdf.validate(lambda errors: findings.extend(errors) or True)
+    unbounded_limit = ("missing attribute 'upper'", "missing attribute 'lower'")
+    bad = sorted({str(getattr(e, "message", e)) for e in findings
+                  if not any(u in str(getattr(e, "message", e)) for u in unbounded_limit)})
+    if bad:
+        raise ModelFileError(f"{source}: not a valid URDF tree: {'; '.join(bad)}")
+    for joint in robot.findall("joint"):
+        limit = joint.find("limit")
+        if limit is not None and (limit.get("lower") is None) != (limit.get("upper") is None):
+            raise ModelFileError(f"{source}: joint {joint.get('name')!r}: <limit> gives only one of "
+                                 "lower/upper (give both, or neither for an unbounded joint)")
 
 
-def read_yaml_side_file(path: Path, frame_names: set[str]):
-    """Read the Extended-URDF YAML side file (``closed_loop``, ``type``, ``name_mot``).
+def read_yaml_side_file(path: Path, frame_names: set[str], joint_names: set[str] | None = None) -> dict:
+    """Read the Extended-URDF YAML side file.
 
-    Frame names are link names of the URDF (each link is a Pinocchio frame);
-    both anchors sit at the frames' origins.
+    Keys: ``closed_loop`` (pairs of frame names: links, joints or fixed
+    joints, all Pinocchio frames; both anchors at the frames' origins),
+    ``type`` (3d/6d per pair), ``name_mot`` (actuated joints), optionally
+    ``joint_name``/``joint_type`` (:data:`JOINT_TYPES`) and ``q0`` (a
+    mapping joint name → value, rad or m, where assembly starts). Returns a
+    dict with keys loops, actuated, joint_types, q0, notes. A
+    ``joint_name`` that names no joint of the tree is ignored, as the
+    collection's own loader does, and noted.
     """
     import yaml
 
@@ -324,12 +377,36 @@ def read_yaml_side_file(path: Path, frame_names: set[str]):
             raise LoopDefinitionError(f"{source}: type[{k}]={types[k]!r}; expected '3d' or '6d'")
         for name in pair:
             if name not in frame_names:
-                raise LoopDefinitionError(f"{source}: closed_loop[{k}] names unknown frame {name!r}")
+                raise LoopDefinitionError(f"{source}: closed_loop[{k}] names unknown frame {name!r} "
+                                          "(no link or joint of that name)")
         anchors = [Anchor(str(n), np.eye(3), np.zeros(3)) for n in pair]
         loops.append(LoopClosure(f"{pair[0]}__{pair[1]}", kind, anchors[0], anchors[1]))
     if not isinstance(motors, list) or not all(isinstance(m, str) for m in motors):
         raise ModelFileError(f"{source}: 'name_mot' must be a list of joint names")
-    return tuple(loops), tuple(motors)
+    joint_types, notes = _read_joint_types(data, source, joint_names)
+    q0 = data.get("q0")
+    if q0 is not None and not (isinstance(q0, dict) and all(isinstance(k, str) for k in q0)):
+        raise ModelFileError(f"{source}: 'q0' must be a mapping joint name -> value(s)")
+    return {"loops": tuple(loops), "actuated": tuple(motors), "joint_types": joint_types,
+            "q0": q0, "notes": notes}
+
+
+def _read_joint_types(data: dict, source: str, joint_names: set[str] | None):
+    names, types = data.get("joint_name") or [], data.get("joint_type") or []
+    if not (isinstance(names, list) and isinstance(types, list) and len(names) == len(types)):
+        raise ModelFileError(f"{source}: 'joint_name' and 'joint_type' must be lists of equal length")
+    out, notes = [], []
+    for k, (name, kind) in enumerate(zip(names, types)):
+        if str(kind).upper() not in JOINT_TYPES:
+            raise ModelFileError(f"{source}: joint_type[{k}]={kind!r} (joint {name!r}); expected one "
+                                 f"of {list(JOINT_TYPES)}")
+        if joint_names is not None and name not in joint_names:
+            notes.append(f"joint_name[{k}]={name!r} names no movable joint of the tree: ignored")
+            continue
+        out.append((str(name), str(kind).upper()))
+    if len({n for n, _ in out}) != len(out):
+        raise ModelFileError(f"{source}: 'joint_name' repeats a joint")
+    return tuple(out), tuple(notes)
 
 
 def read_description(urdf_path: str | Path, yaml_path: str | Path | None = None) -> Description:
@@ -349,17 +426,21 @@ def read_description(urdf_path: str | Path, yaml_path: str | Path | None = None)
     robot = parse_xml_safely(xml, source)
     if robot.tag != "robot":
         raise ModelFileError(f"{source}: root element is <{robot.tag}>, not <robot>")
-    _validate_with_yourdfpy(xml, source)
+    _validate_with_yourdfpy(xml, source, robot)
     inertials = read_inertials(robot, source)
-    link_names = {link.get("name") for link in robot.findall("link")}
+    names = frame_names(robot)
     task_frame, task_coordinates = read_task(robot, source)
     _, drives = read_transmissions(robot, source)
+    extra = {"joint_types": (), "q0": None, "notes": ()}
     if yaml_path is not None:
-        loops, actuated = read_yaml_side_file(Path(yaml_path), link_names)
+        movable = {j.get("name") for j in robot.findall("joint") if j.get("type") != "fixed"}
+        extra = read_yaml_side_file(Path(yaml_path), names, movable)
+        loops, actuated = extra.pop("loops"), extra.pop("actuated")
         source = f"{source} + {yaml_path}"
     else:
-        loops = read_loops(robot, link_names, source)
+        loops = read_loops(robot, names, source)
         actuated, _ = read_transmissions(robot, source)
     return Description(urdf_xml=etree.tostring(robot, encoding="unicode"), source=source,
                        loops=loops, actuated=actuated, task_frame=task_frame,
-                       task_coordinates=task_coordinates, drives=drives, inertials=inertials)
+                       task_coordinates=task_coordinates, drives=drives, inertials=inertials,
+                       unbounded_joints=unbounded_joints(robot), **extra)

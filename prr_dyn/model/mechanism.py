@@ -1,48 +1,56 @@
 """The :class:`Mechanism`: a Pinocchio tree, its loop closures and its actuation.
 
 Nothing here knows which mechanism it holds: everything comes from the
-description files (:mod:`prr_dyn.model.description`). At load the structural rank
-of the closure Jacobian K = [K_a K_p] is found once (thesis ch. 2: the
-actuated coordinates must be a set of independent generalized coordinates):
-
-* rank K_p < n_p: the actuated coordinates do not determine the passive
-  ones (under-determined) → :class:`~prr_dyn.errors.MobilityError`;
-* rank K > rank K_p: the loops also restrict the actuated coordinates
-  (over-constrained) → :class:`~prr_dyn.errors.MobilityError`.
+description files (:mod:`prr_dyn.model.description`). Loading runs, in
+order: the tree (:mod:`prr_dyn.model.build`), assembly at the start
+configuration (:mod:`prr_dyn.model.assembly`), the ranks of K and the idle
+motions at the assembled configuration, which are locked
+(:mod:`prr_dyn.model.mobility`). What happened is in
+:attr:`Mechanism.load_report`.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
-from prr_dyn.model import closure
+from prr_dyn.model import assembly, build, closure, mobility
+from prr_dyn.model.build import LoopFrames  # noqa: F401  (re-exported)
 from prr_dyn.model.description import Description, read_description
-from prr_dyn.errors import (ActuationError, LoopDefinitionError, ModelFileError, MobilityError,
-                     UnsupportedJointError)
+from prr_dyn.errors import ActuationError, MobilityError, ModelFileError
 
 #: Built-in mechanisms: name → (URDF, YAML side file or None), in ``urdf/``.
 BUILTIN = {"prr": ("prr.urdf", None), "five_bar": ("five_bar.urdf", None),
            "five_bar_yaml": ("five_bar.urdf", "five_bar.yaml")}
 
-#: Relative singular-value cut for the structural rank at load.
-RANK_TOLERANCE = 1e-9
 
-#: A neutral configuration whose closure residual exceeds this (m or rad) is
-#: "not assembled": the files are inconsistent.
-ASSEMBLY_TOLERANCE = 1e-6
+@dataclass
+class LoadReport:
+    """What loading did: where assembly started (``start`` 0 = the given q0
+    or neutral) and whether the reference configuration differs from the
+    start (``moved``), its closure residual (m, rad), the closure rows and
+    rank of K (rows − rank are redundant), the mobility nv − rank K before
+    locking, the idle motions locked and notes from the files."""
+    start: int = 0
+    moved: bool = False
+    assembly_residual: float = 0.0
+    rows: int = 0
+    rank: int = 0
+    mobility: int = 0
+    idle_motions: list = field(default_factory=list)
+    notes: tuple = ()
 
-
-@dataclass(frozen=True)
-class LoopFrames:
-    """A loop closure as two operational frames of the ``pin.Model``."""
-    name: str
-    kind: str          # "point" or "frame"
-    pred_frame: int
-    succ_frame: int
+    def lines(self) -> list[str]:
+        out = [f"assembly: residual {self.assembly_residual:.1e} "
+               + ("(moved from the start configuration: it did not close; "
+                  f"start {self.start})" if self.moved else "(the start configuration closes)"),
+               f"closure: {self.rows} rows, rank {self.rank} ({self.rows - self.rank} redundant), "
+               f"mobility {self.mobility}"]
+        out += [str(m) for m in self.idle_motions] + list(self.notes)
+        return out
 
 
 def builtin_path(filename: str) -> Path:
@@ -82,59 +90,76 @@ class Mechanism:
     """
 
     def __init__(self, description: Description, *, task_frame: str | None = None,
-                 task_coordinates=None, name: str | None = None):
+                 task_coordinates=None, name: str | None = None, q0=None):
         self.description = description
         self.name = name or description.source
-        try:
-            model = pin.buildModelFromXML(description.urdf_xml)
-        except (RuntimeError, ValueError) as exc:
-            raise ModelFileError(f"{description.source}: Pinocchio cannot build the tree: {exc}") from None
-        bad = [model.names[j] for j in range(1, model.njoints) if model.nqs[j] != model.nvs[j]]
+        self._task_request = (task_frame or description.task_frame,
+                              task_coordinates or description.task_coordinates)
+        self._init_tree(build.build_tree(description, self.name))
+        self.load_report = LoadReport(notes=description.notes)
+        q_ref = self._assemble(description.q0 if q0 is None else q0)
+        q_ref = self._lock_idle_motions(q_ref)
+        self.neutral = closure.solve(self, self.data, q_ref[self.idx_qa], q_ref)
+        self._set_scales(self.neutral)
+
+    # -- construction -----------------------------------------------------
+    def _init_tree(self, model: pin.Model, q_scales: np.ndarray | None = None) -> None:
+        """Everything that depends on the tree: frames, actuation, task, scales."""
+        bad = [model.names[j] for j in range(1, model.njoints)
+               if model.joints[j].shortname() in ("JointModelFreeFlyer", "JointModelPlanar")]
         if bad:
-            raise UnsupportedJointError(
-                f"{self.name}: joints {bad} have nq != nv (URDF 'continuous' or 'floating'); "
-                "prr-dyn works in coordinates with nq = nv: use 'revolute' with limits")
+            raise ModelFileError(f"{self.name}: joints {bad} are floating/planar; prr-dyn loads a "
+                                 "fixed-base tree")
         self.model = model
-        self.loops = description.loops
-        self.loop_frames = tuple(self._add_loop_frames(lp) for lp in self.loops)
+        self.loops = self.description.loops
+        self.loop_frames = build.add_loop_frames(model, self.loops, self.name)
         self.loop_of_row = [lf.name for lf in self.loop_frames
                             for _ in range(6 if lf.kind == "frame" else 3)]
         self.data = model.createData()
-        self._set_actuation(description.actuated)
-        drives = [description.drives.get(j) for j in self.actuated_joints]
+        self._set_actuation(self.description.actuated)
+        drives = [self.description.drives.get(j) for j in self.actuated_joints]
         #: reflected motor inertia N²J_m (kg | kg·m²) and viscous damping N²b_m
         #: (N·s/m | N·m·s/rad) per actuated joint, from the transmissions (0 if none)
         self.drive_armature = np.array([d.armature if d else 0.0 for d in drives])
         self.drive_damping = np.array([d.damping if d else 0.0 for d in drives])
-        self._set_task(task_frame or description.task_frame,
-                       task_coordinates or description.task_coordinates)
-        self.constraint_models, self.rigid_constraint_models = self._pinocchio_constraints()
-        self._set_scales(np.zeros(model.nq))
-        self._check_assembled()
-        self._check_mobility()
-        self.neutral = self._assemble_neutral()
-        self._set_scales(self.neutral)
+        self._set_task(*self._task_request)
+        self.constraint_models, self.rigid_constraint_models = build.constraint_models(model, self.loop_frames)
+        self._set_scales(pin.neutral(model) if q_scales is None else q_scales)
 
-    # -- construction -----------------------------------------------------
-    def _frame(self, name: str, what: str) -> int:
-        if not self.model.existFrame(name):
-            raise LoopDefinitionError(f"{self.name}: {what} names unknown frame/link {name!r}")
-        return self.model.getFrameId(name)
+    def _assemble(self, q0) -> np.ndarray:
+        start = assembly.configuration(self, q0, self.name)
+        q, residual, k = assembly.assemble(self, q0)
+        report = self.load_report
+        report.start, report.assembly_residual = k, residual
+        report.moved = bool(np.linalg.norm(pin.difference(self.model, start, q)) > 0)
+        self._set_scales(q)
+        return q
 
-    def _add_loop_frames(self, loop) -> LoopFrames:
-        ids = []
-        for role, anchor in (("pred", loop.predecessor), ("succ", loop.successor)):
-            link = self.model.frames[self._frame(anchor.frame, f"loop {loop.name!r}")]
-            placement = link.placement * pin.SE3(anchor.rotation, anchor.translation)
-            frame = pin.Frame(f"loop__{loop.name}__{role}", link.parentJoint,
-                              placement, pin.FrameType.OP_FRAME)
-            ids.append(self.model.addFrame(frame, False))
-        pred_joint = self.model.frames[ids[0]].parentJoint
-        succ_joint = self.model.frames[ids[1]].parentJoint
-        if pred_joint == succ_joint:
-            raise LoopDefinitionError(f"{self.name}: loop {loop.name!r} joins two frames of the "
-                                      "same body: it closes no loop")
-        return LoopFrames(loop.name, loop.kind, ids[0], ids[1])
+    def _lock_idle_motions(self, q: np.ndarray) -> np.ndarray:
+        """Ranks at the assembled q; idle motions locked. Returns q (of the
+        reduced tree if joints were frozen)."""
+        if not self.loop_frames:
+            if self.n_p:
+                raise MobilityError(
+                    f"{self.name}: under-determined: no loop closure fixes the passive joints "
+                    f"{list(self.passive_joints)} (actuate them or close a loop)")
+            return q
+        ranks = mobility.check_ranks(self, q)
+        report = self.load_report
+        report.rows, report.rank, report.mobility = ranks["rows"], ranks["rank"], ranks["mobility"]
+        found, locked = mobility.idle_motions(self, q, ranks["null"], self._task_request[0] is not None)
+        if not locked:
+            return q
+        report.idle_motions = mobility.describe(self, found, locked)
+        full = self.model
+        reduced = build.freeze(full, locked, q)
+        q_reduced = build.restrict_configuration(full, reduced, q)
+        self._init_tree(reduced, q_reduced)
+        after = mobility.check_ranks(self, q_reduced)
+        if after["null"].shape[1]:
+            raise MobilityError(f"{self.name}: {after['null'].shape[1]} free motion(s) remain after "
+                                f"locking the idle motions ({[str(m) for m in report.idle_motions]})")
+        return q_reduced
 
     def _set_actuation(self, actuated) -> None:
         model = self.model
@@ -155,19 +180,26 @@ class Mechanism:
         self.actuated_joints = tuple(actuated)
         self.passive_joints = tuple(model.names[j] for j in range(1, model.njoints)
                                     if model.names[j] not in actuated and model.nvs[j] > 0)
+        #: velocity (idx_a, idx_p) and configuration (idx_qa) indices; nq ≠ nv
+        #: for spherical joints, actuated joints are 1-DoF with nq = nv = 1
         self.idx_a = np.array([model.idx_vs[model.getJointId(j)] for j in self.actuated_joints], int)
+        self.idx_qa = np.array([model.idx_qs[model.getJointId(j)] for j in self.actuated_joints], int)
         self.idx_p = np.array([model.idx_vs[model.getJointId(j)] + k for j in self.passive_joints
                                for k in range(model.nvs[model.getJointId(j)])], int)
         self.n, self.n_p = len(self.idx_a), len(self.idx_p)
         #: True for velocity coordinates of revolute joints (rad), False for prismatic (m)
         self.revolute_v = np.array([is_revolute(model, j) for j in range(1, model.njoints)
                                     for _ in range(model.nvs[j])], bool)
+        bad = [j for j in self.actuated_joints if model.nqs[model.getJointId(j)] != 1]
+        if bad:
+            raise ActuationError(f"{self.name}: actuated joints {bad} have nq != 1 (continuous "
+                                 "joints): actuate a bounded 'revolute' joint")
 
     def _set_task(self, frame, coordinates) -> None:
         if frame is None:
             bodies = [i for i, f in enumerate(self.model.frames) if f.type == pin.FrameType.BODY]
             frame = self.model.frames[bodies[-1]].name
-        self.task_frame = self._frame(frame, "the task")
+        self.task_frame = build.frame_id(self.model, frame, "the task", self.name)
         coords = tuple(coordinates) if coordinates else ("x", "y", "z", "rx", "ry", "rz")[: self.n]
         rows = {"x": 0, "y": 1, "z": 2, "rx": 3, "ry": 4, "rz": 5}
         bad = [c for c in coords if c not in rows]
@@ -176,22 +208,6 @@ class Mechanism:
                                  f"names from {list(rows)}")
         self.task_coordinates = coords
         self.task_rows = np.array([rows[c] for c in coords], int)
-
-    def _pinocchio_constraints(self):
-        cms, rcms = [], pin.StdVec_RigidConstraintModel()
-        for lf in self.loop_frames:
-            f1, f2 = self.model.frames[lf.pred_frame], self.model.frames[lf.succ_frame]
-            args = (self.model, f1.parentJoint, f1.placement, f2.parentJoint, f2.placement)
-            if lf.kind == "point":
-                cms.append(pin.PointAnchorConstraintModel(*args))
-                contact = pin.ContactType.CONTACT_3D
-            else:
-                cms.append(pin.FrameAnchorConstraintModel(*args))
-                contact = pin.ContactType.CONTACT_6D
-            rcm = pin.RigidConstraintModel(contact, *args, pin.LOCAL)
-            rcm.name = lf.name
-            rcms.append(rcm)
-        return cms, rcms
 
     def _set_scales(self, q: np.ndarray) -> None:
         data = self.data
@@ -207,50 +223,6 @@ class Mechanism:
                                    for lf in self.loop_frames
                                    for k in range(6 if lf.kind == "frame" else 3)])
 
-    def _check_mobility(self) -> None:
-        """Structural rank of K at the zero configuration and random ones."""
-        if not self.loop_frames:
-            if self.n_p:
-                raise MobilityError(
-                    f"{self.name}: under-determined: no loop closure fixes the passive joints "
-                    f"{list(self.passive_joints)} (actuate them or close a loop)")
-            return
-        rng = np.random.default_rng(0)
-        rank, rank_p = 0, 0
-        for k in range(4):
-            q = np.zeros(self.model.nq) if k == 0 else rng.uniform(-0.3, 0.3, self.model.nq)
-            K = self._K(q)
-            rank = max(rank, _rank(K))
-            rank_p = max(rank_p, _rank(K[:, self.idx_p]))
-        if rank_p < self.n_p:
-            raise MobilityError(
-                f"{self.name}: under-determined: the loops fix only {rank_p} of the {self.n_p} passive "
-                f"coordinates {list(self.passive_joints)}; the actuated joints "
-                f"{list(self.actuated_joints)} leave {self.n_p - rank_p} degree(s) of freedom free")
-        if rank > rank_p:
-            raise MobilityError(
-                f"{self.name}: over-constrained: the loops impose {rank} independent constraints but "
-                f"only {rank_p} act on the passive coordinates, so they restrict the actuated joints "
-                f"{list(self.actuated_joints)} (mobility {self.model.nv - rank} < {self.n} actuated)")
-
-    def _K(self, q):
-        pin.computeJointJacobians(self.model, self.data, q)
-        pin.updateFramePlacements(self.model, self.data)
-        return closure.jacobian(self, self.data)
-
-    def _check_assembled(self) -> None:
-        r0 = closure.residual(self, self.data, np.zeros(self.model.nq))
-        if r0.size and not np.abs(r0).max() <= ASSEMBLY_TOLERANCE:
-            worst = self.loop_of_row[int(np.argmax(np.abs(np.nan_to_num(r0, nan=np.inf))))]
-            raise LoopDefinitionError(
-                f"{self.name}: loop {worst!r} is not closed at the neutral configuration "
-                f"(all joints 0): residual {np.abs(r0).max():.3g} > {ASSEMBLY_TOLERANCE:g}")
-
-    def _assemble_neutral(self) -> np.ndarray:
-        q0 = np.zeros(self.model.nq)
-        self.neutral = q0
-        return closure.solve(self, self.data, np.zeros(self.n), q0)
-
     # -- queries ------------------------------------------------------------
     def state(self, q_a, v_a=None, q_guess=None):
         """The consistent :class:`~prr_dyn.model.state.State` at actuated
@@ -264,26 +236,24 @@ class Mechanism:
 
 
 def is_revolute(model: pin.Model, joint_id: int) -> bool:
-    """Whether a joint's coordinate is an angle (rad) rather than a length (m)."""
-    return model.joints[joint_id].shortname().startswith("JointModelR")
-
-
-def _rank(A: np.ndarray) -> int:
-    if A.size == 0:
-        return 0
-    s = np.linalg.svd(A, compute_uv=False)
-    return int(np.sum(s > RANK_TOLERANCE * max(s[0], 1e-300)))
+    """Whether a joint's velocity coordinates are angular (rad/s: revolute,
+    continuous, spherical) rather than linear (m/s)."""
+    short = model.joints[joint_id].shortname()
+    return short.startswith("JointModelR") or short.startswith("JointModelSpherical")
 
 
 def load(model: str | Path | None = None, yaml_path: str | Path | None = None, *,
-         actuated=None, task_frame: str | None = None, task_coordinates=None) -> Mechanism:
+         actuated=None, task_frame: str | None = None, task_coordinates=None,
+         q0=None) -> Mechanism:
     """Load a mechanism.
 
     ``load()`` gives the built-in P-R-R; ``load("five_bar")`` another
     built-in (see :data:`BUILTIN`); ``load(path)`` any URDF with ``<loop>``
     and ``<transmission>`` elements; ``load(path, yaml_path)`` a URDF with
     an Extended-URDF YAML side file. ``actuated`` (joint names) overrides the
-    declared actuation, e.g. for a serial robot without transmissions. Raises a subclass of
+    declared actuation, e.g. for a serial robot without transmissions.
+    ``q0`` (nq values, or a mapping joint name → value) is where assembly
+    starts (default the YAML key ``q0``, else neutral). Raises a subclass of
     :class:`~prr_dyn.errors.PrrDynError` naming the cause on bad input.
     """
     name = None
@@ -299,4 +269,4 @@ def load(model: str | Path | None = None, yaml_path: str | Path | None = None, *
     if actuated is not None:
         description = replace(description, actuated=tuple(actuated))
     return Mechanism(description, task_frame=task_frame, task_coordinates=task_coordinates,
-                     name=name or Path(model).stem)
+                     name=name or Path(model).stem, q0=q0)

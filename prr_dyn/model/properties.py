@@ -105,7 +105,7 @@ def sample_states(mech, n: int, seed: int = 0, q_scale: float = 1.0):
     revolute = mech.revolute_v[mech.idx_a]
     dq = np.where(revolute, 0.2, 0.1 * mech.characteristic_length) * q_scale
     dv = np.where(revolute, 1.0, mech.characteristic_length)
-    q_a0 = mech.neutral[mech.idx_a]
+    q_a0 = mech.neutral[mech.idx_qa]
     states, rejected = [], 0
     if mech.loops:
         s0 = mech.state(q_a0)
@@ -182,7 +182,7 @@ def check_state(state: State, rng: np.random.Generator) -> dict:
     data = model.createData()
 
     def M_of(t):
-        M = pin.crba(model, data, state.q + t * state.v)
+        M = pin.crba(model, data, pin.integrate(model, state.q, t * state.v))
         return np.triu(M) + np.triu(M, 1).T
     Mdot_fd = richardson(M_of, h)
     Mdot = state.C_tree + state.C_tree.T

@@ -1,0 +1,139 @@
+"""Assembly: a configuration that closes every loop, near a start.
+
+CAD exports rarely close at the neutral configuration (all joints 0). At
+load, :func:`assemble` solves Φ(q) = 0 over *all* joints (actuated ones
+included) by Levenberg-Marquardt on the configuration Lie group (steps
+q ← q ⊕ Δv, ``pin.integrate``) with a backtracking line search on ‖Φ‖, in
+homogenized units (angular rows of frame closures times the characteristic
+length L, revolute steps in metres of arc at L), then polishes with
+Gauss-Newton steps to the closure tolerance. Every step is a
+minimum-norm step, so from the start q0 the iteration goes to the
+assembled configuration nearest q0 to first order. Starts: the user's q0
+(``load(..., q0=...)`` or the YAML key ``q0``) or the neutral
+configuration, then random configurations around it (seeded, so a load is
+reproducible). If no start assembles, :class:`AssemblyError` names the loop
+with the largest residual of the best start.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from prr_dyn.errors import AssemblyError, ModelFileError
+from prr_dyn.model import closure
+
+#: Assembled means max |Φ| ≤ this (m, rad): the closure Newton's tolerance
+#: (1e-14 per metre) with two decades for the round-off of large trees.
+ASSEMBLY_RESIDUAL = 1e-12
+
+#: Random starts after the first, and their spread (rad, or L for prismatic).
+EXTRA_STARTS, START_SPREAD = 7, 0.5
+
+
+def configuration(mech, q0, name: str) -> np.ndarray:
+    """A start configuration from a vector of nq values or a mapping
+    joint name → value (1-DoF joints) or list of nq values."""
+    model = mech.model
+    q = pin.neutral(model)
+    if q0 is None:
+        return q
+    if isinstance(q0, dict):
+        for joint, value in q0.items():
+            if not model.existJointName(joint):
+                raise ModelFileError(f"{name}: q0 names unknown joint {joint!r}")
+            j = model.getJointId(joint)
+            value = np.atleast_1d(np.asarray(value, float))
+            if value.shape != (model.nqs[j],) or not np.all(np.isfinite(value)):
+                raise ModelFileError(f"{name}: q0[{joint!r}] must be {model.nqs[j]} finite number(s)")
+            q[model.idx_qs[j]: model.idx_qs[j] + model.nqs[j]] = value
+        return _normalized(model, q)
+    from prr_dyn.model.state import as_vector
+    return _normalized(model, as_vector(q0, model.nq, "q0"))
+
+
+def _normalized(model, q):
+    q = q.copy()
+    pin.normalize(model, q)
+    return q
+
+
+def _scaled_residual(mech, data, q):
+    r = closure.residual(mech, data, q)
+    return r, r * mech.row_scale
+
+
+def levenberg_marquardt(mech, data, q, max_iter: int = 200):
+    """LM with line search from q; returns (q, Φ(q))."""
+    model = mech.model
+    S = np.where(mech.revolute_v, 1.0 / mech.characteristic_length, 1.0)   # Δv = S δ
+    r, rh = _scaled_residual(mech, data, q)
+    cost, lam = rh @ rh, 1e-3
+    for _ in range(max_iter):
+        if np.abs(r).max() <= ASSEMBLY_RESIDUAL or not np.isfinite(cost):
+            break
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        J = (mech.row_scale[:, None] * closure.jacobian(mech, data)) * S[None, :]
+        g, A = J.T @ rh, J.T @ J
+        delta = -np.linalg.solve(A + lam * (np.trace(A) / len(A) + 1e-300) * np.eye(len(A)), g)
+        step, accepted = 1.0, False
+        for _ in range(20):
+            q_try = pin.integrate(model, q, step * S * delta)
+            r_try, rh_try = _scaled_residual(mech, data, q_try)
+            if np.all(np.isfinite(rh_try)) and rh_try @ rh_try < cost:
+                accepted = True
+                break
+            step *= 0.5
+        if not accepted:
+            lam *= 10.0
+            if lam > 1e12:
+                break
+            continue
+        q, r, rh, cost = q_try, r_try, rh_try, rh_try @ rh_try
+        lam = max(lam / 3.0, 1e-12) if step == 1.0 else lam
+    return polish(mech, data, q)
+
+
+def polish(mech, data, q, max_iter: int = 10):
+    """Minimum-norm Gauss-Newton steps over all joints down to round-off."""
+    model = mech.model
+    r = closure.residual(mech, data, q)
+    for _ in range(max_iter):
+        if not np.all(np.isfinite(r)) or np.abs(r).max() <= 0.1 * ASSEMBLY_RESIDUAL:
+            break
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        dv = -np.linalg.lstsq(closure.jacobian(mech, data), r, rcond=None)[0]
+        q_try = pin.integrate(model, q, dv)
+        r_try = closure.residual(mech, data, q_try)
+        if not np.abs(r_try).max() < np.abs(r).max():
+            break
+        q, r = q_try, r_try
+    return q, r
+
+
+def assemble(mech, q0=None, seed: int = 0):
+    """(q, residual, start) with max|Φ(q)| ≤ :data:`ASSEMBLY_RESIDUAL`,
+    from ``q0`` (a start, see :func:`configuration`; default neutral) and
+    then random starts around it; ``start`` is 0 for the first start."""
+    data = mech.model.createData()
+    first = configuration(mech, q0, mech.name)
+    if not mech.loop_frames:
+        return first, 0.0, 0
+    rng = np.random.default_rng(seed)
+    spread = np.where(mech.revolute_v, START_SPREAD, START_SPREAD * mech.characteristic_length)
+    best = None
+    for k in range(1 + EXTRA_STARTS):
+        start = first if k == 0 else pin.integrate(mech.model, first,
+                                                   rng.uniform(-1, 1, mech.model.nv) * spread)
+        q, r = levenberg_marquardt(mech, data, start)
+        res = float(np.abs(r).max()) if np.all(np.isfinite(r)) else np.inf
+        if res <= ASSEMBLY_RESIDUAL:
+            return q, res, k
+        if best is None or res < best[1]:
+            best = (r, res)
+    r, res = best
+    worst = mech.loop_of_row[int(np.argmax(np.abs(np.nan_to_num(r, nan=np.inf))))]
+    raise AssemblyError(f"{mech.name}: no start assembles the mechanism ({1 + EXTRA_STARTS} "
+                        f"starts): loop {worst!r} keeps residual {res:.3g} (m or rad) > "
+                        f"{ASSEMBLY_RESIDUAL:g}")
