@@ -58,41 +58,55 @@ def build_tree(description, name: str) -> pin.Model:
 def _retype_joints(model: pin.Model, changes: dict, name: str) -> pin.Model:
     """Copy of ``model`` with the joints of ``changes`` re-typed
     (SPHERICAL, UJOINT_<ab>; FIXED joints are copied and frozen later)."""
+    replace = {}
+    for joint, kind in changes.items():
+        if kind == "FIXED":
+            continue
+        j = model.getJointId(joint)
+        if model.nvs[j] != 1:
+            raise ModelFileError(f"{name}: joint_type {kind} of joint {joint!r}: only a 1-DoF "
+                                 f"joint can be re-typed (it has nv = {model.nvs[j]})")
+        placement = model.jointPlacements[j]
+        if kind == "SPHERICAL":
+            replace[j] = [(pin.JointModelSpherical(), placement, joint)]
+        else:
+            a, b = kind[-2], kind[-1]
+            replace[j] = [(_AXES[a](), placement, f"{joint}_{a}"),
+                          (_AXES[b](), pin.SE3.Identity(), f"{joint}_{b}")]
+    return rebuild(model, replace)
+
+
+def rebuild(model: pin.Model, replace: dict) -> pin.Model:
+    """Copy of ``model`` in which joint j of ``replace`` becomes the chain
+    ``replace[j]`` = [(joint model, placement, name), ...] (the last one
+    carries j's body and frames; a chain of several joints gets one JOINT
+    frame per new joint, and j's own JOINT frame is dropped)."""
     new = pin.Model()
     new.name = model.name
     new.gravity = model.gravity
     new_id = {0: 0}          # old joint id -> id of the new joint carrying its body
     for j in range(1, model.njoints):
-        old = model.joints[j]
-        kind = changes.get(model.names[j])
-        parent, placement = new_id[model.parents[j]], model.jointPlacements[j]
-        if kind is not None and kind != "FIXED" and old.nv != 1:
-            raise ModelFileError(f"{name}: joint_type {kind} of joint {model.names[j]!r}: only a "
-                                 f"1-DoF joint can be re-typed (it has nv = {old.nv})")
-        if kind == "SPHERICAL":
-            jid = new.addJoint(parent, pin.JointModelSpherical(), placement, model.names[j])
-        elif kind is not None and kind.startswith("UJOINT_"):
-            a, b = kind[-2], kind[-1]
-            first = new.addJoint(parent, _AXES[a](), placement, f"{model.names[j]}_{a}")
-            jid = new.addJoint(first, _AXES[b](), pin.SE3.Identity(), f"{model.names[j]}_{b}")
-            for axis, joint in ((a, first), (b, jid)):
-                new.addFrame(pin.Frame(f"{model.names[j]}_{axis}", joint, pin.SE3.Identity(),
-                                       pin.FrameType.JOINT), False)
+        parent = new_id[model.parents[j]]
+        if j in replace:
+            for joint_model, placement, joint_name in replace[j]:
+                parent = new.addJoint(parent, joint_model, placement, joint_name)
+                if len(replace[j]) > 1:
+                    new.addFrame(pin.Frame(joint_name, parent, pin.SE3.Identity(),
+                                           pin.FrameType.JOINT), False)
+            jid = parent
         else:
             sl, sv = _q_slice(model, j), slice(model.idx_vs[j], model.idx_vs[j] + model.nvs[j])
-            jid = new.addJoint(parent, old, placement, model.names[j], model.effortLimit[sv],
-                               model.velocityLimit[sv], model.lowerPositionLimit[sl],
-                               model.upperPositionLimit[sl])
+            jid = new.addJoint(parent, model.joints[j], model.jointPlacements[j], model.names[j],
+                               model.effortLimit[sv], model.velocityLimit[sv],
+                               model.lowerPositionLimit[sl], model.upperPositionLimit[sl])
+            new.armature[new.idx_vs[jid]: new.idx_vs[jid] + new.nvs[jid]] = model.armature[sv]
         new.appendBodyToJoint(jid, model.inertias[j], pin.SE3.Identity())
         new_id[j] = jid
-        sv_new = slice(new.idx_vs[jid], new.idx_vs[jid] + new.nvs[jid])
-        if new.nvs[jid] == model.nvs[j]:
-            new.armature[sv_new] = model.armature[model.idx_vs[j]: model.idx_vs[j] + model.nvs[j]]
+    dropped = {model.names[j] for j, chain in replace.items() if len(chain) > 1}
     for k in range(1, len(model.frames)):
         f = model.frames[k]
-        if f.type == pin.FrameType.JOINT and f.name in changes and changes[f.name] != "FIXED" \
-                and changes[f.name].startswith("UJOINT_"):
-            continue            # replaced by the two axis frames above
+        if f.type == pin.FrameType.JOINT and f.name in dropped:
+            continue            # replaced by one frame per new joint
         new.addFrame(pin.Frame(f.name, new_id[f.parentJoint], f.placement, f.type, f.inertia), False)
     return new
 
@@ -108,11 +122,30 @@ def freeze(model: pin.Model, joint_ids, q: np.ndarray) -> pin.Model:
 
 def restrict_configuration(model: pin.Model, reduced: pin.Model, q: np.ndarray) -> np.ndarray:
     """The configuration of ``reduced`` (a tree of ``model`` with joints
-    frozen) that agrees with ``q`` on the joints it keeps."""
+    frozen or replaced) that agrees with ``q`` on the joints it keeps
+    unchanged; replaced joints are at their neutral value."""
     out = pin.neutral(reduced)
     for j in range(1, reduced.njoints):
-        out[_q_slice(reduced, j)] = q[_q_slice(model, model.getJointId(reduced.names[j]))]
+        if model.existJointName(reduced.names[j]):
+            old = model.getJointId(reduced.names[j])
+            if model.joints[old].shortname() == reduced.joints[j].shortname():
+                out[_q_slice(reduced, j)] = q[_q_slice(model, old)]
     return out
+
+
+def lock_spherical(model: pin.Model, q: np.ndarray, joint_id: int, omega: np.ndarray):
+    """Replace the spherical joint ``joint_id`` by a universal joint whose
+    two axes are orthogonal to ``omega`` (its relative angular velocity in
+    an idle motion, child frame): the idle spin is removed, the two other
+    rotations kept. The joint's rotation at q goes into the placement, so
+    the universal joint at 0 is the spherical joint at q."""
+    R = pin.Quaternion(q[_q_slice(model, joint_id)]).normalized().toRotationMatrix()
+    w = omega / np.linalg.norm(omega)
+    a1 = np.cross(w, np.eye(3)[int(np.argmin(np.abs(w)))])
+    a1 /= np.linalg.norm(a1)
+    a2 = np.cross(w, a1)
+    placement = model.jointPlacements[joint_id] * pin.SE3(R, np.zeros(3))
+    return [(pin.JointModelUniversal(a1, a2), placement, model.names[joint_id])]
 
 
 def frame_id(model: pin.Model, name: str, what: str, mechanism: str) -> int:

@@ -152,8 +152,14 @@ class Mechanism:
             return q
         report.idle_motions = mobility.describe(self, found, locked)
         full = self.model
-        reduced = build.freeze(full, locked, q)
+        universal = {j: build.lock_spherical(full, q, j, w) for j, w in locked if w is not None}
+        reduced = build.rebuild(full, universal) if universal else full
         q_reduced = build.restrict_configuration(full, reduced, q)
+        frozen = [reduced.getJointId(full.names[j]) for j, w in locked if w is None]
+        if frozen:
+            unfrozen, q_unfrozen = reduced, q_reduced
+            reduced = build.freeze(unfrozen, frozen, q_unfrozen)
+            q_reduced = build.restrict_configuration(unfrozen, reduced, q_unfrozen)
         self._init_tree(reduced, q_reduced)
         after = mobility.check_ranks(self, q_reduced)
         if after["null"].shape[1]:
@@ -237,9 +243,9 @@ class Mechanism:
 
 def is_revolute(model: pin.Model, joint_id: int) -> bool:
     """Whether a joint's velocity coordinates are angular (rad/s: revolute,
-    continuous, spherical) rather than linear (m/s)."""
+    continuous, spherical, universal) rather than linear (m/s)."""
     short = model.joints[joint_id].shortname()
-    return short.startswith("JointModelR") or short.startswith("JointModelSpherical")
+    return short.startswith(("JointModelR", "JointModelSpherical", "JointModelUniversal"))
 
 
 def load(model: str | Path | None = None, yaml_path: str | Path | None = None, *,

@@ -38,16 +38,19 @@ RANK_TOLERANCE = 1e-9
 class IdleMotion:
     """A passive motion no motor drives: ``body`` turns about the axis
     through ``point`` (m, world) along ``axis`` (unit, world) at q_ref;
-    ``locked_joint`` is the joint frozen to remove it."""
+    ``locked_joint`` is the joint frozen (or, if ``universal``, the
+    spherical joint made a universal joint) to remove it."""
     body: str
     axis: np.ndarray
     point: np.ndarray
     locked_joint: str
+    universal: bool = False
 
     def __str__(self) -> str:
         a, p = np.round(self.axis, 3), np.round(self.point, 4)
         return (f"idle motion of body {self.body!r} about axis {a.tolist()} through "
-                f"{p.tolist()} m: joint {self.locked_joint!r} locked")
+                f"{p.tolist()} m: joint {self.locked_joint!r} "
+                + ("made universal" if self.universal else "locked"))
 
 
 def rank(A: np.ndarray) -> int:
@@ -102,9 +105,11 @@ def _body_twists(mech, q, null):
 
 
 def rigid_groups(mech) -> list[list[int]]:
-    """Bodies (joint ids) welded together by frame (6d) closures, as groups:
-    such a group moves as one body."""
-    parent = list(range(mech.model.njoints))
+    """Bodies (joint ids) welded together, with the actuated joints held, by
+    frame (6d) closures or by an actuated joint, as groups: such a group
+    moves as one body."""
+    model = mech.model
+    parent = list(range(model.njoints))
 
     def root(i):
         while parent[i] != i:
@@ -115,6 +120,10 @@ def rigid_groups(mech) -> list[list[int]]:
             a = root(mech.model.frames[lf.pred_frame].parentJoint)
             b = root(mech.model.frames[lf.succ_frame].parentJoint)
             parent[max(a, b)] = min(a, b)
+    for joint in mech.actuated_joints:
+        j = model.getJointId(joint)
+        a, b = root(j), root(model.parents[j])
+        parent[max(a, b)] = min(a, b)
     groups = {}
     for j in range(1, mech.model.njoints):
         groups.setdefault(root(j), []).append(j)
@@ -163,25 +172,42 @@ def idle_motions(mech, q: np.ndarray, null: np.ndarray, task_is_given: bool = Tr
     return found, _locking_joints(mech, directions, dims)
 
 
-def _locking_joints(mech, directions: np.ndarray, m: int) -> list[int]:
-    """1-DoF passive joints whose freezing removes the idle ``directions``
-    (columns, passive coordinates): column-pivoted QR of directionsᵀ."""
+def _locking_joints(mech, directions: np.ndarray, m: int) -> list[tuple[int, np.ndarray | None]]:
+    """Joints whose locking removes the idle ``directions`` (columns, passive
+    coordinates), chosen by a column-pivoted QR of directionsᵀ: a 1-DoF
+    joint is frozen (entry (joint id, None)); a spherical joint picked once
+    becomes a universal joint orthogonal to its relative angular velocity
+    ω in the idle motion (entry (joint id, ω))."""
     model = mech.model
     joint_of = [j for j in (model.getJointId(n) for n in mech.passive_joints) for _ in range(model.nvs[j])]
-    one_dof = np.array([model.nvs[j] == 1 for j in joint_of])
-    scaled = directions.T / mech.passive_column_scale[None, :] * one_dof[None, :]
-    _, R, piv = scipy.linalg.qr(scaled, pivoting=True, mode="economic")
-    if np.abs(R[m - 1, m - 1]) <= RANK_TOLERANCE * np.abs(R[0, 0]):
-        raise MobilityError(f"{mech.name}: idle motions found but no set of 1-DoF passive joints "
-                            "locks them (they involve only multi-DoF joints)")
-    return [joint_of[i] for i in piv[:m]]
+    lockable = np.array([model.nvs[j] == 1 or model.joints[j].shortname() == "JointModelSpherical"
+                         for j in joint_of])
+    scaled = directions.T / mech.passive_column_scale[None, :] * lockable[None, :]
+    Q, R, piv = scipy.linalg.qr(scaled, pivoting=True, mode="economic")
+    if np.abs(R[m - 1, m - 1]) <= 1e-6 * np.abs(R[0, 0]):
+        raise MobilityError(f"{mech.name}: idle motions found but no set of 1-DoF or spherical "
+                            "passive joints locks them")
+    out, seen = [], set()
+    for col in piv[:m]:
+        j = joint_of[col]
+        if j in seen:
+            raise MobilityError(f"{mech.name}: two idle motions meet at joint {model.names[j]!r}; "
+                                "no lock removes both")
+        seen.add(j)
+        if model.nvs[j] == 1:
+            out.append((j, None))
+        else:
+            start = list(mech.idx_p).index(model.idx_vs[j])
+            d = directions[:, int(np.argmax(np.abs(scaled[:, col])))]
+            out.append((j, d[start: start + 3]))
+    return out
 
 
 def describe(mech, found, locked) -> list[IdleMotion]:
     """One :class:`IdleMotion` per locked joint, for the idle motion (of
     :func:`idle_motions`) in which that joint's coordinate moves most."""
     model, out, used = mech.model, [], set()
-    for joint in locked:
+    for joint, _ in locked:
         col = list(mech.idx_p).index(model.idx_vs[joint])
         order = sorted(range(len(found)), key=lambda i: -abs(found[i][1][col]) / np.linalg.norm(found[i][1]))
         i = next((i for i in order if i not in used), order[0])
@@ -190,5 +216,6 @@ def describe(mech, found, locked) -> list[IdleMotion]:
         v, w = twist[:3], twist[3:] / mech.characteristic_length
         axis = w / max(np.linalg.norm(w), 1e-300)
         point = np.cross(w, v) / max(w @ w, 1e-300)
-        out.append(IdleMotion(model.names[body], axis, point, model.names[joint]))
+        out.append(IdleMotion(model.names[body], axis, point, model.names[joint],
+                              model.joints[joint].shortname() == "JointModelSpherical"))
     return out
