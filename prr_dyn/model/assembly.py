@@ -57,29 +57,37 @@ def _normalized(model, q):
     return q
 
 
-def _scaled_residual(mech, data, q):
-    r = closure.residual(mech, data, q)
-    return r, r * mech.row_scale
+def _scaled_residual(mech, data, q, rows):
+    r = closure.residual(mech, data, q)[rows]
+    return r, r * mech.row_scale[rows]
 
 
-def levenberg_marquardt(mech, data, q, max_iter: int = 200):
-    """LM with line search from q; returns (q, Φ(q))."""
+def translation_rows(mech) -> np.ndarray:
+    """Mask of the closure rows that are point coincidences (m)."""
+    return np.array([(k % 6 if lf.kind == "frame" else 0) < 3 for lf in mech.loop_frames
+                     for k in range(6 if lf.kind == "frame" else 3)], bool)
+
+
+def levenberg_marquardt(mech, data, q, max_iter: int = 200, rows=None):
+    """LM with line search from q on the closure rows ``rows`` (default
+    all); returns (q, Φ(q)) after :func:`polish` (all rows)."""
     model = mech.model
+    rows = np.ones(len(mech.loop_of_row), bool) if rows is None else rows
     S = np.where(mech.revolute_v, 1.0 / mech.characteristic_length, 1.0)   # Δv = S δ
-    r, rh = _scaled_residual(mech, data, q)
+    r, rh = _scaled_residual(mech, data, q, rows)
     cost, lam = rh @ rh, 1e-3
     for _ in range(max_iter):
-        if np.abs(r).max() <= ASSEMBLY_RESIDUAL or not np.isfinite(cost):
+        if np.abs(r).max() <= 0.1 * ASSEMBLY_RESIDUAL or not np.isfinite(cost):
             break
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
-        J = (mech.row_scale[:, None] * closure.jacobian(mech, data)) * S[None, :]
+        J = (mech.row_scale[rows, None] * closure.jacobian(mech, data)[rows]) * S[None, :]
         g, A = J.T @ rh, J.T @ J
         delta = -np.linalg.solve(A + lam * (np.trace(A) / len(A) + 1e-300) * np.eye(len(A)), g)
         step, accepted = 1.0, False
         for _ in range(20):
             q_try = pin.integrate(model, q, step * S * delta)
-            r_try, rh_try = _scaled_residual(mech, data, q_try)
+            r_try, rh_try = _scaled_residual(mech, data, q_try, rows)
             if np.all(np.isfinite(rh_try)) and rh_try @ rh_try < cost:
                 accepted = True
                 break
@@ -91,7 +99,19 @@ def levenberg_marquardt(mech, data, q, max_iter: int = 200):
             continue
         q, r, rh, cost = q_try, r_try, rh_try, rh_try @ rh_try
         lam = max(lam / 3.0, 1e-12) if step == 1.0 else lam
-    return polish(mech, data, q)
+    return q
+
+
+def solve_from(mech, data, start):
+    """Assembly from one start: LM on the point coincidences first (the
+    anchor positions; orientations of frame closures are far easier once
+    the points meet), then on all rows, then :func:`polish`. Returns
+    (q, Φ(q))."""
+    rows = translation_rows(mech)
+    q = start
+    if not rows.all():
+        q = levenberg_marquardt(mech, data, q, rows=rows)
+    return polish(mech, data, levenberg_marquardt(mech, data, q))
 
 
 def polish(mech, data, q, max_iter: int = 10):
@@ -126,7 +146,7 @@ def assemble(mech, q0=None, seed: int = 0):
     for k in range(1 + EXTRA_STARTS):
         start = first if k == 0 else pin.integrate(mech.model, first,
                                                    rng.uniform(-1, 1, mech.model.nv) * spread)
-        q, r = levenberg_marquardt(mech, data, start)
+        q, r = solve_from(mech, data, start)
         res = float(np.abs(r).max()) if np.all(np.isfinite(r)) else np.inf
         if res <= ASSEMBLY_RESIDUAL:
             return q, res, k

@@ -33,8 +33,9 @@ class LoopFrames:
     succ_frame: int
 
 
-def build_tree(description, name: str) -> pin.Model:
-    """The tree of ``description`` as a ``pin.Model`` (see module docstring)."""
+def build_tree(description, name: str):
+    """The tree of ``description`` as a ``pin.Model`` (see module docstring)
+    and the revolute triples merged into ball joints (:func:`revolute_balls`)."""
     try:
         model = pin.buildModelFromXML(description.urdf_xml)
     except (RuntimeError, ValueError) as exc:
@@ -46,13 +47,16 @@ def build_tree(description, name: str) -> pin.Model:
             model.lowerPositionLimit[sl] = -np.inf
             model.upperPositionLimit[sl] = np.inf
     changes = dict(description.joint_types)
-    if not changes:
-        return model
-    model = _retype_joints(model, changes, name)
-    fixed = [model.getJointId(j) for j, kind in changes.items() if kind == "FIXED"]
-    if fixed:
-        model = freeze(model, fixed, pin.neutral(model))
-    return model
+    if changes:
+        model = _retype_joints(model, changes, name)
+        fixed = [model.getJointId(j) for j, kind in changes.items() if kind == "FIXED"]
+        if fixed:
+            model = freeze(model, fixed, pin.neutral(model))
+    keep = set(description.actuated) | {description.task_frame} | {
+        a.frame for lp in description.loops for a in (lp.predecessor, lp.successor)}
+    balls = revolute_balls(model, keep)
+    return (merge_revolute_balls(model, balls) if balls else model), \
+        [tuple(model.names[j] for j in ball) for ball in balls]
 
 
 def _retype_joints(model: pin.Model, changes: dict, name: str) -> pin.Model:
@@ -76,17 +80,23 @@ def _retype_joints(model: pin.Model, changes: dict, name: str) -> pin.Model:
     return rebuild(model, replace)
 
 
-def rebuild(model: pin.Model, replace: dict) -> pin.Model:
+def rebuild(model: pin.Model, replace: dict, absorbed: dict | None = None,
+            parent_of: dict | None = None) -> pin.Model:
     """Copy of ``model`` in which joint j of ``replace`` becomes the chain
     ``replace[j]`` = [(joint model, placement, name), ...] (the last one
     carries j's body and frames; a chain of several joints gets one JOINT
-    frame per new joint, and j's own JOINT frame is dropped)."""
+    frame per new joint, and j's own JOINT frame is dropped). Joints of
+    ``absorbed`` (old id → old id of the joint replacing it) are not
+    created: their massless bodies vanish, their JOINT frames are dropped."""
+    absorbed = absorbed or {}
     new = pin.Model()
     new.name = model.name
     new.gravity = model.gravity
     new_id = {0: 0}          # old joint id -> id of the new joint carrying its body
     for j in range(1, model.njoints):
-        parent = new_id[model.parents[j]]
+        if j in absorbed:
+            continue
+        parent = new_id[(parent_of or {}).get(j, model.parents[j])]
         if j in replace:
             for joint_model, placement, joint_name in replace[j]:
                 parent = new.addJoint(parent, joint_model, placement, joint_name)
@@ -102,13 +112,103 @@ def rebuild(model: pin.Model, replace: dict) -> pin.Model:
             new.armature[new.idx_vs[jid]: new.idx_vs[jid] + new.nvs[jid]] = model.armature[sv]
         new.appendBodyToJoint(jid, model.inertias[j], pin.SE3.Identity())
         new_id[j] = jid
+        for old, target in absorbed.items():
+            if target == j:
+                new_id[old] = jid
     dropped = {model.names[j] for j, chain in replace.items() if len(chain) > 1}
+    dropped |= {model.names[j] for j in absorbed}
+    dropped |= {f.name for f in model.frames if f.parentJoint in absorbed and f.type == pin.FrameType.BODY}
     for k in range(1, len(model.frames)):
         f = model.frames[k]
-        if f.type == pin.FrameType.JOINT and f.name in dropped:
+        if f.type in (pin.FrameType.JOINT, pin.FrameType.BODY) and f.name in dropped \
+                and (f.type == pin.FrameType.BODY) == (f.parentJoint in absorbed):
             continue            # replaced by one frame per new joint
         new.addFrame(pin.Frame(f.name, new_id[f.parentJoint], f.placement, f.type, f.inertia), False)
     return new
+
+
+def _children(model: pin.Model, j: int) -> list[int]:
+    return [k for k in range(j + 1, model.njoints) if model.parents[k] == j]
+
+
+def _is_massless(model: pin.Model, j: int) -> bool:
+    I = model.inertias[j]
+    return I.mass == 0 and not np.any(I.inertia)
+
+
+def revolute_balls(model: pin.Model, keep: set[str]) -> list[tuple[int, int, int]]:
+    """Chains of three revolute joints a → b → c (each the only child of the
+    previous, the links of a and b massless, no frame on them but their
+    joint and link frames) with concurrent origins and independent axes at
+    the neutral configuration: a ball joint written as three revolutes.
+    Joints and frames named in ``keep`` are never part of one."""
+    data = model.createData()
+    pin.forwardKinematics(model, data, pin.neutral(model))
+    on_joint = {}
+    for f in model.frames:
+        if f.type not in (pin.FrameType.JOINT, pin.FrameType.BODY) or f.name in keep:
+            on_joint.setdefault(f.parentJoint, []).append(f.name)
+    out, used = [], set()
+    for a in range(1, model.njoints):
+        chain = [a]
+        while len(chain) < 3:
+            kids = _children(model, chain[-1])
+            if len(kids) != 1:
+                break
+            chain.append(kids[0])
+        if len(chain) < 3 or used & set(chain):
+            continue
+        if any(model.names[j] in keep or model.nvs[j] != 1 or model.nqs[j] != 1
+               or not model.joints[j].shortname().startswith("JointModelR") for j in chain):
+            continue
+        if not (_is_massless(model, chain[0]) and _is_massless(model, chain[1])) \
+                or on_joint.get(chain[0]) or on_joint.get(chain[1]):
+            continue
+        axes, points = [], []
+        for j in chain:
+            axis = _revolute_axis(model.joints[j])
+            axes.append(data.oMi[j].rotation @ axis)
+            points.append(data.oMi[j].translation)
+        scale = max(1.0, max(np.linalg.norm(p) for p in points))
+        if max(np.linalg.norm(p - points[0]) for p in points) > 1e-9 * scale:
+            continue
+        if abs(np.linalg.det(np.array(axes))) < 1e-3:
+            continue
+        out.append(tuple(chain))
+        used |= set(chain)
+    return out
+
+
+def _revolute_axis(joint) -> np.ndarray:
+    short = joint.shortname()
+    if short in ("JointModelRX", "JointModelRUBX"):
+        return np.array([1.0, 0, 0])
+    if short in ("JointModelRY", "JointModelRUBY"):
+        return np.array([0, 1.0, 0])
+    if short in ("JointModelRZ", "JointModelRUBZ"):
+        return np.array([0, 0, 1.0])
+    return np.asarray(joint.extract().axis, float).ravel()
+
+
+def merge_revolute_balls(model: pin.Model, balls) -> pin.Model:
+    """Each ball a → b → c of :func:`revolute_balls` becomes one Pinocchio
+    spherical joint named after c, placed where c's frame is at the neutral
+    configuration (no gimbal singularity: SO(3) is integrated directly)."""
+    replace, absorbed = {}, {}
+    for a, b, c in balls:
+        placement = model.jointPlacements[a] * model.jointPlacements[b] * model.jointPlacements[c]
+        replace[c] = [(pin.JointModelSpherical(), placement, model.names[c])]
+        absorbed[a], absorbed[b] = c, c
+    return _rebuild_merged(model, replace, absorbed)
+
+
+def _rebuild_merged(model, replace, absorbed):
+    """:func:`rebuild` where a replaced joint's parent is its absorbed chain's root's parent."""
+    roots = {}
+    for old, target in absorbed.items():
+        roots.setdefault(target, []).append(old)
+    fixed_parent = {c: model.parents[min(chain)] for c, chain in roots.items()}
+    return rebuild(model, replace, absorbed, fixed_parent)
 
 
 def _q_slice(model: pin.Model, j: int) -> slice:

@@ -95,8 +95,11 @@ class Mechanism:
         self.name = name or description.source
         self._task_request = (task_frame or description.task_frame,
                               task_coordinates or description.task_coordinates)
-        self._init_tree(build.build_tree(description, self.name))
-        self.load_report = LoadReport(notes=description.notes)
+        tree, balls = build.build_tree(description, self.name)
+        self._init_tree(tree)
+        self.load_report = LoadReport(notes=description.notes + tuple(
+            f"revolutes {list(b)} (concurrent, massless links) merged into spherical joint {b[-1]!r}"
+            for b in balls))
         q_ref = self._assemble(description.q0 if q0 is None else q0)
         q_ref = self._lock_idle_motions(q_ref)
         self.neutral = closure.solve(self, self.data, q_ref[self.idx_qa], q_ref)
