@@ -234,20 +234,22 @@ def restrict_configuration(model: pin.Model, reduced: pin.Model, q: np.ndarray) 
 
 
 def lock_spherical(model: pin.Model, q: np.ndarray, joint_id: int, omega: np.ndarray):
-    """Replace the spherical joint ``joint_id`` by a universal joint whose
-    two axes are orthogonal to ``omega`` (its relative angular velocity in
-    an idle motion, child frame): the idle spin is removed, the two other
-    rotations kept. The joint's rotation at q goes into the placement, so
-    the universal joint at 0 is the spherical joint at q."""
+    """Chain replacing the spherical joint ``joint_id``: a universal joint
+    made of two revolutes (``<name>_u1`` with a massless link, then
+    ``<name>``) whose axes are orthogonal to ``omega`` (the joint's relative
+    angular velocity in an idle motion, child frame): the idle spin is
+    removed, the two other rotations kept. The joint's rotation at q goes
+    into the placement, so the chain at 0 is the spherical joint at q, and
+    its singularity (first angle ±π/2) is a quarter turn away."""
     R = pin.Quaternion(q[_q_slice(model, joint_id)]).normalized().toRotationMatrix()
     w = omega / np.linalg.norm(omega)
     a1 = np.cross(w, np.eye(3)[int(np.argmin(np.abs(w)))])
     a1 /= np.linalg.norm(a1)
     a2 = np.cross(w, a1)
+    name = model.names[joint_id]
     placement = model.jointPlacements[joint_id] * pin.SE3(R, np.zeros(3))
-    return [(pin.JointModelUniversal(a1, a2), placement, model.names[joint_id])]
-
-
+    return [(pin.JointModelRevoluteUnaligned(a1), placement, f"{name}_u1"),
+            (pin.JointModelRevoluteUnaligned(a2), pin.SE3.Identity(), name)]
 def frame_id(model: pin.Model, name: str, what: str, mechanism: str) -> int:
     """Id of the Pinocchio frame ``name``; :class:`LoopDefinitionError` naming
     ``what`` refers to it if there is none."""
