@@ -154,15 +154,17 @@ class Mechanism:
         if not locked:
             return q
         report.idle_motions = mobility.describe(self, found, locked)
-        full = self.model
-        universal = {j: build.lock_spherical(full, q, j, w) for j, w in locked if w is not None}
-        reduced = build.rebuild(full, universal) if universal else full
-        q_reduced = build.restrict_configuration(full, reduced, q)
-        frozen = [reduced.getJointId(full.names[j]) for j, w in locked if w is None]
+        full, reduced, q_reduced = self.model, self.model, q
+        frozen = [j for j, w in locked if w is None]
         if frozen:
-            unfrozen, q_unfrozen = reduced, q_reduced
-            reduced = build.freeze(unfrozen, frozen, q_unfrozen)
-            q_reduced = build.restrict_configuration(unfrozen, reduced, q_unfrozen)
+            reduced = build.freeze(full, frozen, q)
+            q_reduced = build.restrict_configuration(full, reduced, q)
+        universal = {reduced.getJointId(full.names[j]): w for j, w in locked if w is not None}
+        if universal:
+            unlocked, q_unlocked = reduced, q_reduced
+            reduced = build.rebuild(unlocked, {j: build.lock_spherical(unlocked, q_unlocked, j, w)
+                                               for j, w in universal.items()})
+            q_reduced = build.restrict_configuration(unlocked, reduced, q_unlocked)
         self._init_tree(reduced, q_reduced)
         after = mobility.check_ranks(self, q_reduced)
         if after["null"].shape[1]:

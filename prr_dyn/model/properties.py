@@ -44,6 +44,13 @@ from prr_dyn.model.state import State, forward_dynamics
 #: falls 16× per halving of h down to the round-off floor).
 RICHARDSON_DISPLACEMENT = 1e-3
 
+#: Halvings of the Richardson step allowed where the residual at the first
+#: step exceeds a tenth of its threshold and halving lowers it (truncation
+#: ~h⁴ dominates near a singularity, where T curves fast: 16× per halving,
+#: measured on the WL16-like leg of the collection). A wrong C or Ṫ gives an
+#: O(1) residual at every step, so refining cannot hide one.
+STEP_HALVINGS = 3
+
 #: Steps (s) of the plain central differences whose observed order is reported.
 ORDER_STEPS = (1e-2, 5e-3, 2.5e-3)
 
@@ -171,9 +178,17 @@ def check_state(state: State, rng: np.random.Generator) -> dict:
     mech, model = state.mechanism, state.mechanism.model
     H_of = lambda t: along(state, t).H
     h = richardson_step(state)
+    skew = skew_residual(richardson(H_of, h), state.C)
+    for _ in range(STEP_HALVINGS):
+        if skew <= 0.1 * THRESHOLDS["max_skew_residual"]:
+            break
+        finer = skew_residual(richardson(H_of, h / 2), state.C)
+        if finer >= skew:
+            break
+        h, skew = h / 2, finer
     out = {"symmetry_H": _rel(state.H, state.H.T),
            "min_eig_H": float(np.linalg.eigvalsh(0.5 * (state.H + state.H.T))[0]),
-           "skew": skew_residual(richardson(H_of, h), state.C)}
+           "skew": skew}
     plain = [skew_residual(central_difference(H_of, h), state.C) for h in ORDER_STEPS]
     out["skew_fd_plain"] = plain
     out["skew_fd_order"] = float(np.mean(np.log2(np.array(plain[:-1]) / np.array(plain[1:]))))

@@ -597,7 +597,7 @@
 <axis xyz="0 0 0"/>
 </joint>
 
-<joint name="left_spherical_free_foot" type="revolute">
+<joint name="left_sĥerical_free_foot" type="revolute">
 <origin xyz="-0.2215384615384614897 -1.1102230246251565404e-16 2.2204460492503130808e-16" rpy="1.570796326794896558 0.0078309486023152730799 -3.1415926535897922278" />
 <parent link="ankle" />
 <child link="shin_mirror1" />
