@@ -53,11 +53,30 @@ def test_loop_names_unknown_link(tmp_path):
         prr_dyn.load(write(tmp_path, text))
 
 
-def test_loop_not_closed_at_neutral(tmp_path):
+def test_loop_not_closed_at_neutral_is_assembled(tmp_path):
+    """A distal link 1 cm shorter: neutral no longer closes; the load moves
+    to the nearest assembled configuration and says so."""
+    import pinocchio as pin
+    from prr_dyn.model import closure
     text = FIVE_BAR.replace('<successor link="distal_1"><origin xyz="0.16 0 0"/>',
                             '<successor link="distal_1"><origin xyz="0.15 0 0"/>')
     assert text != FIVE_BAR
-    with pytest.raises(errors.LoopDefinitionError, match="not closed at the neutral"):
+    mech = prr_dyn.load(write(tmp_path, text))
+    report = mech.load_report
+    assert report.moved and report.start == 0
+    # assembled to the closure Newton's tolerance (1e-14 m per metre), below the 1e-12 promise
+    assert report.assembly_residual <= 1e-12
+    assert np.abs(closure.residual(mech, mech.data, mech.neutral)).max() <= 1e-12
+    # near neutral: a 1 cm misfit on 0.16 m links moves the joints by well under 1 rad
+    assert 0 < np.linalg.norm(pin.difference(mech.model, pin.neutral(mech.model), mech.neutral)) < 1.0
+
+
+def test_loop_that_cannot_assemble(tmp_path):
+    """A distal anchor 5 m away from links 0.16 m long: no start assembles;
+    the error names the loop and its residual."""
+    text = FIVE_BAR.replace('<successor link="distal_1"><origin xyz="0.16 0 0"/>',
+                            '<successor link="distal_1"><origin xyz="5 0 0"/>')
+    with pytest.raises(errors.AssemblyError, match=r"loop 'tip' keeps residual \d"):
         prr_dyn.load(write(tmp_path, text))
 
 
@@ -169,10 +188,19 @@ def test_non_physical_inertia(tmp_path):
         prr_dyn.load(write(tmp_path, text))
 
 
-def test_continuous_joint_is_rejected(tmp_path):
+def test_continuous_joint_on_its_lie_group(tmp_path, five_bar):
+    """A passive continuous joint (nq = 2, nv = 1) is integrated on SO(2):
+    the model equals the revolute five-bar (same H, closure) to round-off;
+    an actuated one is refused (the actuated coordinates are angles)."""
     text = FIVE_BAR.replace('<joint name="elbow_1" type="revolute">', '<joint name="elbow_1" type="continuous">')
-    with pytest.raises(errors.UnsupportedJointError, match="elbow_1"):
-        prr_dyn.load(write(tmp_path, text))
+    mech = prr_dyn.load(write(tmp_path, text))
+    assert mech.model.nq == five_bar.model.nq + 1 and mech.model.nv == five_bar.model.nv
+    a, b = mech.state([0.1, -0.2], [0.3, 0.1]), five_bar.state([0.1, -0.2], [0.3, 0.1])
+    # same float64 arithmetic up to cos/sin vs angle: a few ulps of H (kg m^2 ~ 1e-3)
+    assert np.abs(a.H - b.H).max() <= 1e-14 and np.abs(a.C - b.C).max() <= 1e-14
+    motor = FIVE_BAR.replace('<joint name="motor_1" type="revolute">', '<joint name="motor_1" type="continuous">')
+    with pytest.raises(errors.ActuationError, match="motor_1"):
+        prr_dyn.load(write(tmp_path, motor, "m.urdf"))
 
 
 def stretched_five_bar_configuration():

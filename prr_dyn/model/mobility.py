@@ -146,16 +146,19 @@ def idle_motions(mech, q: np.ndarray, null: np.ndarray, task_is_given: bool = Tr
     tol = RANK_TOLERANCE * size
     massive = [model.inertias[j].mass > 0 or np.abs(model.inertias[j].inertia).max() > 0
                for j in range(model.njoints)]
-    found = []
+    moves = [False] + [np.abs(A).max() > tol for A in bodies]     # per joint id; bodies still in
+    found = []                                                     # every free motion are skipped
     for group in rigid_groups(mech):
-        if not any(massive[j] for j in group):
+        if not any(massive[j] and moves[j] for j in group):
             continue
-        others = [bodies[i - 1] for i in range(1, model.njoints) if i not in group and massive[i]]
+        others = [bodies[i - 1] for i in range(1, model.njoints)
+                  if i not in group and massive[i] and moves[i]]
         others += [task] if task_is_given else []
-        s, Vt = np.linalg.svd(np.vstack(others))[1:]
+        stacked = np.vstack(others) if others else np.zeros((0, null.shape[1]))
+        s, Vt = np.linalg.svd(stacked, full_matrices=stacked.shape[0] < stacked.shape[1])[1:]
         k = int(np.sum(s > tol))
         for c in Vt[k:]:
-            twist = bodies[group[0] - 1] @ c
+            twist = max((bodies[j - 1] @ c for j in group), key=lambda t: np.abs(t).max())
             if np.abs(twist).max() > tol:
                 found.append((group[0], null @ c, twist))
     directions = np.array([d for _, d, _ in found]).T if found else np.zeros((mech.n_p, 0))
