@@ -1,0 +1,185 @@
+"""The example-parallel-robots collection (tests/data/example_parallel_robots,
+BSD-3, see its README) as test data: every model loads with a fixed base,
+assembles, and passes the property suite on a few samples; the loader
+features it needs (joint frames, unbounded limits, YAML joint types, q0,
+idle motions, redundant rows) are checked on it and on the five-bar."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import yaml
+
+import prr_dyn
+from prr_dyn import errors
+from prr_dyn.model import closure, properties
+from prr_dyn.model.assembly import ASSEMBLY_RESIDUAL
+from prr_dyn.model.mechanism import builtin_path
+
+ROOT = Path(__file__).parent / "data" / "example_parallel_robots"
+INDEX = yaml.safe_load((ROOT / "index.yaml").read_text())
+
+#: The published YAML of kangaroo_like welds all eleven loops (6d) and does
+#: not assemble (best residual 0.06-0.08 over the eight starts, measured).
+DOES_NOT_ASSEMBLE = {"kangaroo_like"}
+
+#: Property samples per model: the suite's share of the collection is
+#: ~45 s on the 2-core machine; scripts/check_collection.py runs 20.
+SAMPLES = 2
+
+
+def load(name: str, yaml_key: str = "yaml"):
+    entry = INDEX[name]
+    return prr_dyn.load(ROOT / entry["urdf"], ROOT / entry[yaml_key])
+
+
+@pytest.mark.parametrize("name", sorted(set(INDEX) - DOES_NOT_ASSEMBLE))
+def test_model_loads_assembles_and_passes_checks(name):
+    mech = load(name)
+    report = mech.load_report
+    assert report.moved                              # no model of the collection closes at neutral
+    assert report.assembly_residual <= ASSEMBLY_RESIDUAL
+    assert np.abs(closure.residual(mech, mech.data, mech.neutral)).max() <= ASSEMBLY_RESIDUAL
+    assert report.mobility - len(report.idle_motions) == mech.n      # what is left is driven
+    check = properties.run(mech, samples=SAMPLES)
+    failed = {k: check.values[k] for k, ok in check.verdicts().items() if not ok}
+    assert check.passed, failed
+
+
+@pytest.mark.parametrize("name", sorted(DOES_NOT_ASSEMBLE))
+def test_model_that_does_not_assemble_is_a_typed_error(name):
+    with pytest.raises(errors.AssemblyError, match=r"no start assembles.*loop '\w+' keeps residual"):
+        load(name)
+
+
+@pytest.mark.parametrize("name, idle", [("robot_delta", 3), ("cassie_like", 2), ("wl16_like", 6)])
+def test_idle_motions_are_found_and_locked(name, idle):
+    """Mobility exceeds the motor count by the idle motions exactly (Delta-like
+    5 vs 2, Cassie-like 7 vs 5, WL16-like 12 vs 6); each is one body about
+    one axis, and the locked tree has rank K_p = n_p."""
+    mech = load(name)
+    report = mech.load_report
+    assert len(report.idle_motions) == idle and report.mobility == mech.n + idle
+    for motion in report.idle_motions:
+        assert abs(np.linalg.norm(motion.axis) - 1) < 1e-12
+        if motion.universal:     # the ball became two revolutes orthogonal to the spin
+            assert mech.model.existJointName(motion.locked_joint + "_u1")
+        else:                    # the revolute is frozen out of the tree
+            assert not mech.model.existJointName(motion.locked_joint)
+    s = mech.state(mech.neutral[mech.idx_qa])
+    assert np.linalg.matrix_rank(s.K[:, mech.idx_p]) == mech.n_p
+
+
+def test_redundant_rows_are_accepted():
+    """Delta-like: three 6d loops on a planar linkage, 18 rows of rank 9."""
+    report = load("robot_delta").load_report
+    assert (report.rows, report.rank) == (18, 9)
+
+
+def test_yaml_joint_types():
+    """SPHERICAL (nq = 4, nv = 3: q on the Lie group) and UJOINT_YZ (two
+    revolutes <joint>_Y, <joint>_Z) of the battobot-like biped."""
+    mech = load("battobot_6d")
+    model = mech.model
+    assert model.nq > model.nv
+    assert model.joints[model.getJointId("right_spherical_foot_1")].shortname() in (
+        "JointModelSpherical", "JointModelRevoluteUnaligned")     # a locked spin makes it two revolutes
+    assert model.existJointName("free_knee_left_Y") and model.existJointName("free_knee_left_Z")
+    assert not model.existJointName("free_knee_left")
+
+
+def test_yaml_fixed_joint_type():
+    mech = load("digit_like_2legs_6D")
+    assert not mech.model.existJointName("tarsus_toe_a_1/2_rev2")
+
+
+def test_verbatim_yaml_errors_name_the_cause():
+    """The published YAML files beside the three completions: disney_robot
+    names a joint the URDF spells differently (noted, then the revolute
+    it leaves over-constrains the leg); disney_like keeps a free motion
+    that is not idle (a revolute 0.3 mm from a ball centre)."""
+    with pytest.raises(errors.MobilityError, match="over-constrained"):
+        load("disney_robot", "verbatim_yaml")
+    with pytest.raises(errors.MobilityError, match="not an idle motion of one body"):
+        load("disney_like", "verbatim_yaml")
+
+
+def test_note_for_unknown_joint_name(tmp_path):
+    text = builtin_path("five_bar.yaml").read_text() + "joint_name: [nope]\njoint_type: [SPHERICAL]\n"
+    (tmp_path / "m.yaml").write_text(text)
+    mech = prr_dyn.load(builtin_path("five_bar.urdf"), tmp_path / "m.yaml")
+    assert any("'nope'" in n and "ignored" in n for n in mech.load_report.notes)
+
+
+def test_bad_joint_type_names_the_joint(tmp_path):
+    text = builtin_path("five_bar.yaml").read_text() + "joint_name: [elbow_1]\njoint_type: [HINGE]\n"
+    (tmp_path / "m.yaml").write_text(text)
+    with pytest.raises(errors.ModelFileError, match=r"joint_type\[0\]='HINGE' \(joint 'elbow_1'\)"):
+        prr_dyn.load(builtin_path("five_bar.urdf"), tmp_path / "m.yaml")
+
+
+FIVE_BAR = builtin_path("five_bar.urdf").read_text()
+
+
+def test_limit_without_bounds_is_an_unbounded_joint(tmp_path):
+    text = FIVE_BAR.replace('<limit lower="-3.0" upper="3.0"', '<limit', 1)
+    assert text != FIVE_BAR
+    (tmp_path / "m.urdf").write_text(text)
+    mech = prr_dyn.load(tmp_path / "m.urdf")
+    j = mech.model.getJointId("motor_1")
+    assert mech.model.lowerPositionLimit[mech.model.idx_qs[j]] == -np.inf
+    half = FIVE_BAR.replace('<limit lower="-3.0" upper="3.0"', '<limit lower="-3.0"', 1)
+    (tmp_path / "h.urdf").write_text(half)
+    with pytest.raises(errors.ModelFileError, match="joint 'motor_1'.*only one of lower/upper"):
+        prr_dyn.load(tmp_path / "h.urdf")
+
+
+def test_loop_anchor_on_a_joint_frame(tmp_path, five_bar):
+    """URDF+ anchors on a joint's frame (here the fixed joint carrying the
+    tip link, same pose): the same mechanism, H equal to round-off."""
+    text = FIVE_BAR.replace('<predecessor link="distal_2">', '<predecessor link="elbow_2">')
+    assert text != FIVE_BAR
+    (tmp_path / "m.urdf").write_text(text)
+    mech = prr_dyn.load(tmp_path / "m.urdf")
+    # elbow_2's joint frame is distal_2's link frame: identical placements, identical arithmetic
+    assert np.abs(mech.state([0.1, 0.2]).H - five_bar.state([0.1, 0.2]).H).max() <= 1e-15
+
+
+def test_q0_selects_the_start(tmp_path):
+    """A five-bar whose neutral does not close: q0 (keyword, or the YAML key
+    q0) is where assembly starts, and the reference configuration is the
+    assembled one nearest it."""
+    text = FIVE_BAR.replace('<successor link="distal_1"><origin xyz="0.16 0 0"/>',
+                            '<successor link="distal_1"><origin xyz="0.15 0 0"/>')
+    (tmp_path / "m.urdf").write_text(text)
+    q0 = {"motor_1": 0.4, "motor_2": -0.3}
+    a = prr_dyn.load(tmp_path / "m.urdf")
+    b = prr_dyn.load(tmp_path / "m.urdf", q0=q0)
+    assert b.load_report.assembly_residual <= ASSEMBLY_RESIDUAL
+    start = pin.neutral(b.model)
+    for joint, value in q0.items():
+        start[b.model.idx_qs[b.model.getJointId(joint)]] = value
+    dist = lambda m: np.linalg.norm(pin.difference(m.model, start, m.neutral))
+    assert dist(b) < dist(a)
+    yaml_text = builtin_path("five_bar.yaml").read_text()
+    (tmp_path / "plain.yaml").write_text(yaml_text)
+    (tmp_path / "q0.yaml").write_text(yaml_text + "q0: {motor_1: 0.4, motor_2: -0.3}\n")
+    from_yaml = prr_dyn.load(builtin_path("five_bar.urdf"), tmp_path / "q0.yaml")
+    from_keyword = prr_dyn.load(builtin_path("five_bar.urdf"), tmp_path / "plain.yaml", q0=q0)
+    assert from_yaml.load_report.moved
+    assert np.array_equal(from_yaml.neutral, from_keyword.neutral)
+    with pytest.raises(errors.ModelFileError, match="q0 names unknown joint 'nope'"):
+        prr_dyn.load(tmp_path / "m.urdf", q0={"nope": 1.0})
+
+
+def test_lie_group_closure_step():
+    """Closure Newton steps with spherical joints stay on the unit
+    quaternions (pin.integrate), to round-off."""
+    mech = load("digit_like_2legs")
+    s = mech.state(mech.neutral[mech.idx_qa] + 0.05)
+    for j in range(1, mech.model.njoints):
+        if mech.model.nqs[j] == 4:
+            quat = s.q[mech.model.idx_qs[j]: mech.model.idx_qs[j] + 4]
+            assert abs(np.linalg.norm(quat) - 1) <= 1e-14
