@@ -40,6 +40,8 @@ def _check(args) -> int:
         print(json.dumps(report.as_dict(), indent=2))
     else:
         print(f"{mech!r}")
+        for line in mech.load_report.lines():
+            print(f"load: {line}")
         print(f"samples: {report.samples} consistent states (rejected {report.rejected_samples}), "
               f"seed {args.seed}")
         print(f"{'property':36s} {'value':>24s} {'threshold':>16s}  result")

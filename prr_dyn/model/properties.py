@@ -60,6 +60,13 @@ ORDER_STEPS = (1e-2, 5e-3, 2.5e-3)
 #: (up to 1e-2 s × 0.2 m/s = 2 mm) must stay inside the workspace.
 SAMPLE_REGULARITY = 0.25
 
+#: Absolute floor of the passive homogenized inverse condition number μ of
+#: a sample: the round-off of the closure solves, amplified by 1/μ, sets a
+#: floor under the Richardson Ṫ and skew estimates that no step removes
+#: (measured 1.8e-8 at μ = 8.6e-5 on the collection's Delta-like linkage,
+#: ≤ 2.2e-9 at μ ≥ 6.8e-4); at 3e-4 it stays under half the 1e-8 thresholds.
+MIN_SAMPLE_SINGULARITY = 3e-4
+
 #: Thresholds and why they are that size.
 THRESHOLDS = {
     # TᵀMT in float64: a few ulps per entry after O(nv²) products.
@@ -101,7 +108,7 @@ def sample_states(mech, n: int, seed: int = 0, q_scale: float = 1.0):
     on every mechanism. A draw
     whose closure fails, or whose passive or task homogenized inverse
     condition number is below :data:`SAMPLE_REGULARITY` times its neutral
-    value (closed chains only: near a singularity,
+    value, or the passive one below :data:`MIN_SAMPLE_SINGULARITY` (closed chains only: near a singularity,
     where a finite-difference step of the checks may leave the workspace),
     is rejected and counted, and so is one where the closure fails at the
     widest finite-difference stencil point (±1e-2 s). Returns (states, rejected).
@@ -116,7 +123,7 @@ def sample_states(mech, n: int, seed: int = 0, q_scale: float = 1.0):
     states, rejected = [], 0
     if mech.loops:
         s0 = mech.state(q_a0)
-        min_passive = SAMPLE_REGULARITY * s0.singularity
+        min_passive = max(SAMPLE_REGULARITY * s0.singularity, MIN_SAMPLE_SINGULARITY)
         min_task = SAMPLE_REGULARITY * task_singularity(s0)
     while len(states) < n:
         q_a = q_a0 + rng.uniform(-1, 1, mech.n) * dq
