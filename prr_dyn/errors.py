@@ -34,7 +34,8 @@ class ActuationError(PrrDynError):
 
 
 class UnsupportedJointError(PrrDynError):
-    """A joint type the model core does not handle (e.g. nq != nv)."""
+    """A joint type a layer does not handle (e.g. nq != nv in the symbolic
+    tree; floating or planar root joints)."""
 
 
 class InertiaError(PrrDynError):

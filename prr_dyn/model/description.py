@@ -56,10 +56,6 @@ LOOP_KINDS = {"revolute": "point", "continuous": "point", "spherical": "point",
 
 TASK_COORDINATES = ("x", "y", "z", "rx", "ry", "rz")
 
-#: YAML ``joint_type`` values: a ball joint (Pinocchio's spherical joint,
-#: nq = 4, nv = 3), a universal joint of two revolutes about the named axes
-#: of the joint frame, or a joint frozen at 0.
-JOINT_TYPES = ("SPHERICAL", "FIXED") + tuple(f"UJOINT_{a}{b}" for a in "XYZ" for b in "XYZ" if a != b)
 
 
 @dataclass(frozen=True)
@@ -93,8 +89,8 @@ class Description:
     task_coordinates: tuple[str, ...] | None = None
     drives: dict = field(default_factory=dict)
     inertials: dict = field(default_factory=dict)
-    #: (joint name, new type) from the YAML ``joint_name``/``joint_type``;
-    #: types in :data:`JOINT_TYPES` (applied by :mod:`prr_dyn.model.build`)
+    #: (joint name, new type) from the YAML ``joint_name``/``joint_type``
+    #: (:mod:`prr_dyn.model.side_file`; applied by :mod:`prr_dyn.model.build`)
     joint_types: tuple = ()
     #: joints whose ``<limit>`` has no lower/upper: unbounded
     unbounded_joints: tuple = ()
@@ -338,77 +334,6 @@ def _validate_with_yourdfpy(xml: bytes, source: str, robot: etree._Element) -> N
                                  "lower/upper (give both, or neither for an unbounded joint)")
 
 
-def read_yaml_side_file(path: Path, frame_names: set[str], joint_names: set[str] | None = None) -> dict:
-    """Read the Extended-URDF YAML side file.
-
-    Keys: ``closed_loop`` (pairs of frame names: links, joints or fixed
-    joints, all Pinocchio frames; both anchors at the frames' origins),
-    ``type`` (3d/6d per pair), ``name_mot`` (actuated joints), optionally
-    ``joint_name``/``joint_type`` (:data:`JOINT_TYPES`) and ``q0`` (a
-    mapping joint name → value, rad or m, where assembly starts). Returns a
-    dict with keys loops, actuated, joint_types, q0, notes. A
-    ``joint_name`` that names no joint of the tree is ignored, as the
-    collection's own loader does, and noted.
-    """
-    import yaml
-
-    source = str(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ModelFileError(f"{source}: cannot read YAML side file: {exc.strerror}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ModelFileError(f"{source}: malformed YAML: {exc}") from None
-    if not isinstance(data, dict):
-        raise ModelFileError(f"{source}: expected a mapping with closed_loop, type, name_mot")
-    pairs = data.get("closed_loop") or []
-    types = data.get("type") or []
-    motors = data.get("name_mot") or []
-    if not isinstance(pairs, list) or not isinstance(types, list) or len(types) != len(pairs):
-        raise LoopDefinitionError(f"{source}: 'closed_loop' and 'type' must be lists of equal length")
-    loops = []
-    for k, (pair, kind) in enumerate(zip(pairs, types)):
-        if not (isinstance(pair, (list, tuple)) and len(pair) == 2):
-            raise LoopDefinitionError(f"{source}: closed_loop[{k}] is not a pair of frame names")
-        kind = LOOP_KINDS.get(str(kind).lower())
-        if kind is None or str(types[k]).lower() not in ("3d", "6d"):
-            raise LoopDefinitionError(f"{source}: type[{k}]={types[k]!r}; expected '3d' or '6d'")
-        for name in pair:
-            if name not in frame_names:
-                raise LoopDefinitionError(f"{source}: closed_loop[{k}] names unknown frame {name!r} "
-                                          "(no link or joint of that name)")
-        anchors = [Anchor(str(n), np.eye(3), np.zeros(3)) for n in pair]
-        loops.append(LoopClosure(f"{pair[0]}__{pair[1]}", kind, anchors[0], anchors[1]))
-    if not isinstance(motors, list) or not all(isinstance(m, str) for m in motors):
-        raise ModelFileError(f"{source}: 'name_mot' must be a list of joint names")
-    joint_types, notes = _read_joint_types(data, source, joint_names)
-    q0 = data.get("q0")
-    if q0 is not None and not (isinstance(q0, dict) and all(isinstance(k, str) for k in q0)):
-        raise ModelFileError(f"{source}: 'q0' must be a mapping joint name -> value(s)")
-    return {"loops": tuple(loops), "actuated": tuple(motors), "joint_types": joint_types,
-            "q0": q0, "notes": notes}
-
-
-def _read_joint_types(data: dict, source: str, joint_names: set[str] | None):
-    names, types = data.get("joint_name") or [], data.get("joint_type") or []
-    if not (isinstance(names, list) and isinstance(types, list) and len(names) == len(types)):
-        raise ModelFileError(f"{source}: 'joint_name' and 'joint_type' must be lists of equal length")
-    out, notes = [], []
-    for k, (name, kind) in enumerate(zip(names, types)):
-        if str(kind).upper() not in JOINT_TYPES:
-            raise ModelFileError(f"{source}: joint_type[{k}]={kind!r} (joint {name!r}); expected one "
-                                 f"of {list(JOINT_TYPES)}")
-        if joint_names is not None and name not in joint_names:
-            notes.append(f"joint_name[{k}]={name!r} names no movable joint of the tree: ignored")
-            continue
-        out.append((str(name), str(kind).upper()))
-    if len({n for n, _ in out}) != len(out):
-        raise ModelFileError(f"{source}: 'joint_name' repeats a joint")
-    return tuple(out), tuple(notes)
-
-
 def read_description(urdf_path: str | Path, yaml_path: str | Path | None = None) -> Description:
     """Read a URDF (+ optional YAML side file) into a :class:`Description`.
 
@@ -434,6 +359,7 @@ def read_description(urdf_path: str | Path, yaml_path: str | Path | None = None)
     extra = {"joint_types": (), "q0": None, "notes": ()}
     if yaml_path is not None:
         movable = {j.get("name") for j in robot.findall("joint") if j.get("type") != "fixed"}
+        from prr_dyn.model.side_file import read_yaml_side_file
         extra = read_yaml_side_file(Path(yaml_path), names, movable)
         loops, actuated = extra.pop("loops"), extra.pop("actuated")
         source = f"{source} + {yaml_path}"

@@ -18,9 +18,8 @@ import numpy as np
 import pinocchio as pin
 
 from prr_dyn.model import assembly, build, closure, mobility
-from prr_dyn.model.build import LoopFrames  # noqa: F401  (re-exported)
 from prr_dyn.model.description import Description, read_description
-from prr_dyn.errors import ActuationError, MobilityError, ModelFileError
+from prr_dyn.errors import ActuationError, MobilityError, ModelFileError, UnsupportedJointError
 
 #: Built-in mechanisms: name → (URDF, YAML side file or None), in ``urdf/``.
 BUILTIN = {"prr": ("prr.urdf", None), "five_bar": ("five_bar.urdf", None),
@@ -65,7 +64,9 @@ class Mechanism:
     ----------
     name : str
     model : pin.Model
-        The spanning tree, with one operational frame per loop anchor.
+        The spanning tree, with one operational frame per loop anchor
+        (after the YAML joint types, merged ball joints and locked idle
+        motions, :mod:`prr_dyn.model.build`).
     loops : tuple of :class:`~prr_dyn.model.description.LoopClosure`
     constraint_models : list
         The closures as Pinocchio constraint models
@@ -75,12 +76,18 @@ class Mechanism:
         form ``pin.constraintDynamics`` takes.
     actuated_joints, passive_joints : tuple of str
     idx_a, idx_p : np.ndarray of int
-        Indices of the actuated / passive coordinates in q and v (nq = nv).
+        Indices of the actuated / passive coordinates in v (nv).
+    idx_qa : np.ndarray of int
+        Indices of the actuated coordinates in q (nq ≥ nv: a spherical
+        joint has 4 configuration and 3 velocity coordinates).
     revolute_v : np.ndarray of bool
         Per velocity coordinate: angle (rad) or length (m).
     neutral : np.ndarray
-        The assembled configuration with all actuated values 0; it defines
-        the assembly branch (warm start of every closure solve).
+        The reference configuration: the assembled configuration nearest
+        the start (``q0``, else all joints 0; :mod:`prr_dyn.model.assembly`).
+        It defines the assembly branch (warm start of every closure solve).
+    load_report : :class:`LoadReport`
+        Assembly, ranks, idle motions locked, notes.
     characteristic_length : float
         L (m): RMS distance of the joint origins and loop anchors from their
         centroid at neutral; homogenizes revolute against prismatic columns.
@@ -111,7 +118,7 @@ class Mechanism:
         bad = [model.names[j] for j in range(1, model.njoints)
                if model.joints[j].shortname() in ("JointModelFreeFlyer", "JointModelPlanar")]
         if bad:
-            raise ModelFileError(f"{self.name}: joints {bad} are floating/planar; prr-dyn loads a "
+            raise UnsupportedJointError(f"{self.name}: joints {bad} are floating/planar; prr-dyn loads a "
                                  "fixed-base tree")
         self.model = model
         self.loops = self.description.loops
@@ -139,38 +146,27 @@ class Mechanism:
         return q
 
     def _lock_idle_motions(self, q: np.ndarray) -> np.ndarray:
-        """Ranks at the assembled q; idle motions locked. Returns q (of the
-        reduced tree if joints were frozen)."""
+        """Ranks at the assembled q; idle motions locked
+        (:func:`prr_dyn.model.mobility.lock_idle_motions`). Returns q (of the
+        reduced tree if joints were locked)."""
         if not self.loop_frames:
             if self.n_p:
                 raise MobilityError(
                     f"{self.name}: under-determined: no loop closure fixes the passive joints "
                     f"{list(self.passive_joints)} (actuate them or close a loop)")
             return q
-        ranks = mobility.check_ranks(self, q)
+        ranks, idle, locked = mobility.lock_idle_motions(self, q, self._task_request[0] is not None)
         report = self.load_report
         report.rows, report.rank, report.mobility = ranks["rows"], ranks["rank"], ranks["mobility"]
-        found, locked = mobility.idle_motions(self, q, ranks["null"], self._task_request[0] is not None)
-        if not locked:
+        if locked is None:
             return q
-        report.idle_motions = mobility.describe(self, found, locked)
-        full, reduced, q_reduced = self.model, self.model, q
-        frozen = [j for j, w in locked if w is None]
-        if frozen:
-            reduced = build.freeze(full, frozen, q)
-            q_reduced = build.restrict_configuration(full, reduced, q)
-        universal = {reduced.getJointId(full.names[j]): w for j, w in locked if w is not None}
-        if universal:
-            unlocked, q_unlocked = reduced, q_reduced
-            reduced = build.rebuild(unlocked, {j: build.lock_spherical(unlocked, q_unlocked, j, w)
-                                               for j, w in universal.items()})
-            q_reduced = build.restrict_configuration(unlocked, reduced, q_unlocked)
-        self._init_tree(reduced, q_reduced)
-        after = mobility.check_ranks(self, q_reduced)
+        report.idle_motions = idle
+        self._init_tree(*locked)
+        after = mobility.check_ranks(self, locked[1])
         if after["null"].shape[1]:
             raise MobilityError(f"{self.name}: {after['null'].shape[1]} free motion(s) remain after "
-                                f"locking the idle motions ({[str(m) for m in report.idle_motions]})")
-        return q_reduced
+                                f"locking the idle motions ({[str(m) for m in idle]})")
+        return locked[1]
 
     def _set_actuation(self, actuated) -> None:
         model = self.model

@@ -28,7 +28,7 @@ import pinocchio as pin
 import scipy.linalg
 
 from prr_dyn.errors import MobilityError
-from prr_dyn.model import closure
+from prr_dyn.model import build, closure
 
 #: Relative singular-value cut for ranks (K, K_p) and null spaces.
 RANK_TOLERANCE = 1e-9
@@ -222,3 +222,27 @@ def describe(mech, found, locked) -> list[IdleMotion]:
         out.append(IdleMotion(model.names[body], axis, point, model.names[joint],
                               model.joints[joint].shortname() == "JointModelSpherical"))
     return out
+
+
+def lock_idle_motions(mech, q: np.ndarray, task_is_given: bool):
+    """Ranks at the assembled q (:func:`check_ranks`), the idle motions
+    (:func:`idle_motions`) and the locked tree: (ranks, list of
+    :class:`IdleMotion`, (reduced model, its q) or None if nothing is idle).
+    1-DoF joints are frozen first, then ball joints become two revolutes
+    (:func:`prr_dyn.model.build.lock_spherical`)."""
+    ranks = check_ranks(mech, q)
+    found, locked = idle_motions(mech, q, ranks["null"], task_is_given)
+    if not locked:
+        return ranks, [], None
+    full, reduced, q_reduced = mech.model, mech.model, q
+    frozen = [j for j, w in locked if w is None]
+    if frozen:
+        reduced = build.freeze(full, frozen, q)
+        q_reduced = build.restrict_configuration(full, reduced, q)
+    universal = {reduced.getJointId(full.names[j]): w for j, w in locked if w is not None}
+    if universal:
+        unlocked, q_unlocked = reduced, q_reduced
+        reduced = build.rebuild(unlocked, {j: build.lock_spherical(unlocked, q_unlocked, j, w)
+                                           for j, w in universal.items()})
+        q_reduced = build.restrict_configuration(unlocked, reduced, q_unlocked)
+    return ranks, describe(mech, found, locked), (reduced, q_reduced)
