@@ -69,8 +69,9 @@ def translation_rows(mech) -> np.ndarray:
 
 
 def levenberg_marquardt(mech, data, q, max_iter: int = 200, rows=None):
-    """LM with line search from q on the closure rows ``rows`` (default
-    all); returns (q, Φ(q)) after :func:`polish` (all rows)."""
+    """LM with a backtracking line search from q on the closure rows
+    ``rows`` (default all), damping λ·mean(diag JᵀJ) adapted (÷3 on a full
+    step, ×10 on a failed search); returns q."""
     model = mech.model
     rows = np.ones(len(mech.loop_of_row), bool) if rows is None else rows
     S = np.where(mech.revolute_v, 1.0 / mech.characteristic_length, 1.0)   # Δv = S δ

@@ -50,7 +50,7 @@ class State:
     Attributes (all numpy arrays, computed once at construction)
     ------------------------------------------------------------
     q_a, v_a : actuated coordinates and velocities (n,)
-    q, v : full tree configuration and velocity (nv,), Φ(q) = 0, K v = 0
+    q, v : full tree configuration (nq,) and velocity (nv,), Φ(q) = 0, K v = 0
     K, Kdot : constraint Jacobian and its time derivative (rows × nv)
     T, Tdot : twist-shaping matrix ∂q/∂q_a and its time derivative (nv × n)
     M, C_tree, g_tree : tree mass matrix, Coriolis matrix, gravity
