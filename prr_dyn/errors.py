@@ -24,12 +24,18 @@ class LoopDefinitionError(ModelFileError):
     """A loop closure names an unknown link/frame or is otherwise ill-formed."""
 
 
+class AssemblyError(LoopDefinitionError):
+    """No start configuration closes the loops: the files describe a
+    mechanism that cannot be assembled (the message names the worst loop)."""
+
+
 class ActuationError(PrrDynError):
     """An actuated joint does not exist, is duplicated or is not 1-DoF."""
 
 
 class UnsupportedJointError(PrrDynError):
-    """A joint type the model core does not handle (e.g. nq != nv)."""
+    """A joint type a layer does not handle (e.g. nq != nv in the symbolic
+    tree; floating or planar root joints)."""
 
 
 class InertiaError(PrrDynError):

@@ -16,9 +16,12 @@ A mechanism is described once, in files:
   or in the Extended-URDF YAML side file of Gepetto's
   example-parallel-robots (Batto et al., arXiv 2504.04767)::
 
-      closed_loop: [[tip_1, tip_2]]   # pairs of frame (link) names
+      closed_loop: [[tip_1, tip_2]]   # pairs of frame names (links, joints, fixed joints)
       type: [3d]                      # 3d = point anchor, 6d = frame anchor
       name_mot: [motor_1, motor_2]    # actuated joints
+      joint_name: [ball_1, cardan_1]  # optional: tree joints whose type changes ...
+      joint_type: [SPHERICAL, UJOINT_XY]   # ... to SPHERICAL, UJOINT_<ab> or FIXED
+      q0: {motor_1: 0.3}              # optional prr-dyn key: assembly start (rad | m)
 
 * the **actuated joints** as standard ``<transmission>`` elements (the
   ros_control convention) or ``name_mot`` in the YAML file; a transmission
@@ -55,6 +58,7 @@ LOOP_KINDS = {"revolute": "point", "continuous": "point", "spherical": "point",
 TASK_COORDINATES = ("x", "y", "z", "rx", "ry", "rz")
 
 
+
 @dataclass(frozen=True)
 class Anchor:
     """One side of a loop closure: a link (or frame) name and a placement
@@ -86,6 +90,15 @@ class Description:
     task_coordinates: tuple[str, ...] | None = None
     drives: dict = field(default_factory=dict)
     inertials: dict = field(default_factory=dict)
+    #: (joint name, new type) from the YAML ``joint_name``/``joint_type``
+    #: (:mod:`prr_dyn.model.side_file`; applied by :mod:`prr_dyn.model.build`)
+    joint_types: tuple = ()
+    #: joints whose ``<limit>`` has no lower/upper: unbounded
+    unbounded_joints: tuple = ()
+    #: assembly start: joint name → value(s) (YAML key ``q0``), or None
+    q0: dict | None = None
+    #: remarks made while reading (entries ignored, with the reason)
+    notes: tuple = ()
 
 
 _PARSER = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False,
@@ -148,8 +161,15 @@ def _origin(elem, source: str) -> tuple[np.ndarray, np.ndarray]:
     return rpy_to_matrix(rpy), xyz
 
 
+def frame_names(robot: etree._Element) -> set[str]:
+    """Names Pinocchio makes frames of: every link and every joint (movable
+    joints give JOINT frames, fixed joints FIXED_JOINT frames)."""
+    return {e.get("name") for e in robot.findall("link") + robot.findall("joint") if e.get("name")}
+
+
 def read_loops(robot: etree._Element, link_names: set[str], source: str) -> tuple[LoopClosure, ...]:
-    """Read URDF+ ``<loop>`` elements (see module docstring)."""
+    """Read URDF+ ``<loop>`` elements (see module docstring); ``link_names``
+    are the names an anchor may use (:func:`frame_names`)."""
     loops = []
     for elem in robot.findall("loop"):
         name = elem.get("name")
@@ -166,7 +186,8 @@ def read_loops(robot: etree._Element, link_names: set[str], source: str) -> tupl
                 raise LoopDefinitionError(f"{source}: loop {name!r} lacks <{role} link=...>")
             if side.get("link") not in link_names:
                 raise LoopDefinitionError(f"{source}: loop {name!r} names unknown link "
-                                          f"{side.get('link')!r} as its {role}")
+                                          f"{side.get('link')!r} as its {role} (no link or "
+                                          "joint of that name)")
             rotation, translation = _origin(side, source)
             anchors.append(Anchor(side.get("link"), rotation, translation))
         axis_elem = elem.find("axis")
@@ -277,8 +298,20 @@ def read_inertials(robot: etree._Element, source: str) -> dict:
     return out
 
 
-def _validate_with_yourdfpy(xml: bytes, source: str) -> None:
-    """Schema-level validation of the tree (links, joints, inertials) by yourdfpy.
+def unbounded_joints(robot: etree._Element) -> tuple[str, ...]:
+    """Joints whose ``<limit>`` gives neither ``lower`` nor ``upper``: urdfdom
+    and Pinocchio accept them (bounds read as 0); prr-dyn reads them as
+    unbounded."""
+    return tuple(j.get("name") for j in robot.findall("joint")
+                 if j.find("limit") is not None and j.find("limit").get("lower") is None
+                 and j.find("limit").get("upper") is None)
+
+
+def _validate_with_yourdfpy(xml: bytes, source: str, robot: etree._Element) -> None:
+    """Schema-level validation of the tree (links, joints, inertials) by
+    yourdfpy, without meshes (geometry is never read). A ``<limit>`` without
+    lower/upper is accepted (:func:`unbounded_joints`); any other finding
+    is reported with yourdfpy's reason.
 
     yourdfpy pulls in trimesh and scipy (over a second to import), so a pass
     is remembered in the cache (:mod:`prr_dyn.cache`) under the hash of the
@@ -287,6 +320,11 @@ def _validate_with_yourdfpy(xml: bytes, source: str) -> None:
 
     from prr_dyn import cache
 
+    for joint in robot.findall("joint"):
+        limit = joint.find("limit")
+        if limit is not None and (limit.get("lower") is None) != (limit.get("upper") is None):
+            raise ModelFileError(f"{source}: joint {joint.get('name')!r}: <limit> gives only one of "
+                                 "lower/upper (give both, or neither for an unbounded joint)")
     try:
         marker = cache.cache_dir() / "urdf_valid" / cache.key(xml=hashlib.sha256(xml).hexdigest(),
                                                               yourdfpy=metadata.version("yourdfpy"))
@@ -303,55 +341,19 @@ def _validate_with_yourdfpy(xml: bytes, source: str) -> None:
                                       load_meshes=False, load_collision_meshes=False)
     except Exception as exc:  # yourdfpy raises many kinds on bad trees
         raise ModelFileError(f"{source}: not a valid URDF tree: {exc}") from None
-    if not urdf.validate():
-        raise ModelFileError(f"{source}: not a valid URDF tree (yourdfpy validation failed)")
+    findings = []
+    urdf.validate(lambda errors: findings.extend(errors) or True)
+    unbounded_limit = ("missing attribute 'upper'", "missing attribute 'lower'")
+    bad = sorted({str(getattr(e, "message", e)) for e in findings
+                  if not any(u in str(getattr(e, "message", e)) for u in unbounded_limit)})
+    if bad:
+        raise ModelFileError(f"{source}: not a valid URDF tree: {'; '.join(bad)}")
     if marker is not None:
         try:
             marker.parent.mkdir(parents=True, exist_ok=True)
             marker.touch()
         except OSError:                    # a cache that cannot be written: validate next time
             pass
-
-
-def read_yaml_side_file(path: Path, frame_names: set[str]):
-    """Read the Extended-URDF YAML side file (``closed_loop``, ``type``, ``name_mot``).
-
-    Frame names are link names of the URDF (each link is a Pinocchio frame);
-    both anchors sit at the frames' origins.
-    """
-    import yaml
-
-    source = str(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ModelFileError(f"{source}: cannot read YAML side file: {exc.strerror}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ModelFileError(f"{source}: malformed YAML: {exc}") from None
-    if not isinstance(data, dict):
-        raise ModelFileError(f"{source}: expected a mapping with closed_loop, type, name_mot")
-    pairs = data.get("closed_loop") or []
-    types = data.get("type") or []
-    motors = data.get("name_mot") or []
-    if not isinstance(pairs, list) or not isinstance(types, list) or len(types) != len(pairs):
-        raise LoopDefinitionError(f"{source}: 'closed_loop' and 'type' must be lists of equal length")
-    loops = []
-    for k, (pair, kind) in enumerate(zip(pairs, types)):
-        if not (isinstance(pair, (list, tuple)) and len(pair) == 2):
-            raise LoopDefinitionError(f"{source}: closed_loop[{k}] is not a pair of frame names")
-        kind = LOOP_KINDS.get(str(kind).lower())
-        if kind is None or str(types[k]).lower() not in ("3d", "6d"):
-            raise LoopDefinitionError(f"{source}: type[{k}]={types[k]!r}; expected '3d' or '6d'")
-        for name in pair:
-            if name not in frame_names:
-                raise LoopDefinitionError(f"{source}: closed_loop[{k}] names unknown frame {name!r}")
-        anchors = [Anchor(str(n), np.eye(3), np.zeros(3)) for n in pair]
-        loops.append(LoopClosure(f"{pair[0]}__{pair[1]}", kind, anchors[0], anchors[1]))
-    if not isinstance(motors, list) or not all(isinstance(m, str) for m in motors):
-        raise ModelFileError(f"{source}: 'name_mot' must be a list of joint names")
-    return tuple(loops), tuple(motors)
 
 
 def read_description(urdf_path: str | Path, yaml_path: str | Path | None = None) -> Description:
@@ -371,17 +373,22 @@ def read_description(urdf_path: str | Path, yaml_path: str | Path | None = None)
     robot = parse_xml_safely(xml, source)
     if robot.tag != "robot":
         raise ModelFileError(f"{source}: root element is <{robot.tag}>, not <robot>")
-    _validate_with_yourdfpy(xml, source)
+    _validate_with_yourdfpy(xml, source, robot)
     inertials = read_inertials(robot, source)
-    link_names = {link.get("name") for link in robot.findall("link")}
+    names = frame_names(robot)
     task_frame, task_coordinates = read_task(robot, source)
     _, drives = read_transmissions(robot, source)
+    extra = {"joint_types": (), "q0": None, "notes": ()}
     if yaml_path is not None:
-        loops, actuated = read_yaml_side_file(Path(yaml_path), link_names)
+        movable = {j.get("name") for j in robot.findall("joint") if j.get("type") != "fixed"}
+        from prr_dyn.model.side_file import read_yaml_side_file
+        extra = read_yaml_side_file(Path(yaml_path), names, movable)
+        loops, actuated = extra.pop("loops"), extra.pop("actuated")
         source = f"{source} + {yaml_path}"
     else:
-        loops = read_loops(robot, link_names, source)
+        loops = read_loops(robot, names, source)
         actuated, _ = read_transmissions(robot, source)
     return Description(urdf_xml=etree.tostring(robot, encoding="unicode"), source=source,
                        loops=loops, actuated=actuated, task_frame=task_frame,
-                       task_coordinates=task_coordinates, drives=drives, inertials=inertials)
+                       task_coordinates=task_coordinates, drives=drives, inertials=inertials,
+                       unbounded_joints=unbounded_joints(robot), **extra)

@@ -44,6 +44,13 @@ from prr_dyn.model.state import State, forward_dynamics
 #: falls 16× per halving of h down to the round-off floor).
 RICHARDSON_DISPLACEMENT = 1e-3
 
+#: Halvings of the Richardson step allowed where the residual at the first
+#: step exceeds a tenth of its threshold and halving lowers it (truncation
+#: ~h⁴ dominates near a singularity, where T curves fast: 16× per halving,
+#: measured on the WL16-like leg of the collection). A wrong C or Ṫ gives an
+#: O(1) residual at every step, so refining cannot hide one.
+STEP_HALVINGS = 3
+
 #: Steps (s) of the plain central differences whose observed order is reported.
 ORDER_STEPS = (1e-2, 5e-3, 2.5e-3)
 
@@ -52,6 +59,13 @@ ORDER_STEPS = (1e-2, 5e-3, 2.5e-3)
 #: neutral configuration are rejected: the checks' finite-difference steps
 #: (up to 1e-2 s × 0.2 m/s = 2 mm) must stay inside the workspace.
 SAMPLE_REGULARITY = 0.25
+
+#: Absolute floor of the passive homogenized inverse condition number μ of
+#: a sample: the round-off of the closure solves, amplified by 1/μ, sets a
+#: floor under the Richardson Ṫ and skew estimates that no step removes
+#: (measured 1.8e-8 at μ = 8.6e-5 on the collection's Delta-like linkage,
+#: ≤ 2.2e-9 at μ ≥ 6.8e-4); at 3e-4 it stays under half the 1e-8 thresholds.
+MIN_SAMPLE_SINGULARITY = 3e-4
 
 #: Thresholds and why they are that size.
 THRESHOLDS = {
@@ -94,7 +108,7 @@ def sample_states(mech, n: int, seed: int = 0, q_scale: float = 1.0):
     on every mechanism. A draw
     whose closure fails, or whose passive or task homogenized inverse
     condition number is below :data:`SAMPLE_REGULARITY` times its neutral
-    value (closed chains only: near a singularity,
+    value, or the passive one below :data:`MIN_SAMPLE_SINGULARITY` (closed chains only: near a singularity,
     where a finite-difference step of the checks may leave the workspace),
     is rejected and counted, and so is one where the closure fails at the
     widest finite-difference stencil point (±1e-2 s). Returns (states, rejected).
@@ -105,11 +119,11 @@ def sample_states(mech, n: int, seed: int = 0, q_scale: float = 1.0):
     revolute = mech.revolute_v[mech.idx_a]
     dq = np.where(revolute, 0.2, 0.1 * mech.characteristic_length) * q_scale
     dv = np.where(revolute, 1.0, mech.characteristic_length)
-    q_a0 = mech.neutral[mech.idx_a]
+    q_a0 = mech.neutral[mech.idx_qa]
     states, rejected = [], 0
     if mech.loops:
         s0 = mech.state(q_a0)
-        min_passive = SAMPLE_REGULARITY * s0.singularity
+        min_passive = max(SAMPLE_REGULARITY * s0.singularity, MIN_SAMPLE_SINGULARITY)
         min_task = SAMPLE_REGULARITY * task_singularity(s0)
     while len(states) < n:
         q_a = q_a0 + rng.uniform(-1, 1, mech.n) * dq
@@ -171,9 +185,17 @@ def check_state(state: State, rng: np.random.Generator) -> dict:
     mech, model = state.mechanism, state.mechanism.model
     H_of = lambda t: along(state, t).H
     h = richardson_step(state)
+    skew = skew_residual(richardson(H_of, h), state.C)
+    for _ in range(STEP_HALVINGS):
+        if skew <= 0.1 * THRESHOLDS["max_skew_residual"]:
+            break
+        finer = skew_residual(richardson(H_of, h / 2), state.C)
+        if finer >= skew:
+            break
+        h, skew = h / 2, finer
     out = {"symmetry_H": _rel(state.H, state.H.T),
            "min_eig_H": float(np.linalg.eigvalsh(0.5 * (state.H + state.H.T))[0]),
-           "skew": skew_residual(richardson(H_of, h), state.C)}
+           "skew": skew}
     plain = [skew_residual(central_difference(H_of, h), state.C) for h in ORDER_STEPS]
     out["skew_fd_plain"] = plain
     out["skew_fd_order"] = float(np.mean(np.log2(np.array(plain[:-1]) / np.array(plain[1:]))))
@@ -182,7 +204,7 @@ def check_state(state: State, rng: np.random.Generator) -> dict:
     data = model.createData()
 
     def M_of(t):
-        M = pin.crba(model, data, state.q + t * state.v)
+        M = pin.crba(model, data, pin.integrate(model, state.q, t * state.v))
         return np.triu(M) + np.triu(M, 1).T
     Mdot_fd = richardson(M_of, h)
     Mdot = state.C_tree + state.C_tree.T
