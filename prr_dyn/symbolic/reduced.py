@@ -17,7 +17,7 @@ mechanism) are found once, at build time, structurally and numerically at
 the neutral configuration and random ones, and dropped; the kept rows K_r
 must have full column rank in the passive coordinates (checked at load by
 the Mechanism). The passive blocks are then solved exactly: a square K_r,p
-by CasADi's symbolic QR, a taller one through its normal equations.
+by CasADi's symbolic QR, a taller one by least squares through a thin QR.
 
 Reduced model (ch. 2, natural orthogonal complement), from a *consistent*
 full state (q with Φ(q) = 0, actuated velocity q̇_a; the closure is not
@@ -211,10 +211,16 @@ def _kept_rows(mech, phi_fun, K_sx) -> np.ndarray:
 
 
 def _solve(A, B):
-    """A⁻¹B for square A, (AᵀA)⁻¹AᵀB for tall A of full column rank."""
-    if A.shape[0] == A.shape[1]:
-        return ca.solve(A, B)
-    return ca.solve(ca.mtimes(A.T, A), ca.mtimes(A.T, B))
+    """A⁺B for A of full column rank (square: A⁻¹B; tall and consistent: the
+    least-squares solution), through a thin QR (A = QR, R triangular) and
+    one step of iterative refinement x ← x + R⁻¹Qᵀ(B − A x). CasADi's
+    symbolic QR is Gram-Schmidt, not backward stable: without the
+    refinement K T = 0 held only to 4e-13 against Pinocchio's SVD's 6e-15 on
+    the collection's Delta (K_p conditioned 2e4), and the finite-difference
+    check of Ṫ failed. The normal equations AᵀA would square the condition."""
+    Q, R = ca.qr(A)
+    x = ca.solve(R, ca.mtimes(Q.T, B))
+    return x + ca.solve(R, ca.mtimes(Q.T, B - ca.mtimes(A, x)))
 
 
 def _fun(name, ins, outs):
