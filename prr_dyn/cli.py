@@ -46,7 +46,9 @@ def _check(args) -> int:
         verdicts = report.verdicts()
         for key, bound in report.thresholds.items():
             value = report.values[key]
-            if key == "skew_fd_order":
+            if key == "skew_fd_order" and value is None:
+                shown, limit = "exact differences", f"[{bound[0]}, {bound[1]}]"
+            elif key == "skew_fd_order":
                 lo, hi = report.values["skew_fd_order_range"]
                 shown, limit = f"{value:.3f} [{lo:.2f}, {hi:.2f}]", f"[{bound[0]}, {bound[1]}]"
             else:

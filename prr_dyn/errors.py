@@ -24,6 +24,19 @@ class LoopDefinitionError(ModelFileError):
     """A loop closure names an unknown link/frame or is otherwise ill-formed."""
 
 
+class TreeError(ModelFileError):
+    """The URDF links and joints do not form one tree: a link or joint is
+    unnamed or its name is used twice, a joint names an unknown parent or
+    child link, a link has two parent joints, or there is not exactly one
+    root link."""
+
+
+class JointDefinitionError(ModelFileError):
+    """A joint's type, axis, limits or dynamics are missing or have no
+    physical meaning (unknown type, zero axis, lower > upper, negative
+    velocity/effort limit, damping or friction)."""
+
+
 class ActuationError(PrrDynError):
     """An actuated joint does not exist, is duplicated or is not 1-DoF."""
 
@@ -35,6 +48,12 @@ class UnsupportedJointError(PrrDynError):
 class InertiaError(PrrDynError):
     """A body has non-physical inertia (negative mass, not positive
     semidefinite rotational inertia, triangle inequality violated)."""
+
+
+class MasslessMotionError(InertiaError):
+    """The inertia matrix in actuated coordinates H (2.8) is not positive
+    definite: some actuated motion moves no mass (e.g. every link massless),
+    so the mechanism has no forward dynamics."""
 
 
 class MobilityError(PrrDynError):
@@ -61,3 +80,8 @@ class UnreachablePose(PrrDynError):
 
 class InputValueError(PrrDynError, ValueError):
     """An array argument has the wrong shape or holds NaN or inf."""
+
+
+class NonFiniteResultError(PrrDynError):
+    """A computation on accepted input gave NaN or inf (data out of
+    floating-point range); raised instead of returning the value."""

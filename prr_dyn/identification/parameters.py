@@ -148,10 +148,10 @@ def link_inertia(mech, link: str) -> tuple[int, pin.Inertia]:
     """(joint index, inertia of ``link`` alone in that joint's frame), from
     the URDF ``<inertial>`` (kg, m, kg m²). A link without one has zero inertia."""
     model = mech.model
-    if not model.existFrame(link) or model.frames[model.getFrameId(link)].type != pin.FrameType.BODY:
+    if not model.existFrame(link, pin.FrameType.BODY):
         bodies = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
         raise InputValueError(f"{mech.name}: no link named {link!r} (links: {bodies})")
-    frame = model.frames[model.getFrameId(link)]
+    frame = model.frames[model.getFrameId(link, pin.FrameType.BODY)]
     li = mech.description.inertials.get(link)
     if li is None:
         return frame.parentJoint, pin.Inertia.Zero()
@@ -207,7 +207,7 @@ def payload_set(mech, link: str, point, *, mass: float = 1.0, inertia=None,
     kg m², about its centre, at the nominal ``mass``; scaled with the mass).
     Additive: π_fixed = 0, so it adds to the tree's own π."""
     model = mech.model
-    if not model.existFrame(link) or model.frames[model.getFrameId(link)].type != pin.FrameType.BODY:
+    if not model.existFrame(link, pin.FrameType.BODY):
         raise InputValueError(f"{mech.name}: no link named {link!r}")
     point = as_vector(point, 3, "point")
     if not (np.isfinite(mass) and mass > 0):
@@ -216,7 +216,7 @@ def payload_set(mech, link: str, point, *, mass: float = 1.0, inertia=None,
     if I.shape != (3, 3) or not np.all(np.isfinite(I)) or not np.allclose(I, I.T) \
             or np.linalg.eigvalsh(0.5 * (I + I.T))[0] < -1e-15:
         raise InputValueError("payload inertia must be a symmetric positive semidefinite 3×3 matrix")
-    frame = model.frames[model.getFrameId(link)]
+    frame = model.frames[model.getFrameId(link, pin.FrameType.BODY)]
     unit = frame.placement.act(pin.Inertia(1.0, point, I / mass))
     n_pi = 10 * (model.njoints - 1)
     E = np.zeros((n_pi, 1))

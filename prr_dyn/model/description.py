@@ -44,6 +44,7 @@ import numpy as np
 from lxml import etree
 
 from prr_dyn.errors import InertiaError, LoopDefinitionError, ModelFileError, UnsafeXMLError
+from prr_dyn.model.validation import validate_urdf
 
 #: Loop joint types of URDF+ and the closure they impose. A revolute,
 #: cylindrical-free or spherical cut joint makes two points coincide
@@ -288,7 +289,8 @@ def _validate_with_yourdfpy(xml: bytes, source: str) -> None:
     except Exception as exc:  # yourdfpy raises many kinds on bad trees
         raise ModelFileError(f"{source}: not a valid URDF tree: {exc}") from None
     if not urdf.validate():
-        raise ModelFileError(f"{source}: not a valid URDF tree (yourdfpy validation failed)")
+        reasons = "; ".join(str(e) for e in getattr(urdf, "_errors", [])) or "yourdfpy validation failed"
+        raise ModelFileError(f"{source}: not a valid URDF tree: {reasons}")
 
 
 def read_yaml_side_file(path: Path, frame_names: set[str]):
@@ -349,6 +351,7 @@ def read_description(urdf_path: str | Path, yaml_path: str | Path | None = None)
     robot = parse_xml_safely(xml, source)
     if robot.tag != "robot":
         raise ModelFileError(f"{source}: root element is <{robot.tag}>, not <robot>")
+    validate_urdf(robot, source)
     _validate_with_yourdfpy(xml, source)
     inertials = read_inertials(robot, source)
     link_names = {link.get("name") for link in robot.findall("link")}

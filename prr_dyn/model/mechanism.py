@@ -21,6 +21,7 @@ import pinocchio as pin
 
 from prr_dyn.model import closure
 from prr_dyn.model.description import Description, read_description
+from prr_dyn.model.validation import check_inertia, frame_id
 from prr_dyn.errors import (ActuationError, LoopDefinitionError, ModelFileError, MobilityError,
                      UnsupportedJointError)
 
@@ -114,12 +115,14 @@ class Mechanism:
         self._check_mobility()
         self.neutral = self._assemble_neutral()
         self._set_scales(self.neutral)
+        check_inertia(self)
 
     # -- construction -----------------------------------------------------
     def _frame(self, name: str, what: str) -> int:
-        if not self.model.existFrame(name):
+        frame = frame_id(self.model, name)
+        if frame < 0:
             raise LoopDefinitionError(f"{self.name}: {what} names unknown frame/link {name!r}")
-        return self.model.getFrameId(name)
+        return frame
 
     def _add_loop_frames(self, loop) -> LoopFrames:
         ids = []

@@ -13,7 +13,9 @@ skew                          ‖S + Sᵀ‖ / (‖Ḣ‖ + 2‖C‖), S = Ḣ �
                               Richardson-extrapolated central differences of
                               H along the constrained motion
 skew_fd_order                 log₂ of the ratio of the plain central-difference
-                              skew residuals at h, h/2 (h = 1e-2, 5e-3, 2.5e-3 s)
+                              skew residuals at h, h/2 (h = 1e-2, 5e-3, 2.5e-3 s);
+                              None if every difference is exact (H constant
+                              along the motion, e.g. a Cartesian robot)
 Tdot                          ‖Ṫ_fd − Ṫ‖ / ‖Ṫ‖ (Richardson)
 Mdot                          ‖Ṁ_fd − (C_tree + C_treeᵀ)‖ / ‖Ṁ‖ (Richardson)
 forward_dynamics              ‖q̈ − q̈_pin‖ / ‖q̈_pin‖, q̈ = H⁻¹(τ − Cq̇ − G),
@@ -33,7 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from prr_dyn.errors import InputValueError, PrrDynError
+from prr_dyn.errors import InputValueError, NonFiniteResultError, PrrDynError
 from prr_dyn.model.state import State, forward_dynamics
 
 #: Motion of the fastest joint (rad, or m per characteristic length L) over
@@ -166,6 +168,14 @@ def skew_residual(Hdot: np.ndarray, C: np.ndarray) -> float:
     return float(np.linalg.norm(S + S.T) / scale) if scale > 0 else 0.0
 
 
+def observed_order(residuals) -> float | None:
+    """Mean log₂ ratio of successive residuals (steps halving), over the
+    pairs where both are nonzero; None if there is none (the difference is
+    exact: no truncation error to measure)."""
+    pairs = [(a, b) for a, b in zip(residuals[:-1], residuals[1:]) if a > 0 and b > 0]
+    return float(np.mean([np.log2(a / b) for a, b in pairs])) if pairs else None
+
+
 def check_state(state: State, rng: np.random.Generator) -> dict:
     """All residuals of the module docstring at one state."""
     mech, model = state.mechanism, state.mechanism.model
@@ -176,7 +186,7 @@ def check_state(state: State, rng: np.random.Generator) -> dict:
            "skew": skew_residual(richardson(H_of, h), state.C)}
     plain = [skew_residual(central_difference(H_of, h), state.C) for h in ORDER_STEPS]
     out["skew_fd_plain"] = plain
-    out["skew_fd_order"] = float(np.mean(np.log2(np.array(plain[:-1]) / np.array(plain[1:]))))
+    out["skew_fd_order"] = observed_order(plain)
     Tdot_fd = richardson(lambda t: along(state, t).T, h)
     out["Tdot"] = _rel(Tdot_fd, state.Tdot) if np.linalg.norm(state.Tdot) > 0 else float(np.linalg.norm(Tdot_fd))
     data = model.createData()
@@ -200,7 +210,33 @@ def check_state(state: State, rng: np.random.Generator) -> dict:
 def constraint_dynamics(state: State, tau_a: np.ndarray) -> np.ndarray:
     """Reference q̈_a from ``pin.constraintDynamics`` on the tree with the
     legacy rigid constraints (proximal mu = 1e-12: mu = 0 gives NaN on the
-    rank-deficient out-of-plane rows of planar loops)."""
+    rank-deficient out-of-plane rows of planar loops).
+
+    A tree with a massless subtree (tree mass matrix M singular while H is
+    positive definite) is a valid mechanism, but Pinocchio's constraint
+    Cholesky factors M and returns NaN: the reference is then
+    :func:`kkt_dynamics`."""
+    a = _pinocchio_constraint_dynamics(state, tau_a)
+    return a if np.all(np.isfinite(a)) else kkt_dynamics(state, tau_a)
+
+
+def kkt_dynamics(state: State, tau_a: np.ndarray) -> np.ndarray:
+    """q̈_a from the dense KKT system of the tree with its closures,
+    [[M, Kᵀ], [K, 0]] [q̈; −λ] = [τ − b(q, q̇); −K̇ q̇], b the tree's bias
+    forces (``rnea`` at q̈ = 0), by least squares (the identically zero
+    out-of-plane rows of K make the matrix singular but the system
+    consistent; q̈ is unique when H is positive definite)."""
+    mech, model = state.mechanism, state.mechanism.model
+    tau = np.zeros(model.nv)
+    tau[mech.idx_a] = tau_a
+    b = pin.rnea(model, model.createData(), state.q, state.v, np.zeros(model.nv))
+    K, m = state.K, state.K.shape[0]
+    A = np.block([[state.M, K.T], [K, np.zeros((m, m))]])
+    rhs = np.concatenate([tau - b, -state.Kdot @ state.v])
+    return np.linalg.lstsq(A, rhs, rcond=None)[0][mech.idx_a]
+
+
+def _pinocchio_constraint_dynamics(state: State, tau_a: np.ndarray) -> np.ndarray:
     mech, model = state.mechanism, state.mechanism.model
     tau = np.zeros(model.nv)
     tau[mech.idx_a] = tau_a
@@ -233,6 +269,9 @@ class Report:
             if key == "min_eig_H":
                 out[key] = v > bound
             elif key == "skew_fd_order":      # every sample, not only the median
+                if v is None:                 # exact differences: max_skew_residual decides
+                    out[key] = True
+                    continue
                 lo, hi = self.values["skew_fd_order_range"]
                 out[key] = bound[0] <= lo and hi <= bound[1]
             else:
@@ -262,16 +301,20 @@ def run(mech, samples: int = 50, seed: int = 0) -> Report:
     states, rejected = sample_states(mech, samples, seed)
     rng = np.random.default_rng(seed + 1)
     rows = [check_state(s, rng) for s in states]
-    worst = lambda k: float(max(r[k] for r in rows))
-    orders = np.array([r["skew_fd_order"] for r in rows])
-    values = {"min_eig_H": float(min(r["min_eig_H"] for r in rows)),
+    worst = lambda k: float(np.max([r[k] for r in rows]))       # np.max propagates NaN
+    orders = np.array([r["skew_fd_order"] for r in rows if r["skew_fd_order"] is not None])
+    values = {"min_eig_H": float(np.min([r["min_eig_H"] for r in rows])),
               "max_symmetry_residual_H": worst("symmetry_H"),
               "max_skew_residual": worst("skew"),
-              "skew_fd_order": float(np.median(orders)),
-              "skew_fd_order_range": [float(orders.min()), float(orders.max())],
+              "skew_fd_order": float(np.median(orders)) if orders.size else None,
+              "skew_fd_order_range": [float(orders.min()), float(orders.max())] if orders.size else None,
               "max_Tdot_residual": worst("Tdot"),
               "max_Mdot_residual": worst("Mdot"),
               "max_forward_dynamics_residual": worst("forward_dynamics"),
               "max_closure_residual": worst("closure"),
               "max_velocity_constraint_residual": worst("velocity_constraint")}
+    bad = [k for k, v in values.items() if v is not None and not np.all(np.isfinite(v))]
+    if bad:
+        raise NonFiniteResultError(f"{mech.name}: the property checks {bad} gave NaN or inf "
+                                   "(data out of floating-point range)")
     return Report(mech.name, len(states), rejected, values)

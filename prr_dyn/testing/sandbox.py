@@ -1,0 +1,264 @@
+"""Load and check model files in a child process under a time limit.
+
+A hang inside compiled code (Pinocchio, urdfdom, LAPACK) cannot be
+interrupted from Python, so every case runs in a child process. To keep the
+cost of a process start (about 1.5 s: pinocchio, yourdfpy, trimesh) low,
+one child runs a batch of cases in order and reports on its stdout, one
+line each, ``start i`` before case i and ``result {json}`` after it. The
+parent (:func:`run_cases`) watches the lines:
+
+* a case whose result does not arrive within ``case_timeout`` seconds of
+  its ``start`` is a hang of *that* case: the child's process group is
+  killed and a new child resumes the batch at the next case;
+* a child that dies (a crash in compiled code) mid-case is attributed to
+  the case it had started; the batch resumes at the next case;
+* either verdict is confirmed by rerunning the case alone, with twice the
+  time limit (a slow machine, or state left by an earlier case, is not
+  blamed on this case).
+
+Inside the child each case also runs under ``signal.setitimer`` with the
+same limit, which stops hangs in Python code without losing the child.
+
+What a case exercises (:func:`exercise`): the path of
+``prr-dyn check --samples 2 --json``: ``load``, the state at the neutral
+configuration with forward dynamics, then the property suite on two
+samples, the report serialized as strict JSON. The outcome is ``ok`` (every
+output finite), ``typed`` (a :class:`~prr_dyn.errors.PrrDynError`), or a
+failure: ``untyped`` (any other exception, with its traceback),
+``nonfinite`` (a NaN or inf in an output), ``hang`` or ``crash``; and a
+typed error whose message names no element (:func:`names_an_element`) is
+the failure ``unnamed``.
+"""
+from __future__ import annotations
+
+import json
+import os
+import queue
+import re
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+import traceback
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+#: Outcomes that are not failures.
+ACCEPTABLE = ("ok", "typed")
+
+
+@dataclass
+class Outcome:
+    """How one case ended (see the module docstring for ``kind``)."""
+    kind: str
+    error: str | None = None       # exception class name
+    message: str = ""
+    detail: str = ""               # traceback, non-finite outputs, stderr tail
+    checks_passed: bool | None = None
+    warnings: list = field(default_factory=list)
+    seconds: float = 0.0
+
+    @property
+    def failed(self) -> bool:
+        return self.kind not in ACCEPTABLE
+
+
+class CaseTimeout(BaseException):
+    """Raised by the in-child timer (a BaseException, so no ``except
+    Exception`` in the code under test swallows it)."""
+
+
+def _nonfinite(tree, path="") -> list:
+    if isinstance(tree, dict):
+        return [p for k, v in tree.items() for p in _nonfinite(v, f"{path}.{k}" if path else str(k))]
+    if isinstance(tree, (list, tuple, np.ndarray)):
+        return [p for i, v in enumerate(tree) for p in _nonfinite(v, f"{path}[{i}]")]
+    if isinstance(tree, (float, np.floating)) and not np.isfinite(tree):
+        return [f"{path}={tree}"]
+    return []
+
+
+def exercise(urdf_path: str, yaml_path: str | None) -> Outcome:
+    """Load the files and run the ``prr-dyn check --samples 2 --json`` path."""
+    from prr_dyn.errors import PrrDynError
+    from prr_dyn.model import properties
+    from prr_dyn.model.mechanism import load
+    from prr_dyn.model.state import forward_dynamics
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            mech = load(urdf_path, yaml_path)
+            s = mech.state(mech.neutral[mech.idx_a], np.full(mech.n, 0.1))
+            outputs = {"neutral": {"H": s.H, "C": s.C, "G": s.G, "q": s.q,
+                                   "qdd_a": forward_dynamics(s, np.zeros(mech.n))}}
+            report = properties.run(mech, samples=2, seed=0)
+            outputs["report"] = report.as_dict()
+            bad = _nonfinite(outputs)
+            if bad:
+                return Outcome("nonfinite", detail=", ".join(bad[:8]),
+                               warnings=[str(w.message) for w in caught])
+            json.dumps(outputs["report"], allow_nan=False)
+            return Outcome("ok", checks_passed=report.passed, warnings=[str(w.message) for w in caught])
+        except PrrDynError as exc:
+            return Outcome("typed", type(exc).__name__, str(exc), warnings=[str(w.message) for w in caught])
+        except Exception as exc:  # the failure the fuzzer looks for
+            return Outcome("untyped", type(exc).__name__, str(exc), traceback.format_exc(limit=-6),
+                           warnings=[str(w.message) for w in caught])
+
+
+def _identifiers(urdf: str, yaml_text: str | None) -> set:
+    """Names a message may cite: URDF name/link/frame attribute values, YAML
+    keys and string leaves."""
+    import yaml
+
+    found = set(re.findall(r'\b(?:name|link|frame)="([^"]+)"', urdf))
+    todo = [yaml.safe_load(yaml_text)] if yaml_text else []
+    while todo:
+        node = todo.pop()
+        if isinstance(node, dict):
+            found.update(str(k) for k in node)
+            todo += list(node.values())
+        elif isinstance(node, list):
+            todo += node
+        elif isinstance(node, str):
+            found.add(node)
+    return found
+
+
+def names_an_element(message: str, urdf: str, yaml_text: str | None) -> bool:
+    """Whether an error message names what it is about: an element tag
+    (``<limit>``, ``<joint> number 2``), a YAML entry (``closed_loop[0]``)
+    or, quoted, a name of the files (``joint 'elbow_1'``, ``'name_mot'``)."""
+    if re.search(r"<[A-Za-z_]+[ >]", message):
+        return True
+    names = _identifiers(urdf, yaml_text)
+    if any(f"{key}[" in message for key in names):           # a YAML entry: closed_loop[0]
+        return True
+    quoted = re.findall(r"'([^']*)'", message)
+    # a loop of the YAML side file is named after its two frames, 'a__b'
+    return any(q in names or all(part in names for part in q.split("__")) for q in quoted)
+
+
+# -- child ----------------------------------------------------------------------
+def _child(cases_file: str, start: int, case_timeout: float) -> None:
+    cases = json.loads(Path(cases_file).read_text())
+
+    def alarm(signum, frame):
+        raise CaseTimeout()
+    signal.signal(signal.SIGALRM, alarm)
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(start, len(cases)):
+            print(f"start {i}", flush=True)
+            urdf = Path(tmp) / f"case_{i}.urdf"
+            urdf.write_text(cases[i]["urdf"])
+            yaml_path = None
+            if cases[i]["yaml"] is not None:
+                yaml_path = Path(tmp) / f"case_{i}.yaml"
+                yaml_path.write_text(cases[i]["yaml"])
+            t0 = time.perf_counter()
+            signal.setitimer(signal.ITIMER_REAL, case_timeout)
+            try:
+                outcome = exercise(str(urdf), None if yaml_path is None else str(yaml_path))
+            except CaseTimeout:
+                outcome = Outcome("hang", detail=f"in-process timer: no result within {case_timeout} s")
+            finally:
+                signal.setitimer(signal.ITIMER_REAL, 0)
+            outcome.seconds = time.perf_counter() - t0
+            print("result " + json.dumps({"i": i, **outcome.__dict__}), flush=True)
+
+
+# -- parent ---------------------------------------------------------------------
+def _reader(stream, lines: queue.Queue) -> None:
+    for line in stream:
+        lines.put(line)
+    lines.put(None)
+
+
+def _run_batch(cases_file: str, start: int, n: int, case_timeout: float, startup_timeout: float,
+               results: dict) -> tuple[int | None, Outcome | None]:
+    """Run cases start.. in one child, filling ``results``; return (index,
+    outcome) of a case that hung or crashed the child, or (None, None)."""
+    with tempfile.TemporaryFile("w+") as err:
+        # the child's timer fires first; the watchdog only catches hangs in compiled code
+        proc = subprocess.Popen([sys.executable, "-m", "prr_dyn.testing.sandbox", cases_file,
+                                 str(start), str(case_timeout)],
+                                stdout=subprocess.PIPE, stderr=err, text=True, start_new_session=True)
+        lines: queue.Queue = queue.Queue()
+        threading.Thread(target=_reader, args=(proc.stdout, lines), daemon=True).start()
+        current, deadline = None, time.monotonic() + startup_timeout
+        try:
+            while True:
+                try:
+                    line = lines.get(timeout=max(deadline - time.monotonic(), 0.0))
+                except queue.Empty:
+                    os.killpg(proc.pid, signal.SIGKILL)
+                    index = start if current is None else current
+                    return index, Outcome("hang", detail=f"no result within {case_timeout} s "
+                                          "(child killed: a hang in compiled code)")
+                if line is None:
+                    proc.wait()
+                    if current is None:
+                        missing = [i for i in range(start, n) if i not in results]
+                        if not missing:
+                            return None, None
+                        current = missing[0]
+                    err.seek(0)
+                    tail = err.read()[-600:]
+                    return current, Outcome("crash", detail=f"child exited with status "
+                                            f"{proc.returncode} during the case; stderr: {tail}")
+                if line.startswith("start "):
+                    current = int(line.split()[1])
+                    deadline = time.monotonic() + case_timeout + 2.0
+                elif line.startswith("result "):
+                    d = json.loads(line[len("result "):])
+                    index = d.pop("i")
+                    results[index] = Outcome(**d)
+                    current = None
+                    deadline = time.monotonic() + case_timeout + 2.0
+        finally:
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+
+
+def run_cases(files: list, case_timeout: float = 10.0, startup_timeout: float = 60.0) -> list:
+    """Outcomes of ``files``, a list of (URDF text, YAML text or None), in
+    order (see the module docstring for batching, attribution and the
+    single rerun that confirms a hang or crash)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        cases_file = str(Path(tmp) / "cases.json")
+        Path(cases_file).write_text(json.dumps([{"urdf": u, "yaml": y} for u, y in files]))
+        results: dict = {}
+        start = 0
+        while start < len(files):
+            index, outcome = _run_batch(cases_file, start, len(files), case_timeout, startup_timeout,
+                                        results)
+            if index is None:
+                break
+            single = _run_single(files[index], 2 * case_timeout, startup_timeout, tmp)
+            if single.kind in ("hang", "crash"):
+                single.detail += f" (confirmed alone; in the batch: {outcome.detail})"
+            results[index] = single
+            start = index + 1
+        for (urdf, yaml_text), outcome in zip(files, (results[i] for i in range(len(files)))):
+            if outcome.kind == "typed" and not names_an_element(outcome.message, urdf, yaml_text):
+                outcome.kind = "unnamed"
+        return [results[i] for i in range(len(files))]
+
+
+def _run_single(pair, case_timeout: float, startup_timeout: float, tmp: str) -> Outcome:
+    one = str(Path(tmp) / "single.json")
+    Path(one).write_text(json.dumps([{"urdf": pair[0], "yaml": pair[1]}]))
+    results: dict = {}
+    index, outcome = _run_batch(one, 0, 1, case_timeout, startup_timeout, results)
+    return outcome if index is not None else results[0]
+
+
+if __name__ == "__main__":
+    _child(sys.argv[1], int(sys.argv[2]), float(sys.argv[3]))
