@@ -220,3 +220,197 @@ def test_cli_reports_one_line_without_traceback(tmp_path):
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert proc.stderr.strip().count("\n") == 0 and "ModelFileError" in proc.stderr
+
+
+# -- load-time validation that names the element --------------------------------
+PRR = builtin_path("prr.urdf").read_text()
+
+
+def segment(text, start, end="</joint>"):
+    """(before, segment, after) of ``text`` around the element that opens with ``start``."""
+    i = text.index(start)
+    j = text.index(end, i)
+    return text[:i], text[i:j], text[j:]
+
+
+def edit_joint(name, old, new):
+    before, seg, after = segment(FIVE_BAR, f'<joint name="{name}"')
+    assert old in seg
+    return before + seg.replace(old, new, 1) + after
+
+
+def massless(text, link):
+    """``link`` with mass 0 kg and zero rotational inertia."""
+    import re
+    before, seg, after = segment(text, f'<link name="{link}">', "</link>")
+    seg = re.sub(r'<mass value="[^"]*"/>', '<mass value="0"/>', seg)
+    return before + re.sub(r'i(xx|yy|zz)="[^"]*"', r'i\1="0"', seg) + after
+
+
+@pytest.mark.parametrize("base", ["prr", "five_bar"])
+def test_every_mass_zero_is_refused_at_load(tmp_path, base):
+    """Every mass 0 kg (rotational inertias kept: on the P-R-R they keep H
+    positive definite, and `prr-dyn check` printed a NaN residual)."""
+    import re
+    text = re.sub(r'<mass value="[^"]*"/>', '<mass value="0"/>', builtin_path(f"{base}.urdf").read_text())
+    with pytest.raises(errors.MasslessMotionError, match=r"every link has mass 0 kg.*'platform'|"
+                                                         r"every link has mass 0 kg.*'distal_1'"):
+        prr_dyn.load(write(tmp_path, text))
+
+
+def test_cli_check_of_a_massless_mechanism_prints_no_nan(tmp_path):
+    import re
+    bad = write(tmp_path, re.sub(r'<mass value="[^"]*"/>', '<mass value="0"/>', PRR))
+    proc = subprocess.run([sys.executable, "-m", "prr_dyn.cli", "check", str(bad), "--samples", "2"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "nan" not in proc.stdout.lower()
+    assert "MasslessMotionError" in proc.stderr and "Traceback" not in proc.stderr
+
+
+SERIAL_XY = """<?xml version="1.0"?>
+<robot name="xy">
+  <link name="base"/>
+  <joint name="x" type="prismatic"><parent link="base"/><child link="carriage"/><axis xyz="1 0 0"/>
+    <limit lower="-1" upper="1" effort="10" velocity="1"/></joint>
+  <link name="carriage"><inertial><mass value="1"/>
+    <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>
+  <joint name="y" type="prismatic"><parent link="carriage"/><child link="slide"/><axis xyz="0 1 0"/>
+    <limit lower="-1" upper="1" effort="10" velocity="1"/></joint>
+  <link name="slide"><inertial><mass value="MASS"/>
+    <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>
+</robot>
+"""
+
+
+def test_motion_that_moves_no_mass_is_refused_naming_joint_and_links(tmp_path):
+    """Joint y moves only the massless link 'slide': H is singular, the
+    error names the direction and the link (not a sample's Cholesky failure)."""
+    path = write(tmp_path, SERIAL_XY.replace("MASS", "0"))
+    with pytest.raises(errors.MasslessMotionError, match=r"\{'y': 1\.0\} moves only links \['slide'\]"):
+        prr_dyn.load(path, actuated=["x", "y"])
+
+
+def test_cartesian_robot_checks_without_nan(tmp_path):
+    """H constant along every motion: the central differences are exact, the
+    observed order is not measurable (None, not NaN) and the check passes."""
+    from prr_dyn.model import properties
+    mech = prr_dyn.load(write(tmp_path, SERIAL_XY.replace("MASS", "2")), actuated=["x", "y"])
+    report = properties.run(mech, samples=2)
+    assert report.values["skew_fd_order"] is None and report.passed
+    assert all(np.isfinite(v) for k, v in report.values.items() if not k.startswith("skew_fd_order"))
+
+
+def test_massless_subtree_keeps_h_positive_definite(tmp_path, five_bar):
+    """distal_1 massless: the tree mass matrix is singular (Pinocchio's
+    constraint dynamics returns NaN) but H is not; the mechanism loads and
+    the forward-dynamics reference falls back to the dense KKT solve."""
+    from prr_dyn.model import properties
+    mech = prr_dyn.load(write(tmp_path, massless(FIVE_BAR, "distal_1")))
+    s = mech.state([0.1, 0.0])
+    assert np.linalg.eigvalsh(s.M)[0] <= 1e-15 * np.linalg.eigvalsh(s.M)[-1]
+    tau = np.array([0.1, -0.2])
+    assert not np.all(np.isfinite(properties._pinocchio_constraint_dynamics(s, tau)))
+    report = properties.run(mech, samples=3)
+    # threshold of the check itself: two factorizations of a ≲1e4-conditioned system
+    assert report.values["max_forward_dynamics_residual"] <= 1e-9 and report.passed
+
+
+@pytest.mark.parametrize("name", ["prr", "five_bar"])
+def test_kkt_reference_agrees_with_pinocchio(name):
+    from prr_dyn.model import properties
+    mech = prr_dyn.load(name)
+    s = mech.state(mech.neutral[mech.idx_a] + 0.01, np.full(mech.n, 0.05))
+    tau = s.H @ np.linspace(-1.0, 1.0, mech.n)
+    a_pin = properties._pinocchio_constraint_dynamics(s, tau)
+    a_kkt = properties.kkt_dynamics(s, tau)
+    # two O(nv³) solves of a system with condition ≲ 1e4, proximal mu = 1e-12: ~1e-12
+    assert np.linalg.norm(a_kkt - a_pin) <= 1e-9 * np.linalg.norm(a_pin)
+
+
+def test_nan_in_a_property_becomes_a_typed_error(monkeypatch, five_bar):
+    from prr_dyn.model import properties
+    real = properties.check_state
+    monkeypatch.setattr(properties, "check_state", lambda s, rng: {**real(s, rng), "Tdot": float("nan")})
+    with pytest.raises(errors.NonFiniteResultError, match="max_Tdot_residual"):
+        properties.run(five_bar, samples=1)
+
+
+@pytest.mark.parametrize("xyz", ["0 0 0", "0 1e-300 0", "0 1e300 1e300"])
+def test_zero_joint_axis_names_the_joint(tmp_path, xyz):
+    text = edit_joint("elbow_1", '<axis xyz="0 1 0"/>', f'<axis xyz="{xyz}"/>')
+    with pytest.raises(errors.JointDefinitionError, match=r"joint 'elbow_1' has axis .* not a direction"):
+        prr_dyn.load(write(tmp_path, text))
+    text = edit_joint("elbow_1", '<axis xyz="0 1 0"/>', "<axis/>")
+    with pytest.raises(errors.JointDefinitionError, match=r"joint 'elbow_1' has an <axis> without xyz"):
+        prr_dyn.load(write(tmp_path, text))
+
+
+@pytest.mark.parametrize("old, new, match", [
+    ('<link name="tip_2"/>', '<link name="tip_1"/>', r"link name 'tip_1' is used by 2 <link>"),
+    ('<joint name="elbow_2"', '<joint name="elbow_1"', r"joint name 'elbow_1' is used by 2 <joint>"),
+    ('<parent link="proximal_2"/>', '<parent link="proximal_9"/>',
+     r"joint 'elbow_2' names unknown parent link 'proximal_9'"),
+    ('<child link="proximal_2"/>', '<child link="proximal_9"/>',
+     r"joint 'motor_2' names unknown child link 'proximal_9'"),
+    ('<child link="tip_2"/>', '<child link="tip_1"/>',
+     r"link 'tip_1' is the child of two joints, 'tip_1_joint' and 'tip_2_joint'"),
+    ('<parent link="proximal_1"/>', '<parent link="distal_1"/>',
+     r"joint 'elbow_1' has link 'distal_1' as both parent and child"),
+    ('<link name="tip_2"/>', '<link name="tip_2"/><link name="orphan"/>',
+     r"links \['base', 'orphan'\] are without a parent joint"),
+    ('<joint name="elbow_2" type="revolute">', '<joint type="revolute">',
+     r"<joint> number 5 in document order \(parent link 'proximal_2', child link 'distal_2'\) has no name"),
+])
+def test_tree_errors_name_the_element(tmp_path, old, new, match):
+    """Today's urdfdom message is only "not a valid URDF model"."""
+    assert old in FIVE_BAR
+    with pytest.raises(errors.TreeError, match=match):
+        prr_dyn.load(write(tmp_path, FIVE_BAR.replace(old, new, 1)))
+
+
+LIMIT = '<limit lower="-3.0" upper="3.0" effort="20" velocity="20"/>'
+
+
+@pytest.mark.parametrize("old, new, error, match", [
+    (LIMIT, '<limit lower="-3.0" upper="3.0" effort="20" velocity="-1"/>', errors.JointDefinitionError,
+     r"joint 'elbow_1' has negative velocity limit -1"),
+    (LIMIT, '<limit lower="3.0" upper="-3.0" effort="20" velocity="20"/>', errors.JointDefinitionError,
+     r"joint 'elbow_1' has lower limit 3 > upper limit -3"),
+    (LIMIT, "", errors.JointDefinitionError, r"joint 'elbow_1' \(revolute\) needs <limit effort"),
+    (LIMIT, LIMIT + '<dynamics damping="-0.1"/>', errors.JointDefinitionError,
+     r"joint 'elbow_1' has negative damping"),
+    ('type="revolute"', 'type="screw"', errors.JointDefinitionError, r"joint 'elbow_1' has type 'screw'"),
+    ('<origin xyz="0.12 0 0"', '<origin xyz="0.12 nan 0"', errors.ModelFileError,
+     r"joint 'elbow_1' <origin> xyz='0.12 nan 0' is not 3 finite numbers"),
+    (LIMIT, '<limit lower="-inf" upper="3.0" effort="20" velocity="20"/>', errors.ModelFileError,
+     r"joint 'elbow_1' <limit> lower='-inf' is not 1 finite number"),
+])
+def test_joint_errors_name_the_joint(tmp_path, old, new, error, match):
+    with pytest.raises(error, match=match):
+        prr_dyn.load(write(tmp_path, edit_joint("elbow_1", old, new)))
+
+
+def test_limit_without_bounds_is_not_rejected_by_validation():
+    """Pinocchio accepts a <limit> without lower/upper; so does the validation."""
+    from lxml import etree
+    from prr_dyn.model import validation
+    text = edit_joint("elbow_1", LIMIT, '<limit effort="20" velocity="20"/>')
+    validation.validate_urdf(etree.fromstring(text.encode()), "m.urdf")
+
+
+def test_joint_named_like_a_link_resolves_to_the_link(tmp_path, five_bar):
+    """URDF names links and joints separately; a loop anchor names the link."""
+    text = FIVE_BAR.replace('<joint name="elbow_2"', '<joint name="distal_2"')
+    mech = prr_dyn.load(write(tmp_path, text))
+    q_a = [0.05, -0.05]
+    assert np.allclose(mech.state(q_a).q, five_bar.state(q_a).q, atol=1e-12)
+
+
+@pytest.mark.parametrize("old, new", [('<mass value="0.15"/>', '<mass value="1e300"/>'),
+                                      ('<origin xyz="0.08 0 0"/>', '<origin xyz="1e300 0 0"/>')])
+def test_inertia_out_of_float_range_names_the_link(tmp_path, old, new):
+    """Finite but absurd: the property checks' squared norms would overflow to NaN."""
+    before, seg, after = segment(FIVE_BAR, '<link name="distal_1">', "</link>")
+    with pytest.raises(errors.InertiaError, match=r"above 1e\+150 kg m\^2: largest spatial inertia .* "
+                                                  r"on links \['distal_1'"):
+        prr_dyn.load(write(tmp_path, before + seg.replace(old, new, 1) + after))

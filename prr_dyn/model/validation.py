@@ -16,8 +16,8 @@ Two groups of checks, each a small function:
   (:func:`check_inertia`): the mechanism has mass, and the inertia matrix
   in actuated coordinates H = TᵀMT (2.8) is positive definite at the
   neutral configuration (:class:`~prr_dyn.errors.MasslessMotionError`)
-  and finite (:class:`~prr_dyn.errors.InertiaError` naming the largest
-  inertia and the largest joint offset).
+  and finite and within floating-point range (:class:`~prr_dyn.errors.InertiaError`
+  naming the largest inertia and the largest joint offset).
 
 Nothing here rejects what Pinocchio accepts and prr-dyn can use (e.g. a
 ``<limit>`` without ``lower``/``upper``: unbounded), except data with no
@@ -63,6 +63,13 @@ MIN_AXIS_NORM_SQUARED = 1e-12
 #: digits of q̈ (the forward dynamics residual threshold of ``prr-dyn check``
 #: is 1e-9).
 H_RELATIVE_EIGENVALUE = 1e-12
+
+
+#: Largest entry of the homogenized H (kg·m²) accepted at load: the
+#: dynamics and its checks form squared norms of H, C and τ, which overflow
+#: beyond sqrt(max float64) ≈ 1.3e154; 1e150 leaves room for sums over
+#: up to 100 coordinates. (A real mechanism is below 1e10.)
+H_MAX = 1e150
 
 
 # -- the URDF document ----------------------------------------------------------
@@ -252,8 +259,8 @@ def check_inertia(mech) -> None:
     D = np.where(mech.revolute_v[mech.idx_a], 1.0, mech.characteristic_length)
     with np.errstate(over="ignore", invalid="ignore"):
         H = D[:, None] * (T.T @ M @ T) * D[None, :]
-    if not np.all(np.isfinite(H)):
-        _raise_overflow(mech, model)
+    if not (np.all(np.isfinite(H)) and np.abs(H).max() <= H_MAX):
+        _raise_out_of_range(mech, model)
     eig, vec = np.linalg.eigh(0.5 * (H + H.T))
     if eig[0] > H_RELATIVE_EIGENVALUE * max(eig[-1], 0.0):
         return
@@ -263,24 +270,26 @@ def check_inertia(mech) -> None:
     scale = max(np.abs(v).max(), 1e-300)
     moved = [j for j in range(1, model.njoints) if np.abs(data.v[j].vector).max() > 1e-9 * scale]
     direction = {j: round(float(c), 3) for j, c in zip(mech.actuated_joints, u) if abs(c) > 1e-6}
-    what = (f"moves only links {_links_of(model, moved)}, which carry no mass or inertia for that "
-            "motion" if moved else "moves no link at all")
+    what = (f"moves only links {_links_of(model, moved)}, whose mass and inertia for that motion "
+            "are zero or negligible" if moved else "moves no link at all")
     raise MasslessMotionError(
         f"{mech.name}: the inertia matrix H in actuated coordinates (2.8) is singular at the neutral "
-        f"configuration (eigenvalues {eig.tolist()} kg m^2): moving the actuated joints along "
-        f"{direction} {what}")
+        f"configuration (eigenvalues {eig.tolist()} kg m^2, homogenized; smallest/largest <= "
+        f"{H_RELATIVE_EIGENVALUE:g}): moving the actuated joints along {direction} {what}")
 
 
-def _raise_overflow(mech, model: pin.Model) -> None:
-    """H is not finite: name the link with the largest spatial inertia entry
-    and the joint with the largest offset, the two ways to overflow it."""
+def _raise_out_of_range(mech, model: pin.Model) -> None:
+    """H is not finite or above :data:`H_MAX`: name the link with the largest
+    spatial inertia entry and the joint with the largest offset, the two
+    ways to make it so."""
     def size(x):
         return float(np.nan_to_num(np.abs(x), nan=np.inf).max())
     with np.errstate(over="ignore", invalid="ignore"):
         heavy = max(range(1, model.njoints), key=lambda j: size(model.inertias[j].matrix()))
         far = max(range(1, model.njoints), key=lambda j: size(model.jointPlacements[j].translation))
         raise InertiaError(
-            f"{mech.name}: the inertia matrix H (2.8) overflows at the neutral configuration: "
+            f"{mech.name}: the inertia matrix H (2.8) at the neutral configuration is not finite or "
+            f"above {H_MAX:.0e} kg m^2: "
             f"largest spatial inertia {size(model.inertias[heavy].matrix()):.3g} on links "
             f"{_links_of(model, [heavy])}, largest joint offset "
             f"{size(model.jointPlacements[far].translation):.3g} m at joint {model.names[far]!r}")

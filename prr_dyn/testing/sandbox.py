@@ -7,9 +7,10 @@ one child runs a batch of cases in order and reports on its stdout, one
 line each, ``start i`` before case i and ``result {json}`` after it. The
 parent (:func:`run_cases`) watches the lines:
 
-* a case whose result does not arrive within ``case_timeout`` seconds of
-  its ``start`` is a hang of *that* case: the child's process group is
-  killed and a new child resumes the batch at the next case;
+* a case whose result does not arrive within the time limit (plus
+  :data:`WATCHDOG_MARGIN`) of its ``start`` is a hang of *that* case: the
+  child's process group is killed and a new child resumes the batch at the
+  next case;
 * a child that dies (a crash in compiled code) mid-case is attributed to
   the case it had started; the batch resumes at the next case;
 * either verdict is confirmed by rerunning the case alone, with twice the
@@ -50,6 +51,11 @@ import numpy as np
 
 #: Outcomes that are not failures.
 ACCEPTABLE = ("ok", "typed")
+
+#: The parent's watchdog waits this fraction of the time limit longer than
+#: the child's own timer, so that a hang in Python code is reported by the
+#: child (which keeps running) rather than by killing it.
+WATCHDOG_MARGIN = 0.5
 
 
 @dataclass
@@ -145,8 +151,31 @@ def names_an_element(message: str, urdf: str, yaml_text: str | None) -> bool:
     return any(q in names or all(part in names for part in q.split("__")) for q in quoted)
 
 
+def misbehave(urdf_path: str, yaml_path: str | None) -> Outcome:
+    """A stand-in for :func:`exercise` that tests the harness itself: the
+    URDF text ``hang in compiled code`` blocks the in-child timer and sleeps
+    (only the parent's watchdog can end it), ``hang in python`` loops,
+    ``crash`` aborts the process; anything else is ``ok``."""
+    text = Path(urdf_path).read_text()
+    if text == "hang in compiled code":
+        signal.pthread_sigmask(signal.SIG_BLOCK, [signal.SIGALRM])
+        time.sleep(3600)
+    if text == "hang in python":
+        while True:
+            pass
+    if text == "crash":
+        os.abort()
+    return Outcome("ok", checks_passed=True)
+
+
 # -- child ----------------------------------------------------------------------
-def _child(cases_file: str, start: int, case_timeout: float) -> None:
+def _child(cases_file: str, start: int, case_timeout: float, target: str) -> None:
+    import importlib
+
+    module, function = target.split(":")
+    # this file runs as __main__: its own functions are taken from here, not re-imported
+    run = globals()[function] if module == "prr_dyn.testing.sandbox" else getattr(
+        importlib.import_module(module), function)
     cases = json.loads(Path(cases_file).read_text())
 
     def alarm(signum, frame):
@@ -164,7 +193,7 @@ def _child(cases_file: str, start: int, case_timeout: float) -> None:
             t0 = time.perf_counter()
             signal.setitimer(signal.ITIMER_REAL, case_timeout)
             try:
-                outcome = exercise(str(urdf), None if yaml_path is None else str(yaml_path))
+                outcome = run(str(urdf), None if yaml_path is None else str(yaml_path))
             except CaseTimeout:
                 outcome = Outcome("hang", detail=f"in-process timer: no result within {case_timeout} s")
             finally:
@@ -181,13 +210,16 @@ def _reader(stream, lines: queue.Queue) -> None:
 
 
 def _run_batch(cases_file: str, start: int, n: int, case_timeout: float, startup_timeout: float,
-               results: dict) -> tuple[int | None, Outcome | None]:
+               results: dict, target: str) -> tuple[int | None, Outcome | None]:
     """Run cases start.. in one child, filling ``results``; return (index,
     outcome) of a case that hung or crashed the child, or (None, None)."""
+    # the child's own timer fires first; the watchdog, WATCHDOG_MARGIN later,
+    # only catches hangs in compiled code
+    watchdog = case_timeout * (1 + WATCHDOG_MARGIN)
     with tempfile.TemporaryFile("w+") as err:
-        # the child's timer fires first; the watchdog only catches hangs in compiled code
-        proc = subprocess.Popen([sys.executable, "-m", "prr_dyn.testing.sandbox", cases_file,
-                                 str(start), str(case_timeout)],
+        # run as a script: the child imports prr_dyn only if the target does
+        proc = subprocess.Popen([sys.executable, __file__, cases_file, str(start), str(case_timeout),
+                                 target],
                                 stdout=subprocess.PIPE, stderr=err, text=True, start_new_session=True)
         lines: queue.Queue = queue.Queue()
         threading.Thread(target=_reader, args=(proc.stdout, lines), daemon=True).start()
@@ -199,7 +231,7 @@ def _run_batch(cases_file: str, start: int, n: int, case_timeout: float, startup
                 except queue.Empty:
                     os.killpg(proc.pid, signal.SIGKILL)
                     index = start if current is None else current
-                    return index, Outcome("hang", detail=f"no result within {case_timeout} s "
+                    return index, Outcome("hang", detail=f"no result within {watchdog:.3g} s "
                                           "(child killed: a hang in compiled code)")
                 if line is None:
                     proc.wait()
@@ -214,23 +246,27 @@ def _run_batch(cases_file: str, start: int, n: int, case_timeout: float, startup
                                             f"{proc.returncode} during the case; stderr: {tail}")
                 if line.startswith("start "):
                     current = int(line.split()[1])
-                    deadline = time.monotonic() + case_timeout + 2.0
+                    deadline = time.monotonic() + watchdog
                 elif line.startswith("result "):
                     d = json.loads(line[len("result "):])
                     index = d.pop("i")
                     results[index] = Outcome(**d)
                     current = None
-                    deadline = time.monotonic() + case_timeout + 2.0
+                    deadline = time.monotonic() + watchdog
         finally:
             if proc.poll() is None:
                 os.killpg(proc.pid, signal.SIGKILL)
                 proc.wait()
 
 
-def run_cases(files: list, case_timeout: float = 10.0, startup_timeout: float = 60.0) -> list:
+def run_cases(files: list, case_timeout: float = 10.0, startup_timeout: float = 60.0,
+              target: str = "prr_dyn.testing.sandbox:exercise") -> list:
     """Outcomes of ``files``, a list of (URDF text, YAML text or None), in
     order (see the module docstring for batching, attribution and the
-    single rerun that confirms a hang or crash)."""
+    single rerun that confirms a hang or crash). ``case_timeout`` (s) per
+    case, ``startup_timeout`` (s) for a child to start its first case;
+    ``target`` ("module:function") is what each case runs, :func:`exercise`
+    by default."""
     with tempfile.TemporaryDirectory() as tmp:
         cases_file = str(Path(tmp) / "cases.json")
         Path(cases_file).write_text(json.dumps([{"urdf": u, "yaml": y} for u, y in files]))
@@ -238,27 +274,30 @@ def run_cases(files: list, case_timeout: float = 10.0, startup_timeout: float = 
         start = 0
         while start < len(files):
             index, outcome = _run_batch(cases_file, start, len(files), case_timeout, startup_timeout,
-                                        results)
+                                        results, target)
             if index is None:
                 break
-            single = _run_single(files[index], 2 * case_timeout, startup_timeout, tmp)
-            if single.kind in ("hang", "crash"):
-                single.detail += f" (confirmed alone; in the batch: {outcome.detail})"
-            results[index] = single
+            results[index] = outcome
             start = index + 1
+        for index, outcome in list(results.items()):      # in-child timeouts, kills, crashes
+            if outcome.kind in ("hang", "crash"):
+                single = _run_single(files[index], 2 * case_timeout, startup_timeout, tmp, target)
+                if single.kind in ("hang", "crash"):
+                    single.detail += f" (confirmed alone; in the batch: {outcome.detail})"
+                results[index] = single
         for (urdf, yaml_text), outcome in zip(files, (results[i] for i in range(len(files)))):
             if outcome.kind == "typed" and not names_an_element(outcome.message, urdf, yaml_text):
                 outcome.kind = "unnamed"
         return [results[i] for i in range(len(files))]
 
 
-def _run_single(pair, case_timeout: float, startup_timeout: float, tmp: str) -> Outcome:
+def _run_single(pair, case_timeout: float, startup_timeout: float, tmp: str, target: str) -> Outcome:
     one = str(Path(tmp) / "single.json")
     Path(one).write_text(json.dumps([{"urdf": pair[0], "yaml": pair[1]}]))
     results: dict = {}
-    index, outcome = _run_batch(one, 0, 1, case_timeout, startup_timeout, results)
+    index, outcome = _run_batch(one, 0, 1, case_timeout, startup_timeout, results, target)
     return outcome if index is not None else results[0]
 
 
 if __name__ == "__main__":
-    _child(sys.argv[1], int(sys.argv[2]), float(sys.argv[3]))
+    _child(sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), sys.argv[4])
