@@ -407,10 +407,11 @@ def test_joint_named_like_a_link_resolves_to_the_link(tmp_path, five_bar):
 
 
 @pytest.mark.parametrize("old, new", [('<mass value="0.15"/>', '<mass value="1e300"/>'),
-                                      ('<origin xyz="0.08 0 0"/>', '<origin xyz="1e300 0 0"/>')])
+                                      ('<origin xyz="0.08 0 0"/>', '<origin xyz="1e300 0 0"/>'),
+                                      ('<origin xyz="0.08 0 0"/>', '<origin xyz="0.08 1e300 0"/>')])
 def test_inertia_out_of_float_range_names_the_link(tmp_path, old, new):
     """Finite but absurd: the property checks' squared norms would overflow to NaN."""
     before, seg, after = segment(FIVE_BAR, '<link name="distal_1">', "</link>")
-    with pytest.raises(errors.InertiaError, match=r"above 1e\+150 kg m\^2: largest spatial inertia .* "
-                                                  r"on links \['distal_1'"):
+    with pytest.raises(errors.InertiaError, match=r"links \['distal_1', 'tip_1'\] have spatial inertia "
+                                                  r"entries up to (1e\+300|inf) .* above 1e\+150"):
         prr_dyn.load(write(tmp_path, before + seg.replace(old, new, 1) + after))

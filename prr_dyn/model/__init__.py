@@ -1,7 +1,8 @@
 """The model layer: from a mechanism description to its dynamics in actuated
 coordinates (thesis ch. 2).
 
-``description`` (safe reading of URDF/YAML: tree, loops, transmissions) →
+``description`` (safe reading of URDF/YAML: tree, loops, transmissions;
+``validation`` names the element of a malformed file) →
 ``mechanism`` (``load``, :class:`~prr_dyn.model.mechanism.Mechanism`: the
 Pinocchio model and its loop constraints) → ``closure`` (Φ(q), K, the Newton
 solve) → ``state`` (:class:`~prr_dyn.model.state.State`: T, Ṫ, H, C, G) →

@@ -30,8 +30,10 @@ A mechanism is described once, in files:
 XML is parsed with lxml with entity resolution, DTD loading and network
 access off; a document that declares a DOCTYPE with entities is refused
 (:class:`~prr_dyn.errors.UnsafeXMLError`), so nothing external is ever read.
-This module only reads files; :mod:`prr_dyn.model.mechanism` turns a
-:class:`Description` into Pinocchio objects.
+Before yourdfpy and Pinocchio see the tree, :mod:`prr_dyn.model.validation`
+checks it and names the offending link or joint. This module only reads
+files; :mod:`prr_dyn.model.mechanism` turns a :class:`Description` into
+Pinocchio objects.
 """
 from __future__ import annotations
 

@@ -108,10 +108,14 @@ def parse_numbers(elem, attribute: str, count: int, source: str) -> np.ndarray |
 
 
 def check_numbers(robot, source: str) -> None:
-    """Every attribute of :data:`NUMERIC_ATTRIBUTES` holds finite numbers."""
-    for tag, attributes in NUMERIC_ATTRIBUTES.items():
-        for elem in robot.iter(tag):
-            for attribute, count in attributes.items():
+    """Every attribute of :data:`NUMERIC_ATTRIBUTES` inside a ``<link>``,
+    ``<joint>`` or ``<loop>`` holds finite numbers (extension blocks such
+    as ``<gazebo>`` are not read by Pinocchio and are left alone)."""
+    for top in robot:
+        if top.tag not in ("link", "joint", "loop"):
+            continue
+        for elem in top.iter(*NUMERIC_ATTRIBUTES):
+            for attribute, count in NUMERIC_ATTRIBUTES[elem.tag].items():
                 parse_numbers(elem, attribute, count, source)
 
 
@@ -250,6 +254,7 @@ def check_inertia(mech) -> None:
         raise MasslessMotionError(f"{mech.name}: every link has mass 0 kg: a massless mechanism "
                                   "has no dynamics (links: "
                                   f"{_links_of(model, range(1, model.njoints))})")
+    check_ranges(mech)
     q = mech.neutral
     pin.computeJointJacobians(model, data, q)
     pin.updateFramePlacements(model, data)
@@ -274,16 +279,37 @@ def check_inertia(mech) -> None:
             "are zero or negligible" if moved else "moves no link at all")
     raise MasslessMotionError(
         f"{mech.name}: the inertia matrix H in actuated coordinates (2.8) is singular at the neutral "
-        f"configuration (eigenvalues {eig.tolist()} kg m^2, homogenized; smallest/largest <= "
+        f"configuration (homogenized eigenvalues {eig[0]:.3g} ... {eig[-1]:.3g} kg m^2, ratio <= "
         f"{H_RELATIVE_EIGENVALUE:g}): moving the actuated joints along {direction} {what}")
+
+
+def _size(x) -> float:
+    with np.errstate(invalid="ignore"):
+        return float(np.nan_to_num(np.abs(np.asarray(x)), nan=np.inf).max())
+
+
+def check_ranges(mech) -> None:
+    """Every link's spatial inertia (kg, kg·m, kg·m²) within :data:`H_MAX`
+    and every joint offset within its square root (m), so that the m·L²
+    terms of the dynamics stay in floating-point range."""
+    model = mech.model
+    for j in range(1, model.njoints):
+        with np.errstate(over="ignore", invalid="ignore"):
+            inertia = _size(model.inertias[j].matrix())
+        if not inertia <= H_MAX:
+            raise InertiaError(f"{mech.name}: links {_links_of(model, [j])} have spatial inertia "
+                               f"entries up to {inertia:.3g} (kg, kg m, kg m^2), above {H_MAX:.0e}")
+        offset = _size(model.jointPlacements[j].translation)
+        if not offset <= np.sqrt(H_MAX):
+            raise ModelFileError(f"{mech.name}: joint {model.names[j]!r} is offset {offset:.3g} m from "
+                                 f"its parent, above {np.sqrt(H_MAX):.0e} m")
 
 
 def _raise_out_of_range(mech, model: pin.Model) -> None:
     """H is not finite or above :data:`H_MAX`: name the link with the largest
     spatial inertia entry and the joint with the largest offset, the two
     ways to make it so."""
-    def size(x):
-        return float(np.nan_to_num(np.abs(x), nan=np.inf).max())
+    size = _size
     with np.errstate(over="ignore", invalid="ignore"):
         heavy = max(range(1, model.njoints), key=lambda j: size(model.inertias[j].matrix()))
         far = max(range(1, model.njoints), key=lambda j: size(model.jointPlacements[j].translation))
