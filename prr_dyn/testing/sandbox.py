@@ -230,9 +230,12 @@ def _run_batch(cases_file: str, start: int, n: int, case_timeout: float, startup
                     line = lines.get(timeout=max(deadline - time.monotonic(), 0.0))
                 except queue.Empty:
                     os.killpg(proc.pid, signal.SIGKILL)
-                    index = start if current is None else current
-                    return index, Outcome("hang", detail=f"no result within {watchdog:.3g} s "
-                                          "(child killed: a hang in compiled code)")
+                    missing = [i for i in range(start, n) if i not in results]
+                    if current is None and not missing:
+                        return None, None              # slow to exit after the last case
+                    return (missing[0] if current is None else current), Outcome(
+                        "hang", detail=f"no result within {watchdog:.3g} s "
+                        "(child killed: a hang in compiled code)")
                 if line is None:
                     proc.wait()
                     if current is None:
