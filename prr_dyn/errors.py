@@ -47,7 +47,8 @@ class UnsupportedJointError(PrrDynError):
 
 class InertiaError(PrrDynError):
     """A body has non-physical inertia (negative mass, not positive
-    semidefinite rotational inertia, triangle inequality violated)."""
+    semidefinite rotational inertia, triangle inequality violated) or
+    inertia out of floating-point range."""
 
 
 class MasslessMotionError(InertiaError):

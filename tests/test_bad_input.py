@@ -415,3 +415,11 @@ def test_inertia_out_of_float_range_names_the_link(tmp_path, old, new):
     with pytest.raises(errors.InertiaError, match=r"links \['distal_1', 'tip_1'\] have spatial inertia "
                                                   r"entries up to (1e\+300|inf) .* above 1e\+150"):
         prr_dyn.load(write(tmp_path, before + seg.replace(old, new, 1) + after))
+
+
+def test_drive_out_of_float_range_names_the_transmission(tmp_path):
+    """N = 1e300: N² J_m overflowed (an untyped OverflowError) when reflected."""
+    text = PRR.replace("<mechanicalReduction>1047.1975511965977</mechanicalReduction>",
+                       "<mechanicalReduction>1e300</mechanicalReduction>", 1)
+    with pytest.raises(errors.ModelFileError, match=r"transmission 'slider_1_transmission' reflects inf"):
+        prr_dyn.load(write(tmp_path, text))

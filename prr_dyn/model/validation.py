@@ -9,7 +9,8 @@ Two groups of checks, each a small function:
   a URDF type, a direction as axis, and finite, consistent limits and
   dynamics (:class:`~prr_dyn.errors.JointDefinitionError`); every number
   of the elements Pinocchio reads is finite (origins, axes, limits,
-  dynamics, inertials, geometry: :class:`~prr_dyn.errors.ModelFileError`).
+  dynamics, inertials, geometry) and every drive's reflected inertia is in
+  floating-point range (:class:`~prr_dyn.errors.ModelFileError`).
   Without these, urdfdom reports only "not a valid URDF model" (and prints
   its reason on stderr), and a zero axis surfaces later as a singular H;
 * on the built :class:`~prr_dyn.model.mechanism.Mechanism`
@@ -79,6 +80,8 @@ def validate_urdf(robot, source: str) -> None:
     check_numbers(robot, source)
     for joint in robot.findall("joint"):
         check_joint(joint, source)
+    for transmission in robot.findall("transmission"):
+        check_drive_range(transmission, source)
 
 
 def owner(elem) -> str:
@@ -220,6 +223,25 @@ def _check_limit(joint, name: str, kind: str, source: str) -> None:
     if kind in LIMITED_TYPES and lower is not None and upper is not None and lower[0] > upper[0]:
         raise JointDefinitionError(f"{source}: joint {name!r} has lower limit {lower[0]:g} > "
                                    f"upper limit {upper[0]:g}")
+
+
+def check_drive_range(transmission, source: str) -> None:
+    """The drive reflected onto the joint, N²J_m (kg or kg·m²) and N²b_m,
+    stays within :data:`H_MAX` (the numbers themselves are read, and
+    refused if malformed, by ``read_transmissions``)."""
+    actuator = transmission.find("actuator")
+    values = {}
+    for tag in ("mechanicalReduction", "motorInertia", "motorDamping"):
+        elem = actuator.find(tag) if actuator is not None else None
+        try:
+            values[tag] = abs(float(elem.text))
+        except (AttributeError, TypeError, ValueError):
+            values[tag] = 0.0 if tag != "mechanicalReduction" else 1.0
+    N = values["mechanicalReduction"]
+    reflected = N * N * max(values["motorInertia"], values["motorDamping"])
+    if not reflected <= H_MAX:
+        raise ModelFileError(f"{source}: transmission {transmission.get('name')!r} reflects "
+                             f"{reflected:.3g} (N^2 J_m or N^2 b_m) onto its joint, above {H_MAX:.0e}")
 
 
 # -- the built mechanism ----------------------------------------------------------
