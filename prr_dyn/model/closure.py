@@ -136,7 +136,8 @@ def check_regular(mech, K: np.ndarray, q_a) -> float:
     mu = homogenized_inverse_condition(mech, K[:, mech.idx_p])
     if not mu >= SINGULARITY_THRESHOLD:
         raise SingularConfiguration(
-            f"{mech.name}: passive coordinates not determined at actuated coordinates "
+            f"{mech.name}: passive joints {list(mech.passive_joints)} not determined by the actuated "
+            f"joints {list(mech.actuated_joints)} at actuated coordinates "
             f"{np.array2string(np.asarray(q_a), precision=6)} (homogenized inverse condition "
             f"number of K_p {mu:.2e} < {SINGULARITY_THRESHOLD:.0e})")
     return mu

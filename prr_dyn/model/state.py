@@ -132,7 +132,9 @@ def forward_dynamics(state: State, tau_a) -> np.ndarray:
     try:
         L = np.linalg.cholesky(state.H)
     except np.linalg.LinAlgError:
-        raise SingularConfiguration(f"H is not positive definite at q_a={state.q_a}") from None
+        mech = state.mechanism
+        raise SingularConfiguration(f"{mech.name}: H (2.8) is not positive definite at q_a={state.q_a} "
+                                    f"of the actuated joints {list(mech.actuated_joints)}") from None
     with np.errstate(over="ignore", invalid="ignore"):       # checked just below
         rhs = tau_a - bias_force(state)
         qdd = np.linalg.solve(L.T, np.linalg.solve(L, rhs))

@@ -276,14 +276,17 @@ def draw_cases(n: int, seed: int = 0, max_mutations: int = 3) -> list:
     from hypothesis import seed as with_seed
 
     found: dict = {}
+    for attempt in range(20):           # duplicates are drawn again, from the next seed
+        need = n - len(found)
+        if need <= 0:
+            break
 
-    @with_seed(seed)
-    @settings(max_examples=4 * n, database=None, deadline=None, phases=[Phase.generate],
-              suppress_health_check=list(HealthCheck))
-    @given(cases(max_mutations))
-    def collect(case):
-        if len(found) < n:
+        @with_seed(1000 * seed + attempt)
+        @settings(max_examples=need + need // 5 + 10, database=None, deadline=None,
+                  phases=[Phase.generate], suppress_health_check=list(HealthCheck))
+        @given(cases(max_mutations))
+        def collect(case):
             found.setdefault(case, None)
-    collect()
+        collect()
     return list(found)[:n]
 
