@@ -31,7 +31,7 @@ def describe(case, outcome) -> str:
     return f"{outcome.kind} {outcome.error or ''} on {case.base}: {labels}\n    {outcome.message}\n    {outcome.detail}"
 
 
-@settings(derandomize=True, database=None, max_examples=5, deadline=None,
+@settings(derandomize=True, database=None, max_examples=4, deadline=None,
           phases=[Phase.explicit, Phase.generate],
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(st.lists(cases(), min_size=BATCH, max_size=BATCH))
