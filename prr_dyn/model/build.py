@@ -251,12 +251,15 @@ def lock_spherical(model: pin.Model, q: np.ndarray, joint_id: int, omega: np.nda
     return [(pin.JointModelRevoluteUnaligned(a1), placement, f"{name}_u1"),
             (pin.JointModelRevoluteUnaligned(a2), pin.SE3.Identity(), name)]
 def frame_id(model: pin.Model, name: str, what: str, mechanism: str) -> int:
-    """Id of the Pinocchio frame ``name``; :class:`LoopDefinitionError` naming
-    ``what`` refers to it if there is none."""
-    if not model.existFrame(name):
+    """Id of the Pinocchio frame ``name``, the link's (BODY) frame when a
+    joint has the same name (URDF names links and joints separately);
+    :class:`LoopDefinitionError` naming ``what`` refers to it if there is none."""
+    ids = [i for i, f in enumerate(model.frames) if f.name == name]
+    if not ids:
         raise LoopDefinitionError(f"{mechanism}: {what} names unknown frame {name!r} (no link, "
                                   "joint or fixed-joint frame of that name)")
-    return model.getFrameId(name)
+    bodies = [i for i in ids if model.frames[i].type == pin.FrameType.BODY]
+    return (bodies or ids)[0]
 
 
 def add_loop_frames(model: pin.Model, loops, mechanism: str) -> tuple[LoopFrames, ...]:

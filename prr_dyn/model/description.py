@@ -33,8 +33,10 @@ A mechanism is described once, in files:
 XML is parsed with lxml with entity resolution, DTD loading and network
 access off; a document that declares a DOCTYPE with entities is refused
 (:class:`~prr_dyn.errors.UnsafeXMLError`), so nothing external is ever read.
-This module only reads files; :mod:`prr_dyn.model.mechanism` turns a
-:class:`Description` into Pinocchio objects.
+Before yourdfpy and Pinocchio see the tree, :mod:`prr_dyn.model.validation`
+checks it and names the offending link or joint. This module only reads
+files; :mod:`prr_dyn.model.mechanism` turns a :class:`Description` into
+Pinocchio objects.
 """
 from __future__ import annotations
 
@@ -48,6 +50,7 @@ import numpy as np
 from lxml import etree
 
 from prr_dyn.errors import InertiaError, LoopDefinitionError, ModelFileError, UnsafeXMLError
+from prr_dyn.model.validation import validate_urdf
 
 #: Loop joint types of URDF+ and the closure they impose. A revolute,
 #: cylindrical-free or spherical cut joint makes two points coincide
@@ -373,6 +376,7 @@ def read_description(urdf_path: str | Path, yaml_path: str | Path | None = None)
     robot = parse_xml_safely(xml, source)
     if robot.tag != "robot":
         raise ModelFileError(f"{source}: root element is <{robot.tag}>, not <robot>")
+    validate_urdf(robot, source)
     _validate_with_yourdfpy(xml, source, robot)
     inertials = read_inertials(robot, source)
     names = frame_names(robot)

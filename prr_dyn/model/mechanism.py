@@ -19,6 +19,7 @@ import pinocchio as pin
 
 from prr_dyn.model import assembly, backend as _backend, build, closure, mobility
 from prr_dyn.model.description import Description, read_description
+from prr_dyn.model.validation import check_inertia
 from prr_dyn.errors import ActuationError, MobilityError, ModelFileError, UnsupportedJointError
 
 #: Built-in mechanisms: name → (URDF, YAML side file or None), in ``urdf/``.
@@ -111,6 +112,7 @@ class Mechanism:
         q_ref = self._lock_idle_motions(q_ref)
         self.neutral = closure.solve(self, self.data, q_ref[self.idx_qa], q_ref)
         self._set_scales(self.neutral)
+        check_inertia(self)
 
     # -- construction -----------------------------------------------------
     def _init_tree(self, model: pin.Model, q_scales: np.ndarray | None = None) -> None:
