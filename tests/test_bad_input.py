@@ -455,11 +455,10 @@ def test_drive_out_of_float_range_names_the_transmission(tmp_path):
 
 def test_singular_passive_coordinates_name_the_joints(tmp_path):
     """motor_2 passive and motor_1 turned about x (default axis): the loops
-    fix the passive joints elsewhere, but not at the neutral configuration."""
+    fix the passive joints elsewhere, but not at the assembled reference
+    configuration, where the mobility is ranked: refused at load, naming
+    the actuated joint the loops restrict."""
     text = edit_joint("motor_1", '<axis xyz="0 1 0"/>', "")
     text = text.split('  <transmission name="motor_2_transmission">')[0] + "</robot>\n"
-    mech = prr_dyn.load(write(tmp_path, text))
-    with pytest.raises(errors.SingularConfiguration,
-                       match=r"passive joints \['elbow_1', 'motor_2', 'elbow_2'\] not determined by the "
-                             r"actuated joints \['motor_1'\]"):
-        mech.state([0.0])
+    with pytest.raises(errors.MobilityError, match=r"restrict the actuated joints \['motor_1'\]"):
+        prr_dyn.load(write(tmp_path, text))
