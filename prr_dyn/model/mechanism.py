@@ -26,7 +26,8 @@ from prr_dyn.errors import (ActuationError, LoopDefinitionError, ModelFileError,
 
 #: Built-in mechanisms: name → (URDF, YAML side file or None), in ``urdf/``.
 BUILTIN = {"prr": ("prr.urdf", None), "five_bar": ("five_bar.urdf", None),
-           "five_bar_yaml": ("five_bar.urdf", "five_bar.yaml")}
+           "five_bar_yaml": ("five_bar.urdf", "five_bar.yaml"),
+           "stewart": ("stewart.urdf", None)}
 
 #: Relative singular-value cut for the structural rank at load.
 RANK_TOLERANCE = 1e-9
