@@ -27,7 +27,7 @@ from prr_dyn.errors import (ActuationError, LoopDefinitionError, ModelFileError,
 #: Built-in mechanisms: name → (URDF, YAML side file or None), in ``urdf/``.
 BUILTIN = {"prr": ("prr.urdf", None), "five_bar": ("five_bar.urdf", None),
            "five_bar_yaml": ("five_bar.urdf", "five_bar.yaml"),
-           "stewart": ("stewart.urdf", None)}
+           "stewart": ("stewart.urdf", None), "delta": ("delta.urdf", None)}
 
 #: Relative singular-value cut for the structural rank at load.
 RANK_TOLERANCE = 1e-9
