@@ -3,6 +3,8 @@
 
     python scripts/bench_export.py [MODEL] [--json] [--states N] [--batch N]
 
+MODEL: a built-in (prr, five_bar, stewart, delta, ...) or a URDF path.
+
 For each query, the median over repeated runs of the time per call (µs),
 side by side in one run:
 
@@ -25,9 +27,16 @@ place (``compiled_us``), and including copying the inputs in and returning
 output views (``compiled_call_us``). Every path is checked against the
 others before it is timed (``max_rel_diff``).
 
+Build times (``build``): the libraries are built into a fresh temporary
+cache (cold): load, symbolic functions, then the model library
+(:func:`prr_dyn.symbolic.export.load_compiled`) and the simulator's step
+library (:func:`prr_dyn.symbolic.step.load_step`), each as wall time and
+the CPU time of its compiler processes (on a shared machine the wall time
+includes waiting for a core).
+
 ``--json`` prints one object: per query name {pinocchio_us, casadi_vm_us,
 compiled_us, compiled_call_us, speedup_vs_pinocchio, max_rel_diff}, and
-``batch_Y_1e5_s``, plus the machine/software context.
+``batch_Y_1e5_s``, ``build``, plus the machine/software context.
 """
 from __future__ import annotations
 
@@ -35,7 +44,9 @@ import argparse
 import json
 import platform
 import statistics
+import os
 import sys
+import tempfile
 import time
 import warnings
 
@@ -47,7 +58,8 @@ import prr_dyn
 from prr_dyn.model import closure
 from prr_dyn.model.properties import sample_states
 from prr_dyn.model.state import twist_shaping_derivative, twist_shaping_matrix
-from prr_dyn.symbolic import export, reduced
+from prr_dyn.symbolic import build, export, reduced, step
+from prr_dyn.symbolic.fast import FastFunction
 
 NAMES = ("closure", "hcg", "Y", "Y_slotine_li", "forward_dynamics")
 
@@ -160,13 +172,34 @@ def _rel(a, b):
     return float(np.linalg.norm(a - b) / s) if s > 0 else float(np.linalg.norm(a))
 
 
-def run(model_name: str, n_states: int = 20, n_batch: int = 100_000, budget_s: float = 0.2) -> dict:
-    mech = prr_dyn.load(model_name)
-    funcs = reduced.reduced_functions(mech)
+def timed_build(build_fn) -> tuple[object, dict]:
+    """Run ``build_fn()`` (a cold-cache build); its wall time and the CPU
+    time of the compiler processes it ran (s)."""
+    c0, t0 = os.times(), time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        lib = export.load_compiled(mech, funcs=funcs)
-    vm = {k: export.FastFunction(f) for k, f in funcs.functions().items()}
+        out = build_fn()
+    c1, t1 = os.times(), time.perf_counter()
+    return out, {"wall_s": t1 - t0,
+                 "compiler_cpu_s": (c1.children_user + c1.children_system) - (c0.children_user + c0.children_system)}
+
+
+def run(model_name: str, n_states: int = 20, n_batch: int = 100_000, budget_s: float = 0.2) -> dict:
+    with tempfile.TemporaryDirectory(prefix="prr_dyn_bench_cache.") as cache:
+        return _run(model_name, n_states, n_batch, budget_s, cache)
+
+
+def _run(model_name, n_states, n_batch, budget_s, cache) -> dict:
+    t0 = time.perf_counter()
+    mech = prr_dyn.load(model_name)
+    load_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    funcs = reduced.reduced_functions(mech)
+    symbolic_s = time.perf_counter() - t0
+    # cold cache (a fresh temporary directory): code generation + compile + load
+    lib, build_model = timed_build(lambda: export.load_compiled(mech, funcs=funcs, cache=cache))
+    _, build_step = timed_build(lambda: step.load_step(mech, funcs, cache=cache))
+    vm = {k: FastFunction(f) for k, f in funcs.functions().items()}
     data = mech.model.createData()
     states, _ = sample_states(mech, n_states, seed=0)
     rng = np.random.default_rng(1)
@@ -238,9 +271,12 @@ def run(model_name: str, n_states: int = 20, n_batch: int = 100_000, budget_s: f
                     "closure_converged_fraction": converged, "max_rel_diff": check}
     out["context"] = {"model": mech.name, "n": n, "nv": mech.model.nv, "n_pi": int(funcs.pi.size),
                       "backend": lib.backend, "casadi": ca.__version__, "pinocchio": pin.__version__,
-                      "compiler": (export.find_compiler() or ["none", ""])[1],
-                      "flags": list(export.CFLAGS), "python": platform.python_version(),
-                      "machine": platform.machine(), "states": n_states}
+                      "compiler": (build.find_compiler() or ["none", ""])[1],
+                      "flags": {k: list(v) for k, v in (lib.flags or {}).items()}, "python": platform.python_version(),
+                      "machine": platform.machine(), "states": n_states,
+                      "jobs": build.JOBS}
+    out["build"] = {"load_s": load_s, "symbolic_s": symbolic_s, "model_library": build_model,
+                    "step_library": build_step}
     return out
 
 
@@ -261,7 +297,15 @@ def main(argv=None) -> int:
         return 0
     c = res["context"]
     print(f"{c['model']}: n={c['n']}, nv={c['nv']}, n_pi={c['n_pi']}, backend {c['backend']}, "
-          f"CasADi {c['casadi']}, Pinocchio {c['pinocchio']}, {c['compiler']} {' '.join(c['flags'])}")
+          f"CasADi {c['casadi']}, Pinocchio {c['pinocchio']}, {c['compiler']}, {c['jobs']} compile jobs")
+    levels = {}
+    for k, fl in c["flags"].items():
+        levels.setdefault(" ".join(fl), []).append(k)
+    print("flags: " + "; ".join(f"{fl}: {', '.join(ks)}" for fl, ks in levels.items()))
+    bd = res["build"]
+    print(f"cold cache: load {bd['load_s']:.1f} s, symbolic functions {bd['symbolic_s']:.1f} s, model library "
+          f"{bd['model_library']['wall_s']:.1f} s wall ({bd['model_library']['compiler_cpu_s']:.1f} s compiler CPU), "
+          f"step library {bd['step_library']['wall_s']:.1f} s wall ({bd['step_library']['compiler_cpu_s']:.1f} s CPU)")
     print(f"{'query':18s} {'pinocchio':>11s} {'casadi VM':>11s} {'compiled':>10s} {'+call':>8s} "
           f"{'speedup':>9s} {'max rel diff':>13s}   (µs per call, medians)")
     for name in NAMES:

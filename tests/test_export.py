@@ -12,9 +12,9 @@ import pytest
 import prr_dyn
 from prr_dyn import cli
 from prr_dyn.model.properties import sample_states
-from prr_dyn.symbolic import export, reduced
+from prr_dyn.symbolic import build, export, reduced
 
-#: Compiled C (gcc -O2, no -ffast-math, x86-64 SSE2 without FMA contraction)
+#: Compiled C (gcc -O0/-O1, no -ffast-math, x86-64 SSE2 without FMA contraction)
 #: and the CasADi VM execute the same sequence of IEEE double operations; the
 #: only source of difference is libm (sin/cos/atan2 of glibc vs the VM's,
 #: which is the same libm), so agreement is to a few ulps at most.
@@ -28,7 +28,7 @@ def setup(tmp_path_factory):
     out = tmp_path_factory.mktemp("export")
     paths = export.write_export(mech, out, funcs=F)
     cache = tmp_path_factory.mktemp("cache")
-    if export.find_compiler() is None:
+    if build.find_compiler() is None:
         pytest.skip("no C compiler")
     lib = export.load_compiled(mech, funcs=F, cache=cache)
     assert lib.backend == "compiled"
@@ -55,12 +55,13 @@ def _rel(x, ref):
 
 def test_export_directory(setup):
     mech, F, out, paths, *_ = setup
-    assert (out / "five_bar_dyn.c").is_file() and (out / "five_bar_dyn.h").is_file()
-    header = (out / "five_bar_dyn.h").read_text()
+    umbrella = (out / "five_bar_dyn.h").read_text()
     readme = (out / "README.md").read_text()
     for name in F.names:
         assert (out / f"{name}.casadi").is_file()
-        assert f"five_bar_{name}(" in header
+        assert paths[f"c:{name}"] == out / f"five_bar_dyn_{name}.c" and paths[f"c:{name}"].is_file()
+        assert f'#include "five_bar_dyn_{name}.h"' in umbrella
+        assert f"five_bar_{name}(" in (out / f"five_bar_dyn_{name}.h").read_text()
         assert f"`five_bar_{name}`" in readme
     assert "Inertial parameter order" in readme and "motor_1" in readme
 
@@ -112,24 +113,25 @@ def test_cache_is_reused_and_keyed(setup, monkeypatch):
     mech, F, _, _, cache, lib, _ = setup
     mtime = lib.library.stat().st_mtime_ns
     calls = []
-    real = export._compile
-    monkeypatch.setattr(export, "_compile", lambda *a, **k: calls.append(a) or real(*a, **k))
+    real = build.compile_library
+    monkeypatch.setattr(build, "compile_library", lambda *a, **k: calls.append(a) or real(*a, **k))
     again = export.load_compiled(mech, funcs=F, cache=cache)
     assert again.library == lib.library and again.library.stat().st_mtime_ns == mtime
     assert calls == []
-    cc = export.find_compiler()
-    src = b"int x;"
-    k0 = export.cache_key(mech, src, cc)
-    assert export.cache_key(mech, src, cc, ("-O3", "-fPIC", "-shared")) != k0
-    assert export.cache_key(mech, src, (cc[0], cc[1] + "x")) != k0
-    assert export.cache_key(mech, b"int y;", cc) != k0
-    assert not list(cache.glob("*.tmp"))                  # no temporary left behind
+    cc = build.find_compiler()
+    src, flags = {"hcg": b"int x;", "Y": b"int z;"}, {"hcg": ("-O1",), "Y": ("-O0",)}
+    k0 = build.cache_key(mech, src, cc, flags)
+    assert build.cache_key(mech, src, cc, {**flags, "Y": ("-O2",)}) != k0     # one file's flags
+    assert build.cache_key(mech, src, (cc[0], cc[1] + "x"), flags) != k0
+    assert build.cache_key(mech, {**src, "Y": b"int y;"}, cc, flags) != k0    # one file's source
+    assert build.cache_key(mech, {**src, "K": b""}, cc, flags) != k0          # one more file
+    assert not list(cache.glob("*.tmp")) and not list(cache.glob(".objects.*"))  # no temporaries left
 
 
 def test_vm_fallback_warns_once(setup, monkeypatch):
     mech, F, *_ = setup
-    monkeypatch.setattr(export, "find_compiler", lambda: None)
-    monkeypatch.setattr(export, "_warned_vm", False)
+    monkeypatch.setattr(build, "find_compiler", lambda: None)
+    monkeypatch.setattr(build, "_warned_vm", False)
     with pytest.warns(RuntimeWarning, match="virtual machine") as record:
         vm = export.load_compiled(mech, funcs=F)
         export.load_compiled(mech, funcs=F)
@@ -189,11 +191,13 @@ int main(void) {
 def test_standalone_c(setup, tmp_path):
     """gcc main.c <model>_dyn.c -lm, run without Python, compare with Python."""
     mech, F, out, *_ , states = setup
-    cc = export.find_compiler()
+    cc = build.find_compiler()
     main = tmp_path / "main.c"
     main.write_text(MAIN_C.replace("PREFIX", "five_bar"))
     exe = tmp_path / "main"
-    subprocess.run([cc[0], "-O1", "-std=c99", f"-I{out}", str(main), str(out / "five_bar_dyn.c"),
+    sources = sorted(str(p) for p in out.glob("five_bar_dyn_*.c"))
+    assert len(sources) == len(F.names)
+    subprocess.run([cc[0], "-O1", "-std=c99", f"-I{out}", str(main), *sources,
                     "-lm", "-o", str(exe)], check=True, capture_output=True)
     rng = np.random.default_rng(2)
     s = states[5]
@@ -216,7 +220,7 @@ def test_standalone_c(setup, tmp_path):
 @pytest.mark.parametrize("model", ["five_bar", "prr"])
 def test_cli_export(model, tmp_path, capsys):
     assert cli.main(["export", model, "--out", str(tmp_path / "x")]) == 0
-    assert (tmp_path / "x" / f"{model}_dyn.c").is_file()
+    assert (tmp_path / "x" / f"{model}_dyn_hcg.c").is_file() and (tmp_path / "x" / f"{model}_dyn.h").is_file()
     assert (tmp_path / "x" / "hcg.casadi").is_file()
     assert "README.md" in capsys.readouterr().out
 

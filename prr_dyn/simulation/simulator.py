@@ -87,8 +87,8 @@ def drive_damping(mech) -> np.ndarray:
 class Resources:
     """Symbolic and compiled functions of one mechanism: ``funcs``
     (:class:`~prr_dyn.symbolic.reduced.ReducedFunctions`), ``compiled``
-    (:class:`~prr_dyn.symbolic.export.Compiled`: closure, hcg, Y, ...),
-    ``step`` (:class:`~prr_dyn.symbolic.step.CompiledStep`: step, task, plant_fd)."""
+    (:class:`~prr_dyn.symbolic.fast.Compiled`: closure, hcg, Y, ...),
+    ``step`` (:class:`~prr_dyn.symbolic.fast.Compiled`: step, task, plant_fd, model)."""
     funcs: object
     compiled: object
     step: object

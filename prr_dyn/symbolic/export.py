@@ -1,25 +1,17 @@
 """Export of the symbolic model: C code, ``.casadi`` files, a compiled library.
 
-* :func:`write_export` (``prr-dyn export [MODEL] --out DIR``) writes, for a
-  mechanism, one C source and header holding every function of
-  :class:`~prr_dyn.symbolic.reduced.ReducedFunctions` (C names
-  ``<model>_<function>``, CasADi's calling convention), one serialized
-  ``<function>.casadi`` file per function (``casadi.Function.load``), and a
-  README listing inputs, outputs, units and the parameter order.
-* :func:`load_compiled` builds the same C into a shared library, once, in a
-  cache directory (``$PRR_DYN_CACHE``, else ``$XDG_CACHE_HOME/prr_dyn``, else
-  ``~/.cache/prr_dyn``) under a key hashing the model description, the
-  CasADi version, the compiler (path and ``--version``), its flags and the
-  generated source; the library is written to a temporary name and renamed
-  (atomic on POSIX), so concurrent processes never load a half-written file.
-  It is loaded with ``casadi.external``. Without a working C compiler it
-  falls back to CasADi's virtual machine (the SX functions) with one
-  :class:`RuntimeWarning`.
-* :class:`FastFunction` is the fast call path: ``Function.buffer()`` with
-  input and output numpy arrays bound once (no argument conversion per call):
-  ``f.eval()`` after writing ``f.inputs`` costs 0.2-0.8 µs for the built-in
-  mechanisms; ``f.call(*args)`` adds ~0.2 µs per input for the copy
-  (``scripts/bench_export.py``).
+* :func:`write_export` (``prr-dyn export [MODEL] --out DIR [--compile]``)
+  writes, for a mechanism, one C source and header per function of
+  :class:`~prr_dyn.symbolic.reduced.ReducedFunctions`
+  (``<model>_dyn_<function>.c``; C names ``<model>_<function>``, CasADi's
+  calling convention) and an umbrella header ``<model>_dyn.h``
+  (:mod:`prr_dyn.symbolic.codegen`), one serialized ``<function>.casadi``
+  file per function (``casadi.Function.load``), and a README listing
+  inputs, outputs, units and the parameter order; with ``--compile`` also
+  ``lib<model>_dyn.so``, built like the cached library.
+* :func:`load_compiled` builds the same C into a shared library, once, in
+  the cache, and loads it (:func:`prr_dyn.symbolic.build.load_library`:
+  parallel per-function compilation, cache key, VM fallback).
 
 Storage: every input and output is dense, column-major (Fortran order), as
 in CasADi; SI units (m, rad, s, kg, N, N m).
@@ -27,66 +19,19 @@ in CasADi; SI units (m, rad, s, kg, N, N m).
 from __future__ import annotations
 
 
-import hashlib
-import json
-import os
-import re
-import shutil
-import subprocess
-import tempfile
-import warnings
 from pathlib import Path
 
-import casadi as ca
-import numpy as np
 import pinocchio as pin
 
 from prr_dyn.errors import InputValueError, PrrDynError
 from prr_dyn.model.mechanism import is_revolute
 
-from . import reduced
+from . import build, reduced
+from .codegen import c_prefix, generate_sources, prefixed_functions
+from .fast import Compiled
 from .tree import N_PI
 
-__all__ = ["FastFunction", "Compiled", "write_export", "load_compiled", "c_prefix",
-           "find_compiler", "cache_dir", "CFLAGS", "add_subparser"]
-
-#: Compiler flags of the in-process library. No -ffast-math (it would
-#: reorder float operations and break agreement with the VM to round-off);
-#: -O2 rather than -O3: same speed on this code, shorter compile.
-CFLAGS = ("-O2", "-fPIC", "-shared")
-
-_warned_vm = False
-
-
-# --------------------------------------------------------------------------
-# names and sources
-# --------------------------------------------------------------------------
-
-def c_prefix(mech) -> str:
-    """A C identifier prefix from the mechanism's name: ``five_bar`` → ``five_bar``."""
-    s = re.sub(r"[^0-9a-zA-Z_]", "_", str(mech.name))
-    return s if re.match(r"[A-Za-z_]", s) else f"m_{s}"
-
-
-def _renamed(f: ca.Function, name: str) -> ca.Function:
-    """``f`` under another name (SX: same graph, inlined; MX: a call of ``f``)."""
-    args = f.sx_in() if f.is_a("SXFunction") else f.mx_in()
-    return ca.Function(name, args, f.call(args), f.name_in(), f.name_out())
-
-
-def prefixed_functions(funcs: reduced.ReducedFunctions, prefix: str) -> dict:
-    """function name → the function renamed ``<prefix>_<name>``."""
-    return {k: _renamed(f, f"{prefix}_{k}") for k, f in funcs.functions().items()}
-
-
-def generate_c(functions: dict, directory: Path, basename: str) -> tuple[Path, Path]:
-    """Write ``<basename>.c`` and ``<basename>.h`` with every function."""
-    directory.mkdir(parents=True, exist_ok=True)
-    cg = ca.CodeGenerator(basename, {"with_header": True})
-    for f in functions.values():
-        cg.add(f)
-    cg.generate(str(directory) + os.sep)
-    return directory / f"{basename}.c", directory / f"{basename}.h"
+__all__ = ["write_export", "load_compiled", "readme_text", "add_subparser"]
 
 
 def _coordinate_table(mech) -> list[tuple[int, str, str, str]]:
@@ -120,9 +65,12 @@ def readme_text(mech, funcs: reduced.ReducedFunctions, prefix: str, basename: st
     units = _units(mech)
     model = mech.model
     lines = [f"# prr-dyn export of `{mech.name}`", "",
-             f"Generated by prr-dyn with CasADi {casadi.__version__}. Sources: `{basename}.c`, "
-             f"`{basename}.h` (every function below, C name `{prefix}_<name>`); "
-             "`<name>.casadi` (load with `casadi.Function.load`).", "",
+             f"Generated by prr-dyn with CasADi {casadi.__version__}. Sources: `{basename}_<name>.c` "
+             f"and `.h`, one per function below (C name `{prefix}_<name>`), and `{basename}.h`, "
+             "which includes every header; `<name>.casadi` (load with `casadi.Function.load`). "
+             f"Build: `cc -O1 -fPIC -c {basename}_<name>.c` for each function (in parallel), "
+             f"then `cc -shared *.o -o lib{basename}.so -lm` (no -ffast-math: it breaks NaN "
+             "checks).", "",
              "Calling convention (CasADi): `int f(const casadi_real** arg, casadi_real** res, "
              "casadi_int* iw, casadi_real* w, int mem)`; size the work arrays with "
              "`f_work(&sz_arg, &sz_res, &sz_iw, &sz_w)`. Every input and output is a dense "
@@ -169,9 +117,10 @@ def readme_text(mech, funcs: reduced.ReducedFunctions, prefix: str, basename: st
 
 def write_export(mech, out_dir, *, funcs: reduced.ReducedFunctions | None = None,
                  compile: bool = False) -> dict:
-    """Write C sources + header, ``.casadi`` files and README.md into
-    ``out_dir``; with ``compile`` also ``lib<basename>.so``. Returns
-    {kind: path}."""
+    """Write the C sources and headers, ``.casadi`` files and README.md into
+    ``out_dir``; with ``compile`` also ``lib<basename>.so``
+    (:func:`prr_dyn.symbolic.build.compile_library`). Returns {kind: path}
+    (kinds ``c:<name>``, ``h``, ``casadi:<name>``, ``readme``, ``so``)."""
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise InputValueError(f"--out {out}: exists and is not a directory")
@@ -180,9 +129,9 @@ def write_export(mech, out_dir, *, funcs: reduced.ReducedFunctions | None = None
     basename = f"{prefix}_dyn"
     try:
         out.mkdir(parents=True, exist_ok=True)
-        fns = prefixed_functions(funcs, prefix)
-        c_path, h_path = generate_c(fns, out, basename)
-        paths = {"c": c_path, "h": h_path}
+        sources, header = generate_sources(prefixed_functions(funcs.functions(), prefix), out, basename)
+        paths = {f"c:{k}": p for k, p in sources.items()}
+        paths["h"] = header
         for name, f in funcs.functions().items():
             p = out / f"{name}.casadi"
             f.save(str(p))
@@ -192,224 +141,24 @@ def write_export(mech, out_dir, *, funcs: reduced.ReducedFunctions | None = None
     except OSError as exc:
         raise PrrDynError(f"cannot write the export into {out}: {exc.strerror or exc}") from None
     if compile:
-        cc = find_compiler()
+        cc = build.find_compiler()
         if cc is None:
             raise PrrDynError("--compile: no C compiler found (set $CC)")
-        paths["so"] = _compile(c_path, out / f"lib{basename}.so", cc)
+        flags = {k: build.optimization_flags(k, p) for k, p in sources.items()}
+        paths["so"] = build.compile_library(sources, out / f"lib{basename}.so", cc, flags)
     return paths
 
 
-# --------------------------------------------------------------------------
-# compiler, cache, compiled library
-# --------------------------------------------------------------------------
-
-def find_compiler() -> tuple[str, str] | None:
-    """(path, first line of ``--version``) of ``$CC`` (default ``cc``), or
-    None if there is none that runs."""
-    cc = shutil.which(os.environ.get("CC", "cc") or "cc")
-    if cc is None:
-        return None
-    try:
-        r = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30)
-    except (OSError, subprocess.SubprocessError):
-        return None
-    if r.returncode != 0:
-        return None
-    return cc, (r.stdout.splitlines() or [""])[0]
-
-
-def cache_dir() -> Path:
-    """``$PRR_DYN_CACHE``, else ``$XDG_CACHE_HOME/prr_dyn``, else ``~/.cache/prr_dyn``."""
-    if os.environ.get("PRR_DYN_CACHE"):
-        return Path(os.environ["PRR_DYN_CACHE"])
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "prr_dyn"
-
-
-def _model_hash(mech) -> str:
-    d = mech.description
-    h = hashlib.sha256()
-    xml = d.urdf_xml.encode() if isinstance(d.urdf_xml, str) else bytes(d.urdf_xml)
-    h.update(xml)
-    for lp in mech.loop_frames:
-        h.update(repr((lp.name, lp.kind, lp.pred_frame, lp.succ_frame)).encode())
-        for f in (lp.pred_frame, lp.succ_frame):
-            h.update(np.asarray(mech.model.frames[f].placement.homogeneous).tobytes())
-    h.update(repr(tuple(mech.actuated_joints)).encode())
-    return h.hexdigest()
-
-
-def cache_key(mech, c_source: bytes, compiler: tuple[str, str], flags=CFLAGS) -> str:
-    """sha256 of (model description, CasADi version, compiler, flags, C source)."""
-    blob = json.dumps({"model": _model_hash(mech), "casadi": ca.__version__,
-                       "compiler": list(compiler), "flags": list(flags),
-                       "source": hashlib.sha256(c_source).hexdigest()}, sort_keys=True)
-    return hashlib.sha256(blob.encode()).hexdigest()[:32]
-
-
-def _compile(c_path: Path, so_path: Path, compiler: tuple[str, str], flags=CFLAGS) -> Path:
-    """Compile to a temporary file beside ``so_path``, then rename (atomic)."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{so_path.name}.", suffix=".tmp", dir=so_path.parent)
-    os.close(fd)
-    try:
-        r = subprocess.run([compiler[0], *flags, str(c_path), "-o", tmp, "-lm"],
-                           capture_output=True, text=True, timeout=600)
-        if r.returncode != 0:
-            raise PrrDynError(f"{compiler[0]} failed on {c_path}: {r.stderr.strip()[:2000]}")
-        os.replace(tmp, so_path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return so_path
-
-
-class FastFunction:
-    """Fast call path of a ``casadi.Function`` through ``Function.buffer()``.
-
-    ``inputs[i]`` / ``outputs[i]`` are flat float arrays bound to the
-    buffer once (dense, column-major). Fastest: write into ``inputs`` and
-    call :meth:`eval`. ``f(*args)`` copies the arguments in, evaluates and
-    returns the outputs as views shaped like CasADi's (reused: the next call
-    overwrites them; copy to keep).
-    """
-
-    def __init__(self, f: ca.Function):
-        self.function = f
-        self.name = f.name()
-        self._buf, self._eval = f.buffer()
-        self.inputs = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
-        self.outputs = [np.zeros(f.nnz_out(i)) for i in range(f.n_out())]
-        for i, a in enumerate(self.inputs):
-            self._buf.set_arg(i, memoryview(a))
-        for i, a in enumerate(self.outputs):
-            self._buf.set_res(i, memoryview(a))
-        self.views = [a.reshape(f.size_out(i), order="F") if f.size2_out(i) > 1 else a
-                      for i, a in enumerate(self.outputs)]
-        self._single = len(self.views) == 1
-
-        #: the checked call without the method dispatch of ``__call__``
-        self.call = self._make_call()
-
-    def eval(self) -> None:
-        """Evaluate with whatever ``inputs`` hold; results in ``outputs`` / ``views``."""
-        self._eval()
-
-    def __call__(self, *args):
-        """Copy ``args`` into the inputs, evaluate, return the output view(s).
-
-        Shapes are checked (:class:`InputValueError`); values are not (no
-        NaN/inf check on this path)."""
-        return self.call(*args)
-
-    def _bad(self, args, exc):
-        shapes = [np.shape(a) for a in args]
-        sizes = [a.size for a in self.inputs]
-        return InputValueError(f"{self.name}: expected inputs {self.function.name_in()} with "
-                               f"{sizes} entries, got {len(args)} of shapes {shapes} ({exc})")
-
-    def _make_call(self):
-        # one closure per arity: ~0.2 µs per input instead of a Python loop
-        ins, ev, bad = self.inputs, self._eval, self._bad
-        out = self.views[0] if self._single else self.views
-        if len(ins) == 1:
-            (i0,) = ins
-
-            def call(*args):
-                try:
-                    (a0,) = args
-                    i0[:] = a0
-                except (ValueError, TypeError) as exc:
-                    raise bad(args, exc) from None
-                ev()
-                return out
-        elif len(ins) == 2:
-            i0, i1 = ins
-
-            def call(*args):
-                try:
-                    a0, a1 = args
-                    i0[:] = a0
-                    i1[:] = a1
-                except (ValueError, TypeError) as exc:
-                    raise bad(args, exc) from None
-                ev()
-                return out
-        elif len(ins) == 3:
-            i0, i1, i2 = ins
-
-            def call(*args):
-                try:
-                    a0, a1, a2 = args
-                    i0[:] = a0
-                    i1[:] = a1
-                    i2[:] = a2
-                except (ValueError, TypeError) as exc:
-                    raise bad(args, exc) from None
-                ev()
-                return out
-        else:
-            def call(*args):
-                try:
-                    if len(args) != len(ins):
-                        raise TypeError(f"{len(args)} arguments")
-                    for dst, src in zip(ins, args):
-                        dst[:] = src
-                except (ValueError, TypeError) as exc:
-                    raise bad(args, exc) from None
-                ev()
-                return out
-        return call
-
-
-class Compiled:
-    """The model's functions, compiled (``backend == "compiled"``) or on the
-    CasADi VM (``backend == "vm"``): ``functions[name]`` is a
-    ``casadi.Function``, ``fast[name]`` its :class:`FastFunction`; attribute
-    access ``c.hcg`` gives the FastFunction."""
-
-    def __init__(self, functions: dict, backend: str, library: Path | None,
-                 funcs: reduced.ReducedFunctions):
-        self.functions = functions
-        self.backend = backend
-        self.library = library
-        self.symbolic = funcs
-        self.fast = {k: FastFunction(f) for k, f in functions.items()}
-
-    def __getattr__(self, name):
-        fast = self.__dict__.get("fast", {})
-        if name in fast:
-            return fast[name]
-        raise AttributeError(name)
-
-
 def load_compiled(mech, *, funcs: reduced.ReducedFunctions | None = None,
-                  cache: str | Path | None = None, flags=CFLAGS) -> Compiled:
-    """The compiled library of ``mech`` from the cache, built if absent (see
-    the module docstring); the VM with one warning if no compiler works."""
-    global _warned_vm
+                  cache: str | Path | None = None, flags=None) -> Compiled:
+    """The compiled library of ``mech``'s model functions from the cache,
+    built if absent; the VM with one warning if no compiler works
+    (:func:`prr_dyn.symbolic.build.load_library`; ``flags`` overrides the
+    per-function optimization flags)."""
     funcs = funcs or reduced.reduced_functions(mech)
     prefix = c_prefix(mech)
-    cc = find_compiler()
-    problem = None if cc else "no C compiler found (set $CC)"
-    if cc:
-        directory = Path(cache) if cache is not None else cache_dir()
-        try:
-            directory.mkdir(parents=True, exist_ok=True)
-            with tempfile.TemporaryDirectory(dir=directory) as tmp:
-                c_path, _ = generate_c(prefixed_functions(funcs, prefix), Path(tmp), f"{prefix}_dyn")
-                key = cache_key(mech, c_path.read_bytes(), cc, flags)
-                so = directory / f"{prefix}_{key}.so"
-                if not so.is_file():
-                    _compile(c_path, so, cc, flags)
-            functions = {k: ca.external(f"{prefix}_{k}", str(so)) for k in funcs.names}
-            return Compiled(functions, "compiled", so, funcs)
-        except (PrrDynError, OSError, RuntimeError, subprocess.SubprocessError) as exc:
-            problem = f"building or loading the compiled library failed: {exc}"
-    if not _warned_vm:
-        warnings.warn(f"prr_dyn: {problem}; using CasADi's virtual machine instead "
-                      "(same results, roughly 3-10x slower)", RuntimeWarning, stacklevel=2)
-        _warned_vm = True
-    return Compiled(dict(funcs.functions()), "vm", None, funcs)
+    return build.load_library(mech, dict(funcs.functions()), prefix, f"{prefix}_dyn", symbolic=funcs,
+                              cache=cache, flags=flags)
 
 
 # --------------------------------------------------------------------------
@@ -422,10 +171,11 @@ def _cli(args) -> int:
     paths = write_export(mech, args.out, compile=args.compile)
     print(f"{mech!r}")
     for kind, p in paths.items():
-        if not kind.startswith("casadi:"):
+        if not kind.startswith(("casadi:", "c:")):
             print(f"{kind:8s} {p}")
-    n = sum(k.startswith("casadi:") for k in paths)
-    print(f"casadi   {n} files in {Path(args.out)}")
+    for kind, what in (("c", "C sources"), ("casadi", ".casadi files")):
+        n = sum(k.startswith(f"{kind}:") for k in paths)
+        print(f"{kind:8s} {n} {what} in {Path(args.out)}")
     return 0
 
 
@@ -433,9 +183,9 @@ def add_subparser(sub) -> None:
     """Register ``prr-dyn export [MODEL] --out DIR [--yaml FILE] [--compile]``."""
     p = sub.add_parser("export", help="write C code, .casadi files and a README of the model")
     p.add_argument("model", nargs="?", default="prr",
-                   help="built-in name (prr, five_bar, five_bar_yaml) or URDF path")
+                   help="built-in name (prr, five_bar, five_bar_yaml, stewart, delta) or URDF path")
     p.add_argument("--yaml", default=None, help="Extended-URDF YAML side file")
     p.add_argument("--out", required=True, help="output directory (created)")
     p.add_argument("--compile", action="store_true",
-                   help="also build lib<model>_dyn.so with the system C compiler")
+                   help="also build lib<model>_dyn.so with the system C compiler (parallel, per-function flags)")
     p.set_defaults(func=_cli)

@@ -39,24 +39,23 @@ input), for any mechanism the model core loads. Three functions:
     Jacobian J_x = ∂pose/∂q · T (ẋ = J_x q̇_a; for the P-R-R J_x = J_p⁻¹ of
     (4.7)) and the velocity-product term J̇_x q̇_a (ẍ = J_x q̈_a + J̇_x q̇_a).
 
-:func:`load_step` compiles them (with the cache and compiler of
-:mod:`prr_dyn.symbolic.export`) and returns :class:`StepFunctions`.
+:func:`load_step` compiles them (the one compile path,
+:mod:`prr_dyn.symbolic.build`) and returns them as a
+:class:`~prr_dyn.symbolic.fast.Compiled`.
 """
 from __future__ import annotations
 
-import subprocess
-import tempfile
-import warnings
 from dataclasses import dataclass
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-from prr_dyn.errors import InputValueError, PrrDynError
+from prr_dyn.errors import InputValueError
 from prr_dyn.model.kinematics import planar_angle
 
-from . import export, reduced, tree
+from . import build, reduced, tree
+from .codegen import c_prefix
+from .fast import Compiled
 
 __all__ = ["StepFunctions", "step_functions", "load_step", "DEFAULT_SUBSTEPS"]
 
@@ -182,45 +181,13 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
     return StepFunctions(plant_fd, step, task, model_fun, int(substeps))
 
 
-class CompiledStep:
-    """:class:`StepFunctions` compiled (``backend`` "compiled") or on the
-    CasADi VM ("vm"), each with its :class:`~prr_dyn.symbolic.export.FastFunction`
-    (attribute access: ``s.step``, ``s.task``, ``s.plant_fd``)."""
-
-    def __init__(self, functions: dict, backend: str, library, symbolic: StepFunctions):
-        self.functions, self.backend, self.library, self.symbolic = functions, backend, library, symbolic
-        self.fast = {k: export.FastFunction(f) for k, f in functions.items()}
-
-    def __getattr__(self, name):
-        fast = self.__dict__.get("fast", {})
-        if name in fast:
-            return fast[name]
-        raise AttributeError(name)
-
-
 def load_step(mech, funcs: reduced.ReducedFunctions | None = None, *,
-              substeps: int = DEFAULT_SUBSTEPS, cache=None) -> CompiledStep:
-    """Compile (once, cached like :func:`prr_dyn.symbolic.export.load_compiled`)
-    and load the step functions; the VM with a warning if no compiler works."""
+              substeps: int = DEFAULT_SUBSTEPS, cache=None, flags=None) -> Compiled:
+    """Compile (once, cached; :func:`prr_dyn.symbolic.build.load_library`,
+    the path of :func:`prr_dyn.symbolic.export.load_compiled`) and load the
+    step functions (attribute access: ``s.step``, ``s.task``, ``s.plant_fd``,
+    ``s.model``); the VM with a warning if no compiler works."""
     sf = step_functions(mech, funcs, substeps=substeps)
-    prefix = f"{export.c_prefix(mech)}_step{sf.substeps}"
-    cc = export.find_compiler()
-    problem = None if cc else "no C compiler found (set $CC)"
-    if cc:
-        directory = Path(cache) if cache is not None else export.cache_dir()
-        try:
-            directory.mkdir(parents=True, exist_ok=True)
-            fns = {k: export._renamed(f, f"{prefix}_{k}") for k, f in sf.functions().items()}
-            with tempfile.TemporaryDirectory(dir=directory) as tmp:
-                c_path, _ = export.generate_c(fns, Path(tmp), f"{prefix}_sim")
-                key = export.cache_key(mech, c_path.read_bytes(), cc)
-                so = directory / f"{prefix}_{key}.so"
-                if not so.is_file():
-                    export._compile(c_path, so, cc)
-            functions = {k: ca.external(f"{prefix}_{k}", str(so)) for k in sf.functions()}
-            return CompiledStep(functions, "compiled", so, sf)
-        except (PrrDynError, OSError, RuntimeError, subprocess.SubprocessError) as exc:
-            problem = f"building or loading the compiled step failed: {exc}"
-    warnings.warn(f"prr_dyn: {problem}; simulating on CasADi's virtual machine (slower)",
-                  RuntimeWarning, stacklevel=2)
-    return CompiledStep(dict(sf.functions()), "vm", None, sf)
+    prefix = f"{c_prefix(mech)}_step{sf.substeps}"
+    return build.load_library(mech, sf.functions(), prefix, f"{prefix}_sim", symbolic=sf,
+                              cache=cache, flags=flags)

@@ -1,0 +1,182 @@
+"""Building generated C into a cached shared library, and loading it.
+
+:func:`load_library` is the one compile path of prr-dyn (the model queries
+of :func:`prr_dyn.symbolic.export.load_compiled` and the simulator's step of
+:func:`prr_dyn.symbolic.step.load_step`): it writes one C file per function
+(:mod:`prr_dyn.symbolic.codegen`), compiles them to objects in parallel
+(:data:`JOBS` compiler processes) with per-function optimization flags
+(:func:`optimization_flags`), links one shared library and loads it with
+``casadi.external``.
+
+Cache: ``$PRR_DYN_CACHE``, else ``$XDG_CACHE_HOME/prr_dyn``, else
+``~/.cache/prr_dyn``; the library's name holds a key hashing the model
+description, the CasADi version, the compiler (path and ``--version``),
+every file's flags and every generated source (:func:`cache_key`). It is
+linked to a temporary name and renamed (atomic on POSIX), so concurrent
+processes never load a half-written file. Without a working compiler the
+functions run on CasADi's virtual machine, with one :class:`RuntimeWarning`.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import tempfile
+import warnings
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from prr_dyn.errors import PrrDynError
+
+from .codegen import generate_sources, prefixed_functions
+from .fast import Compiled
+
+__all__ = ["find_compiler", "cache_dir", "cache_key", "optimization_flags", "compile_library",
+           "load_library", "BASE_FLAGS", "HOT", "SMALL_SOURCE", "JOBS"]
+
+#: Flags of every object. No -ffast-math (it reorders float operations and
+#: assumes no NaN, which breaks the NaN checks and agreement with the VM to
+#: round-off) and no -march=native (a cached library must run on any
+#: machine of the architecture).
+BASE_FLAGS = ("-fPIC",)
+
+#: Functions called once or more per control sample (simulator, controllers,
+#: adaptive laws): compiled with -O1; the others (identification regressor
+#: ``Y``, ``T``, ``inverse_dynamics``, ``forward_dynamics``) too if their
+#: source is below :data:`SMALL_SOURCE` bytes (every planar built-in), else
+#: with -O0.
+#: Measured on the 6-UPS (scripts/bench_export.py, gcc 12, 2 cores): -O2
+#: and -Os run no faster than -O1 (hcg 9.9 / 9.5 / 9.7 µs) and take 2-10×
+#: longer to compile (Y_slotine_li: 145 s -O2, 46 s -Os, 10.5 s -O1);
+#: -O0 compiles 5-8× faster than -O1 and runs 2-4× slower.
+HOT = frozenset({"closure", "hcg", "phi", "K", "Y_slotine_li", "Y_momentum", "Y_momentum_bias",
+                 "step", "task", "model", "plant_fd"})
+
+#: Sources below this size (bytes) compile in well under a second at -O1.
+SMALL_SOURCE = 200_000
+
+#: Compiler processes at once (the development machine has 2 cores).
+JOBS = max(1, min(2, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 2))
+
+_warned_vm = False
+
+
+def optimization_flags(name: str, source: Path) -> tuple[str, ...]:
+    """Compiler flags of function ``name``'s object, whose C file is
+    ``source`` (see :data:`HOT`)."""
+    fast = name in HOT or Path(source).stat().st_size < SMALL_SOURCE
+    return (*BASE_FLAGS, "-O1" if fast else "-O0")
+
+
+def find_compiler() -> tuple[str, str] | None:
+    """(path, first line of ``--version``) of ``$CC`` (default ``cc``), or
+    None if there is none that runs."""
+    cc = shutil.which(os.environ.get("CC", "cc") or "cc")
+    if cc is None:
+        return None
+    try:
+        r = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    if r.returncode != 0:
+        return None
+    return cc, (r.stdout.splitlines() or [""])[0]
+
+
+def cache_dir() -> Path:
+    """``$PRR_DYN_CACHE``, else ``$XDG_CACHE_HOME/prr_dyn``, else ``~/.cache/prr_dyn``."""
+    if os.environ.get("PRR_DYN_CACHE"):
+        return Path(os.environ["PRR_DYN_CACHE"])
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "prr_dyn"
+
+
+def _model_hash(mech) -> str:
+    d = mech.description
+    h = hashlib.sha256()
+    xml = d.urdf_xml.encode() if isinstance(d.urdf_xml, str) else bytes(d.urdf_xml)
+    h.update(xml)
+    for lp in mech.loop_frames:
+        h.update(repr((lp.name, lp.kind, lp.pred_frame, lp.succ_frame)).encode())
+        for f in (lp.pred_frame, lp.succ_frame):
+            h.update(np.asarray(mech.model.frames[f].placement.homogeneous).tobytes())
+    h.update(repr(tuple(mech.actuated_joints)).encode())
+    return h.hexdigest()
+
+
+def cache_key(mech, sources: dict, compiler: tuple[str, str], flags: dict) -> str:
+    """sha256 of (model description, CasADi version, compiler, per-file
+    flags, every source): ``sources`` and ``flags`` map a file's name to
+    its bytes and to its flags."""
+    blob = json.dumps({"model": _model_hash(mech), "casadi": ca.__version__,
+                       "compiler": list(compiler),
+                       "flags": {k: list(v) for k, v in flags.items()},
+                       "sources": {k: hashlib.sha256(v).hexdigest() for k, v in sources.items()}},
+                      sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:32]
+
+
+def _run(cmd, what):
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=1800)
+    if r.returncode != 0:
+        raise PrrDynError(f"{cmd[0]} failed on {what}: {r.stderr.strip()[:2000]}")
+
+
+def compile_library(sources: dict, so_path: Path, compiler: tuple[str, str], flags: dict,
+                    jobs: int = JOBS) -> Path:
+    """Compile ``sources`` ({name: C path}) to objects, ``jobs`` at a time,
+    largest first, with ``flags[name]``; link them into ``so_path``
+    (through a temporary file and an atomic rename)."""
+    so_path = Path(so_path)
+    with tempfile.TemporaryDirectory(prefix=".objects.", dir=so_path.parent) as tmp:
+        order = sorted(sources, key=lambda k: -Path(sources[k]).stat().st_size)
+        objects = {k: Path(tmp) / f"{Path(sources[k]).stem}.o" for k in order}
+        with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
+            for fut in [pool.submit(_run, [compiler[0], *flags[k], "-c", str(sources[k]), "-o",
+                                           str(objects[k])], sources[k]) for k in order]:
+                fut.result()
+        fd, out = tempfile.mkstemp(prefix=f".{so_path.name}.", suffix=".tmp", dir=so_path.parent)
+        os.close(fd)
+        try:
+            _run([compiler[0], "-shared", *BASE_FLAGS, *map(str, objects.values()), "-o", out, "-lm"],
+                 so_path.name)
+            os.replace(out, so_path)
+        finally:
+            if os.path.exists(out):
+                os.unlink(out)
+    return so_path
+
+
+def load_library(mech, functions: dict, prefix: str, basename: str, *, symbolic=None,
+                 cache: str | Path | None = None, flags=None) -> Compiled:
+    """``functions`` ({name: casadi.Function}) compiled into the cache and
+    loaded (C names ``<prefix>_<name>``), or on the VM if no compiler works.
+    ``flags`` (a tuple) overrides :func:`optimization_flags` for every file."""
+    global _warned_vm
+    cc = find_compiler()
+    problem = None if cc else "no C compiler found (set $CC)"
+    if cc:
+        directory = Path(cache) if cache is not None else cache_dir()
+        try:
+            directory.mkdir(parents=True, exist_ok=True)
+            with tempfile.TemporaryDirectory(dir=directory) as tmp:
+                sources, _ = generate_sources(prefixed_functions(functions, prefix), Path(tmp), basename)
+                per_file = {k: tuple(flags) if flags else optimization_flags(k, p) for k, p in sources.items()}
+                key = cache_key(mech, {k: p.read_bytes() for k, p in sources.items()}, cc, per_file)
+                so = directory / f"{basename}_{key}.so"
+                if not so.is_file():
+                    compile_library(sources, so, cc, per_file)
+            loaded = {k: ca.external(f"{prefix}_{k}", str(so)) for k in functions}
+            return Compiled(loaded, "compiled", so, symbolic, per_file)
+        except (PrrDynError, OSError, RuntimeError, subprocess.SubprocessError) as exc:
+            problem = f"building or loading the compiled library failed: {exc}"
+    if not _warned_vm:
+        warnings.warn(f"prr_dyn: {problem}; using CasADi's virtual machine instead "
+                      "(same results, roughly 3-10x slower)", RuntimeWarning, stacklevel=3)
+        _warned_vm = True
+    return Compiled(dict(functions), "vm", None, symbolic)
