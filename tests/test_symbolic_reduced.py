@@ -23,15 +23,20 @@ N_STATES = 100
 RTOL = 1e-12
 
 
-@pytest.fixture(scope="module", params=["five_bar", "prr"])
-def case(request):
-    """(mech, functions, states, qdd): functions built once per mechanism."""
-    mech = prr_dyn.load(request.param)
+def make_case(name: str, n_states: int = N_STATES):
+    """(mech, functions, states, qdd) of a built-in mechanism."""
+    mech = prr_dyn.load(name)
     F = reduced.reduced_functions(mech)
-    states, _ = sample_states(mech, N_STATES, seed=11)
+    states, _ = sample_states(mech, n_states, seed=11)
     rng = np.random.default_rng(5)
     qdd = [rng.normal(size=mech.n) * (10.0 if mech.n_p else 1.0) for _ in states]
     return mech, F, states, qdd
+
+
+@pytest.fixture(scope="module", params=["five_bar", "prr"])
+def case(request):
+    """(mech, functions, states, qdd): functions built once per mechanism."""
+    return make_case(request.param)
 
 
 def _rel(x, ref):
