@@ -120,14 +120,18 @@ def test_compiled_small_functions(case, tmp_path):
 
 
 def test_optimization_policy(tmp_path):
-    """Hot functions and small sources at -O1, large cold sources at -O0;
-    never -ffast-math or -march=native."""
-    small, large = tmp_path / "s.c", tmp_path / "l.c"
-    small.write_bytes(b" " * 10)
-    large.write_bytes(b" " * (build.SMALL_SOURCE + 1))
-    assert "-O1" in build.optimization_flags("Y", small)
-    assert "-O0" in build.optimization_flags("Y", large)
-    assert "-O1" in build.optimization_flags("hcg", large)
+    """Small sources and hot ones below LARGE_SOURCE at -O1, the rest at
+    -O0; never -ffast-math or -march=native."""
+    sizes = {"small": 10, "large": build.SMALL_SOURCE + 1, "huge": build.LARGE_SOURCE + 1}
+    files = {}
+    for label, size in sizes.items():
+        files[label] = tmp_path / f"{label}.c"
+        files[label].write_bytes(b" " * size)
+    assert "-O1" in build.optimization_flags("Y", files["small"])
+    assert "-O0" in build.optimization_flags("Y", files["large"])
+    assert "-O1" in build.optimization_flags("hcg", files["large"])
+    assert "-O0" in build.optimization_flags("hcg", files["huge"])
     for name in ("Y", "hcg"):
-        flags = build.optimization_flags(name, large)
-        assert not any(f.startswith(("-ffast-math", "-march", "-Ofast")) for f in flags)
+        for path in files.values():
+            flags = build.optimization_flags(name, path)
+            assert not any(f.startswith(("-ffast-math", "-march", "-Ofast")) for f in flags)

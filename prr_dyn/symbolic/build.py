@@ -37,7 +37,7 @@ from .codegen import generate_sources, prefixed_functions
 from .fast import Compiled
 
 __all__ = ["find_compiler", "cache_dir", "cache_key", "optimization_flags", "compile_library",
-           "load_library", "BASE_FLAGS", "HOT", "SMALL_SOURCE", "JOBS"]
+           "load_library", "BASE_FLAGS", "HOT", "SMALL_SOURCE", "LARGE_SOURCE", "JOBS"]
 
 #: Flags of every object. No -ffast-math (it reorders float operations and
 #: assumes no NaN, which breaks the NaN checks and agreement with the VM to
@@ -45,20 +45,24 @@ __all__ = ["find_compiler", "cache_dir", "cache_key", "optimization_flags", "com
 #: machine of the architecture).
 BASE_FLAGS = ("-fPIC",)
 
-#: Functions called once or more per control sample (simulator, controllers,
-#: adaptive laws): compiled with -O1; the others (identification regressor
-#: ``Y``, ``T``, ``inverse_dynamics``, ``forward_dynamics``) too if their
-#: source is below :data:`SMALL_SOURCE` bytes (every planar built-in), else
-#: with -O0.
-#: Measured on the 6-UPS (scripts/bench_export.py, gcc 12, 2 cores): -O2
-#: and -Os run no faster than -O1 (hcg 9.9 / 9.5 / 9.7 µs) and take 2-10×
-#: longer to compile (Y_slotine_li: 145 s -O2, 46 s -Os, 10.5 s -O1);
-#: -O0 compiles 5-8× faster than -O1 and runs 2-4× slower.
-HOT = frozenset({"closure", "hcg", "phi", "K", "Y_slotine_li", "Y_momentum", "Y_momentum_bias",
-                 "step", "task", "model", "plant_fd"})
+#: The simulator's per-sample calls (the plant step and its closure,
+#: forward dynamics and task kinematics, the controllers' model query):
+#: -O1 below :data:`LARGE_SOURCE`. Every other function, and any source
+#: above LARGE_SOURCE, compiles with -O0 unless it is below
+#: :data:`SMALL_SOURCE` (then -O1: every planar built-in).
+#: Measured on the 6-UPS (gcc 12, one file per function): -O2 and -Os run
+#: no faster than -O1 (hcg 9.9 / 9.5 / 9.7 µs per call) and compile 2-10×
+#: longer (Y_slotine_li 145 s -O2, 46 s -Os, 10.5 s -O1, 1.3 s -O0); -O0
+#: runs 2-4× slower than -O1 (hcg 29 µs, Y_slotine_li 41 µs vs 10 µs):
+#: tens of µs per control sample, against tens of seconds of compilation
+#: per function at -O1 (~7 s per MB of C).
+HOT = frozenset({"closure", "hcg", "phi", "K", "step", "plant_fd", "task", "model"})
 
 #: Sources below this size (bytes) compile in well under a second at -O1.
 SMALL_SOURCE = 200_000
+
+#: Above this size (bytes) a source compiles with -O0 even if hot.
+LARGE_SOURCE = 1_000_000
 
 #: Compiler processes at once (the development machine has 2 cores).
 JOBS = max(1, min(2, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 2))
@@ -69,7 +73,8 @@ _warned_vm = False
 def optimization_flags(name: str, source: Path) -> tuple[str, ...]:
     """Compiler flags of function ``name``'s object, whose C file is
     ``source`` (see :data:`HOT`)."""
-    fast = name in HOT or Path(source).stat().st_size < SMALL_SOURCE
+    size = Path(source).stat().st_size
+    fast = size < SMALL_SOURCE or (name in HOT and size < LARGE_SOURCE)
     return (*BASE_FLAGS, "-O1" if fast else "-O0")
 
 
