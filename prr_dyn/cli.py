@@ -16,8 +16,8 @@
 ``prr-dyn reproduce [--out DIR]``
     Every thesis experiment implemented so far, one report (:mod:`prr_dyn.thesis.reproduce`).
 
-MODEL is a built-in name (``prr``, ``five_bar``, ``five_bar_yaml``) or a
-URDF path; default ``prr``.
+MODEL is a built-in name (``prr``, ``five_bar``, ``five_bar_yaml``, ``stewart``,
+``delta``) or a URDF path; default ``prr``.
 """
 from __future__ import annotations
 
@@ -61,7 +61,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     check = sub.add_parser("check", help="run the model property checks")
     check.add_argument("model", nargs="?", default="prr",
-                       help="built-in name (prr, five_bar, five_bar_yaml) or URDF path")
+                       help="built-in name (prr, five_bar, five_bar_yaml, stewart, delta) or URDF path")
     check.add_argument("--yaml", default=None, help="Extended-URDF YAML side file")
     check.add_argument("--samples", type=int, default=50, help="number of random states (default 50)")
     check.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
