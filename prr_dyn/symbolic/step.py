@@ -114,10 +114,15 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
     R, p = reduced.frame_placement(model, oMi, mech.task_frame)
     pose = ca.vertcat(*[p["xyz".index(c)] if c in "xyz" else planar_angle(R, c, atan2=ca.atan2)
                         for c in mech.task_coordinates])
-    Jx = ca.mtimes(ca.jacobian(pose, q), T)
-    w = ca.SX.sym("w", n)
-    Jw = ca.mtimes(Jx, w)
-    Jdot_dq = ca.substitute(ca.mtimes(ca.jacobian(Jw, q), ca.mtimes(T, w)), w, dq_a)
+    # ẍ = J q̈ + J̇ q̇ with J = ∂pose/∂q, q̇ = T q̇_a, q̈ = T q̈_a + Ṫ q̇_a: J̇_x q̇_a =
+    # (∂(J w)/∂q q̇)|_{w = q̇} + J Ṫ q̇_a, from the FK and the reduced Ṫ (differentiating
+    # J T through T's symbolic solve instead gives the same value in 3-5× more code)
+    J = ca.jacobian(pose, q)
+    Jx = ca.mtimes(J, T)
+    v = ca.mtimes(T, dq_a)
+    w = ca.SX.sym("w", nv)
+    Jdot_dq = (ca.substitute(ca.mtimes(ca.jacobian(ca.mtimes(J, w), q), w), w, v)
+               + ca.mtimes(J, ca.mtimes(Tdot, dq_a)))
     task = ca.Function("task", [q, dq_a], [ca.densify(ca.cse(x)) for x in (pose, Jx, Jdot_dq)],
                        ["q", "dq_a"], ["pose", "J_x", "Jdot_dq"])
 
