@@ -45,12 +45,13 @@ __all__ = ["find_compiler", "cache_dir", "cache_key", "optimization_flags", "com
 #: machine of the architecture).
 BASE_FLAGS = ("-fPIC",)
 
-#: The simulator's per-sample calls (the plant step and its closure,
-#: forward dynamics and task kinematics, the controllers' model query):
-#: -O1 below :data:`LARGE_SOURCE`. Every other function, and any source
+#: The simulator's and controllers' per-sample calls (the plant step, its
+#: forward dynamics, the task kinematics, the fused model query, closure,
+#: hcg, phi, K): -O1 below :data:`LARGE_SOURCE`. Every other function, and any source
 #: above LARGE_SOURCE, compiles with -O0 unless it is below
 #: :data:`SMALL_SOURCE` (then -O1: every planar built-in).
-#: Measured on the 6-UPS (gcc 12, one file per function): -O2 and -Os run
+#: Measured on the 6-UPS (gcc 12, one file per function; compile times are
+#: wall times on the shared 2-core machine, call times in µs): -O2 and -Os run
 #: no faster than -O1 (hcg 9.9 / 9.5 / 9.7 µs per call) and compile 2-10×
 #: longer (Y_slotine_li 145 s -O2, 46 s -Os, 10.5 s -O1, 1.3 s -O0); -O0
 #: runs 2-4× slower than -O1 (hcg 29 µs, Y_slotine_li 41 µs vs 10 µs):
