@@ -24,7 +24,7 @@ from prr_dyn.model.mechanism import BUILTIN, builtin_path
 @pytest.fixture(scope="session", autouse=True)
 def private_compile_cache(tmp_path_factory):
     """Compiled libraries go to a temporary directory of this session
-    (``$PRR_DYN_CACHE``, read by :func:`prr_dyn.symbolic.export.cache_dir`),
+    (``$PRR_DYN_CACHE``, read by :func:`prr_dyn.cache.cache_dir`),
     never into the user's cache; subprocesses started by the tests inherit it.
     Each built-in mechanism is compiled once per session (~2 s each)."""
     path = tmp_path_factory.mktemp("prr_dyn_cache")

@@ -12,7 +12,7 @@ import pytest
 import prr_dyn
 from prr_dyn import errors
 from prr_dyn.model import closure, properties
-from prr_dyn.symbolic import export, queries
+from prr_dyn.symbolic import build, queries
 
 ATTRIBUTES = ("q_a", "v_a", "q", "v", "K", "Kdot", "T", "Tdot", "M", "C_tree", "g_tree",
               "H", "C", "G", "singularity")
@@ -173,7 +173,8 @@ def test_warm_cache_derives_nothing(five_bar, monkeypatch):
 
 
 def test_without_compiler_vm_with_warning(monkeypatch):
-    monkeypatch.setattr(export, "find_compiler", lambda: None)
+    monkeypatch.setattr(build, "find_compiler", lambda: None)
+    monkeypatch.setattr(build, "_warned_vm", False)      # one warning per process
     mech = prr_dyn.load("five_bar")
     with pytest.warns(RuntimeWarning, match="virtual machine"):
         a = mech.state([0.05, -0.02], [0.1, 0.3])

@@ -4,7 +4,7 @@ Tests that need no C compiler (the export directory, the .casadi round
 trip, the cache key, the VM fallback, the CLI) always run. Those that
 compile (the in-process library, in the session's temporary cache of
 conftest.py; the standalone main.c) skip, saying so, when no compiler
-works (``export.find_compiler() is None``; e.g. ``CC=/nonexistent``).
+works (``build.find_compiler() is None``; e.g. ``CC=/nonexistent``).
 """
 import subprocess
 
@@ -15,9 +15,9 @@ import pytest
 import prr_dyn
 from prr_dyn import cli
 from prr_dyn.model.properties import sample_states
-from prr_dyn.symbolic import export, reduced
+from prr_dyn.symbolic import build, export, reduced
 
-#: Compiled C (gcc -O2, no -ffast-math, x86-64 SSE2 without FMA contraction)
+#: Compiled C (gcc -O0/-O1, no -ffast-math, x86-64 SSE2 without FMA contraction)
 #: and the CasADi VM execute the same sequence of IEEE double operations; the
 #: only source of difference is libm (sin/cos/atan2 of glibc vs the VM's,
 #: which is the same libm), so agreement is to a few ulps at most.
@@ -40,7 +40,7 @@ def setup(tmp_path_factory):
 def compiled(setup, private_compile_cache):
     """(compiled library, its cache directory: the session's, so that the
     five-bar is compiled once per session); skips without a C compiler."""
-    if export.find_compiler() is None:
+    if build.find_compiler() is None:
         pytest.skip("no working C compiler ($CC or cc): the compiled library cannot be built")
     mech, F, *_ = setup
     cache = private_compile_cache
@@ -68,12 +68,13 @@ def _rel(x, ref):
 
 def test_export_directory(setup):
     mech, F, out, paths, _ = setup
-    assert (out / "five_bar_dyn.c").is_file() and (out / "five_bar_dyn.h").is_file()
-    header = (out / "five_bar_dyn.h").read_text()
+    umbrella = (out / "five_bar_dyn.h").read_text()
     readme = (out / "README.md").read_text()
     for name in F.names:
         assert (out / f"{name}.casadi").is_file()
-        assert f"five_bar_{name}(" in header
+        assert paths[f"c:{name}"] == out / f"five_bar_dyn_{name}.c" and paths[f"c:{name}"].is_file()
+        assert f'#include "five_bar_dyn_{name}.h"' in umbrella
+        assert f"five_bar_{name}(" in (out / f"five_bar_dyn_{name}.h").read_text()
         assert f"`five_bar_{name}`" in readme
     assert "Inertial parameter order" in readme and "motor_1" in readme
 
@@ -103,8 +104,8 @@ def test_fast_function_shapes(setup, backend, request, monkeypatch):
     if backend == "compiled":
         lib, _ = request.getfixturevalue("compiled")
     else:
-        monkeypatch.setattr(export, "find_compiler", lambda: None)
-        monkeypatch.setattr(export, "_warned_vm", True)          # the warning has its own test
+        monkeypatch.setattr(build, "find_compiler", lambda: None)
+        monkeypatch.setattr(build, "_warned_vm", True)          # the warning has its own test
         lib = export.load_compiled(mech, funcs=F)
     assert lib.backend == backend
     s = states[0]
@@ -136,40 +137,41 @@ def test_cache_is_reused(setup, compiled, monkeypatch):
     lib, cache = compiled
     mtime = lib.library.stat().st_mtime_ns
     calls = []
-    real = export._compile
-    monkeypatch.setattr(export, "_compile", lambda *a, **k: calls.append(a) or real(*a, **k))
+    real = build.compile_library
+    monkeypatch.setattr(build, "compile_library", lambda *a, **k: calls.append(a) or real(*a, **k))
     again = export.load_compiled(mech, funcs=F, cache=cache)
     assert again.library == lib.library and again.library.stat().st_mtime_ns == mtime
     assert calls == []
-    assert not list(cache.glob("*.tmp"))                  # no temporary left behind
+    assert not list(cache.glob("*.tmp")) and not list(cache.glob(".objects.*"))  # no temporaries left
 
 
-def test_cache_key_covers_flags_compiler_and_source(setup):
+def test_cache_key_covers_flags_compiler_and_identity(setup):
     """The key changes with each of its inputs (a compiler given by name and
     version: none needs to exist)."""
     mech = setup[0]
     cc = ("/usr/bin/cc", "cc (GCC) 12.2.0")
-    src = b"int x;"
-    k0 = export.cache_key(mech, src, cc)
-    assert export.cache_key(mech, src, cc) == k0
-    assert export.cache_key(mech, src, cc, ("-O3", "-fPIC", "-shared")) != k0
-    assert export.cache_key(mech, src, (cc[0], cc[1] + "x")) != k0
-    assert export.cache_key(mech, b"int y;", cc) != k0
-    assert export.cache_key(prr_dyn.load("prr"), src, cc) != k0
+    ident = "five_bar:five_bar_dyn:fingerprint"
+    k0 = build.cache_key(mech, ident, cc)
+    assert build.cache_key(mech, ident, cc) == k0
+    assert build.cache_key(mech, ident, cc, ("-O3", "-fPIC")) != k0           # a flags override
+    assert build.cache_key(mech, ident, (cc[0], cc[1] + "x")) != k0           # another compiler
+    assert build.cache_key(mech, ident + "2", cc) != k0                       # other sources
+    assert build.cache_key(prr_dyn.load("prr"), ident, cc) != k0              # another model
 
 
 def test_cache_dir_follows_the_environment(monkeypatch, tmp_path):
+    from prr_dyn import cache
     monkeypatch.setenv("PRR_DYN_CACHE", str(tmp_path / "c"))
-    assert export.cache_dir() == tmp_path / "c"
+    assert cache.cache_dir() == tmp_path / "c"
     monkeypatch.delenv("PRR_DYN_CACHE")
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "x"))
-    assert export.cache_dir() == tmp_path / "x" / "prr_dyn"
+    assert cache.cache_dir() == tmp_path / "x" / "prr_dyn"
 
 
 def test_vm_fallback_warns_once(setup, monkeypatch):
     mech, F, *_ = setup
-    monkeypatch.setattr(export, "find_compiler", lambda: None)
-    monkeypatch.setattr(export, "_warned_vm", False)
+    monkeypatch.setattr(build, "find_compiler", lambda: None)
+    monkeypatch.setattr(build, "_warned_vm", False)
     with pytest.warns(RuntimeWarning, match="virtual machine") as record:
         vm = export.load_compiled(mech, funcs=F)
         export.load_compiled(mech, funcs=F)
@@ -229,13 +231,15 @@ int main(void) {
 def test_standalone_c(setup, tmp_path):
     """gcc main.c <model>_dyn.c -lm, run without Python, compare with Python."""
     mech, F, out, _, states = setup
-    cc = export.find_compiler()
+    cc = build.find_compiler()
     if cc is None:
         pytest.skip("no working C compiler ($CC or cc): main.c cannot be built")
     main = tmp_path / "main.c"
     main.write_text(MAIN_C.replace("PREFIX", "five_bar"))
     exe = tmp_path / "main"
-    subprocess.run([cc[0], "-O1", "-std=c99", f"-I{out}", str(main), str(out / "five_bar_dyn.c"),
+    sources = sorted(str(p) for p in out.glob("five_bar_dyn_*.c"))
+    assert len(sources) == len(F.names)
+    subprocess.run([cc[0], "-O1", "-std=c99", f"-I{out}", str(main), *sources,
                     "-lm", "-o", str(exe)], check=True, capture_output=True)
     rng = np.random.default_rng(2)
     s = states[5]
@@ -258,7 +262,7 @@ def test_standalone_c(setup, tmp_path):
 @pytest.mark.parametrize("model", ["five_bar", "prr"])
 def test_cli_export(model, tmp_path, capsys):
     assert cli.main(["export", model, "--out", str(tmp_path / "x")]) == 0
-    assert (tmp_path / "x" / f"{model}_dyn.c").is_file()
+    assert (tmp_path / "x" / f"{model}_dyn_hcg.c").is_file() and (tmp_path / "x" / f"{model}_dyn.h").is_file()
     assert (tmp_path / "x" / "hcg.casadi").is_file()
     assert "README.md" in capsys.readouterr().out
 

@@ -24,7 +24,8 @@ from prr_dyn.errors import ActuationError, MobilityError, ModelFileError, Unsupp
 
 #: Built-in mechanisms: name → (URDF, YAML side file or None), in ``urdf/``.
 BUILTIN = {"prr": ("prr.urdf", None), "five_bar": ("five_bar.urdf", None),
-           "five_bar_yaml": ("five_bar.urdf", "five_bar.yaml")}
+           "five_bar_yaml": ("five_bar.urdf", "five_bar.yaml"),
+           "stewart": ("stewart.urdf", None), "delta": ("delta.urdf", None)}
 
 
 @dataclass

@@ -10,7 +10,7 @@ mechanism (``mech._queries``).
 
 Four functions of :class:`~prr_dyn.symbolic.reduced.ReducedFunctions`'
 closure, T and hcg, fused and compiled into one cached library
-(:func:`prr_dyn.symbolic.export.load_library`):
+(:func:`prr_dyn.symbolic.build.load_library`):
 
 ``state(q_a, dq_a, q_guess) -> q, v, T, Tdot, H, C, G, residual, checks``
     The closure (Newton from q_guess), then at that q the quantities of
@@ -48,7 +48,6 @@ reach different assembly branches. Pass ``q_guess`` to choose the branch.
 from __future__ import annotations
 
 import math
-import warnings
 
 import casadi as ca
 import numpy as np
@@ -57,14 +56,16 @@ from prr_dyn.errors import InputValueError, SingularConfiguration
 from prr_dyn.model import closure
 from prr_dyn.model.state import State, as_vector, constraint_jacobian
 
-from . import export, reduced
+from . import build, reduced
+from .codegen import c_prefix
+from .fast import FastFunction
 
 __all__ = ["CompiledQueries", "query_functions", "load_queries", "QUERY_NAMES"]
 
 QUERY_NAMES = ("state", "at", "inverse_dynamics", "forward_dynamics")
 
 #: |x| ≤ this is false exactly for x = ±inf and NaN (the C compiler keeps the
-#: comparison: no -ffast-math, :data:`prr_dyn.symbolic.export.CFLAGS`).
+#: comparison: no -ffast-math, :func:`prr_dyn.symbolic.build.optimization_flags`).
 _DBL_MAX = np.finfo(float).max
 
 #: λ must clear log(threshold) by this much (a factor 2) before the exact
@@ -147,13 +148,10 @@ def load_queries(mech, *, cache=None) -> "CompiledQueries":
     """The :class:`CompiledQueries` of ``mech``: the cached library, built on
     a cache miss; CasADi's VM with a :class:`RuntimeWarning` if no compiler
     works."""
-    functions, backend, so, problem = export.load_library(
-        mech, f"{export.c_prefix(mech)}_queries", QUERY_NAMES, lambda: query_functions(mech),
-        cache=cache)
-    if problem:
-        warnings.warn(f"prr_dyn: {problem}; model queries on CasADi's virtual machine "
-                      "(same results, slower)", RuntimeWarning, stacklevel=3)
-    return CompiledQueries(mech, functions, backend, so)
+    prefix = f"{c_prefix(mech)}_queries"
+    lib = build.load_library(mech, lambda: query_functions(mech), prefix, f"{prefix}_lib",
+                             names=QUERY_NAMES, cache=cache, what="model queries")
+    return CompiledQueries(mech, lib.functions, lib.backend, lib.library)
 
 
 def _shaped(x, n: int):
@@ -174,7 +172,7 @@ class CompiledQueries:
     def __init__(self, mech, functions: dict, backend: str, library):
         self.mechanism, self.backend, self.library = mech, backend, library
         self.functions = functions
-        self.fast = {k: export.FastFunction(f) for k, f in functions.items()}
+        self.fast = {k: FastFunction(f) for k, f in functions.items()}
         f = self.fast["state"]
         self._state_in, self._state_out = f.inputs, f.views
         self._state_eval = f.eval

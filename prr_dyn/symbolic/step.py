@@ -39,12 +39,12 @@ input), for any mechanism the model core loads. Three functions:
     Jacobian J_x = ∂pose/∂q · T (ẋ = J_x q̇_a; for the P-R-R J_x = J_p⁻¹ of
     (4.7)) and the velocity-product term J̇_x q̇_a (ẍ = J_x q̈_a + J̇_x q̇_a).
 
-:func:`load_step` compiles them (with the cache and compiler of
-:mod:`prr_dyn.symbolic.export`) and returns :class:`StepFunctions`.
+:func:`load_step` compiles them (the one compile path,
+:mod:`prr_dyn.symbolic.build`) and returns them as a
+:class:`~prr_dyn.symbolic.fast.Compiled`.
 """
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass
 
 import casadi as ca
@@ -53,9 +53,11 @@ import numpy as np
 from prr_dyn.errors import InputValueError
 from prr_dyn.model.kinematics import planar_angle
 
-from . import export, reduced, tree
+from . import build, reduced, tree
+from .codegen import c_prefix
+from .fast import Compiled
 
-__all__ = ["StepFunctions", "step_functions", "load_step", "DEFAULT_SUBSTEPS"]
+__all__ = ["StepFunctions", "step_functions", "load_step", "DEFAULT_SUBSTEPS", "STEP_NAMES"]
 
 #: RK4 substeps per plant step. Between two control samples τ is constant
 #: and the plant's own time scales are slow (reflected mass ~20 kg against
@@ -65,8 +67,14 @@ __all__ = ["StepFunctions", "step_functions", "load_step", "DEFAULT_SUBSTEPS"]
 #: (tests/test_simulation.py measures the order, scripts/bench_sim.py the cost).
 DEFAULT_SUBSTEPS = 1
 
+
 #: The functions of :class:`StepFunctions`, in library order.
 STEP_NAMES = ("plant_fd", "step", "task", "model")
+
+
+def _check_substeps(substeps) -> None:
+    if not (isinstance(substeps, (int, np.integer)) and substeps >= 1):
+        raise InputValueError(f"substeps must be an integer >= 1, got {substeps!r}")
 
 
 @dataclass(frozen=True)
@@ -80,11 +88,6 @@ class StepFunctions:
 
     def functions(self) -> dict:
         return {k: getattr(self, k) for k in STEP_NAMES}
-
-
-def _check_substeps(substeps) -> None:
-    if not (isinstance(substeps, (int, np.integer)) and substeps >= 1):
-        raise InputValueError(f"substeps must be an integer >= 1, got {substeps!r}")
 
 
 def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
@@ -118,10 +121,15 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
     R, p = reduced.frame_placement(model, oMi, mech.task_frame)
     pose = ca.vertcat(*[p["xyz".index(c)] if c in "xyz" else planar_angle(R, c, atan2=ca.atan2)
                         for c in mech.task_coordinates])
-    Jx = ca.mtimes(ca.jacobian(pose, q), T)
-    w = ca.SX.sym("w", n)
-    Jw = ca.mtimes(Jx, w)
-    Jdot_dq = ca.substitute(ca.mtimes(ca.jacobian(Jw, q), ca.mtimes(T, w)), w, dq_a)
+    # ẍ = J q̈ + J̇ q̇ with J = ∂pose/∂q, q̇ = T q̇_a, q̈ = T q̈_a + Ṫ q̇_a: J̇_x q̇_a =
+    # (∂(J w)/∂q q̇)|_{w = q̇} + J Ṫ q̇_a, from the FK and the reduced Ṫ (differentiating
+    # J T through T's symbolic solve instead gives the same value in 3-5× more code)
+    J = ca.jacobian(pose, q)
+    Jx = ca.mtimes(J, T)
+    v = ca.mtimes(T, dq_a)
+    w = ca.SX.sym("w", nv)
+    Jdot_dq = (ca.substitute(ca.mtimes(ca.jacobian(ca.mtimes(J, w), q), w), w, v)
+               + ca.mtimes(J, ca.mtimes(Tdot, dq_a)))
     task = ca.Function("task", [q, dq_a], [ca.densify(ca.cse(x)) for x in (pose, Jx, Jdot_dq)],
                        ["q", "dq_a"], ["pose", "J_x", "Jdot_dq"])
 
@@ -185,37 +193,22 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
     return StepFunctions(plant_fd, step, task, model_fun, int(substeps))
 
 
-class CompiledStep:
-    """:class:`StepFunctions` compiled (``backend`` "compiled") or on the
-    CasADi VM ("vm"), each with its :class:`~prr_dyn.symbolic.export.FastFunction`
-    (attribute access: ``s.step``, ``s.task``, ``s.plant_fd``)."""
-
-    def __init__(self, functions: dict, backend: str, library, symbolic: StepFunctions):
-        self.functions, self.backend, self.library, self.symbolic = functions, backend, library, symbolic
-        self.fast = {k: export.FastFunction(f) for k, f in functions.items()}
-
-    def __getattr__(self, name):
-        fast = self.__dict__.get("fast", {})
-        if name in fast:
-            return fast[name]
-        raise AttributeError(name)
-
-
 def load_step(mech, funcs: reduced.ReducedFunctions | None = None, *,
-              substeps: int = DEFAULT_SUBSTEPS, cache=None) -> CompiledStep:
-    """Compile (once, cached by :func:`prr_dyn.symbolic.export.load_library`)
-    and load the step functions; the VM with a warning if no compiler works.
-    With a warm cache nothing is derived and ``symbolic`` is None."""
+              substeps: int = DEFAULT_SUBSTEPS, cache=None, flags=None) -> Compiled:
+    """Compile (once, cached; :func:`prr_dyn.symbolic.build.load_library`,
+    the path of :func:`prr_dyn.symbolic.export.load_compiled`) and load the
+    step functions (attribute access: ``s.step``, ``s.task``, ``s.plant_fd``,
+    ``s.model``); the VM with a warning if no compiler works. With a warm
+    cache nothing is derived and ``symbolic`` is None."""
     _check_substeps(substeps)
     built = []
 
-    def build():
+    def build_functions():
         built.append(step_functions(mech, funcs, substeps=substeps))
         return built[0].functions()
 
-    functions, backend, so, problem = export.load_library(
-        mech, f"{export.c_prefix(mech)}_step{int(substeps)}", STEP_NAMES, build, cache=cache)
-    if problem:
-        warnings.warn(f"prr_dyn: {problem}; simulating on CasADi's virtual machine (slower)",
-                      RuntimeWarning, stacklevel=2)
-    return CompiledStep(functions, backend, so, built[0] if built else None)
+    prefix = f"{c_prefix(mech)}_step{int(substeps)}"
+    lib = build.load_library(mech, build_functions, prefix, f"{prefix}_sim", names=STEP_NAMES,
+                             cache=cache, flags=flags, what="the simulator's step")
+    lib.symbolic = built[0] if built else None
+    return lib
