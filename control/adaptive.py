@@ -31,8 +31,13 @@ Slotine & Li (1989) (docs/departures.md §4), continuous time::
   r̄ ≈ Yθ̃/K_r where the feedback carries the model error). For Γ = 0 and
   τ_f = Wθ + w₀, V (5.12) = ½[r̄ᵀHr̄ + θ̃ᵀP̄⁻¹θ̃ + e*ᵀK_e e*] then has
   V̇ = −r̄ᵀK_r r̄ − e*ᵀΛK_e e* − ½θ̃ᵀWᵀRWθ̃ − ½λθ̃ᵀP̄⁻¹θ̃ ≤ 0 (5.15), for any ρ,
-  while the optional projection θ̂ ≥ 0 is inactive (the clip is per
-  coordinate, not in the P̄⁻¹ metric, so the argument does not cover it).
+  while the projection onto the physically consistent set is inactive
+  (it is not in the P̄⁻¹ metric, so the argument does not cover it).
+  **Departure from the thesis (a projection, not a change of the law):**
+  after every update θ̂ is projected onto the physically consistent set of
+  the parameter set — masses ≥ 0, pseudo-inertias ⪰ 0 for full inertial
+  sets (:mod:`prr_dyn.identification.consistency`) — for every parameter
+  set, not only the thesis's (for which it is the clip θ̂ ≥ 0 it always had).
   Default ρ = 1000, k₀ = 100, c = 10 (kg s²/m² for masses), λ₀ = 10 s⁻¹,
   λ_f = 50 s⁻¹, from an estimator study (default plant and sensors; the
   multi-sine of :func:`prr_dyn.thesis.reproduce.excitation_reference` and the ch. 5
@@ -93,6 +98,7 @@ from .base import ControllerContext
 from .synchronized import Synchronized
 
 __all__ = ["AdaptiveSynchronized", "BGFEstimator", "make_as", "make_adaptive", "THETA0",
+           "default_parameter_set",
            "TUNED_BANDWIDTH_AS", "TUNED_BANDWIDTH_ADAPTIVE", "DEFAULT_LAMBDA0", "DEFAULT_K0",
            "DEFAULT_P0", "DEFAULT_FILTER"]
 
@@ -120,8 +126,14 @@ class BGFEstimator:
     docstring, steps 2-3). ``theta0`` (γ,), ``p0`` = c, ``k0``, ``lambda0``
     (1/s), ``dt`` (s). State: ``theta``, ``Q`` = P̄⁻¹, ``P`` = P̄, ``lam``."""
 
-    def __init__(self, theta0, *, p0: float, k0: float, lambda0: float, dt: float, bounds=None):
+    def __init__(self, theta0, *, p0: float, k0: float, lambda0: float, dt: float, bounds=None,
+                 projection=None):
         theta0 = np.asarray(theta0, float).ravel()
+        #: optional projection ``projection(θ_candidate, θ_previous) -> θ``
+        #: applied after each update (after the box ``bounds``), e.g. onto the
+        #: physically consistent set
+        #: (:class:`prr_dyn.identification.consistency.ConsistencyProjection`).
+        self.projection = projection
         #: optional projection box (lower, upper) of θ̂ (same units as θ): the
         #: update is clipped onto it. Not in the thesis. With masses ≥ 0 the
         #: controller's Ĥ stays ≥ the known armature > 0 whatever the
@@ -169,9 +181,12 @@ class BGFEstimator:
         if Y is not None:
             b = b - dt * (Y.T @ r)
         self.Q = 0.5 * (Qp + Qp.T)
+        prev = self.theta
         self.theta = np.linalg.solve(A, b)
         if self.bounds is not None:
             self.theta = np.clip(self.theta, *self.bounds)
+        if self.projection is not None:
+            self.theta = self.projection(self.theta, prev)
         self.P = np.linalg.inv(self.Q)
         self.P = 0.5 * (self.P + self.P.T)
         ev = np.linalg.eigvalsh(self.Q)
@@ -181,6 +196,21 @@ class BGFEstimator:
         return self.theta
 
 
+def _is_prr(mech) -> bool:
+    """Whether ``mech`` has the links of the thesis's parameter groups."""
+    from prr_dyn.identification.parameters import THESIS_GROUPS
+    links = {f.name for f in mech.model.frames}
+    return all(l in links for ls in THESIS_GROUPS.values() for l in ls)
+
+
+def default_parameter_set(mech):
+    """One mass (kg, geometry known) per link with a mass, named ``m_<link>``."""
+    from prr_dyn.identification.parameters import mass_set
+    groups = {f"m_{name}": (name,) for name, li in mech.description.inertials.items()
+              if li.mass > 0 and mech.model.existFrame(name)}
+    return mass_set(mech, groups)
+
+
 class AdaptiveSynchronized(Synchronized):
     """A-S (5.7)-(5.10) (module docstring). Options as
     :class:`~prr_dyn.control.synchronized.Synchronized` plus
@@ -188,8 +218,16 @@ class AdaptiveSynchronized(Synchronized):
     (kg), ``lambda0`` (1/s), ``k0``, ``p0``, ``filter`` λ_f (1/s), ``weight``
     R (s/kg; number or n numbers; default ρ/K_r), ``rho`` ρ (default 1000),
     ``adapt`` (False freezes θ̂),
-    ``theta_bounds`` (lower, upper) projection box of θ̂ (default for the
-    thesis set: masses ≥ 0 kg; ``None`` switches it off)."""
+    ``theta_bounds``: ``"default"`` projects θ̂ onto the physically
+    consistent set of the parameter set after every update (masses ≥ 0 kg;
+    pseudo-inertias ⪰ 0 for full inertial sets:
+    :class:`~prr_dyn.identification.consistency.ConsistencyProjection`; for
+    the thesis set exactly the box masses ≥ 0); a (lower, upper) box instead;
+    ``None`` switches the projection off.
+
+    The parameter set defaults to the experiment's (``parameters`` of an
+    experiment file), else the thesis set on the P-R-R, else one mass per
+    link with a mass (:func:`default_parameter_set`)."""
     name = "as"
 
     def __init__(self, context: ControllerContext, *, parameter_set=None, theta0=None,
@@ -197,20 +235,35 @@ class AdaptiveSynchronized(Synchronized):
                  filter: float = DEFAULT_FILTER, weight=None, rho: float = DEFAULT_RHO,
                  adapt: bool = True, theta_bounds="default", **kw):
         super().__init__(context, **kw)
+        from prr_dyn.identification.consistency import ConsistencyProjection
         from prr_dyn.identification.parameters import thesis_set
         from prr_dyn.identification.regressor import FilteredRegressor
-        self.pset = parameter_set if parameter_set is not None else thesis_set(context.mech)
+        exp = context.experiment
+        if parameter_set is None and exp is not None and hasattr(exp, "parameter_set"):
+            parameter_set = exp.parameter_set(context.mech)
+            if theta0 is None and parameter_set is not None:
+                theta0 = exp.initial_estimate(parameter_set)
+        thesis = parameter_set is None and _is_prr(context.mech)
+        self.pset = thesis_set(context.mech) if thesis else \
+            (parameter_set if parameter_set is not None else default_parameter_set(context.mech))
         g = self.pset.size
         if theta0 is None:
-            theta0 = THETA0 if parameter_set is None else self.pset.nominal
+            theta0 = THETA0 if thesis else self.pset.nominal
         theta0 = np.asarray(theta0, float).ravel()
         if theta0.shape != (g,):
             raise InputValueError(f"theta0 must have {g} entries ({', '.join(self.pset.names)}), "
                                   f"got {theta0.shape}")
-        if isinstance(theta_bounds, str) and theta_bounds == "default":
-            theta_bounds = (0.0, np.inf) if parameter_set is None else None
+        projection = None
+        if isinstance(theta_bounds, str):
+            if theta_bounds != "default":
+                raise InputValueError(f"theta_bounds must be 'default', (lower, upper) or None, "
+                                      f"got {theta_bounds!r}")
+            projection, theta_bounds = ConsistencyProjection(self.pset), None
+            if not projection.check(theta0):
+                raise InputValueError(f"theta0 {list(theta0)} of {list(self.pset.names)} is not "
+                                      "physically consistent (a negative mass or inertia)")
         self.estimator = BGFEstimator(theta0, p0=p0, k0=k0, lambda0=lambda0, dt=self.dt,
-                                      bounds=theta_bounds)
+                                      bounds=theta_bounds, projection=projection)
         self.filter = FilteredRegressor(filter, self.dt)
         if not (np.isfinite(rho) and rho > 0):
             raise InputValueError(f"rho must be > 0, got {rho!r}")

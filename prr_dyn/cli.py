@@ -11,7 +11,11 @@
     symbolic model (:mod:`prr_dyn.symbolic.export`).
 
 ``prr-dyn run EXPERIMENT [--controller NAME] [--payload] [--out DIR] [--json]``
-    Simulate a thesis experiment (:mod:`prr_dyn.simulation.runner`).
+    Simulate an experiment, a preset or an experiment file (YAML,
+    docs/experiments.md), on any mechanism (:mod:`prr_dyn.simulation.runner`).
+
+``prr-dyn tune EXPERIMENT [--controllers NAME ...] [--quick] [--json]``
+    The one tuning protocol on an experiment's path (:mod:`prr_dyn.simulation.tuning`).
 
 ``prr-dyn reproduce [--out DIR]``
     Every thesis experiment implemented so far, one report (:mod:`prr_dyn.thesis.reproduce`).
@@ -71,6 +75,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_export(sub)     # prr-dyn export [MODEL] --out DIR (prr_dyn/symbolic/export.py)
     from prr_dyn.simulation.runner import add_subparser as add_run
     add_run(sub)        # prr-dyn run EXPERIMENT [--controller NAME] ... (prr_dyn/simulation/runner.py)
+    from prr_dyn.simulation.tuning import add_subparser as add_tune
+    add_tune(sub)       # prr-dyn tune EXPERIMENT [--controllers ...] (prr_dyn/simulation/tuning.py)
     from prr_dyn.thesis.reproduce import add_subparser as add_reproduce
     add_reproduce(sub)  # prr-dyn reproduce [--out DIR] (prr_dyn/thesis/reproduce.py)
     return parser

@@ -61,3 +61,8 @@ class UnreachablePose(PrrDynError):
 
 class InputValueError(PrrDynError, ValueError):
     """An array argument has the wrong shape or holds NaN or inf."""
+
+
+class ExperimentFileError(InputValueError):
+    """An experiment file (YAML) is missing, malformed, or a field has a
+    wrong type or value; the message names the file and the field."""

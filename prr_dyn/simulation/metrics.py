@@ -6,7 +6,15 @@ kinematics of the true closed configuration. Over the whole run:
 
 * ``max_abs_error_<c>_mm`` / ``rms_error_<c>_mm`` for a position task
   coordinate c (x, y, z); ``max_abs_error_phi_deg`` / ``rms_error_phi_deg``
-  for the planar angle (``<c>_deg`` if there are several angles);
+  for the planar angle (``<c>_deg`` per rotation-vector component if there
+  are several angles, :mod:`prr_dyn.model.kinematics`);
+* ``max_position_error_mm``: max over t of the Euclidean distance of the
+  desired and the actual task-frame positions (all position coordinates);
+* ``max_orientation_error_deg`` (spatial tasks with rx, ry and rz): max
+  over t of the angle of the relative rotation of the desired and the
+  actual orientations, ‖log₃(exp(r_d) exp(r)ᵀ)‖
+  (:func:`prr_dyn.model.kinematics.orientation_error`); for a planar task
+  it is the planar angle's ``max_abs_error_phi_deg``;
 * ``max_abs_error_q<i>_mm`` / ``rms_error_q<i>_mm`` per actuated joint
   (``_deg`` for a revolute one), and the lists ``max_abs_error_q_mm``,
   ``rms_error_q_mm`` (one per joint, as the issue asks);
@@ -20,6 +28,8 @@ kinematics of the true closed configuration. Over the whole run:
 from __future__ import annotations
 
 import numpy as np
+
+from prr_dyn.model.kinematics import orientation_error, spatial_orientation
 
 __all__ = ["compute", "task_metric_names", "joint_metric_names"]
 
@@ -57,6 +67,13 @@ def compute(mech, result, reference, force_limit=None) -> dict:
             e = (e + np.pi) % (2 * np.pi) - np.pi
         out[f"max_abs_error_{c}_{unit}"] = float(np.abs(e).max() * s)
         out[f"rms_error_{c}_{unit}"] = float(np.sqrt(np.mean(e ** 2)) * s)
+    pos = [k for k, (c, unit, _) in enumerate(task_metric_names(mech)) if unit == "mm"]
+    if pos:
+        out["max_position_error_mm"] = float(np.linalg.norm(ex[:, pos], axis=1).max() * 1e3)
+    if spatial_orientation(mech) and {"rx", "ry", "rz"} <= set(mech.task_coordinates):
+        rows = [mech.task_coordinates.index(c) for c in ("rx", "ry", "rz")]
+        ang = [orientation_error(xd[rows], x[rows]) for xd, x in zip(reference.x, result.pose)]
+        out["max_orientation_error_deg"] = float(np.max(ang) * 180 / np.pi)
     eq = reference.q - result.q
     mx, rms, fin = [], [], []
     for i, (c, unit, s) in enumerate(joint_metric_names(mech)):

@@ -1,6 +1,8 @@
 """``prr-dyn run EXPERIMENT [--controller NAME] [--payload] [--out DIR] [--json]``.
 
-Simulates a thesis preset (:mod:`prr_dyn.thesis.experiments`) under a registered
+Simulates an experiment — a preset (the thesis's, :mod:`prr_dyn.thesis.experiments`)
+or an experiment file (YAML, :mod:`prr_dyn.simulation.experiment_file`), on
+any mechanism — under a registered
 controller (:mod:`prr_dyn.control.registry`) with the default plant and
 sensors (:mod:`prr_dyn.simulation.simulator`), and writes into DIR (default
 ``runs/<experiment>[-payload]-<controller>``):
@@ -29,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from prr_dyn.thesis import experiments
+from prr_dyn.simulation import experiment as experiments
 from prr_dyn.simulation import metrics
 from prr_dyn.errors import InputValueError, PrrDynError
 
@@ -73,7 +75,9 @@ def _parse_options(pairs) -> dict:
 def simulate(experiment: str, controller: str = "pid", *, payload: bool = False, sensors=None,
              plant=None, setup=None, controller_options=None, progress: bool = False,
              model_armature=None) -> Run:
-    """Set up ``experiment``, build ``controller`` through the registry, simulate.
+    """Set up ``experiment`` (a preset name, an experiment file or an
+    :class:`~prr_dyn.simulation.experiment.Experiment`), build ``controller``
+    through the registry, simulate.
 
     ``plant`` (a :class:`~prr_dyn.simulation.simulator.PlantConfig`) and ``sensors``
     override the defaults; ``model_armature`` the controller model's armature
@@ -191,10 +195,14 @@ def markdown_table(run: Run) -> str:
     exp, payload = run.setup.experiment, run.setup.payload
     thesis = exp.thesis_table(payload)
     name = run.controller.name
-    lines = [f"# {exp.name}{' with payload' if payload else ''}: {exp.title} (thesis §{exp.section})", "",
+    where = f" (thesis §{exp.section})" if exp.section not in ("", "–") else \
+        (f" ({exp.source})" if exp.source and exp.source != "preset" else "")
+    lines = [f"# {exp.name}{' with payload' if payload else ''}: {exp.title}{where}", "",
              f"Controller `{name}`; simulated {run.result.duration:.3f} s at 1 kHz "
              f"(wall {run.result.wall_s:.2f} s, {run.result.real_time_factor:.0f}× real time).", ""]
-    keys = [k for k in run.metrics if k.startswith("max_abs_error_") and not isinstance(run.metrics[k], list)]
+    keys = [k for k in run.metrics if k.startswith(("max_abs_error_", "max_position_error",
+                                                    "max_orientation_error"))
+            and not isinstance(run.metrics[k], list)]
     if thesis:
         label, cols = thesis
         head = ["metric", f"simulated `{name}`"] + [f"thesis {c} ({label})" for c in cols]
@@ -246,13 +254,13 @@ def write_outputs(run: Run, out) -> dict:
 
 def _cli(args) -> int:
     from prr_dyn.control import registry
-    experiments.get(args.experiment)          # typed errors before any work
+    exp = experiments.resolve(args.experiment)          # typed errors before any work
     registry.factory(args.controller)
     t0 = time.perf_counter()
-    run = simulate(args.experiment, args.controller, payload=args.payload,
+    run = simulate(exp, args.controller, payload=args.payload,
                    controller_options=_parse_options(args.set), progress=True)
     out = Path(args.out) if args.out else Path("runs") / (
-        f"{args.experiment}{'-payload' if args.payload else ''}-{args.controller}")
+        f"{exp.name}{'-payload' if args.payload else ''}-{args.controller}")
     paths = write_outputs(run, out)
     summary = run.summary
     summary["total_wall_s"] = time.perf_counter() - t0
@@ -268,13 +276,14 @@ def _cli(args) -> int:
 def add_subparser(sub) -> None:
     """Register ``prr-dyn run``."""
     from prr_dyn.control import registry
-    p = sub.add_parser("run", help="simulate a thesis experiment under a controller")
-    p.add_argument("experiment", help=f"preset: {', '.join(experiments.names())}")
+    p = sub.add_parser("run", help="simulate an experiment (preset or file) under a controller")
+    p.add_argument("experiment", help=f"preset ({', '.join(experiments.preset_names())}) or "
+                                      "experiment file (YAML, docs/experiments.md)")
     p.add_argument("--controller", default="pid",
                    help="registered controller: " + ", ".join(f"{k} ({v})" for k, v in
                                                             registry.describe().items()))
     p.add_argument("--payload", action="store_true",
-                   help="0.846 kg payload at the platform centre (ch5-* only, as in the thesis)")
+                   help="the payload variant (ch5-*: 0.846 kg at the platform centre, as in the thesis)")
     p.add_argument("--out", default=None, help="output directory (default runs/<experiment>-<controller>)")
     p.add_argument("--set", action="append", metavar="NAME=VALUE",
                    help="controller option, e.g. --set bandwidth=100 (repeatable)")

@@ -325,13 +325,16 @@ class Reference:
 def to_joint_space(task: TaskTrajectory, mech, ik=None, *, compiled=None) -> Reference:
     """Map a :class:`TaskTrajectory` to joint space.
 
-    q_a = ``ik(pose)`` (e.g. the P-R-R's analytic (4.4)); default: Newton on
-    the model's forward kinematics, warm-started sample to sample. Then
+    q_a = ``ik(pose)`` (e.g. the P-R-R's analytic (4.4)); default: the
+    generic Newton IK on the closure with the task fixed
+    (:func:`prr_dyn.model.inverse_kinematics.solve`), warm-started sample to
+    sample. Then
     q̇_a = J_x⁻¹ ẋ and q̈_a = J_x⁻¹ (ẍ − J̇_x q̇_a), with J_x and J̇_x q̇_a of
     the closed configuration (:mod:`prr_dyn.symbolic.step`), so that q, q̇, q̈
     are consistent to round-off. Raises :class:`UnreachablePose` /
     :class:`~prr_dyn.errors.SingularConfiguration` as the IK does.
     """
+    from prr_dyn.model import inverse_kinematics
     from prr_dyn.simulation.simulator import resources
     res = resources(mech) if compiled is None else compiled
     closure, taskf = res.compiled.closure, res.step.task
@@ -349,7 +352,8 @@ def to_joint_space(task: TaskTrajectory, mech, ik=None, *, compiled=None) -> Ref
         if ik is not None:
             qa = np.asarray(ik(task.x[k]), float)
         else:
-            qa, guess = _newton_ik(mech, closure, taskf, task.x[k], qa, guess)
+            guess = inverse_kinematics.solve(mech, task.x[k], guess)
+            qa = guess[mech.idx_a].copy()
         full, _, ok = closure(qa, guess)
         if not ok[0]:
             raise UnreachablePose(f"{mech.name}: the closure does not converge at the pose "
@@ -366,21 +370,6 @@ def to_joint_space(task: TaskTrajectory, mech, ik=None, *, compiled=None) -> Ref
         _, _, jd = taskf(guess, v)
         q[k], dq[k], ddq[k], Jp[k], qf[k] = qa, v, J @ (task.ddx[k] - jd), J, guess
     return Reference(task.t, q, dq, ddq, task.x, task.dx, task.ddx, Jp, qf, task)
-
-
-def _newton_ik(mech, closure, taskf, target, qa, guess, iters=30, tol=1e-13):
-    n = mech.n
-    for _ in range(iters):
-        full, _, ok = closure(qa, guess)
-        if not ok[0]:
-            break
-        guess = full.copy()
-        pose, Jx, _ = taskf(guess, np.zeros(n))
-        r = np.asarray(target) - pose
-        if np.abs(r).max() <= tol:
-            return qa, guess
-        qa = qa + np.linalg.solve(Jx, r)
-    raise UnreachablePose(f"{mech.name}: inverse kinematics did not converge at the pose {target}")
 
 
 def constant_reference(mech, q_a, N: int, dt: float = 1e-3) -> Reference:

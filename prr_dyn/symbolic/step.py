@@ -35,7 +35,8 @@ input), for any mechanism the model core loads. Three functions:
 
 ``task(q, dq_a) -> pose, J_x, Jdot_dq``
     Task pose of ``mech.task_frame`` reduced to ``mech.task_coordinates``
-    (m; planar angles rad, as :func:`prr_dyn.model.kinematics.task_pose`), the task
+    (m; planar angles or rotation-vector components, rad, as
+    :func:`prr_dyn.model.kinematics.task_pose`), the task
     Jacobian J_x = ∂pose/∂q · T (ẋ = J_x q̇_a; for the P-R-R J_x = J_p⁻¹ of
     (4.7)) and the velocity-product term J̇_x q̇_a (ẍ = J_x q̈_a + J̇_x q̇_a).
 
@@ -54,7 +55,7 @@ import casadi as ca
 import numpy as np
 
 from prr_dyn.errors import InputValueError, PrrDynError
-from prr_dyn.model.kinematics import planar_angle
+from prr_dyn.model.kinematics import pose_coordinates
 
 from . import export, reduced, tree
 
@@ -113,8 +114,8 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
     # -- task kinematics -------------------------------------------------------
     oMi = reduced.joint_placements(model, q)
     R, p = reduced.frame_placement(model, oMi, mech.task_frame)
-    pose = ca.vertcat(*[p["xyz".index(c)] if c in "xyz" else planar_angle(R, c, atan2=ca.atan2)
-                        for c in mech.task_coordinates])
+    pose = ca.vertcat(*pose_coordinates(mech, R, p, atan2=ca.atan2, log3=reduced.log3,
+                                        mtimes=lambda a, b: ca.mtimes(a, ca.DM(b))))
     Jx = ca.mtimes(ca.jacobian(pose, q), T)
     w = ca.SX.sym("w", n)
     Jw = ca.mtimes(Jx, w)

@@ -14,6 +14,8 @@ ch4-quad       (5,0) → (40,10) → (60,70) → (30,50) → (5,0),    0.16     
 ch5-line       (0, 0, 44.33) → (5, 3, 45.03)                   0.261      124          –         0.2 (printed)
 ch5-quad       as ch4-quad                                     0.2        100          0.2       motion + dwells
 ch6-step       (0, 0, 45) → (0, 30, 45)                        0.16       80           –         0.5 (chosen)
+prr-tuning     (15,10,45) → (55,25,45.5) → (25,60,44.5) →      0.2        100          0.3       motion + dwells
+               (15, 10, 45): the tuning path (not the thesis's)
 =============  ==============================================  =========  ===========  ========  ==============
 
 Each moves under its limits (the printed durations are longer than the
@@ -29,18 +31,20 @@ geometry center", modelled as a point mass at the platform centre
 the plant, never in the controllers' model.
 
 The thesis's tables hold the maximum absolute errors of the experiments, in
-the metric names of :mod:`prr_dyn.simulation.metrics`.
+the metric names of :mod:`prr_dyn.simulation.metrics`. The presets are
+:class:`~prr_dyn.simulation.experiment.Experiment` objects like those of an
+experiment file, with the P-R-R's analytic IK (4.4) instead of the generic one.
 """
 from __future__ import annotations
-
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from prr_dyn.errors import InputValueError
+from prr_dyn.simulation.experiment import Experiment, Payload, Setup
+from prr_dyn.simulation.experiment import setup as _setup
 
-__all__ = ["Experiment", "PRESETS", "get", "names", "Setup", "setup", "PAYLOAD_MASS",
-           "THESIS_TABLES", "prr_inverse_kinematics"]
+__all__ = ["Experiment", "PRESETS", "get", "names", "Setup", "setup", "PAYLOAD_MASS", "PAYLOAD",
+           "THESIS_TABLES", "prr_inverse_kinematics", "payload_pi"]
 
 MM, DEG = 1e-3, np.pi / 180
 
@@ -73,20 +77,20 @@ THESIS_TABLES = {
                           (0.2455, 0.7043), (0.1463, 0.5998), (0.2618, 0.5601)])),
     ("ch5-line", False): ("Table 5.2", _table(
         ["as", "adaptive", "pid"], [(0.0701, 0.2053, 0.1946), (0.0402, 0.1094, 0.1015),
-                                    (0.0021, 0.0231, 0.0158), (0.2120, 0.6720, 0.6763),
-                                    (0.1313, 0.3584, 0.3933), (0.0671, 0.2463, 0.2642)])),
+                                 (0.0021, 0.0231, 0.0158), (0.2120, 0.6720, 0.6763),
+                                 (0.1313, 0.3584, 0.3933), (0.0671, 0.2463, 0.2642)])),
     ("ch5-quad", False): ("Table 5.4", _table(
         ["as", "adaptive", "pid"], [(0.3207, 0.4249, 0.7523), (0.3107, 0.5696, 0.7352),
-                                    (0.1403, 0.1356, 0.1454), (0.2785, 0.4910, 0.7261),
-                                    (0.3220, 0.2959, 0.6851), (0.1213, 0.5237, 0.6043)])),
+                                 (0.1403, 0.1356, 0.1454), (0.2785, 0.4910, 0.7261),
+                                 (0.3220, 0.2959, 0.6851), (0.1213, 0.5237, 0.6043)])),
     ("ch5-line", True): ("Table 5.5", _table(
         ["as", "adaptive", "pid"], [(0.3929, 0.5855, 0.7862), (0.2429, 0.3813, 0.4874),
-                                    (0.0717, 0.0903, 0.1139), (0.2774, 0.4757, 0.7993),
-                                    (0.2808, 0.4313, 0.5487), (0.1269, 0.2504, 0.2422)])),
+                                 (0.0717, 0.0903, 0.1139), (0.2774, 0.4757, 0.7993),
+                                 (0.2808, 0.4313, 0.5487), (0.1269, 0.2504, 0.2422)])),
     ("ch5-quad", True): ("Table 5.6", _table(
         ["as", "adaptive", "pid"], [(0.4223, 0.9073, 0.8016), (0.2430, 0.4391, 0.8549),
-                                    (0.0963, 0.1077, 0.1325), (0.4408, 0.5997, 0.8663),
-                                    (0.4833, 0.5439, 0.6954), (0.3366, 0.8414, 0.6878)])),
+                                 (0.0963, 0.1077, 0.1325), (0.4408, 0.5997, 0.8663),
+                                 (0.4833, 0.5439, 0.6954), (0.3366, 0.8414, 0.6878)])),
 }
 
 #: Table 6.1 of ch. 6 gives specifications of the sample controllers, not
@@ -95,41 +99,45 @@ CH6_NOTE = ("Table 6.1 (ch. 6) lists specifications (ϕ_PPA, ϕ_ST, ϕ_R) of the
             "controllers, not maximum errors: see `--controller cs`.")
 
 
-@dataclass(frozen=True)
-class Experiment:
-    """A thesis experiment: vertices (k × 3, m and rad), limits, dwell (s)
-    after each arrival, duration (s, None = end of the last dwell), whether
-    the thesis ran it with a payload too, and its thesis section."""
-    name: str
-    title: str
-    section: str
-    vertices: np.ndarray
-    v_max: float
-    a_max: float
-    dwell: float = 0.0
-    duration: float | None = None
-    payload_variant: bool = False
-    notes: str = ""
+def prr_inverse_kinematics(mech):
+    """pose → q_a by the P-R-R's analytic IK (4.4), geometry of ``mech``."""
+    from prr_dyn.thesis import prr
+    geom = prr.geometry(mech)
+    return lambda pose: prr.inverse_kinematics(geom, pose)
 
-    def thesis_table(self, payload: bool):
-        """(label, {controller: {metric: value}}) or None."""
-        return THESIS_TABLES.get((self.name, bool(payload)))
 
+def _preset(name, title, section, vertices, v_max, a_max, **kw) -> Experiment:
+    """A P-R-R preset: analytic IK (4.4), the ch. 5 payload where the thesis
+    has one, the thesis's tables."""
+    tables = {p: THESIS_TABLES[(name, p)] for p in (False, True) if (name, p) in THESIS_TABLES}
+    payload = PAYLOAD if kw.get("payload_variant") else None
+    return Experiment(name, title, section, vertices, v_max, a_max, model="prr", payload=payload,
+                      ik=prr_inverse_kinematics, tables=tables, source="preset", **kw)
+
+
+#: ch. 5's payload: a point mass at the platform centre.
+PAYLOAD = Payload("platform_center", (0.0, 0.0, 0.0), PAYLOAD_MASS)
 
 PRESETS = {
-    "ch4-line": Experiment("ch4-line", "straight line, PID vs synchronized", "4.4.1",
-                           _poses([(5, 0, 45), (40, 10, 45.04)]), 0.16, 80.0, duration=1.5),
-    "ch4-quad": Experiment("ch4-quad", "quadrangle, PID vs synchronized", "4.4.2",
-                           _poses([(x, y, 44.3) for x, y in _QUAD]), 0.16, 80.0, dwell=0.5),
-    "ch5-line": Experiment("ch5-line", "straight line, A-S vs adaptive vs PID", "5.4.1 / 5.4.3",
-                           _poses([(0, 0, 44.33), (5, 3, 45.03)]), 0.261, 124.0, duration=0.2,
-                           payload_variant=True),
-    "ch5-quad": Experiment("ch5-quad", "quadrangle, A-S vs adaptive vs PID", "5.4.2 / 5.4.4",
-                           _poses([(x, y, 44.3) for x, y in _QUAD]), 0.2, 100.0, dwell=0.2,
-                           payload_variant=True),
-    "ch6-step": Experiment("ch6-step", "y step, convex synchronized", "6.4",
-                           _poses([(0, 0, 45), (0, 30, 45)]), 0.16, 80.0, duration=0.5,
-                           notes=CH6_NOTE),
+    "ch4-line": _preset("ch4-line", "straight line, PID vs synchronized", "4.4.1",
+                        _poses([(5, 0, 45), (40, 10, 45.04)]), 0.16, 80.0, duration=1.5),
+    "ch4-quad": _preset("ch4-quad", "quadrangle, PID vs synchronized", "4.4.2",
+                        _poses([(x, y, 44.3) for x, y in _QUAD]), 0.16, 80.0, dwell=0.5),
+    "ch5-line": _preset("ch5-line", "straight line, A-S vs adaptive vs PID", "5.4.1 / 5.4.3",
+                        _poses([(0, 0, 44.33), (5, 3, 45.03)]), 0.261, 124.0, duration=0.2,
+                        payload_variant=True),
+    "ch5-quad": _preset("ch5-quad", "quadrangle, A-S vs adaptive vs PID", "5.4.2 / 5.4.4",
+                        _poses([(x, y, 44.3) for x, y in _QUAD]), 0.2, 100.0, dwell=0.2,
+                        payload_variant=True),
+    "ch6-step": _preset("ch6-step", "y step, convex synchronized", "6.4",
+                        _poses([(0, 0, 45), (0, 30, 45)]), 0.16, 80.0, duration=0.5,
+                        notes=CH6_NOTE),
+    # the one tuning protocol's path (prr_dyn.simulation.tuning), not a thesis experiment
+    "prr-tuning": _preset("prr-tuning", "tuning triangle (not a thesis experiment)", "–",
+                          _poses([(15, 10, 45), (55, 25, 45.5), (25, 60, 44.5), (15, 10, 45)]),
+                          0.2, 100.0, dwell=0.3,
+                          notes="The path of the one tuning protocol: it spans the presets' "
+                                "workspace and speeds without being one of them."),
 }
 
 
@@ -143,51 +151,15 @@ def get(name: str) -> Experiment:
     return PRESETS[name]
 
 
-def prr_inverse_kinematics(mech):
-    """pose → q_a by the P-R-R's analytic IK (4.4), geometry of ``mech``."""
-    from prr_dyn.thesis import prr
-    geom = prr.geometry(mech)
-    return lambda pose: prr.inverse_kinematics(geom, pose)
-
-
-@dataclass
-class Setup:
-    """Everything a run needs: mechanism, experiment, reference, plant."""
-    mech: object
-    experiment: Experiment
-    payload: bool
-    reference: object
-    plant: object
-    dt: float
-    extra: dict = field(default_factory=dict)
-
-
 def payload_pi(mech, mass: float = PAYLOAD_MASS) -> np.ndarray:
     """π of the P-R-R with ``mass`` (kg) at the platform centre."""
-    from prr_dyn.identification.parameters import _pi0, payload_set
-    ps = payload_set(mech, "platform_center", (0.0, 0.0, 0.0), mass=mass)
-    return _pi0(mech.model) + ps.pi(ps.nominal)
+    return Payload(PAYLOAD.link, PAYLOAD.point, mass).pi(mech)
 
 
-def setup(name: str, *, payload: bool = False, mech=None, dt: float = 1e-3,
+def setup(name, *, payload: bool = False, mech=None, dt: float = 1e-3,
           profile: str = "trapezoid", j_max: float | None = None, plant=None) -> Setup:
-    """Build the reference (through (4.4)) and plant of preset ``name``.
-    ``payload`` only where the thesis has it (ch5-*): :class:`InputValueError`
-    otherwise."""
-    from prr_dyn.model import mechanism
-    from prr_dyn.simulation import trajectory
-    from prr_dyn.simulation.simulator import PlantConfig
-    exp = get(name)
-    if payload and not exp.payload_variant:
-        with_payload = [k for k, e in PRESETS.items() if e.payload_variant]
-        raise InputValueError(f"the thesis has no payload run of {name!r} "
-                              f"(--payload is for {', '.join(with_payload)})")
-    mech = mech or mechanism.load("prr")
-    task = trajectory.task_trajectory(exp.vertices, v_max=exp.v_max, a_max=exp.a_max,
-                                      dwell=exp.dwell, duration=exp.duration, dt=dt,
-                                      profile=profile, j_max=j_max,
-                                      angle_rows=trajectory.angle_rows(mech))
-    ref = trajectory.to_joint_space(task, mech, prr_inverse_kinematics(mech))
-    if plant is None:
-        plant = PlantConfig.default(mech, pi=payload_pi(mech) if payload else None)
-    return Setup(mech, exp, bool(payload), ref, plant, dt)
+    """Build the reference (through (4.4)) and plant of preset ``name``
+    (:func:`prr_dyn.simulation.experiment.setup`). ``payload`` only where the
+    thesis has it (ch5-*): :class:`InputValueError` otherwise."""
+    return _setup(get(name) if isinstance(name, str) else name, payload=payload, mech=mech, dt=dt,
+                  profile=profile, j_max=j_max, plant=plant)

@@ -1,0 +1,134 @@
+"""``prr-dyn tune EXPERIMENT [--controllers NAME ...] [--quick] [--json]``: the
+one tuning protocol, on any mechanism.
+
+Every controller is tuned the same way, so that comparisons are fair:
+
+1. **Path**: the experiment's own (a preset or an experiment file). For the
+   thesis's comparisons the P-R-R is tuned on ``prr-tuning``, a triangle
+   that spans the presets' workspace and speeds without being one of them
+   (:mod:`prr_dyn.thesis.experiments`).
+2. **Same plant, drives and sensors** as ``prr-dyn run``: the default
+   :class:`~prr_dyn.simulation.simulator.PlantConfig` (the URDF's armature,
+   damping and force limits; the experiment's payload) and
+   :class:`~prr_dyn.simulation.simulator.SensorConfig` (encoder counts,
+   0.5-count noise, seed 0); the controller's model with armature, without
+   damping or payload.
+3. **One parameter per controller**, the closed-loop bandwidth ω (rad/s;
+   each controller's docstring says where it puts its poles). Grid:
+   :data:`GRID`, 24 values geometric from 20 to 600 rad/s (``--quick``: 8).
+4. **Criterion**: minimize the largest joint error max_i max_t |e_i| over
+   the run, subject to
+   (a) the run completes (no closure failure: the motion stayed in the
+   workspace),
+   (b) saturated samples ≤ :data:`MAX_SATURATED` (2 %: the drives may clip
+   at the trapezoid's acceleration steps, not persistently),
+   (c) force ripple at rest ≤ :data:`RIPPLE_FRACTION` (1 %) of the smallest
+   force limit: the standard deviation of τ over the last
+   :data:`RIPPLE_WINDOW_S` (0.25 s) of the run, which ends at rest (the
+   sensors' noise fed back through the gains, which heats motors and
+   excites the structure on a real machine).
+
+:func:`tune` returns every grid point and the chosen one; the tuned ω of
+the thesis's controllers is written into the controller modules by hand
+(``TUNED_BANDWIDTH``); the command prints the line.
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from prr_dyn.errors import InputValueError, PrrDynError
+
+__all__ = ["GRID", "QUICK_GRID", "MAX_SATURATED", "RIPPLE_FRACTION", "RIPPLE_WINDOW_S",
+           "evaluate", "tune", "format_result", "add_subparser"]
+
+GRID = np.geomspace(20.0, 600.0, 24)
+QUICK_GRID = np.geomspace(20.0, 600.0, 8)
+MAX_SATURATED = 0.02
+RIPPLE_FRACTION = 0.01
+RIPPLE_WINDOW_S = 0.25
+
+
+def evaluate(st, controller: str, bandwidth: float, options=None) -> dict:
+    """One grid point: run ``controller`` at ``bandwidth`` on the setup ``st``
+    (:class:`~prr_dyn.simulation.experiment.Setup`); the criterion's numbers."""
+    from prr_dyn.simulation.metrics import joint_metric_names
+    from prr_dyn.simulation.runner import simulate
+    opts = dict(options or {}, bandwidth=float(bandwidth))
+    try:
+        run = simulate(st.experiment, controller, setup=st, controller_options=opts)
+    except PrrDynError as exc:
+        return {"bandwidth": float(bandwidth), "ok": False, "why": str(exc)[:80]}
+    m = run.metrics
+    window = int(RIPPLE_WINDOW_S / st.dt)
+    ripple = float(np.std(run.result.tau[-window - 1:-1], axis=0).max())
+    lim = float(np.min(st.plant.force_limit))
+    unit = joint_metric_names(st.mech)[0][1]
+    err = max(m[f"max_abs_error_q_{unit}"])
+    sat = m["saturated_fraction"]
+    bad = [w for w, b in (("saturation", sat > MAX_SATURATED),
+                          ("ripple", ripple > RIPPLE_FRACTION * lim),
+                          ("error not finite", not np.isfinite(err))) if b]
+    return {"bandwidth": float(bandwidth), "ok": not bad, "why": ",".join(bad),
+            "max_error_q": err, "rms_error_q": max(m[f"rms_error_q_{unit}"]),
+            "saturated_fraction": sat, "ripple_N": ripple, "peak_force_N": m["peak_force_N"]}
+
+
+def tune(controller: str, st, grid=GRID, options=None) -> dict:
+    """The protocol (module docstring) for one controller on the setup ``st``:
+    {"controller", "rows": [evaluate(...) per ω], "best": the chosen row or None}."""
+    grid = np.asarray(grid, float)
+    if grid.ndim != 1 or grid.size == 0 or not np.all(np.isfinite(grid)) or np.any(grid <= 0):
+        raise InputValueError(f"the bandwidth grid must be positive numbers (rad/s), got {grid}")
+    rows = [evaluate(st, controller, w, options) for w in grid]
+    feasible = [r for r in rows if r["ok"]]
+    best = min(feasible, key=lambda r: r["max_error_q"]) if feasible else None
+    return {"controller": controller, "rows": rows, "best": best}
+
+
+def format_result(res, st) -> str:
+    """The grid of one :func:`tune` result as a text table."""
+    from prr_dyn.simulation.metrics import joint_metric_names
+    unit = joint_metric_names(st.mech)[0][1]
+    out = [f"== {res['controller']} on {st.experiment.name} ({st.reference.t[-1]:.2f} s) ==",
+           f"{'ω rad/s':>9s} {'max|e| ' + unit:>10s} {'rms ' + unit:>8s} {'sat %':>6s} "
+           f"{'ripple N':>9s} {'peak N':>8s}  verdict"]
+    for r in res["rows"]:
+        if "max_error_q" not in r:
+            out.append(f"{r['bandwidth']:9.1f} {'–':>10s} {'':8s} {'':6s} {'':9s} {'':8s}  fails: {r['why']}")
+            continue
+        out.append(f"{r['bandwidth']:9.1f} {r['max_error_q']:10.4f} {r['rms_error_q']:8.4f} "
+                   f"{100 * r['saturated_fraction']:6.2f} {r['ripple_N']:9.2f} {r['peak_force_N']:8.1f}  "
+                   f"{'ok' if r['ok'] else 'rejected: ' + r['why']}")
+    b = res["best"]
+    out.append(f"chosen: TUNED_BANDWIDTH = {b['bandwidth']:.1f}   # max |e| {b['max_error_q']:.4f} {unit}"
+               if b else "no feasible bandwidth on the grid")
+    return "\n".join(out)
+
+
+def _cli(args) -> int:
+    from prr_dyn.control import registry
+    from prr_dyn.simulation import experiment
+    exp = experiment.resolve(args.experiment)
+    for c in args.controllers:
+        registry.factory(c)
+    st = experiment.setup(exp)
+    grid = QUICK_GRID if args.quick else GRID
+    results = [tune(c, st, grid) for c in args.controllers]
+    if args.json:
+        print(json.dumps(results, indent=2))
+    else:
+        print("\n\n".join(format_result(r, st) for r in results))
+    return 0
+
+
+def add_subparser(sub) -> None:
+    """Register ``prr-dyn tune``."""
+    p = sub.add_parser("tune", help="the one tuning protocol (bandwidth grid) on an experiment")
+    p.add_argument("experiment", help="preset or experiment file (the tuning path)")
+    p.add_argument("--controllers", nargs="+", default=["pid", "ct"],
+                   help="registered controllers (default: pid ct)")
+    p.add_argument("--quick", action="store_true", help="8-point grid instead of 24")
+    p.add_argument("--json", action="store_true", help="print every grid point as JSON")
+    p.set_defaults(func=_cli)

@@ -1,0 +1,183 @@
+"""Experiment files, the generic inverse kinematics, the spatial orientation
+coordinates, the tuning protocol and the physically consistent estimates."""
+from __future__ import annotations
+
+import json
+import re
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from prr_dyn.cli import main
+from prr_dyn.errors import ExperimentFileError, InputValueError, UnreachablePose
+from prr_dyn.identification import consistency
+from prr_dyn.identification.parameters import full_set, thesis_set
+from prr_dyn.model import inverse_kinematics, kinematics
+from prr_dyn.simulation import experiment, experiment_file, tuning
+from prr_dyn.thesis import experiments as presets
+from prr_dyn.thesis import prr as prr_mod
+
+FIVE_BAR = {"model": "five_bar", "coordinates": ["x", "z"], "units": {"length": "mm"},
+            "vertices": [[0, 220], [20, 235]], "limits": {"v_max": 0.2, "a_max": 2.0},
+            "dwell": 0.1}
+
+
+def parse(**changes):
+    doc = dict(FIVE_BAR)
+    doc.update(changes)
+    return experiment_file.parse({k: v for k, v in doc.items() if v is not None}, source="t.yaml")
+
+
+# -- the schema ------------------------------------------------------------------
+
+def test_file_parses_to_si():
+    e = parse()
+    np.testing.assert_allclose(e.vertices, [[0, 0.22], [0.02, 0.235]], rtol=0, atol=1e-15)
+    assert (e.v_max, e.a_max, e.dwell, e.model) == (0.2, 2.0, 0.1, "five_bar")
+
+
+@pytest.mark.parametrize("changes, field", [
+    ({"limits": {"v_max": -1, "a_max": 2}}, "limits.v_max"),
+    ({"limits": {"v_max": 0.2}}, "limits.a_max"),
+    ({"limits": {"v_max": 0.2, "a_max": 2, "jerk": 1}}, "limits.jerk"),
+    ({"vertices": [[0, 220]]}, "vertices"),
+    ({"vertices": [[0, 220], [1, 2, 3]]}, "vertices[1]"),
+    ({"vertices": [[0, 220], [1, "a"]]}, "vertices[1][1]"),
+    ({"coordinates": ["x", "q"]}, "coordinates"),
+    ({"units": {"length": "inch"}}, "units.length"),
+    ({"model": "no_such_model"}, "model"),
+    ({"dwell": "long"}, "dwell"),
+    ({"payload": {"link": "tip_1"}}, "payload.mass"),
+    ({"parameters": {"m_a": []}}, "parameters.m_a"),
+    ({"speed": 3}, "speed"),
+    ({"model": None}, "model"),
+])
+def test_bad_fields_are_named(changes, field):
+    with pytest.raises(ExperimentFileError, match=re.escape(f"field '{field}'")):
+        parse(**changes)
+
+
+def test_wrong_coordinates_and_unknown_links_are_named_at_setup(five_bar):
+    with pytest.raises(ExperimentFileError, match="field 'coordinates'"):
+        experiment.setup(parse(coordinates=["x", "y"]), mech=five_bar)
+    with pytest.raises(ExperimentFileError, match="field 'parameters'.*no_link"):
+        experiment.setup(parse(parameters={"m": ["no_link"]}), mech=five_bar)
+
+
+def test_path_outside_the_workspace_is_refused(five_bar):
+    with pytest.raises(UnreachablePose):
+        experiment.setup(parse(vertices=[[0, 220], [0, 2000]]), mech=five_bar)
+
+
+def test_bad_yaml_and_missing_file(tmp_path):
+    p = tmp_path / "bad.yaml"
+    p.write_text("model: [unclosed\n")
+    with pytest.raises(ExperimentFileError, match="not valid YAML"):
+        experiment_file.load(p)
+    with pytest.raises(InputValueError, match="does not exist"):
+        experiment.resolve(str(tmp_path / "missing.yaml"))
+    assert main(["run", str(p)]) == 2
+
+
+def test_run_a_file_from_the_command_line(tmp_path, capsys):
+    p = tmp_path / "fb.yaml"
+    p.write_text(json.dumps(FIVE_BAR))                 # JSON is YAML
+    assert main(["run", str(p), "--controller", "ct", "--json", "--out", str(tmp_path / "o")]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["experiment"] == "fb"
+    # computed torque on the matched model: well below a tenth of a degree
+    assert max(out["max_abs_error_q_deg"]) < 0.1
+
+
+# -- generic inverse kinematics --------------------------------------------------
+
+def test_generic_ik_matches_the_prr_analytic_ik(prr):
+    """Newton on the closure with the task fixed against (4.4) on every
+    preset path's vertices: agreement to ~1e-13 m (the Newton tolerance
+    times the conditioning of the stacked Jacobian, ~10)."""
+    geom = prr_mod.geometry(prr)
+    q = prr.neutral
+    for name in presets.names():
+        for pose in presets.get(name).vertices:
+            q = inverse_kinematics.solve(prr, pose, q)
+            np.testing.assert_allclose(q[prr.idx_a], prr_mod.inverse_kinematics(geom, pose),
+                                       rtol=0, atol=1e-12)
+            np.testing.assert_allclose(kinematics.task_pose(prr.state(q[prr.idx_a], q_guess=q)),
+                                       pose, rtol=0, atol=1e-12)
+
+
+def test_generic_ik_refuses_an_unreachable_pose(prr):
+    with pytest.raises(UnreachablePose, match="does not converge"):
+        inverse_kinematics.solve(prr, [2.0, 2.0, 0.8])
+
+
+# -- spatial orientation -----------------------------------------------------------
+
+def test_rotation_vector_reduces_to_the_planar_angle():
+    for phi in (0.0, 1e-6, 0.3, -2.5):
+        R = pin.utils.rotate("z", phi)
+        np.testing.assert_allclose(pin.log3(R), [0, 0, phi], rtol=0, atol=1e-15)
+
+
+def test_orientation_error_is_the_relative_angle():
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        r = rng.normal(size=3) * 0.3
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        Rd = pin.exp3(r) @ pin.exp3(0.01 * axis)     # 0.01 rad about a body axis
+        # round-off of exp/log of angles ~0.5 rad: 1e-15
+        assert abs(kinematics.orientation_error(pin.log3(Rd), r) - 0.01) < 1e-14
+
+
+# -- tuning -------------------------------------------------------------------------
+
+def test_tuning_protocol_on_the_five_bar(five_bar):
+    st = experiment.setup(parse(), mech=five_bar)
+    res = tuning.tune("ct", st, grid=[20.0, 100.0, 1e5])
+    rows = {r["bandwidth"]: r for r in res["rows"]}
+    assert not rows[1e5]["ok"]                          # far beyond the 1 kHz loop
+    assert res["best"]["bandwidth"] in (20.0, 100.0)
+    assert res["best"]["max_error_q"] == min(r["max_error_q"] for r in res["rows"] if r["ok"])
+    with pytest.raises(InputValueError):
+        tuning.tune("ct", st, grid=[-1.0])
+
+
+# -- physically consistent estimates -------------------------------------------------
+
+def test_pseudo_inertia_round_trip_and_consistency(prr):
+    pi = full_set(prr).nominal
+    J = consistency.pseudo_inertia(pi.reshape(-1, 10))
+    for k in range(J.shape[0]):
+        np.testing.assert_allclose(consistency.parameters_of_pseudo_inertia(J[k]),
+                                   pi[10 * k:10 * k + 10], rtol=0, atol=1e-15)
+    assert consistency.is_consistent(pi).all()
+    bad = pi.copy()
+    bad[0] = -1.0
+    assert not consistency.is_consistent(bad)[0]
+
+
+def test_projection_keeps_every_set_consistent(prr):
+    rng = np.random.default_rng(1)
+    for pset in (thesis_set(prr), full_set(prr)):
+        proj = consistency.ConsistencyProjection(pset)
+        prev = pset.nominal
+        for _ in range(20):
+            cand = prev + rng.normal(size=pset.size) * np.abs(prev).max()
+            th = proj(cand, prev)
+            assert proj.check(th)
+            prev = th
+    # on the thesis set the projection is the clip at 0
+    ts = thesis_set(prr)
+    np.testing.assert_array_equal(consistency.ConsistencyProjection(ts)(np.array([-1.0, 2.0, -3.0])),
+                                  [0.0, 2.0, 0.0])
+
+
+def test_adaptive_on_a_file_estimates_its_groups(five_bar):
+    from prr_dyn.simulation.runner import simulate
+    e = parse(parameters={"m_proximal": {"links": ["proximal_1", "proximal_2"], "initial": 0.1}})
+    run = simulate(e, "as", setup=experiment.setup(e, mech=five_bar))
+    s = run.summary
+    assert list(s["theta_hat"]) == ["m_proximal"] and s["theta0"]["m_proximal"] == 0.1
+    assert s["theta_hat"]["m_proximal"] >= 0
