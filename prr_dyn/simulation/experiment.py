@@ -71,7 +71,9 @@ class Experiment:
     Newton IK, :func:`prr_dyn.model.inverse_kinematics.solve`).
     ``coordinates``: the names of the vertices' columns, checked against
     the mechanism's task coordinates (None: not checked); ``source``: the
-    file it was read from ("preset" for a preset).
+    file it was read from ("preset" for a preset); ``controllers``: default
+    options per controller for this experiment, {name: {option: value}}
+    (e.g. the bandwidth ``prr-dyn tune`` chose for this mechanism).
     """
     name: str
     title: str
@@ -94,10 +96,15 @@ class Experiment:
     ik: object = None
     source: str = ""
     coordinates: tuple | None = None
+    controllers: dict = field(default_factory=dict)
 
     def thesis_table(self, payload: bool):
         """(label, {column: {metric: value}}) printed beside the run, or None."""
         return self.tables.get(bool(payload))
+
+    def controller_options(self, controller: str, options=None) -> dict:
+        """The experiment's options for ``controller`` updated with ``options``."""
+        return dict(self.controllers.get(controller, {}), **(options or {}))
 
     def parameter_set(self, mech):
         """The :class:`~prr_dyn.identification.parameters.ParameterSet` of

@@ -19,6 +19,8 @@ The schema (docs/experiments.md has it with an example)::
       m_platform: [platform]           # group name: links sharing one mass (kg) ...
       m_rod: {links: [rod_1, rod_2], initial: 1.2}   # ... optionally with θ̂(0) (kg)
     # or  parameters: full             # 10 inertial parameters per body
+    controllers:                       # optional: options per controller (prr-dyn run --set wins)
+      ct: {bandwidth: 300}             # e.g. the bandwidths prr-dyn tune chose on a tuning path
 
 Every field is checked when the file is read, and an error
 (:class:`~prr_dyn.errors.ExperimentFileError`) names the file and the
@@ -44,7 +46,7 @@ __all__ = ["load", "parse", "shipped", "KEYS"]
 
 #: The top-level keys of an experiment file (anything else is refused).
 KEYS = ("name", "title", "model", "yaml", "units", "coordinates", "vertices", "limits", "dwell",
-        "duration", "payload", "parameters", "notes")
+        "duration", "payload", "parameters", "controllers", "notes")
 LENGTH_UNITS = {"m": 1.0, "mm": 1e-3}
 ANGLE_UNITS = {"rad": 1.0, "deg": np.pi / 180}
 TASK_NAMES = ("x", "y", "z", "rx", "ry", "rz")
@@ -191,6 +193,21 @@ def _parameters(f: _Fields, value):
     return groups, theta0 or None
 
 
+def _controllers(f: _Fields, value) -> dict:
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        f.fail("controllers", f"must be a mapping controller → options, got {value!r}")
+    out = {}
+    for name, opts in value.items():
+        if not isinstance(opts, dict) or not all(isinstance(k, str) for k in opts):
+            f.fail(f"controllers.{name}", f"must be a mapping option → value, got {opts!r}")
+        if "bandwidth" in opts:
+            f.number(opts["bandwidth"], f"controllers.{name}.bandwidth", positive=True)
+        out[str(name)] = dict(opts)
+    return out
+
+
 def parse(doc, *, source: str = "<experiment>", base: Path | None = None,
           default_name: str = "experiment") -> Experiment:
     """An :class:`Experiment` from a parsed YAML document (a mapping)."""
@@ -218,4 +235,4 @@ def parse(doc, *, source: str = "<experiment>", base: Path | None = None,
                       parameters=groups, theta0=theta0,
                       omega_max=get("omega_max", DEFAULT_OMEGA_MAX),
                       alpha_max=get("alpha_max", DEFAULT_ALPHA_MAX), source=source,
-                      coordinates=coords)
+                      coordinates=coords, controllers=_controllers(f, doc.get("controllers")))

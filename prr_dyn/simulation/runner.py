@@ -92,7 +92,8 @@ def simulate(experiment: str, controller: str = "pid", *, payload: bool = False,
     model = base.ControllerModel(st.mech, arm, resources=sim.res)
     ctx = base.ControllerContext(st.mech, model, st.dt, st.plant.force_limit, st.experiment,
                                  st.reference)
-    ctrl = registry.make(controller, ctx, **(controller_options or {}))
+    ctrl = registry.make(controller, ctx, **st.experiment.controller_options(controller,
+                                                                           controller_options))
     res = sim.run(ctrl, st.reference, progress=progress,
                   label=f"{st.experiment.name} {controller}")
     return Run(st, ctrl, res, metrics.compute(st.mech, res, st.reference, st.plant.force_limit))

@@ -2,8 +2,9 @@
 
 Runs, with the default plant (URDF + drives: armature, unmodelled viscous
 damping, 4000 N limits) and sensors (1.5 µm encoder counts, 0.5-count noise),
-each controller with its gains from the runner's one tuning protocol
-(``scripts/tune_baselines.py``):
+each controller with its gains from the one tuning protocol
+(``prr-dyn tune``, :mod:`prr_dyn.simulation.tuning`; on the P-R-R's path
+``prr-tuning``):
 
 =========================  ============================  ==============
 preset                     controllers                   thesis table
@@ -16,6 +17,7 @@ ch5-line + payload         as, adaptive, pid             Table 5.5
 ch5-quad + payload         as, adaptive, pid             Table 5.6
 ch6-step                   cs                  ch. 6 specifications
 excitation (multi-sine)    as, adaptive                  estimator convergence (Theorem 2)
+stewart-6dof (file)        pid, ct, sync, as, adaptive   beyond the thesis (§7.2's 6-DOF Stewart)
 =========================  ============================  ==============
 
 and writes into DIR (default ``runs/reproduce``): ``report.md`` (every
@@ -24,7 +26,7 @@ claims checked), figures (``<run>_pose_errors_mm_deg.png``,
 ``<run>_joint_errors_mm.png``: errors of all controllers of a table against
 time, as Figs 4.14/4.15, 5.5/5.6; ``<run>_estimates_kg.png``: θ̂ against time,
 as Fig. 5.8), and ``json/<run>-<controller>.json``, the runner's JSON
-summary of every run. About 15 s on one core.
+summary of every run.
 """
 from __future__ import annotations
 
@@ -173,7 +175,7 @@ def reproduce(out="runs/reproduce", progress: bool = False) -> dict:
           "Every run: default plant (URDF + thesis drives: 14.26 kg reflected motor inertia, "
           "8.29 N s/m viscous damping that no controller models, 4000 N drive limits), default "
           "encoders (1.5 µm counts, 0.5-count noise, seed 0), 1 kHz controllers, gains from the "
-          "one tuning protocol (`scripts/tune_baselines.py`). Thesis columns: measured on the "
+          "one tuning protocol (`prr-dyn tune prr-tuning`). Thesis columns: measured on the "
           "laboratory P-R-R. Simulated geometry: `urdf/README.md` (the thesis does not give it).", ""]
     verdicts, all_runs = [], {}
     for name, payload, ctrls in RUNS:
@@ -251,6 +253,12 @@ def reproduce(out="runs/reproduce", progress: bool = False) -> dict:
         all_runs["ch6-step"] = {"cs": r6}
     except PrrDynError as exc6:
         md += ["## ch. 6", "", f"not run: {exc6}", ""]
+    # beyond the thesis: the Gough-Stewart platform (prr_dyn.thesis.beyond)
+    from prr_dyn.thesis import beyond
+    md_b, runs_b, verdicts_b = beyond.section(out, _figures, progress=progress)
+    md += md_b
+    verdicts += verdicts_b
+    all_runs[beyond.EXPERIMENT] = runs_b
     md += ["## The thesis's qualitative claims in simulation", "",
            "| run | claim | holds | numbers |", "|---|---|---|---|"]
     md += [f"| {a} | {b} | {'yes' if c else 'no'} | {d} |" for a, b, c, d in verdicts]

@@ -1,0 +1,78 @@
+"""The section "beyond the thesis" of ``prr-dyn reproduce``: the thesis's
+controllers on a mechanism it did not build.
+
+§7.2 of the thesis asks for a 6-DOF Stewart experiment. Here the built-in
+6-UPS Gough-Stewart platform (``urdf/stewart.urdf``) follows the experiment
+file ``stewart-6dof`` (``prr_dyn/experiment_files/stewart-6dof.yaml``: a path
+that translates and rotates on every segment, within the design workspace,
+under v/a limits) under pid, ct, sync, as and adaptive, each with the
+bandwidth the one tuning protocol chose on a different path
+(``prr-dyn tune stewart-tuning``; the file's ``controllers`` entries), with
+the default plant (the URDF's drives, their damping unmodelled) and
+encoders. The table reports as the thesis's do: position error (mm),
+orientation error (deg, the angle of the relative rotation), joint errors
+(mm).
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from prr_dyn.simulation import experiment, metrics
+
+__all__ = ["EXPERIMENT", "CONTROLLERS", "section"]
+
+EXPERIMENT = "stewart-6dof"
+CONTROLLERS = ("pid", "ct", "sync", "as", "adaptive")
+
+
+def _rows(mech):
+    rows = [("max_position_error_mm", "max position error (mm)")]
+    rows += [(f"max_abs_error_{c}_mm", f"max abs {c} error (mm)")
+             for c, u, _ in metrics.task_metric_names(mech) if u == "mm"]
+    if "rx" in mech.task_coordinates:
+        rows.append(("max_orientation_error_deg", "max orientation error (deg)"))
+    rows += [(f"max_abs_error_{c}_deg", f"max abs {c} error (deg)")
+             for c, u, _ in metrics.task_metric_names(mech) if u == "deg"]
+    rows += [(f"max_abs_error_{c}_{u}", f"max abs {c} error ({u})")
+             for c, u, _ in metrics.joint_metric_names(mech)]
+    rows += [("peak_force_N", "peak force (N)"), ("saturated_fraction", "saturated samples (fraction)")]
+    return rows
+
+
+def section(out: Path, figures, progress: bool = False):
+    """(markdown lines, {controller: Run}, verdicts) of the section;
+    ``figures(out, label, runs)`` draws the error figures (the report's)."""
+    from prr_dyn.simulation.runner import simulate
+    st = experiment.setup(EXPERIMENT)
+    exp = st.experiment
+    runs = {c: simulate(exp, c, setup=st, progress=progress) for c in CONTROLLERS}
+    for c, r in runs.items():
+        (out / "json" / f"{exp.name}-{c}.json").write_text(json.dumps(r.summary, indent=2))
+    md = ["## Beyond the thesis: a 6-DOF Gough-Stewart path", "",
+          f"`{exp.name}` ({exp.title}; {st.reference.t[-1]:.3f} s): the built-in 6-UPS platform "
+          f"({st.mech.n} actuated legs, {len(st.mech.loops)} spherical loops, nv = {st.mech.model.nv}); "
+          "vertices (x, y, z mm; rotation vector rx, ry, rz deg relative to the neutral orientation) "
+          "(0, 0, 600, 0, 0, 0) → (30, −20, 630, 4, −3, 6) → (−25, 25, 580, −5, 4, −6) → "
+          f"(0, 0, 600, 0, 0, 0), v_max {exp.v_max} m/s, a_max {exp.a_max} m/s², dwell {exp.dwell} s. "
+          "Generic Newton IK; bandwidths from `prr-dyn tune stewart-tuning` (ω rad/s: " +
+          ", ".join(f"{c} {exp.controllers.get(c, {}).get('bandwidth', 'default')}" for c in CONTROLLERS) +
+          "). Default plant (drive damping unmodelled) and encoders.", "",
+          "| maximum | " + " | ".join(f"sim `{c}`" for c in CONTROLLERS) + " |",
+          "|" + "---|" * (len(CONTROLLERS) + 1)]
+    for key, text in _rows(st.mech):
+        md.append(f"| {text} | " + " | ".join(f"{runs[c].metrics[key]:.4g}" for c in CONTROLLERS) + " |")
+    md.append("")
+    for c in ("as", "adaptive"):
+        s = runs[c].summary
+        md.append(f"- `{c}`: θ̂(0) = (" + ", ".join(f"{k} {v:.3f}" for k, v in s["theta0"].items()) +
+                  ") kg → θ̂(end) = (" + ", ".join(f"{v:.3f}" for v in s["theta_hat"].values()) +
+                  "), plant (" + ", ".join(f"{v:.3f}" for v in s["theta_true"].values()) + ") kg")
+    md += [""] + [f"![{f.stem}]({f.name})" for f in figures(out, exp.name, runs)] + [""]
+    w = {c: max(r.metrics["max_abs_error_q_mm"]) for c, r in runs.items()}
+    verdicts = [(exp.name, f"{c} at least as accurate as ct (max joint error)", w[c] <= w["ct"],
+                 f"{w[c]:.4f} vs {w['ct']:.4f} mm") for c in ("sync", "as")]
+    low = min(float(runs[c].controller.history["theta_hat"].min()) for c in ("as", "adaptive"))
+    verdicts.append((exp.name, "every mass estimate ≥ 0 at every sample (physically consistent)",
+                     low >= 0, f"min {low:.4f} kg"))
+    return md, runs, verdicts
