@@ -26,7 +26,7 @@ Slotine & Li (1989) (docs/departures.md §4), continuous time::
   (:class:`prr_dyn.identification.regressor.FilteredRegressor`, the momentum form
   τ = d/dt(H q̇) − Cᵀq̇ + G): W θ + w₀ = τ_f, no q̈ needed. P̄ is γ×γ
   (γ = number of estimated parameters), symmetric, not diagonal.
-* R = ρ diag(1/K_r) (s/kg) weights the prediction error and gives (5.8)/(5.9)
+* R = ρ diag(K_r)⁻¹ (s/kg; the diagonal of the gain matrix K_r) weights the prediction error and gives (5.8)/(5.9)
   consistent units (with ρ = 1 the two terms of (5.8) are commensurate:
   r̄ ≈ Yθ̃/K_r where the feedback carries the model error). For Γ = 0 and
   τ_f = Wθ + w₀, V (5.12) = ½[r̄ᵀHr̄ + θ̃ᵀP̄⁻¹θ̃ + e*ᵀK_e e*] then has
@@ -267,7 +267,7 @@ class AdaptiveSynchronized(Synchronized):
         self.filter = FilteredRegressor(filter, self.dt)
         if not (np.isfinite(rho) and rho > 0):
             raise InputValueError(f"rho must be > 0, got {rho!r}")
-        R = (rho / np.maximum(self.kr, 1e-300)) if weight is None else np.asarray(weight, float)
+        R = (rho / np.maximum(np.diag(self.kr), 1e-300)) if weight is None else np.asarray(weight, float)
         self.R = np.broadcast_to(R, (self.n,)).astype(float).copy()
         if not (np.all(np.isfinite(self.R)) and np.all(self.R >= 0)):
             raise InputValueError(f"weight R must be >= 0 and finite, got {weight!r}")

@@ -58,17 +58,30 @@ for ΛΓ ≪ 1 (0.06 below) this is a small, stable addition of inertia.
 kept: ΛΓ = 0.06 (Table 4.2 text: Λ = 0.06, Γ = 1.0; Table 5.1: Λ = 1.04,
 Γ = 0.06 → 0.062; Table 5.3: 0.052) and K_e / (K_r Λ) = 2.2 / (15 · 1.04) =
 0.141 (Table 5.1, A-S). One parameter, the bandwidth ω (rad/s), then places
-the Γ = 0 loop linearized on the nominal joint masses m̂_i (diag(Ĥ) at the
-reference's start), m̂ ë + (m̂Λ + K_r) ė + (K_rΛ + K_e) e = 0, at a double
-pole −ω::
+the Γ = 0 loop linearized on the nominal inertia Ĥ₀ (Ĥ + armature at the
+reference's start), Ĥ₀ ë + (Ĥ₀Λ + K_r) ė + (K_rΛ + K_e) e = 0, at a double
+pole −ω in *every* mode::
 
-      Λ = (2 − κ) ω,   K_r = κ m̂ ω,   K_e = (1 − κ)² m̂ ω²,   Γ = 0.06 / Λ
+      Λ = (2 − κ) ω I,   K_r = κ ω Ĥ₀,   K_e = (1 − κ)² ω² Ĥ₀,   Γ = 0.06 / Λ
 
-with κ = 0.6485, the root of (1 − κ)² = 0.141 κ (2 − κ) (the other root,
-1.351, swaps the roles of Λ and K_r/m̂). ω is chosen by the runner's one
-tuning protocol, ``scripts/tune_baselines.py --controllers sync``
-(:data:`TUNED_BANDWIDTH`). Explicit ``lam`` (1/s), ``gamma`` (s), ``kr``
-(N s/m), ``ke`` (N/m) override the bandwidth rule entry by entry.
+so that this loop is Ĥ₀(ë + 2ωė + ω²e) = 0, the computed-torque
+baseline's, whatever the coupling of Ĥ₀. κ = 0.6485 is the root of
+(1 − κ)² = 0.141 κ (2 − κ) (the other root, 1.351, swaps the roles of Λ
+and K_r Ĥ₀⁻¹). ω is chosen by the one tuning protocol, ``prr-dyn tune``
+(:data:`TUNED_BANDWIDTH` on the P-R-R's ``prr-tuning``).
+
+**Gain matrices (a change of the gain rule, not of the law (3.10)).**
+K_r and K_e are symmetric positive-definite *matrices* (the thesis's are
+diagonal); the stability argument of (3.12) holds for any SPD K_r, K_e.
+The earlier rule, K_r = κ ω diag(Ĥ₀), K_e = (1 − κ)² ω² diag(Ĥ₀)
+(``gain_inertia="diagonal"``), places the poles only where Ĥ₀ is nearly
+diagonal: on a Gough-Stewart platform without drive armature the
+eigenvalues of diag(Ĥ₀)^{-1/2} Ĥ₀ diag(Ĥ₀)^{-1/2} spread over 0.22-2.2, the
+light modes get up to 4.5 ω, beyond what a 1 kHz loop holds, and the run
+saturates the drives (``prr-dyn reproduce``, "Beyond the thesis"); on the
+P-R-R (0.89-1.21 with its armature) the two rules nearly agree. Explicit
+``lam`` (1/s), ``gamma`` (s), ``kr`` (N s/m), ``ke`` (N/m) — numbers or n
+numbers, i.e. diagonal matrices — override the rule entry by entry.
 """
 from __future__ import annotations
 
@@ -78,7 +91,8 @@ from prr_dyn.errors import InputValueError, SingularConfiguration
 
 from .base import DEFAULT_VELOCITY_CUTOFF_HZ, Controller, ControllerContext, VelocityEstimator, gain_vector
 
-__all__ = ["SynchronizationError", "Synchronized", "make", "design_gains", "TUNED_BANDWIDTH",
+__all__ = ["SynchronizationError", "Synchronized", "make", "design_gains", "nominal_inertia",
+           "TUNED_BANDWIDTH",
            "KAPPA", "LAMBDA_GAMMA", "DEFAULT_ZETA"]
 
 #: K_r = κ m̂ ω: the root of (1 − κ)² = 0.141 κ(2 − κ), K_e/(K_rΛ) of Table 5.1.
@@ -93,18 +107,23 @@ DEFAULT_ZETA = 1.0
 TUNED_BANDWIDTH = 286.4
 
 
-def design_gains(masses, bandwidth: float, *, kappa: float = KAPPA,
+def design_gains(inertia, bandwidth: float, *, kappa: float = KAPPA,
                  lambda_gamma: float = LAMBDA_GAMMA) -> dict:
-    """Λ (1/s), K_r (N s/m), K_e (N/m), Γ (s) per joint from the nominal
-    masses m̂ (kg) and the bandwidth ω (rad/s): module docstring."""
+    """Λ (1/s) and Γ (s) per joint, K_r (N s/m) and K_e (N/m) as n × n
+    matrices, from the nominal inertia Ĥ₀ (n × n, kg; n masses for a
+    diagonal one) and the bandwidth ω (rad/s): module docstring."""
     w = float(bandwidth)
     if not (np.isfinite(w) and w > 0):
         raise InputValueError(f"bandwidth must be > 0 rad/s, got {bandwidth!r}")
     if not (0 < kappa < 2):
         raise InputValueError(f"kappa must be in (0, 2), got {kappa!r}")
-    m = np.asarray(masses, float)
-    lam = np.full(m.shape, (2.0 - kappa) * w)
-    return {"lam": lam, "kr": kappa * m * w, "ke": (1.0 - kappa) ** 2 * m * w ** 2,
+    H0 = np.asarray(inertia, float)
+    H0 = np.diag(H0) if H0.ndim == 1 else 0.5 * (H0 + H0.T)
+    if H0.ndim != 2 or H0.shape[0] != H0.shape[1] or not np.all(np.isfinite(H0)) \
+            or np.linalg.eigvalsh(H0)[0] <= 0:
+        raise InputValueError("the nominal inertia must be a symmetric positive-definite matrix")
+    lam = np.full(H0.shape[0], (2.0 - kappa) * w)
+    return {"lam": lam, "kr": kappa * w * H0, "ke": (1.0 - kappa) ** 2 * w ** 2 * H0,
             "gamma": lambda_gamma / lam}
 
 
@@ -136,10 +155,18 @@ class SynchronizationError:
         return np.asarray(de, float) + E
 
 
-def nominal_masses(context: ControllerContext) -> np.ndarray:
-    """diag(Ĥ + armature) (kg) at the reference's first sample."""
-    from .pid import nominal_masses as _nm
-    return _nm(context)
+def nominal_inertia(context: ControllerContext, rule: str = "matrix") -> np.ndarray:
+    """Ĥ₀ = Ĥ + armature (n × n, kg) at the reference's first sample
+    (``rule="diagonal"``: its diagonal only, the earlier rule)."""
+    mech, ref = context.mech, context.reference
+    q_a = ref.q[0] if ref is not None else mech.neutral[mech.idx_a]
+    H, _, _ = context.model.hcg(q_a, np.zeros(mech.n))
+    H = np.array(H, float)
+    if rule == "diagonal":
+        return np.diag(np.diag(H))
+    if rule != "matrix":
+        raise InputValueError(f"gain_inertia must be 'matrix' or 'diagonal', got {rule!r}")
+    return H
 
 
 class Synchronized(Controller):
@@ -147,7 +174,8 @@ class Synchronized(Controller):
 
     Options: ``bandwidth`` ω (rad/s, default :data:`TUNED_BANDWIDTH`);
     ``lam`` Λ (1/s), ``gamma`` Γ (s), ``kr`` K_r (N s/m), ``ke`` K_e (N/m):
-    numbers or n numbers, override the bandwidth rule; ``zeta`` ζ;
+    numbers or n numbers (diagonal), override the bandwidth rule;
+    ``gain_inertia`` "matrix" (default) | "diagonal": the rule's Ĥ₀; ``zeta`` ζ;
     ``accel_cutoff_hz`` the ė* estimator's low-pass; ``feedforward``
     "hold" | "sample"; ``velocity_cutoff_hz`` (base class).
     """
@@ -156,7 +184,7 @@ class Synchronized(Controller):
     def __init__(self, context: ControllerContext, *, bandwidth=None, lam=None, gamma=None,
                  kr=None, ke=None, zeta: float = DEFAULT_ZETA,
                  accel_cutoff_hz: float = DEFAULT_VELOCITY_CUTOFF_HZ, feedforward: str = "hold",
-                 **kw):
+                 gain_inertia: str = "matrix", **kw):
         super().__init__(context, **kw)
         if feedforward not in ("hold", "sample"):
             raise InputValueError(f"feedforward must be 'hold' or 'sample', got {feedforward!r}")
@@ -164,12 +192,14 @@ class Synchronized(Controller):
         n = self.n
         if bandwidth is None and None in (lam, kr, ke):
             bandwidth = TUNED_BANDWIDTH
-        g = design_gains(nominal_masses(context), bandwidth) if bandwidth is not None else {}
+        g = design_gains(nominal_inertia(context, gain_inertia), bandwidth) \
+            if bandwidth is not None else {}
         self.bandwidth = None if bandwidth is None else float(bandwidth)
-        pick = lambda v, k: gain_vector(v if v is not None else g[k], n, k)  # noqa: E731
-        self.lam = pick(lam, "lam")
-        self.kr = pick(kr, "kr")
-        self.ke = pick(ke, "ke")
+        self.gain_inertia = gain_inertia
+        self.lam = gain_vector(lam if lam is not None else g["lam"], n, "lam")
+        #: K_r, K_e (n × n): the rule's matrices, or diag(option)
+        self.kr = np.diag(gain_vector(kr, n, "kr")) if kr is not None else g["kr"]
+        self.ke = np.diag(gain_vector(ke, n, "ke")) if ke is not None else g["ke"]
         self.gamma = gain_vector(gamma if gamma is not None else
                                  (g["gamma"] if g else LAMBDA_GAMMA / np.maximum(self.lam, 1e-300)),
                                  n, "gamma")
@@ -205,7 +235,7 @@ class Synchronized(Controller):
 
     def feedback(self, err) -> np.ndarray:
         """−K_r r̄ − K_e e* of (3.10)/(5.7)."""
-        return -self.kr * err["r"] - self.ke * err["estar"]
+        return -(self.kr @ err["r"]) - self.ke @ err["estar"]
 
     def compute(self, t, y, dy, ref):
         err = self.errors(y, ref)
@@ -217,6 +247,7 @@ class Synchronized(Controller):
     def gains(self) -> dict:
         return {"lambda_per_s": self.lam.tolist(), "gamma_s": self.gamma.tolist(),
                 "kr_N_s_per_m": self.kr.tolist(), "ke_N_per_m": self.ke.tolist(),
+                "gain_inertia": self.gain_inertia,
                 "zeta": self.sync.zeta, "bandwidth_rad_s": self.bandwidth}
 
 

@@ -33,7 +33,7 @@ def test_lyapunov_512_non_increasing_gamma_zero(prr):
     ke = np.asarray(g["ke_N_per_m"])
     r, es = err["r"], err["estar"]
     V = 0.5 * (np.einsum("ki,kij,kj->k", r, err["H"], r) + np.einsum("ki,kij,kj->k", th, h["Q"], th)
-               + np.einsum("ki,i,ki->k", es, ke, es))
+               + np.einsum("ki,ij,kj->k", es, ke, es))
     dV = np.diff(V)
     print(f"V(0) = {V[0]:.3g} J, max step increase {dV.max():.3g} J, V(end)/V(0) = {V[-1] / V[0]:.3g}")
     assert dV.max() <= 1e-4 * V[0], (dV.max(), V[0])
@@ -190,7 +190,7 @@ def slotine_li_composite(mech, ref, log, *, lam, kr, ke, dt, armature, force_lim
         Q = 0.5 * (Qn + Qn.T)
         theta = np.linalg.solve(A, b)
         pn = 1 / np.linalg.eigvalsh(Q)[0]
-        tau = Y @ theta + fixed - kr * s - ke * e
+        tau = Y @ theta + fixed - kr @ s - ke @ e
         taus.append(tau)
         tp, yp = np.clip(tau, -force_limit, force_limit), y.copy()
     return np.array(taus), theta

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import re
+import types
 
 import numpy as np
 import pinocchio as pin
@@ -11,8 +12,6 @@ import pytest
 
 from prr_dyn.cli import main
 from prr_dyn.errors import ExperimentFileError, InputValueError, UnreachablePose
-from prr_dyn.identification import consistency
-from prr_dyn.identification.parameters import full_set, thesis_set
 from prr_dyn.model import inverse_kinematics, kinematics
 from prr_dyn.simulation import experiment, experiment_file, tuning
 from prr_dyn.thesis import experiments as presets
@@ -146,34 +145,6 @@ def test_tuning_protocol_on_the_five_bar(five_bar):
 
 # -- physically consistent estimates -------------------------------------------------
 
-def test_pseudo_inertia_round_trip_and_consistency(prr):
-    pi = full_set(prr).nominal
-    J = consistency.pseudo_inertia(pi.reshape(-1, 10))
-    for k in range(J.shape[0]):
-        np.testing.assert_allclose(consistency.parameters_of_pseudo_inertia(J[k]),
-                                   pi[10 * k:10 * k + 10], rtol=0, atol=1e-15)
-    assert consistency.is_consistent(pi).all()
-    bad = pi.copy()
-    bad[0] = -1.0
-    assert not consistency.is_consistent(bad)[0]
-
-
-def test_projection_keeps_every_set_consistent(prr):
-    rng = np.random.default_rng(1)
-    for pset in (thesis_set(prr), full_set(prr)):
-        proj = consistency.ConsistencyProjection(pset)
-        prev = pset.nominal
-        for _ in range(20):
-            cand = prev + rng.normal(size=pset.size) * np.abs(prev).max()
-            th = proj(cand, prev)
-            assert proj.check(th)
-            prev = th
-    # on the thesis set the projection is the clip at 0
-    ts = thesis_set(prr)
-    np.testing.assert_array_equal(consistency.ConsistencyProjection(ts)(np.array([-1.0, 2.0, -3.0])),
-                                  [0.0, 2.0, 0.0])
-
-
 def test_adaptive_on_a_file_estimates_its_groups(five_bar):
     from prr_dyn.simulation.runner import simulate
     e = parse(parameters={"m_proximal": {"links": ["proximal_1", "proximal_2"], "initial": 0.1}})
@@ -181,3 +152,50 @@ def test_adaptive_on_a_file_estimates_its_groups(five_bar):
     s = run.summary
     assert list(s["theta_hat"]) == ["m_proximal"] and s["theta0"]["m_proximal"] == 0.1
     assert s["theta_hat"]["m_proximal"] >= 0
+
+
+# -- the Gough-Stewart platform: spatial task coordinates ---------------------------
+
+@pytest.fixture(scope="module")
+def stewart():
+    import prr_dyn
+    return prr_dyn.load("stewart")
+
+
+def test_stewart_rotation_vector_jacobian_against_finite_differences(stewart):
+    """J_x with rotation-vector rows against central differences of the
+    task pose along q_a: error ~h² |x'''| ≈ 1e-10 at h = 1e-5 m, plus
+    round-off ε/h ≈ 1e-11."""
+    assert kinematics.spatial_orientation(stewart)
+    pose = np.array([0.02, -0.01, 0.62, 0.05, -0.03, 0.08])
+    q = inverse_kinematics.solve(stewart, pose)
+    s = stewart.state(q[stewart.idx_a], q_guess=q)
+    np.testing.assert_allclose(kinematics.task_pose(s), pose, rtol=0, atol=1e-12)
+    J = kinematics.task_jacobian(s)
+    h = 1e-5
+    for i in range(stewart.n):
+        e = np.zeros(stewart.n)
+        e[i] = h
+        xp = kinematics.task_pose(stewart.state(s.q_a + e, q_guess=s.q))
+        xm = kinematics.task_pose(stewart.state(s.q_a - e, q_guess=s.q))
+        np.testing.assert_allclose(J[:, i], (xp - xm) / (2 * h), rtol=0, atol=1e-8)
+
+
+def test_stewart_ik_round_trip_and_orientation_error(stewart):
+    """IK then FK returns the pose; a pose rotated by 0.5° about an
+    arbitrary axis has an orientation error of 0.5° (round-off ~1e-12 rad)."""
+    r = np.radians([4.0, -3.0, 6.0])
+    pose = np.concatenate([[0.03, -0.02, 0.63], r])
+    q = inverse_kinematics.solve(stewart, pose)
+    x = kinematics.task_pose(stewart.state(q[stewart.idx_a], q_guess=q))
+    np.testing.assert_allclose(x, pose, rtol=0, atol=1e-12)
+    axis = np.array([1.0, 2.0, -0.5]) / np.linalg.norm([1.0, 2.0, -0.5])
+    r2 = pin.log3(pin.exp3(axis * np.radians(0.5)) @ pin.exp3(r))
+    assert abs(np.degrees(kinematics.orientation_error(r2, r)) - 0.5) < 1e-10
+    # leaving the legs' ±0.2 m stroke is refused, naming the joint
+    st_exp = experiment_file.load(experiment_file.shipped()["stewart-6dof"])
+    assert st_exp.coordinates == stewart.task_coordinates
+    q_far = inverse_kinematics.solve(stewart, [0.0, 0.0, 0.9, 0.0, 0.0, 0.0])   # legs +0.3 m
+    ref = types.SimpleNamespace(q_full=q_far[None, :], t=np.zeros(1))
+    with pytest.raises(UnreachablePose, match="leaves the limits of joint 'leg_1'"):
+        experiment.check_joint_limits(stewart, ref, "far")

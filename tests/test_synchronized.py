@@ -73,7 +73,7 @@ def lyapunov_313(err, gains):
     """V (3.13) = ½[r̄ᵀHr̄ + e*ᵀK_e e*] per sample."""
     ke = np.asarray(gains["ke_N_per_m"])
     r, es = err["r"], err["estar"]
-    return 0.5 * (np.einsum("ki,kij,kj->k", r, err["H"], r) + np.einsum("ki,i,ki->k", es, ke, es))
+    return 0.5 * (np.einsum("ki,kij,kj->k", r, err["H"], r) + np.einsum("ki,ij,kj->k", es, ke, es))
 
 
 # ---------------------------------------------------------------------------
@@ -137,8 +137,8 @@ def test_closed_loop_312_gamma_nonzero(prr):
     k = slice(1, -1)
     dr = (r[2:] - r[:-2]) / (2 * h)
     lhs = np.einsum("kij,kj->ki", H[k], dr) + np.einsum("kij,kj->ki", C[k], r[k]) \
-        + kr * r[k] + ke * es[k]                                           # (3.12)
-    scale = np.abs(kr * r[k]).max() + np.abs(ke * es[k]).max()
+        + r[k] @ kr.T + es[k] @ ke.T                                        # (3.12)
+    scale = np.abs(r[k] @ kr.T).max() + np.abs(es[k] @ ke.T).max()
     # away from the trapezoid's acceleration switches (±1 ms; the first
     # acceleration phase of ch4-line lasts 2 ms) and the start (5 ms)
     t = res.t[k]
@@ -149,9 +149,9 @@ def test_closed_loop_312_gamma_nonzero(prr):
     V = lyapunov_313(err, g)
     dV = (V[2:] - V[:-2]) / (2 * h)
     deps = (err["eps"][2:] - err["eps"][:-2]) / (2 * h)
-    extra = np.einsum("ki,i,ki->k", es[k], ke * gam, deps)
-    model_dV = -np.einsum("ki,i,ki->k", r[k], kr, r[k]) \
-        - np.einsum("ki,i,ki->k", es[k], lam * ke, es[k]) + extra
+    extra = np.einsum("ki,ij,kj->k", es[k], ke * gam[None, :], deps)      # e*ᵀ K_e Γ ε̇
+    model_dV = -np.einsum("ki,ij,kj->k", r[k], kr, r[k]) \
+        - np.einsum("ki,ij,kj->k", es[k], lam[:, None] * ke, es[k]) + extra
     mis = np.abs(dV[ok] - model_dV[ok]).max() / np.abs(dV[ok]).max()
     print(f"(3.12) residual / feedback scale: {rel:.3g}; max |e*ᵀK_eΓε̇| = {np.abs(extra).max():.3g} W "
           f"against max |V̇| = {np.abs(dV).max():.3g} W; V̇ model mismatch {mis:.3g}; "
