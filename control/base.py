@@ -227,7 +227,7 @@ class ControllerModel:
 class ControllerContext:
     """What a controller factory gets: the mechanism, its :class:`ControllerModel`,
     the sample period ``dt`` (s), the drives' ``force_limit`` (n,), the
-    experiment (a :class:`prr_dyn.thesis.experiments.Experiment` or None, e.g. for
+    experiment (a :class:`prr_dyn.simulation.experiment.Experiment` or None, e.g. for
     the ρ of (6.11)) and the reference (for design-time quantities)."""
     mech: object
     model: ControllerModel

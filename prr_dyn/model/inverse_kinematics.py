@@ -21,6 +21,8 @@ stays in :mod:`prr_dyn.thesis.prr`, and the tests compare the two.
 """
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 import pinocchio as pin
 
@@ -50,6 +52,9 @@ def _task_residual(mech, data, pose_target, R0):
     return r
 
 
+_DATA: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
 def solve(mech, pose, q_guess=None, *, tol: float = IK_TOLERANCE,
           max_iter: int = IK_MAX_ITERATIONS) -> np.ndarray:
     """Full closed configuration q (nv,) whose task pose is ``pose`` (m,),
@@ -57,7 +62,10 @@ def solve(mech, pose, q_guess=None, *, tol: float = IK_TOLERANCE,
     along a path). Raises :class:`~prr_dyn.errors.UnreachablePose` naming
     the pose and the residual if it does not converge (outside the
     workspace, or across a singularity)."""
-    model, data = mech.model, mech.model.createData()
+    model = mech.model
+    data = _DATA.get(mech)
+    if data is None:
+        data = _DATA[mech] = model.createData()
     m = len(mech.task_coordinates)
     target = as_vector(pose, m, "pose")
     q = (mech.neutral if q_guess is None else as_vector(q_guess, model.nq, "q_guess")).copy()

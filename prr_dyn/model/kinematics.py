@@ -30,6 +30,8 @@ the inverse of the thesis's J_p (4.7) for a non-redundant mechanism.
 """
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 import pinocchio as pin
 
@@ -57,11 +59,19 @@ def spatial_orientation(mech) -> bool:
     return sum(c.startswith("r") for c in mech.task_coordinates) >= 2
 
 
+_R0: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
 def reference_rotation(mech) -> np.ndarray:
-    """R₀: the task frame's orientation at the neutral configuration."""
-    data = mech.model.createData()
-    pin.framesForwardKinematics(mech.model, data, mech.neutral)
-    return data.oMf[mech.task_frame].rotation.copy()
+    """R₀: the task frame's orientation at the neutral configuration
+    (computed once per mechanism; a read-only array)."""
+    if mech not in _R0:
+        data = mech.model.createData()
+        pin.framesForwardKinematics(mech.model, data, mech.neutral)
+        R0 = data.oMf[mech.task_frame].rotation.copy()
+        R0.flags.writeable = False
+        _R0[mech] = R0
+    return _R0[mech]
 
 
 def pose_coordinates(mech, R, p, R0=None, *, atan2=np.arctan2, log3=pin.log3, mtimes=np.matmul):

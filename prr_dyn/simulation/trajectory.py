@@ -351,14 +351,14 @@ def to_joint_space(task: TaskTrajectory, mech, ik=None, *, compiled=None) -> Ref
     for k in range(N):
         if ik is not None:
             qa = np.asarray(ik(task.x[k]), float)
-        else:
+            full, _, ok = closure(qa, guess)
+            if not ok[0]:
+                raise UnreachablePose(f"{mech.name}: the closure does not converge at the pose "
+                                      f"{task.x[k]} (t = {task.t[k]:.4f} s)")
+            guess = full.copy()
+        else:                          # closed by the IK (closure solve included)
             guess = inverse_kinematics.solve(mech, task.x[k], guess)
             qa = guess[mech.idx_a].copy()
-        full, _, ok = closure(qa, guess)
-        if not ok[0]:
-            raise UnreachablePose(f"{mech.name}: the closure does not converge at the pose "
-                                  f"{task.x[k]} (t = {task.t[k]:.4f} s)")
-        guess = full.copy()
         pose, Jx, _ = taskf(guess, np.zeros(n))
         Jx = np.asarray(Jx)
         s = np.linalg.svd(Jx, compute_uv=False)

@@ -69,10 +69,68 @@ def section(out: Path, figures, progress: bool = False):
                   ") kg → θ̂(end) = (" + ", ".join(f"{v:.3f}" for v in s["theta_hat"].values()) +
                   "), plant (" + ", ".join(f"{v:.3f}" for v in s["theta_true"].values()) + ") kg")
     md += [""] + [f"![{f.stem}]({f.name})" for f in figures(out, exp.name, runs)] + [""]
+    md_m, v_m = _matched(st, progress)
+    md_c, v_c = _coupled(st, progress)
+    md += md_m + md_c
     w = {c: max(r.metrics["max_abs_error_q_mm"]) for c, r in runs.items()}
     verdicts = [(exp.name, f"{c} at least as accurate as ct (max joint error)", w[c] <= w["ct"],
                  f"{w[c]:.4f} vs {w['ct']:.4f} mm") for c in ("sync", "as")]
     low = min(float(runs[c].controller.history["theta_hat"].min()) for c in ("as", "adaptive"))
     verdicts.append((exp.name, "every mass estimate ≥ 0 at every sample (physically consistent)",
                      low >= 0, f"min {low:.4f} kg"))
-    return md, runs, verdicts
+    return md, runs, verdicts + v_m + v_c
+
+
+def _matched(st, progress):
+    """ct, sync and A-S on the matched plant (the controllers' model: no
+    drive damping; exact encoders; A-S from the model's θ) at ct's tuned ω:
+    sync and A-S contain ct's feed-forward and must be as accurate."""
+    from prr_dyn.simulation.runner import simulate
+    from prr_dyn.simulation.simulator import PlantConfig, SensorConfig
+    exp, mech = st.experiment, st.mech
+    w = exp.controllers.get("ct", {}).get("bandwidth")
+    plant = PlantConfig.default(mech, damping=0.0)
+    theta = list(exp.parameter_set(mech).nominal) if exp.parameters else None
+    e = {}
+    for c in ("ct", "sync", "as"):
+        opts = {"bandwidth": w} if w else {}
+        if c == "as" and theta is not None:
+            opts["theta0"] = theta
+        r = simulate(exp, c, setup=st, plant=plant, sensors=SensorConfig.exact(),
+                     controller_options=opts, progress=progress)
+        e[c] = max(r.metrics["max_abs_error_q_mm"])
+    md = [f"On the matched plant (the controllers' model: no drive damping), exact encoders, A-S "
+          f"from the model's masses, all at ω = {w} rad/s: max joint error ct {e['ct']:.3g} mm, "
+          f"sync {e['sync']:.3g} mm, A-S {e['as']:.3g} mm.", ""]
+    return md, [(exp.name + " (matched)", f"{c} at least as accurate as ct", e[c] <= e["ct"],
+                 f"{e[c]:.3g} vs {e['ct']:.3g} mm") for c in ("sync", "as")]
+
+
+def _coupled(st, progress):
+    """The same path without the drives' armature (plant and model): H is
+    strongly coupled, and the synchronized law's gains must follow Ĥ₀
+    (:mod:`prr_dyn.control.synchronized`, "Gain matrices")."""
+    import numpy as np
+
+    from prr_dyn.simulation.runner import simulate
+    from prr_dyn.simulation.simulator import PlantConfig
+    exp, mech = st.experiment, st.mech
+    w = exp.controllers.get("ct", {}).get("bandwidth")
+    plant = PlantConfig.default(mech, armature=0.0, damping=0.0)
+    cases = (("ct", "ct", {}), ("sync", "sync (K_r, K_e ∝ Ĥ₀)", {}),
+             ("sync", "sync (K_r, K_e ∝ diag Ĥ₀)", {"gain_inertia": "diagonal"}))
+    out = {}
+    for c, label, opts in cases:
+        opts = dict(opts, **({"bandwidth": w} if w else {}))
+        r = simulate(exp, c, setup=st, plant=plant, model_armature=np.zeros(mech.n),
+                     controller_options=opts, progress=progress)
+        out[label] = r.metrics
+    md = ["Without the drives' armature (in the plant and in the controllers' model; no "
+          f"damping) the inertia is strongly coupled; all at ω = {w} rad/s:", "",
+          "| controller | max joint error (mm) | peak force (N) | saturated samples |", "|---|---|---|---|"]
+    md += [f"| {k} | {max(m['max_abs_error_q_mm']):.4g} | {m['peak_force_N']:.4g} | "
+           f"{m['saturated_fraction']:.3f} |" for k, m in out.items()]
+    e = {k: max(m["max_abs_error_q_mm"]) for k, m in out.items()}
+    ok = e["sync (K_r, K_e ∝ Ĥ₀)"] <= e["ct"]
+    return md + [""], [(exp.name + " (no armature)", "sync at least as accurate as ct",
+                        ok, f"{e['sync (K_r, K_e ∝ Ĥ₀)']:.4f} vs {e['ct']:.4f} mm")]
