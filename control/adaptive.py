@@ -79,7 +79,7 @@ Slotine & Li (1989) (docs/departures.md §4), continuous time::
 without synchronization", the thesis's comparison); ``make_as`` the A-S
 law with Γ of the synchronized gain rule (ΛΓ = 0.06). Gains K_r, K_e, Λ by
 the bandwidth rule of :mod:`prr_dyn.control.synchronized`, ω tuned by
-``scripts/tune_baselines.py --controllers as adaptive``.
+``prr-dyn tune prr-tuning --controllers as adaptive``.
 
 After a run, :meth:`AdaptiveSynchronized.run_summary` adds ``theta_hat``
 (final estimate) and ``theta_true`` (the plant's masses: least squares of
@@ -106,17 +106,18 @@ __all__ = ["AdaptiveSynchronized", "BGFEstimator", "make_as", "make_adaptive", "
 THETA0 = (3.90, 0.32, 3.3)
 #: λ₀ (1/s): per-sample forgetting factor 0.99 at 1 kHz (−ln 0.99 / 1 ms).
 DEFAULT_LAMBDA0 = -np.log(0.99) / 1e-3
-#: k₀ and c = P̄(0) (kg s²/m² for the thesis set): see scripts/tune_baselines.py.
+#: k₀ and c = P̄(0) (kg s²/m² for the thesis set): see the module docstring.
 DEFAULT_K0 = 100.0
 DEFAULT_P0 = 10.0
 #: λ_f (1/s) of the prediction filter F(s) = λ_f/(s + λ_f).
 DEFAULT_FILTER = 50.0
 #: ρ: R = ρ diag(1/K_r) (see the module docstring).
 DEFAULT_RHO = 1000.0
-#: ω (rad/s) chosen by ``scripts/tune_baselines.py --controllers as adaptive``
-#: (the runner's one protocol: grid point 18 of 24 for both; max joint error
-#: 0.0149 mm (as), 0.0151 mm (adaptive) on the tuning triangle; ripple-limited
-#: above 446 rad/s; the error is at the encoder-noise floor from ~200 rad/s on).
+#: ω (rad/s) chosen by ``prr-dyn tune prr-tuning --controllers as adaptive``
+#: (the one protocol, gain matrices ∝ Ĥ₀: grid point 18 of 24 for both; max
+#: joint error 0.0153 mm (as), 0.0148 mm (adaptive) on the tuning triangle;
+#: ripple-limited above 446 rad/s; the error is at the encoder-noise floor
+#: from ~200 rad/s on).
 TUNED_BANDWIDTH_AS = 247.1
 TUNED_BANDWIDTH_ADAPTIVE = 247.1
 

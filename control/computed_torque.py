@@ -21,7 +21,7 @@ discrete-time inverse of the held double integrator. The trapezoids of the
 thesis switch acceleration inside a sample (their 80-124 m/s² phases last
 2 ms); ``feedforward="sample"`` uses q̈_d(t_k) instead and leaves an error of
 up to ½ q̈ Δt² per misaligned switch. ω (rad/s) is chosen by
-``scripts/tune_baselines.py``, the same protocol as the PID's; explicit
+``prr-dyn tune prr-tuning``, the same protocol as the PID's; explicit
 ``kp`` (s⁻²), ``kd`` (s⁻¹) override it. An optional integral gain ``ki``
 (s⁻³) adds Ĥ K_i ∫e dt (default 0: plain computed torque).
 """
@@ -35,7 +35,7 @@ from .base import Controller, ControllerContext, checked_bandwidth, gain_vector
 
 __all__ = ["ComputedTorque", "make", "TUNED_BANDWIDTH"]
 
-#: ω (rad/s) chosen by scripts/tune_baselines.py (same protocol as the PID):
+#: ω (rad/s) chosen by ``prr-dyn tune prr-tuning`` (same protocol as the PID):
 #: the minimum of the max joint error on the tuning triangle (0.0131 mm;
 #: larger ω admissible up to 446 rad/s but with larger error, ripple-limited
 #: from 517 rad/s).

@@ -17,7 +17,7 @@ the closed loop of m̂ s² + K_d s + K_p + K_i/s then has a triple pole at −ω
 
     K_p = 3 m̂ ω²,   K_i = m̂ ω³,   K_d = 3 m̂ ω          (SI: N/m, N/(m s), N s/m)
 
-and ω is chosen by ``scripts/tune_baselines.py`` (the one tuning protocol
+and ω is chosen by ``prr-dyn tune prr-tuning`` (the one tuning protocol
 for every controller). Explicit ``kp``, ``ki``, ``kd`` override it.
 
 Integration is rectangular (forward Euler) at Δt with conditional
@@ -33,7 +33,7 @@ from .base import Controller, ControllerContext, checked_bandwidth, gain_vector
 
 __all__ = ["PID", "make", "TUNED_BANDWIDTH"]
 
-#: Closed-loop bandwidth ω (rad/s) chosen by scripts/tune_baselines.py
+#: Closed-loop bandwidth ω (rad/s) chosen by ``prr-dyn tune prr-tuning``
 #: (grid point 18 of 24; max joint error 0.288 mm on the tuning triangle;
 #: the next point, 286 rad/s, exceeds the 40 N ripple bound; triangle tuning
 #: path, default sensors and force limits: see that script).

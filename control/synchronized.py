@@ -101,9 +101,10 @@ KAPPA = 0.6485
 LAMBDA_GAMMA = 0.06
 #: ζ of (3.5)/(5.1) (dimensionless; see the module docstring).
 DEFAULT_ZETA = 1.0
-#: ω (rad/s) chosen by ``scripts/tune_baselines.py --controllers sync`` (the
-#: runner's one protocol: grid point 19 of 24; max joint error 0.0139 mm on the
-#: tuning triangle; ripple-limited above 385 rad/s (446 rad/s: 40.4 N > 40 N)).
+#: ω (rad/s) chosen by ``prr-dyn tune prr-tuning --controllers sync`` (the
+#: one protocol, gain matrices ∝ Ĥ₀: grid point 19 of 24; max joint error
+#: 0.0141 mm on the tuning triangle; ripple-limited above 446 rad/s (517 rad/s:
+#: 61.9 N > 40 N)).
 TUNED_BANDWIDTH = 286.4
 
 

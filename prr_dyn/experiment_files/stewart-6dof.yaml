@@ -21,3 +21,12 @@ parameters:
   m_platform: {links: [platform], initial: 16.0}
   m_rod: {links: [rod_1, rod_2, rod_3, rod_4, rod_5, rod_6], initial: 1.2}
   m_cylinder: {links: [cylinder_1, cylinder_2, cylinder_3, cylinder_4, cylinder_5, cylinder_6], initial: 3.2}
+# bandwidths (rad/s) chosen by `prr-dyn tune stewart-tuning --controllers pid ct sync as adaptive`
+# (24-point grid, default plant and encoders; max joint error on the tuning path:
+# pid 0.0594 mm, ct 0.0022 mm, sync 0.0023 mm, as 0.0117 mm, adaptive 0.0119 mm)
+controllers:
+  pid: {bandwidth: 136.7}
+  ct: {bandwidth: 158.5}
+  sync: {bandwidth: 158.5}
+  as: {bandwidth: 213.1}
+  adaptive: {bandwidth: 213.1}

@@ -99,11 +99,16 @@ def _matched(st, progress):
         r = simulate(exp, c, setup=st, plant=plant, sensors=SensorConfig.exact(),
                      controller_options=opts, progress=progress)
         e[c] = max(r.metrics["max_abs_error_q_mm"])
+    # the zero-order-hold floor: a force held over Δt cannot follow an
+    # acceleration switch inside the sample better than ½ max|q̈_d| Δt²
+    floor = 0.5 * float(abs(st.reference.ddq).max()) * st.dt ** 2 * 1e3
     md = [f"On the matched plant (the controllers' model: no drive damping), exact encoders, A-S "
           f"from the model's masses, all at ω = {w} rad/s: max joint error ct {e['ct']:.3g} mm, "
-          f"sync {e['sync']:.3g} mm, A-S {e['as']:.3g} mm.", ""]
-    return md, [(exp.name + " (matched)", f"{c} at least as accurate as ct", e[c] <= e["ct"],
-                 f"{e[c]:.3g} vs {e['ct']:.3g} mm") for c in ("sync", "as")]
+          f"sync {e['sync']:.3g} mm, A-S {e['as']:.3g} mm; the zero-order-hold floor "
+          f"½ max|q̈_d| Δt² is {floor:.3g} mm (below it no 1 kHz controller can be told apart).", ""]
+    return md, [(exp.name + " (matched)", f"{c} at least as accurate as ct (to the ZOH floor)",
+                 e[c] <= max(e["ct"], floor), f"{e[c]:.3g} vs {e['ct']:.3g} mm, floor {floor:.3g} mm")
+                for c in ("sync", "as")]
 
 
 def _coupled(st, progress):
@@ -114,19 +119,21 @@ def _coupled(st, progress):
 
     from prr_dyn.simulation.runner import simulate
     from prr_dyn.simulation.simulator import PlantConfig
+    from prr_dyn.control.synchronized import TUNED_BANDWIDTH
     exp, mech = st.experiment, st.mech
-    w = exp.controllers.get("ct", {}).get("bandwidth")
+    w = TUNED_BANDWIDTH             # the P-R-R's tuned ω, as a user would first try it
     plant = PlantConfig.default(mech, armature=0.0, damping=0.0)
     cases = (("ct", "ct", {}), ("sync", "sync (K_r, K_e ∝ Ĥ₀)", {}),
              ("sync", "sync (K_r, K_e ∝ diag Ĥ₀)", {"gain_inertia": "diagonal"}))
     out = {}
     for c, label, opts in cases:
-        opts = dict(opts, **({"bandwidth": w} if w else {}))
+        opts = dict(opts, bandwidth=w)
         r = simulate(exp, c, setup=st, plant=plant, model_armature=np.zeros(mech.n),
                      controller_options=opts, progress=progress)
         out[label] = r.metrics
     md = ["Without the drives' armature (in the plant and in the controllers' model; no "
-          f"damping) the inertia is strongly coupled; all at ω = {w} rad/s:", "",
+          f"damping) the inertia is strongly coupled; all at ω = {w} rad/s (the P-R-R's tuned "
+          "synchronized bandwidth):", "",
           "| controller | max joint error (mm) | peak force (N) | saturated samples |", "|---|---|---|---|"]
     md += [f"| {k} | {max(m['max_abs_error_q_mm']):.4g} | {m['peak_force_N']:.4g} | "
            f"{m['saturated_fraction']:.3f} |" for k, m in out.items()]
