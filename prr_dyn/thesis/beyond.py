@@ -19,6 +19,7 @@ import json
 from pathlib import Path
 
 from prr_dyn.simulation import experiment, metrics
+from prr_dyn.simulation.simulator import SensorConfig
 
 __all__ = ["EXPERIMENT", "CONTROLLERS", "section"]
 
@@ -72,9 +73,11 @@ def section(out: Path, figures, progress: bool = False):
     md_m, v_m = _matched(st, progress)
     md_c, v_c = _coupled(st, progress)
     md += md_m + md_c
+    # below one encoder count the controllers cannot tell two errors apart
+    count = SensorConfig().resolution * 1e3
     w = {c: max(r.metrics["max_abs_error_q_mm"]) for c, r in runs.items()}
-    verdicts = [(exp.name, f"{c} at least as accurate as ct (max joint error)", w[c] <= w["ct"],
-                 f"{w[c]:.4f} vs {w['ct']:.4f} mm") for c in ("sync", "as")]
+    verdicts = [(exp.name, f"{c} at least as accurate as ct (to one {count:.2g} mm encoder count)",
+                 w[c] <= w["ct"] + count, f"{w[c]:.4f} vs {w['ct']:.4f} mm") for c in ("sync", "as")]
     low = min(float(runs[c].controller.history["theta_hat"].min()) for c in ("as", "adaptive"))
     verdicts.append((exp.name, "every mass estimate ≥ 0 at every sample (physically consistent)",
                      low >= 0, f"min {low:.4f} kg"))
@@ -86,7 +89,7 @@ def _matched(st, progress):
     drive damping; exact encoders; A-S from the model's θ) at ct's tuned ω:
     sync and A-S contain ct's feed-forward and must be as accurate."""
     from prr_dyn.simulation.runner import simulate
-    from prr_dyn.simulation.simulator import PlantConfig, SensorConfig
+    from prr_dyn.simulation.simulator import PlantConfig
     exp, mech = st.experiment, st.mech
     w = exp.controllers.get("ct", {}).get("bandwidth")
     plant = PlantConfig.default(mech, damping=0.0)
@@ -138,6 +141,9 @@ def _coupled(st, progress):
     md += [f"| {k} | {max(m['max_abs_error_q_mm']):.4g} | {m['peak_force_N']:.4g} | "
            f"{m['saturated_fraction']:.3f} |" for k, m in out.items()]
     e = {k: max(m["max_abs_error_q_mm"]) for k, m in out.items()}
-    ok = e["sync (K_r, K_e ∝ Ĥ₀)"] <= e["ct"]
-    return md + [""], [(exp.name + " (no armature)", "sync at least as accurate as ct",
-                        ok, f"{e['sync (K_r, K_e ∝ Ĥ₀)']:.4f} vs {e['ct']:.4f} mm")]
+    count = SensorConfig().resolution * 1e3
+    ok = e["sync (K_r, K_e ∝ Ĥ₀)"] <= e["ct"] + count
+    return md + [""], [(exp.name + " (no armature)",
+                        f"sync (gains ∝ Ĥ₀) as accurate as ct (to one {count:.2g} mm count)", ok,
+                        f"{e['sync (K_r, K_e ∝ Ĥ₀)']:.4f} vs {e['ct']:.4f} mm; gains ∝ diag Ĥ₀: "
+                        f"{e['sync (K_r, K_e ∝ diag Ĥ₀)']:.4f} mm")]
