@@ -184,6 +184,9 @@ class BGFEstimator:
         self.Q = 0.5 * (Qp + Qp.T)
         prev = self.theta
         self.theta = np.linalg.solve(A, b)
+        if not np.all(np.isfinite(self.theta)):
+            raise InputValueError(f"the estimator diverged (θ̂ not finite): its gains are too large "
+                                  f"for this parameter set (p0 = {self.p0}, k0 = {self.k0})")
         if self.bounds is not None:
             self.theta = np.clip(self.theta, *self.bounds)
         if self.projection is not None:
