@@ -69,6 +69,11 @@ def section(out: Path, figures, progress: bool = False):
         md.append(f"- `{c}`: θ̂(0) = (" + ", ".join(f"{k} {v:.3f}" for k, v in s["theta0"].items()) +
                   ") kg → θ̂(end) = (" + ", ".join(f"{v:.3f}" for v in s["theta_hat"].values()) +
                   "), plant (" + ", ".join(f"{v:.3f}" for v in s["theta_true"].values()) + ") kg")
+    md += ["", "A-S and adaptive start 20 % low and the path is not persistently exciting: "
+           "the encoder noise moves θ̂ along the weakest direction (platform against piston and "
+           "housing masses, which gravity sees almost alike), so their feed-forward stays off "
+           "by kilograms and their error above ct's, whose model is exact; from the model's "
+           "masses on the matched plant they equal ct (below)."]
     md += [""] + [f"![{f.stem}]({f.name})" for f in figures(out, exp.name, runs)] + [""]
     md_m, v_m = _matched(st, progress)
     md_c, v_c = _coupled(st, progress)
