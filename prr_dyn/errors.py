@@ -92,3 +92,8 @@ class InputValueError(PrrDynError, ValueError):
 class NonFiniteResultError(PrrDynError):
     """A computation on accepted input gave NaN or inf (data out of
     floating-point range); raised instead of returning the value."""
+
+
+class ExperimentFileError(InputValueError):
+    """An experiment file (YAML) is missing, malformed, or a field has a
+    wrong type or value; the message names the file and the field."""

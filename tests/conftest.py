@@ -204,3 +204,30 @@ def fine_loop():
     return SimpleNamespace(fine_setup=fine_setup, run_from_offset=run_from_offset,
                            true_errors=true_errors, FINE_DT=FINE_DT, OFFSET=OFFSET,
                            PLAIN=dict(velocity_cutoff_hz=np.inf, accel_cutoff_hz=np.inf))
+
+
+_SYMBOLIC_CASES: dict = {}
+
+
+@pytest.fixture(scope="session")
+def symbolic_case():
+    """``get(name, n_states)`` → (mech, reduced functions, states, qdd) of a
+    built-in mechanism, built once per session (the symbolic build dominates:
+    ~3-5 s for a spatial mechanism). The mechanism uses the Pinocchio back
+    end: the reference, independent of CasADi."""
+    import numpy as np
+
+    from prr_dyn.model.properties import sample_states
+    from prr_dyn.symbolic import reduced
+
+    def get(name: str, n_states: int):
+        if (name, n_states) not in _SYMBOLIC_CASES:
+            mech = prr_dyn.load(name)
+            mech.backend = "pinocchio"
+            F = reduced.reduced_functions(mech)
+            states, _ = sample_states(mech, n_states, seed=11)
+            rng = np.random.default_rng(5)
+            qdd = [rng.normal(size=mech.n) * (10.0 if mech.n_p else 1.0) for _ in states]
+            _SYMBOLIC_CASES[name, n_states] = (mech, F, states, qdd)
+        return _SYMBOLIC_CASES[name, n_states]
+    return get

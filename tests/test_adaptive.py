@@ -32,7 +32,7 @@ def test_lyapunov_512_non_increasing_gamma_zero(prr, fine_loop):
     ke = np.asarray(g["ke_N_per_m"])
     r, es = err["r"], err["estar"]
     V = 0.5 * (np.einsum("ki,kij,kj->k", r, err["H"], r) + np.einsum("ki,kij,kj->k", th, h["Q"], th)
-               + np.einsum("ki,i,ki->k", es, ke, es))
+               + np.einsum("ki,ij,kj->k", es, ke, es))
     dV = np.diff(V)
     print(f"V(0) = {V[0]:.3g} J, max step increase {dV.max():.3g} J, V(end)/V(0) = {V[-1] / V[0]:.3g}")
     assert dV.max() <= 1e-4 * V[0], (dV.max(), V[0])
@@ -189,20 +189,22 @@ def recorded_run(request, prr):
 
 def test_force_is_the_law_57_from_H_C_G_of_the_estimate(recorded_run, with_masses):
     """τ_k = (Ĥ + diag(armature)) dū/dt + Ĉ(y, v̂) ū + Ĝ − K_r r̄ − K_e e* (5.7)
+    (K_r, K_e matrices ∝ Ĥ₀, or diagonal, as the controller reports them)
     with Ĥ, Ĉ, Ĝ from ``State`` of the P-R-R whose URDF holds the masses
     θ̂_k the controller had at that sample (Pinocchio; no regressor, no E),
     every 5th sample of the run. 1e-12 relative to max |τ|: round-off of two
     evaluations of the same dynamics (measured 1.8e-16)."""
     rec, plant = recorded_run
     g = rec.inner.gains()
-    kr, ke = np.asarray(g["kr_N_s_per_m"]), np.asarray(g["ke_N_per_m"])
+    kr, ke = (np.atleast_2d(np.asarray(g[k])) for k in ("kr_N_s_per_m", "ke_N_per_m"))
+    kr, ke = (np.diag(m[0]) if m.shape[0] == 1 else m for m in (kr, ke))
     taus = np.array([entry["tau"] for entry in rec.log])
     assert np.ptp(np.array([entry["theta"] for entry in rec.log]), axis=0).min() > 1e-3  # θ̂ moved (kg)
     worst = 0.0
     for entry in rec.log[::5]:
         s = with_masses("prr", thesis_masses(entry["theta"])).state(entry["y"], entry["v"])
         law = (s.H + np.diag(plant.armature)) @ entry["du"] + s.C @ entry["u"] + s.G \
-            - kr * entry["r"] - ke * entry["estar"]
+            - kr @ entry["r"] - ke @ entry["estar"]
         worst = max(worst, np.abs(entry["tau"] - law).max())
     print(f"max |τ − law| = {worst:.3g} N of max |τ| = {np.abs(taus).max():.4g} N")
     assert worst <= 1e-12 * np.abs(taus).max(), worst

@@ -114,15 +114,17 @@ def test_reproduce_report_points_nowhere_outside(tmp_path, capsys):
     from the real report code path on short runs (``--quick``: 0.1 s runs and
     the whole ch6-step, no figures; the full report takes tens of seconds). Its
     progress bar is on, and silent because stderr is not a terminal here."""
-    from prr_dyn.thesis import reproduce
+    from prr_dyn.thesis import beyond, reproduce
     res = reproduce.reproduce(tmp_path, progress=True, quick=True)
     assert capsys.readouterr().err == ""
     report = Path(res["report"]).read_text()
     for heading in ("Table 4.2", "Table 4.3", "Table 5.2", "Table 5.4", "Table 5.5", "Table 5.6",
                     "persistently exciting", "ch. 6: convex synchronized control",
-                    "qualitative claims", "Quick run"):
+                    "qualitative claims", "Quick run", "Beyond the thesis"):
         assert heading in report, heading            # every section was written
     summaries = sorted((tmp_path / "json").glob("*.json"))
-    assert len(summaries) == reproduce.N_RUNS
+    # one summary per run, but the beyond-the-thesis comparisons (matched
+    # plant, no armature), which report in the text only
+    assert len(summaries) == reproduce.N_RUNS - (beyond.N_RUNS - len(beyond.CONTROLLERS))
     found = {p.name: matches(p.read_text()) for p in [Path(res["report"]), *summaries]}
     assert not any(found.values()), {k: v for k, v in found.items() if v}

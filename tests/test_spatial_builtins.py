@@ -3,8 +3,8 @@
 They load and are assembled at the neutral configuration, keep the
 kinematics their generators (scripts/make_stewart_urdf.py,
 scripts/make_delta_urdf.py) claim, pass the property suite, and their
-symbolic model agrees with Pinocchio: the agreement tests of
-tests/test_symbolic_reduced.py run here on a few states of each (their
+symbolic model agrees with Pinocchio (the agreement tests of
+tests/test_symbolic_reduced.py run on a few states of each; their
 tolerances assume a homogenized condition number of K_p ≲ 1e2; measured
 at sampled states ≤ 45 for the Delta, ≤ 13 for the Stewart).
 """
@@ -15,24 +15,10 @@ import pytest
 import prr_dyn
 from prr_dyn.model import closure, properties
 from prr_dyn.symbolic import build
-from test_symbolic_reduced import (  # noqa: F401  (collected here with this module's `case`)
-    _rel, make_case, test_closure_solve, test_forward_dynamics, test_hcg, test_momentum_regressors,
-    test_regressor_against_pinocchio, test_regressor_times_pi_is_inverse_dynamics,
-    test_slotine_li_is_H_du_plus_C_u_plus_G, test_T_and_Tdot)
-
-#: states per mechanism for the symbolic agreement tests (building the
-#: symbolic functions, ~3-5 s per mechanism, dominates)
-N_STATES = 4
-
 EXPECTED = {  # name: (actuated joints, tree joints nv, loops, task coordinates)
     "stewart": ([f"leg_{k}" for k in range(1, 7)], 21, 5, ("x", "y", "z", "rx", "ry", "rz")),
     "delta": ([f"motor_{k}" for k in range(1, 4)], 18, 5, ("x", "y", "z")),
 }
-
-
-@pytest.fixture(scope="module", params=sorted(EXPECTED))
-def case(request):
-    return make_case(request.param, N_STATES)
 
 
 @pytest.fixture(scope="module", params=sorted(EXPECTED))
@@ -99,6 +85,16 @@ def test_delta_platform_only_translates():
         pin.framesForwardKinematics(model, data, s.q)
         assert np.abs(pin.log3(data.oMf[frame].rotation)).max() <= 1e-12
         assert abs(s.q[model.idx_qs[model.getJointId("s2_1a")]]) <= 1e-12
+
+
+@pytest.fixture(scope="module", params=sorted(EXPECTED))
+def case(request, symbolic_case):
+    return symbolic_case(request.param, 4)     # the states of tests/test_symbolic_reduced.py
+
+
+def _rel(x, ref):
+    x, ref = np.asarray(x, float).ravel(), np.asarray(ref, float).ravel()
+    return np.linalg.norm(x - ref) / max(np.linalg.norm(ref), 1e-300)
 
 
 def test_compiled_small_functions(case, tmp_path):

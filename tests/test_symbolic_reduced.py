@@ -11,7 +11,6 @@ import pytest
 import prr_dyn
 from prr_dyn.model import closure
 from prr_dyn.errors import ClosureError
-from prr_dyn.model.properties import sample_states
 from prr_dyn.symbolic import reduced
 
 N_STATES = 100
@@ -23,21 +22,17 @@ N_STATES = 100
 RTOL = 1e-12
 
 
-def make_case(name: str, n_states: int = N_STATES):
-    """(mech, functions, states, qdd) of a built-in mechanism."""
-    mech = prr_dyn.load(name)
-    mech.backend = "pinocchio"          # the reference, independent of CasADi
-    F = reduced.reduced_functions(mech)
-    states, _ = sample_states(mech, n_states, seed=11)
-    rng = np.random.default_rng(5)
-    qdd = [rng.normal(size=mech.n) * (10.0 if mech.n_p else 1.0) for _ in states]
-    return mech, F, states, qdd
+#: states per spatial built-in (building their symbolic functions, ~3-5 s
+#: per mechanism, dominates); their K_p condition at sampled states is ≤ 45
+#: (Delta) and ≤ 13 (Stewart), within the ≲ 1e2 the tolerance assumes
+N_STATES_SPATIAL = 4
 
 
-@pytest.fixture(scope="module", params=["five_bar", "prr"])
-def case(request):
+@pytest.fixture(scope="module", params=["five_bar", "prr", "stewart", "delta"])
+def case(request, symbolic_case):
     """(mech, functions, states, qdd): functions built once per mechanism."""
-    return make_case(request.param)
+    spatial = request.param in ("stewart", "delta")
+    return symbolic_case(request.param, N_STATES_SPATIAL if spatial else N_STATES)
 
 
 def _rel(x, ref):

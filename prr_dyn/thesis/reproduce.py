@@ -2,8 +2,9 @@
 
 Runs, with the default plant (URDF + drives: armature, unmodelled viscous
 damping, 4000 N limits) and sensors (1.5 µm encoder counts, 0.5-count noise),
-each controller with its gains from the runner's one tuning protocol
-(``scripts/tune_baselines.py``):
+each controller with its gains from the one tuning protocol
+(``prr-dyn tune``, :mod:`prr_dyn.simulation.tuning`; on the P-R-R's path
+``prr-tuning``):
 
 =========================  ============================  ==============
 preset                     controllers                   thesis table
@@ -16,6 +17,7 @@ ch5-line + payload         as, adaptive, pid             Table 5.5
 ch5-quad + payload         as, adaptive, pid             Table 5.6
 ch6-step                   cs                  ch. 6 specifications
 excitation (multi-sine)    as, adaptive                  estimator convergence (Theorem 2)
+stewart-6dof (file)        pid, ct, sync, as, adaptive   beyond the thesis (§7.2's 6-DOF Stewart)
 =========================  ============================  ==============
 
 and writes into DIR (default ``runs/reproduce``): ``report.md`` (every
@@ -42,7 +44,7 @@ import json
 import time
 from pathlib import Path
 
-from prr_dyn.thesis import experiments
+from prr_dyn.thesis import beyond, experiments
 from prr_dyn.simulation import metrics
 from prr_dyn.simulation import runner
 from prr_dyn.errors import PrrDynError
@@ -112,7 +114,8 @@ EXCITATION_CONTROLLERS = ("as", "adaptive")
 #: Length (s) of every run in ``--quick`` mode, except ch6-step (kept whole).
 QUICK_DURATION = 0.1
 #: Number of simulations of a full report (the progress bar's total).
-N_RUNS = sum(len(c) for _, _, c in RUNS) + len(EXCITATION_RUNS) * len(EXCITATION_CONTROLLERS) + 1
+N_RUNS = (sum(len(c) for _, _, c in RUNS) + len(EXCITATION_RUNS) * len(EXCITATION_CONTROLLERS) + 1
+          + beyond.N_RUNS)
 
 
 def truncated(st, duration: float):
@@ -211,7 +214,7 @@ def _reproduce(out: Path, quick: bool, bar) -> dict:
     def run(label, c, st, *, whole=False, **kw):
         bar.set_postfix_str(f"{label} {c}")
         cut = quick and not whole
-        r = simulate(st.experiment.name, c, setup=truncated(st, QUICK_DURATION) if cut else st, **kw)
+        r = simulate(st.experiment, c, setup=truncated(st, QUICK_DURATION) if cut else st, **kw)
         bar.update(1)
         return r
 
@@ -227,7 +230,7 @@ def _reproduce(out: Path, quick: bool, bar) -> dict:
     md += ["Every run: default plant (URDF + thesis drives: 14.26 kg reflected motor inertia, "
            "8.29 N s/m viscous damping that no controller models, 4000 N drive limits), default "
            "encoders (1.5 µm counts, 0.5-count noise, seed 0), 1 kHz controllers, gains from the "
-           "one tuning protocol (`scripts/tune_baselines.py`). Thesis columns: measured on the "
+           "one tuning protocol (`prr-dyn tune prr-tuning`). Thesis columns: measured on the "
            "laboratory P-R-R. Simulated geometry: `urdf/README.md` (the thesis does not give it). "
            "Where prr-dyn departs from the printed thesis: `docs/departures.md`.", ""]
     verdicts, all_runs = [], {}
@@ -305,6 +308,11 @@ def _reproduce(out: Path, quick: bool, bar) -> dict:
     except PrrDynError as exc6:
         bar.update(1)
         md += ["## ch. 6", "", f"not run: {exc6}", ""]
+    # beyond the thesis: the Gough-Stewart platform (prr_dyn.thesis.beyond)
+    md_b, runs_b, verdicts_b = beyond.section(out, figures, run)
+    md += md_b
+    verdicts += verdicts_b
+    all_runs[beyond.EXPERIMENT] = runs_b
     md += ["## The thesis's qualitative claims in simulation", "",
            "| run | claim | holds | numbers |", "|---|---|---|---|"]
     md += [f"| {a} | {b} | {'yes' if c else 'no'} | {d} |" for a, b, c, d in verdicts]
