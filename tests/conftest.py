@@ -126,7 +126,9 @@ def with_masses(tmp_path_factory):
         path = directory / f"{count[0]}" / BUILTIN[name][0]
         path.parent.mkdir()
         path.write_bytes(_edited_urdf(name, masses, payload))
-        return prr_dyn.load(path)
+        mech = prr_dyn.load(path)
+        mech.backend = "pinocchio"
+        return mech
     return make
 
 

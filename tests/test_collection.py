@@ -31,8 +31,14 @@ SAMPLES = 2
 
 
 def load(name: str, yaml_key: str = "yaml"):
+    """The model on the Pinocchio back end: the compiled back end is tested on
+    the built-ins (tests/test_backends.py), and compiling the query library
+    of every collection model would cost the suite minutes (36 s alone for
+    true_talos_2_legs' 46 joints)."""
     entry = INDEX[name]
-    return prr_dyn.load(ROOT / entry["urdf"], ROOT / entry[yaml_key])
+    mech = prr_dyn.load(ROOT / entry["urdf"], ROOT / entry[yaml_key])
+    mech.backend = "pinocchio"
+    return mech
 
 
 @pytest.mark.parametrize("name", sorted(set(INDEX) - DOES_NOT_ASSEMBLE))
