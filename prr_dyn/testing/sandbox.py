@@ -89,8 +89,12 @@ def _nonfinite(tree, path="") -> list:
     return []
 
 
-def exercise(urdf_path: str, yaml_path: str | None) -> Outcome:
-    """Load the files and run the ``prr-dyn check --samples 2 --json`` path."""
+def exercise(urdf_path: str, yaml_path: str | None, backend: str = "pinocchio") -> Outcome:
+    """Load the files and run the ``prr-dyn check --samples 2 --json`` path,
+    on the Pinocchio back end by default: the compiled one would compile a
+    query library for every mutated file (seconds each), and it raises the
+    same typed errors as the Pinocchio path by construction (it falls back
+    to that path's own checks; tests/test_backends.py)."""
     from prr_dyn.errors import PrrDynError
     from prr_dyn.model import properties
     from prr_dyn.model.mechanism import load
@@ -100,7 +104,8 @@ def exercise(urdf_path: str, yaml_path: str | None) -> Outcome:
         warnings.simplefilter("always")
         try:
             mech = load(urdf_path, yaml_path)
-            s = mech.state(mech.neutral[mech.idx_a], np.full(mech.n, 0.1))
+            mech.backend = backend
+            s = mech.state(mech.neutral[mech.idx_qa], np.full(mech.n, 0.1))
             outputs = {"neutral": {"H": s.H, "C": s.C, "G": s.G, "q": s.q,
                                    "qdd_a": forward_dynamics(s, np.zeros(mech.n))}}
             report = properties.run(mech, samples=2, seed=0)
