@@ -43,6 +43,22 @@ def load_serial(name: str):
     return prr_dyn.load(path, actuated=joints)
 
 
+def hanging_equilibrium(mech):
+    """The five-bar's stable equilibrium hanging below the motors (both
+    proximal links pointing down), found from (−2.48, −3.80) rad, reached
+    from neutral by continuation through (−2.5, −4.0) rad (a path that stays
+    regular: homogenized inverse condition ≥ 0.018). Returns (q_a, full q)."""
+    from prr_dyn.model import statics
+    guess = statics.continue_to(mech, [[-2.5, -4.0], [-2.48, -3.80]])
+    return statics.equilibrium(mech, [-2.48, -3.80], q_guess=guess)
+
+
+@pytest.fixture(scope="session")
+def five_bar_hanging(five_bar):
+    """(q_a, full q) of the five-bar's hanging equilibrium."""
+    return hanging_equilibrium(five_bar)
+
+
 @pytest.fixture(scope="session", params=["prr", "five_bar"])
 def closed_chain(request):
     return prr_dyn.load(request.param)

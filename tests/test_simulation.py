@@ -49,25 +49,7 @@ def test_prr_energy_conserved_over_2s(prr):
     assert r.closure_residual.max() <= 1e-10 and r.velocity_residual.max() <= 1e-10
 
 
-def hanging_equilibrium(mech):
-    """The five-bar's stable equilibrium hanging below the motors (both
-    proximal links pointing down): G(q_a) = 0 by Newton (scipy ``root``)
-    from (−2.48, −3.80) rad, reached from neutral by continuation through
-    (−2.5, −4.0) rad (a path that stays regular: homogenized inverse
-    condition ≥ 0.018). Returns (q_a, full q)."""
-    from scipy.optimize import root
-    guess, prev = mech.neutral.copy(), np.zeros(2)
-    target = np.array([-2.48, -3.80])
-    for waypoint in (np.array([-2.5, -4.0]), target):
-        for a in np.linspace(0.0, 1.0, 80)[1:]:
-            guess = mech.state(prev + a * (waypoint - prev), q_guess=guess).q
-        prev = waypoint
-    sol = root(lambda qa: mech.state(qa, q_guess=guess).G, target, tol=1e-13)
-    assert sol.success
-    return sol.x, mech.state(sol.x, q_guess=guess).q
-
-
-def test_five_bar_energy_with_gravity(five_bar):
+def test_five_bar_energy_with_gravity(five_bar, five_bar_hanging):
     """Vertical five-bar, gravity in the plane, τ = 0, no damping: kinetic
     plus potential energy conserved to ≤ 1e-6 relative over 2 s. Released
     0.15 rad from its hanging (stable) equilibrium, it swings for 2 s
@@ -75,7 +57,7 @@ def test_five_bar_energy_with_gravity(five_bar):
     an unstable equilibrium, it would fall into a stretched one within
     0.2 s). Relative to the energy exchanged between T and U, so that the
     bound is not met by a large constant offset of U."""
-    q_eq, q_full = hanging_equilibrium(five_bar)
+    q_eq, q_full = five_bar_hanging
     s_eq = five_bar.state(q_eq, q_guess=q_full)
     assert np.linalg.eigvalsh(np.column_stack([(five_bar.state(q_eq + 1e-6 * e, q_guess=q_full).G
                                                 - five_bar.state(q_eq - 1e-6 * e, q_guess=q_full).G) / 2e-6

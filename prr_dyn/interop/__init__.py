@@ -1,0 +1,1 @@
+"""Exchange formats: the mechanism written for other tools (MJCF for MuJoCo)."""
