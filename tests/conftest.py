@@ -233,3 +233,20 @@ def symbolic_case():
             _SYMBOLIC_CASES[name, n_states] = (mech, F, states, qdd)
         return _SYMBOLIC_CASES[name, n_states]
     return get
+
+def hanging_equilibrium(mech):
+    """The five-bar's stable equilibrium hanging below the motors (both
+    proximal links pointing down), found from (−2.48, −3.80) rad, reached
+    from neutral by continuation through (−2.5, −4.0) rad (a path that stays
+    regular: homogenized inverse condition ≥ 0.018). Returns (q_a, full q)."""
+    from prr_dyn.model import statics
+    guess = statics.continue_to(mech, [[-2.5, -4.0], [-2.48, -3.80]])
+    return statics.equilibrium(mech, [-2.48, -3.80], q_guess=guess)
+
+
+@pytest.fixture(scope="session")
+def five_bar_hanging(five_bar):
+    """(q_a, full q) of the five-bar's hanging equilibrium."""
+    return hanging_equilibrium(five_bar)
+
+

@@ -171,7 +171,14 @@ def load_compiled(mech, *, funcs: reduced.ReducedFunctions | None = None,
 
 def _cli(args) -> int:
     from prr_dyn.model.mechanism import load
+    if args.out is None and args.mjcf is None:
+        raise InputValueError("prr-dyn export needs --out DIR (C, .casadi) and/or --mjcf FILE")
     mech = load(args.model, args.yaml)
+    if args.mjcf is not None:
+        from prr_dyn.interop.mjcf import write_mjcf
+        print(f"mjcf     {write_mjcf(mech, args.mjcf)}")
+        if args.out is None:
+            return 0
     paths = write_export(mech, args.out, compile=args.compile)
     print(f"{mech!r}")
     for kind, p in paths.items():
@@ -184,12 +191,14 @@ def _cli(args) -> int:
 
 
 def add_subparser(sub) -> None:
-    """Register ``prr-dyn export [MODEL] --out DIR [--yaml FILE] [--compile]``."""
+    """Register ``prr-dyn export [MODEL] [--out DIR] [--mjcf FILE] [--yaml FILE] [--compile]``."""
     p = sub.add_parser("export", help="write C code, .casadi files and a README of the model")
     p.add_argument("model", nargs="?", default="prr",
                    help="built-in name (prr, five_bar, five_bar_yaml, stewart, delta) or URDF path")
     p.add_argument("--yaml", default=None, help="Extended-URDF YAML side file")
-    p.add_argument("--out", required=True, help="output directory (created)")
+    p.add_argument("--out", default=None, help="output directory of the C and .casadi files (created)")
+    p.add_argument("--mjcf", default=None, metavar="FILE",
+                   help="also (or only) write the mechanism as MJCF for MuJoCo (prr_dyn.interop.mjcf)")
     p.add_argument("--compile", action="store_true",
                    help="also build lib<model>_dyn.so with the system C compiler (parallel, per-function flags)")
     p.set_defaults(func=_cli)
