@@ -6,32 +6,50 @@ of :class:`~prr_dyn.control.base.VelocityEstimator` (backward difference
 through the shared 200 Hz first-order low-pass; the controller never sees
 the plant's velocity or acceleration):
 
-    e_k = y_k − q^d_k,  ė_k = v̂_k − q̇^d_k           (thesis sign: e = q − q^d)
-    v_k = K̄*_d(e, ė)                                    (6.8)-(6.10), Tustin, 1 kHz
-    τ_k = Ĥ(y_k)(q̈^d_k + v_k) + Ĉ(y_k, v̂_k) v̂_k + Ĝ(y_k)   (6.21), (6.86)
+    e_k = y_k − q^d_k,  ê_k = F(e)_k  (the estimator applied to e)   (thesis sign: e = q − q^d)
+    x_{k+1} = A x_k + B (e_k, ê_k),  v_k = C x_k + D (e_k, ê_k)    (6.8)-(6.10), 1 kHz
+    τ_k = Ĥ(y_k)(ā_k + v_k) + Ĉ(y_k, v̂_k) v̂_k + Ĝ(y_k)         (6.21), (6.86)
 
-K̄* is the Youla-realized combination of :mod:`.youla` for the λ of the LP
-(:mod:`.design`), discretized by the bilinear transform (see there); a
-sample controller alone (``--set sample=H1``) is the static PD −K̂ᵢ (6.87).
+ā_k = (q̇^d_{k+1} − q̇^d_k)/Δt is the held-interval mean acceleration.
+(A, B, C, D) (:attr:`CSController.Kd`, a
+:class:`~.statespace.DiscreteStateSpace`) is the whole per-sample law's
+data: the law is the same for every loop, only the matrices change.
+
+* Default (``design="discrete"``): K̄* is the Youla-realized combination of
+  :mod:`.youla` designed on the 1 kHz loop itself (:mod:`.sampled`: zero-order
+  hold, held feed-forward, estimator lag), for the λ of the LP on that loop
+  (:mod:`.design`). It runs as designed: no discretization.
+* ``design="continuous"``: the diagnostic design on the continuous loop,
+  run through its bilinear (Tustin) discretization.
+* ``sample="H1"``: one sample controller of the design alone, the static
+  PD −K̂ᵢ (6.87) (D = −K̂ᵢ, no states).
+
 Ĥ, Ĉ, Ĝ are the controller model's (:class:`~prr_dyn.control.base.ControllerModel`:
 URDF + armature, no damping, no payload).
 
+Changed with the discrete design (for code that runs this law elsewhere):
+the state-space matrices are those of a system designed in discrete time
+(``Kd`` is ``design.combination.K`` itself, not a Tustin image), their
+size is the discrete K̄*'s order (``gains()["controller_order"]``), and
+``gains()["discretization"]`` says ``"none (designed at 1 kHz)"`` or
+``"tustin"``. The law's shape, input (e_k, ê_k) and output v_k are unchanged.
+
 After a run, :meth:`CSController.run_summary` adds ``specs`` to the runner's
-summary: for the combination and each sample, each specification's
-``value``, ``bound`` and ``met`` on the linear loop (:mod:`.specs`) and
-measured in the nonlinear simulation (the same experiment, plant and
+summary: for the combination and each sample of the design that ran, each
+specification's ``value``, ``bound`` and ``met`` on the linear loop of the
+design (``linear``: the 1 kHz loop for the discrete design) and measured in
+the nonlinear simulation (``nonlinear``: the same experiment, plant and
 sensors, one run per sample): PPA and ST from the true platform pose of the
 run; for R the value is the loop's ‖T*‖∞ and the bound 1/M* with M*
 measured along the run (eigenvalues of H_p⁻¹Ĥ at the visited
 configurations, :func:`.specs.run_mismatch`), the perturbation gain the run
-actually had (inf when plant and model inertias agree, reported as null).
-
-Each loop also gets ``sampled_data``: PPA and ST of the sampled-data linear
-loop (:func:`.specs.sampled_data_values`: the same discrete K_d, velocity
-estimator and sampled feedforward as the run, linearized plant), a
-diagnostic that explains the gap between ``linear`` and ``nonlinear`` (on
-ch6-step it agrees with the nonlinear run to ~0.001 % PPA and ~1 µm ST; the
-continuous loop omits the one-sample feedforward lag and the estimator lag).
+actually had (null when plant and model inertias agree: R cannot be judged).
+``sampled_data`` gives PPA and ST of the run's discrete controller on the
+1 kHz linear loop (:func:`.specs.sampled_data_values`). ``other_design``
+holds the same table for the other design (the continuous diagnostic when
+the discrete one runs), its runs included; ``robustness`` (combination
+runs only) the runs on every vertex of the parameter box and with the
+payload (:func:`.robustness.box_runs`).
 """
 from __future__ import annotations
 
@@ -56,7 +74,7 @@ def _design_for(context: ControllerContext, **kw):
     if exp is None or ref is None:
         raise InputValueError("the cs controller needs an experiment and its reference "
                               "(rho of (6.11) and the specifications come from them)")
-    key = (exp.name, id(ref), tuple(sorted(kw.items())))
+    key = (exp.name, id(ref), context.dt, tuple(sorted(kw.items())))
     if key not in _DESIGNS:
         st = experiments.Setup(context.mech, exp, False, ref, PlantConfig.default(context.mech),
                                context.dt)
@@ -66,13 +84,17 @@ def _design_for(context: ControllerContext, **kw):
 
 class CSController(Controller):
     """C-S controller; ``sample=None`` runs the combination, ``sample="H1"``
-    one sample controller of the design."""
+    one sample controller of the design; ``design``: ``"discrete"`` (the
+    1 kHz design, default) or ``"continuous"`` (the diagnostic)."""
     name = "cs"
 
     def __init__(self, context: ControllerContext, *, sample: str | None = None,
-                 with_summary: bool = True, **design_options):
+                 design: str = "discrete", with_summary: bool = True, **design_options):
         super().__init__(context)
-        self.design = _design_for(context, **design_options)
+        if design not in ("discrete", "continuous"):
+            raise InputValueError(f"design must be 'discrete' or 'continuous', got {design!r}")
+        self.design_kind = design
+        self.design = _design_for(context, discrete=design == "discrete", **design_options)
         self.sample = sample
         self.with_summary = with_summary
         d = self.design
@@ -80,13 +102,14 @@ class CSController(Controller):
             if d.combination is None:
                 raise InputValueError("the specifications are infeasible: " + d.lp.message())
             K = d.combination.K
+            self.Kd = d.combination.discrete(self.dt)
         else:
             names = [s.name for s in d.samples]
             if sample not in names:
                 raise InputValueError(f"unknown sample {sample!r} (samples: {', '.join(names)})")
             K = d.samples[names.index(sample)].controller()
+            self.Kd = d.samples[names.index(sample)].controller(self.dt)
         self.K = K
-        self.Kd = K.discretize(self.dt, "tustin")
         self.x = np.zeros(self.Kd.nx)
         self._summary = None
 
@@ -109,7 +132,8 @@ class CSController(Controller):
         out = {"sigma_m": d.sigma, "rho_m": d.rho.tolist(),
                "samples": {s.name: {"kp_per_s2": s.kp.tolist(), "kd_per_s": s.kd.tolist()}
                            for s in d.samples},
-               "controller_order": int(self.K.nx), "discretization": "tustin"}
+               "controller_order": int(self.Kd.nx), "design": self.design_kind,
+               "discretization": "none (designed at 1 kHz)" if self.design.discrete else "tustin"}
         if self.sample is None:
             out["lambda"] = d.lp.lam.tolist()
         else:
@@ -122,14 +146,24 @@ class CSController(Controller):
         combination's specification values, linear loop and nonlinear run,
         beside the thesis's printed values."""
         summary = self.run_summary(run)
-        return specs_markdown(summary["specs"]) if summary else ""
+        if not summary:
+            return ""
+        sp = summary["specs"]
+        return specs_markdown(sp) + "\n\n" + specs_markdown(sp["other_design"])
 
     def run_summary(self, run) -> dict:
         """``{"specs": ...}`` for the runner's JSON (module docstring)."""
         if not self.with_summary:
             return {}
         if self._summary is None:
-            self._summary = {"specs": spec_report(self.design, run)}
+            rep = spec_report(self.design, run)
+            other = "continuous" if self.design_kind == "discrete" else "discrete"
+            rep["other_design"] = spec_report(_design_for(self.context, discrete=other == "discrete"),
+                                              run, design_option=other, include_main=False)
+            if self.sample is None:
+                from .robustness import box_runs
+                rep["robustness"] = box_runs(run.setup, self.design_kind)
+            self._summary = {"specs": rep}
         return self._summary
 
 
@@ -157,28 +191,37 @@ def _entry(value, bound):
             "met": met}
 
 
-def spec_report(design, run) -> dict:
-    """Linear and nonlinear specification values of the combination and the samples."""
+def spec_report(design, run, design_option: str | None = None, include_main: bool = True) -> dict:
+    """Linear and nonlinear specification values of the combination and the
+    samples of ``design``; ``run`` is the main run (reused if it ran this
+    design, ``include_main``), the other loops are simulated on its setup."""
     from prr_dyn.simulation import runner
     b = design.problem.bounds
     runs = {}
     ctrl = run.controller
-    main = "combination" if ctrl.sample is None else ctrl.sample
-    runs[main] = run
+    if include_main:
+        runs["combination" if ctrl.sample is None else ctrl.sample] = run
+    kind = design_option or ctrl.design_kind
     for name in ["combination"] + [s.name for s in design.samples]:
         if name in runs or (name == "combination" and design.combination is None):
             continue
-        opts = {"with_summary": False}
+        opts = {"with_summary": False, "design": kind}
         if name != "combination":
             opts["sample"] = name
         runs[name] = runner.simulate(run.setup.experiment.name, "cs", setup=run.setup,
                                      controller_options=opts)
-    out = {"bounds": {k: float(b[k]) for k in specs.SPEC_NAMES},
+    out = {"design": design.name,
+           "samples": {s.name: {"omega_rad_s": float(np.sqrt(s.kp[0])),
+                                "zeta": float(s.kd[0] / (2 * np.sqrt(s.kp[0])))} for s in design.samples},
+           "bounds": {k: float(b[k]) for k in specs.SPEC_NAMES},
            "units": specs.SPEC_UNITS,
            "definition": {"PPA": "100 max_t |platform xy error| / translation (%)",
                           "ST": f"max |platform xy error| (m) for t >= t_f + {design.problem.settle_after} s "
                                 f"(t_f = {design.problem.t_f} s end of motion), bound = band",
-                          "R": "||T*||_inf (ratio) <= 1/M*, (6.84)-(6.85)"},
+                          "R": "||T*||_inf (ratio) <= 1/M*, (6.84)-(6.85)",
+                          "linear": ("the 1 kHz linear loop (ZOH, held feed-forward, estimator; ST "
+                                     "worst over the parameter-box vertices and the payload)"
+                                     if design.discrete else "the continuous linear loop")},
            "M_star": design.problem.mismatch.M_star if design.problem.mismatch else None,
            "lambda": design.lp.lam.tolist() if design.lp.feasible else None,
            "lp": design.lp.message(), "diagnostic_6_7": design.lp.diagnostic_67,
@@ -187,6 +230,8 @@ def spec_report(design, run) -> dict:
         lin = design.values[name]
         nl = _nonlinear_values(design, r)
         sd = specs.sampled_data_values(design.problem, r.controller.Kd, r.controller.velocity.alpha)
+        if r.controller.design is not design:
+            raise InputValueError("spec_report: a run of another design")
         out["loops"][name] = {
             "linear": {k: _entry(lin[k], b[k]) for k in specs.SPEC_NAMES}
             | {"settling_time_s": lin["settling_time_s"], "R_dB": lin["R_dB"]},
@@ -212,8 +257,9 @@ def specs_markdown(report: dict) -> str:
         [f"{k} sampled-data linear ({units[k]})" for k in ("PPA", "ST")] + \
         ["met (linear)", "met (nonlinear)"] + \
         ["thesis PPA (%)", "thesis ST (s)", "thesis R (dB)"]
-    lines = ["## Table 6.1 / (6.93) in simulation", "",
-             f"λ = {report['lambda']}; M* = {report['M_star']}; LP: {report['lp']}", "",
+    lines = [f"## Table 6.1 / (6.93) in simulation ({report.get('design', '')} design)", "",
+             f"λ = {report['lambda']}; M* = {report['M_star']}; LP: {report['lp']}; linear: "
+             f"{report['definition'].get('linear', '')}", "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
 
     def cell(entry):
@@ -233,8 +279,9 @@ def specs_markdown(report: dict) -> str:
                  + " | ".join(str(x) for x in THESIS_TABLE_6_1["bound"]) + " |")
     lines += ["", "Definitions: " + "; ".join(f"{k}: {v}" for k, v in report["definition"].items()) + ".",
               "Sampled-data linear: the linearized plant under the run's own 1 kHz loop "
-              "(held q̈^d_k, velocity estimator, Tustin K_d; specs.sampled_data_values), a "
-              "diagnostic of the linear/nonlinear gap, not used by the LP.",
+              "(held q̈^d_k, velocity estimator, the run's discrete controller; "
+              "specs.sampled_data_values): the discrete design's own loop, a diagnostic for "
+              "the continuous one.",
               "The thesis's values were measured with its own specification definitions and "
               "laboratory gains (not SI); ✗ marks a specification not met."]
     return "\n".join(lines)

@@ -1,50 +1,47 @@
 """The ch. 6.4 design on the ``ch6-step`` experiment: three synchronized PD
-samples, the specifications, the LP and the combined controller.
+samples, the specifications, the LP and the combined controller, built on
+the loop that runs (the 1 kHz discrete loop of :mod:`.sampled`, default) or,
+as a diagnostic, on the continuous loop of :mod:`.samples`.
 
 Gains (SI; docs/departures.md §7: the printed K_p = 2.0, 1.8, 3.2 and
 K_d = 0.016, 0.012, 0.012 are in the units of the laboratory's software and
 give settling times of minutes in SI). K_p = ω², K_d = 2ζω (1/s², 1/s) on the
-feedback-linearized double integrator (6.22), chosen by a small search
-(ω ∈ {30 … 100} rad/s, ζ ∈ {0.15 … 2}) for three samples that each meet at
-least one specification, none all, and whose LP has the largest smallest
-slack with every λᵢ > 0 (as in the thesis, where each sample contributes):
+feedback-linearized double integrator (6.22), chosen by the rule of
+:func:`.search.search_samples` (a grid of ω, ζ; three samples that each meet
+at least one specification and none all, whose LP has the largest smallest
+slack with every λᵢ ≥ 5 %), run on each design's own loop:
 
-=======  ========  =======  =====  ==================================
-sample   ω rad/s   ζ        role
-=======  ========  =======  =====  ==================================
-H1       60        0.7      well damped: robust, settles, path error too large
-H2       60        1.0      over-damped: most robust, slow tail
-H3       100       0.4      stiff, under-damped: accurate and fast, not robust
-=======  ========  =======  =====  ==================================
+==========  ======  ============  =======  ====================================
+design      sample  ω rad/s       ζ        misses (on its loop)
+==========  ======  ============  =======  ====================================
+continuous  H1      60            0.7      PPA, ST
+continuous  H2      60            1.0      PPA, ST
+continuous  H3      100           0.4      R
+discrete    H1      100           0.7      PPA, ST (robust)
+discrete    H2      120           2.0      ST (robust)
+discrete    H3      150           0.5      R
+==========  ======  ============  =======  ====================================
+
+(the continuous samples were picked by the same rule on ω ≤ 100 rad/s; the
+discrete search needs ω up to 200 rad/s, :data:`.search.OMEGAS_DISCRETE`).
 
 Specifications (bounds are choices; the thesis's 1.8 %, 0.14 s, 1 dB belong
 to its hardware and its non-SI gains):
 
 * PPA ≤ 0.05 % of the 30 mm step (15 µm);
 * ST: ‖Δx‖ ≤ 5 µm (about three encoder counts of 1.5 µm) from 30 ms after the
-  end of the motion on;
+  end of the motion on; on the discrete loop the worst over the nominal
+  plant, every vertex of the parameter box and the payload (:mod:`.specs`,
+  "Robust test signals");
 * R: ‖T*‖∞ ≤ 1/M* with M* from :class:`~.specs.ParameterBox` (6.84)-(6.85).
 
-Read with care: on the continuous linear loop alone a single stiff,
-well-damped PD meets all three (the specifications above do not penalize
-bandwidth); the conflict the thesis exploited comes from what the linear
-loop leaves out (sampling, velocity estimation, encoder noise, force
-limits). The samples are chosen, as in the thesis, so that each meets only
-some specifications.
-
-Measured on the 1 kHz nonlinear run (``prr-dyn run ch6-step --controller
-cs``; the controller feeds forward the held-interval mean acceleration and
-differences the error, as the base class advises): ST is what the
-continuous linear loop predicts to ≤ 0.6 µm, and the combination meets ST
-(2.8 µm) and R; PPA rises by ≈ 0.03 % on every loop (combination 0.074 %,
-samples 0.054-0.091 %), a transient of the first 2 ms acceleration pulse
-that acts before feedback can, so the combination misses the 0.05 % PPA
-bound on the run by 1.5×. The sampled-data linear loop
-(:func:`.specs.sampled_data_values`) reproduces the run to ≤ 0.7 % (PPA) and
-≤ 0.3 µm (ST); a design that meets PPA on the run needs the LP on those
-sampled-data loops (the Youla combination on the discrete loop), not done
-here. (With ``ReferenceSample.ddq`` fed forward, one sample late, and the
-velocity error v̂ − q̇^d, every loop was at PPA ≈ 0.47 %, ST 31-100 µm.)
+Measured (``prr-dyn run ch6-step --controller cs --json``): the continuous
+design meets all three on its linear loop, but on the 1 kHz run its
+combination has PPA 0.074 % (the sampled-data loop it leaves out, the
+zero-order hold, held feed-forward and estimator lag, predicts 0.074 %).
+The discrete design, λ = (0.147, 0.270, 0.582), meets PPA (0.0457 % linear,
+0.0459 % run), ST (1.2 µm robust linear, 1.0 µm run) and R (1.406 ≤ 1.639);
+every sample misses one on the 1 kHz loop.
 """
 from __future__ import annotations
 
@@ -55,9 +52,13 @@ import numpy as np
 from . import lp, specs, sync_error
 from .samples import SampleController
 from .youla import Combination, combine
+from .search import search_samples
 
-#: (name, ω rad/s, ζ) of the default samples.
+#: (name, ω rad/s, ζ) of the continuous (diagnostic) design's samples.
 DEFAULT_SAMPLES = (("H1", 60.0, 0.7), ("H2", 60.0, 1.0), ("H3", 100.0, 0.4))
+#: (name, ω rad/s, ζ) of the discrete design's samples: the result of
+#: :func:`.search.search_samples` on the 1 kHz loop (module docstring).
+DISCRETE_SAMPLES = (("H1", 100.0, 0.7), ("H2", 120.0, 2.0), ("H3", 150.0, 0.5))
 DEFAULT_SIGMA = sync_error.SIGMA_THESIS
 DEFAULT_PPA_BOUND = 0.05      # %
 DEFAULT_BAND = 5e-6           # m
@@ -67,7 +68,8 @@ DEFAULT_SETTLE_AFTER = 0.03   # s after the end of the motion
 @dataclass
 class Design:
     """Samples, the specification problem, Φ (specs × samples), Ψ, the LP
-    result, the combination and the specification values of every loop."""
+    result, the combination and the specification values of every loop;
+    ``discrete``: designed on the 1 kHz loop (else the continuous diagnostic)."""
     rho: np.ndarray
     sigma: float
     coupling: np.ndarray
@@ -78,6 +80,11 @@ class Design:
     lp: lp.LPResult
     combination: Combination | None
     values: dict = field(default_factory=dict)      # loop name → spec values
+    discrete: bool = False
+
+    @property
+    def name(self) -> str:
+        return "discrete" if self.discrete else "continuous"
 
     def table(self) -> dict:
         """{loop: {spec: {value, bound, met}}} on the linear loop."""
@@ -95,25 +102,52 @@ def make_samples(coupling, table=DEFAULT_SAMPLES):
     return tuple(SampleController(name, w * w, 2 * z * w, coupling) for name, w, z in table)
 
 
-def design(setup, *, samples=DEFAULT_SAMPLES, sigma: float = DEFAULT_SIGMA,
+def estimator_alpha(dt: float) -> float:
+    """The pole α = exp(−2π f_c Δt) of the controllers' velocity estimator
+    (:class:`prr_dyn.control.base.VelocityEstimator`, default cut-off)."""
+    from prr_dyn.control.base import DEFAULT_VELOCITY_CUTOFF_HZ
+    return float(np.exp(-2.0 * np.pi * DEFAULT_VELOCITY_CUTOFF_HZ * dt))
+
+
+def problem(setup, *, discrete: bool = True, ppa_bound: float = DEFAULT_PPA_BOUND,
+            band: float = DEFAULT_BAND, settle_after: float = DEFAULT_SETTLE_AFTER, box=None,
+            r_bound=None) -> specs.SpecProblem:
+    """The specification problem of the design: continuous (nominal test
+    signal) or the 1 kHz loop, whose ST is robust over the plants of
+    :func:`.specs.box_plants` (every vertex of ``box`` and the payload)."""
+    if not discrete:
+        return specs.problem_for(setup, settle_after=settle_after, band=band, ppa_bound=ppa_bound,
+                                 box=box, r_bound=r_bound)
+    from prr_dyn.thesis import experiments
+    cases = specs.box_plants(setup.mech, box, payload_pi=experiments.payload_pi(setup.mech))
+    return specs.problem_for(setup, settle_after=settle_after, band=band, ppa_bound=ppa_bound,
+                             box=box, r_bound=r_bound, discrete=True,
+                             alpha=estimator_alpha(setup.dt), cases=cases, robust=("ST",))
+
+
+def design(setup, *, discrete: bool = True, samples=None, sigma: float = DEFAULT_SIGMA,
            ppa_bound: float = DEFAULT_PPA_BOUND, band: float = DEFAULT_BAND,
            settle_after: float = DEFAULT_SETTLE_AFTER, box=None, r_bound=None) -> Design:
-    """The full design for an experiment setup (:func:`prr_dyn.thesis.experiments.setup`)."""
+    """The full design for an experiment setup (:func:`prr_dyn.thesis.experiments.setup`):
+    on the 1 kHz loop (default) or, ``discrete=False``, the continuous diagnostic."""
     from prr_dyn.thesis import prr
     exp = setup.experiment
     geom = prr.geometry(setup.mech)
     rho = sync_error.joint_travel(geom, exp.vertices[0], exp.vertices[-1])
     M = sync_error.coupling_matrix(sync_error.synchronization_matrix(rho), sigma)
+    if samples is None:
+        samples = DISCRETE_SAMPLES if discrete else DEFAULT_SAMPLES
     samp = make_samples(M, samples)
-    prob = specs.problem_for(setup, settle_after=settle_after, band=band, ppa_bound=ppa_bound,
-                             box=box, r_bound=r_bound)
+    prob = problem(setup, discrete=discrete, ppa_bound=ppa_bound, band=band,
+                   settle_after=settle_after, box=box, r_bound=r_bound)
     n = setup.mech.n
-    values = {s.name: prob.evaluate(s.closed_loop(), n) for s in samp}
+    plant = prob.plant(n)
+    values = {s.name: prob.evaluate(s.closed_loop(plant), n) for s in samp}
     Phi = np.array([[values[s.name][k] for s in samp] for k in specs.SPEC_NAMES])
     Psi = np.array([prob.bounds[k] for k in specs.SPEC_NAMES])
     res = lp.solve(Phi, Psi, specs.SPEC_NAMES)
     comb = None
     if res.feasible:
-        comb = combine(samp, res.lam)
+        comb = combine(samp, res.lam, plant=plant)
         values["combination"] = prob.evaluate(comb.closed_loop, n)
-    return Design(rho, sigma, M, samp, prob, Phi, Psi, res, comb, values)
+    return Design(rho, sigma, M, samp, prob, Phi, Psi, res, comb, values, bool(discrete))

@@ -17,6 +17,14 @@ mark the intervals where σ_max(G(jω)) > γ, and γ_lb becomes the largest
 σ_max at their midpoints. Every γ_lb is an evaluated singular value, so it is
 a true lower bound whatever the eigenvalue tolerance; a grid is used only
 for the starting value. This is the specification φ_R = ‖T*‖∞ of (6.85).
+
+Discrete time: ‖G‖∞ = sup_θ σ_max(G(e^{jθ})) of a stable
+:class:`~.statespace.DiscreteStateSpace` is the H∞ norm of its bilinear
+(Cayley) equivalent G_c(s) = G((1 + s)/(1 − s))
+(:meth:`~.statespace.DiscreteStateSpace.bilinear_equivalent`), which maps
+the unit circle onto the imaginary axis one to one, so the same certified
+algorithm applies without a grid; the peak frequency is mapped back,
+θ = 2 arctan ω_c, ω = θ/Δt (rad/s, ≤ the Nyquist frequency π/Δt).
 """
 from __future__ import annotations
 
@@ -26,7 +34,7 @@ import numpy as np
 
 from prr_dyn.errors import InputValueError
 
-from .statespace import StateSpace
+from .statespace import DiscreteStateSpace, StateSpace
 
 #: An eigenvalue λ of H(γ) counts as imaginary if |Re λ| ≤ this × max(1, |λ|).
 #: Generous on purpose: a false "imaginary" eigenvalue only adds a test
@@ -57,7 +65,15 @@ def _sigma_max(G: StateSpace, w: float) -> float:
 def hinf_norm(G: StateSpace, tol: float = 1e-10, max_iter: int = 100) -> HinfNorm:
     """‖G‖∞ of a stable G to relative accuracy ``tol`` (the true norm lies in
     [value, value·(1 + 2 tol)]). Raises :class:`InputValueError` if G is not
-    stable (‖G‖∞ of the L∞ extension would not be the H∞ norm)."""
+    stable (‖G‖∞ of the L∞ extension would not be the H∞ norm). A
+    :class:`DiscreteStateSpace` is handled through its bilinear equivalent
+    (module docstring); ``frequency`` is then in rad/s of its sample time."""
+    if isinstance(G, DiscreteStateSpace):
+        if not G.is_stable():
+            raise InputValueError("hinf_norm: the discrete system is not stable (poles on or "
+                                  "outside the unit circle): its H∞ norm is infinite")
+        h = hinf_norm(G.bilinear_equivalent(), tol, max_iter)
+        return HinfNorm(h.value, h.upper, 2.0 * float(np.arctan(h.frequency)) / G.dt, h.iterations)
     if not G.is_stable():
         raise InputValueError("hinf_norm: the system is not stable (poles in the closed right "
                               "half plane): its H∞ norm is infinite")

@@ -27,7 +27,7 @@ import numpy as np
 from prr_dyn.errors import InputValueError
 
 __all__ = ["Dynamics", "perturbation_signal", "ParameterBox", "MismatchBound", "workspace_poses",
-           "mismatch_bound", "run_mismatch"]
+           "mismatch_bound", "box_plants", "run_mismatch"]
 
 
 # --------------------------------------------------------------------------
@@ -67,17 +67,21 @@ class Dynamics:
         return np.array(self.Y(q_full, dq_a, dq_a, z), float) @ pi
 
 
-def perturbation_signal(mech, reference, plant, model_pi=None, model_armature=None) -> np.ndarray:
+def perturbation_signal(mech, reference, plant, model_pi=None, model_armature=None,
+                        feedforward=None) -> np.ndarray:
     """ς(t_k) (N, n) along ``reference`` (module docstring): plant =
     :class:`prr_dyn.simulation.simulator.PlantConfig`; model: π (default the URDF's)
-    and armature (default the plant's, the datasheet value)."""
+    and armature (default the plant's, the datasheet value); ``feedforward``
+    (N, n) the q̈^d the controller feeds forward (default ``reference.ddq``;
+    the 1 kHz loop feeds the held-interval mean ``reference.ddq_hold``)."""
     from prr_dyn.identification.parameters import _pi0
     dyn = Dynamics(mech)
     pi_m = _pi0(mech.model) if model_pi is None else np.asarray(model_pi, float)
     arm_m = plant.armature if model_armature is None else np.asarray(model_armature, float)
     out = np.zeros_like(reference.q)
+    acc = reference.ddq if feedforward is None else np.asarray(feedforward, float)
     for k in range(len(reference)):
-        qf, dq, ddq = reference.q_full[k], reference.dq[k], reference.ddq[k]
+        qf, dq, ddq = reference.q_full[k], reference.dq[k], acc[k]
         Yh = dyn.inertia_regressors(qf)
         Hp = np.einsum("ijk,k->ji", Yh, plant.pi) + np.diag(plant.armature)
         Hm = np.einsum("ijk,k->ji", Yh, pi_m) + np.diag(arm_m)
@@ -185,6 +189,25 @@ def mismatch_bound(mech, box: ParameterBox | None = None, poses=None, model_pi=N
             if ev[-1] > U:
                 U, wU = float(ev[-1]), where
     return MismatchBound(L, U, max(1.0 - L, U - 1.0, 0.0), wL, wU)
+
+
+def box_plants(mech, box: ParameterBox | None = None, payload_pi=None) -> dict:
+    """{name: PlantConfig} of the plants the robustness of a run is checked
+    on: every vertex of ``box`` (masses θ, drive inertia f·J_datasheet; the
+    default damping and force limits) and, if given, the plant with the
+    payload's π. Names: ``vertex(θ kg; f)`` and ``payload``."""
+    from prr_dyn.identification.parameters import thesis_set
+    from prr_dyn.simulation.simulator import PlantConfig, drive_armature
+    box = box or ParameterBox()
+    pset = thesis_set(mech)
+    arm0 = drive_armature(mech)
+    out = {}
+    for theta, f in box.vertices():
+        name = "vertex(" + ", ".join(f"{x:g}" for x in theta) + f" kg; {f:g})"
+        out[name] = PlantConfig.default(mech, pi=pset.pi(theta), armature=f * arm0)
+    if payload_pi is not None:
+        out["payload"] = PlantConfig.default(mech, pi=payload_pi)
+    return out
 
 
 def run_mismatch(mech, q_full, plant, model_pi=None, model_armature=None) -> tuple[float, float, float]:

@@ -34,23 +34,36 @@ import numpy as np
 
 from prr_dyn.errors import InputValueError
 
-from .statespace import StateSpace, lft
+from .statespace import DiscreteStateSpace, StateSpace, lft
 
 
 @dataclass(frozen=True)
 class Channels:
-    """Index sets of the augmented plant (6.62) for n joints."""
+    """Index sets of the augmented plant (6.62) for n joints; ``discrete``:
+    of the 1 kHz plant of :mod:`.sampled` (w = (r, ς), z = (e, ė, δ))."""
     n: int
+    discrete: bool = False
 
-    # inputs w = (g, r, ς), then u
+    @classmethod
+    def of(cls, cl, n: int) -> "Channels":
+        """The channels of closed loop ``cl`` (by its time domain)."""
+        return cls(n, isinstance(cl, DiscreteStateSpace))
+
+    # inputs w = (g, r, ς) (continuous) or (r, ς) (discrete), then u
     @property
     def w_varsigma(self):
-        return slice(3 * self.n, 4 * self.n)
+        return slice(self.n, 2 * self.n) if self.discrete else slice(3 * self.n, 4 * self.n)
 
     @property
     def w_tilde(self):
-        """w̃ = (g, r): the thesis's H̄ inputs (6.35)."""
-        return slice(0, 3 * self.n)
+        """w̃ = (g, r): the thesis's H̄ inputs (6.35); discrete: r."""
+        return slice(0, self.n) if self.discrete else slice(0, 3 * self.n)
+
+    @property
+    def w_error(self):
+        """The inputs the test signal drives: ς (continuous, g = N r is
+        tracked exactly), (r, ς) (discrete)."""
+        return slice(0, 2 * self.n) if self.discrete else self.w_varsigma
 
     # outputs z = (p, δ), then y
     @property
@@ -121,30 +134,34 @@ class SampleController:
         """K̂ = [K_p (I + σS), K_d (I + σS)] (6.33), n × 2n; v = −K̂ y."""
         return np.hstack([self.kp[:, None] * self.coupling, self.kd[:, None] * self.coupling])
 
-    def controller(self) -> StateSpace:
-        """K = −K̂ in the convention u = K y (6.3), (6.41)."""
-        return StateSpace.static(-self.gain)
+    def controller(self, dt: float | None = None) -> StateSpace:
+        """K = −K̂ in the convention u = K y (6.3), (6.41); ``dt`` (s): the
+        same static gain as a discrete system of that sample time."""
+        return StateSpace.static(-self.gain) if dt is None else DiscreteStateSpace.static(-self.gain, dt)
 
-    def closed_loop(self) -> StateSpace:
-        """The augmented closed loop w = (g, r, ς) → z = (p, δ) (6.42), (6.54)-(6.57)."""
-        return closed_loop(self.controller(), self.n)
+    def closed_loop(self, plant: StateSpace | None = None) -> StateSpace:
+        """The augmented closed loop w → z (6.42), (6.54)-(6.57) with ``plant``
+        (default the continuous (6.62); a :func:`.sampled.discrete_plant`
+        gives the 1 kHz loop)."""
+        dt = plant.dt if isinstance(plant, DiscreteStateSpace) else None
+        return closed_loop(self.controller(dt), self.n, plant)
 
 
 
-def closed_loop(K: StateSpace, n: int) -> StateSpace:
-    """LFT of the augmented plant (6.62) with u = K y: w (4n) → z (3n)."""
-    return lft(augmented_plant(n), K, n_y=2 * n, n_u=n)
+def closed_loop(K: StateSpace, n: int, plant: StateSpace | None = None) -> StateSpace:
+    """LFT of the augmented plant (default (6.62)) with u = K y: w → z (3n)."""
+    return lft(augmented_plant(n) if plant is None else plant, K, n_y=2 * n, n_u=n)
 
 
 def thesis_H(cl: StateSpace, n: int) -> StateSpace:
     """The thesis's H̄ (6.43): w̃ = (g, r) → p, 2n × 3n."""
-    ch = Channels(n)
+    ch = Channels.of(cl, n)
     return cl.sub(ch.z_p, ch.w_tilde)
 
 
 def T_star(cl: StateSpace, n: int) -> StateSpace:
     """T* = H̄_δς (6.67), (6.72): ς → δ = v, n × n."""
-    ch = Channels(n)
+    ch = Channels.of(cl, n)
     return cl.sub(ch.z_delta, ch.w_varsigma)
 
 
@@ -152,6 +169,7 @@ def error_map(cl: StateSpace, n: int) -> StateSpace:
     """ς → e (n × n): the joint error caused by the perturbation. For a
     consistent reference (g = N r) the nominal loop tracks exactly (the
     feedforward q̈^d of (6.21)), so e = (this map) ς for every closed loop of
-    the family, including the convex combinations."""
-    ch = Channels(n)
-    return cl.sub(ch.z_q, ch.w_varsigma)
+    the family, including the convex combinations. Discrete loop
+    (:mod:`.sampled`): (r, ς) → e, n × 2n."""
+    ch = Channels.of(cl, n)
+    return cl.sub(ch.z_q, ch.w_error)

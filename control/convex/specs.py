@@ -44,23 +44,31 @@ Specifications
   exactly the gain of Δ = H_p⁻¹Ĥ − I in the H_p-weighted norm (the small-gain
   argument (6.73)-(6.78) holds in that norm).
 
-What the continuous test signal leaves out (diagnostic, :func:`sampled_data_task_error`)
------------------------------------------------------------------------------------------
-The 1 kHz loop of :mod:`.controller` differs from the continuous loop above in
-three ways, all linear and known in advance: the drive holds τ_k, hence
-q̈^d_k, over [t_k, t_{k+1}) while the reference moves with the interval's
-mean acceleration ā_k = (q̇^d_{k+1} − q̇^d_k)/Δt (on ``ch6-step`` the
-80 m/s² trapezoid accelerates for 2 ms and ``Reference.ddq`` gives q̈^d_0 = 0,
-q̈^d_1 = q̈^d_2 = 80: the feedforward is one sample late, 0.16 m/s · 1 ms
-≈ 160 µm of joint error at t = 3 ms, before any feedback can act); ė is
-v̂ − q̇^d with v̂ the low-passed backward difference of the reading, so the
-estimator's lag on q̇^d enters as a known measurement error; and the
-controller is K̄*'s Tustin discretization with a zero-order-held output.
-:func:`sampled_data_task_error` simulates this exact sampled-data linear
-loop (double integrator exact at the samples, estimator, K_d, the ς above
-plus q̈^d_k − ā_k); it is not convex in the continuous H̄ (the Youla
-combination is made in continuous time), so it is reported beside the
-specifications, not used by the LP.
+The loop that runs (the discrete design)
+---------------------------------------
+The 1 kHz loop of :mod:`.controller` differs from the continuous loop above
+in three ways, all linear and known in advance: the drive holds τ_k, hence
+q̈^d_k, over [t_k, t_{k+1}) (the feed-forward is the interval's mean
+acceleration ā_k, the reference's part r_k it does not reproduce enters as
+a known input); ė is the low-passed backward difference of e (the
+estimator's lag); the controller is a discrete system at 1 kHz. The plant
+of :mod:`.sampled` holds all three exactly at the samples, so a problem
+built with ``discrete=True`` evaluates PPA and ST on the discrete closed
+loop driven by (r_k, ς_k), with ς_k from ā_k, and R = ‖T*‖∞ of the discrete
+T* (ς_k held → v_k, :mod:`.hinf` on the unit circle). Every functional is
+still convex in the (discrete) closed loop, so the LP (6.6) and Jensen apply
+unchanged. :func:`sampled_data_values` evaluates any discrete controller
+(e.g. the continuous design's Tustin discretization) on that loop.
+
+Robust test signals (``cases``)
+-------------------------------
+``cases`` adds test signals ς of other plants (the vertices of the
+parameter box and the payload, :func:`~.mismatch.box_plants`), each with the
+controller model's armature equal to the plant's (the model knows its drive,
+not the masses). The specifications named in ``robust`` (PPA, ST or both)
+are then the maxima over the nominal signal and every case: a maximum of
+convex functionals, still convex. ς of a case is to
+first order: its (H_p⁻¹Ĥ − I)v part (a few % of v for mass errors) is left out.
 """
 from __future__ import annotations
 
@@ -71,16 +79,17 @@ import numpy as np
 from prr_dyn.errors import InputValueError
 
 from .hinf import hinf_norm
-from .mismatch import (Dynamics, MismatchBound, ParameterBox, mismatch_bound, perturbation_signal,
-                       run_mismatch, workspace_poses)
+from .mismatch import (Dynamics, MismatchBound, ParameterBox, box_plants, mismatch_bound,
+                       perturbation_signal, run_mismatch, workspace_poses)
 from .samples import T_star, error_map
-from .statespace import StateSpace
+from .sampled import discrete_plant, reference_residual
+from .statespace import DiscreteStateSpace, StateSpace, lft
 
-__all__ = ["SPEC_NAMES", "SPEC_UNITS", "SpecProblem", "sampled_data_task_error", "sampled_data_values",
+__all__ = ["SPEC_NAMES", "SPEC_UNITS", "SpecProblem", "sampled_data_values",
            "settling_time", "problem_for",
            # from .mismatch, importable from here too
-           "Dynamics", "MismatchBound", "ParameterBox", "mismatch_bound", "perturbation_signal",
-           "run_mismatch", "workspace_poses"]
+           "Dynamics", "MismatchBound", "ParameterBox", "box_plants", "mismatch_bound",
+           "perturbation_signal", "run_mismatch", "workspace_poses"]
 
 SPEC_NAMES = ("PPA", "ST", "R")
 SPEC_UNITS = {"PPA": "%", "ST": "m", "R": "ratio"}
@@ -97,7 +106,11 @@ class SpecProblem:
     t (N,) s; varsigma (N, n) the test signal ς; J_task (N, 2, n): rows x, y of
     J_x = J_p⁻¹ at the desired configurations; translation (m) the commanded
     platform translation; t_f (s) end of the motion; settle_after T (s) and
-    band (m) of ST; robustness bound 1/M*.
+    band (m) of ST; robustness bound 1/M*; ``discrete``: the problem of the
+    1 kHz loop (module docstring; ``residual`` r_k (N, n), ``alpha`` the
+    estimator's pole, ``varsigma`` from the held feed-forward); ``cases``:
+    {name: ς (N, n)} further test signals for the specifications named in
+    ``robust`` (their value is the worst over the nominal signal and the cases).
     """
     t: np.ndarray
     varsigma: np.ndarray
@@ -110,88 +123,76 @@ class SpecProblem:
     ppa_bound: float
     mismatch: MismatchBound | None = None
     extra: dict = field(default_factory=dict)
+    discrete: bool = False
+    residual: np.ndarray | None = None
+    alpha: float | None = None
+    cases: dict = field(default_factory=dict)
+    robust: tuple = ("PPA", "ST")
 
     @property
     def bounds(self) -> dict:
         return {"PPA": self.ppa_bound, "ST": self.band, "R": self.r_bound}
 
-    def task_error(self, cl: StateSpace, n: int) -> np.ndarray:
-        """Δx_xy(t_k) (N, 2) of closed loop ``cl`` (linearized task map)."""
-        e = error_map(cl, n).simulate(self.t, self.varsigma)
+    @property
+    def dt(self) -> float:
+        return float(self.t[1] - self.t[0])
+
+    def plant(self, n: int) -> StateSpace | None:
+        """The augmented plant the loops are formed on (None: the continuous (6.62))."""
+        return discrete_plant(n, self.dt, self.alpha) if self.discrete else None
+
+    def _check(self, cl):
+        if isinstance(cl, DiscreteStateSpace) != self.discrete:
+            raise InputValueError("closed loop and specification problem are of different time "
+                                  "domains (continuous vs 1 kHz discrete)")
+
+    def task_error(self, cl: StateSpace, n: int, varsigma=None) -> np.ndarray:
+        """Δx_xy(t_k) (N, 2) of closed loop ``cl`` (linearized task map) for
+        the test signal ``varsigma`` (default the nominal one)."""
+        self._check(cl)
+        vs = self.varsigma if varsigma is None else varsigma
+        u = np.hstack([self.residual, vs]) if self.discrete else vs
+        e = error_map(cl, n).simulate(self.t, u)
         return np.einsum("kij,kj->ki", self.J_task, e)
 
     def evaluate(self, cl: StateSpace, n: int) -> dict:
-        """{"PPA", "ST", "R"} values plus display quantities."""
-        dx = self.task_error(cl, n)
-        err = np.linalg.norm(dx, axis=1)
-        ppa = 100.0 * err.max() / self.translation
+        """{"PPA", "ST", "R"} values (PPA, ST: worst over the nominal signal
+        and the ``cases``) plus display quantities."""
         after = self.t >= self.t_f + self.settle_after - 1e-12
-        st = float(err[after].max()) if after.any() else 0.0
+        worst = {"PPA": (-1.0, None), "ST": (-1.0, None)}
+        err_nom = None
+        for name, vs in [("nominal", None)] + list(self.cases.items()):
+            err = np.linalg.norm(self.task_error(cl, n, vs), axis=1)
+            err_nom = err if err_nom is None else err_nom
+            vals = {"PPA": 100.0 * float(err.max()) / self.translation,
+                    "ST": float(err[after].max()) if after.any() else 0.0}
+            for k in vals:
+                if name == "nominal" or k in self.robust:
+                    worst[k] = max(worst[k], (vals[k], name), key=lambda x: x[0])
         h = hinf_norm(T_star(cl, n))
-        return {"PPA": float(ppa), "ST": st, "R": h.value,
-                "settling_time_s": settling_time(self.t, err, self.band, self.t_f),
+        return {"PPA": worst["PPA"][0], "ST": worst["ST"][0], "R": h.value,
+                "PPA_case": worst["PPA"][1], "ST_case": worst["ST"][1],
+                "settling_time_s": settling_time(self.t, err_nom, self.band, self.t_f),
                 "R_dB": h.db, "R_frequency_rad_s": h.frequency,
-                "max_task_error_m": float(err.max())}
-
-
-def sampled_data_task_error(problem: "SpecProblem", Kd, alpha: float) -> np.ndarray:
-    """Δx_xy(t_k) (N, 2) of the sampled-data linear loop (module docstring):
-    discrete controller ``Kd`` (:class:`~.statespace.DiscreteStateSpace`,
-    input (e_k, ė_k), output v_k, as :class:`~.controller.CSController` runs
-    it), velocity estimator v̂_k = α v̂_{k−1} + (1 − α)(y_k − y_{k−1})/Δt
-    (:class:`prr_dyn.control.base.VelocityEstimator`, α = exp(−2π f_c Δt)),
-    started at rest on the first reading. Needs the reference samples of
-    :func:`problem_for` (``problem.extra``: ``q``, ``dq``, ``ddq``).
-
-    The controller feeds forward the held-interval mean acceleration
-    ā_k = (q̇^d_{k+1} − q̇^d_k)/Δt and differences the error itself, so to
-    first order the plant is q̈ = ā_k + v_k + ς_k on [t_k, t_{k+1}) (the
-    (H_p⁻¹Ĥ − I) v term of (6.49) is second order). In error coordinates
-    e = q − q^d, exactly at the samples:
-
-        e_{k+1} = e_k + Δt ė_k + Δt²/2 (v_k + ς_k) − r_k,
-        ė_{k+1} = ė_k + Δt (v_k + ς_k),
-
-    r_k = q^d_{k+1} − q^d_k − (q̇^d_k + q̇^d_{k+1})Δt/2 (zero for
-    piecewise-constant q̈^d with switches on samples), and the measured
-    rate is the estimator applied to e, ė_meas = F(e)_k."""
-    ex = problem.extra
-    if not {"q", "dq", "ddq"} <= set(ex):
-        raise InputValueError("sampled_data_task_error needs the reference in problem.extra "
-                              "(build the problem with problem_for)")
-    qd, dqd = ex["q"], ex["dq"]
-    t = problem.t
-    N, n = qd.shape
-    dt = float(t[1] - t[0])
-    if not (0 <= alpha < 1):
-        raise InputValueError(f"estimator alpha must be in [0, 1), got {alpha!r}")
-    g = (1.0 - alpha) / dt
-    w = problem.varsigma[:-1]
-    r = np.diff(qd, axis=0) - 0.5 * dt * (dqd[:-1] + dqd[1:])
-    A, B, C, D = Kd.A, Kd.B, Kd.C, Kd.D
-    x = np.zeros(Kd.nx)
-    e, de = np.zeros(n), np.zeros(n)
-    e_prev, ve = e.copy(), np.zeros(n)
-    E = np.zeros((N, n))
-    for k in range(N):
-        E[k] = e
-        if k:
-            ve = alpha * ve + g * (e - e_prev)
-        e_prev = e
-        yy = np.concatenate([e, ve])
-        v = C @ x + D @ yy
-        x = A @ x + B @ yy
-        if k == N - 1:
-            break
-        a = v + w[k]
-        e = e + dt * de + 0.5 * dt * dt * a - r[k]
-        de = de + dt * a
-    return np.einsum("kij,kj->ki", problem.J_task, E)
+                "max_task_error_m": float(err_nom.max())}
 
 
 def sampled_data_values(problem: "SpecProblem", Kd, alpha: float) -> dict:
-    """PPA and ST (and the settling time) of :func:`sampled_data_task_error`."""
-    err = np.linalg.norm(sampled_data_task_error(problem, Kd, alpha), axis=1)
+    """PPA and ST (and the settling time) of the discrete controller ``Kd``
+    (input (e_k, ê_k), output v_k, as :class:`~.controller.CSController`
+    runs it) on the 1 kHz loop of :mod:`.sampled` with estimator pole
+    ``alpha``, driven by the nominal test signal. Needs the reference samples
+    of :func:`problem_for` (``problem.extra``: ``q``, ``dq``, ``ddq_hold``)."""
+    ex = problem.extra
+    if not {"q", "dq", "ddq_hold"} <= set(ex):
+        raise InputValueError("sampled_data_values needs the reference in problem.extra "
+                              "(build the problem with problem_for)")
+    n = ex["q"].shape[1]
+    cl = lft(discrete_plant(n, problem.dt, alpha), Kd, n_y=2 * n, n_u=n)
+    vs = problem.extra.get("varsigma_hold", problem.varsigma)
+    u = np.hstack([reference_residual(ex["q"], ex["dq"], problem.dt), vs])
+    e = error_map(cl, n).simulate(problem.t, u)
+    err = np.linalg.norm(np.einsum("kij,kj->ki", problem.J_task, e), axis=1)
     after = problem.t >= problem.t_f + problem.settle_after - 1e-12
     return {"PPA": 100.0 * float(err.max()) / problem.translation,
             "ST": float(err[after].max()) if after.any() else 0.0,
@@ -212,13 +213,24 @@ def settling_time(t, err, band, t_f) -> float:
 
 
 def problem_for(setup, *, settle_after: float = 0.05, band: float = 5e-6, ppa_bound: float = 0.25,
-                box: ParameterBox | None = None, r_bound: float | None = None) -> SpecProblem:
+                box: ParameterBox | None = None, r_bound: float | None = None,
+                discrete: bool = False, alpha: float | None = None,
+                cases: dict | None = None, robust=("PPA", "ST")) -> SpecProblem:
     """The :class:`SpecProblem` of an experiment setup
     (:func:`prr_dyn.thesis.experiments.setup`): ς from the setup's plant against the
-    default controller model, J_x along the reference, M* over ``box``."""
+    default controller model, J_x along the reference, M* over ``box``.
+    ``discrete``: the problem of the 1 kHz loop with estimator pole ``alpha``
+    (module docstring); ``cases``: {name: PlantConfig} of further plants
+    whose ς are robust test signals of the specifications in ``robust``."""
     ref = setup.reference
     mech = setup.mech
-    vs = perturbation_signal(mech, ref, setup.plant)
+    if discrete and not (alpha is not None and 0 <= alpha < 1):
+        raise InputValueError(f"a discrete problem needs the estimator pole alpha in [0, 1), got {alpha!r}")
+    hold = ref.ddq_hold
+    vs = perturbation_signal(mech, ref, setup.plant, feedforward=hold if discrete else None)
+    vs_hold = vs if discrete else perturbation_signal(mech, ref, setup.plant, feedforward=hold)
+    extra_cases = {name: perturbation_signal(mech, ref, pl, feedforward=hold if discrete else None)
+                   for name, pl in (cases or {}).items()}
     J = np.linalg.inv(ref.Jp)[:, :2, :]
     moving = np.nonzero(np.abs(ref.dx).max(axis=1) > 0)[0]
     t_f = float(ref.t[moving[-1] + 1]) if moving.size and moving[-1] + 1 < len(ref) else float(ref.t[-1])
@@ -229,6 +241,10 @@ def problem_for(setup, *, settle_after: float = 0.05, band: float = 5e-6, ppa_bo
     if r_bound is None:
         mb = mismatch_bound(mech, box)
         r_bound = mb.bound
+    extra = {"q": ref.q.copy(), "dq": ref.dq.copy(), "ddq": ref.ddq.copy(),
+             "ddq_hold": hold.copy(), "varsigma_hold": vs_hold}
     return SpecProblem(ref.t.copy(), vs, J, trans, t_f, settle_after, band, float(r_bound),
-                       ppa_bound, mb, extra={"q": ref.q.copy(), "dq": ref.dq.copy(),
-                                             "ddq": ref.ddq.copy()})
+                       ppa_bound, mb, extra=extra, discrete=bool(discrete),
+                       residual=reference_residual(ref.q, ref.dq, setup.dt) if discrete else None,
+                       alpha=float(alpha) if discrete else None, cases=extra_cases,
+                       robust=tuple(robust))

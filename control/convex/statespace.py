@@ -1,4 +1,4 @@
-"""A small, numerically careful continuous-time state-space class.
+"""Small, numerically careful continuous- and discrete-time state-space classes.
 
 Used for the feedback-linearized plant of ch. 6 (6.23)-(6.28), (6.62), the
 sample closed loops (6.42)-(6.43), the Youla parameters and the combined
@@ -14,6 +14,12 @@ written here:
   decisions, no Krylov matrices, so unstable systems are handled too);
 * discretization: Tustin (bilinear) and zero-order hold (matrix exponential);
 * time responses with an exact first-order hold of sampled inputs.
+
+:class:`DiscreteStateSpace` (x_{k+1} = A x_k + B u_k, sample time Δt) has the
+same algebra (LFT, sums, minimal realization, sub-systems) with z in place of
+s: frequency responses on the unit circle z = e^{jωΔt}, stability |z| < 1,
+time responses by the recursion itself. :func:`lft` and :func:`parallel`
+keep the time domain of their operands (mixing them is refused).
 
 Sign convention: a controller is connected as u = K y (the thesis's (6.3));
 a negative-feedback PD is K = −K̂.
@@ -60,6 +66,14 @@ class StateSpace:
         object.__setattr__(self, "C", C)
         object.__setattr__(self, "D", D)
 
+    def _like(self, A, B, C, D) -> "StateSpace":
+        """A system of the same time domain (and sample time)."""
+        return StateSpace(A, B, C, D)
+
+    def _points(self, omega) -> np.ndarray:
+        """The points of the stability boundary at frequencies ω (rad/s): jω."""
+        return 1j * np.asarray(omega, float)
+
     # -- sizes -------------------------------------------------------------
     @property
     def nx(self) -> int:
@@ -84,10 +98,12 @@ class StateSpace:
         return self.C @ X + self.D
 
     def freqresp(self, omega) -> np.ndarray:
-        """G(jω) for each ω (rad/s): array (len(ω), outputs, inputs).
+        """G(jω) (continuous) or G(e^{jωΔt}) (discrete) for each ω (rad/s):
+        array (len(ω), outputs, inputs).
 
         Uses a Hessenberg reduction of A once, then one solve per frequency."""
         omega = np.atleast_1d(np.asarray(omega, float))
+        pts = self._points(omega)
         out = np.empty((omega.size,) + self.shape, complex)
         if self.nx == 0:
             out[:] = self.D
@@ -95,8 +111,8 @@ class StateSpace:
         Hs, Z = scipy.linalg.hessenberg(self.A, calc_q=True)
         Bz, Cz = Z.T @ self.B, self.C @ Z
         I = np.eye(self.nx)
-        for k, w in enumerate(omega):
-            out[k] = Cz @ np.linalg.solve(1j * w * I - Hs, Bz) + self.D
+        for k, p in enumerate(pts):
+            out[k] = Cz @ np.linalg.solve(p * I - Hs, Bz) + self.D
         return out
 
     def poles(self) -> np.ndarray:
@@ -109,7 +125,7 @@ class StateSpace:
 
     # -- algebra -------------------------------------------------------------
     def __mul__(self, k: float) -> "StateSpace":
-        return StateSpace(self.A, self.B, k * self.C, k * self.D)
+        return self._like(self.A, self.B, k * self.C, k * self.D)
 
     __rmul__ = __mul__
 
@@ -118,14 +134,14 @@ class StateSpace:
 
     def sub(self, rows, cols) -> "StateSpace":
         """The subsystem from inputs ``cols`` to outputs ``rows`` (index arrays or slices)."""
-        return StateSpace(self.A, self.B[:, cols], self.C[rows, :], self.D[rows][:, cols])
+        return self._like(self.A, self.B[:, cols], self.C[rows, :], self.D[rows][:, cols])
 
     def minreal(self, tol: float = 1e-10) -> "StateSpace":
         """A minimal realization: remove uncontrollable, then unobservable
         states by orthogonal staircase reduction (see :func:`_controllable_part`)."""
         A, B, C = _controllable_part(self.A, self.B, self.C, tol)
         At, Ct, Bt = _controllable_part(A.T, C.T, B.T, tol)
-        return StateSpace(At.T, Bt.T, Ct.T, self.D)
+        return self._like(At.T, Bt.T, Ct.T, self.D)
 
     def discretize(self, dt: float, method: str = "tustin") -> "DiscreteStateSpace":
         """x_{k+1} = Ad x_k + Bd u_k, y_k = Cd x_k + Dd u_k.
@@ -188,22 +204,87 @@ class StateSpace:
 
 
 @dataclass(frozen=True)
-class DiscreteStateSpace:
-    """x_{k+1} = A x_k + B u_k, y_k = C x_k + D u_k, sample time dt (s)."""
-    A: np.ndarray
-    B: np.ndarray
-    C: np.ndarray
-    D: np.ndarray
+class DiscreteStateSpace(StateSpace):
+    """x_{k+1} = A x_k + B u_k, y_k = C x_k + D u_k, sample time dt (s).
+
+    The algebra of :class:`StateSpace` with z for s: ``G(z)`` at one complex
+    z, :meth:`freqresp` on the unit circle z = e^{jωΔt}, poles in the open
+    unit disk for stability, :meth:`simulate` by the recursion."""
     dt: float
 
-    @property
-    def nx(self) -> int:
-        return self.A.shape[0]
+    def __post_init__(self):
+        super().__post_init__()
+        if not (np.isfinite(self.dt) and self.dt > 0):
+            raise InputValueError(f"sample time must be > 0 s, got {self.dt!r}")
+        object.__setattr__(self, "dt", float(self.dt))
 
-    def __call__(self, z) -> np.ndarray:
+    def _like(self, A, B, C, D) -> "DiscreteStateSpace":
+        return DiscreteStateSpace(A, B, C, D, self.dt)
+
+    def _points(self, omega) -> np.ndarray:
+        return np.exp(1j * np.asarray(omega, float) * self.dt)
+
+    @classmethod
+    def static(cls, D, dt: float = 1e-3) -> "DiscreteStateSpace":
+        D = _mat(D, "D")
+        return cls(np.zeros((0, 0)), np.zeros((0, D.shape[1])), np.zeros((D.shape[0], 0)), D, dt)
+
+    def is_stable(self, margin: float = 0.0) -> bool:
+        """All poles with |z| < 1 − margin (open unit disk)."""
+        p = self.poles()
+        return bool(np.all(np.abs(p) < 1.0 - margin)) if p.size else True
+
+    def discretize(self, dt: float, method: str = "tustin"):
+        raise InputValueError("the system is already discrete-time")
+
+    def simulate(self, t, u, x0=None) -> np.ndarray:
+        """Output y_k for inputs u_k at the uniform sample times t_k (spacing dt)."""
+        t = np.asarray(t, float)
+        u = np.asarray(u, float).reshape(t.size, -1)
+        if t.size < 2 or not np.allclose(np.diff(t), self.dt, rtol=1e-9, atol=0):
+            raise InputValueError(f"time samples must be uniform with spacing dt = {self.dt} s")
+        if u.shape[1] != self.B.shape[1]:
+            raise InputValueError(f"input has {u.shape[1]} channels, the system {self.B.shape[1]}")
+        y = u @ self.D.T
         if self.nx == 0:
-            return self.D.astype(complex)
-        return self.C @ np.linalg.solve(z * np.eye(self.nx) - self.A, self.B.astype(complex)) + self.D
+            return y
+        Bu = u @ self.B.T
+        X = np.empty((t.size, self.nx))
+        x = np.zeros(self.nx) if x0 is None else np.asarray(x0, float)
+        A = self.A
+        for k in range(t.size):
+            X[k] = x
+            x = A @ x + Bu[k]
+        return y + X @ self.C.T
+
+    def bilinear_equivalent(self) -> StateSpace:
+        """The continuous system G_c(s) = G(z) with z = (1 + s)/(1 − s)
+        (Cayley transform, unit sample time): the unit circle maps onto the
+        imaginary axis (z = e^{jθ} ↔ s = j tan(θ/2)), the unit disk onto the
+        left half plane, so sup_θ σ_max(G(e^{jθ})) = ‖G_c‖∞ exactly. Needs
+        I + A invertible (true for a stable system)::
+
+            A_c = (I + A)⁻¹(A − I),  B_c = √2 (I + A)⁻¹ B,
+            C_c = √2 C (I + A)⁻¹,   D_c = D − C (I + A)⁻¹ B.
+        """
+        n = self.nx
+        if n == 0:
+            return StateSpace.static(self.D)
+        I = np.eye(n)
+        M = I + self.A
+        if np.linalg.cond(M) > 1e12:
+            raise InputValueError("bilinear equivalent: the system has a pole at z = −1")
+        MiB = np.linalg.solve(M, self.B)
+        CMi = np.linalg.solve(M.T, self.C.T).T
+        return StateSpace(np.linalg.solve(M, self.A - I), np.sqrt(2.0) * MiB, np.sqrt(2.0) * CMi,
+                          self.D - self.C @ MiB)
+
+
+def _same_domain(systems):
+    kinds = {(type(g), getattr(g, "dt", None)) for g in systems}
+    if len(kinds) > 1:
+        raise InputValueError("cannot connect continuous and discrete systems, or discrete systems "
+                              "of different sample times")
 
 
 def parallel(systems, weights=None) -> StateSpace:
@@ -217,7 +298,8 @@ def parallel(systems, weights=None) -> StateSpace:
     B = np.vstack([g.B for g in systems])
     C = np.hstack([w * g.C for g, w in zip(systems, weights)])
     D = sum(w * g.D for g, w in zip(systems, weights))
-    return StateSpace(A, B, C, D)
+    _same_domain(systems)
+    return systems[0]._like(A, B, C, D)
 
 
 def lft(P: StateSpace, K: StateSpace, n_y: int, n_u: int) -> StateSpace:
@@ -245,7 +327,8 @@ def lft(P: StateSpace, K: StateSpace, n_y: int, n_u: int) -> StateSpace:
     B = np.vstack([B1 + B2 @ Uw, Bk @ Yw])
     C = np.hstack([C1 + D12 @ Ux, D12 @ Uk])
     D = D11 + D12 @ Uw
-    return StateSpace(A, B, C, D)
+    _same_domain([P, K])
+    return P._like(A, B, C, D)
 
 
 def _controllable_part(A, B, C, tol):

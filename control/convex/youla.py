@@ -17,11 +17,15 @@ is invertible), docs/departures.md §6. Instead:
    block of the augmented loop, T* (6.67) included, and
    K̄* = K₀ + Q*(I + G₀Q*)⁻¹ stabilizes (Q* is stable).
 4. K̄* is reduced to a minimal realization (orthogonal staircase,
-   :meth:`StateSpace.minreal`) and discretized for the 1 kHz loop by the
-   bilinear (Tustin) transform, s = (2/Δt)(z − 1)/(z + 1): it maps the left
-   half plane into the unit disk and reproduces K̄*(jω) exactly at the warped
-   frequency ω' = (2/Δt) tan(ωΔt/2) (0.03 % off at 30 Hz at 1 kHz). The input
-   y = (e, ė) is formed from encoder samples; see :mod:`.controller`.
+   :meth:`StateSpace.minreal`).
+
+Every step is transfer-function algebra, so it holds unchanged in discrete
+time (z for s): with the 1 kHz plant of :mod:`.sampled` (``plant=``) the
+samples are the static gains as discrete systems, G₀, Qᵢ, Q* and K̄* are
+discrete, and K̄* is the controller that runs (:mod:`.controller`), with no
+discretization of a continuous design. The continuous design (default
+plant (6.62)) is a diagnostic; :meth:`Combination.discrete` gives its
+bilinear (Tustin) discretization, s = (2/Δt)(z − 1)/(z + 1), to run it.
 """
 from __future__ import annotations
 
@@ -32,7 +36,7 @@ import numpy as np
 from prr_dyn.errors import InputValueError
 
 from .samples import SampleController, augmented_plant, closed_loop
-from .statespace import StateSpace, parallel
+from .statespace import DiscreteStateSpace, StateSpace, parallel
 
 #: Relative tolerance of the rank decisions of the minimal realization.
 MINREAL_TOL = 1e-10
@@ -50,7 +54,13 @@ class Combination:
     closed_loop: StateSpace
 
     def discrete(self, dt: float = 1e-3):
-        """K̄* discretized by Tustin at sample time ``dt`` (s)."""
+        """The controller to run at sample time ``dt`` (s): K̄* itself if it
+        was designed on the discrete loop (``dt`` must match), else its
+        Tustin discretization (the continuous diagnostic)."""
+        if isinstance(self.K, DiscreteStateSpace):
+            if abs(self.K.dt - dt) > 1e-12 * dt:
+                raise InputValueError(f"the design's sample time is {self.K.dt} s, not {dt} s")
+            return self.K
         return self.K.discretize(dt, "tustin")
 
 
@@ -64,19 +74,26 @@ def _check_lambda(lam, m):
     return np.clip(lam, 0.0, None) / np.clip(lam, 0.0, None).sum()
 
 
-def youla_parameter(sample: SampleController, nominal: SampleController) -> StateSpace:
+def _plant_parts(n, plant):
+    """(P, B_u, C_y) of the augmented plant (default (6.62)): u the last n
+    inputs, y the last 2n outputs (D_yu = 0 for both plants)."""
+    P = augmented_plant(n) if plant is None else plant
+    return P, P.B[:, -n:], P.C[-2 * n:]
+
+
+def youla_parameter(sample: SampleController, nominal: SampleController, plant=None) -> StateSpace:
     """Q_i of sample i about the nominal controller K₀ (step 2 above)."""
     n = sample.n
-    P = augmented_plant(n)
-    Bu = P.B[:, 4 * n:]
-    Cy = P.C[3 * n:]
+    P, Bu, Cy = _plant_parts(n, plant)
     Ki, K0 = -sample.gain, -nominal.gain
     Kp = Ki - K0
-    return StateSpace(P.A + Bu @ Ki @ Cy, Bu @ Kp, Kp @ Cy, Kp)
+    return P._like(P.A + Bu @ Ki @ Cy, Bu @ Kp, Kp @ Cy, Kp)
 
 
-def combine(samples, lam, nominal: int | None = None, tol: float = MINREAL_TOL) -> Combination:
-    """K̄* for the combination vector λ (6.10) via Q* = Σλᵢ Qᵢ.
+def combine(samples, lam, nominal: int | None = None, tol: float = MINREAL_TOL,
+            plant=None) -> Combination:
+    """K̄* for the combination vector λ (6.10) via Q* = Σλᵢ Qᵢ, on ``plant``
+    (default the continuous (6.62); :func:`.sampled.discrete_plant`: the 1 kHz loop).
 
     ``nominal`` is the index of the sample used as K₀ (default: the one with
     the largest λ; any stabilizing K₀ gives the same K̄* in exact arithmetic)."""
@@ -89,26 +106,25 @@ def combine(samples, lam, nominal: int | None = None, tol: float = MINREAL_TOL) 
     lam = _check_lambda(lam, len(samples))
     k0 = int(np.argmax(lam)) if nominal is None else int(nominal)
     K0s = samples[k0]
-    if not K0s.closed_loop().is_stable():
+    if not K0s.closed_loop(plant).is_stable():
         raise InputValueError(f"nominal sample {K0s.name!r} does not stabilize the plant")
-    Qs = [youla_parameter(s, K0s) for s in samples]
+    Qs = [youla_parameter(s, K0s, plant) for s in samples]
     for s, Q in zip(samples, Qs):
         if not Q.is_stable():
             raise InputValueError(f"sample {s.name!r} does not stabilize the plant (Q unstable)")
     keep = [i for i in range(len(samples)) if i != k0 and lam[i] > 0]
-    Qstar = parallel([Qs[i] for i in keep], lam[keep]) if keep else StateSpace.static(np.zeros((n, 2 * n)))
+    Qstar = parallel([Qs[i] for i in keep], lam[keep]) if keep else Qs[k0]   # Q₀ = 0
     Qstar = Qstar.minreal(tol)
-    K = controller_from_q(Qstar, K0s)
+    K = controller_from_q(Qstar, K0s, plant)
     K = K.minreal(tol)
-    return Combination(lam, samples, k0, Qstar, K, closed_loop(K, n))
+    return Combination(lam, samples, k0, Qstar, K, closed_loop(K, n, plant))
 
 
-def controller_from_q(Q: StateSpace, nominal: SampleController) -> StateSpace:
+def controller_from_q(Q: StateSpace, nominal: SampleController, plant=None) -> StateSpace:
     """K̄ = K₀ + Q (I + G₀ Q)⁻¹ as one state-space system y → u (states of Q,
     then of G₀ = (A + B_u K₀ C_y, B_u, C_y, 0))."""
     n = nominal.n
-    P = augmented_plant(n)
-    Bu, Cy = P.B[:, 4 * n:], P.C[3 * n:]
+    P, Bu, Cy = _plant_parts(n, plant)
     K0 = -nominal.gain
     A0 = P.A + Bu @ K0 @ Cy
     AQ, BQ, CQ, DQ = Q.A, Q.B, Q.C, Q.D
@@ -120,4 +136,4 @@ def controller_from_q(Q: StateSpace, nominal: SampleController) -> StateSpace:
     D = DQ + K0
     if nq == 0:
         A, B, C = A0 - Bu @ DQ @ Cy, Bu @ DQ, -DQ @ Cy
-    return StateSpace(A, B, C, D)
+    return P._like(A, B, C, D)

@@ -1,0 +1,61 @@
+"""Robustness of a C-S loop on the nonlinear 1 kHz run: the same experiment
+on the plants of :func:`.mismatch.box_plants` (every vertex of the
+parameter box the specification R assumes, and the payload).
+
+At each plant the controller model keeps the URDF masses (no payload) and
+takes the plant's drive inertia (the runner's default: the armature is a
+datasheet value the model knows; the masses are what it does not know).
+Per plant: whether the run is stable (it completes, its error stays finite
+and is back inside the ST band over the last :data:`TAIL` s), and PPA and ST
+measured as in :mod:`.controller` (true platform pose). R is not judged
+per plant: it is the loop's ‖T*‖∞ against 1/M* over the whole box, a
+property of the design (:mod:`.specs`).
+
+Measured on ``ch6-step`` (the discrete design's combination): ST ≤ 1.5 µm
+at every plant; PPA ≤ 0.05 % at the eight vertices with the drive at twice
+the datasheet inertia, 0.052-0.087 % at the eight with half of it, 0.059 %
+with the payload. No synchronized PD of the search grid has a worst-case
+PPA below 0.0548 % over these plants on the 1 kHz linear loop, so no convex
+combination the LP can certify meets PPA there (docs/departures.md §6).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from prr_dyn.errors import PrrDynError
+
+from . import specs
+
+#: The final interval (s) over which a stable run must be back in the ST band.
+TAIL = 0.05
+
+
+def box_runs(setup, design: str = "discrete", sample: str | None = None, box=None) -> dict:
+    """{plant name: {"stable", "PPA", "ST"}} of the cs loop (combination, or
+    ``sample``) of ``design`` on every plant of :func:`.mismatch.box_plants`
+    (with the payload); PPA, ST as {value, bound, met}."""
+    from prr_dyn.simulation import runner
+    from prr_dyn.thesis import experiments
+    mech, ref = setup.mech, setup.reference
+    opts = {"with_summary": False, "design": design}
+    if sample is not None:
+        opts["sample"] = sample
+    out = {}
+    for name, plant in specs.box_plants(mech, box, payload_pi=experiments.payload_pi(mech)).items():
+        st = experiments.Setup(mech, setup.experiment, False, ref, plant, setup.dt)
+        try:
+            run = runner.simulate(setup.experiment.name, "cs", setup=st, controller_options=opts)
+        except PrrDynError as exc:
+            out[name] = {"stable": False, "error": str(exc)}
+            continue
+        prob = run.controller.design.problem
+        err = np.linalg.norm(run.result.pose[:, :2] - ref.x[:, :2], axis=1)
+        after = ref.t >= prob.t_f + prob.settle_after - 1e-12
+        tail = ref.t >= ref.t[-1] - TAIL - 1e-12
+        stable = bool(np.all(np.isfinite(err)) and err[tail].max() <= prob.band)
+        ppa = 100.0 * float(err.max()) / prob.translation
+        st_v = float(err[after].max()) if after.any() else 0.0
+        out[name] = {"stable": stable,
+                     "PPA": {"value": ppa, "bound": prob.ppa_bound, "met": bool(ppa <= prob.ppa_bound)},
+                     "ST": {"value": st_v, "bound": prob.band, "met": bool(st_v <= prob.band)}}
+    return out
