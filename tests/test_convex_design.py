@@ -1,12 +1,13 @@
 """Synchronization error, sample loops, Youla combination, specifications
-(Jensen) and the cs controller on ch6-step (thesis ch. 6)."""
+(Jensen) and the cs controller on ch6-step (thesis ch. 6): the continuous
+design (a diagnostic) and the design on the 1 kHz loop that runs."""
 import numpy as np
 import pytest
 
 from prr_dyn.thesis import experiments
 from prr_dyn.thesis import prr
 from prr_dyn.control.convex import design, samples, specs, sync_error, youla
-from prr_dyn.control.convex.statespace import parallel
+from prr_dyn.control.convex.statespace import DiscreteStateSpace, parallel
 from prr_dyn.errors import InputValueError, SingularConfiguration
 
 N = 3
@@ -27,7 +28,23 @@ def setup():
 
 @pytest.fixture(scope="module")
 def des(setup):
+    """The continuous (diagnostic) design."""
+    return design.design(setup, discrete=False)
+
+
+@pytest.fixture(scope="module")
+def ddes(setup):
+    """The design on the 1 kHz loop."""
     return design.design(setup)
+
+
+@pytest.fixture(scope="module")
+def cs_run(setup):
+    """``prr-dyn run ch6-step --controller cs`` (the discrete design) with its summary."""
+    from prr_dyn.simulation import runner
+    run = runner.simulate("ch6-step", "cs", setup=setup)
+    run.summary                       # builds the specs block (sample runs, box runs)
+    return run
 
 
 # -- (6.11)-(6.19) --------------------------------------------------------------
@@ -91,12 +108,11 @@ def test_positive_feedback_as_printed_is_unstable(des):
 # -- Youla combination ------------------------------------------------------------------
 
 def _blocks_close(a, b):
-    ch = samples.Channels(N)
+    ch = samples.Channels.of(a, N)
     blocks = [(ch.z_p, ch.w_tilde), (ch.z_p, ch.w_varsigma), (ch.z_delta, ch.w_tilde),
               (ch.z_delta, ch.w_varsigma)]
     worst = 0.0
-    for w in OMEGA:
-        A, B = a(1j * w), b(1j * w)
+    for A, B in zip(a.freqresp(OMEGA), b.freqresp(OMEGA)):
         for r, c in blocks:
             nb = np.linalg.norm(B[r, c], 2)
             if nb > 0:
@@ -121,6 +137,38 @@ def test_realized_controller_closes_to_the_convex_combination(des, seed):
     assert comb.K.minreal().nx == comb.K.nx
 
 
+#: The same comparison on the 1 kHz loops: their states are badly scaled
+#: (A ≈ I, inputs through Δt²/2 = 5e-7 against gains up to 2.3e4), and the
+#: round-off of the 18-state realization, relative to the block, measured
+#: 1.1e-9 at 0.1 rad/s with the default K₀ (1e-8 with K₀ = H1): 1e-8.
+CL_TOL_D = 1e-8
+#: Frequencies (rad/s) for the 1 kHz loops: 0.1 rad/s to just below Nyquist (π/Δt).
+OMEGA_D = np.concatenate([np.logspace(-1, 3, 25), [2000.0, 3000.0, 3140.0]])
+
+
+@pytest.mark.parametrize("seed", [None, 4])
+def test_discrete_youla_closes_to_the_convex_combination(ddes, seed):
+    """On the 1 kHz plant, the realized discrete K̄* closed by LFT equals
+    Σλᵢ H̄ᵢ on the unit circle (same round-off tolerance as in continuous
+    time), T* included, and it is minimal; the controller runs it unchanged."""
+    P = ddes.problem.plant(N)
+    lam = ddes.lp.lam if seed is None else np.random.default_rng(seed).dirichlet(np.ones(3))
+    comb = youla.combine(ddes.samples, lam, plant=P)
+    assert isinstance(comb.K, DiscreteStateSpace) and comb.K.dt == 1e-3
+    cl = samples.closed_loop(comb.K, N, P)
+    assert cl.is_stable()
+    ref = parallel([s.closed_loop(P) for s in ddes.samples], lam)
+    worst = 0.0
+    for A, B in zip(cl.freqresp(OMEGA_D), ref.freqresp(OMEGA_D)):
+        for r, c in [(slice(0, 2 * N), slice(0, 2 * N)), (slice(2 * N, 3 * N), slice(0, 2 * N))]:
+            worst = max(worst, np.linalg.norm(A[r, c] - B[r, c], 2) / np.linalg.norm(B[r, c], 2))
+    assert worst <= CL_TOL_D
+    assert comb.K.minreal().nx == comb.K.nx
+    assert comb.discrete(1e-3) is comb.K
+    with pytest.raises(InputValueError):
+        comb.discrete(2e-3)
+
+
 def test_discrete_controller_is_tustin(des):
     K = des.combination.K
     Kd = des.combination.discrete(1e-3)
@@ -138,21 +186,25 @@ def test_discrete_controller_is_tustin(des):
 JENSEN_RTOL = 1e-8
 
 
-def test_jensen_for_each_specification(des):
+@pytest.mark.parametrize("kind", ["continuous", "discrete"])
+def test_jensen_for_each_specification(des, ddes, kind):
+    des = des if kind == "continuous" else ddes
     P = des.problem
     vals = [des.values[s.name] for s in des.samples]
     rng = np.random.default_rng(7)
-    for lam in rng.dirichlet(np.ones(3), size=4):
-        comb = youla.combine(des.samples, lam)
+    for lam in rng.dirichlet(np.ones(3), size=3):
+        comb = youla.combine(des.samples, lam, plant=P.plant(N))
         v = P.evaluate(comb.closed_loop, N)
         for k in specs.SPEC_NAMES:
             rhs = sum(l * x[k] for l, x in zip(lam, vals))
             assert v[k] <= rhs * (1 + JENSEN_RTOL), (k, lam, v[k], rhs)
 
 
-def test_design_reproduces_the_thesis_pattern(des):
+@pytest.mark.parametrize("kind", ["continuous", "discrete"])
+def test_design_reproduces_the_thesis_pattern(des, ddes, kind):
     """No sample meets all three specifications; the combination does, on
-    the linear loop; λ is a convex combination with every sample used."""
+    the design's linear loop; λ is a convex combination with every sample used."""
+    des = des if kind == "continuous" else ddes
     t = des.table()
     for s in des.samples:
         assert not all(t[s.name][k]["met"] for k in specs.SPEC_NAMES)
@@ -178,52 +230,112 @@ def test_mismatch_bound(setup):
 
 # -- the cs controller on the nonlinear plant ---------------------------------------------------
 
-def test_cs_runs_on_the_nonlinear_plant_and_reports_specs(setup):
-    from prr_dyn.simulation import runner
-    run = runner.simulate("ch6-step", "cs", setup=setup)
+def test_cs_runs_on_the_nonlinear_plant_and_reports_specs(cs_run):
+    run = cs_run
     s = run.summary
     rep = s["specs"]
-    assert set(rep["loops"]) == {"combination", "H1", "H2", "H3"}
-    for loop in rep["loops"].values():
-        for kind in ("linear", "nonlinear"):
-            for k in specs.SPEC_NAMES:
-                e = loop[kind][k]
-                assert set(e) == {"value", "bound", "met"} and np.isfinite(e["value"])
+    assert rep["design"] == "discrete" and rep["other_design"]["design"] == "continuous"
+    for r in (rep, rep["other_design"]):
+        assert set(r["loops"]) == {"combination", "H1", "H2", "H3"}
+        for loop in r["loops"].values():
+            for kind in ("linear", "nonlinear"):
+                for k in specs.SPEC_NAMES:
+                    e = loop[kind][k]
+                    assert set(e) == {"value", "bound", "met"} and np.isfinite(e["value"])
+    # the controller runs the discrete design's K̄* itself (no discretization)
+    assert run.controller.Kd is run.controller.design.combination.K
     assert max(run.result.closure_residual) <= 1e-10
     # the nonlinear loop stays near the reference (the step is 30 mm)
     assert s["max_abs_error_y_mm"] < 1.0
 
 
-#: The sampled-data linear loop omits only the second-order terms of (6.49)
-#: and the encoder (1.5 µm counts, 0.75 µm noise): measured on ch6-step it
-#: agrees with the nonlinear run to ≤ 0.05 % of the PPA value and ≤ 0.8 µm
-#: in ST. Tolerances: 2 % relative on PPA, 2 µm (≈ one count) on ST.
-SD_PPA_RTOL = 0.02
+def test_discrete_design_meets_the_specifications_on_the_run(cs_run):
+    """The thesis's claim on the 1 kHz nonlinear run of the discrete design:
+    the combination meets PPA and ST on the run and R (its ‖T*‖∞ ≤ 1/M*; the
+    run's plant is the model, M* is round-off, so R is judged on the design);
+    every sample misses one: H1 PPA on the run, H2 ST on a plant of the box,
+    H3 R; the continuous design's combination misses PPA on the run."""
+    rep = cs_run.summary["specs"]
+    c = rep["loops"]["combination"]
+    assert c["nonlinear"]["PPA"]["met"] and c["nonlinear"]["ST"]["met"]
+    assert c["linear"]["R"]["met"] and c["nonlinear"]["R"]["met"] is None
+    assert not rep["loops"]["H1"]["nonlinear"]["PPA"]["met"]
+    assert not rep["loops"]["H3"]["linear"]["R"]["met"]
+    from prr_dyn.control.convex.robustness import box_runs
+    h2 = box_runs(cs_run.setup, "discrete", sample="H2")
+    assert not all(v["ST"]["met"] for v in h2.values())
+    assert not rep["other_design"]["loops"]["combination"]["nonlinear"]["PPA"]["met"]
+
+
+def test_combination_on_the_box_and_the_payload(cs_run):
+    """At every vertex of the parameter box and with the payload the run of
+    the combination is stable and meets ST; PPA is met at the eight vertices
+    with the drive at twice the datasheet inertia and missed at the others
+    (module docstring of control/convex/robustness.py: no PD of the search
+    grid meets PPA there on the linear loop)."""
+    rob = cs_run.summary["specs"]["robustness"]
+    assert len(rob) == 17
+    for name, r in rob.items():
+        assert r["stable"] and r["ST"]["met"], name
+        if name.endswith("; 2)"):
+            assert r["PPA"]["met"], name
+    assert not rob["payload"]["PPA"]["met"]
+
+
+#: The 1 kHz linear loop omits the second-order terms of (6.49) and the
+#: encoder (1.5 µm counts, 0.75 µm noise, amplified by K_d): measured on
+#: ch6-step it agrees with the run to ≤ 2.3 % of the PPA value (H2, the
+#: largest K_d, 480 1/s; ≤ 0.7 % for the others). Tolerances: 3 % relative
+#: on PPA, 2 µm (≈ one count) on ST.
+SD_PPA_RTOL = 0.03
 SD_ST_ATOL = 2e-6
 
 
-def test_sampled_data_linear_loop_predicts_the_nonlinear_run(setup):
-    """The sampled-data linear model predicts the 1 kHz run: PPA to 2 %
-    relative (measured ≤ 0.7 %) and ST to 2 µm (about one encoder count;
-    measured ≤ 0.3 µm). The continuous linear loop predicts ST to 1 µm
-    (measured ≤ 0.6 µm) but not PPA, which the run raises by a transient
-    common to every loop (the first 2 ms acceleration pulse, before feedback
-    acts: +0.03 % measured)."""
-    from prr_dyn.simulation import runner
-    run = runner.simulate("ch6-step", "cs", setup=setup)
-    loops = run.summary["specs"]["loops"]
-    for name, loop in loops.items():
-        sd, nl = loop["sampled_data"], loop["nonlinear"]
-        assert sd["PPA"]["value"] == pytest.approx(nl["PPA"]["value"], rel=SD_PPA_RTOL), name
-        assert abs(sd["ST"]["value"] - nl["ST"]["value"]) <= SD_ST_ATOL, name
-        assert abs(nl["ST"]["value"] - loop["linear"]["ST"]["value"]) <= 1e-6, name
+def test_sampled_data_linear_loop_predicts_the_nonlinear_run(cs_run):
+    """The 1 kHz linear loop predicts the run of either design's
+    controllers: PPA to 3 % and ST to 2 µm; for the continuous design the
+    continuous linear loop predicts ST to 1 µm but not PPA, which the run
+    raises by a transient common to every loop (+0.03 % measured)."""
+    rep = cs_run.summary["specs"]
+    for r in (rep, rep["other_design"]):
+        for name, loop in r["loops"].items():
+            sd, nl = loop["sampled_data"], loop["nonlinear"]
+            assert sd["PPA"]["value"] == pytest.approx(nl["PPA"]["value"], rel=SD_PPA_RTOL), name
+            assert abs(sd["ST"]["value"] - nl["ST"]["value"]) <= SD_ST_ATOL, name
+    for name, loop in rep["other_design"]["loops"].items():
+        assert abs(loop["nonlinear"]["ST"]["value"] - loop["linear"]["ST"]["value"]) <= 1e-6, name
+        assert loop["nonlinear"]["PPA"]["value"] > loop["linear"]["PPA"]["value"] + 0.02, name
+    # the discrete design's linear loop is its sampled-data loop (nominal PPA)
+    for name, loop in rep["loops"].items():
+        assert loop["linear"]["PPA"]["value"] == pytest.approx(loop["sampled_data"]["PPA"]["value"],
+                                                              rel=1e-9), name
 
 
-def test_sampled_data_needs_the_reference(des):
+def test_sampled_data_needs_the_reference(des, ddes):
     import dataclasses
+    with pytest.raises(InputValueError):          # a continuous loop on the 1 kHz problem
+        ddes.problem.evaluate(des.samples[0].closed_loop(), N)
     P = dataclasses.replace(des.problem, extra={})
     Kd = des.combination.discrete(1e-3)
     with pytest.raises(InputValueError):
         specs.sampled_data_values(P, Kd, 0.28)
     with pytest.raises(InputValueError):
         specs.sampled_data_values(des.problem, Kd, 1.0)
+
+
+def test_search_rule_picks_the_discrete_samples(ddes):
+    """The rule of control/convex/search.py, re-run on a 3 × 3 corner of the
+    discrete grid that holds the chosen samples, returns them (the full
+    grid, 99 candidates, takes ~20 s: measured it returns the same), each
+    meeting one specification and not all, with every λᵢ ≥ 5 %."""
+    from prr_dyn.control.convex import search
+    r = search.search_samples(ddes.problem, ddes.coupling, omegas=(100.0, 120.0, 150.0),
+                              zetas=(0.5, 0.7, 2.0))
+    assert r.samples == design.DISCRETE_SAMPLES
+    assert np.all(r.lam >= search.LAMBDA_MIN) and r.slack > 0
+    psi = np.array([ddes.problem.bounds[k] for k in specs.SPEC_NAMES])
+    for _, w, z in r.samples:
+        v = np.array(r.candidates[(w, z)])
+        assert np.any(v <= psi) and not np.all(v <= psi)
+    with pytest.raises(InputValueError):            # one candidate: no triple
+        search.search_samples(ddes.problem, ddes.coupling, omegas=(100.0,), zetas=(0.7,))
