@@ -339,3 +339,19 @@ def test_search_rule_picks_the_discrete_samples(ddes):
         assert np.any(v <= psi) and not np.all(v <= psi)
     with pytest.raises(InputValueError):            # one candidate: no triple
         search.search_samples(ddes.problem, ddes.coupling, omegas=(100.0,), zetas=(0.7,))
+
+
+def test_report_section_and_claim_rows(cs_run):
+    """The report's ch. 6 section shows both designs and the box; the claims
+    table gets the claim on the linear loop and on the run for each design,
+    and says how the samples were chosen."""
+    from prr_dyn.thesis import ch6_report
+    md, rows = ch6_report.section(cs_run)
+    text = "\n".join(md)
+    assert "Design on the 1 kHz loop" in text and "Continuous design (diagnostic" in text
+    assert "| payload |" in text
+    verdict = {(r[1].split(":")[0], "run" in r[1].split(":")[1]): r[2] for r in rows}
+    assert verdict == {("C-S (discrete design)", False): True, ("C-S (discrete design)", True): True,
+                       ("C-S (continuous design)", False): True,
+                       ("C-S (continuous design)", True): False}
+    assert "search" in rows[0][1]

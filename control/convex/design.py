@@ -22,8 +22,11 @@ discrete    H2      120           2.0      ST (robust)
 discrete    H3      150           0.5      R
 ==========  ======  ============  =======  ====================================
 
-(the continuous samples were picked by the same rule on ω ≤ 100 rad/s; the
-discrete search needs ω up to 200 rad/s, :data:`.search.OMEGAS_DISCRETE`).
+(the continuous samples are those of the earlier search on ω ≤ 100 rad/s,
+whose ζ grid was not recorded: re-run on :data:`.search.OMEGAS_CONTINUOUS`
+× :data:`.search.ZETAS` the rule picks (60, 0.5), (80, 2.0), (100, 0.3);
+they are kept unchanged as the diagnostic. The discrete search needs ω up to
+200 rad/s, :data:`.search.OMEGAS_DISCRETE`).
 
 Specifications (bounds are choices; the thesis's 1.8 %, 0.14 s, 1 dB belong
 to its hardware and its non-SI gains):

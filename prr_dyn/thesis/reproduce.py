@@ -287,20 +287,10 @@ def _reproduce(out: Path, quick: bool, bar) -> dict:
         r6 = run("ch6-step", "cs", st6, whole=True)
         s6 = r6.summary
         (out / "json" / "ch6-step-cs.json").write_text(json.dumps(s6, indent=2, default=float))
-        sp = s6["specs"]
-        md += ["## ch. 6: convex synchronized control (`cs`), ch6-step", "",
-               f"LP λ = {sp.get('lambda')} (thesis: (0.4597, 0.3102, 0.2300)); bounds: " +
-               ", ".join(f"{k} ≤ {v:.4g}" for k, v in sp["bounds"].items()), "",
-               "| loop | PPA lin. | ST lin. (m) | R lin. | all met (lin.) | PPA sim. | ST sim. (m) | met (sim.) |",
-               "|---|---|---|---|---|---|---|---|"]
-        for loop, d in sp["loops"].items():
-            lin, nl = d["linear"], d["nonlinear"]
-            md.append(f"| {loop} | {lin['PPA']['value']:.4g} | {lin['ST']['value']:.3g} | "
-                      f"{lin['R']['value']:.4g} | {all(lin[k]['met'] for k in ('PPA', 'ST', 'R'))} | "
-                      f"{nl['PPA']['value']:.4g} | {nl['ST']['value']:.3g} | "
-                      f"{nl['PPA']['met'] and nl['ST']['met']} |")
-        md += ["", "Thesis claim: the combination meets all three specifications while no sample "
-               "controller does (on the linear loop; the 1 kHz run is in the table above).", ""]
+        from prr_dyn.thesis import ch6_report
+        md6, rows6 = ch6_report.section(r6)
+        md += md6
+        verdicts += rows6
         all_runs["ch6-step"] = {"cs": r6}
     except PrrDynError as exc6:
         bar.update(1)
