@@ -86,7 +86,10 @@ def section(run) -> tuple[list, list]:
         box_st[name] = worst_st(box_runs(run.setup, "discrete", sample=name))
     md = ["## ch. 6: convex synchronized control (`cs`), ch6-step", "",
           f"Bounds: " + ", ".join(f"{k} ≤ {v:.4g}" for k, v in sp["bounds"].items())
-          + f" (M* = {sp['M_star']:.4g}); thesis λ = (0.4597, 0.3102, 0.2300). {SAMPLE_RULE}.", ""]
+          + f" (M* = {sp['M_star']:.4g}); thesis λ = (0.4597, 0.3102, 0.2300). {SAMPLE_RULE}: "
+          "re-run on the 1 kHz loop (ω up to 200 rad/s: no ω ≤ 100 rad/s meets PPA there) for the "
+          "discrete design; the continuous design keeps the samples of an earlier run of the rule "
+          "(its ζ grid was not recorded).", ""]
     md += _table(sp, "Design on the 1 kHz loop that runs (discrete: ZOH, held feed-forward, "
                      "estimator; the controller runs K̄* as designed)", box_st)
     md += _table(cont, "Continuous design (diagnostic; run through its Tustin discretization)")
@@ -103,6 +106,6 @@ def section(run) -> tuple[list, list]:
         hl, hr, nums = _claim(s, bst)
         rows.append(("ch6-step", f"C-S ({name}): the LP combination meets PPA, ST, R and no sample "
                      "does, on the linear loop (" + (SAMPLE_RULE if bst is not None else
-                                                     "samples: the same search") + ")", hl, nums))
+                                                     "samples: an earlier run of the search") + ")", hl, nums))
         rows.append(("ch6-step", f"C-S ({name}): the same on the nonlinear 1 kHz run", hr, nums))
     return md, rows
