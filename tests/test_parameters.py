@@ -84,7 +84,9 @@ def test_exact_recovery_mass_set_with_payload(five_bar_samples, with_masses):
               for link in FIVE_BAR_GROUPS[name]}
     W_true, tau = _dynamics_torque(with_masses, "five_bar", masses, ("distal_1", [0.16, 0, 0], theta[2]))
     # same states (the sampling is kinematic) and the π-regressor does not depend on π
-    np.testing.assert_array_equal(W_true, W)
+    # the same states on two back ends (compiled for W, Pinocchio for the edited
+    # URDF): equal to their 1e-12 agreement (tests/test_backends.py)
+    np.testing.assert_allclose(W_true, W, rtol=1e-12, atol=1e-12 * np.abs(W).max())
     ident = P.identify(pset, W, tau)
     assert ident.rank == 3 and np.isfinite(ident.condition_number)
     np.testing.assert_allclose(ident.theta, theta, rtol=1e-10)
@@ -111,7 +113,9 @@ def test_thesis_set_recovery(prr_samples, with_masses):
     masses = {link: theta[k] for k, name in enumerate(P.THESIS_GROUPS)
               for link in P.THESIS_GROUPS[name]}
     W_true, tau = _dynamics_torque(with_masses, "prr", masses)
-    np.testing.assert_array_equal(W_true, W)
+    # the same states on two back ends (compiled for W, Pinocchio for the edited
+    # URDF): equal to their 1e-12 agreement (tests/test_backends.py)
+    np.testing.assert_allclose(W_true, W, rtol=1e-12, atol=1e-12 * np.abs(W).max())
     ident = P.identify(pset, W, tau)
     # noiseless least squares on torques of the edited URDF's RNEA: error ≈
     # cond(W E) (25 here) × ε·‖θ‖ ≈ 1e-14, bound 1e-10 for other draws
