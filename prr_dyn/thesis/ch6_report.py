@@ -30,7 +30,7 @@ def _table(sp: dict, title: str, box_st: dict | None = None) -> list:
     box runs}, a column (the discrete design's ST is judged there too)."""
     box = "" if box_st is None else " ST run, worst over the box (m) |"
     lines = [f"### {title}", "",
-             f"Samples (ω rad/s, ζ): " + ", ".join(f"{k} ({v['omega_rad_s']:g}, {v['zeta']:g})"
+             "Samples (ω rad/s, ζ): " + ", ".join(f"{k} ({v['omega_rad_s']:g}, {v['zeta']:g})"
                                                    for k, v in sp["samples"].items())
              + f"; LP λ = {sp.get('lambda')}; linear loop: {sp['definition']['linear']}.", "",
              "| loop | PPA lin. (%) | ST lin. (m) | R lin. | all met (lin.) | PPA run (%) | "
@@ -85,7 +85,7 @@ def section(run) -> tuple[list, list]:
     for name in sp["samples"]:
         box_st[name] = worst_st(box_runs(run.setup, "discrete", sample=name))
     md = ["## ch. 6: convex synchronized control (`cs`), ch6-step", "",
-          f"Bounds: " + ", ".join(f"{k} ≤ {v:.4g}" for k, v in sp["bounds"].items())
+          "Bounds: " + ", ".join(f"{k} ≤ {v:.4g}" for k, v in sp["bounds"].items())
           + f" (M* = {sp['M_star']:.4g}); thesis λ = (0.4597, 0.3102, 0.2300). {SAMPLE_RULE}: "
           "re-run on the 1 kHz loop (ω up to 200 rad/s: no ω ≤ 100 rad/s meets PPA there) for the "
           "discrete design; the continuous design keeps the samples of an earlier run of the rule "
