@@ -55,7 +55,6 @@ import numpy as np
 from . import lp, specs, sync_error
 from .samples import SampleController
 from .youla import Combination, combine
-from .search import search_samples
 
 #: (name, ω rad/s, ζ) of the continuous (diagnostic) design's samples.
 DEFAULT_SAMPLES = (("H1", 60.0, 0.7), ("H2", 60.0, 1.0), ("H3", 100.0, 0.4))
