@@ -59,9 +59,16 @@ Slotine & Li (1989) (docs/departures.md §4), continuous time::
    filter → W, w₀, τ_f (skipped at k = 0);
 2. information matrix, exact for the forgetting: Q = P̄⁻¹,
    Q_k = e^{−λ_{k−1}Δt} Q_{k−1} + Δt WᵀRW with λ_{k−1} = λ₀ max(0, 1 −
-   ‖P̄_{k−1}‖₂/k₀); P̄_k = Q_k⁻¹ (symmetrized). With no excitation,
-   ‖P̄‖ grows as p ↦ p e^{λ₀Δt(1 − p/k₀)}, monotone for λ₀Δt < 1 with fixed
-   point k₀, so ‖P̄‖₂ < k₀ and P̄ stays positive definite;
+   ‖P̄_{k−1}‖∞/k₀); P̄_k = Q_k⁻¹ (symmetrized). (5.10) is evaluated with the
+   max-row-sum norm ‖P̄‖∞ in place of ‖P̄‖₂: for symmetric P̄ it is an upper
+   bound, ‖P̄‖₂ ≤ ‖P̄‖∞ (equal for P̄ = c I, e.g. at t = 0), found without an
+   eigenvalue solve, so the compiled law (:mod:`prr_dyn.control.laws`) and
+   this reference compute the same λ. The guarantee holds with it: λ > 0
+   only while ‖P̄‖₂ ≤ ‖P̄‖∞ < k₀, Q_k ⪰ e^{−λΔt}Q_{k−1} gives
+   ‖P̄_k‖₂ ≤ e^{λΔt}‖P̄_{k−1}‖₂ ≤ p e^{λ₀Δt(1 − p/k₀)} at p = ‖P̄_{k−1}‖₂, and
+   that map is monotone on [0, k₀] for λ₀Δt < 1 with fixed point k₀, so
+   ‖P̄‖₂ ≤ k₀ and P̄ stays positive definite (forgetting only stops
+   earlier when P̄ is far from a multiple of I);
 3. estimate, the prediction term implicit (backward Euler, unconditionally
    stable) and the tracking term explicit::
 
@@ -149,8 +156,18 @@ class BGFEstimator:
         self.theta = self.theta0.copy()
         self.P = np.eye(g) * self.p0
         self.Q = np.eye(g) / self.p0
-        self.p_norm = self.p_min = self.p0
-        self.lam = self.lambda0 * max(0.0, 1.0 - self.p_norm / self.k0)
+        self.p_bound = self.p0
+        self.lam = self.lambda0 * max(0.0, 1.0 - self.p_bound / self.k0)
+
+    @property
+    def p_norm(self) -> float:
+        """‖P̄‖₂ = 1/λ_min(Q) (exact, for reports; the law uses :attr:`p_bound`)."""
+        return 1.0 / float(np.linalg.eigvalsh(self.Q)[0])
+
+    @property
+    def p_min(self) -> float:
+        """λ_min(P̄) = 1/λ_max(Q)."""
+        return 1.0 / float(np.linalg.eigvalsh(self.Q)[-1])
 
     def update(self, Y=None, r=None, W=None, pred_rhs=None, R=None) -> np.ndarray:
         """One sample: tracking data Y (n × γ), r̄ (n,); prediction data W
@@ -174,10 +191,8 @@ class BGFEstimator:
             self.theta = np.clip(self.theta, *self.bounds)
         self.P = np.linalg.inv(self.Q)
         self.P = 0.5 * (self.P + self.P.T)
-        ev = np.linalg.eigvalsh(self.Q)
-        self.p_norm = 1.0 / float(ev[0])                     # ‖P̄‖₂ = 1/λ_min(Q)
-        self.p_min = 1.0 / float(ev[-1])                     # λ_min(P̄)
-        self.lam = self.lambda0 * max(0.0, 1.0 - self.p_norm / self.k0)
+        self.p_bound = float(np.abs(self.P).sum(axis=1).max())   # ‖P̄‖∞ ≥ ‖P̄‖₂
+        self.lam = self.lambda0 * max(0.0, 1.0 - self.p_bound / self.k0)
         return self.theta
 
 
@@ -268,8 +283,7 @@ class AdaptiveSynchronized(Synchronized):
         lim = self.force_limit
         self._tau_prev = np.minimum(np.maximum(tau, -lim), lim)
         self._y_prev = y.copy()
-        self._hist.append(np.concatenate([[t], theta, [est.p_norm, est.p_min, est.lam],
-                                          est.Q.ravel()]))
+        self._hist.append(np.concatenate([[t], theta, [est.p_bound, est.lam], est.Q.ravel()]))
         self.last = err
         return tau
 
@@ -277,12 +291,15 @@ class AdaptiveSynchronized(Synchronized):
     @property
     def history(self) -> dict:
         """Per sample: t (s), theta_hat (N × γ, kg), P_norm (‖P̄‖₂), P_min_eig
-        (λ_min(P̄)), forgetting (λ(t), 1/s)."""
+        (λ_min(P̄)), both from Q by eigenvalues, P_bound (‖P̄‖∞, the bound
+        (5.10) uses), forgetting (λ(t), 1/s), Q = P̄⁻¹."""
         g = self.pset.size
-        h = np.array(self._hist) if self._hist else np.zeros((0, g + 4 + g * g))
-        return {"t": h[:, 0], "theta_hat": h[:, 1:1 + g], "P_norm": h[:, 1 + g],
-                "P_min_eig": h[:, 2 + g], "forgetting": h[:, 3 + g],
-                "Q": h[:, 4 + g:].reshape(-1, g, g), "names": list(self.pset.names)}
+        h = np.array(self._hist) if self._hist else np.zeros((0, g + 3 + g * g))
+        Q = h[:, 3 + g:].reshape(-1, g, g)
+        ev = np.linalg.eigvalsh(Q) if len(Q) else np.ones((0, g))
+        return {"t": h[:, 0], "theta_hat": h[:, 1:1 + g], "P_norm": 1.0 / ev[:, 0],
+                "P_min_eig": 1.0 / ev[:, -1], "P_bound": h[:, 1 + g], "forgetting": h[:, 2 + g],
+                "Q": Q, "names": list(self.pset.names)}
 
     def gains(self) -> dict:
         out = super().gains()

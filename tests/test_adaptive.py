@@ -77,7 +77,8 @@ def test_estimates_converge_to_true_masses(excitation_run):
 def test_P_positive_definite_and_bounded_through_long_dwell(prr):
     """No excitation: 8 s at rest (default sensors: encoder noise only), after
     a 5 s estimator-only dwell of 10⁵ steps: P̄ stays symmetric positive
-    definite, ‖P̄‖₂ < k₀, and the forgetting stops as ‖P̄‖₂ → k₀."""
+    definite, ‖P̄‖₂ < k₀ (and ≤ ‖P̄‖∞), and the forgetting stops as ‖P̄‖∞
+    (the bound (5.10) is evaluated with) → k₀."""
     est = BGFEstimator(THETA0, p0=10.0, k0=100.0, lambda0=10.0, dt=1e-3)
     for _ in range(100_000):
         est.update()
@@ -94,8 +95,9 @@ def test_P_positive_definite_and_bounded_through_long_dwell(prr):
     sim.run(ctrl, ref, progress=False)
     h = ctrl.history
     assert np.all(h["P_min_eig"] > 0)
-    assert np.all(h["P_norm"] < ctrl.k0)
-    assert h["P_norm"][-1] > 0.99 * ctrl.k0 and h["forgetting"][-1] < 0.01 * ctrl.lambda0
+    assert np.all(h["P_norm"] <= h["P_bound"] * (1 + 1e-12))  # ‖P̄‖₂ ≤ ‖P̄‖∞ (round-off of eigvalsh)
+    assert np.all(h["P_norm"] < ctrl.k0)     # the guarantee; ‖P̄‖∞ itself may pass k₀ slightly
+    assert h["P_bound"][-1] > 0.99 * ctrl.k0 and h["forgetting"][-1] < 0.01 * ctrl.lambda0
     Q = h["Q"]
     np.testing.assert_allclose(Q, np.transpose(Q, (0, 2, 1)), atol=0)
     assert np.all(np.isfinite(h["theta_hat"]))
@@ -189,7 +191,7 @@ def slotine_li_composite(mech, ref, log, *, lam, kr, ke, dt, armature, force_lim
         b = b - dt * Y.T @ s
         Q = 0.5 * (Qn + Qn.T)
         theta = np.linalg.solve(A, b)
-        pn = 1 / np.linalg.eigvalsh(Q)[0]
+        pn = np.abs(np.linalg.inv(Q)).sum(axis=1).max()      # ‖P̄‖∞, the bound in (5.10)
         tau = Y @ theta + fixed - kr * s - ke * e
         taus.append(tau)
         tp, yp = np.clip(tau, -force_limit, force_limit), y.copy()

@@ -1,0 +1,80 @@
+"""Compiled sample laws of the built-in controllers (CasADi functions).
+
+``law_for(controller)`` gives the :class:`~.common.Law` of a built-in
+controller object — pid, ct, sync, as, adaptive, cs — or None for any other
+(a user's own controller runs through the Python loop). The law is built
+from the controller's options and the same symbolic model functions as its
+Python reference (:mod:`prr_dyn.symbolic.reduced`, :mod:`prr_dyn.symbolic.step`)
+and cached per mechanism and structure; its parameters are read from the
+object each time (:meth:`~.common.Law.params_of`), so one law serves every
+gain of a sweep.
+"""
+from __future__ import annotations
+
+import weakref
+
+from .common import Law, build_law, reference_rows
+
+__all__ = ["Law", "law_for", "spec_for", "reference_rows"]
+
+_CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def spec_for(controller):
+    """The :class:`~.common.LawSpec` of a built-in controller, or None."""
+    from prr_dyn.control.adaptive import AdaptiveSynchronized
+    from prr_dyn.control.computed_torque import ComputedTorque
+    from prr_dyn.control.convex.controller import CSController
+    from prr_dyn.control.pid import PID
+    from prr_dyn.control.synchronized import Synchronized
+    from .adaptive import AdaptiveLaw
+    from .cs import ConvexLaw
+    from .pid import ComputedTorqueLaw, PIDLaw
+    from .sync import SynchronizedLaw
+    t = type(controller)
+    if t.compute is not getattr(_base(t), "compute", None):
+        return None                      # a subclass with its own sample law
+    if issubclass(t, AdaptiveSynchronized):
+        return AdaptiveLaw(controller.name)
+    table = {Synchronized: SynchronizedLaw, PID: PIDLaw, ComputedTorque: ComputedTorqueLaw,
+             CSController: ConvexLaw}
+    for cls, spec in table.items():
+        if issubclass(t, cls):
+            return spec()
+    return None
+
+
+def _base(t):
+    """The built-in class whose ``compute`` ``t`` must use unchanged."""
+    from prr_dyn.control.adaptive import AdaptiveSynchronized
+    from prr_dyn.control.computed_torque import ComputedTorque
+    from prr_dyn.control.convex.controller import CSController
+    from prr_dyn.control.pid import PID
+    from prr_dyn.control.synchronized import Synchronized
+    for cls in (AdaptiveSynchronized, Synchronized, PID, ComputedTorque, CSController):
+        if issubclass(t, cls):
+            return cls
+    return None
+
+
+def law_for(controller, res=None):
+    """The compiled-law description of ``controller`` (built once per
+    mechanism and structure), or None if it has none."""
+    spec = spec_for(controller)
+    if spec is None:
+        return None
+    res = res or controller.model.res
+    mech = controller.context.mech
+    probe = build_key(spec, controller)
+    per = _CACHE.setdefault(mech, {})
+    if probe not in per:
+        per[probe] = build_law(spec, controller, res)
+    law = per[probe]
+    if law.spec is not spec:
+        law = Law(law.name, law.function, law.state, law.params, law.ref, law.log, spec, law.key)
+    return law
+
+
+def build_key(spec, controller) -> tuple:
+    mech = controller.context.mech
+    return (spec.name, mech.n, mech.model.nv, len(mech.task_coordinates)) + tuple(spec.key(controller))

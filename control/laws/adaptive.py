@@ -1,0 +1,186 @@
+"""The A-S and adaptive laws (5.7)-(5.10) with the bounded-gain-forgetting
+composite estimator (:mod:`prr_dyn.control.adaptive`) as a compiled sample law.
+
+The parameter set's E and π_fixed are embedded as constants (their sparsity
+is used); everything else — gains, forgetting, filter, weight, projection
+box — is a parameter. The first two samples follow the reference's start:
+sample 0 has no prediction data (W = 0, τ_f − w₀ = 0, the closure warm start
+untouched), sample 1 starts the filter (W = 0 exactly); ``count`` counts
+them (0, 1, then 2).
+"""
+from __future__ import annotations
+
+import hashlib
+
+import casadi as ca
+import numpy as np
+
+from .common import LawSpec
+from .sync import SynchronizedLaw, feedback, sync_errors
+
+__all__ = ["AdaptiveLaw", "bgf_function"]
+
+_BGF = {}
+
+
+def bgf_function(n: int, g: int) -> ca.Function:
+    """One update of :class:`~prr_dyn.control.adaptive.BGFEstimator` (its
+    module docstring, steps 2-3, with ‖P̄‖∞ in (5.10)):
+    (θ̂, Q, λ, Y, r̄, W, τ_f − w₀, R, Δt, λ₀, k₀, lower, upper) -> (θ̂⁺, Q⁺, λ⁺, ‖P̄⁺‖∞)."""
+    if (n, g) not in _BGF:
+        th, Q, lam = ca.SX.sym("theta", g), ca.SX.sym("Q", g, g), ca.SX.sym("lam")
+        Y, r, W = ca.SX.sym("Y", n, g), ca.SX.sym("r", n), ca.SX.sym("W", n, g)
+        rhs, R, dt = ca.SX.sym("rhs", n), ca.SX.sym("R", n), ca.SX.sym("dt")
+        lam0, k0, lo, hi = ca.SX.sym("lambda0"), ca.SX.sym("k0"), ca.SX.sym("lo", g), ca.SX.sym("hi", g)
+        Qp = ca.exp(-lam * dt) * Q
+        WR = W.T * ca.repmat(R.T, g, 1)
+        WRW = ca.mtimes(WR, W)
+        Qp = Qp + dt * WRW
+        A = Qp + dt * WRW
+        b = ca.mtimes(Qp, th) + dt * ca.mtimes(WR, rhs)
+        b = b - dt * ca.mtimes(Y.T, r)
+        Qn = 0.5 * (Qp + Qp.T)
+        thn = ca.fmin(ca.fmax(ca.solve(A, b), lo), hi)
+        P = ca.inv(Qn)
+        P = 0.5 * (P + P.T)
+        pb = ca.mmax(ca.sum2(ca.fabs(P)))
+        lamn = lam0 * ca.fmax(0.0, 1.0 - pb / k0)
+        _BGF[(n, g)] = ca.Function("bgf", [th, Q, lam, Y, r, W, rhs, R, dt, lam0, k0, lo, hi],
+                                   [ca.cse(x) for x in (thn, Qn, lamn, pb)],
+                                   ["theta", "Q", "lam", "Y", "r", "W", "rhs", "R", "dt",
+                                    "lambda0", "k0", "lower", "upper"],
+                                   ["theta_next", "Q_next", "lam_next", "P_bound"])
+    return _BGF[(n, g)]
+
+
+class AdaptiveLaw(LawSpec):
+    """τ = Y θ̂ + τ_fixed − K_r r̄ − K_e e* (5.7), θ̂ from (5.8)-(5.10)."""
+    name = "as"
+
+    def __init__(self, name="as"):
+        self.name = name
+
+    def key(self, ctrl):
+        h = hashlib.sha256(np.ascontiguousarray(ctrl._E).tobytes()
+                           + np.ascontiguousarray(ctrl._pi_fixed).tobytes()).hexdigest()[:16]
+        return (ctrl.feedforward, ctrl.adapt, ctrl.pset.size, h)
+
+    def blocks(self, ctrl):
+        n, g = ctrl.n, ctrl.pset.size
+        sb, pb, lb = SynchronizedLaw().blocks(ctrl)
+        gp = g + 1
+        sb = sb + [("count", 1, "1", "samples since reset, saturated at 2"),
+                   ("y_last", n, "m | rad", "reading of the last sample (prediction data)"),
+                   ("tau_last", n, "N | N m", "clipped force of the last sample"),
+                   ("z1", (n, gp), "regressor", "filter state F[Y_p] of [Y_p E, Y_p pi_fixed + arm v]"),
+                   ("z2", (n, gp), "regressor", "filter state F[Y_b] of [Y_b E, Y_b pi_fixed]"),
+                   ("tf", n, "N | N m", "filtered applied force tau_f"),
+                   ("Ap_last", (n, gp), "regressor", "filter input Y_p of the last update"),
+                   ("Ab_last", (n, gp), "regressor", "filter input Y_b of the last update"),
+                   ("tau_in_last", n, "N | N m", "filter input tau of the last update"),
+                   ("theta", g, "set units (kg)", "parameter estimate"),
+                   ("Q", (g, g), "inverse gain", "information matrix P^-1"),
+                   ("lam_f", 1, "1/s", "forgetting factor lambda(t) of (5.10)"),
+                   ("p_bound", 1, "gain", "||P||_inf of the last update")]
+        pb = pb + [("R", n, "s/kg", "prediction weight R (diagonal)"),
+                   ("lambda0", 1, "1/s", "forgetting rate lambda_0"),
+                   ("k0", 1, "gain", "bound k_0 of ||P||"),
+                   ("lower", g, "set units", "projection box, lower"),
+                   ("upper", g, "set units", "projection box, upper"),
+                   ("fa", 1, "1", "filter coefficient (1 - h)/(1 + h), h = lambda_f dt/2"),
+                   ("fb", 1, "1", "filter coefficient h/(1 + h)"),
+                   ("flam", 1, "1/s", "filter bandwidth lambda_f")]
+        lb = lb + [("theta", g, "set units", "estimate after the update"),
+                   ("P_bound", 1, "gain", "||P||_inf used in (5.10)"),
+                   ("lam_f", 1, "1/s", "forgetting factor after the update"),
+                   ("Q", (g, g), "inverse gain", "information matrix after the update")]
+        return sb, pb, lb
+
+    def sample(self, ctrl, x, y, dy, e, de, r, p, model):
+        n, g = ctrl.n, ctrl.pset.size
+        E, pif = ca.DM(ctrl._E), ca.DM(ctrl._pi_fixed)
+        arm = p["armature"]
+        err = sync_errors(ctrl, x, y, de, r, p, model)
+        c = x["count"]
+        # step 1: prediction data of the last hold interval (none at sample 0)
+        qm = 0.5 * (y + x["y_last"])
+        vm = (y - x["y_last"]) / p["dt"]
+        g0 = model.guess
+        q = model.closure(qm)
+        model.guess = ca.if_else(c > 0, model.guess, g0)
+        Yp, Yb = model.funcs.Y_momentum(q, vm), model.funcs.Y_momentum_bias(q, vm)
+        Ap = ca.horzcat(ca.mtimes(Yp, E), ca.mtimes(Yp, pif) + arm * vm)
+        Ab = ca.horzcat(ca.mtimes(Yb, E), ca.mtimes(Yb, pif))
+        a, b = p["fa"], p["fb"]
+        tau_in = x["tau_last"]
+        on, started = c > 0, c > 1
+
+        def pick(update, start, keep):
+            return ca.if_else(started, update, ca.if_else(on, start, keep))
+        z1 = pick(a * x["z1"] + b * (Ap + x["Ap_last"]), Ap, x["z1"])
+        z2 = pick(a * x["z2"] + b * (Ab + x["Ab_last"]), ca.MX.zeros(n, g + 1), x["z2"])
+        tf = pick(a * x["tf"] + b * (tau_in + x["tau_in_last"]), ca.MX.zeros(n), x["tf"])
+        Wa = p["flam"] * (Ap - z1) + z2
+        W = ca.if_else(on, Wa[:, :g], ca.MX.zeros(n, g))
+        rhs = ca.if_else(on, tf - Wa[:, g], ca.MX.zeros(n))
+        # tracking regressor, estimator, law (5.7)
+        Ypi = model.slotine_li(y, dy, err["u"], err["du"])
+        Y = ca.mtimes(Ypi, E)
+        fixed = ca.mtimes(Ypi, pif) + arm * err["du"]
+        theta, Q, lam_f, pbound = x["theta"], x["Q"], x["lam_f"], x["p_bound"]
+        if ctrl.adapt:
+            theta, Q, lam_f, pbound = bgf_function(n, g)(
+                theta, Q, lam_f, Y, err["r"], W, rhs, p["R"], p["dt"], p["lambda0"], p["k0"],
+                p["lower"], p["upper"])
+        tau = ca.mtimes(Y, theta) + fixed + feedback(err, p)
+        lim = p["force_limit"]
+        nxt = SynchronizedLaw.next_state(err) | {
+            "count": ca.fmin(c + 1, 2), "y_last": y, "tau_last": ca.fmin(ca.fmax(tau, -lim), lim),
+            "z1": z1, "z2": z2, "tf": tf,
+            "Ap_last": ca.if_else(on, Ap, x["Ap_last"]), "Ab_last": ca.if_else(on, Ab, x["Ab_last"]),
+            "tau_in_last": ca.if_else(on, tau_in, x["tau_in_last"]),
+            "theta": theta, "Q": Q, "lam_f": lam_f, "p_bound": pbound}
+        log = {k: err[k] for k in ("eps", "estar", "M_norm")} | {
+            "theta": theta, "P_bound": pbound, "lam_f": lam_f, "Q": Q}
+        return tau, nxt, log
+
+    def params(self, ctrl):
+        est, flt = ctrl.estimator, ctrl.filter
+        g = ctrl.pset.size
+        lo, hi = (np.full(g, -np.inf), np.full(g, np.inf)) if est.bounds is None else est.bounds
+        return SynchronizedLaw().params(ctrl) | {
+            "R": ctrl.R, "lambda0": est.lambda0, "k0": est.k0, "lower": lo, "upper": hi,
+            "fa": flt._a, "fb": flt._b, "flam": flt.lam}
+
+    def state(self, ctrl):
+        est, flt = ctrl.estimator, ctrl.filter
+        n, g = ctrl.n, ctrl.pset.size
+        count = 0 if ctrl._y_prev is None else (1 if flt._z1 is None else 2)
+        zeros = np.zeros((n, g + 1))
+        prev = flt._prev or (zeros, zeros, np.zeros(n))
+        return SynchronizedLaw().state(ctrl) | {
+            "count": count,
+            "y_last": ctrl.velocity.y if ctrl._y_prev is None else ctrl._y_prev,
+            "tau_last": np.zeros(n) if ctrl._tau_prev is None else ctrl._tau_prev,
+            "z1": zeros if flt._z1 is None else flt._z1, "z2": zeros if flt._z2 is None else flt._z2,
+            "tf": np.zeros(n) if flt._tf is None else flt._tf,
+            "Ap_last": prev[0], "Ab_last": prev[1], "tau_in_last": prev[2],
+            "theta": est.theta, "Q": est.Q, "lam_f": est.lam, "p_bound": est.p_bound}
+
+    def load(self, ctrl, x, logs):
+        SynchronizedLaw().load(ctrl, x, logs)
+        est, flt = ctrl.estimator, ctrl.filter
+        est.theta, est.Q, est.lam, est.p_bound = x["theta"], x["Q"], float(x["lam_f"][0]), \
+            float(x["p_bound"][0])
+        est.P = np.linalg.inv(est.Q)
+        est.P = 0.5 * (est.P + est.P.T)
+        count = int(x["count"][0])
+        ctrl._y_prev = x["y_last"] if count > 0 else None
+        ctrl._tau_prev = x["tau_last"] if count > 0 else None
+        if count > 1:
+            flt._z1, flt._z2, flt._tf = x["z1"], x["z2"], x["tf"]
+            flt._prev = (x["Ap_last"], x["Ab_last"], x["tau_in_last"])
+        if logs:
+            N, g = logs["theta"].shape
+            ctrl._hist = list(np.column_stack([logs["t"], logs["theta"], logs["P_bound"],
+                                               logs["lam_f"], logs["Q"].reshape(N, g * g)]))

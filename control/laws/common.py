@@ -1,0 +1,235 @@
+"""What every compiled sample law shares: the :class:`Law` object, the
+velocity estimators and the controller's model queries on CasADi symbols.
+
+A law is one ``casadi.Function``
+
+    law(x, y, r, p) -> (tau, x_next, log)
+
+of the controller state ``x``, the encoder reading ``y`` (n,) (m | rad),
+the reference sample ``r`` and the parameters ``p`` (gains, filter
+coefficients, the model's armature, ...), each a flat vector of a named
+:class:`~.layout.Layout`. It transcribes the ``compute`` of the Python
+controller it is built from (:mod:`prr_dyn.control`, the readable
+reference), step for step and with the *same* symbolic model functions
+(:mod:`prr_dyn.symbolic.reduced`: closure, H C G, Slotine-Li and momentum
+regressors; :mod:`prr_dyn.symbolic.step`: task Jacobian). The closure's
+warm start ``q_guess`` is part of the state and is chained through the
+sample's model queries in the Python reference's order, so that both solve
+the same Newton problems from the same starting points.
+
+Every law's state begins with the two velocity estimators of
+:class:`~prr_dyn.control.base.Controller` (of the reading and of the error
+e = q_d − y, :class:`~prr_dyn.control.base.VelocityEstimator`) and the
+closure warm start; its parameters with their coefficient α, (1 − α)/Δt,
+Δt, the force limit, the model's armature and the neutral configuration
+(the cold start when a warm start fails, as ``ControllerModel.closure``).
+The log always holds ``model_ok`` = 1 iff every closure solve of the
+sample converged (the Python reference raises ``ClosureError`` instead).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .layout import Layout
+
+__all__ = ["Law", "LawSpec", "SymbolicModel", "reference_layout", "reference_rows", "build_law"]
+
+
+def reference_layout(n: int, m: int) -> Layout:
+    """The reference sample (:class:`~prr_dyn.simulation.trajectory.ReferenceSample`)
+    as a flat vector."""
+    return Layout("reference", [
+        ("t", 1, "s", "sample time t_k"),
+        ("q", n, "m | rad", "desired joint position q_d"),
+        ("dq", n, "m/s | rad/s", "desired joint velocity"),
+        ("ddq", n, "m/s^2 | rad/s^2", "desired joint acceleration at t_k"),
+        ("ddq_hold", n, "m/s^2 | rad/s^2", "mean desired acceleration over [t_k, t_k+1)"),
+        ("Jp", (n, m), "1 | m/rad", "J_p^d = J_x^-1 at the desired pose (4.7)")])
+
+
+def reference_rows(reference) -> np.ndarray:
+    """(N, size) rows of :func:`reference_layout` for every sample of a
+    :class:`~prr_dyn.simulation.trajectory.Reference`."""
+    N, n = reference.q.shape
+    Jp = np.asarray(reference.Jp, float)
+    return np.column_stack([reference.t, reference.q, reference.dq, reference.ddq,
+                            reference.ddq_hold, Jp.transpose(0, 2, 1).reshape(N, -1)])
+
+
+_FALLBACK = {}
+
+
+def _closure_with_fallback(funcs, neutral_dim: int):
+    """closure(q_a, q_guess, q_neutral) -> (q, converged): Newton from the
+    guess, and only if that fails from q_neutral (one branch evaluated)."""
+    key = id(funcs)
+    if key not in _FALLBACK:
+        n = funcs.closure.size1_in(0)
+        qa, qg, q0 = ca.MX.sym("q_a", n), ca.MX.sym("q_guess", neutral_dim), ca.MX.sym("q0", neutral_dim)
+        q1 = ca.MX.sym("q1", neutral_dim)
+        keep = ca.Function("closure_keep", [qa, q1, q0], [q1, ca.MX(1)])
+        qc, _, okc = funcs.closure(qa, q0)
+        cold = ca.Function("closure_cold", [qa, q1, q0], [qc, okc])
+        branch = ca.Function.if_else("closure_branch", keep, cold)
+        qw, _, okw = funcs.closure(qa, qg)
+        q, ok = branch(okw == 1, qa, qw, q0)
+        _FALLBACK[key] = (funcs, ca.Function("closure_fallback", [qa, qg, q0], [q, ok],
+                                             ["q_a", "q_guess", "q_neutral"], ["q", "converged"]))
+    return _FALLBACK[key][1]
+
+
+class SymbolicModel:
+    """:class:`~prr_dyn.control.base.ControllerModel` on CasADi symbols: the
+    same queries, each solving the closure from the current warm start
+    ``guess`` and moving it to the solution (as the reference does)."""
+
+    def __init__(self, res, guess, armature, neutral):
+        self.funcs = res.funcs
+        self.task_fun = res.step.symbolic.task
+        self.guess, self.armature, self.neutral = guess, armature, neutral
+        self._fb = _closure_with_fallback(self.funcs, guess.shape[0])
+        self.oks = []
+
+    def closure(self, q_a):
+        q, ok = self._fb(q_a, self.guess, self.neutral)
+        self.oks.append(ok)
+        self.guess = q
+        return q
+
+    def hcg(self, q_a, dq_a):
+        q = self.closure(q_a)
+        H, C, G = self.funcs.hcg(q, dq_a)
+        return H + ca.diag(self.armature), C, G
+
+    def inverse_dynamics(self, q_a, dq_a, ddq_a):
+        q = self.closure(q_a)
+        return self.funcs.inverse_dynamics(q, dq_a, ddq_a) + self.armature * ddq_a
+
+    def slotine_li(self, q_a, dq_a, u, du):
+        q = self.closure(q_a)
+        return self.funcs.Y_slotine_li(q, dq_a, u, du)
+
+    def jacobian_p(self, q_a):
+        q = self.closure(q_a)
+        _, Jx, _ = self.task_fun(q, ca.DM.zeros(q_a.shape[0]))
+        return ca.inv(Jx)
+
+    def converged(self):
+        ok = ca.MX(1)
+        for o in self.oks:
+            ok = ca.fmin(ok, o)
+        return ok
+
+
+def estimator_update(alpha, gain, x_prev, v_prev, x):
+    """One :meth:`~prr_dyn.control.base.VelocityEstimator.update`:
+    v = α v_prev + (1 − α)/Δt · (x − x_prev), same operation order."""
+    return alpha * v_prev + gain * (x - x_prev)
+
+
+class LawSpec:
+    """How one controller class becomes a law: its own state, parameter and
+    log blocks, the symbolic sample, and packing from / to the Python
+    object. Subclasses set ``name`` and implement the methods."""
+    name = ""
+
+    def key(self, ctrl) -> tuple:
+        """Everything structural (dimensions, options that change the graph)."""
+        return ()
+
+    def blocks(self, ctrl) -> tuple:
+        """(state blocks, parameter blocks, log blocks) of this law."""
+        return [], [], []
+
+    def sample(self, ctrl, x, y, dy, e, de, r, p, model):
+        """(τ, {state: next}, {log: value}); e = q_d − y, de its estimate."""
+        raise NotImplementedError
+
+    def params(self, ctrl) -> dict:
+        return {}
+
+    def state(self, ctrl) -> dict:
+        return {}
+
+    def load(self, ctrl, x: dict, logs: dict) -> None:
+        """Write the final state (and per-sample logs, (N, ...)) back into ``ctrl``."""
+
+
+@dataclass
+class Law:
+    """A compiled sample law (module docstring) with its layouts."""
+    name: str
+    function: ca.Function
+    state: Layout
+    params: Layout
+    ref: Layout
+    log: Layout
+    spec: LawSpec
+    key: tuple
+
+    # -- numpy side ----------------------------------------------------------
+    def params_of(self, ctrl) -> np.ndarray:
+        c = ctrl
+        base = {"alpha": c.velocity.alpha, "vgain": c.velocity._gain, "dt": c.dt,
+                "force_limit": c.force_limit,
+                "armature": c.model.armature, "neutral": c.context.mech.neutral}
+        return self.params.pack(base | self.spec.params(ctrl))
+
+    def state_of(self, ctrl) -> np.ndarray:
+        """The state of ``ctrl`` now (after its ``reset``), as a vector."""
+        c = ctrl
+        base = {"y_prev": c.velocity.y, "v": c.velocity.v, "e_prev": c.error_velocity.y,
+                "de": c.error_velocity.v, "q_guess": c.model._guess}
+        return self.state.pack(base | self.spec.state(ctrl))
+
+    def load(self, ctrl, x, logs=None, t=None) -> None:
+        """Put the state vector ``x`` (and the (N, log size) ``logs`` of the
+        samples at times ``t``) back into ``ctrl``."""
+        s = self.state.unpack(x)
+        ctrl.velocity.y, ctrl.velocity.v = s["y_prev"], s["v"]
+        ctrl.error_velocity.y, ctrl.error_velocity.v = s["e_prev"], s["de"]
+        ctrl.model._guess[:] = s["q_guess"]
+        lg = {} if logs is None else {k: self.log.columns(logs, k) for k in self.log.names()}
+        if logs is not None:
+            lg["t"] = t
+        self.spec.load(ctrl, s, lg)
+
+
+def build_law(spec: LawSpec, ctrl, res) -> Law:
+    """The :class:`Law` of controller ``ctrl`` (resources ``res`` of its mechanism)."""
+    mech = ctrl.context.mech
+    n, nv, m = mech.n, mech.model.nv, len(mech.task_coordinates)
+    s_blocks, p_blocks, l_blocks = spec.blocks(ctrl)
+    state = Layout("state", [
+        ("y_prev", n, "m | rad", "last encoder reading (velocity estimator)"),
+        ("v", n, "m/s | rad/s", "velocity estimate of the reading"),
+        ("e_prev", n, "m | rad", "last error q_d - y (error-rate estimator)"),
+        ("de", n, "m/s | rad/s", "estimate of the rate of q_d - y"),
+        ("q_guess", nv, "m | rad", "closure warm start: full configuration of the last solve")]
+        + list(s_blocks))
+    params = Layout("params", [
+        ("alpha", 1, "1", "velocity low-pass coefficient exp(-2 pi f_c dt)"),
+        ("vgain", 1, "1/s", "(1 - alpha)/dt"),
+        ("dt", 1, "s", "sample period"),
+        ("force_limit", n, "N | N m", "drive force limit (the drive clips)"),
+        ("armature", n, "kg | kg m^2", "reflected motor inertia in the model"),
+        ("neutral", nv, "m | rad", "closure cold start")] + list(p_blocks))
+    ref = reference_layout(n, m)
+    log = Layout("log", [("model_ok", 1, "1", "1 iff every closure solve converged")]
+                 + list(l_blocks))
+    X, Y, R, P = (ca.MX.sym(k, lay.size) for k, lay in
+                  (("x", state), ("y", Layout("y", [("y", n)])), ("r", ref), ("p", params)))
+    x, r, p = state.split(X), ref.split(R), params.split(P)
+    model = SymbolicModel(res, x["q_guess"], p["armature"], p["neutral"])
+    dy = estimator_update(p["alpha"], p["vgain"], x["y_prev"], x["v"], Y)
+    e = r["q"] - Y
+    de = estimator_update(p["alpha"], p["vgain"], x["e_prev"], x["de"], e)
+    tau, nxt, lg = spec.sample(ctrl, x, Y, dy, e, de, r, p, model)
+    nxt = {"y_prev": Y, "v": dy, "e_prev": e, "de": de, "q_guess": model.guess} | nxt
+    lg = {"model_ok": model.converged()} | lg
+    f = ca.Function(f"law_{spec.name}", [X, Y, R, P], [tau, state.join(nxt), log.join(lg)],
+                    ["x", "y", "r", "p"], ["tau", "x_next", "log"])
+    return Law(spec.name, f, state, params, ref, log, spec, (spec.name, n, nv, m) + tuple(spec.key(ctrl)))

@@ -1,0 +1,46 @@
+"""The convex synchronized (C-S) law (:class:`~prr_dyn.control.convex.controller.CSController`)
+as a compiled sample law: the discrete K̄*_d (Tustin, 1 kHz) on (e, ė) and
+the computed-torque outer loop (6.21), (6.86)."""
+from __future__ import annotations
+
+import casadi as ca
+
+from .common import LawSpec
+
+__all__ = ["ConvexLaw"]
+
+
+class ConvexLaw(LawSpec):
+    """v_k = C x_k + D [e; ė], x_{k+1} = A x_k + B [e; ė] (thesis sign),
+    τ = Ĥ(y)(q̈_d,hold + v) + Ĉ(y, v̂) v̂ + Ĝ(y)."""
+    name = "cs"
+
+    def key(self, ctrl):
+        return (int(ctrl.Kd.nx),)
+
+    def blocks(self, ctrl):
+        n, nx = ctrl.n, int(ctrl.Kd.nx)
+        return ([("xk", nx, "controller state", "state of the discrete K_d")],
+                [("A", (nx, nx), "1", "K_d state matrix"), ("B", (nx, 2 * n), "per m", "K_d input matrix"),
+                 ("C", (n, nx), "1/s^2", "K_d output matrix"),
+                 ("D", (n, 2 * n), "1/s^2 per m", "K_d feed-through")],
+                [("v", n, "m/s^2 | rad/s^2", "K_d output (acceleration correction)")])
+
+    def sample(self, ctrl, x, y, dy, e, de, r, p, model):
+        yy = ca.vertcat(y - r["q"], -de)
+        xk = x["xk"]
+        v = ca.mtimes(p["C"], xk) + ca.mtimes(p["D"], yy)
+        xn = ca.mtimes(p["A"], xk) + ca.mtimes(p["B"], yy)
+        H, C, G = model.hcg(y, dy)
+        tau = ca.mtimes(H, r["ddq_hold"] + v) + ca.mtimes(C, dy) + G
+        return tau, {"xk": xn}, {"v": v}
+
+    def params(self, ctrl):
+        Kd = ctrl.Kd
+        return {"A": Kd.A, "B": Kd.B, "C": Kd.C, "D": Kd.D}
+
+    def state(self, ctrl):
+        return {"xk": ctrl.x}
+
+    def load(self, ctrl, x, logs):
+        ctrl.x = x["xk"]

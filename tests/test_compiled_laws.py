@@ -1,0 +1,115 @@
+"""Compiled sample laws (prr_dyn.control.laws) against their Python references.
+
+Every preset, every built-in controller the thesis runs on it, the first
+samples of the run (the motion's start: the trapezoid's acceleration
+switches, the estimator's first updates). The same plant and sensors
+(seeded noise and quantization) close both loops; the encoder sequences
+must be identical and the runs equal to 1e-12 relative. Why 1e-12: the two
+differ only in the order of floating-point operations (CasADi's symbolic
+QR against LAPACK for J_p (J_p^d)⁻¹, the estimator's 3×3 solve and
+inverse; measured ≤ 3e-14 relative on τ), which the stable closed loop
+does not amplify; a wrong sign or a missed state update shows as ~1e-3.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from prr_dyn.control import base, registry
+from prr_dyn.control.laws import law_for, spec_for
+from prr_dyn.control.laws.controller import LawController
+from prr_dyn.control.pid import PID
+from prr_dyn.simulation.simulator import Simulator
+from prr_dyn.thesis import experiments
+
+#: samples per comparison run: 0.25 s, through the first acceleration phase
+#: and its switch to cruise on every preset
+SAMPLES = 250
+
+CASES = [(e, c) for e in ("ch4-line", "ch4-quad") for c in ("pid", "sync")] \
+    + [(e, c) for e in ("ch5-line", "ch5-quad") for c in ("pid", "as", "adaptive")] \
+    + [("ch6-step", "cs"), ("ch6-step", "ct"), ("ch5-line", "ct")]
+
+
+def shortened(ref, k):
+    out = dataclasses.replace(ref, **{f: getattr(ref, f)[:k] for f in
+                                      ("t", "q", "dq", "ddq", "x", "dx", "ddx", "Jp", "q_full")})
+    out._ddq_hold = ref.ddq_hold[:k]          # the mean over [t_k, t_k+1) of the full reference
+    return out
+
+
+_SETUPS = {}
+
+
+def setup_of(prr, name):
+    if name not in _SETUPS:
+        st = experiments.setup(name, mech=prr)
+        _SETUPS[name] = (st, Simulator(prr, st.plant, dt=st.dt))
+    return _SETUPS[name]
+
+
+def make(st, sim, name, **options):
+    model = base.ControllerModel(st.mech, st.plant.armature, resources=sim.res)
+    ctx = base.ControllerContext(st.mech, model, st.dt, st.plant.force_limit, st.experiment,
+                                 st.reference)
+    return registry.make(name, ctx, **options)
+
+
+def assert_same_run(a, b):
+    np.testing.assert_array_equal(a.y, b.y)
+    for f in ("tau_cmd", "q", "dq", "q_full"):
+        x, y = getattr(a, f), getattr(b, f)
+        assert np.abs(x - y).max() <= 1e-12 * np.abs(x).max(), f
+
+
+@pytest.mark.parametrize("experiment,controller", CASES)
+def test_compiled_law_same_run(prr, experiment, controller):
+    st, sim = setup_of(prr, experiment)
+    ref = shortened(st.reference, SAMPLES)
+    py = make(st, sim, controller)
+    a = sim.run(py, ref, progress=False)
+    wrapped = LawController(make(st, sim, controller))
+    b = sim.run(wrapped, ref, progress=False)
+    wrapped.finish(b.t)
+    assert_same_run(a, b)
+    if controller in ("as", "adaptive"):
+        ha, hb = py.history, wrapped.python.history
+        np.testing.assert_allclose(hb["theta_hat"], ha["theta_hat"], rtol=1e-12)
+        np.testing.assert_allclose(hb["P_bound"], ha["P_bound"], rtol=1e-12)
+        np.testing.assert_allclose(hb["Q"], ha["Q"], rtol=1e-12)
+        assert not np.allclose(ha["theta_hat"][-1], ha["theta_hat"][0])   # it adapted
+
+
+def test_law_state_written_back(prr):
+    """After a run the wrapped Python controller holds the law's final state:
+    it continues the run exactly as the compiled law would."""
+    st, sim = setup_of(prr, "ch5-line")
+    ref = shortened(st.reference, 120)
+    wrapped = LawController(make(st, sim, "as"))
+    sim.run(wrapped, ref, progress=False)
+    wrapped.finish(ref.t)
+    py = wrapped.python
+    law = wrapped.law
+    y = ref.q[-1] + 3e-6
+    sample = ref.sample(len(ref) - 1)
+    x0 = law.state_of(py)
+    np.testing.assert_array_equal(x0, wrapped.fast.inputs[0])
+    tau_c, _, _ = law.function(x0, y, law.ref.pack({"t": sample.t, "q": sample.q, "dq": sample.dq,
+                                                    "ddq": sample.ddq, "ddq_hold": sample.ddq_hold,
+                                                    "Jp": sample.Jp}), law.params_of(py))
+    tau_p = py.step(sample.t, y, sample)
+    np.testing.assert_allclose(np.array(tau_c).ravel(), tau_p, rtol=1e-12)
+
+
+def test_user_controller_has_no_law(prr):
+    """A subclass with its own compute is not a built-in law: it runs in Python."""
+    class Mine(PID):
+        def compute(self, t, y, dy, ref):
+            return np.zeros(self.n)
+    st, sim = setup_of(prr, "ch5-line")
+    model = base.ControllerModel(st.mech, st.plant.armature, resources=sim.res)
+    ctx = base.ControllerContext(st.mech, model, st.dt, st.plant.force_limit, None, st.reference)
+    assert spec_for(Mine(ctx)) is None and law_for(Mine(ctx)) is None
+    assert spec_for(PID(ctx)) is not None
