@@ -264,13 +264,34 @@ class Simulator:
         self.res = resources(mech, substeps)
 
     def run(self, controller, reference=None, *, steps: int | None = None, q0=None, dq0=None,
-            q_guess=None, progress: bool = True, label: str = "") -> SimResult:
+            q_guess=None, progress: bool = True, label: str = "", compiled: bool | None = None
+            ) -> SimResult:
         """Run from (q0, dq0) (default: the reference's first sample, at rest)
         for ``len(reference)`` samples (or ``steps`` + 1 without a reference).
         The initial closure is warm-started from ``q_guess`` (full q; default
         the reference's first sample or the neutral configuration), which
         selects the assembly branch far from neutral.
-        ``controller.reset`` is called with the first measurement."""
+        ``controller.reset`` is called with the first measurement.
+
+        A built-in controller (:mod:`prr_dyn.control.laws`) with a reference
+        runs as one compiled loop (:mod:`prr_dyn.simulation.loop`: same
+        samples, same encoder readings, the Python controller's state
+        updated at the end); any other controller, or ``compiled=False``,
+        through the Python loop below. ``compiled=True`` requires the
+        compiled loop (:class:`InputValueError` if the controller has no law)."""
+        start = self.start(reference, steps=steps, q0=q0, dq0=dq0, q_guess=q_guess)
+        if compiled is not False:
+            from prr_dyn.simulation import loop
+            law = loop.law_of(controller) if reference is not None else None
+            if law is None and compiled:
+                raise InputValueError(f"controller {getattr(controller, 'name', controller)!r} "
+                                      "has no compiled law (or no reference was given)")
+            if law is not None:
+                return loop.run(self, controller, law, reference, start)
+        return self._run_python(controller, reference, start, progress, label)
+
+    def start(self, reference=None, *, steps=None, q0=None, dq0=None, q_guess=None) -> dict:
+        """The run's start: N samples, initial q_a, q̇_a, closed q, noise (N, n)."""
         mech, n, dt = self.mech, self.mech.n, self.dt
         if reference is not None:
             if reference.t.size > 1 and abs(reference.dt - dt) > 1e-12 * dt:
@@ -289,7 +310,19 @@ class Simulator:
         full, _, ok = self.res.compiled.closure(q_a, guess)
         if not ok[0]:
             raise ClosureError(f"{mech.name}: the loop does not close at the initial q_a = {q_a}")
+        return {"N": N, "q_a": q_a, "v_a": v_a, "full": np.array(full, float),
+                "noise": self.noise(N)}
 
+    def noise(self, N: int, seed: int | None = None) -> np.ndarray:
+        """(N, n) encoder noise of a run: ``default_rng(seed)`` (default the sensors' seed)."""
+        rng = np.random.default_rng(self.sensors.seed if seed is None else seed)
+        n = self.mech.n
+        return rng.normal(size=(N, n)) * self.sensors.noise_std if self.sensors.noise_std > 0 \
+            else np.zeros((N, n))
+
+    def _run_python(self, controller, reference, start, progress, label) -> SimResult:
+        mech, n, dt = self.mech, self.mech.n, self.dt
+        N, q_a, v_a, full, noise = (start[k] for k in ("N", "q_a", "v_a", "full", "noise"))
         step = self.res.step.step
         si, so = step.inputs, step.outputs
         si[4][:] = self.plant.pi
@@ -300,9 +333,6 @@ class Simulator:
         si[9][:] = d
         lim = self.plant.force_limit
         nlim = -lim
-        rng = np.random.default_rng(self.sensors.seed)
-        noise = rng.normal(size=(N, n)) * self.sensors.noise_std if self.sensors.noise_std > 0 \
-            else np.zeros((N, n))
 
         t = np.arange(N) * dt
         Q, DQ, Y = np.zeros((N, n)), np.zeros((N, n)), np.zeros((N, n))
@@ -359,11 +389,15 @@ class Simulator:
         wall = time.perf_counter() - wall0
         if bar is not None:
             bar.close()
-        # residuals of the initial configuration
-        RES[0] = float(np.abs(self.res.compiled.phi(QF[0])).max()) if mech.loop_frames else 0.0
+        return self.result(controller, t, Q, DQ, QF, Y, TC, TA, RES, VRES, wall)
+
+    def result(self, controller, t, Q, DQ, QF, Y, TC, TA, RES, VRES, wall) -> SimResult:
+        """The :class:`SimResult` of logged arrays (the initial closure residual
+        and the task poses computed here)."""
+        RES[0] = float(np.abs(self.res.compiled.phi(QF[0])).max()) if self.mech.loop_frames else 0.0
         pose = self.poses(QF)
         diag = controller.diagnostics() if hasattr(controller, "diagnostics") else {}
-        return SimResult(t, Q, DQ, QF, Y, TC, TA, RES, VRES, pose, wall, dt,
+        return SimResult(t, Q, DQ, QF, Y, TC, TA, RES, VRES, pose, wall, self.dt,
                          getattr(controller, "name", type(controller).__name__), diag)
 
     def poses(self, q_full: np.ndarray) -> np.ndarray:

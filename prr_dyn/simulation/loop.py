@@ -1,0 +1,259 @@
+"""The closed loop as compiled functions: controller law + drive + plant step + encoder.
+
+One loop sample k (the body, a ``casadi.Function``)::
+
+    τ_k, x_c⁺, log_k = law(x_c, y_k, r_k, p_c)           compiled law (prr_dyn.control.laws)
+    τ̄_k = clip(τ_k, ±force_limit)                        the drive (zero-order hold)
+    q_a, q̇_a, q ← step(q_a, q̇_a, q, τ̄_k, π, ..., n_k+1)  plant step (prr_dyn.symbolic.step)
+    y_k+1 = δ·round((q_a + n_k+1)/δ)                     encoder, inside the step
+
+with the state (x_c, q_a, q̇_a, q, y) carried from sample to sample, the
+reference rows r_k and the noise n_k+1 given as input sequences (the noise
+drawn by the same seeded generator as the Python loop, so both loops read
+the same encoder values). CasADi's ``mapaccum`` iterates the body over
+chunks of :data:`CHUNKS` samples in generated C; a run is a handful of
+calls (the largest chunks first), and ``map(..., "thread")`` of the same
+chunks runs many experiments side by side (:mod:`prr_dyn.simulation.batch`).
+
+Everything is compiled once per mechanism, controller structure and
+substep count into one shared library (cached on disk like the model's,
+:func:`prr_dyn.symbolic.export.cache_key`).
+"""
+from __future__ import annotations
+
+import subprocess
+import tempfile
+import weakref
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from prr_dyn.errors import ClosureError, PrrDynError
+from prr_dyn.symbolic import export
+
+__all__ = ["CompiledLoop", "compiled_loop", "CHUNKS", "plant_vector"]
+
+#: Chunk lengths (samples) of the compiled iteration, largest first: a run
+#: of N samples takes ⌊(N−1)/100⌋ + (digit sums) calls, at most 27 besides
+#: the hundreds.
+CHUNKS = (100, 10, 1)
+
+
+def plant_vector(plant, dt: float, resolution: float) -> np.ndarray:
+    """[π, armature, damping, h, resolution, force_limit] of a
+    :class:`~prr_dyn.simulation.simulator.PlantConfig` (the loop's plant input)."""
+    return np.concatenate([plant.pi, plant.armature, plant.damping, [dt, resolution],
+                           plant.force_limit])
+
+
+class CompiledLoop:
+    """The compiled loop of one law: ``chunks[K]`` iterates K samples,
+    ``law`` is the law alone (for the last sample), a :class:`FastFunction`."""
+
+    def __init__(self, law, mech, functions: dict, backend: str, library):
+        self.law, self.mech, self.backend, self.library = law, mech, backend, library
+        self.functions = functions
+        self.final = export.FastFunction(functions["law"])
+        n, nv = mech.n, mech.model.nv
+        self.n, self.nv = n, nv
+        self.n_acc = law.state.size + 2 * n + nv + n
+        self.n_out = 3 * n + 3 + law.log.size
+
+    def batch(self, K: int, runs: int, threads: int):
+        """The chunk of K samples mapped over ``runs`` experiments on ``threads`` threads."""
+        key = (K, runs, threads)
+        cache = self.__dict__.setdefault("_batch", {})
+        if key not in cache:
+            f = self.functions[f"chunk{K}"]
+            cache[key] = export.FastFunction(f.map(runs, "thread", threads) if runs > 1 else f)
+        return cache[key]
+
+    def split_outputs(self, out: np.ndarray) -> dict:
+        """Per-sample outputs (n_out, N) → named (N, ...) arrays."""
+        n, L = self.n, self.law.log.size
+        o = out.T
+        return {"y": o[:, :n], "tau_cmd": o[:, n:2 * n], "tau": o[:, 2 * n:3 * n],
+                "residual": o[:, 3 * n], "velocity_residual": o[:, 3 * n + 1],
+                "converged": o[:, 3 * n + 2], "log": o[:, 3 * n + 3:3 * n + 3 + L]}
+
+    def split_state(self, acc: np.ndarray) -> dict:
+        """Accumulator columns (n_acc, N) → x_c, q_a, dq_a, q_full, y (N, ...)."""
+        s, n, nv = self.law.state.size, self.n, self.nv
+        a = acc.T
+        return {"x": a[:, :s], "q": a[:, s:s + n], "dq": a[:, s + n:s + 2 * n],
+                "q_full": a[:, s + 2 * n:s + 2 * n + nv], "y": a[:, s + 2 * n + nv:]}
+
+    def iterate(self, acc0, data, p_law, p_plant, *, runs: int = 1, threads: int = 1):
+        """Run len(data) samples from the accumulator ``acc0`` ((n_acc,) or
+        (runs, n_acc)); ``data`` (steps, d) or (runs, steps, d): reference row
+        and next noise per sample. Returns (acc (runs, n_acc, steps),
+        out (runs, n_out, steps)); stops after the chunk where a plant step
+        or a closure solve of the controller failed (``converged`` 0 or model_ok 0)."""
+        data = np.asarray(data, float).reshape(runs, -1, np.shape(data)[-1])
+        steps = data.shape[1]
+        acc = np.asarray(acc0, float).reshape(runs, self.n_acc)
+        pl = np.asarray(p_law, float).reshape(runs, -1)
+        pp = np.asarray(p_plant, float).reshape(runs, -1)
+        A = np.zeros((runs, self.n_acc, steps))
+        O = np.zeros((runs, self.n_out, steps))
+        k = 0
+        ok_row = 3 * self.n + 2
+        while k < steps:
+            K = next(c for c in CHUNKS if c <= steps - k)
+            f = self.batch(K, runs, threads)
+            fi = f.inputs
+            fi[0][:] = acc.ravel()
+            fi[1][:] = data[:, k:k + K, :].ravel()
+            fi[2][:] = pl.ravel()
+            fi[3][:] = pp.ravel()
+            f.eval()
+            a = f.outputs[0].reshape(self.n_acc, runs * K, order="F")
+            o = f.outputs[1].reshape(self.n_out, runs * K, order="F")
+            for r in range(runs):
+                A[r, :, k:k + K] = a[:, r * K:(r + 1) * K]
+                O[r, :, k:k + K] = o[:, r * K:(r + 1) * K]
+            acc = A[:, :, k + K - 1].copy()
+            k += K
+            bad = (O[:, ok_row, k - K:k] != 1.0) | (O[:, 3 * self.n + 3, k - K:k] != 1.0)
+            if bad.any():
+                return A[:, :, :k], O[:, :, :k]
+        return A, O
+
+
+def _body(law, step_fun, mech):
+    n, nv = mech.n, mech.model.nv
+    n_pi = step_fun.size1_in(4)
+    s = law.state.size
+    Acc = ca.MX.sym("acc", s + 2 * n + nv + n)
+    D = ca.MX.sym("d", law.ref.size + n)
+    PL = ca.MX.sym("p_law", law.params.size)
+    PP = ca.MX.sym("p_plant", n_pi + 3 * n + 2)
+    xc, qa, va = Acc[:s], Acc[s:s + n], Acc[s + n:s + 2 * n]
+    full, y = Acc[s + 2 * n:s + 2 * n + nv], Acc[s + 2 * n + nv:]
+    r, noise = D[:law.ref.size], D[law.ref.size:]
+    pi, arm, damp = PP[:n_pi], PP[n_pi:n_pi + n], PP[n_pi + n:n_pi + 2 * n]
+    h, res, lim = PP[n_pi + 2 * n], PP[n_pi + 2 * n + 1], PP[n_pi + 2 * n + 2:]
+    tau, xc1, lg = law.function(xc, y, r, PL)
+    tau_a = ca.fmin(ca.fmax(tau, -lim), lim)
+    q1, v1, full1, resid, vres, ok, y1 = step_fun(qa, va, full, tau_a, pi, arm, damp, h, noise, res)
+    acc1 = ca.vertcat(xc1, q1, v1, full1, y1)
+    out = ca.vertcat(y, tau, tau_a, resid, vres, ok, lg)
+    return ca.Function("body", [Acc, D, PL, PP], [acc1, out], ["acc", "d", "p_law", "p_plant"],
+                       ["acc_next", "out"])
+
+
+def loop_functions(law, res, mech) -> dict:
+    """name → casadi.Function: ``chunk<K>`` for K in :data:`CHUNKS` and ``law``."""
+    body = _body(law, res.step.symbolic.step, mech)
+    out = {"law": law.function}
+    for K in CHUNKS:
+        acc, d, pl, pp = (ca.MX.sym(nm, body.size1_in(i), 1 if i != 1 else K)
+                          for i, nm in enumerate(("acc", "d", "p_law", "p_plant")))
+        F = body.mapaccum(f"iter{K}", K)
+        a, o = F(acc, d, ca.repmat(pl, 1, K), ca.repmat(pp, 1, K))
+        out[f"chunk{K}"] = ca.Function(f"chunk{K}", [acc, d, pl, pp], [a, o],
+                                       ["acc", "d", "p_law", "p_plant"], ["acc_out", "out"])
+    return out
+
+
+_LOOPS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def compiled_loop(law, res, mech, *, cache=None) -> CompiledLoop:
+    """The :class:`CompiledLoop` of ``law`` (built and compiled once, cached)."""
+    per = _LOOPS.setdefault(mech, {})
+    key = law.key + (res.step.symbolic.substeps,)
+    if key in per:
+        return per[key]
+    fns = loop_functions(law, res, mech)
+    prefix = f"{export.c_prefix(mech)}_loop_{law.name}"
+    cc = export.find_compiler() if res.step.backend == "compiled" else None
+    loop = None
+    if cc:
+        directory = Path(cache) if cache is not None else export.cache_dir()
+        try:
+            directory.mkdir(parents=True, exist_ok=True)
+            named = {k: export._renamed(f, f"{prefix}_{k}") for k, f in fns.items()}
+            with tempfile.TemporaryDirectory(dir=directory) as tmp:
+                c_path, _ = export.generate_c(named, Path(tmp), prefix)
+                ckey = export.cache_key(mech, c_path.read_bytes(), cc)
+                so = directory / f"{prefix}_{ckey}.so"
+                if not so.is_file():
+                    export._compile(c_path, so, cc)
+            loop = CompiledLoop(law, mech, {k: ca.external(f"{prefix}_{k}", str(so)) for k in fns},
+                                "compiled", so)
+        except (PrrDynError, OSError, RuntimeError, subprocess.SubprocessError):
+            loop = None
+    if loop is None:
+        loop = CompiledLoop(law, mech, fns, "vm", None)
+    per[key] = loop
+    return loop
+
+
+def closure_failure(mech, t, q, where: str) -> ClosureError:
+    """The error of the Python loop for a failed solve at time t."""
+    if where == "plant":
+        return ClosureError(f"{mech.name}: the closure did not converge during the step at "
+                            f"t = {t:.4f} s (q_a = {q}): the motion left the workspace or met a "
+                            "singularity")
+    return ClosureError(f"{mech.name}: controller model: no closure at q_a = {q} (t = {t:.4f} s)")
+
+
+def law_of(controller):
+    """The compiled law of a built-in controller object, or None."""
+    from prr_dyn.control.laws import law_for
+    return law_for(controller) if hasattr(controller, "context") else None
+
+
+def run(sim, controller, law, reference, start):
+    """:meth:`Simulator.run` through the compiled loop (``start`` from
+    :meth:`Simulator.start`): the same samples and readings as the Python
+    loop; the controller's Python object gets the final state and logs."""
+    import time
+    from prr_dyn.control.laws import reference_rows
+    mech, n, dt = sim.mech, sim.mech.n, sim.dt
+    N, q_a, v_a, full, noise = (start[k] for k in ("N", "q_a", "v_a", "full", "noise"))
+    cl = compiled_loop(law, sim.res, mech)
+    d = sim.sensors.resolution
+    wall0 = time.perf_counter()
+    y0 = q_a + noise[0]
+    if d > 0:
+        y0 = d * np.round(y0 / d)
+    t = np.arange(N) * dt
+    controller.reset(t[0], y0, reference.sample(0))
+    rows = reference_rows(reference)
+    acc0 = np.concatenate([law.state_of(controller), q_a, v_a, full, y0])
+    data = np.column_stack([rows[:N - 1], noise[1:N]])
+    p_law = law.params_of(controller)
+    p_plant = plant_vector(sim.plant, dt, d)
+    A, O = cl.iterate(acc0, data, p_law, p_plant)
+    st, out = cl.split_state(A[0]), cl.split_outputs(O[0])
+    steps = out["y"].shape[0]
+    for k in range(steps):          # the first failure, as the Python loop would raise it
+        if out["log"][k, 0] != 1.0:
+            raise closure_failure(mech, t[k], out["y"][k], "controller")
+        if out["converged"][k] != 1.0:
+            raise closure_failure(mech, t[k], st["q"][k], "plant")
+    fl = cl.final
+    fl.inputs[0][:] = st["x"][-1] if steps else acc0[:law.state.size]
+    fl.inputs[1][:] = st["y"][-1] if steps else y0
+    fl.inputs[2][:] = rows[N - 1]
+    fl.inputs[3][:] = p_law
+    fl.eval()
+    if fl.outputs[2][0] != 1.0:
+        raise closure_failure(mech, t[N - 1], fl.inputs[1], "controller")
+    wall = time.perf_counter() - wall0
+    tau_last = fl.outputs[0].copy()
+    lim = sim.plant.force_limit
+    Q = np.vstack([q_a, st["q"]])
+    DQ = np.vstack([v_a, st["dq"]])
+    QF = np.vstack([full, st["q_full"]])
+    Y = np.vstack([out["y"], fl.inputs[1]])
+    TC = np.vstack([out["tau_cmd"], tau_last])
+    TA = np.vstack([out["tau"], np.minimum(np.maximum(tau_last, -lim), lim)])
+    RES = np.concatenate([[0.0], out["residual"]])
+    VRES = np.concatenate([[0.0], out["velocity_residual"]])
+    logs = np.vstack([out["log"], fl.outputs[2]])
+    law.load(controller, fl.outputs[1], logs, t)
+    return sim.result(controller, t, Q, DQ, QF, Y, TC, TA, RES, VRES, wall)
