@@ -1,4 +1,5 @@
-"""Compiled sample laws (prr_dyn.control.laws) against their Python references.
+"""Compiled sample laws (prr_dyn.control.laws) and the compiled closed loop
+(prr_dyn.simulation.loop) against the Python references.
 
 Every preset, every built-in controller the thesis runs on it, the first
 samples of the run (the motion's start: the trapezoid's acceleration
@@ -21,6 +22,7 @@ from prr_dyn.control import base, registry
 from prr_dyn.control.laws import law_for, spec_for
 from prr_dyn.control.laws.controller import LawController
 from prr_dyn.control.pid import PID
+from prr_dyn.errors import ClosureError, InputValueError
 from prr_dyn.simulation.simulator import Simulator
 from prr_dyn.thesis import experiments
 
@@ -69,13 +71,15 @@ def test_compiled_law_same_run(prr, experiment, controller):
     st, sim = setup_of(prr, experiment)
     ref = shortened(st.reference, SAMPLES)
     py = make(st, sim, controller)
-    a = sim.run(py, ref, progress=False)
-    wrapped = LawController(make(st, sim, controller))
-    b = sim.run(wrapped, ref, progress=False)
-    wrapped.finish(b.t)
+    a = sim.run(py, ref, progress=False, compiled=False)
+    comp = make(st, sim, controller)
+    b = sim.run(comp, ref, progress=False, compiled=True)     # the compiled loop
     assert_same_run(a, b)
+    np.testing.assert_array_equal(a.t, b.t)
+    for f in ("closure_residual", "velocity_residual"):
+        assert getattr(b, f).max() <= 1e-9, f     # the compiled step's loop stays closed
     if controller in ("as", "adaptive"):
-        ha, hb = py.history, wrapped.python.history
+        ha, hb = py.history, comp.history
         np.testing.assert_allclose(hb["theta_hat"], ha["theta_hat"], rtol=1e-12)
         np.testing.assert_allclose(hb["P_bound"], ha["P_bound"], rtol=1e-12)
         np.testing.assert_allclose(hb["Q"], ha["Q"], rtol=1e-12)
@@ -113,3 +117,22 @@ def test_user_controller_has_no_law(prr):
     ctx = base.ControllerContext(st.mech, model, st.dt, st.plant.force_limit, None, st.reference)
     assert spec_for(Mine(ctx)) is None and law_for(Mine(ctx)) is None
     assert spec_for(PID(ctx)) is not None
+    with pytest.raises(InputValueError, match="no compiled law"):
+        sim.run(Mine(ctx), shortened(st.reference, 5), compiled=True)
+    r = sim.run(Mine(ctx), shortened(st.reference, 5))            # the Python loop
+    assert np.all(r.tau_cmd == 0)
+
+
+def test_compiled_loop_closure_failure_is_typed(prr):
+    """A motion that leaves the workspace raises ClosureError from the compiled
+    loop, at the sample where the Python loop raises it."""
+    st, sim = setup_of(prr, "ch5-line")
+    ref = shortened(st.reference, 60)
+    ref = dataclasses.replace(ref, q=ref.q + np.linspace(0, 1.0, 60)[:, None] * [1, -1, 1])
+    ref._ddq_hold = st.reference.ddq_hold[:60]
+    errors = []
+    for compiled in (False, True):
+        with pytest.raises(ClosureError) as info:
+            sim.run(make(st, sim, "pid", kp=3e6, ki=0, kd=3e4), ref, compiled=compiled)
+        errors.append(str(info.value))
+    assert errors[0].split("(q_a")[0] == errors[1].split("(q_a")[0], errors
