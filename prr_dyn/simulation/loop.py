@@ -58,7 +58,7 @@ class CompiledLoop:
         n, nv = mech.n, mech.model.nv
         self.n, self.nv = n, nv
         self.n_acc = law.state.size + 2 * n + nv + n
-        self.n_out = 3 * n + 3 + law.log.size
+        self.n_out = 3 * n + 3 + law.log.size + 2 * n + nv
 
     def batch(self, K: int, runs: int, threads: int):
         """The chunk of K samples mapped over ``runs`` experiments on ``threads`` threads."""
@@ -70,35 +70,37 @@ class CompiledLoop:
         return cache[key]
 
     def split_outputs(self, out: np.ndarray) -> dict:
-        """Per-sample outputs (n_out, N) → named (N, ...) arrays."""
-        n, L = self.n, self.law.log.size
+        """Per-sample outputs (n_out, N) → named (N, ...) arrays: reading y_k,
+        commanded and applied τ_k, then the plant at k+1 (residuals, converged,
+        q_a, dq_a, q_full) and the law's log of sample k."""
+        n, nv, L = self.n, self.nv, self.law.log.size
         o = out.T
+        b = 3 * n + 3 + L
         return {"y": o[:, :n], "tau_cmd": o[:, n:2 * n], "tau": o[:, 2 * n:3 * n],
                 "residual": o[:, 3 * n], "velocity_residual": o[:, 3 * n + 1],
-                "converged": o[:, 3 * n + 2], "log": o[:, 3 * n + 3:3 * n + 3 + L]}
+                "converged": o[:, 3 * n + 2], "log": o[:, 3 * n + 3:b],
+                "q": o[:, b:b + n], "dq": o[:, b + n:b + 2 * n], "q_full": o[:, b + 2 * n:b + 2 * n + nv]}
 
     def split_state(self, acc: np.ndarray) -> dict:
-        """Accumulator columns (n_acc, N) → x_c, q_a, dq_a, q_full, y (N, ...)."""
+        """An accumulator (n_acc,) → x_c, q_a, dq_a, q_full, y."""
         s, n, nv = self.law.state.size, self.n, self.nv
-        a = acc.T
-        return {"x": a[:, :s], "q": a[:, s:s + n], "dq": a[:, s + n:s + 2 * n],
-                "q_full": a[:, s + 2 * n:s + 2 * n + nv], "y": a[:, s + 2 * n + nv:]}
+        return {"x": acc[:s], "q": acc[s:s + n], "dq": acc[s + n:s + 2 * n],
+                "q_full": acc[s + 2 * n:s + 2 * n + nv], "y": acc[s + 2 * n + nv:]}
 
     def iterate(self, acc0, data, p_law, p_plant, *, runs: int = 1, threads: int = 1):
-        """Run len(data) samples from the accumulator ``acc0`` ((n_acc,) or
-        (runs, n_acc)); ``data`` (steps, d) or (runs, steps, d): reference row
-        and next noise per sample. Returns (acc (runs, n_acc, steps),
-        out (runs, n_out, steps)); stops after the chunk where a plant step
-        or a closure solve of the controller failed (``converged`` 0 or model_ok 0)."""
+        """Run ``steps`` samples from the accumulators ``acc0`` (runs, n_acc);
+        ``data`` (runs, steps, d): reference row and next noise per sample.
+        Returns (final accumulators (runs, n_acc), outputs (runs, n_out, steps));
+        stops after the chunk in which a plant step or a closure solve of the
+        controller failed (``converged`` or ``model_ok`` not 1: fewer columns)."""
         data = np.asarray(data, float).reshape(runs, -1, np.shape(data)[-1])
         steps = data.shape[1]
-        acc = np.asarray(acc0, float).reshape(runs, self.n_acc)
+        acc = np.asarray(acc0, float).reshape(runs, self.n_acc).copy()
         pl = np.asarray(p_law, float).reshape(runs, -1)
         pp = np.asarray(p_plant, float).reshape(runs, -1)
-        A = np.zeros((runs, self.n_acc, steps))
         O = np.zeros((runs, self.n_out, steps))
         k = 0
-        ok_row = 3 * self.n + 2
+        ok_rows = [3 * self.n + 2, 3 * self.n + 3]
         while k < steps:
             K = next(c for c in CHUNKS if c <= steps - k)
             f = self.batch(K, runs, threads)
@@ -108,17 +110,12 @@ class CompiledLoop:
             fi[2][:] = pl.ravel()
             fi[3][:] = pp.ravel()
             f.eval()
-            a = f.outputs[0].reshape(self.n_acc, runs * K, order="F")
-            o = f.outputs[1].reshape(self.n_out, runs * K, order="F")
-            for r in range(runs):
-                A[r, :, k:k + K] = a[:, r * K:(r + 1) * K]
-                O[r, :, k:k + K] = o[:, r * K:(r + 1) * K]
-            acc = A[:, :, k + K - 1].copy()
+            acc = f.outputs[0].reshape(runs, self.n_acc).copy()
+            O[:, :, k:k + K] = f.outputs[1].reshape(self.n_out, K, runs, order="F").transpose(2, 0, 1)
             k += K
-            bad = (O[:, ok_row, k - K:k] != 1.0) | (O[:, 3 * self.n + 3, k - K:k] != 1.0)
-            if bad.any():
-                return A[:, :, :k], O[:, :, :k]
-        return A, O
+            if (O[:, ok_rows, k - K:k] != 1.0).any():
+                return acc, O[:, :, :k]
+        return acc, O
 
 
 def _body(law, step_fun, mech):
@@ -138,7 +135,7 @@ def _body(law, step_fun, mech):
     tau_a = ca.fmin(ca.fmax(tau, -lim), lim)
     q1, v1, full1, resid, vres, ok, y1 = step_fun(qa, va, full, tau_a, pi, arm, damp, h, noise, res)
     acc1 = ca.vertcat(xc1, q1, v1, full1, y1)
-    out = ca.vertcat(y, tau, tau_a, resid, vres, ok, lg)
+    out = ca.vertcat(y, tau, tau_a, resid, vres, ok, lg, q1, v1, full1)
     return ca.Function("body", [Acc, D, PL, PP], [acc1, out], ["acc", "d", "p_law", "p_plant"],
                        ["acc_next", "out"])
 
@@ -152,7 +149,7 @@ def loop_functions(law, res, mech) -> dict:
                           for i, nm in enumerate(("acc", "d", "p_law", "p_plant")))
         F = body.mapaccum(f"iter{K}", K)
         a, o = F(acc, d, ca.repmat(pl, 1, K), ca.repmat(pp, 1, K))
-        out[f"chunk{K}"] = ca.Function(f"chunk{K}", [acc, d, pl, pp], [a, o],
+        out[f"chunk{K}"] = ca.Function(f"chunk{K}", [acc, d, pl, pp], [a[:, K - 1], o],
                                        ["acc", "d", "p_law", "p_plant"], ["acc_out", "out"])
     return out
 
@@ -191,6 +188,16 @@ def compiled_loop(law, res, mech, *, cache=None) -> CompiledLoop:
     return loop
 
 
+def raise_first_failure(mech, t, out) -> None:
+    """Raise the Python loop's error at the first failed sample of ``out``, if any."""
+    bad = np.flatnonzero((out["log"][:, 0] != 1.0) | (out["converged"] != 1.0))
+    if bad.size:
+        k = int(bad[0])
+        if out["log"][k, 0] != 1.0:
+            raise closure_failure(mech, t[k], out["y"][k], "controller")
+        raise closure_failure(mech, t[k], out["q"][k], "plant")
+
+
 def closure_failure(mech, t, q, where: str) -> ClosureError:
     """The error of the Python loop for a failed solve at time t."""
     if where == "plant":
@@ -227,17 +234,13 @@ def run(sim, controller, law, reference, start):
     data = np.column_stack([rows[:N - 1], noise[1:N]])
     p_law = law.params_of(controller)
     p_plant = plant_vector(sim.plant, dt, d)
-    A, O = cl.iterate(acc0, data, p_law, p_plant)
-    st, out = cl.split_state(A[0]), cl.split_outputs(O[0])
-    steps = out["y"].shape[0]
-    for k in range(steps):          # the first failure, as the Python loop would raise it
-        if out["log"][k, 0] != 1.0:
-            raise closure_failure(mech, t[k], out["y"][k], "controller")
-        if out["converged"][k] != 1.0:
-            raise closure_failure(mech, t[k], st["q"][k], "plant")
+    acc, O = cl.iterate(acc0, data, p_law, p_plant)
+    out = cl.split_outputs(O[0])
+    raise_first_failure(mech, t, out)
+    st = cl.split_state(acc[0])
     fl = cl.final
-    fl.inputs[0][:] = st["x"][-1] if steps else acc0[:law.state.size]
-    fl.inputs[1][:] = st["y"][-1] if steps else y0
+    fl.inputs[0][:] = st["x"]
+    fl.inputs[1][:] = st["y"]
     fl.inputs[2][:] = rows[N - 1]
     fl.inputs[3][:] = p_law
     fl.eval()
@@ -246,9 +249,9 @@ def run(sim, controller, law, reference, start):
     wall = time.perf_counter() - wall0
     tau_last = fl.outputs[0].copy()
     lim = sim.plant.force_limit
-    Q = np.vstack([q_a, st["q"]])
-    DQ = np.vstack([v_a, st["dq"]])
-    QF = np.vstack([full, st["q_full"]])
+    Q = np.vstack([q_a, out["q"]])
+    DQ = np.vstack([v_a, out["dq"]])
+    QF = np.vstack([full, out["q_full"]])
     Y = np.vstack([out["y"], fl.inputs[1]])
     TC = np.vstack([out["tau_cmd"], tau_last])
     TA = np.vstack([out["tau"], np.minimum(np.maximum(tau_last, -lim), lim)])

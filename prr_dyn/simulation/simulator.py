@@ -401,10 +401,13 @@ class Simulator:
                          getattr(controller, "name", type(controller).__name__), diag)
 
     def poses(self, q_full: np.ndarray) -> np.ndarray:
-        """Task poses of closed configurations (N, nv) → (N, m)."""
-        taskf = self.res.step.task
-        z = np.zeros(self.mech.n)
-        out = np.zeros((q_full.shape[0], len(self.mech.task_coordinates)))
-        for k in range(q_full.shape[0]):
-            out[k] = taskf(q_full[k], z)[0]
-        return out
+        """Task poses of closed configurations (N, nv) → (N, m): one mapped call."""
+        N = q_full.shape[0]
+        m = len(self.mech.task_coordinates)
+        if N == 0:
+            return np.zeros((0, m))
+        maps = self.__dict__.setdefault("_pose_maps", {})
+        if N not in maps:
+            maps[N] = self.res.step.functions["task"].map(N)
+        pose = maps[N](np.asarray(q_full, float).T, np.zeros((self.mech.n, N)))[0]
+        return np.array(pose).reshape(m, N).T

@@ -1,0 +1,219 @@
+"""Many closed-loop runs in one call: ``simulate_batch``.
+
+Runs of one experiment and one built-in controller that differ in the
+encoder noise seed, the controller options (gains), the plant (payload,
+drive armature and damping, force limits) or the initial joint position
+run side by side through the compiled loop (:mod:`prr_dyn.simulation.loop`),
+the chunks mapped over the runs with CasADi's ``map(..., "thread")`` on
+``threads`` threads. Each run is the run :meth:`Simulator.run` would make
+with the same inputs (tests/test_batch.py checks one against it).
+
+Every argument is checked before any compiled call: list-valued arguments
+must all have the same length (or one entry, broadcast), options must keep
+the law's structure (e.g. the same ``feedforward``), and plants, initial
+positions and the packed states and parameters must be finite where they
+must (force limits may be inf). Errors are :class:`InputValueError`.
+"""
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from prr_dyn.errors import InputValueError
+
+__all__ = ["BatchResult", "simulate_batch"]
+
+
+@dataclass
+class BatchResult:
+    """``metrics``: name → array over the runs ((B,) for a number, (B, n) for
+    a per-joint list; :func:`prr_dyn.simulation.metrics.compute`);
+    ``results``: the runs' :class:`~prr_dyn.simulation.simulator.SimResult`
+    (``signals=True``) or None; ``wall_s``: wall time of the compiled loops
+    (s); ``samples``: samples per run; ``dt`` (s)."""
+    metrics: dict
+    results: list | None
+    wall_s: float
+    runs: int
+    samples: int
+    dt: float
+
+    @property
+    def real_time_factor(self) -> float:
+        """Simulated time of all runs over wall time."""
+        return self.runs * (self.samples - 1) * self.dt / self.wall_s if self.wall_s > 0 else float("inf")
+
+    @property
+    def us_per_sample(self) -> float:
+        return 1e6 * self.wall_s / max(self.runs * (self.samples - 1), 1)
+
+
+def _as_list(value, name):
+    """(list, is_list): a list/tuple argument as given, anything else as one entry."""
+    if isinstance(value, (list, tuple)):
+        if not value:
+            raise InputValueError(f"simulate_batch: {name} is an empty list")
+        return list(value), True
+    return [value], False
+
+
+def _batch_size(args: dict, runs) -> int:
+    sizes = {k: len(v) for k, (v, is_list) in args.items() if is_list}
+    if runs is not None:
+        if not (isinstance(runs, (int, np.integer)) and runs >= 1):
+            raise InputValueError(f"simulate_batch: runs must be an integer >= 1, got {runs!r}")
+        sizes["runs"] = int(runs)
+    distinct = set(sizes.values())
+    if len(distinct) > 1:
+        raise InputValueError("simulate_batch: batch sizes do not match: "
+                              + ", ".join(f"{k} has {v}" for k, v in sizes.items()))
+    return distinct.pop() if distinct else 1
+
+
+def _finite(name, a, allow_inf=False):
+    a = np.asarray(a, float)
+    bad = np.isnan(a) if allow_inf else ~np.isfinite(a)
+    if bad.any():
+        raise InputValueError(f"simulate_batch: {name} holds {'NaN' if allow_inf else 'NaN or inf'} "
+                              f"at index {int(np.flatnonzero(bad.ravel())[0])}")
+
+
+def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller_options=None,
+                   plants=None, q0=None, runs: int | None = None, payload: bool = False,
+                   sensors=None, signals: bool = False, threads: int | None = None) -> BatchResult:
+    """Run a batch of closed loops of ``experiment`` (a preset name or an
+    :class:`~prr_dyn.thesis.experiments.Setup`) under the built-in
+    ``controller``.
+
+    ``seeds``: int or list of ints (encoder noise; default the sensors');
+    ``controller_options``: dict or list of dicts (registry options, e.g.
+    gains); ``plants``: a :class:`~prr_dyn.simulation.simulator.PlantConfig`
+    or a list (default the setup's); ``q0``: (n,) or (B, n) initial actuated
+    position (m | rad; default the reference's start); ``runs``: B when no
+    argument is a list. ``signals=True`` keeps every run's SimResult.
+    ``threads``: default the number of CPUs.
+    """
+    from prr_dyn.control import base, registry
+    from prr_dyn.control.laws import reference_rows
+    from prr_dyn.simulation import loop, metrics
+    from prr_dyn.simulation.simulator import PlantConfig, SensorConfig, Simulator
+    from prr_dyn.thesis import experiments
+
+    st = experiments.setup(experiment, payload=payload) if isinstance(experiment, str) else experiment
+    mech, ref, n = st.mech, st.reference, st.mech.n
+    args = {"seeds": _as_list(seeds, "seeds"),
+            "controller_options": _as_list(controller_options or {}, "controller_options"),
+            "plants": _as_list(plants if plants is not None else st.plant, "plants")}
+    q0a = None
+    if q0 is not None:
+        q0a = np.asarray(q0, float)
+        if q0a.ndim == 1:
+            q0a = q0a[None, :]
+        if q0a.ndim != 2 or q0a.shape[1] != n:
+            raise InputValueError(f"simulate_batch: q0 must be ({n},) or (B, {n}), got {np.shape(q0)}")
+        _finite("q0", q0a)
+        args["q0"] = (list(q0a), q0a.shape[0] > 1)
+    B = _batch_size(args, runs)
+    pick = {k: (lambda v: (lambda i: v[0][i] if v[1] else v[0][0]))(v) for k, v in args.items()}
+    for s in args["seeds"][0]:
+        if s is not None and not (isinstance(s, (int, np.integer)) and s >= 0):
+            raise InputValueError(f"simulate_batch: seeds must be integers >= 0, got {s!r}")
+    for o in args["controller_options"][0]:
+        if not isinstance(o, dict):
+            raise InputValueError(f"simulate_batch: controller_options entries must be dicts, got {o!r}")
+    for i, p in enumerate(args["plants"][0]):
+        if not isinstance(p, PlantConfig):
+            raise InputValueError(f"simulate_batch: plants[{i}] is not a PlantConfig")
+        if p.pi.shape != (10 * (mech.model.njoints - 1),):
+            raise InputValueError(f"simulate_batch: plants[{i}].pi must have "
+                                  f"{10 * (mech.model.njoints - 1)} entries, got {p.pi.shape}")
+        for f in ("armature", "damping", "force_limit"):
+            if np.shape(getattr(p, f)) != (n,):
+                raise InputValueError(f"simulate_batch: plants[{i}].{f} must have {n} entries")
+        _finite(f"plants[{i}].pi", p.pi)
+        _finite(f"plants[{i}].armature", p.armature)
+        _finite(f"plants[{i}].damping", p.damping)
+        _finite(f"plants[{i}].force_limit", p.force_limit, allow_inf=True)
+    sensors = sensors or SensorConfig()
+    if not isinstance(sensors, SensorConfig):
+        raise InputValueError("simulate_batch: sensors must be a SensorConfig")
+    threads = int(threads or os.cpu_count() or 1)
+    if threads < 1:
+        raise InputValueError(f"simulate_batch: threads must be >= 1, got {threads}")
+
+    sim = Simulator(mech, st.plant, sensors, dt=st.dt)
+    N = len(ref)
+    rows = reference_rows(ref)
+    controllers = {}
+    law = None
+    acc0, p_law, p_plant, data, plants_used, ctrls = [], [], [], [], [], []
+    for i in range(B):
+        opts = pick["controller_options"](i)
+        key = repr(sorted(opts.items()))
+        plant = pick["plants"](i)
+        if key not in controllers:
+            model = base.ControllerModel(mech, plant.armature, resources=sim.res)
+            ctx = base.ControllerContext(mech, model, st.dt, plant.force_limit, st.experiment, ref)
+            controllers[key] = registry.make(controller, ctx, **opts)
+        ctrl = controllers[key]
+        lw = loop.law_of(ctrl)
+        if lw is None:
+            raise InputValueError(f"simulate_batch: controller {controller!r} has no compiled law")
+        if law is None:
+            law = lw
+        elif lw.key != law.key:
+            raise InputValueError(f"simulate_batch: controller_options[{i}] = {opts} change the "
+                                  "structure of the law (e.g. feedforward); run them in separate batches")
+        noise = sim.noise(N, pick["seeds"](i))
+        qa = ref.q[0].copy() if "q0" not in args else np.array(pick["q0"](i))
+        start = sim.start(ref, q0=qa)
+        d = sensors.resolution
+        y0 = qa + noise[0]
+        if d > 0:
+            y0 = d * np.round(y0 / d)
+        ctrl.reset(0.0, y0, ref.sample(0))
+        x0 = law.state_of(ctrl)
+        acc0.append(np.concatenate([x0, qa, start["v_a"], start["full"], y0]))
+        p_law.append(law.params_of(ctrl))
+        p_plant.append(loop.plant_vector(plant, st.dt, d))
+        data.append(np.column_stack([rows[:N - 1], noise[1:N]]))
+        plants_used.append(plant)
+        ctrls.append(ctrl)
+    acc0, p_law, p_plant = np.array(acc0), np.array(p_law), np.array(p_plant)
+    _finite("initial states", acc0)
+    _finite("controller parameters", p_law, allow_inf=True)
+    _finite("plant parameters", p_plant, allow_inf=True)
+
+    cl = loop.compiled_loop(law, sim.res, mech)
+    t = np.arange(N) * st.dt
+    wall0 = time.perf_counter()
+    acc, O = cl.iterate(acc0, np.array(data), p_law, p_plant, runs=B, threads=threads)
+    wall = time.perf_counter() - wall0
+    table, results = {}, [] if signals else None
+    S, nv = law.state.size, mech.model.nv
+    fl = cl.final
+    for i in range(B):
+        out = cl.split_outputs(O[i])
+        loop.raise_first_failure(mech, t, out)
+        s0, end = acc0[i], cl.split_state(acc[i])
+        fl.inputs[0][:], fl.inputs[1][:], fl.inputs[2][:], fl.inputs[3][:] = \
+            end["x"], end["y"], rows[N - 1], p_law[i]
+        fl.eval()              # the law at the last reading (its force is never applied)
+        lim = plants_used[i].force_limit
+        tau_last = fl.outputs[0].copy()
+        res = sim.result(ctrls[i], t, np.vstack([s0[S:S + n], out["q"]]),
+                         np.vstack([s0[S + n:S + 2 * n], out["dq"]]),
+                         np.vstack([s0[S + 2 * n:S + 2 * n + nv], out["q_full"]]),
+                         np.vstack([out["y"], end["y"]]), np.vstack([out["tau_cmd"], tau_last]),
+                         np.vstack([out["tau"], np.clip(tau_last, -lim, lim)]),
+                         np.concatenate([[0.0], out["residual"]]),
+                         np.concatenate([[0.0], out["velocity_residual"]]), wall / B)
+        m = metrics.compute(mech, res, ref, lim)
+        for k, v in m.items():
+            table.setdefault(k, []).append(v)
+        if signals:
+            results.append(res)
+    return BatchResult({k: np.array(v) for k, v in table.items()}, results, wall, B, N, st.dt)

@@ -1,0 +1,65 @@
+"""simulate_batch: many compiled runs in one call, each equal to its single run."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from prr_dyn.errors import InputValueError
+from prr_dyn.simulation import loop, runner
+from prr_dyn.simulation.batch import simulate_batch
+from prr_dyn.simulation.simulator import PlantConfig, SensorConfig
+from prr_dyn.thesis import experiments
+
+
+@pytest.fixture(scope="module")
+def line(prr):
+    return experiments.setup("ch5-line", mech=prr)
+
+
+def test_batch_runs_equal_single_runs(line):
+    """Seeds, gains and plants differ per run; each run of the batch is the
+    single compiled run of the same inputs, sample for sample (same
+    function, same inputs: equal to the last bit), on two threads."""
+    heavy = PlantConfig.default(line.mech, pi=experiments.payload_pi(line.mech))
+    b = simulate_batch(line, "pid", seeds=[0, 7, 7], plants=[line.plant, line.plant, heavy],
+                       controller_options=[{}, {"bandwidth": 150.0}, {}], signals=True, threads=2)
+    assert b.runs == 3 and b.metrics["max_abs_error_x_mm"].shape == (3,)
+    assert b.metrics["max_abs_error_q_mm"].shape == (3, 3)
+    cases = [(0, {}, line.plant), (7, {"bandwidth": 150.0}, line.plant), (7, {}, heavy)]
+    for res, (seed, opts, plant) in zip(b.results, cases):
+        st = dataclasses.replace(line, plant=plant)
+        one = runner.simulate("ch5-line", "pid", setup=st, sensors=SensorConfig(seed=seed),
+                              controller_options=opts)
+        np.testing.assert_array_equal(res.y, one.result.y)
+        for f in ("q", "dq", "q_full", "tau_cmd", "tau", "pose"):
+            np.testing.assert_array_equal(getattr(res, f), getattr(one.result, f), err_msg=f)
+        assert res.y.shape == one.result.y.shape
+    m = b.metrics["max_abs_error_x_mm"]
+    assert m[0] != m[1] != m[2]            # the runs differ
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    ({"seeds": [0, 1], "controller_options": [{}, {}, {}]}, "batch sizes do not match"),
+    ({"seeds": [0, 1], "runs": 3}, "batch sizes do not match"),
+    ({"q0": np.zeros(2)}, "q0 must be"),
+    ({"q0": np.full(3, np.nan)}, "q0 holds NaN"),
+    ({"seeds": [-1]}, "seeds must be integers"),
+    ({"controller_options": [{"feedforward": "hold"}, {"feedforward": "sample"}]},
+     "change the structure"),
+    ({"plants": "heavy"}, "is not a PlantConfig"),
+])
+def test_batch_bad_input_before_any_compiled_call(line, monkeypatch, kwargs, match):
+    def no_call(*a, **k):
+        raise AssertionError("a compiled call was made")
+    monkeypatch.setattr(loop.CompiledLoop, "iterate", no_call)
+    with pytest.raises(InputValueError, match=match):
+        simulate_batch(line, "ct", **kwargs)
+
+
+def test_batch_non_finite_plant(line, monkeypatch):
+    monkeypatch.setattr(loop.CompiledLoop, "iterate", lambda *a, **k: (_ for _ in ()).throw(AssertionError))
+    bad = dataclasses.replace(line.plant, damping=np.array([1.0, np.inf, 1.0]))
+    with pytest.raises(InputValueError, match=r"plants\[1\].damping holds NaN or inf at index 1"):
+        simulate_batch(line, "pid", plants=[line.plant, bad])
