@@ -56,6 +56,8 @@ def bgf_function(n: int, g: int) -> ca.Function:
 class AdaptiveLaw(LawSpec):
     """τ = Y θ̂ + τ_fixed − K_r r̄ − K_e e* (5.7), θ̂ from (5.8)-(5.10)."""
     name = "as"
+    header_note = ("The parameter set's E and pi_fixed (pi = E theta + pi_fixed) are constants "
+                   "of the code.")
 
     def __init__(self, name="as"):
         self.name = name

@@ -61,7 +61,7 @@ class SynchronizedLaw(LawSpec):
     def blocks(self, ctrl):
         n = ctrl.n
         return ([("estar_prev", n, "m | rad", "last coupling error e* (3.6)"),
-                 ("destar", n, "m/s | rad/s", "estimate of de*/dt")],
+                 ("destar", n, "m/s | rad/s", "estimate of d(e*)/dt")],
                 [("lam", n, "1/s", "Lambda"), ("gamma", n, "s", "Gamma"),
                  ("kr", n, "N s/m | N m s/rad", "K_r"), ("ke", n, "N/m | N m/rad", "K_e"),
                  ("zeta", 1, "1", "zeta of (3.5)"),

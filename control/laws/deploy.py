@@ -1,0 +1,343 @@
+"""A deployable controller: self-contained C of one compiled sample law.
+
+``prr-dyn export MODEL --controller NAME --out DIR`` writes
+
+* ``<p>_law.c``, ``<p>_law.h``: CasADi's generated C of the law (no CasADi
+  runtime, only ``math.h``; CasADi's calling convention);
+* ``<p>_controller.h``, ``<p>_controller.c``: one call per sample,
+  ``<p>_controller_step(x, y, r, p, tau, x_next, log)``, on static work
+  arrays of the sizes the generator states (no heap allocation); the
+  header documents the layouts of x (state), r (reference sample),
+  p (parameters) and log, entry by entry, with units;
+* ``params.csv``, ``x0.csv``: the parameters of the exported controller and
+  its state after ``reset`` on the recorded run's first reading;
+* ``run.csv``: a recorded run of the Python reference (the closed loop of
+  the simulator with default plant and sensors): per sample the reading y,
+  the reference row r and the force τ it commanded, 17 significant digits;
+* ``harness.c``: reads the three CSV files, replays the run through the
+  step function and reports the largest per-sample relative difference
+  max_i |τ_C − τ_py| / max(max_i |τ_py|, 1e-300) (exit status 0 iff
+  ≤ 1e-12); ``Makefile`` and README.md.
+
+SI units throughout (the layouts in the header say which).
+"""
+from __future__ import annotations
+
+import os
+import subprocess
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from prr_dyn.errors import InputValueError, PrrDynError
+
+__all__ = ["write_controller", "record_run", "TOLERANCE"]
+
+#: The harness's per-sample bound on the relative force difference: C and
+#: the Python reference differ by the order of floating-point operations
+#: only (generated C against numpy/LAPACK), ≤ 3e-14 measured.
+TOLERANCE = 1e-12
+
+
+class _Recorder:
+    """Wraps a controller in the Python loop: records (y_k, row_k, τ_k)."""
+
+    def __init__(self, inner, rows):
+        self.inner, self.rows, self.name, self.log = inner, rows, inner.name, []
+
+    def reset(self, t0, y0, ref0):
+        self.inner.reset(t0, y0, ref0)
+
+    def step(self, t, y, ref):
+        tau = self.inner.step(t, y, ref)
+        self.log.append((y.copy(), self.rows[ref.k], tau.copy()))
+        return tau
+
+    def diagnostics(self):
+        return {}
+
+
+def record_run(mech, controller: str, *, experiment: str | None = None, samples: int | None = None,
+               options=None):
+    """(law, params, x0, records (y, r, τ) per sample) of a Python-reference run."""
+    import dataclasses
+
+    from prr_dyn.control import base, registry
+    from prr_dyn.simulation.simulator import PlantConfig, Simulator
+    from prr_dyn.thesis import experiments
+
+    from . import law_for, reference_rows
+    if experiment is not None:
+        st = experiments.setup(experiment, mech=mech)
+        ref, plant, exp = st.reference, st.plant, st.experiment
+    else:
+        from prr_dyn.simulation import trajectory
+        ref = trajectory.constant_reference(mech, mech.neutral[mech.idx_a], 201)
+        plant, exp = PlantConfig.default(mech), None
+    if samples is not None and samples < len(ref):
+        hold = ref.ddq_hold[:samples]
+        ref = dataclasses.replace(ref, **{f: getattr(ref, f)[:samples] for f in
+                                          ("t", "q", "dq", "ddq", "x", "dx", "ddx", "Jp", "q_full")})
+        ref._ddq_hold = hold
+    sim = Simulator(mech, plant)
+
+    def make():
+        model = base.ControllerModel(mech, plant.armature, resources=sim.res)
+        ctx = base.ControllerContext(mech, model, sim.dt, plant.force_limit, exp, ref)
+        return registry.make(controller, ctx, **(options or {}))
+    ctrl = make()
+    law = law_for(ctrl)
+    if law is None:
+        raise InputValueError(f"controller {controller!r} has no compiled law to export")
+    rec = _Recorder(ctrl, reference_rows(ref))
+    sim.run(rec, ref, progress=False, compiled=False)
+    first = make()
+    first.reset(0.0, rec.log[0][0], ref.sample(0))
+    return law, law.params_of(first), law.state_of(first), rec.log
+
+
+def _csv(path: Path, header, rows) -> None:
+    with open(path, "w") as fh:
+        fh.write(",".join(header) + "\n")
+        for row in rows:
+            fh.write(",".join(f"{v:.17g}" for v in row) + "\n")
+
+
+def _names(layout) -> list:
+    out = []
+    for b in layout.blocks:
+        out += [b.name] if b.size == 1 else [f"{b.name}[{i}]" for i in range(b.size)]
+    return out
+
+
+def _header(prefix, law, mech, sizes) -> str:
+    n = mech.n
+    doc = "\n".join([
+        f"/* {prefix}_controller.h: the '{law.name}' controller of {mech.name}, one sample per call.",
+        " *",
+        f" * int {prefix}_controller_step(const double *x, const double *y, const double *r,",
+        " *                             const double *p, double *tau, double *x_next, double *log);",
+        " *",
+        " * At each sample t_k (period p[dt]): y the encoder reading of the actuated joints,",
+        " * r the reference sample, x the state of the last call (x0 after reset), p the",
+        " * parameters; writes the force tau (the drive clips it at p[force_limit]), the",
+        " * next state and the logged signals. Returns 0 on success. No heap allocation:",
+        " * static work arrays of the sizes below (not re-entrant: one controller per",
+        " * program, or copy the file). log[0] (model_ok) is 1 iff every closure solve",
+        " * converged; treat 0 as a fault.",
+        " * All vectors dense, matrices column-major, SI units.",
+        *([" * " + law.spec.header_note] if getattr(law.spec, "header_note", "") else []),
+        " *",
+        f" * y: {n} entries (m | rad per actuated joint); tau: {n} entries (N | N m).",
+        " *"]
+        + [f" * {law.state.name} x ({law.state.size} entries):"]
+        + [" *   " + ln for ln in law.state.table().splitlines()] + [" *"]
+        + [f" * reference r ({law.ref.size} entries):"]
+        + [" *   " + ln for ln in law.ref.table().splitlines()] + [" *"]
+        + [f" * parameters p ({law.params.size} entries):"]
+        + [" *   " + ln for ln in law.params.table().splitlines()] + [" *"]
+        + [f" * log ({law.log.size} entries):"]
+        + [" *   " + ln for ln in law.log.table().splitlines()])
+    doc = doc.replace("*/", "* /") + "\n */"
+    defs = "\n".join(f"#define {prefix.upper()}_{k} {v}" for k, v in sizes.items())
+    return f"""{doc}
+#ifndef {prefix.upper()}_CONTROLLER_H
+#define {prefix.upper()}_CONTROLLER_H
+{defs}
+int {prefix}_controller_step(const double *x, const double *y, const double *r, const double *p,
+                             double *tau, double *x_next, double *log);
+#endif
+"""
+
+
+def _source(prefix, fname) -> str:
+    P = prefix.upper()
+    return f"""/* {prefix}_controller.c: static work arrays around the generated law. */
+#include "{prefix}_law.h"
+#include "{prefix}_controller.h"
+
+static casadi_int iw[{P}_SZ_IW > 0 ? {P}_SZ_IW : 1];
+static casadi_real w[{P}_SZ_W > 0 ? {P}_SZ_W : 1];
+
+int {prefix}_controller_step(const double *x, const double *y, const double *r, const double *p,
+                             double *tau, double *x_next, double *log) {{
+    const casadi_real *arg[{P}_SZ_ARG] = {{0}};
+    casadi_real *res[{P}_SZ_RES] = {{0}};
+    arg[0] = x; arg[1] = y; arg[2] = r; arg[3] = p;
+    res[0] = tau; res[1] = x_next; res[2] = log;
+    return {fname}(arg, res, iw, w, 0);
+}}
+"""
+
+
+def _harness(prefix, tol) -> str:
+    P = prefix.upper()
+    return f"""/* harness.c: replay run.csv through {prefix}_controller_step and compare tau. */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include "{prefix}_controller.h"
+
+static int read_row(FILE *f, double *v, int n) {{
+    static char line[1 << 16];
+    if (!fgets(line, sizeof line, f)) return 0;
+    char *s = line;
+    for (int i = 0; i < n; ++i) {{
+        char *end;
+        v[i] = strtod(s, &end);
+        if (end == s) return -1;
+        s = (*end == ',') ? end + 1 : end;
+    }}
+    return 1;
+}}
+
+static FILE *open_csv(const char *dir, const char *name) {{
+    static char path[4096];
+    snprintf(path, sizeof path, "%s/%s", dir, name);
+    FILE *f = fopen(path, "r");
+    if (!f) {{ fprintf(stderr, "cannot open %s\\n", path); exit(2); }}
+    char skip[1 << 16];
+    if (!fgets(skip, sizeof skip, f)) {{ fprintf(stderr, "%s is empty\\n", path); exit(2); }}
+    return f;
+}}
+
+int main(int argc, char **argv) {{
+    const char *dir = argc > 1 ? argv[1] : ".";
+    static double x[{P}_NX], xn[{P}_NX], p[{P}_NP], row[2 * {P}_NU + {P}_NR], tau[{P}_NU], lg[{P}_NLOG];
+    FILE *f = open_csv(dir, "params.csv");
+    if (read_row(f, p, {P}_NP) != 1) {{ fprintf(stderr, "bad params.csv\\n"); return 2; }}
+    fclose(f);
+    f = open_csv(dir, "x0.csv");
+    if (read_row(f, x, {P}_NX) != 1) {{ fprintf(stderr, "bad x0.csv\\n"); return 2; }}
+    fclose(f);
+    f = open_csv(dir, "run.csv");
+    double worst = 0.0;
+    long k = 0, worst_k = -1, faults = 0;
+    int got;
+    while ((got = read_row(f, row, 2 * {P}_NU + {P}_NR)) == 1) {{
+        const double *y = row, *r = row + {P}_NU, *tau_py = row + {P}_NU + {P}_NR;
+        if ({prefix}_controller_step(x, y, r, p, tau, xn, lg) != 0) {{ fprintf(stderr, "step failed\\n"); return 2; }}
+        if (lg[0] != 1.0) ++faults;
+        double scale = 1e-300, diff = 0.0;
+        for (int i = 0; i < {P}_NU; ++i) {{
+            if (fabs(tau_py[i]) > scale) scale = fabs(tau_py[i]);
+            double d = fabs(tau[i] - tau_py[i]);
+            if (!(d <= diff)) diff = d;          /* NaN counts as the worst */
+        }}
+        double rel = diff / scale;
+        if (!(rel <= worst)) {{ worst = rel; worst_k = k; }}
+        memcpy(x, xn, sizeof x);
+        ++k;
+    }}
+    fclose(f);
+    if (got < 0 || k == 0) {{ fprintf(stderr, "bad run.csv at row %ld\\n", k); return 2; }}
+    printf("samples %ld\\nmax_relative_error %.3e\\nworst_sample %ld\\nmodel_faults %ld\\n", k, worst,
+           worst_k, faults);
+    return (worst <= {tol!r} && faults == 0) ? 0 : 1;
+}}
+"""
+
+
+def write_controller(mech, controller: str, out_dir, *, experiment: str | None = None,
+                     samples: int | None = None, options=None) -> dict:
+    """Write the deployable controller and its replay harness (module
+    docstring) into ``out_dir``; returns {kind: path}."""
+    from prr_dyn.symbolic import export
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise InputValueError(f"--out {out}: exists and is not a directory")
+    law, params, x0, log = record_run(mech, controller, experiment=experiment, samples=samples,
+                                      options=options)
+    prefix = f"{export.c_prefix(mech)}_{law.name}"
+    fname = f"{prefix}_law"
+    f = law.function
+    named = ca.Function(fname, f.mx_in(), f.call(f.mx_in()), f.name_in(), f.name_out())
+    sizes = {"SZ_ARG": named.sz_arg(), "SZ_RES": named.sz_res(), "SZ_IW": named.sz_iw(),
+             "SZ_W": named.sz_w(), "NX": law.state.size, "NU": mech.n, "NR": law.ref.size,
+             "NP": law.params.size, "NLOG": law.log.size}
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        c_path, h_path = export.generate_c({fname: named}, out, f"{prefix}_law")
+        paths = {"law_c": c_path, "law_h": h_path}
+        paths["h"] = out / f"{prefix}_controller.h"
+        paths["h"].write_text(_header(prefix, law, mech, sizes))
+        paths["c"] = out / f"{prefix}_controller.c"
+        paths["c"].write_text(_source(prefix, fname))
+        paths["harness"] = out / "harness.c"
+        paths["harness"].write_text(_harness(prefix, TOLERANCE))
+        _csv(out / "params.csv", _names(law.params), [params])
+        _csv(out / "x0.csv", _names(law.state), [x0])
+        ref_names = [f"r_{c}" for c in _names(law.ref)]
+        _csv(out / "run.csv", [f"y[{i}]" for i in range(mech.n)] + ref_names
+             + [f"tau[{i}]" for i in range(mech.n)],
+             [np.concatenate([y, r, tau]) for y, r, tau in log])
+        paths.update(params=out / "params.csv", x0=out / "x0.csv", run=out / "run.csv")
+        srcs = f"harness.c {prefix}_controller.c {prefix}_law.c"
+        paths["makefile"] = out / "Makefile"
+        paths["makefile"].write_text(f"CC ?= cc\nCFLAGS ?= -O2\n\nharness: {srcs}\n\t$(CC) $(CFLAGS) "
+                                     f"-o $@ {srcs} -lm\n\ncheck: harness\n\t./harness .\n")
+        paths["readme"] = out / "README.md"
+        paths["readme"].write_text(
+            f"# `{law.name}` controller of `{mech.name}` as C\n\n"
+            f"`{prefix}_controller.h` documents the call and the layouts (state, reference, "
+            f"parameters, log) with units. `make check` builds `harness` and replays `run.csv` "
+            f"({len(log)} samples of the Python reference, "
+            f"{'experiment ' + experiment if experiment else 'holding the neutral pose'}): "
+            f"it prints the largest per-sample relative force difference and exits 0 iff it is "
+            f"<= {TOLERANCE:g}.\n")
+    except OSError as exc:
+        raise PrrDynError(f"cannot write the controller export into {out}: {exc.strerror or exc}") from None
+    return paths
+
+
+def build_and_check(out_dir) -> tuple[int, str]:
+    """Compile the harness with the system compiler and run it: (exit status, stdout)."""
+    from prr_dyn.symbolic.export import find_compiler
+    cc = find_compiler()
+    if cc is None:
+        raise PrrDynError("no C compiler found (set $CC)")
+    out = Path(out_dir)
+    srcs = [str(p) for p in sorted(out.glob("*.c"))]
+    exe = out / "harness"
+    r = subprocess.run([cc[0], "-O1", "-o", str(exe), *srcs, "-lm"], capture_output=True, text=True,
+                       timeout=600)
+    if r.returncode != 0:
+        raise PrrDynError(f"{cc[0]} failed: {r.stderr.strip()[:2000]}")
+    r = subprocess.run([str(exe), str(out)], capture_output=True, text=True, timeout=600,
+                       env=dict(os.environ))
+    return r.returncode, r.stdout + r.stderr
+
+
+def extend_export_parser(parser) -> None:
+    """Add ``--controller NAME [--experiment PRESET] [--samples N] [--check]`` to
+    ``prr-dyn export``: with ``--controller`` it writes the deployable
+    controller (:func:`write_controller`) instead of the model export."""
+    parser.add_argument("--controller", default=None,
+                        help="write the C of this controller's sample law and a replay harness")
+    parser.add_argument("--experiment", default=None,
+                        help="preset whose reference and gains the recorded run uses "
+                             "(default ch5-line for prr, else holding the neutral pose)")
+    parser.add_argument("--samples", type=int, default=None, help="samples of the recorded run")
+    parser.add_argument("--check", action="store_true",
+                        help="compile the harness and replay the run (exit 1 if it does not match)")
+    model_export = parser.get_default("func")
+
+    def run(args):
+        if args.controller is None:
+            return model_export(args)
+        from prr_dyn.model.mechanism import load
+        mech = load(args.model, args.yaml)
+        if args.samples is not None and args.samples < 2:
+            raise InputValueError(f"--samples must be at least 2, got {args.samples}")
+        exp = args.experiment or ("ch5-line" if mech.name == "prr" else None)
+        paths = write_controller(mech, args.controller, args.out, experiment=exp, samples=args.samples)
+        for kind, p in paths.items():
+            print(f"{kind:9s} {p}")
+        if args.check:
+            status, text = build_and_check(args.out)
+            print(text.strip())
+            return 0 if status == 0 else 1
+        return 0
+    parser.set_defaults(func=run)
