@@ -100,7 +100,6 @@ class AdaptiveLaw(LawSpec):
 
     def sample(self, ctrl, x, y, dy, e, de, r, p, model):
         n, g = ctrl.n, ctrl.pset.size
-        E, pif = ca.DM(ctrl._E), ca.DM(ctrl._pi_fixed)
         arm = p["armature"]
         err = sync_errors(ctrl, x, y, de, r, p, model)
         c = x["count"]
@@ -110,9 +109,9 @@ class AdaptiveLaw(LawSpec):
         g0 = model.guess
         q = model.closure(qm)
         model.guess = ca.if_else(c > 0, model.guess, g0)
-        Yp, Yb = model.funcs.Y_momentum(q, vm), model.funcs.Y_momentum_bias(q, vm)
-        Ap = ca.horzcat(ca.mtimes(Yp, E), ca.mtimes(Yp, pif) + arm * vm)
-        Ab = ca.horzcat(ca.mtimes(Yb, E), ca.mtimes(Yb, pif))
+        YpE, Ypf, YbE, Ybf = model.momentum_set(q, vm, ctrl._E, ctrl._pi_fixed)
+        Ap = ca.horzcat(YpE, Ypf + arm * vm)
+        Ab = ca.horzcat(YbE, Ybf)
         a, b = p["fa"], p["fb"]
         tau_in = x["tau_last"]
         on, started = c > 0, c > 1
@@ -126,9 +125,8 @@ class AdaptiveLaw(LawSpec):
         W = ca.if_else(on, Wa[:, :g], ca.MX.zeros(n, g))
         rhs = ca.if_else(on, tf - Wa[:, g], ca.MX.zeros(n))
         # tracking regressor, estimator, law (5.7)
-        Ypi = model.slotine_li(y, dy, err["u"], err["du"])
-        Y = ca.mtimes(Ypi, E)
-        fixed = ca.mtimes(Ypi, pif) + arm * err["du"]
+        Y, Yf = model.slotine_li_set(y, dy, err["u"], err["du"], ctrl._E, ctrl._pi_fixed)
+        fixed = Yf + arm * err["du"]
         theta, Q, lam_f, pbound = x["theta"], x["Q"], x["lam_f"], x["p_bound"]
         if ctrl.adapt:
             theta, Q, lam_f, pbound = bgf_function(n, g)(

@@ -112,6 +112,29 @@ class SymbolicModel:
         q = self.closure(q_a)
         return self.funcs.Y_slotine_li(q, dq_a, u, du)
 
+    def h_c_g(self, q_a, dq_a, u, du):
+        """(H + diag(armature)) u̇ + C(q, q̇) u + G with the model's π: the
+        Slotine-Li regressor (5.7) times π, inlined (cheaper than forming
+        H and C; equal to H u̇ + C u + G of :meth:`hcg` to round-off)."""
+        q = self.closure(q_a)
+        pi0 = self.funcs.pi
+        f = _set_function(self.funcs, "Y_slotine_li", np.zeros((pi0.size, 0)), pi0)
+        return f(q, dq_a, u, du)[1] + self.armature * du
+
+    def slotine_li_set(self, q_a, dq_a, u, du, E, pi_fixed):
+        """(Y E, Y π_fixed) of the Slotine-Li regressor (5.7) for a parameter
+        set π = E θ + π_fixed: one SX function, the regressor inlined so that
+        only the columns E uses are computed."""
+        q = self.closure(q_a)
+        return _set_function(self.funcs, "Y_slotine_li", E, pi_fixed)(q, dq_a, u, du)
+
+    def momentum_set(self, q, dq_a, E, pi_fixed):
+        """(Y_p E, Y_p π_fixed, Y_b E, Y_b π_fixed) of the momentum regressors
+        at a closed configuration q (the prediction term's, (2.7) momentum form)."""
+        a = _set_function(self.funcs, "Y_momentum", E, pi_fixed)(q, dq_a)
+        b = _set_function(self.funcs, "Y_momentum_bias", E, pi_fixed)(q, dq_a)
+        return a[0], a[1], b[0], b[1]
+
     def jacobian_p(self, q_a):
         q = self.closure(q_a)
         _, Jx, _ = self.task_fun(q, ca.DM.zeros(q_a.shape[0]))
@@ -122,6 +145,24 @@ class SymbolicModel:
         for o in self.oks:
             ok = ca.fmin(ok, o)
         return ok
+
+
+_SETS = {}
+
+
+def _set_function(funcs, name, E, pi_fixed) -> ca.Function:
+    """``<name>_set``: (inputs of funcs.<name>) -> (Y E, Y π_fixed), SX, inlined."""
+    import hashlib
+    E, pi_fixed = np.asarray(E, float), np.asarray(pi_fixed, float)
+    key = (id(funcs), name, hashlib.sha256(E.tobytes() + pi_fixed.tobytes()).hexdigest())
+    if key not in _SETS:
+        f = getattr(funcs, name)
+        ins = f.sx_in()
+        Y = f.call(ins)[0]
+        outs = [ca.mtimes(Y, ca.sparsify(ca.DM(E))), ca.mtimes(Y, ca.sparsify(ca.DM(pi_fixed)))]
+        _SETS[key] = (funcs, ca.Function(f"{name}_set", ins, [ca.densify(ca.cse(o)) for o in outs],
+                                         f.name_in(), ["Y_E", "Y_pi_fixed"]))
+    return _SETS[key][1]
 
 
 def estimator_update(alpha, gain, x_prev, v_prev, x):

@@ -31,8 +31,7 @@ class ConvexLaw(LawSpec):
         xk = x["xk"]
         v = ca.mtimes(p["C"], xk) + ca.mtimes(p["D"], yy)
         xn = ca.mtimes(p["A"], xk) + ca.mtimes(p["B"], yy)
-        H, C, G = model.hcg(y, dy)
-        tau = ca.mtimes(H, r["ddq_hold"] + v) + ca.mtimes(C, dy) + G
+        tau = model.h_c_g(y, dy, dy, r["ddq_hold"] + v)
         return tau, {"xk": xn}, {"v": v}
 
     def params(self, ctrl):

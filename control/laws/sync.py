@@ -73,8 +73,7 @@ class SynchronizedLaw(LawSpec):
 
     def sample(self, ctrl, x, y, dy, e, de, r, p, model):
         err = sync_errors(ctrl, x, y, de, r, p, model)
-        H, C, G = model.hcg(y, dy)
-        tau = ca.mtimes(H, err["du"]) + ca.mtimes(C, err["u"]) + G + feedback(err, p)
+        tau = model.h_c_g(y, dy, err["u"], err["du"]) + feedback(err, p)
         return tau, self.next_state(err), {k: err[k] for k in ("eps", "estar", "M_norm")}
 
     @staticmethod

@@ -1,0 +1,192 @@
+"""Cost of the closed loop, compiled against the Python reference, in one run.
+
+For MODEL (default ``prr``; any model the core loads, e.g. a Gough-Stewart
+URDF path) and every built-in controller:
+
+* µs per 1 kHz sample and real-time factor of a whole run, compiled loop
+  (``Simulator.run``'s default for built-in controllers) and Python loop
+  (``compiled=False``), best of ``--repeat`` after one warm-up (compilation
+  and loading of the cached libraries excluded);
+* the compiled law alone (one sample, at the run's final state) and the
+  plant step alone (RK4 + closure solves + residuals, at the run's final
+  state), in the same process, and their ratio;
+* batch throughput: ``--batch`` runs (seeds 0..B−1) of ch5-line under A-S
+  through :func:`prr_dyn.simulation.batch.simulate_batch`.
+
+On the P-R-R the runs are the thesis presets (ch5-quad; ch6-step for cs);
+other models hold their neutral pose for ``--samples`` samples (the cost of
+a sample does not depend on the motion beyond the Newton iterations).
+Goals (the 2-core development machine): every controller ≥ 100× real time;
+compiled closed-loop sample ≤ 1.5× the plant step; compiled A-S sample
+(law alone) ≤ 5 µs; 1000 runs of ch5-line with A-S ≤ 2 s. The report
+gives measured against goal; timings on a shared machine vary by ~2×.
+
+Run: ``python scripts/bench_loop.py [MODEL] [--repeat 3] [--batch 1000] [--json]``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+CONTROLLERS = ("pid", "ct", "sync", "as", "adaptive", "cs")
+
+
+def _timed(f, repeat: int) -> float:
+    best = np.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        f()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def _per_call_us(fast, calls: int = 2000, repeat: int = 3) -> float:
+    def many():
+        for _ in range(calls):
+            fast.eval()
+    return 1e6 * _timed(many, repeat) / calls
+
+
+def _setups(mech, samples):
+    from prr_dyn.simulation import trajectory
+    from prr_dyn.simulation.simulator import PlantConfig
+    from prr_dyn.thesis import experiments
+    if mech.name == "prr":
+        return {c: experiments.setup("ch6-step" if c == "cs" else "ch5-quad", mech=mech)
+                for c in CONTROLLERS}
+    ref = trajectory.constant_reference(mech, mech.neutral[mech.idx_a], samples)
+    st = experiments.Setup(mech, None, False, ref, PlantConfig.default(mech), 1e-3)
+    return {c: st for c in CONTROLLERS if c != "cs"}
+
+
+def plant_step_us(sim, st, run, repeat) -> float:
+    """µs per plant step alone, replaying the run's own steps (states and
+    applied forces), so that the Newton iterations are those of the run."""
+    step = sim.res.step.step
+    si = step.inputs
+    si[4][:], si[5][:], si[6][:] = st.plant.pi, st.plant.armature, st.plant.damping
+    si[7][:], si[9][:] = st.dt, sim.sensors.resolution
+    q, dq, qf, tau = run.q, run.dq, run.q_full, run.tau
+    N = len(q) - 1
+
+    def replay():
+        for k in range(N):
+            si[0][:], si[1][:], si[2][:], si[3][:] = q[k], dq[k], qf[k], tau[k]
+            step.eval()
+    # the four copies cost ~1 µs of Python per step: measured apart and removed
+    def copies():
+        for k in range(N):
+            si[0][:], si[1][:], si[2][:], si[3][:] = q[k], dq[k], qf[k], tau[k]
+    return 1e6 * (_timed(replay, repeat) - _timed(copies, repeat)) / N
+
+
+def bench_controller(name, st, repeat):
+    from prr_dyn.control import base, registry
+    from prr_dyn.simulation import loop
+    from prr_dyn.simulation.simulator import Simulator
+    sim = Simulator(st.mech, st.plant, dt=st.dt)
+
+    def make():
+        model = base.ControllerModel(st.mech, st.plant.armature, resources=sim.res)
+        ctx = base.ControllerContext(st.mech, model, st.dt, st.plant.force_limit, st.experiment,
+                                     st.reference)
+        return registry.make(name, ctx)
+    N = len(st.reference)
+    out = {"controller": name, "experiment": st.experiment.name if st.experiment else "hold",
+           "samples": N, "simulated_s": (N - 1) * st.dt}
+    for mode, compiled in (("compiled", True), ("python", False)):
+        sim.run(make(), st.reference, progress=False, compiled=compiled)      # warm-up
+        walls = [sim.run(make(), st.reference, progress=False, compiled=compiled).wall_s
+                 for _ in range(repeat if compiled else 1)]
+        w = min(walls)
+        out[f"{mode}_us_per_sample"] = 1e6 * w / N
+        out[f"{mode}_real_time_factor"] = (N - 1) * st.dt / w
+    ctrl = make()
+    run = sim.run(ctrl, st.reference, progress=False)
+    law = loop.law_of(ctrl)
+    cl = loop.compiled_loop(law, sim.res, st.mech)
+    fl = cl.final
+    fl.inputs[0][:] = law.state_of(ctrl)
+    fl.inputs[1][:] = run.y[-1]
+    fl.inputs[2][:] = law.ref.pack({k: v for k, v in zip(
+        ("t", "q", "dq", "ddq", "ddq_hold", "Jp"),
+        (run.t[-1], st.reference.q[-1], st.reference.dq[-1], st.reference.ddq[-1],
+         st.reference.ddq_hold[-1], st.reference.Jp[-1]))})
+    fl.inputs[3][:] = law.params_of(ctrl)
+    out["law_us"] = _per_call_us(fl)
+    out["plant_step_us"] = plant_step_us(sim, st, run, repeat)
+    out["speedup"] = out["python_us_per_sample"] / out["compiled_us_per_sample"]
+    out["sample_over_plant_step"] = out["compiled_us_per_sample"] / out["plant_step_us"]
+    return out
+
+
+def bench_batch(mech, runs, repeat):
+    from prr_dyn.simulation.batch import simulate_batch
+    from prr_dyn.thesis import experiments
+    st = experiments.setup("ch5-line", mech=mech)
+    simulate_batch(st, "as", seeds=list(range(min(runs, 4))))              # warm-up
+    best = None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        b = simulate_batch(st, "as", seeds=list(range(runs)))
+        total = time.perf_counter() - t0
+        if best is None or total < best[0]:
+            best = (total, b)
+    total, b = best
+    return {"experiment": "ch5-line", "controller": "as", "runs": runs, "samples_per_run": b.samples,
+            "wall_total_s": total, "wall_loops_s": b.wall_s, "runs_per_s": runs / total,
+            "us_per_sample": b.us_per_sample, "real_time_factor": b.real_time_factor}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("model", nargs="?", default="prr")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--batch", type=int, default=1000, help="runs of the batch benchmark (0: skip)")
+    ap.add_argument("--samples", type=int, default=1001, help="samples per run off the P-R-R")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    from prr_dyn.model.mechanism import load
+    mech = load(args.model)
+    rows = [bench_controller(c, st, args.repeat) for c, st in _setups(mech, args.samples).items()]
+    batch = bench_batch(mech, args.batch, args.repeat) if args.batch and mech.name == "prr" else None
+    step_us = float(np.median([r["plant_step_us"] for r in rows]))
+    as_row = next((r for r in rows if r["controller"] == "as"), None)
+    goals = {
+        "every_controller_rtf_ge_100": {"goal": 100.0, "measured": min(r["compiled_real_time_factor"] for r in rows)},
+        "sample_over_plant_step_le_1.5": {"goal": 1.5, "measured": max(r["sample_over_plant_step"] for r in rows)},
+        "as_law_us_le_5": {"goal": 5.0, "measured": as_row["law_us"] if as_row else None},
+    }
+    if batch:
+        goals[f"batch_{args.batch}_as_ch5_line_s_le_2"] = {"goal": 2.0 * args.batch / 1000,
+                                                          "measured": batch["wall_total_s"]}
+    for k, g in goals.items():
+        if g["measured"] is not None:
+            g["met"] = bool(g["measured"] >= g["goal"]) if k.startswith("every") else \
+                bool(g["measured"] <= g["goal"])
+    report = {"model": mech.name, "controllers": rows, "plant_step_us": step_us, "batch": batch,
+              "goals": goals}
+    if args.json:
+        print(json.dumps(report, indent=2))
+        return 0
+    print(f"{mech.name}: plant step alone {step_us:.2f} µs")
+    print(f"{'ctrl':9s} {'exp':9s} {'comp µs':>8s} {'comp RTF':>9s} {'py µs':>8s} {'py RTF':>7s} "
+          f"{'speedup':>8s} {'law µs':>7s} {'/step':>6s}")
+    for r in rows:
+        print(f"{r['controller']:9s} {r['experiment']:9s} {r['compiled_us_per_sample']:8.2f} "
+              f"{r['compiled_real_time_factor']:9.1f} {r['python_us_per_sample']:8.1f} "
+              f"{r['python_real_time_factor']:7.1f} {r['speedup']:8.1f} {r['law_us']:7.2f} "
+              f"{r['sample_over_plant_step']:6.2f}")
+    if batch:
+        print(f"batch: {batch['runs']} runs of ch5-line (as) in {batch['wall_total_s']:.2f} s "
+              f"({batch['wall_loops_s']:.2f} s in the loops, {batch['us_per_sample']:.2f} µs/sample)")
+    for k, g in goals.items():
+        print(f"goal {k}: measured {g['measured']}, goal {g['goal']}, met {g.get('met')}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
