@@ -53,10 +53,15 @@ def reference_layout(n: int, m: int) -> Layout:
 def reference_rows(reference) -> np.ndarray:
     """(N, size) rows of :func:`reference_layout` for every sample of a
     :class:`~prr_dyn.simulation.trajectory.Reference`."""
+    cached = reference.__dict__.get("_law_rows")
+    if cached is not None and cached[0] == reference.q.shape:
+        return cached[1]
     N, n = reference.q.shape
     Jp = np.asarray(reference.Jp, float)
-    return np.column_stack([reference.t, reference.q, reference.dq, reference.ddq,
+    rows = np.column_stack([reference.t, reference.q, reference.dq, reference.ddq,
                             reference.ddq_hold, Jp.transpose(0, 2, 1).reshape(N, -1)])
+    reference.__dict__["_law_rows"] = (reference.q.shape, rows)      # the arrays are not modified
+    return rows
 
 
 _FALLBACK = {}
