@@ -35,7 +35,7 @@ def spec_for(controller):
     if t.compute is not getattr(_base(t), "compute", None):
         return None                      # a subclass with its own sample law
     if issubclass(t, AdaptiveSynchronized):
-        return AdaptiveLaw(controller.name)
+        return AdaptiveLaw()
     table = {Synchronized: SynchronizedLaw, PID: PIDLaw, ComputedTorque: ComputedTorqueLaw,
              CSController: ConvexLaw}
     for cls, spec in table.items():
@@ -69,10 +69,7 @@ def law_for(controller, res=None):
     per = _CACHE.setdefault(mech, {})
     if probe not in per:
         per[probe] = build_law(spec, controller, res)
-    law = per[probe]
-    if law.spec is not spec:
-        law = Law(law.name, law.function, law.state, law.params, law.ref, law.log, spec, law.key)
-    return law
+    return per[probe]
 
 
 def build_key(spec, controller) -> tuple:

@@ -54,13 +54,11 @@ def bgf_function(n: int, g: int) -> ca.Function:
 
 
 class AdaptiveLaw(LawSpec):
-    """τ = Y θ̂ + τ_fixed − K_r r̄ − K_e e* (5.7), θ̂ from (5.8)-(5.10)."""
+    """τ = Y θ̂ + τ_fixed − K_r r̄ − K_e e* (5.7), θ̂ from (5.8)-(5.10); one law
+    for ``as`` and ``adaptive`` (Γ = 0 is a parameter value)."""
     name = "as"
     header_note = ("The parameter set's E and pi_fixed (pi = E theta + pi_fixed) are constants "
                    "of the code.")
-
-    def __init__(self, name="as"):
-        self.name = name
 
     def key(self, ctrl):
         h = hashlib.sha256(np.ascontiguousarray(ctrl._E).tobytes()

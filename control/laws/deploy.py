@@ -24,6 +24,7 @@ SI units throughout (the layouts in the header say which).
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 from pathlib import Path
 
@@ -111,10 +112,10 @@ def _names(layout) -> list:
     return out
 
 
-def _header(prefix, law, mech, sizes) -> str:
+def _header(prefix, name, law, mech, sizes) -> str:
     n = mech.n
     doc = "\n".join([
-        f"/* {prefix}_controller.h: the '{law.name}' controller of {mech.name}, one sample per call.",
+        f"/* {prefix}_controller.h: the '{name}' controller of {mech.name}, one sample per call.",
         " *",
         f" * int {prefix}_controller_step(const double *x, const double *y, const double *r,",
         " *                             const double *p, double *tau, double *x_next, double *log);",
@@ -250,7 +251,7 @@ def write_controller(mech, controller: str, out_dir, *, experiment: str | None =
         raise InputValueError(f"--out {out}: exists and is not a directory")
     law, params, x0, log = record_run(mech, controller, experiment=experiment, samples=samples,
                                       options=options)
-    prefix = f"{export.c_prefix(mech)}_{law.name}"
+    prefix = f"{export.c_prefix(mech)}_{re.sub(r'[^0-9A-Za-z_]', '_', controller)}"
     fname = f"{prefix}_law"
     f = law.function
     named = ca.Function(fname, f.mx_in(), f.call(f.mx_in()), f.name_in(), f.name_out())
@@ -262,7 +263,7 @@ def write_controller(mech, controller: str, out_dir, *, experiment: str | None =
         c_path, h_path = export.generate_c({fname: named}, out, f"{prefix}_law")
         paths = {"law_c": c_path, "law_h": h_path}
         paths["h"] = out / f"{prefix}_controller.h"
-        paths["h"].write_text(_header(prefix, law, mech, sizes))
+        paths["h"].write_text(_header(prefix, controller, law, mech, sizes))
         paths["c"] = out / f"{prefix}_controller.c"
         paths["c"].write_text(_source(prefix, fname))
         paths["harness"] = out / "harness.c"
@@ -280,7 +281,7 @@ def write_controller(mech, controller: str, out_dir, *, experiment: str | None =
                                      f"-o $@ {srcs} -lm\n\ncheck: harness\n\t./harness .\n")
         paths["readme"] = out / "README.md"
         paths["readme"].write_text(
-            f"# `{law.name}` controller of `{mech.name}` as C\n\n"
+            f"# `{controller}` controller of `{mech.name}` as C\n\n"
             f"`{prefix}_controller.h` documents the call and the layouts (state, reference, "
             f"parameters, log) with units. `make check` builds `harness` and replays `run.csv` "
             f"({len(log)} samples of the Python reference, "

@@ -219,7 +219,7 @@ def run(sim, controller, law, reference, start):
     loop; the controller's Python object gets the final state and logs."""
     import time
     from prr_dyn.control.laws import reference_rows
-    mech, n, dt = sim.mech, sim.mech.n, sim.dt
+    mech, dt = sim.mech, sim.dt
     N, q_a, v_a, full, noise = (start[k] for k in ("N", "q_a", "v_a", "full", "noise"))
     cl = compiled_loop(law, sim.res, mech)
     d = sim.sensors.resolution
