@@ -83,6 +83,18 @@ def plant_step_us(sim, st, run, repeat) -> float:
     return 1e6 * (_timed(replay, repeat) - _timed(copies, repeat)) / N
 
 
+def _options(name, mech) -> dict:
+    """Off the P-R-R the adaptive laws estimate every link's mass (the
+    thesis set names P-R-R links)."""
+    if name not in ("as", "adaptive") or mech.name == "prr":
+        return {}
+    import pinocchio as pin
+    from prr_dyn.identification.parameters import link_inertia, mass_set
+    links = [f.name for f in mech.model.frames if f.type == pin.FrameType.BODY and f.parentJoint > 0
+             and link_inertia(mech, f.name)[1].mass > 0]
+    return {"parameter_set": mass_set(mech, {f"m_{k}": (k,) for k in links})}
+
+
 def bench_controller(name, st, repeat):
     from prr_dyn.control import base, registry
     from prr_dyn.simulation import loop
@@ -93,7 +105,7 @@ def bench_controller(name, st, repeat):
         model = base.ControllerModel(st.mech, st.plant.armature, resources=sim.res)
         ctx = base.ControllerContext(st.mech, model, st.dt, st.plant.force_limit, st.experiment,
                                      st.reference)
-        return registry.make(name, ctx)
+        return registry.make(name, ctx, **_options(name, st.mech))
     N = len(st.reference)
     out = {"controller": name, "experiment": st.experiment.name if st.experiment else "hold",
            "samples": N, "simulated_s": (N - 1) * st.dt}
