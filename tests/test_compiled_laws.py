@@ -61,7 +61,7 @@ def make(st, sim, name, **options):
 
 def assert_same_run(a, b):
     np.testing.assert_array_equal(a.y, b.y)
-    for f in ("tau_cmd", "q", "dq", "q_full"):
+    for f in ("tau_cmd", "q", "dq", "q_full", "pose"):
         x, y = getattr(a, f), getattr(b, f)
         assert np.abs(x - y).max() <= 1e-12 * np.abs(x).max(), f
 

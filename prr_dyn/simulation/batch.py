@@ -149,7 +149,7 @@ def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller
     rows = reference_rows(ref)
     controllers = {}
     law = None
-    acc0, p_law, p_plant, data, plants_used, ctrls = [], [], [], [], [], []
+    acc0, p_law, p_plant, data, plants_used, ctrls, starts = [], [], [], [], [], [], []
     for i in range(B):
         opts = pick["controller_options"](i)
         key = repr(sorted(opts.items()))
@@ -169,7 +169,9 @@ def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller
                                   "structure of the law (e.g. feedforward); run them in separate batches")
         noise = sim.noise(N, pick["seeds"](i))
         qa = ref.q[0].copy() if "q0" not in args else np.array(pick["q0"](i))
-        start = sim.start(ref, q0=qa)
+        if not starts or "q0" in args:
+            starts.append(sim.start(ref, q0=qa))
+        start = starts[-1]
         d = sensors.resolution
         y0 = qa + noise[0]
         if d > 0:
@@ -189,8 +191,13 @@ def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller
 
     cl = loop.compiled_loop(law, sim.res, mech)
     t = np.arange(N) * st.dt
+    pose0 = sim.poses(np.array([s["full"] for s in starts]))
+    pose0 = np.repeat(pose0, B, axis=0) if len(starts) == 1 else pose0
     wall0 = time.perf_counter()
-    acc, O = cl.iterate(acc0, np.array(data), p_law, p_plant, runs=B, threads=threads)
+    for K in loop.CHUNKS:        # build the mapped functions before the clock starts
+        cl.batch(K, min(B, loop.GROUP_PER_THREAD * threads), threads)
+    acc, O = cl.iterate(acc0, np.array(data), p_law, p_plant, runs=B, threads=threads,
+                        stop_on_failure=False)
     wall = time.perf_counter() - wall0
     table, results = {}, [] if signals else None
     S, nv = law.state.size, mech.model.nv
@@ -210,7 +217,8 @@ def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller
                          np.vstack([out["y"], end["y"]]), np.vstack([out["tau_cmd"], tau_last]),
                          np.vstack([out["tau"], np.clip(tau_last, -lim, lim)]),
                          np.concatenate([[0.0], out["residual"]]),
-                         np.concatenate([[0.0], out["velocity_residual"]]), wall / B)
+                         np.concatenate([[0.0], out["velocity_residual"]]), wall / B,
+                         pose=np.vstack([pose0[i], out["pose"]]))
         m = metrics.compute(mech, res, ref, lim)
         for k, v in m.items():
             table.setdefault(k, []).append(v)

@@ -39,6 +39,10 @@ __all__ = ["CompiledLoop", "compiled_loop", "CHUNKS", "plant_vector"]
 #: the hundreds.
 CHUNKS = (100, 10, 1)
 
+#: Runs per thread in one mapped call of a batch (a group); the mapped
+#: functions are built per group size, not per batch size.
+GROUP_PER_THREAD = 8
+
 
 def plant_vector(plant, dt: float, resolution: float) -> np.ndarray:
     """[π, armature, damping, h, resolution, force_limit] of a
@@ -58,7 +62,8 @@ class CompiledLoop:
         n, nv = mech.n, mech.model.nv
         self.n, self.nv = n, nv
         self.n_acc = law.state.size + 2 * n + nv + n
-        self.n_out = 3 * n + 3 + law.log.size + 2 * n + nv
+        self.m = len(mech.task_coordinates)
+        self.n_out = 3 * n + 3 + law.log.size + 2 * n + nv + self.m
 
     def batch(self, K: int, runs: int, threads: int):
         """The chunk of K samples mapped over ``runs`` experiments on ``threads`` threads."""
@@ -72,14 +77,15 @@ class CompiledLoop:
     def split_outputs(self, out: np.ndarray) -> dict:
         """Per-sample outputs (n_out, N) → named (N, ...) arrays: reading y_k,
         commanded and applied τ_k, then the plant at k+1 (residuals, converged,
-        q_a, dq_a, q_full) and the law's log of sample k."""
+        q_a, dq_a, q_full, task pose) and the law's log of sample k."""
         n, nv, L = self.n, self.nv, self.law.log.size
         o = out.T
         b = 3 * n + 3 + L
         return {"y": o[:, :n], "tau_cmd": o[:, n:2 * n], "tau": o[:, 2 * n:3 * n],
                 "residual": o[:, 3 * n], "velocity_residual": o[:, 3 * n + 1],
                 "converged": o[:, 3 * n + 2], "log": o[:, 3 * n + 3:b],
-                "q": o[:, b:b + n], "dq": o[:, b + n:b + 2 * n], "q_full": o[:, b + 2 * n:b + 2 * n + nv]}
+                "q": o[:, b:b + n], "dq": o[:, b + n:b + 2 * n], "q_full": o[:, b + 2 * n:b + 2 * n + nv],
+                "pose": o[:, b + 2 * n + nv:b + 2 * n + nv + self.m]}
 
     def split_state(self, acc: np.ndarray) -> dict:
         """An accumulator (n_acc,) → x_c, q_a, dq_a, q_full, y."""
@@ -87,17 +93,35 @@ class CompiledLoop:
         return {"x": acc[:s], "q": acc[s:s + n], "dq": acc[s + n:s + 2 * n],
                 "q_full": acc[s + 2 * n:s + 2 * n + nv], "y": acc[s + 2 * n + nv:]}
 
-    def iterate(self, acc0, data, p_law, p_plant, *, runs: int = 1, threads: int = 1):
+    def iterate(self, acc0, data, p_law, p_plant, *, runs: int = 1, threads: int = 1,
+                stop_on_failure: bool = True):
         """Run ``steps`` samples from the accumulators ``acc0`` (runs, n_acc);
         ``data`` (runs, steps, d): reference row and next noise per sample.
-        Returns (final accumulators (runs, n_acc), outputs (runs, n_out, steps));
-        stops after the chunk in which a plant step or a closure solve of the
-        controller failed (``converged`` or ``model_ok`` not 1: fewer columns)."""
+        Returns (final accumulators (runs, n_acc), outputs (runs, n_out, steps)).
+        With ``stop_on_failure`` it stops after the chunk in which a plant step
+        or a closure solve of the controller failed (``converged`` or
+        ``model_ok`` not 1: fewer columns). Many runs go in groups of
+        :data:`GROUP_PER_THREAD` × ``threads``, each group one mapped call
+        per chunk (the last group padded with copies of its last run)."""
         data = np.asarray(data, float).reshape(runs, -1, np.shape(data)[-1])
-        steps = data.shape[1]
-        acc = np.asarray(acc0, float).reshape(runs, self.n_acc).copy()
+        acc = np.asarray(acc0, float).reshape(runs, self.n_acc)
         pl = np.asarray(p_law, float).reshape(runs, -1)
         pp = np.asarray(p_plant, float).reshape(runs, -1)
+        G = min(runs, GROUP_PER_THREAD * threads)
+        if G == runs:
+            return self._iterate(acc, data, pl, pp, runs, threads, stop_on_failure)
+        accs, outs = [], []
+        for lo in range(0, runs, G):
+            idx = np.minimum(np.arange(lo, lo + G), runs - 1)
+            a, o = self._iterate(acc[idx], data[idx], pl[idx], pp[idx], G, threads, False)
+            m = min(G, runs - lo)
+            accs.append(a[:m])
+            outs.append(o[:m])
+        return np.concatenate(accs), np.concatenate(outs)
+
+    def _iterate(self, acc, data, pl, pp, runs, threads, stop_on_failure):
+        steps = data.shape[1]
+        acc = acc.copy()
         O = np.zeros((runs, self.n_out, steps))
         k = 0
         ok_rows = [3 * self.n + 2, 3 * self.n + 3]
@@ -113,12 +137,20 @@ class CompiledLoop:
             acc = f.outputs[0].reshape(runs, self.n_acc).copy()
             O[:, :, k:k + K] = f.outputs[1].reshape(self.n_out, K, runs, order="F").transpose(2, 0, 1)
             k += K
-            if (O[:, ok_rows, k - K:k] != 1.0).any():
+            if stop_on_failure and (O[:, ok_rows, k - K:k] != 1.0).any():
                 return acc, O[:, :, :k]
         return acc, O
 
 
-def _body(law, step_fun, mech):
+def pose_function(task_fun) -> ca.Function:
+    """pose(q): the first output of the step's ``task`` function alone (SX,
+    inlined: the Jacobian outputs are not computed)."""
+    q = ca.SX.sym("q", task_fun.size1_in(0))
+    return ca.Function("pose", [q], [task_fun(q, ca.DM.zeros(task_fun.size1_in(1)))[0]],
+                       ["q"], ["pose"])
+
+
+def _body(law, step_fun, task_fun, mech):
     n, nv = mech.n, mech.model.nv
     n_pi = step_fun.size1_in(4)
     s = law.state.size
@@ -135,14 +167,14 @@ def _body(law, step_fun, mech):
     tau_a = ca.fmin(ca.fmax(tau, -lim), lim)
     q1, v1, full1, resid, vres, ok, y1 = step_fun(qa, va, full, tau_a, pi, arm, damp, h, noise, res)
     acc1 = ca.vertcat(xc1, q1, v1, full1, y1)
-    out = ca.vertcat(y, tau, tau_a, resid, vres, ok, lg, q1, v1, full1)
+    out = ca.vertcat(y, tau, tau_a, resid, vres, ok, lg, q1, v1, full1, pose_function(task_fun)(full1))
     return ca.Function("body", [Acc, D, PL, PP], [acc1, out], ["acc", "d", "p_law", "p_plant"],
                        ["acc_next", "out"])
 
 
 def loop_functions(law, res, mech) -> dict:
     """name → casadi.Function: ``chunk<K>`` for K in :data:`CHUNKS` and ``law``."""
-    body = _body(law, res.step.symbolic.step, mech)
+    body = _body(law, res.step.symbolic.step, res.step.symbolic.task, mech)
     out = {"law": law.function}
     for K in CHUNKS:
         acc, d, pl, pp = (ca.MX.sym(nm, body.size1_in(i), 1 if i != 1 else K)
@@ -259,4 +291,5 @@ def run(sim, controller, law, reference, start):
     VRES = np.concatenate([[0.0], out["velocity_residual"]])
     logs = np.vstack([out["log"], fl.outputs[2]])
     law.load(controller, fl.outputs[1], logs, t)
-    return sim.result(controller, t, Q, DQ, QF, Y, TC, TA, RES, VRES, wall)
+    pose = np.vstack([sim.poses(QF[:1]), out["pose"]])
+    return sim.result(controller, t, Q, DQ, QF, Y, TC, TA, RES, VRES, wall, pose=pose)

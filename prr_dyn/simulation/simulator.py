@@ -391,11 +391,11 @@ class Simulator:
             bar.close()
         return self.result(controller, t, Q, DQ, QF, Y, TC, TA, RES, VRES, wall)
 
-    def result(self, controller, t, Q, DQ, QF, Y, TC, TA, RES, VRES, wall) -> SimResult:
+    def result(self, controller, t, Q, DQ, QF, Y, TC, TA, RES, VRES, wall, pose=None) -> SimResult:
         """The :class:`SimResult` of logged arrays (the initial closure residual
-        and the task poses computed here)."""
+        and, unless given, the task poses computed here)."""
         RES[0] = float(np.abs(self.res.compiled.phi(QF[0])).max()) if self.mech.loop_frames else 0.0
-        pose = self.poses(QF)
+        pose = self.poses(QF) if pose is None else pose
         diag = controller.diagnostics() if hasattr(controller, "diagnostics") else {}
         return SimResult(t, Q, DQ, QF, Y, TC, TA, RES, VRES, pose, wall, self.dt,
                          getattr(controller, "name", type(controller).__name__), diag)
