@@ -136,3 +136,21 @@ def test_compiled_loop_closure_failure_is_typed(prr):
             sim.run(make(st, sim, "pid", kp=3e6, ki=0, kd=3e4), ref, compiled=compiled)
         errors.append(str(info.value))
     assert errors[0].split("(q_a")[0] == errors[1].split("(q_a")[0], errors
+
+
+def test_compiled_path_bad_input_is_typed(prr, monkeypatch):
+    """A non-finite start or a wrongly shaped parameter block is refused
+    before any compiled call (the compiled code reads fixed sizes)."""
+    from prr_dyn.simulation import loop
+    st, sim = setup_of(prr, "ch5-line")
+    ref = shortened(st.reference, 20)
+    monkeypatch.setattr(loop.CompiledLoop, "iterate",
+                        lambda *a, **k: (_ for _ in ()).throw(AssertionError("compiled call")))
+    with pytest.raises(InputValueError, match="q0 holds NaN"):
+        sim.run(make(st, sim, "sync"), ref, q0=[np.nan, 0.0, 0.0])
+    with pytest.raises(InputValueError, match="dq0 must have shape"):
+        sim.run(make(st, sim, "sync"), ref, dq0=np.zeros(2))
+    ctrl = make(st, sim, "pid")
+    ctrl.kp = np.ones(2)                     # a gain of the wrong shape set after construction
+    with pytest.raises(InputValueError, match=r"params.kp must have shape \(3, 1\)"):
+        sim.run(ctrl, ref)
