@@ -146,13 +146,15 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
     hs = h / substeps
     qa, va, guess = Q_a, V_a, Qg
     for _ in range(substeps):
+        # each closure solve warm-starts from the nearest earlier solution:
+        # stage 3 from stage 2 (the same midpoint to O(h²)), the end from stage 4
         k1q, k1v, q1 = f(qa, va, guess)
-        k2q, k2v, _ = f(qa + 0.5 * hs * k1q, va + 0.5 * hs * k1v, q1)
-        k3q, k3v, _ = f(qa + 0.5 * hs * k2q, va + 0.5 * hs * k2v, q1)
-        k4q, k4v, _ = f(qa + hs * k3q, va + hs * k3v, q1)
+        k2q, k2v, q2 = f(qa + 0.5 * hs * k1q, va + 0.5 * hs * k1v, q1)
+        k3q, k3v, q3 = f(qa + 0.5 * hs * k2q, va + 0.5 * hs * k2v, q2)
+        k4q, k4v, q4 = f(qa + hs * k3q, va + hs * k3v, q3)
         qa = qa + hs / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
         va = va + hs / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
-        guess = q1
+        guess = q4
     q_end = closed(qa, guess)
     res = funcs.phi(q_end)
     res_max = ca.mmax(ca.fabs(res)) if res.shape[0] else ca.MX(0)
