@@ -111,11 +111,17 @@ def bench_controller(name, st, repeat):
            "samples": N, "simulated_s": (N - 1) * st.dt}
     for mode, compiled in (("compiled", True), ("python", False)):
         sim.run(make(), st.reference, progress=False, compiled=compiled)      # warm-up
-        walls = [sim.run(make(), st.reference, progress=False, compiled=compiled).wall_s
-                 for _ in range(repeat if compiled else 1)]
+        walls, cpus = [], []
+        for _ in range(repeat if compiled else 1):
+            c0 = time.process_time()
+            walls.append(sim.run(make(), st.reference, progress=False, compiled=compiled).wall_s)
+            cpus.append(time.process_time() - c0)
         w = min(walls)
         out[f"{mode}_us_per_sample"] = 1e6 * w / N
         out[f"{mode}_real_time_factor"] = (N - 1) * st.dt / w
+        # process CPU time of the whole call (setup and poses included): less
+        # sensitive than wall time to other processes on a shared machine
+        out[f"{mode}_cpu_us_per_sample"] = 1e6 * min(cpus) / N
     ctrl = make()
     run = sim.run(ctrl, st.reference, progress=False)
     law = loop.law_of(ctrl)
@@ -142,14 +148,15 @@ def bench_batch(mech, runs, repeat):
     simulate_batch(st, "as", seeds=list(range(min(runs, 4))))              # warm-up
     best = None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         b = simulate_batch(st, "as", seeds=list(range(runs)))
-        total = time.perf_counter() - t0
+        total, cpu = time.perf_counter() - t0, time.process_time() - c0
         if best is None or total < best[0]:
-            best = (total, b)
-    total, b = best
+            best = (total, cpu, b)
+    total, cpu, b = best
     return {"experiment": "ch5-line", "controller": "as", "runs": runs, "samples_per_run": b.samples,
-            "wall_total_s": total, "wall_loops_s": b.wall_s, "runs_per_s": runs / total,
+            "wall_total_s": total, "wall_loops_s": b.wall_s, "cpu_total_s": cpu,
+            "runs_per_s": runs / total,
             "us_per_sample": b.us_per_sample, "real_time_factor": b.real_time_factor}
 
 
