@@ -173,9 +173,7 @@ def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller
             starts.append(sim.start(ref, q0=qa))
         start = starts[-1]
         d = sensors.resolution
-        y0 = qa + noise[0]
-        if d > 0:
-            y0 = d * np.round(y0 / d)
+        y0 = sim.first_reading(qa, noise[0])
         ctrl.reset(0.0, y0, ref.sample(0))
         x0 = law.state_of(ctrl)
         acc0.append(np.concatenate([x0, qa, start["v_a"], start["full"], y0]))

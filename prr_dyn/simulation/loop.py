@@ -256,9 +256,7 @@ def run(sim, controller, law, reference, start):
     cl = compiled_loop(law, sim.res, mech)
     d = sim.sensors.resolution
     wall0 = time.perf_counter()
-    y0 = q_a + noise[0]
-    if d > 0:
-        y0 = d * np.round(y0 / d)
+    y0 = sim.first_reading(q_a, noise[0])
     t = np.arange(N) * dt
     controller.reset(t[0], y0, reference.sample(0))
     rows = reference_rows(reference)

@@ -320,6 +320,13 @@ class Simulator:
         return rng.normal(size=(N, n)) * self.sensors.noise_std if self.sensors.noise_std > 0 \
             else np.zeros((N, n))
 
+    def first_reading(self, q_a, noise) -> np.ndarray:
+        """The encoder reading y_0 = δ·round((q_a + n_0)/δ) of the first sample
+        (the later ones come out of the compiled step)."""
+        d = self.sensors.resolution
+        y = q_a + noise
+        return d * np.round(y / d) if d > 0 else y
+
     def _run_python(self, controller, reference, start, progress, label) -> SimResult:
         mech, n, dt = self.mech, self.mech.n, self.dt
         N, q_a, v_a, full, noise = (start[k] for k in ("N", "q_a", "v_a", "full", "noise"))
@@ -354,9 +361,7 @@ class Simulator:
         maximum, minimum = np.maximum, np.minimum
 
         wall0 = time.perf_counter()
-        y = Q[0] + noise[0]
-        if d > 0:
-            y = d * np.round(y / d)
+        y = self.first_reading(Q[0], noise[0])
         controller.reset(t[0], y, at(0))
         last = N - 1
         for k in range(N):
