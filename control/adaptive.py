@@ -271,10 +271,12 @@ class AdaptiveSynchronized(Synchronized):
 
     def compute(self, t, y, dy, ref):
         err = self.errors(y, ref)
-        W, rhs = self._prediction(y)
         Ypi = self.model.slotine_li(y, dy, err["u"], err["du"])
         Y = Ypi @ self._E
         fixed = Ypi @ self._pi_fixed + self._arm * err["du"]
+        # after the regressor at y: the closure at the interval's midpoint is
+        # then the warm start of the next sample's, half a sample closer
+        W, rhs = self._prediction(y)
         est = self.estimator
         if self.adapt:
             est.update(Y, err["r"], W, rhs, self.R)

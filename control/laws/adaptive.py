@@ -101,6 +101,9 @@ class AdaptiveLaw(LawSpec):
         arm = p["armature"]
         err = sync_errors(ctrl, x, y, de, r, p, model)
         c = x["count"]
+        # tracking regressor at y, then the prediction data (the reference's order)
+        Y, Yf = model.slotine_li_set(y, dy, err["u"], err["du"], ctrl._E, ctrl._pi_fixed)
+        fixed = Yf + arm * err["du"]
         # step 1: prediction data of the last hold interval (none at sample 0)
         qm = 0.5 * (y + x["y_last"])
         vm = (y - x["y_last"]) / p["dt"]
@@ -122,9 +125,7 @@ class AdaptiveLaw(LawSpec):
         Wa = p["flam"] * (Ap - z1) + z2
         W = ca.if_else(on, Wa[:, :g], ca.MX.zeros(n, g))
         rhs = ca.if_else(on, tf - Wa[:, g], ca.MX.zeros(n))
-        # tracking regressor, estimator, law (5.7)
-        Y, Yf = model.slotine_li_set(y, dy, err["u"], err["du"], ctrl._E, ctrl._pi_fixed)
-        fixed = Yf + arm * err["du"]
+        # estimator, law (5.7)
         theta, Q, lam_f, pbound = x["theta"], x["Q"], x["lam_f"], x["p_bound"]
         if ctrl.adapt:
             theta, Q, lam_f, pbound = bgf_function(n, g)(
