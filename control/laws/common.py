@@ -136,9 +136,7 @@ class SymbolicModel:
     def momentum_set(self, q, dq_a, E, pi_fixed):
         """(Y_p E, Y_p π_fixed, Y_b E, Y_b π_fixed) of the momentum regressors
         at a closed configuration q (the prediction term's, (2.7) momentum form)."""
-        a = _set_function(self.funcs, "Y_momentum", E, pi_fixed)(q, dq_a)
-        b = _set_function(self.funcs, "Y_momentum_bias", E, pi_fixed)(q, dq_a)
-        return a[0], a[1], b[0], b[1]
+        return _set_function(self.funcs, ("Y_momentum", "Y_momentum_bias"), E, pi_fixed)(q, dq_a)
 
     def jacobian_p(self, q_a):
         q = self.closure(q_a)
@@ -155,18 +153,25 @@ class SymbolicModel:
 _SETS = {}
 
 
-def _set_function(funcs, name, E, pi_fixed) -> ca.Function:
-    """``<name>_set``: (inputs of funcs.<name>) -> (Y E, Y π_fixed), SX, inlined."""
+def _set_function(funcs, names, E, pi_fixed) -> ca.Function:
+    """(inputs of funcs.<name>) -> (Y E, Y π_fixed) for each name (one SX
+    function, the regressors inlined: shared kinematics computed once, only
+    the columns E uses kept)."""
     import hashlib
+    names = (names,) if isinstance(names, str) else tuple(names)
     E, pi_fixed = np.asarray(E, float), np.asarray(pi_fixed, float)
-    key = (id(funcs), name, hashlib.sha256(E.tobytes() + pi_fixed.tobytes()).hexdigest())
+    key = (id(funcs), names, hashlib.sha256(E.tobytes() + pi_fixed.tobytes()).hexdigest())
     if key not in _SETS:
-        f = getattr(funcs, name)
-        ins = f.sx_in()
-        Y = f.call(ins)[0]
-        outs = [ca.mtimes(Y, ca.sparsify(ca.DM(E))), ca.mtimes(Y, ca.sparsify(ca.DM(pi_fixed)))]
-        _SETS[key] = (funcs, ca.Function(f"{name}_set", ins, [ca.densify(ca.cse(o)) for o in outs],
-                                         f.name_in(), ["Y_E", "Y_pi_fixed"]))
+        first = getattr(funcs, names[0])
+        ins = first.sx_in()
+        outs, labels = [], []
+        for name in names:
+            Y = getattr(funcs, name).call(ins)[0]
+            outs += [ca.mtimes(Y, ca.sparsify(ca.DM(E))), ca.mtimes(Y, ca.sparsify(ca.DM(pi_fixed)))]
+            labels += [f"{name}_E", f"{name}_pi_fixed"]
+        _SETS[key] = (funcs, ca.Function("_".join(names) + "_set", ins,
+                                         [ca.densify(o) for o in ca.cse(outs)],
+                                         first.name_in(), labels))
     return _SETS[key][1]
 
 
