@@ -140,8 +140,7 @@ class SymbolicModel:
 
     def jacobian_p(self, q_a):
         q = self.closure(q_a)
-        _, Jx, _ = self.task_fun(q, ca.DM.zeros(q_a.shape[0]))
-        return ca.inv(Jx)
+        return _jacobian_p_function(self.task_fun)(q)
 
     def converged(self):
         ok = ca.MX(1)
@@ -173,6 +172,21 @@ def _set_function(funcs, names, E, pi_fixed) -> ca.Function:
                                          [ca.densify(o) for o in ca.cse(outs)],
                                          first.name_in(), labels))
     return _SETS[key][1]
+
+
+_JP = {}
+
+
+def _jacobian_p_function(task_fun) -> ca.Function:
+    """J_p(q) = J_x(q)⁻¹ (4.7) from the step's ``task`` function, inlined as SX
+    so that the pose and J̇_x q̇ outputs are not computed."""
+    key = id(task_fun)
+    if key not in _JP:
+        q = ca.SX.sym("q", task_fun.size1_in(0))
+        Jx = task_fun(q, ca.DM.zeros(task_fun.size1_in(1)))[1]
+        _JP[key] = (task_fun, ca.Function("jacobian_p", [q], [ca.densify(ca.cse(ca.inv(Jx)))],
+                                          ["q"], ["Jp"]))
+    return _JP[key][1]
 
 
 def estimator_update(alpha, gain, x_prev, v_prev, x):
