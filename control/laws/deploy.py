@@ -215,7 +215,7 @@ int main(int argc, char **argv) {{
     fclose(f);
     f = open_csv(dir, "run.csv");
     double worst = 0.0;
-    long k = 0, worst_k = -1, faults = 0;
+    long k = 0, worst_k = 0, faults = 0;
     int got;
     while ((got = read_row(f, row, 2 * {P}_NU + {P}_NR)) == 1) {{
         const double *y = row, *r = row + {P}_NU, *tau_py = row + {P}_NU + {P}_NR;
