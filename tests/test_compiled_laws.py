@@ -154,3 +154,23 @@ def test_compiled_path_bad_input_is_typed(prr, monkeypatch):
     ctrl.kp = np.ones(2)                     # a gain of the wrong shape set after construction
     with pytest.raises(InputValueError, match=r"params.kp must have shape \(3, 1\)"):
         sim.run(ctrl, ref)
+
+
+@pytest.mark.parametrize("experiment,controller", [("ch5-line", "pid"), ("ch5-line", "ct"),
+                                                   ("ch4-line", "sync"), ("ch5-line", "as"),
+                                                   ("ch6-step", "cs")])
+def test_compiled_init_equals_reset(prr, experiment, controller):
+    """init(y0, r0, p, q_guess) is the state the Python reset leaves."""
+    from prr_dyn.control.laws import reference_rows
+    st, sim = setup_of(prr, experiment)
+    ctrl = make(st, sim, controller)
+    law = law_for(ctrl)
+    y0 = st.reference.q[0] + np.array([1.5e-6, -3e-6, 0.0])
+    ctrl.reset(0.0, y0, st.reference.sample(0))
+    x_py = law.state_of(ctrl)
+    x0, ok = law.init(y0, reference_rows(st.reference)[0], law.params_of(ctrl), st.reference.q_full[0])
+    assert float(ok) == 1.0
+    np.testing.assert_allclose(np.array(x0).ravel(), x_py, rtol=1e-12, atol=1e-15)
+    # compiled code writes outputs by their sparsity: every output must be dense
+    for f in (law.function, law.init):
+        assert all(f.sparsity_out(i).is_dense() for i in range(f.n_out())), f.name()

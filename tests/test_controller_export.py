@@ -17,9 +17,10 @@ pytestmark = pytest.mark.skipif(find_compiler() is None, reason="no C compiler")
 
 def test_exported_as_controller_replays_the_python_run(tmp_path, capsys):
     """A-S (the estimator, three closure solves per sample): the harness
-    matches the recorded Python forces per sample to 1e-12 relative (the
-    module's TOLERANCE: order of floating-point operations only) and fails
-    on a run whose forces were changed by 1e-9."""
+    forms the initial state in C and matches the recorded Python forces per
+    sample to 1e-12 relative (the module's TOLERANCE: order of
+    floating-point operations only) and fails on a run whose forces were
+    changed by 1e-9."""
     out = tmp_path / "as"
     assert cli.main(["export", "prr", "--controller", "as", "--out", str(out), "--samples", "120"]) == 0
     sources = [p.read_text() for p in out.glob("*.c")]
@@ -35,6 +36,8 @@ def test_exported_as_controller_replays_the_python_run(tmp_path, capsys):
     err = float(re.search(r"max_relative_error (\S+)", text).group(1))
     assert err <= deploy.TOLERANCE
     assert "samples 120" in text and "model_faults 0" in text
+    # the C init from the first reading is the Python reset's state
+    assert float(re.search(r"init_max_relative_error (\S+)", text).group(1)) <= deploy.TOLERANCE
     # the same binary on a run whose last force column is off by 1e-9 relative
     bad = tmp_path / "bad"
     shutil.copytree(out, bad)

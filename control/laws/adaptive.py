@@ -85,6 +85,8 @@ class AdaptiveLaw(LawSpec):
         pb = pb + [("R", n, "s/kg", "prediction weight R (diagonal)"),
                    ("lambda0", 1, "1/s", "forgetting rate lambda_0"),
                    ("k0", 1, "gain", "bound k_0 of ||P||"),
+                   ("theta0", g, "set units (kg)", "initial estimate (init only)"),
+                   ("p0", 1, "gain", "P(0) = p0 I (init only)"),
                    ("lower", g, "set units", "projection box, lower"),
                    ("upper", g, "set units", "projection box, upper"),
                    ("fa", 1, "1", "filter coefficient (1 - h)/(1 + h), h = lambda_f dt/2"),
@@ -143,12 +145,21 @@ class AdaptiveLaw(LawSpec):
             "theta": theta, "P_bound": pbound, "lam_f": lam_f, "Q": Q}
         return tau, nxt, log
 
+    def initial(self, ctrl, y0, r, p, model):
+        """As the synchronized law, plus θ̂(0), P̄(0) = p0 I and the first samples' markers."""
+        g = ctrl.pset.size
+        out = SynchronizedLaw().initial(ctrl, y0, r, p, model)
+        out.update(y_last=y0, theta=p["theta0"], Q=ca.MX.eye(g) / p["p0"], p_bound=p["p0"],
+                   lam_f=p["lambda0"] * ca.fmax(0.0, 1.0 - p["p0"] / p["k0"]))
+        return out
+
     def params(self, ctrl):
         est, flt = ctrl.estimator, ctrl.filter
         g = ctrl.pset.size
         lo, hi = (np.full(g, -np.inf), np.full(g, np.inf)) if est.bounds is None else est.bounds
         return SynchronizedLaw().params(ctrl) | {
             "R": ctrl.R, "lambda0": est.lambda0, "k0": est.k0, "lower": lo, "upper": hi,
+            "theta0": est.theta0, "p0": est.p0,
             "fa": flt._a, "fb": flt._b, "flam": flt.lam}
 
     def state(self, ctrl):

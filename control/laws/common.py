@@ -213,6 +213,11 @@ class LawSpec:
         """(τ, {state: next}, {log: value}); e = q_d − y, de its estimate."""
         raise NotImplementedError
 
+    def initial(self, ctrl, y0, r, p, model) -> dict:
+        """This law's state blocks after ``reset`` at the first reading y0
+        (symbolic, as the reference's ``_reset``); default all zero."""
+        return {}
+
     def params(self, ctrl) -> dict:
         return {}
 
@@ -234,6 +239,7 @@ class Law:
     log: Layout
     spec: LawSpec
     key: tuple
+    init: ca.Function = None
 
     # -- numpy side ----------------------------------------------------------
     def params_of(self, ctrl) -> np.ndarray:
@@ -295,6 +301,26 @@ def build_law(spec: LawSpec, ctrl, res) -> Law:
     tau, nxt, lg = spec.sample(ctrl, x, Y, dy, e, de, r, p, model)
     nxt = {"y_prev": Y, "v": dy, "e_prev": e, "de": de, "q_guess": model.guess} | nxt
     lg = {"model_ok": model.converged()} | lg
-    f = ca.Function(f"law_{spec.name}", [X, Y, R, P], [tau, state.join(nxt), log.join(lg)],
+    f = ca.Function(f"law_{spec.name}", [X, Y, R, P], [ca.densify(tau), state.join(nxt), log.join(lg)],
                     ["x", "y", "r", "p"], ["tau", "x_next", "log"])
-    return Law(spec.name, f, state, params, ref, log, spec, (spec.name, n, nv, m) + tuple(spec.key(ctrl)))
+    return Law(spec.name, f, state, params, ref, log, spec, (spec.name, n, nv, m) + tuple(spec.key(ctrl)),
+               _init_function(spec, ctrl, res, state, ref, params))
+
+
+def _init_function(spec, ctrl, res, state, ref, params) -> ca.Function:
+    """init(y0, r0, p, q_guess) -> x0: the state after the reference's
+    ``reset(t0, y0, r0)`` with the closure warm start q_guess (the
+    reference's first closed configuration, or the neutral one)."""
+    n, nv = ctrl.n, ctrl.context.mech.model.nv
+    Y0, R0, P, G0 = ca.MX.sym("y0", n), ca.MX.sym("r0", ref.size), ca.MX.sym("p", params.size), \
+        ca.MX.sym("q_guess", nv)
+    r, p = ref.split(R0), params.split(P)
+    model = SymbolicModel(res, G0, p["armature"], p["neutral"])
+    own = spec.initial(ctrl, Y0, r, p, model)
+    x0 = {"y_prev": Y0, "v": ca.MX.zeros(n), "e_prev": r["q"] - Y0, "de": ca.MX.zeros(n),
+          "q_guess": model.guess}
+    for b in state.blocks:
+        if b.name not in x0:
+            x0[b.name] = own.get(b.name, ca.MX.zeros(*b.shape))
+    return ca.Function(f"init_{spec.name}", [Y0, R0, P, G0], [state.join(x0), ca.densify(model.converged())],
+                       ["y0", "r0", "p", "q_guess"], ["x0", "model_ok"])

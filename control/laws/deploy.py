@@ -9,13 +9,16 @@
   arrays of the sizes the generator states (no heap allocation); the
   header documents the layouts of x (state), r (reference sample),
   p (parameters) and log, entry by entry, with units;
-* ``params.csv``, ``x0.csv``: the parameters of the exported controller and
-  its state after ``reset`` on the recorded run's first reading;
+* ``params.csv``, ``x0.csv``, ``q_guess.csv``: the parameters of the exported
+  controller, its state after ``reset`` on the recorded run's first reading
+  (the Python reference's) and the closure warm start of that reset;
 * ``run.csv``: a recorded run of the Python reference (the closed loop of
   the simulator with default plant and sensors): per sample the reading y,
   the reference row r and the force τ it commanded, 17 significant digits;
-* ``harness.c``: reads the three CSV files, replays the run through the
-  step function and reports the largest per-sample relative difference
+* ``harness.c``: reads the CSV files, forms the initial state with
+  ``<p>_controller_init`` from the first reading (checked entry by entry
+  against x0.csv, 1e-12 relative), replays the run through the step
+  function and reports the largest per-sample relative difference
   max_i |τ_C − τ_py| / max(max_i |τ_py|, 1e-300) (exit status 0 iff
   ≤ 1e-12); ``Makefile`` and README.md.
 
@@ -61,7 +64,8 @@ class _Recorder:
 
 def record_run(mech, controller: str, *, experiment: str | None = None, samples: int | None = None,
                options=None):
-    """(law, params, x0, records (y, r, τ) per sample) of a Python-reference run."""
+    """(law, params, x0, records (y, r, τ) per sample, closure warm start) of a
+    Python-reference run."""
     import dataclasses
 
     from prr_dyn.control import base, registry
@@ -95,7 +99,7 @@ def record_run(mech, controller: str, *, experiment: str | None = None, samples:
     sim.run(rec, ref, progress=False, compiled=False)
     first = make()
     first.reset(0.0, rec.log[0][0], ref.sample(0))
-    return law, law.params_of(first), law.state_of(first), rec.log
+    return law, law.params_of(first), law.state_of(first), rec.log, ref.q_full[0].copy()
 
 
 def _csv(path: Path, header, rows) -> None:
@@ -120,7 +124,13 @@ def _header(prefix, name, law, mech, sizes) -> str:
         f" * int {prefix}_controller_step(const double *x, const double *y, const double *r,",
         " *                             const double *p, double *tau, double *x_next, double *log);",
         " *",
-        " * At each sample t_k (period p[dt]): y the encoder reading of the actuated joints,",
+        f" * int {prefix}_controller_init(const double *y0, const double *r0, const double *p,",
+        " *                             const double *q_guess, double *x0);",
+        " *",
+        " * init: the state after reset at the first reading y0 and reference sample r0,",
+        f" * the closure warm-started from q_guess ({mech.model.nv} entries, m | rad: the",
+        " * reference's first closed configuration); returns 1 if a closure solve failed.",
+        " * step: at each sample t_k (period p[dt]): y the encoder reading of the actuated joints,",
         " * r the reference sample, x the state of the last call (x0 after reset), p the",
         " * parameters; writes the force tau (the drive clips it at p[force_limit]), the",
         " * next state and the logged signals. Returns 0 on success. No heap allocation:",
@@ -146,13 +156,15 @@ def _header(prefix, name, law, mech, sizes) -> str:
 #ifndef {prefix.upper()}_CONTROLLER_H
 #define {prefix.upper()}_CONTROLLER_H
 {defs}
+int {prefix}_controller_init(const double *y0, const double *r0, const double *p,
+                             const double *q_guess, double *x0);
 int {prefix}_controller_step(const double *x, const double *y, const double *r, const double *p,
                              double *tau, double *x_next, double *log);
 #endif
 """
 
 
-def _source(prefix, fname) -> str:
+def _source(prefix, fname, iname) -> str:
     P = prefix.upper()
     return f"""/* {prefix}_controller.c: static work arrays around the generated law. */
 #include "{prefix}_law.h"
@@ -168,6 +180,17 @@ int {prefix}_controller_step(const double *x, const double *y, const double *r, 
     arg[0] = x; arg[1] = y; arg[2] = r; arg[3] = p;
     res[0] = tau; res[1] = x_next; res[2] = log;
     return {fname}(arg, res, iw, w, 0);
+}}
+
+int {prefix}_controller_init(const double *y0, const double *r0, const double *p,
+                             const double *q_guess, double *x0) {{
+    const casadi_real *arg[{P}_SZ_ARG] = {{0}};
+    casadi_real *res[{P}_SZ_RES] = {{0}};
+    casadi_real ok = 0;
+    arg[0] = y0; arg[1] = r0; arg[2] = p; arg[3] = q_guess;
+    res[0] = x0; res[1] = &ok;
+    if ({iname}(arg, res, iw, w, 0)) return 2;
+    return ok == 1.0 ? 0 : 1;
 }}
 """
 
@@ -210,15 +233,27 @@ int main(int argc, char **argv) {{
     FILE *f = open_csv(dir, "params.csv");
     if (read_row(f, p, {P}_NP) != 1) {{ fprintf(stderr, "bad params.csv\\n"); return 2; }}
     fclose(f);
+    static double x0_py[{P}_NX], qg[{P}_NQ];
     f = open_csv(dir, "x0.csv");
-    if (read_row(f, x, {P}_NX) != 1) {{ fprintf(stderr, "bad x0.csv\\n"); return 2; }}
+    if (read_row(f, x0_py, {P}_NX) != 1) {{ fprintf(stderr, "bad x0.csv\\n"); return 2; }}
+    fclose(f);
+    f = open_csv(dir, "q_guess.csv");
+    if (read_row(f, qg, {P}_NQ) != 1) {{ fprintf(stderr, "bad q_guess.csv\\n"); return 2; }}
     fclose(f);
     f = open_csv(dir, "run.csv");
-    double worst = 0.0;
+    double worst = 0.0, init_worst = 0.0;
     long k = 0, worst_k = 0, faults = 0;
     int got;
     while ((got = read_row(f, row, 2 * {P}_NU + {P}_NR)) == 1) {{
         const double *y = row, *r = row + {P}_NU, *tau_py = row + {P}_NU + {P}_NR;
+        if (k == 0) {{      /* the state after reset, from the first reading: against x0.csv */
+            if ({prefix}_controller_init(y, r, p, qg, x) != 0) ++faults;
+            for (int i = 0; i < {P}_NX; ++i) {{
+                double s = fabs(x0_py[i]) > 1e-300 ? fabs(x0_py[i]) : 1e-300;
+                double e = fabs(x[i] - x0_py[i]) / s;
+                if (!(e <= init_worst)) init_worst = e;
+            }}
+        }}
         if ({prefix}_controller_step(x, y, r, p, tau, xn, lg) != 0) {{ fprintf(stderr, "step failed\\n"); return 2; }}
         if (lg[0] != 1.0) ++faults;
         double scale = 1e-300, diff = 0.0;
@@ -234,9 +269,9 @@ int main(int argc, char **argv) {{
     }}
     fclose(f);
     if (got < 0 || k == 0) {{ fprintf(stderr, "bad run.csv at row %ld\\n", k); return 2; }}
-    printf("samples %ld\\nmax_relative_error %.3e\\nworst_sample %ld\\nmodel_faults %ld\\n", k, worst,
-           worst_k, faults);
-    return (worst <= {tol!r} && faults == 0) ? 0 : 1;
+    printf("samples %ld\\ninit_max_relative_error %.3e\\nmax_relative_error %.3e\\nworst_sample %ld\\n"
+           "model_faults %ld\\n", k, init_worst, worst, worst_k, faults);
+    return (worst <= {tol!r} && init_worst <= {tol!r} && faults == 0) ? 0 : 1;
 }}
 """
 
@@ -249,32 +284,36 @@ def write_controller(mech, controller: str, out_dir, *, experiment: str | None =
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise InputValueError(f"--out {out}: exists and is not a directory")
-    law, params, x0, log = record_run(mech, controller, experiment=experiment, samples=samples,
-                                      options=options)
+    law, params, x0, log, q_guess = record_run(mech, controller, experiment=experiment,
+                                               samples=samples, options=options)
     prefix = f"{export.c_prefix(mech)}_{re.sub(r'[^0-9A-Za-z_]', '_', controller)}"
     fname = f"{prefix}_law"
-    f = law.function
-    named = ca.Function(fname, f.mx_in(), f.call(f.mx_in()), f.name_in(), f.name_out())
-    sizes = {"SZ_ARG": named.sz_arg(), "SZ_RES": named.sz_res(), "SZ_IW": named.sz_iw(),
-             "SZ_W": named.sz_w(), "NX": law.state.size, "NU": mech.n, "NR": law.ref.size,
-             "NP": law.params.size, "NLOG": law.log.size}
+    iname = f"{prefix}_init"
+    fns = {k: ca.Function(k, f.mx_in(), f.call(f.mx_in()), f.name_in(), f.name_out())
+           for k, f in ((fname, law.function), (iname, law.init))}
+    sizes = {k: max(getattr(f, k.lower())() for f in fns.values())
+             for k in ("SZ_ARG", "SZ_RES", "SZ_IW", "SZ_W")}
+    sizes.update(NX=law.state.size, NU=mech.n, NR=law.ref.size, NP=law.params.size,
+                 NLOG=law.log.size, NQ=mech.model.nv)
     try:
         out.mkdir(parents=True, exist_ok=True)
-        c_path, h_path = export.generate_c({fname: named}, out, f"{prefix}_law")
+        c_path, h_path = export.generate_c(fns, out, f"{prefix}_law")
         paths = {"law_c": c_path, "law_h": h_path}
         paths["h"] = out / f"{prefix}_controller.h"
         paths["h"].write_text(_header(prefix, controller, law, mech, sizes))
         paths["c"] = out / f"{prefix}_controller.c"
-        paths["c"].write_text(_source(prefix, fname))
+        paths["c"].write_text(_source(prefix, fname, iname))
         paths["harness"] = out / "harness.c"
         paths["harness"].write_text(_harness(prefix, TOLERANCE))
         _csv(out / "params.csv", _names(law.params), [params])
         _csv(out / "x0.csv", _names(law.state), [x0])
+        _csv(out / "q_guess.csv", [f"q_guess[{i}]" for i in range(len(q_guess))], [q_guess])
         ref_names = [f"r_{c}" for c in _names(law.ref)]
         _csv(out / "run.csv", [f"y[{i}]" for i in range(mech.n)] + ref_names
              + [f"tau[{i}]" for i in range(mech.n)],
              [np.concatenate([y, r, tau]) for y, r, tau in log])
-        paths.update(params=out / "params.csv", x0=out / "x0.csv", run=out / "run.csv")
+        paths.update(params=out / "params.csv", x0=out / "x0.csv", q_guess=out / "q_guess.csv",
+                     run=out / "run.csv")
         srcs = f"harness.c {prefix}_controller.c {prefix}_law.c"
         paths["makefile"] = out / "Makefile"
         paths["makefile"].write_text(f"CC ?= cc\nCFLAGS ?= -O2\n\nharness: {srcs}\n\t$(CC) $(CFLAGS) "

@@ -80,8 +80,9 @@ class Layout:
                 for name, (k, b) in self.offsets.items()}
 
     def join(self, values: dict):
-        """One column from {name: expression}, in layout order."""
-        parts = [ca.vec(values[b.name]) for b in self.blocks]
+        """One dense column from {name: expression}, in layout order (dense:
+        the compiled code writes structural zeros too)."""
+        parts = [ca.densify(ca.vec(values[b.name])) for b in self.blocks]
         return ca.vertcat(*parts) if parts else ca.MX(0, 1)
 
     def table(self) -> str:

@@ -76,6 +76,12 @@ class SynchronizedLaw(LawSpec):
         tau = model.h_c_g(y, dy, err["u"], err["du"]) + feedback(err, p)
         return tau, self.next_state(err), {k: err[k] for k in ("eps", "estar", "M_norm")}
 
+    def initial(self, ctrl, y0, r, p, model):
+        """e* estimator at e*(0) = e0 + Γ E(y0), ė* = 0 (the reference's ``_reset``)."""
+        n, m = r["Jp"].shape
+        E, _ = coupling_function(n, m)(model.jacobian_p(y0), r["Jp"], r["dq"], p["zeta"])
+        return {"estar_prev": (y0 - r["q"]) + p["gamma"] * E}
+
     @staticmethod
     def next_state(err):
         return {"estar_prev": err["estar"], "destar": err["destar"]}
