@@ -8,8 +8,9 @@ URDF path) and every built-in controller:
   (``compiled=False``), best of ``--repeat`` after one warm-up (compilation
   and loading of the cached libraries excluded);
 * the compiled law alone (one sample, at the run's final state) and the
-  plant step alone (RK4 + closure solves + residuals, at the run's final
-  state), in the same process, and their ratio;
+  plant step alone (RK4 + closure solves + residuals, replaying the run's
+  steps), CPU time in the same process, and the compiled closed-loop
+  sample's CPU time over the plant step's;
 * batch throughput: ``--batch`` runs (seeds 0..B−1) of ch5-line under A-S
   through :func:`prr_dyn.simulation.batch.simulate_batch`.
 
@@ -34,20 +35,21 @@ import numpy as np
 CONTROLLERS = ("pid", "ct", "sync", "as", "adaptive", "cs")
 
 
-def _timed(f, repeat: int) -> float:
+def _timed(f, repeat: int, clock=time.perf_counter) -> float:
     best = np.inf
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = clock()
         f()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, clock() - t0)
     return best
 
 
 def _per_call_us(fast, calls: int = 2000, repeat: int = 3) -> float:
+    """CPU µs per call (process time: a shared machine's load inflates it less)."""
     def many():
         for _ in range(calls):
             fast.eval()
-    return 1e6 * _timed(many, repeat) / calls
+    return 1e6 * _timed(many, repeat, time.process_time) / calls
 
 
 def _setups(mech, samples):
@@ -63,7 +65,7 @@ def _setups(mech, samples):
 
 
 def plant_step_us(sim, st, run, repeat) -> float:
-    """µs per plant step alone, replaying the run's own steps (states and
+    """CPU µs per plant step alone, replaying the run's own steps (states and
     applied forces), so that the Newton iterations are those of the run."""
     step = sim.res.step.step
     si = step.inputs
@@ -80,7 +82,8 @@ def plant_step_us(sim, st, run, repeat) -> float:
     def copies():
         for k in range(N):
             si[0][:], si[1][:], si[2][:], si[3][:] = q[k], dq[k], qf[k], tau[k]
-    return 1e6 * (_timed(replay, repeat) - _timed(copies, repeat)) / N
+    cpu = time.process_time
+    return 1e6 * (_timed(replay, repeat, cpu) - _timed(copies, repeat, cpu)) / N
 
 
 def _options(name, mech) -> dict:
@@ -113,14 +116,15 @@ def bench_controller(name, st, repeat):
         sim.run(make(), st.reference, progress=False, compiled=compiled)      # warm-up
         walls, cpus = [], []
         for _ in range(repeat if compiled else 1):
+            ctrl = make()
             c0 = time.process_time()
-            walls.append(sim.run(make(), st.reference, progress=False, compiled=compiled).wall_s)
+            walls.append(sim.run(ctrl, st.reference, progress=False, compiled=compiled).wall_s)
             cpus.append(time.process_time() - c0)
         w = min(walls)
         out[f"{mode}_us_per_sample"] = 1e6 * w / N
         out[f"{mode}_real_time_factor"] = (N - 1) * st.dt / w
-        # process CPU time of the whole call (setup and poses included): less
-        # sensitive than wall time to other processes on a shared machine
+        # process CPU time of the whole run() call (reset, poses included):
+        # less sensitive than wall time to other processes on a shared machine
         out[f"{mode}_cpu_us_per_sample"] = 1e6 * min(cpus) / N
     ctrl = make()
     run = sim.run(ctrl, st.reference, progress=False)
@@ -137,7 +141,8 @@ def bench_controller(name, st, repeat):
     out["law_us"] = _per_call_us(fl)
     out["plant_step_us"] = plant_step_us(sim, st, run, repeat)
     out["speedup"] = out["python_us_per_sample"] / out["compiled_us_per_sample"]
-    out["sample_over_plant_step"] = out["compiled_us_per_sample"] / out["plant_step_us"]
+    # CPU time against CPU time (both in this process, same run)
+    out["sample_over_plant_step"] = out["compiled_cpu_us_per_sample"] / out["plant_step_us"]
     return out
 
 
