@@ -108,14 +108,17 @@ def test_law_state_written_back(prr):
 
 
 def test_user_controller_has_no_law(prr):
-    """A subclass with its own compute is not a built-in law: it runs in Python."""
+    """A subclass is not a built-in law (it may change any step): it runs in Python."""
     class Mine(PID):
         def compute(self, t, y, dy, ref):
             return np.zeros(self.n)
     st, sim = setup_of(prr, "ch5-line")
     model = base.ControllerModel(st.mech, st.plant.armature, resources=sim.res)
     ctx = base.ControllerContext(st.mech, model, st.dt, st.plant.force_limit, None, st.reference)
+    class Tweaked(PID):                  # same compute, another gains(): still user code
+        pass
     assert spec_for(Mine(ctx)) is None and law_for(Mine(ctx)) is None
+    assert spec_for(Tweaked(ctx)) is None
     assert spec_for(PID(ctx)) is not None
     with pytest.raises(InputValueError, match="no compiled law"):
         sim.run(Mine(ctx), shortened(st.reference, 5), compiled=True)

@@ -21,8 +21,11 @@ _CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
 def spec_for(controller):
-    """The :class:`~.common.LawSpec` of a built-in controller, or None."""
-    from prr_dyn.control.adaptive import AdaptiveSynchronized
+    """The :class:`~.common.LawSpec` of a built-in controller, or None. Only
+    the built-in classes themselves qualify: a subclass may change any step
+    of the sample (``compute``, ``errors``, ``feedback``, ...) and runs
+    through the Python loop."""
+    from prr_dyn.control.adaptive import Adaptive, AdaptiveSynchronized
     from prr_dyn.control.computed_torque import ComputedTorque
     from prr_dyn.control.convex.controller import CSController
     from prr_dyn.control.pid import PID
@@ -31,30 +34,10 @@ def spec_for(controller):
     from .cs import ConvexLaw
     from .pid import ComputedTorqueLaw, PIDLaw
     from .sync import SynchronizedLaw
-    t = type(controller)
-    if t.compute is not getattr(_base(t), "compute", None):
-        return None                      # a subclass with its own sample law
-    if issubclass(t, AdaptiveSynchronized):
-        return AdaptiveLaw()
-    table = {Synchronized: SynchronizedLaw, PID: PIDLaw, ComputedTorque: ComputedTorqueLaw,
-             CSController: ConvexLaw}
-    for cls, spec in table.items():
-        if issubclass(t, cls):
-            return spec()
-    return None
-
-
-def _base(t):
-    """The built-in class whose ``compute`` ``t`` must use unchanged."""
-    from prr_dyn.control.adaptive import AdaptiveSynchronized
-    from prr_dyn.control.computed_torque import ComputedTorque
-    from prr_dyn.control.convex.controller import CSController
-    from prr_dyn.control.pid import PID
-    from prr_dyn.control.synchronized import Synchronized
-    for cls in (AdaptiveSynchronized, Synchronized, PID, ComputedTorque, CSController):
-        if issubclass(t, cls):
-            return cls
-    return None
+    table = {PID: PIDLaw, ComputedTorque: ComputedTorqueLaw, Synchronized: SynchronizedLaw,
+             AdaptiveSynchronized: AdaptiveLaw, Adaptive: AdaptiveLaw, CSController: ConvexLaw}
+    spec = table.get(type(controller))
+    return spec() if spec is not None else None
 
 
 def law_for(controller, res=None):
