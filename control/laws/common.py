@@ -97,11 +97,19 @@ class SymbolicModel:
         self.guess, self.armature, self.neutral = guess, armature, neutral
         self._fb = _closure_with_fallback(self.funcs, guess.shape[0])
         self.oks = []
+        self._last = None
 
     def closure(self, q_a):
+        """q at q_a from the warm start. A second query at the same q_a right
+        after a solve reuses its q: Newton from a converged start returns the
+        start unchanged (bitwise: the residual test precedes any step), which
+        is what the reference's repeated solve computes."""
+        if self._last is not None and self._last[0] is q_a and self._last[1] is self.guess:
+            return self.guess
         q, ok = self._fb(q_a, self.guess, self.neutral)
         self.oks.append(ok)
         self.guess = q
+        self._last = (q_a, q)
         return q
 
     def hcg(self, q_a, dq_a):
