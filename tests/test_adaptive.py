@@ -76,8 +76,9 @@ def test_estimates_converge_to_true_masses(excitation_run):
 def test_P_positive_definite_and_bounded_through_long_dwell(prr):
     """No excitation: 8 s at rest (default sensors: encoder noise only), after
     a 5 s estimator-only dwell of 10⁵ steps: P̄ stays positive definite,
-    ‖P̄‖₂ < k₀, the forgetting stops as ‖P̄‖₂ → k₀, and the joints hold the
-    set point to the encoder's resolution."""
+    ‖P̄‖₂ < k₀ (and ≤ ‖P̄‖∞), the forgetting stops as ‖P̄‖∞ (the bound
+    (5.10) is evaluated with) → k₀, and the joints hold the set point to the
+    encoder's resolution."""
     est = BGFEstimator(THETA0, p0=10.0, k0=100.0, lambda0=10.0, dt=1e-3)
     for _ in range(100_000):
         est.update()
@@ -94,8 +95,9 @@ def test_P_positive_definite_and_bounded_through_long_dwell(prr):
     res = sim.run(ctrl, ref, progress=False)
     h = ctrl.history
     assert np.all(h["P_min_eig"] > 0)
-    assert np.all(h["P_norm"] < ctrl.k0)
-    assert h["P_norm"][-1] > 0.99 * ctrl.k0 and h["forgetting"][-1] < 0.01 * ctrl.lambda0
+    assert np.all(h["P_norm"] <= h["P_bound"] * (1 + 1e-12))  # ‖P̄‖₂ ≤ ‖P̄‖∞ (round-off of eigvalsh)
+    assert np.all(h["P_norm"] < ctrl.k0)     # the guarantee; ‖P̄‖∞ itself may pass k₀ slightly
+    assert h["P_bound"][-1] > 0.99 * ctrl.k0 and h["forgetting"][-1] < 0.01 * ctrl.lambda0
     # Without excitation the encoder noise drives θ̂ to the projection bound
     # (module docstring of prr_dyn.control.adaptive); the loop must not pay
     # for it: the joints stay within two encoder counts (3 µm) of the set
@@ -255,8 +257,9 @@ def test_bgf_estimator_step_is_its_documented_discretization():
     est.update(Y, r, W, rhs, R)
     np.testing.assert_allclose(est.Q, Q1, rtol=1e-14)
     np.testing.assert_allclose(est.theta, theta1, rtol=1e-12)   # two 3×3 solves: κ·eps
-    p = 1 / np.linalg.eigvalsh(Q1)[0]
-    assert est.p_norm == pytest.approx(p, rel=1e-13)
+    assert est.p_norm == pytest.approx(1 / np.linalg.eigvalsh(Q1)[0], rel=1e-13)
+    p = np.abs(np.linalg.inv(Q1)).sum(axis=1).max()               # ‖P̄‖∞, the bound (5.10) uses
+    assert est.p_bound == pytest.approx(p, rel=1e-13)
     assert est.lam == pytest.approx(lam0 * max(0.0, 1 - p / k0), rel=1e-13)
     target = np.array([4.5, 0.4, 3.0])
     err0 = np.linalg.norm(est.theta - target)

@@ -235,15 +235,37 @@ class Simulator:
         self.res = resources(mech, substeps)
 
     def run(self, controller, reference=None, *, steps: int | None = None, q0=None, dq0=None,
-            q_guess=None, progress: bool = True, label: str = "") -> SimResult:
+            q_guess=None, progress: bool = True, label: str = "", compiled: bool | None = None
+            ) -> SimResult:
         """Run from (q0, dq0) (default: the reference's first sample, at rest)
         for ``len(reference)`` samples (or ``steps`` + 1 without a reference).
         The initial closure is warm-started from ``q_guess`` (full q; default
         the reference's first sample or the neutral configuration), which
         selects the assembly branch far from neutral.
         ``controller.reset`` is called with the first measurement.
+        A built-in controller (:mod:`prr_dyn.control.laws`) with a reference
+        runs as one compiled loop (:mod:`prr_dyn.simulation.loop`: same
+        samples, same encoder readings, the Python controller's state
+        updated at the end); any other controller, or ``compiled=False``,
+        through the Python loop below; so does a built-in controller whose
+        law cannot follow it exactly (nq ≠ nv, or an A-S projection that is
+        not a clip: :func:`prr_dyn.control.laws.unsupported`). ``compiled=True`` requires the
+        compiled loop (:class:`InputValueError` if the controller has no law).
         ``progress``: a bar on stderr (:func:`prr_dyn.progress.bar`: terminal
         only, after 1 s of wall time)."""
+        start = self.start(reference, steps=steps, q0=q0, dq0=dq0, q_guess=q_guess)
+        if compiled is not False:
+            from prr_dyn.simulation import loop
+            law = loop.law_of(controller) if reference is not None else None
+            if law is None and compiled:
+                raise InputValueError(f"controller {getattr(controller, 'name', controller)!r} "
+                                      f"has no compiled law: {loop.why_not(controller, reference)}")
+            if law is not None:
+                return loop.run(self, controller, law, reference, start)
+        return self._run_python(controller, reference, start, progress, label)
+
+    def start(self, reference=None, *, steps=None, q0=None, dq0=None, q_guess=None) -> dict:
+        """The run's start: N samples, initial q_a, q̇_a, closed q, noise (N, n)."""
         mech, n, dt = self.mech, self.mech.n, self.dt
         if reference is not None:
             if reference.t.size > 1 and abs(reference.dt - dt) > 1e-12 * dt:
@@ -262,7 +284,26 @@ class Simulator:
         full, _, ok = self.res.compiled.closure(q_a, guess)
         if not ok[0]:
             raise ClosureError(f"{mech.name}: the loop does not close at the initial q_a = {q_a}")
+        return {"N": N, "q_a": q_a, "v_a": v_a, "full": np.array(full, float),
+                "noise": self.noise(N)}
 
+    def noise(self, N: int, seed: int | None = None) -> np.ndarray:
+        """(N, n) encoder noise of a run: ``default_rng(seed)`` (default the sensors' seed)."""
+        rng = np.random.default_rng(self.sensors.seed if seed is None else seed)
+        n = self.mech.n
+        return rng.normal(size=(N, n)) * self.sensors.noise_std if self.sensors.noise_std > 0 \
+            else np.zeros((N, n))
+
+    def first_reading(self, q_a, noise) -> np.ndarray:
+        """The encoder reading y_0 = δ·round((q_a + n_0)/δ) of the first sample
+        (the later ones come out of the compiled step)."""
+        d = self.sensors.resolution
+        y = q_a + noise
+        return d * np.round(y / d) if d > 0 else y
+
+    def _run_python(self, controller, reference, start, progress, label) -> SimResult:
+        mech, n, dt = self.mech, self.mech.n, self.dt
+        N, q_a, v_a, full, noise = (start[k] for k in ("N", "q_a", "v_a", "full", "noise"))
         step = self.res.step.step
         si, so = step.inputs, step.outputs
         si[4][:] = self.plant.pi
@@ -273,9 +314,6 @@ class Simulator:
         si[9][:] = d
         lim = self.plant.force_limit
         nlim = -lim
-        rng = np.random.default_rng(self.sensors.seed)
-        noise = rng.normal(size=(N, n)) * self.sensors.noise_std if self.sensors.noise_std > 0 \
-            else np.zeros((N, n))
 
         t = np.arange(N) * dt
         Q, DQ, Y = np.zeros((N, n)), np.zeros((N, n)), np.zeros((N, n))
@@ -298,9 +336,7 @@ class Simulator:
         maximum, minimum = np.maximum, np.minimum
 
         wall0 = time.perf_counter()
-        y = Q[0] + noise[0]
-        if d > 0:
-            y = d * np.round(y / d)
+        y = self.first_reading(Q[0], noise[0])
         controller.reset(t[0], y, at(0))
         last = N - 1
         for k in range(N):
@@ -333,18 +369,25 @@ class Simulator:
                 bar.update(k - bar.n)
         wall = time.perf_counter() - wall0
         bar.close()
-        # residuals of the initial configuration
-        RES[0] = float(np.abs(self.res.compiled.phi(QF[0])).max()) if mech.loop_frames else 0.0
-        pose = self.poses(QF)
+        return self.result(controller, t, Q, DQ, QF, Y, TC, TA, RES, VRES, wall)
+
+    def result(self, controller, t, Q, DQ, QF, Y, TC, TA, RES, VRES, wall, pose=None) -> SimResult:
+        """The :class:`SimResult` of logged arrays (the initial closure residual
+        and, unless given, the task poses computed here)."""
+        RES[0] = float(np.abs(self.res.compiled.phi(QF[0])).max()) if self.mech.loop_frames else 0.0
+        pose = self.poses(QF) if pose is None else pose
         diag = controller.diagnostics() if hasattr(controller, "diagnostics") else {}
-        return SimResult(t, Q, DQ, QF, Y, TC, TA, RES, VRES, pose, wall, dt,
+        return SimResult(t, Q, DQ, QF, Y, TC, TA, RES, VRES, pose, wall, self.dt,
                          getattr(controller, "name", type(controller).__name__), diag)
 
     def poses(self, q_full: np.ndarray) -> np.ndarray:
-        """Task poses of closed configurations (N, nv) → (N, m)."""
-        taskf = self.res.step.task
-        z = np.zeros(self.mech.n)
-        out = np.zeros((q_full.shape[0], len(self.mech.task_coordinates)))
-        for k in range(q_full.shape[0]):
-            out[k] = taskf(q_full[k], z)[0]
-        return out
+        """Task poses of closed configurations (N, nv) → (N, m): one mapped call."""
+        N = q_full.shape[0]
+        m = len(self.mech.task_coordinates)
+        if N == 0:
+            return np.zeros((0, m))
+        maps = self.__dict__.setdefault("_pose_maps", {})
+        if N not in maps:
+            maps[N] = self.res.step.functions["task"].map(N)
+        pose = maps[N](np.asarray(q_full, float).T, np.zeros((self.mech.n, N)))[0]
+        return np.array(pose).reshape(m, N).T

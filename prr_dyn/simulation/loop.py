@@ -1,0 +1,294 @@
+"""The closed loop as compiled functions: controller law + drive + plant step + encoder.
+
+One loop sample k (the body, a ``casadi.Function``)::
+
+    τ_k, x_c⁺, log_k = law(x_c, y_k, r_k, p_c)           compiled law (prr_dyn.control.laws)
+    τ̄_k = clip(τ_k, ±force_limit)                        the drive (zero-order hold)
+    q_a, q̇_a, q ← step(q_a, q̇_a, q, τ̄_k, π, ..., n_k+1)  plant step (prr_dyn.symbolic.step)
+    y_k+1 = δ·round((q_a + n_k+1)/δ)                     encoder, inside the step
+
+with the state (x_c, q_a, q̇_a, q, y) carried from sample to sample, the
+reference rows r_k and the noise n_k+1 given as input sequences (the noise
+drawn by the same seeded generator as the Python loop, so both loops read
+the same encoder values). CasADi's ``mapaccum`` iterates the body over
+chunks of :data:`CHUNKS` samples in generated C; a run is a handful of
+calls (the largest chunks first), and ``map(..., "thread")`` of the same
+chunks runs many experiments side by side (:mod:`prr_dyn.simulation.batch`).
+
+Everything is compiled once per mechanism, controller structure and
+substep count into one shared library (cached on disk like the model's,
+:func:`prr_dyn.symbolic.build.load_library`, the one compile path).
+"""
+from __future__ import annotations
+
+import hashlib
+import weakref
+
+import casadi as ca
+import numpy as np
+
+from prr_dyn.errors import ClosureError
+from prr_dyn.symbolic import build, codegen
+from prr_dyn.symbolic.fast import Compiled, FastFunction
+
+__all__ = ["CompiledLoop", "compiled_loop", "CHUNKS", "plant_vector"]
+
+#: Chunk lengths (samples) of the compiled iteration, largest first: a run
+#: of N samples takes ⌊(N−1)/100⌋ + (digit sums) calls, at most 27 besides
+#: the hundreds.
+CHUNKS = (100, 10, 1)
+
+#: Runs per thread in one mapped call of a batch (a group); the mapped
+#: functions are built per group size, not per batch size.
+GROUP_PER_THREAD = 8
+
+
+def plant_vector(plant, dt: float, resolution: float) -> np.ndarray:
+    """[π, armature, damping, h, resolution, force_limit] of a
+    :class:`~prr_dyn.simulation.simulator.PlantConfig` (the loop's plant input)."""
+    return np.concatenate([plant.pi, plant.armature, plant.damping, [dt, resolution],
+                           plant.force_limit])
+
+
+class CompiledLoop:
+    """The compiled loop of one law: ``chunks[K]`` iterates K samples,
+    ``law`` is the law alone (for the last sample), a :class:`FastFunction`."""
+
+    def __init__(self, law, mech, functions: dict, backend: str, library):
+        self.law, self.mech, self.backend, self.library = law, mech, backend, library
+        self.functions = functions
+        self.final = FastFunction(functions["law"])
+        n, nv = mech.n, mech.model.nv
+        self.n, self.nv = n, nv
+        self.n_acc = law.state.size + 2 * n + nv + n
+        self.m = len(mech.task_coordinates)
+        self.n_out = 3 * n + 3 + law.log.size + 2 * n + nv + self.m
+
+    def batch(self, K: int, runs: int, threads: int):
+        """The chunk of K samples mapped over ``runs`` experiments on ``threads`` threads."""
+        key = (K, runs, threads)
+        cache = self.__dict__.setdefault("_batch", {})
+        if key not in cache:
+            f = self.functions[f"chunk{K}"]
+            cache[key] = FastFunction(f.map(runs, "thread", threads) if runs > 1 else f)
+        return cache[key]
+
+    def split_outputs(self, out: np.ndarray) -> dict:
+        """Per-sample outputs (n_out, N) → named (N, ...) arrays: reading y_k,
+        commanded and applied τ_k, then the plant at k+1 (residuals, converged,
+        q_a, dq_a, q_full, task pose) and the law's log of sample k."""
+        n, nv, L = self.n, self.nv, self.law.log.size
+        o = out.T
+        b = 3 * n + 3 + L
+        return {"y": o[:, :n], "tau_cmd": o[:, n:2 * n], "tau": o[:, 2 * n:3 * n],
+                "residual": o[:, 3 * n], "velocity_residual": o[:, 3 * n + 1],
+                "converged": o[:, 3 * n + 2], "log": o[:, 3 * n + 3:b],
+                "q": o[:, b:b + n], "dq": o[:, b + n:b + 2 * n], "q_full": o[:, b + 2 * n:b + 2 * n + nv],
+                "pose": o[:, b + 2 * n + nv:b + 2 * n + nv + self.m]}
+
+    def split_state(self, acc: np.ndarray) -> dict:
+        """An accumulator (n_acc,) → x_c, q_a, dq_a, q_full, y."""
+        s, n, nv = self.law.state.size, self.n, self.nv
+        return {"x": acc[:s], "q": acc[s:s + n], "dq": acc[s + n:s + 2 * n],
+                "q_full": acc[s + 2 * n:s + 2 * n + nv], "y": acc[s + 2 * n + nv:]}
+
+    def iterate(self, acc0, data, p_law, p_plant, *, runs: int = 1, threads: int = 1,
+                stop_on_failure: bool = True):
+        """Run ``steps`` samples from the accumulators ``acc0`` (runs, n_acc);
+        ``data`` (runs, steps, d): reference row and next noise per sample.
+        Returns (final accumulators (runs, n_acc), outputs (runs, n_out, steps)).
+        With ``stop_on_failure`` it stops after the chunk in which a plant step
+        or a closure solve of the controller failed (``converged`` or
+        ``model_ok`` not 1: fewer columns). Many runs go in groups of
+        :data:`GROUP_PER_THREAD` × ``threads``, each group one mapped call
+        per chunk (the last group padded with copies of its last run)."""
+        data = np.asarray(data, float).reshape(runs, -1, np.shape(data)[-1])
+        acc = np.asarray(acc0, float).reshape(runs, self.n_acc)
+        pl = np.asarray(p_law, float).reshape(runs, -1)
+        pp = np.asarray(p_plant, float).reshape(runs, -1)
+        G = min(runs, GROUP_PER_THREAD * threads)
+        if G == runs:
+            return self._iterate(acc, data, pl, pp, runs, threads, stop_on_failure)
+        accs, outs = [], []
+        for lo in range(0, runs, G):
+            idx = np.minimum(np.arange(lo, lo + G), runs - 1)
+            a, o = self._iterate(acc[idx], data[idx], pl[idx], pp[idx], G, threads, False)
+            m = min(G, runs - lo)
+            accs.append(a[:m])
+            outs.append(o[:m])
+        return np.concatenate(accs), np.concatenate(outs)
+
+    def _iterate(self, acc, data, pl, pp, runs, threads, stop_on_failure):
+        steps = data.shape[1]
+        acc = acc.copy()
+        O = np.zeros((runs, self.n_out, steps))
+        k = 0
+        ok_rows = [3 * self.n + 2, 3 * self.n + 3]
+        while k < steps:
+            K = next(c for c in CHUNKS if c <= steps - k)
+            f = self.batch(K, runs, threads)
+            fi = f.inputs
+            fi[0][:] = acc.ravel()
+            fi[1][:] = data[:, k:k + K, :].ravel()
+            fi[2][:] = pl.ravel()
+            fi[3][:] = pp.ravel()
+            f.eval()
+            acc = f.outputs[0].reshape(runs, self.n_acc).copy()
+            O[:, :, k:k + K] = f.outputs[1].reshape(self.n_out, K, runs, order="F").transpose(2, 0, 1)
+            k += K
+            if stop_on_failure and (O[:, ok_rows, k - K:k] != 1.0).any():
+                return acc, O[:, :, :k]
+        return acc, O
+
+
+def pose_function(task_fun) -> ca.Function:
+    """pose(q): the first output of the step's ``task`` function alone (SX,
+    inlined: the Jacobian outputs are not computed)."""
+    q = ca.SX.sym("q", task_fun.size1_in(0))
+    return ca.Function("pose", [q], [task_fun(q, ca.DM.zeros(task_fun.size1_in(1)))[0]],
+                       ["q"], ["pose"])
+
+
+def _body(law, step_fun, task_fun, mech):
+    n, nv = mech.n, mech.model.nv
+    n_pi = step_fun.size1_in(4)
+    s = law.state.size
+    Acc = ca.MX.sym("acc", s + 2 * n + nv + n)
+    D = ca.MX.sym("d", law.ref.size + n)
+    PL = ca.MX.sym("p_law", law.params.size)
+    PP = ca.MX.sym("p_plant", n_pi + 3 * n + 2)
+    xc, qa, va = Acc[:s], Acc[s:s + n], Acc[s + n:s + 2 * n]
+    full, y = Acc[s + 2 * n:s + 2 * n + nv], Acc[s + 2 * n + nv:]
+    r, noise = D[:law.ref.size], D[law.ref.size:]
+    pi, arm, damp = PP[:n_pi], PP[n_pi:n_pi + n], PP[n_pi + n:n_pi + 2 * n]
+    h, res, lim = PP[n_pi + 2 * n], PP[n_pi + 2 * n + 1], PP[n_pi + 2 * n + 2:]
+    tau, xc1, lg = law.function(xc, y, r, PL)
+    tau_a = ca.fmin(ca.fmax(tau, -lim), lim)
+    q1, v1, full1, resid, vres, ok, y1 = step_fun(qa, va, full, tau_a, pi, arm, damp, h, noise, res)
+    acc1 = ca.vertcat(xc1, q1, v1, full1, y1)
+    out = ca.vertcat(y, tau, tau_a, resid, vres, ok, lg, q1, v1, full1, pose_function(task_fun)(full1))
+    return ca.Function("body", [Acc, D, PL, PP], [acc1, out], ["acc", "d", "p_law", "p_plant"],
+                       ["acc_next", "out"])
+
+
+def loop_functions(law, res, mech) -> dict:
+    """name → casadi.Function: ``chunk<K>`` for K in :data:`CHUNKS` and ``law``."""
+    body = _body(law, res.step.symbolic.step, res.step.symbolic.task, mech)
+    out = {"law": law.function}
+    for K in CHUNKS:
+        acc, d, pl, pp = (ca.MX.sym(nm, body.size1_in(i), 1 if i != 1 else K)
+                          for i, nm in enumerate(("acc", "d", "p_law", "p_plant")))
+        F = body.mapaccum(f"iter{K}", K)
+        a, o = F(acc, d, ca.repmat(pl, 1, K), ca.repmat(pp, 1, K))
+        out[f"chunk{K}"] = ca.Function(f"chunk{K}", [acc, d, pl, pp], [a[:, K - 1], o],
+                                       ["acc", "d", "p_law", "p_plant"], ["acc_out", "out"])
+    return out
+
+
+_LOOPS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def compiled_loop(law, res, mech, *, cache=None) -> CompiledLoop:
+    """The :class:`CompiledLoop` of ``law`` (built and compiled once, cached
+    in memory and, through :func:`prr_dyn.symbolic.build.load_library`, on
+    disk; CasADi's VM if the plant step is not compiled or no compiler works)."""
+    per = _LOOPS.setdefault(mech, {})
+    key = law.key + (res.step.symbolic.substeps,)
+    if key in per:
+        return per[key]
+    names = ("law",) + tuple(f"chunk{K}" for K in CHUNKS)
+    if res.step.backend == "compiled":
+        prefix = f"{codegen.c_prefix(mech)}_loop_{law.name}"
+        # the law's structure (sizes, parameter set, options) selects the library
+        tag = hashlib.sha256(repr(key).encode()).hexdigest()[:12]
+        lib = build.load_library(mech, lambda: loop_functions(law, res, mech), prefix,
+                                 f"{prefix}_{tag}", names=names, cache=cache,
+                                 what="the compiled loop")
+    else:
+        lib = Compiled(loop_functions(law, res, mech), "vm", None)
+    loop = CompiledLoop(law, mech, lib.functions, lib.backend, lib.library)
+    per[key] = loop
+    return loop
+
+
+def raise_first_failure(mech, t, out) -> None:
+    """Raise the Python loop's error at the first failed sample of ``out``, if any."""
+    bad = np.flatnonzero((out["log"][:, 0] != 1.0) | (out["converged"] != 1.0))
+    if bad.size:
+        k = int(bad[0])
+        if out["log"][k, 0] != 1.0:
+            raise closure_failure(mech, t[k], out["y"][k], "controller")
+        raise closure_failure(mech, t[k], out["q"][k], "plant")
+
+
+def closure_failure(mech, t, q, where: str) -> ClosureError:
+    """The error of the Python loop for a failed solve at time t."""
+    if where == "plant":
+        return ClosureError(f"{mech.name}: the closure did not converge during the step at "
+                            f"t = {t:.4f} s (q_a = {q}): the motion left the workspace or met a "
+                            "singularity")
+    return ClosureError(f"{mech.name}: controller model: no closure at q_a = {q} (t = {t:.4f} s)")
+
+
+def law_of(controller):
+    """The compiled law of a built-in controller object, or None."""
+    from prr_dyn.control.laws import law_for
+    return law_for(controller) if hasattr(controller, "context") else None
+
+
+def why_not(controller, reference) -> str:
+    """Why ``controller`` runs through the Python loop (for error messages)."""
+    if reference is None:
+        return "no reference was given"
+    if not hasattr(controller, "context"):
+        return "not a built-in controller"
+    from prr_dyn.control.laws import unsupported
+    return unsupported(controller) or "the law was not built"
+
+
+def run(sim, controller, law, reference, start):
+    """:meth:`Simulator.run` through the compiled loop (``start`` from
+    :meth:`Simulator.start`): the same samples and readings as the Python
+    loop; the controller's Python object gets the final state and logs."""
+    import time
+    from prr_dyn.control.laws import reference_rows
+    mech, dt = sim.mech, sim.dt
+    N, q_a, v_a, full, noise = (start[k] for k in ("N", "q_a", "v_a", "full", "noise"))
+    cl = compiled_loop(law, sim.res, mech)
+    d = sim.sensors.resolution
+    wall0 = time.perf_counter()
+    y0 = sim.first_reading(q_a, noise[0])
+    t = np.arange(N) * dt
+    controller.reset(t[0], y0, reference.sample(0))
+    rows = reference_rows(reference)
+    acc0 = np.concatenate([law.state_of(controller), q_a, v_a, full, y0])
+    data = np.column_stack([rows[:N - 1], noise[1:N]])
+    p_law = law.params_of(controller)
+    p_plant = plant_vector(sim.plant, dt, d)
+    acc, O = cl.iterate(acc0, data, p_law, p_plant)
+    out = cl.split_outputs(O[0])
+    raise_first_failure(mech, t, out)
+    st = cl.split_state(acc[0])
+    fl = cl.final
+    fl.inputs[0][:] = st["x"]
+    fl.inputs[1][:] = st["y"]
+    fl.inputs[2][:] = rows[N - 1]
+    fl.inputs[3][:] = p_law
+    fl.eval()
+    if fl.outputs[2][0] != 1.0:
+        raise closure_failure(mech, t[N - 1], fl.inputs[1], "controller")
+    wall = time.perf_counter() - wall0
+    tau_last = fl.outputs[0].copy()
+    lim = sim.plant.force_limit
+    Q = np.vstack([q_a, out["q"]])
+    DQ = np.vstack([v_a, out["dq"]])
+    QF = np.vstack([full, out["q_full"]])
+    Y = np.vstack([out["y"], fl.inputs[1]])
+    TC = np.vstack([out["tau_cmd"], tau_last])
+    TA = np.vstack([out["tau"], np.minimum(np.maximum(tau_last, -lim), lim)])
+    RES = np.concatenate([[0.0], out["residual"]])
+    VRES = np.concatenate([[0.0], out["velocity_residual"]])
+    logs = np.vstack([out["log"], fl.outputs[2]])
+    law.load(controller, fl.outputs[1], logs, t)
+    pose = np.vstack([sim.poses(QF[:1]), out["pose"]])
+    return sim.result(controller, t, Q, DQ, QF, Y, TC, TA, RES, VRES, wall, pose=pose)
