@@ -27,7 +27,7 @@ def test_exported_as_controller_replays_the_python_run(tmp_path, capsys):
     assert not any(re.search(r"\b(malloc|calloc|realloc|free)\s*\(", s) for s in sources)
     assert not any("#include <casadi" in s for s in sources)
     header = (out / "prr_as_controller.h").read_text()
-    for entry in ("theta 3x1", "Q 3x3 col-major", "Jp 3x3 col-major", "kr 3x1 (N s/m",
+    for entry in ("theta 3x1", "Q 3x3 col-major", "Jp 3x3 col-major", "kr 3x3 col-major (N s/m",
                   "force_limit 3x1 (N | N m)"):
         assert entry in header, entry
     status, text = deploy.build_and_check(out)

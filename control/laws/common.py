@@ -91,9 +91,10 @@ class SymbolicModel:
     same queries, each solving the closure from the current warm start
     ``guess`` and moving it to the solution (as the reference does)."""
 
-    def __init__(self, res, guess, armature, neutral):
+    def __init__(self, res, mech, guess, armature, neutral):
+        from prr_dyn.symbolic.step import symbolic_step
         self.funcs = res.funcs
-        self.task_fun = res.step.symbolic.task
+        self.task_fun = symbolic_step(res.step, mech, res.funcs).task
         self.guess, self.armature, self.neutral = guess, armature, neutral
         self._fb = _closure_with_fallback(self.funcs, guess.shape[0])
         self.oks = []
@@ -307,7 +308,7 @@ def build_law(spec: LawSpec, ctrl, res) -> Law:
     X, Y, R, P = (ca.MX.sym(k, lay.size) for k, lay in
                   (("x", state), ("y", Layout("y", [("y", n)])), ("r", ref), ("p", params)))
     x, r, p = state.split(X), ref.split(R), params.split(P)
-    model = SymbolicModel(res, x["q_guess"], p["armature"], p["neutral"])
+    model = SymbolicModel(res, ctrl.context.mech, x["q_guess"], p["armature"], p["neutral"])
     dy = estimator_update(p["alpha"], p["vgain"], x["y_prev"], x["v"], Y)
     e = r["q"] - Y
     de = estimator_update(p["alpha"], p["vgain"], x["e_prev"], x["de"], e)
@@ -328,7 +329,7 @@ def _init_function(spec, ctrl, res, state, ref, params) -> ca.Function:
     Y0, R0, P, G0 = ca.MX.sym("y0", n), ca.MX.sym("r0", ref.size), ca.MX.sym("p", params.size), \
         ca.MX.sym("q_guess", nv)
     r, p = ref.split(R0), params.split(P)
-    model = SymbolicModel(res, G0, p["armature"], p["neutral"])
+    model = SymbolicModel(res, ctrl.context.mech, G0, p["armature"], p["neutral"])
     own = spec.initial(ctrl, Y0, r, p, model)
     x0 = {"y_prev": Y0, "v": ca.MX.zeros(n), "e_prev": r["q"] - Y0, "de": ca.MX.zeros(n),
           "q_guess": model.guess}

@@ -367,7 +367,11 @@ def extend_export_parser(parser) -> None:
 
     def run(args):
         if args.controller is None:
+            if args.check or args.experiment or args.samples is not None:
+                raise InputValueError("--check, --experiment and --samples need --controller NAME")
             return model_export(args)
+        if args.compile:
+            raise InputValueError("--compile builds the model library; with --controller use --check")
         from prr_dyn.model.mechanism import load
         mech = load(args.model, args.yaml)
         if args.samples is not None and args.samples < 2:

@@ -161,7 +161,8 @@ def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller
         ctrl = controllers[key]
         lw = loop.law_of(ctrl)
         if lw is None:
-            raise InputValueError(f"simulate_batch: controller {controller!r} has no compiled law")
+            raise InputValueError(f"simulate_batch: controller {controller!r} has no compiled law: "
+                                  f"{loop.why_not(ctrl, ref)}")
         if law is None:
             law = lw
         elif lw.key != law.key:

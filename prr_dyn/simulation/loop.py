@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import hashlib
 import weakref
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -30,6 +31,7 @@ import numpy as np
 from prr_dyn.errors import ClosureError
 from prr_dyn.symbolic import build, codegen
 from prr_dyn.symbolic.fast import Compiled, FastFunction
+from prr_dyn.symbolic.step import symbolic_step
 
 __all__ = ["CompiledLoop", "compiled_loop", "CHUNKS", "plant_vector"]
 
@@ -173,7 +175,8 @@ def _body(law, step_fun, task_fun, mech):
 
 def loop_functions(law, res, mech) -> dict:
     """name → casadi.Function: ``chunk<K>`` for K in :data:`CHUNKS` and ``law``."""
-    body = _body(law, res.step.symbolic.step, res.step.symbolic.task, mech)
+    sym = symbolic_step(res.step, mech, res.funcs)
+    body = _body(law, sym.step, sym.task, mech)
     out = {"law": law.function}
     for K in CHUNKS:
         acc, d, pl, pp = (ca.MX.sym(nm, body.size1_in(i), 1 if i != 1 else K)
@@ -188,19 +191,29 @@ def loop_functions(law, res, mech) -> dict:
 _LOOPS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
+def _law_sources() -> bytes:
+    """sha256 of the sources of :mod:`prr_dyn.control.laws` and this module."""
+    from prr_dyn.control import laws
+    h = hashlib.sha256()
+    for f in sorted(Path(laws.__file__).parent.glob("*.py")) + [Path(__file__)]:
+        h.update(f.name.encode() + f.read_bytes())
+    return h.digest()
+
+
 def compiled_loop(law, res, mech, *, cache=None) -> CompiledLoop:
     """The :class:`CompiledLoop` of ``law`` (built and compiled once, cached
     in memory and, through :func:`prr_dyn.symbolic.build.load_library`, on
     disk; CasADi's VM if the plant step is not compiled or no compiler works)."""
     per = _LOOPS.setdefault(mech, {})
-    key = law.key + (res.step.symbolic.substeps,)
+    key = law.key + (res.step.substeps,)
     if key in per:
         return per[key]
     names = ("law",) + tuple(f"chunk{K}" for K in CHUNKS)
     if res.step.backend == "compiled":
         prefix = f"{codegen.c_prefix(mech)}_loop_{law.name}"
-        # the law's structure (sizes, parameter set, options) selects the library
-        tag = hashlib.sha256(repr(key).encode()).hexdigest()[:12]
+        # the law's structure (sizes, parameter set, options) and the code that
+        # derives it (the laws and this module; the model's is in the key) select the library
+        tag = hashlib.sha256(repr(key).encode() + _law_sources()).hexdigest()[:16]
         lib = build.load_library(mech, lambda: loop_functions(law, res, mech), prefix,
                                  f"{prefix}_{tag}", names=names, cache=cache,
                                  what="the compiled loop")

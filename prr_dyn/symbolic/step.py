@@ -58,7 +58,7 @@ from . import build, reduced, tree
 from .codegen import c_prefix
 from .fast import Compiled
 
-__all__ = ["StepFunctions", "step_functions", "load_step", "DEFAULT_SUBSTEPS", "STEP_NAMES"]
+__all__ = ["StepFunctions", "step_functions", "load_step", "symbolic_step", "DEFAULT_SUBSTEPS", "STEP_NAMES"]
 
 #: RK4 substeps per plant step. Between two control samples τ is constant
 #: and the plant's own time scales are slow (reflected mass ~20 kg against
@@ -214,4 +214,14 @@ def load_step(mech, funcs: reduced.ReducedFunctions | None = None, *,
     lib = build.load_library(mech, build_functions, prefix, f"{prefix}_sim", names=STEP_NAMES,
                              cache=cache, flags=flags, what="the simulator's step")
     lib.symbolic = built[0] if built else None
+    lib.substeps = int(substeps)
     return lib
+
+
+def symbolic_step(lib: Compiled, mech, funcs: reduced.ReducedFunctions | None = None) -> StepFunctions:
+    """The :class:`StepFunctions` a :func:`load_step` library was built from,
+    derived now (once) if the library came from a warm cache (the compiled
+    closed loop and the compiled laws are built from them)."""
+    if lib.symbolic is None:
+        lib.symbolic = step_functions(mech, funcs, substeps=lib.substeps)
+    return lib.symbolic
