@@ -209,8 +209,10 @@ class AdaptiveLaw(LawSpec):
     def load(self, ctrl, x, logs):
         SynchronizedLaw().load(ctrl, x, logs)
         est, flt = ctrl.estimator, ctrl.filter
-        est.theta, est.Q, est.lam, est.p_bound = x["theta"], x["Q"], float(x["lam_f"][0]), \
-            float(x["p_bound"][0])
+        g = ctrl.pset.size
+        # a 1 × 1 block unpacks as a vector (layouts keep (k, 1) blocks flat)
+        est.theta, est.Q = x["theta"], np.reshape(x["Q"], (g, g))
+        est.lam, est.p_bound = float(x["lam_f"][0]), float(x["p_bound"][0])
         est.P = np.linalg.inv(est.Q)
         est.P = 0.5 * (est.P + est.P.T)
         count = int(x["count"][0])
