@@ -225,3 +225,11 @@ def test_nq_different_from_nv_has_no_law(prr):
     ctrl.context = types.SimpleNamespace(mech=types.SimpleNamespace(name="m", model=model))
     nv = prr.model.nv
     assert f"nq = {nv + 1} != nv = {nv}" in unsupported(ctrl) and spec_for(ctrl) is None
+
+
+def test_loop_functions_are_hot():
+    """The compiled loop's law and chunks are per-sample code: they compile
+    with the per-sample flags (-O1 below the size limit), not -O0."""
+    from prr_dyn.simulation.loop import CHUNKS
+    from prr_dyn.symbolic.build import HOT
+    assert {"law", *(f"chunk{K}" for K in CHUNKS)} <= HOT

@@ -46,7 +46,8 @@ BASE_FLAGS = ("-fPIC",)
 
 #: The simulator's and controllers' per-sample calls (the plant step, its
 #: forward dynamics, the task kinematics, the fused model query, closure,
-#: hcg, phi, K): -O1 below :data:`LARGE_SOURCE`. Every other function, and any source
+#: hcg, phi, K; the compiled loop's law and chunks of
+#: :mod:`prr_dyn.simulation.loop`): -O1 below :data:`LARGE_SOURCE`. Every other function, and any source
 #: above LARGE_SOURCE, compiles with -O0 unless it is below
 #: :data:`SMALL_SOURCE` (then -O1: every planar built-in).
 #: Measured on the 6-UPS (gcc 12, one file per function; compile times are
@@ -56,7 +57,8 @@ BASE_FLAGS = ("-fPIC",)
 #: runs 2-4× slower than -O1 (hcg 29 µs, Y_slotine_li 41 µs vs 10 µs):
 #: tens of µs per control sample, against tens of seconds of compilation
 #: per function at -O1 (~7 s per MB of C).
-HOT = frozenset({"closure", "hcg", "phi", "K", "step", "plant_fd", "task", "model"})
+HOT = frozenset({"closure", "hcg", "phi", "K", "step", "plant_fd", "task", "model",
+                 "law", "chunk1", "chunk10", "chunk100"})
 
 #: Sources below this size (bytes) compile in well under a second at -O1.
 SMALL_SOURCE = 200_000
