@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 
 import numpy as np
@@ -175,7 +176,13 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     from prr_dyn.model.mechanism import load
     mech = load(args.model)
-    rows = [bench_controller(c, st, args.repeat) for c, st in _setups(mech, args.samples).items()]
+    from prr_dyn.errors import InputValueError
+    rows = []
+    for c, st in _setups(mech, args.samples).items():
+        try:
+            rows.append(bench_controller(c, st, args.repeat))
+        except InputValueError as exc:      # no compiled law here (it runs in Python)
+            print(f"{c}: skipped: {exc}", file=sys.stderr)
     batch = bench_batch(mech, args.batch, args.repeat) if args.batch and mech.name == "prr" else None
     step_us = float(np.median([r["plant_step_us"] for r in rows]))
     as_row = next((r for r in rows if r["controller"] == "as"), None)
