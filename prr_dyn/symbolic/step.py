@@ -58,7 +58,7 @@ from . import build, reduced, tree
 from .codegen import c_prefix
 from .fast import Compiled
 
-__all__ = ["StepFunctions", "step_functions", "load_step", "DEFAULT_SUBSTEPS", "STEP_NAMES"]
+__all__ = ["StepFunctions", "step_functions", "load_step", "symbolic_step", "DEFAULT_SUBSTEPS", "STEP_NAMES"]
 
 #: RK4 substeps per plant step. Between two control samples τ is constant
 #: and the plant's own time scales are slow (reflected mass ~20 kg against
@@ -158,13 +158,15 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
     hs = h / substeps
     qa, va, guess = Q_a, V_a, Qg
     for _ in range(substeps):
+        # each closure solve warm-starts from the nearest earlier solution:
+        # stage 3 from stage 2 (the same midpoint to O(h²)), the end from stage 4
         k1q, k1v, q1 = f(qa, va, guess)
-        k2q, k2v, _ = f(qa + 0.5 * hs * k1q, va + 0.5 * hs * k1v, q1)
-        k3q, k3v, _ = f(qa + 0.5 * hs * k2q, va + 0.5 * hs * k2v, q1)
-        k4q, k4v, _ = f(qa + hs * k3q, va + hs * k3v, q1)
+        k2q, k2v, q2 = f(qa + 0.5 * hs * k1q, va + 0.5 * hs * k1v, q1)
+        k3q, k3v, q3 = f(qa + 0.5 * hs * k2q, va + 0.5 * hs * k2v, q2)
+        k4q, k4v, q4 = f(qa + hs * k3q, va + hs * k3v, q3)
         qa = qa + hs / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
         va = va + hs / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
-        guess = q1
+        guess = q4
     q_end = closed(qa, guess)
     res = funcs.phi(q_end)
     res_max = ca.mmax(ca.fabs(res)) if res.shape[0] else ca.MX(0)
@@ -212,4 +214,14 @@ def load_step(mech, funcs: reduced.ReducedFunctions | None = None, *,
     lib = build.load_library(mech, build_functions, prefix, f"{prefix}_sim", names=STEP_NAMES,
                              cache=cache, flags=flags, what="the simulator's step")
     lib.symbolic = built[0] if built else None
+    lib.substeps = int(substeps)
     return lib
+
+
+def symbolic_step(lib: Compiled, mech, funcs: reduced.ReducedFunctions | None = None) -> StepFunctions:
+    """The :class:`StepFunctions` a :func:`load_step` library was built from,
+    derived now (once) if the library came from a warm cache (the compiled
+    closed loop and the compiled laws are built from them)."""
+    if lib.symbolic is None:
+        lib.symbolic = step_functions(mech, funcs, substeps=lib.substeps)
+    return lib.symbolic

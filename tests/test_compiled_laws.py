@@ -1,0 +1,235 @@
+"""Compiled sample laws (prr_dyn.control.laws) and the compiled closed loop
+(prr_dyn.simulation.loop) against the Python references.
+
+Every preset, every built-in controller the thesis runs on it, the first
+samples of the run (the motion's start: the trapezoid's acceleration
+switches, the estimator's first updates). The same plant and sensors
+(seeded noise and quantization) close both loops; the encoder sequences
+must be identical and the runs equal to 1e-12 relative. Why 1e-12: the two
+differ only in the order of floating-point operations (CasADi's symbolic
+QR against LAPACK for J_p (J_p^d)⁻¹, the estimator's 3×3 solve and
+inverse; measured ≤ 3e-14 relative on τ), which the stable closed loop
+does not amplify; a wrong sign or a missed state update shows as ~1e-3.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from prr_dyn.control import base, registry
+from prr_dyn.control.laws import law_for, spec_for
+from prr_dyn.control.laws.controller import LawController
+from prr_dyn.control.pid import PID
+from prr_dyn.errors import ClosureError, InputValueError
+from prr_dyn.simulation.simulator import Simulator
+from prr_dyn.thesis import experiments
+
+#: samples per comparison run: 0.25 s, through the first acceleration phase
+#: and its switch to cruise on every preset
+SAMPLES = 250
+
+CASES = [(e, c) for e in ("ch4-line", "ch4-quad") for c in ("pid", "sync")] \
+    + [(e, c) for e in ("ch5-line", "ch5-quad") for c in ("pid", "as", "adaptive")] \
+    + [("ch6-step", "cs"), ("ch6-step", "ct"), ("ch5-line", "ct")]
+
+
+def shortened(ref, k):
+    out = dataclasses.replace(ref, **{f: getattr(ref, f)[:k] for f in
+                                      ("t", "q", "dq", "ddq", "x", "dx", "ddx", "Jp", "q_full")})
+    out._ddq_hold = ref.ddq_hold[:k]          # the mean over [t_k, t_k+1) of the full reference
+    return out
+
+
+_SETUPS = {}
+
+
+def setup_of(prr, name):
+    if name not in _SETUPS:
+        st = experiments.setup(name, mech=prr)
+        _SETUPS[name] = (st, Simulator(prr, st.plant, dt=st.dt))
+    return _SETUPS[name]
+
+
+def make(st, sim, name, **options):
+    model = base.ControllerModel(st.mech, st.plant.armature, resources=sim.res)
+    ctx = base.ControllerContext(st.mech, model, st.dt, st.plant.force_limit, st.experiment,
+                                 st.reference)
+    return registry.make(name, ctx, **options)
+
+
+def assert_same_run(a, b):
+    np.testing.assert_array_equal(a.y, b.y)
+    for f in ("tau_cmd", "q", "dq", "q_full", "pose"):
+        x, y = getattr(a, f), getattr(b, f)
+        assert np.abs(x - y).max() <= 1e-12 * np.abs(x).max(), f
+
+
+@pytest.mark.parametrize("experiment,controller", CASES)
+def test_compiled_law_same_run(prr, experiment, controller):
+    st, sim = setup_of(prr, experiment)
+    ref = shortened(st.reference, SAMPLES)
+    py = make(st, sim, controller)
+    a = sim.run(py, ref, progress=False, compiled=False)
+    comp = make(st, sim, controller)
+    b = sim.run(comp, ref, progress=False, compiled=True)     # the compiled loop
+    assert_same_run(a, b)
+    np.testing.assert_array_equal(a.t, b.t)
+    for f in ("closure_residual", "velocity_residual"):
+        assert getattr(b, f).max() <= 1e-9, f     # the compiled step's loop stays closed
+    if controller in ("as", "adaptive"):
+        ha, hb = py.history, comp.history
+        np.testing.assert_allclose(hb["theta_hat"], ha["theta_hat"], rtol=1e-12)
+        np.testing.assert_allclose(hb["P_bound"], ha["P_bound"], rtol=1e-12)
+        np.testing.assert_allclose(hb["Q"], ha["Q"], rtol=1e-12)
+        assert not np.allclose(ha["theta_hat"][-1], ha["theta_hat"][0])   # it adapted
+
+
+def test_law_state_written_back(prr):
+    """After a run the wrapped Python controller holds the law's final state:
+    it continues the run exactly as the compiled law would."""
+    st, sim = setup_of(prr, "ch5-line")
+    ref = shortened(st.reference, 120)
+    wrapped = LawController(make(st, sim, "as"))
+    sim.run(wrapped, ref, progress=False)
+    wrapped.finish(ref.t)
+    py = wrapped.python
+    law = wrapped.law
+    y = ref.q[-1] + 3e-6
+    sample = ref.sample(len(ref) - 1)
+    x0 = law.state_of(py)
+    np.testing.assert_array_equal(x0, wrapped.fast.inputs[0])
+    tau_c, _, _ = law.function(x0, y, law.ref.pack({"t": sample.t, "q": sample.q, "dq": sample.dq,
+                                                    "ddq": sample.ddq, "ddq_hold": sample.ddq_hold,
+                                                    "Jp": sample.Jp}), law.params_of(py))
+    tau_p = py.step(sample.t, y, sample)
+    np.testing.assert_allclose(np.array(tau_c).ravel(), tau_p, rtol=1e-12)
+
+
+def test_user_controller_has_no_law(prr):
+    """A subclass is not a built-in law (it may change any step): it runs in Python."""
+    class Mine(PID):
+        def compute(self, t, y, dy, ref):
+            return np.zeros(self.n)
+    st, sim = setup_of(prr, "ch5-line")
+    model = base.ControllerModel(st.mech, st.plant.armature, resources=sim.res)
+    ctx = base.ControllerContext(st.mech, model, st.dt, st.plant.force_limit, None, st.reference)
+    class Tweaked(PID):                  # same compute, another gains(): still user code
+        pass
+    assert spec_for(Mine(ctx)) is None and law_for(Mine(ctx)) is None
+    assert spec_for(Tweaked(ctx)) is None
+    assert spec_for(PID(ctx)) is not None
+    with pytest.raises(InputValueError, match="no compiled law"):
+        sim.run(Mine(ctx), shortened(st.reference, 5), compiled=True)
+    r = sim.run(Mine(ctx), shortened(st.reference, 5))            # the Python loop
+    assert np.all(r.tau_cmd == 0)
+
+
+def test_compiled_loop_closure_failure_is_typed(prr):
+    """A motion that leaves the workspace raises ClosureError from the compiled
+    loop, at the sample where the Python loop raises it."""
+    st, sim = setup_of(prr, "ch5-line")
+    ref = shortened(st.reference, 60)
+    ref = dataclasses.replace(ref, q=ref.q + np.linspace(0, 1.0, 60)[:, None] * [1, -1, 1])
+    ref._ddq_hold = st.reference.ddq_hold[:60]
+    errors = []
+    for compiled in (False, True):
+        with pytest.raises(ClosureError) as info:
+            sim.run(make(st, sim, "pid", kp=3e6, ki=0, kd=3e4), ref, compiled=compiled)
+        errors.append(str(info.value))
+    assert errors[0].split("(q_a")[0] == errors[1].split("(q_a")[0], errors
+
+
+def test_compiled_path_bad_input_is_typed(prr, monkeypatch):
+    """A non-finite start or a wrongly shaped parameter block is refused
+    before any compiled call (the compiled code reads fixed sizes)."""
+    from prr_dyn.simulation import loop
+    st, sim = setup_of(prr, "ch5-line")
+    ref = shortened(st.reference, 20)
+    monkeypatch.setattr(loop.CompiledLoop, "iterate",
+                        lambda *a, **k: (_ for _ in ()).throw(AssertionError("compiled call")))
+    with pytest.raises(InputValueError, match="q0 holds NaN"):
+        sim.run(make(st, sim, "sync"), ref, q0=[np.nan, 0.0, 0.0])
+    with pytest.raises(InputValueError, match="dq0 must have shape"):
+        sim.run(make(st, sim, "sync"), ref, dq0=np.zeros(2))
+    ctrl = make(st, sim, "pid")
+    ctrl.kp = np.ones(2)                     # a gain of the wrong shape set after construction
+    with pytest.raises(InputValueError, match=r"params.kp must have shape \(3, 1\)"):
+        sim.run(ctrl, ref)
+
+
+@pytest.mark.parametrize("experiment,controller", [("ch5-line", "pid"), ("ch5-line", "ct"),
+                                                   ("ch4-line", "sync"), ("ch5-line", "as"),
+                                                   ("ch6-step", "cs")])
+def test_compiled_init_equals_reset(prr, experiment, controller):
+    """init(y0, r0, p, q_guess) is the state the Python reset leaves."""
+    from prr_dyn.control.laws import reference_rows
+    st, sim = setup_of(prr, experiment)
+    ctrl = make(st, sim, controller)
+    law = law_for(ctrl)
+    y0 = st.reference.q[0] + np.array([1.5e-6, -3e-6, 0.0])
+    ctrl.reset(0.0, y0, st.reference.sample(0))
+    x_py = law.state_of(ctrl)
+    x0, ok = law.init(y0, reference_rows(st.reference)[0], law.params_of(ctrl), st.reference.q_full[0])
+    assert float(ok) == 1.0
+    np.testing.assert_allclose(np.array(x0).ravel(), x_py, rtol=1e-12, atol=1e-15)
+    # compiled code writes outputs by their sparsity: every output must be dense
+    for f in (law.function, law.init):
+        assert all(f.sparsity_out(i).is_dense() for i in range(f.n_out())), f.name()
+
+
+def test_sync_gain_matrices_and_diagonal_rule(prr):
+    """The law takes K_r, K_e as full matrices: with the default rule (∝ Ĥ₀,
+    coupled on the P-R-R) and with ``gain_inertia="diagonal"`` it runs the
+    Python reference's loop (identical readings, 1e-12 as above)."""
+    st, sim = setup_of(prr, "ch4-line")
+    ref = shortened(st.reference, 120)
+    kr = make(st, sim, "sync").kr
+    assert np.abs(kr - np.diag(np.diag(kr))).max() > 1e-3 * np.abs(kr).max()   # coupled gains
+    for opts in ({}, {"gain_inertia": "diagonal"}):
+        a = sim.run(make(st, sim, "sync", **opts), ref, progress=False, compiled=False)
+        b = sim.run(make(st, sim, "sync", **opts), ref, progress=False, compiled=True)
+        assert_same_run(a, b)
+
+
+def test_projection_that_is_not_a_clip_runs_in_python(prr):
+    """A-S estimating every body's 10 parameters projects onto PSD
+    pseudo-inertias, which the compiled law does not express: it has no law
+    (the reason named), ``Simulator.run`` takes the Python loop (the same run
+    as ``compiled=False``, bit for bit) and ``compiled=True`` is refused.
+    The thesis's mass set is a clip at 0 kg: it has a law."""
+    from prr_dyn.control.laws import unsupported
+    from prr_dyn.identification.parameters import full_set
+    st, sim = setup_of(prr, "ch5-line")
+    ref = shortened(st.reference, 20)
+    pset = full_set(prr)
+    opts = {"parameter_set": pset, "theta0": pset.nominal}
+    ctrl = make(st, sim, "as", **opts)
+    assert law_for(ctrl) is None and "not a clip" in unsupported(ctrl)
+    assert law_for(make(st, sim, "as")) is not None
+    a = sim.run(ctrl, ref, progress=False)
+    b = sim.run(make(st, sim, "as", **opts), ref, progress=False, compiled=False)
+    np.testing.assert_array_equal(a.tau_cmd, b.tau_cmd)
+    with pytest.raises(InputValueError, match="not a clip"):
+        sim.run(make(st, sim, "as", **opts), ref, progress=False, compiled=True)
+
+
+def test_nq_different_from_nv_has_no_law(prr):
+    """The compiled laws and loop carry q as nv coordinates: a mechanism with
+    nq != nv (a continuous joint on SO(2)) gets no law, with the reason."""
+    import types
+    from prr_dyn.control.laws import unsupported
+    ctrl = PID.__new__(PID)                  # only the mechanism is consulted
+    model = types.SimpleNamespace(nq=prr.model.nv + 1, nv=prr.model.nv)
+    ctrl.context = types.SimpleNamespace(mech=types.SimpleNamespace(name="m", model=model))
+    nv = prr.model.nv
+    assert f"nq = {nv + 1} != nv = {nv}" in unsupported(ctrl) and spec_for(ctrl) is None
+
+
+def test_loop_functions_are_hot():
+    """The compiled loop's law and chunks are per-sample code: they compile
+    with the per-sample flags (-O1 below the size limit), not -O0."""
+    from prr_dyn.simulation.loop import CHUNKS
+    from prr_dyn.symbolic.build import HOT
+    assert {"law", *(f"chunk{K}" for K in CHUNKS)} <= HOT
