@@ -42,6 +42,7 @@ import numpy as np
 import pinocchio as pin
 
 from prr_dyn.errors import InputValueError
+from prr_dyn.model.build import body_name
 from prr_dyn.model.state import as_vector
 
 __all__ = ["ParameterSet", "BaseParameters", "Identification", "full_set", "mass_set",
@@ -123,20 +124,12 @@ def _pi0(model) -> np.ndarray:
     return np.concatenate([model.inertias[j].toDynamicParameters() for j in range(1, model.njoints)])
 
 
-def _body_name(model, j: int) -> str:
-    """The link that joint j moves (its first BODY frame)."""
-    for f in model.frames:
-        if f.type == pin.FrameType.BODY and f.parentJoint == j:
-            return f.name
-    return model.names[j]
-
-
 def full_set(mech) -> ParameterSet:
     """All 10 inertial parameters per body: θ = π (names ``<link>.<param>``)."""
     model = mech.model
     names, units = [], []
     for j in range(1, model.njoints):
-        body = _body_name(model, j)
+        body = body_name(model, j)
         names += [f"{body}.{p}" for p in PI_NAMES]
         units += list(PI_UNITS)
     n_pi = 10 * (model.njoints - 1)

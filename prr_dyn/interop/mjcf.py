@@ -40,6 +40,7 @@ import pinocchio as pin
 from lxml import etree
 
 from prr_dyn.errors import InputValueError, UnsupportedJointError
+from prr_dyn.model.build import body_name
 
 __all__ = ["to_mjcf", "write_mjcf", "qpos_from_q", "DEFAULT_TIMESTEP", "DEFAULT_SOLREF",
            "DEFAULT_SOLIMP", "MASSLESS"]
@@ -107,13 +108,6 @@ def _joint_kind(model: pin.Model, j: int):
     raise UnsupportedJointError(f"joint {model.names[j]!r} ({short}) has no MJCF equivalent")
 
 
-def _body_name(model: pin.Model, j: int) -> str:
-    for f in model.frames:
-        if f.type == pin.FrameType.BODY and f.parentJoint == j:
-            return f.name
-    return model.names[j]
-
-
 def _tree(mech) -> _Body:
     """The MJCF body tree of ``mech`` (before merging), rooted at the world."""
     model = mech.model
@@ -121,7 +115,7 @@ def _tree(mech) -> _Body:
     bodies = {0: world}
     for j in range(1, model.njoints):
         kind, axis = _joint_kind(model, j)
-        b = _Body(_body_name(model, j), model.jointPlacements[j].copy(),
+        b = _Body(body_name(model, j), model.jointPlacements[j].copy(),
                   [_Joint(model.names[j], kind, j, np.zeros(3), axis)], model.inertias[j].copy())
         bodies[j] = b
         bodies[model.parents[j]].children.append(b)

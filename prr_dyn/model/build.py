@@ -302,3 +302,11 @@ def constraint_models(model: pin.Model, loop_frames):
         rcm.name = lf.name
         rcms.append(rcm)
     return cms, rcms
+
+
+def body_name(model: pin.Model, j: int) -> str:
+    """The link that joint ``j`` moves (its first BODY frame), else the joint's name."""
+    for f in model.frames:
+        if f.type == pin.FrameType.BODY and f.parentJoint == j:
+            return f.name
+    return model.names[j]
