@@ -40,7 +40,6 @@ out-of-plane swing ≤ SWING_MAX.
 """
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -271,17 +270,7 @@ def report(path: Path) -> None:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--design", action="store_true", help="run the geometry search and print its result")
-    ap.add_argument("--report", action="store_true", help="measure urdf/delta.urdf through prr_dyn")
-    args = ap.parse_args(argv)
-    if args.design:
-        design()
-    elif args.report:
-        report(Path(__file__).resolve().parent.parent / "urdf" / "delta.urdf")
-    else:
-        sys.stdout.write(make(GEOMETRY))
-    return 0
+    return w.generator_main(argv, __doc__, "delta.urdf", make, design, report, GEOMETRY)
 
 
 if __name__ == "__main__":

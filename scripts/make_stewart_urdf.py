@@ -37,7 +37,6 @@ dimensionless as in :func:`prr_dyn.model.kinematics.task_singularity`
 """
 from __future__ import annotations
 
-import argparse
 import itertools
 import sys
 from pathlib import Path
@@ -270,17 +269,7 @@ def report(path: Path) -> None:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--design", action="store_true", help="run the geometry search and print its result")
-    ap.add_argument("--report", action="store_true", help="measure urdf/stewart.urdf through prr_dyn")
-    args = ap.parse_args(argv)
-    if args.design:
-        design()
-    elif args.report:
-        report(Path(__file__).resolve().parent.parent / "urdf" / "stewart.urdf")
-    else:
-        sys.stdout.write(make(GEOMETRY))
-    return 0
+    return w.generator_main(argv, __doc__, "stewart.urdf", make, design, report, GEOMETRY)
 
 
 if __name__ == "__main__":

@@ -104,3 +104,23 @@ def transmission(joint_name, motor, reduction, motor_inertia, motor_damping) -> 
 
 def task(frame, coordinates) -> str:
     return f'  <task frame="{frame}" coordinates="{coordinates}"/>\n'
+
+
+def generator_main(argv, doc: str, urdf_name: str, make, design, report, geometry) -> int:
+    """The command line of a URDF generator script: ``--design`` runs the
+    geometry search, ``--report`` measures ``urdf/<urdf_name>`` through
+    prr_dyn, and by default the URDF of ``geometry`` goes to stdout."""
+    import argparse
+    import sys
+    from pathlib import Path
+    ap = argparse.ArgumentParser(description=doc.split("\n\n")[0])
+    ap.add_argument("--design", action="store_true", help="run the geometry search and print its result")
+    ap.add_argument("--report", action="store_true", help=f"measure urdf/{urdf_name} through prr_dyn")
+    args = ap.parse_args(argv)
+    if args.design:
+        design()
+    elif args.report:
+        report(Path(__file__).resolve().parent.parent / "urdf" / urdf_name)
+    else:
+        sys.stdout.write(make(geometry))
+    return 0

@@ -9,7 +9,17 @@ from .common import LawSpec
 __all__ = ["PIDLaw", "ComputedTorqueLaw"]
 
 
-class PIDLaw(LawSpec):
+class _IntegralState:
+    """The controller state of a law whose only state is ∫e (m s | rad s)."""
+
+    def state(self, ctrl):
+        return {"integral": ctrl.integral}
+
+    def load(self, ctrl, x, logs):
+        ctrl.integral = x["integral"]
+
+
+class PIDLaw(_IntegralState, LawSpec):
     """τ = K_p e + K_i ∫e + K_d ė̂, conditional anti-windup (:class:`~prr_dyn.control.pid.PID`)."""
     name = "pid"
 
@@ -31,14 +41,8 @@ class PIDLaw(LawSpec):
     def params(self, ctrl):
         return {"kp": ctrl.kp, "ki": ctrl.ki, "kd": ctrl.kd}
 
-    def state(self, ctrl):
-        return {"integral": ctrl.integral}
 
-    def load(self, ctrl, x, logs):
-        ctrl.integral = x["integral"]
-
-
-class ComputedTorqueLaw(LawSpec):
+class ComputedTorqueLaw(_IntegralState, LawSpec):
     """τ = Ĥ(y)(q̈_d + K_d ė̂ + K_p e + K_i ∫e) + Ĉ v̂ + Ĝ
     (:class:`~prr_dyn.control.computed_torque.ComputedTorque`)."""
     name = "ct"
@@ -66,8 +70,3 @@ class ComputedTorqueLaw(LawSpec):
     def params(self, ctrl):
         return {"kp": ctrl.kp, "kd": ctrl.kd, "ki": ctrl.ki}
 
-    def state(self, ctrl):
-        return {"integral": ctrl.integral}
-
-    def load(self, ctrl, x, logs):
-        ctrl.integral = x["integral"]

@@ -172,8 +172,9 @@ def load_library(mech, functions, prefix: str, basename: str, *, names=None, sym
             return Compiled(loaded, "compiled", so, symbolic, per_file)
         except (PrrDynError, OSError, RuntimeError, subprocess.SubprocessError) as exc:
             problem = f"building or loading the compiled library failed: {exc}"
+    functions = dict(build())        # a model the symbolic layer refuses raises here, unwarned
     if not _warned_vm:
         warnings.warn(f"prr_dyn: {problem}; {what} on CasADi's virtual machine instead "
                       "(same results, roughly 3-10x slower)", RuntimeWarning, stacklevel=3)
         _warned_vm = True
-    return Compiled(dict(build()), "vm", None, symbolic)
+    return Compiled(functions, "vm", None, symbolic)
