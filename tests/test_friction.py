@@ -36,3 +36,16 @@ def test_friction_opposes_motion_and_dips_past_break_away():
 def test_bad_friction_is_refused(kw):
     with pytest.raises(InputValueError, match="friction"):
         DriveFriction.make(2, joints=["slider_1", "slider_2"], **kw)
+
+
+def test_plant_profiles_by_name():
+    from prr_dyn.simulation.plants import plant_profile, profile_names
+
+    class _Setup:
+        plant = object()
+    assert "ideal" in profile_names()
+    assert plant_profile(_Setup(), "ideal", 3) is _Setup.plant
+    with pytest.raises(InputValueError, match="unknown plant profile 'nope'"):
+        plant_profile(_Setup(), "nope")
+    with pytest.raises(InputValueError, match="variation"):
+        plant_profile(_Setup(), "ideal", -1)
