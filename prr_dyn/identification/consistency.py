@@ -15,7 +15,7 @@ in π_b, so for a parameter set π = E θ + π_fixed the consistent set
 Θ = {θ : J(π_b(θ)) ⪰ 0 for every body b} is convex.
 
 :class:`ConsistencyProjection` maps a candidate θ (an adaptive update) into
-Θ, in three steps:
+Θ, in four steps:
 
 1. *mass parameters* (a column of E whose every body block is itself a
    consistent unit inertia, as in :func:`~prr_dyn.identification.parameters.mass_set`
@@ -25,7 +25,12 @@ in π_b, so for a parameter set π = E θ + π_fixed the consistent set
    its own, :func:`~prr_dyn.identification.parameters.full_set`): J
    replaced by its nearest positive-semidefinite matrix in the Frobenius
    norm (eigenvalues clipped at 0), mapped back to π_b;
-3. a check of every body touched by θ; if one is still outside (a set of
+3. *friction coefficients* (columns of the set's friction map F that no
+   body uses, :func:`~prr_dyn.identification.friction.friction_set`):
+   clipped at 0 — b, F_c, F_s ≥ 0 (N s/m | N m s/rad, N | N m) is the
+   physical set of the drive friction; the pseudo-inertias do not involve
+   them;
+4. a check of every body touched by θ; if one is still outside (a set of
    another structure), the result is the point of the segment from the
    previous estimate (in Θ) to the candidate that is farthest along it and
    still in Θ (bisection): never outside Θ, for any parameter set.
@@ -43,7 +48,7 @@ __all__ = ["pseudo_inertia", "parameters_of_pseudo_inertia", "is_consistent",
 #: its trace: the round-off of π assembled from kg and kg m² entries.
 CONSISTENCY_TOLERANCE = 1e-12
 
-#: Bisection steps of step 3: the segment parameter to 2⁻⁴⁰ ≈ 1e-12.
+#: Bisection steps of step 4: the segment parameter to 2⁻⁴⁰ ≈ 1e-12.
 BISECTION_STEPS = 40
 
 
@@ -110,19 +115,26 @@ class ConsistencyProjection:
         self.mass_columns = np.setdiff1d(self.mass_columns,
                                          np.concatenate([c for _, c in self.full_bodies])
                                          if self.full_bodies else [])
+        fr = getattr(pset, "friction", None)
+        #: columns that set friction coefficients only (clipped at 0)
+        self.friction_columns = np.array([], int) if fr is None else \
+            np.setdiff1d(fr.columns, np.flatnonzero(np.any(E != 0, axis=0)))
 
     def _body_pi(self, theta) -> np.ndarray:
         return (self.E @ theta + self.fixed).reshape(-1, 10)[self.bodies]
 
     def check(self, theta) -> bool:
-        """Whether θ is in Θ."""
-        return bool(_psd(pseudo_inertia(self._body_pi(np.asarray(theta, float)))).all())
+        """Whether θ is in Θ (and its friction coefficients ≥ 0)."""
+        theta = np.asarray(theta, float)
+        return bool(_psd(pseudo_inertia(self._body_pi(theta))).all()) \
+            and bool(np.all(theta[self.friction_columns] >= 0))
 
     def __call__(self, theta, theta_prev=None) -> np.ndarray:
         """The projected θ (a new array)."""
         th = np.array(theta, float)
         if self.mass_columns.size:
             th[self.mass_columns] = np.maximum(th[self.mass_columns], 0.0)
+        th[self.friction_columns] = np.maximum(th[self.friction_columns], 0.0)
         for _, cols in self.full_bodies:
             J = pseudo_inertia(th[cols])
             ev, V = np.linalg.eigh(J)

@@ -24,6 +24,10 @@ Sets provided (all in SI units):
 * :func:`payload_set`: a payload, mass (kg) at a point of a named link,
   optionally with its rotational inertia scaled with the mass; *additive*
   (π_fixed = 0): combine it with a base set, ``thesis_set(m) + payload_set(m, ...)``.
+* :func:`~prr_dyn.identification.friction.friction_set`: the drives' linear
+  friction coefficients (b, F_c, F_s) per actuated joint or shared
+  (N s/m | N m s/rad, N | N m); additive, the friction map φ = F θ of
+  :mod:`prr_dyn.identification.friction`: τ_a = Y_π(E θ + π_fixed) + Φ(q̇_a) F θ.
 
 Link inertias are read from the URDF's ``<inertial>`` elements (Pinocchio
 merges links joined by fixed joints into one body, so the per-link data are
@@ -45,9 +49,11 @@ from prr_dyn.errors import InputValueError
 from prr_dyn.model.build import body_name
 from prr_dyn.model.state import as_vector
 
+from .friction import FrictionMap, friction_set
+
 __all__ = ["ParameterSet", "BaseParameters", "Identification", "full_set", "mass_set",
-           "thesis_set", "payload_set", "link_inertia", "base_parameters", "identify",
-           "stacked_regressor", "PI_NAMES", "PI_UNITS"]
+           "thesis_set", "payload_set", "friction_set", "link_inertia", "base_parameters", "identify",
+           "stacked_regressor", "stacked_velocities", "PI_NAMES", "PI_UNITS"]
 
 #: Names and units of the 10 inertial parameters of one body (inertia about
 #: the origin of the body's joint frame).
@@ -65,35 +71,66 @@ SHARED_MASS_RTOL = 1e-9
 
 @dataclass(frozen=True)
 class ParameterSet:
-    """π = E θ + π_fixed.
+    """π = E θ + π_fixed, and the drives' friction φ = F θ.
 
     names, units : tuple of str (one per θ entry)
     E : (n_pi, p) array; pi_fixed : (n_pi,) array; nominal : (p,) array
     (θ of the loaded model, so that ``pi(nominal)`` is the model's π, for
-    base sets).
+    base sets); friction : a :class:`~prr_dyn.identification.friction.FrictionMap`
+    (F, 3n × p, with the basis's v_s and ε) or None (no friction columns).
+    The actuated dynamics (2.7) with drive friction are then
+
+        τ_a = Y_π (E θ + π_fixed) + Φ(q̇_a) F θ = Y_θ θ + τ_fixed.
     """
     names: tuple
     units: tuple
     E: np.ndarray
     pi_fixed: np.ndarray
     nominal: np.ndarray
+    friction: FrictionMap | None = None
 
     @property
     def size(self) -> int:
         return len(self.names)
+
+    @property
+    def has_friction(self) -> bool:
+        """Whether some θ entry sets a friction coefficient."""
+        return self.friction is not None and self.friction.columns.size > 0
 
     def pi(self, theta) -> np.ndarray:
         """π (n_pi,) of the parameters θ (p,)."""
         theta = as_vector(theta, self.size, "theta")
         return self.E @ theta + self.pi_fixed
 
-    def regressor(self, Y) -> np.ndarray:
-        """Y_θ = Y E for a π-regressor Y (…, n_pi)."""
+    def friction_coefficients(self, theta) -> np.ndarray:
+        """φ = F θ as (n, 3): [b, F_c, F_s] per actuated joint (zeros (0, 3)
+        without friction columns)."""
+        theta = as_vector(theta, self.size, "theta")
+        if self.friction is None:
+            return np.zeros((0, 3))
+        return (self.friction.F @ theta).reshape(-1, 3)
+
+    def regressor(self, Y, v=None) -> np.ndarray:
+        """Y_θ = Y E + Φ(v) F for a π-regressor Y (…, n_pi) and the actuated
+        velocities v (n,) of that state, or (N, n) of N stacked states
+        (rows of Y: n per state, in order); ``v`` is needed iff the set has
+        friction columns."""
         Y = np.asarray(Y, float)
         if Y.shape[-1] != self.E.shape[0]:
             raise InputValueError(f"regressor has {Y.shape[-1]} columns, the parameter set maps "
                                   f"onto {self.E.shape[0]} inertial parameters")
-        return Y @ self.E
+        out = Y @ self.E
+        if self.has_friction:
+            if v is None:
+                raise InputValueError(f"parameters {list(self.names)} include friction: the "
+                                      "regressor needs the actuated velocities v")
+            Yf = self.friction.regressor(v)
+            if Yf.shape != out.shape:
+                raise InputValueError(f"velocities give {Yf.shape[0]} friction rows, the regressor "
+                                      f"has {out.shape[0]} rows")
+            out = out + Yf
+        return out
 
     def fixed_torque(self, Y) -> np.ndarray:
         """τ_fixed = Y π_fixed: the part of τ that θ does not change."""
@@ -101,7 +138,8 @@ class ParameterSet:
 
     def __add__(self, other: "ParameterSet") -> "ParameterSet":
         """Concatenate θ = (θ_self, θ_other): E = [E_self E_other],
-        π_fixed = π_fixed,self + π_fixed,other (other is usually additive)."""
+        π_fixed = π_fixed,self + π_fixed,other (other is usually additive),
+        F = [F_self F_other] (zeros where a set has no friction)."""
         if self.E.shape[0] != other.E.shape[0]:
             raise InputValueError("parameter sets of different models cannot be combined")
         if np.any(self.pi_fixed) and np.any(other.pi_fixed):
@@ -111,9 +149,14 @@ class ParameterSet:
         clash = set(self.names) & set(other.names)
         if clash:
             raise InputValueError(f"parameter names {sorted(clash)} occur in both sets")
+        fa, fb = self.friction, other.friction
+        if fa is None and fb is None:
+            friction = None
+        else:
+            friction = (fa or FrictionMap.zeros(fb, self.size)).hstack(fb or FrictionMap.zeros(fa, other.size))
         return ParameterSet(self.names + other.names, self.units + other.units,
                             np.hstack([self.E, other.E]), self.pi_fixed + other.pi_fixed,
-                            np.concatenate([self.nominal, other.nominal]))
+                            np.concatenate([self.nominal, other.nominal]), friction)
 
     def describe(self) -> str:
         return "\n".join(f"theta[{k}] {n} [{u}] nominal {v:.6g}"
@@ -222,10 +265,13 @@ def payload_set(mech, link: str, point, *, mass: float = 1.0, inertia=None,
 # --------------------------------------------------------------------------
 
 def stacked_regressor(mech, n_states: int = 50, seed: int = 0, regressor=None,
-                      acceleration_scale: float = 5.0):
+                      acceleration_scale: float = 5.0, friction=None):
     """(W, τ): π-regressors and torques at ``n_states`` random consistent
     states (q̈_a ~ N(0, ``acceleration_scale``)), stacked row-wise:
-    W (n_states n, n_pi), τ (n_states n,).
+    W (n_states n, n_pi), τ (n_states n,). ``friction`` (a
+    :class:`~prr_dyn.model.friction.DriveFriction`, N | N m) adds the drive
+    friction f(q̇_a) of that state to τ: the torques of a plant with friction;
+    the states' velocities are :func:`stacked_velocities` (same seed).
 
     ``regressor(state, qdd_a) -> Y`` defaults to the Pinocchio path
     Tᵀ computeJointTorqueRegressor(q, T q̇_a, T q̈_a + Ṫ q̇_a).
@@ -246,8 +292,17 @@ def stacked_regressor(mech, n_states: int = 50, seed: int = 0, regressor=None,
     for s in states:
         qdd = rng.normal(size=mech.n) * acceleration_scale
         W.append(np.asarray(regressor(s, qdd), float))
-        tau.append(inverse_dynamics(s, qdd))
+        tau.append(inverse_dynamics(s, qdd) + (0.0 if friction is None else friction.force(s.v_a)))
     return np.vstack(W), np.concatenate(tau)
+
+
+def stacked_velocities(mech, n_states: int = 50, seed: int = 0) -> np.ndarray:
+    """The actuated velocities q̇_a (n_states, n) (m/s | rad/s) of the states
+    of :func:`stacked_regressor` with the same ``seed``: the ``v`` of
+    :func:`identify` for a parameter set with friction."""
+    from prr_dyn.model.properties import sample_states
+    states, _ = sample_states(mech, n_states, seed)
+    return np.array([s.v_a for s in states])
 
 
 @dataclass(frozen=True)
@@ -317,16 +372,19 @@ class Identification:
     rank: int
 
 
-def identify(pset: ParameterSet, W, tau, rcond: float = 1e-10) -> Identification:
+def identify(pset: ParameterSet, W, tau, rcond: float = 1e-10, v=None) -> Identification:
     """Least-squares θ̂ from stacked π-regressors W (rows × n_pi) and torques τ:
-    min ‖(W E) θ − (τ − W π_fixed)‖₂. Raises :class:`InputValueError` if
-    Y_θ = W E is rank deficient (θ not identifiable from these samples)."""
+    min ‖Y_θ θ − (τ − W π_fixed)‖₂ with Y_θ = W E + Φ(v) F
+    (:meth:`ParameterSet.regressor`; ``v`` (N, n), the actuated velocities
+    of the N stacked states, needed iff the set has friction columns).
+    Raises :class:`InputValueError` if Y_θ is rank deficient (θ not
+    identifiable from these samples)."""
     W, tau = np.asarray(W, float), np.asarray(tau, float).ravel()
     if W.ndim != 2 or W.shape[0] != tau.size:
         raise InputValueError(f"W has shape {W.shape} but tau has {tau.size} entries")
     if not (np.all(np.isfinite(W)) and np.all(np.isfinite(tau))):
         raise InputValueError("W or tau holds NaN or inf")
-    A = pset.regressor(W)
+    A = pset.regressor(W, v)
     b = tau - pset.fixed_torque(W)
     s = np.linalg.svd(A, compute_uv=False)
     rank = int(np.sum(s > rcond * s[0])) if s.size and s[0] > 0 else 0
