@@ -109,6 +109,9 @@ __all__ = ["AdaptiveSynchronized", "BGFEstimator", "make_as", "make_adaptive", "
            "TUNED_BANDWIDTH_AS", "TUNED_BANDWIDTH_ADAPTIVE", "DEFAULT_LAMBDA0", "DEFAULT_K0",
            "DEFAULT_P0", "DEFAULT_FILTER"]
 
+#: The ``friction`` option: None (θ as given), or friction coefficients
+#: (b, F_c, F_s) estimated per actuated joint or shared by all.
+FRICTION_OPTIONS = (None, "per_joint", "shared")
 #: θ̂(0) of the thesis's experiments (ch. 5.4): m_platform, m_link, m_bracket (kg).
 THETA0 = (3.90, 0.32, 3.3)
 #: λ₀ (1/s): per-sample forgetting factor 0.99 at 1 kHz (−ln 0.99 / 1 ms).
@@ -252,9 +255,10 @@ class AdaptiveSynchronized(Synchronized):
     def __init__(self, context: ControllerContext, *, parameter_set=None, theta0=None,
                  lambda0: float = DEFAULT_LAMBDA0, k0: float = DEFAULT_K0, p0: float = DEFAULT_P0,
                  filter: float = DEFAULT_FILTER, weight=None, rho: float = DEFAULT_RHO,
-                 adapt: bool = True, theta_bounds="default", **kw):
+                 adapt: bool = True, theta_bounds="default", friction=None, **kw):
         super().__init__(context, **kw)
         from prr_dyn.identification.consistency import ConsistencyProjection
+        from prr_dyn.identification.friction import friction_set
         from prr_dyn.identification.parameters import thesis_set
         from prr_dyn.identification.regressor import FilteredRegressor
         exp = context.experiment
@@ -265,10 +269,23 @@ class AdaptiveSynchronized(Synchronized):
         thesis = parameter_set is None and _is_prr(context.mech)
         self.pset = thesis_set(context.mech) if thesis else \
             (parameter_set if parameter_set is not None else default_parameter_set(context.mech))
-        g = self.pset.size
         if theta0 is None:
             theta0 = THETA0 if thesis else self.pset.nominal
         theta0 = np.asarray(theta0, float).ravel()
+        if friction not in FRICTION_OPTIONS:
+            raise InputValueError(f"friction must be one of {list(FRICTION_OPTIONS)}, got {friction!r}")
+        if friction is not None:
+            if self.pset.has_friction:
+                raise InputValueError(f"friction={friction!r}: the parameter set "
+                                      f"{list(self.pset.names)} already has friction parameters")
+            fset = friction_set(context.mech, shared=friction == "shared")
+            if theta0.shape == (self.pset.size,):
+                theta0 = np.concatenate([theta0, fset.nominal])
+            self.pset = self.pset + fset
+        if self.pset.has_friction and self.friction is not None:
+            raise InputValueError("friction is estimated (in the parameter set) and fed forward "
+                                  "(friction_feedforward): choose one")
+        g = self.pset.size
         if theta0.shape != (g,):
             raise InputValueError(f"theta0 must have {g} entries ({', '.join(self.pset.names)}), "
                                   f"got {theta0.shape}")
@@ -293,6 +310,7 @@ class AdaptiveSynchronized(Synchronized):
         self.adapt = bool(adapt)
         self.lambda0, self.k0, self.p0, self.lam_f = float(lambda0), float(k0), float(p0), float(filter)
         self._E, self._pi_fixed = self.pset.E, self.pset.pi_fixed
+        self._fmap = self.pset.friction if self.pset.has_friction else None
         self._arm = self.model.armature
         c = self.model.res.compiled
         self._Yp, self._Yb = c.Y_momentum, c.Y_momentum_bias
@@ -320,8 +338,11 @@ class AdaptiveSynchronized(Synchronized):
         vm = (y - self._y_prev) / self.dt
         q = self.model.closure(qm).copy()
         Yp, Yb = self._Yp(q, vm), self._Yb(q, vm)
+        YbE = Yb @ self._E
+        if self._fmap is not None:          # friction: algebraic in v, filtered as the bias
+            YbE = YbE + self._fmap.regressor(vm)
         Ap = np.column_stack([Yp @ self._E, Yp @ self._pi_fixed + self._arm * vm])
-        Ab = np.column_stack([Yb @ self._E, Yb @ self._pi_fixed])
+        Ab = np.column_stack([YbE, Yb @ self._pi_fixed])
         Wa, tf = self.filter.update(Ap, Ab, self._tau_prev)
         g = self.pset.size
         return Wa[:, :g], tf - Wa[:, g]
@@ -330,7 +351,11 @@ class AdaptiveSynchronized(Synchronized):
         err = self.errors(y, ref)
         Ypi = self.model.slotine_li(y, dy, err["u"], err["du"])
         Y = Ypi @ self._E
+        if self._fmap is not None:          # friction columns at the velocity estimate v̂
+            Y = Y + self._fmap.regressor(dy)
         fixed = Ypi @ self._pi_fixed + self._arm * err["du"]
+        if self.friction is not None:       # declared friction fed forward
+            fixed = fixed + self.friction.force(dy)
         # after the regressor at y: the closure at the interval's midpoint is
         # then the warm start of the next sample's, half a sample closer
         W, rhs = self._prediction(y)
@@ -370,22 +395,36 @@ class AdaptiveSynchronized(Synchronized):
     def diagnostics(self) -> dict:
         return {}
 
-    def theta_true(self, plant_pi) -> np.ndarray:
-        """The plant's θ: least squares of its π onto the set's mass rows."""
+    def theta_true(self, plant_pi, plant_friction=None) -> np.ndarray:
+        """The plant's θ: least squares of its π onto the set's mass rows and,
+        for a set with friction, of its friction coefficients φ (n, 3)
+        (``plant_friction``: a DriveFriction; None: no friction) onto F."""
         rows = np.arange(0, self._E.shape[0], 10)
         Em = self._E[rows]
         used = np.any(Em != 0, axis=1)
-        b = np.asarray(plant_pi, float)[rows] - self._pi_fixed[rows]
-        th, *_ = np.linalg.lstsq(Em[used], b[used], rcond=None)
+        A = Em[used]
+        b = np.asarray(plant_pi, float)[rows][used] - self._pi_fixed[rows][used]
+        if self._fmap is not None:
+            phi = np.zeros(3 * self.n) if plant_friction is None else plant_friction.coefficients.ravel()
+            A, b = np.vstack([A, self._fmap.F]), np.concatenate([b, phi])
+        th, *_ = np.linalg.lstsq(A, b, rcond=None)
         return th
 
     def run_summary(self, run) -> dict:
-        """``theta_hat``, ``theta_true`` (kg, keyed by name) and ``theta_error_percent``."""
+        """``theta_hat``, ``theta_true`` (set units, keyed by name) and
+        ``theta_error_percent`` (None where the plant's value is 0). The
+        plant's friction: its ``friction``, else its viscous ``damping``."""
+        from prr_dyn.model.friction import DriveFriction
         names = self.pset.names
-        th, tt = self.theta_hat, self.theta_true(run.setup.plant.pi)
+        plant = run.setup.plant
+        fr = getattr(plant, "friction", None)
+        if fr is None and getattr(plant, "damping", None) is not None:
+            fr = DriveFriction.make(self.n, viscous=plant.damping)
+        th, tt = self.theta_hat, self.theta_true(plant.pi, fr)
+        pct = [None if t == 0 else 100 * (h - t) / t for h, t in zip(th.tolist(), tt.tolist())]
         return {"theta_hat": dict(zip(names, th.tolist())),
                 "theta_true": dict(zip(names, tt.tolist())),
-                "theta_error_percent": dict(zip(names, (100 * (th - tt) / tt).tolist())),
+                "theta_error_percent": dict(zip(names, pct)),
                 "theta0": dict(zip(names, self.estimator.theta0.tolist())),
                 "P_norm_final": self.estimator.p_norm}
 

@@ -47,7 +47,8 @@ import numpy as np
 from prr_dyn.errors import ClosureError, InputValueError, SingularConfiguration
 
 __all__ = ["Controller", "ControllerContext", "ControllerModel", "VelocityEstimator",
-           "ZeroController", "DEFAULT_VELOCITY_CUTOFF_HZ", "gain_vector", "checked_bandwidth"]
+           "ZeroController", "DEFAULT_VELOCITY_CUTOFF_HZ", "gain_vector", "checked_bandwidth",
+           "feedforward_friction"]
 
 #: Cut-off of the velocity estimator's low-pass (Hz). The encoder's 1.5 µm
 #: count differentiated at 1 kHz is a 1.5 mm/s velocity quantum; a 200 Hz
@@ -74,6 +75,33 @@ def gain_vector(value, n: int, name: str) -> np.ndarray:
         raise InputValueError(f"gain {name} must be a number or {n} numbers, finite and >= 0, "
                               f"got {value!r}")
     return a
+
+
+def feedforward_friction(context, option):
+    """The drive friction a model-based controller feeds forward, f̂(v̂) added
+    to its force (the ``friction_feedforward`` option of ct, sync, as,
+    adaptive): ``False``/None → None (the thesis's controllers: off);
+    ``True`` → the declared friction of the controller's model
+    (``ControllerModel.friction``), else of the mechanism
+    (``mech.drive_friction``); a :class:`~prr_dyn.model.friction.DriveFriction`
+    → that one. Evaluated at the velocity estimate v̂ of the reading (the
+    plant's friction acts at the plant's velocity, which v̂ estimates; see
+    docs/identification.md)."""
+    from prr_dyn.model.friction import DriveFriction
+    if option is None or option is False:
+        return None
+    if option is True:
+        fr = getattr(context.model, "friction", None) or getattr(context.mech, "drive_friction", None)
+        if fr is None:
+            raise InputValueError(f"friction_feedforward: {context.mech.name} declares no drive "
+                                  "friction (and the controller's model has none)")
+        return fr
+    if isinstance(option, DriveFriction):
+        if option.n != context.n:
+            raise InputValueError(f"friction_feedforward: a friction of {option.n} drives for "
+                                  f"{context.n} actuated joints")
+        return option
+    raise InputValueError(f"friction_feedforward must be True, False or a DriveFriction, got {option!r}")
 
 
 class VelocityEstimator:
@@ -105,17 +133,27 @@ class VelocityEstimator:
 class ControllerModel:
     """The controller's model of the plant, as compiled model queries.
 
-    ``ControllerModel(mech, armature, pi=None, resources=None)``. ``pi`` are
-    the inertial parameters the controller believes (default: the URDF's);
-    ``armature`` (n,) the reflected motor inertias it knows (added to H).
+    ``ControllerModel(mech, armature, pi=None, resources=None, friction=None)``.
+    ``pi`` are the inertial parameters the controller believes (default: the
+    URDF's); ``armature`` (n,) the reflected motor inertias it knows (added
+    to H); ``friction`` the drive friction it knows (a
+    :class:`~prr_dyn.model.friction.DriveFriction`, or None), fed forward by
+    the controllers asked to (``friction_feedforward=True``,
+    :func:`feedforward_friction`) and by nothing else: H, C, G and the
+    regressors stay those of (2.7).
 
     Methods take actuated coordinates (as measured) and return numpy arrays
     that are *views reused by the next call of the same method*: use or copy
     them before calling it again.
     """
 
-    def __init__(self, mech, armature, pi=None, resources=None):
+    def __init__(self, mech, armature, pi=None, resources=None, friction=None):
+        from prr_dyn.model.friction import DriveFriction
         from prr_dyn.simulation.simulator import resources as _resources
+        if friction is not None and not (isinstance(friction, DriveFriction) and friction.n == mech.n):
+            raise InputValueError(f"controller model friction must be a DriveFriction of {mech.n} "
+                                  f"drives or None, got {friction!r}")
+        self.friction = friction
         self.mech = mech
         self.n = mech.n
         self.res = resources or _resources(mech)

@@ -24,6 +24,9 @@ up to ½ q̈ Δt² per misaligned switch. ω (rad/s) is chosen by
 ``prr-dyn tune prr-tuning``, the same protocol as the PID's; explicit
 ``kp`` (s⁻²), ``kd`` (s⁻¹) override it. An optional integral gain ``ki``
 (s⁻³) adds Ĥ K_i ∫e dt (default 0: plain computed torque).
+``friction_feedforward=True`` adds the declared drive friction f̂(v̂) at the
+velocity estimate (:func:`~prr_dyn.control.base.feedforward_friction`;
+default off).
 """
 from __future__ import annotations
 
@@ -31,7 +34,7 @@ import numpy as np
 
 from prr_dyn.errors import InputValueError
 
-from .base import Controller, ControllerContext, checked_bandwidth, gain_vector
+from .base import Controller, ControllerContext, checked_bandwidth, feedforward_friction, gain_vector
 
 __all__ = ["ComputedTorque", "make", "TUNED_BANDWIDTH"]
 
@@ -46,8 +49,10 @@ class ComputedTorque(Controller):
     name = "ct"
 
     def __init__(self, context: ControllerContext, *, bandwidth=None, kp=None, kd=None, ki=0.0,
-                 feedforward: str = "hold", **kw):
+                 feedforward: str = "hold", friction_feedforward=False, **kw):
         super().__init__(context, **kw)
+        #: the drive friction fed forward (a DriveFriction) or None
+        self.friction = feedforward_friction(context, friction_feedforward)
         if feedforward not in ("hold", "sample"):
             raise InputValueError(f"ct feedforward must be 'hold' or 'sample', got {feedforward!r}")
         self.feedforward = feedforward
@@ -74,7 +79,10 @@ class ComputedTorque(Controller):
         if self.ki.any():
             v = v + self.ki * self.integral
             self.integral += e * self.dt
-        return self.model.inverse_dynamics(y, dy, v).copy()   # Ĥ v + Ĉ v̂ + Ĝ, one call
+        tau = self.model.inverse_dynamics(y, dy, v).copy()   # Ĥ v + Ĉ v̂ + Ĝ, one call
+        if self.friction is not None:
+            tau += self.friction.force(dy)
+        return tau
 
     def gains(self) -> dict:
         return {"kp_per_s2": self.kp.tolist(), "kd_per_s": self.kd.tolist(),

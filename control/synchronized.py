@@ -89,7 +89,8 @@ import numpy as np
 
 from prr_dyn.errors import InputValueError, SingularConfiguration
 
-from .base import DEFAULT_VELOCITY_CUTOFF_HZ, Controller, ControllerContext, VelocityEstimator, gain_vector
+from .base import (DEFAULT_VELOCITY_CUTOFF_HZ, Controller, ControllerContext, VelocityEstimator,
+                   feedforward_friction, gain_vector)
 
 __all__ = ["SynchronizationError", "Synchronized", "make", "design_gains", "nominal_inertia",
            "TUNED_BANDWIDTH",
@@ -178,15 +179,20 @@ class Synchronized(Controller):
     numbers or n numbers (diagonal), override the bandwidth rule;
     ``gain_inertia`` "matrix" (default) | "diagonal": the rule's Ĥ₀; ``zeta`` ζ;
     ``accel_cutoff_hz`` the ė* estimator's low-pass; ``feedforward``
-    "hold" | "sample"; ``velocity_cutoff_hz`` (base class).
+    "hold" | "sample"; ``velocity_cutoff_hz`` (base class);
+    ``friction_feedforward`` (default False): True adds the declared drive
+    friction f̂(v̂) at the velocity estimate
+    (:func:`~prr_dyn.control.base.feedforward_friction`).
     """
     name = "sync"
 
     def __init__(self, context: ControllerContext, *, bandwidth=None, lam=None, gamma=None,
                  kr=None, ke=None, zeta: float = DEFAULT_ZETA,
                  accel_cutoff_hz: float = DEFAULT_VELOCITY_CUTOFF_HZ, feedforward: str = "hold",
-                 gain_inertia: str = "matrix", **kw):
+                 gain_inertia: str = "matrix", friction_feedforward=False, **kw):
         super().__init__(context, **kw)
+        #: the drive friction fed forward (a DriveFriction) or None
+        self.friction = feedforward_friction(context, friction_feedforward)
         if feedforward not in ("hold", "sample"):
             raise InputValueError(f"feedforward must be 'hold' or 'sample', got {feedforward!r}")
         self.feedforward = feedforward
@@ -242,6 +248,8 @@ class Synchronized(Controller):
         err = self.errors(y, ref)
         H, C, G = self.model.hcg(y, dy)
         tau = H @ err["du"] + C @ err["u"] + G + self.feedback(err)       # (3.10)
+        if self.friction is not None:
+            tau = tau + self.friction.force(dy)
         self.last = err
         return tau
 

@@ -1,8 +1,9 @@
 """The A-S and adaptive laws (5.7)-(5.10) with the bounded-gain-forgetting
 composite estimator (:mod:`prr_dyn.control.adaptive`) as a compiled sample law.
 
-The parameter set's E and π_fixed are embedded as constants (their sparsity
-is used); everything else — gains, forgetting, filter, weight, projection
+The parameter set's E and π_fixed, and its friction map F with the
+basis's v_s and ε (:mod:`prr_dyn.identification.friction`), are embedded as
+constants (their sparsity is used); everything else — gains, forgetting, filter, weight, projection
 box — is a parameter. The first two samples follow the reference's start:
 sample 0 has no prediction data (W = 0, τ_f − w₀ = 0, the closure warm start
 untouched), sample 1 starts the filter (W = 0 exactly); ``count`` counts
@@ -15,7 +16,7 @@ import hashlib
 import casadi as ca
 import numpy as np
 
-from .common import LawSpec
+from .common import LawSpec, friction_feedforward
 from .sync import SynchronizedLaw, feedback, sync_errors
 
 __all__ = ["AdaptiveLaw", "bgf_function", "projection_floor"]
@@ -60,13 +61,14 @@ def projection_floor(projection, g: int):
     """The floor θ̂ ≥ f (g,) that equals ``projection``
     (:class:`~prr_dyn.identification.consistency.ConsistencyProjection`) on
     every input, or None if it is not a clip: the projection is then a clip
-    at 0 kg of the mass parameters exactly when there are no full inertial
-    bodies, every parameter is a mass parameter and the fixed part π_fixed
+    at 0 of the mass (kg) and friction parameters exactly when there are no
+    full inertial bodies, every parameter is one of those and the fixed part π_fixed
     is itself consistent (a sum of consistent bodies with masses ≥ 0 is
     consistent, so the reference never bisects). No projection: −∞."""
     if projection is None:
         return np.full(g, -np.inf)
-    if projection.full_bodies or projection.mass_columns.size != g or not projection.check(np.zeros(g)):
+    clipped = np.union1d(projection.mass_columns, projection.friction_columns)
+    if projection.full_bodies or clipped.size != g or not projection.check(np.zeros(g)):
         return None
     return np.zeros(g)
 
@@ -88,9 +90,12 @@ class AdaptiveLaw(LawSpec):
         return None
 
     def key(self, ctrl):
+        fm = ctrl._fmap
+        extra = b"" if fm is None else b"".join(np.ascontiguousarray(a).tobytes() for a in
+                                                (fm.F, fm.stribeck_velocity, fm.smoothing))
         h = hashlib.sha256(np.ascontiguousarray(ctrl._E).tobytes()
-                           + np.ascontiguousarray(ctrl._pi_fixed).tobytes()).hexdigest()[:16]
-        return (ctrl.feedforward, ctrl.adapt, ctrl.pset.size, h)
+                           + np.ascontiguousarray(ctrl._pi_fixed).tobytes() + extra).hexdigest()[:16]
+        return (ctrl.feedforward, ctrl.adapt, ctrl.pset.size, h, ctrl.friction is not None)
 
     def blocks(self, ctrl):
         n, g = ctrl.n, ctrl.pset.size
@@ -133,7 +138,9 @@ class AdaptiveLaw(LawSpec):
         c = x["count"]
         # tracking regressor at y, then the prediction data (the reference's order)
         Y, Yf = model.slotine_li_set(y, dy, err["u"], err["du"], ctrl._E, ctrl._pi_fixed)
-        fixed = Yf + arm * err["du"]
+        if ctrl._fmap is not None:             # friction columns at the velocity estimate
+            Y = Y + ctrl._fmap.regressor(dy)
+        fixed = friction_feedforward(ctrl, Yf + arm * err["du"], dy, p)
         # step 1: prediction data of the last hold interval (none at sample 0)
         qm = 0.5 * (y + x["y_last"])
         vm = (y - x["y_last"]) / p["dt"]
@@ -141,6 +148,8 @@ class AdaptiveLaw(LawSpec):
         q = model.closure(qm)
         model.guess = ca.if_else(c > 0, model.guess, g0)
         YpE, Ypf, YbE, Ybf = model.momentum_set(q, vm, ctrl._E, ctrl._pi_fixed)
+        if ctrl._fmap is not None:             # friction: algebraic in v, filtered as the bias
+            YbE = YbE + ctrl._fmap.regressor(vm)
         Ap = ca.horzcat(YpE, Ypf + arm * vm)
         Ab = ca.horzcat(YbE, Ybf)
         a, b = p["fa"], p["fb"]

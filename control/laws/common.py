@@ -35,7 +35,42 @@ import numpy as np
 
 from .layout import Layout
 
-__all__ = ["Law", "LawSpec", "SymbolicModel", "reference_layout", "reference_rows", "build_law"]
+__all__ = ["Law", "LawSpec", "SymbolicModel", "reference_layout", "reference_rows", "build_law",
+           "friction_blocks", "friction_params", "friction_feedforward"]
+
+
+def friction_blocks(ctrl) -> list:
+    """Parameter blocks of the declared drive friction a controller feeds
+    forward (``ctrl.friction``, :func:`~prr_dyn.control.base.feedforward_friction`),
+    none without: its values are parameters (a new friction costs no compile)."""
+    if getattr(ctrl, "friction", None) is None:
+        return []
+    n = ctrl.n
+    return [("fr_viscous", n, "N s/m | N m s/rad", "fed-forward viscous friction b"),
+            ("fr_coulomb", n, "N | N m", "fed-forward Coulomb friction F_c"),
+            ("fr_static", n, "N | N m", "fed-forward static friction F_s"),
+            ("fr_stribeck", n, "m/s | rad/s", "Stribeck velocity v_s"),
+            ("fr_smoothing", n, "m/s | rad/s", "smoothing velocity of tanh")]
+
+
+def friction_params(ctrl) -> dict:
+    """Values of :func:`friction_blocks`."""
+    fr = getattr(ctrl, "friction", None)
+    if fr is None:
+        return {}
+    return {"fr_viscous": fr.viscous, "fr_coulomb": fr.coulomb, "fr_static": fr.static,
+            "fr_stribeck": fr.stribeck_velocity, "fr_smoothing": fr.smoothing}
+
+
+def friction_feedforward(ctrl, tau, v, p):
+    """τ + f̂(v), f̂ the fed-forward friction at the velocity estimate v
+    (:meth:`~prr_dyn.model.friction.DriveFriction.force`, the same formula),
+    or τ itself (untouched) if the controller feeds none forward."""
+    from prr_dyn.model.friction import friction_force
+    if getattr(ctrl, "friction", None) is None:
+        return tau
+    return tau + friction_force(v, p["fr_viscous"], p["fr_coulomb"], p["fr_static"],
+                                p["fr_stribeck"], p["fr_smoothing"])
 
 
 def reference_layout(n: int, m: int) -> Layout:

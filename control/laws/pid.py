@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-from .common import LawSpec
+from .common import LawSpec, friction_blocks, friction_feedforward, friction_params
 
 __all__ = ["PIDLaw", "ComputedTorqueLaw"]
 
@@ -48,13 +48,13 @@ class ComputedTorqueLaw(_IntegralState, LawSpec):
     name = "ct"
 
     def key(self, ctrl):
-        return (ctrl.feedforward, bool(ctrl.ki.any()))
+        return (ctrl.feedforward, bool(ctrl.ki.any()), ctrl.friction is not None)
 
     def blocks(self, ctrl):
         n = ctrl.n
         return ([("integral", n, "m s | rad s", "integral of e = q_d - y")],
                 [("kp", n, "1/s^2", "proportional gain"), ("kd", n, "1/s", "derivative gain"),
-                 ("ki", n, "1/s^3", "integral gain")],
+                 ("ki", n, "1/s^3", "integral gain")] + friction_blocks(ctrl),
                 [("e", n, "m | rad", "e = q_d - y"), ("de", n, "m/s | rad/s", "its rate estimate")])
 
     def sample(self, ctrl, x, y, dy, e, de, r, p, model):
@@ -64,9 +64,9 @@ class ComputedTorqueLaw(_IntegralState, LawSpec):
         if ctrl.ki.any():                     # structural, as the reference's branch
             v = v + p["ki"] * integral
             integral = integral + e * p["dt"]
-        tau = model.inverse_dynamics(y, dy, v)
+        tau = friction_feedforward(ctrl, model.inverse_dynamics(y, dy, v), dy, p)
         return tau, {"integral": integral}, {"e": e, "de": de}
 
     def params(self, ctrl):
-        return {"kp": ctrl.kp, "kd": ctrl.kd, "ki": ctrl.ki}
+        return {"kp": ctrl.kp, "kd": ctrl.kd, "ki": ctrl.ki} | friction_params(ctrl)
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-from .common import LawSpec, estimator_update
+from .common import LawSpec, estimator_update, friction_blocks, friction_feedforward, friction_params
 
 __all__ = ["SynchronizedLaw", "sync_errors", "coupling_function"]
 
@@ -57,7 +57,7 @@ class SynchronizedLaw(LawSpec):
     name = "sync"
 
     def key(self, ctrl):
-        return (ctrl.feedforward,)
+        return (ctrl.feedforward, ctrl.friction is not None)
 
     def blocks(self, ctrl):
         n = ctrl.n
@@ -67,14 +67,15 @@ class SynchronizedLaw(LawSpec):
                  ("kr", (n, n), "N s/m | N m s/rad", "K_r"), ("ke", (n, n), "N/m | N m/rad", "K_e"),
                  ("zeta", 1, "1", "zeta of (3.5)"),
                  ("alpha2", 1, "1", "de* estimator low-pass coefficient"),
-                 ("vgain2", 1, "1/s", "(1 - alpha2)/dt")],
+                 ("vgain2", 1, "1/s", "(1 - alpha2)/dt")] + friction_blocks(ctrl),
                 [("eps", n, "m/s | rad/s", "synchronization error (3.5)"),
                  ("estar", n, "m | rad", "coupling error (3.6)"),
                  ("M_norm", 1, "1", "||I - J_p (J_p^d)^-1||_inf")])
 
     def sample(self, ctrl, x, y, dy, e, de, r, p, model):
         err = sync_errors(ctrl, x, y, de, r, p, model)
-        tau = model.h_c_g(y, dy, err["u"], err["du"]) + feedback(err, p)
+        tau = friction_feedforward(ctrl, model.h_c_g(y, dy, err["u"], err["du"]) + feedback(err, p),
+                                   dy, p)
         return tau, self.next_state(err), {k: err[k] for k in ("eps", "estar", "M_norm")}
 
     def initial(self, ctrl, y0, r, p, model):
@@ -90,7 +91,7 @@ class SynchronizedLaw(LawSpec):
     def params(self, ctrl):
         ev = ctrl.estar_velocity
         return {"lam": ctrl.lam, "gamma": ctrl.gamma, "kr": ctrl.kr, "ke": ctrl.ke,
-                "zeta": ctrl.sync.zeta, "alpha2": ev.alpha, "vgain2": ev._gain}
+                "zeta": ctrl.sync.zeta, "alpha2": ev.alpha, "vgain2": ev._gain} | friction_params(ctrl)
 
     def state(self, ctrl):
         return {"estar_prev": ctrl.estar_velocity.y, "destar": ctrl.estar_velocity.v}
