@@ -13,6 +13,26 @@ thesis's (m_platform, m_link, m_bracket) (:func:`prr_dyn.identification.paramete
 θ̂(0) = (3.90, 0.32, 3.3) kg; any :class:`~prr_dyn.identification.parameters.ParameterSet`
 can be given (``parameter_set=``, ``theta0=``).
 
+**Drive friction (beyond the thesis, which names it as future work in
+§5.3).** ``friction="per_joint"`` or ``"shared"`` appends the friction
+coefficients (b, F_c, F_s) of :func:`~prr_dyn.identification.friction.friction_set`
+to θ (θ̂(0) of them: the declared friction, else 0); then
+Y θ + τ_fixed = Ĥ dū/dt + Ĉ ū + Ĝ + Φ(v̂) F θ, the friction columns at the
+*velocity estimate* v̂ of the reading (the velocity at which Ĉ is
+evaluated), not at ū (q̇_r): the plant's friction acts at its velocity,
+so with θ̂ = θ the law cancels it exactly only at q̇; with Φ(ū) a residual
+r̄ᵀ(f(q̇) − f(ū)) would stay in V̇ (5.15), not sign-definite for Stribeck
+friction, and the Coulomb switch tanh(v/ε) (ε = 1 mm/s) would act at the
+zero crossings of ū instead of those of q̇. The price: at rest encoder
+noise in v̂ flips tanh(v̂/ε) (the velocity quantum 1.5 mm/s exceeds ε), a
+force ripple of ±F̂_c. The prediction term uses the interval's
+difference velocity v_m, as Y_p and Y_b (:mod:`prr_dyn.identification.regressor`).
+The consistency projection acts on the inertial part and clips friction
+coefficients at 0. ``friction=None`` (default) is the thesis's law,
+unchanged. ``friction_feedforward=True`` instead feeds the *declared*
+friction forward, f̂(v̂) in τ_fixed (:func:`~prr_dyn.control.base.feedforward_friction`);
+both at once are refused.
+
 Bounded-gain-forgetting estimator (5.8)-(5.10) in the composite form of
 Slotine & Li (1989) (docs/departures.md §4), continuous time::
 
@@ -245,7 +265,10 @@ class AdaptiveSynchronized(Synchronized):
     pseudo-inertias ⪰ 0 for full inertial sets:
     :class:`~prr_dyn.identification.consistency.ConsistencyProjection`; for
     the thesis set exactly the box masses ≥ 0); a (lower, upper) box instead;
-    ``None`` switches the projection off.
+    ``None`` switches the projection off; ``friction`` None | "per_joint" |
+    "shared": estimate the drive friction too (module docstring);
+    ``friction_feedforward`` (Synchronized's option) feeds the declared
+    friction forward instead.
 
     The parameter set defaults to the experiment's (``parameters`` of an
     experiment file), else the thesis set on the P-R-R, else one mass per

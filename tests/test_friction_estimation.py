@@ -49,8 +49,9 @@ def test_regressor_with_friction_is_dynamics_plus_friction(prr):
     u̇ = q̈). Tolerance 1e-10 relative: the two sides are different float
     evaluations of the same dynamics (regressor × π against H, C, G from
     CRBA and the Christoffel C, both through T = ∂q/∂q_a), agreeing to
-    round-off (measured ≤ 1e-14) amplified by the ~1e2 spread of the terms'
-    sizes (kg m² inertias against 50 N forces); a friction column in the
+    round-off (measured 5e-16; 5e-14 through the compiled regressor, whose
+    closure is solved anew to the Newton tolerance) amplified by the ~1e2
+    spread of the terms' sizes (kg m² inertias against 50 N forces); a friction column in the
     wrong place or at the wrong velocity is an O(1) error."""
     import pinocchio as pin
     fr = lab_friction()

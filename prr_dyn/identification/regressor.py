@@ -27,6 +27,14 @@ signals (tests/test_symbolic_filtered.py measures the order). The
 regressors are those of π; for physical parameters use
 ``ParameterSet.regressor(W)`` and subtract ``W π_fixed`` from τ_f
 (:mod:`prr_dyn.identification.parameters`).
+
+**Drive friction.** With friction f(q̇) = Φ(q̇) F θ in the plant
+(:mod:`prr_dyn.identification.friction`) the momentum form reads
+τ = d/dt(H q̇) − Cᵀq̇ + G + Φ(q̇) F θ: friction is algebraic in q̇, no time
+derivative, so its columns join the bias part, Y_b θ → (Y_b E + Φ(q̇) F) θ,
+and are filtered with it: W = λ(Y_p − F[Y_p]) + F[Y_b + Φ F], with the
+*measured* velocity (the plant's friction acts at the plant's velocity).
+tests/test_friction_estimation.py checks W θ = τ_f to O(Δt²) with friction.
 """
 from __future__ import annotations
 
