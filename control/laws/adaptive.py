@@ -77,8 +77,8 @@ class AdaptiveLaw(LawSpec):
     """τ = Y θ̂ + τ_fixed − K_r r̄ − K_e e* (5.7), θ̂ from (5.8)-(5.10); one law
     for ``as`` and ``adaptive`` (Γ = 0 is a parameter value)."""
     name = "as"
-    header_note = ("The parameter set's E and pi_fixed (pi = E theta + pi_fixed) are constants "
-                   "of the code.")
+    header_note = ("The parameter set's E and pi_fixed (pi = E theta + pi_fixed) and its friction "
+                   "map F with v_s and eps (friction = F theta) are constants of the code.")
 
     def unsupported(self, ctrl):
         """Why the law cannot follow ``ctrl``, or None: its consistency
