@@ -20,7 +20,8 @@ to θ (θ̂(0) of them: the declared friction, else 0); then
 Y θ + τ_fixed = Ĥ dū/dt + Ĉ ū + Ĝ + Φ(v̂) F θ, the friction columns at the
 *velocity estimate* v̂ of the reading (the velocity at which Ĉ is
 evaluated), not at ū (q̇_r): the plant's friction acts at its velocity,
-so with θ̂ = θ the law cancels it exactly only at q̇; with Φ(ū) a residual
+so with θ̂ = θ the law's friction term equals the plant's where v̂ = q̇;
+with Φ(ū) a residual
 r̄ᵀ(f(q̇) − f(ū)) would stay in V̇ (5.15), not sign-definite for Stribeck
 friction, and the Coulomb switch tanh(v/ε) (ε = 1 mm/s) would act at the
 zero crossings of ū instead of those of q̇. The price: at rest encoder
