@@ -90,7 +90,8 @@ def main() -> int:
         record = {"command": "python scripts/design_excitation.py --write"
                              + (f" --iterations {args.iterations}" if args.iterations != 100 else "")
                              + (f" --seed {args.seed}" if args.seed else ""),
-                  "model": mech.name, "model_hash": cache.model_hash(mech),
+                  "model": mech.name, "task_coordinates": list(mech.task_coordinates),
+                  "model_hash": cache.model_hash(mech),
                   "trajectory": d.trajectory.to_dict(), "parameters": list(d.names),
                   "scale": d.scale.tolist(), "stribeck_velocity": fr.stribeck_velocity.tolist(),
                   "smoothing": fr.smoothing.tolist(), "limits": limits.to_dict(),

@@ -379,17 +379,25 @@ def exciting_reference(mech, design=None, *, periods: int | None = None, dt: flo
     :func:`load_design`, or None for the shipped P-R-R design (refused,
     :class:`InputValueError`, on another mechanism: design one with
     :func:`prr_dyn.identification.excitation_design.design`). ``periods``
-    overrides the repetitions (3 periods of 2 s shipped: 6 s, as the
-    multi-sine)."""
-    from prr_dyn import cache
+    overrides the repetitions (6 periods of 1 s shipped: 6 s, as the
+    multi-sine); ``ik`` pose → q_a (default the generic IK; the P-R-R's
+    analytic (4.4): ``thesis.experiments.prr_inverse_kinematics(mech)``).
+    A design with recorded limits is checked against them
+    (:func:`check_reference`: the mechanism it is used on may differ)."""
     if design is None:
         design = load_design()
-        if design.get("model_hash") != cache.model_hash(mech):
+        if design.get("model") != mech.name or tuple(design.get("task_coordinates", ())) != \
+                tuple(mech.task_coordinates):
             raise InputValueError(f"{mech.name}: the shipped excitation design is for the built-in "
                                   "P-R-R; design one for this mechanism (excitation_design.design)")
+    limits = Limits(**{k: tuple(v) if isinstance(v, list) else v for k, v in design["limits"].items()}) \
+        if isinstance(design, dict) and "limits" in design else None
     if isinstance(design, dict):
         design = FourierTrajectory.from_dict(design["trajectory"] if "trajectory" in design else design,
                                              periods)
     elif periods is not None:
         design = FourierTrajectory(design.start, design.a, design.b, design.period, periods)
-    return fourier_reference(mech, design, dt=dt, ik=ik)
+    ref = fourier_reference(mech, design, dt=dt, ik=ik)
+    if limits is not None:
+        check_reference(mech, ref, limits, "the excitation design")
+    return ref

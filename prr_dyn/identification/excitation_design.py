@@ -204,7 +204,6 @@ def design(mech, pset, limits: ex.Limits, start, *, period: float = 1.0,
         raise InputValueError(f"margin must be in [0, 1), got {margin}")
     K, N = harmonics, samples
     T = ex._positive(period, "period")
-    ik, sample = _symbolic(mech, pset, friction, s)
     basis = ex.FourierTrajectory.basis(np.arange(N) * T / N, K, 2 * np.pi / T)
     rng = np.random.default_rng(seed)
     if init is None:
@@ -214,6 +213,7 @@ def design(mech, pset, limits: ex.Limits, start, *, period: float = 1.0,
                               f"and period {T} s, got {init.a.shape[1]} harmonics, period {init.period} s")
     else:
         af0, bf0 = init.a[:, :-1], init.b[:, :-1]
+    ik, sample = _symbolic(mech, pset, friction, s)
 
     opti = ca.Opti()
     af, bf = opti.variable(n, K - 1), opti.variable(n, K - 1)
