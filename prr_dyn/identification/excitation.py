@@ -281,11 +281,6 @@ class Information:
             return np.full(len(self.names), np.inf)
         return self.noise * np.sqrt(np.diag(np.linalg.inv(self.W)))
 
-    def summary(self) -> dict:
-        return {"lambda_min_N2": self.lambda_min, "condition_number": self.condition_number,
-                "samples": self.samples, "noise_N": self.noise,
-                "relative_std": dict(zip(self.names, self.relative_std.tolist()))}
-
 
 def information(mech, ref, pset, *, friction: DriveFriction | None = None, scale=None,
                 noise: float = DEFAULT_TORQUE_NOISE, compiled=None) -> Information:
