@@ -163,3 +163,19 @@ def test_inside_scales_an_iterate_into_the_limits(prr, limits):
 def test_shipped_design_is_refused_on_another_mechanism(five_bar):
     with pytest.raises(InputValueError, match="shipped excitation design"):
         ex.exciting_reference(five_bar)
+
+
+def test_power_mean_brackets_lambda_min():
+    """The design's criterion: μ_q = exp(−log trace(W^−q)/q) with
+    μ_q ≤ λ_min ≤ p^(1/q) μ_q, on matrices with eigenvalues over 6 decades."""
+    import casadi as ca
+    rng = np.random.default_rng(4)
+    q = 2 ** exd.POWER_DOUBLINGS
+    for p in (3, 12):
+        U, _ = np.linalg.qr(rng.normal(size=(p, p)))
+        lam = np.sort(10 ** rng.uniform(-3, 3, p))
+        W = (U * lam) @ U.T
+        mu = np.exp(-float(exd.log_power_trace(ca.DM(W), exd.POWER_DOUBLINGS)) / q)
+        # the bounds are exact; 1e-9 covers the round-off of the solve (cond ≤ 1e6)
+        assert mu <= lam[0] * (1 + 1e-9)
+        assert lam[0] <= p ** (1 / q) * mu * (1 + 1e-9)

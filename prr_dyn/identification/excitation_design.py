@@ -53,7 +53,8 @@ from prr_dyn.errors import InputValueError, UnreachablePose
 
 from . import excitation as ex
 
-__all__ = ["Design", "design", "DEFAULT_HARMONICS", "DEFAULT_SAMPLES"]
+__all__ = ["Design", "design", "log_power_trace", "DEFAULT_HARMONICS", "DEFAULT_SAMPLES",
+           "POWER_DOUBLINGS"]
 
 #: Harmonics K and samples N per period of the default design: K = 6 over a
 #: 1 s period reaches 6 Hz (the multi-sine's terms go up to 6.1 Hz; masses
@@ -79,6 +80,16 @@ class Design:
     seconds: float
     scale: np.ndarray
     names: tuple
+
+
+def log_power_trace(W, doublings: int):
+    """log trace(W^(−q)), q = 2^doublings (CasADi MX or DM W, p × p, positive
+    definite): minimizing it maximizes the power mean
+    μ_q = trace(W^(−q))^(−1/q), μ_q ≤ λ_min(W) ≤ p^(1/q) μ_q."""
+    M = ca.solve(W, ca.DM.eye(W.shape[0]) if isinstance(W, ca.DM) else ca.MX.eye(W.shape[0]))
+    for _ in range(doublings):
+        M = ca.mtimes(M, M)
+    return ca.log(ca.trace(M))
 
 
 def _symbolic(mech, pset, friction, scale):
@@ -247,10 +258,7 @@ def design(mech, pset, limits: ex.Limits, start, *, period: float = 1.0,
     if not lam0 > 0:
         raise InputValueError("the start trajectory does not excite every parameter (W singular); "
                               "try another seed or init")
-    M = ca.solve(W / lam0, ca.MX.eye(p))
-    for _ in range(POWER_DOUBLINGS if criterion == "lambda_min" else 0):
-        M = ca.mtimes(M, M)
-    opti.minimize(ca.log(ca.trace(M)))
+    opti.minimize(log_power_trace(W / lam0, POWER_DOUBLINGS if criterion == "lambda_min" else 0))
     opti.solver("ipopt", {"print_time": False},
                 {"hessian_approximation": "limited-memory", "max_iter": int(max_iter),
                  "print_level": 5 if verbose else 0, "sb": "yes", "tol": 1e-6})
