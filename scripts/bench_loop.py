@@ -68,9 +68,10 @@ def _setups(mech, samples):
 def plant_step_us(sim, st, run, repeat) -> float:
     """CPU µs per plant step alone, replaying the run's own steps (states and
     applied forces), so that the Newton iterations are those of the run."""
+    from prr_dyn.symbolic.step import friction_vector
     step = sim.res.step.step
     si = step.inputs
-    si[4][:], si[5][:], si[6][:] = st.plant.pi, st.plant.armature, st.plant.damping
+    si[4][:], si[5][:], si[6][:] = st.plant.pi, st.plant.armature, friction_vector(st.plant.friction)
     si[7][:], si[9][:] = st.dt, sim.sensors.resolution
     q, dq, qf, tau = run.q, run.dq, run.q_full, run.tau
     N = len(q) - 1

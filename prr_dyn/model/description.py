@@ -25,8 +25,12 @@ A mechanism is described once, in files:
 
 * the **actuated joints** as standard ``<transmission>`` elements (the
   ros_control convention) or ``name_mot`` in the YAML file; a transmission
-  may describe its drive (:class:`Drive`: reduction, motor inertia and
-  damping, reflected onto the joint as armature and viscous damping);
+  may describe its drive (:class:`~prr_dyn.model.drives.Drive`: reduction,
+  motor inertia, damping and friction, reflected onto the joint as
+  armature, viscous damping and Coulomb friction);
+* the **drive friction**: a joint's ``<dynamics damping friction>`` and the
+  prr-dyn element ``<friction joint=... static=... stribeck_velocity=...
+  smoothing=.../>`` (:mod:`prr_dyn.model.drives`, docs/plant.md);
 * optionally the **task frame** as ``<task frame="..." coordinates="x y rz"/>``
   (a prr-dyn element; urdfdom and yourdfpy ignore it).
 
@@ -50,7 +54,13 @@ import numpy as np
 from lxml import etree
 
 from prr_dyn.errors import InertiaError, LoopDefinitionError, ModelFileError, UnsafeXMLError
+from prr_dyn.model.drives import Drive, read_joint_friction, read_transmissions
 from prr_dyn.model.validation import validate_urdf
+
+__all__ = ["Anchor", "LoopClosure", "Description", "Drive", "LinkInertial", "LOOP_KINDS",
+           "TASK_COORDINATES", "parse_xml_safely", "rpy_to_matrix", "frame_names", "read_loops",
+           "read_transmissions", "read_task", "read_inertials", "unbounded_joints",
+           "read_description"]
 
 #: Loop joint types of URDF+ and the closure they impose. A revolute,
 #: cylindrical-free or spherical cut joint makes two points coincide
@@ -93,6 +103,8 @@ class Description:
     task_coordinates: tuple[str, ...] | None = None
     drives: dict = field(default_factory=dict)
     inertials: dict = field(default_factory=dict)
+    #: joint name → :class:`~prr_dyn.model.drives.JointFriction` (``<dynamics>``, ``<friction>``)
+    joint_friction: dict = field(default_factory=dict)
     #: (joint name, new type) from the YAML ``joint_name``/``joint_type``
     #: (:mod:`prr_dyn.model.side_file`; applied by :mod:`prr_dyn.model.build`)
     joint_types: tuple = ()
@@ -200,49 +212,6 @@ def read_loops(robot: etree._Element, link_names: set[str], source: str) -> tupl
     if len(set(names)) != len(names):
         raise LoopDefinitionError(f"{source}: duplicate loop names {names}")
     return tuple(loops)
-
-
-@dataclass(frozen=True)
-class Drive:
-    """A joint's drive, from its ``<transmission>``: reduction N (motor rad
-    per joint m or rad; ``<mechanicalReduction>``, e.g. 2π/lead for a ball
-    screw), and the prr-dyn extensions ``<motorInertia>`` J_m (kg·m²) and
-    ``<motorDamping>`` b_m (N·m·s/rad) inside ``<actuator>``. Reflected onto
-    the joint: armature N²J_m, damping N²b_m."""
-    reduction: float = 1.0
-    motor_inertia: float = 0.0
-    motor_damping: float = 0.0
-
-    @property
-    def armature(self) -> float:
-        return self.reduction ** 2 * self.motor_inertia
-
-    @property
-    def damping(self) -> float:
-        return self.reduction ** 2 * self.motor_damping
-
-
-def read_transmissions(robot: etree._Element, source: str = "") -> tuple[tuple[str, ...], dict]:
-    """Actuated joints (the ``<joint name=...>`` of each ``<transmission>``,
-    in order) and their :class:`Drive` s."""
-    joints, drives = [], {}
-    for trans in robot.findall("transmission"):
-        actuator = trans.find("actuator")
-        values = {}
-        for tag, key in (("mechanicalReduction", "reduction"), ("motorInertia", "motor_inertia"),
-                         ("motorDamping", "motor_damping")):
-            elem = actuator.find(tag) if actuator is not None else None
-            if elem is not None and elem.text is not None:
-                values[key] = float(_floats(elem.text, 1, f"transmission {trans.get('name')!r} {tag}",
-                                            source)[0])
-        if values.get("motor_inertia", 0.0) < 0 or values.get("motor_damping", 0.0) < 0:
-            raise ModelFileError(f"{source}: transmission {trans.get('name')!r} has a negative "
-                                 "motor inertia or damping")
-        for joint in trans.findall("joint"):
-            if joint.get("name"):
-                joints.append(joint.get("name"))
-                drives[joint.get("name")] = Drive(**values)
-    return tuple(joints), drives
 
 
 def read_task(robot: etree._Element, source: str):
@@ -395,4 +364,5 @@ def read_description(urdf_path: str | Path, yaml_path: str | Path | None = None)
     return Description(urdf_xml=etree.tostring(robot, encoding="unicode"), source=source,
                        loops=loops, actuated=actuated, task_frame=task_frame,
                        task_coordinates=task_coordinates, drives=drives, inertials=inertials,
+                       joint_friction=read_joint_friction(robot, source),
                        unbounded_joints=unbounded_joints(robot), **extra)

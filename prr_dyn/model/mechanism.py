@@ -18,6 +18,7 @@ import numpy as np
 import pinocchio as pin
 
 from prr_dyn.model import assembly, backend as _backend, build, closure, mobility
+from prr_dyn.model import drives as drives_module
 from prr_dyn.model.description import Description, read_description
 from prr_dyn.model.validation import check_inertia
 from prr_dyn.errors import ActuationError, MobilityError, ModelFileError, UnsupportedJointError
@@ -108,7 +109,7 @@ class Mechanism:
         self._init_tree(tree)
         self.load_report = LoadReport(notes=description.notes + tuple(
             f"revolutes {list(b)} (concurrent, massless links) merged into spherical joint {b[-1]!r}"
-            for b in balls))
+            for b in balls) + drives_module.passive_friction_notes(description, self.actuated_joints))
         q_ref = self._assemble(description.q0 if q0 is None else q0)
         q_ref = self._lock_idle_motions(q_ref)
         self.neutral = closure.solve(self, self.data, q_ref[self.idx_qa], q_ref)
@@ -131,10 +132,16 @@ class Mechanism:
         self.data = model.createData()
         self._set_actuation(self.description.actuated)
         drives = [self.description.drives.get(j) for j in self.actuated_joints]
-        #: reflected motor inertia N²J_m (kg | kg·m²) and viscous damping N²b_m
-        #: (N·s/m | N·m·s/rad) per actuated joint, from the transmissions (0 if none)
+        #: reflected motor inertia N²J_m (kg | kg·m²) per actuated joint, from the
+        #: transmissions (0 if none)
         self.drive_armature = np.array([d.armature if d else 0.0 for d in drives])
-        self.drive_damping = np.array([d.damping if d else 0.0 for d in drives])
+        #: the declared friction of the actuated drives (joint side + motor side
+        #: reflected, :func:`prr_dyn.model.drives.drive_friction`)
+        self.drive_friction = drives_module.drive_friction(self.description, self.actuated_joints,
+                                                           self.name)
+        #: viscous damping b_j + N²b_m (N·s/m | N·m·s/rad) per actuated joint:
+        #: the viscous part of :attr:`drive_friction`
+        self.drive_damping = self.drive_friction.viscous.copy()
         self._set_task(*self._task_request)
         self.constraint_models, self.rigid_constraint_models = build.constraint_models(model, self.loop_frames)
         self._set_scales(pin.neutral(model) if q_scales is None else q_scales)

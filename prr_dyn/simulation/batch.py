@@ -2,7 +2,7 @@
 
 Runs of one experiment and one built-in controller that differ in the
 encoder noise seed, the controller options (gains), the plant (payload,
-drive armature and damping, force limits) or the initial joint position
+drive armature and friction, force limits, computation delay) or the initial joint position
 run side by side through the compiled loop (:mod:`prr_dyn.simulation.loop`),
 the chunks mapped over the runs with CasADi's ``map(..., "thread")`` on
 ``threads`` threads. Each run is the run :meth:`Simulator.run` would make
@@ -100,6 +100,7 @@ def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller
     from prr_dyn.control.laws import reference_rows
     from prr_dyn.simulation import loop, metrics
     from prr_dyn.simulation.simulator import PlantConfig, SensorConfig, Simulator
+    from prr_dyn.symbolic.step import FRICTION_FIELDS
     from prr_dyn.thesis import experiments
 
     st = experiments.setup(experiment, payload=payload) if isinstance(experiment, str) else experiment
@@ -130,12 +131,15 @@ def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller
         if p.pi.shape != (10 * (mech.model.njoints - 1),):
             raise InputValueError(f"simulate_batch: plants[{i}].pi must have "
                                   f"{10 * (mech.model.njoints - 1)} entries, got {p.pi.shape}")
-        for f in ("armature", "damping", "force_limit"):
+        for f in ("armature", "force_limit"):
             if np.shape(getattr(p, f)) != (n,):
                 raise InputValueError(f"simulate_batch: plants[{i}].{f} must have {n} entries")
+        if p.friction.n != n:
+            raise InputValueError(f"simulate_batch: plants[{i}].friction must be for {n} drives")
         _finite(f"plants[{i}].pi", p.pi)
         _finite(f"plants[{i}].armature", p.armature)
-        _finite(f"plants[{i}].damping", p.damping)
+        for f in FRICTION_FIELDS:
+            _finite(f"plants[{i}].friction.{f}", getattr(p.friction, f))
         _finite(f"plants[{i}].force_limit", p.force_limit, allow_inf=True)
     sensors = sensors or SensorConfig()
     if not isinstance(sensors, SensorConfig):
@@ -177,7 +181,7 @@ def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller
         y0 = sim.first_reading(qa, noise[0])
         ctrl.reset(0.0, y0, ref.sample(0))
         x0 = law.state_of(ctrl)
-        acc0.append(np.concatenate([x0, qa, start["v_a"], start["full"], y0]))
+        acc0.append(loop.initial_state(x0, qa, start["v_a"], start["full"], y0))
         p_law.append(law.params_of(ctrl))
         p_plant.append(loop.plant_vector(plant, st.dt, d))
         data.append(np.column_stack([rows[:N - 1], noise[1:N]]))
@@ -210,11 +214,12 @@ def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller
         fl.eval()              # the law at the last reading (its force is never applied)
         lim = plants_used[i].force_limit
         tau_last = fl.outputs[0].copy()
+        tau_applied = loop.last_applied(plants_used[i], tau_last, end["held"])
         res = sim.result(ctrls[i], t, np.vstack([s0[S:S + n], out["q"]]),
                          np.vstack([s0[S + n:S + 2 * n], out["dq"]]),
                          np.vstack([s0[S + 2 * n:S + 2 * n + nv], out["q_full"]]),
                          np.vstack([out["y"], end["y"]]), np.vstack([out["tau_cmd"], tau_last]),
-                         np.vstack([out["tau"], np.clip(tau_last, -lim, lim)]),
+                         np.vstack([out["tau"], tau_applied]),
                          np.concatenate([[0.0], out["residual"]]),
                          np.concatenate([[0.0], out["velocity_residual"]]), wall / B,
                          pose=np.vstack([pose0[i], out["pose"]]))

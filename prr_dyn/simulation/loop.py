@@ -4,10 +4,13 @@ One loop sample k (the body, a ``casadi.Function``)::
 
     τ_k, x_c⁺, log_k = law(x_c, y_k, r_k, p_c)           compiled law (prr_dyn.control.laws)
     τ̄_k = clip(τ_k, ±force_limit)                        the drive (zero-order hold)
-    q_a, q̇_a, q ← step(q_a, q̇_a, q, τ̄_k, π, ..., n_k+1)  plant step (prr_dyn.symbolic.step)
+    u_k = τ̄_k (delay 0) or u_k = h_k, h_k+1 = τ̄_k (delay 1; h_0 = 0)
+    q_a, q̇_a, q ← step(q_a, q̇_a, q, u_k, π, ..., n_k+1)  plant step (prr_dyn.symbolic.step)
     y_k+1 = δ·round((q_a + n_k+1)/δ)                     encoder, inside the step
 
-with the state (x_c, q_a, q̇_a, q, y) carried from sample to sample, the
+with the state (x_c, q_a, q̇_a, q, y, h) carried from sample to sample (h
+the force the drive holds for the next interval under a one-sample
+computation delay, ``PlantConfig.delay``), the
 reference rows r_k and the noise n_k+1 given as input sequences (the noise
 drawn by the same seeded generator as the Python loop, so both loops read
 the same encoder values). CasADi's ``mapaccum`` iterates the body over
@@ -31,9 +34,9 @@ import numpy as np
 from prr_dyn.errors import ClosureError
 from prr_dyn.symbolic import build, codegen
 from prr_dyn.symbolic.fast import Compiled, FastFunction
-from prr_dyn.symbolic.step import symbolic_step
+from prr_dyn.symbolic.step import FRICTION_FIELDS, friction_vector, symbolic_step
 
-__all__ = ["CompiledLoop", "compiled_loop", "CHUNKS", "plant_vector"]
+__all__ = ["CompiledLoop", "compiled_loop", "CHUNKS", "plant_vector", "initial_state", "last_applied"]
 
 #: Chunk lengths (samples) of the compiled iteration, largest first: a run
 #: of N samples takes ⌊(N−1)/100⌋ + (digit sums) calls, at most 27 besides
@@ -46,10 +49,23 @@ GROUP_PER_THREAD = 8
 
 
 def plant_vector(plant, dt: float, resolution: float) -> np.ndarray:
-    """[π, armature, damping, h, resolution, force_limit] of a
+    """[π, armature, friction (5n, :func:`~prr_dyn.symbolic.step.friction_vector`),
+    h, resolution, force_limit, delay] of a
     :class:`~prr_dyn.simulation.simulator.PlantConfig` (the loop's plant input)."""
-    return np.concatenate([plant.pi, plant.armature, plant.damping, [dt, resolution],
-                           plant.force_limit])
+    return np.concatenate([plant.pi, plant.armature, friction_vector(plant.friction),
+                           [dt, resolution], plant.force_limit, [float(plant.delay)]])
+
+
+def initial_state(x_c, q_a, v_a, full, y0) -> np.ndarray:
+    """The loop's accumulator at sample 0: (x_c, q_a, q̇_a, q, y_0, h_0 = 0)."""
+    return np.concatenate([x_c, q_a, v_a, full, y0, np.zeros(np.size(q_a))])
+
+
+def last_applied(plant, tau_last, held) -> np.ndarray:
+    """The force logged as applied at the last sample (never integrated):
+    the clipped τ_{N−1}, or with a delay the held τ̄_{N−2}."""
+    lim = plant.force_limit
+    return held.copy() if plant.delay == 1 else np.minimum(np.maximum(tau_last, -lim), lim)
 
 
 class CompiledLoop:
@@ -62,7 +78,7 @@ class CompiledLoop:
         self.final = FastFunction(functions["law"])
         n, nv = mech.n, mech.model.nv
         self.n, self.nv = n, nv
-        self.n_acc = law.state.size + 2 * n + nv + n
+        self.n_acc = law.state.size + 2 * n + nv + 2 * n
         self.m = len(mech.task_coordinates)
         self.n_out = 3 * n + 3 + law.log.size + 2 * n + nv + self.m
 
@@ -89,10 +105,12 @@ class CompiledLoop:
                 "pose": o[:, b + 2 * n + nv:b + 2 * n + nv + self.m]}
 
     def split_state(self, acc: np.ndarray) -> dict:
-        """An accumulator (n_acc,) → x_c, q_a, dq_a, q_full, y."""
+        """An accumulator (n_acc,) → x_c, q_a, dq_a, q_full, y, held (the
+        clipped force of the last sample, applied next under a delay)."""
         s, n, nv = self.law.state.size, self.n, self.nv
+        b = s + 2 * n + nv
         return {"x": acc[:s], "q": acc[s:s + n], "dq": acc[s + n:s + 2 * n],
-                "q_full": acc[s + 2 * n:s + 2 * n + nv], "y": acc[s + 2 * n + nv:]}
+                "q_full": acc[s + 2 * n:b], "y": acc[b:b + n], "held": acc[b + n:]}
 
     def iterate(self, acc0, data, p_law, p_plant, *, runs: int = 1, threads: int = 1,
                 stop_on_failure: bool = True):
@@ -154,20 +172,24 @@ def pose_function(task_fun) -> ca.Function:
 def _body(law, step_fun, task_fun, mech):
     n, nv = mech.n, mech.model.nv
     n_pi = step_fun.size1_in(4)
+    nf = len(FRICTION_FIELDS) * n
     s = law.state.size
-    Acc = ca.MX.sym("acc", s + 2 * n + nv + n)
+    Acc = ca.MX.sym("acc", s + 2 * n + nv + 2 * n)
     D = ca.MX.sym("d", law.ref.size + n)
     PL = ca.MX.sym("p_law", law.params.size)
-    PP = ca.MX.sym("p_plant", n_pi + 3 * n + 2)
+    PP = ca.MX.sym("p_plant", n_pi + n + nf + 2 + n + 1)
     xc, qa, va = Acc[:s], Acc[s:s + n], Acc[s + n:s + 2 * n]
-    full, y = Acc[s + 2 * n:s + 2 * n + nv], Acc[s + 2 * n + nv:]
+    b = s + 2 * n + nv
+    full, y, held = Acc[s + 2 * n:b], Acc[b:b + n], Acc[b + n:]
     r, noise = D[:law.ref.size], D[law.ref.size:]
-    pi, arm, damp = PP[:n_pi], PP[n_pi:n_pi + n], PP[n_pi + n:n_pi + 2 * n]
-    h, res, lim = PP[n_pi + 2 * n], PP[n_pi + 2 * n + 1], PP[n_pi + 2 * n + 2:]
+    pi, arm, fric = PP[:n_pi], PP[n_pi:n_pi + n], PP[n_pi + n:n_pi + n + nf]
+    e = n_pi + n + nf
+    h, res, lim, delay = PP[e], PP[e + 1], PP[e + 2:e + 2 + n], PP[e + 2 + n]
     tau, xc1, lg = law.function(xc, y, r, PL)
-    tau_a = ca.fmin(ca.fmax(tau, -lim), lim)
-    q1, v1, full1, resid, vres, ok, y1 = step_fun(qa, va, full, tau_a, pi, arm, damp, h, noise, res)
-    acc1 = ca.vertcat(xc1, q1, v1, full1, y1)
+    tau_c = ca.fmin(ca.fmax(tau, -lim), lim)
+    tau_a = ca.if_else(delay > 0.5, held, tau_c)       # a selection: exact for either delay
+    q1, v1, full1, resid, vres, ok, y1 = step_fun(qa, va, full, tau_a, pi, arm, fric, h, noise, res)
+    acc1 = ca.vertcat(xc1, q1, v1, full1, y1, tau_c)
     out = ca.vertcat(y, tau, tau_a, resid, vres, ok, lg, q1, v1, full1, pose_function(task_fun)(full1))
     return ca.Function("body", [Acc, D, PL, PP], [acc1, out], ["acc", "d", "p_law", "p_plant"],
                        ["acc_next", "out"])
@@ -274,7 +296,7 @@ def run(sim, controller, law, reference, start):
     t = np.arange(N) * dt
     controller.reset(t[0], y0, reference.sample(0))
     rows = reference_rows(reference)
-    acc0 = np.concatenate([law.state_of(controller), q_a, v_a, full, y0])
+    acc0 = initial_state(law.state_of(controller), q_a, v_a, full, y0)
     data = np.column_stack([rows[:N - 1], noise[1:N]])
     p_law = law.params_of(controller)
     p_plant = plant_vector(sim.plant, dt, d)
@@ -292,13 +314,12 @@ def run(sim, controller, law, reference, start):
         raise closure_failure(mech, t[N - 1], fl.inputs[1], "controller")
     wall = time.perf_counter() - wall0
     tau_last = fl.outputs[0].copy()
-    lim = sim.plant.force_limit
     Q = np.vstack([q_a, out["q"]])
     DQ = np.vstack([v_a, out["dq"]])
     QF = np.vstack([full, out["q_full"]])
     Y = np.vstack([out["y"], fl.inputs[1]])
     TC = np.vstack([out["tau_cmd"], tau_last])
-    TA = np.vstack([out["tau"], np.minimum(np.maximum(tau_last, -lim), lim)])
+    TA = np.vstack([out["tau"], last_applied(sim.plant, tau_last, st["held"])])
     RES = np.concatenate([[0.0], out["residual"]])
     VRES = np.concatenate([[0.0], out["velocity_residual"]])
     logs = np.vstack([out["log"], fl.outputs[2]])

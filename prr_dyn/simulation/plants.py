@@ -5,27 +5,184 @@ A profile turns a :class:`~prr_dyn.simulation.experiment.Setup` (whose
 experiment's payload) into the :class:`~prr_dyn.simulation.simulator.PlantConfig`
 a run integrates. ``variation`` (an integer ≥ 0) selects one draw of the
 profile's random plant variations (calibration errors, payload uncertainty,
-...); the draw depends on the variation number only, never on the order of
-runs, so batch and distributed runs see the same plants.
+...); the draw comes from ``numpy.random.default_rng`` seeded with a hash
+of (profile, variation) (:func:`variation_rng`), so it depends on the
+variation number only, never on the order of runs: batch and distributed
+runs see the same plants. Every variation is an input of the compiled
+step and loop (π, friction, delay): N variations cost no compile.
 
 ``ideal``
     The setup's plant unchanged: the URDF model, the drives' armature and
-    viscous damping, the payload of the experiment. It has no random
-    variations (every ``variation`` gives the same plant).
+    declared friction (for the built-in P-R-R: viscous damping only), the
+    payload of the experiment, no delay. It has no random variations
+    (every ``variation`` gives the same plant).
+
+``lab``
+    The laboratory's plant as far as the thesis lets us know it (values and
+    reasons: docs/plant.md): drive friction (viscous, Coulomb, Stribeck;
+    :func:`lab_friction`), an uncertain carried mass (:func:`payload_draw`),
+    a one-sample computation delay, the encoders as in every run. The
+    friction magnitudes are provisional: one scale,
+    :data:`LAB_FRICTION_SCALE`, is what a calibration adjusts.
 """
 from __future__ import annotations
 
-from prr_dyn.errors import InputValueError
+import hashlib
+from dataclasses import dataclass, replace
 
-__all__ = ["PROFILES", "plant_profile", "profile_names"]
+import numpy as np
+import pinocchio as pin
+
+from prr_dyn.errors import InputValueError
+from prr_dyn.model.friction import DriveFriction
+
+__all__ = ["PROFILES", "plant_profile", "profile_names", "variation_rng", "lab_friction",
+           "payload_draw", "SliderFriction", "PRR_SLIDER", "LAB_DRIVES", "LAB_FRICTION_SCALE",
+           "LAB_COULOMB_FRACTION", "LAB_STATIC_RATIO", "PAYLOAD_TOLERANCE", "LAB_DELAY"]
 
 
 def _ideal(setup, variation: int):
     return setup.plant
 
 
+# --------------------------------------------------------------------------
+# the lab profile
+# --------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class SliderFriction:
+    """Friction a laboratory drive adds to the declared one, per joint at
+    scale 1: viscous ``viscous`` (N s/m | N m s/rad), Coulomb ``coulomb``
+    and break-away ``static`` (N | N m), Stribeck velocity
+    ``stribeck_velocity`` and smoothing ``smoothing`` (m/s | rad/s)."""
+    viscous: float
+    coulomb: float
+    static: float
+    stribeck_velocity: float
+    smoothing: float
+
+
+#: The P-R-R's sliders (Aerotech BM200 motor, THK KR3306 ball-screw
+#: actuator, 6 mm lead: N = 2π/0.006 = 1047 rad/m; thesis §4.2). Provisional
+#: magnitudes, each with its reason:
+#:
+#: * Coulomb 40 N: a few % of the drive's continuous force (a motor of the
+#:   BM200's class gives about 1 N m continuously, ≈ 1 kN through the
+#:   lead), the order of a preloaded ball screw's starting torque (a few
+#:   10⁻² N m, i.e. 20-50 N through the lead) plus the guide's seals and
+#:   the motor's bearings;
+#: * break-away 52 N = 1.3 × Coulomb: the Stribeck peak of lubricated steel
+#:   contacts is typically 20-50 % above the sliding friction;
+#: * Stribeck velocity 0.01 m/s: lubricated rolling contacts leave the
+#:   boundary regime at mm/s to cm/s;
+#: * viscous 50 N s/m on top of the declared 8.29 N s/m of the motor: the
+#:   grease of screw and guide, ~10 N at the presets' 0.2 m/s;
+#: * smoothing ε = 4 mm/s: far below the presets' 0.2-0.26 m/s, and
+#:   h F_s/(ε m) = 1 ms × 52 N / (4 mm/s × 14.26 kg) ≈ 0.9 with the
+#:   armature alone as m (the slider's mass only lowers it): RK4 at one
+#:   substep stays accurate and far from its stability limit 2.8.
+PRR_SLIDER = SliderFriction(viscous=50.0, coulomb=40.0, static=52.0, stribeck_velocity=0.01,
+                            smoothing=0.004)
+
+#: Lab drive friction of named mechanisms (``mech.name``), every actuated joint alike.
+LAB_DRIVES = {"prr": PRR_SLIDER}
+
+#: The one scale of the lab friction (viscous, Coulomb, static and ε added
+#: to the declared friction are multiplied by it; ε with the forces, so that
+#: the smoothed stick's stiffness F_s/ε and with it h F_s/(ε m) do not
+#: change): what a calibration against the thesis's PID errors adjusts.
+LAB_FRICTION_SCALE = 1.0
+
+#: Any other mechanism: Coulomb friction this fraction of its finite
+#: ``<limit effort>`` (1 %: the P-R-R's 40 N of its 4000 N limit), break-away
+#: :data:`LAB_STATIC_RATIO` times it, the declared v_s and ε.
+LAB_COULOMB_FRACTION = 0.01
+LAB_STATIC_RATIO = 1.3
+
+#: The carried mass (the task frame's body, with the experiment's payload
+#: if it is in the plant) is known within ±2 %, drawn uniformly per
+#: variation: for the P-R-R ±81 g of the 4.045 kg platform (±98 g with the
+#: 0.846 kg payload). The thesis gives the masses without a tolerance;
+#: ±2 % stands for the screws, cable and fixture of what is attached to
+#: the platform.
+PAYLOAD_TOLERANCE = 0.02
+
+#: Samples of computation delay: the thesis's DSP board samples at 1 ms
+#: (§4.2) without saying when the command is written; a controller that
+#: writes the force computed from y_k at the next sampling instant (the
+#: usual interrupt-driven loop) delays it by one sample, the worst case.
+LAB_DELAY = 1
+
+
+def variation_rng(profile: str, variation: int) -> np.random.Generator:
+    """``numpy.random.default_rng`` seeded by sha256 of "profile:variation":
+    the draws of a plant variation, independent of anything else."""
+    digest = hashlib.sha256(f"{profile}:{int(variation)}".encode()).digest()
+    return np.random.default_rng(int.from_bytes(digest[:8], "little"))
+
+
+def lab_friction(mech, scale: float = LAB_FRICTION_SCALE) -> DriveFriction:
+    """The lab's drive friction of ``mech``: its declared friction
+    (``mech.drive_friction``) plus, times ``scale``, the mechanism's entry of
+    :data:`LAB_DRIVES` or else the generic rule (:data:`LAB_COULOMB_FRACTION`
+    of the effort limit, :data:`LAB_STATIC_RATIO`)."""
+    if not (np.isfinite(scale) and scale >= 0):
+        raise InputValueError(f"lab friction scale must be >= 0, got {scale!r}")
+    fr, n = mech.drive_friction, mech.n
+    entry = LAB_DRIVES.get(mech.name)
+    if entry is not None:
+        return DriveFriction.make(
+            n, fr.viscous + scale * entry.viscous, fr.coulomb + scale * entry.coulomb,
+            fr.static + scale * entry.static, np.full(n, entry.stribeck_velocity),
+            np.full(n, max(scale, 1e-3) * entry.smoothing), joints=mech.actuated_joints)
+    lim = np.asarray(mech.model.effortLimit, float)[mech.idx_a]
+    coulomb = scale * LAB_COULOMB_FRACTION * np.where(np.isfinite(lim) & (lim > 0), lim, 0.0)
+    return DriveFriction.make(n, fr.viscous, fr.coulomb + coulomb,
+                              fr.static + LAB_STATIC_RATIO * coulomb, fr.stribeck_velocity,
+                              fr.smoothing, joints=mech.actuated_joints)
+
+
+def _carrier(setup):
+    """(link, point in the link's frame (m), joint index) where the carried
+    mass sits: the experiment's payload if it is in the plant, else the
+    task frame."""
+    mech, exp = setup.mech, setup.experiment
+    model = mech.model
+    if exp.payload is not None and (setup.payload or not exp.payload_variant):
+        link, point = exp.payload.link, np.asarray(exp.payload.point, float)
+        frame = model.frames[model.getFrameId(link, pin.FrameType.BODY)]
+        return link, point, frame.parentJoint
+    frame = model.frames[mech.task_frame]
+    if frame.type == pin.FrameType.BODY:
+        return frame.name, np.zeros(3), frame.parentJoint
+    body = next(f for f in model.frames
+                if f.type == pin.FrameType.BODY and f.parentJoint == frame.parentJoint)
+    return body.name, (body.placement.inverse() * frame.placement).translation, frame.parentJoint
+
+
+def payload_draw(setup, rng, tolerance: float = PAYLOAD_TOLERANCE) -> np.ndarray:
+    """π of ``setup.plant`` with the carried mass m (its body's mass in the
+    plant's π, payload included) changed by δm ~ U(−tolerance, +tolerance)·m,
+    a point mass at the carrier (:func:`_carrier`) through
+    :func:`~prr_dyn.identification.parameters.payload_set`."""
+    from prr_dyn.identification.parameters import payload_set
+    link, point, j = _carrier(setup)
+    carried = float(setup.plant.pi[10 * (j - 1)])
+    ps = payload_set(setup.mech, link, point, mass=1.0)
+    return setup.plant.pi + ps.pi(np.array([tolerance * carried * rng.uniform(-1.0, 1.0)]))
+
+
+def _lab(setup, variation: int):
+    rng = variation_rng("lab", variation)
+    pi = payload_draw(setup, rng)
+    # Geometric calibration errors (link lengths, guide angles, joint
+    # positions) enter here as PlantConfig.geometry, drawn from the same rng
+    # after the payload; they are not part of this profile yet.
+    return replace(setup.plant, pi=pi, friction=lab_friction(setup.mech), delay=LAB_DELAY)
+
+
 #: name -> function(setup, variation) -> PlantConfig
-PROFILES = {"ideal": _ideal}
+PROFILES = {"ideal": _ideal, "lab": _lab}
 
 
 def profile_names() -> list:
@@ -40,6 +197,7 @@ def plant_profile(setup, name: str = "ideal", variation: int = 0):
     the known ones."""
     if name not in PROFILES:
         raise InputValueError(f"unknown plant profile {name!r} (known: {', '.join(PROFILES)})")
-    if not (isinstance(variation, int) and not isinstance(variation, bool) and variation >= 0):
+    if not (isinstance(variation, (int, np.integer)) and not isinstance(variation, bool)
+            and variation >= 0):
         raise InputValueError(f"plant variation must be an integer >= 0, got {variation!r}")
-    return PROFILES[name](setup, variation)
+    return PROFILES[name](setup, int(variation))

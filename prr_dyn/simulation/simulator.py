@@ -14,19 +14,24 @@ thesis's 1 kHz) it receives only the encoder reading
 
 (quantization δ, seeded Gaussian noise n_k) and the reference sample k, and
 returns τ_k, which the drive holds (zero-order hold) over [t_k, t_{k+1})
-after clipping to the force limits. Velocities are the controller's own
+after clipping to the force limits — or, with a one-sample computation
+delay (``PlantConfig.delay = 1``), over [t_{k+1}, t_{k+2}), the drive
+holding 0 over the first interval [t_0, t_1) (docs/plant.md). Velocities are the controller's own
 business (differences of y, :class:`prr_dyn.control.base.VelocityEstimator`);
 it never sees q̇_a, q̈_a or the plant's parameters.
 
 The plant (:class:`PlantConfig`) is the URDF model plus, per actuated joint,
-the reflected motor inertia (armature) and viscous damping of the drive its
-``<transmission>`` declares (:class:`prr_dyn.model.description.Drive`; for the
-P-R-R the thesis's, Table 4.1: J_m (2π/lead)² = 1.3e-5 kg m² · (2π/0.006 m)²
-≈ 14.26 kg and b_m (2π/lead)² = 7.559e-6 · (2π/0.006)² ≈ 8.29 N s/m), the
-force limits of its ``<limit effort>``, and optionally a different π (a
-payload). The controllers' model
+the reflected motor inertia (armature) and the friction of the drive
+(:class:`~prr_dyn.model.friction.DriveFriction`: viscous, Coulomb,
+Stribeck) its ``<transmission>``, ``<dynamics>`` and ``<friction>``
+declare (:mod:`prr_dyn.model.drives`; for the P-R-R the thesis's drive,
+Table 4.1: J_m (2π/lead)² = 1.3e-5 kg m² · (2π/0.006 m)² ≈ 14.26 kg and
+b_m (2π/lead)² = 7.559e-6 · (2π/0.006)² ≈ 8.29 N s/m, no Coulomb friction),
+the force limits of its ``<limit effort>``, optionally a different π (a
+payload) and the computation delay. Named plants (``ideal``, ``lab``) are
+in :mod:`prr_dyn.simulation.plants`. The controllers' model
 (:class:`prr_dyn.control.base.ControllerModel`) has the armature, which is a
-datasheet value, but neither the damping nor the payload.
+datasheet value, but neither the friction nor the payload nor the delay.
 
 SI units: m, rad, s, kg, N (N m for revolute joints).
 """
@@ -34,13 +39,15 @@ from __future__ import annotations
 
 import time
 import weakref
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from prr_dyn.errors import ClosureError, InputValueError
 from prr_dyn.progress import bar as progress_bar
+from prr_dyn.model.friction import DriveFriction
 from prr_dyn.model.state import as_vector
+from prr_dyn.symbolic.step import friction_vector
 
 __all__ = ["PlantConfig", "SensorConfig", "Simulator", "SimResult", "Resources", "resources",
            "SCREW_LEAD", "ENCODER_COUNTS", "drive_armature", "drive_damping", "urdf_force_limit"]
@@ -74,8 +81,8 @@ def drive_armature(mech) -> np.ndarray:
 
 
 def drive_damping(mech) -> np.ndarray:
-    """Reflected viscous damping per actuated joint from the URDF's
-    transmissions: ≈ 8.29 N s/m on each P-R-R slider."""
+    """Viscous damping per actuated joint from the URDF (joint ``<dynamics
+    damping>`` + reflected ``<motorDamping>``): ≈ 8.29 N s/m on each P-R-R slider."""
     return mech.drive_damping.copy()
 
 
@@ -120,30 +127,61 @@ class PlantConfig:
     """What the simulated plant is.
 
     pi : inertial parameters (n_pi,) of the plant (default the URDF's);
-    armature, damping : (n,) per actuated joint (kg | kg m², N s/m | N m s/rad);
-    force_limit : (n,) |τ_i| ≤ force_limit_i (N | N m), inf for none.
+    armature : (n,) reflected motor inertia per actuated joint (kg | kg m²);
+    friction : :class:`~prr_dyn.model.friction.DriveFriction` of the n drives
+        (its ``viscous`` part, N s/m | N m s/rad, is :attr:`damping`);
+    force_limit : (n,) |τ_i| ≤ force_limit_i (N | N m), inf for none;
+    delay : 0 or 1, samples of computation delay: with 1 the force computed
+        from y_k is applied over [t_{k+1}, t_{k+2}), 0 over [t_0, t_1)
+        (module docstring). The controllers are not told of it.
+
+    Every field is an input of the compiled step and loop: a new value never
+    costs a compile.
     """
     pi: np.ndarray
     armature: np.ndarray
-    damping: np.ndarray
+    friction: DriveFriction
     force_limit: np.ndarray
+    delay: int = 0
+
+    def __post_init__(self):
+        if not isinstance(self.friction, DriveFriction):
+            raise InputValueError(f"plant friction must be a DriveFriction, got {type(self.friction).__name__}")
+        if self.friction.n != np.size(self.armature):
+            raise InputValueError(f"plant friction is for {self.friction.n} drives, the armature for "
+                                  f"{np.size(self.armature)}")
+        if isinstance(self.delay, bool) or self.delay not in (0, 1):
+            raise InputValueError(f"plant delay must be 0 or 1 samples, got {self.delay!r}")
+
+    @property
+    def damping(self) -> np.ndarray:
+        """The viscous damping b per drive (N s/m | N m s/rad): ``friction.viscous``."""
+        return self.friction.viscous
 
     @classmethod
-    def default(cls, mech, *, pi=None, armature=None, damping=None, force_limit=None):
-        """URDF model + thesis drives (:func:`drive_armature`, :func:`drive_damping`),
-        force limits from the URDF (:func:`urdf_force_limit`)."""
+    def default(cls, mech, *, pi=None, armature=None, damping=None, friction=None,
+                force_limit=None, delay: int = 0):
+        """URDF model + declared drives (:func:`drive_armature`,
+        ``mech.drive_friction``), force limits from the URDF
+        (:func:`urdf_force_limit`), no delay. ``damping`` replaces the
+        viscous part of the friction (default the declared one), ``friction``
+        (a :class:`~prr_dyn.model.friction.DriveFriction`) all of it; not both."""
         from prr_dyn.identification.parameters import _pi0
         n = mech.n
         pi = _pi0(mech.model) if pi is None else np.asarray(pi, float)
         arm = drive_armature(mech) if armature is None else _vec(armature, n, "armature")
-        dmp = drive_damping(mech) if damping is None else _vec(damping, n, "damping")
+        if friction is not None and damping is not None:
+            raise InputValueError("give the plant's damping or its friction, not both")
+        fr = mech.drive_friction if friction is None else friction
+        if damping is not None:
+            fr = replace(fr, viscous=_vec(damping, n, "damping"))
         if force_limit is None:
             lim = urdf_force_limit(mech)
         else:
             lim = _vec(force_limit, n, "force_limit", allow_inf=True)
-        if np.any(arm < 0) or np.any(dmp < 0) or np.any(lim <= 0):
+        if np.any(arm < 0) or np.any(fr.viscous < 0) or np.any(lim <= 0):
             raise InputValueError("armature and damping must be >= 0 and force limits > 0")
-        return cls(np.asarray(pi, float), arm, dmp, lim)
+        return cls(np.asarray(pi, float), arm, fr, lim, delay)
 
 
 def _vec(x, n, name, allow_inf=False):
@@ -186,8 +224,10 @@ class SensorConfig:
 @dataclass
 class SimResult:
     """Logged signals at the samples t_k (N,): true q_a, q̇_a (N, n), full
-    closed q (N, nv), encoder reading y (N, n), commanded and applied τ
-    (N, n; τ_k acts on [t_k, t_{k+1}), the last one is not applied),
+    closed q (N, nv), encoder reading y (N, n), commanded τ (N, n; computed
+    from y_k) and applied τ (N, n; the force the drive holds over
+    [t_k, t_{k+1}): the clipped commanded τ_k, with a one-sample delay
+    τ_{k−1} and 0 at k = 0; the last one is not applied),
     per-step closure residual and velocity-constraint residual (N,),
     task pose (N, m) of the true configuration; wall time (s)."""
     t: np.ndarray
@@ -309,7 +349,7 @@ class Simulator:
         si, so = step.inputs, step.outputs
         si[4][:] = self.plant.pi
         si[5][:] = self.plant.armature
-        si[6][:] = self.plant.damping
+        si[6][:] = friction_vector(self.plant.friction)
         si[7][:] = dt
         d = self.sensors.resolution
         si[9][:] = d
@@ -340,11 +380,15 @@ class Simulator:
         y = self.first_reading(Q[0], noise[0])
         controller.reset(t[0], y, at(0))
         last = N - 1
+        delayed = self.plant.delay == 1
+        held = np.zeros(n)              # with a delay: the force of the previous sample
         for k in range(N):
             Y[k] = y
             tau = ctrl_step(t[k], y, at(k))
             TC[k] = tau
             tau = minimum(maximum(tau, nlim), lim)
+            if delayed:
+                tau, held = held, tau
             TA[k] = tau
             if k == last:
                 break

@@ -4,18 +4,23 @@ Built on :mod:`prr_dyn.symbolic.reduced` (closure solve, T, Ṫ) and
 :mod:`prr_dyn.symbolic.tree` (RNEA with the inertial parameters π as an
 input), for any mechanism the model core loads. Three functions:
 
-``plant_fd(q, dq_a, tau_a, pi, armature, damping) -> ddq_a``
+``plant_fd(q, dq_a, tau_a, pi, armature, friction) -> ddq_a``
     Forward dynamics of the *plant* in actuated coordinates, (2.7) with the
-    drive terms the URDF does not hold::
+    drive terms the rigid-body model does not hold::
 
-        (H(q; π) + diag(armature)) q̈_a = τ_a − C(q, q̇_a; π) q̇_a − G(q; π) − diag(damping) q̇_a
+        (H(q; π) + diag(armature)) q̈_a = τ_a − C(q, q̇_a; π) q̇_a − G(q; π) − f(q̇_a)
 
     H = Tᵀ M(q; π) T (2.8); C q̇_a + G = Tᵀ RNEA(q, T q̇_a, Ṫ q̇_a; π) (2.9),
-    (2.7). π is an input so that the plant can carry what the controller's
-    model lacks (a payload: ``ParameterSet.pi``). ``q`` must be consistent
-    (Φ(q) = 0).
+    (2.7); f the drive friction per actuated joint
+    (:func:`prr_dyn.model.friction.friction_force`: viscous, Coulomb,
+    Stribeck, tanh-smoothed), the friction term that §3.3.3 adds to the
+    left side of (2.7) when friction cannot be neglected. π and ``friction``
+    (:data:`FRICTION_FIELDS`, 5n values: b, F_c, F_s, v_s, ε per joint;
+    :func:`friction_vector`) are inputs so that the plant can carry what the
+    controller's model lacks (a payload: ``ParameterSet.pi``; friction) and
+    N plant variations cost no compile. ``q`` must be consistent (Φ(q) = 0).
 
-``step(q_a, dq_a, q_guess, tau_a, pi, armature, damping, h, noise, resolution) -> q_a⁺, dq_a⁺, q⁺, residual, velocity_residual, converged, y⁺``
+``step(q_a, dq_a, q_guess, tau_a, pi, armature, friction, h, noise, resolution) -> q_a⁺, dq_a⁺, q⁺, residual, velocity_residual, converged, y⁺``
     One plant step of length ``h`` (s) under a constant (zero-order-hold)
     τ_a: ``substeps`` classical Runge-Kutta-4 steps of the ODE
     d/dt (q_a, q̇_a) = (q̇_a, plant_fd(closure(q_a), q̇_a, τ_a)) — the state is
@@ -52,13 +57,15 @@ import casadi as ca
 import numpy as np
 
 from prr_dyn.errors import InputValueError
+from prr_dyn.model.friction import friction_force
 from prr_dyn.model.kinematics import pose_coordinates
 
 from . import build, reduced, tree
 from .codegen import c_prefix
 from .fast import Compiled
 
-__all__ = ["StepFunctions", "step_functions", "load_step", "symbolic_step", "DEFAULT_SUBSTEPS", "STEP_NAMES"]
+__all__ = ["StepFunctions", "step_functions", "load_step", "symbolic_step", "DEFAULT_SUBSTEPS", "STEP_NAMES",
+           "FRICTION_FIELDS", "friction_vector", "drive_friction_force"]
 
 #: RK4 substeps per plant step. Between two control samples τ is constant
 #: and the plant's own time scales are slow (reflected mass ~20 kg against
@@ -66,11 +73,32 @@ __all__ = ["StepFunctions", "step_functions", "load_step", "symbolic_step", "DEF
 #: error of O(h⁵): on ch5-line (the fastest preset) one substep and eight
 #: differ by 2.4e-12 m, six orders below the encoder's 1.5 µm count
 #: (tests/test_simulation.py measures the order, scripts/bench_sim.py the cost).
+#: Drive friction adds, near zero velocity, the rate F_s/(ε m) of its smoothed
+#: Coulomb term (m ≥ the armature); a plant keeps h F_s/(ε m) below 1 (RK4 is
+#: stable to 2.8; the lab profile's values: docs/plant.md).
 DEFAULT_SUBSTEPS = 1
 
 
 #: The functions of :class:`StepFunctions`, in library order.
 STEP_NAMES = ("plant_fd", "step", "task", "model")
+
+#: The blocks of the plant's ``friction`` input, n values each, in order
+#: (the fields of :class:`~prr_dyn.model.friction.DriveFriction`).
+FRICTION_FIELDS = ("viscous", "coulomb", "static", "stribeck_velocity", "smoothing")
+
+
+def friction_vector(friction) -> np.ndarray:
+    """The plant's ``friction`` input (5n,) of a
+    :class:`~prr_dyn.model.friction.DriveFriction`: [b, F_c, F_s, v_s, ε]."""
+    return np.concatenate([np.asarray(getattr(friction, k), float) for k in FRICTION_FIELDS])
+
+
+def drive_friction_force(dq_a, friction):
+    """f(q̇_a) (N | N m) from a ``friction`` input (5n,) (CasADi or numpy),
+    :func:`prr_dyn.model.friction.friction_force` of its blocks."""
+    n = dq_a.shape[0]
+    b, fc, fs, vs, eps = (friction[k * n:(k + 1) * n] for k in range(len(FRICTION_FIELDS)))
+    return friction_force(dq_a, b, fc, fs, vs, eps)
 
 
 def _check_substeps(substeps) -> None:
@@ -101,21 +129,23 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
     n_pi = tree.N_PI * (model.njoints - 1)
     tf = tree.tree_functions(model)
 
-    # -- plant forward dynamics with pi, armature and damping as inputs ----
+    # -- plant forward dynamics with pi, armature and friction as inputs ----
     q = ca.SX.sym("q", nv)
     dq_a = ca.SX.sym("dq_a", n)
     tau = ca.SX.sym("tau_a", n)
     pi = ca.SX.sym("pi", n_pi)
     arm = ca.SX.sym("armature", n)
-    damp = ca.SX.sym("damping", n)
+    fric = ca.SX.sym("friction", len(FRICTION_FIELDS) * n)
     T, Tdot = funcs.T(q, dq_a)
     M = tf.M(q, pi)
     H = ca.mtimes(T.T, ca.mtimes(M, T))
     H = ca.triu(H) + ca.triu(H, False).T + ca.diag(arm)
     bias = ca.mtimes(T.T, tree.rnea(model, q, ca.mtimes(T, dq_a), ca.mtimes(Tdot, dq_a), pi))
-    ddq = ca.solve(H, tau - bias - damp * dq_a)
-    plant_fd = ca.Function("plant_fd", [q, dq_a, tau, pi, arm, damp], [ca.cse(ddq)],
-                           ["q", "dq_a", "tau_a", "pi", "armature", "damping"], ["ddq_a"])
+    # with F_c = F_s = 0 the friction is b q̇_a + tanh(·)·0 = b q̇_a exactly: the
+    # viscous-only plant computes what it did with a damping input
+    ddq = ca.solve(H, tau - bias - drive_friction_force(dq_a, fric))
+    plant_fd = ca.Function("plant_fd", [q, dq_a, tau, pi, arm, fric], [ca.cse(ddq)],
+                           ["q", "dq_a", "tau_a", "pi", "armature", "friction"], ["ddq_a"])
 
     # -- task kinematics -------------------------------------------------------
     oMi = reduced.joint_placements(model, q)
@@ -142,7 +172,7 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
     # -- RK4 step (MX: the closure is a rootfinder) ------------------------------
     Q_a, V_a, Qg = ca.MX.sym("q_a", n), ca.MX.sym("dq_a", n), ca.MX.sym("q_guess", nv)
     Tau, Pi = ca.MX.sym("tau_a", n), ca.MX.sym("pi", n_pi)
-    Arm, Damp, h = ca.MX.sym("armature", n), ca.MX.sym("damping", n), ca.MX.sym("h")
+    Arm, Fric, h = ca.MX.sym("armature", n), ca.MX.sym("friction", fric.shape[0]), ca.MX.sym("h")
     Noise, Res = ca.MX.sym("noise", n), ca.MX.sym("resolution")
     oks = []
 
@@ -153,7 +183,7 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
 
     def f(qa, va, guess):
         qf = closed(qa, guess)
-        return va, plant_fd(qf, va, Tau, Pi, Arm, Damp), qf
+        return va, plant_fd(qf, va, Tau, Pi, Arm, Fric), qf
 
     hs = h / substeps
     qa, va, guess = Q_a, V_a, Qg
@@ -177,9 +207,9 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
     ok = ca.if_else(chk == chk, ok, 0)         # NaN (singular H) counts as not converged
     raw = qa + Noise
     y = ca.if_else(Res > 0, Res * ca.floor(raw / ca.fmax(Res, 1e-300) + 0.5), raw)
-    step = ca.Function("step", [Q_a, V_a, Qg, Tau, Pi, Arm, Damp, h, Noise, Res],
+    step = ca.Function("step", [Q_a, V_a, Qg, Tau, Pi, Arm, Fric, h, Noise, Res],
                        [qa, va, q_end, res_max, vres(q_end, va), ok, y],
-                       ["q_a", "dq_a", "q_guess", "tau_a", "pi", "armature", "damping", "h",
+                       ["q_a", "dq_a", "q_guess", "tau_a", "pi", "armature", "friction", "h",
                         "noise", "resolution"],
                        ["q_a_next", "dq_a_next", "q_next", "residual", "velocity_residual",
                         "converged", "y_next"])
