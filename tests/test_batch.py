@@ -60,6 +60,7 @@ def test_batch_bad_input_before_any_compiled_call(line, monkeypatch, kwargs, mat
 
 def test_batch_non_finite_plant(line, monkeypatch):
     monkeypatch.setattr(loop.CompiledLoop, "iterate", lambda *a, **k: (_ for _ in ()).throw(AssertionError))
-    bad = dataclasses.replace(line.plant, damping=np.array([1.0, np.inf, 1.0]))
-    with pytest.raises(InputValueError, match=r"plants\[1\].damping holds NaN or inf at index 1"):
+    bad = dataclasses.replace(line.plant, friction=dataclasses.replace(
+        line.plant.friction, viscous=np.array([1.0, np.inf, 1.0])))
+    with pytest.raises(InputValueError, match=r"plants\[1\].friction.viscous holds NaN or inf at index 1"):
         simulate_batch(line, "pid", plants=[line.plant, bad])

@@ -9,6 +9,8 @@ from prr_dyn.simulation import simulator as simulation
 from prr_dyn.model import state
 from prr_dyn.control.base import ControllerContext, ControllerModel, ZeroController
 from prr_dyn.errors import InputValueError
+from prr_dyn.model.friction import DriveFriction
+from prr_dyn.symbolic.step import friction_vector
 
 
 def _ctx(mech, sim, dt=1e-3):
@@ -32,7 +34,8 @@ def test_plant_fd_matches_pinocchio(prr):
     s = prr.state([0.01, -0.005, 0.008], [0.1, -0.05, 0.02])
     tau = np.array([20.0, -5.0, 7.0])
     ref = state.forward_dynamics(s, tau)
-    got = sim.res.step.plant_fd(s.q, s.v_a, tau, sim.plant.pi, np.zeros(3), np.zeros(3))
+    got = sim.res.step.plant_fd(s.q, s.v_a, tau, sim.plant.pi, np.zeros(3),
+                                friction_vector(DriveFriction.none(3)))
     assert np.allclose(got, ref, rtol=1e-10, atol=1e-12)
 
 

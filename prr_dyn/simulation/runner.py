@@ -1,11 +1,14 @@
-"""``prr-dyn run EXPERIMENT [--controller NAME] [--payload] [--out DIR] [--json]``.
+"""``prr-dyn run EXPERIMENT [--controller NAME] [--payload] [--plant ideal|lab] [--plant-variation K] [--out DIR] [--json]``.
 
 Simulates an experiment — a preset (the thesis's, :mod:`prr_dyn.thesis.experiments`)
 or an experiment file (YAML, :mod:`prr_dyn.simulation.experiment_file`), on
 any mechanism — under a registered
-controller (:mod:`prr_dyn.control.registry`) with the default plant and
-sensors (:mod:`prr_dyn.simulation.simulator`), and writes into DIR (default
-``runs/<experiment>[-payload]-<controller>``):
+controller (:mod:`prr_dyn.control.registry`) with a named plant profile
+(``--plant``, default ``ideal``; variation ``--plant-variation``,
+:mod:`prr_dyn.simulation.plants`) and the default sensors
+(:mod:`prr_dyn.simulation.simulator`), and writes into DIR (default
+``runs/<experiment>[-payload]-<controller>[-<plant>[<K>]]``, the plant part
+only for a profile other than ``ideal``):
 
 * ``signals.csv``: one row per 1 ms sample, SI units in the column names
   (desired and true joint positions, encoder readings, desired and true
@@ -44,6 +47,8 @@ class Run:
     controller: object
     result: object
     metrics: dict
+    #: (profile name, variation) of the plant, when a named profile was chosen
+    plant_profile: tuple | None = None
 
     @property
     def summary(self) -> dict:
@@ -52,6 +57,8 @@ class Run:
                    payload=self.setup.payload, duration_s=self.result.duration,
                    wall_s=self.result.wall_s, real_time_factor=self.result.real_time_factor,
                    gains=self.controller.gains())
+        if self.plant_profile is not None:
+            out.update(plant=self.plant_profile[0], plant_variation=self.plant_profile[1])
         out.update(self.result.diagnostics or {})
         if hasattr(self.controller, "run_summary"):      # e.g. cs: "specs"
             out.update(self.controller.run_summary(self))
@@ -200,7 +207,9 @@ def markdown_table(run: Run) -> str:
         (f" ({exp.source})" if exp.source and exp.source != "preset" else "")
     lines = [f"# {exp.name}{' with payload' if payload else ''}: {exp.title}{where}", "",
              f"Controller `{name}`; simulated {run.result.duration:.3f} s at 1 kHz "
-             f"(wall {run.result.wall_s:.2f} s, {run.result.real_time_factor:.0f}× real time).", ""]
+             f"(wall {run.result.wall_s:.2f} s, {run.result.real_time_factor:.0f}× real time)."
+             + (f" Plant profile `{run.plant_profile[0]}`, variation {run.plant_profile[1]} "
+                "(docs/plant.md)." if run.plant_profile else ""), ""]
     keys = [k for k in run.metrics if k.startswith(("max_abs_error_", "max_position_error",
                                                     "max_orientation_error"))
             and not isinstance(run.metrics[k], list)]
@@ -255,13 +264,23 @@ def write_outputs(run: Run, out) -> dict:
 
 def _cli(args) -> int:
     from prr_dyn.control import registry
+    from prr_dyn.simulation import plants
     exp = experiments.resolve(args.experiment)          # typed errors before any work
     registry.factory(args.controller)
+    if args.plant not in plants.PROFILES:
+        raise InputValueError(f"--plant {args.plant!r}: unknown plant profile (known: "
+                              f"{', '.join(plants.profile_names())})")
+    if args.plant_variation < 0:
+        raise InputValueError(f"--plant-variation must be >= 0, got {args.plant_variation}")
     t0 = time.perf_counter()
-    run = simulate(exp, args.controller, payload=args.payload,
+    st = experiments.setup(exp, payload=args.payload)
+    st.plant = plants.plant_profile(st, args.plant, args.plant_variation)
+    run = simulate(exp, args.controller, setup=st,
                    controller_options=_parse_options(args.set), progress=not args.json)
+    run.plant_profile = (args.plant, args.plant_variation)
+    tag = "" if args.plant == "ideal" else f"-{args.plant}{args.plant_variation}"
     out = Path(args.out) if args.out else Path("runs") / (
-        f"{exp.name}{'-payload' if args.payload else ''}-{args.controller}")
+        f"{exp.name}{'-payload' if args.payload else ''}-{args.controller}{tag}")
     paths = write_outputs(run, out)
     summary = run.summary
     summary["total_wall_s"] = time.perf_counter() - t0
@@ -285,6 +304,11 @@ def add_subparser(sub) -> None:
                                                             registry.describe().items()))
     p.add_argument("--payload", action="store_true",
                    help="the payload variant (ch5-*: 0.846 kg at the platform centre, as in the thesis)")
+    p.add_argument("--plant", default="ideal",
+                   help="plant profile: ideal (URDF drives, no delay) or lab (drive friction, "
+                        "uncertain payload, one-sample delay; docs/plant.md)")
+    p.add_argument("--plant-variation", type=int, default=0, metavar="K",
+                   help="variation number of the plant profile's random draws (default 0)")
     p.add_argument("--out", default=None, help="output directory (default runs/<experiment>-<controller>)")
     p.add_argument("--set", action="append", metavar="NAME=VALUE",
                    help="controller option, e.g. --set bandwidth=100 (repeatable)")
