@@ -86,13 +86,14 @@ def _energy(mech, r, k, arm):
 
 
 def test_coulomb_friction_dissipates(prr):
-    """τ = 0 with the lab friction, started at 0.1 m/s: the energy never
-    rises (dissipation q̇ᵀf(q̇) ≥ 0, joint by joint), and while every
-    slider moves faster than 10 ε (first 20 ms) the energy drop is the
-    dissipated work ∫ q̇ᵀ f dt (Simpson) to 1e-6 of it: RK4's and
-    Simpson's O(h⁴) errors on the force's time scale m ε / F_c ≈ 2 ms at
-    h = 1 ms are ~1e-7; a friction force wrong by 1e-5 of itself would
-    show. Until the drives stop the energy drop is mostly friction work."""
+    """τ = 0 with lab-like friction, started at 0.12-0.2 m/s: the energy
+    never rises (dissipation q̇ᵀf(q̇) ≥ 0, joint by joint) until the drives
+    stop, and while every slider moves faster than 10 ε (the first ~38 ms,
+    where tanh(v/ε) is saturated and the motion smooth) the energy drop
+    is the dissipated work ∫ q̇ᵀ f dt (composite Simpson) to 1e-8 of it:
+    RK4's and Simpson's errors are O(h⁴) on the deceleration's time scale
+    v/a ≈ 50 ms, measured 7e-11; a friction force wrong by 1e-8 of itself
+    would show. The friction removes ~70 % of the energy in that window."""
     from scipy.integrate import simpson
     plant = PlantConfig.default(prr, friction=FRICTION, force_limit=np.inf)
     sim = Simulator(prr, plant, SensorConfig.exact())
@@ -111,7 +112,8 @@ def test_coulomb_friction_dissipates(prr):
     assert ks.size >= 5
     dissipated = np.array([simpson(power[:k + 1], x=r.t[:k + 1]) for k in ks])
     drop = E[0] - E[ks]
-    assert np.abs(drop - dissipated).max() <= 1e-6 * dissipated[-1]
+    assert dissipated[-1] > 0.5 * E[0]                               # not vacuous
+    assert np.abs(drop - dissipated).max() <= 1e-8 * dissipated[-1]
 
 
 class OpenLoop(Controller):
