@@ -296,3 +296,20 @@ def test_passive_joint_dynamics_is_noted(tmp_path):
     mech = prr_dyn.load(path)
     assert any("'elbow_1'" in note and "not simulated" in note for note in mech.load_report.notes)
     assert not mech.drive_friction.coulomb.any()
+
+
+def test_plant_config_checks_friction_and_delay(prr):
+    """``damping`` sets the viscous part of the declared friction; delay is
+    0 or 1; friction and damping together, or a friction of the wrong size,
+    are refused."""
+    p = PlantConfig.default(prr, damping=2.0)
+    np.testing.assert_array_equal(p.damping, [2.0, 2.0, 2.0])
+    np.testing.assert_array_equal(p.friction.smoothing, prr.drive_friction.smoothing)
+    with pytest.raises(errors.InputValueError, match="delay must be 0 or 1"):
+        dataclasses.replace(p, delay=2)
+    with pytest.raises(errors.InputValueError, match="not both"):
+        PlantConfig.default(prr, damping=1.0, friction=FRICTION)
+    with pytest.raises(errors.InputValueError, match="friction is for 2 drives"):
+        PlantConfig.default(prr, friction=DriveFriction.none(2))
+    with pytest.raises(errors.InputValueError, match="must be a DriveFriction"):
+        dataclasses.replace(p, friction=np.zeros(15))
