@@ -211,8 +211,21 @@ def test_lab_profile_draws_depend_on_the_variation_only(prr):
     assert a.delay == plants.LAB_DELAY == 1
     np.testing.assert_allclose(a.friction.coulomb, plants.PRR_SLIDER.coulomb)
     np.testing.assert_allclose(a.damping, st.plant.damping + plants.PRR_SLIDER.viscous)
+    # the smoothed stick stays within one accurate RK4 substep (docs/plant.md)
+    assert plants.stick_rate(prr, a.friction, st.dt).max() < 1.0
     with pytest.raises(errors.InputValueError, match="unknown plant profile 'bench'"):
         plants.plant_profile(st, "bench")
+
+
+def test_lab_friction_of_other_mechanisms_keeps_the_step_accurate(five_bar):
+    """A mechanism without a named lab drive: Coulomb friction 1 % of its
+    effort limit, ε raised so that h F_s/(ε m) ≤ STICK_RATE_BOUND."""
+    fr = plants.lab_friction(five_bar)
+    lim = np.asarray(five_bar.model.effortLimit)[five_bar.idx_a]
+    np.testing.assert_allclose(fr.coulomb, plants.LAB_COULOMB_FRACTION * lim)
+    assert np.all(fr.smoothing >= five_bar.drive_friction.smoothing)
+    # the bound, to the round-off of the rescaling
+    assert plants.stick_rate(five_bar, fr, 1e-3).max() <= plants.STICK_RATE_BOUND * (1 + 1e-12)
 
 
 def test_run_cli_refuses_an_unknown_plant(capsys):

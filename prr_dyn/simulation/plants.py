@@ -38,7 +38,8 @@ from prr_dyn.model.friction import DriveFriction
 
 __all__ = ["PROFILES", "plant_profile", "profile_names", "variation_rng", "lab_friction",
            "payload_draw", "SliderFriction", "PRR_SLIDER", "LAB_DRIVES", "LAB_FRICTION_SCALE",
-           "LAB_COULOMB_FRACTION", "LAB_STATIC_RATIO", "PAYLOAD_TOLERANCE", "LAB_DELAY"]
+           "LAB_COULOMB_FRACTION", "LAB_STATIC_RATIO", "STICK_RATE_BOUND", "PAYLOAD_TOLERANCE",
+           "LAB_DELAY", "stick_rate"]
 
 
 def _ideal(setup, variation: int):
@@ -79,8 +80,9 @@ class SliderFriction:
 #:   grease of screw and guide, ~10 N at the presets' 0.2 m/s;
 #: * smoothing ε = 4 mm/s: far below the presets' 0.2-0.26 m/s, and
 #:   h F_s/(ε m) = 1 ms × 52 N / (4 mm/s × 14.26 kg) ≈ 0.9 with the
-#:   armature alone as m (the slider's mass only lowers it): RK4 at one
-#:   substep stays accurate and far from its stability limit 2.8.
+#:   armature alone as m, 0.57 with the slider's apparent mass
+#:   (:func:`stick_rate`): RK4 at one substep stays accurate and far from
+#:   its stability limit 2.8.
 PRR_SLIDER = SliderFriction(viscous=50.0, coulomb=40.0, static=52.0, stribeck_velocity=0.01,
                             smoothing=0.004)
 
@@ -95,9 +97,12 @@ LAB_FRICTION_SCALE = 1.0
 
 #: Any other mechanism: Coulomb friction this fraction of its finite
 #: ``<limit effort>`` (1 %: the P-R-R's 40 N of its 4000 N limit), break-away
-#: :data:`LAB_STATIC_RATIO` times it, the declared v_s and ε.
+#: :data:`LAB_STATIC_RATIO` times it, the declared v_s, and the declared ε
+#: raised where needed so that h F_s (H + J)⁻¹_ii / ε ≤ :data:`STICK_RATE_BOUND`
+#: at the reference configuration (RK4 accurate at one substep).
 LAB_COULOMB_FRACTION = 0.01
 LAB_STATIC_RATIO = 1.3
+STICK_RATE_BOUND = 0.5
 
 #: The carried mass (the task frame's body, with the experiment's payload
 #: if it is in the plant) is known within ±2 %, drawn uniformly per
@@ -121,11 +126,22 @@ def variation_rng(profile: str, variation: int) -> np.random.Generator:
     return np.random.default_rng(int.from_bytes(digest[:8], "little"))
 
 
-def lab_friction(mech, scale: float = LAB_FRICTION_SCALE) -> DriveFriction:
+def stick_rate(mech, friction: DriveFriction, dt: float) -> np.ndarray:
+    """h F_s,i (H + J)⁻¹_ii / ε_i per drive at the reference configuration
+    (``mech.neutral``): the step's rate of the smoothed Coulomb term near
+    zero velocity, with the other joints free (1/(H + J)⁻¹_ii is the
+    joint's apparent mass). Below 1 keeps one RK4 substep accurate."""
+    H = mech.state(mech.neutral[mech.idx_qa], q_guess=mech.neutral).H + np.diag(mech.drive_armature)
+    return dt * np.maximum(friction.static, friction.coulomb) * np.diag(np.linalg.inv(H)) \
+        / friction.smoothing
+
+
+def lab_friction(mech, scale: float = LAB_FRICTION_SCALE, dt: float = 1e-3) -> DriveFriction:
     """The lab's drive friction of ``mech``: its declared friction
     (``mech.drive_friction``) plus, times ``scale``, the mechanism's entry of
     :data:`LAB_DRIVES` or else the generic rule (:data:`LAB_COULOMB_FRACTION`
-    of the effort limit, :data:`LAB_STATIC_RATIO`)."""
+    of the effort limit, :data:`LAB_STATIC_RATIO`, ε raised to keep
+    :func:`stick_rate` at ``dt`` (s) ≤ :data:`STICK_RATE_BOUND`)."""
     if not (np.isfinite(scale) and scale >= 0):
         raise InputValueError(f"lab friction scale must be >= 0, got {scale!r}")
     fr, n = mech.drive_friction, mech.n
@@ -134,12 +150,14 @@ def lab_friction(mech, scale: float = LAB_FRICTION_SCALE) -> DriveFriction:
         return DriveFriction.make(
             n, fr.viscous + scale * entry.viscous, fr.coulomb + scale * entry.coulomb,
             fr.static + scale * entry.static, np.full(n, entry.stribeck_velocity),
-            np.full(n, max(scale, 1e-3) * entry.smoothing), joints=mech.actuated_joints)
+            np.full(n, (scale if scale > 0 else 1.0) * entry.smoothing), joints=mech.actuated_joints)
     lim = np.asarray(mech.model.effortLimit, float)[mech.idx_a]
     coulomb = scale * LAB_COULOMB_FRACTION * np.where(np.isfinite(lim) & (lim > 0), lim, 0.0)
-    return DriveFriction.make(n, fr.viscous, fr.coulomb + coulomb,
-                              fr.static + LAB_STATIC_RATIO * coulomb, fr.stribeck_velocity,
-                              fr.smoothing, joints=mech.actuated_joints)
+    out = DriveFriction.make(n, fr.viscous, fr.coulomb + coulomb,
+                             fr.static + LAB_STATIC_RATIO * coulomb, fr.stribeck_velocity,
+                             fr.smoothing, joints=mech.actuated_joints)
+    rate = stick_rate(mech, out, dt)
+    return replace(out, smoothing=out.smoothing * np.maximum(1.0, rate / STICK_RATE_BOUND))
 
 
 def _carrier(setup):
@@ -178,7 +196,8 @@ def _lab(setup, variation: int):
     # Geometric calibration errors (link lengths, guide angles, joint
     # positions) enter here as PlantConfig.geometry, drawn from the same rng
     # after the payload; they are not part of this profile yet.
-    return replace(setup.plant, pi=pi, friction=lab_friction(setup.mech), delay=LAB_DELAY)
+    return replace(setup.plant, pi=pi, friction=lab_friction(setup.mech, dt=setup.dt),
+                   delay=LAB_DELAY)
 
 
 #: name -> function(setup, variation) -> PlantConfig
