@@ -25,7 +25,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import casadi as ca
 import numpy as np
 
 from prr_dyn.errors import InputValueError
@@ -37,7 +36,11 @@ BASIS_NAMES = ("viscous", "coulomb", "static")
 
 
 def _ops(v):
-    return ca if isinstance(v, (ca.SX, ca.MX, ca.DM)) else np
+    # CasADi only for CasADi input: the model layer never imports it (prr_dyn.model.backend)
+    if type(v).__module__.split(".")[0] == "casadi":
+        import casadi
+        return casadi
+    return np
 
 
 def friction_basis(v, stribeck_velocity, smoothing):
@@ -48,8 +51,8 @@ def friction_basis(v, stribeck_velocity, smoothing):
     xp = _ops(v)
     s = xp.tanh(v / smoothing)
     e = xp.exp(-(v / stribeck_velocity) ** 2)
-    if xp is ca:
-        return ca.horzcat(v, s * (1 - e), s * e)
+    if xp is not np:
+        return xp.horzcat(v, s * (1 - e), s * e)
     return np.stack([v, s * (1 - e), s * e], axis=-1)
 
 
