@@ -21,8 +21,9 @@ step and loop (π, friction, delay): N variations cost no compile.
     The laboratory's plant as far as the thesis lets us know it (values and
     reasons: docs/plant.md): drive friction (viscous, Coulomb, Stribeck;
     :func:`lab_friction`), an uncertain carried mass (:func:`payload_draw`),
-    a one-sample computation delay, the encoders as in every run. The
-    friction magnitudes are provisional: one scale,
+    a one-sample computation delay, the encoders as in every run;
+    geometric calibration errors are not in it yet (their place is marked
+    in ``_lab``). The friction magnitudes are provisional: one scale,
     :data:`LAB_FRICTION_SCALE`, is what a calibration adjusts.
 """
 from __future__ import annotations
@@ -166,7 +167,7 @@ def _carrier(setup):
     task frame."""
     mech, exp = setup.mech, setup.experiment
     model = mech.model
-    if exp.payload is not None and (setup.payload or not exp.payload_variant):
+    if exp is not None and exp.payload is not None and (setup.payload or not exp.payload_variant):
         link, point = exp.payload.link, np.asarray(exp.payload.point, float)
         frame = model.frames[model.getFrameId(link, pin.FrameType.BODY)]
         return link, point, frame.parentJoint
