@@ -170,8 +170,8 @@ def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller
                                   "structure of the law (e.g. feedforward); run them in separate batches")
         noise = sim.noise(N, pick["seeds"](i))
         qa = ref.q[0].copy() if "q0" not in args else np.array(pick["q0"](i))
-        if not starts or "q0" in args:
-            starts.append(sim.start(ref, q0=qa))
+        if not starts or "q0" in args or plant.geometry is not None:    # closed for its geometry
+            starts.append(sim.start(ref, q0=qa, geometry=plant.geometry))
         start = starts[-1]
         d = sensors.resolution
         y0 = sim.first_reading(qa, noise[0])
@@ -179,7 +179,7 @@ def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller
         x0 = law.state_of(ctrl)
         acc0.append(np.concatenate([x0, qa, start["v_a"], start["full"], y0]))
         p_law.append(law.params_of(ctrl))
-        p_plant.append(loop.plant_vector(plant, st.dt, d))
+        p_plant.append(loop.plant_vector(plant, st.dt, d, start["geometry"]))
         data.append(np.column_stack([rows[:N - 1], noise[1:N]]))
         plants_used.append(plant)
         ctrls.append(ctrl)
@@ -190,7 +190,7 @@ def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller
 
     cl = loop.compiled_loop(law, sim.res, mech)
     t = np.arange(N) * st.dt
-    pose0 = sim.poses(np.array([s["full"] for s in starts]))
+    pose0 = np.vstack([sim.poses(s["full"][None], s["geometry"]) for s in starts])
     pose0 = np.repeat(pose0, B, axis=0) if len(starts) == 1 else pose0
     wall0 = time.perf_counter()
     for K in loop.CHUNKS:        # build the mapped functions before the clock starts

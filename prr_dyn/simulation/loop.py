@@ -45,11 +45,12 @@ CHUNKS = (100, 10, 1)
 GROUP_PER_THREAD = 8
 
 
-def plant_vector(plant, dt: float, resolution: float) -> np.ndarray:
-    """[π, armature, damping, h, resolution, force_limit] of a
-    :class:`~prr_dyn.simulation.simulator.PlantConfig` (the loop's plant input)."""
+def plant_vector(plant, dt: float, resolution: float, geometry) -> np.ndarray:
+    """[π, armature, damping, h, resolution, force_limit, γ] of a
+    :class:`~prr_dyn.simulation.simulator.PlantConfig` (the loop's plant input);
+    ``geometry``: its checked calibration errors γ (``Simulator.start(...)["geometry"]``)."""
     return np.concatenate([plant.pi, plant.armature, plant.damping, [dt, resolution],
-                           plant.force_limit])
+                           plant.force_limit, geometry])
 
 
 class CompiledLoop:
@@ -143,32 +144,26 @@ class CompiledLoop:
         return acc, O
 
 
-def pose_function(task_fun) -> ca.Function:
-    """pose(q): the first output of the step's ``task`` function alone (SX,
-    inlined: the Jacobian outputs are not computed)."""
-    q = ca.SX.sym("q", task_fun.size1_in(0))
-    return ca.Function("pose", [q], [task_fun(q, ca.DM.zeros(task_fun.size1_in(1)))[0]],
-                       ["q"], ["pose"])
-
-
-def _body(law, step_fun, task_fun, mech):
+def _body(law, step_fun, pose_fun, mech):
     n, nv = mech.n, mech.model.nv
     n_pi = step_fun.size1_in(4)
+    n_g = step_fun.size1_in(step_fun.n_in() - 1)           # γ, the step's last input
     s = law.state.size
     Acc = ca.MX.sym("acc", s + 2 * n + nv + n)
     D = ca.MX.sym("d", law.ref.size + n)
     PL = ca.MX.sym("p_law", law.params.size)
-    PP = ca.MX.sym("p_plant", n_pi + 3 * n + 2)
+    PP = ca.MX.sym("p_plant", n_pi + 3 * n + 2 + n_g)
     xc, qa, va = Acc[:s], Acc[s:s + n], Acc[s + n:s + 2 * n]
     full, y = Acc[s + 2 * n:s + 2 * n + nv], Acc[s + 2 * n + nv:]
     r, noise = D[:law.ref.size], D[law.ref.size:]
     pi, arm, damp = PP[:n_pi], PP[n_pi:n_pi + n], PP[n_pi + n:n_pi + 2 * n]
-    h, res, lim = PP[n_pi + 2 * n], PP[n_pi + 2 * n + 1], PP[n_pi + 2 * n + 2:]
+    h, res = PP[n_pi + 2 * n], PP[n_pi + 2 * n + 1]
+    lim, gam = PP[n_pi + 2 * n + 2:PP.shape[0] - n_g], PP[PP.shape[0] - n_g:]
     tau, xc1, lg = law.function(xc, y, r, PL)
     tau_a = ca.fmin(ca.fmax(tau, -lim), lim)
-    q1, v1, full1, resid, vres, ok, y1 = step_fun(qa, va, full, tau_a, pi, arm, damp, h, noise, res)
+    q1, v1, full1, resid, vres, ok, y1 = step_fun(qa, va, full, tau_a, pi, arm, damp, h, noise, res, gam)
     acc1 = ca.vertcat(xc1, q1, v1, full1, y1)
-    out = ca.vertcat(y, tau, tau_a, resid, vres, ok, lg, q1, v1, full1, pose_function(task_fun)(full1))
+    out = ca.vertcat(y, tau, tau_a, resid, vres, ok, lg, q1, v1, full1, pose_fun(full1, gam))
     return ca.Function("body", [Acc, D, PL, PP], [acc1, out], ["acc", "d", "p_law", "p_plant"],
                        ["acc_next", "out"])
 
@@ -176,7 +171,7 @@ def _body(law, step_fun, task_fun, mech):
 def loop_functions(law, res, mech) -> dict:
     """name → casadi.Function: ``chunk<K>`` for K in :data:`CHUNKS` and ``law``."""
     sym = symbolic_step(res.step, mech, res.funcs)
-    body = _body(law, sym.step, sym.task, mech)
+    body = _body(law, sym.step, sym.plant_pose, mech)
     out = {"law": law.function}
     for K in CHUNKS:
         acc, d, pl, pp = (ca.MX.sym(nm, body.size1_in(i), 1 if i != 1 else K)
@@ -277,7 +272,7 @@ def run(sim, controller, law, reference, start):
     acc0 = np.concatenate([law.state_of(controller), q_a, v_a, full, y0])
     data = np.column_stack([rows[:N - 1], noise[1:N]])
     p_law = law.params_of(controller)
-    p_plant = plant_vector(sim.plant, dt, d)
+    p_plant = plant_vector(sim.plant, dt, d, start["geometry"])
     acc, O = cl.iterate(acc0, data, p_law, p_plant)
     out = cl.split_outputs(O[0])
     raise_first_failure(mech, t, out)

@@ -40,6 +40,7 @@ import numpy as np
 
 from prr_dyn.errors import ClosureError, InputValueError
 from prr_dyn.progress import bar as progress_bar
+from prr_dyn.model.geometry import as_geometry
 from prr_dyn.model.state import as_vector
 
 __all__ = ["PlantConfig", "SensorConfig", "Simulator", "SimResult", "Resources", "resources",
@@ -121,12 +122,16 @@ class PlantConfig:
 
     pi : inertial parameters (n_pi,) of the plant (default the URDF's);
     armature, damping : (n,) per actuated joint (kg | kg m², N s/m | N m s/rad);
-    force_limit : (n,) |τ_i| ≤ force_limit_i (N | N m), inf for none.
+    force_limit : (n,) |τ_i| ≤ force_limit_i (N | N m), inf for none;
+    geometry : the plant's geometric calibration errors γ (m, rad;
+    :mod:`prr_dyn.model.geometry`), None for the URDF's geometry (γ = 0).
+    The controllers' model keeps the nominal geometry.
     """
     pi: np.ndarray
     armature: np.ndarray
     damping: np.ndarray
     force_limit: np.ndarray
+    geometry: np.ndarray | None = None
 
     @classmethod
     def default(cls, mech, *, pi=None, armature=None, damping=None, force_limit=None):
@@ -232,6 +237,8 @@ class Simulator:
             raise InputValueError(f"plant pi must have {10 * (mech.model.njoints - 1)} entries")
         self.sensors = sensors or SensorConfig()
         self.dt = float(dt)
+        #: the plant's calibration errors γ, checked (zeros: nominal geometry)
+        self.geometry = as_geometry(mech, self.plant.geometry)
         self.res = resources(mech, substeps)
 
     def run(self, controller, reference=None, *, steps: int | None = None, q0=None, dq0=None,
@@ -265,8 +272,10 @@ class Simulator:
                 return loop.run(self, controller, law, reference, start)
         return self._run_python(controller, reference, start, progress, label)
 
-    def start(self, reference=None, *, steps=None, q0=None, dq0=None, q_guess=None) -> dict:
-        """The run's start: N samples, initial q_a, q̇_a, closed q, noise (N, n)."""
+    def start(self, reference=None, *, steps=None, q0=None, dq0=None, q_guess=None,
+              geometry=None) -> dict:
+        """The run's start: N samples, initial q_a, q̇_a, q closed for the plant's
+        geometry (``geometry``: γ of another plant, default the simulator's), noise (N, n)."""
         mech, n, dt = self.mech, self.mech.n, self.dt
         if reference is not None:
             if reference.t.size > 1 and abs(reference.dt - dt) > 1e-12 * dt:
@@ -282,11 +291,12 @@ class Simulator:
         guess = reference.q_full[0] if reference is not None else mech.neutral
         if q_guess is not None:
             guess = as_vector(q_guess, mech.model.nq, "q_guess")
-        full, _, ok = self.res.compiled.closure(q_a, guess)
+        gamma = self.geometry if geometry is None else as_geometry(mech, geometry)
+        full, _, ok = self.res.step.plant_closure(q_a, guess, gamma)
         if not ok[0]:
             raise ClosureError(f"{mech.name}: the loop does not close at the initial q_a = {q_a}")
         return {"N": N, "q_a": q_a, "v_a": v_a, "full": np.array(full, float),
-                "noise": self.noise(N)}
+                "noise": self.noise(N), "geometry": gamma}
 
     def noise(self, N: int, seed: int | None = None) -> np.ndarray:
         """(N, n) encoder noise of a run: ``default_rng(seed)`` (default the sensors' seed)."""
@@ -313,6 +323,7 @@ class Simulator:
         si[7][:] = dt
         d = self.sensors.resolution
         si[9][:] = d
+        si[len(si) - 1][:] = start["geometry"]
         lim = self.plant.force_limit
         nlim = -lim
 
@@ -375,20 +386,22 @@ class Simulator:
     def result(self, controller, t, Q, DQ, QF, Y, TC, TA, RES, VRES, wall, pose=None) -> SimResult:
         """The :class:`SimResult` of logged arrays (the initial closure residual
         and, unless given, the task poses computed here)."""
-        RES[0] = float(np.abs(self.res.compiled.phi(QF[0])).max()) if self.mech.loop_frames else 0.0
+        RES[0] = float(self.res.step.plant_phi(QF[0], self.geometry)[0])
         pose = self.poses(QF) if pose is None else pose
         diag = controller.diagnostics() if hasattr(controller, "diagnostics") else {}
         return SimResult(t, Q, DQ, QF, Y, TC, TA, RES, VRES, pose, wall, self.dt,
                          getattr(controller, "name", type(controller).__name__), diag)
 
-    def poses(self, q_full: np.ndarray) -> np.ndarray:
-        """Task poses of closed configurations (N, nv) → (N, m): one mapped call."""
+    def poses(self, q_full: np.ndarray, geometry=None) -> np.ndarray:
+        """Task poses of closed configurations (N, nv) → (N, m) for the plant's
+        true geometry (``geometry``: γ, default the simulator's): one mapped call."""
         N = q_full.shape[0]
         m = len(self.mech.task_coordinates)
         if N == 0:
             return np.zeros((0, m))
         maps = self.__dict__.setdefault("_pose_maps", {})
         if N not in maps:
-            maps[N] = self.res.step.functions["task"].map(N)
-        pose = maps[N](np.asarray(q_full, float).T, np.zeros((self.mech.n, N)))[0]
+            maps[N] = self.res.step.functions["plant_pose"].map(N)
+        gamma = self.geometry if geometry is None else as_geometry(self.mech, geometry)
+        pose = maps[N](np.asarray(q_full, float).T, gamma)
         return np.array(pose).reshape(m, N).T

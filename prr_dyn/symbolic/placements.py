@@ -1,6 +1,10 @@
 """Symbolic (CasADi) forward kinematics of a Pinocchio tree: world placements
 of joints and frames as (R, p) pairs (rotation, m), and log₃ of a rotation
 (rad), for the loop-closure residual (2.6) and the task pose.
+
+Optionally with geometric calibration errors γ (:mod:`prr_dyn.model.geometry`):
+a placement M becomes M · δM with δM = (exp₃(δθ^), δp) (:func:`perturb`),
+so that the plant's kinematics and dynamics are functions of γ.
 """
 from __future__ import annotations
 
@@ -8,24 +12,18 @@ import casadi as ca
 import pinocchio as pin
 
 from . import tree
+from .se3 import compose as _compose, exp3, perturb, se3 as _se3
 
-__all__ = ["joint_placements", "frame_placement", "log3"]
-
-
-
-def _compose(A, B):
-    """(R_A, p_A) (R_B, p_B) = (R_A R_B, p_A + R_A p_B)."""
-    return ca.mtimes(A[0], B[0]), A[1] + ca.mtimes(A[0], B[1])
+__all__ = ["joint_placements", "frame_placement", "perturb", "exp3", "log3"]
 
 
-def _se3(M: pin.SE3):
-    return ca.DM(M.rotation), ca.DM(M.translation)
-
-
-def joint_placements(model: pin.Model, q) -> list:
+def joint_placements(model: pin.Model, q, geometry=None) -> list:
     """World placements oMi = (R, p) of joints 0 .. njoints-1 at q (casadi),
     from ``model.parents``, ``model.jointPlacements`` and the joint axes
-    (the same transcription as :func:`prr_dyn.symbolic.tree.rnea`)."""
+    (the same transcription as :func:`prr_dyn.symbolic.tree.rnea`).
+    ``geometry``: None (nominal) or γ (casadi, at least 6 (njoints − 1)
+    entries; joint i's error in entries 6(i−1) .. 6i−1,
+    :mod:`prr_dyn.model.geometry`), each joint placement M_i → M_i · δM_i."""
     axes = tree.joint_axes(model)
     q = tree._column(q, model.nv, "q")
     oMi = [(ca.DM.eye(3), ca.DM.zeros(3))]
@@ -33,14 +31,16 @@ def joint_placements(model: pin.Model, q) -> list:
         kind, axis = axes[i - 1]
         qi = q[model.joints[i].idx_v]
         XJ = (tree._rot(axis, qi), ca.DM.zeros(3)) if kind == "R" else (ca.DM.eye(3), qi * ca.DM(axis))
-        oMi.append(_compose(_compose(oMi[model.parents[i]], _se3(model.jointPlacements[i])), XJ))
+        Mi = tree.joint_placement(model, i, geometry)
+        oMi.append(_compose(_compose(oMi[model.parents[i]], Mi), XJ))
     return oMi
 
 
-def frame_placement(model: pin.Model, oMi: list, frame_id: int):
-    """World placement (R, p) of an operational frame: oMi[parent] · placement."""
+def frame_placement(model: pin.Model, oMi: list, frame_id: int, delta=None):
+    """World placement (R, p) of an operational frame: oMi[parent] · placement
+    (· δM of its six-entry error ``delta``, m and rad, if given)."""
     frame = model.frames[frame_id]
-    return _compose(oMi[frame.parentJoint], _se3(frame.placement))
+    return _compose(oMi[frame.parentJoint], perturb(_se3(frame.placement), delta))
 
 
 def log3(R):

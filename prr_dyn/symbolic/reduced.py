@@ -44,6 +44,15 @@ Pinocchio's regressor does (zero for the built-in mechanisms).
 
 All functions (:class:`ReducedFunctions`) are SX ``casadi.Function`` s with
 named inputs and outputs, dense outputs, SI units.
+
+The plant's variant (``reduced_functions(mech, geometry=True)``) takes the
+geometric calibration errors γ (:mod:`prr_dyn.model.geometry`) as the last
+input ``geometry`` of every function: each joint placement and loop anchor
+placement M is M · δM(γ) (:func:`prr_dyn.symbolic.placements.perturb`), so
+Φ, K, the closure, T, Ṫ, H, C, G and the regressors are those of the
+perturbed mechanism, for any γ, from one build. The rows kept are those of
+the nominal mechanism (γ = 0); γ must keep the dropped rows at zero (for a
+planar mechanism: in-plane errors only, ``PLANAR_XY``).
 """
 from __future__ import annotations
 
@@ -54,6 +63,7 @@ import numpy as np
 
 from prr_dyn import cache as _cache
 from prr_dyn.model import closure as _closure
+from prr_dyn.model.geometry import layout as _geometry_layout
 from prr_dyn.errors import InputValueError, MobilityError
 
 from . import tree
@@ -107,6 +117,7 @@ class ReducedFunctions:
     hcg, inverse_dynamics and forward_dynamics use the model's own π
     (``pi``, embedded as constants); Y and Y_slotine_li multiply any π.
     ``rows`` are the indices of the closure rows kept (non-zero rows of K).
+    ``geometry``: every function takes γ as its last input (module docstring).
     """
 
     phi: ca.Function
@@ -126,17 +137,23 @@ class ReducedFunctions:
     names: tuple = field(default=("closure", "hcg", "Y", "Y_slotine_li", "forward_dynamics",
                                   "inverse_dynamics", "Y_momentum", "Y_momentum_bias", "T",
                                   "phi", "K"))
+    geometry: bool = False
 
     def functions(self) -> dict:
         """name → casadi.Function, in export order."""
         return {k: getattr(self, k) for k in self.names}
 
 
-def _residual(mech, oMi):
+def _residual(mech, oMi, gamma=None):
     out = []
+    lay = _geometry_layout(mech) if gamma is not None else None
+
+    def delta(f):
+        return None if lay is None else gamma[lay.frame_slice(f)]
+
     for lf in mech.loop_frames:
-        Rp, pp = frame_placement(mech.model, oMi, lf.pred_frame)
-        Rs, ps = frame_placement(mech.model, oMi, lf.succ_frame)
+        Rp, pp = frame_placement(mech.model, oMi, lf.pred_frame, delta(lf.pred_frame))
+        Rs, ps = frame_placement(mech.model, oMi, lf.succ_frame, delta(lf.succ_frame))
         out.append(pp - ps)
         if lf.kind == "frame":
             out.append(log3(ca.mtimes(Rp, Rs.T)))
@@ -170,13 +187,13 @@ def _solve(A, B):
     return x + ca.solve(R, ca.mtimes(Q.T, B - ca.mtimes(A, x)))
 
 
-def _fun(name, ins, outs):
+def _function(name, ins, outs):
     return ca.Function(name, [x for _, x in ins], [ca.densify(ca.cse(y)) for _, y in outs],
                        [k for k, _ in ins], [k for k, _ in outs])
 
 
-def _closure_function(mech, q, phi, Kr, rows, tol, max_iter, method="rootfinder"):
-    """closure(q_a, q_guess) -> (q, residual, converged).
+def _closure_function(mech, q, phi, Kr, rows, tol, max_iter, method="rootfinder", gam=None):
+    """closure(q_a, q_guess[, geometry]) -> (q, residual, converged).
 
     Newton on the passive coordinates of the kept rows, Δq_p = −K_r,p⁻¹ Φ_r,
     from q_guess with q[actuated] = q_a. Square K_r,p (every built-in
@@ -186,23 +203,25 @@ def _closure_function(mech, q, phi, Kr, rows, tol, max_iter, method="rootfinder"
     ``method="unrolled"``: ``max_iter`` unrolled Newton steps (Gauss-Newton
     by the normal equations if tall), all of them executed. ``converged`` is 1 iff
     max |Φ(q)| ≤ tol over all rows (NaN counts as not converged).
+    ``gam``: the symbol γ of the plant's variant (last input ``geometry``).
     """
     nv, n = mech.model.nv, mech.n
     ia, ip = [int(i) for i in mech.idx_a], [int(i) for i in mech.idx_p]
     r_idx = [int(r) for r in rows]
-    phi_fun = ca.Function("closure_phi", [q], [phi if phi.shape[0] else ca.SX.zeros(1)])
+    sg = [] if gam is None else [gam]                 # the geometry symbol, if any
+    phi_fun = ca.Function("closure_phi", [q] + sg, [phi if phi.shape[0] else ca.SX.zeros(1)])
 
-    def result(sym, q_guess, q_a, qp):
+    def result(sym, q_guess, q_a, qp, g_in):
         qk = sym(q_guess)
         for k, i in enumerate(ia):
             qk[i] = q_a[k]
         for k, i in enumerate(ip):
             qk[i] = qp[k]
-        res = phi_fun(qk)
+        res = phi_fun(qk, *g_in)
         ok = ca.if_else(ca.mmax(ca.fabs(res)) <= tol, 1, 0)
         return [qk, res, ok]
 
-    names = (["q_a", "q_guess"], ["q", "residual", "converged"])
+    names = (["q_a", "q_guess"] + (["geometry"] if sg else []), ["q", "residual", "converged"])
     if method == "rootfinder" and ip and Kr.shape[0] == len(ip):
         x, p = ca.SX.sym("q_p", len(ip)), ca.SX.sym("q_a", n)
         qx = ca.SX.zeros(nv)
@@ -210,32 +229,33 @@ def _closure_function(mech, q, phi, Kr, rows, tol, max_iter, method="rootfinder"
             qx[i] = p[k]
         for k, i in enumerate(ip):
             qx[i] = x[k]
-        g = ca.Function("closure_residual", [x, p], [ca.substitute(phi[r_idx], q, qx)])
+        g = ca.Function("closure_residual", [x, ca.vertcat(p, *sg)], [ca.substitute(phi[r_idx], q, qx)])
         rf = ca.rootfinder("closure_newton", "fast_newton", g,
                            {"abstol": tol, "abstolStep": 0.0, "max_iter": max_iter,
                             "error_on_fail": False})
         q_a, q_guess = ca.MX.sym("q_a", n), ca.MX.sym("q_guess", nv)
-        qp = rf(ca.vertcat(*[q_guess[i] for i in ip]), q_a)
-        outs = result(ca.MX, q_guess, q_a, [qp[k] for k in range(len(ip))])
-        return ca.Function("closure", [q_a, q_guess], [ca.densify(o) for o in outs], *names)
+        mg = [ca.MX.sym("geometry", gam.shape[0])] if sg else []
+        qp = rf(ca.vertcat(*[q_guess[i] for i in ip]), ca.vertcat(q_a, *mg))
+        outs = result(ca.MX, q_guess, q_a, [qp[k] for k in range(len(ip))], mg)
+        return ca.Function("closure", [q_a, q_guess] + mg, [ca.densify(o) for o in outs], *names)
     q_a, q_guess = ca.SX.sym("q_a", n), ca.SX.sym("q_guess", nv)
-    rfun = ca.Function("phi_r", [q], [phi[r_idx] if r_idx else ca.SX(0, 1),
-                                      Kr[:, ip] if ip else ca.SX(0, 0)])
+    rfun = ca.Function("phi_r", [q] + sg, [phi[r_idx] if r_idx else ca.SX(0, 1),
+                                           Kr[:, ip] if ip else ca.SX(0, 0)])
     qk = ca.SX(q_guess)
     for k, i in enumerate(ia):
         qk[i] = q_a[k]
     if ip and r_idx:
         for _ in range(max_iter):
-            r_k, Kp_k = rfun(qk)
+            r_k, Kp_k = rfun(qk, *sg)
             dq = _solve(Kp_k, r_k)
             for k, i in enumerate(ip):
                 qk[i] = qk[i] - dq[k]
-    outs = result(ca.SX, q_guess, q_a, [qk[i] for i in ip])
-    return ca.Function("closure", [q_a, q_guess], [ca.densify(ca.cse(o)) for o in outs], *names)
+    outs = result(ca.SX, q_guess, q_a, [qk[i] for i in ip], sg)
+    return ca.Function("closure", [q_a, q_guess] + sg, [ca.densify(ca.cse(o)) for o in outs], *names)
 
 
 def reduced_functions(mech, *, newton_iterations: int = NEWTON_ITERATIONS,
-                      closure_method: str = "rootfinder") -> ReducedFunctions:
+                      closure_method: str = "rootfinder", geometry: bool = False) -> ReducedFunctions:
     """The :class:`ReducedFunctions` of a :class:`~prr_dyn.model.mechanism.Mechanism`.
 
     Building takes a few hundred ms for the built-in mechanisms; the result
@@ -243,7 +263,8 @@ def reduced_functions(mech, *, newton_iterations: int = NEWTON_ITERATIONS,
     and loaded from there in tens of ms by later calls and processes.
     ``newton_iterations`` bounds the closure's Newton iterations;
     ``closure_method`` is "rootfinder" (early exit) or "unrolled" (see
-    :func:`_closure_function`).
+    :func:`_closure_function`). ``geometry``: the plant's variant, every
+    function with the calibration errors γ as last input (module docstring).
     """
     if newton_iterations < 1:
         raise InputValueError(f"newton_iterations must be >= 1, got {newton_iterations}")
@@ -251,34 +272,39 @@ def reduced_functions(mech, *, newton_iterations: int = NEWTON_ITERATIONS,
         raise InputValueError(f"closure_method must be 'rootfinder' or 'unrolled', got {closure_method!r}")
     key = _cache.key(model=_cache.model_hash(mech), casadi=ca.__version__,
                      source=_cache.source_fingerprint(), newton=int(newton_iterations),
-                     closure=closure_method)
+                     closure=closure_method, geometry=bool(geometry))
     directory = _cache.cache_dir() / f"reduced_{key}"
     names = ReducedFunctions.__dataclass_fields__["names"].default
     try:
         fns, meta = _cache.load_functions(directory, names)
         return ReducedFunctions(**fns, pi=np.array(meta["pi"], float), rows=np.array(meta["rows"], int),
-                                tolerance=float(meta["tolerance"]))
+                                tolerance=float(meta["tolerance"]), geometry=bool(geometry))
     except (OSError, RuntimeError, ValueError, KeyError):
         pass
-    funcs = _build(mech, newton_iterations, closure_method)
+    funcs = _build(mech, newton_iterations, closure_method, bool(geometry))
     _cache.save_functions(directory, funcs.functions(), {"pi": funcs.pi.tolist(), "rows": funcs.rows.tolist(),
                                                          "tolerance": funcs.tolerance})
     return funcs
 
 
-def _build(mech, newton_iterations: int, closure_method: str) -> ReducedFunctions:
+def _build(mech, newton_iterations: int, closure_method: str, geometry: bool = False) -> ReducedFunctions:
     model = mech.model
     nv, n = model.nv, mech.n
     ia, ip = [int(i) for i in mech.idx_a], [int(i) for i in mech.idx_p]
-    tf = tree.tree_functions(model)
+    tf = tree.tree_functions(model, geometry=geometry)
     pi0 = tf.pi0
     n_pi = pi0.size
 
     q = ca.SX.sym("q", nv)
-    phi = _residual(mech, joint_placements(model, q))
+    gam = ca.SX.sym("geometry", _geometry_layout(mech).size) if geometry else None
+    gj = gam[:6 * (model.njoints - 1)] if geometry else None     # the joints' part
+    tg = [gj] if geometry else []                                # extra input of tf's functions
+    phi = _residual(mech, joint_placements(model, q, gam), gam)
     K = ca.jacobian(phi, q)
-    phi_fun = ca.Function("phi", [q], [phi])
-    rows = _kept_rows(mech, phi_fun, K) if phi.shape[0] else np.zeros(0, int)
+    K0 = ca.substitute(K, gam, ca.DM.zeros(gam.shape[0])) if geometry else K   # rows of the nominal
+    phi_fun = ca.Function("phi", [q], [ca.substitute(phi, gam, ca.DM.zeros(gam.shape[0]))
+                                       if geometry else phi])
+    rows = _kept_rows(mech, phi_fun, K0) if phi.shape[0] else np.zeros(0, int)
     Kr = K[[int(r) for r in rows], :] if rows.size else ca.SX(0, nv)
     if Kr.shape[0] < len(ip):
         raise MobilityError(f"{mech.name}: {Kr.shape[0]} non-zero closure rows cannot determine "
@@ -308,9 +334,9 @@ def _build(mech, newton_iterations: int, closure_method: str) -> ReducedFunction
     g0 = ca.DM.zeros(3)
 
     def tree_terms(p):
-        M = tf.M(q, p)
-        Ct = tf.C(q, v, p)
-        g = tf.g(q, p)
+        M = tf.M(q, p, *tg)
+        Ct = tf.C(q, v, p, *tg)
+        g = tf.g(q, p, *tg)
         return M, Ct, g
 
     M, Ct, g = tree_terms(ca.DM(pi0))
@@ -322,20 +348,20 @@ def _build(mech, newton_iterations: int, closure_method: str) -> ReducedFunction
 
     ddq_a = ca.SX.sym("ddq_a", n)
     a = ca.mtimes(T, ddq_a) + ca.mtimes(Tdot, dq_a)
-    Y = ca.mtimes(T.T, tf.Y(q, v, a))
-    tau_id = ca.mtimes(T.T, tree.rnea(model, q, v, a, ca.DM(pi0)))
+    Y = ca.mtimes(T.T, tf.Y(q, v, a, *tg))
+    tau_id = ca.mtimes(T.T, tree.rnea(model, q, v, a, ca.DM(pi0), geometry=gj))
 
     # Slotine-Li: tau = T^T [M (T du + Tdot u) + C_tree(q, v) T u + g], linear in pi
     u, du = ca.SX.sym("u", n), ca.SX.sym("du", n)
     # C_tree(q, v) w = 1/2 (Mdot w + J w - J^T w), J = d(M v)/dq at fixed v, w
     # (tree.py's closed form, applied to a vector: O(nv) instead of O(nv^2))
     vs, ws = ca.SX.sym("vs", nv), ca.SX.sym("ws", nv)
-    Mw = tree.rnea(model, q, zero, ws, pi, gravity=g0)             # M w
-    Mv = tree.rnea(model, q, zero, vs, pi, gravity=g0)             # M v
+    Mw = tree.rnea(model, q, zero, ws, pi, gravity=g0, geometry=gj)             # M w
+    Mv = tree.rnea(model, q, zero, vs, pi, gravity=g0, geometry=gj)             # M v
     Cw = 0.5 * (ca.jtimes(Mw, q, vs) + ca.jtimes(Mv, q, ws) - ca.jtimes(Mv, q, ws, True))
     Cw = ca.substitute(Cw, ca.vertcat(vs, ws), ca.vertcat(v, ca.mtimes(T, u)))
-    Ma = tree.rnea(model, q, zero, ca.mtimes(T, du) + ca.mtimes(Tdot, u), pi, gravity=g0)
-    gp = tree.rnea(model, q, zero, zero, pi)
+    Ma = tree.rnea(model, q, zero, ca.mtimes(T, du) + ca.mtimes(Tdot, u), pi, gravity=g0, geometry=gj)
+    gp = tree.rnea(model, q, zero, zero, pi, geometry=gj)
     tau_sl = ca.mtimes(T.T, Ma + Cw + gp)
     Y_sl = ca.jacobian(tau_sl, pi)
 
@@ -348,11 +374,14 @@ def _build(mech, newton_iterations: int, closure_method: str) -> ReducedFunction
     Y_mb = ca.jacobian(ca.mtimes(T.T, gp) - CTv, pi)
 
     tau_a = ca.SX.sym("tau_a", n)
-    bias = ca.mtimes(T.T, tree.rnea(model, q, v, ca.mtimes(Tdot, dq_a), ca.DM(pi0)))
+    bias = ca.mtimes(T.T, tree.rnea(model, q, v, ca.mtimes(Tdot, dq_a), ca.DM(pi0), geometry=gj))
     ddq = ca.solve(H, tau_a - bias)
 
     tol = _closure.CLOSURE_TOLERANCE * max(1.0, mech.characteristic_length)
-    closure_fun = _closure_function(mech, q, phi, Kr, rows, tol, newton_iterations, closure_method)
+    closure_fun = _closure_function(mech, q, phi, Kr, rows, tol, newton_iterations, closure_method, gam)
+
+    def _fun(name, ins, outs):                   # + the geometry input of the plant's variant
+        return _function(name, ins + ([("geometry", gam)] if geometry else []), outs)
 
     return ReducedFunctions(
         phi=_fun("phi", [("q", q)], [("phi", phi)]),
@@ -369,5 +398,5 @@ def _build(mech, newton_iterations: int, closure_method: str) -> ReducedFunction
                               [("tau_a", tau_id)]),
         forward_dynamics=_fun("forward_dynamics", [("q", q), ("dq_a", dq_a), ("tau_a", tau_a)],
                               [("ddq_a", ddq)]),
-        pi=pi0, rows=rows, tolerance=tol,
+        pi=pi0, rows=rows, tolerance=tol, geometry=geometry,
     )

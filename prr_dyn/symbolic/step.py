@@ -2,9 +2,14 @@
 
 Built on :mod:`prr_dyn.symbolic.reduced` (closure solve, T, Ṫ) and
 :mod:`prr_dyn.symbolic.tree` (RNEA with the inertial parameters π as an
-input), for any mechanism the model core loads. Three functions:
+input), for any mechanism the model core loads. The plant's functions take
+the geometric calibration errors γ (:mod:`prr_dyn.model.geometry`; zeros:
+the URDF's geometry) as their last input ``geometry`` and use the plant's
+variant of the reduced functions (``reduced_functions(mech, geometry=True)``);
+``task`` and ``model``, the controllers' queries, use the nominal geometry:
+the controllers do not know the calibration errors.
 
-``plant_fd(q, dq_a, tau_a, pi, armature, damping) -> ddq_a``
+``plant_fd(q, dq_a, tau_a, pi, armature, damping, geometry) -> ddq_a``
     Forward dynamics of the *plant* in actuated coordinates, (2.7) with the
     drive terms the URDF does not hold::
 
@@ -15,7 +20,7 @@ input), for any mechanism the model core loads. Three functions:
     model lacks (a payload: ``ParameterSet.pi``). ``q`` must be consistent
     (Φ(q) = 0).
 
-``step(q_a, dq_a, q_guess, tau_a, pi, armature, damping, h, noise, resolution) -> q_a⁺, dq_a⁺, q⁺, residual, velocity_residual, converged, y⁺``
+``step(q_a, dq_a, q_guess, tau_a, pi, armature, damping, h, noise, resolution, geometry) -> q_a⁺, dq_a⁺, q⁺, residual, velocity_residual, converged, y⁺``
     One plant step of length ``h`` (s) under a constant (zero-order-hold)
     τ_a: ``substeps`` classical Runge-Kutta-4 steps of the ODE
     d/dt (q_a, q̇_a) = (q̇_a, plant_fd(closure(q_a), q̇_a, τ_a)) — the state is
@@ -38,7 +43,13 @@ input), for any mechanism the model core loads. Three functions:
     (m; planar angles or rotation-vector components, rad, as
     :func:`prr_dyn.model.kinematics.task_pose`), the task
     Jacobian J_x = ∂pose/∂q · T (ẋ = J_x q̇_a; for the P-R-R J_x = J_p⁻¹ of
-    (4.7)) and the velocity-product term J̇_x q̇_a (ẍ = J_x q̈_a + J̇_x q̇_a).
+    (4.7)) and the velocity-product term J̇_x q̇_a (ẍ = J_x q̈_a + J̇_x q̇_a). Nominal geometry (the controllers' kinematics).
+
+``plant_closure(q_a, q_guess, geometry) -> q, residual, converged``, ``plant_phi(q, geometry) -> residual``, ``plant_pose(q, geometry) -> pose``
+    The plant's closure (the start of a run), max |Φ(q)| (m) and the task
+    pose of the *true* geometry: the logged pose is the one a measurement
+    of the real platform would give, so tracking errors in task space
+    include the calibration errors the controllers do not know.
 
 :func:`load_step` compiles them (the one compile path,
 :mod:`prr_dyn.symbolic.build`) and returns them as a
@@ -70,7 +81,7 @@ DEFAULT_SUBSTEPS = 1
 
 
 #: The functions of :class:`StepFunctions`, in library order.
-STEP_NAMES = ("plant_fd", "step", "task", "model")
+STEP_NAMES = ("plant_fd", "step", "task", "model", "plant_closure", "plant_phi", "plant_pose")
 
 
 def _check_substeps(substeps) -> None:
@@ -85,6 +96,9 @@ class StepFunctions:
     step: ca.Function
     task: ca.Function
     model: ca.Function
+    plant_closure: ca.Function
+    plant_phi: ca.Function
+    plant_pose: ca.Function
     substeps: int
 
     def functions(self) -> dict:
@@ -96,10 +110,12 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
     """Build the :class:`StepFunctions` of ``mech`` (a few hundred ms)."""
     _check_substeps(substeps)
     funcs = funcs or reduced.reduced_functions(mech)
+    plant = reduced.reduced_functions(mech, geometry=True)    # the plant's: γ last input
     model = mech.model
     nv, n = model.nv, mech.n
     n_pi = tree.N_PI * (model.njoints - 1)
-    tf = tree.tree_functions(model)
+    n_g = plant.phi.size1_in(1)
+    tf = tree.tree_functions(model, geometry=True)
 
     # -- plant forward dynamics with pi, armature and damping as inputs ----
     q = ca.SX.sym("q", nv)
@@ -108,20 +124,24 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
     pi = ca.SX.sym("pi", n_pi)
     arm = ca.SX.sym("armature", n)
     damp = ca.SX.sym("damping", n)
-    T, Tdot = funcs.T(q, dq_a)
-    M = tf.M(q, pi)
+    gam = ca.SX.sym("geometry", n_g)
+    gj = gam[:6 * (model.njoints - 1)]
+    T, Tdot = plant.T(q, dq_a, gam)
+    M = tf.M(q, pi, gj)
     H = ca.mtimes(T.T, ca.mtimes(M, T))
     H = ca.triu(H) + ca.triu(H, False).T + ca.diag(arm)
-    bias = ca.mtimes(T.T, tree.rnea(model, q, ca.mtimes(T, dq_a), ca.mtimes(Tdot, dq_a), pi))
+    bias = ca.mtimes(T.T, tree.rnea(model, q, ca.mtimes(T, dq_a), ca.mtimes(Tdot, dq_a), pi, geometry=gj))
     ddq = ca.solve(H, tau - bias - damp * dq_a)
-    plant_fd = ca.Function("plant_fd", [q, dq_a, tau, pi, arm, damp], [ca.cse(ddq)],
-                           ["q", "dq_a", "tau_a", "pi", "armature", "damping"], ["ddq_a"])
+    plant_fd = ca.Function("plant_fd", [q, dq_a, tau, pi, arm, damp, gam], [ca.cse(ddq)],
+                           ["q", "dq_a", "tau_a", "pi", "armature", "damping", "geometry"], ["ddq_a"])
 
-    # -- task kinematics -------------------------------------------------------
-    oMi = reduced.joint_placements(model, q)
-    R, p = reduced.frame_placement(model, oMi, mech.task_frame)
-    pose = ca.vertcat(*pose_coordinates(mech, R, p, atan2=ca.atan2, log3=reduced.log3,
-                                        mtimes=lambda a, b: ca.mtimes(a, ca.DM(b))))
+    # -- task kinematics (nominal: the controllers'; with γ: the plant's) -------
+    plant_pose = ca.Function("plant_pose", [q, gam], [ca.densify(ca.cse(_pose(mech, q, gam)))],
+                             ["q", "geometry"], ["pose"])
+    plant_phi = ca.Function("plant_phi", [q, gam], [_max_abs(plant.phi(q, gam))], ["q", "geometry"],
+                            ["residual"])
+    T, Tdot = funcs.T(q, dq_a)
+    pose = _pose(mech, q)
     # ẍ = J q̈ + J̇ q̇ with J = ∂pose/∂q, q̇ = T q̇_a, q̈ = T q̈_a + Ṫ q̇_a: J̇_x q̇_a =
     # (∂(J w)/∂q q̇)|_{w = q̇} + J Ṫ q̇_a, from the FK and the reduced Ṫ (differentiating
     # J T through T's symbolic solve instead gives the same value in 3-5× more code)
@@ -134,26 +154,27 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
     task = ca.Function("task", [q, dq_a], [ca.densify(ca.cse(x)) for x in (pose, Jx, Jdot_dq)],
                        ["q", "dq_a"], ["pose", "J_x", "Jdot_dq"])
 
-    # -- velocity constraint residual  K T dq_a --------------------------------
-    Kfull = funcs.K(q)
-    vres = ca.Function("velocity_residual", [q, dq_a],
-                       [ca.mmax(ca.fabs(ca.mtimes(Kfull, ca.mtimes(T, dq_a))))])
+    # -- velocity constraint residual  K T dq_a (the plant's) -------------------
+    Tg = plant.T(q, dq_a, gam)[0]
+    vres = ca.Function("velocity_residual", [q, dq_a, gam],
+                       [ca.mmax(ca.fabs(ca.mtimes(plant.K(q, gam), ca.mtimes(Tg, dq_a))))])
 
     # -- RK4 step (MX: the closure is a rootfinder) ------------------------------
     Q_a, V_a, Qg = ca.MX.sym("q_a", n), ca.MX.sym("dq_a", n), ca.MX.sym("q_guess", nv)
     Tau, Pi = ca.MX.sym("tau_a", n), ca.MX.sym("pi", n_pi)
     Arm, Damp, h = ca.MX.sym("armature", n), ca.MX.sym("damping", n), ca.MX.sym("h")
     Noise, Res = ca.MX.sym("noise", n), ca.MX.sym("resolution")
+    Gam = ca.MX.sym("geometry", n_g)
     oks = []
 
     def closed(qa, guess):
-        qf, _, ok = funcs.closure(qa, guess)
+        qf, _, ok = plant.closure(qa, guess, Gam)
         oks.append(ok)
         return qf
 
     def f(qa, va, guess):
         qf = closed(qa, guess)
-        return va, plant_fd(qf, va, Tau, Pi, Arm, Damp), qf
+        return va, plant_fd(qf, va, Tau, Pi, Arm, Damp, Gam), qf
 
     hs = h / substeps
     qa, va, guess = Q_a, V_a, Qg
@@ -168,8 +189,7 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
         va = va + hs / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
         guess = q4
     q_end = closed(qa, guess)
-    res = funcs.phi(q_end)
-    res_max = ca.mmax(ca.fabs(res)) if res.shape[0] else ca.MX(0)
+    res_max = _max_abs(plant.phi(q_end, Gam))
     ok = oks[0]
     for o in oks[1:]:
         ok = ca.fmin(ok, o)
@@ -177,10 +197,10 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
     ok = ca.if_else(chk == chk, ok, 0)         # NaN (singular H) counts as not converged
     raw = qa + Noise
     y = ca.if_else(Res > 0, Res * ca.floor(raw / ca.fmax(Res, 1e-300) + 0.5), raw)
-    step = ca.Function("step", [Q_a, V_a, Qg, Tau, Pi, Arm, Damp, h, Noise, Res],
-                       [qa, va, q_end, res_max, vres(q_end, va), ok, y],
+    step = ca.Function("step", [Q_a, V_a, Qg, Tau, Pi, Arm, Damp, h, Noise, Res, Gam],
+                       [qa, va, q_end, res_max, vres(q_end, va, Gam), ok, y],
                        ["q_a", "dq_a", "q_guess", "tau_a", "pi", "armature", "damping", "h",
-                        "noise", "resolution"],
+                        "noise", "resolution", "geometry"],
                        ["q_a_next", "dq_a_next", "q_next", "residual", "velocity_residual",
                         "converged", "y_next"])
 
@@ -193,7 +213,25 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
                             [qm, okm, Hm + ca.diag(arm_m), Cm, Gm, taum],
                             ["q_a", "dq_a", "ddq_a", "q_guess", "armature"],
                             ["q", "converged", "H", "C", "G", "tau_a"])
-    return StepFunctions(plant_fd, step, task, model_fun, int(substeps))
+    plant_closure = ca.Function("plant_closure", [Q_a, Qg, Gam], list(plant.closure(Q_a, Qg, Gam)),
+                                ["q_a", "q_guess", "geometry"], ["q", "residual", "converged"])
+    return StepFunctions(plant_fd, step, task, model_fun, plant_closure, plant_phi, plant_pose,
+                         int(substeps))
+
+
+def _max_abs(x):
+    """max |x| (0 for an empty x, a mechanism without loops)."""
+    return ca.mmax(ca.fabs(x)) if x.shape[0] else ca.DM(0)
+
+
+def _pose(mech, q, geometry=None):
+    """Task pose of ``mech.task_frame`` at q (SX): with ``geometry`` (γ) that
+    of the perturbed joint placements (:func:`prr_dyn.model.kinematics.pose_coordinates`)."""
+    model = mech.model
+    oMi = reduced.joint_placements(model, q, geometry)
+    R, p = reduced.frame_placement(model, oMi, mech.task_frame)
+    return ca.vertcat(*pose_coordinates(mech, R, p, atan2=ca.atan2, log3=reduced.log3,
+                                        mtimes=lambda a, b: ca.mtimes(a, ca.DM(b))))
 
 
 def load_step(mech, funcs: reduced.ReducedFunctions | None = None, *,

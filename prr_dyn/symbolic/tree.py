@@ -54,7 +54,9 @@ import pinocchio as pin
 
 from prr_dyn.errors import InputValueError, UnsupportedJointError
 
-__all__ = ["TreeFunctions", "joint_axes", "pi0", "rnea", "tree_functions"]
+from .se3 import perturb, se3
+
+__all__ = ["TreeFunctions", "joint_axes", "joint_placement", "pi0", "rnea", "tree_functions"]
 
 N_PI = 10  # inertial parameters per body
 
@@ -215,7 +217,15 @@ def _gravity(model: pin.Model, gravity):
     return (g, ca.DM.zeros(3)) if n == 3 else (g[0:3], g[3:6])
 
 
-def rnea(model: pin.Model, q, v, a, pi, gravity=None):
+def joint_placement(model: pin.Model, i: int, geometry=None):
+    """Placement (R, p) of joint i in its parent's frame, ``model.jointPlacements[i]``,
+    times the calibration error δM_i = (exp₃(δθ), δp) of γ's entries
+    6(i−1) .. 6i−1 if ``geometry`` (casadi) is given (:mod:`prr_dyn.model.geometry`)."""
+    M = se3(model.jointPlacements[i])
+    return M if geometry is None else perturb(M, geometry[6 * (i - 1):6 * i])
+
+
+def rnea(model: pin.Model, q, v, a, pi, gravity=None, geometry=None):
     """Inverse dynamics tau = RNEA(q, v, a; pi) on casadi symbols.
 
     q [rad | m], v [rad/s | m/s], a [rad/s^2 | m/s^2]: shape (nv,) each
@@ -225,6 +235,9 @@ def rnea(model: pin.Model, q, v, a, pi, gravity=None):
     (6,, linear first) [m/s^2], numeric or symbolic. Returns tau [N m | N],
     an nv x 1 casadi expression (SX, MX, or DM for numeric inputs), equal to
     ``pin.rnea`` including the armature term diag(model.armature) a.
+    ``geometry``: None, or the joints' calibration errors γ (casadi, 6 per
+    joint, :func:`joint_placement`): the RNEA of the model with every
+    joint placement M_i replaced by M_i · δM_i.
 
     Forward pass (i = 1 .. n-1, lambda = parent, X = liMi = placement * joint):
         v_i = X^-1 v_lambda + S_i qd_i
@@ -242,6 +255,8 @@ def rnea(model: pin.Model, q, v, a, pi, gravity=None):
     a = _column(a, n, "a")
     pi = _column(pi, N_PI * (model.njoints - 1), "pi")
     g_lin, g_ang = _gravity(model, gravity)
+    if geometry is not None:
+        geometry = _column(geometry, 6 * (model.njoints - 1), "geometry")
 
     nj = model.njoints
     X, S = [None] * nj, [None] * nj               # X_i = [(R0, p0), (RJ, pJ)]
@@ -253,15 +268,13 @@ def rnea(model: pin.Model, q, v, a, pi, gravity=None):
         kind, axis = axes[i - 1]
         k = model.joints[i].idx_v
         qi, qdi, qddi = q[k], v[k], a[k]
-        M0 = model.jointPlacements[i]
+        M0 = joint_placement(model, i, geometry)
         e = ca.DM(axis)
         if kind == "R":
-            X[i] = [(ca.DM(M0.rotation), ca.DM(M0.translation)),
-                    (_rot(axis, qi), zero)]
+            X[i] = [M0, (_rot(axis, qi), zero)]
             S[i] = (zero, e)
         else:
-            X[i] = [(ca.DM(M0.rotation), ca.DM(M0.translation)),
-                    (ca.DM.eye(3), qi * e)]
+            X[i] = [M0, (ca.DM.eye(3), qi * e)]
             S[i] = (e, zero)
         lam = model.parents[i]
         vp, wp = vel[lam]
@@ -302,6 +315,9 @@ class TreeFunctions:
     g(q, pi) -> g              generalized gravity [N m | N]
     Y(q, v, a) -> Y            regressor d tau / d pi, tau = Y pi + armature a
     pi0                        the model's own pi (numpy, see :func:`pi0`)
+
+    Built with ``geometry=True`` each Function takes the joints' calibration
+    errors γ (6 (njoints − 1),) as its last input ``geometry``.
     """
 
     rnea: ca.Function
@@ -312,30 +328,33 @@ class TreeFunctions:
     pi0: np.ndarray
 
 
-def tree_functions(model: pin.Model) -> TreeFunctions:
+def tree_functions(model: pin.Model, geometry: bool = False) -> TreeFunctions:
     """Build the named casadi Functions rnea, M, C, g, Y of ``model`` (SX).
 
     M = d tau/d a of RNEA with v = 0 and no gravity, symmetrized exactly by
     mirroring its upper triangle; g = RNEA(q, 0, 0); C from the Christoffel
     symbols of M (module docstring); Y = d tau/d pi (independent of pi).
+    ``geometry``: also take the joints' calibration errors (last input).
     """
     n, n_pi = model.nv, N_PI * (model.njoints - 1)
     q, v, a = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("a", n)
     pi = ca.SX.sym("pi", n_pi)
+    gam = ca.SX.sym("geometry", 6 * (model.njoints - 1)) if geometry else None
     zero_n = ca.DM.zeros(n)
 
-    tau = rnea(model, q, v, a, pi)
-    Ma = rnea(model, q, zero_n, a, pi, gravity=ca.DM.zeros(3))
+    tau = rnea(model, q, v, a, pi, geometry=gam)
+    Ma = rnea(model, q, zero_n, a, pi, gravity=ca.DM.zeros(3), geometry=gam)
     J = ca.jacobian(Ma, a)
     M = ca.triu(J) + ca.triu(J, False).T
-    g = rnea(model, q, zero_n, zero_n, pi)
+    g = rnea(model, q, zero_n, zero_n, pi, geometry=gam)
     Mdot = ca.jtimes(M, q, v)                     # (dM/dq) v
-    Mv = rnea(model, q, zero_n, v, pi, gravity=ca.DM.zeros(3))   # = M v
+    Mv = rnea(model, q, zero_n, v, pi, gravity=ca.DM.zeros(3), geometry=gam)   # = M v
     Jv = ca.jacobian(Mv, q)                       # O(n^2), not of M's graph
     C = 0.5 * (Mdot + Jv - Jv.T)
     Y = ca.jacobian(tau, pi)
 
     def fun(name, ins, outs):
+        ins = ins + [("geometry", gam)] if geometry else ins
         return ca.Function(name, [x for _, x in ins], [ca.cse(y) for _, y in outs],
                            [k for k, _ in ins], [k for k, _ in outs])
 

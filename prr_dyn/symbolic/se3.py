@@ -1,0 +1,44 @@
+"""Rigid displacements as (R, p) pairs on casadi symbols (rotation, m):
+composition, the constant placements of a ``pin.Model``, exp₃ of a rotation
+vector (rad) and the right-multiplied placement error M · δM of the
+geometric calibration errors (:mod:`prr_dyn.model.geometry`).
+"""
+from __future__ import annotations
+
+import casadi as ca
+import pinocchio as pin
+
+__all__ = ["compose", "se3", "exp3", "perturb"]
+
+
+def compose(A, B):
+    """(R_A, p_A) (R_B, p_B) = (R_A R_B, p_A + R_A p_B)."""
+    return ca.mtimes(A[0], B[0]), A[1] + ca.mtimes(A[0], B[1])
+
+
+def se3(M: pin.SE3):
+    """A pin.SE3 as a (R, p) pair of casadi DM."""
+    return ca.DM(M.rotation), ca.DM(M.translation)
+
+
+def exp3(w):
+    """exp₃ of a rotation vector w (rad): Rodrigues, I + a K + b K² with
+    K = w^, θ = ‖w‖, a = sin θ/θ, b = (1 − cos θ)/θ². Below θ = 1e-4 a and b
+    are their series 1 − θ²/6 + θ⁴/120, 1/2 − θ²/24 + θ⁴/720 (error
+    < 1e-27), which have no division: finite at w = 0."""
+    K = ca.vertcat(ca.horzcat(0, -w[2], w[1]), ca.horzcat(w[2], 0, -w[0]),
+                   ca.horzcat(-w[1], w[0], 0))
+    t2 = ca.dot(w, w)
+    t = ca.sqrt(t2 + 1e-300)
+    small = t < 1e-4
+    a = ca.if_else(small, 1 - t2 / 6 + t2 * t2 / 120, ca.sin(t) / t)
+    b = ca.if_else(small, 0.5 - t2 / 24 + t2 * t2 / 720, (1 - ca.cos(t)) / (t2 + 1e-300))
+    return ca.DM.eye(3) + a * K + b * ca.mtimes(K, K)
+
+
+def perturb(M, d):
+    """M · δM for a placement M = (R, p) and its error d = (δp, δθ), six
+    entries (m, rad; casadi): (R exp₃(δθ), p + R δp). ``d`` None: M."""
+    if d is None:
+        return M
+    return compose(M, (exp3(d[3:6]), d[0:3]))
