@@ -32,7 +32,7 @@ def test_plant_fd_matches_pinocchio(prr):
     s = prr.state([0.01, -0.005, 0.008], [0.1, -0.05, 0.02])
     tau = np.array([20.0, -5.0, 7.0])
     ref = state.forward_dynamics(s, tau)
-    got = sim.res.step.plant_fd(s.q, s.v_a, tau, sim.plant.pi, np.zeros(3), np.zeros(3))
+    got = sim.res.step.plant_fd(s.q, s.v_a, tau, sim.plant.pi, np.zeros(3), np.zeros(3), sim.geometry)
     assert np.allclose(got, ref, rtol=1e-10, atol=1e-12)
 
 

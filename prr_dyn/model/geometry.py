@@ -21,6 +21,14 @@ e.g. ``"slider_1.dx"``. γ = 0 is the nominal geometry. γ is an input of the
 plant's compiled functions (:mod:`prr_dyn.symbolic.step`), so any number of
 geometric variations costs one compile.
 
+Of a *planar* mechanism (:func:`is_planar`) only the in-plane entries
+``dx dy rz`` are modelled (``GeometryLayout.active``): an out-of-plane error
+(a tilted axis, a z offset of a loop anchor) cannot be closed by planar
+motions — in the built machine the joints' play along their axes absorbs
+it — and leaving these entries out keeps the plant's functions planar
+(constant zeros fold away: half the instructions). A non-zero inactive
+entry is an :class:`InputValueError`.
+
 The functions here are numeric (NumPy, Pinocchio) and generic: nothing is
 specific to a mechanism. The symbolic side is
 :func:`prr_dyn.symbolic.placements.perturb`.
@@ -35,7 +43,7 @@ import pinocchio as pin
 
 from prr_dyn.errors import InputValueError
 
-__all__ = ["COMPONENTS", "PLANAR_XY", "GeometryLayout", "layout", "error_names",
+__all__ = ["COMPONENTS", "PLANAR_XY", "GeometryLayout", "layout", "error_names", "is_planar",
            "geometry_errors", "as_geometry", "calibration_errors", "placement_error",
            "displacement"]
 
@@ -56,10 +64,12 @@ class GeometryLayout:
 
     placements : names of the perturbed placements, in γ's order (joint
     i = 1 .. njoints−1 is placement i − 1, then the loop anchors);
-    frames : anchor frame id → placement index, for the loop frames.
+    frames : anchor frame id → placement index, for the loop frames;
+    active : mask (size,) of the entries the plant models (module docstring).
     """
     placements: tuple
     frames: dict
+    active: np.ndarray
 
     @property
     def size(self) -> int:
@@ -90,7 +100,44 @@ def layout(mech) -> GeometryLayout:
         for role, f in (("pred", lf.pred_frame), ("succ", lf.succ_frame)):
             frames[f] = len(names)
             names.append(f"{lf.name}.{role}")
-    return GeometryLayout(tuple(names), frames)
+    active = np.tile(np.isin(COMPONENTS, ("dx", "dy", "rz")) if is_planar(mech) else np.ones(6, bool),
+                     len(names))
+    return GeometryLayout(tuple(names), frames, active)
+
+
+#: |entry| below which a rotation or axis entry counts as zero in :func:`is_planar`.
+PLANAR_TOLERANCE = 1e-12
+
+
+def is_planar(mech) -> bool:
+    """True if ``mech`` moves in the x-y planes of its placements: every joint
+    placement and loop anchor placement rotates about z only, every revolute
+    axis is ±z and every prismatic axis lies in the x-y plane (to
+    :data:`PLANAR_TOLERANCE`). Then every body moves parallel to the world
+    x-y plane."""
+    model = mech.model
+    ez = np.array([0.0, 0.0, 1.0])
+    rotations = [model.jointPlacements[i].rotation for i in range(1, model.njoints)]
+    rotations += [model.frames[f].placement.rotation for f in layout_frames(mech)]
+    if any(np.abs(R[:, 2] - ez).max() > PLANAR_TOLERANCE for R in rotations):
+        return False
+    for i in range(1, model.njoints):
+        joint = model.joints[i]
+        name = joint.shortname()
+        if name in ("JointModelRZ", "JointModelPX", "JointModelPY"):
+            continue
+        if name in ("JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned"):
+            axis = np.asarray(joint.extract().axis, float).reshape(3)
+            ok = (np.abs(axis[:2]).max() if "Revolute" in name else abs(axis[2])) <= PLANAR_TOLERANCE
+            if ok:
+                continue
+        return False
+    return True
+
+
+def layout_frames(mech) -> list:
+    """The loop anchor frame ids, in γ's order."""
+    return [f for lf in mech.loop_frames for f in (lf.pred_frame, lf.succ_frame)]
 
 
 def error_names(mech) -> tuple:
@@ -126,14 +173,15 @@ def geometry_errors(mech, values: dict) -> np.ndarray:
         if not np.isfinite(x):
             raise InputValueError(f"{mech.name}: geometry error {k!r} is {x} (must be finite)")
         gamma[index[k]] = x
-    return gamma
+    return as_geometry(mech, gamma)
 
 
 def as_geometry(mech, gamma) -> np.ndarray:
     """γ checked: None → zeros (nominal); else a finite vector of
     ``layout(mech).size`` entries (:class:`InputValueError` naming the
     first bad entry otherwise)."""
-    size = layout(mech).size
+    lay = layout(mech)
+    size = lay.size
     if gamma is None:
         return np.zeros(size)
     try:
@@ -146,24 +194,32 @@ def as_geometry(mech, gamma) -> np.ndarray:
     bad = np.flatnonzero(~np.isfinite(g))
     if bad.size:
         k = int(bad[0])
-        raise InputValueError(f"{mech.name}: geometry error {error_names(mech)[k]!r} is {g[k]} "
+        raise InputValueError(f"{mech.name}: geometry error {lay.names[k]!r} is {g[k]} "
                               "(must be finite)")
+    off = np.flatnonzero((g != 0) & ~lay.active)
+    if off.size:
+        k = int(off[0])
+        raise InputValueError(f"{mech.name}: geometry error {lay.names[k]!r} = {g[k]} is out of "
+                              "plane; a planar mechanism models the in-plane errors "
+                              f"{list(PLANAR_XY)} only")
     return g.copy()
 
 
 def _selected(mech, which) -> np.ndarray:
     """Mask of the entries whose name matches one of the patterns ``which``
-    (fnmatch, e.g. ``"slider_*.rz"``; None: all). A pattern that matches
-    nothing is an error (a typo would silently draw nothing)."""
-    names = error_names(mech)
+    (fnmatch, e.g. ``"slider_*.rz"``; None: all) among the modelled ones
+    (``active``). A pattern that matches none is an error (a typo would
+    silently draw nothing)."""
+    lay = layout(mech)
+    names = lay.names
     if which is None:
-        return np.ones(len(names), bool)
+        return lay.active.copy()
     if isinstance(which, str):
         which = (which,)
     mask = np.zeros(len(names), bool)
     empty = []
     for pat in which:
-        hit = np.array([fnmatch.fnmatchcase(k, pat) for k in names], bool)
+        hit = np.array([fnmatch.fnmatchcase(k, pat) for k in names], bool) & lay.active
         if not hit.any():
             empty.append(pat)
         mask |= hit
@@ -172,15 +228,16 @@ def _selected(mech, which) -> np.ndarray:
     return mask
 
 
-def calibration_errors(mech, rng, translation_tol: float, rotation_tol: float, *,
+def calibration_errors(mech, rng, translation_tol: float = 0.0, rotation_tol: float = 0.0, *,
                        which=None, distribution: str = "uniform") -> np.ndarray:
     """One seeded draw of γ within the tolerances.
 
     ``translation_tol`` (m) bounds |dx|, |dy|, |dz|; ``rotation_tol`` (rad)
     bounds |rx|, |ry|, |rz|. ``which``: name patterns (fnmatch) of the
-    entries drawn, e.g. :data:`PLANAR_XY` for a planar mechanism, or a
+    entries drawn (None: every modelled entry), e.g. ``"slider_*.rz"``, or a
     mapping pattern → (translation_tol, rotation_tol) for per-placement
-    tolerances; the others stay 0. ``distribution``: ``"uniform"`` on
+    tolerances (then ``translation_tol``, ``rotation_tol`` are unused; a
+    later pattern overrides an earlier one); the others stay 0. ``distribution``: ``"uniform"`` on
     [−tol, tol], or ``"gaussian"`` with σ = tol/3 truncated to ±tol (a
     tolerance read as a 3σ band). ``rng``: a ``numpy.random.Generator``.
     """

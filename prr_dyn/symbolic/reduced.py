@@ -68,6 +68,7 @@ from prr_dyn.errors import InputValueError, MobilityError
 
 from . import tree
 from .placements import frame_placement, joint_placements, log3
+from .se3 import modelled
 
 __all__ = ["ReducedFunctions", "reduced_functions", "frame_placement", "joint_placements",
            "log3", "NEWTON_ITERATIONS", "ROW_TOLERANCE"]
@@ -296,10 +297,12 @@ def _build(mech, newton_iterations: int, closure_method: str, geometry: bool = F
     n_pi = pi0.size
 
     q = ca.SX.sym("q", nv)
-    gam = ca.SX.sym("geometry", _geometry_layout(mech).size) if geometry else None
-    gj = gam[:6 * (model.njoints - 1)] if geometry else None     # the joints' part
+    lay = _geometry_layout(mech)
+    gam = ca.SX.sym("geometry", lay.size) if geometry else None
+    gu = modelled(gam, lay.active) if geometry else None         # unmodelled entries: zeros
+    gj = gu[:6 * (model.njoints - 1)] if geometry else None      # the joints' part
     tg = [gj] if geometry else []                                # extra input of tf's functions
-    phi = _residual(mech, joint_placements(model, q, gam), gam)
+    phi = _residual(mech, joint_placements(model, q, gu), gu)
     K = ca.jacobian(phi, q)
     K0 = ca.substitute(K, gam, ca.DM.zeros(gam.shape[0])) if geometry else K   # rows of the nominal
     phi_fun = ca.Function("phi", [q], [ca.substitute(phi, gam, ca.DM.zeros(gam.shape[0]))

@@ -8,7 +8,7 @@ from __future__ import annotations
 import casadi as ca
 import pinocchio as pin
 
-__all__ = ["compose", "se3", "exp3", "perturb"]
+__all__ = ["compose", "se3", "exp3", "perturb", "modelled"]
 
 
 def compose(A, B):
@@ -25,7 +25,19 @@ def exp3(w):
     """exp₃ of a rotation vector w (rad): Rodrigues, I + a K + b K² with
     K = w^, θ = ‖w‖, a = sin θ/θ, b = (1 − cos θ)/θ². Below θ = 1e-4 a and b
     are their series 1 − θ²/6 + θ⁴/120, 1/2 − θ²/24 + θ⁴/720 (error
-    < 1e-27), which have no division: finite at w = 0."""
+    < 1e-27), which have no division: finite at w = 0. If two components are
+    structural zeros (the in-plane errors of a planar mechanism), the exact
+    rotation about the third axis (cos, sin), which needs no branch."""
+    if isinstance(w, ca.SX):
+        nz = [k for k in range(3) if not w[k].is_zero()]
+        if len(nz) <= 1:
+            R = [[1 if i == j else 0 for j in range(3)] for i in range(3)]
+            if nz:
+                k = nz[0]
+                i, j = (k + 1) % 3, (k + 2) % 3
+                c, s = ca.cos(w[k]), ca.sin(w[k])
+                R[i][i], R[i][j], R[j][i], R[j][j] = c, -s, s, c
+            return ca.vertcat(*[ca.horzcat(*row) for row in R])
     K = ca.vertcat(ca.horzcat(0, -w[2], w[1]), ca.horzcat(w[2], 0, -w[0]),
                    ca.horzcat(-w[1], w[0], 0))
     t2 = ca.dot(w, w)
@@ -34,6 +46,12 @@ def exp3(w):
     a = ca.if_else(small, 1 - t2 / 6 + t2 * t2 / 120, ca.sin(t) / t)
     b = ca.if_else(small, 0.5 - t2 / 24 + t2 * t2 / 720, (1 - ca.cos(t)) / (t2 + 1e-300))
     return ca.DM.eye(3) + a * K + b * ca.mtimes(K, K)
+
+
+def modelled(gamma, active):
+    """γ with the entries the plant does not model (``active`` False) as
+    structural zeros (casadi SX), so that they fold out of every expression."""
+    return gamma * ca.DM(active.astype(float))
 
 
 def perturb(M, d):

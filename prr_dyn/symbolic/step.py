@@ -65,7 +65,10 @@ import numpy as np
 from prr_dyn.errors import InputValueError
 from prr_dyn.model.kinematics import pose_coordinates
 
+from prr_dyn.model.geometry import layout as geometry_layout
+
 from . import build, reduced, tree
+from .se3 import modelled
 from .codegen import c_prefix
 from .fast import Compiled
 
@@ -125,7 +128,8 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
     arm = ca.SX.sym("armature", n)
     damp = ca.SX.sym("damping", n)
     gam = ca.SX.sym("geometry", n_g)
-    gj = gam[:6 * (model.njoints - 1)]
+    gu = modelled(gam, geometry_layout(mech).active)    # the entries the plant models
+    gj = gu[:6 * (model.njoints - 1)]
     T, Tdot = plant.T(q, dq_a, gam)
     M = tf.M(q, pi, gj)
     H = ca.mtimes(T.T, ca.mtimes(M, T))
@@ -136,7 +140,7 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
                            ["q", "dq_a", "tau_a", "pi", "armature", "damping", "geometry"], ["ddq_a"])
 
     # -- task kinematics (nominal: the controllers'; with γ: the plant's) -------
-    plant_pose = ca.Function("plant_pose", [q, gam], [ca.densify(ca.cse(_pose(mech, q, gam)))],
+    plant_pose = ca.Function("plant_pose", [q, gam], [ca.densify(ca.cse(_pose(mech, q, gu)))],
                              ["q", "geometry"], ["pose"])
     plant_phi = ca.Function("plant_phi", [q, gam], [_max_abs(plant.phi(q, gam))], ["q", "geometry"],
                             ["residual"])

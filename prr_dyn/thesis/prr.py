@@ -135,3 +135,46 @@ def homogenized_inverse_condition(geom: PRRGeometry, J_p: np.ndarray) -> float:
     the rotation column (m/rad) becomes dimensionless."""
     s = np.linalg.svd(J_p * np.array([1.0, 1.0, 1.0 / geom.platform_radius]), compute_uv=False)
     return float(s[-1] / s[0])
+
+
+# --------------------------------------------------------------------------
+# calibration errors of the built P-R-R (docs/calibration-errors.md)
+# --------------------------------------------------------------------------
+
+#: Tolerances (translation m, rotation rad) of the P-R-R's geometric
+#: calibration errors, by name pattern of γ (:mod:`prr_dyn.model.geometry`;
+#: the P-R-R is planar, so only dx, dy, rz are modelled). The thesis states
+#: no tolerances; these are typical of a machined and assembled bench setup:
+#:
+#: * ``slider_i`` dx, dy ±0.1 mm: the guide's position on the base plate
+#:   (dowel holes, ±0.1 mm) and, along the guide (dx), the encoder's home
+#:   offset (reference mark found to within a tenth of a millimetre);
+#: * ``slider_i`` rz ±0.05° (8.7e-4 rad): the guide angle ᾱ_i, a rail of
+#:   ~0.4 m aligned to ±0.3 mm at its ends (atan(0.3/400) = 0.043°);
+#: * ``elbow_i`` dx, dy ±0.1 mm: the joint B_i's bearing seat on the carriage;
+#: * ``wrist_1``, ``wrist_2.pred``, ``wrist_3.pred`` dx, dy ±0.05 mm: the
+#:   link length l (and its lateral offset), bore to bore on one machined part,
+#:   held tighter than positions across an assembly;
+#: * ``wrist_2.succ``, ``wrist_3.succ`` dx, dy ±0.1 mm: the platform joints
+#:   C_2, C_3 relative to C_1 (three bearing seats on the platform).
+#:
+#: Rotations about the passive joints' own axes (elbow, wrist rz) are left
+#: out: a passive joint's angle absorbs them exactly, they change nothing.
+CALIBRATION_TOLERANCES = {
+    "slider_*.d[xy]": (1e-4, 0.0),
+    "slider_*.rz": (0.0, np.deg2rad(0.05)),
+    "elbow_*.d[xy]": (1e-4, 0.0),
+    "wrist_1.d[xy]": (5e-5, 0.0),
+    "wrist_[23].pred.d[xy]": (5e-5, 0.0),
+    "wrist_[23].succ.d[xy]": (1e-4, 0.0),
+}
+
+
+def calibration_errors(mech, rng, distribution: str = "uniform") -> np.ndarray:
+    """One draw of the P-R-R's geometric calibration errors γ within
+    :data:`CALIBRATION_TOLERANCES` (``rng``: a ``numpy.random.Generator``;
+    ``distribution`` "uniform" or "gaussian", σ = tolerance/3, truncated),
+    for :class:`~prr_dyn.simulation.simulator.PlantConfig` ``geometry``."""
+    from prr_dyn.model import geometry
+    return geometry.calibration_errors(mech, rng, which=CALIBRATION_TOLERANCES,
+                                       distribution=distribution)
