@@ -43,7 +43,7 @@ def _max_diff(a, b):
     return max(float(np.abs(np.array(x) - np.array(y)).max()) for x, y in zip(a, b))
 
 
-def test_layout_names_and_planar_mask(prr):
+def test_layout_names_and_planar_mask(prr, five_bar):
     lay = geometry.layout(prr)
     assert lay.size == 6 * (prr.model.njoints - 1 + 2 * len(prr.loop_frames))
     assert lay.names[:6] == tuple(f"slider_1.{c}" for c in geometry.COMPONENTS)
@@ -51,6 +51,9 @@ def test_layout_names_and_planar_mask(prr):
     assert geometry.is_planar(prr)
     assert [c for c, a in zip(lay.names[:6], lay.active[:6]) if a] == ["slider_1.dx", "slider_1.dy",
                                                                        "slider_1.rz"]
+    assert geometry.planar_axis(five_bar) == 1                   # moves in x-z planes
+    assert [c for c, a in zip(geometry.COMPONENTS, geometry.layout(five_bar).active) if a] == \
+        ["dx", "dz", "ry"]
     delta = prr_dyn.load("delta")
     assert not geometry.is_planar(delta) and geometry.layout(delta).active.all()
 

@@ -21,8 +21,8 @@ e.g. ``"slider_1.dx"``. γ = 0 is the nominal geometry. γ is an input of the
 plant's compiled functions (:mod:`prr_dyn.symbolic.step`), so any number of
 geometric variations costs one compile.
 
-Of a *planar* mechanism (:func:`is_planar`) only the in-plane entries
-``dx dy rz`` are modelled (``GeometryLayout.active``): an out-of-plane error
+Of a *planar* mechanism (:func:`planar_axis`) only the in-plane entries
+(``dx dy rz`` for motion in the x-y planes) are modelled (``GeometryLayout.active``): an out-of-plane error
 (a tilted axis, a z offset of a loop anchor) cannot be closed by planar
 motions — in the built machine the joints' play along their axes absorbs
 it — and leaving these entries out keeps the plant's functions planar
@@ -43,19 +43,13 @@ import pinocchio as pin
 
 from prr_dyn.errors import InputValueError
 
-__all__ = ["COMPONENTS", "PLANAR_XY", "GeometryLayout", "layout", "error_names", "is_planar",
+__all__ = ["COMPONENTS", "GeometryLayout", "layout", "error_names", "is_planar",
+           "planar_axis", "in_plane",
            "geometry_errors", "as_geometry", "calibration_errors", "placement_error",
            "displacement"]
 
 #: The six entries of one placement error: translation (m), rotation vector (rad).
 COMPONENTS = ("dx", "dy", "dz", "rx", "ry", "rz")
-
-#: Name patterns of the in-plane errors of a mechanism that moves in the
-#: local x-y planes of its placements (translations in x, y; rotation about z):
-#: the only errors that keep such a planar mechanism planar (an out-of-plane
-#: error would tilt a joint axis or offset a loop along z, which no planar
-#: motion can close).
-PLANAR_XY = ("*.dx", "*.dy", "*.rz")
 
 
 @dataclass(frozen=True)
@@ -100,39 +94,61 @@ def layout(mech) -> GeometryLayout:
         for role, f in (("pred", lf.pred_frame), ("succ", lf.succ_frame)):
             frames[f] = len(names)
             names.append(f"{lf.name}.{role}")
-    active = np.tile(np.isin(COMPONENTS, ("dx", "dy", "rz")) if is_planar(mech) else np.ones(6, bool),
-                     len(names))
+    k = planar_axis(mech)
+    active = np.tile(np.ones(6, bool) if k is None else np.isin(COMPONENTS, in_plane(k)), len(names))
     return GeometryLayout(tuple(names), frames, active)
 
 
-#: |entry| below which a rotation or axis entry counts as zero in :func:`is_planar`.
+#: |entry| below which a rotation or axis entry counts as zero in :func:`planar_axis`.
 PLANAR_TOLERANCE = 1e-12
+
+_ALIGNED = {"JointModelRX": ("R", 0), "JointModelRY": ("R", 1), "JointModelRZ": ("R", 2),
+            "JointModelPX": ("P", 0), "JointModelPY": ("P", 1), "JointModelPZ": ("P", 2)}
+
+
+def _joint_axis(joint):
+    """('R' | 'P', unit axis in the joint frame), or None for other joints."""
+    name = joint.shortname()
+    if name in _ALIGNED:
+        kind, k = _ALIGNED[name]
+        return kind, np.eye(3)[k]
+    if name in ("JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned"):
+        return name[10], np.asarray(joint.extract().axis, float).reshape(3)
+    return None
+
+
+def planar_axis(mech) -> int | None:
+    """k (0, 1, 2 for x, y, z) if ``mech`` moves in planes normal to its
+    placements' common axis e_k: every joint placement and loop anchor
+    placement rotates about e_k only (R e_k = e_k), every revolute axis is
+    ±e_k and every prismatic axis is normal to it (to
+    :data:`PLANAR_TOLERANCE`); then every body moves parallel to one world
+    plane. None otherwise."""
+    model = mech.model
+    rotations = [model.jointPlacements[i].rotation for i in range(1, model.njoints)]
+    rotations += [model.frames[f].placement.rotation for f in layout_frames(mech)]
+    axes = [_joint_axis(model.joints[i]) for i in range(1, model.njoints)]
+    if any(a is None for a in axes):
+        return None
+    for k in range(3):
+        e = np.eye(3)[k]
+        if any(np.abs(R[:, k] - e).max() > PLANAR_TOLERANCE for R in rotations):
+            continue
+        if all((abs(abs(axis[k]) - 1) if kind == "R" else abs(axis[k])) <= PLANAR_TOLERANCE
+               for kind, axis in axes):
+            return k
+    return None
 
 
 def is_planar(mech) -> bool:
-    """True if ``mech`` moves in the x-y planes of its placements: every joint
-    placement and loop anchor placement rotates about z only, every revolute
-    axis is ±z and every prismatic axis lies in the x-y plane (to
-    :data:`PLANAR_TOLERANCE`). Then every body moves parallel to the world
-    x-y plane."""
-    model = mech.model
-    ez = np.array([0.0, 0.0, 1.0])
-    rotations = [model.jointPlacements[i].rotation for i in range(1, model.njoints)]
-    rotations += [model.frames[f].placement.rotation for f in layout_frames(mech)]
-    if any(np.abs(R[:, 2] - ez).max() > PLANAR_TOLERANCE for R in rotations):
-        return False
-    for i in range(1, model.njoints):
-        joint = model.joints[i]
-        name = joint.shortname()
-        if name in ("JointModelRZ", "JointModelPX", "JointModelPY"):
-            continue
-        if name in ("JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned"):
-            axis = np.asarray(joint.extract().axis, float).reshape(3)
-            ok = (np.abs(axis[:2]).max() if "Revolute" in name else abs(axis[2])) <= PLANAR_TOLERANCE
-            if ok:
-                continue
-        return False
-    return True
+    """True if ``mech`` is planar in the sense of :func:`planar_axis`."""
+    return planar_axis(mech) is not None
+
+
+def in_plane(k: int) -> tuple:
+    """The in-plane components of a mechanism planar about e_k: the two
+    translations normal to e_k and the rotation about it."""
+    return tuple(c for c in COMPONENTS if (c[0] == "d") != (c[1] == "xyz"[k]))
 
 
 def layout_frames(mech) -> list:
@@ -201,7 +217,7 @@ def as_geometry(mech, gamma) -> np.ndarray:
         k = int(off[0])
         raise InputValueError(f"{mech.name}: geometry error {lay.names[k]!r} = {g[k]} is out of "
                               "plane; a planar mechanism models the in-plane errors "
-                              f"{list(PLANAR_XY)} only")
+                              f"{list(in_plane(planar_axis(mech)))} only")
     return g.copy()
 
 

@@ -52,7 +52,8 @@ placement M is M · δM(γ) (:func:`prr_dyn.symbolic.placements.perturb`), so
 Φ, K, the closure, T, Ṫ, H, C, G and the regressors are those of the
 perturbed mechanism, for any γ, from one build. The rows kept are those of
 the nominal mechanism (γ = 0); γ must keep the dropped rows at zero (for a
-planar mechanism: in-plane errors only, ``PLANAR_XY``).
+planar mechanism the unmodelled out-of-plane entries are structural zeros,
+``GeometryLayout.active``).
 """
 from __future__ import annotations
 

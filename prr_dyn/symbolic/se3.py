@@ -23,11 +23,11 @@ def se3(M: pin.SE3):
 
 def exp3(w):
     """exp₃ of a rotation vector w (rad): Rodrigues, I + a K + b K² with
-    K = w^, θ = ‖w‖, a = sin θ/θ, b = (1 − cos θ)/θ². Below θ = 1e-4 a and b
-    are their series 1 − θ²/6 + θ⁴/120, 1/2 − θ²/24 + θ⁴/720 (error
-    < 1e-27), which have no division: finite at w = 0. If two components are
-    structural zeros (the in-plane errors of a planar mechanism), the exact
-    rotation about the third axis (cos, sin), which needs no branch."""
+    K = w^, θ = ‖w‖, a = sin θ/θ, b = (1 − cos θ)/θ² = 2 sin²(θ/2)/θ², which
+    has no cancellation; θ = √(‖w‖² + 1e-300) keeps both finite at w = 0
+    (a = 1, b = 1/2 there; the shift changes nothing above ‖w‖ ~ 1e-142).
+    If two components are structural zeros (the in-plane errors of a planar
+    mechanism), the rotation about the third axis (cos, sin)."""
     if isinstance(w, ca.SX):
         nz = [k for k in range(3) if not w[k].is_zero()]
         if len(nz) <= 1:
@@ -40,12 +40,10 @@ def exp3(w):
             return ca.vertcat(*[ca.horzcat(*row) for row in R])
     K = ca.vertcat(ca.horzcat(0, -w[2], w[1]), ca.horzcat(w[2], 0, -w[0]),
                    ca.horzcat(-w[1], w[0], 0))
-    t2 = ca.dot(w, w)
-    t = ca.sqrt(t2 + 1e-300)
-    small = t < 1e-4
-    a = ca.if_else(small, 1 - t2 / 6 + t2 * t2 / 120, ca.sin(t) / t)
-    b = ca.if_else(small, 0.5 - t2 / 24 + t2 * t2 / 720, (1 - ca.cos(t)) / (t2 + 1e-300))
-    return ca.DM.eye(3) + a * K + b * ca.mtimes(K, K)
+    t2 = ca.dot(w, w) + 1e-300
+    t = ca.sqrt(t2)
+    h = ca.sin(0.5 * t)
+    return ca.DM.eye(3) + ca.sin(t) / t * K + 2 * h * h / t2 * ca.mtimes(K, K)
 
 
 def modelled(gamma, active):
