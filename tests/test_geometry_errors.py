@@ -148,7 +148,7 @@ def _run(st, plant, compiled):
     sim = Simulator(st.mech, plant, dt=st.dt)
     model = base.ControllerModel(st.mech, plant.armature, resources=sim.res)
     ctx = base.ControllerContext(st.mech, model, st.dt, plant.force_limit, st.experiment, st.reference)
-    ctrl = registry.make("pid", ctx, **st.experiment.controller_options("pid", None))
+    ctrl = registry.make("pid", ctx)          # as simulate_batch makes it
     return sim.run(ctrl, st.reference, progress=False, compiled=compiled)
 
 
@@ -160,10 +160,11 @@ def test_perturbed_plant_closes_along_a_run_and_costs_no_compile(line, monkeypat
     calls = []
     real = build.load_library
     monkeypatch.setattr(build, "load_library", lambda *a, **k: calls.append(a[2]) or real(*a, **k))
-    results = []
+    results, plants = [], []
     for seed in (1, 2):
         gamma = prr_thesis.calibration_errors(line.mech, np.random.default_rng(seed))
         plant = dataclasses.replace(line.plant, geometry=gamma)
+        plants.append(plant)
         r = _run(line, plant, True)
         if seed == 1:
             n_calls = len(calls)
@@ -175,6 +176,15 @@ def test_perturbed_plant_closes_along_a_run_and_costs_no_compile(line, monkeypat
     assert len(calls) == n_calls                              # the second γ loads nothing
     assert np.abs(results[0].q_full - results[1].q_full).max() > 1e-6
     assert np.abs(results[0].pose[0] - results[1].pose[0]).max() > 1e-6   # the true pose differs
+
+    from prr_dyn.simulation.batch import simulate_batch
+    batch = simulate_batch(line, "pid", plants=[plants[0], line.plant, plants[1]], seeds=[0, 0, 0],
+                           signals=True, threads=1)
+    for got, want in zip(batch.results[::2], results):          # each run closed for its own γ
+        assert np.abs(got.q_full - want.q_full).max() <= ROUND_OFF
+        assert np.abs(got.pose - want.pose).max() <= ROUND_OFF
+        assert got.closure_residual.max() <= ROUND_OFF
+    assert batch.results[1].closure_residual.max() <= ROUND_OFF   # the nominal one in between
 
 
 def test_draws_are_seeded_and_within_tolerance(prr):

@@ -98,6 +98,7 @@ def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller
     """
     from prr_dyn.control import base, registry
     from prr_dyn.control.laws import reference_rows
+    from prr_dyn.model.geometry import as_geometry
     from prr_dyn.simulation import loop, metrics
     from prr_dyn.simulation.simulator import PlantConfig, SensorConfig, Simulator
     from prr_dyn.thesis import experiments
@@ -150,6 +151,7 @@ def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller
     controllers = {}
     law = None
     acc0, p_law, p_plant, data, plants_used, ctrls, starts = [], [], [], [], [], [], []
+    start_of = []                                # index in starts of each run's start
     for i in range(B):
         opts = pick["controller_options"](i)
         key = repr(sorted(opts.items()))
@@ -170,9 +172,11 @@ def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller
                                   "structure of the law (e.g. feedforward); run them in separate batches")
         noise = sim.noise(N, pick["seeds"](i))
         qa = ref.q[0].copy() if "q0" not in args else np.array(pick["q0"](i))
-        if not starts or "q0" in args or plant.geometry is not None:    # closed for its geometry
-            starts.append(sim.start(ref, q0=qa, geometry=plant.geometry))
+        gamma = as_geometry(mech, plant.geometry)                 # closed for its geometry
+        if not starts or "q0" in args or not np.array_equal(gamma, starts[-1]["geometry"]):
+            starts.append(sim.start(ref, q0=qa, geometry=gamma))
         start = starts[-1]
+        start_of.append(len(starts) - 1)
         d = sensors.resolution
         y0 = sim.first_reading(qa, noise[0])
         ctrl.reset(0.0, y0, ref.sample(0))
@@ -190,8 +194,7 @@ def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller
 
     cl = loop.compiled_loop(law, sim.res, mech)
     t = np.arange(N) * st.dt
-    pose0 = np.vstack([sim.poses(s["full"][None], s["geometry"]) for s in starts])
-    pose0 = np.repeat(pose0, B, axis=0) if len(starts) == 1 else pose0
+    pose0 = np.vstack([sim.poses(s["full"][None], s["geometry"]) for s in starts])[start_of]
     wall0 = time.perf_counter()
     for K in loop.CHUNKS:        # build the mapped functions before the clock starts
         cl.batch(K, min(B, loop.GROUP_PER_THREAD * threads), threads)
@@ -217,7 +220,8 @@ def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller
                          np.vstack([out["tau"], np.clip(tau_last, -lim, lim)]),
                          np.concatenate([[0.0], out["residual"]]),
                          np.concatenate([[0.0], out["velocity_residual"]]), wall / B,
-                         pose=np.vstack([pose0[i], out["pose"]]))
+                         pose=np.vstack([pose0[i], out["pose"]]),
+                         geometry=starts[start_of[i]]["geometry"])
         m = metrics.compute(mech, res, ref, lim)
         for k, v in m.items():
             table.setdefault(k, []).append(v)

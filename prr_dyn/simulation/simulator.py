@@ -26,7 +26,8 @@ P-R-R the thesis's, Table 4.1: J_m (2π/lead)² = 1.3e-5 kg m² · (2π/0.006 m)
 force limits of its ``<limit effort>``, and optionally a different π (a
 payload). The controllers' model
 (:class:`prr_dyn.control.base.ControllerModel`) has the armature, which is a
-datasheet value, but neither the damping nor the payload.
+datasheet value, but neither the damping nor the payload nor the plant's
+geometric calibration errors (``PlantConfig.geometry``, docs/calibration-errors.md).
 
 SI units: m, rad, s, kg, N (N m for revolute joints).
 """
@@ -383,11 +384,14 @@ class Simulator:
         bar.close()
         return self.result(controller, t, Q, DQ, QF, Y, TC, TA, RES, VRES, wall)
 
-    def result(self, controller, t, Q, DQ, QF, Y, TC, TA, RES, VRES, wall, pose=None) -> SimResult:
+    def result(self, controller, t, Q, DQ, QF, Y, TC, TA, RES, VRES, wall, pose=None,
+               geometry=None) -> SimResult:
         """The :class:`SimResult` of logged arrays (the initial closure residual
-        and, unless given, the task poses computed here)."""
-        RES[0] = float(self.res.step.plant_phi(QF[0], self.geometry)[0])
-        pose = self.poses(QF) if pose is None else pose
+        and, unless given, the task poses computed here, for the plant's
+        geometry: ``geometry`` (γ) of another plant, default the simulator's)."""
+        gamma = self.geometry if geometry is None else geometry
+        RES[0] = float(self.res.step.plant_phi(QF[0], gamma)[0])
+        pose = self.poses(QF, gamma) if pose is None else pose
         diag = controller.diagnostics() if hasattr(controller, "diagnostics") else {}
         return SimResult(t, Q, DQ, QF, Y, TC, TA, RES, VRES, pose, wall, self.dt,
                          getattr(controller, "name", type(controller).__name__), diag)
