@@ -194,3 +194,20 @@ def test_cli_writes_mjcf(tmp_path):
     m = mujoco.MjModel.from_xml_path(str(out))
     assert m.neq == 1 and m.nu == 2
     assert cli.main(["export", "five_bar"]) == 2          # neither --out nor --mjcf: a one-line error
+
+
+def test_declared_coulomb_friction_is_exported_as_frictionloss(tmp_path):
+    """A drive's declared Coulomb friction F_c reaches MuJoCo as the joint's
+    frictionloss (MuJoCo's dry friction); joints without it get none."""
+    from prr_dyn.model.mechanism import builtin_path
+    xml = builtin_path("prr.urdf").read_text().replace(
+        '<limit lower="-0.2" upper="0.2" effort="4000.0" velocity="0.5"/>',
+        '<limit lower="-0.2" upper="0.2" effort="4000.0" velocity="0.5"/>'
+        '<dynamics damping="0" friction="12.5"/>', 1)
+    path = tmp_path / "prr_coulomb.urdf"
+    path.write_text(xml)
+    mech = prr_dyn.load(path)
+    m = mujoco.MjModel.from_xml_string(mjcf.to_mjcf(mech))
+    dof = [m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)] for j in mech.actuated_joints]
+    assert mech.drive_friction.coulomb[0] == 12.5
+    assert np.array_equal(m.dof_frictionloss[dof], mech.drive_friction.coulomb)   # 12.5, 0, 0

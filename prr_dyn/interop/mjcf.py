@@ -19,7 +19,11 @@ closures as an MJCF document:
   6d loop (needs MuJoCo ≥ 3.2.4);
 * one ``<motor>`` per actuated joint (gear 1: ctrl is the joint force, N or
   N·m, clipped at the URDF ``effort``), the drive's reflected armature
-  (kg | kg·m²) and viscous damping (N·s/m | N·m·s/rad) on that joint;
+  (kg | kg·m²) and viscous damping (N·s/m | N·m·s/rad) on that joint, and
+  its declared Coulomb friction F_c (N | N·m) as MuJoCo's ``frictionloss``
+  (MuJoCo's dry friction is a constraint, not prr-dyn's tanh-smoothed
+  force, and has no Stribeck term: a declared static friction F_s ≠ F_c
+  is not exported);
 * a keyframe ``assembled`` at the mechanism's assembled reference
   configuration (:attr:`~prr_dyn.model.mechanism.Mechanism.neutral`);
 * gravity from the model, collisions off (the description has no geometry
@@ -214,6 +218,7 @@ def to_mjcf(mech, *, timestep: float = DEFAULT_TIMESTEP, solref=DEFAULT_SOLREF,
                          quat=_fmt(_quat_wxyz(M.rotation)))
     arm = dict(zip(mech.actuated_joints, mech.drive_armature))
     dmp = dict(zip(mech.actuated_joints, mech.drive_damping))
+    fc = dict(zip(mech.actuated_joints, mech.drive_friction.coulomb))
 
     def emit(parent_el, b: _Body):
         el = etree.SubElement(parent_el, "body", name=b.name, pos=_fmt(b.placement.translation),
@@ -235,6 +240,8 @@ def to_mjcf(mech, *, timestep: float = DEFAULT_TIMESTEP, solref=DEFAULT_SOLREF,
             if jt.name in arm:
                 attrs["armature"] = _fmt(arm[jt.name])
                 attrs["damping"] = _fmt(dmp[jt.name])
+                if fc[jt.name] > 0:
+                    attrs["frictionloss"] = _fmt(fc[jt.name])
             etree.SubElement(el, "joint", **attrs)
         for s_name, M in b.sites:
             etree.SubElement(el, "site", name=s_name, pos=_fmt(M.translation),
