@@ -5,6 +5,7 @@ features it needs (joint frames, unbounded limits, YAML joint types, q0,
 idle motions, redundant rows) are checked on it and on the five-bar."""
 from __future__ import annotations
 
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -14,34 +15,32 @@ import yaml
 
 import prr_dyn
 from prr_dyn import errors
-from prr_dyn.model import closure, properties
+from prr_dyn.model import closure, properties, reach
 from prr_dyn.model.assembly import ASSEMBLY_RESIDUAL
 from prr_dyn.model.mechanism import builtin_path
 
 ROOT = Path(__file__).parent / "data" / "example_parallel_robots"
 INDEX = yaml.safe_load((ROOT / "index.yaml").read_text())
 
-#: The published YAML of kangaroo_like welds all eleven loops (6d) and does
-#: not assemble (best residual 0.06-0.08 over the eight starts, measured).
-DOES_NOT_ASSEMBLE = {"kangaroo_like"}
-
 #: Property samples per model: the suite's share of the collection is
 #: ~45 s on the 2-core machine; scripts/check_collection.py runs 20.
 SAMPLES = 2
 
 
+@cache
 def load(name: str, yaml_key: str = "yaml"):
     """The model on the Pinocchio back end: the compiled back end is tested on
     the built-ins (tests/test_backends.py), and compiling the query library
     of every collection model would cost the suite minutes (36 s alone for
-    true_talos_2_legs' 46 joints)."""
+    true_talos_2_legs' 46 joints). Loaded once per model and side file (the
+    tests only read it)."""
     entry = INDEX[name]
     mech = prr_dyn.load(ROOT / entry["urdf"], ROOT / entry[yaml_key])
     mech.backend = "pinocchio"
     return mech
 
 
-@pytest.mark.parametrize("name", sorted(set(INDEX) - DOES_NOT_ASSEMBLE))
+@pytest.mark.parametrize("name", sorted(INDEX))
 def test_model_loads_assembles_and_passes_checks(name):
     mech = load(name)
     report = mech.load_report
@@ -54,10 +53,48 @@ def test_model_loads_assembles_and_passes_checks(name):
     assert check.passed, failed
 
 
-@pytest.mark.parametrize("name", sorted(DOES_NOT_ASSEMBLE))
-def test_model_that_does_not_assemble_is_a_typed_error(name):
-    with pytest.raises(errors.AssemblyError, match=r"no start assembles.*loop '\w+' keeps residual"):
-        load(name)
+def test_published_kangaroo_like_cannot_close():
+    """The published robot.yaml welds (6d) the 4-bar's coupler part_5 to
+    part_1: the origin of its revolute 'sherical_4bar' then sits 0.1208 m
+    from the origin of 'upper_knee', while part_2 and part_4 reach at most
+    0.05 + 0.05 m. The typed error says so before any start is tried."""
+    with pytest.raises(errors.AssemblyError,
+                       match=r"loop 'closedloop7_B__closedloop7_A' cannot close in any configuration"
+                             r".*side on link 'part_1\+part_5 \(welded\)' \(0\.1208 m\) is longer "
+                             r"than its other 2 sides together \(0\.1 m\), on links \['part_2', 'part_4'\]"):
+        prr_dyn.load(ROOT / INDEX["kangaroo_like"]["urdf"], ROOT / INDEX["kangaroo_like"]["verbatim_yaml"])
+
+
+def test_polygon_sides_are_configuration_invariant():
+    """Each side of a loop's polygon is a distance between two points of one
+    link, so it is the same at neutral (not closed) and at the assembled
+    reference, to the round-off of forward kinematics (~1e-16 m per metre
+    of lever, 1e-13 allows a few hundred ulps over the ~1 m trees); and an
+    assembled loop's polygon closes (gap <= 0)."""
+    mech = load("kangaroo_like")
+    model = mech.model
+    polygons = []
+    for q in (pin.neutral(model), mech.neutral):
+        data = model.createData()
+        pin.framesForwardKinematics(model, data, q)
+        polygons.append([reach.polygon(mech, data, lf) for lf in mech.loop_frames])
+    judged = [(a, b) for a, b in zip(*polygons) if a is not None]
+    assert len(judged) >= 6          # the rods' and the 4-bar's loops (pistons are prismatic)
+    for a, b in judged:
+        assert np.abs(np.subtract(a.lengths, b.lengths)).max() <= 1e-13, a.loop
+        assert b.gap <= 0, b.loop
+
+
+def test_loop_longer_than_its_chain_is_refused_at_once(tmp_path):
+    """Five-bar with the tip anchor on distal_1 at 0.9 m: that side is longer
+    than the four others together (0.16 + 0.12 + 0.1 + 0.12 m)."""
+    text = FIVE_BAR.replace('<successor link="distal_1"><origin xyz="0.16 0 0"/>',
+                            '<successor link="distal_1"><origin xyz="0.9 0 0"/>')
+    assert text != FIVE_BAR
+    (tmp_path / "m.urdf").write_text(text)
+    with pytest.raises(errors.AssemblyError, match=r"loop 'tip' cannot close in any configuration.*"
+                                                   r"side on link 'distal_1' \(0\.9 m\).*\(0\.5 m\)"):
+        prr_dyn.load(tmp_path / "m.urdf")
 
 
 @pytest.mark.parametrize("name, idle", [("robot_delta", 3), ("cassie_like", 2), ("wl16_like", 6)])

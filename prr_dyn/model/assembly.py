@@ -20,7 +20,7 @@ import numpy as np
 import pinocchio as pin
 
 from prr_dyn.errors import AssemblyError, ModelFileError
-from prr_dyn.model import closure
+from prr_dyn.model import closure, reach
 
 #: Assembled means max |Φ| ≤ this (m, rad): the closure Newton's tolerance
 #: (1e-14 per metre) with two decades for the round-off of large trees.
@@ -68,13 +68,23 @@ def translation_rows(mech) -> np.ndarray:
                      for k in range(6 if lf.kind == "frame" else 3)], bool)
 
 
-def levenberg_marquardt(mech, data, q, max_iter: int = 200, rows=None):
+def ball_columns(mech) -> np.ndarray:
+    """Mask of the velocity coordinates of multi-DoF joints (balls)."""
+    model = mech.model
+    return np.array([model.nvs[j] > 1 for j in range(1, model.njoints) for _ in range(model.nvs[j])],
+                    bool)
+
+
+def levenberg_marquardt(mech, data, q, max_iter: int = 200, rows=None, cols=None):
     """LM with a backtracking line search from q on the closure rows
-    ``rows`` (default all), damping λ·mean(diag JᵀJ) adapted (÷3 on a full
-    step, ×10 on a failed search); returns q."""
+    ``rows`` (default all), moving the velocity coordinates ``cols``
+    (default all), damping λ·mean(diag JᵀJ) adapted (÷3 on a full step,
+    ×10 on a failed search); returns q."""
     model = mech.model
     rows = np.ones(len(mech.loop_of_row), bool) if rows is None else rows
     S = np.where(mech.revolute_v, 1.0 / mech.characteristic_length, 1.0)   # Δv = S δ
+    if cols is not None:
+        S = np.where(cols, S, 0.0)                                          # held coordinates
     r, rh = _scaled_residual(mech, data, q, rows)
     cost, lam = rh @ rh, 1e-3
     for _ in range(max_iter):
@@ -104,12 +114,27 @@ def levenberg_marquardt(mech, data, q, max_iter: int = 200, rows=None):
 
 
 def solve_from(mech, data, start):
-    """Assembly from one start: LM on the point coincidences first (the
-    anchor positions; orientations of frame closures are far easier once
-    the points meet), then on all rows, then :func:`polish`. Returns
-    (q, Φ(q))."""
+    """Assembly from one start: LM over all joints on the point
+    coincidences (the anchor positions; orientations of frame closures are
+    far easier once the points meet), then on all rows, then
+    :func:`polish`. If that does not assemble, the same again after LM
+    moving the ball joints alone: a ball's start orientation (identity for
+    a merged or re-typed one) says nothing about its assembled one, whereas
+    the 1-DoF joints' zero is the CAD pose, so the 1-DoF joints stay near
+    the start. Returns (q, Φ(q))."""
+    q, r = _solve(mech, data, start)
+    balls = ball_columns(mech)
+    if not _closes(r) and balls.any() and not balls.all():
+        q, r = _solve(mech, data, levenberg_marquardt(mech, data, start, cols=balls))
+    return q, r
+
+
+def _closes(r) -> bool:
+    return bool(np.all(np.isfinite(r)) and np.abs(r).max() <= ASSEMBLY_RESIDUAL)
+
+
+def _solve(mech, data, q):
     rows = translation_rows(mech)
-    q = start
     if not rows.all():
         q = levenberg_marquardt(mech, data, q, rows=rows)
     return polish(mech, data, levenberg_marquardt(mech, data, q))
@@ -141,6 +166,10 @@ def assemble(mech, q0=None, seed: int = 0):
     first = configuration(mech, q0, mech.name)
     if not mech.loop_frames:
         return first, 0.0, 0
+    impossible = reach.unclosable(mech)
+    if impossible:
+        more = f"; so can loops {[p.loop for p in impossible[1:]]} not" if len(impossible) > 1 else ""
+        raise AssemblyError(f"{mech.name}: {impossible[0]}{more}")
     rng = np.random.default_rng(seed)
     spread = np.where(mech.revolute_v, START_SPREAD, START_SPREAD * mech.characteristic_length)
     best = None
@@ -149,7 +178,7 @@ def assemble(mech, q0=None, seed: int = 0):
                                                    rng.uniform(-1, 1, mech.model.nv) * spread)
         q, r = solve_from(mech, data, start)
         res = float(np.abs(r).max()) if np.all(np.isfinite(r)) else np.inf
-        if res <= ASSEMBLY_RESIDUAL:
+        if _closes(r):
             return q, res, k
         if best is None or res < best[1]:
             best = (r, res)

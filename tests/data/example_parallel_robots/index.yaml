@@ -11,7 +11,7 @@ digit_like_2legs: {urdf: digit_like_2legs/robot.urdf, yaml: digit_like_2legs/rob
 digit_like_2legs_6D: {urdf: digit_like_2legs_6D/robot.urdf, yaml: digit_like_2legs_6D/robot.yaml, verbatim_yaml: digit_like_2legs_6D/robot.yaml}
 disney_like: {urdf: disney_like/robot.urdf, yaml: disney_like/robot.prr_dyn.yaml, verbatim_yaml: disney_like/robot.yaml}
 disney_robot: {urdf: disney_robot/robot.urdf, yaml: disney_robot/robot.prr_dyn.yaml, verbatim_yaml: disney_robot/robot.yaml}
-kangaroo_like: {urdf: kangaroo_like/robot.urdf, yaml: kangaroo_like/robot.yaml, verbatim_yaml: kangaroo_like/robot.yaml}
+kangaroo_like: {urdf: kangaroo_like/robot.urdf, yaml: kangaroo_like/robot.prr_dyn.yaml, verbatim_yaml: kangaroo_like/robot.yaml}
 kangaroo_like_2legs: {urdf: kangaroo_like_2legs/robot.urdf, yaml: kangaroo_like_2legs/robot.prr_dyn.yaml, verbatim_yaml: kangaroo_like_2legs/robot.yaml}
 robot_delta: {urdf: robot_delta/robot.urdf, yaml: robot_delta/robot.yaml, verbatim_yaml: robot_delta/robot.yaml}
 talos_like: {urdf: talos_like/robot.urdf, yaml: talos_like/robot.yaml, verbatim_yaml: talos_like/robot.yaml}
