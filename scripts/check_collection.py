@@ -4,7 +4,9 @@ collection (tests/data/example_parallel_robots) and print the table:
     model, joints (movable joints of the URDF), loops, motors, mobility
     (nv − rank K at the assembled configuration, before locking), idle
     motions locked, assembly residual (m, rad), check verdict, seconds
-    (load + property check).
+    (load + property check), and where the model loads through a prr-dyn
+    completion of its YAML, what the published YAML gives (the typed
+    error's class; the reasons are printed below the table).
 
 Usage: python scripts/check_collection.py [--samples 20] [--seed 0] [--markdown]
 """
@@ -46,6 +48,18 @@ def row(name: str, entry: dict, samples: int, seed: int) -> list[str]:
     return [name, str(movable_joints(urdf)), str(loops)] + cells + [f"{time.perf_counter() - start:.1f}"]
 
 
+def published(entry: dict) -> tuple[str, str | None]:
+    """What the published YAML gives when a completion is loaded instead:
+    (cell, reason or None)."""
+    if entry["verbatim_yaml"] == entry["yaml"]:
+        return "=", None
+    try:
+        prr_dyn.load(ROOT / entry["urdf"], ROOT / entry["verbatim_yaml"])
+    except PrrDynError as exc:
+        return type(exc).__name__, str(exc)
+    return "loads", None
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--samples", type=int, default=20)
@@ -53,8 +67,14 @@ def main(argv=None) -> int:
     parser.add_argument("--markdown", action="store_true")
     args = parser.parse_args(argv)
     index = yaml.safe_load((ROOT / "index.yaml").read_text())
-    head = ["model", "joints", "loops", "motors", "mobility", "idle", "residual", "check", "s"]
-    rows = [row(name, entry, args.samples, args.seed) for name, entry in index.items()]
+    head = ["model", "joints", "loops", "motors", "mobility", "idle", "residual", "check", "s",
+            "published yaml"]
+    rows, reasons = [], []
+    for name, entry in index.items():
+        cell, reason = published(entry)
+        rows.append(row(name, entry, args.samples, args.seed) + [cell])
+        if reason:
+            reasons.append(f"{name} (published robot.yaml): {reason}")
     widths = [max(len(r[i]) for r in rows + [head]) for i in range(len(head))]
     fmt = ("| " + " | ".join(f"{{:{w}}}" for w in widths) + " |") if args.markdown else \
         "  ".join(f"{{:{w}}}" for w in widths)
@@ -64,6 +84,8 @@ def main(argv=None) -> int:
     for r in rows:
         print(fmt.format(*r))
     print(f"{sum(r[7] == 'PASSED' for r in rows)} of {len(rows)} pass with {args.samples} samples")
+    for reason in reasons:
+        print(reason)
     return 0 if all(r[7] == "PASSED" for r in rows) else 1
 
 

@@ -72,11 +72,13 @@ def test_loop_not_closed_at_neutral_is_assembled(tmp_path):
 
 
 def test_loop_that_cannot_assemble(tmp_path):
-    """A distal anchor 5 m away from links 0.16 m long: no start assembles;
-    the error names the loop and its residual."""
+    """A distal anchor 5 m away from links 0.16 m long: the loop cannot
+    close (its side on distal_1 is longer than the other four together);
+    the error names the loop, the link and the lengths."""
     text = FIVE_BAR.replace('<successor link="distal_1"><origin xyz="0.16 0 0"/>',
                             '<successor link="distal_1"><origin xyz="5 0 0"/>')
-    with pytest.raises(errors.AssemblyError, match=r"loop 'tip' keeps residual \d"):
+    with pytest.raises(errors.AssemblyError, match=r"loop 'tip' cannot close in any configuration: .*"
+                                                   r"side on link 'distal_1' \(5 m\).*\(0\.5 m\)"):
         prr_dyn.load(write(tmp_path, text))
 
 

@@ -85,16 +85,21 @@ def test_polygon_sides_are_configuration_invariant():
         assert b.gap <= 0, b.loop
 
 
-def test_loop_longer_than_its_chain_is_refused_at_once(tmp_path):
-    """Five-bar with the tip anchor on distal_1 at 0.9 m: that side is longer
-    than the four others together (0.16 + 0.12 + 0.1 + 0.12 m)."""
-    text = FIVE_BAR.replace('<successor link="distal_1"><origin xyz="0.16 0 0"/>',
-                            '<successor link="distal_1"><origin xyz="0.9 0 0"/>')
-    assert text != FIVE_BAR
+def test_weld_that_no_start_aligns_names_the_loop(tmp_path):
+    """The five-bar's tip as a weld whose successor frame is turned 0.5 rad
+    about x: the points can meet (the polygon closes), but every joint turns
+    about y, so the frames never align and no start assembles. A rotation
+    of at least 0.5 rad (the distance from Rx(0.5) to the rotations about
+    y) has a rotation-vector component of at least 0.5/sqrt(3) rad."""
+    text = FIVE_BAR.replace('<loop name="tip" type="revolute">', '<loop name="tip" type="fixed">')
+    text = text.replace('<successor link="distal_1"><origin xyz="0.16 0 0"/>',
+                        '<successor link="distal_1"><origin xyz="0.16 0 0" rpy="0.5 0 0"/>')
+    assert text.count("rpy=\"0.5 0 0\"") == 1 and 'type="fixed">' in text
     (tmp_path / "m.urdf").write_text(text)
-    with pytest.raises(errors.AssemblyError, match=r"loop 'tip' cannot close in any configuration.*"
-                                                   r"side on link 'distal_1' \(0\.9 m\).*\(0\.5 m\)"):
+    with pytest.raises(errors.AssemblyError, match=r"no start assembles.*loop 'tip' keeps residual") as info:
         prr_dyn.load(tmp_path / "m.urdf")
+    residual = float(str(info.value).split("keeps residual ")[1].split()[0])
+    assert residual >= 0.5 / np.sqrt(3)
 
 
 @pytest.mark.parametrize("name, idle", [("robot_delta", 3), ("cassie_like", 2), ("wl16_like", 6)])

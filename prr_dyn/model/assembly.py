@@ -8,11 +8,14 @@ homogenized units (angular rows of frame closures times the characteristic
 length L, revolute steps in metres of arc at L), then polishes with
 Gauss-Newton steps to the closure tolerance. Every step is a
 minimum-norm step, so from the start q0 the iteration goes to the
-assembled configuration nearest q0 to first order. Starts: the user's q0
-(``load(..., q0=...)`` or the YAML key ``q0``) or the neutral
-configuration, then random configurations around it (seeded, so a load is
-reproducible). If no start assembles, :class:`AssemblyError` names the loop
-with the largest residual of the best start.
+assembled configuration nearest q0 to first order; a start that does not
+assemble so is retried after moving the ball joints alone
+(:func:`solve_from`). Starts: the user's q0 (``load(..., q0=...)`` or the
+YAML key ``q0``) or the neutral configuration, then random configurations
+around it (seeded, so a load is reproducible). A loop that provably
+cannot close (:mod:`prr_dyn.model.reach`) is refused before any start; if
+no start assembles, :class:`AssemblyError` names the loop with the largest
+residual of the best start.
 """
 from __future__ import annotations
 
@@ -120,8 +123,8 @@ def solve_from(mech, data, start):
     :func:`polish`. If that does not assemble, the same again after LM
     moving the ball joints alone: a ball's start orientation (identity for
     a merged or re-typed one) says nothing about its assembled one, whereas
-    the 1-DoF joints' zero is the CAD pose, so the 1-DoF joints stay near
-    the start. Returns (q, Φ(q))."""
+    in a CAD export the 1-DoF joints' zero is the CAD pose, so the 1-DoF
+    joints stay near the start. Returns (q, Φ(q))."""
     q, r = _solve(mech, data, start)
     balls = ball_columns(mech)
     if not _closes(r) and balls.any() and not balls.all():
