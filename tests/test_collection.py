@@ -112,6 +112,8 @@ def test_idle_motions_are_found_and_locked(name, idle):
     assert len(report.idle_motions) == idle and report.mobility == mech.n + idle
     for motion in report.idle_motions:
         assert abs(np.linalg.norm(motion.axis) - 1) < 1e-12
+        # the moving body is named by its link, not by the joint that carries it
+        assert mech.model.frames[mech.model.getFrameId(motion.body)].type == pin.FrameType.BODY
         if motion.universal:     # the ball became two revolutes orthogonal to the spin
             assert mech.model.existJointName(motion.locked_joint + "_u1")
         else:                    # the revolute is frozen out of the tree

@@ -206,6 +206,12 @@ def _locking_joints(mech, directions: np.ndarray, m: int) -> list[tuple[int, np.
     return out
 
 
+def _link_of(model, joint: int) -> str:
+    """The name of the link a joint carries (its first BODY frame)."""
+    return next((f.name for f in model.frames
+                 if f.type == pin.FrameType.BODY and f.parentJoint == joint), model.names[joint])
+
+
 def describe(mech, found, locked) -> list[IdleMotion]:
     """One :class:`IdleMotion` per locked joint, for the idle motion (of
     :func:`idle_motions`) in which that joint's coordinate moves most."""
@@ -219,7 +225,7 @@ def describe(mech, found, locked) -> list[IdleMotion]:
         v, w = twist[:3], twist[3:] / mech.characteristic_length
         axis = w / max(np.linalg.norm(w), 1e-300)
         point = np.cross(w, v) / max(w @ w, 1e-300)
-        out.append(IdleMotion(model.names[body], axis, point, model.names[joint],
+        out.append(IdleMotion(_link_of(model, body), axis, point, model.names[joint],
                               model.joints[joint].shortname() == "JointModelSpherical"))
     return out
 
