@@ -21,8 +21,13 @@
 ``prr-dyn tune EXPERIMENT [--controllers NAME ...] [--quick] [--json]``
     The one tuning protocol on an experiment's path (:mod:`prr_dyn.simulation.tuning`).
 
-``prr-dyn reproduce [--out DIR]``
-    Every thesis experiment implemented so far, one report (:mod:`prr_dyn.thesis.reproduce`).
+``prr-dyn reproduce [--out DIR] [--runs N] [--quick]``
+    Every thesis experiment implemented so far, one report, its claims
+    judged over N runs (:mod:`prr_dyn.thesis.reproduce`).
+
+``prr-dyn sweep SPEC.yaml --out DIR [--scheduler ADDRESS] [--json]``
+    A grid or random draw of runs on Dask, a tidy table and plots
+    (:mod:`prr_dyn.sweep`, docs/sweeps.md).
 
 MODEL is a built-in name (``prr``, ``five_bar``, ``five_bar_yaml``, ``stewart``,
 ``delta``) or a URDF path; default ``prr``.
@@ -89,6 +94,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_tune(sub)       # prr-dyn tune EXPERIMENT [--controllers ...] (prr_dyn/simulation/tuning.py)
     from prr_dyn.thesis.reproduce import add_subparser as add_reproduce
     add_reproduce(sub)  # prr-dyn reproduce [--out DIR] (prr_dyn/thesis/reproduce.py)
+    from prr_dyn.sweep import add_subparser as add_sweep
+    add_sweep(sub)      # prr-dyn sweep SPEC.yaml --out DIR (prr_dyn/sweep/)
     return parser
 
 

@@ -97,3 +97,14 @@ class NonFiniteResultError(PrrDynError):
 class ExperimentFileError(InputValueError):
     """An experiment file (YAML) is missing, malformed, or a field has a
     wrong type or value; the message names the file and the field."""
+
+
+class SweepSpecError(InputValueError):
+    """A sweep specification (YAML) is missing, malformed, or a field has a
+    wrong type or value (unknown key, empty list, unknown controller or
+    plant profile); the message names the file and the field."""
+
+
+class SchedulerUnreachable(PrrDynError):
+    """The Dask scheduler of a sweep cannot be reached within the connect
+    timeout (the message names the address and the timeout)."""

@@ -1,0 +1,106 @@
+"""What a worker does with a group of runs: one ``simulate_batch`` call.
+
+A **group** is a list of :class:`~prr_dyn.sweep.keys.RunSpec` of one
+experiment and one controller; they differ in payload, gains, plant
+profile and variation, and encoder noise seed, which
+:func:`~prr_dyn.simulation.batch.simulate_batch` takes per run, so the
+group runs through the compiled batch in one call. Options that change
+the law's structure (e.g. ``feedforward``, a PID integral gain of 0 or
+not) cannot share a batch: the group is then run as one batch per option
+set (simulate_batch checks the structure before any compiled call).
+
+Each worker process keeps its mechanisms and experiment setups (and so the
+compiled libraries, loaded from the compile cache ``$PRR_DYN_CACHE``) for
+its lifetime. :func:`run_group` returns one row per run: the run's key
+fields (:meth:`RunSpec.row`) and its metrics
+(:func:`prr_dyn.simulation.metrics.compute`; a per-joint list ``name``
+becomes ``name_1`` … ``name_n``) plus :func:`max_joint_error`.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from prr_dyn.errors import InputValueError
+
+__all__ = ["run_group", "max_joint_error", "setup_of"]
+
+_SETUPS: dict = {}
+_MECHS: dict = {}
+
+
+def max_joint_error(metrics: dict) -> tuple:
+    """(name, value): the largest max-abs joint error over the actuated
+    joints, ``max_joint_error_<unit>`` (unit of the joints' metrics, mm for
+    prismatic joints), from the list ``max_abs_error_q_<unit>``."""
+    (key,) = [k for k in metrics if k.startswith("max_abs_error_q_") and
+              isinstance(metrics[k], (list, np.ndarray)) and np.ndim(metrics[k]) >= 1]
+    return "max_joint_error_" + key[len("max_abs_error_q_"):], float(np.max(metrics[key]))
+
+
+def setup_of(experiment: str, payload: bool, base: str = "."):
+    """The :class:`~prr_dyn.simulation.experiment.Setup` of ``experiment``
+    (a preset, a shipped file, or a path relative to ``base``), built once
+    per process; setups of one model share the mechanism."""
+    from prr_dyn.model import mechanism
+    from prr_dyn.simulation import experiment as experiments
+    key = (experiment, bool(payload), str(base))
+    if key not in _SETUPS:
+        path = Path(base) / experiment
+        exp = experiments.resolve(str(path) if path.is_file() else experiment)
+        mkey = (exp.model, exp.yaml)
+        if mkey not in _MECHS:
+            _MECHS[mkey] = mechanism.load(exp.model, exp.yaml)
+        _SETUPS[key] = experiments.setup(exp, payload=payload, mech=_MECHS[mkey])
+    return _SETUPS[key]
+
+
+def _batch(runs, base, threads):
+    from prr_dyn.simulation.batch import simulate_batch
+    from prr_dyn.simulation.plants import plant_profile
+    st = setup_of(runs[0].experiment, False, base)
+    plants = [plant_profile(setup_of(r.experiment, r.payload, base), r.plant, r.plant_variation)
+              for r in runs]
+    options = [st.experiment.controller_options(r.controller, dict(r.options)) for r in runs]
+    return simulate_batch(st, runs[0].controller, seeds=[r.noise_seed for r in runs],
+                          controller_options=options, plants=plants, threads=threads)
+
+
+def _rows(runs, b) -> list:
+    out = []
+    for i, r in enumerate(runs):
+        row = r.row()
+        m = {k: v[i] for k, v in b.metrics.items()}
+        for k, v in m.items():
+            if np.ndim(v) == 0:
+                row[k] = float(v)
+            else:
+                row.update({f"{k}_{j + 1}": float(x) for j, x in enumerate(v)})
+        name, value = max_joint_error(m)
+        row[name] = value
+        out.append(row)
+    return out
+
+
+def run_group(runs: list, base: str = ".", threads: int | None = None) -> list:
+    """Rows (module docstring) of ``runs`` (one experiment, one controller),
+    in their order, through ``simulate_batch`` on ``threads`` threads
+    (default the number of CPUs)."""
+    if len({(r.experiment, r.controller) for r in runs}) != 1:
+        raise InputValueError("run_group: a group holds runs of one experiment and one controller")
+    threads = int(threads or os.cpu_count() or 1)
+    try:
+        return _rows(runs, _batch(runs, base, threads))
+    except InputValueError as exc:
+        if "change the structure" not in str(exc):
+            raise
+    rows = {}
+    by_options: dict = {}
+    for i, r in enumerate(runs):
+        by_options.setdefault(r.options, []).append(i)
+    for idx in by_options.values():
+        sub = [runs[i] for i in idx]
+        rows.update(zip(idx, _rows(sub, _batch(sub, base, threads))))
+    return [rows[i] for i in range(len(runs))]
