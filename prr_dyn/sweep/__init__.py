@@ -65,9 +65,10 @@ def _check_inputs(sp, runs) -> None:
     from prr_dyn.errors import PrrDynError, SweepSpecError
     from prr_dyn.simulation.plants import plant_profile
     from prr_dyn.sweep.execute import setup_of
-    for r in {(r.experiment, r.payload, r.plant, r.plant_variation): r for r in runs}.values():
+    for r in {(r.experiment, r.payload, r.plant, r.plant_variation, r.duration): r
+              for r in runs}.values():
         try:
-            st = setup_of(r.experiment, r.payload, str(sp.base))
+            st = setup_of(r.experiment, r.payload, str(sp.base), r.duration)
         except PrrDynError as exc:
             field = "payloads" if r.payload and "payload" in str(exc) else "experiments"
             raise SweepSpecError(f"sweep spec {sp.source}: field '{field}': {exc}") from None

@@ -18,6 +18,7 @@ becomes ``name_1`` … ``name_n``) plus :func:`max_joint_error`.
 """
 from __future__ import annotations
 
+import dataclasses
 import os
 from pathlib import Path
 
@@ -25,7 +26,7 @@ import numpy as np
 
 from prr_dyn.errors import InputValueError
 
-__all__ = ["run_group", "max_joint_error", "setup_of"]
+__all__ = ["run_group", "max_joint_error", "setup_of", "truncated"]
 
 _SETUPS: dict = {}
 _MECHS: dict = {}
@@ -40,29 +41,41 @@ def max_joint_error(metrics: dict) -> tuple:
     return "max_joint_error_" + key[len("max_abs_error_q_"):], float(np.max(metrics[key]))
 
 
-def setup_of(experiment: str, payload: bool, base: str = "."):
+def truncated(st, duration: float | None):
+    """``st`` (a :class:`~prr_dyn.simulation.experiment.Setup`) with its
+    reference cut to its first ``duration`` s (unchanged if shorter or None)."""
+    r = st.reference
+    n = len(r) if duration is None else min(len(r), int(round(duration / st.dt)) + 1)
+    if n == len(r):
+        return st
+    cut = {f.name: getattr(r, f.name)[:n] for f in dataclasses.fields(r) if f.name != "task"}
+    return dataclasses.replace(st, reference=dataclasses.replace(r, **cut))
+
+
+def setup_of(experiment: str, payload: bool, base: str = ".", duration: float | None = None):
     """The :class:`~prr_dyn.simulation.experiment.Setup` of ``experiment``
-    (a preset, a shipped file, or a path relative to ``base``), built once
-    per process; setups of one model share the mechanism."""
+    (a preset, a shipped file, or a path relative to ``base``), cut to
+    ``duration`` s (:func:`truncated`), built once per process; setups of
+    one model share the mechanism."""
     from prr_dyn.model import mechanism
     from prr_dyn.simulation import experiment as experiments
-    key = (experiment, bool(payload), str(base))
+    key = (experiment, bool(payload), str(base), duration)
     if key not in _SETUPS:
         path = Path(base) / experiment
         exp = experiments.resolve(str(path) if path.is_file() else experiment)
         mkey = (exp.model, exp.yaml)
         if mkey not in _MECHS:
             _MECHS[mkey] = mechanism.load(exp.model, exp.yaml)
-        _SETUPS[key] = experiments.setup(exp, payload=payload, mech=_MECHS[mkey])
+        _SETUPS[key] = truncated(experiments.setup(exp, payload=payload, mech=_MECHS[mkey]), duration)
     return _SETUPS[key]
 
 
 def _batch(runs, base, threads):
     from prr_dyn.simulation.batch import simulate_batch
     from prr_dyn.simulation.plants import plant_profile
-    st = setup_of(runs[0].experiment, False, base)
-    plants = [plant_profile(setup_of(r.experiment, r.payload, base), r.plant, r.plant_variation)
-              for r in runs]
+    st = setup_of(runs[0].experiment, False, base, runs[0].duration)
+    plants = [plant_profile(setup_of(r.experiment, r.payload, base, r.duration), r.plant,
+                            r.plant_variation) for r in runs]
     options = [st.experiment.controller_options(r.controller, dict(r.options)) for r in runs]
     return simulate_batch(st, runs[0].controller, seeds=[r.noise_seed for r in runs],
                           controller_options=options, plants=plants, threads=threads)
@@ -88,8 +101,9 @@ def run_group(runs: list, base: str = ".", threads: int | None = None) -> list:
     """Rows (module docstring) of ``runs`` (one experiment, one controller),
     in their order, through ``simulate_batch`` on ``threads`` threads
     (default the number of CPUs)."""
-    if len({(r.experiment, r.controller) for r in runs}) != 1:
-        raise InputValueError("run_group: a group holds runs of one experiment and one controller")
+    if len({(r.experiment, r.controller, r.duration) for r in runs}) != 1:
+        raise InputValueError("run_group: a group holds runs of one experiment, one controller "
+                              "and one duration")
     threads = int(threads or os.cpu_count() or 1)
     try:
         return _rows(runs, _batch(runs, base, threads))

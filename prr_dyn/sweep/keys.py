@@ -49,7 +49,8 @@ def stable_hash(fields: dict) -> int:
 class RunSpec:
     """One run of a sweep (module docstring). ``options``: sorted
     ((name, value), ...) of the controller options; ``variation``: the
-    plant variation the spec gives, or None (derived)."""
+    plant variation the spec gives, or None (derived); ``duration``: the
+    reference cut to its first ``duration`` s, or None (whole)."""
     experiment: str
     payload: bool
     controller: str
@@ -57,11 +58,15 @@ class RunSpec:
     plant: str
     replicate: int
     variation: int | None = None
+    duration: float | None = None
 
     def fields(self) -> dict:
-        return {"experiment": self.experiment, "payload": self.payload, "controller": self.controller,
-                "options": dict(self.options), "plant": self.plant, "replicate": self.replicate,
-                "variation": self.variation}
+        out = {"experiment": self.experiment, "payload": self.payload, "controller": self.controller,
+               "options": dict(self.options), "plant": self.plant, "replicate": self.replicate,
+               "variation": self.variation}
+        if self.duration is not None:       # runs cut short are other runs (absent: the whole run)
+            out["duration"] = self.duration
+        return out
 
     @property
     def key(self) -> str:
@@ -107,7 +112,7 @@ def _draw(rng, axis):
 
 def _replicated(spec, combos) -> list:
     variations = spec.variations if spec.variations is not None else (None,)
-    return [RunSpec(e, p, c, o, pl, r, v) for (e, p, c, o, pl) in combos
+    return [RunSpec(e, p, c, o, pl, r, v, spec.duration) for (e, p, c, o, pl) in combos
             for v in variations for r in spec.seeds]
 
 

@@ -39,11 +39,11 @@ CONNECT_TIMEOUT_S = 5
 
 
 def groups(runs, size: int = GROUP_SIZE) -> list:
-    """Lists of indices into ``runs``: runs of one (experiment, controller)
-    in their order, cut into pieces of at most ``size``."""
+    """Lists of indices into ``runs``: runs of one (experiment, controller,
+    duration) in their order, cut into pieces of at most ``size``."""
     by = {}
     for i, r in enumerate(runs):
-        by.setdefault((r.experiment, r.controller), []).append(i)
+        by.setdefault((r.experiment, r.controller, r.duration), []).append(i)
     return [idx[k:k + size] for idx in by.values() for k in range(0, len(idx), size)]
 
 
@@ -69,15 +69,18 @@ def _local_client():
 
 
 def execute(runs, *, base: str = ".", scheduler: str | None = None, client=None,
-            progress: bool = True, check=None) -> list:
+            progress: bool = True, check=None, bar=None) -> list:
     """The rows of ``runs`` (:func:`prr_dyn.sweep.execute.run_group`), in
     their order (module docstring). ``check(rows)`` is called on the first
     finished group (e.g. to refuse a metric the runs do not have before the
-    rest has run); what it raises cancels the remaining tasks."""
+    rest has run); what it raises cancels the remaining tasks. ``bar``: a
+    progress bar of the caller to update (default a new one, if ``progress``)."""
+    import contextlib
     from prr_dyn.sweep.execute import run_group
     parts = groups(runs)
     rows = [None] * len(runs)
-    with progress_bar(len(runs), "sweep", enabled=progress, unit="run") as bar:
+    with (contextlib.nullcontext(bar) if bar is not None else
+          progress_bar(len(runs), "sweep", enabled=progress, unit="run")) as bar:
         def take(idx, got, first):
             if first and check is not None:
                 check(got)

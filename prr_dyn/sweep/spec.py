@@ -14,6 +14,7 @@ The schema (docs/sweeps.md has it with examples)::
     draws: 20                       # random only: number of drawn combinations
     seed: 0                         # random only: the draw's seed
     metrics: [max_joint_error_mm]   # optional: metrics summarised and plotted
+    duration: null                  # optional: s, every run cut to its first `duration` s
 
 Singular and plural spellings (``experiment``/``experiments``) are the same
 field; giving both is an error. Every field is checked when the spec is
@@ -38,7 +39,7 @@ ALIASES = {"experiment": "experiments", "controller": "controllers", "payload": 
            "plant": "plants"}
 #: Every accepted top-level key.
 KEYS = tuple(ALIASES) + tuple(ALIASES.values()) + ("gains", "variations", "seeds", "mode", "draws",
-                                                    "seed", "metrics")
+                                                    "seed", "metrics", "duration")
 #: Metrics summarised and plotted when the spec names none (the largest
 #: max-abs joint error over the actuated joints, per run).
 DEFAULT_METRICS = ("max_joint_error_mm",)
@@ -60,7 +61,7 @@ class Spec:
     :class:`Range`; ``variations``: tuple of
     variation numbers or None (derived from each run's key); ``seeds``: the
     replicate numbers; ``base``: the folder relative experiment paths are
-    read from."""
+    read from; ``duration``: s, or None (whole runs)."""
     experiments: tuple
     controllers: tuple
     plants: tuple
@@ -72,6 +73,7 @@ class Spec:
     draws: int | None = None
     seed: int = 0
     metrics: tuple = DEFAULT_METRICS
+    duration: float | None = None
     base: Path = Path(".")
     source: str = "<spec>"
 
@@ -199,8 +201,13 @@ def parse(doc, *, source: str = "<spec>", base: Path = Path(".")) -> Spec:
     seed = _int(source, "seed", doc.get("seed", 0), 0)
     metrics = DEFAULT_METRICS if doc.get("metrics") is None else _list(source, "metrics",
                                                                        doc["metrics"], word)
+    duration = doc.get("duration")
+    if duration is not None and (isinstance(duration, bool) or not isinstance(duration, (int, float))
+                                 or not 0 < duration < float("inf")):
+        raise _err(source, "duration", f"must be a number of seconds > 0, got {duration!r}")
     return Spec(got["experiment"], got["controller"], got["plant"], seeds, payloads, gains,
-                variations, mode, draws, seed, metrics, Path(base), source)
+                variations, mode, draws, seed, metrics,
+                None if duration is None else float(duration), Path(base), source)
 
 
 def load(path) -> Spec:

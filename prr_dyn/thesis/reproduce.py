@@ -37,18 +37,17 @@ over the runs (tqdm, on stderr) shows only on a terminal.
 """
 from __future__ import annotations
 
-import numpy as np
-
-import dataclasses
 import json
 import time
 from pathlib import Path
 
-from prr_dyn.thesis import beyond, experiments
-from prr_dyn.simulation import metrics
-from prr_dyn.simulation import runner
+import numpy as np
+
 from prr_dyn.errors import PrrDynError
 from prr_dyn.progress import bar as progress_bar
+from prr_dyn.simulation import metrics, runner
+from prr_dyn.sweep.execute import truncated
+from prr_dyn.thesis import beyond, experiments, repeated
 from prr_dyn.thesis.experiments import DEG, MM
 
 #: The persistently exciting trajectory of the estimator studies (ch. 5's
@@ -118,23 +117,8 @@ N_RUNS = (sum(len(c) for _, _, c in RUNS) + len(EXCITATION_RUNS) * len(EXCITATIO
           + beyond.N_RUNS)
 
 
-def truncated(st, duration: float):
-    """``st`` (an :class:`~prr_dyn.thesis.experiments.Setup`) with its reference
-    cut to its first ``duration`` s (unchanged if shorter)."""
-    r = st.reference
-    n = min(len(r), int(round(duration / st.dt)) + 1)
-    if n == len(r):
-        return st
-    cut = {f.name: getattr(r, f.name)[:n] for f in dataclasses.fields(r) if f.name != "task"}
-    return dataclasses.replace(st, reference=dataclasses.replace(r, **cut))
-
-
 def _label(name, payload):
     return f"{name}{'-payload' if payload else ''}"
-
-
-def _worst(m):
-    return max(m[k] for k, _ in ROWS[3:])
 
 
 def _figures(out: Path, label, runs) -> list:
@@ -167,14 +151,16 @@ def _figures(out: Path, label, runs) -> list:
     return files
 
 
-def _table(label_md, runs, thesis):
-    cols = list(runs)
+def _table(label_md, name, payload, ctrls, stats, thesis):
+    """The preset's table: per plant and controller the metric's mean ± the
+    half-width of its 95 % interval over ``stats.runs`` runs, the thesis's
+    columns beside."""
     tcols = [c for c in (thesis[1] if thesis else {})]
-    head = ["maximum absolute error"] + [f"sim `{c}`" for c in cols] + \
+    head = ["maximum absolute error"] + [f"`{c}` {p}" for p in stats.plants for c in ctrls] + \
         [f"thesis {c}" for c in tcols]
     lines = [label_md, "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for key, text in ROWS:
-        row = [text] + [f"{runs[c].metrics[key]:.4f}" for c in cols] + \
+        row = [text] + [stats.cell(name, payload, p, c, key) for p in stats.plants for c in ctrls] + \
             [f"{thesis[1][c][key]:.4f}" for c in tcols]
         lines.append("| " + " | ".join(row) + " |")
     return lines
@@ -194,21 +180,32 @@ def _estimates(runs):
     return lines
 
 
-def reproduce(out="runs/reproduce", progress: bool = True, quick: bool = False) -> dict:
+def reproduce(out="runs/reproduce", progress: bool = True, quick: bool = False,
+              runs: int | None = None) -> dict:
     """Run everything (module docstring); returns {"report": path, "runs": {...},
-    "verdicts": [...]}. ``quick``: every run but ch6-step cut to
-    :data:`QUICK_DURATION` s, and no figures (a smoke test of the whole
-    pipeline); ``progress``: one bar over the runs on stderr (terminal only)."""
-    with progress_bar(N_RUNS, "reproduce", enabled=progress, unit="run") as bar:
-        return _reproduce(Path(out), quick, bar)
+    "claims": [...], "verdicts": [...]}. ``runs``: repetitions of every
+    comparison on every plant (default :data:`~prr_dyn.thesis.repeated.DEFAULT_RUNS`,
+    :data:`~prr_dyn.thesis.repeated.QUICK_RUNS` with ``quick``); ``quick``:
+    every run but ch6-step cut to :data:`QUICK_DURATION` s, and no figures
+    (a smoke test of the whole pipeline); ``progress``: one bar over the
+    runs on stderr (terminal only)."""
+    from prr_dyn.simulation.plants import profile_names
+    runs = repeated.check_runs((repeated.QUICK_RUNS if quick else repeated.DEFAULT_RUNS)
+                               if runs is None else runs)
+    total = N_RUNS + len(repeated.run_specs(RUNS, profile_names(), runs))
+    with progress_bar(total, "reproduce", enabled=progress, unit="run") as bar:
+        return _reproduce(Path(out), quick, bar, runs)
 
 
-def _reproduce(out: Path, quick: bool, bar) -> dict:
+def _reproduce(out: Path, quick: bool, bar, n_runs: int) -> dict:
     from prr_dyn.model import mechanism
     from prr_dyn.simulation.runner import simulate
     from prr_dyn.simulation.simulator import PlantConfig, SensorConfig
     (out / "json").mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
+    bar.set_postfix_str("repeated runs")
+    stats = repeated.run(RUNS, n_runs, duration=QUICK_DURATION if quick else None, bar=bar)
+    t_stats = time.perf_counter() - t0
     mech = mechanism.load("prr")          # one mechanism: its compiled functions are built once
 
     def run(label, c, st, *, whole=False, **kw):
@@ -227,13 +224,23 @@ def _reproduce(out: Path, quick: bool, bar) -> dict:
                f"first {QUICK_DURATION} s, and no figures. It checks that the pipeline works; its "
                "numbers are not comparable with the thesis's. Run `prr-dyn reproduce` for "
                "the report.", ""]
-    md += ["Every run: default plant (URDF + thesis drives: 14.26 kg reflected motor inertia, "
-           "8.29 N s/m viscous damping that no controller models, 4000 N drive limits), default "
-           "encoders (1.5 µm counts, 0.5-count noise, seed 0), 1 kHz controllers, gains from the "
-           "one tuning protocol (`prr-dyn tune prr-tuning`). Thesis columns: measured on the "
-           "laboratory P-R-R. Simulated geometry: `urdf/README.md` (the thesis does not give it). "
-           "Where prr-dyn departs from the printed thesis: `docs/departures.md`.", ""]
-    verdicts, all_runs = [], {}
+    md += ["Plants (`prr_dyn/simulation/plants.py`): " + ", ".join(f"`{p}`" for p in stats.plants) +
+           "; `ideal` is the URDF + thesis drives (14.26 kg reflected motor inertia, 8.29 N s/m "
+           "viscous damping that no controller models, 4000 N drive limits). Default encoders "
+           "(1.5 µm counts, 0.5-count noise), 1 kHz controllers, gains from the one tuning protocol "
+           "(`prr-dyn tune prr-tuning`). Thesis columns: measured on the laboratory P-R-R. "
+           "Simulated geometry: `urdf/README.md` (the thesis does not give it). Where prr-dyn "
+           "departs from the printed thesis: `docs/departures.md`.", "",
+           f"**Statistics.** Every table entry `sim` is the mean ± the half-width of the 95 % "
+           f"Student-t confidence interval of the mean over **{n_runs} runs** per controller and "
+           f"plant (`--runs N`): run r has its own encoder-noise seed and plant variation, the same "
+           "for every controller, so the controllers are compared on the same noise and plants; "
+           "each claim \"A beats B\" is judged on the paired differences of the largest max-abs "
+           "joint error (holds: interval below 0; fails: above 0; otherwise not distinguishable). "
+           f"{len(stats.rows)} runs in {t_stats:.1f} s (`prr_dyn/thesis/repeated.py`, through "
+           "`simulate_batch`). The figures, estimates and JSON summaries: one run each "
+           "(noise seed 0, plant `ideal`).", ""]
+    verdicts, claims, all_runs = [], [], {}
     for name, payload, ctrls in RUNS:
         label = _label(name, payload)
         st = experiments.setup(name, payload=payload, mech=mech)
@@ -245,22 +252,15 @@ def _reproduce(out: Path, quick: bool, bar) -> dict:
         thesis = st.experiment.thesis_table(payload)
         ref = runs[ctrls[0]].setup.reference
         md += _table(f"## {thesis[0] if thesis else label}: {label} ({st.experiment.title}, "
-                     f"§{st.experiment.section}; {ref.t[-1]:.3f} s)", runs, thesis)
-        md += [""] + _estimates(runs)
+                     f"§{st.experiment.section}; {ref.t[-1]:.3f} s)", name, payload, ctrls, stats, thesis)
+        md += ["", f"(mean ± 95 % interval over {n_runs} runs per column.)", ""] + _estimates(runs)
         figs = figures(label, runs)
         md += [""] + [f"![{f.stem}]({f.name})" for f in figs] + [""]
-        w = {c: _worst(r.metrics) for c, r in runs.items()}
-        if "sync" in w:
-            verdicts.append((label, "synchronized beats PID (max joint error)", w["sync"] < w["pid"],
-                             f"{w['sync']:.4f} vs {w['pid']:.4f} mm"))
-        if "as" in w:
-            verdicts.append((label, "A-S beats adaptive (max joint error)", w["as"] < w["adaptive"],
-                             f"{w['as']:.4f} vs {w['adaptive']:.4f} mm"))
-            verdicts.append((label, "adaptive beats PID (max joint error)", w["adaptive"] < w["pid"],
-                             f"{w['adaptive']:.4f} vs {w['pid']:.4f} mm"))
+        claims += stats.claims(label, name, payload, ctrls)
+        if "as" in runs:
             th = runs["as"].summary["theta_error_percent"]
             ok = max(abs(v) for v in th.values()) <= 1.0
-            verdicts.append((label, "A-S estimates reach the true masses (≤ 1 %)", ok,
+            verdicts.append((label, "A-S estimates reach the true masses (≤ 1 %), one run", ok,
                              ", ".join(f"{k} {v:+.1f} %" for k, v in th.items())))
     # estimator convergence on the exciting trajectory
     duration = QUICK_DURATION if quick else 6.0
@@ -304,16 +304,27 @@ def _reproduce(out: Path, quick: bool, bar) -> dict:
     verdicts += verdicts_b
     all_runs[beyond.EXPERIMENT] = runs_b
     md += ["## The thesis's qualitative claims in simulation", "",
-           "| run | claim | holds | numbers |", "|---|---|---|---|"]
+           f"Each comparison on paired differences d = e_A − e_B of the largest max-abs joint "
+           f"error (mm) over the same {n_runs} runs (noise seeds × plant variations); "
+           "`claims.json` lists them with `claim`, `verdict`, `mean_difference`, `ci95`, `runs`.", "",
+           "| run | claim | verdict | mean d (mm) | 95 % interval of d (mm) | runs |",
+           "|---|---|---|---|---|---|"]
+    md += [f"| {c.context} | {c.claim} | {c.verdict} | {c.mean_difference:+.5f} | "
+           f"[{c.ci95[0]:+.5f}, {c.ci95[1]:+.5f}] | {c.runs} |" for c in claims]
+    md += ["", "Checks of one run each (noise seed 0, plant `ideal`):", "",
+           "| run | check | holds | numbers |", "|---|---|---|---|"]
     md += [f"| {a} | {b} | {'yes' if c else 'no'} | {d} |" for a, b, c, d in verdicts]
     md += ["", f"Wall time {time.perf_counter() - t0:.1f} s."]
+    claims = [c.as_dict() for c in claims]
+    (out / "claims.json").write_text(json.dumps(claims, indent=2))
     (out / "report.md").write_text("\n".join(md) + "\n")
-    return {"report": out / "report.md", "runs": all_runs, "verdicts": verdicts}
+    return {"report": out / "report.md", "runs": all_runs, "claims": claims, "verdicts": verdicts}
 
 
 def _cli(args) -> int:
-    res = reproduce(args.out, quick=args.quick)
-    print(f"wrote {res['report']} and {len(list((Path(args.out) / 'json').glob('*.json')))} run summaries")
+    res = reproduce(args.out, quick=args.quick, runs=args.runs)
+    print(f"wrote {res['report']}, {len(res['claims'])} claims (claims.json) and "
+          f"{len(list((Path(args.out) / 'json').glob('*.json')))} run summaries")
     return 0
 
 
@@ -323,5 +334,8 @@ def add_subparser(sub) -> None:
     p.add_argument("--out", default="runs/reproduce", help="output directory (default runs/reproduce)")
     p.add_argument("--quick", action="store_true",
                    help=f"smoke run of the pipeline: runs cut to {QUICK_DURATION} s (ch6-step whole), "
-                   "no figures; a few seconds")
+                   f"no figures, {repeated.QUICK_RUNS} repetitions; a few seconds")
+    p.add_argument("--runs", type=int, default=None,
+                   help=f"repetitions of every comparison per plant (noise seeds × plant variations; "
+                   f"default {repeated.DEFAULT_RUNS}, {repeated.QUICK_RUNS} with --quick)")
     p.set_defaults(func=_cli)
