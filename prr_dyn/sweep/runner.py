@@ -35,7 +35,7 @@ __all__ = ["execute", "groups", "connect", "GROUP_SIZE", "CONNECT_TIMEOUT_S"]
 #: small enough to spread a sweep over a cluster's workers.
 GROUP_SIZE = 64
 #: Seconds to wait for a scheduler before giving up.
-CONNECT_TIMEOUT_S = 5
+CONNECT_TIMEOUT_S = 3
 
 
 def groups(runs, size: int = GROUP_SIZE) -> list:
