@@ -1,6 +1,6 @@
-"""``prr-dyn reproduce [--out DIR]``: every thesis experiment implemented so far, one report.
+"""``prr-dyn reproduce [--out DIR] [--runs N] [--quick]``: every thesis experiment implemented so far, one report.
 
-Runs, with the default plant (URDF + drives: armature, unmodelled viscous
+Runs, with the default plant (``ideal``: URDF + drives: armature, unmodelled viscous
 damping, 4000 N limits) and sensors (1.5 µm encoder counts, 0.5-count noise),
 each controller with its gains from the one tuning protocol
 (``prr-dyn tune``, :mod:`prr_dyn.simulation.tuning`; on the P-R-R's path
@@ -20,9 +20,19 @@ excitation (multi-sine)    as, adaptive                  estimator convergence (
 stewart-6dof (file)        pid, ct, sync, as, adaptive   beyond the thesis (§7.2's 6-DOF Stewart)
 =========================  ============================  ==============
 
-and writes into DIR (default ``runs/reproduce``): ``report.md`` (every
-table beside the thesis's numbers, the parameter estimates, the qualitative
-claims checked), figures (``<run>_pose_errors_mm_deg.png``,
+Each comparison of the tables (ch. 4, ch. 5 with and without payload) also
+runs ``--runs N`` times (default 30) on every plant profile, each replicate
+with its own noise seed and plant variation, the same for every controller
+(:mod:`prr_dyn.thesis.repeated`, through the sweep machinery): the tables
+give each metric's mean ± 95 % confidence interval, and each claim "A beats
+B" is judged on the paired differences (holds / fails / not
+distinguishable, :mod:`prr_dyn.simulation.statistics`; docs/experiments.md,
+"Statistics of the report").
+
+It writes into DIR (default ``runs/reproduce``): ``report.md`` (every
+table beside the thesis's numbers, the parameter estimates, the claims
+table), ``claims.json`` (each claim with ``claim``, ``verdict``,
+``mean_difference``, ``ci95``, ``runs``), figures (``<run>_pose_errors_mm_deg.png``,
 ``<run>_joint_errors_mm.png``: errors of all controllers of a table against
 time, as Figs 4.14/4.15, 5.5/5.6; ``<run>_estimates_kg.png``: θ̂ against time,
 as Fig. 5.8), and ``json/<run>-<controller>.json``, the runner's JSON
@@ -30,7 +40,7 @@ summary of every run.
 
 ``--quick`` runs the same code path in a few seconds: every reference cut
 to its first :data:`QUICK_DURATION` s (ch6-step's 0.5 s step is kept whole:
-its settling specification needs the end of the motion), no figures; the
+its settling specification needs the end of the motion), 3 repetitions, no figures; the
 report says so at its top, and its numbers are not to be compared with the
 thesis's. The full run's wall time is stated in the README. A progress bar
 over the runs (tqdm, on stderr) shows only on a terminal.
