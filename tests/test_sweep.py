@@ -224,3 +224,19 @@ def test_reproduce_statistics_give_claims_with_the_required_fields(tmp_path):
         assert c["runs"] == repeated.QUICK_RUNS and c["ci95"][0] <= c["mean_difference"] <= c["ci95"][1]
     with pytest.raises(Exception, match="--runs must be an integer >= 2"):
         repeated.run(comps, 1)
+
+
+def test_options_that_change_the_law_structure_run_in_their_own_batches():
+    """Synchronized control with the feed-forward held over the interval and
+    sampled are two law structures (simulate_batch refuses them in one
+    batch): the group falls back to one batch per option set, and each
+    run's row is the row of a sweep of its option set alone."""
+    doc = {"experiment": "ch5-line", "controllers": ["sync"], "seeds": 2, "plant": "ideal",
+           "duration": 0.02, "gains": {"sync": {"feedforward": ["hold", "sample"]}}}
+    rows = runner.execute(keys.expand(specs.parse(doc)), scheduler="synchronous", progress=False)
+    assert len(rows) == 4 and rows[0]["max_joint_error_mm"] != rows[2]["max_joint_error_mm"]
+    for ff in ("hold", "sample"):
+        alone = dict(doc, gains={"sync": {"feedforward": ff}})
+        for r in runner.execute(keys.expand(specs.parse(alone)), scheduler="synchronous",
+                                progress=False):
+            assert r == next(x for x in rows if x["key"] == r["key"])

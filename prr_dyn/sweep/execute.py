@@ -5,8 +5,8 @@ experiment and one controller; they differ in payload, gains, plant
 profile and variation, and encoder noise seed, which
 :func:`~prr_dyn.simulation.batch.simulate_batch` takes per run, so the
 group runs through the compiled batch in one call. Options that change
-the law's structure (e.g. ``feedforward``, a PID integral gain of 0 or
-not) cannot share a batch: the group is then run as one batch per option
+the law's structure (e.g. ``feedforward``: ``hold`` or ``sample``) cannot
+share a batch: the group is then run as one batch per option
 set (simulate_batch checks the structure before any compiled call).
 
 Each worker process keeps its mechanisms and experiment setups (and so the
@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +31,10 @@ __all__ = ["run_group", "max_joint_error", "setup_of", "truncated"]
 
 _SETUPS: dict = {}
 _MECHS: dict = {}
+#: One group at a time per process: the compiled functions' buffers are
+#: shared (a worker with several threads would otherwise write into them
+#: from two tasks at once); a batch uses its own threads inside.
+_LOCK = threading.Lock()
 
 
 def max_joint_error(metrics: dict) -> tuple:
@@ -105,6 +110,11 @@ def run_group(runs: list, base: str = ".", threads: int | None = None) -> list:
         raise InputValueError("run_group: a group holds runs of one experiment, one controller "
                               "and one duration")
     threads = int(threads or os.cpu_count() or 1)
+    with _LOCK:
+        return _run_group(runs, base, threads)
+
+
+def _run_group(runs, base, threads):
     try:
         return _rows(runs, _batch(runs, base, threads))
     except InputValueError as exc:

@@ -91,7 +91,7 @@ def write_figures(summary, metrics, out: Path) -> list:
         entries = [e for e in summary if e["metric"] == m]
         panels = list(dict.fromkeys((e["experiment"], e["payload"]) for e in entries))
         plants = list(dict.fromkeys(e["plant"] for e in entries))
-        fig, axes = plt.subplots(1, len(panels), figsize=(4.5 * len(panels), 3.8), squeeze=False)
+        fig, axes = plt.subplots(1, len(panels), figsize=(max(6.0, 4.5 * len(panels)), 3.8), squeeze=False)
         for ax, (exp, pay) in zip(axes[0], panels):
             es = [e for e in entries if (e["experiment"], e["payload"]) == (exp, pay)]
             labels = list(dict.fromkeys(_label(e) for e in es))
@@ -107,6 +107,7 @@ def write_figures(summary, metrics, out: Path) -> list:
                     err[1].append(hi - e["mean"])
                 ax.errorbar(xs, ys, yerr=err, fmt="o", capsize=4, label=f"plant {p}")
             ax.set_xticks(range(len(labels)), labels, fontsize=8)
+            ax.set_xlim(-0.5, len(labels) - 0.5)
             ax.set_title(f"{exp}{' + payload' if pay else ''}", fontsize=9)
             ax.set_ylabel(m)
             ax.grid(alpha=0.3)
