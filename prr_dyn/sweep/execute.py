@@ -27,7 +27,7 @@ import numpy as np
 
 from prr_dyn.errors import InputValueError
 
-__all__ = ["run_group", "max_joint_error", "setup_of", "truncated"]
+__all__ = ["run_group", "max_joint_error", "setup_of", "mechanism_of", "truncated"]
 
 _SETUPS: dict = {}
 _MECHS: dict = {}
@@ -57,21 +57,27 @@ def truncated(st, duration: float | None):
     return dataclasses.replace(st, reference=dataclasses.replace(r, **cut))
 
 
+def mechanism_of(model: str, yaml=None):
+    """The mechanism of ``model`` (and side file ``yaml``), loaded once per
+    process, so that its symbolic and compiled functions are built once."""
+    from prr_dyn.model import mechanism
+    if (model, yaml) not in _MECHS:
+        _MECHS[model, yaml] = mechanism.load(model, yaml)
+    return _MECHS[model, yaml]
+
+
 def setup_of(experiment: str, payload: bool, base: str = ".", duration: float | None = None):
     """The :class:`~prr_dyn.simulation.experiment.Setup` of ``experiment``
     (a preset, a shipped file, or a path relative to ``base``), cut to
     ``duration`` s (:func:`truncated`), built once per process; setups of
-    one model share the mechanism."""
-    from prr_dyn.model import mechanism
+    one model share the mechanism (:func:`mechanism_of`)."""
     from prr_dyn.simulation import experiment as experiments
     key = (experiment, bool(payload), str(base), duration)
     if key not in _SETUPS:
         path = Path(base) / experiment
         exp = experiments.resolve(str(path) if path.is_file() else experiment)
-        mkey = (exp.model, exp.yaml)
-        if mkey not in _MECHS:
-            _MECHS[mkey] = mechanism.load(exp.model, exp.yaml)
-        _SETUPS[key] = truncated(experiments.setup(exp, payload=payload, mech=_MECHS[mkey]), duration)
+        mech = mechanism_of(exp.model, exp.yaml)
+        _SETUPS[key] = truncated(experiments.setup(exp, payload=payload, mech=mech), duration)
     return _SETUPS[key]
 
 

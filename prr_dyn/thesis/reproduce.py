@@ -56,7 +56,7 @@ import numpy as np
 from prr_dyn.errors import PrrDynError
 from prr_dyn.progress import bar as progress_bar
 from prr_dyn.simulation import metrics, runner
-from prr_dyn.sweep.execute import truncated
+from prr_dyn.sweep.execute import mechanism_of, truncated
 from prr_dyn.thesis import beyond, experiments, repeated
 from prr_dyn.thesis.experiments import DEG, MM
 
@@ -208,7 +208,6 @@ def reproduce(out="runs/reproduce", progress: bool = True, quick: bool = False,
 
 
 def _reproduce(out: Path, quick: bool, bar, n_runs: int) -> dict:
-    from prr_dyn.model import mechanism
     from prr_dyn.simulation.runner import simulate
     from prr_dyn.simulation.simulator import PlantConfig, SensorConfig
     (out / "json").mkdir(parents=True, exist_ok=True)
@@ -216,7 +215,7 @@ def _reproduce(out: Path, quick: bool, bar, n_runs: int) -> dict:
     bar.set_postfix_str("repeated runs")
     stats = repeated.run(RUNS, n_runs, duration=QUICK_DURATION if quick else None, bar=bar)
     t_stats = time.perf_counter() - t0
-    mech = mechanism.load("prr")          # one mechanism: its compiled functions are built once
+    mech = mechanism_of("prr")            # one mechanism (the repeated runs' too): built once
 
     def run(label, c, st, *, whole=False, **kw):
         bar.set_postfix_str(f"{label} {c}")
