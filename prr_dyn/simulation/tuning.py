@@ -1,5 +1,6 @@
-"""``prr-dyn tune EXPERIMENT [--controllers NAME ...] [--quick] [--json]``: the
-one tuning protocol, on any mechanism.
+"""``prr-dyn tune EXPERIMENT [--controllers NAME ...] [--plant ideal|lab]
+[--plant-variation K] [--quick] [--json]``: the one tuning protocol, on any
+mechanism and plant.
 
 Every controller is tuned the same way, so that comparisons are fair:
 
@@ -7,12 +8,15 @@ Every controller is tuned the same way, so that comparisons are fair:
    thesis's comparisons the P-R-R is tuned on ``prr-tuning``, a triangle
    that spans the presets' workspace and speeds without being one of them
    (:mod:`prr_dyn.thesis.experiments`).
-2. **Same plant, drives and sensors** as ``prr-dyn run``: the default
-   :class:`~prr_dyn.simulation.simulator.PlantConfig` (the URDF's armature,
-   damping and force limits; the experiment's payload) and
+2. **Same plant, drives and sensors** as ``prr-dyn run``: the plant
+   profile ``--plant`` (default ``ideal``: the URDF's armature, damping and
+   force limits, the experiment's payload; ``lab``: its variation
+   ``--plant-variation``, :mod:`prr_dyn.simulation.plants`) and the default
    :class:`~prr_dyn.simulation.simulator.SensorConfig` (encoder counts,
    0.5-count noise, seed 0); the controller's model with armature, without
-   damping or payload.
+   friction or payload. A controller is tuned on the plant it will run on:
+   the ideal plant's ω are the controller modules' ``TUNED_BANDWIDTH``, the
+   ``lab`` plant's are :data:`prr_dyn.simulation.plants.TUNED_OPTIONS`.
 3. **One parameter per controller**, the closed-loop bandwidth ω (rad/s;
    each controller's docstring says where it puts its poles). Grid:
    :data:`GRID`, 24 values geometric from 20 to 600 rad/s (``--quick``: 8).
@@ -30,7 +34,8 @@ Every controller is tuned the same way, so that comparisons are fair:
 
 :func:`tune` returns every grid point and the chosen one; the tuned ω of
 the thesis's controllers is written into the controller modules by hand
-(``TUNED_BANDWIDTH``); the command prints the line.
+(``TUNED_BANDWIDTH``; for the ``lab`` plant into
+:data:`~prr_dyn.simulation.plants.TUNED_OPTIONS`); the command prints the line.
 """
 from __future__ import annotations
 
@@ -114,11 +119,12 @@ def format_result(res, st) -> str:
 
 def _cli(args) -> int:
     from prr_dyn.control import registry
-    from prr_dyn.simulation import experiment
+    from prr_dyn.simulation import experiment, plants
     exp = experiment.resolve(args.experiment)
     for c in args.controllers:
         registry.factory(c)
     st = experiment.setup(exp)
+    st.plant = plants.plant_profile(st, args.plant, args.plant_variation)
     from prr_dyn.progress import bar as progress_bar
     grid = QUICK_GRID if args.quick else GRID
     with progress_bar(len(grid) * len(args.controllers), "tuning", enabled=not args.json,
@@ -137,6 +143,10 @@ def add_subparser(sub) -> None:
     p.add_argument("experiment", help="preset or experiment file (the tuning path)")
     p.add_argument("--controllers", nargs="+", default=["pid", "ct"],
                    help="registered controllers (default: pid ct)")
+    p.add_argument("--plant", default="ideal",
+                   help="plant profile to tune on (default ideal; docs/plant.md)")
+    p.add_argument("--plant-variation", type=int, default=0, metavar="K",
+                   help="variation number of the plant profile (default 0)")
     p.add_argument("--quick", action="store_true", help="8-point grid instead of 24")
     p.add_argument("--json", action="store_true", help="print every grid point as JSON")
     p.set_defaults(func=_cli)
