@@ -47,9 +47,9 @@ def test_plant_friction_force_is_drive_friction(prr):
     for v in ([0.1, -0.05, 0.02], [0.003, -0.008, 0.0005]):
         s = prr.state([0.01, -0.005, 0.008], v)
         free = np.array(fd(s.q, s.v_a, tau, sim.plant.pi, sim.plant.armature,
-                             friction_vector(DriveFriction.none(3))), float).ravel()
+                             friction_vector(DriveFriction.none(3)), sim.geometry), float).ravel()
         rubbed = np.array(fd(s.q, s.v_a, tau, sim.plant.pi, sim.plant.armature,
-                               friction_vector(FRICTION)), float).ravel()
+                               friction_vector(FRICTION), sim.geometry), float).ravel()
         H, _ = _model_h(prr, sim, s)
         expected = np.linalg.solve(H, FRICTION.force(s.v_a))
         assert np.abs(expected).min() > 1e-2            # the friction acts: not vacuous (m/s²)
@@ -73,7 +73,8 @@ def test_ideal_plant_is_the_viscous_drive(prr):
     tau = np.array([20.0, -5.0, 7.0])
     H, bias = _model_h(prr, sim, s)
     got = np.array(sim.res.step.plant_fd(s.q, s.v_a, tau, plant.pi, plant.armature,
-                                           friction_vector(plant.friction)), float).ravel()
+                                           friction_vector(plant.friction), sim.geometry),
+                   float).ravel()
     np.testing.assert_allclose(got, np.linalg.solve(H, tau - bias - plant.damping * s.v_a),
                                rtol=1e-10, atol=1e-12)
 
