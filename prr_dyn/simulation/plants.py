@@ -21,10 +21,12 @@ step and loop (π, friction, delay): N variations cost no compile.
     The laboratory's plant as far as the thesis lets us know it (values and
     reasons: docs/plant.md): drive friction (viscous, Coulomb, Stribeck;
     :func:`lab_friction`), an uncertain carried mass (:func:`payload_draw`),
-    a one-sample computation delay, the encoders as in every run;
-    geometric calibration errors are not in it yet (their place is marked
-    in ``_lab``). The friction magnitudes are provisional: one scale,
-    :data:`LAB_FRICTION_SCALE`, is what a calibration adjusts.
+    geometric calibration errors within the mechanism's tolerances
+    (:func:`geometry_draw`), a one-sample computation delay, the encoders
+    as in every run (:func:`lab_plant`). One scale of the friction,
+    :data:`LAB_FRICTION_SCALE`, is what ``scripts/calibrate_lab.py``
+    searches; the controllers run on it with the gains tuned on it
+    (:data:`TUNED_OPTIONS`, :func:`tuned_options`).
 """
 from __future__ import annotations
 
@@ -40,7 +42,8 @@ from prr_dyn.model.friction import DriveFriction
 __all__ = ["PROFILES", "plant_profile", "profile_names", "variation_rng", "lab_friction",
            "payload_draw", "SliderFriction", "PRR_SLIDER", "LAB_DRIVES", "LAB_FRICTION_SCALE",
            "LAB_COULOMB_FRACTION", "LAB_STATIC_RATIO", "STICK_RATE_BOUND", "PAYLOAD_TOLERANCE",
-           "LAB_DELAY", "stick_rate"]
+           "LAB_DELAY", "stick_rate", "LAB_FRICTION_SCALE_BOUNDS", "LAB_GEOMETRY", "geometry_draw",
+           "lab_plant", "TUNED_OPTIONS", "tuned_options", "GAIN_OPTIONS"]
 
 
 def _ideal(setup, variation: int):
@@ -93,8 +96,20 @@ LAB_DRIVES = {"prr": PRR_SLIDER}
 #: The one scale of the lab friction (viscous, Coulomb, static and ε added
 #: to the declared friction are multiplied by it; ε with the forces, so that
 #: the smoothed stick's stiffness F_s/ε and with it h F_s/(ε m) do not
-#: change): what a calibration against the thesis's PID errors adjusts.
+#: change). ``scripts/calibrate_lab.py`` searches it within
+#: :data:`LAB_FRICTION_SCALE_BOUNDS` against the thesis's PID errors
+#: (docs/plant.md, "Calibration"): over the whole range PID's worst error
+#: moves by under 3 % (the delay, not the friction, sets it), so the PID
+#: errors do not identify the friction and the scale stays at the datasheet
+#: reasoning of :data:`PRR_SLIDER`, 1.
 LAB_FRICTION_SCALE = 1.0
+
+#: Physical range of :data:`LAB_FRICTION_SCALE`: Coulomb 20-100 N at the
+#: slider, i.e. 0.02-0.1 N m at the motor through the 6 mm lead (a
+#: preloaded miniature ball screw's starting torque alone is ~0.01-0.05 N m;
+#: 0.1 N m, a tenth of the motor's continuous torque, would be a badly
+#: adjusted or dry stage).
+LAB_FRICTION_SCALE_BOUNDS = (0.5, 2.5)
 
 #: Any other mechanism: Coulomb friction this fraction of its finite
 #: ``<limit effort>`` (1 %: the P-R-R's 40 N of its 4000 N limit), break-away
@@ -191,18 +206,81 @@ def payload_draw(setup, rng, tolerance: float = PAYLOAD_TOLERANCE) -> np.ndarray
     return setup.plant.pi + ps.pi(np.array([tolerance * carried * rng.uniform(-1.0, 1.0)]))
 
 
-def _lab(setup, variation: int):
+#: Geometric calibration errors of named mechanisms (``mech.name``):
+#: "module:function" of ``f(mech, rng) -> γ`` (a
+#: :class:`~prr_dyn.simulation.simulator.PlantConfig` ``geometry``, drawn
+#: within the mechanism's stated tolerances). A mechanism without an entry
+#: keeps its nominal geometry on the lab plant: tolerances are a property
+#: of the machine, not a default.
+LAB_GEOMETRY = {"prr": "prr_dyn.thesis.prr:calibration_errors"}
+
+
+def geometry_draw(mech, rng):
+    """γ of ``mech`` from its :data:`LAB_GEOMETRY` entry, or None (nominal)."""
+    import importlib
+    entry = LAB_GEOMETRY.get(mech.name)
+    if entry is None:
+        return None
+    module, _, attr = entry.partition(":")
+    return getattr(importlib.import_module(module), attr)(mech, rng)
+
+
+def lab_plant(setup, variation: int = 0, friction_scale: float = LAB_FRICTION_SCALE):
+    """The ``lab`` plant of ``setup``, variation ``variation``, with the
+    added friction at ``friction_scale`` (:func:`lab_friction`): one draw
+    of the carried mass (:func:`payload_draw`) and then of the geometric
+    calibration errors (:func:`geometry_draw`) from
+    :func:`variation_rng`, the one-sample delay :data:`LAB_DELAY`."""
     rng = variation_rng("lab", variation)
     pi = payload_draw(setup, rng)
-    # Geometric calibration errors (link lengths, guide angles, joint
-    # positions) enter here as PlantConfig.geometry, drawn from the same rng
-    # after the payload; they are not part of this profile yet.
-    return replace(setup.plant, pi=pi, friction=lab_friction(setup.mech, dt=setup.dt),
-                   delay=LAB_DELAY)
+    return replace(setup.plant, pi=pi, friction=lab_friction(setup.mech, friction_scale, setup.dt),
+                   delay=LAB_DELAY, geometry=geometry_draw(setup.mech, rng))
+
+
+def _lab(setup, variation: int):
+    return lab_plant(setup, variation)
 
 
 #: name -> function(setup, variation) -> PlantConfig
 PROFILES = {"ideal": _ideal, "lab": _lab}
+
+#: Controller options tuned on a profile's plant, {profile: {controller:
+#: options}}: a controller runs with the gains tuned on the plant it runs
+#: on, as the thesis's were tuned on its hardware. The ideal plant's are the
+#: controller modules' ``TUNED_BANDWIDTH`` (no entry here). The lab's, by
+#: ``prr-dyn tune prr-tuning --plant lab --controllers pid ct sync as adaptive``
+#: (variation 0; the criterion of :mod:`prr_dyn.simulation.tuning`):
+#:
+#: * pid ω = 136.7 rad/s (max |e| 0.646 mm on the tuning path): 158.5 rad/s
+#:   exceeds the ripple bound (57 N) and from 183.8 rad/s on the loop
+#:   oscillates against the force limits (saturated 69-99 % of the run;
+#:   the ideal plant's 247.1 rad/s saturates 92 % on the lab plant): with
+#:   K_d/m̂ = 3ω the loop crosses over near 3ω, where the sample of delay
+#:   costs 3ωΔt rad of phase;
+#: * ct and sync ω = 247.1 rad/s (0.202 and 0.201 mm), one grid point below
+#:   the ideal plant's 286.4 rad/s;
+#: * as and adaptive: no feasible grid point (every one saturates more than
+#:   2 % of the run, at 213.1 rad/s 12 % and 10 %), so they keep the ideal
+#:   plant's 247.1 rad/s (no entry).
+TUNED_OPTIONS = {"lab": {"pid": {"bandwidth": 136.7}, "ct": {"bandwidth": 247.1},
+                         "sync": {"bandwidth": 247.1}}}
+
+#: Options that set a controller's gains: options naming any of them are
+#: the caller's gains, and a profile's :data:`TUNED_OPTIONS` are not added.
+GAIN_OPTIONS = ("bandwidth", "kp", "ki", "kd", "kr", "ke", "lam", "gamma")
+
+
+def tuned_options(profile: str, controller: str, options=None) -> dict:
+    """``options`` (a dict, default empty) with the gains tuned on plant
+    ``profile`` for ``controller`` (:data:`TUNED_OPTIONS`) added when
+    ``options`` sets none of :data:`GAIN_OPTIONS`; an unknown profile is an
+    :class:`~prr_dyn.errors.InputValueError`."""
+    if profile not in PROFILES:
+        raise InputValueError(f"unknown plant profile {profile!r} (known: {', '.join(PROFILES)})")
+    options = dict(options or {})
+    if any(k in options for k in GAIN_OPTIONS):
+        return options
+    return {**TUNED_OPTIONS.get(profile, {}).get(controller, {}), **options}
 
 
 def profile_names() -> list:

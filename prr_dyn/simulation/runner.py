@@ -275,8 +275,10 @@ def _cli(args) -> int:
     t0 = time.perf_counter()
     st = experiments.setup(exp, payload=args.payload)
     st.plant = plants.plant_profile(st, args.plant, args.plant_variation)
-    run = simulate(exp, args.controller, setup=st,
-                   controller_options=_parse_options(args.set), progress=not args.json)
+    run = simulate(exp, args.controller, setup=st, progress=not args.json,
+                   controller_options=plants.tuned_options(   # the gains tuned on that plant
+                       args.plant, args.controller,
+                       exp.controller_options(args.controller, _parse_options(args.set))))
     run.plant_profile = (args.plant, args.plant_variation)
     tag = "" if args.plant == "ideal" else f"-{args.plant}{args.plant_variation}"
     out = Path(args.out) if args.out else Path("runs") / (
@@ -306,7 +308,8 @@ def add_subparser(sub) -> None:
                    help="the payload variant (ch5-*: 0.846 kg at the platform centre, as in the thesis)")
     p.add_argument("--plant", default="ideal",
                    help="plant profile: ideal (URDF drives, no delay) or lab (drive friction, "
-                        "uncertain payload, one-sample delay; docs/plant.md)")
+                        "uncertain payload, calibration errors, one-sample delay; the controllers "
+                        "then run with the gains tuned on it; docs/plant.md)")
     p.add_argument("--plant-variation", type=int, default=0, metavar="K",
                    help="variation number of the plant profile's random draws (default 0)")
     p.add_argument("--out", default=None, help="output directory (default runs/<experiment>-<controller>)")

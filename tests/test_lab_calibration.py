@@ -1,0 +1,92 @@
+"""The calibrated ``lab`` profile (docs/plant.md, "Calibration"): its
+constants within their stated physical bounds, its geometric draw, the
+gains tuned on it, and the mechanism by which it raises PID's error.
+
+The calibration claim itself (PID's worst error against the thesis's) is
+checked by ``scripts/calibrate_lab.py``, not here."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from prr_dyn import errors
+from prr_dyn.cli import main as cli_main
+from prr_dyn.control import pid
+from prr_dyn.simulation import plants
+from prr_dyn.simulation.batch import simulate_batch
+from prr_dyn.thesis import experiments, prr as prr_thesis
+
+#: Lead of the P-R-R's ball screw (m per revolution, thesis §4.2): the
+#: Coulomb force F at the slider is 2π T / lead for a torque T at the motor.
+LEAD = 0.006
+
+
+def test_lab_friction_within_its_physical_bounds(prr):
+    """The scale sits in its bounds; at both bounds the Coulomb force is
+    the stated 0.02-0.1 N m at the motor, the break-away above it, and the
+    smoothed stick keeps one RK4 substep accurate (ε scales with the forces)."""
+    lo, hi = plants.LAB_FRICTION_SCALE_BOUNDS
+    assert 0 < lo <= plants.LAB_FRICTION_SCALE <= hi
+    for s, torque in ((lo, 0.02), (hi, 0.1)):
+        fr = plants.lab_friction(prr, s)
+        # 2π T / lead of the stated torque, to the round-off of the 40 N × s product
+        np.testing.assert_allclose(fr.coulomb * LEAD / (2 * np.pi), torque, rtol=0.05)
+        assert np.all(fr.static > fr.coulomb)
+        assert plants.stick_rate(prr, fr, 1e-3).max() < 1.0
+    with pytest.raises(errors.InputValueError, match="scale must be >= 0"):
+        plants.lab_friction(prr, -0.5)
+
+
+def test_lab_geometry_is_a_draw_within_the_tolerances(prr, five_bar):
+    """The lab plant's γ: the P-R-R's draw within CALIBRATION_TOLERANCES
+    from the variation's generator after the payload's draw, the same for
+    the same variation, another for another; nominal (None) on the ideal
+    plant and for a mechanism without tolerances."""
+    st = experiments.setup("ch4-line", mech=prr)
+    a, a2, b = (plants.plant_profile(st, "lab", k) for k in (2, 2, 5))
+    assert st.plant.geometry is None
+    np.testing.assert_array_equal(a.geometry, a2.geometry)
+    assert np.abs(a.geometry - b.geometry).max() > 0
+    rng = plants.variation_rng("lab", 2)
+    rng.uniform(-1.0, 1.0)                      # the payload's draw comes first
+    np.testing.assert_array_equal(a.geometry, prr_thesis.calibration_errors(prr, rng))
+    tol = max(t for pair in prr_thesis.CALIBRATION_TOLERANCES.values() for t in pair)
+    assert np.abs(a.geometry).max() <= tol
+    assert plants.geometry_draw(five_bar, plants.variation_rng("lab", 0)) is None
+
+
+def test_tuned_options_are_the_callers_unless_gains_are_given():
+    assert plants.tuned_options("lab", "pid") == plants.TUNED_OPTIONS["lab"]["pid"]
+    assert plants.tuned_options("ideal", "pid") == {}
+    assert plants.tuned_options("lab", "as", {"k0": 2.0}) == {"k0": 2.0}
+    # any gain of the caller's: the profile's gains are not mixed in
+    assert plants.tuned_options("lab", "pid", {"kp": 1e5}) == {"kp": 1e5}
+    with pytest.raises(errors.InputValueError, match="unknown plant profile 'bench'"):
+        plants.tuned_options("bench", "pid")
+
+
+def test_tune_cli_refuses_an_unknown_plant(capsys):
+    assert cli_main(["tune", "prr-tuning", "--plant", "bench", "--quick"]) == 2
+    assert "unknown plant profile 'bench'" in capsys.readouterr().err
+
+
+def test_delay_limits_pid_and_the_lab_gains_keep_it_stable(prr):
+    """ch4-line, one batch: PID at the ideal plant's tuned ω on the ideal
+    plant, at the same ω on the lab plant, and at the lab's tuned ω on the
+    lab plant. The sample of delay at the ideal's ω makes the loop
+    oscillate against the force limits (most samples saturated, the
+    ideal run none); the lab's ω does not saturate, and its error exceeds
+    the ideal plant's, by the delay's lower bandwidth and the friction."""
+    st = experiments.setup("ch4-line", mech=prr)
+    lab = plants.plant_profile(st, "lab", 0)
+    w_lab = plants.TUNED_OPTIONS["lab"]["pid"]["bandwidth"]
+    res = simulate_batch(st, "pid", plants=[st.plant, lab, lab], seeds=0, threads=1,
+                         controller_options=[{"bandwidth": pid.TUNED_BANDWIDTH}] * 2
+                         + [{"bandwidth": w_lab}])
+    sat = res.metrics["saturated_fraction"]
+    err = res.metrics["max_abs_error_q_mm"].max(axis=1)
+    assert sat[0] == 0 and sat[2] == 0
+    assert sat[1] > 0.5                         # a limit cycle, not a transient clip
+    # measured 0.51 against 0.23 mm; run to run (seeds, variations) they
+    # vary by ~0.001 mm, so a factor 1.5 fails only if the mechanism is gone
+    assert err[2] > 1.5 * err[0]
