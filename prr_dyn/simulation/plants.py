@@ -9,7 +9,7 @@ profile's random plant variations (calibration errors, payload uncertainty,
 of (profile, variation) (:func:`variation_rng`), so it depends on the
 variation number only, never on the order of runs: batch and distributed
 runs see the same plants. Every variation is an input of the compiled
-step and loop (π, friction, delay): N variations cost no compile.
+step and loop (π, friction, delay, geometry): N variations cost no compile.
 
 ``ideal``
     The setup's plant unchanged: the URDF model, the drives' armature and
@@ -251,8 +251,8 @@ PROFILES = {"ideal": _ideal, "lab": _lab}
 #: ``prr-dyn tune prr-tuning --plant lab --controllers pid ct sync as adaptive``
 #: (variation 0; the criterion of :mod:`prr_dyn.simulation.tuning`):
 #:
-#: * pid ω = 136.7 rad/s (max |e| 0.646 mm on the tuning path): 158.5 rad/s
-#:   exceeds the ripple bound (57 N) and from 183.8 rad/s on the loop
+#: * pid ω = 136.7 rad/s (max |e| 0.645 mm on the tuning path): 158.5 rad/s
+#:   exceeds the ripple bound (56 N) and from 183.8 rad/s on the loop
 #:   oscillates against the force limits (saturated 69-99 % of the run;
 #:   the ideal plant's 247.1 rad/s saturates 92 % on the lab plant): with
 #:   K_d/m̂ = 3ω the loop crosses over near 3ω, where the sample of delay
@@ -260,7 +260,7 @@ PROFILES = {"ideal": _ideal, "lab": _lab}
 #: * ct and sync ω = 247.1 rad/s (0.202 and 0.201 mm), one grid point below
 #:   the ideal plant's 286.4 rad/s;
 #: * as and adaptive: no feasible grid point (every one saturates more than
-#:   2 % of the run, at 213.1 rad/s 12 % and 10 %), so they keep the ideal
+#:   2 % of the run, at least 12.6 % and 15.3 %), so they keep the ideal
 #:   plant's 247.1 rad/s (no entry).
 TUNED_OPTIONS = {"lab": {"pid": {"bandwidth": 136.7}, "ct": {"bandwidth": 247.1},
                          "sync": {"bandwidth": 247.1}}}
