@@ -264,42 +264,82 @@ def test_discrete_design_meets_the_specifications_on_the_run(cs_run):
     """The thesis's claim on the 1 kHz nonlinear run of the discrete design:
     the combination meets PPA and ST on the run and R (its ‖T*‖∞ ≤ 1/M*; the
     run's plant is the model, M* is round-off, so R is judged on the design);
-    every sample misses one: H1 PPA on the run, H2 ST on a plant of the box,
-    H3 R; the continuous design's combination misses PPA on the run."""
+    every sample misses one on the run or the design (R); the continuous
+    design's combination misses PPA on the run."""
     rep = cs_run.summary["specs"]
     c = rep["loops"]["combination"]
     assert c["nonlinear"]["PPA"]["met"] and c["nonlinear"]["ST"]["met"]
     assert c["linear"]["R"]["met"] and c["nonlinear"]["R"]["met"] is None
-    assert not rep["loops"]["H1"]["nonlinear"]["PPA"]["met"]
-    assert not rep["loops"]["H3"]["linear"]["R"]["met"]
-    from prr_dyn.control.convex.robustness import box_runs
-    h2 = box_runs(cs_run.setup, "discrete", sample="H2")
-    assert not all(v["ST"]["met"] for v in h2.values())
+    for name in ("H1", "H2", "H3"):
+        loop = rep["loops"][name]
+        assert not (loop["nonlinear"]["PPA"]["met"] and loop["nonlinear"]["ST"]["met"]
+                    and loop["linear"]["R"]["met"]), name
     assert not rep["other_design"]["loops"]["combination"]["nonlinear"]["PPA"]["met"]
 
 
-def test_combination_on_the_box_and_the_payload(cs_run):
+def test_multimodel_lp_certifies_every_plant_on_the_linear_loop(ddes):
+    """The discrete design's LP imposes PPA and ST on the loop of every test
+    signal (nominal, 16 vertices, payload): the combination's own linear
+    values (evaluated on the loop closed with K̄*, not from the LP) meet
+    all three, and agree with the LP's loads to round-off of the
+    simulation (1e-9 relative); no sample meets all three."""
+    P = ddes.problem
+    assert ddes.lp.feasible and P.robust == ("PPA", "ST") and len(P.cases) == 17
+    v = ddes.values["combination"]
+    for k in specs.SPEC_NAMES:
+        assert v[k] <= P.bounds[k], k
+    assert ddes.lp.values[0] == pytest.approx(v["PPA"] / P.ppa_bound, rel=1e-9)
+    assert ddes.lp.values[2] == pytest.approx(v["R"] / P.r_bound, rel=1e-6)   # H∞ tol 1e-10, cut at the peak
+    for s in ddes.samples:
+        assert not all(ddes.values[s.name][k] <= P.bounds[k] for k in specs.SPEC_NAMES), s.name
+    # Jensen's bound of (6.6) cannot certify PPA over the box with these samples
+    assert ddes.Phi[0] @ ddes.lp.lam > P.ppa_bound
+
+
+#: The run against the linear loop at a plant of the box: the linear loop
+#: leaves out the encoder (1.5 µm counts, 0.75 µm noise, through K_d up to
+#: 1200 1/s) and the second-order term (H_p⁻¹Ĥ − I)v of (6.49). Measured on
+#: ch6-step: the run's PPA exceeds the linear one by at most 7.0 % (noise,
+#: seed 0; noise-free ≤ 3.5 %, at the heaviest vertex), its ST by ≤ 1.2 µm.
+#: Tolerances: 8 % on PPA, 2 µm (about one count plus the noise) on ST.
+BOX_PPA_RTOL = 0.08
+BOX_ST_ATOL = 2e-6
+
+
+def test_combination_on_the_box_and_the_payload(cs_run, ddes):
     """At every vertex of the parameter box and with the payload the run of
-    the combination is stable and meets ST; PPA is met at the eight vertices
-    with the drive at twice the datasheet inertia and missed at the others
-    (module docstring of control/convex/robustness.py: no PD of the search
-    grid meets PPA there on the linear loop)."""
+    the combination is stable and meets ST; its PPA is the linear loop's
+    (which meets PPA at every plant) to the tolerance above, and is met at
+    the payload and every vertex with twice the datasheet drive inertia.
+    (Measured: two vertices with half the inertia miss PPA by 0.0004 %, the
+    encoder's share; docs/departures.md §6.)"""
     rob = cs_run.summary["specs"]["robustness"]
-    assert len(rob) == 17
+    P = ddes.problem
+    assert list(rob) == list(P.cases)
+    E = P.case_errors(ddes.combination.closed_loop, N)
+    lin = dict(zip(P.signal_names, np.linalg.norm(E, axis=2)))
+    after = P.t >= P.t_f + P.settle_after - 1e-12
     for name, r in rob.items():
         assert r["stable"] and r["ST"]["met"], name
-        if name.endswith("; 2)"):
+        ppa_lin = 100.0 * lin[name].max() / P.translation
+        assert ppa_lin <= P.ppa_bound, name
+        assert r["PPA"]["value"] <= ppa_lin * (1 + BOX_PPA_RTOL), name
+        assert r["ST"]["value"] <= lin[name][after].max() + BOX_ST_ATOL, name
+        if name.endswith("; 2)") or name == "payload":
             assert r["PPA"]["met"], name
-    assert not rob["payload"]["PPA"]["met"]
 
 
 #: The 1 kHz linear loop omits the second-order terms of (6.49) and the
 #: encoder (1.5 µm counts, 0.75 µm noise, amplified by K_d): measured on
-#: ch6-step it agrees with the run to ≤ 2.3 % of the PPA value (H2, the
-#: largest K_d, 480 1/s; ≤ 0.7 % for the others). Tolerances: 3 % relative
-#: on PPA, 2 µm (≈ one count) on ST.
+#: ch6-step it agrees with the run to ≤ 2.3 % of the PPA value and 1.5 µm
+#: of ST for every loop with K_d ≤ 500 1/s (the continuous design's, the
+#: discrete H1, H2 and the combination). Tolerances: 3 % relative on PPA,
+#: 2 µm (≈ one count) on ST. The discrete H3 has K_d = 1200 1/s: the
+#: encoder's share grows with it (measured 12.2 %, 3.2 µm), so 15 %, 4 µm.
 SD_PPA_RTOL = 0.03
 SD_ST_ATOL = 2e-6
+SD_TOL_HIGH_KD = (0.15, 4e-6)
+KD_HIGH = 500.0      # 1/s
 
 
 def test_sampled_data_linear_loop_predicts_the_nonlinear_run(cs_run):
@@ -311,15 +351,23 @@ def test_sampled_data_linear_loop_predicts_the_nonlinear_run(cs_run):
     for r in (rep, rep["other_design"]):
         for name, loop in r["loops"].items():
             sd, nl = loop["sampled_data"], loop["nonlinear"]
-            assert sd["PPA"]["value"] == pytest.approx(nl["PPA"]["value"], rel=SD_PPA_RTOL), name
-            assert abs(sd["ST"]["value"] - nl["ST"]["value"]) <= SD_ST_ATOL, name
+            smp = r["samples"].get(name)
+            high = smp is not None and 2 * smp["zeta"] * smp["omega_rad_s"] > KD_HIGH
+            rtol, atol = SD_TOL_HIGH_KD if high else (SD_PPA_RTOL, SD_ST_ATOL)
+            assert sd["PPA"]["value"] == pytest.approx(nl["PPA"]["value"], rel=rtol), name
+            assert abs(sd["ST"]["value"] - nl["ST"]["value"]) <= atol, name
     for name, loop in rep["other_design"]["loops"].items():
         assert abs(loop["nonlinear"]["ST"]["value"] - loop["linear"]["ST"]["value"]) <= 1e-6, name
         assert loop["nonlinear"]["PPA"]["value"] > loop["linear"]["PPA"]["value"] + 0.02, name
-    # the discrete design's linear loop is its sampled-data loop (nominal PPA)
+    # the discrete design's linear loop is its sampled-data loop (nominal PPA;
+    # the design's PPA is the worst over the box, at least the nominal one)
+    d = cs_run.controller.design
+    E = d.problem.case_errors(d.combination.closed_loop, N)
+    nominal = 100.0 * np.linalg.norm(E[0], axis=1).max() / d.problem.translation
+    c = rep["loops"]["combination"]
+    assert nominal == pytest.approx(c["sampled_data"]["PPA"]["value"], rel=1e-9)
     for name, loop in rep["loops"].items():
-        assert loop["linear"]["PPA"]["value"] == pytest.approx(loop["sampled_data"]["PPA"]["value"],
-                                                              rel=1e-9), name
+        assert loop["linear"]["PPA"]["value"] >= loop["sampled_data"]["PPA"]["value"] * (1 - 1e-9), name
 
 
 def test_sampled_data_needs_the_reference(des, ddes):
@@ -336,12 +384,14 @@ def test_sampled_data_needs_the_reference(des, ddes):
 
 def test_search_rule_picks_the_discrete_samples(ddes):
     """The rule of control/convex/search.py, re-run on a 3 × 3 corner of the
-    discrete grid that holds the chosen samples, returns them (the full
-    grid, 99 candidates, takes ~20 s: measured it returns the same), each
-    meeting one specification and not all, with every λᵢ ≥ 5 %."""
+    discrete grid that holds the chosen samples, returns them (on the full
+    grid the multi-model LP was solved for triples in decreasing order of
+    the cut bound, not exhaustively: the chosen triple is the best found,
+    control/convex/search.py), each meeting one specification and not all,
+    with every λᵢ ≥ 5 %."""
     from prr_dyn.control.convex import search
-    r = search.search_samples(ddes.problem, ddes.coupling, omegas=(100.0, 120.0, 150.0),
-                              zetas=(0.5, 0.7, 2.0))
+    r = search.search_samples(ddes.problem, ddes.coupling, omegas=(30.0, 250.0, 300.0),
+                              zetas=(0.5, 2.0, 3.0))
     assert r.samples == design.DISCRETE_SAMPLES
     assert np.all(r.lam >= search.LAMBDA_MIN) and r.slack > 0
     psi = np.array([ddes.problem.bounds[k] for k in specs.SPEC_NAMES])
@@ -349,20 +399,26 @@ def test_search_rule_picks_the_discrete_samples(ddes):
         v = np.array(r.candidates[(w, z)])
         assert np.any(v <= psi) and not np.all(v <= psi)
     with pytest.raises(InputValueError):            # one candidate: no triple
-        search.search_samples(ddes.problem, ddes.coupling, omegas=(100.0,), zetas=(0.7,))
+        search.search_samples(ddes.problem, ddes.coupling, omegas=(250.0,), zetas=(0.5,))
 
 
 def test_report_section_and_claim_rows(cs_run):
     """The report's ch. 6 section shows both designs and the box; the claims
     table gets the claim on the linear loop and on the run for each design,
-    and says how the samples were chosen."""
+    and says how the samples were chosen; :func:`ch6_report.claim_row` gives
+    the discrete design's row, its run verdict the box runs' PPA and ST."""
     from prr_dyn.thesis import ch6_report
     md, rows = ch6_report.section(cs_run)
     text = "\n".join(md)
     assert "Design on the 1 kHz loop" in text and "Continuous design (diagnostic" in text
-    assert "| payload |" in text
-    verdict = {(r[1].split(":")[0], "run" in r[1].split(":")[1]): r[2] for r in rows}
-    assert verdict == {("C-S (discrete design)", False): True, ("C-S (discrete design)", True): True,
+    assert "| payload |" in text and text.count("| vertex(") == 16
+    rob = cs_run.summary["specs"]["robustness"]
+    box_ok = all(r["PPA"]["met"] and r["ST"]["met"] for r in rob.values())
+    verdict = {(r[1].split(":")[0], "run" in r[1].split(":")[1].split("(")[0]): r[2] for r in rows}
+    assert verdict == {("C-S (discrete design)", False): True, ("C-S (discrete design)", True): box_ok,
                        ("C-S (continuous design)", False): True,
                        ("C-S (continuous design)", True): False}
     assert "search" in rows[0][1]
+    row = ch6_report.claim_row(cs_run)
+    assert set(row) == {"claim", "linear", "run", "numbers", "samples"}
+    assert row["linear"] is True and row["run"] is box_ok and "search" in row["samples"]

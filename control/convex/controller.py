@@ -162,7 +162,7 @@ class CSController(Controller):
                                               run, design_option=other, include_main=False)
             if self.sample is None:
                 from .robustness import box_runs
-                rep["robustness"] = box_runs(run.setup, self.design_kind)
+                rep["robustness"] = box_runs(run.setup, self.design_kind, problem=self.design.problem)
             self._summary = {"specs": rep}
         return self._summary
 

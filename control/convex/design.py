@@ -52,15 +52,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import lp, specs, sync_error
-from .samples import SampleController
+from . import lp, multimodel, specs, sync_error
+from .samples import SampleController, T_star
 from .youla import Combination, combine
 
 #: (name, ω rad/s, ζ) of the continuous (diagnostic) design's samples.
 DEFAULT_SAMPLES = (("H1", 60.0, 0.7), ("H2", 60.0, 1.0), ("H3", 100.0, 0.4))
 #: (name, ω rad/s, ζ) of the discrete design's samples: the result of
 #: :func:`.search.search_samples` on the 1 kHz loop (module docstring).
-DISCRETE_SAMPLES = (("H1", 100.0, 0.7), ("H2", 120.0, 2.0), ("H3", 150.0, 0.5))
+DISCRETE_SAMPLES = (("H1", 30.0, 3.0), ("H2", 250.0, 0.5), ("H3", 300.0, 2.0))
 DEFAULT_SIGMA = sync_error.SIGMA_THESIS
 DEFAULT_PPA_BOUND = 0.05      # %
 DEFAULT_BAND = 5e-6           # m
@@ -124,7 +124,7 @@ def problem(setup, *, discrete: bool = True, ppa_bound: float = DEFAULT_PPA_BOUN
     cases = specs.box_plants(setup.mech, box, payload_pi=experiments.payload_pi(setup.mech))
     return specs.problem_for(setup, settle_after=settle_after, band=band, ppa_bound=ppa_bound,
                              box=box, r_bound=r_bound, discrete=True,
-                             alpha=estimator_alpha(setup.dt), cases=cases, robust=("ST",))
+                             alpha=estimator_alpha(setup.dt), cases=cases, robust=("PPA", "ST"))
 
 
 def design(setup, *, discrete: bool = True, samples=None, sigma: float = DEFAULT_SIGMA,
@@ -144,10 +144,15 @@ def design(setup, *, discrete: bool = True, samples=None, sigma: float = DEFAULT
                    settle_after=settle_after, box=box, r_bound=r_bound)
     n = setup.mech.n
     plant = prob.plant(n)
-    values = {s.name: prob.evaluate(s.closed_loop(plant), n) for s in samp}
+    loops = [s.closed_loop(plant) for s in samp]
+    errors = [prob.case_errors(cl, n) for cl in loops]
+    values = {s.name: prob.evaluate(cl, n, errors=e) for s, cl, e in zip(samp, loops, errors)}
     Phi = np.array([[values[s.name][k] for s in samp] for k in specs.SPEC_NAMES])
     Psi = np.array([prob.bounds[k] for k in specs.SPEC_NAMES])
-    res = lp.solve(Phi, Psi, specs.SPEC_NAMES)
+    if discrete:
+        res = multimodel.for_problem(prob, np.array(errors), [T_star(cl, n).minreal() for cl in loops])
+    else:
+        res = lp.solve(Phi, Psi, specs.SPEC_NAMES)
     comb = None
     if res.feasible:
         comb = combine(samp, res.lam, plant=plant)

@@ -46,6 +46,7 @@ class LPResult:
     certificate: np.ndarray | None = None   # y ≥ 0 (Farkas), if infeasible
     diagnostic_67: dict = field(default_factory=dict)
     names: tuple = ()
+    cuts: int = 0                 # cutting planes used (:mod:`.multimodel`; 0 for (6.6) itself)
 
     def message(self) -> str:
         if self.feasible:
@@ -105,7 +106,7 @@ def solve(Phi, Psi, names=None) -> LPResult:
         raise InputValueError("the LP reports infeasibility but its certificate does not verify")
     w = y * scale
     order = [i for i in np.argsort(-w) if w[i] > 0]
-    return LPResult(False, None, t, Phi @ lam, tuple(names[i] for i in order), y,
+    return LPResult(False, None, t, Phi @ lam, tuple(dict.fromkeys(names[i] for i in order)), y,
                     diagnostic_67=diag, names=names)
 
 

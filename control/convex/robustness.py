@@ -30,32 +30,50 @@ from . import specs
 TAIL = 0.05
 
 
-def box_runs(setup, design: str = "discrete", sample: str | None = None, box=None) -> dict:
+def box_runs(setup, design: str = "discrete", sample: str | None = None, box=None,
+             problem=None) -> dict:
     """{plant name: {"stable", "PPA", "ST"}} of the cs loop (combination, or
     ``sample``) of ``design`` on every plant of :func:`.mismatch.box_plants`
-    (with the payload); PPA, ST as {value, bound, met}."""
-    from prr_dyn.simulation import runner
+    (with the payload); PPA, ST as {value, bound, met}. The runs go through
+    the compiled batch (:func:`prr_dyn.simulation.batch.simulate_batch`),
+    one call per drive inertia (the controller model takes the plant's).
+    ``problem``: the design's :class:`.specs.SpecProblem` (t_f, bounds;
+    default built from ``setup``)."""
+    from prr_dyn.simulation.batch import simulate_batch
     from prr_dyn.thesis import experiments
     mech, ref = setup.mech, setup.reference
     opts = {"with_summary": False, "design": design}
     if sample is not None:
         opts["sample"] = sample
+    plants = specs.box_plants(mech, box, payload_pi=experiments.payload_pi(mech))
+    groups = {}
+    for name, plant in plants.items():
+        groups.setdefault(tuple(plant.armature), []).append(name)
+    if problem is None:
+        from .design import problem as make_problem
+        problem = make_problem(setup, discrete=design == "discrete")
     out = {}
-    for name, plant in specs.box_plants(mech, box, payload_pi=experiments.payload_pi(mech)).items():
-        st = experiments.Setup(mech, setup.experiment, False, ref, plant, setup.dt)
+    for names in groups.values():
         try:
-            run = runner.simulate(setup.experiment.name, "cs", setup=st, controller_options=opts)
+            batch = simulate_batch(setup, "cs", controller_options=opts,
+                                   plants=[plants[k] for k in names], signals=True)
         except PrrDynError as exc:
-            out[name] = {"stable": False, "error": str(exc)}
+            out.update({k: {"stable": False, "error": str(exc)} for k in names})
             continue
-        prob = run.controller.design.problem
-        err = np.linalg.norm(run.result.pose[:, :2] - ref.x[:, :2], axis=1)
-        after = ref.t >= prob.t_f + prob.settle_after - 1e-12
-        tail = ref.t >= ref.t[-1] - TAIL - 1e-12
-        stable = bool(np.all(np.isfinite(err)) and err[tail].max() <= prob.band)
-        ppa = 100.0 * float(err.max()) / prob.translation
-        st_v = float(err[after].max()) if after.any() else 0.0
-        out[name] = {"stable": stable,
-                     "PPA": {"value": ppa, "bound": prob.ppa_bound, "met": bool(ppa <= prob.ppa_bound)},
-                     "ST": {"value": st_v, "bound": prob.band, "met": bool(st_v <= prob.band)}}
-    return out
+        for name, res in zip(names, batch.results):
+            out[name] = judge(res.pose, ref, problem)
+    return {k: out[k] for k in plants}
+
+
+def judge(pose, ref, prob) -> dict:
+    """Stability, PPA and ST of one run's platform ``pose`` (N, 3) against
+    the reference (module docstring)."""
+    err = np.linalg.norm(pose[:, :2] - ref.x[:, :2], axis=1)
+    after = ref.t >= prob.t_f + prob.settle_after - 1e-12
+    tail = ref.t >= ref.t[-1] - TAIL - 1e-12
+    stable = bool(np.all(np.isfinite(err)) and err[tail].max() <= prob.band)
+    ppa = 100.0 * float(err.max()) / prob.translation
+    st_v = float(err[after].max()) if after.any() else 0.0
+    return {"stable": stable,
+            "PPA": {"value": ppa, "bound": prob.ppa_bound, "met": bool(ppa <= prob.ppa_bound)},
+            "ST": {"value": st_v, "bound": prob.band, "met": bool(st_v <= prob.band)}}

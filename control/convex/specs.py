@@ -155,15 +155,49 @@ class SpecProblem:
         e = error_map(cl, n).simulate(self.t, u)
         return np.einsum("kij,kj->ki", self.J_task, e)
 
-    def evaluate(self, cl: StateSpace, n: int) -> dict:
+    @property
+    def signal_names(self) -> tuple:
+        """The test signals: "nominal", then the ``cases``."""
+        return ("nominal",) + tuple(self.cases)
+
+    def case_errors(self, cl: StateSpace, n: int) -> np.ndarray:
+        """Δx_xy (C, N, 2) of closed loop ``cl`` for every test signal of
+        :attr:`signal_names` (nominal first). Linear in the closed loop:
+        the errors of Σλᵢ H̄ᵢ are Σλᵢ of the samples' (the multi-model LP,
+        :mod:`.multimodel`)."""
+        return np.array([self.task_error(cl, n, None if c == "nominal" else self.cases[c])
+                         for c in self.signal_names])
+
+    def pointwise_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(b (C, N) m, spec (C, N) str): the bound on ‖Δx_xy(t_k)‖ of each
+        test signal at each sample that PPA and ST impose (PPA's
+        translation·bound/100 throughout, ST's band from t_f + T on; inf
+        where neither applies: a case's PPA or ST not in ``robust``) and the
+        specification that sets it."""
+        after = self.t >= self.t_f + self.settle_after - 1e-12
+        C, N = len(self.signal_names), self.t.size
+        b_ppa = self.ppa_bound * self.translation / 100.0
+        b = np.full((C, N), np.inf)
+        spec = np.full((C, N), "PPA", dtype=object)
+        for c, name in enumerate(self.signal_names):
+            if name == "nominal" or "PPA" in self.robust:
+                b[c] = b_ppa
+            if name == "nominal" or "ST" in self.robust:
+                st = after & (self.band < b[c])
+                b[c, st] = self.band
+                spec[c, st] = "ST"
+        return b, spec
+
+    def evaluate(self, cl: StateSpace, n: int, errors=None) -> dict:
         """{"PPA", "ST", "R"} values (PPA, ST: worst over the nominal signal
-        and the ``cases``) plus display quantities."""
+        and the ``cases``) plus display quantities; ``errors``: the loop's
+        :meth:`case_errors`, if already computed."""
         after = self.t >= self.t_f + self.settle_after - 1e-12
         worst = {"PPA": (-1.0, None), "ST": (-1.0, None)}
-        err_nom = None
-        for name, vs in [("nominal", None)] + list(self.cases.items()):
-            err = np.linalg.norm(self.task_error(cl, n, vs), axis=1)
-            err_nom = err if err_nom is None else err_nom
+        errs = self.case_errors(cl, n) if errors is None else errors
+        err_nom = np.linalg.norm(errs[0], axis=1)
+        for name, e in zip(self.signal_names, errs):
+            err = np.linalg.norm(e, axis=1)
             vals = {"PPA": 100.0 * float(err.max()) / self.translation,
                     "ST": float(err[after].max()) if after.any() else 0.0}
             for k in vals:
