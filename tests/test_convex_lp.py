@@ -92,3 +92,46 @@ def test_bad_input_is_typed():
         lp.solve(PHI, [1.8, 0.0, 1.0])
     with pytest.raises(InputValueError):
         lp.solve(np.full((3, 3), np.nan), PSI)
+
+
+def _two_sample_problem(b):
+    """Two samples whose errors (one plant, one time sample) are (3, 1)
+    and (−1, 1) and whose T* are the static gains 2 and −2: the
+    combination's error is (4λ₁ − 1, 1) and its ‖T*‖∞ = |4λ₁ − 2|."""
+    from prr_dyn.control.convex.statespace import DiscreteStateSpace
+    errors = np.array([[[[3.0, 1.0]]], [[[-1.0, 1.0]]]])
+    T = [DiscreteStateSpace.static([[2.0]], 1e-3), DiscreteStateSpace.static([[-2.0]], 1e-3)]
+    return errors, T, np.full((1, 1), b), np.full((1, 1), "PPA", dtype=object)
+
+
+def test_multimodel_lp_meets_what_jensen_cannot():
+    """With bound 2 on ‖Δx‖ and 1 on R the exact constraints are
+    ‖(4λ₁ − 1, 1)‖ ≤ 2 and |4λ₁ − 2| ≤ 1; the LP's maximin relative slack
+    must be the largest of min(1 − ‖(4λ₁ − 1, 1)‖/2, 1 − |4λ₁ − 2|) over a
+    fine grid of λ₁. Jensen's (6.6) rows (the samples' ‖Δxⱼ‖ and ‖T*ⱼ‖
+    averaged) give R ≥ 2 for every λ: infeasible."""
+    from prr_dyn.control.convex import multimodel
+    errors, T, b, spec = _two_sample_problem(2.0)
+    res = multimodel.solve(errors, T, b, spec, 1.0)
+    lam1 = np.linspace(0, 1, 200001)
+    exact = np.minimum(1 - np.hypot(4 * lam1 - 1, 1) / 2, 1 - np.abs(4 * lam1 - 2))
+    assert res.feasible
+    # cutting planes stop within CUT_TOL of the LP's bound; the grid is 5e-6 fine
+    assert res.min_slack == pytest.approx(exact.max(), abs=1e-5)
+    assert res.lam[0] == pytest.approx(lam1[np.argmax(exact)], abs=1e-4)
+    jensen = lp.solve(np.array([[np.hypot(3, 1), np.hypot(1, 1)], [2.0, 2.0]]), np.array([2.0, 1.0]),
+                      ("PPA", "R"))
+    assert not jensen.feasible and "R" in jensen.conflict
+
+
+def test_multimodel_lp_infeasibility_is_certified():
+    """‖(4λ₁ − 1, 1)‖ ≥ 1 > 0.5 for every λ: the cut LP is infeasible and
+    names PPA; bad shapes are refused."""
+    from prr_dyn.control.convex import multimodel
+    errors, T, b, spec = _two_sample_problem(0.5)
+    res = multimodel.solve(errors, T, b, spec, 1.0)
+    assert not res.feasible and res.lam is None and "PPA" in res.conflict
+    with pytest.raises(InputValueError):
+        multimodel.solve(errors[:, :, :, :1], T, b, spec, 1.0)
+    with pytest.raises(InputValueError):
+        multimodel.solve(errors, T[:1], b, spec, 1.0)

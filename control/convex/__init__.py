@@ -15,6 +15,7 @@ Modules (each cites its equations):
   workspace and a parameter box;
 * :mod:`.specs`: PPA, ST (band form), R = ‖T*‖∞ ≤ 1/M* (6.85);
 * :mod:`.lp`: the LP (6.6), infeasibility certificate, (6.7) as a diagnostic;
+* :mod:`.multimodel`: the 1 kHz design's LP, PPA and ST on every plant's loop;
 * :mod:`.youla`: K̄* via Q* = Σλᵢ Qᵢ (replaces the uncomputable (6.9));
 * :mod:`.search`: the rule that picks the sample controllers;
 * :mod:`.design`: the ch6-step design (on the 1 kHz loop; the continuous one

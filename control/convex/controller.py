@@ -219,8 +219,9 @@ def spec_report(design, run, design_option: str | None = None, include_main: boo
                           "ST": f"max |platform xy error| (m) for t >= t_f + {design.problem.settle_after} s "
                                 f"(t_f = {design.problem.t_f} s end of motion), bound = band",
                           "R": "||T*||_inf (ratio) <= 1/M*, (6.84)-(6.85)",
-                          "linear": ("the 1 kHz linear loop (ZOH, held feed-forward, estimator; ST "
-                                     "worst over the parameter-box vertices and the payload)"
+                          "linear": ("the 1 kHz linear loop (ZOH, held feed-forward, estimator; PPA and "
+                                     "ST worst over the nominal plant, the parameter-box vertices and "
+                                     "the payload)"
                                      if design.discrete else "the continuous linear loop")},
            "M_star": design.problem.mismatch.M_star if design.problem.mismatch else None,
            "lambda": design.lp.lam.tolist() if design.lp.feasible else None,

@@ -17,34 +17,39 @@ design      sample  ω rad/s       ζ        misses (on its loop)
 continuous  H1      60            0.7      PPA, ST
 continuous  H2      60            1.0      PPA, ST
 continuous  H3      100           0.4      R
-discrete    H1      100           0.7      PPA, ST (robust)
-discrete    H2      120           2.0      ST (robust)
-discrete    H3      150           0.5      R
+discrete    H1      30            3.0      PPA, ST (robust)
+discrete    H2      250           0.5      PPA (robust), R
+discrete    H3      300           2.0      PPA (robust), R
 ==========  ======  ============  =======  ====================================
 
 (the continuous samples are those of the earlier search on ω ≤ 100 rad/s,
 whose ζ grid was not recorded: re-run on :data:`.search.OMEGAS_CONTINUOUS`
 × :data:`.search.ZETAS` the rule picks (60, 0.5), (80, 2.0), (100, 0.3);
-they are kept unchanged as the diagnostic. The discrete search needs ω up to
-200 rad/s, :data:`.search.OMEGAS_DISCRETE`).
+they are kept unchanged as the diagnostic. The discrete search runs on
+:data:`.search.OMEGAS_DISCRETE` × :data:`.search.ZETAS_DISCRETE`, ω up to
+300 rad/s, ζ up to 3.)
 
 Specifications (bounds are choices; the thesis's 1.8 %, 0.14 s, 1 dB belong
 to its hardware and its non-SI gains):
 
 * PPA ≤ 0.05 % of the 30 mm step (15 µm);
 * ST: ‖Δx‖ ≤ 5 µm (about three encoder counts of 1.5 µm) from 30 ms after the
-  end of the motion on; on the discrete loop the worst over the nominal
-  plant, every vertex of the parameter box and the payload (:mod:`.specs`,
-  "Robust test signals");
+  end of the motion on;
 * R: ‖T*‖∞ ≤ 1/M* with M* from :class:`~.specs.ParameterBox` (6.84)-(6.85).
+
+On the discrete loop PPA and ST are the worst over the nominal plant, every
+vertex of the parameter box and the payload (:mod:`.specs`, "Robust test
+signals"), and the LP is the multi-model LP of :mod:`.multimodel` (the
+continuous diagnostic keeps (6.6), :mod:`.lp`).
 
 Measured (``prr-dyn run ch6-step --controller cs --json``): the continuous
 design meets all three on its linear loop, but on the 1 kHz run its
 combination has PPA 0.074 % (the sampled-data loop it leaves out, the
 zero-order hold, held feed-forward and estimator lag, predicts 0.074 %).
-The discrete design, λ = (0.147, 0.270, 0.582), meets PPA (0.0457 % linear,
-0.0459 % run), ST (1.2 µm robust linear, 1.0 µm run) and R (1.406 ≤ 1.639);
-every sample misses one on the 1 kHz loop.
+The discrete design, λ = (0.052, 0.672, 0.277), meets PPA (0.0490 % linear
+over the box, 0.0440 % nominal run), ST (3.8 µm linear over the box, 2.9 µm
+run) and R (1.583 ≤ 1.639); every sample misses one on the 1 kHz loop. Its
+runs over the box: :mod:`.robustness`.
 """
 from __future__ import annotations
 

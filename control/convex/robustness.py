@@ -11,12 +11,13 @@ measured as in :mod:`.controller` (true platform pose). R is not judged
 per plant: it is the loop's ‖T*‖∞ against 1/M* over the whole box, a
 property of the design (:mod:`.specs`).
 
-Measured on ``ch6-step`` (the discrete design's combination): ST ≤ 1.5 µm
-at every plant; PPA ≤ 0.05 % at the eight vertices with the drive at twice
-the datasheet inertia, 0.052-0.087 % at the eight with half of it, 0.059 %
-with the payload. No synchronized PD of the search grid has a worst-case
-PPA below 0.0548 % over these plants on the 1 kHz linear loop, so no convex
-combination the LP can certify meets PPA there (docs/departures.md §6).
+Measured on ``ch6-step`` (the discrete design's combination, whose
+multi-model LP imposes PPA and ST on the linear loop of every one of these
+plants, :mod:`.multimodel`): every run stable, ST ≤ 4.1 µm everywhere; PPA
+≤ 0.05 % with the payload (0.0434 %) and at 14 of the 16 vertices, 0.0504 %
+and 0.0503 % at two with half the datasheet drive inertia (the encoder's
+noise, which the linear loop leaves out, adds up to 7 % to PPA;
+docs/departures.md §6).
 """
 from __future__ import annotations
 

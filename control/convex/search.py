@@ -10,13 +10,22 @@ it on a ζ grid that was not recorded; the 1 kHz design's are its result on
    (:meth:`.specs.SpecProblem.evaluate`); unstable loops are dropped;
 2. a candidate is admissible if it meets at least one specification and
    not all (as in the thesis, no sample alone solves the problem);
-3. the triple whose LP (6.6) has the largest smallest relative slack with
-   every λᵢ ≥ :data:`LAMBDA_MIN` (each sample contributes) is chosen; samples are named
-   H1, H2, H3 in order of (ω, ζ).
+3. the triple whose LP has the largest smallest relative slack with every
+   λᵢ ≥ :data:`LAMBDA_MIN` (each sample contributes) is chosen; samples are
+   named H1, H2, H3 in order of (ω, ζ). The LP is the design's: (6.6) on
+   the continuous loop, the multi-model LP of :mod:`.multimodel` on the
+   1 kHz loop. Triples are solved in decreasing order of an upper bound of
+   their slack and the search stops when the bound cannot beat the best.
+
+The discrete design's samples come from this rule on the full discrete grid
+(129 stable candidates, 81 admissible, 31 783 triples with a positive
+bound), stopped after 8 minutes, not exhaustively: the chosen triple is the
+best of those solved (slack 2.0 %, the next 1.4 %).
 """
 from __future__ import annotations
 
 import itertools
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,10 +62,12 @@ class SearchResult:
 
 
 def search_samples(problem: specs.SpecProblem, coupling, omegas=OMEGAS_DISCRETE,
-                   zetas=ZETAS_DISCRETE, lambda_min: float = LAMBDA_MIN) -> SearchResult:
+                   zetas=ZETAS_DISCRETE, lambda_min: float = LAMBDA_MIN,
+                   max_seconds: float | None = None) -> SearchResult:
     """The rule of the module docstring on ``problem``'s loop (the 1 kHz
     loop's LP is the multi-model LP of :mod:`.multimodel`, the continuous
-    loop's (6.6))."""
+    loop's (6.6)); ``max_seconds``: stop solving triples after this wall
+    time (s) and return the best so far (None: until the bound stops it)."""
     coupling = np.asarray(coupling, float)
     n = coupling.shape[0]
     plant = problem.plant(n)
@@ -81,8 +92,11 @@ def search_samples(problem: specs.SpecProblem, coupling, omegas=OMEGAS_DISCRETE,
     best = (-np.inf, None, None)
     # exact pruning: ub is an upper bound of each triple's smallest relative
     # slack, so triples are solved in decreasing order of it until it cannot win
+    start = time.perf_counter()
     for t in np.argsort(-ub, kind="stable"):
         if ub[t] <= max(best[0], 0.0):
+            break
+        if max_seconds is not None and time.perf_counter() - start > max_seconds:
             break
         tri = tuple(keep[i] for i in tris[t])
         res = solve(tri)

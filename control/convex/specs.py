@@ -67,7 +67,10 @@ parameter box and the payload, :func:`~.mismatch.box_plants`), each with the
 controller model's armature equal to the plant's (the model knows its drive,
 not the masses). The specifications named in ``robust`` (PPA, ST or both)
 are then the maxima over the nominal signal and every case: a maximum of
-convex functionals, still convex. ς of a case is to
+convex functionals, still convex (the discrete design makes both robust
+and imposes them case by case and sample by sample, :mod:`.multimodel`,
+with :meth:`SpecProblem.case_errors` and :meth:`SpecProblem.pointwise_bounds`).
+ς of a case is to
 first order: its (H_p⁻¹Ĥ − I)v part (a few % of v for mass errors) is left out.
 """
 from __future__ import annotations
