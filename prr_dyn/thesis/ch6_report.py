@@ -88,8 +88,20 @@ def _claim(sp: dict, box: dict | None):
     return holds_lin, holds_run, nums
 
 
+_BOX = {}
+
+
 def _box(run) -> dict:
-    """{loop: worst PPA, ST over the box runs} of the discrete design."""
+    """{loop: worst PPA, ST over the box runs} of the discrete design
+    (computed once per run: the samples' box runs are 48 simulations)."""
+    key = (id(run), id(run.result))
+    if key not in _BOX:
+        _BOX.clear()
+        _BOX[key] = _box_runs(run)
+    return _BOX[key]
+
+
+def _box_runs(run) -> dict:
     from prr_dyn.control.convex.robustness import box_runs
     sp = run.summary["specs"]
     prob = run.controller.design.problem if run.controller.design.discrete else None
