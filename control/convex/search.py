@@ -19,8 +19,10 @@ it on a ζ grid that was not recorded; the 1 kHz design's are its result on
 
 The discrete design's samples come from this rule on the full discrete grid
 (129 stable candidates, 81 admissible, 31 783 triples with a positive
-bound), stopped after 8 minutes, not exhaustively: the chosen triple is the
-best of those solved (slack 2.0 %, the next 1.4 %).
+bound), stopped after 600 s of solving triples, not exhaustively
+(``python scripts/cs_search.py --max-seconds 600``: 873 s wall on a loaded
+2-core machine): the chosen triple is the best of those solved (slack
+2.0 %; the next found had 1.4 %).
 """
 from __future__ import annotations
 
