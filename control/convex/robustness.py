@@ -11,12 +11,13 @@ measured as in :mod:`.controller` (true platform pose). R is not judged
 per plant: it is the loop's ‖T*‖∞ against 1/M* over the whole box, a
 property of the design (:mod:`.specs`).
 
-Measured on ``ch6-step`` (the discrete design's combination): ST ≤ 1.5 µm
-at every plant; PPA ≤ 0.05 % at the eight vertices with the drive at twice
-the datasheet inertia, 0.052-0.087 % at the eight with half of it, 0.059 %
-with the payload. No synchronized PD of the search grid has a worst-case
-PPA below 0.0548 % over these plants on the 1 kHz linear loop, so no convex
-combination the LP can certify meets PPA there (docs/departures.md §6).
+Measured on ``ch6-step`` (the discrete design's combination, whose
+multi-model LP imposes PPA and ST on the linear loop of every one of these
+plants, :mod:`.multimodel`): every run stable, ST ≤ 4.1 µm everywhere; PPA
+≤ 0.05 % with the payload (0.0434 %) and at 14 of the 16 vertices, 0.0504 %
+and 0.0503 % at two with half the datasheet drive inertia (the encoder's
+noise, which the linear loop leaves out, adds up to 7 % to PPA;
+docs/departures.md §6).
 """
 from __future__ import annotations
 
@@ -30,32 +31,50 @@ from . import specs
 TAIL = 0.05
 
 
-def box_runs(setup, design: str = "discrete", sample: str | None = None, box=None) -> dict:
+def box_runs(setup, design: str = "discrete", sample: str | None = None, box=None,
+             problem=None) -> dict:
     """{plant name: {"stable", "PPA", "ST"}} of the cs loop (combination, or
     ``sample``) of ``design`` on every plant of :func:`.mismatch.box_plants`
-    (with the payload); PPA, ST as {value, bound, met}."""
-    from prr_dyn.simulation import runner
+    (with the payload); PPA, ST as {value, bound, met}. The runs go through
+    the compiled batch (:func:`prr_dyn.simulation.batch.simulate_batch`),
+    one call per drive inertia (the controller model takes the plant's).
+    ``problem``: the design's :class:`.specs.SpecProblem` (t_f, bounds;
+    default built from ``setup``)."""
+    from prr_dyn.simulation.batch import simulate_batch
     from prr_dyn.thesis import experiments
     mech, ref = setup.mech, setup.reference
     opts = {"with_summary": False, "design": design}
     if sample is not None:
         opts["sample"] = sample
+    plants = specs.box_plants(mech, box, payload_pi=experiments.payload_pi(mech))
+    groups = {}
+    for name, plant in plants.items():
+        groups.setdefault(tuple(plant.armature), []).append(name)
+    if problem is None:
+        from .design import problem as make_problem
+        problem = make_problem(setup, discrete=design == "discrete")
     out = {}
-    for name, plant in specs.box_plants(mech, box, payload_pi=experiments.payload_pi(mech)).items():
-        st = experiments.Setup(mech, setup.experiment, False, ref, plant, setup.dt)
+    for names in groups.values():
         try:
-            run = runner.simulate(setup.experiment.name, "cs", setup=st, controller_options=opts)
+            batch = simulate_batch(setup, "cs", controller_options=opts,
+                                   plants=[plants[k] for k in names], signals=True)
         except PrrDynError as exc:
-            out[name] = {"stable": False, "error": str(exc)}
+            out.update({k: {"stable": False, "error": str(exc)} for k in names})
             continue
-        prob = run.controller.design.problem
-        err = np.linalg.norm(run.result.pose[:, :2] - ref.x[:, :2], axis=1)
-        after = ref.t >= prob.t_f + prob.settle_after - 1e-12
-        tail = ref.t >= ref.t[-1] - TAIL - 1e-12
-        stable = bool(np.all(np.isfinite(err)) and err[tail].max() <= prob.band)
-        ppa = 100.0 * float(err.max()) / prob.translation
-        st_v = float(err[after].max()) if after.any() else 0.0
-        out[name] = {"stable": stable,
-                     "PPA": {"value": ppa, "bound": prob.ppa_bound, "met": bool(ppa <= prob.ppa_bound)},
-                     "ST": {"value": st_v, "bound": prob.band, "met": bool(st_v <= prob.band)}}
-    return out
+        for name, res in zip(names, batch.results):
+            out[name] = judge(res.pose, ref, problem)
+    return {k: out[k] for k in plants}
+
+
+def judge(pose, ref, prob) -> dict:
+    """Stability, PPA and ST of one run's platform ``pose`` (N, 3) against
+    the reference (module docstring)."""
+    err = np.linalg.norm(pose[:, :2] - ref.x[:, :2], axis=1)
+    after = ref.t >= prob.t_f + prob.settle_after - 1e-12
+    tail = ref.t >= ref.t[-1] - TAIL - 1e-12
+    stable = bool(np.all(np.isfinite(err)) and err[tail].max() <= prob.band)
+    ppa = 100.0 * float(err.max()) / prob.translation
+    st_v = float(err[after].max()) if after.any() else 0.0
+    return {"stable": stable,
+            "PPA": {"value": ppa, "bound": prob.ppa_bound, "met": bool(ppa <= prob.ppa_bound)},
+            "ST": {"value": st_v, "bound": prob.band, "met": bool(st_v <= prob.band)}}
