@@ -122,6 +122,8 @@ import numpy as np
 
 from prr_dyn.errors import InputValueError
 
+from prr_dyn.identification.regressor import DEFAULT_FILTER_ORDER, FilteredRegressor
+
 from .base import ControllerContext
 from .synchronized import Synchronized
 
@@ -279,12 +281,12 @@ class AdaptiveSynchronized(Synchronized):
     def __init__(self, context: ControllerContext, *, parameter_set=None, theta0=None,
                  lambda0: float = DEFAULT_LAMBDA0, k0: float = DEFAULT_K0, p0: float = DEFAULT_P0,
                  filter: float = DEFAULT_FILTER, weight=None, rho: float = DEFAULT_RHO,
-                 adapt: bool = True, theta_bounds="default", friction=None, **kw):
+                 adapt: bool = True, theta_bounds="default", friction=None,
+                 filter_order: int = DEFAULT_FILTER_ORDER, **kw):
         super().__init__(context, **kw)
         from prr_dyn.identification.consistency import ConsistencyProjection
         from prr_dyn.identification.friction import friction_set
         from prr_dyn.identification.parameters import thesis_set
-        from prr_dyn.identification.regressor import FilteredRegressor
         exp = context.experiment
         if parameter_set is None and exp is not None and hasattr(exp, "parameter_set"):
             parameter_set = exp.parameter_set(context.mech)
@@ -324,7 +326,7 @@ class AdaptiveSynchronized(Synchronized):
                                       "physically consistent (a negative mass or inertia)")
         self.estimator = BGFEstimator(theta0, p0=p0, k0=k0, lambda0=lambda0, dt=self.dt,
                                       bounds=theta_bounds, projection=projection)
-        self.filter = FilteredRegressor(filter, self.dt)
+        self.filter = FilteredRegressor(filter, self.dt, filter_order)
         if not (np.isfinite(rho) and rho > 0):
             raise InputValueError(f"rho must be > 0, got {rho!r}")
         R = (rho / np.maximum(np.diag(self.kr), 1e-300)) if weight is None else np.asarray(weight, float)
@@ -412,6 +414,7 @@ class AdaptiveSynchronized(Synchronized):
     def gains(self) -> dict:
         out = super().gains()
         out.update(lambda0_per_s=self.lambda0, k0=self.k0, p0=self.p0, filter_per_s=self.lam_f,
+                   filter_order=self.filter.order,
                    weight_R_s_per_kg=self.R.tolist(), theta0_kg=self.estimator.theta0.tolist(),
                    parameters=list(self.pset.names))
         return out

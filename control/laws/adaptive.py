@@ -57,6 +57,18 @@ def bgf_function(n: int, g: int) -> ca.Function:
     return _BGF[(n, g)]
 
 
+def _cascade(z, x, x_prev, a, b):
+    """One Tustin step of the filter stages z (list of m) on input x
+    (:class:`~prr_dyn.identification.regressor.FilteredRegressor`): stage j's
+    input is stage j−1's output, now and one sample ago."""
+    out = []
+    for zj in z:
+        nj = a * zj + b * (x + x_prev)
+        out.append(nj)
+        x, x_prev = nj, zj
+    return out
+
+
 def projection_floor(projection, g: int):
     """The floor θ̂ ≥ f (g,) that equals ``projection``
     (:class:`~prr_dyn.identification.consistency.ConsistencyProjection`) on
@@ -95,18 +107,22 @@ class AdaptiveLaw(LawSpec):
                                                 (fm.F, fm.stribeck_velocity, fm.smoothing))
         h = hashlib.sha256(np.ascontiguousarray(ctrl._E).tobytes()
                            + np.ascontiguousarray(ctrl._pi_fixed).tobytes() + extra).hexdigest()[:16]
-        return (ctrl.feedforward, ctrl.adapt, ctrl.pset.size, h, ctrl.friction is not None)
+        return (ctrl.feedforward, ctrl.adapt, ctrl.pset.size, h, ctrl.friction is not None,
+                ctrl.filter.order)
 
     def blocks(self, ctrl):
-        n, g = ctrl.n, ctrl.pset.size
+        n, g, m = ctrl.n, ctrl.pset.size, ctrl.filter.order
         sb, pb, lb = SynchronizedLaw().blocks(ctrl)
         gp = g + 1
         sb = sb + [("count", 1, "1", "samples since reset, saturated at 2"),
                    ("y_last", n, "m | rad", "reading of the last sample (prediction data)"),
                    ("tau_last", n, "N | N m", "clipped force of the last sample"),
-                   ("z1", (n, gp), "regressor", "filter state F[Y_p] of [Y_p E, Y_p pi_fixed + arm v]"),
-                   ("z2", (n, gp), "regressor", "filter state F[Y_b] of [Y_b E, Y_b pi_fixed]"),
-                   ("tf", n, "N | N m", "filtered applied force tau_f"),
+                   *[(f"zp{j}", (n, gp), "regressor", f"filter stage {j}: F_{j}[Y_p] of [Y_p E, Y_p pi_fixed + arm v]")
+                     for j in range(1, m + 1)],
+                   *[(f"zb{j}", (n, gp), "regressor", f"filter stage {j}: F_{j}[Y_b] of [Y_b E, Y_b pi_fixed]")
+                     for j in range(1, m + 1)],
+                   *[(f"zt{j}", n, "N | N m", f"filter stage {j}: F_{j}[tau] of the applied force")
+                     for j in range(1, m + 1)],
                    ("Ap_last", (n, gp), "regressor", "filter input Y_p of the last update"),
                    ("Ab_last", (n, gp), "regressor", "filter input Y_b of the last update"),
                    ("tau_in_last", n, "N | N m", "filter input tau of the last update"),
@@ -158,10 +174,14 @@ class AdaptiveLaw(LawSpec):
 
         def pick(update, start, keep):
             return ca.if_else(started, update, ca.if_else(on, start, keep))
-        z1 = pick(a * x["z1"] + b * (Ap + x["Ap_last"]), Ap, x["z1"])
-        z2 = pick(a * x["z2"] + b * (Ab + x["Ab_last"]), ca.MX.zeros(n, g + 1), x["z2"])
-        tf = pick(a * x["tf"] + b * (tau_in + x["tau_in_last"]), ca.MX.zeros(n), x["tf"])
-        Wa = p["flam"] * (Ap - z1) + z2
+        m = ctrl.filter.order
+        zp, zb, zt = ([x[f"{k}{j}"] for j in range(1, m + 1)] for k in ("zp", "zb", "zt"))
+        zp = [pick(u, Ap, o) for u, o in zip(_cascade(zp, Ap, x["Ap_last"], a, b), zp)]
+        zb = [pick(u, ca.MX.zeros(n, g + 1), o) for u, o in zip(_cascade(zb, Ab, x["Ab_last"], a, b), zb)]
+        zt = [pick(u, ca.MX.zeros(n), o) for u, o in zip(_cascade(zt, tau_in, x["tau_in_last"], a, b), zt)]
+        lower = Ap if m == 1 else zp[m - 2]          # F_{m-1}[Y_p]
+        Wa = p["flam"] * (lower - zp[m - 1]) + zb[m - 1]
+        tf = zt[m - 1]
         W = ca.if_else(on, Wa[:, :g], ca.MX.zeros(n, g))
         rhs = ca.if_else(on, tf - Wa[:, g], ca.MX.zeros(n))
         # estimator, law (5.7)
@@ -174,7 +194,8 @@ class AdaptiveLaw(LawSpec):
         lim = p["force_limit"]
         nxt = SynchronizedLaw.next_state(err) | {
             "count": ca.fmin(c + 1, 2), "y_last": y, "tau_last": ca.fmin(ca.fmax(tau, -lim), lim),
-            "z1": z1, "z2": z2, "tf": tf,
+            **{f"zp{j + 1}": v for j, v in enumerate(zp)}, **{f"zb{j + 1}": v for j, v in enumerate(zb)},
+            **{f"zt{j + 1}": v for j, v in enumerate(zt)},
             "Ap_last": ca.if_else(on, Ap, x["Ap_last"]), "Ab_last": ca.if_else(on, Ab, x["Ab_last"]),
             "tau_in_last": ca.if_else(on, tau_in, x["tau_in_last"]),
             "theta": theta, "Q": Q, "lam_f": lam_f, "p_bound": pbound}
@@ -203,15 +224,16 @@ class AdaptiveLaw(LawSpec):
     def state(self, ctrl):
         est, flt = ctrl.estimator, ctrl.filter
         n, g = ctrl.n, ctrl.pset.size
-        count = 0 if ctrl._y_prev is None else (1 if flt._z1 is None else 2)
+        count = 0 if ctrl._y_prev is None else (1 if flt._zp is None else 2)
         zeros = np.zeros((n, g + 1))
         prev = flt._prev or (zeros, zeros, np.zeros(n))
         return SynchronizedLaw().state(ctrl) | {
             "count": count,
             "y_last": ctrl.velocity.y if ctrl._y_prev is None else ctrl._y_prev,
             "tau_last": np.zeros(n) if ctrl._tau_prev is None else ctrl._tau_prev,
-            "z1": zeros if flt._z1 is None else flt._z1, "z2": zeros if flt._z2 is None else flt._z2,
-            "tf": np.zeros(n) if flt._tf is None else flt._tf,
+            **{f"{k}{j + 1}": (zero if z is None else z[j]) for k, z, zero in
+               (("zp", flt._zp, zeros), ("zb", flt._zb, zeros), ("zt", flt._zt, np.zeros(n)))
+               for j in range(flt.order)},
             "Ap_last": prev[0], "Ab_last": prev[1], "tau_in_last": prev[2],
             "theta": est.theta, "Q": est.Q, "lam_f": est.lam, "p_bound": est.p_bound}
 
@@ -228,7 +250,8 @@ class AdaptiveLaw(LawSpec):
         ctrl._y_prev = x["y_last"] if count > 0 else None
         ctrl._tau_prev = x["tau_last"] if count > 0 else None
         if count > 1:
-            flt._z1, flt._z2, flt._tf = x["z1"], x["z2"], x["tf"]
+            flt._zp, flt._zb, flt._zt = ([x[f"{k}{j}"] for j in range(1, flt.order + 1)]
+                                         for k in ("zp", "zb", "zt"))
             flt._prev = (x["Ap_last"], x["Ab_last"], x["tau_in_last"])
         if logs:
             N, g = logs["theta"].shape

@@ -42,32 +42,54 @@ import numpy as np
 
 from prr_dyn.errors import InputValueError
 
-__all__ = ["FilteredRegressor"]
+__all__ = ["FilteredRegressor", "FILTER_ORDERS", "DEFAULT_FILTER_ORDER"]
+
+#: orders m of the prediction filter F_m(s) = (λ/(s + λ))^m
+FILTER_ORDERS = (1, 2)
+#: the default order: 2 (the module docstring, "Why second order")
+DEFAULT_FILTER_ORDER = 2
 
 
 class FilteredRegressor:
-    """First-order low-pass F(s) = λ/(s + λ) (λ in 1/s) on the regressors and
-    the applied force, sampled every ``dt`` (s); Tustin discretization.
+    """The low-pass F_m(s) = (λ/(s + λ))^m (λ in 1/s, order m = 1 or 2, a
+    cascade of m first-order stages) on the regressors and the applied
+    force, sampled every ``dt`` (s); each stage discretized by the Tustin rule.
 
     Call :meth:`update` once per sample with Y_p = ``Y_momentum(q, q̇_a)``,
     Y_b = ``Y_momentum_bias(q, q̇_a)`` (n × γ each) and the applied force τ
-    (n,) [N | N m]; it returns (W, τ_f) with W θ ≈ τ_f.
+    (n,) [N | N m]; it returns (W, τ_f) with W θ ≈ τ_f, where
+    W = λ(F_{m−1}[Y_p] − F_m[Y_p]) + F_m[Y_b] (F_0 = identity) and τ_f = F_m[τ].
+    The stages on Y_p start at Y_p(0), those on Y_b and τ at 0.
     """
 
-    def __init__(self, lam: float, dt: float):
+    def __init__(self, lam: float, dt: float, order: int = 2):
         if not (np.isfinite(lam) and lam > 0):
             raise InputValueError(f"filter bandwidth lam must be > 0 (1/s), got {lam!r}")
         if not (np.isfinite(dt) and dt > 0):
             raise InputValueError(f"sample time dt must be > 0 (s), got {dt!r}")
-        self.lam, self.dt = float(lam), float(dt)
+        if order not in FILTER_ORDERS:
+            raise InputValueError(f"filter order must be one of {list(FILTER_ORDERS)}, got {order!r}")
+        self.lam, self.dt, self.order = float(lam), float(dt), int(order)
         h = 0.5 * self.lam * self.dt
         self._a, self._b = (1 - h) / (1 + h), h / (1 + h)
         self.reset()
 
     def reset(self) -> None:
         """Forget the filter states; the next :meth:`update` starts them."""
-        self._z1 = self._z2 = self._tf = None
+        #: per stage j = 1..m: F_j[Y_p], F_j[Y_b], F_j[τ] (None before the first update)
+        self._zp = self._zb = self._zt = None
+        #: the inputs (Y_p, Y_b, τ) of the last update
         self._prev = None
+
+    def _cascade(self, z, x, x_prev):
+        """Advance the stages z (list of m) by one Tustin step on input x."""
+        a, b = self._a, self._b
+        out = []
+        for zj in z:
+            nj = a * zj + b * (x + x_prev)
+            out.append(nj)
+            x, x_prev = nj, zj
+        return out
 
     def update(self, Y_p, Y_b, tau):
         """Advance one sample; returns (W, τ_f) (copies)."""
@@ -78,16 +100,19 @@ class FilteredRegressor:
                                   "match (n × γ, n × γ, n)")
         if not (np.all(np.isfinite(Y_p)) and np.all(np.isfinite(Y_b)) and np.all(np.isfinite(tau))):
             raise InputValueError("Y_p, Y_b or tau holds NaN or inf")
-        if self._z1 is None:
-            self._z1, self._z2, self._tf = Y_p.copy(), np.zeros_like(Y_b), np.zeros_like(tau)
+        m = self.order
+        if self._zp is None:
+            self._zp = [Y_p.copy() for _ in range(m)]
+            self._zb = [np.zeros_like(Y_b) for _ in range(m)]
+            self._zt = [np.zeros_like(tau) for _ in range(m)]
         else:
-            if self._z1.shape != Y_p.shape:
-                raise InputValueError(f"regressor shape changed from {self._z1.shape} to {Y_p.shape}")
-            a, b = self._a, self._b
+            if self._zp[0].shape != Y_p.shape:
+                raise InputValueError(f"regressor shape changed from {self._zp[0].shape} to {Y_p.shape}")
             pp, pb, pt = self._prev
-            self._z1 = a * self._z1 + b * (Y_p + pp)
-            self._z2 = a * self._z2 + b * (Y_b + pb)
-            self._tf = a * self._tf + b * (tau + pt)
+            self._zp = self._cascade(self._zp, Y_p, pp)
+            self._zb = self._cascade(self._zb, Y_b, pb)
+            self._zt = self._cascade(self._zt, tau, pt)
         self._prev = (Y_p.copy(), Y_b.copy(), tau.copy())
-        W = self.lam * (Y_p - self._z1) + self._z2
-        return W, self._tf.copy()
+        lower = Y_p if m == 1 else self._zp[m - 2]          # F_{m−1}[Y_p]
+        W = self.lam * (lower - self._zp[m - 1]) + self._zb[m - 1]
+        return W, self._zt[m - 1].copy()
