@@ -161,8 +161,14 @@ class BGFEstimator:
     (1/s), ``dt`` (s). State: ``theta``, ``Q`` = P̄⁻¹, ``P`` = P̄, ``lam``."""
 
     def __init__(self, theta0, *, p0: float, k0: float, lambda0: float, dt: float, bounds=None,
-                 projection=None):
+                 projection=None, scale=None):
         theta0 = np.asarray(theta0, float).ravel()
+        #: parameter scale s (γ,), set units: the estimator runs on θ/s
+        #: (module docstring, "Parameter scale"); Q = P̄⁻¹ is that of θ/s
+        self.scale = np.ones(theta0.size) if scale is None else \
+            np.broadcast_to(np.asarray(scale, float), theta0.shape).copy()
+        if not (np.all(np.isfinite(self.scale)) and np.all(self.scale > 0)):
+            raise InputValueError(f"estimator scale must be > 0 and finite, got {scale!r}")
         #: optional projection ``projection(θ_candidate, θ_previous) -> θ``
         #: applied after each update (after the box ``bounds``), e.g. onto the
         #: physically consistent set
@@ -212,21 +218,24 @@ class BGFEstimator:
         """One sample: tracking data Y (n × γ), r̄ (n,); prediction data W
         (n × γ), pred_rhs = τ_f − w₀ (n,), weight R (n,) (diagonal). Either
         pair may be None. Returns θ̂_k (a view: copy to keep)."""
-        dt = self.dt
+        dt, sc = self.dt, self.scale
+        th = self.theta / sc                               # scaled parameters θ/s
+        Y = None if Y is None else Y * sc
+        W = None if W is None else W * sc
         Qp = np.exp(-self.lam * dt) * self.Q
         A = Qp.copy()
-        b = Qp @ self.theta
+        b = Qp @ th
         if W is not None:
             WR = W.T * R                                   # Wᵀ R  (γ × n)
             WRW = WR @ W
             Qp = Qp + dt * WRW
             A = Qp + dt * WRW
-            b = Qp @ self.theta + dt * (WR @ pred_rhs)
+            b = Qp @ th + dt * (WR @ pred_rhs)
         if Y is not None:
             b = b - dt * (Y.T @ r)
         self.Q = 0.5 * (Qp + Qp.T)
         prev = self.theta
-        self.theta = np.linalg.solve(A, b)
+        self.theta = np.linalg.solve(A, b) * sc
         if not np.all(np.isfinite(self.theta)):
             raise InputValueError(f"the estimator diverged (θ̂ not finite): its gains are too large "
                                   f"for this parameter set (p0 = {self.p0}, k0 = {self.k0})")
@@ -239,6 +248,32 @@ class BGFEstimator:
         self.p_bound = float(np.abs(self.P).sum(axis=1).max())   # ‖P̄‖∞ ≥ ‖P̄‖₂
         self.lam = self.lambda0 * max(0.0, 1.0 - self.p_bound / self.k0)
         return self.theta
+
+
+def parameter_scale(pset, lam_f: float, speed) -> np.ndarray:
+    """The default parameter scale s (γ,) of the estimator (module docstring,
+    "Parameter scale"): 1 for inertial parameters (kg, kg m, kg m²);
+    λ_f (1/s times 1 kg | 1 kg m²) for a viscous coefficient; λ_f v_c for a
+    Coulomb or static one, v_c (m/s | rad/s) the largest reference speed
+    ``speed`` (n,) of the joints the parameter acts on."""
+    s = np.ones(pset.size)
+    if not pset.has_friction:
+        return s
+    F = pset.friction.F
+    speed = np.asarray(speed, float)
+    for i in pset.friction.columns:
+        rows = np.flatnonzero(F[:, i])
+        kind, joints = rows % 3, rows // 3
+        s[i] = lam_f if np.all(kind == 0) else lam_f * float(np.max(speed[joints]))
+    return s
+
+
+def _speed_scale(context) -> np.ndarray:
+    """v_c per joint: max |q̇^d| of the context's reference, 1 (m/s | rad/s)
+    where there is none or it is at rest."""
+    ref = getattr(context, "reference", None)
+    v = np.ones(context.n) if ref is None else np.max(np.abs(np.asarray(ref.dq, float)), axis=0)
+    return np.where(v > 0, v, 1.0)
 
 
 def _is_prr(mech) -> bool:
@@ -282,7 +317,7 @@ class AdaptiveSynchronized(Synchronized):
                  lambda0: float = DEFAULT_LAMBDA0, k0: float = DEFAULT_K0, p0: float = DEFAULT_P0,
                  filter: float = DEFAULT_FILTER, weight=None, rho: float = DEFAULT_RHO,
                  adapt: bool = True, theta_bounds="default", friction=None,
-                 filter_order: int = DEFAULT_FILTER_ORDER, **kw):
+                 filter_order: int = DEFAULT_FILTER_ORDER, scale=None, **kw):
         super().__init__(context, **kw)
         from prr_dyn.identification.consistency import ConsistencyProjection
         from prr_dyn.identification.friction import friction_set
@@ -324,8 +359,9 @@ class AdaptiveSynchronized(Synchronized):
             if not projection.check(theta0):
                 raise InputValueError(f"theta0 {list(theta0)} of {list(self.pset.names)} is not "
                                       "physically consistent (a negative mass or inertia)")
+        scale = parameter_scale(self.pset, filter, _speed_scale(context)) if scale is None else scale
         self.estimator = BGFEstimator(theta0, p0=p0, k0=k0, lambda0=lambda0, dt=self.dt,
-                                      bounds=theta_bounds, projection=projection)
+                                      bounds=theta_bounds, projection=projection, scale=scale)
         self.filter = FilteredRegressor(filter, self.dt, filter_order)
         if not (np.isfinite(rho) and rho > 0):
             raise InputValueError(f"rho must be > 0, got {rho!r}")
@@ -367,8 +403,11 @@ class AdaptiveSynchronized(Synchronized):
         YbE = Yb @ self._E
         if self._fmap is not None:          # friction: algebraic in v, filtered as the bias
             YbE = YbE + self._fmap.regressor(vm)
+        fixed_b = Yb @ self._pi_fixed
+        if self.friction is not None:       # declared friction fed forward: known, in w₀
+            fixed_b = fixed_b + self.friction.force(vm)
         Ap = np.column_stack([Yp @ self._E, Yp @ self._pi_fixed + self._arm * vm])
-        Ab = np.column_stack([YbE, Yb @ self._pi_fixed])
+        Ab = np.column_stack([YbE, fixed_b])
         Wa, tf = self.filter.update(Ap, Ab, self._tau_prev)
         g = self.pset.size
         return Wa[:, :g], tf - Wa[:, g]

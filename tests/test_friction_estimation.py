@@ -224,12 +224,13 @@ def test_compiled_law_with_friction_equals_python(prr, name, options):
     """The compiled law (its CasADi graph, driven sample by sample) and the
     Python class with friction columns (estimated) or declared friction (fed
     forward): identical readings, τ to 1e-12 relative (the order of
-    floating-point operations only, as tests/test_compiled_laws.py). θ̂ over
-    the whole run to 2e-12 of max |θ̂|: the 6- or 12-parameter solve's
-    round-off is absolute at the scale of the largest entry (3.7 kg), so the
-    small friction entries (1e-4 N) are compared on that scale; it
-    accumulates over the samples (measured 7.6e-13 after 200 samples, 6e-14
-    for the 3 masses alone); a wrong friction column is an O(1e-3) error."""
+    floating-point operations only, as tests/test_compiled_laws.py). θ̂/s
+    (the scaled parameters the estimator solves for, s its parameter scale)
+    over the whole run to 2e-12 of max |θ̂/s|: the 6- or 12-parameter solve's
+    round-off is absolute at the scale of the largest scaled entry, so the
+    small ones are compared on that scale; it accumulates over the samples
+    (measured 7e-14 and 1e-13 after 200 samples); a wrong friction column is
+    an O(1e-3) error."""
     st, sim = _setup(prr)
     if options.get("friction_feedforward") == "lab":
         options = {"friction_feedforward": lab_friction()}
@@ -244,7 +245,8 @@ def test_compiled_law_with_friction_equals_python(prr, name, options):
     if name in ("as", "adaptive"):
         g = py.pset.size
         assert g == (12 if name == "as" else 6) and py.pset.has_friction
-        h1, h2 = py.history["theta_hat"], wrapped.python.history["theta_hat"]
+        sc = py.estimator.scale
+        h1, h2 = py.history["theta_hat"] / sc, wrapped.python.history["theta_hat"] / sc
         assert np.abs(h1 - h2).max() <= 2e-12 * np.abs(h1).max()
         assert np.any(py.estimator.theta[3:] != py.estimator.theta0[3:])     # friction adapted
     else:

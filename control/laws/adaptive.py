@@ -27,7 +27,8 @@ _BGF = {}
 def bgf_function(n: int, g: int) -> ca.Function:
     """One update of :class:`~prr_dyn.control.adaptive.BGFEstimator` (its
     module docstring, steps 2-3, with ‖P̄‖∞ in (5.10)):
-    (θ̂, Q, λ, Y, r̄, W, τ_f − w₀, R, Δt, λ₀, k₀, lower, upper, floor) -> (θ̂⁺, Q⁺, λ⁺, ‖P̄⁺‖∞):
+    (θ̂, Q, λ, Y, r̄, W, τ_f − w₀, R, Δt, λ₀, k₀, lower, upper, floor, s) -> (θ̂⁺, Q⁺, λ⁺, ‖P̄⁺‖∞),
+    run on the scaled parameters θ/s (Y, W times diag(s); Q that of θ/s):
     the box [lower, upper], then the consistency projection where it is a clip
     (θ̂ ≥ floor: 0 kg on mass parameters, −∞ elsewhere; :func:`projection_floor`)."""
     if (n, g) not in _BGF:
@@ -35,24 +36,26 @@ def bgf_function(n: int, g: int) -> ca.Function:
         Y, r, W = ca.SX.sym("Y", n, g), ca.SX.sym("r", n), ca.SX.sym("W", n, g)
         rhs, R, dt = ca.SX.sym("rhs", n), ca.SX.sym("R", n), ca.SX.sym("dt")
         lam0, k0, lo, hi = ca.SX.sym("lambda0"), ca.SX.sym("k0"), ca.SX.sym("lo", g), ca.SX.sym("hi", g)
-        floor = ca.SX.sym("floor", g)
+        floor, sc = ca.SX.sym("floor", g), ca.SX.sym("scale", g)
+        ths = th / sc                              # scaled parameters θ/s
+        Ysc, Wsc = Y * ca.repmat(sc.T, n, 1), W * ca.repmat(sc.T, n, 1)
         Qp = ca.exp(-lam * dt) * Q
-        WR = W.T * ca.repmat(R.T, g, 1)
-        WRW = ca.mtimes(WR, W)
+        WR = Wsc.T * ca.repmat(R.T, g, 1)
+        WRW = ca.mtimes(WR, Wsc)
         Qp = Qp + dt * WRW
         A = Qp + dt * WRW
-        b = ca.mtimes(Qp, th) + dt * ca.mtimes(WR, rhs)
-        b = b - dt * ca.mtimes(Y.T, r)
+        b = ca.mtimes(Qp, ths) + dt * ca.mtimes(WR, rhs)
+        b = b - dt * ca.mtimes(Ysc.T, r)
         Qn = 0.5 * (Qp + Qp.T)
-        thn = ca.fmax(ca.fmin(ca.fmax(ca.solve(A, b), lo), hi), floor)
+        thn = ca.fmax(ca.fmin(ca.fmax(ca.solve(A, b) * sc, lo), hi), floor)
         P = ca.inv(Qn)
         P = 0.5 * (P + P.T)
         pb = ca.mmax(ca.sum2(ca.fabs(P)))
         lamn = lam0 * ca.fmax(0.0, 1.0 - pb / k0)
-        _BGF[(n, g)] = ca.Function("bgf", [th, Q, lam, Y, r, W, rhs, R, dt, lam0, k0, lo, hi, floor],
+        _BGF[(n, g)] = ca.Function("bgf", [th, Q, lam, Y, r, W, rhs, R, dt, lam0, k0, lo, hi, floor, sc],
                                    [ca.cse(x) for x in (thn, Qn, lamn, pb)],
                                    ["theta", "Q", "lam", "Y", "r", "W", "rhs", "R", "dt",
-                                    "lambda0", "k0", "lower", "upper", "floor"],
+                                    "lambda0", "k0", "lower", "upper", "floor", "scale"],
                                    ["theta_next", "Q_next", "lam_next", "P_bound"])
     return _BGF[(n, g)]
 
@@ -138,6 +141,7 @@ class AdaptiveLaw(LawSpec):
                    ("lower", g, "set units", "projection box, lower"),
                    ("upper", g, "set units", "projection box, upper"),
                    ("floor", g, "set units", "consistency projection: theta >= floor (0 on masses)"),
+                   ("scale", g, "set units", "parameter scale s: the estimator runs on theta/s"),
                    ("fa", 1, "1", "filter coefficient (1 - h)/(1 + h), h = lambda_f dt/2"),
                    ("fb", 1, "1", "filter coefficient h/(1 + h)"),
                    ("flam", 1, "1/s", "filter bandwidth lambda_f")]
@@ -167,7 +171,7 @@ class AdaptiveLaw(LawSpec):
         if ctrl._fmap is not None:             # friction: algebraic in v, filtered as the bias
             YbE = YbE + ctrl._fmap.regressor(vm)
         Ap = ca.horzcat(YpE, Ypf + arm * vm)
-        Ab = ca.horzcat(YbE, Ybf)
+        Ab = ca.horzcat(YbE, friction_feedforward(ctrl, Ybf, vm, p))    # fed-forward friction: in w₀
         a, b = p["fa"], p["fb"]
         tau_in = x["tau_last"]
         on, started = c > 0, c > 1
@@ -189,7 +193,7 @@ class AdaptiveLaw(LawSpec):
         if ctrl.adapt:
             theta, Q, lam_f, pbound = bgf_function(n, g)(
                 theta, Q, lam_f, Y, err["r"], W, rhs, p["R"], p["dt"], p["lambda0"], p["k0"],
-                p["lower"], p["upper"], p["floor"])
+                p["lower"], p["upper"], p["floor"], p["scale"])
         tau = ca.mtimes(Y, theta) + fixed + feedback(err, p)
         lim = p["force_limit"]
         nxt = SynchronizedLaw.next_state(err) | {
@@ -218,7 +222,7 @@ class AdaptiveLaw(LawSpec):
         return SynchronizedLaw().params(ctrl) | {
             "R": ctrl.R, "lambda0": est.lambda0, "k0": est.k0, "lower": lo, "upper": hi,
             "floor": projection_floor(est.projection, g),
-            "theta0": est.theta0, "p0": est.p0,
+            "theta0": est.theta0, "p0": est.p0, "scale": est.scale,
             "fa": flt._a, "fb": flt._b, "flam": flt.lam}
 
     def state(self, ctrl):
