@@ -250,22 +250,22 @@ class BGFEstimator:
         return self.theta
 
 
-def parameter_scale(pset, lam_f: float, speed) -> np.ndarray:
+def parameter_scale(pset, theta0, lam_f: float, speed) -> np.ndarray:
     """The default parameter scale s (γ,) of the estimator (module docstring,
-    "Parameter scale"): 1 for inertial parameters (kg, kg m, kg m²);
-    λ_f (1/s times 1 kg | 1 kg m²) for a viscous coefficient; λ_f v_c for a
+    "Parameter scale"): |θ̂_i(0)| where it is not 0 (a relative prior); else
+    1 set unit for an inertial parameter (kg, kg m, kg m²), λ_f (N s/m per
+    kg | N m s/rad per kg m²) for a viscous coefficient and λ_f v_c for a
     Coulomb or static one, v_c (m/s | rad/s) the largest reference speed
     ``speed`` (n,) of the joints the parameter acts on."""
     s = np.ones(pset.size)
-    if not pset.has_friction:
-        return s
-    F = pset.friction.F
-    speed = np.asarray(speed, float)
-    for i in pset.friction.columns:
-        rows = np.flatnonzero(F[:, i])
-        kind, joints = rows % 3, rows // 3
-        s[i] = lam_f if np.all(kind == 0) else lam_f * float(np.max(speed[joints]))
-    return s
+    if pset.has_friction:
+        F = pset.friction.F
+        speed = np.asarray(speed, float)
+        for i in pset.friction.columns:
+            rows = np.flatnonzero(F[:, i])
+            s[i] = lam_f if np.all(rows % 3 == 0) else lam_f * float(np.max(speed[rows // 3]))
+    theta0 = np.abs(np.asarray(theta0, float))
+    return np.where(theta0 > 0, theta0, s)
 
 
 def _speed_scale(context) -> np.ndarray:
@@ -359,7 +359,8 @@ class AdaptiveSynchronized(Synchronized):
             if not projection.check(theta0):
                 raise InputValueError(f"theta0 {list(theta0)} of {list(self.pset.names)} is not "
                                       "physically consistent (a negative mass or inertia)")
-        scale = parameter_scale(self.pset, filter, _speed_scale(context)) if scale is None else scale
+        scale = parameter_scale(self.pset, theta0, filter, _speed_scale(context)) if scale is None \
+            else scale
         self.estimator = BGFEstimator(theta0, p0=p0, k0=k0, lambda0=lambda0, dt=self.dt,
                                       bounds=theta_bounds, projection=projection, scale=scale)
         self.filter = FilteredRegressor(filter, self.dt, filter_order)
