@@ -135,6 +135,9 @@ __all__ = ["AdaptiveSynchronized", "BGFEstimator", "make_as", "make_adaptive", "
 #: The ``friction`` option: None (θ as given), or friction coefficients
 #: (b, F_c, F_s) estimated per actuated joint or shared by all.
 FRICTION_OPTIONS = (None, "per_joint", "shared")
+#: The ``adaptation`` option: the tracking term of (5.8) with the desired
+#: regressor Y_d (default) or the control law's measured Y.
+ADAPTATION_REGRESSORS = ("desired", "measured")
 #: θ̂(0) of the thesis's experiments (ch. 5.4): m_platform, m_link, m_bracket (kg).
 THETA0 = (3.90, 0.32, 3.3)
 #: λ₀ (1/s): per-sample forgetting factor 0.99 at 1 kHz (−ln 0.99 / 1 ms).
@@ -317,7 +320,8 @@ class AdaptiveSynchronized(Synchronized):
                  lambda0: float = DEFAULT_LAMBDA0, k0: float = DEFAULT_K0, p0: float = DEFAULT_P0,
                  filter: float = DEFAULT_FILTER, weight=None, rho: float = DEFAULT_RHO,
                  adapt: bool = True, theta_bounds="default", friction=None,
-                 filter_order: int = DEFAULT_FILTER_ORDER, scale=None, **kw):
+                 filter_order: int = DEFAULT_FILTER_ORDER, scale=None, adaptation: str = "desired",
+                 **kw):
         super().__init__(context, **kw)
         from prr_dyn.identification.consistency import ConsistencyProjection
         from prr_dyn.identification.friction import friction_set
@@ -370,6 +374,11 @@ class AdaptiveSynchronized(Synchronized):
         self.R = np.broadcast_to(R, (self.n,)).astype(float).copy()
         if not (np.all(np.isfinite(self.R)) and np.all(self.R >= 0)):
             raise InputValueError(f"weight R must be >= 0 and finite, got {weight!r}")
+        if adaptation not in ADAPTATION_REGRESSORS:
+            raise InputValueError(f"adaptation must be one of {list(ADAPTATION_REGRESSORS)}, "
+                                  f"got {adaptation!r}")
+        #: the tracking term's regressor in (5.8): "desired" Y_d or "measured" Y
+        self.adaptation = adaptation
         self.adapt = bool(adapt)
         self.lambda0, self.k0, self.p0, self.lam_f = float(lambda0), float(k0), float(p0), float(filter)
         self._E, self._pi_fixed = self.pset.E, self.pset.pi_fixed
@@ -413,6 +422,17 @@ class AdaptiveSynchronized(Synchronized):
         g = self.pset.size
         return Wa[:, :g], tf - Wa[:, g]
 
+    def _desired_regressor(self, y, ref):
+        """Y_d of the adaptation's tracking term: the Slotine-Li regressor at
+        the measured configuration with the reference's velocity and
+        acceleration, Y(q, q̇^d, q̇^d, q̈^d) E + Φ(q̇^d) F (module docstring,
+        "Desired regressor")."""
+        ddq_d = ref.ddq_hold if self.feedforward == "hold" else ref.ddq
+        Yd = self.model.slotine_li(y, ref.dq, ref.dq, ddq_d) @ self._E
+        if self._fmap is not None:
+            Yd = Yd + self._fmap.regressor(ref.dq)
+        return Yd
+
     def compute(self, t, y, dy, ref):
         err = self.errors(y, ref)
         Ypi = self.model.slotine_li(y, dy, err["u"], err["du"])
@@ -424,10 +444,11 @@ class AdaptiveSynchronized(Synchronized):
             fixed = fixed + self.friction.force(dy)
         # after the regressor at y: the closure at the interval's midpoint is
         # then the warm start of the next sample's, half a sample closer
+        Ya = Y if self.adaptation == "measured" else self._desired_regressor(y, ref)
         W, rhs = self._prediction(y)
         est = self.estimator
         if self.adapt:
-            est.update(Y, err["r"], W, rhs, self.R)
+            est.update(Ya, err["r"], W, rhs, self.R)
         theta = est.theta
         tau = Y @ theta + fixed + self.feedback(err)                       # (5.7)
         lim = self.force_limit
@@ -440,16 +461,19 @@ class AdaptiveSynchronized(Synchronized):
     # -- reports -----------------------------------------------------------------
     @property
     def history(self) -> dict:
-        """Per sample: t (s), theta_hat (N × γ, kg), P_norm (‖P̄‖₂), P_min_eig
-        (λ_min(P̄)), both from Q by eigenvalues, P_bound (‖P̄‖∞, the bound
-        (5.10) uses), forgetting (λ(t), 1/s), Q = P̄⁻¹."""
+        """Per sample: t (s), theta_hat (N × γ, set units), P_norm (‖P̄'‖₂),
+        P_min_eig (λ_min(P̄')), both by eigenvalues, P_bound (‖P̄'‖∞, the
+        bound (5.10) uses), all of the scaled P̄' = S⁻¹P̄S⁻¹ (S = diag(s), the
+        parameter scale); forgetting (λ(t), 1/s); Q = P̄⁻¹ in the set's units
+        (S⁻¹ Q' S⁻¹), Q_scaled = P̄'⁻¹ = Q' (the estimator's state)."""
         g = self.pset.size
         h = np.array(self._hist) if self._hist else np.zeros((0, g + 3 + g * g))
-        Q = h[:, 3 + g:].reshape(-1, g, g)
-        ev = np.linalg.eigvalsh(Q) if len(Q) else np.ones((0, g))
+        Qs = h[:, 3 + g:].reshape(-1, g, g)
+        ev = np.linalg.eigvalsh(Qs) if len(Qs) else np.ones((0, g))
+        inv = 1.0 / self.estimator.scale
         return {"t": h[:, 0], "theta_hat": h[:, 1:1 + g], "P_norm": 1.0 / ev[:, 0],
                 "P_min_eig": 1.0 / ev[:, -1], "P_bound": h[:, 1 + g], "forgetting": h[:, 2 + g],
-                "Q": Q, "names": list(self.pset.names)}
+                "Q": Qs * np.outer(inv, inv), "Q_scaled": Qs, "names": list(self.pset.names)}
 
     def gains(self) -> dict:
         out = super().gains()

@@ -111,7 +111,7 @@ class AdaptiveLaw(LawSpec):
         h = hashlib.sha256(np.ascontiguousarray(ctrl._E).tobytes()
                            + np.ascontiguousarray(ctrl._pi_fixed).tobytes() + extra).hexdigest()[:16]
         return (ctrl.feedforward, ctrl.adapt, ctrl.pset.size, h, ctrl.friction is not None,
-                ctrl.filter.order)
+                ctrl.filter.order, ctrl.adaptation)
 
     def blocks(self, ctrl):
         n, g, m = ctrl.n, ctrl.pset.size, ctrl.filter.order
@@ -161,6 +161,12 @@ class AdaptiveLaw(LawSpec):
         if ctrl._fmap is not None:             # friction columns at the velocity estimate
             Y = Y + ctrl._fmap.regressor(dy)
         fixed = friction_feedforward(ctrl, Yf + arm * err["du"], dy, p)
+        Ya = Y
+        if ctrl.adaptation == "desired":      # Y_d: measured q, reference velocity and acceleration
+            ddq_d = r["ddq_hold"] if ctrl.feedforward == "hold" else r["ddq"]
+            Ya, _ = model.slotine_li_set(y, r["dq"], r["dq"], ddq_d, ctrl._E, ctrl._pi_fixed)
+            if ctrl._fmap is not None:
+                Ya = Ya + ctrl._fmap.regressor(r["dq"])
         # step 1: prediction data of the last hold interval (none at sample 0)
         qm = 0.5 * (y + x["y_last"])
         vm = (y - x["y_last"]) / p["dt"]
@@ -192,7 +198,7 @@ class AdaptiveLaw(LawSpec):
         theta, Q, lam_f, pbound = x["theta"], x["Q"], x["lam_f"], x["p_bound"]
         if ctrl.adapt:
             theta, Q, lam_f, pbound = bgf_function(n, g)(
-                theta, Q, lam_f, Y, err["r"], W, rhs, p["R"], p["dt"], p["lambda0"], p["k0"],
+                theta, Q, lam_f, Ya, err["r"], W, rhs, p["R"], p["dt"], p["lambda0"], p["k0"],
                 p["lower"], p["upper"], p["floor"], p["scale"])
         tau = ca.mtimes(Y, theta) + fixed + feedback(err, p)
         lim = p["force_limit"]
@@ -211,7 +217,8 @@ class AdaptiveLaw(LawSpec):
         """As the synchronized law, plus θ̂(0), P̄(0) = p0 I and the first samples' markers."""
         g = ctrl.pset.size
         out = SynchronizedLaw().initial(ctrl, y0, r, p, model)
-        out.update(y_last=y0, theta=p["theta0"], Q=ca.MX.eye(g) / p["p0"], p_bound=p["p0"],
+        out.update(y_last=y0, theta=p["theta0"], Q=ca.MX.eye(g) / p["p0"],
+                   p_bound=p["p0"],
                    lam_f=p["lambda0"] * ca.fmax(0.0, 1.0 - p["p0"] / p["k0"]))
         return out
 
