@@ -1,0 +1,113 @@
+"""The A-S estimator does not drift (control/adaptive.py, docs/identification.md,
+"Why the estimates drifted"): on ch5-quad with drive friction in θ, default
+encoders and the damped plant, the earlier estimator (first-order
+prediction filter, measured tracking regressor, unscaled P̄) drives m_link
+far off; the default keeps every mass within ±20 % of the plant's over the
+whole run, the projection inactive on them, and finds the drive damping."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from prr_dyn.control import base, registry
+from prr_dyn.control.laws.controller import LawController
+from prr_dyn.errors import InputValueError
+from prr_dyn.model.friction import DriveFriction
+from prr_dyn.simulation.simulator import Simulator
+from prr_dyn.thesis import experiments
+
+#: the estimator before the fix, as options of today's controller
+OLD = {"filter_order": 1, "adaptation": "measured", "scale": 1.0}
+
+_CACHE = {}
+#: samples of the drift test: 1.2 s of ch5-quad, three edges and their dwells
+SAMPLES = 1200
+
+
+def _short(ref, k):
+    out = dataclasses.replace(ref, **{f: getattr(ref, f)[:k] for f in
+                                      ("t", "q", "dq", "ddq", "x", "dx", "ddx", "Jp", "q_full")})
+    out._ddq_hold = ref.ddq_hold[:k]          # the mean over [t_k, t_k+1) of the full reference
+    return out
+
+
+def _setup(prr):
+    if "st" not in _CACHE:
+        st = experiments.setup("ch5-quad", mech=prr)
+        _CACHE["st"] = (st, Simulator(prr, st.plant, dt=st.dt))
+    return _CACHE["st"]
+
+
+def _make(st, sim, **options):
+    model = base.ControllerModel(st.mech, st.plant.armature, resources=sim.res)
+    ctx = base.ControllerContext(st.mech, model, st.dt, st.plant.force_limit, st.experiment,
+                                 st.reference)
+    return registry.make("as", ctx, friction="per_joint", **options)
+
+
+def _deviation(prr, **options):
+    """(θ̂ history, θ of the plant) of a ch5-quad run in the Python loop."""
+    key = tuple(sorted(options.items()))
+    if key not in _CACHE:
+        st, sim = _setup(prr)
+        ctrl = _make(st, sim, **options)
+        sim.run(ctrl, _short(st.reference, SAMPLES), progress=False, compiled=False)
+        true = ctrl.theta_true(st.plant.pi, DriveFriction.make(3, viscous=st.plant.damping))
+        _CACHE[key] = (ctrl.history["theta_hat"], true)
+    return _CACHE[key]
+
+
+def test_old_estimator_drifts_new_one_stays_in_band(prr):
+    """The first 1.2 s. Old: m_link far above the plant's 0.363 kg (measured
+    +371 % at 1.2 s, +460 % at the end, still rising): asserted > +100 %, a
+    margin of 3.7× on a deterministic run (seeded encoders). New: each mass
+    within ±20 % of the plant's at every sample (the issue's band; measured
+    −11.9 % … +3.3 %: m_link keeps most of its initial −11.9 % because
+    ch5-quad hardly excites it), never at the projection's 0 kg, and the
+    three dampings within 10 % of 8.29 N s/m at 1.2 s (measured −3.9 …
+    −2.3 %; they start at 0, nothing is declared, and rise through the
+    first second)."""
+    old, true = _deviation(prr, **OLD)
+    new, _ = _deviation(prr)
+    pct = lambda h: 100 * (h[:, :3] - true[:3]) / true[:3]
+    print(f"old: final {pct(old)[-1].round(1)} %; new: range {pct(new).min(0).round(1)} … "
+          f"{pct(new).max(0).round(1)} %, dampings {new[-1, [3, 6, 9]].round(3)} N s/m")
+    assert pct(old)[-1, 1] > 100
+    assert np.abs(pct(new)).max() <= 20
+    assert new[:, :3].min() > 0
+    b = new[-1, [3, 6, 9]]
+    assert np.all(np.abs(b - true[[3, 6, 9]]) <= 0.10 * true[[3, 6, 9]])
+
+
+@pytest.mark.parametrize("options", [{}, OLD])
+def test_compiled_law_equals_python(prr, options):
+    """The compiled law (its CasADi graph, sample by sample) and the Python
+    class, new default and old options, 150 samples of ch5-quad with
+    friction: identical readings, τ to 1e-12 relative (floating-point order
+    only, as tests/test_compiled_laws.py), θ̂/s (the scaled parameters the
+    estimator solves for) to 2e-12 of their largest entry (the solve's
+    round-off is absolute at that scale)."""
+    st, sim = _setup(prr)
+    ref = _short(st.reference, 150)
+    py = _make(st, sim, **options)
+    a = sim.run(py, ref, progress=False, compiled=False)
+    wrapped = LawController(_make(st, sim, **options))
+    b = sim.run(wrapped, ref, progress=False)
+    wrapped.finish(ref.t)
+    np.testing.assert_array_equal(a.y, b.y)
+    assert np.abs(a.tau_cmd - b.tau_cmd).max() <= 1e-12 * np.abs(a.tau_cmd).max()
+    sc = py.estimator.scale
+    h1, h2 = py.history["theta_hat"] / sc, wrapped.python.history["theta_hat"] / sc
+    assert np.abs(h1 - h2).max() <= 2e-12 * np.abs(h1).max()
+
+
+def test_estimator_options_bad_input(prr):
+    st, sim = _setup(prr)
+    with pytest.raises(InputValueError, match="filter order"):
+        _make(st, sim, filter_order=3)
+    with pytest.raises(InputValueError, match="adaptation must be"):
+        _make(st, sim, adaptation="reference")
+    with pytest.raises(InputValueError, match="scale must be > 0"):
+        _make(st, sim, scale=-1.0)
