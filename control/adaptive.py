@@ -37,16 +37,48 @@ both at once are refused.
 Bounded-gain-forgetting estimator (5.8)-(5.10) in the composite form of
 Slotine & Li (1989) (docs/departures.md §4), continuous time::
 
-    dθ̂/dt      = −P̄ (Yᵀ r̄ + Wᵀ R (W θ̂ + w₀ − τ_f))                 (5.8)
+    dθ̂/dt      = −P̄ (Y_dᵀ r̄ + Wᵀ R (W θ̂ + w₀ − τ_f))                (5.8)
     d(P̄⁻¹)/dt  = −λ(t) P̄⁻¹ + Wᵀ R W                                 (5.9)
-    λ(t)       = λ₀ (1 − ‖P̄‖₂ / k₀)                                  (5.10)
+    λ(t)       = λ₀ (1 − ‖S⁻¹P̄S⁻¹‖₂ / k₀)                            (5.10)
 
-* Y: the control-law regressor above (tracking term);
+* Y_d = Y(q, q̇^d, q̇^d, q̈^d) E (+ Φ(q̇^d) F): the tracking term's regressor,
+  the control law's Slotine-Li regressor at the *measured* configuration
+  but the *reference's* velocity and acceleration (the desired compensation
+  of Sadegh & Horowitz 1990; ``adaptation="desired"``, default). The
+  control law (5.7) keeps the measured Y. ``adaptation="measured"`` puts
+  the measured Y in (5.8) too (this module's earlier law): with encoder
+  noise, dū/dt = q̈^d − Λė*̂ and r̄ = ė̂ + Λe* carry the same differentiated
+  noise, so E[Yᵀr̄] ≠ 0 at rest (≈ −Λ H_θ E[ė̂²] for the mass columns) and
+  the masses rise without any motion (docs/identification.md, "Why the
+  estimates drifted"). With Y_d, V̇ (5.15) gains r̄ᵀ(Y − Y_d)θ̃, which
+  vanishes with the tracking errors (Y − Y_d is linear in ė, e*, ė* for the
+  inertial columns): V̇ ≤ 0 holds where ‖r̄‖ K_r dominates c‖θ̃‖‖(ė, e*, ė*)‖,
+  a local statement (for the friction columns only where the velocity error
+  is small against the smoothing ε);
 * W, w₀, τ_f: the prediction regressor, its θ-independent column and the
-  applied force, passed through the same low-pass F(s) = λ_f/(s + λ_f)
+  applied force, passed through the same low-pass F_m(s) = (λ_f/(s + λ_f))^m,
+  order m = 2 by default (``filter_order``)
   (:class:`prr_dyn.identification.regressor.FilteredRegressor`, the momentum form
-  τ = d/dt(H q̇) − Cᵀq̇ + G): W θ + w₀ = τ_f, no q̈ needed. P̄ is γ×γ
-  (γ = number of estimated parameters), symmetric, not diagonal.
+  τ = d/dt(H q̇) − Cᵀq̇ + G): W θ + w₀ = τ_f, no q̈ needed. With m = 1 the
+  momentum H v of the differenced reading reaches W through F_1(s)·s, i.e.
+  the encoder signal through F_1(s)s², whose gain grows as λ_f ω up to the
+  Nyquist rate: quantization and noise then dominate W and w₀ (the
+  armature's column), an errors-in-variables bias (+1005 % on m_link by
+  least squares over a whole ch5-quad run). m = 2 bounds that gain by λ_f²
+  (+7.7 %). P̄ is γ×γ (γ = number of estimated parameters), symmetric, not
+  diagonal.
+* S = diag(s): the parameter scale (``scale``; default
+  :func:`parameter_scale`): the estimator runs on θ/s, i.e. P̄(0) = c S²
+  and (5.10) bounds the scaled P̄' = S⁻¹P̄S⁻¹. The law is (5.8)-(5.10) with
+  that P̄ (the same V, (5.15), in θ̃ᵀP̄⁻¹θ̃ = (θ̃/s)ᵀP̄'⁻¹(θ̃/s)). s = |θ̂(0)|
+  makes P̄(0) a relative prior (each mass uncertain in proportion to its
+  size); for parameters starting at 0 it is the size at which a unit of
+  the parameter acts on W as a kilogram does: a mass m moving at v enters
+  W as ≈ m λ_f v after a speed change, a viscous b as b v, a Coulomb F as
+  F, hence s_b = λ_f, s_F = λ_f v_c. With c I in mixed units (kg and
+  N s/m) the damping's information (R v² Δt per sample, ≈ 0.3 (m/s)² s/kg ×
+  0.02) stayed far below its prior and b̂ did not move, the Coulomb
+  coefficients took up the damping instead;
 * R = ρ diag(K_r)⁻¹ (s/kg; the diagonal of the gain matrix K_r) weights the prediction error and gives (5.8)/(5.9)
   consistent units (with ρ = 1 the two terms of (5.8) are commensurate:
   r̄ ≈ Yθ̃/K_r where the feedback carries the model error). For Γ = 0 and
@@ -71,7 +103,11 @@ Slotine & Li (1989) (docs/departures.md §4), continuous time::
   in 6 s with exact measurements.
 * λ₀ is a rate (1/s): the thesis's per-sample factor 0.95-0.997 at 1 kHz is
   −ln(λ₀)/Δt = 3-51 s⁻¹; default 0.99 per sample ↔ 10.05 s⁻¹. k₀ bounds
-  ‖P̄‖₂ (spectral norm); P̄(0) = c I, c = ``p0`` < k₀.
+  ‖P̄'‖₂ (spectral norm); P̄'(0) = c I, c = ``p0`` < k₀. The study that
+  chose ρ, k₀, c, λ_f (above) ran with m = 1, the measured Y and S = I;
+  with the present defaults the defaults were checked, not re-tuned
+  (scripts/study_convergence.py): a larger k₀ makes the unexcited
+  directions swing (k₀ = 10³: m_link −23 … +141 % on ch5-quad).
 
 **Discretization (1 kHz).** At sample k, with Δt the period:
 
@@ -96,11 +132,13 @@ Slotine & Li (1989) (docs/departures.md §4), continuous time::
    ‖P̄‖₂ ≤ k₀ and P̄ stays positive definite (forgetting only stops
    earlier when P̄ is far from a multiple of I);
 3. estimate, the prediction term implicit (backward Euler, unconditionally
-   stable) and the tracking term explicit::
+   stable) and the tracking term explicit, in the scaled parameters
+   ϑ = θ/s (W, Y_d times S; Q the information of ϑ)::
 
-       (Q_k + Δt WᵀRW) θ̂_k = Q_k θ̂_{k−1} − Δt Yᵀ r̄ + Δt WᵀR (τ_f − w₀)
+       (Q_k + Δt WᵀRW) ϑ_k = Q_k ϑ_{k−1} − Δt Y_dᵀ r̄ + Δt WᵀR (τ_f − w₀)
 
-   with Y, r̄ of sample k (Y at θ-independent arguments q̂, q̇̂, ū, dū/dt);
+   θ̂_k = S ϑ_k, with Y_d, r̄ of sample k (Y_d at θ-independent arguments
+   q̂, q̇^d, q̈^d);
 4. τ_k from (5.7) with θ̂_k.
 
 ``make_adaptive`` is the same controller with Γ = 0 ("adaptive control

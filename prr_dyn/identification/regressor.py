@@ -1,4 +1,4 @@
-"""The filtered regressor of the composite adaptive law (docs/departures.md §4).
+"""The filtered regressor of the composite adaptive law (docs/departures.md §4, §9).
 
 The adaptive synchronized law (5.7)-(5.10), in the implementable composite
 form of Slotine & Li (1989), needs two regressors:
@@ -7,7 +7,8 @@ form of Slotine & Li (1989), needs two regressors:
   Slotine-Li regressor ``Y_slotine_li`` of :mod:`prr_dyn.symbolic.reduced`;
 * the prediction term, a *filtered* torque-prediction error W θ̂ − τ_f, where
   W and τ_f are the regressor and the applied force passed through the same
-  stable low-pass filter F(s) = λ/(s + λ), so that no q̈ is needed.
+  stable low-pass filter (F(s) = λ/(s + λ) below; order m further down), so
+  that no q̈ is needed.
 
 The second is built from the momentum form of (2.7): since Ḣ = C + Cᵀ
 (property (i) of ch. 2, exact for the Christoffel C used here),
@@ -27,6 +28,25 @@ signals (tests/test_symbolic_filtered.py measures the order). The
 regressors are those of π; for physical parameters use
 ``ParameterSet.regressor(W)`` and subtract ``W π_fixed`` from τ_f
 (:mod:`prr_dyn.identification.parameters`).
+
+**Order m (default 2).** F_m(s) = (λ/(s + λ))^m, a cascade of m
+first-order stages, keeps the identity: F_m(s)·s = λ(F_{m−1}(s) − F_m(s))
+(for m = 2: λ²s/(s+λ)² = λ[λ/(s+λ) − λ²/(s+λ)²]), so
+
+    τ_f = F_m[τ] = W θ,   W = λ (F_{m−1}[Y_p] − F_m[Y_p]) + F_m[Y_b]
+
+with every stage on Y_p started at Y_p(0) (then F_m[s x] has no start
+transient) and the others at 0. *Why second order.* In the controller Y_p
+is H v of the *differenced encoder reading*, v = (y_k − y_{k−1})/Δt, so the
+encoder signal reaches W through F_m(s) s²: for m = 1 its gain λω grows up
+to the Nyquist rate (≈ 1.6·10⁵ s⁻² at λ = 50 s⁻¹, 1 kHz), and quantization
+and noise (1.5 µm) make a W noise of several newtons, correlated with the
+force the feedback derives from the same readings, an errors-in-variables
+bias; for m = 2 the gain is bounded by λ² (2.5·10³ s⁻²). Measured on the
+data of one ch5-quad run (default encoders, known damping, least squares
+over the run): m = 1 puts m_link at +1005 %, m = 2 at +7.7 %, and both
+recover it to 0.05 % from the true positions (docs/identification.md, "Why
+the estimates drifted").
 
 **Drive friction.** With friction f(q̇) = Φ(q̇) F θ in the plant
 (:mod:`prr_dyn.identification.friction`) the momentum form reads
