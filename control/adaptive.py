@@ -244,6 +244,7 @@ class BGFEstimator:
         self.Q = np.eye(g) / self.p0
         self.p_bound = self.p0
         self.lam = self.lambda0 * max(0.0, 1.0 - self.p_bound / self.k0)
+        self.active = 0
 
     @property
     def p_norm(self) -> float:
@@ -277,6 +278,7 @@ class BGFEstimator:
         self.Q = 0.5 * (Qp + Qp.T)
         prev = self.theta
         self.theta = np.linalg.solve(A, b) * sc
+        raw = self.theta
         if not np.all(np.isfinite(self.theta)):
             raise InputValueError(f"the estimator diverged (θ̂ not finite): its gains are too large "
                                   f"for this parameter set (p0 = {self.p0}, k0 = {self.k0})")
@@ -284,6 +286,8 @@ class BGFEstimator:
             self.theta = np.clip(self.theta, *self.bounds)
         if self.projection is not None:
             self.theta = self.projection(self.theta, prev)
+        #: entries the box or the projection changed in the last update
+        self.active = int(np.count_nonzero(self.theta != raw))
         self.P = np.linalg.inv(self.Q)
         self.P = 0.5 * (self.P + self.P.T)
         self.p_bound = float(np.abs(self.P).sum(axis=1).max())   # ‖P̄‖∞ ≥ ‖P̄‖₂
@@ -492,7 +496,8 @@ class AdaptiveSynchronized(Synchronized):
         lim = self.force_limit
         self._tau_prev = np.minimum(np.maximum(tau, -lim), lim)
         self._y_prev = y.copy()
-        self._hist.append(np.concatenate([[t], theta, [est.p_bound, est.lam], est.Q.ravel()]))
+        self._hist.append(np.concatenate([[t], theta, [est.p_bound, est.lam, est.active if self.adapt else 0],
+                                          est.Q.ravel()]))
         self.last = err
         return tau
 
@@ -502,15 +507,17 @@ class AdaptiveSynchronized(Synchronized):
         """Per sample: t (s), theta_hat (N × γ, set units), P_norm (‖P̄'‖₂),
         P_min_eig (λ_min(P̄')), both by eigenvalues, P_bound (‖P̄'‖∞, the
         bound (5.10) uses), all of the scaled P̄' = S⁻¹P̄S⁻¹ (S = diag(s), the
-        parameter scale); forgetting (λ(t), 1/s); Q = P̄⁻¹ in the set's units
+        parameter scale); forgetting (λ(t), 1/s); projection_active (entries
+        of θ̂ the box or the consistency projection changed); Q = P̄⁻¹ in the set's units
         (S⁻¹ Q' S⁻¹), Q_scaled = P̄'⁻¹ = Q' (the estimator's state)."""
         g = self.pset.size
-        h = np.array(self._hist) if self._hist else np.zeros((0, g + 3 + g * g))
-        Qs = h[:, 3 + g:].reshape(-1, g, g)
+        h = np.array(self._hist) if self._hist else np.zeros((0, g + 4 + g * g))
+        Qs = h[:, 4 + g:].reshape(-1, g, g)
         ev = np.linalg.eigvalsh(Qs) if len(Qs) else np.ones((0, g))
         inv = 1.0 / self.estimator.scale
         return {"t": h[:, 0], "theta_hat": h[:, 1:1 + g], "P_norm": 1.0 / ev[:, 0],
                 "P_min_eig": 1.0 / ev[:, -1], "P_bound": h[:, 1 + g], "forgetting": h[:, 2 + g],
+                "projection_active": h[:, 3 + g],
                 "Q": Qs * np.outer(inv, inv), "Q_scaled": Qs, "names": list(self.pset.names)}
 
     def gains(self) -> dict:

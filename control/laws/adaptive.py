@@ -47,16 +47,18 @@ def bgf_function(n: int, g: int) -> ca.Function:
         b = ca.mtimes(Qp, ths) + dt * ca.mtimes(WR, rhs)
         b = b - dt * ca.mtimes(Ysc.T, r)
         Qn = 0.5 * (Qp + Qp.T)
-        thn = ca.fmax(ca.fmin(ca.fmax(ca.solve(A, b) * sc, lo), hi), floor)
+        raw = ca.solve(A, b) * sc
+        thn = ca.fmax(ca.fmin(ca.fmax(raw, lo), hi), floor)
+        active = ca.sum1(ca.vertcat(*[ca.if_else(thn[i] != raw[i], 1.0, 0.0) for i in range(g)]))
         P = ca.inv(Qn)
         P = 0.5 * (P + P.T)
         pb = ca.mmax(ca.sum2(ca.fabs(P)))
         lamn = lam0 * ca.fmax(0.0, 1.0 - pb / k0)
         _BGF[(n, g)] = ca.Function("bgf", [th, Q, lam, Y, r, W, rhs, R, dt, lam0, k0, lo, hi, floor, sc],
-                                   [ca.cse(x) for x in (thn, Qn, lamn, pb)],
+                                   [ca.cse(x) for x in (thn, Qn, lamn, pb, active)],
                                    ["theta", "Q", "lam", "Y", "r", "W", "rhs", "R", "dt",
                                     "lambda0", "k0", "lower", "upper", "floor", "scale"],
-                                   ["theta_next", "Q_next", "lam_next", "P_bound"])
+                                   ["theta_next", "Q_next", "lam_next", "P_bound", "active"])
     return _BGF[(n, g)]
 
 
@@ -148,6 +150,7 @@ class AdaptiveLaw(LawSpec):
         lb = lb + [("theta", g, "set units", "estimate after the update"),
                    ("P_bound", 1, "gain", "||P||_inf used in (5.10)"),
                    ("lam_f", 1, "1/s", "forgetting factor after the update"),
+                   ("active", 1, "1", "entries of theta the box or the projection changed"),
                    ("Q", (g, g), "inverse gain", "information matrix after the update")]
         return sb, pb, lb
 
@@ -196,8 +199,9 @@ class AdaptiveLaw(LawSpec):
         rhs = ca.if_else(on, tf - Wa[:, g], ca.MX.zeros(n))
         # estimator, law (5.7)
         theta, Q, lam_f, pbound = x["theta"], x["Q"], x["lam_f"], x["p_bound"]
+        active = ca.MX(0)
         if ctrl.adapt:
-            theta, Q, lam_f, pbound = bgf_function(n, g)(
+            theta, Q, lam_f, pbound, active = bgf_function(n, g)(
                 theta, Q, lam_f, Ya, err["r"], W, rhs, p["R"], p["dt"], p["lambda0"], p["k0"],
                 p["lower"], p["upper"], p["floor"], p["scale"])
         tau = ca.mtimes(Y, theta) + fixed + feedback(err, p)
@@ -210,7 +214,7 @@ class AdaptiveLaw(LawSpec):
             "tau_in_last": ca.if_else(on, tau_in, x["tau_in_last"]),
             "theta": theta, "Q": Q, "lam_f": lam_f, "p_bound": pbound}
         log = {k: err[k] for k in ("eps", "estar", "M_norm")} | {
-            "theta": theta, "P_bound": pbound, "lam_f": lam_f, "Q": Q}
+            "theta": theta, "P_bound": pbound, "lam_f": lam_f, "active": active, "Q": Q}
         return tau, nxt, log
 
     def initial(self, ctrl, y0, r, p, model):
@@ -267,4 +271,4 @@ class AdaptiveLaw(LawSpec):
         if logs:
             N, g = logs["theta"].shape
             ctrl._hist = list(np.column_stack([logs["t"], logs["theta"], logs["P_bound"],
-                                               logs["lam_f"], logs["Q"].reshape(N, g * g)]))
+                                               logs["lam_f"], logs["active"], logs["Q"].reshape(N, g * g)]))
