@@ -363,7 +363,7 @@ class AdaptiveSynchronized(Synchronized):
                  filter: float = DEFAULT_FILTER, weight=None, rho: float = DEFAULT_RHO,
                  adapt: bool = True, theta_bounds="default", friction=None,
                  filter_order: int = DEFAULT_FILTER_ORDER, scale=None, adaptation: str = "desired",
-                 **kw):
+                 delay: int = 0, **kw):
         super().__init__(context, **kw)
         from prr_dyn.identification.consistency import ConsistencyProjection
         from prr_dyn.identification.friction import friction_set
@@ -421,6 +421,11 @@ class AdaptiveSynchronized(Synchronized):
                                   f"got {adaptation!r}")
         #: the tracking term's regressor in (5.8): "desired" Y_d or "measured" Y
         self.adaptation = adaptation
+        if isinstance(delay, bool) or delay not in (0, 1):
+            raise InputValueError(f"delay must be 0 or 1 samples, got {delay!r}")
+        #: samples of computation delay the prediction assumes (the drive
+        #: holds τ_{k−1−delay} over [t_{k−1}, t_k))
+        self.delay = int(delay)
         self.adapt = bool(adapt)
         self.lambda0, self.k0, self.p0, self.lam_f = float(lambda0), float(k0), float(p0), float(filter)
         self._E, self._pi_fixed = self.pset.E, self.pset.pi_fixed
@@ -437,6 +442,7 @@ class AdaptiveSynchronized(Synchronized):
         self.filter.reset()
         self._y_prev = None
         self._tau_prev = None
+        self._tau_prev2 = None
         self._hist = []
 
     @property
@@ -460,7 +466,7 @@ class AdaptiveSynchronized(Synchronized):
             fixed_b = fixed_b + self.friction.force(vm)
         Ap = np.column_stack([Yp @ self._E, Yp @ self._pi_fixed + self._arm * vm])
         Ab = np.column_stack([YbE, fixed_b])
-        Wa, tf = self.filter.update(Ap, Ab, self._tau_prev)
+        Wa, tf = self.filter.update(Ap, Ab, self._tau_prev2 if self.delay else self._tau_prev)
         g = self.pset.size
         return Wa[:, :g], tf - Wa[:, g]
 
@@ -494,6 +500,7 @@ class AdaptiveSynchronized(Synchronized):
         theta = est.theta
         tau = Y @ theta + fixed + self.feedback(err)                       # (5.7)
         lim = self.force_limit
+        self._tau_prev2 = np.zeros(self.n) if self._tau_prev is None else self._tau_prev
         self._tau_prev = np.minimum(np.maximum(tau, -lim), lim)
         self._y_prev = y.copy()
         self._hist.append(np.concatenate([[t], theta, [est.p_bound, est.lam, est.active if self.adapt else 0],

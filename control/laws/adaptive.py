@@ -122,6 +122,7 @@ class AdaptiveLaw(LawSpec):
         sb = sb + [("count", 1, "1", "samples since reset, saturated at 2"),
                    ("y_last", n, "m | rad", "reading of the last sample (prediction data)"),
                    ("tau_last", n, "N | N m", "clipped force of the last sample"),
+                   ("tau_last2", n, "N | N m", "clipped force of the sample before (0 before the start)"),
                    *[(f"zp{j}", (n, gp), "regressor", f"filter stage {j}: F_{j}[Y_p] of [Y_p E, Y_p pi_fixed + arm v]")
                      for j in range(1, m + 1)],
                    *[(f"zb{j}", (n, gp), "regressor", f"filter stage {j}: F_{j}[Y_b] of [Y_b E, Y_b pi_fixed]")
@@ -146,7 +147,8 @@ class AdaptiveLaw(LawSpec):
                    ("scale", g, "set units", "parameter scale s: the estimator runs on theta/s"),
                    ("fa", 1, "1", "filter coefficient (1 - h)/(1 + h), h = lambda_f dt/2"),
                    ("fb", 1, "1", "filter coefficient h/(1 + h)"),
-                   ("flam", 1, "1/s", "filter bandwidth lambda_f")]
+                   ("flam", 1, "1/s", "filter bandwidth lambda_f"),
+                   ("delay", 1, "sample", "computation delay the prediction assumes (0 or 1)")]
         lb = lb + [("theta", g, "set units", "estimate after the update"),
                    ("P_bound", 1, "gain", "||P||_inf used in (5.10)"),
                    ("lam_f", 1, "1/s", "forgetting factor after the update"),
@@ -182,7 +184,7 @@ class AdaptiveLaw(LawSpec):
         Ap = ca.horzcat(YpE, Ypf + arm * vm)
         Ab = ca.horzcat(YbE, friction_feedforward(ctrl, Ybf, vm, p))    # fed-forward friction: in w₀
         a, b = p["fa"], p["fb"]
-        tau_in = x["tau_last"]
+        tau_in = ca.if_else(p["delay"] > 0.5, x["tau_last2"], x["tau_last"])
         on, started = c > 0, c > 1
 
         def pick(update, start, keep):
@@ -208,6 +210,7 @@ class AdaptiveLaw(LawSpec):
         lim = p["force_limit"]
         nxt = SynchronizedLaw.next_state(err) | {
             "count": ca.fmin(c + 1, 2), "y_last": y, "tau_last": ca.fmin(ca.fmax(tau, -lim), lim),
+            "tau_last2": x["tau_last"],
             **{f"zp{j + 1}": v for j, v in enumerate(zp)}, **{f"zb{j + 1}": v for j, v in enumerate(zb)},
             **{f"zt{j + 1}": v for j, v in enumerate(zt)},
             "Ap_last": ca.if_else(on, Ap, x["Ap_last"]), "Ab_last": ca.if_else(on, Ab, x["Ab_last"]),
@@ -234,7 +237,7 @@ class AdaptiveLaw(LawSpec):
             "R": ctrl.R, "lambda0": est.lambda0, "k0": est.k0, "lower": lo, "upper": hi,
             "floor": projection_floor(est.projection, g),
             "theta0": est.theta0, "p0": est.p0, "scale": est.scale,
-            "fa": flt._a, "fb": flt._b, "flam": flt.lam}
+            "fa": flt._a, "fb": flt._b, "flam": flt.lam, "delay": float(ctrl.delay)}
 
     def state(self, ctrl):
         est, flt = ctrl.estimator, ctrl.filter
@@ -246,6 +249,7 @@ class AdaptiveLaw(LawSpec):
             "count": count,
             "y_last": ctrl.velocity.y if ctrl._y_prev is None else ctrl._y_prev,
             "tau_last": np.zeros(n) if ctrl._tau_prev is None else ctrl._tau_prev,
+            "tau_last2": np.zeros(n) if ctrl._tau_prev2 is None else ctrl._tau_prev2,
             **{f"{k}{j + 1}": (zero if z is None else z[j]) for k, z, zero in
                (("zp", flt._zp, zeros), ("zb", flt._zb, zeros), ("zt", flt._zt, np.zeros(n)))
                for j in range(flt.order)},
@@ -264,6 +268,7 @@ class AdaptiveLaw(LawSpec):
         count = int(x["count"][0])
         ctrl._y_prev = x["y_last"] if count > 0 else None
         ctrl._tau_prev = x["tau_last"] if count > 0 else None
+        ctrl._tau_prev2 = x["tau_last2"] if count > 0 else None
         if count > 1:
             flt._zp, flt._zb, flt._zt = ([x[f"{k}{j}"] for j in range(1, flt.order + 1)]
                                          for k in ("zp", "zb", "zt"))
