@@ -6,11 +6,15 @@ A-S (``friction="per_joint"``: the thesis's three masses and (b, F_c, F_s)
 per slider, 12 parameters) with the default encoders, on
 
 (a) the ``lab`` plant without geometric errors (variation 0: friction,
-    the ±2 % carried mass, the one-sample delay), the designed exciting
+    the ±2 % carried mass, the one-sample delay, which the prediction is
+    told, ``delay=1``; one run not told), 12 s of the designed exciting
     trajectory (:func:`prr_dyn.identification.excitation.exciting_reference`)
     against the hand-made multi-sine (:func:`prr_dyn.thesis.reproduce.excitation_reference`):
     per parameter the final error (%), the time after which it stays within
     5 % of the plant's value (s; None if it does not), the largest deviation;
+    also with the carried mass at its nominal value (the ±2 % draw is a
+    point mass at the platform centre, which the one-parameter platform of
+    the thesis's set cannot represent: the estimate absorbs it in m_link);
 (b) the same plant with the P-R-R's calibration errors
     (:func:`prr_dyn.thesis.prr.calibration_errors`, seeded draw 0), which
     the controller does not know: the bias (final error);
@@ -34,6 +38,7 @@ from dataclasses import replace
 import numpy as np
 
 import prr_dyn
+from prr_dyn.control.adaptive import THETA0
 from prr_dyn.identification import excitation
 from prr_dyn.identification.friction import friction_set
 from prr_dyn.identification.parameters import thesis_set
@@ -62,21 +67,18 @@ def lab_plant(setup, geometry: bool):
     return plant
 
 
-def controller_options(mech, plant, friction: bool) -> dict:
-    """A-S with (b, F_c, F_s) per slider on the plant's v_s, ε (declared), or the thesis's θ."""
+def controller_options(mech, plant, friction: bool, told: bool = True) -> dict:
+    """A-S with (b, F_c, F_s) per slider on the plant's v_s, ε (declared), or
+    the thesis's θ; the prediction told the plant's delay (``told``) or not."""
+    delay = {"delay": int(plant.delay)} if told else {}
     if not friction:
-        return {}
+        return delay
     fr, d = plant.friction, mech.drive_friction
     basis = DriveFriction.make(mech.n, viscous=d.viscous, coulomb=d.coulomb, static=d.static,
                                stribeck_velocity=fr.stribeck_velocity, smoothing=fr.smoothing)
     pset = thesis_set(mech) + friction_set(mech, friction=basis)
-    theta0 = np.concatenate([np.asarray(experiments_theta0()), basis.coefficients.ravel()])
-    return {"parameter_set": pset, "theta0": theta0}
-
-
-def experiments_theta0():
-    from prr_dyn.control.adaptive import THETA0
-    return THETA0
+    theta0 = np.concatenate([np.asarray(THETA0), basis.coefficients.ravel()])
+    return {"parameter_set": pset, "theta0": theta0, **delay}
 
 
 def analyse(run) -> dict:
@@ -110,17 +112,17 @@ def analyse(run) -> dict:
             "samples": int(len(t))}
 
 
-def _run(setup, plant, friction=True):
+def _run(setup, plant, friction=True, told=True):
     setup = replace(setup, plant=plant)
     t0 = time.perf_counter()
     run = simulate(setup.experiment, "as", setup=setup,
-                   controller_options=controller_options(setup.mech, plant, friction))
+                   controller_options=controller_options(setup.mech, plant, friction, told))
     out = analyse(run)
     out["wall_s"] = time.perf_counter() - t0
     return out
 
 
-def study(duration: float = 6.0, only=None) -> dict:
+def study(duration: float = 12.0, only=None) -> dict:
     mech = prr_dyn.load("prr")
     ik = experiments.prr_inverse_kinematics(mech)
     res = {}
@@ -133,12 +135,19 @@ def study(duration: float = 6.0, only=None) -> dict:
             if only not in (None, key):
                 continue
             res[key] = {name: _run(st, lab_plant(st, geometry)) for name, st in trajs.items()}
+            if key == "a":
+                des = trajs["designed"]
+                res[key]["designed, delay not told"] = _run(des, lab_plant(des, False), told=False)
+                for name, st in trajs.items():
+                    res[key][f"{name}, carried mass nominal"] = _run(
+                        st, replace(lab_plant(st, False), pi=st.plant.pi))
     if only in (None, "c"):
         st = experiments.setup("ch5-quad", mech=mech)
         lab = plant_profile(st, "lab", 0)
         res["c"] = {"ideal, thesis θ": _run(st, st.plant, friction=False),
                     "ideal, friction in θ": _run(st, st.plant),
-                    "lab, friction in θ": _run(st, lab)}
+                    "lab, friction in θ": _run(st, lab),
+                    "lab, friction in θ, delay not told": _run(st, lab, told=False)}
     return res
 
 
@@ -166,7 +175,8 @@ def _print(res):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true", help="print the results as JSON")
-    ap.add_argument("--duration", type=float, default=6.0, help="length of the exciting runs (s)")
+    ap.add_argument("--duration", type=float, default=12.0,
+                    help="length of the exciting runs (s; whole periods of the designed one)")
     ap.add_argument("--only", choices=("a", "b", "c"), help="one part of the study")
     a = ap.parse_args(argv)
     res = study(a.duration, a.only)
