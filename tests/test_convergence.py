@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from prr_dyn.control import base, registry
+from prr_dyn.control.adaptive import THETA0
 from prr_dyn.control.laws.controller import LawController
 from prr_dyn.errors import InputValueError
 from prr_dyn.model.friction import DriveFriction
@@ -44,7 +45,9 @@ def _make(st, sim, **options):
     model = base.ControllerModel(st.mech, st.plant.armature, resources=sim.res)
     ctx = base.ControllerContext(st.mech, model, st.dt, st.plant.force_limit, st.experiment,
                                  st.reference)
-    return registry.make("as", ctx, friction="per_joint", **options)
+    # friction from 0 (not from the declared damping): b̂ has to be found
+    theta0 = np.concatenate([THETA0, np.zeros(9)])
+    return registry.make("as", ctx, friction="per_joint", theta0=theta0, **options)
 
 
 def _deviation(prr, **options):
@@ -67,7 +70,7 @@ def test_old_estimator_drifts_new_one_stays_in_band(prr):
     −11.9 % … +3.3 %: m_link keeps most of its initial −11.9 % because
     ch5-quad hardly excites it), never at the projection's 0 kg, and the
     three dampings within 10 % of 8.29 N s/m at 1.2 s (measured −3.9 …
-    −2.3 %; they start at 0, nothing is declared, and rise through the
+    −2.3 %; they start at 0, not at the declared value, and rise through the
     first second)."""
     old, true = _deviation(prr, **OLD)
     new, _ = _deviation(prr)
