@@ -141,6 +141,14 @@ Slotine & Li (1989) (docs/departures.md §4), continuous time::
    q̂, q̇^d, q̈^d);
 4. τ_k from (5.7) with θ̂_k.
 
+**Computation delay** (``delay`` 0 or 1 samples, default 0). A drive that
+applies the force one sample late (the ``lab`` plant) held τ_{k−2}, not
+τ_{k−1}, over [t_{k−1}, t_k); step 1 then pairs the interval with the wrong
+force, an error ≈ Δt dτ_f/dt in the prediction that biases the estimate
+(on the lab plant b −24 … −10 %, m_bracket +14 %: docs/identification.md).
+``delay=1`` pairs τ_{k−2} (0 at k = 1, the drive's initial hold); the
+control law (5.7) is unchanged by it.
+
 ``make_adaptive`` is the same controller with Γ = 0 ("adaptive control
 without synchronization", the thesis's comparison); ``make_as`` the A-S
 law with Γ of the synchronized gain rule (ΛΓ = 0.06). Gains K_r, K_e, Λ by
@@ -351,7 +359,11 @@ class AdaptiveSynchronized(Synchronized):
     ``None`` switches the projection off; ``friction`` None | "per_joint" |
     "shared": estimate the drive friction too (module docstring);
     ``friction_feedforward`` (Synchronized's option) feeds the declared
-    friction forward instead.
+    friction forward instead (then it is also in the prediction's known
+    part w₀); ``filter_order`` m (1 | 2) of the prediction filter;
+    ``adaptation`` "desired" | "measured" (the tracking term's regressor);
+    ``scale`` the parameter scale s (default :func:`parameter_scale`);
+    ``delay`` the samples of computation delay the prediction assumes.
 
     The parameter set defaults to the experiment's (``parameters`` of an
     experiment file), else the thesis set on the P-R-R, else one mass per

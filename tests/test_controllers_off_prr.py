@@ -104,10 +104,11 @@ def test_pseudo_inertia_round_trip(prr):
 def test_full_inertial_estimates_stay_consistent_in_closed_loop(five_bar):
     """A-S estimating all 10 parameters of every body of the five-bar
     (vertical plane, gravity): every body's pseudo-inertia stays PSD at
-    every sample, and the run tracks. P̄(0) = 0.01, k₀ = 0.1: the defaults
-    (10, 100 kg s²/m²) are for the P-R-R's 4 kg bodies; on 0.2 kg links and
-    their kg m² inertias the explicit tracking term diverges with them, which
-    the estimator reports as a typed error."""
+    every sample, and the run tracks, with the default estimator (P̄ scaled
+    per parameter by |θ̂(0)|, control/adaptive.py "Parameter scale") and with
+    a small P̄(0) = 0.01, k₀ = 0.1. (Before the scale, the defaults' unscaled
+    P̄(0) = 10 I made the explicit tracking term diverge on the 0.2 kg links
+    and their kg m² inertias.)"""
     from prr_dyn.simulation import experiment_file
     from prr_dyn.simulation.experiment import setup
     from prr_dyn.simulation.runner import simulate
@@ -116,11 +117,10 @@ def test_full_inertial_estimates_stay_consistent_in_closed_loop(five_bar):
                                "limits": {"v_max": 0.2, "a_max": 2.0}, "dwell": 0.1,
                                "parameters": "full"}, source="full.yaml")
     st = setup(e, mech=five_bar)
-    with pytest.raises(InputValueError, match="diverged"), np.errstate(over="ignore", invalid="ignore"):
-        simulate(e, "as", setup=st)
-    run = simulate(e, "as", setup=st, controller_options={"p0": 0.01, "k0": 0.1})
-    hist = run.controller.history["theta_hat"]
-    assert hist.shape[1] == 10 * (five_bar.model.njoints - 1)
-    proj = consistency.ConsistencyProjection(run.controller.pset)
-    assert all(proj.check(th) for th in hist[:: max(1, len(hist) // 200)])
-    assert max(run.metrics["max_abs_error_q_deg"]) < 0.1
+    for options in ({}, {"p0": 0.01, "k0": 0.1}):
+        run = simulate(e, "as", setup=st, controller_options=options)
+        hist = run.controller.history["theta_hat"]
+        assert hist.shape[1] == 10 * (five_bar.model.njoints - 1)
+        proj = consistency.ConsistencyProjection(run.controller.pset)
+        assert all(proj.check(th) for th in hist[:: max(1, len(hist) // 200)])
+        assert max(run.metrics["max_abs_error_q_deg"]) < 0.1
