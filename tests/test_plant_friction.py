@@ -167,7 +167,10 @@ def test_compiled_loop_equals_python_loop_on_the_lab_plant(prr, controller):
     to 1e-12 relative. Why 1e-12: they differ only in the order of
     floating-point operations in the law (measured ≤ 3e-14 on τ without
     friction), which the stable loop does not amplify; a missing delay or
-    friction term shows as ~1e-3."""
+    friction term shows as ~1e-3. The passive joints of q_full come from
+    each loop's own closure solve, Newton stopped at |Φ| ≤ 1e-14 L: they
+    agree to that tolerance times the closure's conditioning, 1e-11
+    relative (measured 1.2e-12 with A-S while its τ, q agree to 3e-16)."""
     st = experiments.setup("ch5-line", mech=prr)
     st.plant = plants.plant_profile(st, "lab", 2)
     assert st.plant.delay == 1 and st.plant.friction.coulomb.min() > 0
@@ -175,9 +178,9 @@ def test_compiled_loop_equals_python_loop_on_the_lab_plant(prr, controller):
     a = sim.run(_controller(st, sim, controller), st.reference, compiled=True, progress=False)
     b = sim.run(_controller(st, sim, controller), st.reference, compiled=False, progress=False)
     np.testing.assert_array_equal(a.y, b.y)
-    for f in ("tau_cmd", "tau", "q", "dq", "q_full"):
+    for f, tol in (("tau_cmd", 1e-12), ("tau", 1e-12), ("q", 1e-12), ("dq", 1e-12), ("q_full", 1e-11)):
         x, y = getattr(a, f), getattr(b, f)
-        assert np.abs(x - y).max() <= 1e-12 * np.abs(x).max(), f
+        assert np.abs(x - y).max() <= tol * np.abs(x).max(), f
     np.testing.assert_array_equal(a.tau[0], np.zeros(3))     # the delay: nothing before τ_0
 
 
