@@ -105,7 +105,7 @@ def test_full_inertial_estimates_stay_consistent_in_closed_loop(five_bar):
     """A-S estimating all 10 parameters of every body of the five-bar
     (vertical plane, gravity): every body's pseudo-inertia stays PSD at
     every sample, and the run tracks, with the default estimator (P̄ scaled
-    per parameter by |θ̂(0)|, control/adaptive.py "Parameter scale") and with
+    per parameter by |θ̂(0)|, control/adaptive.py, the item on S) and with
     a small P̄(0) = 0.01, k₀ = 0.1. (Before the scale, the defaults' unscaled
     P̄(0) = 10 I made the explicit tracking term diverge on the 0.2 kg links
     and their kg m² inertias.)"""
