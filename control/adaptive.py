@@ -37,16 +37,48 @@ both at once are refused.
 Bounded-gain-forgetting estimator (5.8)-(5.10) in the composite form of
 Slotine & Li (1989) (docs/departures.md §4), continuous time::
 
-    dθ̂/dt      = −P̄ (Yᵀ r̄ + Wᵀ R (W θ̂ + w₀ − τ_f))                 (5.8)
+    dθ̂/dt      = −P̄ (Y_dᵀ r̄ + Wᵀ R (W θ̂ + w₀ − τ_f))                (5.8)
     d(P̄⁻¹)/dt  = −λ(t) P̄⁻¹ + Wᵀ R W                                 (5.9)
-    λ(t)       = λ₀ (1 − ‖P̄‖₂ / k₀)                                  (5.10)
+    λ(t)       = λ₀ (1 − ‖S⁻¹P̄S⁻¹‖₂ / k₀)                            (5.10)
 
-* Y: the control-law regressor above (tracking term);
+* Y_d = Y(q, q̇^d, q̇^d, q̈^d) E (+ Φ(q̇^d) F): the tracking term's regressor,
+  the control law's Slotine-Li regressor at the *measured* configuration
+  but the *reference's* velocity and acceleration (the desired compensation
+  of Sadegh & Horowitz 1990; ``adaptation="desired"``, default). The
+  control law (5.7) keeps the measured Y. ``adaptation="measured"`` puts
+  the measured Y in (5.8) too (this module's earlier law): with encoder
+  noise, dū/dt = q̈^d − Λė*̂ and r̄ = ė̂ + Λe* carry the same differentiated
+  noise, so E[Yᵀr̄] ≠ 0 at rest (≈ −Λ H_θ E[ė̂²] for the mass columns) and
+  the masses rise without any motion (docs/identification.md, "Why the
+  estimates drifted"). With Y_d, V̇ (5.15) gains r̄ᵀ(Y − Y_d)θ̃, which
+  vanishes with the tracking errors (Y − Y_d is linear in ė, e*, ė* for the
+  inertial columns): V̇ ≤ 0 holds where ‖r̄‖ K_r dominates c‖θ̃‖‖(ė, e*, ė*)‖,
+  a local statement (for the friction columns only where the velocity error
+  is small against the smoothing ε);
 * W, w₀, τ_f: the prediction regressor, its θ-independent column and the
-  applied force, passed through the same low-pass F(s) = λ_f/(s + λ_f)
+  applied force, passed through the same low-pass F_m(s) = (λ_f/(s + λ_f))^m,
+  order m = 2 by default (``filter_order``)
   (:class:`prr_dyn.identification.regressor.FilteredRegressor`, the momentum form
-  τ = d/dt(H q̇) − Cᵀq̇ + G): W θ + w₀ = τ_f, no q̈ needed. P̄ is γ×γ
-  (γ = number of estimated parameters), symmetric, not diagonal.
+  τ = d/dt(H q̇) − Cᵀq̇ + G): W θ + w₀ = τ_f, no q̈ needed. With m = 1 the
+  momentum H v of the differenced reading reaches W through F_1(s)·s, i.e.
+  the encoder signal through F_1(s)s², whose gain grows as λ_f ω up to the
+  Nyquist rate: quantization and noise then dominate W and w₀ (the
+  armature's column), an errors-in-variables bias (+1005 % on m_link by
+  least squares over a whole ch5-quad run). m = 2 bounds that gain by λ_f²
+  (+7.7 %). P̄ is γ×γ (γ = number of estimated parameters), symmetric, not
+  diagonal.
+* S = diag(s): the parameter scale (``scale``; default
+  :func:`parameter_scale`): the estimator runs on θ/s, i.e. P̄(0) = c S²
+  and (5.10) bounds the scaled P̄' = S⁻¹P̄S⁻¹. The law is (5.8)-(5.10) with
+  that P̄ (the same V, (5.15), in θ̃ᵀP̄⁻¹θ̃ = (θ̃/s)ᵀP̄'⁻¹(θ̃/s)). s = |θ̂(0)|
+  makes P̄(0) a relative prior (each mass uncertain in proportion to its
+  size); for parameters starting at 0 it is the size at which a unit of
+  the parameter acts on W as a kilogram does: a mass m moving at v enters
+  W as ≈ m λ_f v after a speed change, a viscous b as b v, a Coulomb F as
+  F, hence s_b = λ_f, s_F = λ_f v_c. With c I in mixed units (kg and
+  N s/m) the damping's information (R v² Δt per sample, ≈ 0.3 (m/s)² s/kg ×
+  0.02) stayed far below its prior and b̂ did not move, the Coulomb
+  coefficients took up the damping instead;
 * R = ρ diag(K_r)⁻¹ (s/kg; the diagonal of the gain matrix K_r) weights the prediction error and gives (5.8)/(5.9)
   consistent units (with ρ = 1 the two terms of (5.8) are commensurate:
   r̄ ≈ Yθ̃/K_r where the feedback carries the model error). For Γ = 0 and
@@ -71,7 +103,11 @@ Slotine & Li (1989) (docs/departures.md §4), continuous time::
   in 6 s with exact measurements.
 * λ₀ is a rate (1/s): the thesis's per-sample factor 0.95-0.997 at 1 kHz is
   −ln(λ₀)/Δt = 3-51 s⁻¹; default 0.99 per sample ↔ 10.05 s⁻¹. k₀ bounds
-  ‖P̄‖₂ (spectral norm); P̄(0) = c I, c = ``p0`` < k₀.
+  ‖P̄'‖₂ (spectral norm); P̄'(0) = c I, c = ``p0`` < k₀. The study that
+  chose ρ, k₀, c, λ_f (above) ran with m = 1, the measured Y and S = I;
+  with the present defaults the defaults were checked, not re-tuned
+  (scripts/study_convergence.py): a larger k₀ makes the unexcited
+  directions swing (k₀ = 10³: m_link −23 … +141 % on ch5-quad).
 
 **Discretization (1 kHz).** At sample k, with Δt the period:
 
@@ -96,12 +132,22 @@ Slotine & Li (1989) (docs/departures.md §4), continuous time::
    ‖P̄‖₂ ≤ k₀ and P̄ stays positive definite (forgetting only stops
    earlier when P̄ is far from a multiple of I);
 3. estimate, the prediction term implicit (backward Euler, unconditionally
-   stable) and the tracking term explicit::
+   stable) and the tracking term explicit, in the scaled parameters
+   ϑ = θ/s (W, Y_d times S; Q the information of ϑ)::
 
-       (Q_k + Δt WᵀRW) θ̂_k = Q_k θ̂_{k−1} − Δt Yᵀ r̄ + Δt WᵀR (τ_f − w₀)
+       (Q_k + Δt WᵀRW) ϑ_k = Q_k ϑ_{k−1} − Δt Y_dᵀ r̄ + Δt WᵀR (τ_f − w₀)
 
-   with Y, r̄ of sample k (Y at θ-independent arguments q̂, q̇̂, ū, dū/dt);
+   θ̂_k = S ϑ_k, with Y_d, r̄ of sample k (Y_d at θ-independent arguments
+   q̂, q̇^d, q̈^d);
 4. τ_k from (5.7) with θ̂_k.
+
+**Computation delay** (``delay`` 0 or 1 samples, default 0). A drive that
+applies the force one sample late (the ``lab`` plant) held τ_{k−2}, not
+τ_{k−1}, over [t_{k−1}, t_k); step 1 then pairs the interval with the wrong
+force, an error ≈ Δt dτ_f/dt in the prediction that biases the estimate
+(on the lab plant b −24 … −10 %, m_bracket +14 %: docs/identification.md).
+``delay=1`` pairs τ_{k−2} (0 at k = 1, the drive's initial hold); the
+control law (5.7) is unchanged by it.
 
 ``make_adaptive`` is the same controller with Γ = 0 ("adaptive control
 without synchronization", the thesis's comparison); ``make_as`` the A-S
@@ -122,7 +168,10 @@ import numpy as np
 
 from prr_dyn.errors import InputValueError
 
+from prr_dyn.identification.regressor import DEFAULT_FILTER_ORDER, FilteredRegressor
+
 from .base import ControllerContext
+from .estimator import BGFEstimator, parameter_scale, speed_scale
 from .synchronized import Synchronized
 
 __all__ = ["AdaptiveSynchronized", "BGFEstimator", "make_as", "make_adaptive", "THETA0",
@@ -133,6 +182,9 @@ __all__ = ["AdaptiveSynchronized", "BGFEstimator", "make_as", "make_adaptive", "
 #: The ``friction`` option: None (θ as given), or friction coefficients
 #: (b, F_c, F_s) estimated per actuated joint or shared by all.
 FRICTION_OPTIONS = (None, "per_joint", "shared")
+#: The ``adaptation`` option: the tracking term of (5.8) with the desired
+#: regressor Y_d (default) or the control law's measured Y.
+ADAPTATION_REGRESSORS = ("desired", "measured")
 #: θ̂(0) of the thesis's experiments (ch. 5.4): m_platform, m_link, m_bracket (kg).
 THETA0 = (3.90, 0.32, 3.3)
 #: λ₀ (1/s): per-sample forgetting factor 0.99 at 1 kHz (−ln 0.99 / 1 ms).
@@ -151,92 +203,6 @@ DEFAULT_RHO = 1000.0
 #: from ~200 rad/s on).
 TUNED_BANDWIDTH_AS = 247.1
 TUNED_BANDWIDTH_ADAPTIVE = 247.1
-
-
-class BGFEstimator:
-    """The discrete bounded-gain-forgetting composite estimator (module
-    docstring, steps 2-3). ``theta0`` (γ,), ``p0`` = c, ``k0``, ``lambda0``
-    (1/s), ``dt`` (s). State: ``theta``, ``Q`` = P̄⁻¹, ``P`` = P̄, ``lam``."""
-
-    def __init__(self, theta0, *, p0: float, k0: float, lambda0: float, dt: float, bounds=None,
-                 projection=None):
-        theta0 = np.asarray(theta0, float).ravel()
-        #: optional projection ``projection(θ_candidate, θ_previous) -> θ``
-        #: applied after each update (after the box ``bounds``), e.g. onto the
-        #: physically consistent set
-        #: (:class:`prr_dyn.identification.consistency.ConsistencyProjection`).
-        self.projection = projection
-        #: optional projection box (lower, upper) of θ̂ (same units as θ): the
-        #: update is clipped onto it. Not in the thesis. With masses ≥ 0 the
-        #: controller's Ĥ stays ≥ the known armature > 0 whatever the
-        #: estimates do; without excitation, encoder noise makes θ̂ drift
-        #: (to negative masses unprojected, to the bound projected).
-        self.bounds = None if bounds is None else tuple(
-            np.broadcast_to(np.asarray(b, float), theta0.shape).copy() for b in bounds)
-        if self.bounds is not None and not np.all(self.bounds[0] <= self.bounds[1]):
-            raise InputValueError(f"estimator bounds need lower <= upper, got {bounds!r}")
-        for name, v in (("p0", p0), ("k0", k0), ("dt", dt)):
-            if not (np.isfinite(v) and v > 0):
-                raise InputValueError(f"estimator {name} must be > 0, got {v!r}")
-        if not (np.isfinite(lambda0) and lambda0 >= 0) or lambda0 * dt >= 1:
-            raise InputValueError(f"lambda0 must be a rate in [0, 1/dt) 1/s, got {lambda0!r}")
-        if not p0 < k0:
-            raise InputValueError(f"P(0) = p0 I needs p0 < k0 (got {p0} >= {k0})")
-        if not np.all(np.isfinite(theta0)):
-            raise InputValueError("theta0 holds NaN or inf")
-        self.theta0, self.p0, self.k0, self.lambda0, self.dt = theta0, float(p0), float(k0), \
-            float(lambda0), float(dt)
-        self.reset()
-
-    def reset(self) -> None:
-        g = self.theta0.size
-        self.theta = self.theta0.copy()
-        self.P = np.eye(g) * self.p0
-        self.Q = np.eye(g) / self.p0
-        self.p_bound = self.p0
-        self.lam = self.lambda0 * max(0.0, 1.0 - self.p_bound / self.k0)
-
-    @property
-    def p_norm(self) -> float:
-        """‖P̄‖₂ = 1/λ_min(Q) (exact, for reports; the law uses :attr:`p_bound`)."""
-        return 1.0 / float(np.linalg.eigvalsh(self.Q)[0])
-
-    @property
-    def p_min(self) -> float:
-        """λ_min(P̄) = 1/λ_max(Q)."""
-        return 1.0 / float(np.linalg.eigvalsh(self.Q)[-1])
-
-    def update(self, Y=None, r=None, W=None, pred_rhs=None, R=None) -> np.ndarray:
-        """One sample: tracking data Y (n × γ), r̄ (n,); prediction data W
-        (n × γ), pred_rhs = τ_f − w₀ (n,), weight R (n,) (diagonal). Either
-        pair may be None. Returns θ̂_k (a view: copy to keep)."""
-        dt = self.dt
-        Qp = np.exp(-self.lam * dt) * self.Q
-        A = Qp.copy()
-        b = Qp @ self.theta
-        if W is not None:
-            WR = W.T * R                                   # Wᵀ R  (γ × n)
-            WRW = WR @ W
-            Qp = Qp + dt * WRW
-            A = Qp + dt * WRW
-            b = Qp @ self.theta + dt * (WR @ pred_rhs)
-        if Y is not None:
-            b = b - dt * (Y.T @ r)
-        self.Q = 0.5 * (Qp + Qp.T)
-        prev = self.theta
-        self.theta = np.linalg.solve(A, b)
-        if not np.all(np.isfinite(self.theta)):
-            raise InputValueError(f"the estimator diverged (θ̂ not finite): its gains are too large "
-                                  f"for this parameter set (p0 = {self.p0}, k0 = {self.k0})")
-        if self.bounds is not None:
-            self.theta = np.clip(self.theta, *self.bounds)
-        if self.projection is not None:
-            self.theta = self.projection(self.theta, prev)
-        self.P = np.linalg.inv(self.Q)
-        self.P = 0.5 * (self.P + self.P.T)
-        self.p_bound = float(np.abs(self.P).sum(axis=1).max())   # ‖P̄‖∞ ≥ ‖P̄‖₂
-        self.lam = self.lambda0 * max(0.0, 1.0 - self.p_bound / self.k0)
-        return self.theta
 
 
 def _is_prr(mech) -> bool:
@@ -269,7 +235,11 @@ class AdaptiveSynchronized(Synchronized):
     ``None`` switches the projection off; ``friction`` None | "per_joint" |
     "shared": estimate the drive friction too (module docstring);
     ``friction_feedforward`` (Synchronized's option) feeds the declared
-    friction forward instead.
+    friction forward instead (then it is also in the prediction's known
+    part w₀); ``filter_order`` m (1 | 2) of the prediction filter;
+    ``adaptation`` "desired" | "measured" (the tracking term's regressor);
+    ``scale`` the parameter scale s (default :func:`parameter_scale`);
+    ``delay`` the samples of computation delay the prediction assumes.
 
     The parameter set defaults to the experiment's (``parameters`` of an
     experiment file), else the thesis set on the P-R-R, else one mass per
@@ -279,12 +249,13 @@ class AdaptiveSynchronized(Synchronized):
     def __init__(self, context: ControllerContext, *, parameter_set=None, theta0=None,
                  lambda0: float = DEFAULT_LAMBDA0, k0: float = DEFAULT_K0, p0: float = DEFAULT_P0,
                  filter: float = DEFAULT_FILTER, weight=None, rho: float = DEFAULT_RHO,
-                 adapt: bool = True, theta_bounds="default", friction=None, **kw):
+                 adapt: bool = True, theta_bounds="default", friction=None,
+                 filter_order: int = DEFAULT_FILTER_ORDER, scale=None, adaptation: str = "desired",
+                 delay: int = 0, **kw):
         super().__init__(context, **kw)
         from prr_dyn.identification.consistency import ConsistencyProjection
         from prr_dyn.identification.friction import friction_set
         from prr_dyn.identification.parameters import thesis_set
-        from prr_dyn.identification.regressor import FilteredRegressor
         exp = context.experiment
         if parameter_set is None and exp is not None and hasattr(exp, "parameter_set"):
             parameter_set = exp.parameter_set(context.mech)
@@ -322,15 +293,27 @@ class AdaptiveSynchronized(Synchronized):
             if not projection.check(theta0):
                 raise InputValueError(f"theta0 {list(theta0)} of {list(self.pset.names)} is not "
                                       "physically consistent (a negative mass or inertia)")
+        scale = parameter_scale(self.pset, theta0, filter, speed_scale(context)) if scale is None \
+            else scale
         self.estimator = BGFEstimator(theta0, p0=p0, k0=k0, lambda0=lambda0, dt=self.dt,
-                                      bounds=theta_bounds, projection=projection)
-        self.filter = FilteredRegressor(filter, self.dt)
+                                      bounds=theta_bounds, projection=projection, scale=scale)
+        self.filter = FilteredRegressor(filter, self.dt, filter_order)
         if not (np.isfinite(rho) and rho > 0):
             raise InputValueError(f"rho must be > 0, got {rho!r}")
         R = (rho / np.maximum(np.diag(self.kr), 1e-300)) if weight is None else np.asarray(weight, float)
         self.R = np.broadcast_to(R, (self.n,)).astype(float).copy()
         if not (np.all(np.isfinite(self.R)) and np.all(self.R >= 0)):
             raise InputValueError(f"weight R must be >= 0 and finite, got {weight!r}")
+        if adaptation not in ADAPTATION_REGRESSORS:
+            raise InputValueError(f"adaptation must be one of {list(ADAPTATION_REGRESSORS)}, "
+                                  f"got {adaptation!r}")
+        #: the tracking term's regressor in (5.8): "desired" Y_d or "measured" Y
+        self.adaptation = adaptation
+        if isinstance(delay, bool) or delay not in (0, 1):
+            raise InputValueError(f"delay must be 0 or 1 samples, got {delay!r}")
+        #: samples of computation delay the prediction assumes (the drive
+        #: holds τ_{k−1−delay} over [t_{k−1}, t_k))
+        self.delay = int(delay)
         self.adapt = bool(adapt)
         self.lambda0, self.k0, self.p0, self.lam_f = float(lambda0), float(k0), float(p0), float(filter)
         self._E, self._pi_fixed = self.pset.E, self.pset.pi_fixed
@@ -347,6 +330,7 @@ class AdaptiveSynchronized(Synchronized):
         self.filter.reset()
         self._y_prev = None
         self._tau_prev = None
+        self._tau_prev2 = None
         self._hist = []
 
     @property
@@ -365,11 +349,25 @@ class AdaptiveSynchronized(Synchronized):
         YbE = Yb @ self._E
         if self._fmap is not None:          # friction: algebraic in v, filtered as the bias
             YbE = YbE + self._fmap.regressor(vm)
+        fixed_b = Yb @ self._pi_fixed
+        if self.friction is not None:       # declared friction fed forward: known, in w₀
+            fixed_b = fixed_b + self.friction.force(vm)
         Ap = np.column_stack([Yp @ self._E, Yp @ self._pi_fixed + self._arm * vm])
-        Ab = np.column_stack([YbE, Yb @ self._pi_fixed])
-        Wa, tf = self.filter.update(Ap, Ab, self._tau_prev)
+        Ab = np.column_stack([YbE, fixed_b])
+        Wa, tf = self.filter.update(Ap, Ab, self._tau_prev2 if self.delay else self._tau_prev)
         g = self.pset.size
         return Wa[:, :g], tf - Wa[:, g]
+
+    def _desired_regressor(self, y, ref):
+        """Y_d of the adaptation's tracking term: the Slotine-Li regressor at
+        the measured configuration with the reference's velocity and
+        acceleration, Y(q, q̇^d, q̇^d, q̈^d) E + Φ(q̇^d) F (module
+        docstring, the item on Y_d)."""
+        ddq_d = ref.ddq_hold if self.feedforward == "hold" else ref.ddq
+        Yd = self.model.slotine_li(y, ref.dq, ref.dq, ddq_d) @ self._E
+        if self._fmap is not None:
+            Yd = Yd + self._fmap.regressor(ref.dq)
+        return Yd
 
     def compute(self, t, y, dy, ref):
         err = self.errors(y, ref)
@@ -382,36 +380,45 @@ class AdaptiveSynchronized(Synchronized):
             fixed = fixed + self.friction.force(dy)
         # after the regressor at y: the closure at the interval's midpoint is
         # then the warm start of the next sample's, half a sample closer
+        Ya = Y if self.adaptation == "measured" else self._desired_regressor(y, ref)
         W, rhs = self._prediction(y)
         est = self.estimator
         if self.adapt:
-            est.update(Y, err["r"], W, rhs, self.R)
+            est.update(Ya, err["r"], W, rhs, self.R)
         theta = est.theta
         tau = Y @ theta + fixed + self.feedback(err)                       # (5.7)
         lim = self.force_limit
+        self._tau_prev2 = np.zeros(self.n) if self._tau_prev is None else self._tau_prev
         self._tau_prev = np.minimum(np.maximum(tau, -lim), lim)
         self._y_prev = y.copy()
-        self._hist.append(np.concatenate([[t], theta, [est.p_bound, est.lam], est.Q.ravel()]))
+        self._hist.append(np.concatenate([[t], theta, [est.p_bound, est.lam, est.active if self.adapt else 0],
+                                          est.Q.ravel()]))
         self.last = err
         return tau
 
     # -- reports -----------------------------------------------------------------
     @property
     def history(self) -> dict:
-        """Per sample: t (s), theta_hat (N × γ, kg), P_norm (‖P̄‖₂), P_min_eig
-        (λ_min(P̄)), both from Q by eigenvalues, P_bound (‖P̄‖∞, the bound
-        (5.10) uses), forgetting (λ(t), 1/s), Q = P̄⁻¹."""
+        """Per sample: t (s), theta_hat (N × γ, set units), P_norm (‖P̄'‖₂),
+        P_min_eig (λ_min(P̄')), both by eigenvalues, P_bound (‖P̄'‖∞, the
+        bound (5.10) uses), all of the scaled P̄' = S⁻¹P̄S⁻¹ (S = diag(s), the
+        parameter scale); forgetting (λ(t), 1/s); projection_active (entries
+        of θ̂ the box or the consistency projection changed); Q = P̄⁻¹ in the set's units
+        (S⁻¹ Q' S⁻¹), Q_scaled = P̄'⁻¹ = Q' (the estimator's state)."""
         g = self.pset.size
-        h = np.array(self._hist) if self._hist else np.zeros((0, g + 3 + g * g))
-        Q = h[:, 3 + g:].reshape(-1, g, g)
-        ev = np.linalg.eigvalsh(Q) if len(Q) else np.ones((0, g))
+        h = np.array(self._hist) if self._hist else np.zeros((0, g + 4 + g * g))
+        Qs = h[:, 4 + g:].reshape(-1, g, g)
+        ev = np.linalg.eigvalsh(Qs) if len(Qs) else np.ones((0, g))
+        inv = 1.0 / self.estimator.scale
         return {"t": h[:, 0], "theta_hat": h[:, 1:1 + g], "P_norm": 1.0 / ev[:, 0],
                 "P_min_eig": 1.0 / ev[:, -1], "P_bound": h[:, 1 + g], "forgetting": h[:, 2 + g],
-                "Q": Q, "names": list(self.pset.names)}
+                "projection_active": h[:, 3 + g],
+                "Q": Qs * np.outer(inv, inv), "Q_scaled": Qs, "names": list(self.pset.names)}
 
     def gains(self) -> dict:
         out = super().gains()
         out.update(lambda0_per_s=self.lambda0, k0=self.k0, p0=self.p0, filter_per_s=self.lam_f,
+                   filter_order=self.filter.order,
                    weight_R_s_per_kg=self.R.tolist(), theta0_kg=self.estimator.theta0.tolist(),
                    parameters=list(self.pset.names))
         return out

@@ -27,7 +27,8 @@ _BGF = {}
 def bgf_function(n: int, g: int) -> ca.Function:
     """One update of :class:`~prr_dyn.control.adaptive.BGFEstimator` (its
     module docstring, steps 2-3, with ‖P̄‖∞ in (5.10)):
-    (θ̂, Q, λ, Y, r̄, W, τ_f − w₀, R, Δt, λ₀, k₀, lower, upper, floor) -> (θ̂⁺, Q⁺, λ⁺, ‖P̄⁺‖∞):
+    (θ̂, Q, λ, Y, r̄, W, τ_f − w₀, R, Δt, λ₀, k₀, lower, upper, floor, s) -> (θ̂⁺, Q⁺, λ⁺, ‖P̄⁺‖∞),
+    run on the scaled parameters θ/s (Y, W times diag(s); Q that of θ/s):
     the box [lower, upper], then the consistency projection where it is a clip
     (θ̂ ≥ floor: 0 kg on mass parameters, −∞ elsewhere; :func:`projection_floor`)."""
     if (n, g) not in _BGF:
@@ -35,26 +36,42 @@ def bgf_function(n: int, g: int) -> ca.Function:
         Y, r, W = ca.SX.sym("Y", n, g), ca.SX.sym("r", n), ca.SX.sym("W", n, g)
         rhs, R, dt = ca.SX.sym("rhs", n), ca.SX.sym("R", n), ca.SX.sym("dt")
         lam0, k0, lo, hi = ca.SX.sym("lambda0"), ca.SX.sym("k0"), ca.SX.sym("lo", g), ca.SX.sym("hi", g)
-        floor = ca.SX.sym("floor", g)
+        floor, sc = ca.SX.sym("floor", g), ca.SX.sym("scale", g)
+        ths = th / sc                              # scaled parameters θ/s
+        Ysc, Wsc = Y * ca.repmat(sc.T, n, 1), W * ca.repmat(sc.T, n, 1)
         Qp = ca.exp(-lam * dt) * Q
-        WR = W.T * ca.repmat(R.T, g, 1)
-        WRW = ca.mtimes(WR, W)
+        WR = Wsc.T * ca.repmat(R.T, g, 1)
+        WRW = ca.mtimes(WR, Wsc)
         Qp = Qp + dt * WRW
         A = Qp + dt * WRW
-        b = ca.mtimes(Qp, th) + dt * ca.mtimes(WR, rhs)
-        b = b - dt * ca.mtimes(Y.T, r)
+        b = ca.mtimes(Qp, ths) + dt * ca.mtimes(WR, rhs)
+        b = b - dt * ca.mtimes(Ysc.T, r)
         Qn = 0.5 * (Qp + Qp.T)
-        thn = ca.fmax(ca.fmin(ca.fmax(ca.solve(A, b), lo), hi), floor)
+        raw = ca.solve(A, b) * sc
+        thn = ca.fmax(ca.fmin(ca.fmax(raw, lo), hi), floor)
+        active = ca.sum1(ca.vertcat(*[ca.if_else(thn[i] != raw[i], 1.0, 0.0) for i in range(g)]))
         P = ca.inv(Qn)
         P = 0.5 * (P + P.T)
         pb = ca.mmax(ca.sum2(ca.fabs(P)))
         lamn = lam0 * ca.fmax(0.0, 1.0 - pb / k0)
-        _BGF[(n, g)] = ca.Function("bgf", [th, Q, lam, Y, r, W, rhs, R, dt, lam0, k0, lo, hi, floor],
-                                   [ca.cse(x) for x in (thn, Qn, lamn, pb)],
+        _BGF[(n, g)] = ca.Function("bgf", [th, Q, lam, Y, r, W, rhs, R, dt, lam0, k0, lo, hi, floor, sc],
+                                   [ca.cse(x) for x in (thn, Qn, lamn, pb, active)],
                                    ["theta", "Q", "lam", "Y", "r", "W", "rhs", "R", "dt",
-                                    "lambda0", "k0", "lower", "upper", "floor"],
-                                   ["theta_next", "Q_next", "lam_next", "P_bound"])
+                                    "lambda0", "k0", "lower", "upper", "floor", "scale"],
+                                   ["theta_next", "Q_next", "lam_next", "P_bound", "active"])
     return _BGF[(n, g)]
+
+
+def _cascade(z, x, x_prev, a, b):
+    """One Tustin step of the filter stages z (list of m) on input x
+    (:class:`~prr_dyn.identification.regressor.FilteredRegressor`): stage j's
+    input is stage j−1's output, now and one sample ago."""
+    out = []
+    for zj in z:
+        nj = a * zj + b * (x + x_prev)
+        out.append(nj)
+        x, x_prev = nj, zj
+    return out
 
 
 def projection_floor(projection, g: int):
@@ -95,18 +112,23 @@ class AdaptiveLaw(LawSpec):
                                                 (fm.F, fm.stribeck_velocity, fm.smoothing))
         h = hashlib.sha256(np.ascontiguousarray(ctrl._E).tobytes()
                            + np.ascontiguousarray(ctrl._pi_fixed).tobytes() + extra).hexdigest()[:16]
-        return (ctrl.feedforward, ctrl.adapt, ctrl.pset.size, h, ctrl.friction is not None)
+        return (ctrl.feedforward, ctrl.adapt, ctrl.pset.size, h, ctrl.friction is not None,
+                ctrl.filter.order, ctrl.adaptation)
 
     def blocks(self, ctrl):
-        n, g = ctrl.n, ctrl.pset.size
+        n, g, m = ctrl.n, ctrl.pset.size, ctrl.filter.order
         sb, pb, lb = SynchronizedLaw().blocks(ctrl)
         gp = g + 1
         sb = sb + [("count", 1, "1", "samples since reset, saturated at 2"),
                    ("y_last", n, "m | rad", "reading of the last sample (prediction data)"),
                    ("tau_last", n, "N | N m", "clipped force of the last sample"),
-                   ("z1", (n, gp), "regressor", "filter state F[Y_p] of [Y_p E, Y_p pi_fixed + arm v]"),
-                   ("z2", (n, gp), "regressor", "filter state F[Y_b] of [Y_b E, Y_b pi_fixed]"),
-                   ("tf", n, "N | N m", "filtered applied force tau_f"),
+                   ("tau_last2", n, "N | N m", "clipped force of the sample before (0 before the start)"),
+                   *[(f"zp{j}", (n, gp), "regressor", f"filter stage {j}: F_{j}[Y_p] of [Y_p E, Y_p pi_fixed + arm v]")
+                     for j in range(1, m + 1)],
+                   *[(f"zb{j}", (n, gp), "regressor", f"filter stage {j}: F_{j}[Y_b] of [Y_b E, Y_b pi_fixed]")
+                     for j in range(1, m + 1)],
+                   *[(f"zt{j}", n, "N | N m", f"filter stage {j}: F_{j}[tau] of the applied force")
+                     for j in range(1, m + 1)],
                    ("Ap_last", (n, gp), "regressor", "filter input Y_p of the last update"),
                    ("Ab_last", (n, gp), "regressor", "filter input Y_b of the last update"),
                    ("tau_in_last", n, "N | N m", "filter input tau of the last update"),
@@ -122,12 +144,15 @@ class AdaptiveLaw(LawSpec):
                    ("lower", g, "set units", "projection box, lower"),
                    ("upper", g, "set units", "projection box, upper"),
                    ("floor", g, "set units", "consistency projection: theta >= floor (0 on masses)"),
+                   ("scale", g, "set units", "parameter scale s: the estimator runs on theta/s"),
                    ("fa", 1, "1", "filter coefficient (1 - h)/(1 + h), h = lambda_f dt/2"),
                    ("fb", 1, "1", "filter coefficient h/(1 + h)"),
-                   ("flam", 1, "1/s", "filter bandwidth lambda_f")]
+                   ("flam", 1, "1/s", "filter bandwidth lambda_f"),
+                   ("delay", 1, "sample", "computation delay the prediction assumes (0 or 1)")]
         lb = lb + [("theta", g, "set units", "estimate after the update"),
                    ("P_bound", 1, "gain", "||P||_inf used in (5.10)"),
                    ("lam_f", 1, "1/s", "forgetting factor after the update"),
+                   ("active", 1, "1", "entries of theta the box or the projection changed"),
                    ("Q", (g, g), "inverse gain", "information matrix after the update")]
         return sb, pb, lb
 
@@ -141,6 +166,12 @@ class AdaptiveLaw(LawSpec):
         if ctrl._fmap is not None:             # friction columns at the velocity estimate
             Y = Y + ctrl._fmap.regressor(dy)
         fixed = friction_feedforward(ctrl, Yf + arm * err["du"], dy, p)
+        Ya = Y
+        if ctrl.adaptation == "desired":      # Y_d: measured q, reference velocity and acceleration
+            ddq_d = r["ddq_hold"] if ctrl.feedforward == "hold" else r["ddq"]
+            Ya, _ = model.slotine_li_set(y, r["dq"], r["dq"], ddq_d, ctrl._E, ctrl._pi_fixed)
+            if ctrl._fmap is not None:
+                Ya = Ya + ctrl._fmap.regressor(r["dq"])
         # step 1: prediction data of the last hold interval (none at sample 0)
         qm = 0.5 * (y + x["y_last"])
         vm = (y - x["y_last"]) / p["dt"]
@@ -151,42 +182,50 @@ class AdaptiveLaw(LawSpec):
         if ctrl._fmap is not None:             # friction: algebraic in v, filtered as the bias
             YbE = YbE + ctrl._fmap.regressor(vm)
         Ap = ca.horzcat(YpE, Ypf + arm * vm)
-        Ab = ca.horzcat(YbE, Ybf)
+        Ab = ca.horzcat(YbE, friction_feedforward(ctrl, Ybf, vm, p))    # fed-forward friction: in w₀
         a, b = p["fa"], p["fb"]
-        tau_in = x["tau_last"]
+        tau_in = ca.if_else(p["delay"] > 0.5, x["tau_last2"], x["tau_last"])
         on, started = c > 0, c > 1
 
         def pick(update, start, keep):
             return ca.if_else(started, update, ca.if_else(on, start, keep))
-        z1 = pick(a * x["z1"] + b * (Ap + x["Ap_last"]), Ap, x["z1"])
-        z2 = pick(a * x["z2"] + b * (Ab + x["Ab_last"]), ca.MX.zeros(n, g + 1), x["z2"])
-        tf = pick(a * x["tf"] + b * (tau_in + x["tau_in_last"]), ca.MX.zeros(n), x["tf"])
-        Wa = p["flam"] * (Ap - z1) + z2
+        m = ctrl.filter.order
+        zp, zb, zt = ([x[f"{k}{j}"] for j in range(1, m + 1)] for k in ("zp", "zb", "zt"))
+        zp = [pick(u, Ap, o) for u, o in zip(_cascade(zp, Ap, x["Ap_last"], a, b), zp)]
+        zb = [pick(u, ca.MX.zeros(n, g + 1), o) for u, o in zip(_cascade(zb, Ab, x["Ab_last"], a, b), zb)]
+        zt = [pick(u, ca.MX.zeros(n), o) for u, o in zip(_cascade(zt, tau_in, x["tau_in_last"], a, b), zt)]
+        lower = Ap if m == 1 else zp[m - 2]          # F_{m-1}[Y_p]
+        Wa = p["flam"] * (lower - zp[m - 1]) + zb[m - 1]
+        tf = zt[m - 1]
         W = ca.if_else(on, Wa[:, :g], ca.MX.zeros(n, g))
         rhs = ca.if_else(on, tf - Wa[:, g], ca.MX.zeros(n))
         # estimator, law (5.7)
         theta, Q, lam_f, pbound = x["theta"], x["Q"], x["lam_f"], x["p_bound"]
+        active = ca.MX(0)
         if ctrl.adapt:
-            theta, Q, lam_f, pbound = bgf_function(n, g)(
-                theta, Q, lam_f, Y, err["r"], W, rhs, p["R"], p["dt"], p["lambda0"], p["k0"],
-                p["lower"], p["upper"], p["floor"])
+            theta, Q, lam_f, pbound, active = bgf_function(n, g)(
+                theta, Q, lam_f, Ya, err["r"], W, rhs, p["R"], p["dt"], p["lambda0"], p["k0"],
+                p["lower"], p["upper"], p["floor"], p["scale"])
         tau = ca.mtimes(Y, theta) + fixed + feedback(err, p)
         lim = p["force_limit"]
         nxt = SynchronizedLaw.next_state(err) | {
             "count": ca.fmin(c + 1, 2), "y_last": y, "tau_last": ca.fmin(ca.fmax(tau, -lim), lim),
-            "z1": z1, "z2": z2, "tf": tf,
+            "tau_last2": x["tau_last"],
+            **{f"zp{j + 1}": v for j, v in enumerate(zp)}, **{f"zb{j + 1}": v for j, v in enumerate(zb)},
+            **{f"zt{j + 1}": v for j, v in enumerate(zt)},
             "Ap_last": ca.if_else(on, Ap, x["Ap_last"]), "Ab_last": ca.if_else(on, Ab, x["Ab_last"]),
             "tau_in_last": ca.if_else(on, tau_in, x["tau_in_last"]),
             "theta": theta, "Q": Q, "lam_f": lam_f, "p_bound": pbound}
         log = {k: err[k] for k in ("eps", "estar", "M_norm")} | {
-            "theta": theta, "P_bound": pbound, "lam_f": lam_f, "Q": Q}
+            "theta": theta, "P_bound": pbound, "lam_f": lam_f, "active": active, "Q": Q}
         return tau, nxt, log
 
     def initial(self, ctrl, y0, r, p, model):
         """As the synchronized law, plus θ̂(0), P̄(0) = p0 I and the first samples' markers."""
         g = ctrl.pset.size
         out = SynchronizedLaw().initial(ctrl, y0, r, p, model)
-        out.update(y_last=y0, theta=p["theta0"], Q=ca.MX.eye(g) / p["p0"], p_bound=p["p0"],
+        out.update(y_last=y0, theta=p["theta0"], Q=ca.MX.eye(g) / p["p0"],
+                   p_bound=p["p0"],
                    lam_f=p["lambda0"] * ca.fmax(0.0, 1.0 - p["p0"] / p["k0"]))
         return out
 
@@ -197,21 +236,23 @@ class AdaptiveLaw(LawSpec):
         return SynchronizedLaw().params(ctrl) | {
             "R": ctrl.R, "lambda0": est.lambda0, "k0": est.k0, "lower": lo, "upper": hi,
             "floor": projection_floor(est.projection, g),
-            "theta0": est.theta0, "p0": est.p0,
-            "fa": flt._a, "fb": flt._b, "flam": flt.lam}
+            "theta0": est.theta0, "p0": est.p0, "scale": est.scale,
+            "fa": flt._a, "fb": flt._b, "flam": flt.lam, "delay": float(ctrl.delay)}
 
     def state(self, ctrl):
         est, flt = ctrl.estimator, ctrl.filter
         n, g = ctrl.n, ctrl.pset.size
-        count = 0 if ctrl._y_prev is None else (1 if flt._z1 is None else 2)
+        count = 0 if ctrl._y_prev is None else (1 if flt._zp is None else 2)
         zeros = np.zeros((n, g + 1))
         prev = flt._prev or (zeros, zeros, np.zeros(n))
         return SynchronizedLaw().state(ctrl) | {
             "count": count,
             "y_last": ctrl.velocity.y if ctrl._y_prev is None else ctrl._y_prev,
             "tau_last": np.zeros(n) if ctrl._tau_prev is None else ctrl._tau_prev,
-            "z1": zeros if flt._z1 is None else flt._z1, "z2": zeros if flt._z2 is None else flt._z2,
-            "tf": np.zeros(n) if flt._tf is None else flt._tf,
+            "tau_last2": np.zeros(n) if ctrl._tau_prev2 is None else ctrl._tau_prev2,
+            **{f"{k}{j + 1}": (zero if z is None else z[j]) for k, z, zero in
+               (("zp", flt._zp, zeros), ("zb", flt._zb, zeros), ("zt", flt._zt, np.zeros(n)))
+               for j in range(flt.order)},
             "Ap_last": prev[0], "Ab_last": prev[1], "tau_in_last": prev[2],
             "theta": est.theta, "Q": est.Q, "lam_f": est.lam, "p_bound": est.p_bound}
 
@@ -227,10 +268,12 @@ class AdaptiveLaw(LawSpec):
         count = int(x["count"][0])
         ctrl._y_prev = x["y_last"] if count > 0 else None
         ctrl._tau_prev = x["tau_last"] if count > 0 else None
+        ctrl._tau_prev2 = x["tau_last2"] if count > 0 else None
         if count > 1:
-            flt._z1, flt._z2, flt._tf = x["z1"], x["z2"], x["tf"]
+            flt._zp, flt._zb, flt._zt = ([x[f"{k}{j}"] for j in range(1, flt.order + 1)]
+                                         for k in ("zp", "zb", "zt"))
             flt._prev = (x["Ap_last"], x["Ab_last"], x["tau_in_last"])
         if logs:
             N, g = logs["theta"].shape
             ctrl._hist = list(np.column_stack([logs["t"], logs["theta"], logs["P_bound"],
-                                               logs["lam_f"], logs["Q"].reshape(N, g * g)]))
+                                               logs["lam_f"], logs["active"], logs["Q"].reshape(N, g * g)]))
