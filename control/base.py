@@ -174,7 +174,7 @@ class ControllerModel:
 
     # -- configuration ---------------------------------------------------
     def closure(self, q_a) -> np.ndarray:
-        """Full closed configuration q (nv,) at q_a, Newton warm-started from
+        """Full closed configuration q (nq,) at q_a, Newton warm-started from
         the previous call's solution."""
         q, _, ok = self._closure(q_a, self._guess)
         if ok[0] != 1.0:

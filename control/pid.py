@@ -45,7 +45,7 @@ def nominal_masses(context: ControllerContext) -> np.ndarray:
     reference's first sample (the neutral configuration without one)."""
     mech = context.mech
     ref = context.reference
-    q_a = ref.q[0] if ref is not None else mech.neutral[mech.idx_a]
+    q_a = ref.q[0] if ref is not None else mech.neutral[mech.idx_qa]
     H, _, _ = context.model.hcg(q_a, np.zeros(mech.n))
     return np.diag(H).copy()
 

@@ -161,7 +161,7 @@ def nominal_inertia(context: ControllerContext, rule: str = "matrix") -> np.ndar
     """Ĥ₀ = Ĥ + armature (n × n, kg) at the reference's first sample
     (``rule="diagonal"``: its diagonal only, the earlier rule)."""
     mech, ref = context.mech, context.reference
-    q_a = ref.q[0] if ref is not None else mech.neutral[mech.idx_a]
+    q_a = ref.q[0] if ref is not None else mech.neutral[mech.idx_qa]
     H, _, _ = context.model.hcg(q_a, np.zeros(mech.n))
     H = np.array(H, float)
     if rule == "diagonal":

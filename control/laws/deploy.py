@@ -80,7 +80,7 @@ def record_run(mech, controller: str, *, experiment: str | None = None, samples:
         ref, plant, exp = st.reference, st.plant, st.experiment
     else:
         from prr_dyn.simulation import trajectory
-        ref = trajectory.constant_reference(mech, mech.neutral[mech.idx_a], 201)
+        ref = trajectory.constant_reference(mech, mech.neutral[mech.idx_qa], 201)
         plant, exp = PlantConfig.default(mech), None
     if samples is not None and samples < len(ref):
         hold = ref.ddq_hold[:samples]

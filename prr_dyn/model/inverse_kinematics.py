@@ -102,7 +102,7 @@ def solve(mech, pose, q_guess=None, *, tol: float = IK_TOLERANCE,
         raise UnreachablePose(f"{mech.name}: inverse kinematics does not converge at the pose "
                               f"{np.array2string(target, precision=6)} "
                               f"({' '.join(mech.task_coordinates)}): residual {norm:.3g}")
-    return closure.solve(mech, data, q[mech.idx_a], q)
+    return closure.solve(mech, data, q[mech.idx_qa], q)
 
 
 def inverse_kinematics(mech):
@@ -112,5 +112,5 @@ def inverse_kinematics(mech):
 
     def ik(pose):
         last["q"] = solve(mech, pose, last["q"])
-        return last["q"][mech.idx_a].copy()
+        return last["q"][mech.idx_qa].copy()
     return ik

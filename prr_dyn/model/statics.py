@@ -23,7 +23,7 @@ def continue_to(mech, waypoints, *, q_guess=None, steps: int = 80) -> np.ndarray
     if W.shape[1] != mech.n or not np.all(np.isfinite(W)):
         raise InputValueError(f"{mech.name}: waypoints must be finite rows of {mech.n} values")
     guess = mech.neutral.copy() if q_guess is None else as_vector(q_guess, mech.model.nq, "q_guess")
-    prev = guess[mech.idx_a].copy()
+    prev = guess[mech.idx_qa].copy()
     for w in W:
         for a in np.linspace(0.0, 1.0, steps)[1:]:
             guess = mech.state(prev + a * (w - prev), q_guess=guess).q

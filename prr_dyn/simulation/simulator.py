@@ -231,7 +231,7 @@ class SensorConfig:
 @dataclass
 class SimResult:
     """Logged signals at the samples t_k (N,): true q_a, q̇_a (N, n), full
-    closed q (N, nv), encoder reading y (N, n), commanded τ (N, n; computed
+    closed q (N, nq), encoder reading y (N, n), commanded τ (N, n; computed
     from y_k) and applied τ (N, n; the force the drive holds over
     [t_k, t_{k+1}): the clipped commanded τ_k, with a one-sample delay
     τ_{k−1} and 0 at k = 0; the last one is not applied),
@@ -327,7 +327,7 @@ class Simulator:
             if steps is None or steps < 1:
                 raise InputValueError("run() needs a reference or steps >= 1")
             N = int(steps) + 1
-        q_a = (reference.q[0].copy() if reference is not None else mech.neutral[mech.idx_a].copy()) \
+        q_a = (reference.q[0].copy() if reference is not None else mech.neutral[mech.idx_qa].copy()) \
             if q0 is None else as_vector(q0, n, "q0").copy()
         v_a = np.zeros(n) if dq0 is None else as_vector(dq0, n, "dq0").copy()
         guess = reference.q_full[0] if reference is not None else mech.neutral
@@ -371,7 +371,7 @@ class Simulator:
 
         t = np.arange(N) * dt
         Q, DQ, Y = np.zeros((N, n)), np.zeros((N, n)), np.zeros((N, n))
-        QF = np.zeros((N, mech.model.nv))
+        QF = np.zeros((N, mech.model.nq))
         TC, TA = np.zeros((N, n)), np.zeros((N, n))
         RES, VRES = np.zeros(N), np.zeros(N)
         si[0][:], si[1][:], si[2][:] = q_a, v_a, full
@@ -442,7 +442,7 @@ class Simulator:
                          getattr(controller, "name", type(controller).__name__), diag)
 
     def poses(self, q_full: np.ndarray, geometry=None) -> np.ndarray:
-        """Task poses of closed configurations (N, nv) → (N, m) for the plant's
+        """Task poses of closed configurations (N, nq) → (N, m) for the plant's
         true geometry (``geometry``: γ, default the simulator's): one mapped call."""
         N = q_full.shape[0]
         m = len(self.mech.task_coordinates)

@@ -288,7 +288,7 @@ class Reference:
     """A joint-space reference with its task-space origin, sampled at dt.
 
     t (N,); q, dq, ddq (N, n) [m | rad and per s]; x, dx, ddx (N, m) task;
-    Jp (N, n, m): J_p = J_x⁻¹ at the desired pose; q_full (N, nv) the closed
+    Jp (N, n, m): J_p = J_x⁻¹ at the desired pose; q_full (N, nq) the closed
     configurations; task: the :class:`TaskTrajectory` (or None)."""
     t: np.ndarray
     q: np.ndarray
@@ -345,9 +345,9 @@ def to_joint_space(task: TaskTrajectory, mech, ik=None, *, compiled=None) -> Ref
     dq = np.zeros((N, n))
     ddq = np.zeros((N, n))
     Jp = np.zeros((N, n, m))
-    qf = np.zeros((N, mech.model.nv))
+    qf = np.zeros((N, mech.model.nq))
     guess = mech.neutral.copy()
-    qa = mech.neutral[mech.idx_a].copy()
+    qa = mech.neutral[mech.idx_qa].copy()
     for k in range(N):
         if ik is not None:
             qa = np.asarray(ik(task.x[k]), float)
@@ -358,7 +358,7 @@ def to_joint_space(task: TaskTrajectory, mech, ik=None, *, compiled=None) -> Ref
             guess = full.copy()
         else:                          # closed by the IK (closure solve included)
             guess = inverse_kinematics.solve(mech, task.x[k], guess)
-            qa = guess[mech.idx_a].copy()
+            qa = guess[mech.idx_qa].copy()
         pose, Jx, _ = taskf(guess, np.zeros(n))
         Jx = np.asarray(Jx)
         s = np.linalg.svd(Jx, compute_uv=False)

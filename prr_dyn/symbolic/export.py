@@ -34,20 +34,23 @@ from .tree import N_PI
 __all__ = ["write_export", "load_compiled", "readme_text", "add_subparser"]
 
 
-def _coordinate_table(mech) -> list[tuple[int, str, str, str]]:
+def _coordinate_table(mech) -> list[tuple[int, str, str, str, int]]:
+    """(index in v, joint, unit, role, index in q) per joint, in v's order."""
     model = mech.model
     rows = []
     for j in range(1, model.njoints):
         kind = "rad" if is_revolute(model, j) else "m"
+        if model.joints[j].shortname() == "JointModelSpherical":
+            kind = "rad (ball: q a unit quaternion x y z w, v 3 angular velocities)"
         k = model.idx_vs[j]
         role = "actuated" if k in mech.idx_a else "passive"
-        rows.append((k, model.names[j], kind, role))
+        rows.append((k, model.names[j], kind, role, model.idx_qs[j]))
     return sorted(rows)
 
 
 def _units(mech) -> dict:
     coords = _coordinate_table(mech)
-    u_a = [next(u for k, _, u, _ in coords if k == i) for i in mech.idx_a]
+    u_a = [next(u for k, _, u, _, _ in coords if k == i) for i in mech.idx_a]
     return {"q": "m | rad per coordinate (table above)", "q_a": ", ".join(u_a),
             "q_guess": "as q", "dq_a": ", ".join(f"{u}/s" for u in u_a),
             "ddq_a": ", ".join(f"{u}/s^2" for u in u_a), "u": ", ".join(f"{u}/s" for u in u_a),
@@ -82,11 +85,12 @@ def readme_text(mech, funcs: reduced.ReducedFunctions, prefix: str, basename: st
              "Inputs `q` are full tree configurations that satisfy the loop closure "
              "(the output `q` of `closure`), except for `phi`, `K` and `closure` itself. "
              "Reduced quantities are in actuated coordinates (thesis ch. 2, (2.7)-(2.9)).", "",
-             "## Coordinates (order of q; nq = nv = %d)" % model.nv, "",
-             "| index | joint | unit | role |", "|---|---|---|---|"]
-    lines += [f"| {k} | {name} | {u} | {role} |" for k, name, u, role in _coordinate_table(mech)]
+             f"## Coordinates (order of v; nv = {model.nv}, nq = {model.nq})", "",
+             "| index in v | joint | unit | role | index in q |", "|---|---|---|---|---|"]
+    lines += [f"| {k} | {name} | {u} | {role} | {iq} |" for k, name, u, role, iq in _coordinate_table(mech)]
     lines += ["", f"Actuated coordinates (order of q_a, dq_a, tau_a, rows of H): "
-              f"{', '.join(mech.actuated_joints)} = q[{', '.join(map(str, mech.idx_a))}].", "",
+              f"{', '.join(mech.actuated_joints)} = q[{', '.join(map(str, mech.idx_qa))}] "
+              f"(v[{', '.join(map(str, mech.idx_a))}]).", "",
               f"Closure rows kept (non-zero rows of K, used by the solves): {list(map(int, funcs.rows))}; "
               f"closure tolerance {funcs.tolerance:g} m; Newton iterations unrolled: "
               f"{reduced.NEWTON_ITERATIONS}.", "", "## Functions", "",

@@ -18,19 +18,19 @@ __all__ = ["joint_placements", "frame_placement", "perturb", "exp3", "log3"]
 
 
 def joint_placements(model: pin.Model, q, geometry=None) -> list:
-    """World placements oMi = (R, p) of joints 0 .. njoints-1 at q (casadi),
+    """World placements oMi = (R, p) of joints 0 .. njoints-1 at q (casadi, nq;
+    a ball joint's rotation from its quaternion),
     from ``model.parents``, ``model.jointPlacements`` and the joint axes
     (the same transcription as :func:`prr_dyn.symbolic.tree.rnea`).
     ``geometry``: None (nominal) or γ (casadi, at least 6 (njoints − 1)
     entries; joint i's error in entries 6(i−1) .. 6i−1,
     :mod:`prr_dyn.model.geometry`), each joint placement M_i → M_i · δM_i."""
     axes = tree.joint_axes(model)
-    q = tree._column(q, model.nv, "q")
+    q = tree._column(q, model.nq, "q")
     oMi = [(ca.DM.eye(3), ca.DM.zeros(3))]
     for i in range(1, model.njoints):
-        kind, axis = axes[i - 1]
-        qi = q[model.joints[i].idx_v]
-        XJ = (tree._rot(axis, qi), ca.DM.zeros(3)) if kind == "R" else (ca.DM.eye(3), qi * ca.DM(axis))
+        kq = model.joints[i].idx_q
+        XJ, _ = tree.joint_motion(*axes[i - 1], q[kq:kq + model.nqs[i]])
         Mi = tree.joint_placement(model, i, geometry)
         oMi.append(_compose(_compose(oMi[model.parents[i]], Mi), XJ))
     return oMi

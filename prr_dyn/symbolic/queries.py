@@ -117,8 +117,8 @@ def _ldl_solve(H, b):
 def query_functions(mech, funcs: reduced.ReducedFunctions | None = None) -> dict:
     """{name: casadi.Function} of :data:`QUERY_NAMES` (module docstring)."""
     funcs = funcs or reduced.reduced_functions(mech)
-    nv, n = mech.model.nv, mech.n
-    q, dq_a = ca.SX.sym("q", nv), ca.SX.sym("dq_a", n)
+    n = mech.n
+    q, dq_a = ca.SX.sym("q", mech.model.nq), ca.SX.sym("dq_a", n)
     T, Tdot = funcs.T(q, dq_a)
     H, C, G = funcs.hcg(q, dq_a)
     outs = [ca.mtimes(T, dq_a), T, Tdot, H, C, G]
@@ -127,7 +127,7 @@ def query_functions(mech, funcs: reduced.ReducedFunctions | None = None) -> dict
     at = ca.Function("at", [q, dq_a], [ca.densify(ca.cse(x)) for x in outs + [checks]],
                      ["q", "dq_a"], names + ["checks"])
 
-    Q_a, V_a, Q_g = ca.MX.sym("q_a", n), ca.MX.sym("dq_a", n), ca.MX.sym("q_guess", nv)
+    Q_a, V_a, Q_g = ca.MX.sym("q_a", n), ca.MX.sym("dq_a", n), ca.MX.sym("q_guess", mech.model.nq)
     q_c, residual, converged = funcs.closure(Q_a, Q_g)
     r = at(q_c, V_a)
     inputs_finite = ca.if_else(ca.fabs(ca.sum1(Q_a) + ca.sum1(V_a) + ca.sum1(Q_g)) <= _DBL_MAX, 1, 0)

@@ -61,25 +61,20 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
+import pinocchio as pin
 
 from prr_dyn import cache as _cache
 from prr_dyn.model import closure as _closure
 from prr_dyn.model.geometry import layout as _geometry_layout
 from prr_dyn.errors import InputValueError, MobilityError
 
-from . import tree
+from . import lie, tree
+from .newton import NEWTON_ITERATIONS, closure_function, solve as _solve
 from .placements import frame_placement, joint_placements, log3
 from .se3 import modelled
 
 __all__ = ["ReducedFunctions", "reduced_functions", "frame_placement", "joint_placements",
            "log3", "NEWTON_ITERATIONS", "ROW_TOLERANCE"]
-
-#: Maximum Newton iterations of the closure solve. Newton converges
-#: quadratically: from a warm start within 1 mm (a 1 kHz step at 1 m/s) the
-#: error goes 1e-3 → 1e-6 → 1e-12 → round-off in 3 steps; a cold start from
-#: the neutral configuration at ±20 mm / ±0.2 rad needs 5-6 (measured). The
-#: solve stops early at convergence; the converged flag tells when it did not.
-NEWTON_ITERATIONS = 12
 
 #: A row of K is "identically zero" if no entry exceeds this, relative to
 #: max |K|, at the neutral and at random configurations.
@@ -94,7 +89,8 @@ ROW_TOLERANCE = 1e-12
 class ReducedFunctions:
     """Named casadi Functions of a mechanism's closure and reduced dynamics.
 
-    Inputs: ``q`` the full tree configuration (nv,) [m | rad], consistent
+    Inputs: ``q`` the full tree configuration (nq,) [m | rad | unit
+    quaternion of a ball joint, :mod:`prr_dyn.symbolic.lie`], consistent
     (Φ(q) = 0) except for ``phi``, ``K`` and ``closure``; ``dq_a`` actuated
     velocities (n,) [m/s | rad/s]; ``ddq_a``, ``u``, ``du``, ``tau_a`` likewise
     (u [m/s | rad/s], du [m/s² | rad/s²], tau_a [N | N m]).
@@ -103,7 +99,7 @@ class ReducedFunctions:
     name               inputs → outputs                 thesis
     =================  ===============================  =====================
     phi                q → phi (rows)                   (2.6) closure residual
-    K                  q → K (rows × nv)                constraint Jacobian
+    K                  q → K (rows × nv)                constraint Jacobian (tangent)
     closure            q_a, q_guess → q, residual,      Newton from q_guess
                        converged
     T                  q, dq_a → T, Tdot                twist-shaping matrix
@@ -169,91 +165,17 @@ def _kept_rows(mech, phi_fun, K_sx) -> np.ndarray:
                   and not all(K_sx[i, j].is_zero() for j in range(K_sx.shape[1]))]
     Kf = ca.Function("K", [phi_fun.sx_in(0)], [K_sx])
     rng = np.random.default_rng(0)
-    qs = [mech.neutral] + [mech.neutral + rng.uniform(-0.3, 0.3, mech.model.nv) for _ in range(4)]
+    qs = [mech.neutral] + [pin.integrate(mech.model, mech.neutral, rng.uniform(-0.3, 0.3, mech.model.nv))
+                           for _ in range(4)]
     Ks = np.array([np.array(Kf(q)) for q in qs])
     peak = np.abs(Ks).max(axis=(0, 2))
     scale = max(peak.max(), 1e-300) if peak.size else 1.0
     return np.array([i for i in structural if peak[i] > ROW_TOLERANCE * scale], int)
 
 
-def _solve(A, B):
-    """A⁺B for A of full column rank (square: A⁻¹B; tall and consistent: the
-    least-squares solution), through a thin QR (A = QR, R triangular) and
-    one step of iterative refinement x ← x + R⁻¹Qᵀ(B − A x). CasADi's
-    symbolic QR is Gram-Schmidt, not backward stable: without the
-    refinement K T = 0 held only to 4e-13 against Pinocchio's SVD's 6e-15 on
-    the collection's Delta (K_p conditioned 2e4), and the finite-difference
-    check of Ṫ failed. The normal equations AᵀA would square the condition."""
-    Q, R = ca.qr(A)
-    x = ca.solve(R, ca.mtimes(Q.T, B))
-    return x + ca.solve(R, ca.mtimes(Q.T, B - ca.mtimes(A, x)))
-
-
 def _function(name, ins, outs):
     return ca.Function(name, [x for _, x in ins], [ca.densify(ca.cse(y)) for _, y in outs],
                        [k for k, _ in ins], [k for k, _ in outs])
-
-
-def _closure_function(mech, q, phi, Kr, rows, tol, max_iter, method="rootfinder", gam=None):
-    """closure(q_a, q_guess[, geometry]) -> (q, residual, converged).
-
-    Newton on the passive coordinates of the kept rows, Δq_p = −K_r,p⁻¹ Φ_r,
-    from q_guess with q[actuated] = q_a. Square K_r,p (every built-in
-    mechanism): CasADi's ``fast_newton`` rootfinder, which stops as soon as
-    max |Φ_r| ≤ tol (code-generated as a loop with early exit: a warm start
-    takes 2-3 iterations), at most ``max_iter``. Tall K_r,p, or
-    ``method="unrolled"``: ``max_iter`` unrolled Newton steps (Gauss-Newton
-    by the normal equations if tall), all of them executed. ``converged`` is 1 iff
-    max |Φ(q)| ≤ tol over all rows (NaN counts as not converged).
-    ``gam``: the symbol γ of the plant's variant (last input ``geometry``).
-    """
-    nv, n = mech.model.nv, mech.n
-    ia, ip = [int(i) for i in mech.idx_a], [int(i) for i in mech.idx_p]
-    r_idx = [int(r) for r in rows]
-    sg = [] if gam is None else [gam]                 # the geometry symbol, if any
-    phi_fun = ca.Function("closure_phi", [q] + sg, [phi if phi.shape[0] else ca.SX.zeros(1)])
-
-    def result(sym, q_guess, q_a, qp, g_in):
-        qk = sym(q_guess)
-        for k, i in enumerate(ia):
-            qk[i] = q_a[k]
-        for k, i in enumerate(ip):
-            qk[i] = qp[k]
-        res = phi_fun(qk, *g_in)
-        ok = ca.if_else(ca.mmax(ca.fabs(res)) <= tol, 1, 0)
-        return [qk, res, ok]
-
-    names = (["q_a", "q_guess"] + (["geometry"] if sg else []), ["q", "residual", "converged"])
-    if method == "rootfinder" and ip and Kr.shape[0] == len(ip):
-        x, p = ca.SX.sym("q_p", len(ip)), ca.SX.sym("q_a", n)
-        qx = ca.SX.zeros(nv)
-        for k, i in enumerate(ia):
-            qx[i] = p[k]
-        for k, i in enumerate(ip):
-            qx[i] = x[k]
-        g = ca.Function("closure_residual", [x, ca.vertcat(p, *sg)], [ca.substitute(phi[r_idx], q, qx)])
-        rf = ca.rootfinder("closure_newton", "fast_newton", g,
-                           {"abstol": tol, "abstolStep": 0.0, "max_iter": max_iter,
-                            "error_on_fail": False})
-        q_a, q_guess = ca.MX.sym("q_a", n), ca.MX.sym("q_guess", nv)
-        mg = [ca.MX.sym("geometry", gam.shape[0])] if sg else []
-        qp = rf(ca.vertcat(*[q_guess[i] for i in ip]), ca.vertcat(q_a, *mg))
-        outs = result(ca.MX, q_guess, q_a, [qp[k] for k in range(len(ip))], mg)
-        return ca.Function("closure", [q_a, q_guess] + mg, [ca.densify(o) for o in outs], *names)
-    q_a, q_guess = ca.SX.sym("q_a", n), ca.SX.sym("q_guess", nv)
-    rfun = ca.Function("phi_r", [q] + sg, [phi[r_idx] if r_idx else ca.SX(0, 1),
-                                           Kr[:, ip] if ip else ca.SX(0, 0)])
-    qk = ca.SX(q_guess)
-    for k, i in enumerate(ia):
-        qk[i] = q_a[k]
-    if ip and r_idx:
-        for _ in range(max_iter):
-            r_k, Kp_k = rfun(qk, *sg)
-            dq = _solve(Kp_k, r_k)
-            for k, i in enumerate(ip):
-                qk[i] = qk[i] - dq[k]
-    outs = result(ca.SX, q_guess, q_a, [qk[i] for i in ip], sg)
-    return ca.Function("closure", [q_a, q_guess] + sg, [ca.densify(ca.cse(o)) for o in outs], *names)
 
 
 def reduced_functions(mech, *, newton_iterations: int = NEWTON_ITERATIONS,
@@ -265,7 +187,7 @@ def reduced_functions(mech, *, newton_iterations: int = NEWTON_ITERATIONS,
     and loaded from there in tens of ms by later calls and processes.
     ``newton_iterations`` bounds the closure's Newton iterations;
     ``closure_method`` is "rootfinder" (early exit) or "unrolled" (see
-    :func:`_closure_function`). ``geometry``: the plant's variant, every
+    :func:`prr_dyn.symbolic.newton.closure_function`). ``geometry``: the plant's variant, every
     function with the calibration errors γ as last input (module docstring).
     """
     if newton_iterations < 1:
@@ -297,14 +219,14 @@ def _build(mech, newton_iterations: int, closure_method: str, geometry: bool = F
     pi0 = tf.pi0
     n_pi = pi0.size
 
-    q = ca.SX.sym("q", nv)
+    q = ca.SX.sym("q", model.nq)
     lay = _geometry_layout(mech)
     gam = ca.SX.sym("geometry", lay.size) if geometry else None
     gu = modelled(gam, lay.active) if geometry else None         # unmodelled entries: zeros
     gj = gu[:6 * (model.njoints - 1)] if geometry else None      # the joints' part
     tg = [gj] if geometry else []                                # extra input of tf's functions
     phi = _residual(mech, joint_placements(model, q, gu), gu)
-    K = ca.jacobian(phi, q)
+    K = lie.tangent_jacobian(model, phi, q)                      # ∂Φ(q ⊕ δ)/∂δ at δ = 0
     K0 = ca.substitute(K, gam, ca.DM.zeros(gam.shape[0])) if geometry else K   # rows of the nominal
     phi_fun = ca.Function("phi", [q], [ca.substitute(phi, gam, ca.DM.zeros(gam.shape[0]))
                                        if geometry else phi])
@@ -325,7 +247,14 @@ def _build(mech, newton_iterations: int, closure_method: str, geometry: bool = F
             T[i, :] = Tp[k, :]
     v = ca.mtimes(T, dq_a)
     w = ca.SX.sym("w", nv)
-    Kdot = ca.substitute(ca.jacobian(ca.mtimes(Kr, w), q), w, v) if ip else ca.SX(0, nv)
+    # K̇ = ∂(K w)/∂q |_(w = v) by the symmetry of ∂²Φ; on the group (ball joints)
+    # ∂²Φ(q ⊕ δ)/∂δ² is not symmetric: K̇ is then K's rate along q̇ = Q(q) v
+    if not ip:
+        Kdot = ca.SX(0, nv)
+    elif model.nq == nv:
+        Kdot = ca.substitute(ca.jacobian(ca.mtimes(Kr, w), q), w, v)
+    else:
+        Kdot = lie.rate(model, Kr, q, v)
     Tdot = ca.SX(nv, n)
     if ip:
         Tdp = -_solve(Kr[:, ip], ca.mtimes(Kdot, T))
@@ -358,11 +287,22 @@ def _build(mech, newton_iterations: int, closure_method: str, geometry: bool = F
     # Slotine-Li: tau = T^T [M (T du + Tdot u) + C_tree(q, v) T u + g], linear in pi
     u, du = ca.SX.sym("u", n), ca.SX.sym("du", n)
     # C_tree(q, v) w = 1/2 (Mdot w + J w - J^T w), J = d(M v)/dq at fixed v, w
-    # (tree.py's closed form, applied to a vector: O(nv) instead of O(nv^2))
+    # (tree.py's closed form, applied to a vector: O(nv) instead of O(nv^2)),
+    # + 1/2 (M_b (v x w) + v x M_b w + w x M_b v) on the ball joints' blocks
+    # (lie.py; M_b = M - diag(armature), the bodies' part)
     vs, ws = ca.SX.sym("vs", nv), ca.SX.sym("ws", nv)
-    Mw = tree.rnea(model, q, zero, ws, pi, gravity=g0, geometry=gj)             # M w
-    Mv = tree.rnea(model, q, zero, vs, pi, gravity=g0, geometry=gj)             # M v
-    Cw = 0.5 * (ca.jtimes(Mw, q, vs) + ca.jtimes(Mv, q, ws) - ca.jtimes(Mv, q, ws, True))
+
+    def M_times(x):                                                           # M x
+        return tree.rnea(model, q, zero, x, pi, gravity=g0, geometry=gj)
+
+    Mw, Mv = M_times(ws), M_times(vs)
+    Cw = 0.5 * (lie.rate(model, Mw, q, vs) + lie.rate(model, Mv, q, ws)
+                - lie.tangent_transpose_times(model, Mv, q, ws))
+    arm = ca.DM(model.armature)
+    if lie.balls(model):
+        cb = lie.cross_blocks
+        Cw = Cw + 0.5 * (M_times(cb(model, vs, ws)) - arm * cb(model, vs, ws)
+                         + cb(model, vs, Mw - arm * ws) + cb(model, ws, Mv - arm * vs))
     Cw = ca.substitute(Cw, ca.vertcat(vs, ws), ca.vertcat(v, ca.mtimes(T, u)))
     Ma = tree.rnea(model, q, zero, ca.mtimes(T, du) + ca.mtimes(Tdot, u), pi, gravity=g0, geometry=gj)
     gp = tree.rnea(model, q, zero, zero, pi, geometry=gj)
@@ -372,8 +312,12 @@ def _build(mech, newton_iterations: int, closure_method: str, geometry: bool = F
     # momentum form, for the filtered (prediction) regressor of the composite
     # law: tau = d/dt(H dq_a) - C^T dq_a + G, since Hdot = C + C^T (ch. 2 (i)).
     # C^T dq_a = Tdot^T M v + T^T C_tree^T v,  C_tree^T v = 1/2 d(v^T M v)/dq |_v
+    # (- v x M_b v on the ball joints' blocks)
     Y_mom = ca.jacobian(ca.mtimes(T.T, ca.substitute(Mv, vs, v)), pi)
-    kin = ca.substitute(ca.gradient(0.5 * ca.dot(vs, Mv), q), vs, v)
+    kin = lie.tangent_transpose_times(model, 0.5 * ca.dot(vs, Mv), q, ca.DM(1))
+    if lie.balls(model):
+        kin = kin - lie.cross_blocks(model, vs, Mv - arm * vs)
+    kin = ca.substitute(kin, vs, v)
     CTv = ca.mtimes(Tdot.T, ca.substitute(Mv, vs, v)) + ca.mtimes(T.T, kin)
     Y_mb = ca.jacobian(ca.mtimes(T.T, gp) - CTv, pi)
 
@@ -382,7 +326,7 @@ def _build(mech, newton_iterations: int, closure_method: str, geometry: bool = F
     ddq = ca.solve(H, tau_a - bias)
 
     tol = _closure.CLOSURE_TOLERANCE * max(1.0, mech.characteristic_length)
-    closure_fun = _closure_function(mech, q, phi, Kr, rows, tol, newton_iterations, closure_method, gam)
+    closure_fun = closure_function(mech, q, phi, Kr, rows, tol, newton_iterations, closure_method, gam)
 
     def _fun(name, ins, outs):                   # + the geometry input of the plant's variant
         return _function(name, ins + ([("geometry", gam)] if geometry else []), outs)

@@ -73,7 +73,7 @@ from prr_dyn.model.kinematics import pose_coordinates
 
 from prr_dyn.model.geometry import layout as geometry_layout
 
-from . import build, reduced, tree
+from . import build, lie, reduced, tree
 from .se3 import modelled
 from .codegen import c_prefix
 from .fast import Compiled
@@ -149,7 +149,7 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
     tf = tree.tree_functions(model, geometry=True)
 
     # -- plant forward dynamics with pi, armature and friction as inputs ----
-    q = ca.SX.sym("q", nv)
+    q = ca.SX.sym("q", model.nq)              # nq ≥ nv: a ball joint's quaternion
     dq_a = ca.SX.sym("dq_a", n)
     tau = ca.SX.sym("tau_a", n)
     pi = ca.SX.sym("pi", n_pi)
@@ -176,14 +176,15 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
                             ["residual"])
     T, Tdot = funcs.T(q, dq_a)
     pose = _pose(mech, q)
-    # ẍ = J q̈ + J̇ q̇ with J = ∂pose/∂q, q̇ = T q̇_a, q̈ = T q̈_a + Ṫ q̇_a: J̇_x q̇_a =
-    # (∂(J w)/∂q q̇)|_{w = q̇} + J Ṫ q̇_a, from the FK and the reduced Ṫ (differentiating
-    # J T through T's symbolic solve instead gives the same value in 3-5× more code)
-    J = ca.jacobian(pose, q)
+    # ẍ = J v̇ + J̇ v with J = ∂pose(q ⊕ δ)/∂δ (tangent, lie.py), v = T q̇_a,
+    # v̇ = T q̈_a + Ṫ q̇_a: J̇_x q̇_a = (J w)˙|_{w = v} + J Ṫ q̇_a, from the FK and the
+    # reduced Ṫ (differentiating J T through T's symbolic solve instead gives the
+    # same value in 3-5× more code)
+    J = lie.tangent_jacobian(model, pose, q)
     Jx = ca.mtimes(J, T)
     v = ca.mtimes(T, dq_a)
     w = ca.SX.sym("w", nv)
-    Jdot_dq = (ca.substitute(ca.mtimes(ca.jacobian(ca.mtimes(J, w), q), w), w, v)
+    Jdot_dq = (ca.substitute(lie.rate(model, ca.mtimes(J, w), q, w), w, v)
                + ca.mtimes(J, ca.mtimes(Tdot, dq_a)))
     task = ca.Function("task", [q, dq_a], [ca.densify(ca.cse(x)) for x in (pose, Jx, Jdot_dq)],
                        ["q", "dq_a"], ["pose", "J_x", "Jdot_dq"])
@@ -194,7 +195,7 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
                        [ca.mmax(ca.fabs(ca.mtimes(plant.K(q, gam), ca.mtimes(Tg, dq_a))))])
 
     # -- RK4 step (MX: the closure is a rootfinder) ------------------------------
-    Q_a, V_a, Qg = ca.MX.sym("q_a", n), ca.MX.sym("dq_a", n), ca.MX.sym("q_guess", nv)
+    Q_a, V_a, Qg = ca.MX.sym("q_a", n), ca.MX.sym("dq_a", n), ca.MX.sym("q_guess", model.nq)
     Tau, Pi = ca.MX.sym("tau_a", n), ca.MX.sym("pi", n_pi)
     Arm, Fric, h = ca.MX.sym("armature", n), ca.MX.sym("friction", fric.shape[0]), ca.MX.sym("h")
     Noise, Res = ca.MX.sym("noise", n), ca.MX.sym("resolution")

@@ -29,8 +29,12 @@ inertia about the joint frame *origin* (not about c). tau is linear in pi.
 
 Supported joints: revolute about x/y/z (``JointModelRX`` ...), revolute
 about an arbitrary axis (``JointModelRevoluteUnaligned``), prismatic along
-x/y/z and along an arbitrary axis. Anything else, including the unbounded
-revolutes (nq = 2 != nv = 1), raises :class:`UnsupportedJointError`.
+x/y/z and along an arbitrary axis, and the spherical joint
+(``JointModelSpherical``: q a unit quaternion (x, y, z, w), nq = 4, v the
+angular velocity in the child frame, nv = 3, motion subspace S = [0; I],
+no bias; :mod:`prr_dyn.symbolic.lie`). q has nq entries, v, a and tau nv.
+Anything else, including the unbounded revolutes (nq = 2 != nv = 1),
+raises :class:`UnsupportedJointError`.
 
 The Coriolis matrix: Pinocchio's ``computeCoriolisMatrix`` (pin 4.1) was
 measured equal to the Christoffel-symbol C (to round-off, on UR5, Panda and
@@ -42,6 +46,9 @@ built here from the Christoffel symbols of M, in the closed form
 
 which makes C + C^T = Mdot hold symbolically. M v is taken as RNEA(q, 0, v)
 without gravity (O(n)), not as M times v: that halves C's instruction count.
+With ball joints the derivatives are tangent ones and C gets the so(3)
+term 1/2 (M W + W M - blockdiag(p^)) (:mod:`prr_dyn.symbolic.lie`; equal
+to Pinocchio's, tests/test_spherical_symbolic.py).
 """
 
 from __future__ import annotations
@@ -54,9 +61,11 @@ import pinocchio as pin
 
 from prr_dyn.errors import InputValueError, UnsupportedJointError
 
+from . import lie
 from .se3 import perturb, se3
 
-__all__ = ["TreeFunctions", "joint_axes", "joint_placement", "pi0", "rnea", "tree_functions"]
+__all__ = ["TreeFunctions", "joint_axes", "joint_motion", "joint_placement", "pi0", "rnea",
+           "tree_functions"]
 
 N_PI = 10  # inertial parameters per body
 
@@ -79,21 +88,25 @@ _UNALIGNED = {
 # --------------------------------------------------------------------------
 
 def joint_axes(model: pin.Model) -> list[tuple[str, np.ndarray]]:
-    """Kind ('R' revolute, 'P' prismatic) and unit axis of joints 1 .. n-1.
+    """Kind ('R' revolute, 'P' prismatic, 'S' spherical) and unit axis
+    (None for 'S') of joints 1 .. n-1.
 
     The axis is expressed in the joint frame. Raises UnsupportedJointError
-    for any other joint type, and for nq != nv.
+    for any other joint type, and for nq != nv except the spherical joint.
     """
     out = []
     for i in range(1, model.njoints):
         joint = model.joints[i]
         name = joint.shortname()
         label = f"joint {model.names[i]!r} (index {i}, {name})"
+        if name == "JointModelSpherical":
+            out.append(("S", None))
+            continue
         if joint.nq != joint.nv:
             raise UnsupportedJointError(
                 f"{label}: nq = {joint.nq} != nv = {joint.nv}; the symbolic "
-                "tree needs nq == nv (e.g. a bounded revolute instead of an "
-                "unbounded one)")
+                "tree handles nq != nv for spherical joints only (use a bounded "
+                "revolute instead of an unbounded one)")
         if name in _ALIGNED:
             kind, axis = _ALIGNED[name]
             out.append((kind, np.array(axis)))
@@ -107,7 +120,8 @@ def joint_axes(model: pin.Model) -> list[tuple[str, np.ndarray]]:
         else:
             raise UnsupportedJointError(
                 f"{label}: unsupported joint type; the symbolic tree handles "
-                "revolute and prismatic joints (aligned or unaligned) only")
+                "revolute and prismatic joints (aligned or unaligned) and "
+                "spherical joints (JointModelSpherical) only")
     return out
 
 
@@ -139,6 +153,19 @@ def _rot(axis: np.ndarray, qi):
         return ca.vertcat(*[ca.horzcat(*row) for row in R])
     K = ca.DM(pin.skew(axis))                # Rodrigues
     return ca.DM.eye(3) + s * K + (1 - c) * ca.mtimes(K, K)
+
+
+def joint_motion(kind: str, axis, qi):
+    """Joint transform X_J = (R, p) at its configuration ``qi`` (1 entry, or
+    the quaternion of a spherical joint) and its motion subspace, a list of
+    columns (linear, angular) in the joint frame (one per velocity entry)."""
+    zero = ca.DM.zeros(3)
+    if kind == "S":
+        return (lie.quaternion_rotation(qi), zero), [(zero, ca.DM(e)) for e in np.eye(3)]
+    e = ca.DM(axis)
+    if kind == "R":
+        return (_rot(axis, qi[0]), zero), [(zero, e)]
+    return (ca.DM.eye(3), qi[0] * e), [(e, zero)]
 
 
 def _act_inv_motion(R, p, v, w):
@@ -228,8 +255,8 @@ def joint_placement(model: pin.Model, i: int, geometry=None):
 def rnea(model: pin.Model, q, v, a, pi, gravity=None, geometry=None):
     """Inverse dynamics tau = RNEA(q, v, a; pi) on casadi symbols.
 
-    q [rad | m], v [rad/s | m/s], a [rad/s^2 | m/s^2]: shape (nv,) each
-    (nq == nv for the supported joints); pi: inertial parameters, shape
+    q [rad | m | unit quaternion] shape (nq,), v [rad/s | m/s], a
+    [rad/s^2 | m/s^2] shape (nv,) each; pi: inertial parameters, shape
     (10 (njoints-1),), see the module docstring; gravity: None for
     ``model.gravity``, else the linear gravity (3,) or the spatial gravity
     (6,, linear first) [m/s^2], numeric or symbolic. Returns tau [N m | N],
@@ -247,10 +274,8 @@ def rnea(model: pin.Model, q, v, a, pi, gravity=None, geometry=None):
         tau_i = S_i^T f_i + armature_i qdd_i,   f_lambda += X f_i
     """
     axes = joint_axes(model)
-    if model.nq != model.nv:
-        raise UnsupportedJointError(f"model: nq = {model.nq} != nv = {model.nv}")
     n = model.nv
-    q = _column(q, n, "q")
+    q = _column(q, model.nq, "q")
     v = _column(v, n, "v")
     a = _column(a, n, "a")
     pi = _column(pi, N_PI * (model.njoints - 1), "pi")
@@ -263,29 +288,22 @@ def rnea(model: pin.Model, q, v, a, pi, gravity=None, geometry=None):
     vel = [(ca.DM.zeros(3), ca.DM.zeros(3))] + [None] * (nj - 1)
     acc = [(-g_lin, -g_ang)] + [None] * (nj - 1)
     f = [None] * nj
-    zero = ca.DM.zeros(3)
     for i in range(1, nj):
         kind, axis = axes[i - 1]
-        k = model.joints[i].idx_v
-        qi, qdi, qddi = q[k], v[k], a[k]
-        M0 = joint_placement(model, i, geometry)
-        e = ca.DM(axis)
-        if kind == "R":
-            X[i] = [M0, (_rot(axis, qi), zero)]
-            S[i] = (zero, e)
-        else:
-            X[i] = [M0, (ca.DM.eye(3), qi * e)]
-            S[i] = (e, zero)
+        k, kq = model.joints[i].idx_v, model.joints[i].idx_q
+        XJ, S[i] = joint_motion(kind, axis, q[kq:kq + model.nqs[i]])
+        X[i] = [joint_placement(model, i, geometry), XJ]
         lam = model.parents[i]
         vp, wp = vel[lam]
         ap, alp = acc[lam]
         for R, p in X[i]:                         # (A B)^-1 x = B^-1 A^-1 x
             vp, wp = _act_inv_motion(R, p, vp, wp)
             ap, alp = _act_inv_motion(R, p, ap, alp)
-        vJ = (S[i][0] * qdi, S[i][1] * qdi)
+        vJ = _subspace_times(S[i], v[k:k + len(S[i])])
         vel[i] = (vp + vJ[0], wp + vJ[1])
         cv, cw = _cross_motion(*vel[i], *vJ)
-        acc[i] = (ap + S[i][0] * qddi + cv, alp + S[i][1] * qddi + cw)
+        aJ = _subspace_times(S[i], a[k:k + len(S[i])])
+        acc[i] = (ap + aJ[0] + cv, alp + aJ[1] + cw)
         pi_i = pi[N_PI * (i - 1):N_PI * i]
         Ia = _inertia_times(pi_i, *acc[i])
         vxIv = _cross_force(*vel[i], *_inertia_times(pi_i, *vel[i]))
@@ -295,14 +313,23 @@ def rnea(model: pin.Model, q, v, a, pi, gravity=None, geometry=None):
     for i in range(nj - 1, 0, -1):
         k = model.joints[i].idx_v
         fi, ni = f[i]
-        tau[k] = (ca.dot(S[i][0], fi) + ca.dot(S[i][1], ni)
-                  + float(model.armature[k]) * a[k])
+        for c, (s_lin, s_ang) in enumerate(S[i]):
+            tau[k + c] = (ca.dot(s_lin, fi) + ca.dot(s_ang, ni)
+                          + float(model.armature[k + c]) * a[k + c])
         lam = model.parents[i]
         if lam > 0:
             for R, p in reversed(X[i]):           # (A B) f = A (B f)
                 fi, ni = _act_force(R, p, fi, ni)
             f[lam] = (f[lam][0] + fi, f[lam][1] + ni)
     return ca.vertcat(*tau)
+
+
+def _subspace_times(S, x):
+    """S x for the motion-subspace columns S and joint velocities x."""
+    lin, ang = S[0][0] * x[0], S[0][1] * x[0]
+    for c in range(1, len(S)):
+        lin, ang = lin + S[c][0] * x[c], ang + S[c][1] * x[c]
+    return lin, ang
 
 
 @dataclass(frozen=True)
@@ -337,7 +364,7 @@ def tree_functions(model: pin.Model, geometry: bool = False) -> TreeFunctions:
     ``geometry``: also take the joints' calibration errors (last input).
     """
     n, n_pi = model.nv, N_PI * (model.njoints - 1)
-    q, v, a = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("a", n)
+    q, v, a = ca.SX.sym("q", model.nq), ca.SX.sym("v", n), ca.SX.sym("a", n)
     pi = ca.SX.sym("pi", n_pi)
     gam = ca.SX.sym("geometry", 6 * (model.njoints - 1)) if geometry else None
     zero_n = ca.DM.zeros(n)
@@ -347,10 +374,15 @@ def tree_functions(model: pin.Model, geometry: bool = False) -> TreeFunctions:
     J = ca.jacobian(Ma, a)
     M = ca.triu(J) + ca.triu(J, False).T
     g = rnea(model, q, zero_n, zero_n, pi, geometry=gam)
-    Mdot = ca.jtimes(M, q, v)                     # (dM/dq) v
+    Mdot = lie.rate(model, M, q, v)               # (dM/dq) v
     Mv = rnea(model, q, zero_n, v, pi, gravity=ca.DM.zeros(3), geometry=gam)   # = M v
-    Jv = ca.jacobian(Mv, q)                       # O(n^2), not of M's graph
+    Jv = lie.tangent_jacobian(model, Mv, q)       # O(n^2), not of M's graph
     C = 0.5 * (Mdot + Jv - Jv.T)
+    if lie.balls(model):       # so(3) structure constants, of the bodies' inertia only
+        W = lie.skew_blocks(model, v)           # (the armature is a diagonal, as in pin.rnea)
+        Mb = M - ca.diag(ca.DM(model.armature)) if np.any(model.armature) else M
+        Mbv = Mv - ca.DM(model.armature) * v if np.any(model.armature) else Mv
+        C = C + 0.5 * (ca.mtimes(Mb, W) + ca.mtimes(W, Mb) - lie.skew_blocks(model, Mbv))
     Y = ca.jacobian(tau, pi)
 
     def fun(name, ins, outs):

@@ -1,0 +1,107 @@
+"""The closure solve on casadi symbols: Newton on the passive coordinates,
+on the configuration Lie group (:mod:`prr_dyn.symbolic.lie`), and the
+least-squares solve it and the reduced model share (thesis ch. 2, (2.6)).
+
+Configurations q have nq entries (a ball joint's unit quaternion), steps
+δ the nv velocity coordinates; a step is applied as q ⊕ δ (q_s ⊗ exp(δ_s)
+on a ball joint, q + δ on a 1-DoF joint). Only the passive coordinates
+move: actuated joints are 1-DoF (nq = nv = 1), so q_a enters as it is.
+"""
+from __future__ import annotations
+
+import casadi as ca
+
+from . import lie
+
+__all__ = ["NEWTON_ITERATIONS", "solve", "closure_function"]
+
+#: Maximum Newton iterations of the closure solve. Newton converges
+#: quadratically: from a warm start within 1 mm (a 1 kHz step at 1 m/s) the
+#: error goes 1e-3 → 1e-6 → 1e-12 → round-off in 3 steps; a cold start from
+#: the neutral configuration at ±20 mm / ±0.2 rad needs 5-6 (measured). The
+#: solve stops early at convergence; the converged flag tells when it did not.
+NEWTON_ITERATIONS = 12
+
+
+def solve(A, B):
+    """A⁺B for A of full column rank (square: A⁻¹B; tall and consistent: the
+    least-squares solution), through a thin QR (A = QR, R triangular) and
+    one step of iterative refinement x ← x + R⁻¹Qᵀ(B − A x). CasADi's
+    symbolic QR is Gram-Schmidt, not backward stable: without the
+    refinement K T = 0 held only to 4e-13 against Pinocchio's SVD's 6e-15 on
+    the collection's Delta (K_p conditioned 2e4), and the finite-difference
+    check of Ṫ failed. The normal equations AᵀA would square the condition."""
+    Q, R = ca.qr(A)
+    x = ca.solve(R, ca.mtimes(Q.T, B))
+    return x + ca.solve(R, ca.mtimes(Q.T, B - ca.mtimes(A, x)))
+
+
+def _embed(model, ip, x):
+    """The nv-vector with x at the passive velocity indices ``ip``, 0 elsewhere."""
+    dv = (ca.SX if isinstance(x, ca.SX) else ca.MX).zeros(model.nv)
+    for k, i in enumerate(ip):
+        dv[i] = x[k]
+    return dv
+
+
+def closure_function(mech, q, phi, Kr, rows, tol, max_iter, method="rootfinder", gam=None):
+    """closure(q_a, q_guess[, geometry]) -> (q, residual, converged).
+
+    ``q`` the configuration symbol (nq), ``phi`` Φ(q), ``Kr`` the kept rows
+    of the tangent K (rows × nv). Newton on the passive coordinates of the
+    kept rows from q₀ = q_guess with q[actuated] = q_a. Square K_r,p (every
+    built-in mechanism): CasADi's ``fast_newton`` rootfinder on
+    Φ_r(q₀ ⊕ δ_p) = 0 in the exponential chart at q₀ (δ_p ∈ R^{n_p}, a
+    diffeomorphism for |δ_s| < π on every ball, far beyond a step's motion;
+    the chart is the identity shift on 1-DoF joints), which stops as soon
+    as max |Φ_r| ≤ tol (code-generated as a loop with early exit: a warm
+    start takes 2-3 iterations), at most ``max_iter``; q = q₀ ⊕ δ_p. Tall
+    K_r,p, or ``method="unrolled"``: ``max_iter`` unrolled steps
+    q ← q ⊕ (−K_r,p⁺ Φ_r) (Gauss-Newton by the thin QR if tall), all of
+    them executed. ``converged`` is 1 iff max |Φ(q)| ≤ tol over all rows
+    (NaN counts as not converged). ``gam``: the symbol γ of the plant's
+    variant (last input ``geometry``).
+    """
+    model = mech.model
+    nq, n = model.nq, mech.n
+    ia, ip = [int(i) for i in mech.idx_qa], [int(i) for i in mech.idx_p]
+    r_idx = [int(r) for r in rows]
+    sg = [] if gam is None else [gam]                 # the geometry symbol, if any
+    phi_fun = ca.Function("closure_phi", [q] + sg, [phi if phi.shape[0] else ca.SX.zeros(1)])
+
+    def start(sym, q_guess, q_a):
+        q0 = sym(q_guess)
+        for k, i in enumerate(ia):
+            q0[i] = q_a[k]
+        return q0
+
+    def result(qk, g_in):
+        res = phi_fun(qk, *g_in)
+        ok = ca.if_else(ca.mmax(ca.fabs(res)) <= tol, 1, 0)
+        return [qk, res, ok]
+
+    names = (["q_a", "q_guess"] + (["geometry"] if sg else []), ["q", "residual", "converged"])
+    if method == "rootfinder" and ip and Kr.shape[0] == len(ip):
+        x, qa_s, qg_s = ca.SX.sym("d_p", len(ip)), ca.SX.sym("q_a", n), ca.SX.sym("q_guess", nq)
+        qx = lie.integrate(model, start(ca.SX, qg_s, qa_s), _embed(model, ip, x))
+        g = ca.Function("closure_residual", [x, ca.vertcat(qa_s, qg_s, *sg)],
+                        [ca.substitute(phi[r_idx], q, qx)])
+        rf = ca.rootfinder("closure_newton", "fast_newton", g,
+                           {"abstol": tol, "abstolStep": 0.0, "max_iter": max_iter,
+                            "error_on_fail": False})
+        q_a, q_guess = ca.MX.sym("q_a", n), ca.MX.sym("q_guess", nq)
+        mg = [ca.MX.sym("geometry", gam.shape[0])] if sg else []
+        dp = rf(ca.MX.zeros(len(ip)), ca.vertcat(q_a, q_guess, *mg))
+        qk = lie.integrate(model, start(ca.MX, q_guess, q_a), _embed(model, ip, dp))
+        return ca.Function("closure", [q_a, q_guess] + mg, [ca.densify(o) for o in result(qk, mg)],
+                           *names)
+    q_a, q_guess = ca.SX.sym("q_a", n), ca.SX.sym("q_guess", nq)
+    rfun = ca.Function("phi_r", [q] + sg, [phi[r_idx] if r_idx else ca.SX(0, 1),
+                                           Kr[:, ip] if ip else ca.SX(0, 0)])
+    qk = start(ca.SX, q_guess, q_a)
+    if ip and r_idx:
+        for _ in range(max_iter):
+            r_k, Kp_k = rfun(qk, *sg)
+            qk = lie.integrate(model, qk, _embed(model, ip, -solve(Kp_k, r_k)))
+    return ca.Function("closure", [q_a, q_guess] + sg, [ca.densify(ca.cse(o)) for o in result(qk, sg)],
+                       *names)
