@@ -184,7 +184,7 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
     Jx = ca.mtimes(J, T)
     v = ca.mtimes(T, dq_a)
     w = ca.SX.sym("w", nv)
-    Jdot_dq = (ca.substitute(lie.rate(model, ca.mtimes(J, w), q, w), w, v)
+    Jdot_dq = (ca.substitute(ca.mtimes(lie.tangent_jacobian(model, ca.mtimes(J, w), q), w), w, v)
                + ca.mtimes(J, ca.mtimes(Tdot, dq_a)))
     task = ca.Function("task", [q, dq_a], [ca.densify(ca.cse(x)) for x in (pose, Jx, Jdot_dq)],
                        ["q", "dq_a"], ["pose", "J_x", "Jdot_dq"])
