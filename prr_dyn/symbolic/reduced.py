@@ -10,7 +10,9 @@ Closure (thesis ch. 2, (2.6)). Forward kinematics of the anchor frames
 
     Φ(q) = p_pred(q) − p_succ(q)                 (m, world axes)
            [+ log₃(R_pred R_succᵀ)  (rad) for a frame closure]
-    K    = ∂Φ/∂q                                 (casadi.jacobian)
+    K    = ∂Φ(q ⊕ δ)/∂δ|₀ = ∂Φ/∂q · Q(q)         (tangent: rows × nv; q has
+                                                  nq entries, a ball's quaternion,
+                                                  :mod:`prr_dyn.symbolic.lie`)
 
 Rows of K that are identically zero (the out-of-plane rows of a planar
 mechanism) are found once, at build time, structurally and numerically at
@@ -25,7 +27,7 @@ solved inside these functions)::
 
     T   = ∂q/∂q_a = [I; −K_p⁺K_a]                 K T = 0
     v   = T q̇_a
-    K̇   = ∂(K v)/∂q                               (symmetry of ∂²Φ)
+    K̇   = ∂(K v)/∂q (symmetry of ∂²Φ; with ball joints K's rate along q̇ = Q(q) v)
     Ṫ_p = −K_p⁺ K̇ T,  Ṫ_a = 0
     H   = Tᵀ M T                                  (2.8)
     C   = Tᵀ (M Ṫ + C_tree T)                     (2.9)
