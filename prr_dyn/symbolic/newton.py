@@ -44,6 +44,28 @@ def _embed(model, ip, x):
     return dv
 
 
+def _chart(model, ip, q0, x):
+    """The configuration at chart point x (n_p,) around q0: a passive 1-DoF
+    coordinate is x itself (the identity chart of R), a passive ball's
+    quaternion q0_s ⊗ exp(x_s), renormalized (the exponential chart at q0_s)."""
+    q = type(q0)(q0)
+    ball = {iv: iq for iq, iv in lie.balls(model)}
+    scalar = {model.idx_vs[j]: model.idx_qs[j] for j in range(1, model.njoints) if model.nvs[j] == 1}
+    for k, iv in enumerate(ip):
+        if iv in ball:
+            r = lie.quaternion_product(q0[ball[iv]:ball[iv] + 4], lie.quaternion_exp(x[k:k + 3]))
+            q[ball[iv]:ball[iv] + 4] = r / ca.norm_2(r)
+        elif iv in scalar:
+            q[scalar[iv]] = x[k]
+    return q
+
+
+def _chart_origin(model, ip, q0):
+    """The chart point of q0 itself: q0's passive 1-DoF coordinates, 0 on the balls."""
+    scalar = {model.idx_vs[j]: model.idx_qs[j] for j in range(1, model.njoints) if model.nvs[j] == 1}
+    return ca.vertcat(*[q0[scalar[iv]] if iv in scalar else 0 for iv in ip])
+
+
 def closure_function(mech, q, phi, Kr, rows, tol, max_iter, method="rootfinder", gam=None):
     """closure(q_a, q_guess[, geometry]) -> (q, residual, converged).
 
@@ -51,11 +73,11 @@ def closure_function(mech, q, phi, Kr, rows, tol, max_iter, method="rootfinder",
     of the tangent K (rows × nv). Newton on the passive coordinates of the
     kept rows from q₀ = q_guess with q[actuated] = q_a. Square K_r,p (every
     built-in mechanism): CasADi's ``fast_newton`` rootfinder on
-    Φ_r(q₀ ⊕ δ_p) = 0 in the exponential chart at q₀ (δ_p ∈ R^{n_p}, a
-    diffeomorphism for |δ_s| < π on every ball, far beyond a step's motion;
-    the chart is the identity shift on 1-DoF joints), which stops as soon
-    as max |Φ_r| ≤ tol (code-generated as a loop with early exit: a warm
-    start takes 2-3 iterations), at most ``max_iter``; q = q₀ ⊕ δ_p. Tall
+    Φ_r(q(x)) = 0, x ∈ R^{n_p} in a chart at q₀ (:func:`_chart`: the
+    coordinate itself on a 1-DoF joint, q₀_s ⊗ exp(x_s) on a ball, a
+    diffeomorphism for |x_s| < π, far beyond a step's motion), which stops
+    as soon as max |Φ_r| ≤ tol (code-generated as a loop with early exit: a
+    warm start takes 2-3 iterations), at most ``max_iter``. Tall
     K_r,p, or ``method="unrolled"``: ``max_iter`` unrolled steps
     q ← q ⊕ (−K_r,p⁺ Φ_r) (Gauss-Newton by the thin QR if tall), all of
     them executed. ``converged`` is 1 iff max |Φ(q)| ≤ tol over all rows
@@ -82,17 +104,20 @@ def closure_function(mech, q, phi, Kr, rows, tol, max_iter, method="rootfinder",
 
     names = (["q_a", "q_guess"] + (["geometry"] if sg else []), ["q", "residual", "converged"])
     if method == "rootfinder" and ip and Kr.shape[0] == len(ip):
-        x, qa_s, qg_s = ca.SX.sym("d_p", len(ip)), ca.SX.sym("q_a", n), ca.SX.sym("q_guess", nq)
-        qx = lie.integrate(model, start(ca.SX, qg_s, qa_s), _embed(model, ip, x))
-        g = ca.Function("closure_residual", [x, ca.vertcat(qa_s, qg_s, *sg)],
+        # the balls' charts are centred at q_guess, a parameter; without balls
+        # every coordinate is actuated or passive and q_guess only starts x
+        balls = bool(lie.balls(model))
+        x, qa_s, qg_s = ca.SX.sym("q_p", len(ip)), ca.SX.sym("q_a", n), ca.SX.sym("q_guess", nq)
+        qx = _chart(model, ip, start(ca.SX, qg_s if balls else ca.SX.zeros(nq), qa_s), x)
+        g = ca.Function("closure_residual", [x, ca.vertcat(qa_s, *([qg_s] if balls else []), *sg)],
                         [ca.substitute(phi[r_idx], q, qx)])
         rf = ca.rootfinder("closure_newton", "fast_newton", g,
                            {"abstol": tol, "abstolStep": 0.0, "max_iter": max_iter,
                             "error_on_fail": False})
         q_a, q_guess = ca.MX.sym("q_a", n), ca.MX.sym("q_guess", nq)
         mg = [ca.MX.sym("geometry", gam.shape[0])] if sg else []
-        dp = rf(ca.MX.zeros(len(ip)), ca.vertcat(q_a, q_guess, *mg))
-        qk = lie.integrate(model, start(ca.MX, q_guess, q_a), _embed(model, ip, dp))
+        xp = rf(_chart_origin(model, ip, q_guess), ca.vertcat(q_a, *([q_guess] if balls else []), *mg))
+        qk = _chart(model, ip, start(ca.MX, q_guess, q_a), xp)
         return ca.Function("closure", [q_a, q_guess] + mg, [ca.densify(o) for o in result(qk, mg)],
                            *names)
     q_a, q_guess = ca.SX.sym("q_a", n), ca.SX.sym("q_guess", nq)
