@@ -163,7 +163,8 @@ def test_plant_step_closes_and_equals_pinocchio_rk4(five_bar_ball):
     """Ten 1 ms plant steps (RK4, the closure solved on the group at every
     stage; CasADi's VM, no compile) against the same RK4 on Pinocchio's
     dynamics: equal to round-off, closed to the solve's tolerance, and
-    every ball quaternion of unit norm."""
+    every ball quaternion of unit norm; the plant's closure with
+    calibration errors γ closes too."""
     mech = five_bar_ball
     fns = step.step_functions(mech)
     n, h = mech.n, 1e-3
@@ -198,3 +199,11 @@ def test_plant_step_closes_and_equals_pinocchio_rk4(five_bar_ball):
     assert np.abs(va_s - v_a).max() > 1e-3                  # it did move
     for iq, _ in lie.balls(mech.model):
         assert abs(np.linalg.norm(g_s[iq:iq + 4]) - 1) <= 1e-15 * 4
+    # calibration errors γ (0.1 mm, 1 mrad on the modelled entries): the plant's
+    # closure on the group still closes its perturbed loop
+    from prr_dyn.model.geometry import layout
+    active = layout(mech).active
+    gamma = np.where(active, np.random.default_rng(8).uniform(-1e-4, 1e-4, active.size), 0.0)
+    q, residual, ok = fns.plant_closure(q_a, guess, gamma)
+    assert float(ok) == 1.0 and float(fns.plant_phi(q, gamma)) <= CLOSED
+    assert np.abs(np.array(q).ravel() - guess).max() > 1e-6          # γ moved the closed q
