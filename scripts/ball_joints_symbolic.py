@@ -5,7 +5,9 @@ Pinocchio spherical joint: the reduced functions' derivation time (s), and
 the largest relative difference of the closure, H, C, G between them (on
 CasADi's VM) and the Pinocchio back end at ``--samples`` assembled
 configurations near the reference one (draws where Pinocchio's own
-closure fails are rejected and counted); ``--compile`` also times the
+closure fails are rejected and counted; where the compiled closure's
+undamped Newton from the reference configuration misses, it is counted and
+warm-started from Pinocchio's solution); ``--compile`` also times the
 cold-cache compile of the model queries (the library ``mech.state`` uses).
 
     python scripts/ball_joints_symbolic.py [--models a,b] [--samples 3] [--compile]
@@ -48,7 +50,7 @@ def survey(name: str, entry: dict, samples: int, compile_queries: bool) -> str |
     f = reduced._build(mech, reduced.NEWTON_ITERATIONS, "rootfinder")
     derive = time.perf_counter() - t0
     rng = np.random.default_rng(0)
-    worst, done, rejected = 0.0, 0, 0
+    worst, done, rejected, misses = 0.0, 0, 0, 0
     while done < samples and rejected < 10 * samples:
         q_a = mech.neutral[mech.idx_qa] + rng.uniform(-0.02, 0.02, mech.n)
         v_a = rng.normal(size=mech.n)
@@ -59,13 +61,16 @@ def survey(name: str, entry: dict, samples: int, compile_queries: bool) -> str |
             continue
         done += 1
         q, _, ok = f.closure(q_a, mech.neutral)
+        if not ok:                          # the undamped Newton from the reference configuration
+            misses += 1                     # missed; the compiled queries then use Pinocchio's solve
+            q, _, ok = f.closure(q_a, ref.q)
         q = np.array(q).ravel()
         H, C, G = f.hcg(q, v_a)
         worst = max(worst, float(np.abs(pin.difference(mech.model, q, ref.q)).max()) if ok else np.inf,
                     _rel(H, ref.H), _rel(C, ref.C), _rel(G, ref.G))
     line = (f"{name:22s} nq {mech.model.nq:3d} nv {mech.model.nv:3d} balls {balls} n {mech.n:2d}  "
             f"derive {derive:6.1f} s  max rel diff vs Pinocchio {worst:.1e} ({done} samples, "
-            f"{rejected} rejected)")
+            f"{rejected} rejected, {misses} cold-start Newton misses)")
     if compile_queries:
         from prr_dyn.symbolic.queries import load_queries
         with tempfile.TemporaryDirectory() as cache, warnings.catch_warnings():
