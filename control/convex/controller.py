@@ -25,7 +25,12 @@ data: the law is the same for every loop, only the matrices change.
   PD −K̂ᵢ (6.87) (D = −K̂ᵢ, no states).
 
 Ĥ, Ĉ, Ĝ are the controller model's (:class:`~prr_dyn.control.base.ControllerModel`:
-URDF + armature, no damping, no payload).
+URDF + armature, no damping, no payload). ``friction_feedforward`` (default
+False, the thesis's law) adds the declared drive friction f̂(v̂) at the
+velocity estimate to τ_k, as ct, sync, as and adaptive do
+(:func:`~prr_dyn.control.base.feedforward_friction`: True → the declared
+friction, or a :class:`~prr_dyn.model.friction.DriveFriction`, e.g. the
+lab plant's ``plants.lab_friction(mech)``); the design does not change.
 
 Changed with the discrete design (for code that runs this law elsewhere):
 the state-space matrices are those of a system designed in discrete time
@@ -57,7 +62,7 @@ import numpy as np
 
 from prr_dyn.errors import InputValueError
 
-from ..base import Controller, ControllerContext
+from ..base import Controller, ControllerContext, feedforward_friction
 from . import design as design_mod
 from . import specs
 
@@ -89,8 +94,11 @@ class CSController(Controller):
     name = "cs"
 
     def __init__(self, context: ControllerContext, *, sample: str | None = None,
-                 design: str = "discrete", with_summary: bool = True, **design_options):
+                 design: str = "discrete", with_summary: bool = True, friction_feedforward=False,
+                 **design_options):
         super().__init__(context)
+        #: the drive friction fed forward (a DriveFriction) or None
+        self.friction = feedforward_friction(context, friction_feedforward)
         if design not in ("discrete", "continuous"):
             raise InputValueError(f"design must be 'discrete' or 'continuous', got {design!r}")
         self.design_kind = design
@@ -125,7 +133,8 @@ class CSController(Controller):
         v = Kd.C @ self.x + Kd.D @ yy
         self.x = Kd.A @ self.x + Kd.B @ yy
         H, C, G = self.model.hcg(y, dy)
-        return H @ (ref.ddq_hold + v) + C @ dy + G
+        tau = H @ (ref.ddq_hold + v) + C @ dy + G
+        return tau if self.friction is None else tau + self.friction.force(dy)
 
     def gains(self) -> dict:
         d = self.design
@@ -205,7 +214,8 @@ def spec_report(design, run, design_option: str | None = None, include_main: boo
     for name in ["combination"] + [s.name for s in design.samples]:
         if name in runs or (name == "combination" and design.combination is None):
             continue
-        opts = {"with_summary": False, "design": kind}
+        opts = {"with_summary": False, "design": kind,
+                "friction_feedforward": ctrl.friction if ctrl.friction is not None else False}
         if name != "combination":
             opts["sample"] = name
         runs[name] = runner.simulate(run.setup.experiment.name, "cs", setup=run.setup,

@@ -5,25 +5,25 @@ from __future__ import annotations
 
 import casadi as ca
 
-from .common import LawSpec
+from .common import LawSpec, friction_blocks, friction_feedforward, friction_params
 
 __all__ = ["ConvexLaw"]
 
 
 class ConvexLaw(LawSpec):
     """v_k = C x_k + D [e; ė], x_{k+1} = A x_k + B [e; ė] (thesis sign),
-    τ = Ĥ(y)(q̈_d,hold + v) + Ĉ(y, v̂) v̂ + Ĝ(y)."""
+    τ = Ĥ(y)(q̈_d,hold + v) + Ĉ(y, v̂) v̂ + Ĝ(y) (+ f̂(v̂), the fed-forward friction)."""
     name = "cs"
 
     def key(self, ctrl):
-        return (int(ctrl.Kd.nx),)
+        return (int(ctrl.Kd.nx), ctrl.friction is not None)
 
     def blocks(self, ctrl):
         n, nx = ctrl.n, int(ctrl.Kd.nx)
         return ([("xk", nx, "controller state", "state of the discrete K_d")],
                 [("A", (nx, nx), "1", "K_d state matrix"), ("B", (nx, 2 * n), "per m", "K_d input matrix"),
                  ("C", (n, nx), "1/s^2", "K_d output matrix"),
-                 ("D", (n, 2 * n), "1/s^2 per m", "K_d feed-through")],
+                 ("D", (n, 2 * n), "1/s^2 per m", "K_d feed-through")] + friction_blocks(ctrl),
                 [("v", n, "m/s^2 | rad/s^2", "K_d output (acceleration correction)")])
 
     def sample(self, ctrl, x, y, dy, e, de, r, p, model):
@@ -31,12 +31,12 @@ class ConvexLaw(LawSpec):
         xk = x["xk"]
         v = ca.mtimes(p["C"], xk) + ca.mtimes(p["D"], yy)
         xn = ca.mtimes(p["A"], xk) + ca.mtimes(p["B"], yy)
-        tau = model.h_c_g(y, dy, dy, r["ddq_hold"] + v)
+        tau = friction_feedforward(ctrl, model.h_c_g(y, dy, dy, r["ddq_hold"] + v), dy, p)
         return tau, {"xk": xn}, {"v": v}
 
     def params(self, ctrl):
         Kd = ctrl.Kd
-        return {"A": Kd.A, "B": Kd.B, "C": Kd.C, "D": Kd.D}
+        return {"A": Kd.A, "B": Kd.B, "C": Kd.C, "D": Kd.D} | friction_params(ctrl)
 
     def state(self, ctrl):
         return {"xk": ctrl.x}

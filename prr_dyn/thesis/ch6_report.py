@@ -1,8 +1,9 @@
 """The ch. 6 section of the reproduction report (:mod:`.reproduce`): both
 C-S designs on ``ch6-step`` (the design on the 1 kHz loop that runs and the
 continuous diagnostic), each on its linear loop and on the nonlinear 1 kHz
-run, the combination's runs over the parameter box and the payload, and the
-ch. 6 claim's rows of the claims table.
+run, the combination's runs over the parameter box and the payload, on the
+laboratory plant with and without the declared friction fed forward
+(:mod:`.ch6_lab`), and the ch. 6 claim's rows of the claims table.
 
 The claim (ch. 6.4, Table 6.1, (6.93)): no sample controller meets PPA, ST
 and R, their LP combination does. On the run, PPA and ST are measured on the
@@ -14,6 +15,7 @@ judged on the design.
 from __future__ import annotations
 
 from prr_dyn.control.convex import search, specs
+from prr_dyn.thesis import ch6_lab
 
 #: How the sample controllers were chosen (the claims table says it).
 SAMPLE_RULE = ("samples chosen by a search (control/convex/search.py): synchronized PDs on an "
@@ -150,6 +152,7 @@ def section(run) -> tuple[list, list]:
            f"{r['ST']['value']:.3g}{'' if r['ST']['met'] else ' ✗'} |" for k, r in rob.items() if "PPA" in r]
     md += ["", "The controller model keeps the URDF masses and takes each plant's drive inertia "
            "(control/convex/robustness.py); ✗ marks a bound missed.", ""]
+    md += ch6_lab.section(run)
     row = claim_row(run, box)
     hl_c, hr_c, nums_c = _claim(cont, None)
     rows = [("ch6-step", "C-S (discrete design): the LP combination meets PPA, ST, R (PPA and ST at "

@@ -1,0 +1,85 @@
+"""The C-S controller with the declared friction fed forward, on the
+laboratory plant (prr_dyn.thesis.ch6_lab, docs/departures.md §6)."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from prr_dyn.control import base, registry
+from prr_dyn.control.laws.controller import LawController
+from prr_dyn.control.convex.robustness import judge
+from prr_dyn.simulation import plants
+from prr_dyn.simulation.simulator import Simulator
+from prr_dyn.thesis import experiments
+
+#: samples of the compiled-against-Python run: 0.2 s, the whole 0.19 s step
+#: (its acceleration pulses and the stop, where v̂ crosses the Coulomb switch)
+SAMPLES = 200
+
+
+@pytest.fixture(scope="module")
+def lab(prr):
+    st = experiments.setup("ch6-step", mech=prr)
+    st.plant = plants.plant_profile(st, "lab", 0)
+    return st, Simulator(prr, st.plant, dt=st.dt), plants.lab_friction(prr, dt=st.dt)
+
+
+def _make(st, sim, **options):
+    model = base.ControllerModel(st.mech, st.plant.armature, resources=sim.res)
+    ctx = base.ControllerContext(st.mech, model, st.dt, st.plant.force_limit, st.experiment,
+                                 st.reference)
+    return registry.make("cs", ctx, with_summary=False, **options)
+
+
+def _short(ref, k):
+    out = dataclasses.replace(ref, **{f: getattr(ref, f)[:k] for f in
+                                      ("t", "q", "dq", "ddq", "x", "dx", "ddx", "Jp", "q_full")})
+    out._ddq_hold = ref.ddq_hold[:k]          # the mean over [t_k, t_k+1) of the full reference
+    return out
+
+
+def test_cs_friction_feedforward_compiled_equals_python(lab):
+    """The compiled law (the cs law's CasADi graph with the friction blocks,
+    driven sample by sample: :class:`LawController`) and the Python
+    controller on the lab plant (delay, calibration
+    errors, Coulomb/Stribeck friction): identical encoder sequences, the
+    runs equal to 1e-12 relative (the order of floating-point operations
+    only, as tests/test_compiled_laws.py; a wrong or missing friction term
+    is the fed-forward force itself, tens of N); and the feed-forward acts:
+    the commanded force differs from the plain law's by more than 10 N
+    (the lab's 40-52 N Coulomb/break-away friction while moving)."""
+    st, sim, fr = lab
+    ref = _short(st.reference, SAMPLES)
+    a = sim.run(_make(st, sim, friction_feedforward=fr), ref, progress=False, compiled=False)
+    wrapped = LawController(_make(st, sim, friction_feedforward=fr))
+    b = sim.run(wrapped, ref, progress=False)
+    wrapped.finish(ref.t)
+    np.testing.assert_array_equal(a.y, b.y)
+    for f in ("tau_cmd", "q", "dq", "pose"):
+        x, y = getattr(a, f), getattr(b, f)
+        assert np.abs(x - y).max() <= 1e-12 * np.abs(x).max(), f
+    plain = sim.run(_make(st, sim), ref, progress=False, compiled=False)
+    assert np.abs(plain.tau_cmd - a.tau_cmd).max() > 10.0
+
+
+def test_feedforward_removes_the_coulomb_error_after_the_step(lab):
+    """On the lab plant with the delay and the calibration errors off (the
+    two elements the feed-forward cannot act on: measured in
+    scripts/cs_lab.py), ST without the feed-forward is far above the 5 µm
+    band: the combination's feedback alone must overcome the 40 N Coulomb
+    and 52 N break-away friction, and the slider sticks where the feedback
+    force falls below it (measured 96.7 µm). Feeding the declared friction
+    forward cancels it while the slider moves, so the step ends inside the
+    band (measured 2.4 µm): ST with ≤ band, without > 10 × with."""
+    st, _, fr = lab
+    sim = Simulator(st.mech, dataclasses.replace(st.plant, delay=0, geometry=None), dt=st.dt)
+    st_v = {}
+    for name, ff in (("off", False), ("on", fr)):
+        ctrl = _make(st, sim, friction_feedforward=ff)
+        res = sim.run(ctrl, st.reference, progress=False, compiled=False)
+        st_v[name] = judge(res.pose, st.reference, ctrl.design.problem)["ST"]["value"]
+    prob = ctrl.design.problem
+    assert st_v["on"] <= prob.band
+    assert st_v["off"] > 10.0 * st_v["on"]
