@@ -5,7 +5,8 @@ the ablations that name the cause of each specification missed.
     python scripts/cs_lab.py [--variations 4] [--seeds 3] [--json]
 
 (the ch. 6 section of ``prr-dyn reproduce`` runs the same study,
-:func:`section`: once the design exists, about a second).
+:func:`section`: once the design and the compiled loops exist, measured
+1.3 s for the 10 cases × 12 runs).
 
 Each case is one :func:`~prr_dyn.simulation.batch.simulate_batch` of
 variations × seeds runs (plant variations ``plant_profile(st, "lab", k)``,
@@ -27,11 +28,17 @@ Cases (the fed-forward friction is the lab plant's declared one,
   computation delay the design does not include), ``geometry=None`` (the
   calibration errors: the platform pose of the true geometry, not the
   nominal one the controller's kinematics uses), ``pi`` nominal (the ±2 %
-  carried mass), exact encoders (``SensorConfig.exact()``), and the
-  friction fed forward evaluated at the plant's velocity is not available,
-  so the friction's own share is measured by the plant with its declared
-  (URDF) friction only and that fed forward (``friction=declared``);
-* ``all off``: every element off (the ideal plant's run, as a check).
+  carried mass), exact encoders (``SensorConfig.exact()``, one seed: no
+  noise to vary), and ``friction=declared`` (the lab's added friction off:
+  the URDF's declared friction in the plant and fed forward);
+* the delay and the calibration errors both off, with and without the
+  feed-forward (what the feed-forward does where nothing else misses);
+* ``all off``: every element off (the ideal plant with exact encoders, as
+  a check).
+
+``friction_feedforward=True`` would feed forward the URDF's declared
+friction (for the P-R-R its viscous 8.29 N s/m only), not the lab's: the
+lab friction is passed as a DriveFriction.
 """
 from __future__ import annotations
 
