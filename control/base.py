@@ -80,7 +80,7 @@ def gain_vector(value, n: int, name: str) -> np.ndarray:
 def feedforward_friction(context, option):
     """The drive friction a model-based controller feeds forward, f̂(v̂) added
     to its force (the ``friction_feedforward`` option of ct, sync, as,
-    adaptive): ``False``/None → None (the thesis's controllers: off);
+    adaptive, cs): ``False``/None → None (the thesis's controllers: off);
     ``True`` → the declared friction of the controller's model
     (``ControllerModel.friction``), else of the mechanism
     (``mech.drive_friction``); a :class:`~prr_dyn.model.friction.DriveFriction`
