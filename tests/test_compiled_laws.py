@@ -193,26 +193,121 @@ def test_sync_gain_matrices_and_diagonal_rule(prr):
         assert_same_run(a, b)
 
 
-def test_projection_that_is_not_a_clip_runs_in_python(prr):
-    """A-S estimating every body's 10 parameters projects onto PSD
-    pseudo-inertias, which the compiled law does not express: it has no law
-    (the reason named), ``Simulator.run`` takes the Python loop (the same run
-    as ``compiled=False``, bit for bit) and ``compiled=True`` is refused.
-    The thesis's mass set is a clip at 0 kg: it has a law."""
-    from prr_dyn.control.laws import unsupported
-    from prr_dyn.identification.parameters import full_set
+def _one_full_body(prr, joint: int):
+    """The 10 parameters of body ``joint`` (1-based) estimated, the rest fixed."""
+    from prr_dyn.identification.parameters import ParameterSet, full_set
+    full = full_set(prr)
+    cols = np.arange(10 * (joint - 1), 10 * joint)
+    fixed = full.pi_fixed + full.E[:, np.setdiff1d(np.arange(full.size), cols)] @ \
+        full.nominal[np.setdiff1d(np.arange(full.size), cols)]
+    return ParameterSet(tuple(full.names[c] for c in cols), tuple(full.units[c] for c in cols),
+                        full.E[:, cols], fixed, full.nominal[cols])
+
+
+def test_full_body_projection_runs_compiled(prr):
+    """A-S estimating a full body's 10 parameters projects its pseudo-inertia
+    onto the PSD cone by the fixed-operation Jacobi projection, the same
+    CasADi function in the reference and the law: it has a compiled law and
+    the run equals the Python loop's (1e-12, module docstring)."""
     st, sim = setup_of(prr, "ch5-line")
-    ref = shortened(st.reference, 20)
-    pset = full_set(prr)
+    ref = shortened(st.reference, 40)
+    pset = _one_full_body(prr, prr.model.njoints - 1)
     opts = {"parameter_set": pset, "theta0": pset.nominal}
     ctrl = make(st, sim, "as", **opts)
-    assert law_for(ctrl) is None and "not a clip" in unsupported(ctrl)
+    assert law_for(ctrl) is not None and ctrl.estimator.projection.full_bodies
+    a = sim.run(make(st, sim, "as", **opts), ref, progress=False, compiled=False)
+    b = sim.run(ctrl, ref, progress=False, compiled=True)
+    assert_same_run(a, b)
+
+
+def test_projection_that_may_bisect_runs_in_python(prr):
+    """A parameter that is neither a mass, a friction coefficient nor a full
+    body (here one inertia entry of a body) can leave Θ after a clip: the
+    reference bisects, which the compiled law does not express. It has no
+    law (the reason named), ``Simulator.run`` takes the Python loop (bit for
+    bit ``compiled=False``) and ``compiled=True`` is refused. The thesis's
+    mass set has a law."""
+    from prr_dyn.control.laws import unsupported
+    from prr_dyn.identification.parameters import ParameterSet, full_set
+    st, sim = setup_of(prr, "ch5-line")
+    ref = shortened(st.reference, 20)
+    full = full_set(prr)
+    k = 10 * (prr.model.njoints - 2) + 4                       # I_xx of the last body
+    others = np.setdiff1d(np.arange(full.size), [k])
+    pset = ParameterSet((full.names[k],), (full.units[k],), full.E[:, [k]],
+                        full.E[:, others] @ full.nominal[others], full.nominal[[k]])
+    opts = {"parameter_set": pset, "theta0": pset.nominal}
+    ctrl = make(st, sim, "as", **opts)
+    assert law_for(ctrl) is None and "may bisect" in unsupported(ctrl)
     assert law_for(make(st, sim, "as")) is not None
     a = sim.run(ctrl, ref, progress=False)
     b = sim.run(make(st, sim, "as", **opts), ref, progress=False, compiled=False)
     np.testing.assert_array_equal(a.tau_cmd, b.tau_cmd)
-    with pytest.raises(InputValueError, match="not a clip"):
+    with pytest.raises(InputValueError, match="may bisect"):
         sim.run(make(st, sim, "as", **opts), ref, progress=False, compiled=True)
+
+
+def test_jacobi_projection_equals_eigh():
+    """The fixed-iteration projection (6 Jacobi sweeps) against LAPACK's eigh:
+    the nearest PSD pseudo-inertia V max(Λ, 0) Vᵀ of random symmetric,
+    repeated-eigenvalue, widely scaled (1e-6..1e2) and already consistent J.
+    Tolerance 1e-13 ‖J‖_max: both are backward stable (~10 ε ‖J‖); measured
+    ≤ 4e-15."""
+    from prr_dyn.identification.consistency import (body_projection, parameters_of_pseudo_inertia,
+                                                    pseudo_inertia)
+    f = body_projection()
+    rng = np.random.default_rng(3)
+    for trial in range(400):
+        Q, _ = np.linalg.qr(rng.normal(size=(4, 4)))
+        spectra = (rng.normal(size=4), [1.0, 1.0, -1.0, 2.0], [1e-6, 3.0, -1e-3, 1e2],
+                   [0.5, 0.2, 0.1, 2.0])
+        J = Q @ np.diag(spectra[trial % 4]) @ Q.T
+        pi = parameters_of_pseudo_inertia(J)
+        ev, V = np.linalg.eigh(pseudo_inertia(pi))
+        want = parameters_of_pseudo_inertia((V * np.maximum(ev, 0.0)) @ V.T)
+        got = np.asarray(f(pi)).ravel()
+        assert np.abs(got - want).max() <= 1e-13 * np.abs(J).max(), trial
+        assert np.linalg.eigvalsh(pseudo_inertia(got))[0] >= -1e-13 * np.abs(J).max()
+
+
+def test_round_off_fixed_part_is_consistent():
+    """A mass set of every link of a Gough-Stewart leaves π_fixed = π − E m
+    at round-off (−1e-17 kg m² eigenvalues of bodies whose whole mass is
+    estimated): the check counts it consistent (tolerance relative to the
+    body's nominal trace), so the projection is the clip at 0 kg and the
+    compiled law applies; exact zeros stay consistent and a real negative
+    mass does not."""
+    import pinocchio as pin
+    from prr_dyn.identification.consistency import ConsistencyProjection
+    from prr_dyn.identification.parameters import link_inertia, mass_set
+    from prr_dyn.model.mechanism import load
+    mech = load("stewart")
+    links = [f.name for f in mech.model.frames if f.type == pin.FrameType.BODY
+             and f.parentJoint > 0 and link_inertia(mech, f.name)[1].mass > 0]
+    pset = mass_set(mech, {f"m_{k}": (k,) for k in links})
+    proj = ConsistencyProjection(pset)
+    g = pset.size
+    np.testing.assert_array_equal(proj.fixed_floor(), np.zeros(g))
+    assert proj.check(np.zeros(g)) and proj.check(pset.nominal)
+    bad = pset.nominal.copy()
+    bad[0] = -1e-3
+    assert not proj.check(bad)
+    np.testing.assert_array_equal(proj(bad, pset.nominal), np.maximum(bad, 0.0))
+
+
+def test_per_sample_sources_compile_optimized(tmp_path):
+    """The plant step and the loop's chunks run thousands of times per run:
+    -O1 up to LARGE_PER_SAMPLE_SOURCE (a 6-UPS step is ~2 MB), -O0 above;
+    another function of that size stays at -O0."""
+    from prr_dyn.symbolic import build
+    big = tmp_path / "big.c"
+    big.write_bytes(b" " * (build.LARGE_SOURCE + 1))
+    huge = tmp_path / "huge.c"
+    huge.write_bytes(b" " * (build.LARGE_PER_SAMPLE_SOURCE + 1))
+    for name in ("step", "chunk100", "law"):
+        assert "-O1" in build.optimization_flags(name, big)
+        assert "-O0" in build.optimization_flags(name, huge)
+    assert "-O0" in build.optimization_flags("Y_slotine_li", big)
 
 
 def test_nq_different_from_nv_has_no_law(prr):

@@ -17,6 +17,7 @@ import casadi as ca
 import numpy as np
 
 from .common import LawSpec, friction_feedforward
+from .projection import full_body_projection
 from .sync import SynchronizedLaw, feedback, sync_errors
 
 __all__ = ["AdaptiveLaw", "bgf_function", "projection_floor"]
@@ -58,19 +59,13 @@ def bgf_function(n: int, g: int) -> ca.Function:
 
 
 def projection_floor(projection, g: int):
-    """The floor θ̂ ≥ f (g,) that equals ``projection``
-    (:class:`~prr_dyn.identification.consistency.ConsistencyProjection`) on
-    every input, or None if it is not a clip: the projection is then a clip
-    at 0 of the mass (kg) and friction parameters exactly when there are no
-    full inertial bodies, every parameter is one of those and the fixed part π_fixed
-    is itself consistent (a sum of consistent bodies with masses ≥ 0 is
-    consistent, so the reference never bisects). No projection: −∞."""
+    """The floor θ̂ ≥ f (g,) of ``projection``'s fixed-operation form (the
+    clip, then the full bodies' :func:`~.projection.full_body_projection`;
+    :meth:`~prr_dyn.identification.consistency.ConsistencyProjection.fixed_floor`),
+    or None if the reference may bisect. No projection: −∞."""
     if projection is None:
         return np.full(g, -np.inf)
-    clipped = np.union1d(projection.mass_columns, projection.friction_columns)
-    if projection.full_bodies or clipped.size != g or not projection.check(np.zeros(g)):
-        return None
-    return np.zeros(g)
+    return projection.fixed_floor()
 
 
 class AdaptiveLaw(LawSpec):
@@ -82,11 +77,11 @@ class AdaptiveLaw(LawSpec):
 
     def unsupported(self, ctrl):
         """Why the law cannot follow ``ctrl``, or None: its consistency
-        projection is not a clip (a full inertial body, or a structure the
+        projection is not of the fixed-operation form (a structure the
         reference bisects)."""
         if projection_floor(ctrl.estimator.projection, ctrl.pset.size) is None:
             return (f"the consistency projection of {list(ctrl.pset.names)} is not a clip at 0 "
-                    "(full inertial bodies or bisection)")
+                    "with full-body projections (the reference may bisect)")
         return None
 
     def key(self, ctrl):
@@ -170,6 +165,7 @@ class AdaptiveLaw(LawSpec):
             theta, Q, lam_f, pbound = bgf_function(n, g)(
                 theta, Q, lam_f, Y, err["r"], W, rhs, p["R"], p["dt"], p["lambda0"], p["k0"],
                 p["lower"], p["upper"], p["floor"])
+            theta = full_body_projection(ctrl.estimator.projection, theta)
         tau = ca.mtimes(Y, theta) + fixed + feedback(err, p)
         lim = p["force_limit"]
         nxt = SynchronizedLaw.next_state(err) | {

@@ -7,7 +7,24 @@ import casadi as ca
 
 from .common import LawSpec
 
-__all__ = ["ConvexLaw"]
+__all__ = ["ConvexLaw", "realization_function"]
+
+_LINEAR = {}
+
+
+def realization_function(nx: int, n: int) -> ca.Function:
+    """(A, B, C, D, x_k, [e; ė]) -> (v_k, x_k+1) of the discrete K̄*_d (6.8)-(6.10)
+    as one SX function (the dense products written out: straight-line code,
+    no sparse matrix-product loops; the matrices stay parameters)."""
+    if (nx, n) not in _LINEAR:
+        A, B = ca.SX.sym("A", nx, nx), ca.SX.sym("B", nx, 2 * n)
+        C, D = ca.SX.sym("C", n, nx), ca.SX.sym("D", n, 2 * n)
+        x, u = ca.SX.sym("x", nx), ca.SX.sym("u", 2 * n)
+        v = ca.mtimes(C, x) + ca.mtimes(D, u)
+        xn = ca.mtimes(A, x) + ca.mtimes(B, u)
+        _LINEAR[(nx, n)] = ca.Function("cs_realization", [A, B, C, D, x, u], [v, xn],
+                                       ["A", "B", "C", "D", "x", "u"], ["v", "x_next"])
+    return _LINEAR[(nx, n)]
 
 
 class ConvexLaw(LawSpec):
@@ -28,9 +45,8 @@ class ConvexLaw(LawSpec):
 
     def sample(self, ctrl, x, y, dy, e, de, r, p, model):
         yy = ca.vertcat(y - r["q"], -de)
-        xk = x["xk"]
-        v = ca.mtimes(p["C"], xk) + ca.mtimes(p["D"], yy)
-        xn = ca.mtimes(p["A"], xk) + ca.mtimes(p["B"], yy)
+        v, xn = realization_function(int(ctrl.Kd.nx), ctrl.n)(p["A"], p["B"], p["C"], p["D"],
+                                                                x["xk"], yy)
         tau = model.h_c_g(y, dy, dy, r["ddq_hold"] + v)
         return tau, {"xk": xn}, {"v": v}
 

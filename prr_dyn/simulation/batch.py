@@ -152,10 +152,16 @@ def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller
     sim = Simulator(mech, st.plant, sensors, dt=st.dt)
     N = len(ref)
     rows = reference_rows(ref)
-    controllers = {}
+    d = sensors.resolution
+    # per distinct controller, plant, start and first reading, computed once
+    # (a seed sweep shares all but the noise): controller → (object, law,
+    # parameters); plant → γ and its start; (controller, y0) → initial state
+    controllers, geometries, plant_vectors, states = {}, {}, {}, {}
     law = None
-    acc0, p_law, p_plant, data, plants_used, ctrls, starts = [], [], [], [], [], [], []
+    acc0, p_law, p_plant, plants_used, ctrls, starts = [], [], [], [], [], []
     start_of = []                                # index in starts of each run's start
+    data = np.empty((B, N - 1, rows.shape[1] + n))
+    data[:, :, :rows.shape[1]] = rows[:N - 1]
     for i in range(B):
         opts = pick["controller_options"](i)
         key = repr(sorted(opts.items()))
@@ -163,32 +169,39 @@ def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller
         if key not in controllers:
             model = base.ControllerModel(mech, plant.armature, resources=sim.res)
             ctx = base.ControllerContext(mech, model, st.dt, plant.force_limit, st.experiment, ref)
-            controllers[key] = registry.make(controller, ctx, **opts)
-        ctrl = controllers[key]
-        lw = loop.law_of(ctrl)
-        if lw is None:
-            raise InputValueError(f"simulate_batch: controller {controller!r} has no compiled law: "
-                                  f"{loop.why_not(ctrl, ref)}")
-        if law is None:
-            law = lw
-        elif lw.key != law.key:
-            raise InputValueError(f"simulate_batch: controller_options[{i}] = {opts} change the "
-                                  "structure of the law (e.g. feedforward); run them in separate batches")
+            ctrl = registry.make(controller, ctx, **opts)
+            lw = loop.law_of(ctrl)
+            if lw is None:
+                raise InputValueError(f"simulate_batch: controller {controller!r} has no compiled law: "
+                                      f"{loop.why_not(ctrl, ref)}")
+            if law is not None and lw.key != law.key:
+                raise InputValueError(f"simulate_batch: controller_options[{i}] = {opts} change the "
+                                      "structure of the law (e.g. feedforward); run them in separate "
+                                      "batches")
+            law = law or lw
+            controllers[key] = (ctrl, lw.params_of(ctrl))
+        ctrl, pl = controllers[key]
         noise = sim.noise(N, pick["seeds"](i))
         qa = ref.q[0].copy() if "q0" not in args else np.array(pick["q0"](i))
-        gamma = as_geometry(mech, plant.geometry)                 # closed for its geometry
+        if id(plant) not in geometries:
+            geometries[id(plant)] = as_geometry(mech, plant.geometry)     # closed for its geometry
+        gamma = geometries[id(plant)]
         if not starts or "q0" in args or not np.array_equal(gamma, starts[-1]["geometry"]):
             starts.append(sim.start(ref, q0=qa, geometry=gamma))
         start = starts[-1]
         start_of.append(len(starts) - 1)
-        d = sensors.resolution
         y0 = sim.first_reading(qa, noise[0])
-        ctrl.reset(0.0, y0, ref.sample(0))
-        x0 = law.state_of(ctrl)
-        acc0.append(loop.initial_state(x0, qa, start["v_a"], start["full"], y0))
-        p_law.append(law.params_of(ctrl))
-        p_plant.append(loop.plant_vector(plant, st.dt, d, start["geometry"]))
-        data.append(np.column_stack([rows[:N - 1], noise[1:N]]))
+        sk = (key, y0.tobytes(), len(starts) - 1)
+        if sk not in states:                     # reset is a function of (controller, y0) only
+            ctrl.reset(0.0, y0, ref.sample(0))
+            states[sk] = loop.initial_state(law.state_of(ctrl), qa, start["v_a"], start["full"], y0)
+        acc0.append(states[sk])
+        p_law.append(pl)
+        pk = (id(plant), len(starts) - 1)
+        if pk not in plant_vectors:
+            plant_vectors[pk] = loop.plant_vector(plant, st.dt, d, start["geometry"])
+        p_plant.append(plant_vectors[pk])
+        data[i, :, rows.shape[1]:] = noise[1:N]
         plants_used.append(plant)
         ctrls.append(ctrl)
     acc0, p_law, p_plant = np.array(acc0), np.array(p_law), np.array(p_plant)
@@ -202,7 +215,7 @@ def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller
     wall0 = time.perf_counter()
     for K in loop.CHUNKS:        # build the mapped functions before the clock starts
         cl.batch(K, min(B, loop.GROUP_PER_THREAD * threads), threads)
-    acc, O = cl.iterate(acc0, np.array(data), p_law, p_plant, runs=B, threads=threads,
+    acc, O = cl.iterate(acc0, data, p_law, p_plant, runs=B, threads=threads,
                         stop_on_failure=False)
     wall = time.perf_counter() - wall0
     table, results = {}, [] if signals else None

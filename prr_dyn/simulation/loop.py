@@ -319,5 +319,5 @@ def run(sim, controller, law, reference, start):
     VRES = np.concatenate([[0.0], out["velocity_residual"]])
     logs = np.vstack([out["log"], fl.outputs[2]])
     law.load(controller, fl.outputs[1], logs, t)
-    pose = np.vstack([sim.poses(QF[:1]), out["pose"]])
+    pose = np.vstack([sim.res.step.plant_pose(full, start["geometry"]), out["pose"]])
     return sim.result(controller, t, Q, DQ, QF, Y, TC, TA, RES, VRES, wall, pose=pose)

@@ -36,7 +36,8 @@ from .codegen import generate_sources, prefixed_functions
 from .fast import Compiled
 
 __all__ = ["find_compiler", "cache_key", "optimization_flags", "compile_library",
-           "load_library", "BASE_FLAGS", "HOT", "SMALL_SOURCE", "LARGE_SOURCE", "JOBS"]
+           "load_library", "BASE_FLAGS", "HOT", "PER_SAMPLE", "SMALL_SOURCE", "LARGE_SOURCE",
+           "LARGE_PER_SAMPLE_SOURCE", "JOBS"]
 
 #: Flags of every object. No -ffast-math (it reorders float operations and
 #: assumes no NaN, which breaks the NaN checks and agreement with the VM to
@@ -60,6 +61,17 @@ BASE_FLAGS = ("-fPIC",)
 HOT = frozenset({"closure", "hcg", "phi", "K", "step", "plant_fd", "task", "model",
                  "law", "chunk1", "chunk10", "chunk100"})
 
+#: The functions evaluated once or more per simulated sample, thousands of
+#: times per run (the plant step, the compiled loop's law and chunks): -O1
+#: up to :data:`LARGE_PER_SAMPLE_SOURCE`. Measured on the 6-UPS step (1.9 MB
+#: of C; CPU time per call on the shared, loaded 2-core machine): 86 µs at
+#: -O1 against 235-314 µs at -O0, for 60 s of -O1 compilation (wall, loaded)
+#: paid once per cache entry.
+PER_SAMPLE = frozenset({"step", "law", "chunk1", "chunk10", "chunk100"})
+
+#: Above this size (bytes) a per-sample source compiles with -O0.
+LARGE_PER_SAMPLE_SOURCE = 4_000_000
+
 #: Sources below this size (bytes) compile in well under a second at -O1.
 SMALL_SOURCE = 200_000
 
@@ -74,9 +86,10 @@ _warned_vm = False
 
 def optimization_flags(name: str, source: Path) -> tuple[str, ...]:
     """Compiler flags of function ``name``'s object, whose C file is
-    ``source`` (see :data:`HOT`)."""
+    ``source`` (see :data:`HOT`, :data:`PER_SAMPLE`)."""
     size = Path(source).stat().st_size
-    fast = size < SMALL_SOURCE or (name in HOT and size < LARGE_SOURCE)
+    fast = size < SMALL_SOURCE or (name in HOT and size < LARGE_SOURCE) \
+        or (name in PER_SAMPLE and size < LARGE_PER_SAMPLE_SOURCE)
     return (*BASE_FLAGS, "-O1" if fast else "-O0")
 
 
