@@ -207,8 +207,10 @@ def _one_full_body(prr, joint: int):
 def test_full_body_projection_runs_compiled(prr):
     """A-S estimating a full body's 10 parameters projects its pseudo-inertia
     onto the PSD cone by the fixed-operation Jacobi projection, the same
-    CasADi function in the reference and the law: it has a compiled law and
-    the run equals the Python loop's (1e-12, module docstring)."""
+    CasADi function in the reference and the law: it has a law, and the law
+    (on CasADi's VM, the compiled code's operations; no compile in the
+    suite) closes the same run as the Python reference (1e-12, module
+    docstring)."""
     st, sim = setup_of(prr, "ch5-line")
     ref = shortened(st.reference, 40)
     pset = _one_full_body(prr, prr.model.njoints - 1)
@@ -216,7 +218,7 @@ def test_full_body_projection_runs_compiled(prr):
     ctrl = make(st, sim, "as", **opts)
     assert law_for(ctrl) is not None and ctrl.estimator.projection.full_bodies
     a = sim.run(make(st, sim, "as", **opts), ref, progress=False, compiled=False)
-    b = sim.run(ctrl, ref, progress=False, compiled=True)
+    b = sim.run(LawController(ctrl), ref, progress=False, compiled=False)
     assert_same_run(a, b)
 
 

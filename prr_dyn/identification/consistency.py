@@ -27,7 +27,7 @@ in π_b, so for a parameter set π = E θ + π_fixed the consistent set
    norm (eigenvalues clipped at 0), mapped back to π_b: always, by the
    fixed-operation :func:`body_projection` (:data:`JACOBI_SWEEPS` cyclic
    Jacobi sweeps of the 4 × 4 J, a CasADi function that the compiled A-S
-   law evaluates too; a consistent J comes back equal to round-off);
+   law evaluates too; a J without negative eigenvalue is left as it is);
 3. *friction coefficients* (columns of the set's friction map F that no
    body uses, :func:`~prr_dyn.identification.friction.friction_set`):
    clipped at 0 — b, F_c, F_s ≥ 0 (N s/m | N m s/rad, N | N m) is the
@@ -45,6 +45,8 @@ in π_b, so for a parameter set π = E θ + π_fixed the consistent set
    still in Θ (bisection): never outside Θ, for any parameter set.
 """
 from __future__ import annotations
+
+import hashlib
 
 import casadi as ca
 import numpy as np
@@ -128,11 +130,15 @@ def jacobi_eigh(A, sweeps: int = JACOBI_SWEEPS):
 
 _BODY = []
 
+#: fixed_floor per parameter-set content (controllers of one set share it)
+_FLOORS = {}
+
 
 def body_projection() -> ca.Function:
-    """π_b (10,) ↦ π_b⁺ (10,): the body whose pseudo-inertia is V max(Λ, 0) Vᵀ,
-    J(π_b) = V Λ Vᵀ by :func:`jacobi_eigh` (the nearest PSD J in the
-    Frobenius norm, step 2 of the module docstring). J(π) and its inverse are
+    """π_b (10,) ↦ π_b⁺ (10,): π_b itself if every eigenvalue of J(π_b) is ≥ 0,
+    else the body whose pseudo-inertia is V max(Λ, 0) Vᵀ, J(π_b) = V Λ Vᵀ by
+    :func:`jacobi_eigh` (the nearest PSD J in the Frobenius norm, step 2 of
+    the module docstring; both branches computed, one selected). J(π) and its inverse are
     linear maps (:func:`pseudo_inertia`, :func:`parameters_of_pseudo_inertia`),
     applied as constant matrices. One SX function: the Python projection
     evaluates it, the compiled A-S law inlines it."""
@@ -144,7 +150,7 @@ def body_projection() -> ca.Function:
         J = ca.reshape(ca.mtimes(ca.DM(M), pi), 4, 4)
         lam, V = jacobi_eigh(J)
         Jp = ca.mtimes(ca.mtimes(V, ca.diag(ca.fmax(lam, 0.0))), V.T)
-        out = ca.mtimes(ca.DM(P), ca.vec(Jp))
+        out = ca.if_else(ca.mmin(lam) >= 0, pi, ca.mtimes(ca.DM(P), ca.vec(Jp)))
         _BODY.append(ca.Function("body_projection", [pi], [ca.cse(out)], ["pi"], ["pi_psd"]))
     return _BODY[0]
 
@@ -205,14 +211,21 @@ class ConsistencyProjection:
         consistent unit bodies plus a consistent fixed part are consistent,
         and a full body's J⁺ is PSD to round-off. Computed once."""
         if "_floor" not in self.__dict__:
-            p = self.E.shape[1]
-            full = np.concatenate([c for _, c in self.full_bodies]) if self.full_bodies \
-                else np.array([], int)
-            cols = np.union1d(np.union1d(self.mass_columns, self.friction_columns), full)
-            floor = np.zeros(p)
-            floor[full.astype(int)] = -np.inf
-            self._floor = floor if cols.size == p and self._zero_ok() else None
+            key = hashlib.sha256(self.E.tobytes() + self.fixed.tobytes() + self.scale.tobytes()
+                                 + self.friction_columns.tobytes()).hexdigest()
+            if key not in _FLOORS:
+                _FLOORS[key] = self._fixed_floor()
+            self._floor = _FLOORS[key]
         return self._floor
+
+    def _fixed_floor(self):
+        p = self.E.shape[1]
+        full = np.concatenate([c for _, c in self.full_bodies]) if self.full_bodies \
+            else np.array([], int)
+        cols = np.union1d(np.union1d(self.mass_columns, self.friction_columns), full)
+        floor = np.zeros(p)
+        floor[full.astype(int)] = -np.inf
+        return floor if cols.size == p and self._zero_ok() else None
 
     def _zero_ok(self) -> bool:
         """θ = 0 on mass and friction columns, the full bodies projected, is in Θ."""

@@ -33,13 +33,15 @@ class BatchResult:
     a per-joint list; :func:`prr_dyn.simulation.metrics.compute`);
     ``results``: the runs' :class:`~prr_dyn.simulation.simulator.SimResult`
     (``signals=True``) or None; ``wall_s``: wall time of the compiled loops
-    (s); ``samples``: samples per run; ``dt`` (s)."""
+    (s); ``samples``: samples per run; ``dt`` (s); ``cpu_s``: process CPU
+    time of the compiled loops, every thread (s)."""
     metrics: dict
     results: list | None
     wall_s: float
     runs: int
     samples: int
     dt: float
+    cpu_s: float = float("nan")
 
     @property
     def real_time_factor(self) -> float:
@@ -212,12 +214,12 @@ def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller
     cl = loop.compiled_loop(law, sim.res, mech)
     t = np.arange(N) * st.dt
     pose0 = np.vstack([sim.poses(s["full"][None], s["geometry"]) for s in starts])[start_of]
-    wall0 = time.perf_counter()
     for K in loop.CHUNKS:        # build the mapped functions before the clock starts
         cl.batch(K, min(B, loop.GROUP_PER_THREAD * threads), threads)
+    wall0, cpu0 = time.perf_counter(), time.process_time()
     acc, O = cl.iterate(acc0, data, p_law, p_plant, runs=B, threads=threads,
                         stop_on_failure=False)
-    wall = time.perf_counter() - wall0
+    wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
     table, results = {}, [] if signals else None
     S, nv = law.state.size, mech.model.nv
     fl = cl.final
@@ -245,4 +247,4 @@ def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller
             table.setdefault(k, []).append(v)
         if signals:
             results.append(res)
-    return BatchResult({k: np.array(v) for k, v in table.items()}, results, wall, B, N, st.dt)
+    return BatchResult({k: np.array(v) for k, v in table.items()}, results, wall, B, N, st.dt, cpu)
