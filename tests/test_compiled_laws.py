@@ -157,6 +157,17 @@ def test_compiled_path_bad_input_is_typed(prr, monkeypatch):
     ctrl.kp = np.ones(2)                     # a gain of the wrong shape set after construction
     with pytest.raises(InputValueError, match=r"params.kp must have shape \(3, 1\)"):
         sim.run(ctrl, ref)
+    ctrl = make(st, sim, "pid")
+    ctrl.ki = np.array([1.0, np.nan, 1.0])   # a non-finite gain
+    with pytest.raises(InputValueError, match=r"pid law: parameters holds NaN at index"):
+        sim.run(ctrl, ref)
+    st6, sim6 = setup_of(prr, "ch6-step")
+    ctrl = make(st6, sim6, "cs")
+    import types
+    K = ctrl.Kd                              # a state matrix of another order set afterwards
+    ctrl.Kd = types.SimpleNamespace(A=np.zeros((2, 2)), B=K.B, C=K.C, D=K.D, nx=K.nx)
+    with pytest.raises(InputValueError, match=r"params.A must have shape"):
+        sim6.run(ctrl, shortened(st6.reference, 20))
 
 
 @pytest.mark.parametrize("experiment,controller", [("ch5-line", "pid"), ("ch5-line", "ct"),

@@ -76,11 +76,8 @@ def _batch_size(args: dict, runs) -> int:
 
 
 def _finite(name, a, allow_inf=False):
-    a = np.asarray(a, float)
-    bad = np.isnan(a) if allow_inf else ~np.isfinite(a)
-    if bad.any():
-        raise InputValueError(f"simulate_batch: {name} holds {'NaN' if allow_inf else 'NaN or inf'} "
-                              f"at index {int(np.flatnonzero(bad.ravel())[0])}")
+    from prr_dyn.simulation.loop import check_finite
+    check_finite(f"simulate_batch: {name}", a, allow_inf)
 
 
 def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller_options=None,

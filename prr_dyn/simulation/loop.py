@@ -31,12 +31,13 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from prr_dyn.errors import ClosureError
+from prr_dyn.errors import ClosureError, InputValueError
 from prr_dyn.symbolic import build, codegen
 from prr_dyn.symbolic.fast import Compiled, FastFunction
 from prr_dyn.symbolic.step import FRICTION_FIELDS, friction_vector, symbolic_step
 
-__all__ = ["CompiledLoop", "compiled_loop", "CHUNKS", "plant_vector", "initial_state", "last_applied"]
+__all__ = ["CompiledLoop", "compiled_loop", "CHUNKS", "plant_vector", "initial_state", "last_applied",
+           "check_finite"]
 
 #: Chunk lengths (samples) of the compiled iteration, largest first: a run
 #: of N samples takes ⌊(N−1)/100⌋ + (digit sums) calls, at most 27 besides
@@ -55,6 +56,17 @@ def plant_vector(plant, dt: float, resolution: float, geometry) -> np.ndarray:
     ``geometry``: its checked calibration errors γ (``Simulator.start(...)["geometry"]``)."""
     return np.concatenate([plant.pi, plant.armature, friction_vector(plant.friction),
                            [dt, resolution], plant.force_limit, [float(plant.delay)], geometry])
+
+
+def check_finite(what: str, a, allow_inf: bool = False) -> None:
+    """:class:`InputValueError` naming ``what`` and the first index if ``a``
+    holds NaN (or ±inf unless ``allow_inf``: force limits may be inf): the
+    compiled loop is never called on a non-finite state or parameter."""
+    a = np.asarray(a, float)
+    bad = np.isnan(a) if allow_inf else ~np.isfinite(a)
+    if bad.any():
+        raise InputValueError(f"{what} holds {'NaN' if allow_inf else 'NaN or inf'} "
+                              f"at index {int(np.flatnonzero(bad.ravel())[0])}")
 
 
 def initial_state(x_c, q_a, v_a, full, y0) -> np.ndarray:
@@ -295,6 +307,8 @@ def run(sim, controller, law, reference, start):
     data = np.column_stack([rows[:N - 1], noise[1:N]])
     p_law = law.params_of(controller)
     p_plant = plant_vector(sim.plant, dt, d, start["geometry"])
+    check_finite(f"{law.name} law: initial state", acc0)
+    check_finite(f"{law.name} law: parameters", p_law, allow_inf=True)
     acc, O = cl.iterate(acc0, data, p_law, p_plant)
     out = cl.split_outputs(O[0])
     raise_first_failure(mech, t, out)
