@@ -142,7 +142,7 @@ def body_projection() -> ca.Function:
     linear maps (:func:`pseudo_inertia`, :func:`parameters_of_pseudo_inertia`),
     applied as constant matrices. One SX function: the Python projection
     evaluates it, the compiled A-S law inlines it."""
-    if not _BODY:
+    if not _BODY:                  # [the SX function, its fast numeric call]
         M = np.stack([pseudo_inertia(e).reshape(16, order="F") for e in np.eye(10)], axis=1)
         P = np.stack([parameters_of_pseudo_inertia(e.reshape(4, 4, order="F")) for e in np.eye(16)],
                      axis=1)
@@ -153,6 +153,15 @@ def body_projection() -> ca.Function:
         out = ca.if_else(ca.mmin(lam) >= 0, pi, ca.mtimes(ca.DM(P), ca.vec(Jp)))
         _BODY.append(ca.Function("body_projection", [pi], [ca.cse(out)], ["pi"], ["pi_psd"]))
     return _BODY[0]
+
+
+def _body_call(pi) -> np.ndarray:
+    """:func:`body_projection` of one body's π (10,), numerically (a copy)."""
+    f = body_projection()
+    if len(_BODY) == 1:
+        from prr_dyn.symbolic.fast import FastFunction
+        _BODY.append(FastFunction(f))
+    return _BODY[1](pi).copy()
 
 
 def _psd(J, tol=CONSISTENCY_TOLERANCE, floor=0.0) -> np.ndarray:
@@ -231,7 +240,7 @@ class ConsistencyProjection:
         """θ = 0 on mass and friction columns, the full bodies projected, is in Θ."""
         th = np.zeros(self.E.shape[1])
         for _, cols in self.full_bodies:
-            th[cols] = np.asarray(body_projection()(th[cols]), float).ravel()
+            th[cols] = _body_call(th[cols])
         return self.check(th)
 
     def _body_pi(self, theta) -> np.ndarray:
@@ -250,7 +259,7 @@ class ConsistencyProjection:
             th[self.mass_columns] = np.maximum(th[self.mass_columns], 0.0)
         th[self.friction_columns] = np.maximum(th[self.friction_columns], 0.0)
         for _, cols in self.full_bodies:
-            th[cols] = np.asarray(body_projection()(th[cols]), float).ravel()
+            th[cols] = _body_call(th[cols])
         if self.check(th):
             return th
         if theta_prev is None or not self.check(theta_prev):
