@@ -222,7 +222,7 @@ def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller
     fl = cl.final
     for i in range(B):
         out = cl.split_outputs(O[i])
-        loop.raise_first_failure(mech, t, out)
+        loop.raise_first_failure(mech, t, out, ctrls[i])
         s0, end = acc0[i], cl.split_state(acc[i])
         fl.inputs[0][:], fl.inputs[1][:], fl.inputs[2][:], fl.inputs[3][:] = \
             end["x"], end["y"], rows[N - 1], p_law[i]

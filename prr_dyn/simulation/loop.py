@@ -253,9 +253,19 @@ def compiled_loop(law, res, mech, *, cache=None) -> CompiledLoop:
     return loop
 
 
-def raise_first_failure(mech, t, out) -> None:
-    """Raise the Python loop's error at the first failed sample of ``out``, if any."""
+def raise_first_failure(mech, t, out, controller=None) -> None:
+    """Raise the Python loop's error at the first failed sample of ``out``, if
+    any: a closure that did not converge (controller model or plant) or, for
+    a controller with a parameter estimator, a commanded force that is not
+    finite: θ̂ left the finite numbers, which the reference's estimator
+    reports (the drive's clip would hide it from the plant)."""
     bad = np.flatnonzero((out["log"][:, 0] != 1.0) | (out["converged"] != 1.0))
+    est = getattr(controller, "estimator", None)
+    nan = np.flatnonzero(~np.isfinite(out["tau_cmd"]).all(axis=1)) if est is not None else []
+    if len(nan) and (not bad.size or nan[0] <= bad[0]):
+        raise InputValueError(f"the estimator diverged (θ̂ not finite) at t = {t[int(nan[0])]:.4f} s: "
+                              f"its gains are too large for this parameter set (p0 = {est.p0}, "
+                              f"k0 = {est.k0})")
     if bad.size:
         k = int(bad[0])
         if out["log"][k, 0] != 1.0:
@@ -311,7 +321,7 @@ def run(sim, controller, law, reference, start):
     check_finite(f"{law.name} law: parameters", p_law, allow_inf=True)
     acc, O = cl.iterate(acc0, data, p_law, p_plant)
     out = cl.split_outputs(O[0])
-    raise_first_failure(mech, t, out)
+    raise_first_failure(mech, t, out, controller)
     st = cl.split_state(acc[0])
     fl = cl.final
     fl.inputs[0][:] = st["x"]
