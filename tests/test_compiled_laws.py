@@ -260,6 +260,19 @@ def test_projection_that_may_bisect_runs_in_python(prr):
         sim.run(make(st, sim, "as", **opts), ref, progress=False, compiled=True)
 
 
+def test_parameter_set_too_large_to_compile_runs_in_python(prr):
+    """Above MAX_PARAMETERS the compiled estimator update is not built: the
+    P-R-R's full set (90 parameters) has no law, the reason names the count."""
+    from prr_dyn.control.laws import unsupported
+    from prr_dyn.control.laws.adaptive import MAX_PARAMETERS
+    from prr_dyn.identification.parameters import full_set
+    st, sim = setup_of(prr, "ch5-line")
+    pset = full_set(prr)
+    assert pset.size > MAX_PARAMETERS
+    ctrl = make(st, sim, "as", parameter_set=pset, theta0=pset.nominal)
+    assert law_for(ctrl) is None and f"{pset.size} parameters" in unsupported(ctrl)
+
+
 def test_jacobi_projection_equals_eigh():
     """The fixed-iteration projection (6 Jacobi sweeps) against LAPACK's eigh:
     the nearest PSD pseudo-inertia V max(Λ, 0) Vᵀ of random symmetric,

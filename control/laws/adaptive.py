@@ -24,6 +24,13 @@ __all__ = ["AdaptiveLaw", "bgf_function", "projection_floor"]
 
 _BGF = {}
 
+#: Largest parameter set of a compiled A-S law: the update's symbolic g × g
+#: solve and inverse grow as g³ in generated code. Measured on the loaded
+#: 2-core machine: the five-bar's full set (40) made its closed-loop test
+#: 85 s compiled (the compilation) against 4.6 s on the Python loop; the
+#: 21 masses of the Gough-Stewart compile. Larger sets run in Python.
+MAX_PARAMETERS = 32
+
 
 def bgf_function(n: int, g: int) -> ca.Function:
     """One update of :class:`~prr_dyn.control.adaptive.BGFEstimator` (its
@@ -79,6 +86,10 @@ class AdaptiveLaw(LawSpec):
         """Why the law cannot follow ``ctrl``, or None: its consistency
         projection is not of the fixed-operation form (a structure the
         reference bisects)."""
+        if ctrl.pset.size > MAX_PARAMETERS:
+            return (f"{ctrl.pset.size} parameters: the compiled estimator update (a symbolic "
+                    f"{ctrl.pset.size} x {ctrl.pset.size} solve and inverse) is built for at most "
+                    f"{MAX_PARAMETERS}")
         if projection_floor(ctrl.estimator.projection, ctrl.pset.size) is None:
             return (f"the consistency projection of {list(ctrl.pset.names)} is not a clip at 0 "
                     "with full-body projections (the reference may bisect)")
