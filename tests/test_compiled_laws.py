@@ -321,19 +321,27 @@ def test_round_off_fixed_part_is_consistent():
     np.testing.assert_array_equal(proj(bad, pset.nominal), np.maximum(bad, 0.0))
 
 
-def test_per_sample_sources_compile_optimized(tmp_path):
-    """The plant step and the loop's chunks run thousands of times per run:
-    -O1 up to LARGE_PER_SAMPLE_SOURCE (a 6-UPS step is ~2 MB), -O0 above;
-    another function of that size stays at -O0."""
-    from prr_dyn.symbolic import build
-    big = tmp_path / "big.c"
-    big.write_bytes(b" " * (build.LARGE_SOURCE + 1))
-    huge = tmp_path / "huge.c"
-    huge.write_bytes(b" " * (build.LARGE_PER_SAMPLE_SOURCE + 1))
-    for name in ("step", "chunk100", "law"):
-        assert "-O1" in build.optimization_flags(name, big)
-        assert "-O0" in build.optimization_flags(name, huge)
-    assert "-O0" in build.optimization_flags("Y_slotine_li", big)
+def test_loop_functions_share_one_c_file(tmp_path):
+    """The compiled loop's chunks all map the same body, which calls the
+    plant step: written into one C file the step's code appears once, where
+    one file per function repeats it in each (what made a 6-UPS loop
+    library 16 MB and its compile minutes long)."""
+    import casadi as ca
+    from prr_dyn.symbolic import codegen
+    x, X = ca.SX.sym("x", 3), ca.MX.sym("X", 3)
+    step = ca.Function("shared_step", [x], [ca.sin(x) * ca.dot(ca.cos(x), x)])
+    body = ca.Function("body", [X], [step(X) + X])
+    funcs = {f"chunk{K}": body.mapaccum(K) for K in (1, 10, 100)}
+    one, _ = codegen.generate_sources(codegen.prefixed_functions(funcs, "t"), tmp_path / "one",
+                                      "lib", one_file=True)
+    many, _ = codegen.generate_sources(codegen.prefixed_functions(funcs, "t"), tmp_path / "many",
+                                       "lib")
+    assert len(one) == 1 and len(many) == 3
+    src = next(iter(one.values())).read_text()
+    assert all(f"t_{k}(" in src for k in funcs)                   # every function is in it
+    per_file = [p.read_text().count("sin(") for p in many.values()]
+    assert per_file[0] > 0 and per_file == [per_file[0]] * 3     # the step in every file
+    assert src.count("sin(") == per_file[0]                       # and once in the one file
 
 
 def test_nq_different_from_nv_has_no_law(prr):

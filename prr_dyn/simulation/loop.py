@@ -245,7 +245,7 @@ def compiled_loop(law, res, mech, *, cache=None) -> CompiledLoop:
         tag = hashlib.sha256(repr(key).encode() + _law_sources()).hexdigest()[:16]
         lib = build.load_library(mech, lambda: loop_functions(law, res, mech), prefix,
                                  f"{prefix}_{tag}", names=names, cache=cache,
-                                 what="the compiled loop")
+                                 what="the compiled loop", one_file=True)
     else:
         lib = Compiled(loop_functions(law, res, mech), "vm", None)
     loop = CompiledLoop(law, mech, lib.functions, lib.backend, lib.library)

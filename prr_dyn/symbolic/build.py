@@ -36,8 +36,7 @@ from .codegen import generate_sources, prefixed_functions
 from .fast import Compiled
 
 __all__ = ["find_compiler", "cache_key", "optimization_flags", "compile_library",
-           "load_library", "BASE_FLAGS", "HOT", "PER_SAMPLE", "SMALL_SOURCE", "LARGE_SOURCE",
-           "LARGE_PER_SAMPLE_SOURCE", "JOBS"]
+           "load_library", "BASE_FLAGS", "HOT", "SMALL_SOURCE", "LARGE_SOURCE", "JOBS"]
 
 #: Flags of every object. No -ffast-math (it reorders float operations and
 #: assumes no NaN, which breaks the NaN checks and agreement with the VM to
@@ -61,17 +60,6 @@ BASE_FLAGS = ("-fPIC",)
 HOT = frozenset({"closure", "hcg", "phi", "K", "step", "plant_fd", "task", "model",
                  "law", "chunk1", "chunk10", "chunk100"})
 
-#: The functions evaluated once or more per simulated sample, thousands of
-#: times per run (the plant step, the compiled loop's law and chunks): -O1
-#: up to :data:`LARGE_PER_SAMPLE_SOURCE`. Measured on the 6-UPS step (1.9 MB
-#: of C; CPU time per call on the shared, loaded 2-core machine): 86 µs at
-#: -O1 against 235-314 µs at -O0, for 60 s of -O1 compilation (wall, loaded)
-#: paid once per cache entry.
-PER_SAMPLE = frozenset({"step", "law", "chunk1", "chunk10", "chunk100"})
-
-#: Above this size (bytes) a per-sample source compiles with -O0.
-LARGE_PER_SAMPLE_SOURCE = 4_000_000
-
 #: Sources below this size (bytes) compile in well under a second at -O1.
 SMALL_SOURCE = 200_000
 
@@ -86,10 +74,9 @@ _warned_vm = False
 
 def optimization_flags(name: str, source: Path) -> tuple[str, ...]:
     """Compiler flags of function ``name``'s object, whose C file is
-    ``source`` (see :data:`HOT`, :data:`PER_SAMPLE`)."""
+    ``source`` (see :data:`HOT`)."""
     size = Path(source).stat().st_size
-    fast = size < SMALL_SOURCE or (name in HOT and size < LARGE_SOURCE) \
-        or (name in PER_SAMPLE and size < LARGE_PER_SAMPLE_SOURCE)
+    fast = size < SMALL_SOURCE or (name in HOT and size < LARGE_SOURCE)
     return (*BASE_FLAGS, "-O1" if fast else "-O0")
 
 
@@ -152,7 +139,8 @@ def compile_library(sources: dict, so_path: Path, compiler: tuple[str, str], fla
 
 
 def load_library(mech, functions, prefix: str, basename: str, *, names=None, symbolic=None,
-                 cache: str | Path | None = None, flags=None, what: str = "model functions") -> Compiled:
+                 cache: str | Path | None = None, flags=None, what: str = "model functions",
+                 one_file: bool = False) -> Compiled:
     """``functions`` compiled into the cache and loaded (C names
     ``<prefix>_<name>``), or on CasADi's VM (one :class:`RuntimeWarning` per
     process) if no compiler works.
@@ -161,7 +149,10 @@ def load_library(mech, functions, prefix: str, basename: str, *, names=None, sym
     that is called only on a cache miss or for the VM: with a warm cache the
     library is loaded by ``casadi.external`` without deriving anything
     (``names`` then lists the functions). ``flags`` (a tuple) overrides
-    :func:`optimization_flags` for every file.
+    :func:`optimization_flags` for every file. ``one_file``: every function
+    in one C file (:func:`~prr_dyn.symbolic.codegen.generate_sources`; the
+    flags of its first function), for functions that share most of their
+    code.
     """
     global _warned_vm
     build = functions if callable(functions) else (lambda: functions)
@@ -177,7 +168,8 @@ def load_library(mech, functions, prefix: str, basename: str, *, names=None, sym
             if not so.is_file():
                 directory.mkdir(parents=True, exist_ok=True)
                 with tempfile.TemporaryDirectory(dir=directory) as tmp:
-                    sources, _ = generate_sources(prefixed_functions(build(), prefix), Path(tmp), basename)
+                    sources, _ = generate_sources(prefixed_functions(build(), prefix), Path(tmp), basename,
+                                                  one_file=one_file)
                     per_file = {k: tuple(flags) if flags else optimization_flags(k, p)
                                 for k, p in sources.items()}
                     compile_library(sources, so, cc, per_file)
