@@ -16,6 +16,8 @@ import hashlib
 import casadi as ca
 import numpy as np
 
+from prr_dyn.identification.regressor import tustin_cascade
+
 from .common import LawSpec, friction_feedforward
 from .projection import full_body_projection
 from .sync import SynchronizedLaw, feedback, sync_errors
@@ -68,18 +70,6 @@ def bgf_function(n: int, g: int) -> ca.Function:
                                     "lambda0", "k0", "lower", "upper", "floor", "scale"],
                                    ["theta_next", "Q_next", "lam_next", "P_bound", "active"])
     return _BGF[(n, g)]
-
-
-def _cascade(z, x, x_prev, a, b):
-    """One Tustin step of the filter stages z (list of m) on input x
-    (:class:`~prr_dyn.identification.regressor.FilteredRegressor`): stage j's
-    input is stage j−1's output, now and one sample ago."""
-    out = []
-    for zj in z:
-        nj = a * zj + b * (x + x_prev)
-        out.append(nj)
-        x, x_prev = nj, zj
-    return out
 
 
 def projection_floor(projection, g: int):
@@ -197,9 +187,9 @@ class AdaptiveLaw(LawSpec):
             return ca.if_else(started, update, ca.if_else(on, start, keep))
         m = ctrl.filter.order
         zp, zb, zt = ([x[f"{k}{j}"] for j in range(1, m + 1)] for k in ("zp", "zb", "zt"))
-        zp = [pick(u, Ap, o) for u, o in zip(_cascade(zp, Ap, x["Ap_last"], a, b), zp)]
-        zb = [pick(u, ca.MX.zeros(n, g + 1), o) for u, o in zip(_cascade(zb, Ab, x["Ab_last"], a, b), zb)]
-        zt = [pick(u, ca.MX.zeros(n), o) for u, o in zip(_cascade(zt, tau_in, x["tau_in_last"], a, b), zt)]
+        zp = [pick(u, Ap, o) for u, o in zip(tustin_cascade(zp, Ap, x["Ap_last"], a, b), zp)]
+        zb = [pick(u, ca.MX.zeros(n, g + 1), o) for u, o in zip(tustin_cascade(zb, Ab, x["Ab_last"], a, b), zb)]
+        zt = [pick(u, ca.MX.zeros(n), o) for u, o in zip(tustin_cascade(zt, tau_in, x["tau_in_last"], a, b), zt)]
         lower = Ap if m == 1 else zp[m - 2]          # F_{m-1}[Y_p]
         Wa = p["flam"] * (lower - zp[m - 1]) + zb[m - 1]
         tf = zt[m - 1]

@@ -144,11 +144,7 @@ def _start(rng, mech, limits, start, basis, K, margin):
     ang = np.array([c.startswith("r") for c in mech.task_coordinates])
     af, bf = rng.normal(size=(m, K - 1)), rng.normal(size=(m, K - 1))
     a, b = ex.FourierTrajectory.complete(af, bf)
-    ratio = []
-    for P, (lp, la) in ((basis[1], (limits.v_max, limits.omega_max)),
-                        (basis[2], (limits.a_max, limits.alpha_max))):
-        pv, pa = _peaks(P, a, b, ang)
-        ratio += [pv / lp, pa / la]
+    ratio = _rate_ratios(basis, a, b, ang, limits)
     if limits.lower is not None:
         d = a @ basis[0][0] + b @ basis[0][1]
         room = np.minimum(start - np.asarray(limits.lower), np.asarray(limits.upper) - start)
@@ -160,17 +156,24 @@ def _start(rng, mech, limits, start, basis, K, margin):
     return af * f, bf * f
 
 
+def _rate_ratios(basis, a, b, ang, limits) -> list:
+    """Peak speed and acceleration of the coefficients (a, b) over their
+    limits (linear and angular rows apart): [v/v_max, ω/ω_max, a/a_max, α/α_max]."""
+    ratio = []
+    for P, (lp, la) in ((basis[1], (limits.v_max, limits.omega_max)),
+                        (basis[2], (limits.a_max, limits.alpha_max))):
+        pv, pa = _peaks(P, a, b, ang)
+        ratio += [pv / lp, pa / la]
+    return ratio
+
+
 def _inside(mech, limits, start, basis, af, bf, margin):
     """(af, bf) scaled down about the start pose (if needed) so that the
     velocity, acceleration and box constraints hold on the grid: they scale
     linearly, so an unconverged last iterate still gives a feasible design."""
     a, b = ex.FourierTrajectory.complete(af, bf)
     ang = np.array([c.startswith("r") for c in mech.task_coordinates])
-    ratio = [1.0]
-    for P, (lp, la) in ((basis[1], (limits.v_max, limits.omega_max)),
-                        (basis[2], (limits.a_max, limits.alpha_max))):
-        pv, pa = _peaks(P, a, b, ang)
-        ratio += [pv / lp, pa / la]
+    ratio = [1.0] + _rate_ratios(basis, a, b, ang, limits)
     if limits.lower is not None:
         d = a @ basis[0][0] + b @ basis[0][1]
         lo, hi = np.asarray(limits.lower) - start, np.asarray(limits.upper) - start

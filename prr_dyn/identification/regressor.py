@@ -62,12 +62,25 @@ import numpy as np
 
 from prr_dyn.errors import InputValueError
 
-__all__ = ["FilteredRegressor", "FILTER_ORDERS", "DEFAULT_FILTER_ORDER"]
+__all__ = ["FilteredRegressor", "tustin_cascade", "FILTER_ORDERS", "DEFAULT_FILTER_ORDER"]
 
 #: orders m of the prediction filter F_m(s) = (λ/(s + λ))^m
 FILTER_ORDERS = (1, 2)
 #: the default order: 2 (the module docstring, "Why second order")
 DEFAULT_FILTER_ORDER = 2
+
+
+def tustin_cascade(z, x, x_prev, a, b) -> list:
+    """One Tustin step z_j ← a z_j + b (u_j + u_j,prev) of the filter stages
+    z (list of m) on input x: stage j's input u_j is stage j−1's output, now
+    and one sample ago (u_1 = x, x_prev). Arithmetic only, so the Python
+    reference and the compiled law (CasADi symbols) run the same code."""
+    out = []
+    for zj in z:
+        nj = a * zj + b * (x + x_prev)
+        out.append(nj)
+        x, x_prev = nj, zj
+    return out
 
 
 class FilteredRegressor:
@@ -101,16 +114,6 @@ class FilteredRegressor:
         #: the inputs (Y_p, Y_b, τ) of the last update
         self._prev = None
 
-    def _cascade(self, z, x, x_prev):
-        """Advance the stages z (list of m) by one Tustin step on input x."""
-        a, b = self._a, self._b
-        out = []
-        for zj in z:
-            nj = a * zj + b * (x + x_prev)
-            out.append(nj)
-            x, x_prev = nj, zj
-        return out
-
     def update(self, Y_p, Y_b, tau):
         """Advance one sample; returns (W, τ_f) (copies)."""
         Y_p, Y_b = np.asarray(Y_p, float), np.asarray(Y_b, float)
@@ -129,9 +132,9 @@ class FilteredRegressor:
             if self._zp[0].shape != Y_p.shape:
                 raise InputValueError(f"regressor shape changed from {self._zp[0].shape} to {Y_p.shape}")
             pp, pb, pt = self._prev
-            self._zp = self._cascade(self._zp, Y_p, pp)
-            self._zb = self._cascade(self._zb, Y_b, pb)
-            self._zt = self._cascade(self._zt, tau, pt)
+            self._zp = tustin_cascade(self._zp, Y_p, pp, self._a, self._b)
+            self._zb = tustin_cascade(self._zb, Y_b, pb, self._a, self._b)
+            self._zt = tustin_cascade(self._zt, tau, pt, self._a, self._b)
         self._prev = (Y_p.copy(), Y_b.copy(), tau.copy())
         lower = Y_p if m == 1 else self._zp[m - 2]          # F_{m−1}[Y_p]
         W = self.lam * (lower - self._zp[m - 1]) + self._zb[m - 1]
