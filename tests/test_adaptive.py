@@ -12,6 +12,7 @@ from prr_dyn.control import base, registry
 from prr_dyn.control.adaptive import THETA0, BGFEstimator
 from prr_dyn.identification.parameters import THESIS_GROUPS, thesis_set
 from prr_dyn.model.properties import sample_states
+from prr_dyn.errors import InputValueError
 from prr_dyn.simulation.runner import simulate
 from prr_dyn.simulation.simulator import PlantConfig, SensorConfig, Simulator
 
@@ -269,3 +270,31 @@ def test_bgf_estimator_step_is_its_documented_discretization():
     est.theta = target.copy()
     est.update(None, None, W, W @ target, R)
     np.testing.assert_allclose(est.theta, target, rtol=1e-13)     # a fixed point, to round-off
+
+
+def test_compiled_update_keeps_a_diverged_estimate_non_finite():
+    """A non-finite update (here an infinite prediction datum, as an
+    overflowing P̄ gives) makes the reference raise "diverged"; the compiled
+    update must not hide it behind the box or the mass floor (C's fmax maps
+    NaN to the bound: 0 kg), so that the loop raises the same error at the
+    first non-finite force (prr_dyn.simulation.loop.raise_first_failure)."""
+    from prr_dyn.control.laws.adaptive import bgf_function
+    dt, lam0, k0, p0 = 1e-3, 10.0, 100.0, 10.0
+    est = BGFEstimator(THETA0, p0=p0, k0=k0, lambda0=lam0, dt=dt, bounds=(np.zeros(3), np.full(3, 50.0)))
+    W, R = np.eye(3), np.ones(3)
+    rhs = np.array([np.inf, 1.0, 1.0])
+    with pytest.raises(InputValueError, match="diverged"), np.errstate(invalid="ignore"):
+        est.update(None, None, W, rhs, R)
+    g = len(THETA0)
+    est = BGFEstimator(THETA0, p0=p0, k0=k0, lambda0=lam0, dt=dt)
+    out = bgf_function(3, g)(theta=np.asarray(THETA0, float), Q=est.Q, lam=est.lam, Y=np.zeros((3, g)),
+                             r=np.zeros(3), W=W, rhs=rhs, R=R, dt=dt, lambda0=lam0, k0=k0,
+                             lower=np.zeros(g), upper=np.full(g, 50.0), floor=np.zeros(g),
+                             scale=np.ones(g))
+    theta = np.asarray(out["theta_next"]).ravel()
+    assert not np.all(np.isfinite(theta)), theta
+    ok = np.asarray(THETA0, float)
+    out = bgf_function(3, g)(theta=ok, Q=est.Q, lam=est.lam, Y=np.zeros((3, g)), r=np.zeros(3), W=W,
+                             rhs=W @ ok, R=R, dt=dt, lambda0=lam0, k0=k0, lower=np.zeros(g),
+                             upper=np.full(g, 50.0), floor=np.zeros(g), scale=np.ones(g))
+    np.testing.assert_allclose(np.asarray(out["theta_next"]).ravel(), ok, rtol=1e-13)  # fixed point

@@ -58,7 +58,10 @@ def bgf_function(n: int, g: int) -> ca.Function:
         b = b - dt * ca.mtimes(Ysc.T, r)
         Qn = 0.5 * (Qp + Qp.T)
         raw = ca.solve(A, b) * sc
-        thn = ca.fmax(ca.fmin(ca.fmax(raw, lo), hi), floor)
+        clipped = ca.fmax(ca.fmin(ca.fmax(raw, lo), hi), floor)
+        # fmax/fmin map NaN to the bound: keep a non-finite θ̂ non-finite, so that the
+        # loop reports the divergence the reference raises (raise_first_failure)
+        thn = ca.vertcat(*[ca.if_else(ca.fabs(raw[i]) < ca.inf, clipped[i], raw[i]) for i in range(g)])
         active = ca.sum1(ca.vertcat(*[ca.if_else(thn[i] != raw[i], 1.0, 0.0) for i in range(g)]))
         P = ca.inv(Qn)
         P = 0.5 * (P + P.T)
