@@ -67,17 +67,21 @@ def lab_plant(setup, geometry: bool):
     return plant
 
 
-def controller_options(mech, plant, friction: bool, told: bool = True) -> dict:
-    """A-S with (b, F_c, F_s) per slider on the plant's v_s, ε (declared), or
-    the thesis's θ; the prediction told the plant's delay (``told``) or not."""
+def controller_options(mech, plant, friction: bool, told: bool = True, inertia: str = "known",
+                       terms=None) -> dict:
+    """A-S with (b, F_c, F_s) per slider (``terms``: which of them,
+    :func:`~prr_dyn.identification.friction.friction_set`) on the plant's
+    v_s, ε (declared), or the thesis's θ; the masses with their rotational
+    inertia ``inertia`` (:func:`~prr_dyn.identification.parameters.mass_set`);
+    the prediction told the plant's delay (``told``) or not."""
     delay = {"delay": int(plant.delay)} if told else {}
     if not friction:
         return delay
     fr, d = plant.friction, mech.drive_friction
     basis = DriveFriction.make(mech.n, viscous=d.viscous, coulomb=d.coulomb, static=d.static,
                                stribeck_velocity=fr.stribeck_velocity, smoothing=fr.smoothing)
-    pset = thesis_set(mech) + friction_set(mech, friction=basis)
-    theta0 = np.concatenate([np.asarray(THETA0), basis.coefficients.ravel()])
+    pset = thesis_set(mech, inertia) + friction_set(mech, friction=basis, terms=terms)
+    theta0 = np.concatenate([np.asarray(THETA0), pset.nominal[len(THETA0):]])
     return {"parameter_set": pset, "theta0": theta0, **delay}
 
 

@@ -35,11 +35,6 @@ CASES = [(e, c) for e in ("ch4-line", "ch4-quad") for c in ("pid", "sync")] \
     + [("ch6-step", "cs"), ("ch6-step", "ct"), ("ch5-line", "ct")]
 
 
-def shortened(ref, k):
-    out = dataclasses.replace(ref, **{f: getattr(ref, f)[:k] for f in
-                                      ("t", "q", "dq", "ddq", "x", "dx", "ddx", "Jp", "q_full")})
-    out._ddq_hold = ref.ddq_hold[:k]          # the mean over [t_k, t_k+1) of the full reference
-    return out
 
 
 _SETUPS = {}
@@ -69,7 +64,7 @@ def assert_same_run(a, b):
 @pytest.mark.parametrize("experiment,controller", CASES)
 def test_compiled_law_same_run(prr, experiment, controller):
     st, sim = setup_of(prr, experiment)
-    ref = shortened(st.reference, SAMPLES)
+    ref = st.reference.head(SAMPLES)
     py = make(st, sim, controller)
     a = sim.run(py, ref, progress=False, compiled=False)
     comp = make(st, sim, controller)
@@ -90,7 +85,7 @@ def test_law_state_written_back(prr):
     """After a run the wrapped Python controller holds the law's final state:
     it continues the run exactly as the compiled law would."""
     st, sim = setup_of(prr, "ch5-line")
-    ref = shortened(st.reference, 120)
+    ref = st.reference.head(120)
     wrapped = LawController(make(st, sim, "as"))
     sim.run(wrapped, ref, progress=False)
     wrapped.finish(ref.t)
@@ -121,8 +116,8 @@ def test_user_controller_has_no_law(prr):
     assert spec_for(Tweaked(ctx)) is None
     assert spec_for(PID(ctx)) is not None
     with pytest.raises(InputValueError, match="no compiled law"):
-        sim.run(Mine(ctx), shortened(st.reference, 5), compiled=True)
-    r = sim.run(Mine(ctx), shortened(st.reference, 5))            # the Python loop
+        sim.run(Mine(ctx), st.reference.head(5), compiled=True)
+    r = sim.run(Mine(ctx), st.reference.head(5))            # the Python loop
     assert np.all(r.tau_cmd == 0)
 
 
@@ -130,7 +125,7 @@ def test_compiled_loop_closure_failure_is_typed(prr):
     """A motion that leaves the workspace raises ClosureError from the compiled
     loop, at the sample where the Python loop raises it."""
     st, sim = setup_of(prr, "ch5-line")
-    ref = shortened(st.reference, 60)
+    ref = st.reference.head(60)
     ref = dataclasses.replace(ref, q=ref.q + np.linspace(0, 1.0, 60)[:, None] * [1, -1, 1])
     ref._ddq_hold = st.reference.ddq_hold[:60]
     errors = []
@@ -146,7 +141,7 @@ def test_compiled_path_bad_input_is_typed(prr, monkeypatch):
     before any compiled call (the compiled code reads fixed sizes)."""
     from prr_dyn.simulation import loop
     st, sim = setup_of(prr, "ch5-line")
-    ref = shortened(st.reference, 20)
+    ref = st.reference.head(20)
     monkeypatch.setattr(loop.CompiledLoop, "iterate",
                         lambda *a, **k: (_ for _ in ()).throw(AssertionError("compiled call")))
     with pytest.raises(InputValueError, match="q0 holds NaN"):
@@ -167,7 +162,7 @@ def test_compiled_path_bad_input_is_typed(prr, monkeypatch):
     K = ctrl.Kd                              # a state matrix of another order set afterwards
     ctrl.Kd = types.SimpleNamespace(A=np.zeros((2, 2)), B=K.B, C=K.C, D=K.D, nx=K.nx)
     with pytest.raises(InputValueError, match=r"params.A must have shape"):
-        sim6.run(ctrl, shortened(st6.reference, 20))
+        sim6.run(ctrl, st6.reference.head(20))
 
 
 @pytest.mark.parametrize("experiment,controller", [("ch5-line", "pid"), ("ch5-line", "ct"),
@@ -195,7 +190,7 @@ def test_sync_gain_matrices_and_diagonal_rule(prr):
     coupled on the P-R-R) and with ``gain_inertia="diagonal"`` it runs the
     Python reference's loop (identical readings, 1e-12 as above)."""
     st, sim = setup_of(prr, "ch4-line")
-    ref = shortened(st.reference, 120)
+    ref = st.reference.head(120)
     kr = make(st, sim, "sync").kr
     assert np.abs(kr - np.diag(np.diag(kr))).max() > 1e-3 * np.abs(kr).max()   # coupled gains
     for opts in ({}, {"gain_inertia": "diagonal"}):
@@ -223,7 +218,7 @@ def test_full_body_projection_runs_compiled(prr):
     suite) closes the same run as the Python reference (1e-12, module
     docstring)."""
     st, sim = setup_of(prr, "ch5-line")
-    ref = shortened(st.reference, 40)
+    ref = st.reference.head(40)
     pset = _one_full_body(prr, prr.model.njoints - 1)
     opts = {"parameter_set": pset, "theta0": pset.nominal}
     ctrl = make(st, sim, "as", **opts)
@@ -243,7 +238,7 @@ def test_projection_that_may_bisect_runs_in_python(prr):
     from prr_dyn.control.laws import unsupported
     from prr_dyn.identification.parameters import ParameterSet, full_set
     st, sim = setup_of(prr, "ch5-line")
-    ref = shortened(st.reference, 20)
+    ref = st.reference.head(20)
     full = full_set(prr)
     k = 10 * (prr.model.njoints - 2) + 4                       # I_xx of the last body
     others = np.setdiff1d(np.arange(full.size), [k])

@@ -6,7 +6,6 @@ far off; the default keeps every mass within ±20 % of the plant's over the
 whole run, the projection inactive on them, and finds the drive damping."""
 from __future__ import annotations
 
-import dataclasses
 
 import numpy as np
 import pytest
@@ -27,11 +26,6 @@ _CACHE = {}
 SAMPLES = 1200
 
 
-def _short(ref, k):
-    out = dataclasses.replace(ref, **{f: getattr(ref, f)[:k] for f in
-                                      ("t", "q", "dq", "ddq", "x", "dx", "ddx", "Jp", "q_full")})
-    out._ddq_hold = ref.ddq_hold[:k]          # the mean over [t_k, t_k+1) of the full reference
-    return out
 
 
 def _setup(prr):
@@ -56,7 +50,7 @@ def _deviation(prr, **options):
     if key not in _CACHE:
         st, sim = _setup(prr)
         ctrl = _make(st, sim, **options)
-        sim.run(ctrl, _short(st.reference, SAMPLES), progress=False, compiled=False)
+        sim.run(ctrl, st.reference.head(SAMPLES), progress=False, compiled=False)
         true = ctrl.theta_true(st.plant.pi, DriveFriction.make(3, viscous=st.plant.damping))
         _CACHE[key] = (ctrl.history["theta_hat"], true)
     return _CACHE[key]
@@ -93,7 +87,7 @@ def test_compiled_law_equals_python(prr, options):
     estimator solves for) to 2e-12 of their largest entry (the solve's
     round-off is absolute at that scale)."""
     st, sim = _setup(prr)
-    ref = _short(st.reference, 150)
+    ref = st.reference.head(150)
     py = _make(st, sim, **options)
     a = sim.run(py, ref, progress=False, compiled=False)
     wrapped = LawController(_make(st, sim, **options))

@@ -33,11 +33,6 @@ def _make(st, sim, **options):
     return registry.make("cs", ctx, with_summary=False, **options)
 
 
-def _short(ref, k):
-    out = dataclasses.replace(ref, **{f: getattr(ref, f)[:k] for f in
-                                      ("t", "q", "dq", "ddq", "x", "dx", "ddx", "Jp", "q_full")})
-    out._ddq_hold = ref.ddq_hold[:k]          # the mean over [t_k, t_k+1) of the full reference
-    return out
 
 
 def test_cs_friction_feedforward_compiled_equals_python(lab):
@@ -51,7 +46,7 @@ def test_cs_friction_feedforward_compiled_equals_python(lab):
     the commanded force differs from the plain law's by more than 10 N
     (the lab's 40-52 N Coulomb/break-away friction while moving)."""
     st, sim, fr = lab
-    ref = _short(st.reference, SAMPLES)
+    ref = st.reference.head(SAMPLES)
     a = sim.run(_make(st, sim, friction_feedforward=fr), ref, progress=False, compiled=False)
     wrapped = LawController(_make(st, sim, friction_feedforward=fr))
     b = sim.run(wrapped, ref, progress=False)

@@ -3,7 +3,6 @@
 fed forward by the model-based controllers)."""
 from __future__ import annotations
 
-import dataclasses
 
 import numpy as np
 import pytest
@@ -203,11 +202,6 @@ def _setup(prr, name="ch5-line"):
     return _SETUP[name]
 
 
-def _short(ref, k):
-    out = dataclasses.replace(ref, **{f: getattr(ref, f)[:k] for f in
-                                      ("t", "q", "dq", "ddq", "x", "dx", "ddx", "Jp", "q_full")})
-    out._ddq_hold = ref.ddq_hold[:k]
-    return out
 
 
 def _make(st, sim, name, **options):
@@ -234,7 +228,7 @@ def test_compiled_law_with_friction_equals_python(prr, name, options):
     st, sim = _setup(prr)
     if options.get("friction_feedforward") == "lab":
         options = {"friction_feedforward": lab_friction()}
-    ref = _short(st.reference, 200)
+    ref = st.reference.head(200)
     py = _make(st, sim, name, **options)
     a = sim.run(py, ref, progress=False, compiled=False)
     wrapped = LawController(_make(st, sim, name, **options))
@@ -260,7 +254,7 @@ def test_as_friction_none_is_the_mass_only_law(prr):
     θ̂ friction = 0) gives the mass-only set's force to round-off (1e-14
     relative: Y θ with zero extra columns, a longer dot product)."""
     st, sim = _setup(prr)
-    ref = _short(st.reference, 60)
+    ref = st.reference.head(60)
     plain = _make(st, sim, "as")
     explicit = _make(st, sim, "as", friction=None)
     assert not plain.pset.has_friction and plain._fmap is None

@@ -113,7 +113,7 @@ class FrictionMap:
         return self.regressor(v) @ np.asarray(theta, float)
 
 
-def friction_set(mech, shared: bool = False, friction=None) -> ParameterSet:
+def friction_set(mech, shared: bool = False, friction=None, terms=None) -> ParameterSet:
     """The linear drive-friction coefficients as parameters (additive: E = 0,
     π_fixed = 0; :mod:`prr_dyn.identification.friction`): per actuated joint
     ``b_<joint>`` (N s/m | N m s/rad), ``Fc_<joint>`` and ``Fs_<joint>``
@@ -122,8 +122,13 @@ def friction_set(mech, shared: bool = False, friction=None) -> ParameterSet:
     :class:`~prr_dyn.model.friction.DriveFriction` for the nominal values
     and the basis's v_s, ε; default the mechanism's declared
     ``drive_friction``, or none declared: zeros (and the default v_s, ε).
-    Negative coefficients are refused (:class:`InputValueError`, naming the
-    joint). Combine with a mass set: ``thesis_set(m) + friction_set(m)``."""
+    ``terms``: which of the basis's terms ("viscous", "coulomb", "static")
+    are parameters, default all three; ``"declared"``: those that
+    ``friction`` declares on some joint (a coefficient > 0), e.g. viscous
+    damping only: a term the plant does not have is not a parameter whose
+    true value 0 sits on the projection's bound. Negative coefficients are
+    refused (:class:`InputValueError`, naming the joint). Combine with a
+    mass set: ``thesis_set(m) + friction_set(m)``."""
     from prr_dyn.model.mechanism import is_revolute
 
     from .parameters import SHARED_MASS_RTOL, ParameterSet
@@ -138,9 +143,10 @@ def friction_set(mech, shared: bool = False, friction=None) -> ParameterSet:
     # re-checked here: a DriveFriction built without make() is not checked
     friction = DriveFriction.make(n, friction.viscous, friction.coulomb, friction.static,
                                   friction.stribeck_velocity, friction.smoothing, joints=joints)
+    coef = friction.coefficients                                   # (n, 3)
+    keep = _terms(terms, coef)
     rev = [is_revolute(mech.model, mech.model.getJointId(j)) for j in joints]
     unit = {True: ("N m s/rad", "N m", "N m"), False: ("N s/m", "N", "N")}
-    coef = friction.coefficients                                   # (n, 3)
     if shared:
         if len(set(rev)) > 1:
             raise InputValueError(f"{mech.name}: actuated joints {joints} mix prismatic and revolute "
@@ -155,7 +161,28 @@ def friction_set(mech, shared: bool = False, friction=None) -> ParameterSet:
         names = tuple(f"{p}_{j}" for j in joints for p in FRICTION_PREFIXES)
         F, nominal = np.eye(3 * n), coef.ravel().copy()
         units = tuple(u for r in rev for u in unit[r])
+    cols = [c for c in range(len(names)) if keep[c % 3]]        # columns in (b, F_c, F_s) order
+    names, units = tuple(names[c] for c in cols), tuple(units[c] for c in cols)
+    F, nominal = F[:, cols], nominal[cols]
     n_pi = 10 * (mech.model.njoints - 1)
     p = len(names)
-    return ParameterSet(names, tuple(units), np.zeros((n_pi, p)), np.zeros(n_pi), nominal,
+    return ParameterSet(names, units, np.zeros((n_pi, p)), np.zeros(n_pi), nominal,
                         FrictionMap.make(F, friction.stribeck_velocity, friction.smoothing))
+
+
+def _terms(terms, coef) -> np.ndarray:
+    """(3,) bool: which of (viscous, Coulomb, static) :func:`friction_set` keeps."""
+    if terms is None:
+        return np.ones(3, bool)
+    if isinstance(terms, str) and terms == "declared":
+        keep = np.any(coef > 0, axis=0)
+        if not keep.any():
+            raise InputValueError("friction_set: terms='declared' but the friction declares no "
+                                  "term (every coefficient is 0)")
+        return keep
+    terms = (terms,) if isinstance(terms, str) else tuple(terms)
+    bad = [t for t in terms if t not in BASIS_NAMES]
+    if bad or not terms:
+        raise InputValueError(f"friction_set: terms must be 'declared' or a non-empty subset of "
+                              f"{list(BASIS_NAMES)}, got {terms!r}")
+    return np.array([b in terms for b in BASIS_NAMES])

@@ -14,9 +14,15 @@ linearly onto π::
 Sets provided (all in SI units):
 
 * :func:`full_set`: θ = π, 10 per body ([kg, kg m ×3, kg m² ×6]).
-* :func:`mass_set`: masses with the geometry known: a body's centre of mass
-  and its rotational inertia per unit mass are fixed, so its π is its mass
-  times a known vector; bodies in one group share one mass (kg).
+* :func:`mass_set`: masses with the geometry known; bodies in one group
+  share one mass (kg). Two readings of "the geometry known":
+  ``inertia="scaled"`` (default) fixes a body's centre of mass c and its
+  rotational inertia *per unit mass*, so its whole π is its mass times a
+  known vector (a uniform change of density); ``inertia="known"`` fixes c
+  and the rotational inertia I_c about c itself, so θ is the mass at c:
+  π_b = m (1, c, [c×]ᵀ[c×]) + (0, 0, I_c) (the parallel-axis term m[c×]ᵀ[c×]
+  linear in m, I_c in π_fixed). Only the second represents a point mass
+  added at c (a carried mass at the body's centre of mass) exactly.
 * :func:`thesis_set`: the thesis's θ = (m_platform, m_link, m_bracket) of the
   P-R-R (ch. 5, (5.1)-(5.10)): the three branches share the link and the
   bracket masses. Bodies are found by the link names ``platform``,
@@ -33,10 +39,9 @@ Link inertias are read from the URDF's ``<inertial>`` elements (Pinocchio
 merges links joined by fixed joints into one body, so the per-link data are
 not in the ``pin.Model``) and moved into the frame of the body's joint.
 
-:func:`base_parameters` finds the identifiable combinations of π by a
-rank-revealing (column-pivoted) QR of a regressor stacked over random
-states; :func:`identify` solves the least-squares problem for θ and reports
-the condition number of the stacked regressor Y_θ.
+:func:`base_parameters` (the identifiable combinations of π) and
+:func:`identify` (least-squares θ̂) are in
+:mod:`prr_dyn.identification.least_squares`, importable from here.
 """
 from __future__ import annotations
 
@@ -50,8 +55,11 @@ from prr_dyn.model.build import body_name
 from prr_dyn.model.state import as_vector
 
 from .friction import FrictionMap, friction_set
+# the least-squares part (its own module), importable from here beside the sets it serves
+from .least_squares import (BaseParameters, Identification, base_parameters, identify,
+                            stacked_regressor, stacked_velocities)
 
-__all__ = ["ParameterSet", "BaseParameters", "Identification", "full_set", "mass_set",
+__all__ = ["ParameterSet", "MASS_INERTIA", "BaseParameters", "Identification", "full_set", "mass_set",
            "thesis_set", "payload_set", "friction_set", "link_inertia", "base_parameters", "identify",
            "stacked_regressor", "stacked_velocities", "PI_NAMES", "PI_UNITS"]
 
@@ -194,11 +202,20 @@ def link_inertia(mech, link: str) -> tuple[int, pin.Inertia]:
     return frame.parentJoint, frame.placement.act(inertia)
 
 
-def mass_set(mech, groups: dict) -> ParameterSet:
+#: The ``inertia`` option of :func:`mass_set`: what stays fixed when a mass changes.
+MASS_INERTIA = ("scaled", "known")
+
+
+def mass_set(mech, groups: dict, inertia: str = "scaled") -> ParameterSet:
     """Masses with known geometry: ``groups`` maps a parameter name to the
     links whose mass it is (all links of a group must have the same nominal
-    mass). π of each listed link = mass × (its nominal π / nominal mass);
-    everything else is in π_fixed."""
+    mass). ``inertia="scaled"``: π of each listed link = mass × (its nominal
+    π / nominal mass); ``"known"``: π = mass × (π of a unit point mass at
+    its centre of mass) + its rotational inertia about that centre
+    (module docstring). Everything else is in π_fixed; the set's π at the
+    nominal masses is the model's either way."""
+    if inertia not in MASS_INERTIA:
+        raise InputValueError(f"mass_set: inertia must be one of {list(MASS_INERTIA)}, got {inertia!r}")
     model = mech.model
     pi0 = _pi0(model)
     n_pi = pi0.size
@@ -215,12 +232,14 @@ def mass_set(mech, groups: dict) -> ParameterSet:
             if link in seen:
                 raise InputValueError(f"link {link!r} appears in two parameter groups")
             seen.add(link)
-            j, inertia = link_inertia(mech, link)
-            if inertia.mass <= 0:
+            j, body = link_inertia(mech, link)
+            if body.mass <= 0:
                 raise InputValueError(f"{mech.name}: link {link!r} has no mass: it cannot be "
                                       "parametrized by its mass")
-            masses.append(inertia.mass)
-            E[10 * (j - 1):10 * j, k] += inertia.toDynamicParameters() / inertia.mass
+            masses.append(body.mass)
+            unit = body.toDynamicParameters() / body.mass if inertia == "scaled" else \
+                pin.Inertia(1.0, body.lever, np.zeros((3, 3))).toDynamicParameters()
+            E[10 * (j - 1):10 * j, k] += unit
         if max(masses) - min(masses) > SHARED_MASS_RTOL * max(masses):
             raise InputValueError(f"parameter {name!r}: links {list(links)} have different "
                                   f"nominal masses {masses} kg and cannot share one mass")
@@ -228,11 +247,12 @@ def mass_set(mech, groups: dict) -> ParameterSet:
     return ParameterSet(tuple(groups), ("kg",) * len(groups), E, pi0 - E @ nominal, nominal)
 
 
-def thesis_set(mech) -> ParameterSet:
+def thesis_set(mech, inertia: str = "scaled") -> ParameterSet:
     """θ = (m_platform, m_link, m_bracket) [kg] of the P-R-R (ch. 5): masses
     of the platform, of each intermediate link and of each bracket, the
-    three branches sharing link and bracket masses; geometry known."""
-    return mass_set(mech, THESIS_GROUPS)
+    three branches sharing link and bracket masses; geometry known
+    (``inertia``: how, :func:`mass_set`)."""
+    return mass_set(mech, THESIS_GROUPS, inertia)
 
 
 def payload_set(mech, link: str, point, *, mass: float = 1.0, inertia=None,
@@ -258,143 +278,3 @@ def payload_set(mech, link: str, point, *, mass: float = 1.0, inertia=None,
     j = frame.parentJoint
     E[10 * (j - 1):10 * j, 0] = unit.toDynamicParameters()
     return ParameterSet((name,), ("kg",), E, np.zeros(n_pi), np.array([float(mass)]))
-
-
-# --------------------------------------------------------------------------
-# stacked regressors, base parameters, identification
-# --------------------------------------------------------------------------
-
-def stacked_regressor(mech, n_states: int = 50, seed: int = 0, regressor=None,
-                      acceleration_scale: float = 5.0, friction=None):
-    """(W, τ): π-regressors and torques at ``n_states`` random consistent
-    states (q̈_a ~ N(0, ``acceleration_scale``)), stacked row-wise:
-    W (n_states n, n_pi), τ (n_states n,). ``friction`` (a
-    :class:`~prr_dyn.model.friction.DriveFriction`, N | N m) adds the drive
-    friction f(q̇_a) of that state to τ: the torques of a plant with friction;
-    the states' velocities are :func:`stacked_velocities` (same seed).
-
-    ``regressor(state, qdd_a) -> Y`` defaults to the Pinocchio path
-    Tᵀ computeJointTorqueRegressor(q, T q̇_a, T q̈_a + Ṫ q̇_a).
-    """
-    from prr_dyn.model.properties import sample_states
-    from prr_dyn.model.state import inverse_dynamics
-    if n_states < 1:
-        raise InputValueError(f"n_states must be >= 1, got {n_states}")
-    if regressor is None:
-        data = mech.model.createData()
-
-        def regressor(s, qdd):
-            a = s.T @ qdd + s.Tdot @ s.v_a
-            return s.T.T @ pin.computeJointTorqueRegressor(mech.model, data, s.q, s.v, a)
-    states, _ = sample_states(mech, n_states, seed)
-    rng = np.random.default_rng(seed + 1)
-    W, tau = [], []
-    for s in states:
-        qdd = rng.normal(size=mech.n) * acceleration_scale
-        W.append(np.asarray(regressor(s, qdd), float))
-        tau.append(inverse_dynamics(s, qdd) + (0.0 if friction is None else friction.force(s.v_a)))
-    return np.vstack(W), np.concatenate(tau)
-
-
-def stacked_velocities(mech, n_states: int = 50, seed: int = 0) -> np.ndarray:
-    """The actuated velocities q̇_a (n_states, n) (m/s | rad/s) of the states
-    of :func:`stacked_regressor` with the same ``seed``: the ``v`` of
-    :func:`identify` for a parameter set with friction."""
-    from prr_dyn.model.properties import sample_states
-    states, _ = sample_states(mech, n_states, seed)
-    return np.array([s.v_a for s in states])
-
-
-@dataclass(frozen=True)
-class BaseParameters:
-    """Identifiable combinations π_b = B π (r of them) with W π = W[:, independent] π_b.
-
-    independent : indices of the r π columns kept (column-pivoted QR order)
-    B : (r, n_pi) map from π; names : description of each combination
-    rank : r; singular_ratio : |R_rr| / |R_00| of the last kept pivot
-    """
-    independent: np.ndarray
-    B: np.ndarray
-    names: tuple
-    rank: int
-    singular_ratio: float
-
-    def of(self, pi) -> np.ndarray:
-        return self.B @ np.asarray(pi, float)
-
-    def regressor(self, Y) -> np.ndarray:
-        """Y_b = Y[:, independent], so that Y π = Y_b π_b."""
-        return np.asarray(Y, float)[..., self.independent]
-
-
-def base_parameters(W, names=None, tol: float = 1e-9) -> BaseParameters:
-    """Base parameters from a stacked regressor W (rows × n_pi), e.g.
-    :func:`stacked_regressor`. Column-pivoted QR W P = Q R; the rank r counts
-    pivots |R_kk| > ``tol``·|R_00| (columns scaled to unit norm first, so
-    that kg and kg m² columns compare). With R = [R11 R12] (r rows),
-    β = R11⁻¹ R12 and π_b = π_indep + β π_dep."""
-    W = np.asarray(W, float)
-    if W.ndim != 2 or not np.all(np.isfinite(W)):
-        raise InputValueError("W must be a finite 2-D array (rows × n_pi)")
-    n_pi = W.shape[1]
-    names = tuple(names) if names is not None else tuple(f"pi[{k}]" for k in range(n_pi))
-    scale = np.linalg.norm(W, axis=0)
-    scale[scale == 0] = 1.0
-    Ws = W / scale
-    import scipy.linalg           # lazily: over 0.5 s to import, needed only here
-    _, R, P = scipy.linalg.qr(Ws, mode="economic", pivoting=True)
-    d = np.abs(np.diag(R))
-    r = int(np.sum(d > tol * d[0])) if d.size and d[0] > 0 else 0
-    if r == 0:
-        raise InputValueError("the regressor is zero: no parameter is identifiable")
-    ind, dep = P[:r], P[r:]
-    beta_s = scipy.linalg.solve_triangular(R[:r, :r], R[:r, r:])   # in scaled columns
-    beta = beta_s * scale[dep][None, :] / scale[ind][:, None]
-    B = np.zeros((r, n_pi))
-    B[np.arange(r), ind] = 1.0
-    B[:, dep] = beta
-    labels = []
-    for k in range(r):
-        terms = [names[ind[k]]] + [f"{beta[k, l]:+.6g}*{names[dep[l]]}" for l in range(len(dep))
-                                   if abs(beta[k, l]) > 1e-12]
-        labels.append(" ".join(terms))
-    return BaseParameters(np.asarray(ind), B, tuple(labels), r, float(d[r - 1] / d[0]))
-
-
-@dataclass(frozen=True)
-class Identification:
-    """θ̂, the condition number of the stacked Y_θ (2-norm, and after scaling
-    its columns to unit norm), the RMS torque residual (N | N m) and the rank."""
-    theta: np.ndarray
-    condition_number: float
-    scaled_condition_number: float
-    residual_rms: float
-    rank: int
-
-
-def identify(pset: ParameterSet, W, tau, rcond: float = 1e-10, v=None) -> Identification:
-    """Least-squares θ̂ from stacked π-regressors W (rows × n_pi) and torques τ:
-    min ‖Y_θ θ − (τ − W π_fixed)‖₂ with Y_θ = W E + Φ(v) F
-    (:meth:`ParameterSet.regressor`; ``v`` (N, n), the actuated velocities
-    of the N stacked states, needed iff the set has friction columns).
-    Raises :class:`InputValueError` if Y_θ is rank deficient (θ not
-    identifiable from these samples)."""
-    W, tau = np.asarray(W, float), np.asarray(tau, float).ravel()
-    if W.ndim != 2 or W.shape[0] != tau.size:
-        raise InputValueError(f"W has shape {W.shape} but tau has {tau.size} entries")
-    if not (np.all(np.isfinite(W)) and np.all(np.isfinite(tau))):
-        raise InputValueError("W or tau holds NaN or inf")
-    A = pset.regressor(W, v)
-    b = tau - pset.fixed_torque(W)
-    s = np.linalg.svd(A, compute_uv=False)
-    rank = int(np.sum(s > rcond * s[0])) if s.size and s[0] > 0 else 0
-    if rank < pset.size:
-        raise InputValueError(f"parameters {list(pset.names)} are not identifiable from these "
-                              f"samples: rank {rank} < {pset.size} (condition number "
-                              f"{s[0] / max(s[-1], 1e-300):.3g})")
-    theta, *_ = np.linalg.lstsq(A, b, rcond=None)
-    cs = np.linalg.norm(A, axis=0)
-    scaled = np.linalg.cond(A / np.where(cs > 0, cs, 1.0))
-    res = A @ theta - b
-    return Identification(theta, float(s[0] / s[-1]), float(scaled),
-                          float(np.sqrt(np.mean(res ** 2))), rank)

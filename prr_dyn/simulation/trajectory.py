@@ -31,7 +31,7 @@ and returns a :class:`Reference`, the object the controllers read
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
@@ -317,6 +317,20 @@ class Reference:
 
     def __len__(self) -> int:
         return self.t.size
+
+    def head(self, k: int) -> "Reference":
+        """The first ``k`` samples as a run on the whole reference sees them:
+        the sampled arrays cut, ``ddq_hold`` that of the whole reference (the
+        last kept sample's hold acceleration toward sample k, not 0), so a
+        run on ``head(k)`` is the first k samples of the whole run. (A cut
+        that ends the experiment there is
+        :func:`prr_dyn.sweep.execute.truncated`.)"""
+        if not (isinstance(k, (int, np.integer)) and 1 <= k <= len(self)):
+            raise InputValueError(f"Reference.head: k must be an integer in [1, {len(self)}], got {k!r}")
+        out = replace(self, **{f.name: getattr(self, f.name)[:k] for f in fields(self)
+                               if f.name != "task"})
+        out._ddq_hold = self.ddq_hold[:k]
+        return out
 
     def sample(self, k: int) -> ReferenceSample:
         return ReferenceSample(self, k)
