@@ -3,9 +3,11 @@
 encoders and the damped plant, the earlier estimator (first-order
 prediction filter, measured tracking regressor, unscaled P̄) drives m_link
 far off; the default keeps every mass within ±20 % of the plant's over the
-whole run, the projection inactive on them, and finds the drive damping."""
+whole run, the projection inactive on them, and finds the drive damping.
+With the friction terms the plant has (its declared viscous damping), every
+estimate stays within ±20 % over the whole of ch5-quad and the projection
+never acts."""
 from __future__ import annotations
-
 
 import numpy as np
 import pytest
@@ -14,6 +16,8 @@ from prr_dyn.control import base, registry
 from prr_dyn.control.adaptive import THETA0
 from prr_dyn.control.laws.controller import LawController
 from prr_dyn.errors import InputValueError
+from prr_dyn.identification.friction import friction_set
+from prr_dyn.identification.parameters import thesis_set
 from prr_dyn.model.friction import DriveFriction
 from prr_dyn.simulation.simulator import Simulator
 from prr_dyn.thesis import experiments
@@ -26,8 +30,6 @@ _CACHE = {}
 SAMPLES = 1200
 
 
-
-
 def _setup(prr):
     if "st" not in _CACHE:
         st = experiments.setup("ch5-quad", mech=prr)
@@ -35,13 +37,19 @@ def _setup(prr):
     return _CACHE["st"]
 
 
-def _make(st, sim, **options):
+def _context(st, sim):
     model = base.ControllerModel(st.mech, st.plant.armature, resources=sim.res)
-    ctx = base.ControllerContext(st.mech, model, st.dt, st.plant.force_limit, st.experiment,
-                                 st.reference)
+    return base.ControllerContext(st.mech, model, st.dt, st.plant.force_limit, st.experiment,
+                                  st.reference)
+
+
+def _make(st, sim, masses="scaled", **options):
+    """A-S with (b, F_c, F_s) per slider, the thesis's masses (``masses``:
+    their rotational inertia, :func:`~prr_dyn.identification.parameters.mass_set`)."""
     # friction from 0 (not from the declared damping): b̂ has to be found
     theta0 = np.concatenate([THETA0, np.zeros(9)])
-    return registry.make("as", ctx, friction="per_joint", theta0=theta0, **options)
+    return registry.make("as", _context(st, sim), parameter_set=thesis_set(st.mech, masses),
+                         friction="per_joint", theta0=theta0, **options)
 
 
 def _deviation(prr, **options):
@@ -78,11 +86,44 @@ def test_old_estimator_drifts_new_one_stays_in_band(prr):
     assert np.all(np.abs(b - true[[3, 6, 9]]) <= 0.10 * true[[3, 6, 9]])
 
 
-@pytest.mark.parametrize("options", [{}, OLD])
+def _declared(prr):
+    """The thesis's masses at their centres of mass (rotational inertia
+    known) and the friction terms the mechanism declares (viscous damping
+    per slider), θ̂(0) the thesis's masses and the declared damping."""
+    pset = thesis_set(prr, "known") + friction_set(prr, terms="declared")
+    return {"parameter_set": pset, "theta0": np.concatenate([THETA0, pset.nominal[3:]])}
+
+
+def test_declared_friction_stays_in_band_projection_never_active(prr):
+    """The whole of ch5-quad (1.8 s, the damped plant, default encoders)
+    with θ = (masses, b per slider): every estimate within ±20 % of the
+    plant's at every sample (the issue's band; measured: m_link −11.9 %,
+    its start, the largest; the dampings within 1.4 %), and the projection
+    never acts (its bounds are the masses' and dampings' 0, far from the
+    plant's values). With all three friction terms per slider, the plant's
+    Coulomb and break-away forces are 0, on the bound, and the projection
+    acts (measured on 263 samples): what the declared terms avoid."""
+    st, sim = _setup(prr)
+    opts = _declared(prr)
+    ctrl = registry.make("as", _context(st, sim), **opts)
+    sim.run(ctrl, st.reference, progress=False, compiled=False)
+    h = ctrl.history
+    true = ctrl.theta_true(st.plant.pi, st.plant.friction)
+    assert list(h["names"]) == ["m_platform", "m_link", "m_bracket",
+                                "b_slider_1", "b_slider_2", "b_slider_3"]
+    pct = 100 * (h["theta_hat"] - true) / true
+    print(f"max |error| per parameter {np.abs(pct).max(0).round(2)} %, "
+          f"projection active on {np.count_nonzero(h['projection_active'])} samples")
+    assert np.abs(pct).max() <= 20
+    assert np.count_nonzero(h["projection_active"]) == 0
+
+
+@pytest.mark.parametrize("options", [{}, OLD, {"masses": "known"}])
 def test_compiled_law_equals_python(prr, options):
     """The compiled law (its CasADi graph, sample by sample) and the Python
-    class, new default and old options, 150 samples of ch5-quad with
-    friction: identical readings, τ to 1e-12 relative (floating-point order
+    class, new default and old options, and the masses at their centres of
+    mass (rotational inertia known, the lab study's set), 150 samples of
+    ch5-quad with friction: identical readings, τ to 1e-12 relative (floating-point order
     only, as tests/test_compiled_laws.py), θ̂/s (the scaled parameters the
     estimator solves for) to 2e-12 of their largest entry (the solve's
     round-off is absolute at that scale)."""

@@ -111,6 +111,26 @@ def test_friction_set_names_units_and_combination(prr):
     assert friction_set(five).units[:3] == ("N m s/rad", "N m", "N m")
 
 
+def test_friction_set_terms(prr):
+    """``terms`` keeps the chosen columns of the basis in (b, F_c, F_s) order;
+    ``"declared"`` those the friction declares: the P-R-R's URDF declares
+    viscous damping only, the lab friction all three."""
+    d = friction_set(prr, terms="declared")
+    assert d.names == ("b_slider_1", "b_slider_2", "b_slider_3") and d.units == ("N s/m",) * 3
+    np.testing.assert_array_equal(d.friction.F, np.eye(9)[:, [0, 3, 6]])
+    np.testing.assert_array_equal(d.nominal, prr.drive_friction.viscous)
+    vs = friction_set(prr, friction=lab_friction(), terms=("static", "viscous"))
+    assert vs.names[:2] == ("b_slider_1", "Fs_slider_1") and vs.size == 6
+    np.testing.assert_array_equal(vs.friction.F, np.eye(9)[:, [0, 2, 3, 5, 6, 8]])
+    assert friction_set(prr, friction=lab_friction(), terms="declared").names == friction_set(prr).names
+    assert friction_set(prr, shared=True, terms="declared").names == ("b",)
+    for bad in (("dry",), (), "sticky"):
+        with pytest.raises(InputValueError, match="terms must be"):
+            friction_set(prr, terms=bad)
+    with pytest.raises(InputValueError, match="declares no term"):
+        friction_set(prr, friction=DriveFriction.none(3), terms="declared")
+
+
 def test_friction_bad_input(prr):
     bad = DriveFriction(np.array([1.0, -0.5, 1.0]), np.zeros(3), np.zeros(3), np.full(3, 0.01),
                         np.full(3, 1e-3))                   # built without make(): unchecked

@@ -122,6 +122,36 @@ def test_thesis_set_recovery(prr_samples, with_masses):
     np.testing.assert_allclose(ident.theta, theta, rtol=1e-10)
 
 
+def test_known_inertia_represents_a_point_mass_at_the_centre_of_mass(prr_samples):
+    """``mass_set(..., inertia="known")``: θ is a body's mass at its centre
+    of mass c, its rotational inertia about c known. The lab's carried-mass
+    draw is a point mass at the task frame ``platform_center``, which sits
+    at the platform's c: the known reading represents platform + δm
+    exactly (θ = m + δm; π to the ulps of its ~0.1 kg m entries), the
+    scaled reading (rotational inertia ∝ mass) cannot: it leaves about
+    δm/m · I_c ≈ 1e-4 kg m² unexplained (asserted > 1e-5). At the nominal
+    masses both give the model's π."""
+    mech = prr_samples[0]
+    model = mech.model
+    j, body = P.link_inertia(mech, "platform")
+    centre = model.frames[model.getFrameId("platform_center")]
+    assert centre.parentJoint == j
+    np.testing.assert_allclose(centre.placement.translation, body.lever, rtol=0, atol=1e-15)
+    dm = 0.08
+    pi = _pi0(mech) + P.payload_set(mech, "platform_center", np.zeros(3), mass=dm).pi([dm])
+    residual = {}
+    for inertia in P.MASS_INERTIA:
+        ps = P.thesis_set(mech, inertia)
+        np.testing.assert_allclose(ps.pi(ps.nominal), _pi0(mech), rtol=0, atol=1e-14)
+        th, *_ = np.linalg.lstsq(ps.E, pi - ps.pi_fixed, rcond=None)
+        residual[inertia] = np.abs(ps.pi(th) - pi).max()
+        if inertia == "known":
+            np.testing.assert_allclose(th, ps.nominal + [dm, 0, 0], rtol=0, atol=1e-13)
+    assert residual["known"] <= 1e-14 and residual["scaled"] > 1e-5
+    with pytest.raises(InputValueError, match="inertia must be one of"):
+        P.mass_set(mech, P.THESIS_GROUPS, inertia="uniform")
+
+
 @pytest.mark.parametrize("which", ["five_bar", "prr"])
 def test_base_parameters_reproduce_tau(which, request):
     """W π = W_b π_b at new states, for the model's π and a random π; W_b has

@@ -24,7 +24,7 @@ import numpy as np
 
 from prr_dyn.errors import InputValueError
 
-__all__ = ["BatchResult", "simulate_batch"]
+__all__ = ["BatchResult", "simulate_batch", "estimate_summary", "ESTIMATE_BAND"]
 
 
 @dataclass
@@ -34,7 +34,9 @@ class BatchResult:
     ``results``: the runs' :class:`~prr_dyn.simulation.simulator.SimResult`
     (``signals=True``) or None; ``wall_s``: wall time of the compiled loops
     (s); ``samples``: samples per run; ``dt`` (s); ``cpu_s``: process CPU
-    time of the compiled loops, every thread (s)."""
+    time of the compiled loops, every thread (s); ``estimates``: for a law
+    that estimates parameters θ (A-S, adaptive), :func:`estimate_summary`
+    of each run stacked ((B, p) arrays, ``names`` once), else None."""
     metrics: dict
     results: list | None
     wall_s: float
@@ -42,6 +44,7 @@ class BatchResult:
     samples: int
     dt: float
     cpu_s: float = float("nan")
+    estimates: dict | None = None
 
     @property
     def real_time_factor(self) -> float:
@@ -51,6 +54,28 @@ class BatchResult:
     @property
     def us_per_sample(self) -> float:
         return 1e6 * self.wall_s / max(self.runs * (self.samples - 1), 1)
+
+
+#: Relative band of the estimates' convergence time (:func:`estimate_summary`): 5 %.
+ESTIMATE_BAND = 0.05
+
+
+def estimate_summary(t, theta_hat, theta_true, active, band: float = ESTIMATE_BAND) -> dict:
+    """What a run's estimates did: ``final`` θ̂ at the last sample,
+    ``true`` the plant's θ (set units), ``error_percent`` 100 (θ̂ − θ)/θ at
+    the end (NaN where θ = 0), ``final_abs`` θ̂ − θ at the end (set units),
+    ``within_band_s`` the time from which θ̂ stays within ``band`` of θ
+    (:func:`~prr_dyn.simulation.metrics.time_in_band`: inf if not at the
+    end, NaN where θ = 0), ``projection_active_samples`` (samples where the
+    box or the consistency projection changed θ̂). ``theta_hat`` (N, p) at
+    ``t`` (N,) s; ``active`` (N,) entries changed per sample."""
+    from prr_dyn.simulation.metrics import time_in_band
+    th, true = np.asarray(theta_hat, float), np.asarray(theta_true, float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        pct = np.where(true != 0, 100.0 * (th[-1] - true) / np.where(true != 0, true, 1.0), np.nan)
+    return {"final": th[-1].copy(), "true": true, "error_percent": pct, "final_abs": th[-1] - true,
+            "within_band_s": time_in_band(t, th, true, band),
+            "projection_active_samples": int(np.count_nonzero(np.asarray(active)))}
 
 
 def _as_list(value, name):
@@ -217,7 +242,7 @@ def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller
     acc, O = cl.iterate(acc0, data, p_law, p_plant, runs=B, threads=threads,
                         stop_on_failure=False)
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
-    table, results = {}, [] if signals else None
+    table, results, estimates = {}, [] if signals else None, {}
     S, nv = law.state.size, mech.model.nv
     fl = cl.final
     for i in range(B):
@@ -227,6 +252,13 @@ def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller
         fl.inputs[0][:], fl.inputs[1][:], fl.inputs[2][:], fl.inputs[3][:] = \
             end["x"], end["y"], rows[N - 1], p_law[i]
         fl.eval()              # the law at the last reading (its force is never applied)
+        if "theta" in law.log.names() and hasattr(ctrls[i], "theta_true"):
+            logs = np.vstack([out["log"], fl.outputs[2]])
+            est = estimate_summary(t, law.log.columns(logs, "theta"),
+                                   ctrls[i].theta_true(plants_used[i].pi, plants_used[i].friction),
+                                   law.log.columns(logs, "active")[:, 0])
+            for k, v in est.items():
+                estimates.setdefault(k, []).append(v)
         lim = plants_used[i].force_limit
         tau_last = fl.outputs[0].copy()
         tau_applied = loop.last_applied(plants_used[i], tau_last, end["held"])
@@ -244,4 +276,8 @@ def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller
             table.setdefault(k, []).append(v)
         if signals:
             results.append(res)
-    return BatchResult({k: np.array(v) for k, v in table.items()}, results, wall, B, N, st.dt, cpu)
+    if estimates:
+        estimates = {k: np.array(v) for k, v in estimates.items()}
+        estimates["names"] = tuple(ctrls[0].pset.names)
+    return BatchResult({k: np.array(v) for k, v in table.items()}, results, wall, B, N, st.dt, cpu,
+                       estimates or None)

@@ -29,9 +29,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from prr_dyn.errors import InputValueError
 from prr_dyn.model.kinematics import orientation_error, spatial_orientation
 
-__all__ = ["compute", "task_metric_names", "joint_metric_names"]
+__all__ = ["compute", "task_metric_names", "joint_metric_names", "time_in_band"]
 
 
 def _is_prismatic(mech):
@@ -95,4 +96,22 @@ def compute(mech, result, reference, force_limit=None) -> dict:
             if tau.shape[0] else 0.0
     out["max_closure_residual"] = float(np.max(result.closure_residual))
     out["max_velocity_constraint_residual"] = float(np.max(result.velocity_residual))
+    return out
+
+
+def time_in_band(t, values, target, band: float) -> np.ndarray:
+    """Per column of ``values`` (N, p) sampled at ``t`` (N,) (s): the time
+    from which on |values − target| ≤ band · |target| at every later
+    sample (s; ``band`` relative, e.g. 0.05; ``target`` (p,)): t[0] if it
+    never leaves the band, inf if it is outside at the last sample, NaN
+    where the target is 0 (no relative band)."""
+    t, x = np.asarray(t, float), np.asarray(values, float)
+    target = np.asarray(target, float)
+    if x.ndim != 2 or x.shape != (t.size, target.size):
+        raise InputValueError(f"time_in_band: values must be ({t.size}, {target.size}), got {x.shape}")
+    out = np.full(target.size, np.nan)
+    for i in np.flatnonzero(target != 0):
+        outside = np.flatnonzero(np.abs(x[:, i] - target[i]) > band * abs(target[i]))
+        out[i] = t[0] if outside.size == 0 else (np.inf if outside[-1] == t.size - 1
+                                                  else t[outside[-1] + 1])
     return out
