@@ -100,9 +100,10 @@ def test_declared_friction_stays_in_band_projection_never_active(prr):
     plant's at every sample (the issue's band; measured: m_link −11.9 %,
     its start, the largest; the dampings within 1.4 %), and the projection
     never acts (its bounds are the masses' and dampings' 0, far from the
-    plant's values). With all three friction terms per slider, the plant's
+    plant's values). With all three friction terms per slider the plant's
     Coulomb and break-away forces are 0, on the bound, and the projection
-    acts (measured on 263 samples): what the declared terms avoid."""
+    acts on them (287 of 1768 samples: ``scripts/study_convergence.py
+    --only c``): what the declared terms avoid."""
     st, sim = _setup(prr)
     opts = _declared(prr)
     ctrl = registry.make("as", _context(st, sim), **opts)
