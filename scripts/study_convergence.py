@@ -134,11 +134,12 @@ def _interval(values) -> dict | None:
     return mean_ci(v).as_dict() if v.size >= 2 else None
 
 
-def batch_study(setup, geometry: bool, runs: int) -> dict:
+def batch_study(setup, geometry: bool, runs: int, **estimator) -> dict:
     """``runs`` lab variations (variation v, encoder seed v) in one batch: per
-    parameter the final error (% or abs) and the 5 % time over the runs."""
+    parameter the final error (% or abs) and the 5 % time over the runs
+    (``estimator``: further A-S options, e.g. ``lambda0``)."""
     plants = [lab_plant(setup, geometry, v) for v in range(runs)]
-    opts = controller_options(setup.mech, plants[0], True)
+    opts = {**controller_options(setup.mech, plants[0], True), **estimator}
     t0 = time.perf_counter()
     b = simulate_batch(setup, "as", seeds=list(range(runs)), plants=plants, controller_options=opts)
     est = b.estimates
