@@ -18,7 +18,8 @@ per slider, 12 parameters) with the default encoders, on
     the runs that end outside the band counted; single runs of variation
     0: the thesis's scaled-inertia masses (``thesis_set(mech)``: the
     carried-mass draw, a point mass at the platform's centre of mass, is not
-    in that set), and the delay not told;
+    in that set), and the delay not told; the designed batch again with
+    exact encoders (what the encoder noise costs);
 (b) the same with the lab profile's geometric calibration errors (each
     variation's own draw), which the controller does not know: the bias;
 (c) ch5-quad, single runs: the ideal plant with the thesis's θ, with all
@@ -53,7 +54,7 @@ from prr_dyn.simulation.batch import ESTIMATE_BAND, estimate_summary, simulate_b
 from prr_dyn.simulation.experiment import Experiment, Setup
 from prr_dyn.simulation.plants import plant_profile
 from prr_dyn.simulation.runner import simulate
-from prr_dyn.simulation.simulator import PlantConfig
+from prr_dyn.simulation.simulator import PlantConfig, SensorConfig
 from prr_dyn.simulation.statistics import mean_ci
 from prr_dyn.thesis import experiments, reproduce
 
@@ -134,14 +135,16 @@ def _interval(values) -> dict | None:
     return mean_ci(v).as_dict() if v.size >= 2 else None
 
 
-def batch_study(setup, geometry: bool, runs: int, **estimator) -> dict:
+def batch_study(setup, geometry: bool, runs: int, sensors=None, **estimator) -> dict:
     """``runs`` lab variations (variation v, encoder seed v) in one batch: per
     parameter the final error (% or abs) and the 5 % time over the runs
-    (``estimator``: further A-S options, e.g. ``lambda0``)."""
+    (``sensors``: a SensorConfig, default the default encoders;
+    ``estimator``: further A-S options, e.g. ``lambda0``)."""
     plants = [lab_plant(setup, geometry, v) for v in range(runs)]
     opts = {**controller_options(setup.mech, plants[0], True), **estimator}
     t0 = time.perf_counter()
-    b = simulate_batch(setup, "as", seeds=list(range(runs)), plants=plants, controller_options=opts)
+    b = simulate_batch(setup, "as", seeds=list(range(runs)), plants=plants, controller_options=opts,
+                       sensors=sensors)
     est = b.estimates
     out = {}
     for i, name in enumerate(est["names"]):
@@ -173,6 +176,8 @@ def study(duration: float = 12.0, only=None, runs: int = 10) -> dict:
             res[key] = {f"{name}, {runs} variations": batch_study(st, geometry, runs)
                         for name, st in trajs.items()}
             if key == "a":
+                res[key][f"designed, {runs} variations, exact encoders"] = batch_study(
+                    trajs["designed"], False, runs, SensorConfig.exact())
                 for name, st in trajs.items():
                     res[key][f"{name}, variation 0, scaled-inertia masses"] = _run(
                         st, lab_plant(st, False), inertia="scaled")
