@@ -93,6 +93,24 @@ def test_joint_space_consistent(prr):
         assert np.allclose(ref.Jp[k], prr_mod.jacobian_p(g, x[k]), atol=1e-10)
 
 
+def test_reference_head_keeps_the_hold_acceleration(presets):
+    """``head(k)``: every sampled array cut to k samples, the task kept, and
+    ``ddq_hold`` the whole reference's (its last kept row toward sample k,
+    not the 0 of a reference that ends there); all samples if fewer."""
+    ref = presets["ch5-line", False].reference
+    k = int(np.flatnonzero(np.any(ref.ddq_hold != 0, axis=1))[0]) + 1   # into the first acceleration
+    h = ref.head(k)
+    assert len(h) == k and h.task is ref.task
+    for f in ("t", "q", "dq", "ddq", "x", "dx", "ddx", "Jp", "q_full"):
+        np.testing.assert_array_equal(getattr(h, f), getattr(ref, f)[:k])
+    np.testing.assert_array_equal(h.ddq_hold, ref.ddq_hold[:k])
+    assert np.any(h.ddq_hold[-1] != 0)       # recomputed from the cut it would be 0
+    assert len(ref.head(len(ref) + 50)) == len(ref)
+    for bad in (0, -3, 2.5, True):
+        with pytest.raises(InputValueError, match="k must be an integer"):
+            ref.head(bad)
+
+
 def test_bad_input():
     with pytest.raises(InputValueError):
         experiments.get("ch9")

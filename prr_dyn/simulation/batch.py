@@ -71,8 +71,7 @@ def estimate_summary(t, theta_hat, theta_true, active, band: float = ESTIMATE_BA
     ``t`` (N,) s; ``active`` (N,) entries changed per sample."""
     from prr_dyn.simulation.metrics import time_in_band
     th, true = np.asarray(theta_hat, float), np.asarray(theta_true, float)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        pct = np.where(true != 0, 100.0 * (th[-1] - true) / np.where(true != 0, true, 1.0), np.nan)
+    pct = np.where(true != 0, 100.0 * (th[-1] - true) / np.where(true != 0, true, 1.0), np.nan)
     return {"final": th[-1].copy(), "true": true, "error_percent": pct, "final_abs": th[-1] - true,
             "within_band_s": time_in_band(t, th, true, band),
             "projection_active_samples": int(np.count_nonzero(np.asarray(active)))}

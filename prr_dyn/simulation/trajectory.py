@@ -319,14 +319,14 @@ class Reference:
         return self.t.size
 
     def head(self, k: int) -> "Reference":
-        """The first ``k`` samples as a run on the whole reference sees them:
-        the sampled arrays cut, ``ddq_hold`` that of the whole reference (the
-        last kept sample's hold acceleration toward sample k, not 0), so a
-        run on ``head(k)`` is the first k samples of the whole run. (A cut
-        that ends the experiment there is
-        :func:`prr_dyn.sweep.execute.truncated`.)"""
-        if not (isinstance(k, (int, np.integer)) and 1 <= k <= len(self)):
-            raise InputValueError(f"Reference.head: k must be an integer in [1, {len(self)}], got {k!r}")
+        """The first ``k`` samples (all of them if there are fewer) as a run
+        on the whole reference sees them: the sampled arrays cut,
+        ``ddq_hold`` that of the whole reference (the last kept sample's
+        hold acceleration toward sample k, not 0), so a run on ``head(k)``
+        is the first k samples of the whole run. (A cut that ends the
+        experiment there is :func:`prr_dyn.sweep.execute.truncated`.)"""
+        if not (isinstance(k, (int, np.integer)) and not isinstance(k, bool) and k >= 1):
+            raise InputValueError(f"Reference.head: k must be an integer >= 1, got {k!r}")
         out = replace(self, **{f.name: getattr(self, f.name)[:k] for f in fields(self)
                                if f.name != "task"})
         out._ddq_hold = self.ddq_hold[:k]
