@@ -3,7 +3,6 @@
 fed forward by the model-based controllers)."""
 from __future__ import annotations
 
-import dataclasses
 
 import numpy as np
 import pytest
@@ -112,6 +111,26 @@ def test_friction_set_names_units_and_combination(prr):
     assert friction_set(five).units[:3] == ("N m s/rad", "N m", "N m")
 
 
+def test_friction_set_terms(prr):
+    """``terms`` keeps the chosen columns of the basis in (b, F_c, F_s) order;
+    ``"declared"`` those the friction declares: the P-R-R's URDF declares
+    viscous damping only, the lab friction all three."""
+    d = friction_set(prr, terms="declared")
+    assert d.names == ("b_slider_1", "b_slider_2", "b_slider_3") and d.units == ("N s/m",) * 3
+    np.testing.assert_array_equal(d.friction.F, np.eye(9)[:, [0, 3, 6]])
+    np.testing.assert_array_equal(d.nominal, prr.drive_friction.viscous)
+    vs = friction_set(prr, friction=lab_friction(), terms=("static", "viscous"))
+    assert vs.names[:2] == ("b_slider_1", "Fs_slider_1") and vs.size == 6
+    np.testing.assert_array_equal(vs.friction.F, np.eye(9)[:, [0, 2, 3, 5, 6, 8]])
+    assert friction_set(prr, friction=lab_friction(), terms="declared").names == friction_set(prr).names
+    assert friction_set(prr, shared=True, terms="declared").names == ("b",)
+    for bad in (("dry",), (), "sticky"):
+        with pytest.raises(InputValueError, match="terms must be"):
+            friction_set(prr, terms=bad)
+    with pytest.raises(InputValueError, match="declares no term"):
+        friction_set(prr, friction=DriveFriction.none(3), terms="declared")
+
+
 def test_friction_bad_input(prr):
     bad = DriveFriction(np.array([1.0, -0.5, 1.0]), np.zeros(3), np.zeros(3), np.full(3, 0.01),
                         np.full(3, 1e-3))                   # built without make(): unchecked
@@ -203,11 +222,6 @@ def _setup(prr, name="ch5-line"):
     return _SETUP[name]
 
 
-def _short(ref, k):
-    out = dataclasses.replace(ref, **{f: getattr(ref, f)[:k] for f in
-                                      ("t", "q", "dq", "ddq", "x", "dx", "ddx", "Jp", "q_full")})
-    out._ddq_hold = ref.ddq_hold[:k]
-    return out
 
 
 def _make(st, sim, name, **options):
@@ -234,7 +248,7 @@ def test_compiled_law_with_friction_equals_python(prr, name, options):
     st, sim = _setup(prr)
     if options.get("friction_feedforward") == "lab":
         options = {"friction_feedforward": lab_friction()}
-    ref = _short(st.reference, 200)
+    ref = st.reference.head(200)
     py = _make(st, sim, name, **options)
     a = sim.run(py, ref, progress=False, compiled=False)
     wrapped = LawController(_make(st, sim, name, **options))
@@ -260,7 +274,7 @@ def test_as_friction_none_is_the_mass_only_law(prr):
     θ̂ friction = 0) gives the mass-only set's force to round-off (1e-14
     relative: Y θ with zero extra columns, a longer dot product)."""
     st, sim = _setup(prr)
-    ref = _short(st.reference, 60)
+    ref = st.reference.head(60)
     plain = _make(st, sim, "as")
     explicit = _make(st, sim, "as", friction=None)
     assert not plain.pset.has_friction and plain._fmap is None
