@@ -147,7 +147,12 @@ applies the force one sample late (the ``lab`` plant) held τ_{k−2}, not
 force, an error ≈ Δt dτ_f/dt in the prediction that biases the estimate
 (on the lab plant b −24 … −10 %, m_bracket +14 %: docs/identification.md).
 ``delay=1`` pairs τ_{k−2} (0 at k = 1, the drive's initial hold); the
-control law (5.7) is unchanged by it.
+control law (5.7) is unchanged by it. **Drive lag** (``drive_lag`` T_a, s,
+default 0): a drive whose current loop lags (``PlantConfig.drive_lag``)
+applies over the interval the lag's mean of the force it received; with
+``drive_lag`` the prediction pairs the interval with that mean, running the
+same lag (:func:`prr_dyn.model.drive_lag.lag_step`, from 0 at the first
+interval) on the force it pairs.
 
 ``make_adaptive`` is the same controller with Γ = 0 ("adaptive control
 without synchronization", the thesis's comparison); ``make_as`` the A-S
@@ -169,6 +174,7 @@ import numpy as np
 from prr_dyn.errors import InputValueError
 
 from prr_dyn.identification.regressor import DEFAULT_FILTER_ORDER, FilteredRegressor
+from prr_dyn.model.drive_lag import checked_lag, lag_coefficients, lag_step
 
 from .base import ControllerContext
 from .estimator import BGFEstimator, parameter_scale, speed_scale
@@ -239,7 +245,8 @@ class AdaptiveSynchronized(Synchronized):
     part w₀); ``filter_order`` m (1 | 2) of the prediction filter;
     ``adaptation`` "desired" | "measured" (the tracking term's regressor);
     ``scale`` the parameter scale s (default :func:`parameter_scale`);
-    ``delay`` the samples of computation delay the prediction assumes.
+    ``delay`` the samples of computation delay the prediction assumes,
+    ``drive_lag`` the drive's current-loop time constant (s) it assumes.
 
     The parameter set defaults to the experiment's (``parameters`` of an
     experiment file), else the thesis set on the P-R-R, else one mass per
@@ -251,7 +258,7 @@ class AdaptiveSynchronized(Synchronized):
                  filter: float = DEFAULT_FILTER, weight=None, rho: float = DEFAULT_RHO,
                  adapt: bool = True, theta_bounds="default", friction=None,
                  filter_order: int = DEFAULT_FILTER_ORDER, scale=None, adaptation: str = "desired",
-                 delay: int = 0, **kw):
+                 delay: int = 0, drive_lag: float = 0.0, **kw):
         super().__init__(context, **kw)
         from prr_dyn.identification.consistency import ConsistencyProjection
         from prr_dyn.identification.friction import friction_set
@@ -314,6 +321,9 @@ class AdaptiveSynchronized(Synchronized):
         #: samples of computation delay the prediction assumes (the drive
         #: holds τ_{k−1−delay} over [t_{k−1}, t_k))
         self.delay = int(delay)
+        #: the drive's current-loop time constant T_a (s) the prediction assumes
+        self.drive_lag = checked_lag(drive_lag, "drive_lag")
+        self._lag_ab = lag_coefficients(self.drive_lag, self.dt)
         self.adapt = bool(adapt)
         self.lambda0, self.k0, self.p0, self.lam_f = float(lambda0), float(k0), float(p0), float(filter)
         self._E, self._pi_fixed = self.pset.E, self.pset.pi_fixed
@@ -331,6 +341,7 @@ class AdaptiveSynchronized(Synchronized):
         self._y_prev = None
         self._tau_prev = None
         self._tau_prev2 = None
+        self._lag = np.zeros(self.n)        # the assumed drive lag's output at the sample
         self._hist = []
 
     @property
@@ -354,7 +365,9 @@ class AdaptiveSynchronized(Synchronized):
             fixed_b = fixed_b + self.friction.force(vm)
         Ap = np.column_stack([Yp @ self._E, Yp @ self._pi_fixed + self._arm * vm])
         Ab = np.column_stack([YbE, fixed_b])
-        Wa, tf = self.filter.update(Ap, Ab, self._tau_prev2 if self.delay else self._tau_prev)
+        applied, self._lag = lag_step(self._tau_prev2 if self.delay else self._tau_prev, self._lag,
+                                      *self._lag_ab)
+        Wa, tf = self.filter.update(Ap, Ab, applied)
         g = self.pset.size
         return Wa[:, :g], tf - Wa[:, g]
 

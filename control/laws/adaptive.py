@@ -17,6 +17,7 @@ import casadi as ca
 import numpy as np
 
 from prr_dyn.identification.regressor import tustin_cascade
+from prr_dyn.model.drive_lag import lag_step
 
 from .common import LawSpec, friction_feedforward
 from .projection import full_body_projection
@@ -119,6 +120,7 @@ class AdaptiveLaw(LawSpec):
                    ("y_last", n, "m | rad", "reading of the last sample (prediction data)"),
                    ("tau_last", n, "N | N m", "clipped force of the last sample"),
                    ("tau_last2", n, "N | N m", "clipped force of the sample before (0 before the start)"),
+                   ("lag_out", n, "N | N m", "output of the drive lag the prediction assumes, at the sample"),
                    *[(f"zp{j}", (n, gp), "regressor", f"filter stage {j}: F_{j}[Y_p] of [Y_p E, Y_p pi_fixed + arm v]")
                      for j in range(1, m + 1)],
                    *[(f"zb{j}", (n, gp), "regressor", f"filter stage {j}: F_{j}[Y_b] of [Y_b E, Y_b pi_fixed]")
@@ -144,7 +146,9 @@ class AdaptiveLaw(LawSpec):
                    ("fa", 1, "1", "filter coefficient (1 - h)/(1 + h), h = lambda_f dt/2"),
                    ("fb", 1, "1", "filter coefficient h/(1 + h)"),
                    ("flam", 1, "1/s", "filter bandwidth lambda_f"),
-                   ("delay", 1, "sample", "computation delay the prediction assumes (0 or 1)")]
+                   ("delay", 1, "sample", "computation delay the prediction assumes (0 or 1)"),
+                   ("lag_a", 1, "1", "drive lag the prediction assumes: a = exp(-dt/T_a)"),
+                   ("lag_b", 1, "1", "drive lag the prediction assumes: beta = (T_a/dt)(1 - a)")]
         lb = lb + [("theta", g, "set units", "estimate after the update"),
                    ("P_bound", 1, "gain", "||P||_inf used in (5.10)"),
                    ("lam_f", 1, "1/s", "forgetting factor after the update"),
@@ -180,7 +184,8 @@ class AdaptiveLaw(LawSpec):
         Ap = ca.horzcat(YpE, Ypf + arm * vm)
         Ab = ca.horzcat(YbE, friction_feedforward(ctrl, Ybf, vm, p))    # fed-forward friction: in w₀
         a, b = p["fa"], p["fb"]
-        tau_in = ca.if_else(p["delay"] > 0.5, x["tau_last2"], x["tau_last"])
+        tau_in, lag_next = lag_step(ca.if_else(p["delay"] > 0.5, x["tau_last2"], x["tau_last"]),
+                                    x["lag_out"], p["lag_a"], p["lag_b"])
         on, started = c > 0, c > 1
 
         def pick(update, start, keep):
@@ -207,7 +212,7 @@ class AdaptiveLaw(LawSpec):
         lim = p["force_limit"]
         nxt = SynchronizedLaw.next_state(err) | {
             "count": ca.fmin(c + 1, 2), "y_last": y, "tau_last": ca.fmin(ca.fmax(tau, -lim), lim),
-            "tau_last2": x["tau_last"],
+            "tau_last2": x["tau_last"], "lag_out": ca.if_else(on, lag_next, x["lag_out"]),
             **{f"zp{j + 1}": v for j, v in enumerate(zp)}, **{f"zb{j + 1}": v for j, v in enumerate(zb)},
             **{f"zt{j + 1}": v for j, v in enumerate(zt)},
             "Ap_last": ca.if_else(on, Ap, x["Ap_last"]), "Ab_last": ca.if_else(on, Ab, x["Ab_last"]),
@@ -234,7 +239,8 @@ class AdaptiveLaw(LawSpec):
             "R": ctrl.R, "lambda0": est.lambda0, "k0": est.k0, "lower": lo, "upper": hi,
             "floor": projection_floor(est.projection, g),
             "theta0": est.theta0, "p0": est.p0, "scale": est.scale,
-            "fa": flt._a, "fb": flt._b, "flam": flt.lam, "delay": float(ctrl.delay)}
+            "fa": flt._a, "fb": flt._b, "flam": flt.lam, "delay": float(ctrl.delay),
+            "lag_a": ctrl._lag_ab[0], "lag_b": ctrl._lag_ab[1]}
 
     def state(self, ctrl):
         est, flt = ctrl.estimator, ctrl.filter
@@ -247,6 +253,7 @@ class AdaptiveLaw(LawSpec):
             "y_last": ctrl.velocity.y if ctrl._y_prev is None else ctrl._y_prev,
             "tau_last": np.zeros(n) if ctrl._tau_prev is None else ctrl._tau_prev,
             "tau_last2": np.zeros(n) if ctrl._tau_prev2 is None else ctrl._tau_prev2,
+            "lag_out": ctrl._lag,
             **{f"{k}{j + 1}": (zero if z is None else z[j]) for k, z, zero in
                (("zp", flt._zp, zeros), ("zb", flt._zb, zeros), ("zt", flt._zt, np.zeros(n)))
                for j in range(flt.order)},
@@ -266,6 +273,7 @@ class AdaptiveLaw(LawSpec):
         ctrl._y_prev = x["y_last"] if count > 0 else None
         ctrl._tau_prev = x["tau_last"] if count > 0 else None
         ctrl._tau_prev2 = x["tau_last2"] if count > 0 else None
+        ctrl._lag = x["lag_out"]
         if count > 1:
             flt._zp, flt._zb, flt._zt = ([x[f"{k}{j}"] for j in range(1, flt.order + 1)]
                                          for k in ("zp", "zb", "zt"))

@@ -2,7 +2,7 @@
 
 Runs of one experiment and one built-in controller that differ in the
 encoder noise seed, the controller options (gains), the plant (payload,
-drive armature and friction, force limits, computation delay) or the initial joint position
+drive armature, friction and lag, force limits, computation delay) or the initial joint position
 run side by side through the compiled loop (:mod:`prr_dyn.simulation.loop`),
 the chunks mapped over the runs with CasADi's ``map(..., "thread")`` on
 ``threads`` threads. Each run is the run :meth:`Simulator.run` would make
@@ -229,7 +229,7 @@ def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller
         fl.eval()              # the law at the last reading (its force is never applied)
         lim = plants_used[i].force_limit
         tau_last = fl.outputs[0].copy()
-        tau_applied = loop.last_applied(plants_used[i], tau_last, end["held"])
+        tau_applied = loop.last_applied(plants_used[i], tau_last, end["held"], end["lag"], st.dt)
         res = sim.result(ctrls[i], t, np.vstack([s0[S:S + n], out["q"]]),
                          np.vstack([s0[S + n:S + 2 * n], out["dq"]]),
                          np.vstack([s0[S + 2 * n:S + 2 * n + nv], out["q_full"]]),

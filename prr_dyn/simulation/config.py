@@ -13,6 +13,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from prr_dyn.errors import InputValueError
+from prr_dyn.model.drive_lag import checked_lag
 from prr_dyn.model.friction import DriveFriction
 from prr_dyn.model.state import as_vector
 
@@ -69,6 +70,11 @@ class PlantConfig:
     delay : 0 or 1, samples of computation delay: with 1 the force computed
         from y_k is applied over [t_{k+1}, t_{k+2}), 0 over [t_0, t_1)
         (module docstring). The controllers are not told of it;
+    drive_lag : the drives' current-loop time constant T_a (s, ≥ 0; 0 =
+        none): a first-order lag between the force the drive receives (the
+        clipped command, a sample late under ``delay`` 1) and the force it
+        applies, discretized exactly at the sample rate
+        (:mod:`prr_dyn.model.drive_lag`). The controllers are not told of it;
     geometry : the plant's geometric calibration errors γ (m, rad;
         :mod:`prr_dyn.model.geometry`), None for the URDF's geometry (γ = 0).
         The controllers' model keeps the nominal geometry.
@@ -82,6 +88,7 @@ class PlantConfig:
     force_limit: np.ndarray
     delay: int = 0
     geometry: np.ndarray | None = None
+    drive_lag: float = 0.0
 
     def __post_init__(self):
         if not isinstance(self.friction, DriveFriction):
@@ -91,6 +98,7 @@ class PlantConfig:
                                   f"{np.size(self.armature)}")
         if isinstance(self.delay, bool) or self.delay not in (0, 1):
             raise InputValueError(f"plant delay must be 0 or 1 samples, got {self.delay!r}")
+        object.__setattr__(self, "drive_lag", checked_lag(self.drive_lag, "plant drive_lag"))
 
     @property
     def damping(self) -> np.ndarray:

@@ -4,13 +4,16 @@ One loop sample k (the body, a ``casadi.Function``)::
 
     τ_k, x_c⁺, log_k = law(x_c, y_k, r_k, p_c)           compiled law (prr_dyn.control.laws)
     τ̄_k = clip(τ_k, ±force_limit)                        the drive (zero-order hold)
-    u_k = τ̄_k (delay 0) or u_k = h_k, h_k+1 = τ̄_k (delay 1; h_0 = 0)
+    c_k = τ̄_k (delay 0) or c_k = h_k, h_k+1 = τ̄_k (delay 1; h_0 = 0)
+    u_k = c_k + β (ℓ_k − c_k), ℓ_k+1 = a ℓ_k + (1 − a) c_k   drive lag (ℓ_0 = 0)
     q_a, q̇_a, q ← step(q_a, q̇_a, q, u_k, π, ..., n_k+1)  plant step (prr_dyn.symbolic.step)
     y_k+1 = δ·round((q_a + n_k+1)/δ)                     encoder, inside the step
 
-with the state (x_c, q_a, q̇_a, q, y, h) carried from sample to sample (h
+with the state (x_c, q_a, q̇_a, q, y, h, ℓ) carried from sample to sample (h
 the force the drive holds for the next interval under a one-sample
-computation delay, ``PlantConfig.delay``), the
+computation delay, ``PlantConfig.delay``; ℓ the current loop's output at
+the sample instant, ``PlantConfig.drive_lag``, whose exact discretization
+(a, β) at Δt is in the plant input: :mod:`prr_dyn.model.drive_lag`), the
 reference rows r_k and the noise n_k+1 given as input sequences (the noise
 drawn by the same seeded generator as the Python loop, so both loops read
 the same encoder values). CasADi's ``mapaccum`` iterates the body over
@@ -32,6 +35,7 @@ import casadi as ca
 import numpy as np
 
 from prr_dyn.errors import ClosureError, InputValueError
+from prr_dyn.model.drive_lag import lag_coefficients, lag_step
 from prr_dyn.symbolic import build, codegen
 from prr_dyn.symbolic.fast import Compiled, FastFunction
 from prr_dyn.symbolic.step import FRICTION_FIELDS, friction_vector, symbolic_step
@@ -51,11 +55,13 @@ GROUP_PER_THREAD = 8
 
 def plant_vector(plant, dt: float, resolution: float, geometry) -> np.ndarray:
     """[π, armature, friction (5n, :func:`~prr_dyn.symbolic.step.friction_vector`),
-    h, resolution, force_limit, delay, γ] of a
+    h, resolution, force_limit, delay, the drive lag's (a, β) at h
+    (:func:`~prr_dyn.model.drive_lag.lag_coefficients`), γ] of a
     :class:`~prr_dyn.simulation.simulator.PlantConfig` (the loop's plant input);
     ``geometry``: its checked calibration errors γ (``Simulator.start(...)["geometry"]``)."""
     return np.concatenate([plant.pi, plant.armature, friction_vector(plant.friction),
-                           [dt, resolution], plant.force_limit, [float(plant.delay)], geometry])
+                           [dt, resolution], plant.force_limit, [float(plant.delay)],
+                           lag_coefficients(plant.drive_lag, dt), geometry])
 
 
 def check_finite(what: str, a, allow_inf: bool = False) -> None:
@@ -70,15 +76,17 @@ def check_finite(what: str, a, allow_inf: bool = False) -> None:
 
 
 def initial_state(x_c, q_a, v_a, full, y0) -> np.ndarray:
-    """The loop's accumulator at sample 0: (x_c, q_a, q̇_a, q, y_0, h_0 = 0)."""
-    return np.concatenate([x_c, q_a, v_a, full, y0, np.zeros(np.size(q_a))])
+    """The loop's accumulator at sample 0: (x_c, q_a, q̇_a, q, y_0, h_0 = 0, ℓ_0 = 0)."""
+    return np.concatenate([x_c, q_a, v_a, full, y0, np.zeros(2 * np.size(q_a))])
 
 
-def last_applied(plant, tau_last, held) -> np.ndarray:
+def last_applied(plant, tau_last, held, lag, dt: float) -> np.ndarray:
     """The force logged as applied at the last sample (never integrated):
-    the clipped τ_{N−1}, or with a delay the held τ̄_{N−2}."""
+    the clipped τ_{N−1}, or with a delay the held τ̄_{N−2}, through the
+    drive lag from its output ``lag`` (ℓ_{N−1})."""
     lim = plant.force_limit
-    return held.copy() if plant.delay == 1 else np.minimum(np.maximum(tau_last, -lim), lim)
+    c = held if plant.delay == 1 else np.minimum(np.maximum(tau_last, -lim), lim)
+    return lag_step(c, lag, *lag_coefficients(plant.drive_lag, dt))[0]
 
 
 class CompiledLoop:
@@ -91,7 +99,7 @@ class CompiledLoop:
         self.final = FastFunction(functions["law"])
         n, nv = mech.n, mech.model.nv
         self.n, self.nv = n, nv
-        self.n_acc = law.state.size + 2 * n + nv + 2 * n
+        self.n_acc = law.state.size + 2 * n + nv + 3 * n
         self.m = len(mech.task_coordinates)
         self.n_out = 3 * n + 3 + law.log.size + 2 * n + nv + self.m
 
@@ -119,11 +127,13 @@ class CompiledLoop:
 
     def split_state(self, acc: np.ndarray) -> dict:
         """An accumulator (n_acc,) → x_c, q_a, dq_a, q_full, y, held (the
-        clipped force of the last sample, applied next under a delay)."""
+        clipped force of the last sample, applied next under a delay), lag
+        (the drive lag's output at the sample)."""
         s, n, nv = self.law.state.size, self.n, self.nv
         b = s + 2 * n + nv
         return {"x": acc[:s], "q": acc[s:s + n], "dq": acc[s + n:s + 2 * n],
-                "q_full": acc[s + 2 * n:b], "y": acc[b:b + n], "held": acc[b + n:]}
+                "q_full": acc[s + 2 * n:b], "y": acc[b:b + n], "held": acc[b + n:b + 2 * n],
+                "lag": acc[b + 2 * n:]}
 
     def iterate(self, acc0, data, p_law, p_plant, *, runs: int = 1, threads: int = 1,
                 stop_on_failure: bool = True):
@@ -180,23 +190,25 @@ def _body(law, step_fun, pose_fun, mech):
     nf = len(FRICTION_FIELDS) * n
     n_g = step_fun.size1_in(step_fun.n_in() - 1)           # γ, the step's last input
     s = law.state.size
-    Acc = ca.MX.sym("acc", s + 2 * n + nv + 2 * n)
+    Acc = ca.MX.sym("acc", s + 2 * n + nv + 3 * n)
     D = ca.MX.sym("d", law.ref.size + n)
     PL = ca.MX.sym("p_law", law.params.size)
-    PP = ca.MX.sym("p_plant", n_pi + n + nf + 2 + n + 1 + n_g)
+    PP = ca.MX.sym("p_plant", n_pi + n + nf + 2 + n + 3 + n_g)
     xc, qa, va = Acc[:s], Acc[s:s + n], Acc[s + n:s + 2 * n]
     b = s + 2 * n + nv
-    full, y, held = Acc[s + 2 * n:b], Acc[b:b + n], Acc[b + n:]
+    full, y, held, lag = Acc[s + 2 * n:b], Acc[b:b + n], Acc[b + n:b + 2 * n], Acc[b + 2 * n:]
     r, noise = D[:law.ref.size], D[law.ref.size:]
     pi, arm, fric = PP[:n_pi], PP[n_pi:n_pi + n], PP[n_pi + n:n_pi + n + nf]
     e = n_pi + n + nf
     h, res, lim, delay = PP[e], PP[e + 1], PP[e + 2:e + 2 + n], PP[e + 2 + n]
-    gam = PP[e + 3 + n:]
+    lag_a, lag_b = PP[e + 3 + n], PP[e + 4 + n]
+    gam = PP[e + 5 + n:]
     tau, xc1, lg = law.function(xc, y, r, PL)
     tau_c = ca.fmin(ca.fmax(tau, -lim), lim)
-    tau_a = ca.if_else(delay > 0.5, held, tau_c)       # a selection: exact for either delay
+    cmd = ca.if_else(delay > 0.5, held, tau_c)         # a selection: exact for either delay
+    tau_a, lag1 = lag_step(cmd, lag, lag_a, lag_b)     # (0, 0): tau_a = cmd exactly
     q1, v1, full1, resid, vres, ok, y1 = step_fun(qa, va, full, tau_a, pi, arm, fric, h, noise, res, gam)
-    acc1 = ca.vertcat(xc1, q1, v1, full1, y1, tau_c)
+    acc1 = ca.vertcat(xc1, q1, v1, full1, y1, tau_c, lag1)
     out = ca.vertcat(y, tau, tau_a, resid, vres, ok, lg, q1, v1, full1, pose_fun(full1, gam))
     return ca.Function("body", [Acc, D, PL, PP], [acc1, out], ["acc", "d", "p_law", "p_plant"],
                        ["acc_next", "out"])
@@ -338,7 +350,7 @@ def run(sim, controller, law, reference, start):
     QF = np.vstack([full, out["q_full"]])
     Y = np.vstack([out["y"], fl.inputs[1]])
     TC = np.vstack([out["tau_cmd"], tau_last])
-    TA = np.vstack([out["tau"], last_applied(sim.plant, tau_last, st["held"])])
+    TA = np.vstack([out["tau"], last_applied(sim.plant, tau_last, st["held"], st["lag"], dt)])
     RES = np.concatenate([[0.0], out["residual"]])
     VRES = np.concatenate([[0.0], out["velocity_residual"]])
     logs = np.vstack([out["log"], fl.outputs[2]])

@@ -16,7 +16,9 @@ thesis's 1 kHz) it receives only the encoder reading
 returns τ_k, which the drive holds (zero-order hold) over [t_k, t_{k+1})
 after clipping to the force limits — or, with a one-sample computation
 delay (``PlantConfig.delay = 1``), over [t_{k+1}, t_{k+2}), the drive
-holding 0 over the first interval [t_0, t_1) (docs/plant.md). Velocities are the controller's own
+holding 0 over the first interval [t_0, t_1) (docs/plant.md); a drive with
+a current-loop lag (``PlantConfig.drive_lag``) applies the lag's mean over
+each interval (:mod:`prr_dyn.model.drive_lag`). Velocities are the controller's own
 business (differences of y, :class:`prr_dyn.control.base.VelocityEstimator`);
 it never sees q̇_a, q̈_a or the plant's parameters.
 
@@ -28,10 +30,10 @@ declare (:mod:`prr_dyn.model.drives`; for the P-R-R the thesis's drive,
 Table 4.1: J_m (2π/lead)² = 1.3e-5 kg m² · (2π/0.006 m)² ≈ 14.26 kg and
 b_m (2π/lead)² = 7.559e-6 · (2π/0.006)² ≈ 8.29 N s/m, no Coulomb friction),
 the force limits of its ``<limit effort>``, optionally a different π (a
-payload) and the computation delay. Named plants (``ideal``, ``lab``) are
+payload), the computation delay and the drive lag. Named plants (``ideal``, ``lab``) are
 in :mod:`prr_dyn.simulation.plants`. The controllers' model
 (:class:`prr_dyn.control.base.ControllerModel`) has the armature, which is a
-datasheet value, but neither the friction nor the payload nor the delay nor
+datasheet value, but neither the friction nor the payload nor the delay and lag nor
 the plant's geometric calibration errors (``PlantConfig.geometry``,
 docs/calibration-errors.md).
 
@@ -48,6 +50,7 @@ import numpy as np
 from prr_dyn.errors import ClosureError, InputValueError
 from prr_dyn.progress import bar as progress_bar
 from prr_dyn.model.state import as_vector
+from prr_dyn.model.drive_lag import lag_coefficients, lag_step
 from prr_dyn.model.geometry import as_geometry
 from prr_dyn.symbolic.step import friction_vector
 
@@ -99,7 +102,8 @@ class SimResult:
     closed q (N, nq), encoder reading y (N, n), commanded τ (N, n; computed
     from y_k) and applied τ (N, n; the force the drive holds over
     [t_k, t_{k+1}): the clipped commanded τ_k, with a one-sample delay
-    τ_{k−1} and 0 at k = 0; the last one is not applied),
+    τ_{k−1} and 0 at k = 0, through the drive lag if any (its mean over the
+    interval); the last one is not applied),
     per-step closure residual and velocity-constraint residual (N,),
     task pose (N, m) of the true configuration; wall time (s)."""
     t: np.ndarray
@@ -260,6 +264,8 @@ class Simulator:
         last = N - 1
         delayed = self.plant.delay == 1
         held = np.zeros(n)              # with a delay: the force of the previous sample
+        lag = np.zeros(n)               # the drive lag's output at the sample instant
+        lag_a, lag_b = lag_coefficients(self.plant.drive_lag, dt)
         for k in range(N):
             Y[k] = y
             tau = ctrl_step(t[k], y, at(k))
@@ -267,6 +273,7 @@ class Simulator:
             tau = minimum(maximum(tau, nlim), lim)
             if delayed:
                 tau, held = held, tau
+            tau, lag = lag_step(tau, lag, lag_a, lag_b)
             TA[k] = tau
             if k == last:
                 break
