@@ -6,29 +6,30 @@ max_t |e_i|, mm) within ±:data:`WINDOW` (15 %) of the thesis's on ch4-line
 0.7043 mm, window 0.599-0.810 mm), as a mean over noise seeds × plant
 variations.
 
-Protocol, one evaluation per friction scale s (the added lab friction
-times s, :func:`prr_dyn.simulation.plants.lab_plant`):
+Protocol, one evaluation per drive lag T_a (the drives' current-loop time
+constant, :func:`prr_dyn.simulation.plants.lab_plant`; the friction at its
+prior scale :data:`~prr_dyn.simulation.plants.LAB_FRICTION_SCALE`, which
+moves PID's error by under 3 % over its whole range: docs/plant.md):
 
-1. PID is tuned on the lab plant at s, as the thesis's PID was tuned on its
+1. PID is tuned on the lab plant at T_a, as the thesis's PID was tuned on its
    hardware: the one protocol of :mod:`prr_dyn.simulation.tuning` on
    ``prr-tuning`` (variation 0, seed 0, the 24-point grid);
 2. at the tuned bandwidth, ch4-line and ch4-quad run for every seed ×
    variation (default 4 × 3 = 12 runs, ``simulate_batch``): mean worst error
    and its 95 % confidence interval (Student t over the runs).
 
-The search: s at both ends of :data:`~prr_dyn.simulation.plants.LAB_FRICTION_SCALE_BOUNDS`
-and at :data:`~prr_dyn.simulation.plants.LAB_FRICTION_SCALE`, then
-golden-section steps on J(s) = max over the two experiments of
-|ln(mean / thesis)|. If some s puts both means in their windows, the
-calibrated scale is the best such s; if none does, the friction cannot
-explain the thesis's PID errors and the scale stays at its physical prior
-(:data:`LAB_FRICTION_SCALE`); the script says so, with the errors' spread
-over the bounds, and exits with status 1. Either way it says whether
-plants.py holds the result, and then shows what the PID's error depends on
-instead (its bandwidth, at the result's scale, on the ch4 presets and on
-ch. 5's, Tables 5.2 and 5.4) and what the other controllers
-give on the lab plant for the same runs, with the gains tuned on it
-(:data:`~prr_dyn.simulation.plants.TUNED_OPTIONS`).
+The search: T_a at both ends of :data:`~prr_dyn.simulation.plants.LAB_DRIVE_LAG_BOUNDS`
+and at :data:`~prr_dyn.simulation.plants.LAB_DRIVE_LAG`, then
+golden-section steps on J(T_a) = max over the two experiments of
+|ln(mean / thesis)|. If some T_a puts both means in their windows, the
+calibrated lag is the best such T_a; if none does, the script says so and
+exits with status 1. Either way it says whether plants.py holds a
+calibrated value (LAB_DRIVE_LAG's own evaluation in both windows, and the
+lab's tuned PID bandwidth the one tuned there), and then shows what PID's
+error does against its bandwidth at the result's lag on the ch4 presets
+and on ch. 5's (Tables 5.2 and 5.4), PID at its tuned bandwidth on ch. 5's,
+and what the other controllers give on the lab plant for the same runs,
+with the gains tuned on it (:data:`~prr_dyn.simulation.plants.TUNED_OPTIONS`).
 
 Run: ``python scripts/calibrate_lab.py [--seeds 4] [--variations 3]
 [--steps 5] [--controllers ct sync as adaptive] [--json]`` (about a minute
@@ -50,7 +51,8 @@ TUNING_PATH = "prr-tuning"
 #: the issue's tolerance on PID's worst error, relative to the thesis's
 WINDOW = 0.15
 #: PID bandwidths (rad/s) of the diagnostic: what the error depends on
-DIAGNOSTIC_BANDWIDTHS = (90.0, 100.0, 110.0, 120.0, 136.7)
+#: (points of the tuning grid, :data:`prr_dyn.simulation.tuning.GRID`)
+DIAGNOSTIC_BANDWIDTHS = (75.7, 87.8, 101.7, 118.0, 136.7)
 GOLDEN = (math.sqrt(5) - 1) / 2
 
 
@@ -79,42 +81,42 @@ class Calibration:
         self.threads = threads
         self.evaluations = []
 
-    def worst_errors(self, name, scale, controller="pid", options=None) -> np.ndarray:
+    def worst_errors(self, name, lag, controller="pid", options=None) -> np.ndarray:
         """Worst maximum joint error (mm) of every run of preset ``name`` on
-        the lab plant at friction ``scale``."""
+        the lab plant with the drive lag ``lag`` (s)."""
         from prr_dyn.simulation import plants
         from prr_dyn.simulation.batch import simulate_batch
         st = self.setups[name]
         res = simulate_batch(st, controller, seeds=[s for s, _ in self.runs],
-                             plants=[plants.lab_plant(st, v, scale) for _, v in self.runs],
+                             plants=[plants.lab_plant(st, v, drive_lag=lag) for _, v in self.runs],
                              controller_options=options or {}, threads=self.threads)
         unit = [k for k in res.metrics if k.startswith("max_abs_error_q_")][0]
         return res.metrics[unit].max(axis=1)
 
-    def tuned_pid(self, scale) -> dict:
-        """The tuning protocol's PID row on the lab plant at ``scale``."""
+    def tuned_pid(self, lag) -> dict:
+        """The tuning protocol's PID row on the lab plant with the drive lag ``lag`` (s)."""
         from prr_dyn.simulation import plants, tuning
         st = self.setups[TUNING_PATH]
         nominal = st.plant
-        st.plant = plants.lab_plant(st, 0, scale)
+        st.plant = plants.lab_plant(st, 0, drive_lag=lag)
         try:
             best = tuning.tune("pid", st)["best"]
         finally:
             st.plant = nominal
         if best is None:
-            raise RuntimeError(f"no feasible PID bandwidth on the lab plant at scale {scale}")
+            raise RuntimeError(f"no feasible PID bandwidth on the lab plant at drive lag {lag} s")
         return best
 
-    def evaluate(self, scale: float) -> dict:
-        scale = float(scale)
+    def evaluate(self, lag: float) -> dict:
+        lag = float(lag)
         for e in self.evaluations:
-            if e["friction_scale"] == scale:
+            if e["drive_lag_s"] == lag:
                 return e
-        best = self.tuned_pid(scale)
-        row = {"friction_scale": scale, "pid_bandwidth_rad_s": best["bandwidth"],
+        best = self.tuned_pid(lag)
+        row = {"drive_lag_s": lag, "pid_bandwidth_rad_s": best["bandwidth"],
                "tuning_max_error_mm": best["max_error_q"], "experiments": {}}
         for name in EXPERIMENTS:
-            mean, half = ci95(self.worst_errors(name, scale, options={"bandwidth": best["bandwidth"]}))
+            mean, half = ci95(self.worst_errors(name, lag, options={"bandwidth": best["bandwidth"]}))
             thesis = thesis_worst(name)
             row["experiments"][name] = {
                 "mean_mm": mean, "ci95_mm": [mean - half, mean + half], "thesis_mm": thesis,
@@ -143,7 +145,7 @@ def golden(cal: Calibration, lo: float, hi: float, steps: int, report) -> None:
 
 
 def line(row) -> str:
-    parts = [f"s = {row['friction_scale']:.3f}  PID ω {row['pid_bandwidth_rad_s']:6.1f} rad/s"]
+    parts = [f"T_a = {1e3 * row['drive_lag_s']:.3f} ms  PID ω {row['pid_bandwidth_rad_s']:6.1f} rad/s"]
     for name, r in row["experiments"].items():
         parts.append(f"{name} {r['mean_mm']:.3f} mm [{r['ci95_mm'][0]:.3f}, {r['ci95_mm'][1]:.3f}] "
                      f"({100 * r['relative']:+.1f} %{' in' if r['in_window'] else ' out'})")
@@ -169,58 +171,63 @@ def main(argv=None) -> int:
             print(line(row), flush=True)
         return row
 
-    lo, hi = plants.LAB_FRICTION_SCALE_BOUNDS
-    prior = plants.LAB_FRICTION_SCALE
-    for s in (lo, prior, hi):
-        report(cal.evaluate(s))
+    lo, hi = plants.LAB_DRIVE_LAG_BOUNDS
+    prior = plants.LAB_DRIVE_LAG
+    for lag in (lo, prior, hi) if lo <= prior <= hi else (lo, hi):
+        report(cal.evaluate(lag))
     golden(cal, lo, hi, args.steps, report)
 
     met = [e for e in cal.evaluations if e["in_windows"]]
-    chosen = min(met, key=lambda e: e["J"]) if met else cal.evaluate(prior)
-    spread = {n: (max(e["experiments"][n]["mean_mm"] for e in cal.evaluations)
-                  - min(e["experiments"][n]["mean_mm"] for e in cal.evaluations))
-              / chosen["experiments"][n]["mean_mm"] for n in EXPERIMENTS}
-    scale = chosen["friction_scale"]
+    chosen = min(met, key=lambda e: e["J"]) if met else min(cal.evaluations, key=lambda e: e["J"])
+    lag = chosen["drive_lag_s"]
+    held = cal.evaluate(plants.LAB_DRIVE_LAG)
+    holds = held["in_windows"] and \
+        plants.TUNED_OPTIONS["lab"]["pid"]["bandwidth"] == round(held["pid_bandwidth_rad_s"], 1)
+    if holds:                                   # the lab plant as plants.py holds it
+        lag = plants.LAB_DRIVE_LAG
     diag = {}
     for w in DIAGNOSTIC_BANDWIDTHS:
-        diag[w] = {n: ci95(cal.worst_errors(n, scale, options={"bandwidth": w}))[0]
+        diag[w] = {n: ci95(cal.worst_errors(n, lag, options={"bandwidth": w}))[0]
                    for n in DIAGNOSTIC_EXPERIMENTS}
+    tuned = {"bandwidth": chosen["pid_bandwidth_rad_s"]}
+    ch5 = {n: dict(zip(("mean_mm", "ci95_half_mm"), ci95(cal.worst_errors(n, lag, options=tuned))),
+                   thesis_mm=thesis_worst(n)) for n in DIAGNOSTIC_EXPERIMENTS[len(EXPERIMENTS):]}
     others = {}
     for c in args.controllers:
         opts = plants.tuned_options("lab", c)
         others[c] = {"options": opts, **{n: dict(zip(("mean_mm", "ci95_half_mm"),
-                                                     ci95(cal.worst_errors(n, scale, c, opts))))
+                                                     ci95(cal.worst_errors(n, lag, c, opts))))
                                          for n in EXPERIMENTS}}
     out = {"runs_per_evaluation": len(cal.runs), "seeds": args.seeds, "variations": args.variations,
-           "bounds": [lo, hi], "evaluations": cal.evaluations, "windows_met": bool(met),
-           "friction_scale": scale, "pid_bandwidth_rad_s": chosen["pid_bandwidth_rad_s"],
-           "result": chosen, "relative_spread_over_search": spread,
-           "plants_py_holds_result": scale == prior
-           and plants.TUNED_OPTIONS["lab"]["pid"]["bandwidth"] == round(chosen["pid_bandwidth_rad_s"], 1),
+           "bounds_s": [lo, hi], "evaluations": cal.evaluations, "windows_met": bool(met),
+           "drive_lag_s": chosen["drive_lag_s"], "diagnostics_drive_lag_s": lag, "pid_bandwidth_rad_s": chosen["pid_bandwidth_rad_s"],
+           "result": chosen, "plants_py_drive_lag_s": plants.LAB_DRIVE_LAG,
+           "plants_py_evaluation": held, "plants_py_holds_result": holds,
            "pid_error_against_bandwidth_mm": {str(w): v for w, v in diag.items()},
-           "other_controllers": others}
+           "pid_tuned_on_ch5": ch5, "other_controllers": others}
     if args.json:
         print(json.dumps(out, indent=2))
     else:
         print()
         if met:
-            print(f"calibrated: LAB_FRICTION_SCALE = {scale:.3f}, PID ω = "
+            print(f"calibrated: LAB_DRIVE_LAG = {1e3 * chosen['drive_lag_s']:.3f} ms, PID ω = "
                   f"{chosen['pid_bandwidth_rad_s']:.1f} rad/s (both windows met)")
         else:
-            print("no friction scale in [{:.2f}, {:.2f}] puts PID in both windows; over the search "
-                  "PID's worst error moves by {}: the friction does not explain the thesis's PID "
-                  "errors, the scale stays at its prior {:.2f} (PID ω {:.1f} rad/s)".format(
-                      lo, hi, ", ".join(f"{100 * v:.1f} % ({n})" for n, v in spread.items()),
-                      scale, chosen["pid_bandwidth_rad_s"]))
+            print(f"no drive lag in [{1e3 * lo:.2f}, {1e3 * hi:.2f}] ms puts PID in both windows; "
+                  f"the closest: T_a = {1e3 * chosen['drive_lag_s']:.3f} ms")
         print("result:", line(chosen))
-        print(f"plants.py holds this result: {'yes' if out['plants_py_holds_result'] else 'NO'}")
-        print(f"\nPID worst error (mm) against its bandwidth at s = {scale:.2f} "
+        print(f"plants.py (LAB_DRIVE_LAG = {1e3 * plants.LAB_DRIVE_LAG:.3f} ms):", line(held))
+        print(f"plants.py holds a calibrated value: {'yes' if holds else 'NO'}")
+        print(f"\nPID worst error (mm) against its bandwidth at T_a = {1e3 * lag:.3f} ms "
               f"(mean of {len(cal.runs)} runs):")
         for w, v in diag.items():
             print(f"  ω {w:6.1f} rad/s  " + "  ".join(
                 f"{n} {e:.3f} ({100 * (e / thesis_worst(n) - 1):+.1f} %)" for n, e in v.items()))
+        print(f"\nPID at its tuned ω {tuned['bandwidth']:.1f} rad/s on ch. 5's presets: " + "  ".join(
+            f"{n} {v['mean_mm']:.3f} ± {v['ci95_half_mm']:.3f} mm (thesis {v['thesis_mm']:.3f}, "
+            f"{100 * (v['mean_mm'] / v['thesis_mm'] - 1):+.1f} %)" for n, v in ch5.items()))
         if others:
-            print(f"\nother controllers on the lab plant at s = {scale:.2f}, gains tuned on it "
+            print(f"\nother controllers on the lab plant at T_a = {1e3 * lag:.3f} ms, gains tuned on it "
                   f"(worst max joint error, mm, mean ± 95 % CI over {len(cal.runs)} runs):")
             for c, v in others.items():
                 print(f"  {c:9s} {v['options'] or 'ideal-plant gains'}  " + "  ".join(

@@ -1,10 +1,13 @@
 """The calibrated ``lab`` profile (docs/plant.md, "Calibration"): its
-constants within their stated physical bounds, its geometric draw, the
-gains tuned on it, and the mechanism by which it raises PID's error.
+constants (friction, drive lag) within their stated physical bounds, its
+geometric draw, the gains tuned on it, and the mechanism by which it
+raises PID's error (the delay and the drive lag limit its bandwidth).
 
 The calibration claim itself (PID's worst error against the thesis's) is
 checked by ``scripts/calibrate_lab.py``, not here."""
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 import pytest
@@ -12,7 +15,7 @@ import pytest
 from prr_dyn import errors
 from prr_dyn.cli import main as cli_main
 from prr_dyn.control import pid
-from prr_dyn.simulation import plants
+from prr_dyn.simulation import plants, tuning
 from prr_dyn.simulation.batch import simulate_batch
 from prr_dyn.thesis import experiments, prr as prr_thesis
 
@@ -70,23 +73,41 @@ def test_tune_cli_refuses_an_unknown_plant(capsys):
     assert "unknown plant profile 'bench'" in capsys.readouterr().err
 
 
-def test_delay_limits_pid_and_the_lab_gains_keep_it_stable(prr):
+def test_lab_drive_lag_within_its_physical_bounds():
+    """The calibrated current-loop lag lies within its stated bounds, and
+    they are the stated current-loop bandwidths 1/(2π T_a): 106 Hz-1.6 kHz."""
+    lo, hi = plants.LAB_DRIVE_LAG_BOUNDS
+    assert 0 < lo <= plants.LAB_DRIVE_LAG <= hi
+    bandwidth_hz = 1 / (2 * np.pi * np.array([hi, lo]))
+    # the stated bandwidths, to their rounding to 3 significant figures
+    np.testing.assert_allclose(bandwidth_hz, [106.0, 1592.0], rtol=5e-3)
+
+
+def test_delay_and_lag_limit_pid_and_the_lab_gains_keep_it_stable(prr):
     """ch4-line, one batch: PID at the ideal plant's tuned ω on the ideal
-    plant, at the same ω on the lab plant, and at the lab's tuned ω on the
-    lab plant. The sample of delay at the ideal's ω makes the loop
-    oscillate against the force limits (most samples saturated, the
-    ideal run none); the lab's ω does not saturate, and its error exceeds
-    the ideal plant's, by the delay's lower bandwidth and the friction."""
+    plant and on the lab plant; at the lab's tuned ω on the lab plant; at
+    the next grid point (136.7 rad/s, the tuned ω without the lag) on the
+    lab plant without its drive lag and with it. The sample of delay at the
+    ideal's ω makes the loop oscillate against the force limits (most
+    samples saturated, the ideal run none); the drive lag does the same one
+    grid point above the lab's tuned ω, where the plant without it is
+    stable. So the lag is what lowers PID's bandwidth, and with it raises
+    its error above the lag-free plant's (what the calibration rests on)."""
     st = experiments.setup("ch4-line", mech=prr)
     lab = plants.plant_profile(st, "lab", 0)
+    no_lag = dataclasses.replace(lab, drive_lag=0.0)
     w_lab = plants.TUNED_OPTIONS["lab"]["pid"]["bandwidth"]
-    res = simulate_batch(st, "pid", plants=[st.plant, lab, lab], seeds=0, threads=1,
+    w_next = tuning.GRID[np.argmin(np.abs(tuning.GRID - w_lab)) + 1]   # 136.7 rad/s
+    res = simulate_batch(st, "pid", plants=[st.plant, lab, lab, no_lag, lab], seeds=0, threads=1,
                          controller_options=[{"bandwidth": pid.TUNED_BANDWIDTH}] * 2
-                         + [{"bandwidth": w_lab}])
+                         + [{"bandwidth": w_lab}] + [{"bandwidth": w_next}] * 2)
     sat = res.metrics["saturated_fraction"]
     err = res.metrics["max_abs_error_q_mm"].max(axis=1)
-    assert sat[0] == 0 and sat[2] == 0
-    assert sat[1] > 0.5                         # a limit cycle, not a transient clip
-    # measured 0.51 against 0.23 mm; run to run (seeds, variations) they
-    # vary by ~0.001 mm, so a factor 1.5 fails only if the mechanism is gone
+    assert sat[0] == 0 and sat[2] == 0 and sat[3] == 0
+    # a limit cycle, not a transient clip (measured 98 % and 43 % of the samples)
+    assert sat[1] > 0.5 and sat[4] > 0.2
+    # measured 0.66 against 0.23 mm (ideal) and 0.51 mm (no lag, 136.7 rad/s);
+    # run to run (seeds, variations) they vary by ~0.002 mm, so these
+    # factors fail only if the mechanism is gone
     assert err[2] > 1.5 * err[0]
+    assert err[2] > 1.15 * err[3]

@@ -1,4 +1,4 @@
-"""Drive friction and computation delay in the plant; the URDF's friction
+"""Drive friction, computation delay and drive lag in the plant; the URDF's friction
 declaration; the named plant profiles (prr_dyn.simulation.plants)."""
 from __future__ import annotations
 
@@ -14,6 +14,7 @@ from prr_dyn import errors
 from prr_dyn.cli import main as cli_main
 from prr_dyn.control import base, registry
 from prr_dyn.control.base import Controller, ControllerContext, ControllerModel, ZeroController
+from prr_dyn.model.drive_lag import lag_coefficients, lag_step
 from prr_dyn.model.friction import DriveFriction
 from prr_dyn.model.mechanism import builtin_path
 from prr_dyn.simulation import plants
@@ -153,16 +154,47 @@ def test_delay_shifts_the_applied_force_by_one_sample(prr):
         np.testing.assert_array_equal(getattr(late, f), getattr(early, f), err_msg=f)
 
 
-def _controller(st, sim, name):
+@pytest.mark.parametrize("delay", [0, 1])
+def test_drive_lag_applies_the_lagged_force(prr, delay):
+    """An open-loop force sequence U through a drive of lag T_a (and the
+    delay) gives exactly the run of the sequence the lag makes of it
+    (lag_step applied to U, or to (0, U_0, ...) under the delay, from ℓ = 0)
+    without lag: same q, q̇, readings to the last bit, the logged applied
+    force that sequence; and the lag is not the identity (T_a = 1 ms)."""
+    st = experiments.setup("ch5-line", mech=prr)
+    N, T_a = 120, 1e-3
+    t = np.arange(N) * st.dt
+    U = np.column_stack([30 * np.sin(40 * t), -20 * np.cos(25 * t), 15 * np.sin(60 * t + 1)])
+    received = np.vstack([np.zeros(3), U[:-1]]) if delay else U
+    a, b = lag_coefficients(T_a, st.dt)
+    lagged, ell = np.zeros_like(U), np.zeros(3)
+    for k in range(N):
+        lagged[k], ell = lag_step(received[k], ell, a, b)
+    runs = []
+    for lag, d, seq in ((T_a, delay, U), (0.0, 0, lagged)):
+        plant = dataclasses.replace(st.plant, friction=FRICTION, delay=d, drive_lag=lag)
+        sim = Simulator(prr, plant)
+        ctx = ControllerContext(prr, ControllerModel(prr, plant.armature, resources=sim.res),
+                                st.dt, plant.force_limit)
+        runs.append(sim.run(OpenLoop(ctx, seq), steps=N - 1))
+    slow, direct = runs
+    np.testing.assert_array_equal(slow.tau, lagged)
+    for f in ("q", "dq", "q_full", "y", "tau"):
+        np.testing.assert_array_equal(getattr(slow, f), getattr(direct, f), err_msg=f)
+    assert np.abs(lagged - received).max() > 1.0     # N: the lag changes the force
+
+
+def _controller(st, sim, name, options=None):
     model = base.ControllerModel(st.mech, st.plant.armature, resources=sim.res)
     ctx = base.ControllerContext(st.mech, model, st.dt, st.plant.force_limit, st.experiment,
                                  st.reference)
-    return registry.make(name, ctx, **st.experiment.controller_options(name))
+    return registry.make(name, ctx, **st.experiment.controller_options(name), **(options or {}))
 
 
-@pytest.mark.parametrize("controller", ["pid", "as"])
-def test_compiled_loop_equals_python_loop_on_the_lab_plant(prr, controller):
-    """ch5-line on the lab plant (friction, payload draw, delay): the
+@pytest.mark.parametrize("controller,told", [("pid", False), ("as", True)])
+def test_compiled_loop_equals_python_loop_on_the_lab_plant(prr, controller, told):
+    """ch5-line on the lab plant (friction, payload draw, delay, drive lag;
+    A-S with its prediction told the delay and the lag): the
     compiled loop and the Python loop read the same encoder values and run
     to 1e-12 relative. Why 1e-12: they differ only in the order of
     floating-point operations in the law (measured ≤ 3e-14 on τ without
@@ -173,10 +205,11 @@ def test_compiled_loop_equals_python_loop_on_the_lab_plant(prr, controller):
     relative (measured 1.2e-12 with A-S while its τ, q agree to 3e-16)."""
     st = experiments.setup("ch5-line", mech=prr)
     st.plant = plants.plant_profile(st, "lab", 2)
-    assert st.plant.delay == 1 and st.plant.friction.coulomb.min() > 0
+    assert st.plant.delay == 1 and st.plant.friction.coulomb.min() > 0 and st.plant.drive_lag > 0
     sim = Simulator(prr, st.plant, dt=st.dt)
-    a = sim.run(_controller(st, sim, controller), st.reference, compiled=True, progress=False)
-    b = sim.run(_controller(st, sim, controller), st.reference, compiled=False, progress=False)
+    told = {"delay": 1, "drive_lag": st.plant.drive_lag} if told else {}
+    a = sim.run(_controller(st, sim, controller, told), st.reference, compiled=True, progress=False)
+    b = sim.run(_controller(st, sim, controller, told), st.reference, compiled=False, progress=False)
     np.testing.assert_array_equal(a.y, b.y)
     for f, tol in (("tau_cmd", 1e-12), ("tau", 1e-12), ("q", 1e-12), ("dq", 1e-12), ("q_full", 1e-11)):
         x, y = getattr(a, f), getattr(b, f)
@@ -185,10 +218,12 @@ def test_compiled_loop_equals_python_loop_on_the_lab_plant(prr, controller):
 
 
 def test_batch_runs_plants_with_different_friction(prr):
-    """One batch, ideal and lab plants side by side: each run is the single
-    compiled run of its plant, to the last bit."""
+    """One batch, ideal and lab plants side by side (friction, delay and
+    drive lag differ): each run is the single compiled run of its plant,
+    to the last bit."""
     st = experiments.setup("ch5-line", mech=prr)
     lab = plants.plant_profile(st, "lab", 0)
+    assert st.plant.drive_lag == 0 and lab.drive_lag > 0
     b = simulate_batch(st, "pid", plants=[st.plant, lab], signals=True, threads=1)
     for res, plant in zip(b.results, (st.plant, lab)):
         sim = Simulator(prr, plant, dt=st.dt)

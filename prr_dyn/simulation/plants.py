@@ -22,11 +22,12 @@ step and loop (π, friction, delay, geometry): N variations cost no compile.
     reasons: docs/plant.md): drive friction (viscous, Coulomb, Stribeck;
     :func:`lab_friction`), an uncertain carried mass (:func:`payload_draw`),
     geometric calibration errors within the mechanism's tolerances
-    (:func:`geometry_draw`), a one-sample computation delay, the encoders
-    as in every run (:func:`lab_plant`). One scale of the friction,
-    :data:`LAB_FRICTION_SCALE`, is what ``scripts/calibrate_lab.py``
-    searches; the controllers run on it with the gains tuned on it
-    (:data:`TUNED_OPTIONS`, :func:`tuned_options`).
+    (:func:`geometry_draw`), a one-sample computation delay, the drives'
+    current-loop lag :data:`LAB_DRIVE_LAG`, the encoders as in every run
+    (:func:`lab_plant`). The lag is what ``scripts/calibrate_lab.py``
+    searches against the thesis's PID errors (the friction scale
+    :data:`LAB_FRICTION_SCALE` stays at its prior); the controllers run on
+    it with the gains tuned on it (:data:`TUNED_OPTIONS`, :func:`tuned_options`).
 """
 from __future__ import annotations
 
@@ -42,7 +43,7 @@ from prr_dyn.model.friction import DriveFriction
 __all__ = ["PROFILES", "plant_profile", "profile_names", "variation_rng", "lab_friction",
            "payload_draw", "SliderFriction", "PRR_SLIDER", "LAB_DRIVES", "LAB_FRICTION_SCALE",
            "LAB_COULOMB_FRACTION", "LAB_STATIC_RATIO", "STICK_RATE_BOUND", "PAYLOAD_TOLERANCE",
-           "LAB_DELAY", "stick_rate", "LAB_FRICTION_SCALE_BOUNDS", "LAB_GEOMETRY", "geometry_draw",
+           "LAB_DELAY", "LAB_DRIVE_LAG", "LAB_DRIVE_LAG_BOUNDS", "stick_rate", "LAB_FRICTION_SCALE_BOUNDS", "LAB_GEOMETRY", "geometry_draw",
            "lab_plant", "TUNED_OPTIONS", "tuned_options", "GAIN_OPTIONS"]
 
 
@@ -133,6 +134,19 @@ PAYLOAD_TOLERANCE = 0.02
 #: writes the force computed from y_k at the next sampling instant (the
 #: usual interrupt-driven loop) delays it by one sample, the worst case.
 LAB_DELAY = 1
+
+#: Physical range of the drives' current-loop time constant T_a (s;
+#: :mod:`prr_dyn.model.drive_lag`): the BM200's servo amplifier of the
+#: time (a PWM drive switching at 10-20 kHz) closes its current loop at
+#: about 0.1-1.6 kHz, i.e. T_a = 1/(2π f) of 0.1 ms (1.6 kHz, a fast
+#: digital current loop) to 1.5 ms (106 Hz, a slow analog loop detuned for
+#: a high-inductance motor winding).
+LAB_DRIVE_LAG_BOUNDS = (1e-4, 1.5e-3)
+
+#: The drives' current-loop time constant T_a (s) of the lab plant, the
+#: value ``scripts/calibrate_lab.py`` found against the thesis's PID errors
+#: (docs/plant.md, "Calibration").
+LAB_DRIVE_LAG = 6.8e-4
 
 
 def variation_rng(profile: str, variation: int) -> np.random.Generator:
@@ -225,16 +239,18 @@ def geometry_draw(mech, rng):
     return getattr(importlib.import_module(module), attr)(mech, rng)
 
 
-def lab_plant(setup, variation: int = 0, friction_scale: float = LAB_FRICTION_SCALE):
+def lab_plant(setup, variation: int = 0, friction_scale: float = LAB_FRICTION_SCALE,
+              drive_lag: float = LAB_DRIVE_LAG):
     """The ``lab`` plant of ``setup``, variation ``variation``, with the
     added friction at ``friction_scale`` (:func:`lab_friction`): one draw
     of the carried mass (:func:`payload_draw`) and then of the geometric
     calibration errors (:func:`geometry_draw`) from
-    :func:`variation_rng`, the one-sample delay :data:`LAB_DELAY`."""
+    :func:`variation_rng`, the one-sample delay :data:`LAB_DELAY`, the
+    drives' current-loop lag ``drive_lag`` (s, default :data:`LAB_DRIVE_LAG`)."""
     rng = variation_rng("lab", variation)
     pi = payload_draw(setup, rng)
     return replace(setup.plant, pi=pi, friction=lab_friction(setup.mech, friction_scale, setup.dt),
-                   delay=LAB_DELAY, geometry=geometry_draw(setup.mech, rng))
+                   delay=LAB_DELAY, geometry=geometry_draw(setup.mech, rng), drive_lag=drive_lag)
 
 
 def _lab(setup, variation: int):
@@ -251,19 +267,21 @@ PROFILES = {"ideal": _ideal, "lab": _lab}
 #: ``prr-dyn tune prr-tuning --plant lab --controllers pid ct sync as adaptive``
 #: (variation 0; the criterion of :mod:`prr_dyn.simulation.tuning`):
 #:
-#: * pid ω = 136.7 rad/s (max |e| 0.645 mm on the tuning path): 158.5 rad/s
-#:   exceeds the ripple bound (56 N) and from 183.8 rad/s on the loop
-#:   oscillates against the force limits (saturated 69-99 % of the run;
-#:   the ideal plant's 247.1 rad/s saturates 92 % on the lab plant): with
-#:   K_d/m̂ = 3ω the loop crosses over near 3ω, where the sample of delay
-#:   costs 3ωΔt rad of phase;
-#: * ct and sync ω = 247.1 rad/s (0.202 and 0.201 mm), one grid point below
-#:   the ideal plant's 286.4 rad/s;
-#: * as and adaptive: no feasible grid point (every one saturates more than
-#:   2 % of the run, at least 12.6 % and 15.3 %), so they keep the ideal
-#:   plant's 247.1 rad/s (no entry).
-TUNED_OPTIONS = {"lab": {"pid": {"bandwidth": 136.7}, "ct": {"bandwidth": 247.1},
-                         "sync": {"bandwidth": 247.1}}}
+#: * pid ω = 118.0 rad/s (max |e| 0.803 mm on the tuning path): from
+#:   136.7 rad/s on the loop oscillates against the force limits
+#:   (saturated 47-95 % of the run; the ideal plant's 247.1 rad/s 95 %):
+#:   with K_d/m̂ = 3ω the loop crosses over near 3ω, where the sample of
+#:   delay and the drive lag cost 3ω(1.5Δt) + atan(3ω T_a) rad of phase;
+#: * ct and sync ω = 183.8 rad/s (0.323 and 0.320 mm): 213.1 rad/s exceeds
+#:   the ripple bound for ct (57 N), and from 247.1 rad/s both saturate
+#:   60-69 % of the run;
+#: * as ω = 183.8 rad/s (0.739 mm; 213.1 exceeds the ripple bound, 57 N),
+#:   adaptive ω = 158.5 rad/s (0.802 mm; 183.8 gives 0.860, 213.1 exceeds
+#:   the ripple bound, 305 N); both saturate 0.3-0.6 % of the run at every
+#:   ω (the start, where θ̂(0) is far from the plant's).
+TUNED_OPTIONS = {"lab": {"pid": {"bandwidth": 118.0}, "ct": {"bandwidth": 183.8},
+                         "sync": {"bandwidth": 183.8}, "as": {"bandwidth": 183.8},
+                         "adaptive": {"bandwidth": 158.5}}}
 
 #: Options that set a controller's gains: options naming any of them are
 #: the caller's gains, and a profile's :data:`TUNED_OPTIONS` are not added.
