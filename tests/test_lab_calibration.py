@@ -61,7 +61,8 @@ def test_lab_geometry_is_a_draw_within_the_tolerances(prr, five_bar):
 def test_tuned_options_are_the_callers_unless_gains_are_given():
     assert plants.tuned_options("lab", "pid") == plants.TUNED_OPTIONS["lab"]["pid"]
     assert plants.tuned_options("ideal", "pid") == {}
-    assert plants.tuned_options("lab", "as", {"k0": 2.0}) == {"k0": 2.0}
+    # options that set no gain are kept beside the tuned gains
+    assert plants.tuned_options("lab", "as", {"k0": 2.0}) == {**plants.TUNED_OPTIONS["lab"]["as"], "k0": 2.0}
     # any gain of the caller's: the profile's gains are not mixed in
     assert plants.tuned_options("lab", "pid", {"kp": 1e5}) == {"kp": 1e5}
     with pytest.raises(errors.InputValueError, match="unknown plant profile 'bench'"):
