@@ -6,8 +6,8 @@ A-S (``friction="per_joint"``: the thesis's three masses and (b, F_c, F_s)
 per slider, 12 parameters) with the default encoders, on
 
 (a) the ``lab`` plant without geometric errors (variation 0: friction,
-    the ±2 % carried mass, the one-sample delay, which the prediction is
-    told, ``delay=1``; one run not told), 12 s of the designed exciting
+    the ±2 % carried mass, the one-sample delay and the drive lag, which
+    the prediction is told, ``delay=1, drive_lag=T_a``; one run not told), 12 s of the designed exciting
     trajectory (:func:`prr_dyn.identification.excitation.exciting_reference`)
     against the hand-made multi-sine (:func:`prr_dyn.thesis.reproduce.excitation_reference`):
     per parameter the final error (%), the time after which it stays within
@@ -69,8 +69,8 @@ def lab_plant(setup, geometry: bool):
 
 def controller_options(mech, plant, friction: bool, told: bool = True) -> dict:
     """A-S with (b, F_c, F_s) per slider on the plant's v_s, ε (declared), or
-    the thesis's θ; the prediction told the plant's delay (``told``) or not."""
-    delay = {"delay": int(plant.delay)} if told else {}
+    the thesis's θ; the prediction told the plant's delay and drive lag (``told``) or not."""
+    delay = {"delay": int(plant.delay), "drive_lag": plant.drive_lag} if told else {}
     if not friction:
         return delay
     fr, d = plant.friction, mech.drive_friction
