@@ -2,7 +2,7 @@
 
 Runs an experiment under one controller on the ``ideal`` plant, on the
 ideal plant with one field of the profile's plant (friction, π — the
-payload draw — or delay) put in at a time, and on the profile's plant, and
+payload draw —, delay or drive lag) put in at a time, and on the profile's plant, and
 prints the maximum absolute joint errors (mm or deg per joint, as the
 runner's metrics). docs/plant.md quotes its output for PID on the ch4
 presets.
@@ -36,6 +36,7 @@ def main(argv=None) -> int:
                     "friction only": dataclasses.replace(ideal, friction=full.friction),
                     "payload draw only": dataclasses.replace(ideal, pi=full.pi),
                     "delay only": dataclasses.replace(ideal, delay=full.delay),
+                    "drive lag only": dataclasses.replace(ideal, drive_lag=full.drive_lag),
                     args.profile: full}
         rows = {}
         for label, plant in variants.items():

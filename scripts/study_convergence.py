@@ -44,7 +44,7 @@ from prr_dyn.identification.friction import friction_set
 from prr_dyn.identification.parameters import thesis_set
 from prr_dyn.model.friction import DriveFriction
 from prr_dyn.simulation.experiment import Experiment, Setup
-from prr_dyn.simulation.plants import plant_profile, variation_rng
+from prr_dyn.simulation.plants import plant_profile, tuned_options, variation_rng
 from prr_dyn.simulation.runner import simulate
 from prr_dyn.simulation.simulator import PlantConfig
 from prr_dyn.thesis import experiments, prr, reproduce
@@ -112,11 +112,12 @@ def analyse(run) -> dict:
             "samples": int(len(t))}
 
 
-def _run(setup, plant, friction=True, told=True):
+def _run(setup, plant, friction=True, told=True, profile="lab"):
+    """One A-S run on ``plant`` with the gains tuned on its ``profile`` (:func:`tuned_options`)."""
     setup = replace(setup, plant=plant)
     t0 = time.perf_counter()
-    run = simulate(setup.experiment, "as", setup=setup,
-                   controller_options=controller_options(setup.mech, plant, friction, told))
+    run = simulate(setup.experiment, "as", setup=setup, controller_options=tuned_options(
+        profile, "as", controller_options(setup.mech, plant, friction, told)))
     out = analyse(run)
     out["wall_s"] = time.perf_counter() - t0
     return out
@@ -144,8 +145,8 @@ def study(duration: float = 12.0, only=None) -> dict:
     if only in (None, "c"):
         st = experiments.setup("ch5-quad", mech=mech)
         lab = plant_profile(st, "lab", 0)
-        res["c"] = {"ideal, thesis θ": _run(st, st.plant, friction=False),
-                    "ideal, friction in θ": _run(st, st.plant),
+        res["c"] = {"ideal, thesis θ": _run(st, st.plant, friction=False, profile="ideal"),
+                    "ideal, friction in θ": _run(st, st.plant, profile="ideal"),
                     "lab, friction in θ": _run(st, lab),
                     "lab, friction in θ, delay not told": _run(st, lab, told=False)}
     return res
