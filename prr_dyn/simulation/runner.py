@@ -308,7 +308,7 @@ def add_subparser(sub) -> None:
                    help="the payload variant (ch5-*: 0.846 kg at the platform centre, as in the thesis)")
     p.add_argument("--plant", default="ideal",
                    help="plant profile: ideal (URDF drives, no delay) or lab (drive friction, "
-                        "uncertain payload, calibration errors, one-sample delay; the controllers "
+                        "uncertain payload, calibration errors, one-sample delay, drive lag; the controllers "
                         "then run with the gains tuned on it; docs/plant.md)")
     p.add_argument("--plant-variation", type=int, default=0, metavar="K",
                    help="variation number of the plant profile's random draws (default 0)")

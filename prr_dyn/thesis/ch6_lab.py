@@ -186,7 +186,8 @@ def section(run) -> list:
     rep = study(run.setup, run.controller.design.problem)
     return ["### The combination on the laboratory plant (docs/plant.md)", "",
             "The lab plant (friction with Coulomb and Stribeck terms, ±2 % carried mass, one "
-            "sample of computation delay, calibration errors), with and without the lab's "
+            f"sample of computation delay, a {1e3 * P.LAB_DRIVE_LAG:.2f} ms drive lag, calibration errors), "
+            "with and without the lab's "
             "declared drive friction fed forward (`friction_feedforward`), and the elements of "
             "the lab plant switched off one at a time (`python scripts/cs_lab.py`). PPA and ST "
             "are those of the true platform pose: a calibration error offsets the platform at "
