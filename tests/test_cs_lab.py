@@ -65,8 +65,8 @@ def test_cs_friction_feedforward_compiled_equals_python(lab):
 
 
 def test_feedforward_removes_the_coulomb_error_after_the_step(lab):
-    """On the lab plant with the delay and the calibration errors off (the
-    two elements the feed-forward cannot act on: measured in
+    """On the lab plant with the delay, the drive lag and the calibration
+    errors off (the elements the feed-forward cannot act on: measured in
     scripts/cs_lab.py), ST without the feed-forward is far above the 5 µm
     band: the combination's feedback alone must overcome the 40 N Coulomb
     and 52 N break-away friction, and the slider sticks where the feedback
@@ -74,7 +74,8 @@ def test_feedforward_removes_the_coulomb_error_after_the_step(lab):
     forward cancels it while the slider moves, so the step ends inside the
     band (measured 2.4 µm): ST with ≤ band, without > 10 × with."""
     st, _, fr = lab
-    sim = Simulator(st.mech, dataclasses.replace(st.plant, delay=0, geometry=None), dt=st.dt)
+    sim = Simulator(st.mech, dataclasses.replace(st.plant, delay=0, drive_lag=0.0, geometry=None),
+                    dt=st.dt)
     st_v = {}
     for name, ff in (("off", False), ("on", fr)):
         ctrl = _make(st, sim, friction_feedforward=ff)

@@ -25,14 +25,17 @@ Cases (the fed-forward friction is the lab plant's declared one,
 * ``lab+ff``: the lab plant, friction fed forward;
 * ablations of ``lab+ff``, one element of the lab plant switched off by
   ``dataclasses.replace`` on its PlantConfig: ``delay=0`` (the one-sample
-  computation delay the design does not include), ``geometry=None`` (the
+  computation delay the design does not include), ``drive_lag=0`` (the
+  drives' current-loop lag, which it does not include either),
+  ``geometry=None`` (the
   calibration errors: the platform pose of the true geometry, not the
   nominal one the controller's kinematics uses), ``pi`` nominal (the ±2 %
   carried mass), exact encoders (``SensorConfig.exact()``, one seed: no
   noise to vary), and ``friction=declared`` (the lab's added friction off:
   the URDF's declared friction in the plant and fed forward);
-* the delay and the calibration errors both off, with and without the
-  feed-forward (what the feed-forward does where nothing else misses);
+* the delay, the drive lag and the calibration errors off, with and
+  without the feed-forward (what the feed-forward does where nothing else
+  misses);
 * ``all off``: every element off (the ideal plant with exact encoders, as
   a check).
 
@@ -55,6 +58,11 @@ from prr_dyn.simulation.statistics import mean_ci
 from prr_dyn.thesis import experiments
 
 EXPERIMENT = "ch6-step"
+
+#: The loop's timing the design does not include, off: the delay and the drive lag.
+TIMING_OFF = {"delay": 0, "drive_lag": 0.0}
+#: The case with the timing and the calibration errors off, friction fed forward.
+BOTH_OFF = "lab+ff, delay=0, drive_lag=0, geometry=None"
 
 
 def lab_plants(st, variations, **off):
@@ -106,15 +114,15 @@ def study(st=None, prob=None, variations=range(4), seeds=range(3)) -> dict:
         "lab": (lab_plants(st, variations), False, None),
         "lab+ff": (lab_plants(st, variations), lab_fr, None),
         "lab+ff, delay=0": (lab_plants(st, variations, delay=0), lab_fr, None),
+        "lab+ff, drive_lag=0": (lab_plants(st, variations, drive_lag=0.0), lab_fr, None),
         "lab+ff, geometry=None": (lab_plants(st, variations, geometry=None), lab_fr, None),
         "lab+ff, carried mass nominal": (lab_plants(st, variations, pi=nominal_pi), lab_fr, None),
         "lab+ff, exact encoders": (lab_plants(st, variations), lab_fr, SensorConfig.exact()),
         "lab+ff, friction=declared": (lab_plants(st, variations, friction=declared), declared, None),
-        "lab+ff, delay=0, geometry=None": (lab_plants(st, variations, delay=0, geometry=None),
-                                           lab_fr, None),
-        "lab, delay=0, geometry=None": (lab_plants(st, variations, delay=0, geometry=None),
-                                        False, None),
-        "all off": (lab_plants(st, variations, delay=0, geometry=None, pi=nominal_pi,
+        BOTH_OFF: (lab_plants(st, variations, **TIMING_OFF, geometry=None), lab_fr, None),
+        "lab, delay=0, drive_lag=0, geometry=None": (
+            lab_plants(st, variations, **TIMING_OFF, geometry=None), False, None),
+        "all off": (lab_plants(st, variations, **TIMING_OFF, geometry=None, pi=nominal_pi,
                                friction=declared), declared, SensorConfig.exact()),
     }
     out = {"experiment": EXPERIMENT, "variations": variations, "seeds": seeds,
@@ -129,13 +137,14 @@ def study(st=None, prob=None, variations=range(4), seeds=range(3)) -> dict:
 
 
 #: The single ablations of ``lab+ff`` (one element of the lab plant off).
-ABLATIONS = ("delay=0", "geometry=None", "carried mass nominal", "exact encoders", "friction=declared")
+ABLATIONS = ("delay=0", "drive_lag=0", "geometry=None", "carried mass nominal", "exact encoders",
+             "friction=declared")
 
 
 def reasons(rep: dict) -> dict:
     """{spec: text} for each specification ``lab+ff`` misses: the single
     ablations that lower its mean by more than a quarter, and the value and
-    runs meeting it with the delay and the calibration errors both off."""
+    runs meeting it with the delay, the drive lag and the calibration errors off."""
     cases, out = rep["cases"], {}
     base = cases["lab+ff"]
     for k, unit, scale in (("PPA", "%", 1.0), ("ST", "µm", 1e6)):
@@ -144,10 +153,10 @@ def reasons(rep: dict) -> dict:
         m0 = base[k]["mean"]
         hits = sorted(((cases[f"lab+ff, {a}"][k]["mean"], a) for a in ABLATIONS
                        if cases[f"lab+ff, {a}"][k]["mean"] < 0.75 * m0))
-        both = cases["lab+ff, delay=0, geometry=None"]
+        both = cases[BOTH_OFF]
         out[k] = (f"mean {m0 * scale:.4g} {unit}; "
                   + (", ".join(f"{a} → {v * scale:.4g} {unit}" for v, a in hits) or "no single element")
-                  + f"; delay=0 and geometry=None → {both[k]['mean'] * scale:.4g} {unit} "
+                  + f"; delay=0, drive_lag=0 and geometry=None → {both[k]['mean'] * scale:.4g} {unit} "
                     f"({both[k]['met_runs']}/{both['runs']} runs met)")
     return out
 
