@@ -201,5 +201,5 @@ def section(run) -> list:
             "the lab plant switched off one at a time (`python scripts/cs_lab.py`). PPA and ST "
             "are those of the true platform pose: a calibration error offsets the platform at "
             "perfect joint tracking, which no controller of the encoders removes; the design "
-            "does not include the delay. R is the design's (not judged on a run).", "",
+            "includes neither the delay nor the drive lag. R is the design's (not judged on a run).", "",
             markdown(rep), ""]
