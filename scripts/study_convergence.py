@@ -7,7 +7,9 @@ rotational inertia known (``thesis_set(mech, "known")``), and (b, F_c, F_s)
 per slider, 12 parameters) with the default encoders, on
 
 (a) the ``lab`` plant without geometric errors (friction, the ±2 % carried
-    mass, the one-sample delay, which the prediction is told, ``delay=1``),
+    mass, the one-sample delay and the drive lag, which the prediction is
+    told, ``delay=1, drive_lag=T_a``; A-S with the gains tuned on the plant
+    it runs on, :func:`~prr_dyn.simulation.plants.tuned_options`),
     12 s of the designed exciting trajectory
     (:func:`prr_dyn.identification.excitation.exciting_reference`) against
     the hand-made multi-sine (:func:`prr_dyn.thesis.reproduce.excitation_reference`),
@@ -52,7 +54,7 @@ from prr_dyn.identification.parameters import thesis_set
 from prr_dyn.model.friction import DriveFriction
 from prr_dyn.simulation.batch import ESTIMATE_BAND, estimate_summary, simulate_batch
 from prr_dyn.simulation.experiment import Experiment, Setup
-from prr_dyn.simulation.plants import plant_profile
+from prr_dyn.simulation.plants import plant_profile, tuned_options
 from prr_dyn.simulation.runner import simulate
 from prr_dyn.simulation.simulator import PlantConfig, SensorConfig
 from prr_dyn.simulation.statistics import mean_ci
@@ -80,8 +82,8 @@ def controller_options(mech, plant, friction: bool, told: bool = True, inertia: 
     :func:`~prr_dyn.identification.friction.friction_set`) on the plant's
     v_s, ε (declared), or the thesis's θ; the masses with their rotational
     inertia ``inertia`` (:func:`~prr_dyn.identification.parameters.mass_set`);
-    the prediction told the plant's delay (``told``) or not."""
-    delay = {"delay": int(plant.delay)} if told else {}
+    the prediction told the plant's delay and drive lag (``told``) or not."""
+    delay = {"delay": int(plant.delay), "drive_lag": plant.drive_lag} if told else {}
     if not friction:
         return delay
     fr, d = plant.friction, mech.drive_friction
@@ -119,11 +121,12 @@ def analyse(run) -> dict:
             "samples": int(len(h["t"]))}
 
 
-def _run(setup, plant, friction=True, told=True, **options):
+def _run(setup, plant, friction=True, told=True, profile="lab", **options):
+    """One A-S run on ``plant`` with the gains tuned on its ``profile`` (:func:`tuned_options`)."""
     setup = replace(setup, plant=plant)
     t0 = time.perf_counter()
-    run = simulate(setup.experiment, "as", setup=setup,
-                   controller_options=controller_options(setup.mech, plant, friction, told, **options))
+    run = simulate(setup.experiment, "as", setup=setup, controller_options=tuned_options(
+        profile, "as", controller_options(setup.mech, plant, friction, told, **options)))
     out = analyse(run)
     out["wall_s"] = time.perf_counter() - t0
     return out
@@ -141,7 +144,7 @@ def batch_study(setup, geometry: bool, runs: int, sensors=None, **estimator) -> 
     (``sensors``: a SensorConfig, default the default encoders;
     ``estimator``: further A-S options, e.g. ``lambda0``)."""
     plants = [lab_plant(setup, geometry, v) for v in range(runs)]
-    opts = {**controller_options(setup.mech, plants[0], True), **estimator}
+    opts = tuned_options("lab", "as", {**controller_options(setup.mech, plants[0], True), **estimator})
     t0 = time.perf_counter()
     b = simulate_batch(setup, "as", seeds=list(range(runs)), plants=plants, controller_options=opts,
                        sensors=sensors)
@@ -187,9 +190,10 @@ def study(duration: float = 12.0, only=None, runs: int = 10) -> dict:
     if only in (None, "c"):
         st = experiments.setup("ch5-quad", mech=mech)
         lab = plant_profile(st, "lab", 0)
-        res["c"] = {"ideal, thesis θ": _run(st, st.plant, friction=False),
-                    "ideal, (b, F_c, F_s) in θ": _run(st, st.plant),
-                    "ideal, declared friction (b) in θ": _run(st, st.plant, terms="declared"),
+        res["c"] = {"ideal, thesis θ": _run(st, st.plant, friction=False, profile="ideal"),
+                    "ideal, (b, F_c, F_s) in θ": _run(st, st.plant, profile="ideal"),
+                    "ideal, declared friction (b) in θ": _run(st, st.plant, profile="ideal",
+                                                              terms="declared"),
                     "lab, (b, F_c, F_s) in θ": _run(st, lab),
                     "lab, (b, F_c, F_s) in θ, delay not told": _run(st, lab, told=False)}
     return res
