@@ -152,7 +152,8 @@ OMEGA_D = np.concatenate([np.logspace(-1, 3, 25), [2000.0, 3000.0, 3140.0]])
 def test_discrete_youla_closes_to_the_convex_combination(ddes, seed):
     """On the 1 kHz plant, the realized discrete K̄* closed by LFT equals
     Σλᵢ H̄ᵢ on the unit circle (same round-off tolerance as in continuous
-    time), T* included, and it is minimal; the controller runs it unchanged."""
+    time), T* and the reading error's map included, and it is minimal; the
+    controller runs it unchanged."""
     P = ddes.problem.plant(N)
     lam = ddes.lp.lam if seed is None else np.random.default_rng(seed).dirichlet(np.ones(3))
     comb = youla.combine(ddes.samples, lam, plant=P)
@@ -162,7 +163,8 @@ def test_discrete_youla_closes_to_the_convex_combination(ddes, seed):
     ref = parallel([s.closed_loop(P) for s in ddes.samples], lam)
     worst = 0.0
     for A, B in zip(cl.freqresp(OMEGA_D), ref.freqresp(OMEGA_D)):
-        for r, c in [(slice(0, 2 * N), slice(0, 2 * N)), (slice(2 * N, 3 * N), slice(0, 2 * N))]:
+        for r, c in [(slice(0, 2 * N), slice(0, 2 * N)), (slice(2 * N, 3 * N), slice(0, 2 * N)),
+                     (slice(0, 2 * N), slice(2 * N, 3 * N))]:          # … and the reading error
             worst = max(worst, np.linalg.norm(A[r, c] - B[r, c], 2) / np.linalg.norm(B[r, c], 2))
     assert worst <= CL_TOL_D
     assert comb.K.minreal().nx == comb.K.nx

@@ -103,7 +103,8 @@ def test_simulate_is_the_recursion():
 def test_discrete_plant_is_the_zoh_double_integrator_with_the_estimator():
     """(e, ė) evolve as the zero-order-hold image of the double integrator
     driven by v + ς (exact, a matrix exponential of a nilpotent matrix), r
-    enters e with −1, and ê is the base class's VelocityEstimator on e."""
+    enters e with −1, the reading is e + n and ê is the base class's
+    VelocityEstimator on the reading; n does not move (e, ė)."""
     from prr_dyn.control.base import VelocityEstimator
     n = 3
     est = VelocityEstimator(DT)
@@ -113,19 +114,24 @@ def test_discrete_plant_is_the_zoh_double_integrator_with_the_estimator():
                      np.zeros((2 * n, n))).discretize(DT, "zoh")
     assert np.allclose(P.A[:2 * n, :2 * n], dbl.A, atol=1e-15)
     assert np.allclose(P.B[:2 * n, n:2 * n], dbl.B, atol=1e-18)      # ς
-    assert np.allclose(P.B[:2 * n, 2 * n:], dbl.B, atol=1e-18)       # v
+    assert np.allclose(P.B[:2 * n, 3 * n:], dbl.B, atol=1e-18)       # v
     assert np.allclose(P.B[:n, :n], -I)                               # r
-    # the measured rate against the estimator on a random error sequence
+    assert np.all(P.B[:2 * n, 2 * n:3 * n] == 0)                      # n
+    # the reading and its rate against the estimator on random error and
+    # reading-error sequences
     rng = np.random.default_rng(0)
     e = rng.standard_normal((20, n)) * 1e-4
+    nz = rng.standard_normal((20, n)) * 1e-6
     est.reset(e[0] * 0)
     x = np.zeros(4 * n)
     for k in range(20):
         x[:n] = e[k]                                  # impose e_k (the rest of the state is the filter)
-        y = P.C[3 * n:] @ x
-        v_ref = est.update(e[k])
+        w = np.concatenate([np.zeros(2 * n), nz[k], np.zeros(n)])
+        y = P.C[3 * n:] @ x + P.D[3 * n:] @ w
+        v_ref = est.update(e[k] + nz[k])
+        assert np.allclose(y[:n], e[k] + nz[k], rtol=1e-15, atol=0)
         assert np.allclose(y[n:], v_ref, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(v_ref).max()))
-        xn = P.A @ x
+        xn = P.A @ x + P.B @ w
         x[2 * n:] = xn[2 * n:]
     with pytest.raises(InputValueError):
         sampled.discrete_plant(n, DT, 1.0)

@@ -50,7 +50,9 @@ measured along the run (eigenvalues of H_p⁻¹Ĥ at the visited
 configurations, :func:`.specs.run_mismatch`), the perturbation gain the run
 actually had (null when plant and model inertias agree: R cannot be judged).
 ``sampled_data`` gives PPA and ST of the run's discrete controller on the
-1 kHz linear loop (:func:`.specs.sampled_data_values`). ``other_design``
+1 kHz linear loop (:func:`.specs.sampled_data_values`) and ``encoder_sd_m``,
+the standard deviation of the task error the run's encoders add on that
+loop (:mod:`.noise`). ``other_design``
 holds the same table for the other design (the continuous diagnostic when
 the discrete one runs), its runs included; ``robustness`` (combination
 runs only) the runs on every vertex of the parameter box and with the
@@ -205,6 +207,9 @@ def spec_report(design, run, design_option: str | None = None, include_main: boo
     samples of ``design``; ``run`` is the main run (reused if it ran this
     design, ``include_main``), the other loops are simulated on its setup."""
     from prr_dyn.simulation import runner
+    from prr_dyn.simulation.config import SensorConfig
+    from .noise import EncoderNoise
+    encoder = EncoderNoise.of(SensorConfig())          # the sensors of the runs below
     b = design.problem.bounds
     runs = {}
     ctrl = run.controller
@@ -240,7 +245,8 @@ def spec_report(design, run, design_option: str | None = None, include_main: boo
     for name, r in runs.items():
         lin = design.values[name]
         nl = _nonlinear_values(design, r)
-        sd = specs.sampled_data_values(design.problem, r.controller.Kd, r.controller.velocity.alpha)
+        sd = specs.sampled_data_values(design.problem, r.controller.Kd, r.controller.velocity.alpha,
+                                       encoder)
         if r.controller.design is not design:
             raise InputValueError("spec_report: a run of another design")
         out["loops"][name] = {
@@ -250,7 +256,8 @@ def spec_report(design, run, design_option: str | None = None, include_main: boo
                           "R": _entry(lin["R"], nl["R_bound"]),
                           "settling_time_s": nl["settling_time_s"], "M_star_run": nl["M_star_run"]},
             "sampled_data": {"PPA": _entry(sd["PPA"], b["PPA"]), "ST": _entry(sd["ST"], b["ST"]),
-                             "settling_time_s": sd["settling_time_s"]},
+                             "settling_time_s": sd["settling_time_s"],
+                             "encoder_sd_m": sd["encoder_sd_m"]},
         }
     return out
 

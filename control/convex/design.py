@@ -57,7 +57,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import lp, multimodel, specs, sync_error
+from . import lp, multimodel, noise, specs, sync_error
 from .samples import SampleController, T_star
 from .youla import Combination, combine
 
@@ -118,23 +118,29 @@ def estimator_alpha(dt: float) -> float:
 
 def problem(setup, *, discrete: bool = True, ppa_bound: float = DEFAULT_PPA_BOUND,
             band: float = DEFAULT_BAND, settle_after: float = DEFAULT_SETTLE_AFTER, box=None,
-            r_bound=None) -> specs.SpecProblem:
+            r_bound=None, kappa: float = noise.KAPPA) -> specs.SpecProblem:
     """The specification problem of the design: continuous (nominal test
-    signal) or the 1 kHz loop, whose ST is robust over the plants of
-    :func:`.specs.box_plants` (every vertex of ``box`` and the payload)."""
+    signal) or the 1 kHz loop, whose PPA and ST are robust over the plants of
+    :func:`.specs.box_plants` (every vertex of ``box`` and the payload) and
+    include the share of the runs' encoders (default
+    :class:`~prr_dyn.simulation.config.SensorConfig`) at ``kappa`` times its
+    deviation (:mod:`.noise`; 0: left out)."""
     if not discrete:
         return specs.problem_for(setup, settle_after=settle_after, band=band, ppa_bound=ppa_bound,
                                  box=box, r_bound=r_bound)
+    from prr_dyn.simulation.config import SensorConfig
     from prr_dyn.thesis import experiments
     cases = specs.box_plants(setup.mech, box, payload_pi=experiments.payload_pi(setup.mech))
     return specs.problem_for(setup, settle_after=settle_after, band=band, ppa_bound=ppa_bound,
                              box=box, r_bound=r_bound, discrete=True,
-                             alpha=estimator_alpha(setup.dt), cases=cases, robust=("PPA", "ST"))
+                             alpha=estimator_alpha(setup.dt), cases=cases, robust=("PPA", "ST"),
+                             encoder=noise.EncoderNoise.of(SensorConfig(), kappa) if kappa > 0 else None)
 
 
 def design(setup, *, discrete: bool = True, samples=None, sigma: float = DEFAULT_SIGMA,
            ppa_bound: float = DEFAULT_PPA_BOUND, band: float = DEFAULT_BAND,
-           settle_after: float = DEFAULT_SETTLE_AFTER, box=None, r_bound=None) -> Design:
+           settle_after: float = DEFAULT_SETTLE_AFTER, box=None, r_bound=None,
+           kappa: float = noise.KAPPA) -> Design:
     """The full design for an experiment setup (:func:`prr_dyn.thesis.experiments.setup`):
     on the 1 kHz loop (default) or, ``discrete=False``, the continuous diagnostic."""
     from prr_dyn.thesis import prr
@@ -146,7 +152,7 @@ def design(setup, *, discrete: bool = True, samples=None, sigma: float = DEFAULT
         samples = DISCRETE_SAMPLES if discrete else DEFAULT_SAMPLES
     samp = make_samples(M, samples)
     prob = problem(setup, discrete=discrete, ppa_bound=ppa_bound, band=band,
-                   settle_after=settle_after, box=box, r_bound=r_bound)
+                   settle_after=settle_after, box=box, r_bound=r_bound, kappa=kappa)
     n = setup.mech.n
     plant = prob.plant(n)
     loops = [s.closed_loop(plant) for s in samp]
@@ -155,7 +161,8 @@ def design(setup, *, discrete: bool = True, samples=None, sigma: float = DEFAULT
     Phi = np.array([[values[s.name][k] for s in samp] for k in specs.SPEC_NAMES])
     Psi = np.array([prob.bounds[k] for k in specs.SPEC_NAMES])
     if discrete:
-        res = multimodel.for_problem(prob, np.array(errors), [T_star(cl, n).minreal() for cl in loops])
+        res = multimodel.for_problem(prob, np.array(errors), [T_star(cl, n).minreal() for cl in loops],
+                                     loops)
     else:
         res = lp.solve(Phi, Psi, specs.SPEC_NAMES)
     comb = None

@@ -49,7 +49,7 @@ import numpy as np
 
 from prr_dyn.errors import InputValueError
 
-from . import lp
+from . import lp, noise
 from .hinf import hinf_norm
 from .statespace import parallel
 
@@ -72,16 +72,20 @@ def _r_cut(T, lam, r_bound):
     return h.value / r_bound, np.real(np.einsum("i,mij,j->m", a.conj(), Mj, b)) / r_bound
 
 
-def exact_slack(errors, bounds, lam, r_load) -> tuple[float, np.ndarray]:
-    """(smallest relative slack, V (C, N, 2) the combination's Δx) at λ:
-    errors (m, C, N, 2) m, bounds (C, N) m, r_load the combination's R·M*."""
+def exact_slack(errors, bounds, lam, r_load, gram=None) -> tuple[float, np.ndarray, np.ndarray]:
+    """(smallest relative slack, ratio (C, N) = φ/b, (u, w) the directions
+    of :func:`.noise.worst`) at λ: errors (m, C, N, 2) m, bounds (C, N) m, r_load the
+    combination's R·M*, gram the encoder's (κs)²Γ^{jl} (:func:`.noise.cross_gram`;
+    None: φ = ‖Δx‖)."""
     V = np.einsum("mcnd,m->cnd", errors, lam)
+    phi, u, w = noise.worst(V, None if gram is None else noise.gram_at(gram, lam))
     with np.errstate(divide="ignore"):
-        ratio = np.linalg.norm(V, axis=2) / bounds
-    return float(min(1.0 - ratio.max(), 1.0 - r_load)), V
+        ratio = phi / bounds
+    return float(min(1.0 - ratio.max(), 1.0 - r_load)), ratio, (u, w)
 
 
-def solve(errors, T, bounds, spec, r_bound: float, names=("PPA", "ST", "R")) -> lp.LPResult:
+def solve(errors, T, bounds, spec, r_bound: float, names=("PPA", "ST", "R"),
+          gram=None) -> lp.LPResult:
     """The multi-model LP (module docstring). errors (m, C, N, 2): sample
     j's Δx_xy for test signal c at sample k (m); T: the samples' T*
     (:func:`.samples.T_star`, discrete); bounds (C, N): b^c_k (m, inf where
@@ -89,7 +93,9 @@ def solve(errors, T, bounds, spec, r_bound: float, names=("PPA", "ST", "R")) -> 
     belongs to; r_bound: 1/M*. Returns an :class:`.lp.LPResult` whose
     ``values`` are the combination's loads per specification (largest
     ‖Δx‖/b over its bounds, ‖Σλⱼ T*_j‖∞ M*; ≤ 1 is met) and ``cuts`` the
-    number of cuts used."""
+    number of cuts used. ``gram`` (m, m, N, 2, 2): the encoder's share
+    (:func:`.noise.cross_gram`), added to every PPA and ST bound (the
+    reading error is the same at every plant)."""
     errors = np.asarray(errors, float)
     bounds = np.asarray(bounds, float)
     T = list(T)
@@ -103,15 +109,14 @@ def solve(errors, T, bounds, spec, r_bound: float, names=("PPA", "ST", "R")) -> 
     spec = np.asarray(spec, dtype=object)
     rows, labels = [], []
 
-    def add_cuts(V, r_load, r_row, t_ref):
-        with np.errstate(divide="ignore"):
-            ratio = np.linalg.norm(V, axis=2) / bounds
+    def add_cuts(lam, ratio, dirs, r_load, r_row, t_ref):
+        u, w = dirs
         added = 0
-        for c in range(V.shape[0]):
+        for c in range(ratio.shape[0]):
             k = int(np.argmax(ratio[c]))
             if ratio[c, k] > 0 and 1.0 - ratio[c, k] < t_ref - CUT_TOL:
-                u = V[c, k] / np.linalg.norm(V[c, k])
-                rows.append(errors[:, c, k] @ u / bounds[c, k])
+                G_k, w_k = (None, None) if gram is None else (gram[:, :, k], w[k])
+                rows.append(noise.cut(errors[:, c, k], G_k, lam, u[c, k], w_k) / bounds[c, k])
                 labels.append(spec[c, k])
                 added += 1
         if 1.0 - r_load < t_ref - CUT_TOL:
@@ -122,17 +127,15 @@ def solve(errors, T, bounds, spec, r_bound: float, names=("PPA", "ST", "R")) -> 
 
     lam = np.full(m, 1.0 / m)
     r_load, r_row = _r_cut(T, lam, r_bound)
-    add_cuts(exact_slack(errors, bounds, lam, r_load)[1], r_load, r_row, np.inf)
+    add_cuts(lam, *exact_slack(errors, bounds, lam, r_load, gram)[1:], r_load, r_row, np.inf)
     for _ in range(MAX_ITER):
         res = lp.solve(np.array(rows), np.ones(len(rows)), tuple(labels))
         if not res.feasible:
             return replace(res, values=np.full(3, np.nan), names=tuple(names), cuts=len(rows))
         lam = res.lam
         r_load, r_row = _r_cut(T, lam, r_bound)
-        t, V = exact_slack(errors, bounds, lam, r_load)
-        if res.min_slack - t <= CUT_TOL or add_cuts(V, r_load, r_row, res.min_slack) == 0:
-            with np.errstate(divide="ignore"):
-                ratio = np.linalg.norm(V, axis=2) / bounds
+        t, ratio, u = exact_slack(errors, bounds, lam, r_load, gram)
+        if res.min_slack - t <= CUT_TOL or add_cuts(lam, ratio, u, r_load, r_row, res.min_slack) == 0:
             vals = np.array([ratio[spec == k].max() if np.any(spec == k) else 0.0
                              for k in names[:2]] + [r_load])
             return lp.LPResult(bool(t >= -lp.LP_TOL), lam, t, vals, names=tuple(names),
@@ -140,8 +143,12 @@ def solve(errors, T, bounds, spec, r_bound: float, names=("PPA", "ST", "R")) -> 
     raise InputValueError(f"multimodel.solve: no convergence in {MAX_ITER} cutting-plane iterations")
 
 
-def for_problem(problem, errors, T) -> lp.LPResult:
+def for_problem(problem, errors, T, loops=None) -> lp.LPResult:
     """:func:`solve` with the bounds of a :class:`.specs.SpecProblem`:
-    errors (m, C, N, 2) the samples' :meth:`~.specs.SpecProblem.case_errors`."""
+    errors (m, C, N, 2) the samples' :meth:`~.specs.SpecProblem.case_errors`;
+    ``loops``: the samples' closed loops, for the encoder's share
+    (:meth:`~.specs.SpecProblem.noise_gram`; None: left out)."""
     b, spec = problem.pointwise_bounds()
-    return solve(errors, T, b, spec, problem.r_bound)
+    n = errors.shape[-1] if loops is None else loops[0].shape[0] // 3
+    gram = None if loops is None else problem.noise_gram(loops, n)
+    return solve(errors, T, b, spec, problem.r_bound, gram=gram)

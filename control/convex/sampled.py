@@ -20,9 +20,13 @@ r_k = q^d_{k+1} − q^d_k − (q̇^d_k + q̇^d_{k+1})Δt/2 the part of the refer
 the held acceleration does not reproduce (zero for piecewise-constant q̈^d
 switching on samples). This is a discrete LTI plant (:func:`discrete_plant`):
 
-* states x = (e_k, ė_k, e_{k−1}, ê_{k−1}) (4n),
-* inputs w = (r_k, ς_k) (2n), then u = v_k (n),
-* outputs z = (e_k, ė_k, δ_k = v_k) (3n), then the measurement y = (e_k, ê_k).
+* states x = (e_k, ė_k, e_{k−1} + n_{k−1}, ê_{k−1}) (4n),
+* inputs w = (r_k, ς_k, n_k) (3n), then u = v_k (n),
+* outputs z = (e_k, ė_k, δ_k = v_k) (3n), then the measurement
+  y = (e_k + n_k, ê_k) (the estimator differences the reading),
+
+n_k the encoder's reading error (quantization and noise, :mod:`.noise`):
+the controller sees e_k + n_k, the specifications judge e_k.
 
 It contains everything the continuous loop of :mod:`.samples` leaves out:
 the zero-order hold, the held (one-interval) feed-forward and the
@@ -41,7 +45,7 @@ from .statespace import DiscreteStateSpace
 
 
 def discrete_plant(n: int, dt: float, alpha: float) -> DiscreteStateSpace:
-    """The plant of the module docstring: inputs (r, ς, v), outputs (e, ė, δ, e, ê)."""
+    """The plant of the module docstring: inputs (r, ς, n, v), outputs (e, ė, δ, e + n, ê)."""
     if int(n) != n or n < 1:
         raise InputValueError(f"n must be a positive integer, got {n!r}")
     if not (np.isfinite(dt) and dt > 0):
@@ -54,13 +58,16 @@ def discrete_plant(n: int, dt: float, alpha: float) -> DiscreteStateSpace:
     A = np.block([[I, dt * I, Z, Z], [Z, I, Z, Z], [I, Z, Z, Z], [g * I, Z, -g * I, alpha * I]])
     Ba = np.vstack([0.5 * dt * dt * I, dt * I, Z, Z])            # acceleration v + ς
     Br = np.vstack([-I, Z, Z, Z])
-    B = np.hstack([Br, Ba, Ba])
+    Bn = np.vstack([Z, Z, I, g * I])                              # the reading error
+    B = np.hstack([Br, Ba, Bn, Ba])
     Ce = np.hstack([I, Z, Z, Z])
     Cde = np.hstack([Z, I, Z, Z])
     Cest = np.hstack([g * I, Z, -g * I, alpha * I])               # ê_k from the state
     C = np.vstack([Ce, Cde, np.zeros((n, 4 * n)), Ce, Cest])
-    D = np.zeros((5 * n, 3 * n))
-    D[2 * n:3 * n, 2 * n:] = I                                    # δ = v
+    D = np.zeros((5 * n, 4 * n))
+    D[2 * n:3 * n, 3 * n:] = I                                    # δ = v
+    D[3 * n:4 * n, 2 * n:3 * n] = I                               # y = e + n
+    D[4 * n:, 2 * n:3 * n] = g * I                                # ê sees n_k
     return DiscreteStateSpace(A, B, C, D, dt)
 
 

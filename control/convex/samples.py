@@ -40,7 +40,7 @@ from .statespace import DiscreteStateSpace, StateSpace, lft
 @dataclass(frozen=True)
 class Channels:
     """Index sets of the augmented plant (6.62) for n joints; ``discrete``:
-    of the 1 kHz plant of :mod:`.sampled` (w = (r, ς), z = (e, ė, δ))."""
+    of the 1 kHz plant of :mod:`.sampled` (w = (r, ς, n), z = (e, ė, δ))."""
     n: int
     discrete: bool = False
 
@@ -49,7 +49,7 @@ class Channels:
         """The channels of closed loop ``cl`` (by its time domain)."""
         return cls(n, isinstance(cl, DiscreteStateSpace))
 
-    # inputs w = (g, r, ς) (continuous) or (r, ς) (discrete), then u
+    # inputs w = (g, r, ς) (continuous) or (r, ς, n) (discrete), then u
     @property
     def w_varsigma(self):
         return slice(self.n, 2 * self.n) if self.discrete else slice(3 * self.n, 4 * self.n)
@@ -64,6 +64,13 @@ class Channels:
         """The inputs the test signal drives: ς (continuous, g = N r is
         tracked exactly), (r, ς) (discrete)."""
         return slice(0, 2 * self.n) if self.discrete else self.w_varsigma
+
+    @property
+    def w_noise(self):
+        """The encoder's reading error n (discrete loop only)."""
+        if not self.discrete:
+            raise InputValueError("the continuous loop has no encoder input")
+        return slice(2 * self.n, 3 * self.n)
 
     # outputs z = (p, δ), then y
     @property
@@ -163,6 +170,13 @@ def T_star(cl: StateSpace, n: int) -> StateSpace:
     """T* = H̄_δς (6.67), (6.72): ς → δ = v, n × n."""
     ch = Channels.of(cl, n)
     return cl.sub(ch.z_delta, ch.w_varsigma)
+
+
+def noise_map(cl: StateSpace, n: int) -> StateSpace:
+    """n → e (n × n) of a discrete closed loop: the joint error the encoder's
+    reading error causes (:mod:`.noise`)."""
+    ch = Channels.of(cl, n)
+    return cl.sub(ch.z_q, ch.w_noise)
 
 
 def error_map(cl: StateSpace, n: int) -> StateSpace:

@@ -35,6 +35,7 @@ import numpy as np
 from prr_dyn.errors import InputValueError
 
 from . import lp, multimodel, specs
+from .noise import cross_gram, impulse_responses
 from .samples import SampleController, T_star
 
 #: The grid of the continuous design's search (rad/s, 1).
@@ -128,7 +129,8 @@ def _multimodel_bounds(problem, keep, cand, errs, loops):
     so for a fixed set of cuts (each candidate's own worst sample of each
     test signal, in its error's direction) the slack is at most
     min over cuts of max over the triple of (1 − u·Δx_j/b). (R gives no
-    such bound: ‖Σλⱼ T*_j‖∞ can be below every ‖T*_j‖∞.)"""
+    such bound: ‖Σλⱼ T*_j‖∞ can be below every ‖T*_j‖∞; the encoder's share
+    only lowers the slack, so the bound holds with it.)"""
     n = loops[keep[0]].shape[0] // 3
     b, spec = problem.pointwise_bounds()
     E = np.array([errs[k] for k in keep])                       # (m, C, N, 2)
@@ -143,6 +145,7 @@ def _multimodel_bounds(problem, keep, cand, errs, loops):
                 rows.append(1.0 - E[:, c, k] @ u / b[c, k])
     S = np.array(rows)                                          # (cuts, m) slacks
     T = [T_star(loops[k], n).minreal() for k in keep]
+    H = impulse_responses([loops[k] for k in keep], problem.t, n) if problem.encoder else None
 
     def bound(tris):
         out = np.empty(len(tris))
@@ -153,5 +156,6 @@ def _multimodel_bounds(problem, keep, cand, errs, loops):
 
     def solve(tri):
         idx = [keep.index(k) for k in tri]
-        return multimodel.solve(E[idx], [T[i] for i in idx], b, spec, problem.r_bound)
+        gram = None if H is None else cross_gram(H[idx], problem.J_task, problem.encoder.scale)
+        return multimodel.solve(E[idx], [T[i] for i in idx], b, spec, problem.r_bound, gram=gram)
     return bound, solve

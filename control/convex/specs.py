@@ -82,6 +82,8 @@ import numpy as np
 from prr_dyn.errors import InputValueError
 
 from .hinf import hinf_norm
+from .noise import EncoderNoise, cross_gram, impulse_responses
+from .noise import worst as noise_worst
 from .mismatch import (Dynamics, MismatchBound, ParameterBox, box_plants, mismatch_bound,
                        perturbation_signal, run_mismatch, workspace_poses)
 from .samples import T_star, error_map
@@ -113,7 +115,9 @@ class SpecProblem:
     1 kHz loop (module docstring; ``residual`` r_k (N, n), ``alpha`` the
     estimator's pole, ``varsigma`` from the held feed-forward); ``cases``:
     {name: ς (N, n)} further test signals for the specifications named in
-    ``robust`` (their value is the worst over the nominal signal and the cases).
+    ``robust`` (their value is the worst over the nominal signal and the cases);
+    ``encoder``: the reading error whose share :mod:`.noise` adds to PPA and
+    ST on the 1 kHz loop (None: left out).
     """
     t: np.ndarray
     varsigma: np.ndarray
@@ -131,6 +135,7 @@ class SpecProblem:
     alpha: float | None = None
     cases: dict = field(default_factory=dict)
     robust: tuple = ("PPA", "ST")
+    encoder: EncoderNoise | None = None
 
     @property
     def bounds(self) -> dict:
@@ -171,6 +176,13 @@ class SpecProblem:
         return np.array([self.task_error(cl, n, None if c == "nominal" else self.cases[c])
                          for c in self.signal_names])
 
+    def noise_gram(self, loops, n: int):
+        """The encoder's (κs)²Γ^{jl} (m, m, N, 2, 2) of discrete closed loops
+        ``loops`` (:func:`.noise.cross_gram`); None without an encoder."""
+        if self.encoder is None or not self.discrete or self.encoder.scale == 0:
+            return None
+        return cross_gram(impulse_responses(loops, self.t, n), self.J_task, self.encoder.scale)
+
     def pointwise_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """(b (C, N) m, spec (C, N) str): the bound on ‖Δx_xy(t_k)‖ of each
         test signal at each sample that PPA and ST impose (PPA's
@@ -193,14 +205,19 @@ class SpecProblem:
 
     def evaluate(self, cl: StateSpace, n: int, errors=None) -> dict:
         """{"PPA", "ST", "R"} values (PPA, ST: worst over the nominal signal
-        and the ``cases``) plus display quantities; ``errors``: the loop's
+        and the ``cases``, with the encoder's share κs√λ_max(Γ_k) of
+        :mod:`.noise` if the problem has one) plus display quantities
+        (``max_task_error_m``: the nominal signal's, without the encoder;
+        ``encoder_share_m``: the largest share); ``errors``: the loop's
         :meth:`case_errors`, if already computed."""
         after = self.t >= self.t_f + self.settle_after - 1e-12
         worst = {"PPA": (-1.0, None), "ST": (-1.0, None)}
         errs = self.case_errors(cl, n) if errors is None else errors
-        err_nom = np.linalg.norm(errs[0], axis=1)
-        for name, e in zip(self.signal_names, errs):
-            err = np.linalg.norm(e, axis=1)
+        G = self.noise_gram([cl], n)
+        phi = noise_worst(errs, None if G is None else G[0, 0])[0]     # (C, N)
+        share = phi[0] - np.linalg.norm(errs[0], axis=1)
+        err_nom = phi[0]
+        for name, err in zip(self.signal_names, phi):
             vals = {"PPA": 100.0 * float(err.max()) / self.translation,
                     "ST": float(err[after].max()) if after.any() else 0.0}
             for k in vals:
@@ -211,15 +228,20 @@ class SpecProblem:
                 "PPA_case": worst["PPA"][1], "ST_case": worst["ST"][1],
                 "settling_time_s": settling_time(self.t, err_nom, self.band, self.t_f),
                 "R_dB": h.db, "R_frequency_rad_s": h.frequency,
-                "max_task_error_m": float(err_nom.max())}
+                "max_task_error_m": float(np.linalg.norm(errs[0], axis=1).max()),
+                "encoder_share_m": float(share.max())}
 
 
-def sampled_data_values(problem: "SpecProblem", Kd, alpha: float) -> dict:
+def sampled_data_values(problem: "SpecProblem", Kd, alpha: float,
+                        encoder: EncoderNoise | None = None) -> dict:
     """PPA and ST (and the settling time) of the discrete controller ``Kd``
     (input (e_k, ê_k), output v_k, as :class:`~.controller.CSController`
     runs it) on the 1 kHz loop of :mod:`.sampled` with estimator pole
-    ``alpha``, driven by the nominal test signal. Needs the reference samples
-    of :func:`problem_for` (``problem.extra``: ``q``, ``dq``, ``ddq_hold``)."""
+    ``alpha``, driven by the nominal test signal, without the encoder;
+    ``encoder_sd_m``: the ``encoder``'s standard deviation s√λ_max(Γ_k) of
+    the task error, largest over k (:mod:`.noise`; its ``kappa`` is not
+    used). Needs the reference samples of :func:`problem_for`
+    (``problem.extra``: ``q``, ``dq``, ``ddq_hold``)."""
     ex = problem.extra
     if not {"q", "dq", "ddq_hold"} <= set(ex):
         raise InputValueError("sampled_data_values needs the reference in problem.extra "
@@ -231,10 +253,14 @@ def sampled_data_values(problem: "SpecProblem", Kd, alpha: float) -> dict:
     e = error_map(cl, n).simulate(problem.t, u)
     err = np.linalg.norm(np.einsum("kij,kj->ki", problem.J_task, e), axis=1)
     after = problem.t >= problem.t_f + problem.settle_after - 1e-12
-    return {"PPA": 100.0 * float(err.max()) / problem.translation,
-            "ST": float(err[after].max()) if after.any() else 0.0,
-            "settling_time_s": settling_time(problem.t, err, problem.band, problem.t_f),
-            "max_task_error_m": float(err.max())}
+    out = {"PPA": 100.0 * float(err.max()) / problem.translation,
+           "ST": float(err[after].max()) if after.any() else 0.0,
+           "settling_time_s": settling_time(problem.t, err, problem.band, problem.t_f),
+           "max_task_error_m": float(err.max())}
+    if encoder is not None:
+        G = cross_gram(impulse_responses([cl], problem.t, n), problem.J_task, encoder.std)
+        out["encoder_sd_m"] = float(np.sqrt(np.linalg.eigvalsh(G[0, 0])[:, -1].max()))
+    return out
 
 
 def settling_time(t, err, band, t_f) -> float:
@@ -252,13 +278,15 @@ def settling_time(t, err, band, t_f) -> float:
 def problem_for(setup, *, settle_after: float = 0.05, band: float = 5e-6, ppa_bound: float = 0.25,
                 box: ParameterBox | None = None, r_bound: float | None = None,
                 discrete: bool = False, alpha: float | None = None,
-                cases: dict | None = None, robust=("PPA", "ST")) -> SpecProblem:
+                cases: dict | None = None, robust=("PPA", "ST"),
+                encoder: EncoderNoise | None = None) -> SpecProblem:
     """The :class:`SpecProblem` of an experiment setup
     (:func:`prr_dyn.thesis.experiments.setup`): ς from the setup's plant against the
     default controller model, J_x along the reference, M* over ``box``.
     ``discrete``: the problem of the 1 kHz loop with estimator pole ``alpha``
     (module docstring); ``cases``: {name: PlantConfig} of further plants
-    whose ς are robust test signals of the specifications in ``robust``."""
+    whose ς are robust test signals of the specifications in ``robust``;
+    ``encoder``: the reading error of the 1 kHz loop (:mod:`.noise`)."""
     ref = setup.reference
     mech = setup.mech
     if discrete and not (alpha is not None and 0 <= alpha < 1):
@@ -284,4 +312,4 @@ def problem_for(setup, *, settle_after: float = 0.05, band: float = 5e-6, ppa_bo
                        ppa_bound, mb, extra=extra, discrete=bool(discrete),
                        residual=reference_residual(ref.q, ref.dq, setup.dt) if discrete else None,
                        alpha=float(alpha) if discrete else None, cases=extra_cases,
-                       robust=tuple(robust))
+                       robust=tuple(robust), encoder=encoder if discrete else None)
