@@ -70,6 +70,9 @@ DEFAULT_SIGMA = sync_error.SIGMA_THESIS
 DEFAULT_PPA_BOUND = 0.05      # %
 DEFAULT_BAND = 5e-6           # m
 DEFAULT_SETTLE_AFTER = 0.03   # s after the end of the motion
+#: The multiple κ of the encoder's deviation in PPA and ST (:mod:`.noise`):
+#: 0, the encoder left out (module docstring, "The encoder").
+DEFAULT_KAPPA = 0.0
 
 
 @dataclass
@@ -118,7 +121,7 @@ def estimator_alpha(dt: float) -> float:
 
 def problem(setup, *, discrete: bool = True, ppa_bound: float = DEFAULT_PPA_BOUND,
             band: float = DEFAULT_BAND, settle_after: float = DEFAULT_SETTLE_AFTER, box=None,
-            r_bound=None, kappa: float = noise.KAPPA) -> specs.SpecProblem:
+            r_bound=None, kappa: float = DEFAULT_KAPPA) -> specs.SpecProblem:
     """The specification problem of the design: continuous (nominal test
     signal) or the 1 kHz loop, whose PPA and ST are robust over the plants of
     :func:`.specs.box_plants` (every vertex of ``box`` and the payload) and
@@ -140,7 +143,7 @@ def problem(setup, *, discrete: bool = True, ppa_bound: float = DEFAULT_PPA_BOUN
 def design(setup, *, discrete: bool = True, samples=None, sigma: float = DEFAULT_SIGMA,
            ppa_bound: float = DEFAULT_PPA_BOUND, band: float = DEFAULT_BAND,
            settle_after: float = DEFAULT_SETTLE_AFTER, box=None, r_bound=None,
-           kappa: float = noise.KAPPA) -> Design:
+           kappa: float = DEFAULT_KAPPA) -> Design:
     """The full design for an experiment setup (:func:`prr_dyn.thesis.experiments.setup`):
     on the 1 kHz loop (default) or, ``discrete=False``, the continuous diagnostic."""
     from prr_dyn.thesis import prr
