@@ -332,32 +332,40 @@ def test_combination_on_the_box_and_the_payload(cs_run, ddes):
 
 
 #: The 1 kHz linear loop omits the second-order terms of (6.49) and the
-#: encoder (1.5 µm counts, 0.75 µm noise, amplified by K_d): measured on
-#: ch6-step it agrees with the run to ≤ 2.3 % of the PPA value and 1.5 µm
-#: of ST for every loop with K_d ≤ 500 1/s (the continuous design's, the
-#: discrete H1, H2 and the combination). Tolerances: 3 % relative on PPA,
-#: 2 µm (≈ one count) on ST. The discrete H3 has K_d = 1200 1/s: the
-#: encoder's share grows with it (measured 12.2 %, 3.2 µm), so 15 %, 4 µm.
+#: encoder (1.5 µm counts, 0.75 µm noise). The encoder's part of the run's
+#: task error has the deviation σ of the report's ``encoder_sd_m``
+#: (control/convex/noise.py; measured on ch6-step: 0.21-0.54 µm for every
+#: loop but the discrete H3, 1.24 µm there, its K_d = 1200 1/s). Measured:
+#: the run agrees with the linear loop to ≤ 2.3 % of PPA and 1.5 µm of ST
+#: for every loop with σ ≤ 0.54 µm. Tolerances: 3 % relative on PPA, 2 µm
+#: (≈ one count, ≈ 4σ) on ST. For a loop with σ > :data:`SD_HIGH_NOISE`
+#: the encoder dominates: H3 measured 12.2 % (1.59 µm, 1.3σ) and 3.2 µm
+#: (2.6σ), so 15 % and 4 µm (3.2σ: a maximum over the ~300 samples of the
+#: ST window of a noise of deviation σ reaches about 3σ). The encoder's
+#: share is not in the design (control/convex/design.py, "The encoder"), so
+#: the linear prediction has no noise band to tighten this by.
 SD_PPA_RTOL = 0.03
 SD_ST_ATOL = 2e-6
-SD_TOL_HIGH_KD = (0.15, 4e-6)
-KD_HIGH = 500.0      # 1/s
+SD_TOL_HIGH_NOISE = (0.15, 4e-6)
+SD_HIGH_NOISE = 1e-6      # m, the encoder's deviation σ above which the loop is noise-dominated
 
 
 def test_sampled_data_linear_loop_predicts_the_nonlinear_run(cs_run):
     """The 1 kHz linear loop predicts the run of either design's
-    controllers: PPA to 3 % and ST to 2 µm; for the continuous design the
+    controllers: PPA to 3 % and ST to 2 µm (15 %, 4 µm for the loop whose
+    encoder deviation exceeds 1 µm, the discrete H3 alone); for the continuous design the
     continuous linear loop predicts ST to 1 µm but not PPA, which the run
     raises by a transient common to every loop (+0.03 % measured)."""
     rep = cs_run.summary["specs"]
     for r in (rep, rep["other_design"]):
         for name, loop in r["loops"].items():
             sd, nl = loop["sampled_data"], loop["nonlinear"]
-            smp = r["samples"].get(name)
-            high = smp is not None and 2 * smp["zeta"] * smp["omega_rad_s"] > KD_HIGH
-            rtol, atol = SD_TOL_HIGH_KD if high else (SD_PPA_RTOL, SD_ST_ATOL)
+            high = sd["encoder_sd_m"] > SD_HIGH_NOISE
+            rtol, atol = SD_TOL_HIGH_NOISE if high else (SD_PPA_RTOL, SD_ST_ATOL)
             assert sd["PPA"]["value"] == pytest.approx(nl["PPA"]["value"], rel=rtol), name
             assert abs(sd["ST"]["value"] - nl["ST"]["value"]) <= atol, name
+    assert [k for k, v in rep["loops"].items() if v["sampled_data"]["encoder_sd_m"] > SD_HIGH_NOISE] \
+        == ["H3"]
     for name, loop in rep["other_design"]["loops"].items():
         assert abs(loop["nonlinear"]["ST"]["value"] - loop["linear"]["ST"]["value"]) <= 1e-6, name
         assert loop["nonlinear"]["PPA"]["value"] > loop["linear"]["PPA"]["value"] + 0.02, name

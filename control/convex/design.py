@@ -50,6 +50,21 @@ The discrete design, λ = (0.052, 0.672, 0.277), meets PPA (0.0490 % linear
 over the box, 0.0440 % nominal run), ST (3.8 µm linear over the box, 2.9 µm
 run) and R (1.583 ≤ 1.639); every sample misses one on the 1 kHz loop. Its
 runs over the box: :mod:`.robustness`.
+
+The encoder. :mod:`.noise` puts the encoder's reading error into the
+1 kHz loop (an input at the measurement) and into PPA and ST as κ times its
+deviation (``kappa``; convex, imposed by the multi-model LP's cuts). With
+these samples the LP is feasible up to κ = 0.566 (the combination's
+deviation is 0.54 µm, 3.6 % of the 15 µm PPA bound, against a slack of
+2.0 %), and no triple of the search admits κ = 1 (900 s of the rule with
+κ = 1: none feasible). At κ = 0.5 the runs over the box are no better than
+at κ = 0 (PPA missed in 21 against 23 of 170 runs over 10 seeds; ``python
+scripts/cs_noise.py``): the encoder's realized share varies from seed to
+seed by more than the design can move, and the heaviest half-inertia vertex
+misses PPA with exact encoders too (0.0507 %, the second-order term the
+test signals leave out). The design therefore keeps κ = 0
+(:data:`DEFAULT_KAPPA`); the encoder's deviation is reported with every
+loop's sampled-data values.
 """
 from __future__ import annotations
 

@@ -17,7 +17,10 @@ plants, :mod:`.multimodel`): every run stable, ST ≤ 4.1 µm everywhere; PPA
 ≤ 0.05 % with the payload (0.0434 %) and at 14 of the 16 vertices, 0.0504 %
 and 0.0503 % at two with half the datasheet drive inertia (the encoder's
 noise, which the linear loop leaves out, adds up to 7 % to PPA;
-docs/departures.md §6).
+docs/departures.md §6). Over 10 encoder seeds (``seeds``; ``python
+scripts/cs_noise.py``) the eight half-inertia vertices miss PPA in 1-5 of
+the 10 runs each, the others and the payload never; with exact encoders
+only the heaviest half-inertia vertex misses (0.0507 %).
 """
 from __future__ import annotations
 
@@ -32,18 +35,21 @@ TAIL = 0.05
 
 
 def box_runs(setup, design: str = "discrete", sample: str | None = None, box=None,
-             problem=None) -> dict:
+             problem=None, seeds=None, sensors=None, design_options=None) -> dict:
     """{plant name: {"stable", "PPA", "ST"}} of the cs loop (combination, or
     ``sample``) of ``design`` on every plant of :func:`.mismatch.box_plants`
     (with the payload); PPA, ST as {value, bound, met}. The runs go through
     the compiled batch (:func:`prr_dyn.simulation.batch.simulate_batch`),
     one call per drive inertia (the controller model takes the plant's).
     ``problem``: the design's :class:`.specs.SpecProblem` (t_f, bounds;
-    default built from ``setup``)."""
+    default built from ``setup``). ``seeds`` (a list of encoder seeds):
+    {plant name: [one entry per seed]} instead; ``sensors``: the runs'
+    SensorConfig (default the simulator's); ``design_options``: further
+    options of the design (e.g. ``{"kappa": 0.5}``)."""
     from prr_dyn.simulation.batch import simulate_batch
     from prr_dyn.thesis import experiments
     mech, ref = setup.mech, setup.reference
-    opts = {"with_summary": False, "design": design}
+    opts = {"with_summary": False, "design": design, **(design_options or {})}
     if sample is not None:
         opts["sample"] = sample
     plants = specs.box_plants(mech, box, payload_pi=experiments.payload_pi(mech))
@@ -53,16 +59,24 @@ def box_runs(setup, design: str = "discrete", sample: str | None = None, box=Non
     if problem is None:
         from .design import problem as make_problem
         problem = make_problem(setup, discrete=design == "discrete")
+    seed_list = [None] if seeds is None else list(seeds)
     out = {}
     for names in groups.values():
+        runs = [(k, s) for k in names for s in seed_list]
         try:
-            batch = simulate_batch(setup, "cs", controller_options=opts,
-                                   plants=[plants[k] for k in names], signals=True)
+            batch = simulate_batch(setup, "cs", controller_options=opts, sensors=sensors,
+                                   plants=[plants[k] for k, _ in runs], signals=True,
+                                   seeds=None if seeds is None else [s for _, s in runs])
         except PrrDynError as exc:
-            out.update({k: {"stable": False, "error": str(exc)} for k in names})
+            bad = {"stable": False, "error": str(exc)}
+            out.update({k: bad if seeds is None else [bad] * len(seed_list) for k in names})
             continue
-        for name, res in zip(names, batch.results):
-            out[name] = judge(res.pose, ref, problem)
+        for (name, s), res in zip(runs, batch.results):
+            entry = judge(res.pose, ref, problem)
+            if seeds is None:
+                out[name] = entry
+            else:
+                out.setdefault(name, []).append(entry)
     return {k: out[k] for k in plants}
 
 

@@ -62,12 +62,14 @@ def lab_plants(st, variations, **off):
     return [dataclasses.replace(P.plant_profile(st, "lab", k), **off) for k in variations]
 
 
-def run_case(st, prob, plant_list, seeds, ff, sensors=None) -> dict:
+def run_case(st, prob, plant_list, seeds, ff, sensors=None, design_options=None) -> dict:
     """PPA (%) and ST (m) of every run (variation-major, then seed) of the cs
     combination on ``plant_list`` × ``seeds``; ``ff``: the DriveFriction fed
-    forward or False."""
+    forward or False; ``design_options``: further options of the design
+    (e.g. ``{"kappa": 0.5}``, :func:`prr_dyn.control.convex.design.design`)."""
     runs = [(p, s) for p in plant_list for s in seeds]
-    opts = {"with_summary": False, "design": "discrete", "friction_feedforward": ff}
+    opts = {"with_summary": False, "design": "discrete", "friction_feedforward": ff,
+            **(design_options or {})}
     b = simulate_batch(st, "cs", controller_options=opts, plants=[p for p, _ in runs],
                        seeds=[s for _, s in runs], sensors=sensors, signals=True)
     j = [judge(r.pose, st.reference, prob) for r in b.results]
@@ -92,10 +94,11 @@ def summarize(vals: dict, n_var: int, n_seed: int, prob) -> dict:
     return out
 
 
-def study(st=None, prob=None, variations=range(4), seeds=range(3)) -> dict:
+def study(st=None, prob=None, variations=range(4), seeds=range(3), design_options=None) -> dict:
     """{case: summary} (module docstring), plus the bounds; ``st``: the
     ch6-step setup (default built), ``prob``: its discrete design's
-    :class:`~prr_dyn.control.convex.specs.SpecProblem` (default built)."""
+    :class:`~prr_dyn.control.convex.specs.SpecProblem` (default built);
+    ``design_options``: of the design that runs (:func:`run_case`)."""
     st = experiments.setup(EXPERIMENT) if st is None else st
     prob = make_problem(st, discrete=True) if prob is None else prob
     variations, seeds = list(variations), list(seeds)
@@ -123,7 +126,7 @@ def study(st=None, prob=None, variations=range(4), seeds=range(3)) -> dict:
            "cases": {}}
     for name, (plist, ff, sensors) in cases.items():
         seeds_c = seeds if sensors is None else seeds[:1]     # exact encoders: no noise to vary
-        vals = run_case(st, prob, plist, seeds_c, ff, sensors)
+        vals = run_case(st, prob, plist, seeds_c, ff, sensors, design_options)
         out["cases"][name] = summarize(vals, len(variations), len(seeds_c), prob)
     return out
 
