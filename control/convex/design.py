@@ -58,7 +58,7 @@ these samples the LP is feasible up to κ = 0.566 (the combination's
 deviation is 0.54 µm, 3.6 % of the 15 µm PPA bound, against a slack of
 2.0 %), and no triple of the search admits κ = 1 (900 s of the rule with
 κ = 1: none feasible). At κ = 0.5 the runs over the box are no better than
-at κ = 0 (PPA missed in 21 against 23 of 170 runs over 10 seeds; ``python
+at κ = 0 (PPA missed in 21 of 170 runs over 10 seeds at both; ``python
 scripts/cs_noise.py``): the encoder's realized share varies from seed to
 seed by more than the design can move, and the heaviest half-inertia vertex
 misses PPA with exact encoders too (0.0507 %, the second-order term the

@@ -37,6 +37,9 @@ any PPA margin of the samples leaves (docs/departures.md §6). A worst-case
 bound on an unbounded Gaussian does not exist, and one on the quantization
 alone is reached only by a reading error that stays at +δ/2 in phase with
 the loop's impulse response, which a dithered encoder does not produce.
+Even one deviation is more than the discrete design's samples admit (κ ≤
+0.566), and a smaller κ does not change its runs: the design keeps κ = 0
+(:mod:`.design`, "The encoder").
 """
 from __future__ import annotations
 
@@ -46,7 +49,8 @@ import numpy as np
 
 from prr_dyn.errors import InputValueError
 
-#: The multiple of the noise's standard deviation the design assumes.
+#: The default multiple κ of an :class:`EncoderNoise` (one deviation; the
+#: design's own default is :data:`.design.DEFAULT_KAPPA`).
 KAPPA = 1.0
 
 

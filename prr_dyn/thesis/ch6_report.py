@@ -150,8 +150,13 @@ def section(run) -> tuple[list, list]:
            "| plant | stable | PPA run (%) | ST run (m) |", "|---|---|---|---|"]
     md += [f"| {k} | {r['stable']} | {r['PPA']['value']:.4g}{'' if r['PPA']['met'] else ' ✗'} | "
            f"{r['ST']['value']:.3g}{'' if r['ST']['met'] else ' ✗'} |" for k, r in rob.items() if "PPA" in r]
+    enc = ", ".join(f"{k} {v['sampled_data']['encoder_sd_m'] * 1e6:.2f}" for k, v in sp["loops"].items())
     md += ["", "The controller model keeps the URDF masses and takes each plant's drive inertia "
-           "(control/convex/robustness.py); ✗ marks a bound missed.", ""]
+           "(control/convex/robustness.py); ✗ marks a bound missed. The encoder, which the "
+           "design's linear loop leaves out, adds to each run's task error a part of deviation "
+           f"(µm, on the 1 kHz linear loop, control/convex/noise.py): {enc} (docs/departures.md "
+           "§6: with it in the LP the design is feasible up to 0.57 deviations only, and that "
+           "does not change the runs).", ""]
     md += ch6_lab.section(run)
     row = claim_row(run, box)
     hl_c, hr_c, nums_c = _claim(cont, None)
