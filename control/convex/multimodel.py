@@ -40,6 +40,10 @@ relaxation: its slack bounds the exact one from above, so a negative LP
 slack proves infeasibility (its Farkas certificate, checked by
 :func:`.lp.solve`, is one of the full problem); the exact slack at the
 returned λ is what :attr:`.lp.LPResult.min_slack` reports.
+
+With the encoder (``gram``, :mod:`.noise`) each bound constrains
+φ = ‖Δx^c(t_k; λ)‖ + κs√λ_max(Γ_k(λ)) instead of ‖Δx‖, still convex, and
+each cut is its supporting hyperplane at λ (:func:`.noise.cut`).
 """
 from __future__ import annotations
 
@@ -92,7 +96,7 @@ def solve(errors, T, bounds, spec, r_bound: float, names=("PPA", "ST", "R"),
     unconstrained); spec (C, N): the name of the specification each bound
     belongs to; r_bound: 1/M*. Returns an :class:`.lp.LPResult` whose
     ``values`` are the combination's loads per specification (largest
-    ‖Δx‖/b over its bounds, ‖Σλⱼ T*_j‖∞ M*; ≤ 1 is met) and ``cuts`` the
+    ‖Δx‖/b, with the encoder φ/b, over its bounds, ‖Σλⱼ T*_j‖∞ M*; ≤ 1 is met) and ``cuts`` the
     number of cuts used. ``gram`` (m, m, N, 2, 2): the encoder's share
     (:func:`.noise.cross_gram`), added to every PPA and ST bound (the
     reading error is the same at every plant)."""
@@ -149,6 +153,5 @@ def for_problem(problem, errors, T, loops=None) -> lp.LPResult:
     ``loops``: the samples' closed loops, for the encoder's share
     (:meth:`~.specs.SpecProblem.noise_gram`; None: left out)."""
     b, spec = problem.pointwise_bounds()
-    n = errors.shape[-1] if loops is None else loops[0].shape[0] // 3
-    gram = None if loops is None else problem.noise_gram(loops, n)
+    gram = None if loops is None else problem.noise_gram(loops, loops[0].shape[0] // 3)
     return solve(errors, T, b, spec, problem.r_bound, gram=gram)
