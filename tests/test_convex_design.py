@@ -298,6 +298,35 @@ def test_multimodel_lp_certifies_every_plant_on_the_linear_loop(ddes):
     assert ddes.Phi[0] @ ddes.lp.lam > P.ppa_bound
 
 
+def test_discrete_design_with_the_encoder_share(ddes):
+    """The discrete design's LP with the encoder at κ = 0.5 deviations
+    (control/convex/noise.py): feasible, and the combination's own values
+    (evaluated on the loop closed with K̄*, encoder share included) meet PPA
+    and ST and equal the LP's loads to the simulation's round-off (1e-9
+    relative); the share raises the combination's PPA over its noise-free
+    value by at most that share. With one deviation (κ = 1) these samples
+    are infeasible (docs/departures.md §6)."""
+    import dataclasses
+    from prr_dyn.control.convex import multimodel, noise
+    from prr_dyn.simulation.config import SensorConfig
+    P = dataclasses.replace(ddes.problem, encoder=noise.EncoderNoise.of(SensorConfig(), 0.5))
+    loops = [s.closed_loop(P.plant(N)) for s in ddes.samples]
+    errors = np.array([P.case_errors(cl, N) for cl in loops])
+    T = [samples.T_star(cl, N).minreal() for cl in loops]
+    res = multimodel.for_problem(P, errors, T, loops)
+    assert res.feasible
+    comb = youla.combine(ddes.samples, res.lam, plant=P.plant(N))
+    v = P.evaluate(comb.closed_loop, N)
+    assert v["PPA"] <= P.ppa_bound and v["ST"] <= P.band
+    assert res.values[0] == pytest.approx(v["PPA"] / P.ppa_bound, rel=1e-9)
+    assert res.values[1] == pytest.approx(v["ST"] / P.band, rel=1e-9)
+    free = 100.0 * np.linalg.norm(P.case_errors(comb.closed_loop, N), axis=2).max() / P.translation
+    assert 0 < v["encoder_share_m"] < 1e-6
+    assert free < v["PPA"] <= free + 100.0 * v["encoder_share_m"] / P.translation * (1 + 1e-9)
+    P1 = dataclasses.replace(P, encoder=dataclasses.replace(P.encoder, kappa=1.0))
+    assert not multimodel.for_problem(P1, errors, T, loops).feasible
+
+
 #: The run against the linear loop at a plant of the box: the linear loop
 #: leaves out the encoder (1.5 µm counts, 0.75 µm noise, through K_d up to
 #: 1200 1/s) and the second-order term (H_p⁻¹Ĥ − I)v of (6.49). Measured on

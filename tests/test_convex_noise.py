@@ -114,25 +114,3 @@ def test_continuous_loop_has_no_encoder_input():
     with pytest.raises(InputValueError):
         samples.noise_map(StateSpace.static(np.zeros((9, 12))), 3)
 
-
-def test_discrete_design_with_the_encoder_share():
-    """The ch6-step design with the encoder at κ = 0.5 deviations: the LP is
-    feasible and the combination's own values (evaluated on the loop closed
-    with K̄*, encoder share included) meet PPA and ST and equal the LP's
-    loads to the simulation's round-off (1e-9 relative); the share raises
-    the combination's PPA over its noise-free value by that share. With one
-    deviation (κ = 1) these samples are infeasible (docs/departures.md §6)."""
-    from prr_dyn.control.convex import design
-    from prr_dyn.thesis import experiments
-    st = experiments.setup("ch6-step")
-    d = design.design(st, kappa=0.5)
-    P, v = d.problem, d.values["combination"]
-    assert d.lp.feasible and P.encoder is not None and P.encoder.kappa == 0.5
-    assert v["PPA"] <= P.ppa_bound and v["ST"] <= P.band
-    assert d.lp.values[0] == pytest.approx(v["PPA"] / P.ppa_bound, rel=1e-9)
-    assert d.lp.values[1] == pytest.approx(v["ST"] / P.band, rel=1e-9)
-    E = np.linalg.norm(P.case_errors(d.combination.closed_loop, 3), axis=2)
-    free = 100.0 * E.max() / P.translation
-    assert 0 < v["encoder_share_m"] < 1e-6
-    assert free < v["PPA"] <= free + 100.0 * v["encoder_share_m"] / P.translation * (1 + 1e-9)
-    assert not design.design(st, kappa=1.0).lp.feasible
