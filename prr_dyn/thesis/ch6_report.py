@@ -154,9 +154,9 @@ def section(run) -> tuple[list, list]:
     md += ["", "The controller model keeps the URDF masses and takes each plant's drive inertia "
            "(control/convex/robustness.py); ✗ marks a bound missed. The encoder, which the "
            "design's linear loop leaves out, adds to each run's task error a part of deviation "
-           f"(µm, on the 1 kHz linear loop, control/convex/noise.py): {enc} (docs/departures.md "
-           "§6: with it in the LP the design is feasible up to 0.57 deviations only, and that "
-           "does not change the runs).", ""]
+           f"(µm, on the 1 kHz linear loop, control/convex/noise.py): {enc} "
+           "(docs/departures.md §6: with it in the LP the design is feasible up to 0.57 "
+           "deviations only, and that does not change the runs).", ""]
     md += ch6_lab.section(run)
     row = claim_row(run, box)
     hl_c, hr_c, nums_c = _claim(cont, None)
