@@ -155,8 +155,8 @@ def section(run) -> tuple[list, list]:
            "(control/convex/robustness.py); ✗ marks a bound missed. The encoder, which the "
            "design's linear loop leaves out, adds to each run's task error a part of deviation "
            f"(µm, on the 1 kHz linear loop, control/convex/noise.py): {enc} "
-           "(docs/departures.md §6: with it in the LP the design is feasible up to 0.57 "
-           "deviations only, and that does not change the runs).", ""]
+           "(docs/departures.md §6: with it in the LP these samples admit less than one "
+           "deviation, and a fraction of one does not change the runs).", ""]
     md += ch6_lab.section(run)
     row = claim_row(run, box)
     hl_c, hr_c, nums_c = _claim(cont, None)
