@@ -50,6 +50,21 @@ The discrete design, λ = (0.052, 0.672, 0.277), meets PPA (0.0490 % linear
 over the box, 0.0440 % nominal run), ST (3.8 µm linear over the box, 2.9 µm
 run) and R (1.583 ≤ 1.639); every sample misses one on the 1 kHz loop. Its
 runs over the box: :mod:`.robustness`.
+
+The encoder. :mod:`.noise` puts the encoder's reading error into the
+1 kHz loop (an input at the measurement) and into PPA and ST as κ times its
+deviation (``kappa``; convex, imposed by the multi-model LP's cuts). With
+these samples the LP is feasible up to κ = 0.566 (the combination's
+deviation is 0.54 µm, 3.6 % of the 15 µm PPA bound, against a slack of
+2.0 %), and no triple of the search admits κ = 1 (900 s of the rule with
+κ = 1: none feasible). At κ = 0.5 the runs over the box are no better than
+at κ = 0 (PPA missed in 21 of 170 runs over 10 seeds at both; ``python
+scripts/cs_noise.py``): the encoder's realized share varies from seed to
+seed by more than the design can move, and the heaviest half-inertia vertex
+misses PPA with exact encoders too (0.0507 %, the second-order term the
+test signals leave out). The design therefore keeps κ = 0
+(:data:`DEFAULT_KAPPA`); the encoder's deviation is reported with every
+loop's sampled-data values.
 """
 from __future__ import annotations
 
@@ -57,7 +72,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import lp, multimodel, specs, sync_error
+from . import lp, multimodel, noise, specs, sync_error
 from .samples import SampleController, T_star
 from .youla import Combination, combine
 
@@ -70,6 +85,9 @@ DEFAULT_SIGMA = sync_error.SIGMA_THESIS
 DEFAULT_PPA_BOUND = 0.05      # %
 DEFAULT_BAND = 5e-6           # m
 DEFAULT_SETTLE_AFTER = 0.03   # s after the end of the motion
+#: The multiple κ of the encoder's deviation in PPA and ST (:mod:`.noise`):
+#: 0, the encoder left out (module docstring, "The encoder").
+DEFAULT_KAPPA = 0.0
 
 
 @dataclass
@@ -118,23 +136,29 @@ def estimator_alpha(dt: float) -> float:
 
 def problem(setup, *, discrete: bool = True, ppa_bound: float = DEFAULT_PPA_BOUND,
             band: float = DEFAULT_BAND, settle_after: float = DEFAULT_SETTLE_AFTER, box=None,
-            r_bound=None) -> specs.SpecProblem:
+            r_bound=None, kappa: float = DEFAULT_KAPPA) -> specs.SpecProblem:
     """The specification problem of the design: continuous (nominal test
-    signal) or the 1 kHz loop, whose ST is robust over the plants of
-    :func:`.specs.box_plants` (every vertex of ``box`` and the payload)."""
+    signal) or the 1 kHz loop, whose PPA and ST are robust over the plants of
+    :func:`.specs.box_plants` (every vertex of ``box`` and the payload) and
+    include the share of the runs' encoders (default
+    :class:`~prr_dyn.simulation.config.SensorConfig`) at ``kappa`` times its
+    deviation (:mod:`.noise`; 0: left out)."""
     if not discrete:
         return specs.problem_for(setup, settle_after=settle_after, band=band, ppa_bound=ppa_bound,
                                  box=box, r_bound=r_bound)
+    from prr_dyn.simulation.config import SensorConfig
     from prr_dyn.thesis import experiments
     cases = specs.box_plants(setup.mech, box, payload_pi=experiments.payload_pi(setup.mech))
     return specs.problem_for(setup, settle_after=settle_after, band=band, ppa_bound=ppa_bound,
                              box=box, r_bound=r_bound, discrete=True,
-                             alpha=estimator_alpha(setup.dt), cases=cases, robust=("PPA", "ST"))
+                             alpha=estimator_alpha(setup.dt), cases=cases, robust=("PPA", "ST"),
+                             encoder=noise.EncoderNoise.of(SensorConfig(), kappa) if kappa > 0 else None)
 
 
 def design(setup, *, discrete: bool = True, samples=None, sigma: float = DEFAULT_SIGMA,
            ppa_bound: float = DEFAULT_PPA_BOUND, band: float = DEFAULT_BAND,
-           settle_after: float = DEFAULT_SETTLE_AFTER, box=None, r_bound=None) -> Design:
+           settle_after: float = DEFAULT_SETTLE_AFTER, box=None, r_bound=None,
+           kappa: float = DEFAULT_KAPPA) -> Design:
     """The full design for an experiment setup (:func:`prr_dyn.thesis.experiments.setup`):
     on the 1 kHz loop (default) or, ``discrete=False``, the continuous diagnostic."""
     from prr_dyn.thesis import prr
@@ -146,7 +170,7 @@ def design(setup, *, discrete: bool = True, samples=None, sigma: float = DEFAULT
         samples = DISCRETE_SAMPLES if discrete else DEFAULT_SAMPLES
     samp = make_samples(M, samples)
     prob = problem(setup, discrete=discrete, ppa_bound=ppa_bound, band=band,
-                   settle_after=settle_after, box=box, r_bound=r_bound)
+                   settle_after=settle_after, box=box, r_bound=r_bound, kappa=kappa)
     n = setup.mech.n
     plant = prob.plant(n)
     loops = [s.closed_loop(plant) for s in samp]
@@ -155,7 +179,8 @@ def design(setup, *, discrete: bool = True, samples=None, sigma: float = DEFAULT
     Phi = np.array([[values[s.name][k] for s in samp] for k in specs.SPEC_NAMES])
     Psi = np.array([prob.bounds[k] for k in specs.SPEC_NAMES])
     if discrete:
-        res = multimodel.for_problem(prob, np.array(errors), [T_star(cl, n).minreal() for cl in loops])
+        res = multimodel.for_problem(prob, np.array(errors), [T_star(cl, n).minreal() for cl in loops],
+                                     loops)
     else:
         res = lp.solve(Phi, Psi, specs.SPEC_NAMES)
     comb = None
