@@ -406,7 +406,8 @@ class AdaptiveSynchronized(Synchronized):
         of θ̂ the box or the consistency projection changed); Q = P̄⁻¹ in the set's units
         (S⁻¹ Q' S⁻¹), Q_scaled = P̄'⁻¹ = Q' (the estimator's state)."""
         g = self.pset.size
-        h = np.array(self._hist) if self._hist else np.zeros((0, g + 4 + g * g))
+        # rows of the Python loop, or the compiled loop's one (N, row) block
+        h = np.vstack(self._hist) if self._hist else np.zeros((0, g + 4 + g * g))
         Qs = h[:, 4 + g:].reshape(-1, g, g)
         ev = np.linalg.eigvalsh(Qs) if len(Qs) else np.ones((0, g))
         inv = 1.0 / self.estimator.scale

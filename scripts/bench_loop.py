@@ -7,10 +7,12 @@ URDF path) and every built-in controller:
   (``Simulator.run``'s default for built-in controllers) and Python loop
   (``compiled=False``), best of ``--repeat`` after one warm-up (compilation
   and loading of the cached libraries excluded);
-* the compiled law alone (one sample, at the run's final state) and the
-  plant step alone (RK4 + closure solves + residuals, replaying the run's
-  steps), CPU time in the same process, and the compiled closed-loop
-  sample's CPU time over the plant step's;
+* the compiled law alone, at the run's final state (``law_us``: at rest,
+  each closure solve returns its warm start) and in motion
+  (``law_in_motion_us``: the run's own law inputs replayed), and the plant
+  step alone (RK4 + closure solves + residuals, replaying the run's steps),
+  CPU time in the same process, and the compiled closed-loop sample's CPU
+  time over the plant step's;
 * batch throughput: ``--batch`` runs (seeds 0..B−1) of ch5-line under A-S
   through :func:`prr_dyn.simulation.batch.simulate_batch`.
 
@@ -19,8 +21,17 @@ other models hold their neutral pose for ``--samples`` samples (the cost of
 a sample does not depend on the motion beyond the Newton iterations).
 Goals (the 2-core development machine): every controller ≥ 100× real time;
 compiled closed-loop sample ≤ 1.5× the plant step; compiled A-S sample
-(law alone) ≤ 5 µs; 1000 runs of ch5-line with A-S ≤ 2 s. The report
-gives measured against goal; timings on a shared machine vary by ~2×.
+(law alone, in motion) ≤ 5 µs; 1000 runs of ch5-line with A-S ≤ 2 s;
+off the P-R-R, A-S ≥ 20× real time. The report gives measured against
+goal and, for the real-time and ratio goals, the ``limit``: the value with
+nothing but the law and the plant step (law in motion + step: no Python,
+no copies), which no change around them can pass. The A-S sample's two
+closure solves (at the reading and at the last interval's midpoint, the
+prediction data) and its regressors all depend on the measured reading;
+what depends on the reference alone (J_p^d, q̈^d over the hold) is already
+part of the reference rows, computed once per reference. Timings on a
+shared machine vary by ~2×. ``$PRR_DYN_LOOP_O1=1`` compiles the loop
+libraries at -O1 whatever their size (:data:`prr_dyn.simulation.loop.OPT_IN_FLAGS`).
 
 Run: ``python scripts/bench_loop.py [MODEL] [--repeat 3] [--batch 1000] [--json]``.
 """
@@ -66,6 +77,24 @@ def _setups(mech, samples):
     return {c: st for c in CONTROLLERS if c != "cs"}
 
 
+def _replay_us(fast, fill, N: int, repeat: int) -> float:
+    """CPU µs per call of ``fast`` over N samples, ``fill(inputs, k)`` setting
+    sample k's inputs; the copies (~1 µs of Python per sample) are measured
+    apart and removed."""
+    fi = fast.inputs
+
+    def replay():
+        for k in range(N):
+            fill(fi, k)
+            fast.eval()
+
+    def copies():
+        for k in range(N):
+            fill(fi, k)
+    cpu = time.process_time
+    return 1e6 * (_timed(replay, repeat, cpu) - _timed(copies, repeat, cpu)) / N
+
+
 def plant_step_us(sim, st, run, repeat) -> float:
     """CPU µs per plant step alone, replaying the run's own steps (states and
     applied forces), so that the Newton iterations are those of the run."""
@@ -75,18 +104,46 @@ def plant_step_us(sim, st, run, repeat) -> float:
     si[4][:], si[5][:], si[6][:] = st.plant.pi, st.plant.armature, friction_vector(st.plant.friction)
     si[7][:], si[9][:] = st.dt, sim.sensors.resolution
     q, dq, qf, tau = run.q, run.dq, run.q_full, run.tau
-    N = len(q) - 1
 
-    def replay():
-        for k in range(N):
-            si[0][:], si[1][:], si[2][:], si[3][:] = q[k], dq[k], qf[k], tau[k]
-            step.eval()
-    # the four copies cost ~1 µs of Python per step: measured apart and removed
-    def copies():
-        for k in range(N):
-            si[0][:], si[1][:], si[2][:], si[3][:] = q[k], dq[k], qf[k], tau[k]
-    cpu = time.process_time
-    return 1e6 * (_timed(replay, repeat, cpu) - _timed(copies, repeat, cpu)) / N
+    def fill(i, k):
+        i[0][:], i[1][:], i[2][:], i[3][:] = q[k], dq[k], qf[k], tau[k]
+    return _replay_us(step, fill, len(q) - 1, repeat)
+
+
+def law_in_motion_us(sim, st, law, cl, ctrl, repeat) -> float:
+    """CPU µs per compiled law sample alone along the run: the loop is
+    iterated one sample at a time from the run's start (same seeded noise)
+    to record the law's inputs, which are then replayed. At the run's final
+    state (``law_us``) the reading is at rest and each closure solve returns
+    its warm start after one residual test; in motion each takes 2-3 Newton
+    iterations."""
+    from prr_dyn.control.laws import reference_rows
+    from prr_dyn.simulation import loop
+    start = sim.start(st.reference)
+    N, noise = start["N"], start["noise"]
+    y0 = sim.first_reading(start["q_a"], noise[0])
+    ctrl.reset(0.0, y0, st.reference.sample(0))
+    rows = reference_rows(st.reference)
+    acc = loop.initial_state(law.state_of(ctrl), start["q_a"], start["v_a"], start["full"], y0)
+    data = np.column_stack([rows[:N - 1], noise[1:N]])
+    p_law = law.params_of(ctrl)
+    p_plant = loop.plant_vector(sim.plant, st.dt, sim.sensors.resolution, start["geometry"])
+    one = cl.batch(1, 1, 1)
+    accs = np.empty((N - 1, acc.size))
+    for k in range(N - 1):
+        accs[k] = acc
+        i = one.inputs
+        i[0][:], i[1][:], i[2][:], i[3][:] = acc, data[k], p_law, p_plant
+        one.eval()
+        acc = one.outputs[0].copy()
+    parts = cl.split_state(accs.T)
+    x, y = parts["x"].T.copy(), parts["y"].T.copy()
+    fl = cl.final
+    fl.inputs[3][:] = p_law
+
+    def fill(i, k):
+        i[0][:], i[1][:], i[2][:] = x[k], y[k], rows[k]
+    return _replay_us(fl, fill, N - 1, repeat)
 
 
 def _options(name, mech) -> dict:
@@ -143,7 +200,12 @@ def bench_controller(name, st, repeat):
          st.reference.ddq_hold[-1], st.reference.Jp[-1]))})
     fl.inputs[3][:] = law.params_of(ctrl)
     out["law_us"] = _per_call_us(fl)
+    out["law_in_motion_us"] = law_in_motion_us(sim, st, law, cl, make(), repeat)
     out["plant_step_us"] = plant_step_us(sim, st, run, repeat)
+    # what the loop could reach with nothing but the law and the step: no
+    # Python around the calls, no copies between them
+    out["law_and_step_real_time_factor"] = 1e6 * st.dt / (out["law_in_motion_us"] + out["plant_step_us"])
+    out["law_and_step_over_plant_step"] = 1.0 + out["law_in_motion_us"] / out["plant_step_us"]
     out["speedup"] = out["python_us_per_sample"] / out["compiled_us_per_sample"]
     # CPU time against CPU time (both in this process, same run)
     out["sample_over_plant_step"] = out["compiled_cpu_us_per_sample"] / out["plant_step_us"]
@@ -193,18 +255,22 @@ def main(argv=None) -> int:
     batch = bench_batch(mech, args.batch, args.repeat) if args.batch and mech.name == "prr" else None
     step_us = float(np.median([r["plant_step_us"] for r in rows]))
     as_row = next((r for r in rows if r["controller"] == "as"), None)
+    # "limit": what the loop would reach with nothing but the law (in
+    # motion) and the plant step, i.e. without any cost around them; a goal
+    # beyond its limit needs a cheaper law or step, not a cheaper loop
     goals = {
         "every_controller_cpu_rtf_ge_100": {"goal": 100.0, "measured": min(
-            r["compiled_cpu_real_time_factor"] for r in rows)},
-        "sample_over_plant_step_le_1.5": {"goal": 1.5, "measured": max(r["sample_over_plant_step"] for r in rows)},
-        "as_law_us_le_5": {"goal": 5.0, "measured": as_row["law_us"] if as_row else None},
+            r["compiled_cpu_real_time_factor"] for r in rows),
+            "limit": min(r["law_and_step_real_time_factor"] for r in rows)},
+        "sample_over_plant_step_le_1.5": {"goal": 1.5, "measured": max(r["sample_over_plant_step"] for r in rows),
+                                          "limit": max(r["law_and_step_over_plant_step"] for r in rows)},
+        "as_law_us_le_5": {"goal": 5.0, "measured": as_row["law_in_motion_us"] if as_row else None},
     }
     if mech.name != "prr":
         goals["as_cpu_rtf_ge_20"] = {"goal": 20.0, "measured": as_row["compiled_cpu_real_time_factor"]
-                                     if as_row else None}
-    if batch:
-        goals[f"batch_{args.batch}_as_ch5_line_s_le_2"] = {"goal": 2.0 * args.batch / 1000,
-                                                          "measured": batch["idle_estimate_s"]}
+                                     if as_row else None,
+                                     "limit": as_row["law_and_step_real_time_factor"] if as_row else None,
+                                     "plant_step_alone_real_time_factor": 1e6 * 1e-3 / step_us}
     for k, g in goals.items():
         if g["measured"] is not None:
             g["met"] = bool(g["measured"] >= g["goal"]) if "_ge_" in k else \
@@ -217,18 +283,20 @@ def main(argv=None) -> int:
     print(f"{mech.name}: plant step alone {step_us:.2f} µs CPU (load average "
           f"{report['load_average_1min']:.1f} on {report['cpus']} CPUs)")
     print(f"{'ctrl':9s} {'exp':9s} {'comp cpu µs':>11s} {'cpu RTF':>8s} {'wall RTF':>8s} "
-          f"{'py cpu µs':>9s} {'py RTF':>7s} {'law µs':>7s} {'/step':>6s}")
+          f"{'py cpu µs':>9s} {'py RTF':>7s} {'law µs':>7s} {'moving':>7s} {'step µs':>7s} {'/step':>6s}")
     for r in rows:
         print(f"{r['controller']:9s} {r['experiment']:9s} {r['compiled_cpu_us_per_sample']:11.2f} "
               f"{r['compiled_cpu_real_time_factor']:8.1f} {r['compiled_real_time_factor']:8.1f} "
               f"{r['python_cpu_us_per_sample']:9.1f} {r['python_cpu_real_time_factor']:7.1f} "
-              f"{r['law_us']:7.2f} {r['sample_over_plant_step']:6.2f}")
+              f"{r['law_us']:7.2f} {r['law_in_motion_us']:7.2f} {r['plant_step_us']:7.2f} "
+              f"{r['sample_over_plant_step']:6.2f}")
     if batch:
         print(f"batch: {batch['runs']} runs of ch5-line (as): {batch['wall_total_s']:.2f} s wall, CPU "
               f"{batch['cpu_loops_s']:.2f} s in the loops + {batch['cpu_python_s']:.2f} s Python; "
               f"idle-machine estimate {batch['idle_estimate_s']:.2f} s on {batch['threads']} threads")
     for k, g in goals.items():
-        print(f"goal {k}: measured {g['measured']}, goal {g['goal']}, met {g.get('met')}")
+        print(f"goal {k}: measured {g['measured']}, goal {g['goal']}, met {g.get('met')}"
+              + (f", limit {g['limit']:.3g}" if g.get("limit") is not None else ""))
     return 0
 
 

@@ -272,5 +272,6 @@ class AdaptiveLaw(LawSpec):
             flt._prev = (x["Ap_last"], x["Ab_last"], x["tau_in_last"])
         if logs:
             N, g = logs["theta"].shape
-            ctrl._hist = list(np.column_stack([logs["t"], logs["theta"], logs["P_bound"],
-                                               logs["lam_f"], logs["active"], logs["Q"].reshape(N, g * g)]))
+            # one (N, row) block: the history's rows stacked (not N row objects)
+            ctrl._hist = [np.column_stack([logs["t"], logs["theta"], logs["P_bound"],
+                                           logs["lam_f"], logs["active"], logs["Q"].reshape(N, g * g)])]

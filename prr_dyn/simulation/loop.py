@@ -20,11 +20,15 @@ chunks runs many experiments side by side (:mod:`prr_dyn.simulation.batch`).
 
 Everything is compiled once per mechanism, controller structure and
 substep count into one shared library (cached on disk like the model's,
-:func:`prr_dyn.symbolic.build.load_library`, the one compile path).
+:func:`prr_dyn.symbolic.build.load_library`, the one compile path), with
+that path's flag policy (a source above 1 MB, a 6-UPS's, at -O0: cold
+compile time first) unless ``$PRR_DYN_LOOP_O1`` is set: then at -O1, an
+opt-in for speed (:data:`OPT_IN_FLAGS`).
 """
 from __future__ import annotations
 
 import hashlib
+import os
 import weakref
 from pathlib import Path
 
@@ -47,6 +51,11 @@ CHUNKS = (100, 10, 1)
 #: Runs per thread in one mapped call of a batch (a group); the mapped
 #: functions are built per group size, not per batch size.
 GROUP_PER_THREAD = 8
+
+#: Flags of every loop library when ``$PRR_DYN_LOOP_O1`` is set (any
+#: non-empty value; a separate cache entry). Measured with
+#: ``scripts/bench_loop.py``; see docs/plant.md on the 6-UPS.
+OPT_IN_FLAGS = ("-fPIC", "-O1")
 
 
 def plant_vector(plant, dt: float, resolution: float, geometry) -> np.ndarray:
@@ -245,7 +254,8 @@ def compiled_loop(law, res, mech, *, cache=None) -> CompiledLoop:
         tag = hashlib.sha256(repr(key).encode() + _law_sources()).hexdigest()[:16]
         lib = build.load_library(mech, lambda: loop_functions(law, res, mech), prefix,
                                  f"{prefix}_{tag}", names=names, cache=cache,
-                                 what="the compiled loop", one_file=True)
+                                 what="the compiled loop", one_file=True,
+                                 flags=OPT_IN_FLAGS if os.environ.get("PRR_DYN_LOOP_O1") else None)
     else:
         lib = Compiled(loop_functions(law, res, mech), "vm", None)
     loop = CompiledLoop(law, mech, lib.functions, lib.backend, lib.library)
