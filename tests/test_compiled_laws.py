@@ -204,6 +204,28 @@ def test_sync_gain_matrices_and_diagonal_rule(prr):
         assert_same_run(a, b)
 
 
+def test_numerical_estimator_update_compiled_same_run(prr):
+    """A parameter set above SYMBOLIC_SOLVE (the masses and per-joint
+    friction, 12 parameters) factorizes the information matrix numerically
+    in the generated C (LDL) instead of the symbolic solve and inverse: the
+    compiled loop closes the same run as the Python reference (LAPACK LU),
+    1e-12 and θ̂ to 1e-12 as above (both factorizations backward stable on
+    the symmetric positive-definite matrix; measured 2e-16 on τ)."""
+    from prr_dyn.control.laws.adaptive import SYMBOLIC_SOLVE
+    st, sim = setup_of(prr, "ch5-line")
+    ref = shortened(st.reference, SAMPLES)
+    py = make(st, sim, "as", friction="per_joint")
+    assert py.pset.size > SYMBOLIC_SOLVE
+    a = sim.run(py, ref, progress=False, compiled=False)
+    comp = make(st, sim, "as", friction="per_joint")
+    b = sim.run(comp, ref, progress=False, compiled=True)
+    assert_same_run(a, b)
+    ha, hb = py.history, comp.history
+    scale = np.abs(ha["theta_hat"]).max(axis=0)          # friction entries start at 0
+    assert np.abs(hb["theta_hat"] - ha["theta_hat"]).max(axis=0).max() <= 1e-12 * scale.max()
+    np.testing.assert_allclose(hb["P_bound"], ha["P_bound"], rtol=1e-12)
+
+
 def _one_full_body(prr, joint: int):
     """The 10 parameters of body ``joint`` (1-based) estimated, the rest fixed."""
     from prr_dyn.identification.parameters import ParameterSet, full_set

@@ -26,12 +26,23 @@ __all__ = ["AdaptiveLaw", "bgf_function", "projection_floor"]
 
 _BGF = {}
 
-#: Largest parameter set of a compiled A-S law: the update's symbolic g × g
-#: solve and inverse grow as g³ in generated code. Measured on the loaded
-#: 2-core machine: the five-bar's full set (40) made its closed-loop test
-#: 85 s compiled (the compilation) against 4.6 s on the Python loop; the
-#: 21 masses of the Gough-Stewart compile. Larger sets run in Python.
+#: Largest parameter set of a compiled A-S law. Set when the update's g × g
+#: solve and inverse were symbolic at every size (they grow as g³ in
+#: generated code; now only up to :data:`SYMBOLIC_SOLVE`): measured on the
+#: loaded 2-core machine, the five-bar's full set (40) made its closed-loop
+#: test 85 s compiled (the compilation) against 4.6 s on the Python loop;
+#: the 21 masses of the Gough-Stewart compile. Larger sets run in Python.
 MAX_PARAMETERS = 32
+
+
+#: Largest parameter set whose estimator update solves and inverts its
+#: g × g information matrix symbolically (closed-form expressions, the
+#: cheapest for small g: 0.13 µs for the P-R-R's 3 masses); larger sets
+#: factorize it numerically in the generated code (CasADi's ``ldl`` linear
+#: solver: A and Q are symmetric positive definite). Measured for g = 21
+#: (n = 6; the function alone, generated, compiled by gcc and timed): symbolic 1.9 MB
+#: of C and 89 µs at -O0; LDL 32 kB, 63 µs at -O0, 19 µs at -O1.
+SYMBOLIC_SOLVE = 6
 
 
 def bgf_function(n: int, g: int) -> ca.Function:
@@ -40,13 +51,16 @@ def bgf_function(n: int, g: int) -> ca.Function:
     (θ̂, Q, λ, Y, r̄, W, τ_f − w₀, R, Δt, λ₀, k₀, lower, upper, floor, s) -> (θ̂⁺, Q⁺, λ⁺, ‖P̄⁺‖∞),
     run on the scaled parameters θ/s (Y, W times diag(s); Q that of θ/s):
     the box [lower, upper], then the consistency projection where it is a clip
-    (θ̂ ≥ floor: 0 kg on mass parameters, −∞ elsewhere; :func:`projection_floor`)."""
+    (θ̂ ≥ floor: 0 kg on mass parameters, −∞ elsewhere; :func:`projection_floor`).
+    The solve and the inverse are symbolic up to :data:`SYMBOLIC_SOLVE`
+    parameters, numerical above."""
     if (n, g) not in _BGF:
-        th, Q, lam = ca.SX.sym("theta", g), ca.SX.sym("Q", g, g), ca.SX.sym("lam")
-        Y, r, W = ca.SX.sym("Y", n, g), ca.SX.sym("r", n), ca.SX.sym("W", n, g)
-        rhs, R, dt = ca.SX.sym("rhs", n), ca.SX.sym("R", n), ca.SX.sym("dt")
-        lam0, k0, lo, hi = ca.SX.sym("lambda0"), ca.SX.sym("k0"), ca.SX.sym("lo", g), ca.SX.sym("hi", g)
-        floor, sc = ca.SX.sym("floor", g), ca.SX.sym("scale", g)
+        S = ca.SX if g <= SYMBOLIC_SOLVE else ca.MX
+        th, Q, lam = S.sym("theta", g), S.sym("Q", g, g), S.sym("lam")
+        Y, r, W = S.sym("Y", n, g), S.sym("r", n), S.sym("W", n, g)
+        rhs, R, dt = S.sym("rhs", n), S.sym("R", n), S.sym("dt")
+        lam0, k0, lo, hi = S.sym("lambda0"), S.sym("k0"), S.sym("lo", g), S.sym("hi", g)
+        floor, sc = S.sym("floor", g), S.sym("scale", g)
         ths = th / sc                              # scaled parameters θ/s
         Ysc, Wsc = Y * ca.repmat(sc.T, n, 1), W * ca.repmat(sc.T, n, 1)
         Qp = ca.exp(-lam * dt) * Q
@@ -57,15 +71,18 @@ def bgf_function(n: int, g: int) -> ca.Function:
         b = ca.mtimes(Qp, ths) + dt * ca.mtimes(WR, rhs)
         b = b - dt * ca.mtimes(Ysc.T, r)
         Qn = 0.5 * (Qp + Qp.T)
-        raw = ca.solve(A, b) * sc
+        if S is ca.SX:
+            raw, P = ca.solve(A, b) * sc, ca.inv(Qn)
+        else:
+            raw, P = ca.solve(A, b, "ldl") * sc, ca.solve(Qn, ca.MX.eye(g), "ldl")
         thn = ca.fmax(ca.fmin(ca.fmax(raw, lo), hi), floor)
         active = ca.sum1(ca.vertcat(*[ca.if_else(thn[i] != raw[i], 1.0, 0.0) for i in range(g)]))
-        P = ca.inv(Qn)
         P = 0.5 * (P + P.T)
         pb = ca.mmax(ca.sum2(ca.fabs(P)))
         lamn = lam0 * ca.fmax(0.0, 1.0 - pb / k0)
+        outs = (thn, Qn, lamn, pb, active)
         _BGF[(n, g)] = ca.Function("bgf", [th, Q, lam, Y, r, W, rhs, R, dt, lam0, k0, lo, hi, floor, sc],
-                                   [ca.cse(x) for x in (thn, Qn, lamn, pb, active)],
+                                   [ca.cse(x) for x in outs] if S is ca.SX else list(outs),
                                    ["theta", "Q", "lam", "Y", "r", "W", "rhs", "R", "dt",
                                     "lambda0", "k0", "lower", "upper", "floor", "scale"],
                                    ["theta_next", "Q_next", "lam_next", "P_bound", "active"])
@@ -94,7 +111,7 @@ class AdaptiveLaw(LawSpec):
         projection is not of the fixed-operation form (a structure the
         reference bisects)."""
         if ctrl.pset.size > MAX_PARAMETERS:
-            return (f"{ctrl.pset.size} parameters: the compiled estimator update (a symbolic "
+            return (f"{ctrl.pset.size} parameters: the compiled estimator update (a "
                     f"{ctrl.pset.size} x {ctrl.pset.size} solve and inverse) is built for at most "
                     f"{MAX_PARAMETERS}")
         if projection_floor(ctrl.estimator.projection, ctrl.pset.size) is None:
