@@ -30,8 +30,9 @@ closure solves (at the reading and at the last interval's midpoint, the
 prediction data) and its regressors all depend on the measured reading;
 what depends on the reference alone (J_p^d, q̈^d over the hold) is already
 part of the reference rows, computed once per reference. Timings on a
-shared machine vary by ~2×. ``$PRR_DYN_LOOP_O1=1`` compiles the loop
-libraries at -O1 whatever their size (:data:`prr_dyn.simulation.loop.OPT_IN_FLAGS`).
+shared machine vary by ~2×. ``$PRR_DYN_O1=1`` compiles the loop and plant
+step libraries at -O1 whatever their size
+(:func:`prr_dyn.simulation.loop.opt_in_flags`; the report's ``flags``).
 
 Run: ``python scripts/bench_loop.py [MODEL] [--repeat 3] [--batch 1000] [--json]``.
 """
@@ -275,7 +276,8 @@ def main(argv=None) -> int:
         if g["measured"] is not None:
             g["met"] = bool(g["measured"] >= g["goal"]) if "_ge_" in k else \
                 bool(g["measured"] <= g["goal"])
-    report = {"model": mech.name, "controllers": rows, "plant_step_us": step_us, "batch": batch,
+    from prr_dyn.simulation.loop import opt_in_flags
+    report = {"model": mech.name, "flags": opt_in_flags() or "size policy", "controllers": rows, "plant_step_us": step_us, "batch": batch,
               "goals": goals, "load_average_1min": os.getloadavg()[0], "cpus": os.cpu_count()}
     if args.json:
         print(json.dumps(report, indent=2))

@@ -22,8 +22,8 @@ Everything is compiled once per mechanism, controller structure and
 substep count into one shared library (cached on disk like the model's,
 :func:`prr_dyn.symbolic.build.load_library`, the one compile path), with
 that path's flag policy (a source above 1 MB, a 6-UPS's, at -O0: cold
-compile time first) unless ``$PRR_DYN_LOOP_O1`` is set: then at -O1, an
-opt-in for speed (:data:`OPT_IN_FLAGS`).
+compile time first) unless ``$PRR_DYN_O1`` is set: then at -O1, an opt-in
+for speed (:func:`opt_in_flags`; the simulator's plant step library too).
 """
 from __future__ import annotations
 
@@ -41,7 +41,7 @@ from prr_dyn.symbolic.fast import Compiled, FastFunction
 from prr_dyn.symbolic.step import FRICTION_FIELDS, friction_vector, symbolic_step
 
 __all__ = ["CompiledLoop", "compiled_loop", "CHUNKS", "plant_vector", "initial_state", "last_applied",
-           "check_finite"]
+           "check_finite", "opt_in_flags"]
 
 #: Chunk lengths (samples) of the compiled iteration, largest first: a run
 #: of N samples takes ⌊(N−1)/100⌋ + (digit sums) calls, at most 27 besides
@@ -52,10 +52,17 @@ CHUNKS = (100, 10, 1)
 #: functions are built per group size, not per batch size.
 GROUP_PER_THREAD = 8
 
-#: Flags of every loop library when ``$PRR_DYN_LOOP_O1`` is set (any
-#: non-empty value; a separate cache entry). Measured with
-#: ``scripts/bench_loop.py``; see docs/plant.md on the 6-UPS.
+#: Flags of every per-sample library (the compiled loops, the plant step)
+#: when ``$PRR_DYN_O1`` is set (any non-empty value; separate cache
+#: entries). Measured with ``scripts/bench_loop.py``: docs/architecture.md,
+#: "Where a compiled sample's time goes".
 OPT_IN_FLAGS = ("-fPIC", "-O1")
+
+
+def opt_in_flags():
+    """:data:`OPT_IN_FLAGS` if ``$PRR_DYN_O1`` is set, else None (the
+    compile path's size policy, :func:`prr_dyn.symbolic.build.optimization_flags`)."""
+    return OPT_IN_FLAGS if os.environ.get("PRR_DYN_O1") else None
 
 
 def plant_vector(plant, dt: float, resolution: float, geometry) -> np.ndarray:
@@ -255,7 +262,7 @@ def compiled_loop(law, res, mech, *, cache=None) -> CompiledLoop:
         lib = build.load_library(mech, lambda: loop_functions(law, res, mech), prefix,
                                  f"{prefix}_{tag}", names=names, cache=cache,
                                  what="the compiled loop", one_file=True,
-                                 flags=OPT_IN_FLAGS if os.environ.get("PRR_DYN_LOOP_O1") else None)
+                                 flags=opt_in_flags())
     else:
         lib = Compiled(loop_functions(law, res, mech), "vm", None)
     loop = CompiledLoop(law, mech, lib.functions, lib.backend, lib.library)

@@ -85,7 +85,9 @@ def resources(mech, substeps: int | None = None) -> Resources:
         base = next(iter(per.values()), None)
         funcs = base.funcs if base else reduced.reduced_functions(mech)
         compiled = base.compiled if base else export.load_compiled(mech, funcs=funcs)
-        per[substeps] = Resources(funcs, compiled, step.load_step(mech, funcs, substeps=substeps))
+        from prr_dyn.simulation.loop import opt_in_flags
+        per[substeps] = Resources(funcs, compiled, step.load_step(mech, funcs, substeps=substeps,
+                                                                  flags=opt_in_flags()))
     return per[substeps]
 
 
