@@ -13,7 +13,7 @@ import casadi as ca
 
 from . import lie
 
-__all__ = ["NEWTON_ITERATIONS", "solve", "closure_function"]
+__all__ = ["NEWTON_ITERATIONS", "solve", "newton_step", "closure_function"]
 
 #: Maximum Newton iterations of the closure solve. Newton converges
 #: quadratically: from a warm start within 1 mm (a 1 kHz step at 1 m/s) the
@@ -42,6 +42,14 @@ def _embed(model, ip, x):
     for k, i in enumerate(ip):
         dv[i] = x[k]
     return dv
+
+
+def newton_step(model, ip, phi_r, Kp, q):
+    """One Newton (Gauss-Newton if K_r,p is tall) step of the closure on the
+    group: q ⊕ (−K_r,p⁺ Φ_r) on the passive coordinates ``ip`` (velocity
+    indices), from the kept residual rows ``phi_r`` = Φ_r(q) (m | rad) and
+    their passive tangent Jacobian ``Kp`` = K_r,p(q), both at q."""
+    return lie.integrate(model, q, _embed(model, ip, -solve(Kp, phi_r)))
 
 
 def _chart(model, ip, q0, x):
@@ -126,7 +134,6 @@ def closure_function(mech, q, phi, Kr, rows, tol, max_iter, method="rootfinder",
     qk = start(ca.SX, q_guess, q_a)
     if ip and r_idx:
         for _ in range(max_iter):
-            r_k, Kp_k = rfun(qk, *sg)
-            qk = lie.integrate(model, qk, _embed(model, ip, -solve(Kp_k, r_k)))
+            qk = newton_step(model, ip, *rfun(qk, *sg), qk)
     return ca.Function("closure", [q_a, q_guess] + sg, [ca.densify(ca.cse(o)) for o in result(qk, sg)],
                        *names)

@@ -29,11 +29,16 @@ the controllers do not know the calibration errors.
     One plant step of length ``h`` (s) under a constant (zero-order-hold)
     τ_a: ``substeps`` classical Runge-Kutta-4 steps of the ODE
     d/dt (q_a, q̇_a) = (q̇_a, plant_fd(closure(q_a), q̇_a, τ_a)) — the state is
-    in actuated coordinates and *every stage* solves the closure (Newton,
-    warm-started from ``q_guess``), so the loop never drifts. ``q⁺`` is the
-    closed configuration at the end, ``residual`` = max |Φ(q⁺)| (m),
+    in actuated coordinates and every stage's forward dynamics is evaluated
+    at the closed configuration of its own q_a, so the loop never drifts: a
+    substep's start and the step's end by the convergent Newton solve
+    (warm-started from ``q_guess``, then from a first-order prediction),
+    the three inner stages by one Newton step from a first-order prediction
+    (:func:`_rk4_substep`: O(h⁴) from the convergent solve, round-off).
+    ``q⁺`` is the closed configuration at the end, ``residual`` = max |Φ(q⁺)| (m),
     ``velocity_residual`` = max |K(q⁺) T(q⁺) q̇_a⁺| (m/s), ``converged`` = 1 iff
-    every closure solve of the step converged, ``y⁺`` the encoder reading
+    every convergent closure solve of the step converged and every inner
+    stage's max |Φ| ≤ :data:`STAGE_TOLERANCE`·max(1, L), ``y⁺`` the encoder reading
     δ·⌊(q_a⁺ + noise)/δ + ½⌉ (δ = ``resolution``; δ = 0: no quantization).
     One call of the compiled library per control sample.
 
@@ -73,7 +78,7 @@ from prr_dyn.model.kinematics import pose_coordinates
 
 from prr_dyn.model.geometry import layout as geometry_layout
 
-from . import build, lie, reduced, tree
+from . import build, lie, newton, reduced, tree
 from .se3 import modelled
 from .codegen import c_prefix
 from .fast import Compiled
@@ -91,6 +96,15 @@ __all__ = ["StepFunctions", "step_functions", "load_step", "symbolic_step", "DEF
 #: Coulomb term (m ≥ the armature); a plant keeps h F_s/(ε m) below 1 (RK4 is
 #: stable to 2.8; the lab profile's values: docs/plant.md).
 DEFAULT_SUBSTEPS = 1
+
+#: Newton steps of an RK4 stage's closure from its first-order prediction
+#: (:func:`_rk4_substep`); the substeps' start and the step's end keep the
+#: convergent solve.
+STAGE_NEWTON_STEPS = 1
+
+#: A stage's closure counts as solved (the step's ``converged``) if
+#: max |Φ| ≤ this per metre of mechanism (placeholder, set from measurement).
+STAGE_TOLERANCE = 1e-9
 
 
 #: The functions of :class:`StepFunctions`, in library order.
@@ -194,7 +208,13 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
     vres = ca.Function("velocity_residual", [q, dq_a, gam],
                        [ca.mmax(ca.fabs(ca.mtimes(plant.K(q, gam), ca.mtimes(Tg, dq_a))))])
 
-    # -- RK4 step (MX: the closure is a rootfinder) ------------------------------
+    # -- one RK4 substep from a closed q1 (SX): the stages' closure by prediction
+    # and Newton step, no rootfinder (see _rk4_substep)
+    plant_fd_T = ca.Function("plant_fd_T", [q, dq_a, tau, pi, arm, fric, gam],
+                             [ddq, plant.T(q, dq_a, gam)[0]])
+    substep = _rk4_substep(mech, plant, plant_fd_T, n_pi, fric.shape[0], n_g)
+
+    # -- RK4 step (MX: the substeps' start and the end solve the closure by a rootfinder)
     Q_a, V_a, Qg = ca.MX.sym("q_a", n), ca.MX.sym("dq_a", n), ca.MX.sym("q_guess", model.nq)
     Tau, Pi = ca.MX.sym("tau_a", n), ca.MX.sym("pi", n_pi)
     Arm, Fric, h = ca.MX.sym("armature", n), ca.MX.sym("friction", fric.shape[0]), ca.MX.sym("h")
@@ -207,22 +227,14 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
         oks.append(ok)
         return qf
 
-    def f(qa, va, guess):
-        qf = closed(qa, guess)
-        return va, plant_fd(qf, va, Tau, Pi, Arm, Fric, Gam), qf
-
     hs = h / substeps
     qa, va, guess = Q_a, V_a, Qg
     for _ in range(substeps):
-        # each closure solve warm-starts from the nearest earlier solution:
-        # stage 3 from stage 2 (the same midpoint to O(h²)), the end from stage 4
-        k1q, k1v, q1 = f(qa, va, guess)
-        k2q, k2v, q2 = f(qa + 0.5 * hs * k1q, va + 0.5 * hs * k1v, q1)
-        k3q, k3v, q3 = f(qa + 0.5 * hs * k2q, va + 0.5 * hs * k2v, q2)
-        k4q, k4v, q4 = f(qa + hs * k3q, va + hs * k3v, q3)
-        qa = qa + hs / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
-        va = va + hs / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
-        guess = q4
+        # the substep's start from the warm start (the previous sample's q⁺:
+        # already closed, the rootfinder's first check exits), the end from
+        # the last stage's first-order prediction (O(h⁴) away: one iteration)
+        qa, va, guess, stage_res = substep(closed(qa, guess), qa, va, Tau, Pi, Arm, Fric, Gam, hs)
+        oks.append(ca.if_else(stage_res <= STAGE_TOLERANCE * max(1.0, mech.characteristic_length), 1, 0))
     q_end = closed(qa, guess)
     res_max = _max_abs(plant.phi(q_end, Gam))
     ok = oks[0]
@@ -252,6 +264,62 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
                                 ["q_a", "q_guess", "geometry"], ["q", "residual", "converged"])
     return StepFunctions(plant_fd, step, task, model_fun, plant_closure, plant_phi, plant_pose,
                          int(substeps))
+
+
+def _rk4_substep(mech, plant, fd_T, n_pi, n_fric, n_g) -> ca.Function:
+    """substep(q1, q_a, dq_a, tau_a, pi, armature, friction, geometry, h) -> q_a⁺, dq_a⁺, q_pred, stage_residual
+
+    One classical RK4 step of length h (s) of d/dt (q_a, q̇_a) = (q̇_a, plant_fd)
+    from the closed configuration q1 at q_a (Φ(q1) = 0). Stage s > 1 needs
+    the closure at its own q_a,s; it is predicted to first order from the
+    previous stage's closed q_{s−1} and T(q_{s−1}), which the previous
+    stage's forward dynamics already holds (∂q/∂q_a = T):
+    q̃_s = q_{s−1} ⊕ T(q_{s−1})(q_a,s − q_a,s−1), exact on the actuated
+    coordinates, O(|Δq_a|²) off on the passive ones (|Δq_a| ≤ h|q̇_a|/2:
+    ≤ 0.5 mm at 1 m/s, 1 kHz), then :data:`STAGE_NEWTON_STEPS` Newton steps
+    (quadratic: one leaves O(|Δq_a|⁴), round-off on every preset; measured
+    in docs/architecture.md). ``q_pred`` is the prediction at q_a⁺ from the
+    fourth stage (|Δq_a| = O(h²)), the warm start of the end's full solve;
+    ``stage_residual`` = max |Φ| (m) of the three corrected stages. SX, one
+    expression graph: the stage's Φ and K_r,p share their kinematics with the
+    forward dynamics' T."""
+    model = mech.model
+    n, nq = mech.n, model.nq
+    ip, rows = [int(i) for i in mech.idx_p], [int(r) for r in plant.rows]
+    q1, qa, va = ca.SX.sym("q1", nq), ca.SX.sym("q_a", n), ca.SX.sym("dq_a", n)
+    tau, pi, arm = ca.SX.sym("tau_a", n), ca.SX.sym("pi", n_pi), ca.SX.sym("armature", n)
+    fric, gam, h = ca.SX.sym("friction", n_fric), ca.SX.sym("geometry", n_g), ca.SX.sym("h")
+    residuals = []
+
+    def correct(q_prev, T_prev, d_qa):
+        qs = lie.integrate(model, q_prev, ca.mtimes(T_prev, d_qa))
+        for _ in range(STAGE_NEWTON_STEPS if ip and rows else 0):
+            phi_r = plant.phi(qs, gam)[rows]
+            qs = newton.newton_step(model, ip, phi_r, plant.K(qs, gam)[rows, ip], qs)
+        residuals.append(_max_abs(plant.phi(qs, gam)))
+        return qs
+
+    def fd(qs, vs):
+        return fd_T(qs, vs, tau, pi, arm, fric, gam)
+
+    k1v, T1 = fd(q1, va)
+    qa2, va2 = qa + 0.5 * h * va, va + 0.5 * h * k1v
+    q2 = correct(q1, T1, qa2 - qa)
+    k2v, T2 = fd(q2, va2)
+    qa3, va3 = qa + 0.5 * h * va2, va + 0.5 * h * k2v
+    q3 = correct(q2, T2, qa3 - qa2)
+    k3v, T3 = fd(q3, va3)
+    qa4, va4 = qa + h * va3, va + h * k3v
+    q4 = correct(q3, T3, qa4 - qa3)
+    k4v, T4 = fd(q4, va4)
+    qa_next = qa + h / 6 * (va + 2 * va2 + 2 * va3 + va4)
+    va_next = va + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+    q_pred = lie.integrate(model, q4, ca.mtimes(T4, qa_next - qa4))
+    stage_res = ca.mmax(ca.vertcat(*residuals))
+    return ca.Function("rk4_substep", [q1, qa, va, tau, pi, arm, fric, gam, h],
+                       ca.cse([qa_next, va_next, q_pred, stage_res]),   # one graph: shared
+                       ["q1", "q_a", "dq_a", "tau_a", "pi", "armature", "friction", "geometry", "h"],
+                       ["q_a_next", "dq_a_next", "q_pred", "stage_residual"])
 
 
 def _max_abs(x):
