@@ -291,12 +291,13 @@ def _rk4_substep(mech, plant, fd_T, n_pi, n_fric, n_g) -> ca.Function:
     fric, gam, h = ca.SX.sym("friction", n_fric), ca.SX.sym("geometry", n_g), ca.SX.sym("h")
     residuals = []
 
-    def correct(q_prev, T_prev, d_qa):
+    def correct(q_prev, T_prev, d_qa, stage=True):
         qs = lie.integrate(model, q_prev, ca.mtimes(T_prev, d_qa))
         for _ in range(STAGE_NEWTON_STEPS if ip and rows else 0):
             phi_r = plant.phi(qs, gam)[rows]
             qs = newton.newton_step(model, ip, phi_r, plant.K(qs, gam)[rows, ip], qs)
-        residuals.append(_max_abs(plant.phi(qs, gam)))
+        if stage:
+            residuals.append(_max_abs(plant.phi(qs, gam)))
         return qs
 
     def fd(qs, vs):
@@ -314,7 +315,7 @@ def _rk4_substep(mech, plant, fd_T, n_pi, n_fric, n_g) -> ca.Function:
     k4v, T4 = fd(q4, va4)
     qa_next = qa + h / 6 * (va + 2 * va2 + 2 * va3 + va4)
     va_next = va + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
-    q_pred = lie.integrate(model, q4, ca.mtimes(T4, qa_next - qa4))
+    q_pred = correct(q4, T4, qa_next - qa4, stage=False)
     stage_res = ca.mmax(ca.vertcat(*residuals))
     return ca.Function("rk4_substep", [q1, qa, va, tau, pi, arm, fric, gam, h],
                        ca.cse([qa_next, va_next, q_pred, stage_res]),   # one graph: shared
