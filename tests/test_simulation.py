@@ -175,3 +175,28 @@ def test_bad_configuration(prr):
         simulation.SensorConfig(resolution=-1.0)
     with pytest.raises(InputValueError):
         simulation.PlantConfig.default(prr, damping=[1.0, 2.0])
+
+
+def test_step_flags_an_unclosed_stage(prr):
+    """The RK4 inner stages close by one Newton step from a first-order
+    prediction (prr_dyn.symbolic.step._rk4_substep). At h = 1 ms and 0.3 m/s
+    the step converges; at h = 40 ms the stages' q_a move 6 mm, the one step
+    leaves max |Φ| far above its STAGE_TOLERANCE (error ~ (6 mm)⁴·curvature³)
+    while the end's convergent solve still closes the loop: ``converged``
+    must be 0 (the simulator then raises ClosureError), not a silently
+    wrong stage."""
+    from prr_dyn.model.closure import CLOSURE_TOLERANCE
+    sim = simulation.Simulator(prr)
+    step = sim.res.step.step
+    s = prr.state(prr.neutral[prr.idx_qa], [0.3, -0.2, 0.25])
+    p = sim.plant
+    fixed = (np.zeros(3), p.pi, p.armature, friction_vector(p.friction))
+    out = {}
+    for h in (1e-3, 4e-2):
+        o = step(s.q[prr.idx_qa], s.v_a, s.q, *fixed, h, np.zeros(3), 0.0, sim.geometry)
+        out[h] = (float(np.asarray(o[5]).ravel()[0]), float(np.asarray(o[3]).ravel()[0]))
+    assert out[1e-3][0] == 1.0
+    assert out[4e-2][0] == 0.0, out
+    # the end's convergent solve closed the loop to its own tolerance: the
+    # stage check is what flagged the step
+    assert out[4e-2][1] <= CLOSURE_TOLERANCE * max(1.0, prr.characteristic_length), out

@@ -102,9 +102,15 @@ DEFAULT_SUBSTEPS = 1
 #: convergent solve.
 STAGE_NEWTON_STEPS = 1
 
-#: A stage's closure counts as solved (the step's ``converged``) if
-#: max |Φ| ≤ this per metre of mechanism (placeholder, set from measurement).
-STAGE_TOLERANCE = 1e-9
+#: An inner stage's closure counts as solved (the step's ``converged``) if
+#: its max |Φ| after the Newton step is ≤ this per metre of mechanism. The
+#: presets' stages measured ≤ 2.4e-13 m (the one step leaves
+#: O(|Δq_a|⁴)·curvature, not round-off), 400× below; a stage error e moves
+#: q̇_a⁺ by about (h/3)|∂f/∂q| e (f the forward dynamics), third-order small
+#: in h beside the step. Above it the prediction was too far for one step
+#: (a far too long h, an absurd velocity): the step reports not converged
+#: (the simulator's ClosureError) instead of a silently wrong stage.
+STAGE_TOLERANCE = 1e-10
 
 
 #: The functions of :class:`StepFunctions`, in library order.
@@ -277,9 +283,10 @@ def _rk4_substep(mech, plant, fd_T, n_pi, n_fric, n_g) -> ca.Function:
     q̃_s = q_{s−1} ⊕ T(q_{s−1})(q_a,s − q_a,s−1), exact on the actuated
     coordinates, O(|Δq_a|²) off on the passive ones (|Δq_a| ≤ h|q̇_a|/2:
     ≤ 0.5 mm at 1 m/s, 1 kHz), then :data:`STAGE_NEWTON_STEPS` Newton steps
-    (quadratic: one leaves O(|Δq_a|⁴), round-off on every preset; measured
-    in docs/architecture.md). ``q_pred`` is the prediction at q_a⁺ from the
-    fourth stage (|Δq_a| = O(h²)), the warm start of the end's full solve;
+    (quadratic: one leaves O(|Δq_a|⁴)·curvature, ≤ 2.4e-13 m measured on
+    the presets; docs/architecture.md). ``q_pred`` is the prediction at
+    q_a⁺ from the fourth stage (|Δq_a| = O(h²)) after the same Newton step,
+    the warm start of the end's convergent solve (its first check passes);
     ``stage_residual`` = max |Φ| (m) of the three corrected stages. SX, one
     expression graph: the stage's Φ and K_r,p share their kinematics with the
     forward dynamics' T."""
