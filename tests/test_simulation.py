@@ -178,10 +178,10 @@ def test_bad_configuration(prr):
 
 
 def test_step_flags_an_unclosed_stage(prr):
-    """The RK4 inner stages close by one Newton step from a first-order
+    """The RK4 inner stages close by one Newton step from a second-order
     prediction (prr_dyn.symbolic.step._rk4_substep). At h = 1 ms and 0.3 m/s
     the step converges; at h = 40 ms the stages' q_a move 6 mm, the one step
-    leaves max |Φ| far above its STAGE_TOLERANCE (error ~ (6 mm)⁴·curvature³)
+    leaves max |Φ| above the closure tolerance (error ~ (6 mm)⁶·curvature⁵)
     while the end's convergent solve still closes the loop: ``converged``
     must be 0 (the simulator then raises ClosureError), not a silently
     wrong stage."""

@@ -33,12 +33,12 @@ the controllers do not know the calibration errors.
     at the closed configuration of its own q_a, so the loop never drifts: a
     substep's start and the step's end by the convergent Newton solve
     (warm-started from ``q_guess``, then from a first-order prediction),
-    the three inner stages by one Newton step from a first-order prediction
-    (:func:`_rk4_substep`: O(h⁴) from the convergent solve, round-off).
+    the three inner stages by one Newton step from a second-order
+    prediction (:func:`_rk4_substep`; measured at round-off).
     ``q⁺`` is the closed configuration at the end, ``residual`` = max |Φ(q⁺)| (m),
     ``velocity_residual`` = max |K(q⁺) T(q⁺) q̇_a⁺| (m/s), ``converged`` = 1 iff
-    every convergent closure solve of the step converged and every inner
-    stage's max |Φ| ≤ :data:`STAGE_TOLERANCE`·max(1, L), ``y⁺`` the encoder reading
+    every closure of the step, the inner stages' included, holds to the
+    closure tolerance (1e-14 m per metre of mechanism), ``y⁺`` the encoder reading
     δ·⌊(q_a⁺ + noise)/δ + ½⌉ (δ = ``resolution``; δ = 0: no quantization).
     One call of the compiled library per control sample.
 
@@ -97,20 +97,14 @@ __all__ = ["StepFunctions", "step_functions", "load_step", "symbolic_step", "DEF
 #: stable to 2.8; the lab profile's values: docs/plant.md).
 DEFAULT_SUBSTEPS = 1
 
-#: Newton steps of an RK4 stage's closure from its first-order prediction
-#: (:func:`_rk4_substep`); the substeps' start and the step's end keep the
-#: convergent solve.
+#: Newton steps of an inner RK4 stage's closure from its second-order
+#: prediction (:func:`_rk4_substep`; the substeps' start and the step's end
+#: keep the convergent solve). One suffices: the prediction is O((h|q̇_a|)³)
+#: off, one quadratic step leaves O((h|q̇_a|)⁶), measured ≤ 4.2e-16 m on
+#: the P-R-R presets; on the P-R-R at 0.3 m/s it closes the stages to the
+#: closure tolerance up to h = 10 ms (not at 20 ms: the step then reports not
+#: converged, tests/test_simulation.py).
 STAGE_NEWTON_STEPS = 1
-
-#: An inner stage's closure counts as solved (the step's ``converged``) if
-#: its max |Φ| after the Newton step is ≤ this per metre of mechanism. The
-#: presets' stages measured ≤ 2.4e-13 m (the one step leaves
-#: O(|Δq_a|⁴)·curvature, not round-off), 400× below; a stage error e moves
-#: q̇_a⁺ by about (h/3)|∂f/∂q| e (f the forward dynamics), third-order small
-#: in h beside the step. Above it the prediction was too far for one step
-#: (a far too long h, an absurd velocity): the step reports not converged
-#: (the simulator's ClosureError) instead of a silently wrong stage.
-STAGE_TOLERANCE = 1e-10
 
 
 #: The functions of :class:`StepFunctions`, in library order.
@@ -210,14 +204,14 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
                        ["q", "dq_a"], ["pose", "J_x", "Jdot_dq"])
 
     # -- velocity constraint residual  K T dq_a (the plant's) -------------------
-    Tg = plant.T(q, dq_a, gam)[0]
+    Tg, Tdotg = plant.T(q, dq_a, gam)         # the plant's (also the RK4 stages')
     vres = ca.Function("velocity_residual", [q, dq_a, gam],
                        [ca.mmax(ca.fabs(ca.mtimes(plant.K(q, gam), ca.mtimes(Tg, dq_a))))])
 
     # -- one RK4 substep from a closed q1 (SX): the stages' closure by prediction
     # and Newton step, no rootfinder (see _rk4_substep)
     plant_fd_T = ca.Function("plant_fd_T", [q, dq_a, tau, pi, arm, fric, gam],
-                             [ddq, plant.T(q, dq_a, gam)[0]])
+                             [ddq, Tg, ca.mtimes(Tdotg, dq_a)])
     substep = _rk4_substep(mech, plant, plant_fd_T, n_pi, fric.shape[0], n_g)
 
     # -- RK4 step (MX: the substeps' start and the end solve the closure by a rootfinder)
@@ -240,7 +234,7 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
         # already closed, the rootfinder's first check exits), the end from
         # the last stage's first-order prediction (O(h⁴) away: one iteration)
         qa, va, guess, stage_res = substep(closed(qa, guess), qa, va, Tau, Pi, Arm, Fric, Gam, hs)
-        oks.append(ca.if_else(stage_res <= STAGE_TOLERANCE * max(1.0, mech.characteristic_length), 1, 0))
+        oks.append(ca.if_else(stage_res <= plant.tolerance, 1, 0))   # the closure's own
     q_end = closed(qa, guess)
     res_max = _max_abs(plant.phi(q_end, Gam))
     ok = oks[0]
@@ -277,19 +271,18 @@ def _rk4_substep(mech, plant, fd_T, n_pi, n_fric, n_g) -> ca.Function:
 
     One classical RK4 step of length h (s) of d/dt (q_a, q̇_a) = (q̇_a, plant_fd)
     from the closed configuration q1 at q_a (Φ(q1) = 0). Stage s > 1 needs
-    the closure at its own q_a,s; it is predicted to first order from the
-    previous stage's closed q_{s−1} and T(q_{s−1}), which the previous
-    stage's forward dynamics already holds (∂q/∂q_a = T):
-    q̃_s = q_{s−1} ⊕ T(q_{s−1})(q_a,s − q_a,s−1), exact on the actuated
-    coordinates, O(|Δq_a|²) off on the passive ones (|Δq_a| ≤ h|q̇_a|/2:
-    ≤ 0.5 mm at 1 m/s, 1 kHz), then :data:`STAGE_NEWTON_STEPS` Newton steps
-    (quadratic: one leaves O(|Δq_a|⁴)·curvature, ≤ 2.4e-13 m measured on
-    the presets; docs/architecture.md). ``q_pred`` is the prediction at
-    q_a⁺ from the fourth stage (|Δq_a| = O(h²)) after the same Newton step,
-    the warm start of the end's convergent solve (its first check passes);
-    ``stage_residual`` = max |Φ| (m) of the three corrected stages. SX, one
-    expression graph: the stage's Φ and K_r,p share their kinematics with the
-    forward dynamics' T."""
+    the closure at its own q_a,s. It is predicted from the previous stage's
+    closed q_{s−1}, whose forward dynamics already holds T and Ṫ q̇_a
+    (∂q/∂q_a = T; along q̇_a the second derivative is Ṫ q̇_a):
+    q̃_s = q_{s−1} ⊕ (T Δ + ½ c² Ṫ q̇_a,s−1) with Δ = q_a,s − q_a,s−1 and
+    Δ = c q̇_a,s−1 + O(h²) (c = h/2 for stages 2 and 4; stage 3 and the end
+    move Δ = O(h²) and take the first-order term). Exact on the actuated
+    coordinates, O((h|q̇_a|)³) off on the passive ones; then
+    :data:`STAGE_NEWTON_STEPS` Newton steps (quadratic). ``q_pred`` is the
+    end's prediction after the same Newton step, the warm start of the end's
+    convergent solve (its first check passes); ``stage_residual`` = max |Φ|
+    (m) of the three corrected stages. SX, one expression graph: a stage's
+    Φ and K_r,p share their kinematics with its forward dynamics' T."""
     model = mech.model
     n, nq = mech.n, model.nq
     ip, rows = [int(i) for i in mech.idx_p], [int(r) for r in plant.rows]
@@ -298,8 +291,8 @@ def _rk4_substep(mech, plant, fd_T, n_pi, n_fric, n_g) -> ca.Function:
     fric, gam, h = ca.SX.sym("friction", n_fric), ca.SX.sym("geometry", n_g), ca.SX.sym("h")
     residuals = []
 
-    def correct(q_prev, T_prev, d_qa, stage=True):
-        qs = lie.integrate(model, q_prev, ca.mtimes(T_prev, d_qa))
+    def correct(q_prev, T_prev, d_qa, curvature=0, stage=True):
+        qs = lie.integrate(model, q_prev, ca.mtimes(T_prev, d_qa) + 0.5 * curvature)
         for _ in range(STAGE_NEWTON_STEPS if ip and rows else 0):
             phi_r = plant.phi(qs, gam)[rows]
             qs = newton.newton_step(model, ip, phi_r, plant.K(qs, gam)[rows, ip], qs)
@@ -310,19 +303,21 @@ def _rk4_substep(mech, plant, fd_T, n_pi, n_fric, n_g) -> ca.Function:
     def fd(qs, vs):
         return fd_T(qs, vs, tau, pi, arm, fric, gam)
 
-    k1v, T1 = fd(q1, va)
+    # Δq_a of stages 2 and 4 is (h/2) q̇_a,s−1 + O(h²): their prediction adds the
+    # second-order term ½ (h/2)² Ṫ q̇_a of the previous stage (its bias's)
+    k1v, T1, A1 = fd(q1, va)
     qa2, va2 = qa + 0.5 * h * va, va + 0.5 * h * k1v
-    q2 = correct(q1, T1, qa2 - qa)
-    k2v, T2 = fd(q2, va2)
+    q2 = correct(q1, T1, qa2 - qa, (0.5 * h) ** 2 * A1)
+    k2v, T2, _ = fd(q2, va2)
     qa3, va3 = qa + 0.5 * h * va2, va + 0.5 * h * k2v
-    q3 = correct(q2, T2, qa3 - qa2)
-    k3v, T3 = fd(q3, va3)
+    q3 = correct(q2, T2, qa3 - qa2)                             # Δq_a = h²/4 q̈_a,1
+    k3v, T3, A3 = fd(q3, va3)
     qa4, va4 = qa + h * va3, va + h * k3v
-    q4 = correct(q3, T3, qa4 - qa3)
-    k4v, T4 = fd(q4, va4)
+    q4 = correct(q3, T3, qa4 - qa3, (0.5 * h) ** 2 * A3)
+    k4v, T4, _ = fd(q4, va4)
     qa_next = qa + h / 6 * (va + 2 * va2 + 2 * va3 + va4)
     va_next = va + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
-    q_pred = correct(q4, T4, qa_next - qa4, stage=False)
+    q_pred = correct(q4, T4, qa_next - qa4, stage=False)       # Δq_a = O(h²)
     stage_res = ca.mmax(ca.vertcat(*residuals))
     return ca.Function("rk4_substep", [q1, qa, va, tau, pi, arm, fric, gam, h],
                        ca.cse([qa_next, va_next, q_pred, stage_res]),   # one graph: shared
