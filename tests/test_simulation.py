@@ -181,7 +181,7 @@ def test_step_flags_an_unclosed_stage(prr):
     """The RK4 inner stages close by one Newton step from a second-order
     prediction (prr_dyn.symbolic.step._rk4_substep). At h = 1 ms and 0.3 m/s
     the step converges; at h = 40 ms the stages' q_a move 6 mm, the one step
-    leaves max |Φ| above the closure tolerance (error ~ (6 mm)⁶·curvature⁵)
+    leaves max |Φ| above STAGE_TOLERANCE (error ~ (6 mm)⁶·curvature⁵)
     while the end's convergent solve still closes the loop: ``converged``
     must be 0 (the simulator then raises ClosureError), not a silently
     wrong stage."""

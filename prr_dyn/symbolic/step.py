@@ -37,8 +37,8 @@ the controllers do not know the calibration errors.
     prediction (:func:`_rk4_substep`; measured at round-off).
     ``q⁺`` is the closed configuration at the end, ``residual`` = max |Φ(q⁺)| (m),
     ``velocity_residual`` = max |K(q⁺) T(q⁺) q̇_a⁺| (m/s), ``converged`` = 1 iff
-    every closure of the step, the inner stages' included, holds to the
-    closure tolerance (1e-14 m per metre of mechanism), ``y⁺`` the encoder reading
+    every convergent closure solve of the step converged and every inner
+    stage's max |Φ| ≤ :data:`STAGE_TOLERANCE`·max(1, L), ``y⁺`` the encoder reading
     δ·⌊(q_a⁺ + noise)/δ + ½⌉ (δ = ``resolution``; δ = 0: no quantization).
     One call of the compiled library per control sample.
 
@@ -101,10 +101,20 @@ DEFAULT_SUBSTEPS = 1
 #: prediction (:func:`_rk4_substep`; the substeps' start and the step's end
 #: keep the convergent solve). One suffices: the prediction is O((h|q̇_a|)³)
 #: off, one quadratic step leaves O((h|q̇_a|)⁶), measured ≤ 4.2e-16 m on
-#: the P-R-R presets; on the P-R-R at 0.3 m/s it closes the stages to the
-#: closure tolerance up to h = 10 ms (not at 20 ms: the step then reports not
-#: converged, tests/test_simulation.py).
+#: the P-R-R presets at 1 kHz.
 STAGE_NEWTON_STEPS = 1
+
+#: An inner stage's closure counts as solved (the step's ``converged``) if
+#: max |Φ| after its Newton step is ≤ this per metre of mechanism. Not the
+#: closure tolerance (1e-14): the stage residual grows as (h|q̇_a|)⁶ and
+#: passes 1e-14 near h|q̇_a| ≈ 4 mm (the P-R-R at 4 ms, 1 m/s), where the
+#: RK4 step's own local error is ~1e-8; a stage error e changes the step by
+#: O(h e), of higher order in h than RK4's O(h⁵), so a stage residual far
+#: below 1e-10 is an integration error the step's truncation dominates, not
+#: a loop gap (the end's convergent solve closes q⁺ to 1e-14). Above it the
+#: prediction was too far for one step (h|q̇_a| ≳ 1 cm): not converged, the
+#: simulator's ClosureError, instead of a silently wrong stage.
+STAGE_TOLERANCE = 1e-10
 
 
 #: The functions of :class:`StepFunctions`, in library order.
@@ -234,7 +244,7 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
         # already closed, the rootfinder's first check exits), the end from
         # the last stage's first-order prediction (O(h⁴) away: one iteration)
         qa, va, guess, stage_res = substep(closed(qa, guess), qa, va, Tau, Pi, Arm, Fric, Gam, hs)
-        oks.append(ca.if_else(stage_res <= plant.tolerance, 1, 0))   # the closure's own
+        oks.append(ca.if_else(stage_res <= STAGE_TOLERANCE * max(1.0, mech.characteristic_length), 1, 0))
     q_end = closed(qa, guess)
     res_max = _max_abs(plant.phi(q_end, Gam))
     ok = oks[0]
