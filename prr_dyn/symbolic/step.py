@@ -91,7 +91,9 @@ __all__ = ["StepFunctions", "step_functions", "load_step", "symbolic_step", "DEF
 #: 8 N·s/m of damping), so one RK4 step per 1 ms sample already has a local
 #: error of O(h⁵): on ch5-line (the fastest preset) one substep and eight
 #: differ by 2.4e-12 m, six orders below the encoder's 1.5 µm count
-#: (tests/test_simulation.py measures the order, scripts/bench_sim.py the cost).
+#: (measured with convergent solves at every stage; the present step equals
+#: that one to ≤ 2e-15 m, scripts/step_accuracy.py; tests/test_simulation.py
+#: measures the order, scripts/bench_loop.py the cost).
 #: Drive friction adds, near zero velocity, the rate F_s/(ε m) of its smoothed
 #: Coulomb term (m ≥ the armature); a plant keeps h F_s/(ε m) below 1 (RK4 is
 #: stable to 2.8; the lab profile's values: docs/plant.md).
