@@ -222,9 +222,10 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
 
     # -- one RK4 substep from a closed q1 (SX): the stages' closure by prediction
     # and Newton step, no rootfinder (see _rk4_substep)
+    # (the stage's max |Φ| with its forward dynamics: one SX graph, shared kinematics)
     plant_fd_T = ca.Function("plant_fd_T", [q, dq_a, tau, pi, arm, fric, gam],
-                             [ddq, Tg, ca.mtimes(Tdotg, dq_a)])
-    substep = _rk4_substep(mech, plant, plant_fd_T, n_pi, fric.shape[0], n_g)
+                             ca.cse([ddq, Tg, ca.mtimes(Tdotg, dq_a), _max_abs(plant.phi(q, gam))]))
+    stage = _stage_closure(mech, plant, n_g)
 
     # -- RK4 step (MX: the substeps' start and the end solve the closure by a rootfinder)
     Q_a, V_a, Qg = ca.MX.sym("q_a", n), ca.MX.sym("dq_a", n), ca.MX.sym("q_guess", model.nq)
@@ -245,7 +246,9 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
         # the substep's start from the warm start (the previous sample's q⁺:
         # already closed, the rootfinder's first check exits), the end from
         # the last stage's first-order prediction (O(h⁴) away: one iteration)
-        qa, va, guess, stage_res = substep(closed(qa, guess), qa, va, Tau, Pi, Arm, Fric, Gam, hs)
+        qa, va, guess, stage_res = _rk4_substep(
+            lambda qs, vs: plant_fd_T(qs, vs, Tau, Pi, Arm, Fric, Gam),
+            lambda *a: stage(*a, Gam), closed(qa, guess), qa, va, hs)
         oks.append(ca.if_else(stage_res <= STAGE_TOLERANCE * max(1.0, mech.characteristic_length), 1, 0))
     q_end = closed(qa, guess)
     res_max = _max_abs(plant.phi(q_end, Gam))
@@ -278,63 +281,51 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
                          int(substeps))
 
 
-def _rk4_substep(mech, plant, fd_T, n_pi, n_fric, n_g) -> ca.Function:
-    """substep(q1, q_a, dq_a, tau_a, pi, armature, friction, geometry, h) -> q_a⁺, dq_a⁺, q_pred, stage_residual
-
-    One classical RK4 step of length h (s) of d/dt (q_a, q̇_a) = (q̇_a, plant_fd)
-    from the closed configuration q1 at q_a (Φ(q1) = 0). Stage s > 1 needs
-    the closure at its own q_a,s. It is predicted from the previous stage's
-    closed q_{s−1}, whose forward dynamics already holds T and Ṫ q̇_a
-    (∂q/∂q_a = T; along q̇_a the second derivative is Ṫ q̇_a):
-    q̃_s = q_{s−1} ⊕ (T Δ + ½ c² Ṫ q̇_a,s−1) with Δ = q_a,s − q_a,s−1 and
-    Δ = c q̇_a,s−1 + O(h²) (c = h/2 for stages 2 and 4; stage 3 and the end
-    move Δ = O(h²) and take the first-order term). Exact on the actuated
-    coordinates, O((h|q̇_a|)³) off on the passive ones; then
-    :data:`STAGE_NEWTON_STEPS` Newton steps (quadratic). ``q_pred`` is the
-    end's prediction after the same Newton step, the warm start of the end's
-    convergent solve (its first check passes); ``stage_residual`` = max |Φ|
-    (m) of the three corrected stages. SX, one expression graph: a stage's
-    Φ and K_r,p share their kinematics with its forward dynamics' T."""
+def _stage_closure(mech, plant, n_g) -> ca.Function:
+    """stage(q_prev, T, bias, d_qa, geometry) -> q: the closure at
+    q_a,prev + Δq_a from the closed q_prev, predicted to second order,
+    q̃ = q_prev ⊕ (T Δq_a + ½ bias) (``bias`` = c² Ṫ q̇_a for a Δq_a ≈ c q̇_a;
+    T, Ṫ q̇_a at q_prev: ∂q/∂q_a = T, and along q̇_a the second derivative is
+    Ṫ q̇_a), exact on the actuated coordinates, then
+    :data:`STAGE_NEWTON_STEPS` Newton steps on the passive ones (SX)."""
     model = mech.model
-    n, nq = mech.n, model.nq
+    n, nq, nv = mech.n, model.nq, model.nv
     ip, rows = [int(i) for i in mech.idx_p], [int(r) for r in plant.rows]
-    q1, qa, va = ca.SX.sym("q1", nq), ca.SX.sym("q_a", n), ca.SX.sym("dq_a", n)
-    tau, pi, arm = ca.SX.sym("tau_a", n), ca.SX.sym("pi", n_pi), ca.SX.sym("armature", n)
-    fric, gam, h = ca.SX.sym("friction", n_fric), ca.SX.sym("geometry", n_g), ca.SX.sym("h")
-    residuals = []
+    q0, T, bias = ca.SX.sym("q_prev", nq), ca.SX.sym("T", nv, n), ca.SX.sym("bias", nv)
+    d, gam = ca.SX.sym("d_qa", n), ca.SX.sym("geometry", n_g)
+    qs = lie.integrate(model, q0, ca.mtimes(T, d) + 0.5 * bias)
+    for _ in range(STAGE_NEWTON_STEPS if ip and rows else 0):
+        qs = newton.newton_step(model, ip, plant.phi(qs, gam)[rows], plant.K(qs, gam)[rows, ip], qs)
+    return ca.Function("stage_closure", [q0, T, bias, d, gam], [ca.cse(qs)],
+                       ["q_prev", "T", "bias", "d_qa", "geometry"], ["q"])
 
-    def correct(q_prev, T_prev, d_qa, curvature=0, stage=True):
-        qs = lie.integrate(model, q_prev, ca.mtimes(T_prev, d_qa) + 0.5 * curvature)
-        for _ in range(STAGE_NEWTON_STEPS if ip and rows else 0):
-            phi_r = plant.phi(qs, gam)[rows]
-            qs = newton.newton_step(model, ip, phi_r, plant.K(qs, gam)[rows, ip], qs)
-        if stage:
-            residuals.append(_max_abs(plant.phi(qs, gam)))
-        return qs
 
-    def fd(qs, vs):
-        return fd_T(qs, vs, tau, pi, arm, fric, gam)
-
-    # Δq_a of stages 2 and 4 is (h/2) q̇_a,s−1 + O(h²): their prediction adds the
-    # second-order term ½ (h/2)² Ṫ q̇_a of the previous stage (its bias's)
-    k1v, T1, A1 = fd(q1, va)
+def _rk4_substep(fd, stage, q1, qa, va, h):
+    """One classical RK4 step of length h (s) of d/dt (q_a, q̇_a) = (q̇_a, plant_fd)
+    from the closed configuration q1 at q_a (Φ(q1) = 0) -> q_a⁺, q̇_a⁺,
+    q_pred, stage_residual. ``fd(q, q̇_a)`` -> (q̈_a, T, Ṫ q̇_a, max |Φ(q)|),
+    ``stage(q_prev, T, bias, Δq_a)`` the inner stages' closure
+    (:func:`_stage_closure`). Stages 2 and 4 move Δq_a = (h/2) q̇_a,s−1 +
+    O(h²) and take the second-order term (h/2)² Ṫ q̇_a of the previous
+    stage (its forward dynamics' bias); stage 3 and the end move Δq_a =
+    O(h²) and take the first-order one: O((h|q̇_a|)³) off, then a Newton
+    step. ``q_pred`` is the end's, the warm start of the end's convergent
+    solve (its first check passes); ``stage_residual`` = max |Φ| (m) of the
+    three inner stages."""
+    k1v, T1, A1, _ = fd(q1, va)
     qa2, va2 = qa + 0.5 * h * va, va + 0.5 * h * k1v
-    q2 = correct(q1, T1, qa2 - qa, (0.5 * h) ** 2 * A1)
-    k2v, T2, _ = fd(q2, va2)
+    q2 = stage(q1, T1, (0.5 * h) ** 2 * A1, qa2 - qa)
+    k2v, T2, A2, r2 = fd(q2, va2)
     qa3, va3 = qa + 0.5 * h * va2, va + 0.5 * h * k2v
-    q3 = correct(q2, T2, qa3 - qa2)                             # Δq_a = h²/4 q̈_a,1
-    k3v, T3, A3 = fd(q3, va3)
+    q3 = stage(q2, T2, 0 * A2, qa3 - qa2)                      # Δq_a = h²/4 q̈_a,1
+    k3v, T3, A3, r3 = fd(q3, va3)
     qa4, va4 = qa + h * va3, va + h * k3v
-    q4 = correct(q3, T3, qa4 - qa3, (0.5 * h) ** 2 * A3)
-    k4v, T4, _ = fd(q4, va4)
+    q4 = stage(q3, T3, (0.5 * h) ** 2 * A3, qa4 - qa3)
+    k4v, T4, A4, r4 = fd(q4, va4)
     qa_next = qa + h / 6 * (va + 2 * va2 + 2 * va3 + va4)
     va_next = va + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
-    q_pred = correct(q4, T4, qa_next - qa4, stage=False)       # Δq_a = O(h²)
-    stage_res = ca.mmax(ca.vertcat(*residuals))
-    return ca.Function("rk4_substep", [q1, qa, va, tau, pi, arm, fric, gam, h],
-                       ca.cse([qa_next, va_next, q_pred, stage_res]),   # one graph: shared
-                       ["q1", "q_a", "dq_a", "tau_a", "pi", "armature", "friction", "geometry", "h"],
-                       ["q_a_next", "dq_a_next", "q_pred", "stage_residual"])
+    q_pred = stage(q4, T4, 0 * A4, qa_next - qa4)              # Δq_a = O(h²)
+    return qa_next, va_next, q_pred, ca.fmax(ca.fmax(r2, r3), r4)
 
 
 def _max_abs(x):
