@@ -32,7 +32,7 @@ the controllers do not know the calibration errors.
     in actuated coordinates and every stage's forward dynamics is evaluated
     at the closed configuration of its own q_a, so the loop never drifts: a
     substep's start and the step's end by the convergent Newton solve
-    (warm-started from ``q_guess``, then from a first-order prediction),
+    (warm-started from ``q_guess``, then from the substep's prediction),
     the three inner stages by one Newton step from a second-order
     prediction (:func:`_rk4_substep`; measured at round-off).
     ``q⁺`` is the closed configuration at the end, ``residual`` = max |Φ(q⁺)| (m),
@@ -220,9 +220,9 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
     vres = ca.Function("velocity_residual", [q, dq_a, gam],
                        [ca.mmax(ca.fabs(ca.mtimes(plant.K(q, gam), ca.mtimes(Tg, dq_a))))])
 
-    # -- one RK4 substep from a closed q1 (SX): the stages' closure by prediction
-    # and Newton step, no rootfinder (see _rk4_substep)
-    # (the stage's max |Φ| with its forward dynamics: one SX graph, shared kinematics)
+    # -- the RK4 stages' functions (SX, called, one copy each in the C): the
+    # forward dynamics with T, Ṫ q̇_a and the stage's max |Φ| (one graph: shared
+    # kinematics), and the inner stages' closure (prediction + Newton step)
     plant_fd_T = ca.Function("plant_fd_T", [q, dq_a, tau, pi, arm, fric, gam],
                              ca.cse([ddq, Tg, ca.mtimes(Tdotg, dq_a), _max_abs(plant.phi(q, gam))]))
     stage = _stage_closure(mech, plant, n_g)
@@ -244,8 +244,8 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
     qa, va, guess = Q_a, V_a, Qg
     for _ in range(substeps):
         # the substep's start from the warm start (the previous sample's q⁺:
-        # already closed, the rootfinder's first check exits), the end from
-        # the last stage's first-order prediction (O(h⁴) away: one iteration)
+        # already closed, the rootfinder's first check exits); the next start
+        # or the end from the substep's prediction (after its Newton step)
         qa, va, guess, stage_res = _rk4_substep(
             lambda qs, vs: plant_fd_T(qs, vs, Tau, Pi, Arm, Fric, Gam),
             lambda *a: stage(*a, Gam), closed(qa, guess), qa, va, hs)
