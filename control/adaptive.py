@@ -186,8 +186,10 @@ __all__ = ["AdaptiveSynchronized", "BGFEstimator", "make_as", "make_adaptive", "
            "DEFAULT_P0", "DEFAULT_FILTER"]
 
 #: The ``friction`` option: None (θ as given), or friction coefficients
-#: (b, F_c, F_s) estimated per actuated joint or shared by all.
-FRICTION_OPTIONS = (None, "per_joint", "shared")
+#: (b, F_c, F_s) estimated per actuated joint or shared by all, or per joint
+#: only the terms the mechanism declares ("declared": e.g. b alone, so that
+#: no estimated coefficient has its true value 0 on the projection's bound).
+FRICTION_OPTIONS = (None, "per_joint", "shared", "declared")
 #: The ``adaptation`` option: the tracking term of (5.8) with the desired
 #: regressor Y_d (default) or the control law's measured Y.
 ADAPTATION_REGRESSORS = ("desired", "measured")
@@ -239,7 +241,8 @@ class AdaptiveSynchronized(Synchronized):
     :class:`~prr_dyn.identification.consistency.ConsistencyProjection`; for
     the thesis set exactly the box masses ≥ 0); a (lower, upper) box instead;
     ``None`` switches the projection off; ``friction`` None | "per_joint" |
-    "shared": estimate the drive friction too (module docstring);
+    "shared" | "declared": estimate the drive friction too (module docstring;
+    "declared": per joint, the terms the mechanism declares);
     ``friction_feedforward`` (Synchronized's option) feeds the declared
     friction forward instead (then it is also in the prediction's known
     part w₀); ``filter_order`` m (1 | 2) of the prediction filter;
@@ -280,7 +283,8 @@ class AdaptiveSynchronized(Synchronized):
             if self.pset.has_friction:
                 raise InputValueError(f"friction={friction!r}: the parameter set "
                                       f"{list(self.pset.names)} already has friction parameters")
-            fset = friction_set(context.mech, shared=friction == "shared")
+            fset = friction_set(context.mech, shared=friction == "shared",
+                                terms="declared" if friction == "declared" else None)
             if theta0.shape == (self.pset.size,):
                 theta0 = np.concatenate([theta0, fset.nominal])
             self.pset = self.pset + fset

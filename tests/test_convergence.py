@@ -119,6 +119,20 @@ def test_declared_friction_stays_in_band_projection_never_active(prr):
     assert np.count_nonzero(h["projection_active"]) == 0
 
 
+def test_declared_friction_option_is_the_declared_set(prr):
+    """``friction="declared"`` appends the same parameters, with the same
+    θ̂(0), as building the set by hand (:func:`_declared`): b per slider
+    only on the P-R-R, whose URDF declares viscous damping alone."""
+    st, sim = _setup(prr)
+    by_hand = registry.make("as", _context(st, sim), **_declared(prr))
+    option = registry.make("as", _context(st, sim), parameter_set=thesis_set(prr, "known"),
+                           theta0=THETA0, friction="declared")
+    assert list(option.pset.names) == list(by_hand.pset.names)
+    np.testing.assert_array_equal(option.estimator.theta, by_hand.estimator.theta)
+    with pytest.raises(InputValueError, match="friction must be one of"):
+        registry.make("as", _context(st, sim), friction="declard")
+
+
 @pytest.mark.parametrize("options", [{}, OLD, {"masses": "known"}])
 def test_compiled_law_equals_python(prr, options):
     """The compiled law (its CasADi graph, sample by sample) and the Python
