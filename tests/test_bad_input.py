@@ -177,7 +177,7 @@ def test_yaml_names_unknown_frame(tmp_path):
 
 
 def test_malformed_yaml(tmp_path):
-    with pytest.raises(errors.ModelFileError, match="malformed YAML"):
+    with pytest.raises(errors.ModelFileError, match="side file\\): not valid YAML"):
         prr_dyn.load(builtin_path("five_bar.urdf"), write(tmp_path, "closed_loop: [[a, b]\n", "m.yaml"))
 
 

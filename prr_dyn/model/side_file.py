@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from prr_dyn.errors import LoopDefinitionError, ModelFileError
+from prr_dyn.safe_yaml import read_yaml
 from prr_dyn.model.description import LOOP_KINDS, Anchor, LoopClosure
 
 #: YAML ``joint_type`` values: a ball joint (Pinocchio's spherical joint,
@@ -29,17 +30,8 @@ def read_yaml_side_file(path: Path, frame_names: set[str], joint_names: set[str]
     ``joint_name`` that names no joint of the tree is ignored, as the
     collection's own loader does, and noted.
     """
-    import yaml
-
     source = str(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ModelFileError(f"{source}: cannot read YAML side file: {exc.strerror}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ModelFileError(f"{source}: malformed YAML: {exc}") from None
+    data = read_yaml(path, ModelFileError, f"{source} (YAML side file)")
     if not isinstance(data, dict):
         raise ModelFileError(f"{source}: expected a mapping with closed_loop, type, name_mot")
     pairs = data.get("closed_loop") or []

@@ -37,9 +37,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from prr_dyn.errors import ExperimentFileError
+from prr_dyn.safe_yaml import read_yaml
 from prr_dyn.simulation.experiment import DEFAULT_ALPHA_MAX, DEFAULT_OMEGA_MAX, Experiment, Payload
 
 __all__ = ["load", "parse", "shipped", "KEYS"]
@@ -61,16 +61,7 @@ def shipped() -> dict:
 def load(path) -> Experiment:
     """Read and validate an experiment file."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ExperimentFileError(f"experiment file {str(path)!r}: cannot be read "
-                                  f"({exc.strerror or exc})") from None
-    try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ExperimentFileError(f"experiment file {str(path)!r}: not valid YAML: "
-                                  f"{str(exc).splitlines()[0]}") from None
+    doc = read_yaml(path, ExperimentFileError, f"experiment file {str(path)!r}")
     return parse(doc, source=str(path), base=path.parent, default_name=path.stem)
 
 

@@ -28,9 +28,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
 
-import yaml
 
 from prr_dyn.errors import SweepSpecError
+from prr_dyn.safe_yaml import read_yaml
 
 __all__ = ["Spec", "Range", "load", "parse", "KEYS", "DEFAULT_METRICS"]
 
@@ -213,13 +213,5 @@ def parse(doc, *, source: str = "<spec>", base: Path = Path(".")) -> Spec:
 def load(path) -> Spec:
     """Read and check a sweep spec file (YAML, parsed safely)."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise SweepSpecError(f"sweep spec {str(path)!r}: cannot be read ({exc.strerror or exc})") from None
-    try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise SweepSpecError(f"sweep spec {str(path)!r}: not valid YAML: "
-                             f"{str(exc).splitlines()[0]}") from None
+    doc = read_yaml(path, SweepSpecError, f"sweep spec {str(path)!r}")
     return parse(doc, source=repr(str(path)), base=path.parent)
