@@ -114,3 +114,12 @@ def test_continuous_loop_has_no_encoder_input():
     with pytest.raises(InputValueError):
         samples.noise_map(StateSpace.static(np.zeros((9, 12))), 3)
 
+
+
+@pytest.mark.parametrize("kappa", [-0.5, float("nan"), float("inf"), "1", True])
+def test_design_kappa_bad_input(kappa):
+    """A negative or non-finite encoder multiple is refused before any
+    design work (it used to fall through ``kappa > 0`` as 'left out')."""
+    from prr_dyn.control.convex import design
+    with pytest.raises(InputValueError, match="kappa"):
+        design.problem(None, kappa=kappa)

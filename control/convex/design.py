@@ -72,6 +72,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from prr_dyn.errors import InputValueError
+
 from . import lp, multimodel, noise, specs, sync_error
 from .samples import SampleController, T_star
 from .youla import Combination, combine
@@ -142,7 +144,12 @@ def problem(setup, *, discrete: bool = True, ppa_bound: float = DEFAULT_PPA_BOUN
     :func:`.specs.box_plants` (every vertex of ``box`` and the payload) and
     include the share of the runs' encoders (default
     :class:`~prr_dyn.simulation.config.SensorConfig`) at ``kappa`` times its
-    deviation (:mod:`.noise`; 0: left out)."""
+    deviation (:mod:`.noise`; 0: left out; a negative or non-finite
+    ``kappa`` is an :class:`~prr_dyn.errors.InputValueError`)."""
+    if isinstance(kappa, bool) or not isinstance(kappa, (int, float, np.floating)) \
+            or not np.isfinite(kappa) or kappa < 0:
+        raise InputValueError(f"kappa (the encoder share's multiple of its deviation) must be a "
+                              f"finite number >= 0, got {kappa!r}")
     if not discrete:
         return specs.problem_for(setup, settle_after=settle_after, band=band, ppa_bound=ppa_bound,
                                  box=box, r_bound=r_bound)
