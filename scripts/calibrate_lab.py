@@ -64,11 +64,14 @@ def thesis_worst(name: str) -> float:
 
 
 def ci95(x) -> tuple:
-    """(mean, half-width of the 95 % Student-t interval) of the runs ``x``."""
-    from scipy import stats
+    """(mean, half-width of the 95 % Student-t interval) of the runs ``x``
+    (:func:`prr_dyn.simulation.statistics.mean_ci`; one run: inf)."""
+    from prr_dyn.simulation.statistics import mean_ci
     x = np.asarray(x, float)
-    half = stats.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / math.sqrt(x.size) if x.size > 1 else math.inf
-    return float(x.mean()), float(half)
+    if x.size < 2:
+        return float(x.mean()), math.inf
+    iv = mean_ci(x, name="worst errors")
+    return iv.mean, float(iv.high - iv.mean)
 
 
 class Calibration:
