@@ -14,7 +14,8 @@ import numpy as np
 
 from prr_dyn.errors import InputValueError
 
-__all__ = ["OpenLoopComparison", "compare_open_loop", "mujoco_mass_matrix", "sine_forces"]
+__all__ = ["OpenLoopComparison", "compare_open_loop", "mujoco_mass_matrix", "mujoco_model",
+           "open_loop_run", "sine_forces"]
 
 
 @dataclass(frozen=True)
@@ -67,18 +68,38 @@ def mujoco_mass_matrix(mech, q=None, **mjcf_options) -> np.ndarray:
     return M - np.diag(m.dof_armature)
 
 
-def compare_open_loop(mech, forces, duration: float = 1.0, *, q_a0=None, q_guess=None,
-                      dt: float = 1e-3, **mjcf_options) -> OpenLoopComparison:
-    """Run prr-dyn's :class:`~prr_dyn.simulation.simulator.Simulator` (drives
-    from the URDF, exact encoders, no force limit) and MuJoCo on
-    :func:`~prr_dyn.interop.mjcf.to_mjcf` (exported without joint limits, which
-    prr-dyn does not model) under ``forces(t)`` (N | N·m, held over each
-    period ``dt``) for ``duration`` s from rest at ``q_a0`` (default the
-    assembled reference; ``q_guess`` picks the assembly branch)."""
+def open_loop_run(mech, forces, duration: float = 1.0, *, q_a0=None, q_guess=None,
+                  dt: float = 1e-3):
+    """prr-dyn's closed-chain plant driven open loop.
+
+    Parameters
+    ----------
+    mech : Mechanism
+    forces : callable
+        t (s) → τ (n,) (N | N·m), held over each period ``dt``.
+    duration : float
+        Simulated time (s), > 0.
+    q_a0, q_guess : array_like, optional
+        Start at rest at ``q_a0`` (default the assembled reference);
+        ``q_guess`` picks the assembly branch.
+    dt : float
+        Sample period (s).
+
+    Returns
+    -------
+    sim : Simulator
+        The :class:`~prr_dyn.simulation.simulator.Simulator` (drives from the
+        URDF, exact encoders, no force limit).
+    run : SimulationResult
+        Its run of ``round(duration / dt)`` samples.
+
+    Raises
+    ------
+    InputValueError
+        ``duration`` not > 0.
+    """
     from prr_dyn.control.base import Controller, ControllerContext, ControllerModel
-    from prr_dyn.interop.mjcf import DEFAULT_TIMESTEP, qpos_from_q, to_mjcf
     from prr_dyn.simulation.simulator import PlantConfig, SensorConfig, Simulator
-    mujoco = _mj()
     if not (np.isfinite(duration) and duration > 0):
         raise InputValueError(f"duration must be > 0 s, got {duration!r}")
     steps = int(round(duration / dt))
@@ -93,13 +114,57 @@ def compare_open_loop(mech, forces, duration: float = 1.0, *, q_a0=None, q_guess
 
     ctx = ControllerContext(mech, ControllerModel(mech, plant.armature, resources=sim.res), dt,
                             plant.force_limit)
-    run = sim.run(OpenLoop(ctx), steps=steps, q0=q_a0, q_guess=q_guess, progress=False)
+    return sim, sim.run(OpenLoop(ctx), steps=steps, q0=q_a0, q_guess=q_guess, progress=False)
 
+
+def mujoco_model(mech, q, **mjcf_options):
+    """MuJoCo's model and data of :func:`~prr_dyn.interop.mjcf.to_mjcf`
+    (exported without joint limits, which prr-dyn does not model), at rest
+    at the Pinocchio configuration ``q``.
+
+    Parameters
+    ----------
+    mech : Mechanism
+    q : array_like
+        Configuration (nq,), assembled.
+    **mjcf_options
+        Options of :func:`~prr_dyn.interop.mjcf.to_mjcf` (``timestep``
+        default :data:`~prr_dyn.interop.mjcf.DEFAULT_TIMESTEP` s,
+        ``solref``, ``solimp``).
+
+    Returns
+    -------
+    model : mujoco.MjModel
+    data : mujoco.MjData
+        After ``mj_forward`` at ``q``.
+
+    Raises
+    ------
+    InputValueError
+        MuJoCo is not installed, or an option :func:`~prr_dyn.interop.mjcf.to_mjcf` refuses.
+    """
+    from prr_dyn.interop.mjcf import DEFAULT_TIMESTEP, qpos_from_q, to_mjcf
+    mujoco = _mj()
     options = {"timestep": DEFAULT_TIMESTEP, **mjcf_options, "joint_limits": False}
     m = mujoco.MjModel.from_xml_string(to_mjcf(mech, **options))
     d = mujoco.MjData(m)
-    d.qpos[:] = qpos_from_q(mech, run.q_full[0])
+    d.qpos[:] = qpos_from_q(mech, q)
     mujoco.mj_forward(m, d)
+    return m, d
+
+
+def compare_open_loop(mech, forces, duration: float = 1.0, *, q_a0=None, q_guess=None,
+                      dt: float = 1e-3, **mjcf_options) -> OpenLoopComparison:
+    """Run prr-dyn's :class:`~prr_dyn.simulation.simulator.Simulator` (drives
+    from the URDF, exact encoders, no force limit; :func:`open_loop_run`) and
+    MuJoCo on :func:`~prr_dyn.interop.mjcf.to_mjcf` (:func:`mujoco_model`)
+    under ``forces(t)`` (N | N·m, held over each period ``dt``) for
+    ``duration`` s from rest at ``q_a0`` (default the assembled reference;
+    ``q_guess`` picks the assembly branch)."""
+    mujoco = _mj()
+    sim, run = open_loop_run(mech, forces, duration, q_a0=q_a0, q_guess=q_guess, dt=dt)
+    steps = len(run.q_full) - 1
+    m, d = mujoco_model(mech, run.q_full[0], **mjcf_options)
     sub = int(round(dt / m.opt.timestep))
     if abs(sub * m.opt.timestep - dt) > 1e-12 * dt:
         raise InputValueError(f"the MJCF timestep {m.opt.timestep} s must divide dt = {dt} s")
