@@ -15,7 +15,7 @@ import numpy as np
 from prr_dyn.errors import InputValueError
 
 __all__ = ["OpenLoopComparison", "compare_open_loop", "mujoco_mass_matrix", "mujoco_model",
-           "open_loop_run", "sine_forces"]
+           "gravity_held_forces", "open_loop_run", "sine_forces"]
 
 
 @dataclass(frozen=True)
@@ -43,6 +43,31 @@ def sine_forces(amplitude, frequency_hz, phase=0.0, offset=0.0):
     function of t (s) → (n,)."""
     A, f, p, o = (np.atleast_1d(np.asarray(v, float)) for v in (amplitude, frequency_hz, phase, offset))
     return lambda t: o + A * np.sin(2 * np.pi * f * t + p)
+
+
+def gravity_held_forces(mech, amplitude=5.0, frequency_hz=None):
+    """τ(t) = G(q₀) + A_i cos(2π f_i t) (N | N·m): the drives hold gravity at
+    the assembled reference q₀ (:attr:`~prr_dyn.model.mechanism.Mechanism.neutral`)
+    plus cosines of alternating sign, the input of the Gough-Stewart
+    comparison.
+
+    Parameters
+    ----------
+    mech : Mechanism
+    amplitude : float
+        |A_i| (N | N·m); A_i = +amplitude for even i, −amplitude for odd i.
+    frequency_hz : array_like, optional
+        f_i (Hz), default 1.5 + 0.2 i.
+
+    Returns
+    -------
+    callable
+        t (s) → τ (n,), :func:`sine_forces`.
+    """
+    G0 = mech.state(mech.neutral[mech.idx_qa], backend="pinocchio").G
+    f = 1.5 + 0.2 * np.arange(mech.n) if frequency_hz is None else frequency_hz
+    amp = amplitude * np.where(np.arange(mech.n) % 2 == 0, 1.0, -1.0)
+    return sine_forces(amp, f, np.pi / 2, G0)
 
 
 def _mj():
