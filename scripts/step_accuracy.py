@@ -8,20 +8,43 @@ simulator's default sensors) and, on every other built-in mechanism
 the neutral pose (1.5 Hz sines of 0.2 rad | 0.1 L per actuator, the step's
 own ``model`` query for τ). Prints per run max |Δq_a| (m | rad) and max |Δq|
 over the full configuration, and the largest loop residual max |Φ(q⁺)| (m)
-of the default step. ``--save FILE`` stores the trajectories (npz) to
-compare two versions of the step.
+of the default step, each beside its bound: max |Δq_a| ≤ 2× the value of
+:data:`BASELINE` (the step's error, so that a regression of the step shows
+and round-off on other machines does not), loop gap ≤ :data:`GAP_BOUND`.
+Exits 1 when a value exceeds its bound, naming the run and the value.
+``--json`` prints one JSON object instead of the table. ``--save FILE``
+stores the trajectories (npz) to compare two versions of the step.
 
 A closed loop with a quantized encoder can amplify a 1e-12 m difference
 into one encoder count (1.5 µm) where a reading sits on a count boundary:
 then the two runs part by counts, not by the step's error (ch4-line).
 
-Run: ``python scripts/step_accuracy.py [--fine 10] [--save FILE]``.
+Run: ``python scripts/step_accuracy.py [--fine 10] [--json] [--save FILE]``.
 """
 from __future__ import annotations
 
 import argparse
+import json
+import sys
 
 import numpy as np
+
+#: max |Δq_a| (m | rad) of each run against the 10-substep reference, as
+#: measured with the step of DEFAULT_SUBSTEPS = 1 (python scripts/step_accuracy.py;
+#: docs/architecture.md, "Accuracy"). The bound is BOUND_FACTOR times it.
+BASELINE = {"ch5-quad as": 7.75e-10, "ch4-line pid": 2.84e-6, "five_bar": 1.17e-11,
+            "delta": 4.57e-13, "stewart": 4.16e-14}
+#: Bound / baseline: the values are the step's truncation error, repeated to
+#: their 3 printed digits run after run, so round-off (another machine, BLAS
+#: or compiler) leaves them far inside 2×, while a step that loses an order
+#: of accuracy (h⁵ → h⁴ local error) or a wrong stage moves them by orders of
+#: magnitude. ch4-line's value is ~2 encoder counts (1.5 µm each, module
+#: docstring): one more count stays inside, two more do not.
+BOUND_FACTOR = 2.0
+#: Largest loop residual max |Φ(q⁺)| (m) of the default step: every step ends
+#: with its closure solved to round-off (measured ≤ 3.3e-16 m), so 1e-12 m is
+#: far above round-off and far below any closure that did not converge.
+GAP_BOUND = 1e-12
 
 
 def closed_loop(preset, controller, substeps):
@@ -75,24 +98,48 @@ RUNS = {"ch5-quad as": lambda s: closed_loop("ch5-quad", "as", s),
         "stewart": lambda s: open_loop("stewart", s)}
 
 
-def main(argv=None):
+def check(name, dq_a, dq, gap) -> dict:
+    """One run's values, bounds and the names of those exceeded."""
+    bound = BOUND_FACTOR * BASELINE[name]
+    exceeded = [f"{name}: max|dq_a| {dq_a:.3g} > bound {bound:.3g}"] if not dq_a <= bound else []
+    if not gap <= GAP_BOUND:
+        exceeded.append(f"{name}: loop gap {gap:.3g} m > bound {GAP_BOUND:.3g} m")
+    return {"max_dq_a": dq_a, "bound_dq_a": bound, "baseline_dq_a": BASELINE[name], "max_dq": dq,
+            "loop_gap_m": gap, "bound_loop_gap_m": GAP_BOUND, "exceeded": exceeded}
+
+
+def main(argv=None) -> int:
     from prr_dyn.symbolic.step import DEFAULT_SUBSTEPS
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--fine", type=int, default=10)
+    ap.add_argument("--json", action="store_true")
     ap.add_argument("--save", default=None)
     args = ap.parse_args(argv)
-    saved = {}
-    print(f"{'run':14s} {'max|dq_a|':>10s} {'max|dq|':>10s} {'loop gap':>10s}   "
-          f"(default {DEFAULT_SUBSTEPS} vs {args.fine} substeps)")
+    saved, rows = {}, {}
+    if not args.json:
+        print(f"{'run':14s} {'max|dq_a|':>10s}   {'bound':>8s} {'max|dq|':>10s} {'loop gap':>10s}   "
+              f"{'bound':>8s}   (default {DEFAULT_SUBSTEPS} vs {args.fine} substeps)")
     for name, run in RUNS.items():
         qa, q, gap = run(DEFAULT_SUBSTEPS)
         ra, rq, _ = run(args.fine)
         saved.update({f"{name}|q_a": qa, f"{name}|q": q})
-        print(f"{name:14s} {np.abs(qa - ra).max():10.2e} {np.abs(q - rq).max():10.2e} {gap:10.2e}",
-              flush=True)
+        r = rows[name] = check(name, float(np.abs(qa - ra).max()), float(np.abs(q - rq).max()), gap)
+        if not args.json:
+            le_a = "≤" if r["max_dq_a"] <= r["bound_dq_a"] else ">"
+            le_g = "≤" if gap <= GAP_BOUND else ">"
+            print(f"{name:14s} {r['max_dq_a']:10.2e} {le_a} {r['bound_dq_a']:8.2e} {r['max_dq']:10.2e} "
+                  f"{gap:10.2e} {le_g} {GAP_BOUND:8.0e}   {'EXCEEDED' if r['exceeded'] else 'ok'}",
+                  flush=True)
     if args.save:
         np.savez(args.save, **saved)
+    exceeded = [e for r in rows.values() for e in r["exceeded"]]
+    if args.json:
+        print(json.dumps({"substeps": DEFAULT_SUBSTEPS, "fine": args.fine, "bound_factor": BOUND_FACTOR,
+                          "runs": rows, "exceeded": exceeded, "ok": not exceeded}, indent=2))
+    for e in exceeded:
+        print(f"step_accuracy: bound exceeded: {e}", file=sys.stderr)
+    return 1 if exceeded else 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())
