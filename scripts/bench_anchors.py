@@ -59,7 +59,8 @@ import bench_loop        # noqa: E402  (scripts/, for plant_step_us)
 import compare_mujoco    # noqa: E402  (scripts/, for its inputs and MuJoCo's defaults)
 
 import prr_dyn  # noqa: E402
-from prr_dyn.interop import mjcf, mujoco_check  # noqa: E402
+from prr_dyn.errors import InputValueError, PrrDynError  # noqa: E402
+from prr_dyn.interop import mujoco_check  # noqa: E402
 from prr_dyn.model import closure  # noqa: E402
 from prr_dyn.symbolic.step import friction_vector  # noqa: E402
 
@@ -121,9 +122,7 @@ def mujoco_anchor(mech, run, duration, repeat, default: bool):
     def roll():
         out["state"], _ = rollout.rollout(m, d, x0[None], control)
     cpu = cpu_best(roll, repeat)
-    qpos = out["state"][0, :, 1:1 + m.nq]          # [time, qpos, qvel, ...]
-    if m.nq != mech.model.nq:
-        raise RuntimeError(f"{mech.name}: MuJoCo nq {m.nq} != Pinocchio nq {mech.model.nq}")
+    qpos = out["state"][0, :, 1:1 + m.nq]          # [time, qpos, qvel, ...]: q (bench())
     if not np.all(np.isfinite(qpos)):
         raise RuntimeError(f"{mech.name}: MuJoCo's run diverged")
     return 1e6 * cpu * DT / (nstep * h), loop_gap(mech, qpos), h
@@ -214,6 +213,10 @@ def pinocchio_anchor(mech, sim, run, repeat, baumgarte):
 
 def bench(name, duration, repeat, baumgarte) -> dict:
     mech = prr_dyn.load(name)
+    if mujoco_check._qpos_index_of_v(mech).size != mech.model.nv:
+        raise InputValueError(f"{mech.name}: a joint with more than one configuration coordinate "
+                              "(spherical, unbounded revolute): MuJoCo's qpos is not Pinocchio's q "
+                              "one to one and the loop gaps would not compare")
     forces, q_a0, q_guess = open_loop_input(mech)
     sim, run, step_us, gap = project(mech, forces, q_a0, q_guess, duration, repeat)
     out = {"model": mech.name, "duration_s": duration,
@@ -252,14 +255,21 @@ def main(argv=None) -> int:
     p.add_argument("--repeat", type=int, default=3)
     p.add_argument("--duration", type=float, default=0.5, help="simulated time per run (s)")
     p.add_argument("--baumgarte", type=float, default=10.0,
-                   help="ω (rad/s) of the Pinocchio anchor's Baumgarte gains Kp = ω², Kd = 2ω")
+                   help="ω (rad/s) of the Pinocchio anchor's Baumgarte gains Kp = ω², Kd = 2ω "
+                        "(with an explicit RK4 a larger ω raises the gap: the corrector acts on "
+                        "the stages' own O(h²) departure from the loops)")
     a = p.parse_args(argv)
-    if a.repeat < 1 or not a.duration > 0 or not a.baumgarte >= 0:
-        p.error("--repeat must be ≥ 1, --duration > 0 and --baumgarte ≥ 0")
+    if a.repeat < 1 or not a.duration >= 0.01 or not a.baumgarte >= 0:
+        p.error("--repeat must be ≥ 1, --duration ≥ 0.01 s (a few of MuJoCo's default steps) "
+                "and --baumgarte ≥ 0")
     info = machine()
     rows = {}
     for name in a.models:
-        rows[name] = bench(name, a.duration, a.repeat, a.baumgarte)
+        try:
+            rows[name] = bench(name, a.duration, a.repeat, a.baumgarte)
+        except PrrDynError as exc:
+            print(f"bench_anchors: {name}: {type(exc).__name__}: {exc}", file=sys.stderr)
+            return 2
     info["load_average_end"] = list(os.getloadavg())
     loaded = max(info["load_average"][0], info["load_average_end"][0]) > info["cores"]
     report = {"machine": info, "under_load": loaded, "models": rows}
