@@ -93,8 +93,7 @@ class Calibration:
         res = simulate_batch(st, controller, seeds=[s for s, _ in self.runs],
                              plants=[plants.lab_plant(st, v, drive_lag=lag) for _, v in self.runs],
                              controller_options=options or {}, threads=self.threads)
-        unit = [k for k in res.metrics if k.startswith("max_abs_error_q_")][0]
-        return res.metrics[unit].max(axis=1)
+        return res.metrics["max_joint_error_mm"]
 
     def tuned_pid(self, lag) -> dict:
         """The tuning protocol's PID row on the lab plant with the drive lag ``lag`` (s)."""
@@ -117,7 +116,7 @@ class Calibration:
                 return e
         best = self.tuned_pid(lag)
         row = {"drive_lag_s": lag, "pid_bandwidth_rad_s": best["bandwidth"],
-               "tuning_max_error_mm": best["max_error_q"], "experiments": {}}
+               "tuning_max_error_mm": best["max_error_q_mm"], "experiments": {}}
         for name in EXPERIMENTS:
             mean, half = ci95(self.worst_errors(name, lag, options={"bandwidth": best["bandwidth"]}))
             thesis = thesis_worst(name)

@@ -117,7 +117,7 @@ def analyse(run) -> dict:
                      "time_within_5_percent_s": None if np.isinf(tc) else tc,
                      "max_deviation_percent": worst}
     return {"parameters": out, "projection_active_samples": est["projection_active_samples"],
-            "max_joint_error_mm": float(1e3 * np.abs(run.result.q - run.setup.reference.q).max()),
+            "max_joint_error_mm": run.metrics["max_joint_error_mm"],
             "samples": int(len(h["t"]))}
 
 
@@ -161,7 +161,7 @@ def batch_study(setup, geometry: bool, runs: int, sensors=None, **estimator) -> 
                      "runs_outside_at_end": int(np.count_nonzero(np.isinf(tc)))}
     return {"parameters": out, "runs": runs, "wall_s": time.perf_counter() - t0,
             "projection_active_samples_max": int(est["projection_active_samples"].max()),
-            "max_joint_error_mm": _interval(b.metrics["max_abs_error_q_mm"].max(axis=1))}
+            "max_joint_error_mm": _interval(b.metrics["max_joint_error_mm"])}
 
 
 def study(duration: float = 12.0, only=None, runs: int = 10) -> dict:

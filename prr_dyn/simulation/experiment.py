@@ -134,7 +134,10 @@ class Experiment:
 
 @dataclass
 class Setup:
-    """Everything a run needs: mechanism, experiment, reference, plant."""
+    """Everything a run needs: mechanism, experiment, reference, plant.
+    ``payload``: whether the experiment's payload is in the plant (asked for
+    with ``payload=True`` for a preset's payload variant, always for an
+    experiment file's payload)."""
     mech: object
     experiment: Experiment
     payload: bool
@@ -219,9 +222,7 @@ def setup(experiment, *, payload: bool = False, mech=None, dt: float = 1e-3,
     mech = mech or mechanism.load(exp.model, exp.yaml)
     n_task = len(mech.task_coordinates)
     if exp.coordinates is not None and tuple(exp.coordinates) != tuple(mech.task_coordinates):
-        raise ExperimentFileError(f"experiment {exp.name!r} ({exp.source}): field 'coordinates': "
-                                  f"{' '.join(exp.coordinates)} are not the task coordinates of "
-                                  f"{mech.name} ({' '.join(mech.task_coordinates)})")
+        raise ExperimentFileError(_coordinates_message(exp, mech))
     try:
         exp.initial_estimate(exp.parameter_set(mech))
     except InputValueError as exc:
@@ -242,4 +243,20 @@ def setup(experiment, *, payload: bool = False, mech=None, dt: float = 1e-3,
     with_payload = exp.payload is not None and (payload or not exp.payload_variant)
     if plant is None:
         plant = PlantConfig.default(mech, pi=exp.payload.pi(mech) if with_payload else None)
-    return Setup(mech, exp, bool(payload), ref, plant, dt)
+    return Setup(mech, exp, with_payload, ref, plant, dt)
+
+
+def _coordinates_message(exp, mech) -> str:
+    """Why the experiment's ``coordinates`` are not ``mech``'s task
+    coordinates, and what to change: without a ``<task>`` element the
+    element to add, naming the frame the task uses now as the candidate."""
+    asked, has = " ".join(exp.coordinates), " ".join(mech.task_coordinates)
+    head = (f"experiment {exp.name!r} ({exp.source}): field 'coordinates': {asked} are not the "
+            f"task coordinates of {mech.name}")
+    if mech.description.task_coordinates is None:
+        frame = mech.model.frames[mech.task_frame].name
+        return (f"{head} ({has}, the default: the model has no <task> element); add "
+                f'<task frame="{frame}" coordinates="{asked}"/> to the URDF, with the frame '
+                f"whose pose the coordinates describe ({frame!r} is the one used now)")
+    return (f"{head} (its <task> names {has}); list those in the experiment file, or change "
+            "the URDF's <task coordinates>")

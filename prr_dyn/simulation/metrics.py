@@ -2,28 +2,36 @@
 
 Errors are reference minus *true* plant value (not the encoder reading):
 joint errors e = q_d − q_a, pose errors x_d − x(q) with x from the forward
-kinematics of the true closed configuration. Over the whole run:
+kinematics of the true closed configuration. Every name ends in its unit,
+chosen by the kind of the quantity: mm for a translation (a position task
+coordinate, a prismatic joint), deg for a rotation (an angle task
+coordinate, a revolute joint), N for the force of a prismatic drive, Nm
+(N·m) for the torque of a revolute drive. The simulation is SI (m, rad, N,
+N·m); only these names are converted. Over the whole run:
 
-* ``max_abs_error_<c>_mm`` / ``rms_error_<c>_mm`` for a position task
-  coordinate c (x, y, z); ``max_abs_error_phi_deg`` / ``rms_error_phi_deg``
-  for the planar angle (``<c>_deg`` per rotation-vector component if there
-  are several angles, :mod:`prr_dyn.model.kinematics`);
+* ``max_abs_error_<c>_<unit>`` / ``rms_error_<c>_<unit>`` per task
+  coordinate c, named as the model's ``<task coordinates>`` name it (x, y,
+  z in mm; rx, ry, rz in deg, one per rotation-vector component,
+  :mod:`prr_dyn.model.kinematics`);
 * ``max_position_error_mm``: max over t of the Euclidean distance of the
   desired and the actual task-frame positions (all position coordinates);
 * ``max_orientation_error_deg`` (spatial tasks with rx, ry and rz): max
   over t of the angle of the relative rotation of the desired and the
   actual orientations, ‖log₃(exp(r_d) exp(r)ᵀ)‖
-  (:func:`prr_dyn.model.kinematics.orientation_error`); for a planar task
-  it is the planar angle's ``max_abs_error_phi_deg``;
-* ``max_abs_error_q<i>_mm`` / ``rms_error_q<i>_mm`` per actuated joint
-  (``_deg`` for a revolute one), and the lists ``max_abs_error_q_mm``,
-  ``rms_error_q_mm`` (one per joint);
-* ``peak_force_N`` (max |τ| applied, all joints; N m for revolute drives),
-  ``peak_force_per_joint_N``, ``saturated_fraction`` (share of samples with
-  any joint at its limit);
+  (:func:`prr_dyn.model.kinematics.orientation_error`);
+* ``max_abs_error_q<i>_<unit>`` / ``rms_error_q<i>_<unit>`` per actuated
+  joint i (mm for a prismatic joint, deg for a revolute one); the lists
+  ``max_abs_error_q_<unit>``, ``rms_error_q_<unit>``,
+  ``final_abs_error_q_<unit>`` (|e| at the last sample, the end of the
+  dwell) over the joints of that unit, in joint order, and
+  ``max_joint_error_<unit>``, the largest entry of ``max_abs_error_q_<unit>``
+  (a mechanism with both joint kinds has both sets);
+* ``peak_force_q<i>_N`` (prismatic drive) or ``peak_torque_q<i>_Nm``
+  (revolute drive): max |τ_i| applied; ``peak_force_N`` / ``peak_torque_Nm``:
+  the largest over the drives of that kind; ``saturated_fraction`` (share of
+  samples with any joint at its limit);
 * ``max_closure_residual`` (m: max |Φ(q)| over the run, the loop-closure
-  drift) and ``max_velocity_constraint_residual`` (m/s: max |K T q̇_a|);
-* ``final_abs_error_q_mm``: |e| at the last sample (the end of the dwell).
+  drift) and ``max_velocity_constraint_residual`` (m/s: max |K T q̇_a|).
 """
 from __future__ import annotations
 
@@ -32,7 +40,10 @@ import numpy as np
 from prr_dyn.errors import InputValueError
 from prr_dyn.model.kinematics import orientation_error, spatial_orientation
 
-__all__ = ["compute", "task_metric_names", "joint_metric_names", "time_in_band"]
+__all__ = ["compute", "task_metric_names", "joint_metric_names", "drive_metric_names",
+           "time_in_band"]
+
+MM, DEG = 1e3, 180 / np.pi
 
 
 def _is_prismatic(mech):
@@ -40,21 +51,49 @@ def _is_prismatic(mech):
 
 
 def task_metric_names(mech) -> list:
-    """(coordinate key, unit, scale) per task coordinate."""
-    coords = mech.task_coordinates
-    n_ang = sum(c.startswith("r") for c in coords)
-    out = []
-    for c in coords:
-        if c.startswith("r"):
-            out.append(("phi" if n_ang == 1 else c, "deg", 180 / np.pi))
-        else:
-            out.append((c, "mm", 1e3))
-    return out
+    """(coordinate, unit, scale) per task coordinate of ``mech``.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Its ``task_coordinates`` (the model's ``<task coordinates>``) name
+        the coordinates.
+
+    Returns
+    -------
+    list of (str, str, float)
+        The coordinate's name as the model gives it (e.g. ``"rz"``), the unit
+        of its metrics (``"mm"`` for x, y, z; ``"deg"`` for rx, ry, rz) and
+        the factor from SI (m, rad) to that unit.
+    """
+    return [(c, "deg", DEG) if c.startswith("r") else (c, "mm", MM)
+            for c in mech.task_coordinates]
 
 
 def joint_metric_names(mech) -> list:
-    return [(f"q{i + 1}", "mm" if p else "deg", 1e3 if p else 180 / np.pi)
+    """(name, unit, scale) per actuated joint of ``mech``.
+
+    Returns
+    -------
+    list of (str, str, float)
+        ``"q<i>"`` (i from 1), the unit of its errors (``"mm"`` for a
+        prismatic joint, ``"deg"`` for a revolute one) and the factor from SI
+        (m, rad) to that unit.
+    """
+    return [(f"q{i + 1}", "mm" if p else "deg", MM if p else DEG)
             for i, p in enumerate(_is_prismatic(mech))]
+
+
+def drive_metric_names(mech) -> list:
+    """(quantity, unit) per drive (actuated joint) of ``mech``.
+
+    Returns
+    -------
+    list of (str, str)
+        ``("force", "N")`` for a prismatic drive, ``("torque", "Nm")`` (N·m)
+        for a revolute one; the simulation's τ is in these SI units already.
+    """
+    return [("force", "N") if p else ("torque", "Nm") for p in _is_prismatic(mech)]
 
 
 def compute(mech, result, reference, force_limit=None) -> dict:
@@ -70,26 +109,32 @@ def compute(mech, result, reference, force_limit=None) -> dict:
         out[f"rms_error_{c}_{unit}"] = float(np.sqrt(np.mean(e ** 2)) * s)
     pos = [k for k, (c, unit, _) in enumerate(task_metric_names(mech)) if unit == "mm"]
     if pos:
-        out["max_position_error_mm"] = float(np.linalg.norm(ex[:, pos], axis=1).max() * 1e3)
+        out["max_position_error_mm"] = float(np.linalg.norm(ex[:, pos], axis=1).max() * MM)
     if spatial_orientation(mech) and {"rx", "ry", "rz"} <= set(mech.task_coordinates):
         rows = [mech.task_coordinates.index(c) for c in ("rx", "ry", "rz")]
         ang = [orientation_error(xd[rows], x[rows]) for xd, x in zip(reference.x, result.pose)]
-        out["max_orientation_error_deg"] = float(np.max(ang) * 180 / np.pi)
+        out["max_orientation_error_deg"] = float(np.max(ang) * DEG)
     eq = reference.q - result.q
-    mx, rms, fin = [], [], []
+    by_unit: dict = {}
     for i, (c, unit, s) in enumerate(joint_metric_names(mech)):
         out[f"max_abs_error_{c}_{unit}"] = float(np.abs(eq[:, i]).max() * s)
         out[f"rms_error_{c}_{unit}"] = float(np.sqrt(np.mean(eq[:, i] ** 2)) * s)
-        mx.append(out[f"max_abs_error_{c}_{unit}"])
-        rms.append(out[f"rms_error_{c}_{unit}"])
-        fin.append(float(abs(eq[-1, i]) * s))
-    unit = joint_metric_names(mech)[0][1]
-    out[f"max_abs_error_q_{unit}"] = mx
-    out[f"rms_error_q_{unit}"] = rms
-    out[f"final_abs_error_q_{unit}"] = fin
+        lists = by_unit.setdefault(unit, ([], [], []))
+        lists[0].append(out[f"max_abs_error_{c}_{unit}"])
+        lists[1].append(out[f"rms_error_{c}_{unit}"])
+        lists[2].append(float(abs(eq[-1, i]) * s))
+    for unit, (mx, rms, fin) in by_unit.items():
+        out[f"max_abs_error_q_{unit}"] = mx
+        out[f"rms_error_q_{unit}"] = rms
+        out[f"final_abs_error_q_{unit}"] = fin
+        out[f"max_joint_error_{unit}"] = max(mx)
     tau = result.tau[:-1] if result.tau.shape[0] > 1 else result.tau
-    out["peak_force_N"] = float(np.abs(tau).max())
-    out["peak_force_per_joint_N"] = np.abs(tau).max(axis=0).tolist()
+    peak = np.abs(tau).max(axis=0)
+    drives = drive_metric_names(mech)
+    for kind in dict.fromkeys(drives):
+        out["peak_{}_{}".format(*kind)] = float(max(x for x, d in zip(peak, drives) if d == kind))
+    for i, (what, unit) in enumerate(drives):
+        out[f"peak_{what}_q{i + 1}_{unit}"] = float(peak[i])
     if force_limit is not None:
         lim = np.asarray(force_limit, float)
         out["saturated_fraction"] = float(np.mean(np.any(np.abs(result.tau_cmd[:-1]) >= lim, axis=1))) \

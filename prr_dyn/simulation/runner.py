@@ -12,11 +12,16 @@ only for a profile other than ``ideal``):
 
 * ``signals.csv``: one row per 1 ms sample, SI units in the column names
   (desired and true joint positions, encoder readings, desired and true
-  task pose, commanded and applied forces, residuals);
+  task pose named by the model's ``<task>`` coordinates, commanded and
+  applied forces ``_N`` of prismatic drives and torques ``_Nm`` of
+  revolute ones, residuals);
 * ``pose_errors.png``, ``joint_errors.png`` (errors against time, as the
   thesis's Figures 4.14/4.15, 5.5/5.6) and ``path.png`` (platform path);
 * ``table.md``: the metrics beside the thesis's table for that experiment;
-* ``metrics.json``: the metrics, gains, ``wall_s`` and ``real_time_factor``.
+* ``metrics.json``: the metrics (:mod:`prr_dyn.simulation.metrics`: the
+  unit in every name, mm/deg and N/Nm by the joint's and the coordinate's
+  kind), ``payload`` (true whenever a payload is in the plant), gains,
+  ``wall_s`` and ``real_time_factor``.
 
 ``--json`` prints the metrics plus ``wall_s`` and ``real_time_factor`` on
 stdout. A progress bar (tqdm) appears on stderr once a run has taken more
@@ -111,16 +116,15 @@ def simulate(experiment: str, controller: str = "pid", *, payload: bool = False,
 # --------------------------------------------------------------------------
 
 def _labels(mech):
-    """(name, SI unit) per task coordinate, named as in the metrics (φ → "phi")."""
+    """(name, SI unit) per task coordinate, named as in the metrics (the model's <task>)."""
     return [(c, "rad" if u == "deg" else "m") for c, u, _ in metrics.task_metric_names(mech)]
 
 
 def write_csv(run: Run, path: Path) -> None:
     mech, r, ref = run.setup.mech, run.result, run.setup.reference
     n = mech.n
-    joint_unit = [u for _, u, _ in metrics.joint_metric_names(mech)]
-    ju = ["m" if u == "mm" else "rad" for u in joint_unit]
-    fu = ["N" if u == "m" else "N_m" for u in ju]
+    ju = ["m" if u == "mm" else "rad" for _, u, _ in metrics.joint_metric_names(mech)]
+    fu = [u for _, u in metrics.drive_metric_names(mech)]
     task = _labels(mech)
     head = ["t_s"]
     head += [f"q{i + 1}_desired_{ju[i]}" for i in range(n)]

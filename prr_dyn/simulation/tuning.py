@@ -21,13 +21,14 @@ Every controller is tuned the same way, so that comparisons are fair:
    each controller's docstring says where it puts its poles). Grid:
    :data:`GRID`, 24 values geometric from 20 to 600 rad/s (``--quick``: 8).
 4. **Criterion**: minimize the largest joint error max_i max_t |e_i| over
-   the run, subject to
+   the run (mm for prismatic joints, deg for revolute ones; on a mechanism
+   with both, over the joints of the first actuated joint's kind), subject to
    (a) the run completes (no closure failure: the motion stayed in the
    workspace),
    (b) saturated samples ≤ :data:`MAX_SATURATED` (2 %: the drives may clip
    at the trapezoid's acceleration steps, not persistently),
-   (c) force ripple at rest ≤ :data:`RIPPLE_FRACTION` (1 %) of the smallest
-   force limit: the standard deviation of τ over the last
+   (c) force ripple at rest ≤ :data:`RIPPLE_FRACTION` (1 %) of the drive's
+   force limit (N or N·m), at every drive: the standard deviation of τ over the last
    :data:`RIPPLE_WINDOW_S` (0.25 s) of the run, which ends at rest (the
    sensors' noise fed back through the gains, which heats motors and
    excites the structure on a real machine).
@@ -57,8 +58,13 @@ RIPPLE_WINDOW_S = 0.25
 
 def evaluate(st, controller: str, bandwidth: float, options=None) -> dict:
     """One grid point: run ``controller`` at ``bandwidth`` on the setup ``st``
-    (:class:`~prr_dyn.simulation.experiment.Setup`); the criterion's numbers."""
-    from prr_dyn.simulation.metrics import joint_metric_names
+    (:class:`~prr_dyn.simulation.experiment.Setup`); the criterion's numbers,
+    named with their units as the metrics are (:mod:`prr_dyn.simulation.metrics`):
+    ``max_error_q_<unit>`` and ``rms_error_q_<unit>`` (the largest over the
+    joints of that unit: mm prismatic, deg revolute), ``ripple_<unit>`` and
+    the peak ``peak_force_N`` / ``peak_torque_Nm`` (N prismatic drives, Nm
+    revolute), ``criterion``: the name of the error the choice minimises."""
+    from prr_dyn.simulation.metrics import drive_metric_names, joint_metric_names
     from prr_dyn.simulation.runner import simulate
     opts = dict(options or {}, bandwidth=float(bandwidth))
     try:
@@ -67,17 +73,23 @@ def evaluate(st, controller: str, bandwidth: float, options=None) -> dict:
         return {"bandwidth": float(bandwidth), "ok": False, "why": str(exc)[:80]}
     m = run.metrics
     window = int(RIPPLE_WINDOW_S / st.dt)
-    ripple = float(np.std(run.result.tau[-window - 1:-1], axis=0).max())
-    lim = float(np.min(st.plant.force_limit))
-    unit = joint_metric_names(st.mech)[0][1]
-    err = max(m[f"max_abs_error_q_{unit}"])
+    std = np.std(run.result.tau[-window - 1:-1], axis=0)
+    lim = np.broadcast_to(np.asarray(st.plant.force_limit, float), std.shape)
+    criterion = "max_error_q_" + joint_metric_names(st.mech)[0][1]
+    row = {"bandwidth": float(bandwidth), "criterion": criterion}
+    for unit in dict.fromkeys(u for _, u, _ in joint_metric_names(st.mech)):
+        row[f"max_error_q_{unit}"] = m[f"max_joint_error_{unit}"]
+        row[f"rms_error_q_{unit}"] = max(m[f"rms_error_q_{unit}"])
+    drives = drive_metric_names(st.mech)
+    for what, unit in dict.fromkeys(drives):
+        row[f"ripple_{unit}"] = float(max(x for x, d in zip(std, drives) if d == (what, unit)))
+        row[f"peak_{what}_{unit}"] = m[f"peak_{what}_{unit}"]
     sat = m["saturated_fraction"]
     bad = [w for w, b in (("saturation", sat > MAX_SATURATED),
-                          ("ripple", ripple > RIPPLE_FRACTION * lim),
-                          ("error not finite", not np.isfinite(err))) if b]
-    return {"bandwidth": float(bandwidth), "ok": not bad, "why": ",".join(bad),
-            "max_error_q": err, "rms_error_q": max(m[f"rms_error_q_{unit}"]),
-            "saturated_fraction": sat, "ripple_N": ripple, "peak_force_N": m["peak_force_N"]}
+                          ("ripple", bool(np.any(std > RIPPLE_FRACTION * lim))),
+                          ("error not finite", not np.isfinite(row[criterion]))) if b]
+    row.update(ok=not bad, why=",".join(bad), saturated_fraction=sat)
+    return row
 
 
 def tune(controller: str, st, grid=GRID, options=None, bar=None) -> dict:
@@ -93,26 +105,37 @@ def tune(controller: str, st, grid=GRID, options=None, bar=None) -> dict:
         if bar is not None:
             bar.update(1)
     feasible = [r for r in rows if r["ok"]]
-    best = min(feasible, key=lambda r: r["max_error_q"]) if feasible else None
+    best = min(feasible, key=lambda r: r[r["criterion"]]) if feasible else None
     return {"controller": controller, "rows": rows, "best": best}
 
 
 def format_result(res, st) -> str:
-    """The grid of one :func:`tune` result as a text table."""
-    from prr_dyn.simulation.metrics import joint_metric_names
-    unit = joint_metric_names(st.mech)[0][1]
+    """The grid of one :func:`tune` result as a text table, every column
+    with its unit (the row names of :func:`evaluate`)."""
+    from prr_dyn.simulation.metrics import drive_metric_names, joint_metric_names
+    units = list(dict.fromkeys(u for _, u, _ in joint_metric_names(st.mech)))
+    drives = list(dict.fromkeys(drive_metric_names(st.mech)))
+    cols = [(f"max_error_q_{u}", f"max|e| {u}", ".4f") for u in units]
+    cols += [(f"rms_error_q_{u}", f"rms {u}", ".4f") for u in units]
+    cols += [("saturated_fraction", "sat %", ".2f")]
+    cols += [(f"ripple_{u}", f"ripple {u}", ".2f") for _, u in drives]
+    cols += [(f"peak_{w}_{u}", f"peak {u}", ".1f") for w, u in drives]
+    width = [max(9, len(h)) for _, h, _ in cols]
     out = [f"== {res['controller']} on {st.experiment.name} ({st.reference.t[-1]:.2f} s) ==",
-           f"{'ω rad/s':>9s} {'max|e| ' + unit:>10s} {'rms ' + unit:>8s} {'sat %':>6s} "
-           f"{'ripple N':>9s} {'peak N':>8s}  verdict"]
+           f"{'ω rad/s':>9s} " + " ".join(f"{h:>{n}s}" for (_, h, _), n in zip(cols, width))
+           + "  verdict"]
     for r in res["rows"]:
-        if "max_error_q" not in r:
-            out.append(f"{r['bandwidth']:9.1f} {'–':>10s} {'':8s} {'':6s} {'':9s} {'':8s}  fails: {r['why']}")
+        if "criterion" not in r:
+            out.append(f"{r['bandwidth']:9.1f} " + " ".join(f"{'–':>{n}s}" for n in width)
+                       + f"  fails: {r['why']}")
             continue
-        out.append(f"{r['bandwidth']:9.1f} {r['max_error_q']:10.4f} {r['rms_error_q']:8.4f} "
-                   f"{100 * r['saturated_fraction']:6.2f} {r['ripple_N']:9.2f} {r['peak_force_N']:8.1f}  "
-                   f"{'ok' if r['ok'] else 'rejected: ' + r['why']}")
+        vals = [100 * r[k] if k == "saturated_fraction" else r[k] for k, _, _ in cols]
+        out.append(f"{r['bandwidth']:9.1f} " + " ".join(f"{v:>{n}{f}}" for v, (_, _, f), n
+                                                         in zip(vals, cols, width))
+                   + f"  {'ok' if r['ok'] else 'rejected: ' + r['why']}")
     b = res["best"]
-    out.append(f"chosen: TUNED_BANDWIDTH = {b['bandwidth']:.1f}   # max |e| {b['max_error_q']:.4f} {unit}"
+    out.append(f"chosen: TUNED_BANDWIDTH = {b['bandwidth']:.1f}   # max |e| "
+               f"{b[b['criterion']]:.4f} {b['criterion'].rsplit('_', 1)[1]}"
                if b else "no feasible bandwidth on the grid")
     return "\n".join(out)
 

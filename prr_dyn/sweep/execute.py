@@ -13,8 +13,10 @@ Each worker process keeps its mechanisms and experiment setups (and so the
 compiled libraries, loaded from the compile cache ``$PRR_DYN_CACHE``) for
 its lifetime. :func:`run_group` returns one row per run: the run's key
 fields (:meth:`RunSpec.row`) and its metrics
-(:func:`prr_dyn.simulation.metrics.compute`; a per-joint list ``name``
-becomes ``name_1`` … ``name_n``) plus :func:`max_joint_error`.
+(:func:`prr_dyn.simulation.metrics.compute`, e.g. ``max_joint_error_mm``;
+a list ``name`` becomes ``name_1`` … ``name_k``); its ``payload`` field is
+true whenever a payload is in the plant (``--payload`` of a preset, or the
+experiment file's payload).
 """
 from __future__ import annotations
 
@@ -27,7 +29,7 @@ import numpy as np
 
 from prr_dyn.errors import InputValueError
 
-__all__ = ["run_group", "max_joint_error", "setup_of", "mechanism_of", "truncated"]
+__all__ = ["run_group", "setup_of", "mechanism_of", "truncated"]
 
 _SETUPS: dict = {}
 _MECHS: dict = {}
@@ -35,15 +37,6 @@ _MECHS: dict = {}
 #: shared (a worker with several threads would otherwise write into them
 #: from two tasks at once); a batch uses its own threads inside.
 _LOCK = threading.Lock()
-
-
-def max_joint_error(metrics: dict) -> tuple:
-    """(name, value): the largest max-abs joint error over the actuated
-    joints, ``max_joint_error_<unit>`` (unit of the joints' metrics, mm for
-    prismatic joints), from the list ``max_abs_error_q_<unit>``."""
-    (key,) = [k for k in metrics if k.startswith("max_abs_error_q_") and
-              isinstance(metrics[k], (list, np.ndarray)) and np.ndim(metrics[k]) >= 1]
-    return "max_joint_error_" + key[len("max_abs_error_q_"):], float(np.max(metrics[key]))
 
 
 def truncated(st, duration: float | None):
@@ -95,18 +88,17 @@ def _batch(runs, base, threads):
                           controller_options=options, plants=plants, threads=threads)
 
 
-def _rows(runs, b) -> list:
+def _rows(runs, b, base) -> list:
     out = []
     for i, r in enumerate(runs):
         row = r.row()
+        row["payload"] = setup_of(r.experiment, r.payload, base, r.duration).payload
         m = {k: v[i] for k, v in b.metrics.items()}
         for k, v in m.items():
             if np.ndim(v) == 0:
                 row[k] = float(v)
             else:
                 row.update({f"{k}_{j + 1}": float(x) for j, x in enumerate(v)})
-        name, value = max_joint_error(m)
-        row[name] = value
         out.append(row)
     return out
 
@@ -125,7 +117,7 @@ def run_group(runs: list, base: str = ".", threads: int | None = None) -> list:
 
 def _run_group(runs, base, threads):
     try:
-        return _rows(runs, _batch(runs, base, threads))
+        return _rows(runs, _batch(runs, base, threads), base)
     except InputValueError as exc:
         if "change the structure" not in str(exc):
             raise
@@ -135,5 +127,5 @@ def _run_group(runs, base, threads):
         by_options.setdefault(r.options, []).append(i)
     for idx in by_options.values():
         sub = [runs[i] for i in idx]
-        rows.update(zip(idx, _rows(sub, _batch(sub, base, threads))))
+        rows.update(zip(idx, _rows(sub, _batch(sub, base, threads), base)))
     return [rows[i] for i in range(len(runs))]

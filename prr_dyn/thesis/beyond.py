@@ -37,7 +37,9 @@ def _rows(mech):
              for c, u, _ in metrics.task_metric_names(mech) if u == "deg"]
     rows += [(f"max_abs_error_{c}_{u}", f"max abs {c} error ({u})")
              for c, u, _ in metrics.joint_metric_names(mech)]
-    rows += [("peak_force_N", "peak force (N)"), ("saturated_fraction", "saturated samples (fraction)")]
+    rows += [(f"peak_{what}_{u}", f"peak {what} ({'N·m' if u == 'Nm' else u})")
+             for what, u in dict.fromkeys(metrics.drive_metric_names(mech))]
+    rows += [("saturated_fraction", "saturated samples (fraction)")]
     return rows
 
 
@@ -86,7 +88,7 @@ def section(out: Path, figures, run):
     md += md_m + md_c
     # below one encoder count the controllers cannot tell two errors apart
     count = SensorConfig().resolution * 1e3
-    w = {c: max(r.metrics["max_abs_error_q_mm"]) for c, r in runs.items()}
+    w = {c: r.metrics["max_joint_error_mm"] for c, r in runs.items()}
     verdicts = [(exp.name, f"{c} at least as accurate as ct (to one {count:.2g} mm encoder count)",
                  w[c] <= w["ct"] + count, f"{w[c]:.4f} vs {w['ct']:.4f} mm") for c in ("sync", "as")]
     low = min(float(runs[c].controller.history["theta_hat"].min()) for c in ("as", "adaptive"))
@@ -111,7 +113,7 @@ def _matched(st, run):
             opts["theta0"] = theta
         r = run(exp.name + " (matched)", c, st, plant=plant, sensors=SensorConfig.exact(),
                 controller_options=opts)
-        e[c] = max(r.metrics["max_abs_error_q_mm"])
+        e[c] = r.metrics["max_joint_error_mm"]
     # the zero-order-hold floor: a force held over Δt cannot follow an
     # acceleration switch inside the sample better than ½ max|q̈_d| Δt²
     floor = 0.5 * float(abs(st.reference.ddq).max()) * st.dt ** 2 * 1e3
@@ -147,9 +149,9 @@ def _coupled(st, run):
           f"damping) the inertia is strongly coupled; all at ω = {w} rad/s (the P-R-R's tuned "
           "synchronized bandwidth):", "",
           "| controller | max joint error (mm) | peak force (N) | saturated samples |", "|---|---|---|---|"]
-    md += [f"| {k} | {max(m['max_abs_error_q_mm']):.4g} | {m['peak_force_N']:.4g} | "
+    md += [f"| {k} | {m['max_joint_error_mm']:.4g} | {m['peak_force_N']:.4g} | "
            f"{m['saturated_fraction']:.3f} |" for k, m in out.items()]
-    e = {k: max(m["max_abs_error_q_mm"]) for k, m in out.items()}
+    e = {k: m["max_joint_error_mm"] for k, m in out.items()}
     count = SensorConfig().resolution * 1e3
     ok = e["sync (K_r, K_e ∝ Ĥ₀)"] <= e["ct"] + count
     return md + [""], [(exp.name + " (no armature)",

@@ -44,7 +44,7 @@ from prr_dyn.simulation.experiment import Experiment, Payload, Setup
 from prr_dyn.simulation.experiment import setup as _setup
 
 __all__ = ["Experiment", "PRESETS", "get", "names", "Setup", "setup", "PAYLOAD_MASS", "PAYLOAD",
-           "THESIS_TABLES", "prr_inverse_kinematics", "payload_pi"]
+           "THESIS_TABLES", "THESIS_COORDINATES", "prr_inverse_kinematics", "payload_pi"]
 
 MM, DEG = 1e-3, np.pi / 180
 
@@ -58,10 +58,16 @@ def _poses(points_mm_deg):
     return np.array([(x * MM, y * MM, p * DEG) for x, y, p in points_mm_deg])
 
 
+#: The thesis's names of the P-R-R's task coordinates (prr.urdf's
+#: ``<task coordinates="x y rz"/>``): the platform angle rz is its φ.
+THESIS_COORDINATES = {"x": "x", "y": "y", "rz": "φ"}
+
+
 def _table(cols, rows):
     """{controller: {metric: value}} from the printed row order
-    x, y, φ, q1, q2, q3."""
-    keys = ["max_abs_error_x_mm", "max_abs_error_y_mm", "max_abs_error_phi_deg",
+    x, y, φ, q1, q2, q3; keyed by the metric names of
+    :mod:`prr_dyn.simulation.metrics` (φ is the model's rz)."""
+    keys = ["max_abs_error_x_mm", "max_abs_error_y_mm", "max_abs_error_rz_deg",
             "max_abs_error_q1_mm", "max_abs_error_q2_mm", "max_abs_error_q3_mm"]
     return {c: dict(zip(keys, [r[i] for r in rows])) for i, c in enumerate(cols)}
 

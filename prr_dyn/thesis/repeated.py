@@ -11,8 +11,8 @@ this process: one ``simulate_batch`` call per preset and controller).
 
 Each metric is reported as mean ± half-width of its 95 % Student-t
 interval over the N runs; each claim "A beats B" (on the largest max-abs
-joint error, :func:`prr_dyn.sweep.execute.max_joint_error`) is judged on
-the paired differences (:func:`prr_dyn.simulation.statistics.paired_claim`):
+joint error, ``max_joint_error_mm`` of :func:`prr_dyn.simulation.metrics.compute`)
+is judged on the paired differences (:func:`prr_dyn.simulation.statistics.paired_claim`):
 holds, fails, or not distinguishable.
 """
 from __future__ import annotations

@@ -112,8 +112,10 @@ def excitation_setup(mech=None, duration: float = 6.0, dt: float = 1e-3, plant=N
 RUNS = [("ch4-line", False, ("sync", "pid")), ("ch4-quad", False, ("sync", "pid")),
         ("ch5-line", False, ("as", "adaptive", "pid")), ("ch5-quad", False, ("as", "adaptive", "pid")),
         ("ch5-line", True, ("as", "adaptive", "pid")), ("ch5-quad", True, ("as", "adaptive", "pid"))]
+#: (metric, row text) of the preset tables: the model's coordinate names in
+#: the metrics, the thesis's (φ for rz, experiments.THESIS_COORDINATES) in the text.
 ROWS = [("max_abs_error_x_mm", "max abs x error (mm)"), ("max_abs_error_y_mm", "max abs y error (mm)"),
-        ("max_abs_error_phi_deg", "max abs φ error (deg)"), ("max_abs_error_q1_mm", "max abs q1 error (mm)"),
+        ("max_abs_error_rz_deg", "max abs φ error (deg)"), ("max_abs_error_q1_mm", "max abs q1 error (mm)"),
         ("max_abs_error_q2_mm", "max abs q2 error (mm)"), ("max_abs_error_q3_mm", "max abs q3 error (mm)")]
 STYLE = {"as": "-", "sync": "-", "adaptive": "--", "pid": ":", "cs": "-"}
 #: Excitation runs: (key, description, matched plant and exact encoders?), controllers.
@@ -144,8 +146,11 @@ def _figures(out: Path, label, runs) -> list:
         panels = [{c: (run.result.t, ((ref.x[:, k] - run.result.pose[:, k]) if pose
                                       else (ref.q[:, k] - run.result.q[:, k])) * sc)
                    for c, run in runs.items()} for k, (coord, unit, sc) in enumerate(names)]
+        shown = [experiments.THESIS_COORDINATES.get(coord, coord) if pose else coord
+                 for coord, _, _ in names]
         files.append(runner.panel_figure(
-            plt, out / f"{label}_{kind}.png", panels, [f"{coord} error ({unit})" for coord, unit, _ in names],
+            plt, out / f"{label}_{kind}.png", panels,
+            [f"{c} error ({unit})" for c, (_, unit, _) in zip(shown, names)],
             f"{label}: {'pose' if pose else 'joint position'} errors (desired − actual)", styles=STYLE))
     adaptive = {c: r for c, r in runs.items() if hasattr(r.controller, "history")}
     if adaptive:
