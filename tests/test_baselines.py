@@ -97,6 +97,6 @@ def test_cli_run_writes_outputs(tmp_path, capsys):
               "path.png"):
         assert (out / f).stat().st_size > 0, f
     head = (out / "signals.csv").read_text().splitlines()[0]
-    assert "q1_desired_m" in head and "tau1_N" in head and "phi_rad" in head
+    assert "q1_desired_m" in head and "tau1_N" in head and "rz_rad" in head and "phi" not in head
     table = (out / "table.md").read_text()
     assert "Table 5.5" in table and "0.7862" in table     # the thesis's PID x error, ch5 payload

@@ -138,7 +138,10 @@ def test_tuning_protocol_on_the_five_bar(five_bar):
     rows = {r["bandwidth"]: r for r in res["rows"]}
     assert not rows[1e5]["ok"]                          # far beyond the 1 kHz loop
     assert res["best"]["bandwidth"] in (20.0, 100.0)
-    assert res["best"]["max_error_q"] == min(r["max_error_q"] for r in res["rows"] if r["ok"])
+    # the five-bar's joints are revolute: the criterion is the joint error in deg
+    assert res["best"]["criterion"] == "max_error_q_deg"
+    assert res["best"]["max_error_q_deg"] == min(r["max_error_q_deg"] for r in res["rows"] if r["ok"])
+    assert "peak_torque_Nm" in res["best"] and "peak_force_N" not in res["best"]
     with pytest.raises(InputValueError):
         tuning.tune("ct", st, grid=[-1.0])
 
