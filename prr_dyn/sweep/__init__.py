@@ -38,8 +38,13 @@ def run_sweep(spec, out, *, scheduler: str | None = None, client=None, progress:
     runs = keys.expand(sp)
     _check_inputs(sp, runs)
 
+    def chosen(rows) -> tuple:
+        if sp.metrics is not None:
+            return tuple(sp.metrics)
+        return tuple(k for k in rows[0] if k.startswith("max_joint_error_"))
+
     def check(rows):
-        missing = [m for m in sp.metrics if m not in rows[0]]
+        missing = [m for m in chosen(rows) if m not in rows[0]]
         if missing:
             known = [k for k, v in rows[0].items() if isinstance(v, float)]
             raise SweepSpecError(f"sweep spec {sp.source}: field 'metrics': the runs have no "
@@ -50,8 +55,9 @@ def run_sweep(spec, out, *, scheduler: str | None = None, client=None, progress:
                           progress=progress, check=check)
     wall = time.perf_counter() - t0
     paths = output.write_table(rows, out)
-    summary = output.intervals(rows, sp.metrics)
-    figs = output.write_figures(summary, sp.metrics, out) if figures else []
+    metrics = chosen(rows)
+    summary = output.intervals(rows, metrics)
+    figs = output.write_figures(summary, metrics, out) if figures else []
     res = {"runs": len(rows), "results": str(paths["csv"]), "parquet": str(paths["parquet"]),
            "figures": [str(f) for f in figs], "intervals": summary, "wall_s": wall}
     (out / "summary.json").write_text(json.dumps(res, indent=2))

@@ -1,8 +1,11 @@
 """The outputs of a sweep: a tidy table, intervals per configuration, plots.
 
 * ``results.csv`` and ``results.parquet``: one row per run, the key fields
-  (:meth:`prr_dyn.sweep.keys.RunSpec.row`) then the metrics, SI-derived
-  units in the names (mm, deg, N); a column a run does not have is empty.
+  (:meth:`prr_dyn.sweep.keys.RunSpec.row`; ``payload`` true whenever a
+  payload is in the plant) then the metrics, units in the names by the
+  kind of joint or coordinate (mm and N prismatic/translation, deg and Nm
+  revolute/rotation, :mod:`prr_dyn.simulation.metrics`); a column a run
+  does not have is empty.
 * :func:`intervals`: for every configuration (the key fields but the
   replicate, its variation and noise seed) and every metric of the spec,
   the mean and its 95 % Student-t interval over the replicates

@@ -13,7 +13,7 @@ The schema (docs/sweeps.md has it with examples)::
     mode: grid                      # grid (every combination) or random (draws combinations)
     draws: 20                       # random only: number of drawn combinations
     seed: 0                         # random only: the draw's seed
-    metrics: [max_joint_error_mm]   # optional: metrics summarised and plotted
+    metrics: [max_joint_error_mm]   # optional: metrics summarised and plotted (default max_joint_error_<unit>)
     duration: null                  # optional: s, every run cut to its first `duration` s
 
 Singular and plural spellings (``experiment``/``experiments``) are the same
@@ -40,9 +40,10 @@ ALIASES = {"experiment": "experiments", "controller": "controllers", "payload": 
 #: Every accepted top-level key.
 KEYS = tuple(ALIASES) + tuple(ALIASES.values()) + ("gains", "variations", "seeds", "mode", "draws",
                                                     "seed", "metrics", "duration")
-#: Metrics summarised and plotted when the spec names none (the largest
-#: max-abs joint error over the actuated joints, per run).
-DEFAULT_METRICS = ("max_joint_error_mm",)
+#: Metrics summarised and plotted when the spec names none: None stands for
+#: the runs' ``max_joint_error_<unit>`` (the largest max-abs joint error over
+#: the actuated joints of each kind: mm prismatic, deg revolute).
+DEFAULT_METRICS = None
 RANGES = ("uniform", "log_uniform")
 
 
@@ -72,7 +73,7 @@ class Spec:
     mode: str = "grid"
     draws: int | None = None
     seed: int = 0
-    metrics: tuple = DEFAULT_METRICS
+    metrics: tuple | None = DEFAULT_METRICS
     duration: float | None = None
     base: Path = Path(".")
     source: str = "<spec>"
