@@ -125,7 +125,9 @@ def test_payload_flag_is_true_for_an_experiment_file_payload(five_bar, tmp_path)
     """The experiment file's payload is always in the plant: the setup, the
     run's summary (metrics.json) and the sweep's row say so; without one
     they say false."""
-    from prr_dyn.sweep import keys, runner
+    import pyarrow.parquet as pq
+
+    from prr_dyn.sweep import run_sweep
     from prr_dyn.sweep import spec as specs
     with_payload = experiment_file.parse(dict(FIVE_BAR, payload=PAYLOAD), source="p.yaml")
     without = experiment_file.parse(FIVE_BAR, source="n.yaml")
@@ -138,11 +140,14 @@ def test_payload_flag_is_true_for_an_experiment_file_payload(five_bar, tmp_path)
     assert simulate(without, "ct", setup=st0).summary["payload"] is False
     (tmp_path / "p.yaml").write_text(json.dumps(dict(FIVE_BAR, payload=PAYLOAD)))
     doc = {"experiment": "p.yaml", "controllers": ["ct"], "seeds": 1, "plant": "ideal",
-           "duration": 0.05, "metrics": ["max_joint_error_deg"]}
-    (row,) = runner.execute(keys.expand(specs.parse(doc, base=tmp_path)), base=str(tmp_path),
-                            scheduler="synchronous", progress=False)
+           "duration": 0.05}
+    res = run_sweep(specs.parse(doc, base=tmp_path), tmp_path / "sweep", scheduler="synchronous",
+                    progress=False, figures=False)
+    (row,) = pq.read_table(res["parquet"]).to_pylist()
     assert row["payload"] is True
     assert row["max_joint_error_deg"] > 0 and row["peak_torque_Nm"] > 0 and "peak_force_N" not in row
+    # without `metrics` the sweep summarises the joint error of the drives it has (deg here)
+    assert [i["metric"] for i in res["intervals"]] == ["max_joint_error_deg"]
 
 
 def test_missing_task_element_says_what_to_add(tmp_path):
