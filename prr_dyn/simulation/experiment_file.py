@@ -14,7 +14,7 @@ The schema (docs/experiments.md has it with an example)::
     limits: {v_max: 0.05, a_max: 0.5, omega_max: 0.5, alpha_max: 5}   # SI; omega/alpha optional
     dwell: 0.2                         # s after each arrival (default 0)
     duration: null                     # s (default: end of the last dwell)
-    payload: {link: platform, point: [0, 0, 0.02], mass: 5.0, inertia: null}   # optional, in the plant
+    payload: {link: platform, point: [0, 0, 0.02], mass: 5.0, inertia: null}   # optional, always in the plant
     parameters:                        # optional: θ of the adaptive controllers
       m_platform: [platform]           # group name: links sharing one mass (kg) ...
       m_rod: {links: [rod_1, rod_2], initial: 1.2}   # ... optionally with θ̂(0) (kg)
@@ -25,9 +25,12 @@ The schema (docs/experiments.md has it with an example)::
 Every field is checked when the file is read, and an error
 (:class:`~prr_dyn.errors.ExperimentFileError`) names the file and the
 field: an unknown key, a wrong type, a non-positive limit, vertices of the
-wrong length. Whether the path stays in the workspace is checked when it is
-mapped to joint space (:func:`prr_dyn.simulation.experiment.setup`: the
-inverse kinematics and the joint limits).
+wrong length. Whether ``coordinates`` are the model's task coordinates
+(its ``<task>`` element; without one the error says which element to add)
+and whether the path stays in the workspace are checked when it is mapped
+to joint space (:func:`prr_dyn.simulation.experiment.setup`: the inverse
+kinematics and the joint limits). A ``payload`` is in the plant of every
+run of the file, and the run's ``payload`` flag says true.
 
 Files shipped with prr-dyn (``prr_dyn/experiment_files/*.yaml``) are found
 by their stem, :func:`shipped`.
