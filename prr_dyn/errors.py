@@ -29,6 +29,31 @@ class AssemblyError(LoopDefinitionError):
     mechanism that cannot be assembled (the message names the worst loop)."""
 
 
+class OutsideLimitsError(AssemblyError):
+    """The loops close only with joints outside their URDF position limits
+    (``load(..., allow_outside_limits=True)`` accepts such an assembly).
+
+    Attributes
+    ----------
+    joints : tuple of str
+        The joints outside their limits.
+    values : tuple of float
+        Their assembled values (rad or m).
+    limits : tuple of (float, float)
+        Their (lower, upper) limits (rad or m).
+    loops : tuple of str
+        The loops whose closure rows depend on these joints.
+    """
+
+    def __init__(self, message: str, joints=(), values=(), limits=(), loops=()):
+        super().__init__(message)
+        self.joints, self.values = tuple(joints), tuple(values)
+        self.limits, self.loops = tuple(limits), tuple(loops)
+
+    def __reduce__(self):
+        return type(self), (str(self), self.joints, self.values, self.limits, self.loops)
+
+
 class TreeError(ModelFileError):
     """The URDF links and joints do not form one tree: a link or joint is
     unnamed or its name is used twice, a joint names an unknown parent or

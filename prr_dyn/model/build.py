@@ -166,7 +166,7 @@ def revolute_balls(model: pin.Model, keep: set[str]) -> list[tuple[int, int, int
             continue
         axes, points = [], []
         for j in chain:
-            axis = _revolute_axis(model.joints[j])
+            axis = joint_axis(model.joints[j])
             axes.append(data.oMi[j].rotation @ axis)
             points.append(data.oMi[j].translation)
         scale = max(1.0, max(np.linalg.norm(p) for p in points))
@@ -179,13 +179,14 @@ def revolute_balls(model: pin.Model, keep: set[str]) -> list[tuple[int, int, int
     return out
 
 
-def _revolute_axis(joint) -> np.ndarray:
+def joint_axis(joint) -> np.ndarray:
+    """The axis (joint frame) of a revolute or prismatic joint model."""
     short = joint.shortname()
-    if short in ("JointModelRX", "JointModelRUBX"):
+    if short in ("JointModelRX", "JointModelRUBX", "JointModelPX"):
         return np.array([1.0, 0, 0])
-    if short in ("JointModelRY", "JointModelRUBY"):
+    if short in ("JointModelRY", "JointModelRUBY", "JointModelPY"):
         return np.array([0, 1.0, 0])
-    if short in ("JointModelRZ", "JointModelRUBZ"):
+    if short in ("JointModelRZ", "JointModelRUBZ", "JointModelPZ"):
         return np.array([0, 0, 1.0])
     return np.asarray(joint.extract().axis, float).ravel()
 

@@ -22,6 +22,7 @@ A mechanism is described once, in files:
       joint_name: [ball_1, cardan_1]  # optional: tree joints whose type changes ...
       joint_type: [SPHERICAL, UJOINT_XY]   # ... to SPHERICAL, UJOINT_<ab> or FIXED
       q0: {motor_1: 0.3}              # optional prr-dyn key: assembly start (rad | m)
+      allow_outside_limits: false     # optional prr-dyn key: accept an assembly outside the limits
 
 * the **actuated joints** as standard ``<transmission>`` elements (the
   ros_control convention) or ``name_mot`` in the YAML file; a transmission
@@ -112,6 +113,8 @@ class Description:
     unbounded_joints: tuple = ()
     #: assembly start: joint name → value(s) (YAML key ``q0``), or None
     q0: dict | None = None
+    #: accept an assembly outside the joints' limits (YAML key ``allow_outside_limits``)
+    allow_outside_limits: bool = False
     #: remarks made while reading (entries ignored, with the reason)
     notes: tuple = ()
 
@@ -351,7 +354,7 @@ def read_description(urdf_path: str | Path, yaml_path: str | Path | None = None)
     names = frame_names(robot)
     task_frame, task_coordinates = read_task(robot, source)
     _, drives = read_transmissions(robot, source)
-    extra = {"joint_types": (), "q0": None, "notes": ()}
+    extra = {"joint_types": (), "q0": None, "allow_outside_limits": False, "notes": ()}
     if yaml_path is not None:
         movable = {j.get("name") for j in robot.findall("joint") if j.get("type") != "fixed"}
         from prr_dyn.model.side_file import read_yaml_side_file

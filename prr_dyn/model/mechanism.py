@@ -29,28 +29,96 @@ BUILTIN = {"prr": ("prr.urdf", None), "five_bar": ("five_bar.urdf", None),
            "stewart": ("stewart.urdf", None), "delta": ("delta.urdf", None)}
 
 
+#: The load report lists the start and assembled value of every joint that
+#: assembly moved by more than this (rad or m: a milliradian, 0.06°, or a
+#: millimetre, a move a drawing shows; smaller ones refine coordinates
+#: written to a few digits).
+MOVE_REPORTED = 1e-3
+
+
+@dataclass(frozen=True)
+class JointMove:
+    """How far assembly moved one joint: ``distance`` (rad or m, ``unit``;
+    a ball's rotation angle) from ``start`` to ``assembled`` (values of a
+    1-DoF joint, None for balls and continuous joints)."""
+    joint: str
+    unit: str
+    distance: float
+    start: float | None
+    assembled: float | None
+
+    def __str__(self) -> str:
+        if self.start is None:
+            return f"{self.joint!r} turned {self.distance:.4g} {self.unit}"
+        return f"{self.joint!r} {self.start:.4g} -> {self.assembled:.4g} {self.unit}"
+
+
 @dataclass
 class LoadReport:
-    """What loading did: where assembly started (``start`` 0 = the given q0
-    or neutral) and whether the reference configuration differs from the
-    start (``moved``), its closure residual (m, rad), the closure rows and
-    rank of K (rows − rank are redundant), the mobility nv − rank K before
-    locking, the idle motions locked and notes from the files."""
+    """What loading did.
+
+    Assembly: ``start_residual`` max|Φ| (m, rad) of the start configuration
+    (the given q0 or neutral; ``closed`` if within the assembly tolerance
+    :data:`~prr_dyn.model.assembly.ASSEMBLY_RESIDUAL`), the start that
+    assembled (``start`` 0 = that one, k > 0 the k-th random start),
+    whether the reference configuration differs from it (``moved``), its
+    closure residual (m, rad), every joint's move (``moves``, largest
+    first) and, loaded with ``allow_outside_limits``, the joints outside
+    their limits (``outside``: (joint, value, lower, upper), rad or m).
+    Then the closure rows and rank of K (rows − rank are redundant), the
+    mobility nv − rank K before locking, the idle motions locked and notes
+    from the files."""
     start: int = 0
     moved: bool = False
     assembly_residual: float = 0.0
+    start_residual: float = 0.0
+    moves: tuple = ()
+    outside: tuple = ()
+    allow_outside_limits: bool = False
     rows: int = 0
     rank: int = 0
     mobility: int = 0
     idle_motions: list = field(default_factory=list)
     notes: tuple = ()
 
+    @property
+    def closed(self) -> bool:
+        """Whether the start configuration closes the loops (max|Φ| within
+        the assembly tolerance)."""
+        return self.start_residual <= assembly.ASSEMBLY_RESIDUAL
+
+    def largest_moves(self) -> dict:
+        """unit ('rad', 'm') → the :class:`JointMove` that moved most in it."""
+        out = {}
+        for m in self.moves:
+            if m.unit not in out or m.distance > out[m.unit].distance:
+                out[m.unit] = m
+        return out
+
     def lines(self) -> list[str]:
-        out = [f"assembly: residual {self.assembly_residual:.1e} "
-               + ("(moved from the start configuration: it did not close; "
-                  f"start {self.start})" if self.moved else "(the start configuration closes)"),
-               f"closure: {self.rows} rows, rank {self.rank} ({self.rows - self.rank} redundant), "
-               f"mobility {self.mobility}"]
+        tol = assembly.ASSEMBLY_RESIDUAL
+        largest = self.largest_moves()
+        moves = ", ".join(f"{m.distance:.3g} {u} ({m.joint!r})" for u, m in sorted(largest.items())
+                          if m.distance > 0) or "0 (no joint moved)"
+        if self.closed:
+            head = (f"assembly: closed: the start configuration closes the loops (residual "
+                    f"{self.start_residual:.1e} <= {tol:g} m or rad), refined to "
+                    f"{self.assembly_residual:.1e}")
+        else:
+            where = "the start" if self.start == 0 else f"random start {self.start}"
+            head = (f"assembly: the start configuration does not close the loops (residual "
+                    f"{self.start_residual:.3g} m or rad > {tol:g}); assembled from {where} to "
+                    f"residual {self.assembly_residual:.1e}")
+        out = [f"{head}; largest joint move {moves}"]
+        big = [m for m in self.moves if m.distance > MOVE_REPORTED]
+        out.append(f"assembly: joints moved more than {MOVE_REPORTED:g} rad or m: "
+                   + ("; ".join(str(m) for m in big) if big else "none"))
+        if self.outside:
+            out.append("assembly: OUTSIDE THE JOINT LIMITS (loaded with allow_outside_limits): "
+                       + "; ".join(f"{j!r} = {v:.4g} (limits [{lo:.4g}, {hi:.4g}])"
+                                   for j, v, lo, hi in self.outside))
+        out.append(f"closure: {self.rows} rows, rank {self.rank} ({self.rows - self.rank} redundant), "
+                   f"mobility {self.mobility}")
         out += [str(m) for m in self.idle_motions] + list(self.notes)
         return out
 
@@ -87,7 +155,8 @@ class Mechanism:
         Per velocity coordinate: angle (rad) or length (m).
     neutral : np.ndarray
         The reference configuration: the assembled configuration nearest
-        the start (``q0``, else all joints 0; :mod:`prr_dyn.model.assembly`).
+        the start (``q0``, else all joints 0) within the joints' limits
+        (:mod:`prr_dyn.model.assembly`).
         It defines the assembly branch (warm start of every closure solve).
     load_report : :class:`LoadReport`
         Assembly, ranks, idle motions locked, notes.
@@ -100,7 +169,8 @@ class Mechanism:
     """
 
     def __init__(self, description: Description, *, task_frame: str | None = None,
-                 task_coordinates=None, name: str | None = None, q0=None):
+                 task_coordinates=None, name: str | None = None, q0=None,
+                 allow_outside_limits: bool = False):
         self.description = description
         self.name = name or description.source
         self._task_request = (task_frame or description.task_frame,
@@ -110,7 +180,8 @@ class Mechanism:
         self.load_report = LoadReport(notes=description.notes + tuple(
             f"revolutes {list(b)} (concurrent, massless links) merged into spherical joint {b[-1]!r}"
             for b in balls) + drives_module.passive_friction_notes(description, self.actuated_joints))
-        q_ref = self._assemble(description.q0 if q0 is None else q0)
+        q_ref = self._assemble(description.q0 if q0 is None else q0,
+                               allow_outside_limits or description.allow_outside_limits)
         q_ref = self._lock_idle_motions(q_ref)
         self.neutral = closure.solve(self, self.data, q_ref[self.idx_qa], q_ref)
         self._set_scales(self.neutral)
@@ -146,12 +217,26 @@ class Mechanism:
         self.constraint_models, self.rigid_constraint_models = build.constraint_models(model, self.loop_frames)
         self._set_scales(pin.neutral(model) if q_scales is None else q_scales)
 
-    def _assemble(self, q0) -> np.ndarray:
-        start = assembly.configuration(self, q0, self.name)
-        q, residual, k = assembly.assemble(self, q0)
+    def _assemble(self, q0, allow_outside_limits: bool) -> np.ndarray:
+        done = assembly.assemble(self, q0, allow_outside_limits=allow_outside_limits)
+        q, model = done.q, self.model
+        dv = pin.difference(model, done.start_q, q)
+        moves = []
+        for j in range(1, model.njoints):
+            if model.nvs[j] == 0:
+                continue
+            distance = float(np.linalg.norm(dv[model.idx_vs[j]: model.idx_vs[j] + model.nvs[j]]))
+            scalar = model.nqs[j] == 1
+            i = model.idx_qs[j]
+            moves.append(JointMove(model.names[j], "rad" if is_revolute(model, j) else "m", distance,
+                                   float(done.start_q[i]) if scalar else None,
+                                   float(q[i]) if scalar else None))
         report = self.load_report
-        report.start, report.assembly_residual = k, residual
-        report.moved = bool(np.linalg.norm(pin.difference(self.model, start, q)) > 0)
+        report.start, report.assembly_residual = done.start, done.residual
+        report.start_residual, report.outside = done.start_residual, done.outside
+        report.allow_outside_limits = allow_outside_limits
+        report.moves = tuple(sorted(moves, key=lambda m: -m.distance))
+        report.moved = bool(np.linalg.norm(dv) > 0)
         self._set_scales(q)
         return q
 
@@ -268,7 +353,7 @@ def is_revolute(model: pin.Model, joint_id: int) -> bool:
 
 def load(model: str | Path | None = None, yaml_path: str | Path | None = None, *,
          actuated=None, task_frame: str | None = None, task_coordinates=None,
-         q0=None) -> Mechanism:
+         q0=None, allow_outside_limits: bool = False) -> Mechanism:
     """Load a mechanism.
 
     ``load()`` gives the built-in P-R-R; ``load("five_bar")`` another
@@ -277,8 +362,13 @@ def load(model: str | Path | None = None, yaml_path: str | Path | None = None, *
     an Extended-URDF YAML side file. ``actuated`` (joint names) overrides the
     declared actuation, e.g. for a serial robot without transmissions.
     ``q0`` (nq values, or a mapping joint name → value) is where assembly
-    starts (default the YAML key ``q0``, else neutral). Raises a subclass of
-    :class:`~prr_dyn.errors.PrrDynError` naming the cause on bad input.
+    starts (default the YAML key ``q0``, else neutral). Assembly stays
+    within the joints' position limits; ``allow_outside_limits`` (or the
+    YAML key of that name) accepts an assembly outside them, which the
+    load report then lists, where otherwise
+    :class:`~prr_dyn.errors.OutsideLimitsError` refuses it. Raises a
+    subclass of :class:`~prr_dyn.errors.PrrDynError` naming the cause on
+    bad input.
     """
     name = None
     if model is None:
@@ -293,4 +383,5 @@ def load(model: str | Path | None = None, yaml_path: str | Path | None = None, *
     if actuated is not None:
         description = replace(description, actuated=tuple(actuated))
     return Mechanism(description, task_frame=task_frame, task_coordinates=task_coordinates,
-                     name=name or Path(model).stem, q0=q0)
+                     name=name or Path(model).stem, q0=q0,
+                     allow_outside_limits=allow_outside_limits)

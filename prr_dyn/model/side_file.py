@@ -25,8 +25,10 @@ def read_yaml_side_file(path: Path, frame_names: set[str], joint_names: set[str]
     joints, all Pinocchio frames; both anchors at the frames' origins),
     ``type`` (3d/6d per pair), ``name_mot`` (actuated joints), optionally
     ``joint_name``/``joint_type`` (:data:`JOINT_TYPES`) and ``q0`` (a
-    mapping joint name → value, rad or m, where assembly starts). Returns a
-    dict with keys loops, actuated, joint_types, q0, notes. A
+    mapping joint name → value, rad or m, where assembly starts) and
+    ``allow_outside_limits`` (true: accept an assembly outside the joints'
+    limits). Returns a dict with keys loops, actuated, joint_types, q0,
+    allow_outside_limits, notes. A
     ``joint_name`` that names no joint of the tree is ignored, as the
     collection's own loader does, and noted.
     """
@@ -58,8 +60,11 @@ def read_yaml_side_file(path: Path, frame_names: set[str], joint_names: set[str]
     q0 = data.get("q0")
     if q0 is not None and not (isinstance(q0, dict) and all(isinstance(k, str) for k in q0)):
         raise ModelFileError(f"{source}: 'q0' must be a mapping joint name -> value(s)")
+    allow = data.get("allow_outside_limits", False)
+    if not isinstance(allow, bool):
+        raise ModelFileError(f"{source}: 'allow_outside_limits' must be true or false, got {allow!r}")
     return {"loops": tuple(loops), "actuated": tuple(motors), "joint_types": joint_types,
-            "q0": q0, "notes": notes}
+            "q0": q0, "allow_outside_limits": allow, "notes": notes}
 
 
 def _read_joint_types(data: dict, source: str, joint_names: set[str] | None):
