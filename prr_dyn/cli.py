@@ -1,6 +1,6 @@
 """The ``prr-dyn`` command line.
 
-``prr-dyn check [MODEL] [--yaml FILE] [--samples N] [--seed S] [--json]``
+``prr-dyn check [MODEL] [--yaml FILE] [--samples N] [--seed S] [--json] [--allow-outside-limits]``
     Sample consistent states around the neutral configuration, run the
     property suite (:mod:`prr_dyn.model.properties`) and print each residual beside
     its threshold. Exit status 0 if every check passes, 1 if one fails, 2 on
@@ -30,7 +30,11 @@
     (:mod:`prr_dyn.sweep`, docs/sweeps.md).
 
 MODEL is a built-in name (``prr``, ``five_bar``, ``five_bar_yaml``, ``stewart``,
-``delta``) or a URDF path; default ``prr``.
+``delta``) or a URDF path; default ``prr``. ``check`` and ``export`` refuse a
+model whose loops close only with joints outside their limits unless
+``--allow-outside-limits``; for ``run``, ``tune`` and ``sweep`` that is the
+key ``allow_outside_limits: true`` of the experiment file or of the model's
+Extended-URDF YAML side file.
 """
 from __future__ import annotations
 
@@ -47,7 +51,7 @@ def _check(args) -> int:
 
     if args.samples < 1 or args.seed < 0:
         raise PrrDynError("--samples must be at least 1 and --seed at least 0")
-    mech = load(args.model, args.yaml)
+    mech = load(args.model, args.yaml, allow_outside_limits=args.allow_outside_limits)
     report = properties.run(mech, samples=args.samples, seed=args.seed)
     if args.json:
         print(json.dumps(report.as_dict(), indent=2))
@@ -83,6 +87,8 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--samples", type=int, default=50, help="number of random states (default 50)")
     check.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     check.add_argument("--json", action="store_true", help="print the report as JSON")
+    check.add_argument("--allow-outside-limits", action="store_true",
+                       help="accept an assembly with joints outside their URDF limits (the load report lists them)")
     check.set_defaults(func=_check)
     from prr_dyn.symbolic.export import add_subparser as add_export
     add_export(sub)     # prr-dyn export [MODEL] --out DIR (prr_dyn/symbolic/export.py)

@@ -373,7 +373,7 @@ def extend_export_parser(parser) -> None:
         if args.compile:
             raise InputValueError("--compile builds the model library; with --controller use --check")
         from prr_dyn.model.mechanism import load
-        mech = load(args.model, args.yaml)
+        mech = load(args.model, args.yaml, allow_outside_limits=args.allow_outside_limits)
         if args.samples is not None and args.samples < 2:
             raise InputValueError(f"--samples must be at least 2, got {args.samples}")
         exp = args.experiment or ("ch5-line" if mech.name == "prr" else None)

@@ -114,8 +114,9 @@ class LoadReport:
         out.append(f"assembly: joints moved more than {MOVE_REPORTED:g} rad or m: "
                    + ("; ".join(str(m) for m in big) if big else "none"))
         if self.outside:
+            units = {m.joint: m.unit for m in self.moves}
             out.append("assembly: OUTSIDE THE JOINT LIMITS (loaded with allow_outside_limits): "
-                       + "; ".join(f"{j!r} = {v:.4g} (limits [{lo:.4g}, {hi:.4g}])"
+                       + "; ".join(f"{j!r} = {v:.4g} {units.get(j, '')} (limits [{lo:.4g}, {hi:.4g}])"
                                    for j, v, lo, hi in self.outside))
         out.append(f"closure: {self.rows} rows, rank {self.rank} ({self.rows - self.rank} redundant), "
                    f"mobility {self.mobility}")

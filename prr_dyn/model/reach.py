@@ -89,11 +89,12 @@ class Polygon:
                   if slides else "")
         side = (f"{self.shortest[k]:.4g} m" if self.shortest[k] == self.longest[k]
                 else f"at least {self.shortest[k]:.4g} m")
-        reach = "together" if all(s == l for s, l in zip(self.shortest, self.longest)) else "together at most"
+        rigid = all(s == l for s, l in zip(self.shortest, self.longest))
+        reach = (f"is longer than its other {len(self.links) - 1} sides together" if rigid else
+                 f"is longer than its other {len(self.links) - 1} sides reach together at most")
         return (f"loop {self.loop!r} cannot close {where}: the joint origins on its path form a "
-                f"polygon whose side on link {self.links[k]!r} ({side}) is longer than its other "
-                f"{len(self.links) - 1} sides {reach} ({others:.4g} m), on links "
-                f"{[n for i, n in enumerate(self.links) if i != k]}{travel}")
+                f"polygon whose side on link {self.links[k]!r} ({side}) {reach} ({others:.4g} m), "
+                f"on links {[n for i, n in enumerate(self.links) if i != k]}{travel}")
 
 
 def _pivot(model: pin.Model, j: int) -> bool:

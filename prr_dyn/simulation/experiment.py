@@ -87,6 +87,7 @@ class Experiment:
     notes: str = ""
     model: str = "prr"
     yaml: str | None = None
+    allow_outside_limits: bool = False
     payload: Payload | None = None
     parameters: object = None
     theta0: dict | None = None
@@ -216,7 +217,7 @@ def setup(experiment, *, payload: bool = False, mech=None, dt: float = 1e-3,
         raise InputValueError(f"experiment {exp.name!r} has no payload variant "
                               f"(--payload is for {', '.join(with_payload)}; an experiment file's "
                               "payload is always in the plant)")
-    mech = mech or mechanism.load(exp.model, exp.yaml)
+    mech = mech or mechanism.load(exp.model, exp.yaml, allow_outside_limits=exp.allow_outside_limits)
     n_task = len(mech.task_coordinates)
     if exp.coordinates is not None and tuple(exp.coordinates) != tuple(mech.task_coordinates):
         raise ExperimentFileError(f"experiment {exp.name!r} ({exp.source}): field 'coordinates': "

@@ -6,6 +6,7 @@ The schema (docs/experiments.md has it with an example)::
     title: heave, sway and roll        # optional
     model: stewart                     # built-in name or URDF path (relative to this file)
     yaml: null                         # optional Extended-URDF side file (relative)
+    allow_outside_limits: false        # optional: accept an assembly outside the joint limits
     units: {length: mm, angle: deg}    # of the vertices only; default m, rad
     coordinates: [x, y, z, rx, ry, rz] # the columns of the vertices: the model's task coordinates
     vertices:                          # k >= 2 poses, one list of m numbers each
@@ -45,7 +46,7 @@ from prr_dyn.simulation.experiment import DEFAULT_ALPHA_MAX, DEFAULT_OMEGA_MAX, 
 __all__ = ["load", "parse", "shipped", "KEYS"]
 
 #: The top-level keys of an experiment file (anything else is refused).
-KEYS = ("name", "title", "model", "yaml", "units", "coordinates", "vertices", "limits", "dwell",
+KEYS = ("name", "title", "model", "yaml", "allow_outside_limits", "units", "coordinates", "vertices", "limits", "dwell",
         "duration", "payload", "parameters", "controllers", "notes")
 LENGTH_UNITS = {"m": 1.0, "mm": 1e-3}
 ANGLE_UNITS = {"rad": 1.0, "deg": np.pi / 180}
@@ -209,6 +210,9 @@ def parse(doc, *, source: str = "<experiment>", base: Path | None = None,
             f.fail(k, "missing")
     model = _model_path(f, doc["model"], "model", base)
     side = None if doc.get("yaml") is None else _model_path(f, doc["yaml"], "yaml", base)
+    allow = doc.get("allow_outside_limits", False)
+    if not isinstance(allow, bool):
+        f.fail("allow_outside_limits", f"must be true or false, got {allow!r}")
     vertices, coords = _vertices(f, doc)
     lim = f.mapping(doc["limits"], "limits", ("v_max", "a_max", "omega_max", "alpha_max"))
     for k in ("v_max", "a_max"):
@@ -222,7 +226,7 @@ def parse(doc, *, source: str = "<experiment>", base: Path | None = None,
     name = f.text(doc.get("name", default_name), "name")
     return Experiment(name, str(doc.get("title", name)), "–", vertices, get("v_max", None),
                       get("a_max", None), dwell, duration, notes=str(doc.get("notes", "")),
-                      model=model, yaml=side, payload=_payload(f, doc.get("payload")),
+                      model=model, yaml=side, allow_outside_limits=allow, payload=_payload(f, doc.get("payload")),
                       parameters=groups, theta0=theta0,
                       omega_max=get("omega_max", DEFAULT_OMEGA_MAX),
                       alpha_max=get("alpha_max", DEFAULT_ALPHA_MAX), source=source,

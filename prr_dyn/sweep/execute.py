@@ -57,13 +57,14 @@ def truncated(st, duration: float | None):
     return dataclasses.replace(st, reference=dataclasses.replace(r, **cut))
 
 
-def mechanism_of(model: str, yaml=None):
+def mechanism_of(model: str, yaml=None, allow_outside_limits: bool = False):
     """The mechanism of ``model`` (and side file ``yaml``), loaded once per
     process, so that its symbolic and compiled functions are built once."""
     from prr_dyn.model import mechanism
-    if (model, yaml) not in _MECHS:
-        _MECHS[model, yaml] = mechanism.load(model, yaml)
-    return _MECHS[model, yaml]
+    key = (model, yaml, allow_outside_limits)
+    if key not in _MECHS:
+        _MECHS[key] = mechanism.load(model, yaml, allow_outside_limits=allow_outside_limits)
+    return _MECHS[key]
 
 
 def setup_of(experiment: str, payload: bool, base: str = ".", duration: float | None = None):
@@ -76,7 +77,7 @@ def setup_of(experiment: str, payload: bool, base: str = ".", duration: float | 
     if key not in _SETUPS:
         path = Path(base) / experiment
         exp = experiments.resolve(str(path) if path.is_file() else experiment)
-        mech = mechanism_of(exp.model, exp.yaml)
+        mech = mechanism_of(exp.model, exp.yaml, exp.allow_outside_limits)
         _SETUPS[key] = truncated(experiments.setup(exp, payload=payload, mech=mech), duration)
     return _SETUPS[key]
 

@@ -177,7 +177,7 @@ def _cli(args) -> int:
     from prr_dyn.model.mechanism import load
     if args.out is None and args.mjcf is None:
         raise InputValueError("prr-dyn export needs --out DIR (C, .casadi) and/or --mjcf FILE")
-    mech = load(args.model, args.yaml)
+    mech = load(args.model, args.yaml, allow_outside_limits=args.allow_outside_limits)
     if args.mjcf is not None:
         from prr_dyn.interop.mjcf import write_mjcf
         print(f"mjcf     {write_mjcf(mech, args.mjcf)}")
@@ -205,4 +205,6 @@ def add_subparser(sub) -> None:
                    help="also (or only) write the mechanism as MJCF for MuJoCo (prr_dyn.interop.mjcf)")
     p.add_argument("--compile", action="store_true",
                    help="also build lib<model>_dyn.so with the system C compiler (parallel, per-function flags)")
+    p.add_argument("--allow-outside-limits", action="store_true",
+                   help="accept an assembly with joints outside their URDF limits")
     p.set_defaults(func=_cli)

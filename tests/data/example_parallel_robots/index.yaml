@@ -15,5 +15,5 @@ kangaroo_like: {urdf: kangaroo_like/robot.urdf, yaml: kangaroo_like/robot.prr_dy
 kangaroo_like_2legs: {urdf: kangaroo_like_2legs/robot.urdf, yaml: kangaroo_like_2legs/robot.prr_dyn.yaml, verbatim_yaml: kangaroo_like_2legs/robot.yaml}
 robot_delta: {urdf: robot_delta/robot.urdf, yaml: robot_delta/robot.yaml, verbatim_yaml: robot_delta/robot.yaml}
 talos_like: {urdf: talos_like/robot.urdf, yaml: talos_like/robot.yaml, verbatim_yaml: talos_like/robot.yaml}
-true_talos_2_legs: {urdf: true_talos_2_legs/robot.urdf, yaml: true_talos_2_legs/robot.yaml, verbatim_yaml: true_talos_2_legs/robot.yaml}
+true_talos_2_legs: {urdf: true_talos_2_legs/robot.urdf, yaml: true_talos_2_legs/robot.prr_dyn.yaml, verbatim_yaml: true_talos_2_legs/robot.yaml}
 wl16_like: {urdf: wl16_like/robot.urdf, yaml: wl16_like/robot.yaml, verbatim_yaml: wl16_like/robot.yaml}

@@ -1,0 +1,7 @@
+closed_loop: [['closedloop1_A', 'closedloop1_B'],['closedloop2_A', 'closedloop2_B']]
+type: ['3d','3d']
+name_mot: ['leg_left_1_joint', 'leg_left_2_joint', 'leg_left_3_joint', 'leg_left_4_joint', 'leg_left_6_joint', 'leg_left_shin_joint', 'leg_right_1_joint', 'leg_right_2_joint', 'leg_right_3_joint', 'leg_right_4_joint', 'leg_right_6_joint', 'leg_right_shin_joint', 'torso_1_joint', 'torso_2_joint', 'arm_left_1_joint', 'arm_left_2_joint', 'arm_left_3_joint', 'arm_left_4_joint', 'arm_left_5_joint', 'arm_left_6_joint', 'arm_left_7_joint', 'gripper_left_inner_double_joint', 'gripper_left_fingertip_1_joint', 'gripper_left_fingertip_2_joint', 'gripper_left_inner_single_joint', 'gripper_left_fingertip_3_joint', 'gripper_left_joint', 'gripper_left_motor_single_joint', 'arm_right_1_joint', 'arm_right_2_joint', 'arm_right_3_joint', 'arm_right_4_joint', 'arm_right_5_joint', 'arm_right_6_joint', 'arm_right_7_joint', 'gripper_right_inner_double_joint', 'gripper_right_fingertip_1_joint', 'gripper_right_fingertip_2_joint', 'gripper_right_inner_single_joint', 'gripper_right_fingertip_3_joint', 'gripper_right_joint', 'gripper_right_motor_single_joint', 'head_1_joint', 'head_2_joint']
+# prr-dyn completion (README.md): the shin cranks' published limits [0, 2.618] rad are the
+# knees' (leg_*_4_joint: same lower, upper, effort, velocity), and with the ankles within theirs
+# no shin angle in that range closes the loops (scripts/check_collection.py --limits).
+allow_outside_limits: true
