@@ -87,8 +87,18 @@ class Box:
 
 
 def joint_box(model: pin.Model) -> Box:
-    """The :class:`Box` of ``model``'s bounded 1-DoF joints (Pinocchio's
-    ±max-float "no limit" counts as unbounded)."""
+    """The position limits of a tree's bounded 1-DoF joints.
+
+    Parameters
+    ----------
+    model : pin.Model
+
+    Returns
+    -------
+    Box
+        The joints with nq = nv = 1 and at least one finite limit
+        (Pinocchio's ±max-float "no limit" counts as unbounded).
+    """
     rows = []
     for j in range(1, model.njoints):
         if model.nqs[j] == 1 and model.nvs[j] == 1:
@@ -346,7 +356,19 @@ def _proof(polygons) -> str:
 
 
 def unit(model: pin.Model, joint: str) -> str:
-    """'rad' or 'm': the unit of a 1-DoF joint's value."""
+    """The unit of a joint's value.
+
+    Parameters
+    ----------
+    model : pin.Model
+    joint : str
+        A joint of ``model``.
+
+    Returns
+    -------
+    str
+        'rad' (revolute, continuous, ball) or 'm' (prismatic).
+    """
     from prr_dyn.model.mechanism import is_revolute
     return "rad" if is_revolute(model, model.getJointId(joint)) else "m"
 

@@ -180,7 +180,19 @@ def revolute_balls(model: pin.Model, keep: set[str]) -> list[tuple[int, int, int
 
 
 def joint_axis(joint) -> np.ndarray:
-    """The axis (joint frame) of a revolute or prismatic joint model."""
+    """The unit axis of a revolute or prismatic joint.
+
+    Parameters
+    ----------
+    joint : pin.JointModel
+        RX/RY/RZ, their unbounded forms, PX/PY/PZ, or an unaligned
+        revolute or prismatic joint.
+
+    Returns
+    -------
+    np.ndarray
+        (3,) the axis in the joint frame.
+    """
     short = joint.shortname()
     if short in ("JointModelRX", "JointModelRUBX", "JointModelPX"):
         return np.array([1.0, 0, 0])

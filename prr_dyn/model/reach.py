@@ -124,10 +124,20 @@ def _sides(model: pin.Model, loop) -> tuple[list[int], list[int]]:
 
 
 def loop_path(model: pin.Model, loop) -> list[int]:
-    """The joint ids on the path of ``loop`` (a
-    :class:`~prr_dyn.model.build.LoopFrames`): from the predecessor anchor's
-    body up to the common ancestor, then down to the successor anchor's
-    body. They are the joints the loop's closure rows depend on."""
+    """The joints the closure rows of ``loop`` depend on.
+
+    Parameters
+    ----------
+    model : pin.Model
+    loop : LoopFrames
+        A loop of the mechanism (:class:`~prr_dyn.model.build.LoopFrames`).
+
+    Returns
+    -------
+    list of int
+        Joint ids from the predecessor anchor's body up to the common
+        ancestor, then down to the successor anchor's body.
+    """
     side_a, side_b = _sides(model, loop)
     return side_a + side_b[::-1]
 
@@ -230,8 +240,19 @@ def polygon(mech, data: pin.Data, loop, travel=None) -> Polygon | None:
 
 
 def travel_within_limits(model: pin.Model, q: np.ndarray) -> dict:
-    """Joint id → (lower − q, upper − q) (m) for every prismatic joint: its
-    travel from q within its position limits (±inf where unbounded)."""
+    """The travel of every prismatic joint from q within its limits.
+
+    Parameters
+    ----------
+    model : pin.Model
+    q : np.ndarray
+        A configuration (nq).
+
+    Returns
+    -------
+    dict
+        Joint id → (lower − q_j, upper − q_j) (m; ±inf where unbounded).
+    """
     out = {}
     for j in range(1, model.njoints):
         if _prismatic(model, j):
@@ -242,9 +263,25 @@ def travel_within_limits(model: pin.Model, q: np.ndarray) -> dict:
 
 
 def unclosable(mech, q: np.ndarray | None = None, *, within_limits: bool = False) -> list[Polygon]:
-    """The loops that provably cannot close (see the module docstring),
-    worst first, judged at q (default the neutral configuration) with the
-    prismatic joints' travel unbounded, or ``within_limits``."""
+    """The loops that provably cannot close (see the module docstring).
+
+    Parameters
+    ----------
+    mech : Mechanism
+    q : np.ndarray, optional
+        Where the polygons are taken (nq; default the neutral
+        configuration); any configuration gives the same proof.
+    within_limits : bool
+        Prismatic travel within the joints' limits (a proof that no
+        assembly within them exists) instead of unbounded (a proof for
+        every configuration).
+
+    Returns
+    -------
+    list of Polygon
+        The polygons whose gap exceeds :data:`REACH_TOLERANCE` (m per metre
+        of the characteristic length), largest gap first.
+    """
     model = mech.model
     data = model.createData()
     q = pin.neutral(model) if q is None else q
