@@ -154,6 +154,9 @@ def _common_link(model: pin.Model, i: int, j: int) -> int:
 
 def _length_range(d: np.ndarray, axes: list, slides: list) -> tuple[float, float]:
     """min and max of ‖d + Σ s_k u_k‖ (m) over s_k ∈ [lower_k, upper_k]."""
+    d = d + sum((s.lower * u for u, s in zip(axes, slides) if s.lower == s.upper), np.zeros(3))
+    moving = [(u, s) for u, s in zip(axes, slides) if s.lower != s.upper]   # a locked joint is rigid
+    axes, slides = [u for u, _ in moving], [s for _, s in moving]
     if not axes:
         n = float(np.linalg.norm(d))
         return n, n
