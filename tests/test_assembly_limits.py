@@ -173,15 +173,17 @@ def test_reach_proof_with_prismatic_travel(tmp_path):
     found = reach.unclosable(mech, q, within_limits=True)
     assert [p.loop for p in found] == ["wrist_2"]
     assert reach.unclosable(mech, q) == []
-    origin = {1: (0.1197693155377472, -0.0961903703837638, 2.0943951023931953),
-              2: (0.09274024997993088, 0.1780302783352118, 4.71238898038469)}
+    robot = parse_xml_safely(PRR, "prr")
 
-    def bracket(i, value):
-        x, y, a = origin[i]
+    def bracket(i, value):                  # slider i's bracket on its guide (axis x of its origin)
+        origin = robot.find(f"joint[@name='slider_{i}']/origin")
+        x, y, _ = map(float, origin.get("xyz").split())
+        a = float(origin.get("rpy").split()[2])
         return np.array([x, y]) + value * np.array([np.cos(a), np.sin(a)])
     widest = max(np.linalg.norm(bracket(1, v1) - bracket(2, v2))
                  for v1 in (-0.2, 0.2) for v2 in (-0.2, 0.2))
-    platform_side = np.hypot(5.03940879702421385, 0.0036426034034972576)
+    x, y, _ = map(float, re.search(r'xyz="([^"]+)"', PRR_ANCHOR).group(1).split())
+    platform_side = np.hypot(x + 5.0, y)    # wrist_1 is the platform frame's origin
     # 1e-9 m: forward kinematics of a 5 m lever carries ~1e-15 m round-off
     assert found[0].gap == pytest.approx(platform_side - 0.28 - widest, abs=1e-9)
     assert "'slider_2' [" in str(found[0]) and "'slider_1' [" in str(found[0])
