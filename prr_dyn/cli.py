@@ -31,7 +31,7 @@
 
 MODEL is a built-in name (``prr``, ``five_bar``, ``five_bar_yaml``, ``stewart``,
 ``delta``) or a URDF path; default ``prr``. ``check`` and ``export`` refuse a
-model whose loops close only with joints outside their limits unless
+model that assembles only with joints outside their limits unless
 ``--allow-outside-limits``; for ``run``, ``tune`` and ``sweep`` that is the
 key ``allow_outside_limits: true`` of the experiment file or of the model's
 Extended-URDF YAML side file.

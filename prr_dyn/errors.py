@@ -30,7 +30,8 @@ class AssemblyError(LoopDefinitionError):
 
 
 class OutsideLimitsError(AssemblyError):
-    """The loops close only with joints outside their URDF position limits
+    """No start assembles the loops within the joints' URDF position limits;
+    without the limits they close with joints outside theirs
     (``load(..., allow_outside_limits=True)`` accepts such an assembly).
 
     Attributes

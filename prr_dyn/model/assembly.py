@@ -306,7 +306,7 @@ def assemble(mech, q0=None, seed: int = 0, *, allow_outside_limits: bool = False
     AssemblyError
         A loop provably cannot close, or no start assembles.
     OutsideLimitsError
-        The loops close only with joints outside their limits (and not
+        No start assembles within the limits, one does without them (and not
         ``allow_outside_limits``).
     """
     data = mech.model.createData()
@@ -342,7 +342,7 @@ def assemble(mech, q0=None, seed: int = 0, *, allow_outside_limits: bool = False
             elif best is None or res < best[1]:
                 best = (r, res)
     if outside_limits is not None:
-        raise _outside_limits_error(mech, box, *outside_limits, within)
+        raise _outside_limits_error(mech, box, *outside_limits, within, len(starts))
     r, res = best
     worst = mech.loop_of_row[int(np.argmax(np.abs(np.nan_to_num(r, nan=np.inf))))]
     raise AssemblyError(f"{mech.name}: no start assembles the mechanism ({1 + EXTRA_STARTS} "
@@ -373,7 +373,7 @@ def unit(model: pin.Model, joint: str) -> str:
     return "rad" if is_revolute(model, model.getJointId(joint)) else "m"
 
 
-def _outside_limits_error(mech, box, q, out, within) -> OutsideLimitsError:
+def _outside_limits_error(mech, box, q, out, within, starts) -> OutsideLimitsError:
     model = mech.model
     joints = [box.joints[i] for i in out]
     values = [float(q[box.iq[i]]) for i in out]
@@ -382,9 +382,10 @@ def _outside_limits_error(mech, box, q, out, within) -> OutsideLimitsError:
     loops = [lf.name for lf in mech.loop_frames if ids & set(reach.loop_path(model, lf))]
     listed = ", ".join(f"{j!r} = {v:.4g} {unit(model, j)} (limits [{lo:.4g}, {hi:.4g}])"
                        for j, v, (lo, hi) in zip(joints, values, limits))
-    proof = f"; {_proof(within)}" if within else ""
+    head = _proof(within) if within else (f"no start assembles the loops within the joints' "
+                                          f"limits ({starts} starts)")
     return OutsideLimitsError(
-        f"{mech.name}: the loops close only with joints outside their limits: {listed}; forced "
-        f"by the closure of loops {loops} (their rows depend on these joints){proof}. Check the "
-        "loop origins and the limits, or load with allow_outside_limits=True "
+        f"{mech.name}: {head}; without the limits they close with joints outside theirs: "
+        f"{listed}; forced by the closure of loops {loops} (their rows depend on these joints). "
+        "Check the loop origins and the limits, or load with allow_outside_limits=True "
         "(--allow-outside-limits)", joints, values, limits, loops)
