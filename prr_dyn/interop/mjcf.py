@@ -38,6 +38,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -45,6 +46,11 @@ from lxml import etree
 
 from prr_dyn.errors import InputValueError, UnsupportedJointError
 from prr_dyn.model.build import body_name
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from prr_dyn.model.mechanism import Mechanism
 
 __all__ = ["to_mjcf", "write_mjcf", "qpos_from_q", "DEFAULT_TIMESTEP", "DEFAULT_SOLREF",
            "DEFAULT_SOLIMP", "MASSLESS"]
@@ -61,7 +67,7 @@ DEFAULT_SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
 MASSLESS = 1e-12
 
 
-def _fmt(x) -> str:
+def _fmt(x: ArrayLike) -> str:
     return " ".join(f"{float(v):.17g}" for v in np.ravel(x))
 
 
@@ -90,7 +96,7 @@ class _Body:
     children: list = field(default_factory=list)
 
 
-def _joint_kind(model: pin.Model, j: int):
+def _joint_kind(model: pin.Model, j: int) -> tuple[str, np.ndarray]:
     """(kind, axis in the joint frame) of Pinocchio joint ``j``."""
     jm = model.joints[j]
     short = jm.shortname()
@@ -112,7 +118,7 @@ def _joint_kind(model: pin.Model, j: int):
     raise UnsupportedJointError(f"joint {model.names[j]!r} ({short}) has no MJCF equivalent")
 
 
-def _tree(mech) -> _Body:
+def _tree(mech: Mechanism) -> _Body:
     """The MJCF body tree of ``mech`` (before merging), rooted at the world."""
     model = mech.model
     world = _Body("world", pin.SE3.Identity())
@@ -158,10 +164,24 @@ def _merge_massless(body: _Body, mass_threshold: float = MASSLESS) -> None:
     body.children = merged
 
 
-def qpos_from_q(mech, q: np.ndarray) -> np.ndarray:
-    """MuJoCo qpos of a Pinocchio configuration ``q`` (same joint order;
-    quaternions (x, y, z, w) → (w, x, y, z), unbounded revolutes (cos, sin)
-    → angle)."""
+def qpos_from_q(mech: Mechanism, q: ArrayLike) -> np.ndarray:
+    """MuJoCo qpos of a Pinocchio configuration ``q``.
+
+    Same joint order; quaternions (x, y, z, w) → (w, x, y, z), unbounded
+    revolutes (cos, sin) → angle (rad).
+
+    Parameters
+    ----------
+    mech : Mechanism
+        The mechanism.
+    q : array_like, shape (nq,)
+        Pinocchio configuration (m | rad | unit quaternion).
+
+    Returns
+    -------
+    numpy.ndarray
+        MuJoCo ``qpos`` of the model :func:`to_mjcf` writes.
+    """
     model = mech.model
     q = np.asarray(q, float)
     out = []
@@ -178,8 +198,9 @@ def qpos_from_q(mech, q: np.ndarray) -> np.ndarray:
     return np.array(out)
 
 
-def to_mjcf(mech, *, timestep: float = DEFAULT_TIMESTEP, solref=DEFAULT_SOLREF,
-            solimp=DEFAULT_SOLIMP, joint_limits: bool = True) -> str:
+def to_mjcf(mech: Mechanism, *, timestep: float = DEFAULT_TIMESTEP,
+            solref: Sequence[float] | np.ndarray = DEFAULT_SOLREF,
+            solimp: Sequence[float] | np.ndarray = DEFAULT_SOLIMP, joint_limits: bool = True) -> str:
     """The MJCF document (str) of a :class:`~prr_dyn.model.mechanism.Mechanism`.
 
     ``timestep`` (s), ``solref`` (time constant s, damping ratio) and
@@ -190,6 +211,35 @@ def to_mjcf(mech, *, timestep: float = DEFAULT_TIMESTEP, solref=DEFAULT_SOLREF,
     for a joint MuJoCo cannot express or a massless body that cannot be
     merged, :class:`~prr_dyn.errors.InputValueError` for a loop kind MuJoCo
     cannot express (naming the loop) or bad options.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        The mechanism to write.
+    timestep : float, optional
+        MuJoCo integration step (s); default :data:`DEFAULT_TIMESTEP`.
+    solref : sequence of 2 floats, optional
+        Equality-constraint time constant (s) and damping ratio; default
+        :data:`DEFAULT_SOLREF`.
+    solimp : sequence of 5 floats, optional
+        MuJoCo's impedance numbers (d0, d_width, width, midpoint, power);
+        default :data:`DEFAULT_SOLIMP`.
+    joint_limits : bool, optional
+        Write the URDF position limits (m | rad) as joint ranges.
+
+    Returns
+    -------
+    str
+        The MJCF document.
+
+    Raises
+    ------
+    UnsupportedJointError
+        A joint MuJoCo cannot express, or a massless body with other than
+        one child.
+    InputValueError
+        A non-positive ``timestep``, malformed ``solref``/``solimp``, or a
+        loop kind without a MuJoCo equality (connect or weld).
     """
     if not (np.isfinite(timestep) and timestep > 0):
         raise InputValueError(f"timestep must be > 0 s, got {timestep!r}")
@@ -220,7 +270,7 @@ def to_mjcf(mech, *, timestep: float = DEFAULT_TIMESTEP, solref=DEFAULT_SOLREF,
     dmp = dict(zip(mech.actuated_joints, mech.drive_damping))
     fc = dict(zip(mech.actuated_joints, mech.drive_friction.coulomb))
 
-    def emit(parent_el, b: _Body):
+    def emit(parent_el: Any, b: _Body) -> None:
         el = etree.SubElement(parent_el, "body", name=b.name, pos=_fmt(b.placement.translation),
                               quat=_fmt(_quat_wxyz(b.placement.rotation)))
         I = b.inertia
@@ -268,8 +318,31 @@ def to_mjcf(mech, *, timestep: float = DEFAULT_TIMESTEP, solref=DEFAULT_SOLREF,
     return etree.tostring(root, pretty_print=True, encoding="unicode")
 
 
-def write_mjcf(mech, path, **options) -> Path:
-    """Write :func:`to_mjcf` of ``mech`` to ``path``; returns the path."""
+def write_mjcf(mech: Mechanism, path: str | Path, **options: Any) -> Path:
+    """Write :func:`to_mjcf` of ``mech`` to ``path``.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        The mechanism to write.
+    path : str or Path
+        The MJCF file; its folder is created if absent.
+    **options
+        Keyword options of :func:`to_mjcf` (``timestep``, ``solref``,
+        ``solimp``, ``joint_limits``).
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    InputValueError
+        The file cannot be written, or an option is bad (:func:`to_mjcf`).
+    UnsupportedJointError
+        As for :func:`to_mjcf`.
+    """
     path = Path(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)

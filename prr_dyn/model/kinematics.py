@@ -31,6 +31,7 @@ the inverse of the thesis's J_p (4.7) for a non-redundant mechanism.
 from __future__ import annotations
 
 import weakref
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 import pinocchio as pin
@@ -39,9 +40,13 @@ from prr_dyn.model.closure import SINGULARITY_THRESHOLD
 from prr_dyn.errors import SingularConfiguration
 from prr_dyn.model.state import State
 
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from prr_dyn.model.mechanism import Mechanism
 
 
-def planar_angle(R, axis: str, atan2=np.arctan2):
+def planar_angle(R: Any, axis: str, atan2: Callable[[Any, Any], Any] = np.arctan2) -> Any:
     """Rotation angle (rad) of R about world axis ``axis`` ("rx", "ry", "rz").
 
     ``atan2`` selects the back end (``casadi.atan2`` for symbolic R), so the
@@ -53,7 +58,7 @@ def planar_angle(R, axis: str, atan2=np.arctan2):
     return atan2(R[2, 1], R[1, 1])
 
 
-def spatial_orientation(mech) -> bool:
+def spatial_orientation(mech: Mechanism) -> bool:
     """Whether the task's angles are rotation-vector components (two or
     three angular coordinates) rather than one planar angle."""
     return sum(c.startswith("r") for c in mech.task_coordinates) >= 2
@@ -62,7 +67,7 @@ def spatial_orientation(mech) -> bool:
 _R0: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
-def reference_rotation(mech) -> np.ndarray:
+def reference_rotation(mech: Mechanism) -> np.ndarray:
     """R₀: the task frame's orientation at the neutral configuration
     (computed once per mechanism; a read-only array)."""
     if mech not in _R0:
@@ -74,7 +79,9 @@ def reference_rotation(mech) -> np.ndarray:
     return _R0[mech]
 
 
-def pose_coordinates(mech, R, p, R0=None, *, atan2=np.arctan2, log3=pin.log3, mtimes=np.matmul):
+def pose_coordinates(mech: Mechanism, R: Any, p: Any, R0: np.ndarray | None = None, *,
+                     atan2: Callable[[Any, Any], Any] = np.arctan2, log3: Callable[[Any], Any] = pin.log3,
+                     mtimes: Callable[[Any, Any], Any] = np.matmul) -> list[Any]:
     """The task coordinates of a placement (R, p) of the task frame (module
     docstring), a list of m entries. ``atan2``, ``log3`` and ``mtimes``
     select the back end (``casadi.atan2``,
@@ -91,14 +98,14 @@ def pose_coordinates(mech, R, p, R0=None, *, atan2=np.arctan2, log3=pin.log3, mt
             for c in mech.task_coordinates]
 
 
-def orientation_error(r_desired, r) -> float:
+def orientation_error(r_desired: ArrayLike, r: ArrayLike) -> float:
     """Angle (rad) of the relative rotation exp(r_d) exp(r)ᵀ of two
     rotation vectors (3,)."""
     Rd, R = pin.exp3(np.asarray(r_desired, float)), pin.exp3(np.asarray(r, float))
     return float(np.linalg.norm(pin.log3(Rd @ R.T)))
 
 
-def pose_jacobian(mech, data, R0=None) -> np.ndarray:
+def pose_jacobian(mech: Mechanism, data: pin.Data, R0: np.ndarray | None = None) -> np.ndarray:
     """∂x/∂q (task rows × nv) of the task coordinates at the configuration
     of ``data`` (``computeJointJacobians`` and ``updateFramePlacements``
     done): LOCAL_WORLD_ALIGNED frame Jacobian rows; rotation-vector rows

@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -22,6 +23,11 @@ from prr_dyn.model import drives as drives_module
 from prr_dyn.model.description import Description, read_description
 from prr_dyn.model.validation import check_inertia
 from prr_dyn.errors import ActuationError, MobilityError, ModelFileError, UnsupportedJointError
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from prr_dyn.model.state import State
 
 #: Built-in mechanisms: name → (URDF, YAML side file or None), in ``urdf/``.
 BUILTIN = {"prr": ("prr.urdf", None), "five_bar": ("five_bar.urdf", None),
@@ -63,6 +69,46 @@ def builtin_path(filename: str) -> Path:
 class Mechanism:
     """A closed-chain mechanism in actuated coordinates.
 
+    Usually made by :func:`load`. Construction builds the Pinocchio tree,
+    assembles the loops at the start configuration, checks the mobility from
+    the ranks of the constraint Jacobian K = [K_a K_p], locks idle motions
+    and checks the inertias.
+
+    Parameters
+    ----------
+    description : Description
+        The parsed description files
+        (:func:`prr_dyn.model.description.read_description`).
+    task_frame : str, optional
+        Name of the task frame; default the description's, else the last
+        body frame.
+    task_coordinates : sequence of str, optional
+        Task pose coordinates, distinct names from "x", "y", "z", "rx",
+        "ry", "rz"; default the description's, else the first n of them.
+    name : str, optional
+        Display name; default the description's source.
+    q0 : array_like or mapping of str to float, optional
+        Where assembly starts: nq values (m | rad), or joint name → value;
+        default the description's ``q0``, else all joints 0.
+
+    Raises
+    ------
+    UnsupportedJointError
+        A floating or planar joint (prr-dyn loads a fixed-base tree).
+    ActuationError
+        No actuated joint, or one that repeats, does not exist, is fixed or
+        is not a bounded 1-DoF joint.
+    ModelFileError
+        Task frame or coordinates unknown or repeated (or a subclass, e.g.
+        :class:`~prr_dyn.errors.AssemblyError` when the loops cannot be
+        assembled).
+    MobilityError
+        The actuated coordinates are not independent generalized
+        coordinates (under-determined or over-constrained).
+    InertiaError
+        A body has non-physical inertia, or H (2.8) is not positive
+        definite.
+
     Attributes
     ----------
     name : str
@@ -100,7 +146,8 @@ class Mechanism:
     """
 
     def __init__(self, description: Description, *, task_frame: str | None = None,
-                 task_coordinates=None, name: str | None = None, q0=None):
+                 task_coordinates: Sequence[str] | None = None, name: str | None = None,
+                 q0: ArrayLike | Mapping[str, float] | None = None) -> None:
         self.description = description
         self.name = name or description.source
         self._task_request = (task_frame or description.task_frame,
@@ -146,7 +193,7 @@ class Mechanism:
         self.constraint_models, self.rigid_constraint_models = build.constraint_models(model, self.loop_frames)
         self._set_scales(pin.neutral(model) if q_scales is None else q_scales)
 
-    def _assemble(self, q0) -> np.ndarray:
+    def _assemble(self, q0: ArrayLike | Mapping[str, float] | None) -> np.ndarray:
         start = assembly.configuration(self, q0, self.name)
         q, residual, k = assembly.assemble(self, q0)
         report = self.load_report
@@ -178,7 +225,7 @@ class Mechanism:
                                 f"locking the idle motions ({[str(m) for m in idle]})")
         return locked[1]
 
-    def _set_actuation(self, actuated) -> None:
+    def _set_actuation(self, actuated: Sequence[str]) -> None:
         model = self.model
         if not actuated:
             raise ActuationError(f"{self.name}: no actuated joint declared "
@@ -212,7 +259,7 @@ class Mechanism:
             raise ActuationError(f"{self.name}: actuated joints {bad} have nq != 1 (continuous "
                                  "joints): actuate a bounded 'revolute' joint")
 
-    def _set_task(self, frame, coordinates) -> None:
+    def _set_task(self, frame: str | None, coordinates: Sequence[str] | None) -> None:
         if frame is None:
             bodies = [i for i, f in enumerate(self.model.frames) if f.type == pin.FrameType.BODY]
             frame = self.model.frames[bodies[-1]].name
@@ -229,7 +276,7 @@ class Mechanism:
     def _set_scales(self, q: np.ndarray) -> None:
         data = self.data
         pin.framesForwardKinematics(self.model, data, q)
-        points = [data.oMi[j].translation for j in range(1, self.model.njoints)]
+        points: list | np.ndarray = [data.oMi[j].translation for j in range(1, self.model.njoints)]
         points += [data.oMf[lf.pred_frame].translation for lf in self.loop_frames]
         points = np.array(points)
         L = float(np.sqrt(np.mean(np.sum((points - points.mean(0)) ** 2, axis=1)))) if len(points) > 1 else 1.0
@@ -245,13 +292,42 @@ class Mechanism:
     #: (:mod:`prr_dyn.model.backend`); set it on one mechanism to change its default.
     backend = "compiled"
     #: Lazy hook: the compiled queries, built on first use by :mod:`prr_dyn.model.backend`.
-    _queries = None
+    _queries: Any = None
 
-    def state(self, q_a, v_a=None, q_guess=None, *, backend: str | None = None):
-        """The consistent :class:`~prr_dyn.model.state.State` at actuated
-        coordinates ``q_a`` (m or rad) and velocities ``v_a`` (m/s or rad/s),
-        Newton warm-started from the full configuration ``q_guess``, from
-        ``backend`` (default :attr:`backend`; see :mod:`prr_dyn.model.backend`)."""
+    def state(self, q_a: ArrayLike, v_a: ArrayLike | None = None, q_guess: ArrayLike | None = None, *,
+              backend: str | None = None) -> State:
+        """The consistent state at actuated coordinates ``q_a``.
+
+        Solves the loop closure for the passive coordinates and evaluates
+        T, Ṫ, H (2.8), C (2.9) and G at (q_a, v_a).
+
+        Parameters
+        ----------
+        q_a : array_like, shape (n,)
+            Actuated coordinates (m | rad).
+        v_a : array_like, shape (n,), optional
+            Actuated velocities (m/s | rad/s); default zero.
+        q_guess : array_like, shape (nq,), optional
+            Full configuration that warm-starts the Newton solve of the
+            closure; default :attr:`neutral`.
+        backend : {"compiled", "pinocchio"}, optional
+            Default :attr:`backend`; see :mod:`prr_dyn.model.backend`.
+
+        Returns
+        -------
+        State
+            q, v, K, T, Ṫ, H, C, G at this state
+            (:class:`~prr_dyn.model.state.State`).
+
+        Raises
+        ------
+        InputValueError
+            A wrong shape, NaN or inf, or an unknown ``backend``.
+        ClosureError
+            The loops do not close at ``q_a``.
+        SingularConfiguration
+            The passive coordinates are not locally determined by ``q_a``.
+        """
         return _backend.state(self, q_a, v_a, q_guess, backend)
 
     def __repr__(self) -> str:
@@ -267,8 +343,9 @@ def is_revolute(model: pin.Model, joint_id: int) -> bool:
 
 
 def load(model: str | Path | None = None, yaml_path: str | Path | None = None, *,
-         actuated=None, task_frame: str | None = None, task_coordinates=None,
-         q0=None) -> Mechanism:
+         actuated: Sequence[str] | None = None, task_frame: str | None = None,
+         task_coordinates: Sequence[str] | None = None,
+         q0: ArrayLike | Mapping[str, float] | None = None) -> Mechanism:
     """Load a mechanism.
 
     ``load()`` gives the built-in P-R-R; ``load("five_bar")`` another
@@ -279,6 +356,46 @@ def load(model: str | Path | None = None, yaml_path: str | Path | None = None, *
     ``q0`` (nq values, or a mapping joint name → value) is where assembly
     starts (default the YAML key ``q0``, else neutral). Raises a subclass of
     :class:`~prr_dyn.errors.PrrDynError` naming the cause on bad input.
+
+    Parameters
+    ----------
+    model : str or Path, optional
+        A built-in name (a key of :data:`BUILTIN`) or the path of a URDF
+        file; default ``"prr"``.
+    yaml_path : str or Path, optional
+        Extended-URDF YAML side file (``closed_loop``, ``type``,
+        ``name_mot``); it replaces the URDF's ``<loop>`` and
+        ``<transmission>`` elements.
+    actuated : sequence of str, optional
+        Names of the actuated joints, overriding the declared actuation.
+    task_frame : str, optional
+        Name of the task frame (default the ``<task>`` element's, else the
+        last body frame).
+    task_coordinates : sequence of str, optional
+        Task pose coordinates from "x", "y", "z", "rx", "ry", "rz".
+    q0 : array_like or mapping of str to float, optional
+        Start of assembly: nq values (m | rad) or joint name → value.
+
+    Returns
+    -------
+    Mechanism
+        The loaded mechanism; ``mech.load_report`` says what loading did.
+
+    Raises
+    ------
+    ModelFileError
+        A file is missing, unreadable or malformed, or declares entities
+        (:class:`~prr_dyn.errors.UnsafeXMLError`); subclasses name a bad
+        tree, joint or loop, or an assembly that fails.
+    ActuationError, MobilityError, InertiaError, UnsupportedJointError
+        As for :class:`Mechanism`.
+
+    Examples
+    --------
+    >>> import prr_dyn
+    >>> mech = prr_dyn.load()
+    >>> mech.n
+    3
     """
     name = None
     if model is None:

@@ -23,14 +23,21 @@ torques in N·m, T dimensionless or m/rad or rad/m.
 """
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any, Callable
+
 import numpy as np
 import pinocchio as pin
 
 from prr_dyn.model import closure
 from prr_dyn.errors import InputValueError, SingularConfiguration
 
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
-def as_vector(x, n: int, name: str) -> np.ndarray:
+    from prr_dyn.model.mechanism import Mechanism
+
+
+def as_vector(x: ArrayLike, n: int, name: str) -> np.ndarray:
     """``x`` as a float vector of length ``n``; :class:`InputValueError` on a
     wrong shape, NaN or inf."""
     try:
@@ -47,6 +54,34 @@ def as_vector(x, n: int, name: str) -> np.ndarray:
 class State:
     """Consistent state (q, v) of a mechanism with the model queries at it.
 
+    Construction solves the loop closure Φ(q_a, q_p) = 0 for the passive
+    coordinates (Newton, warm-started) and evaluates T, Ṫ, H (2.8), C (2.9)
+    and G at that configuration.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        The mechanism (:func:`prr_dyn.load`).
+    q_a : array_like, shape (n,)
+        Actuated coordinates (m for prismatic, rad for revolute joints).
+    v_a : array_like, shape (n,), optional
+        Actuated velocities (m/s | rad/s); default zero.
+    q_guess : array_like, shape (nq,), optional
+        Full configuration that warm-starts the closure solve; default the
+        mechanism's neutral configuration (the assembly branch).
+
+    Raises
+    ------
+    InputValueError
+        ``q_a``, ``v_a`` or ``q_guess`` has the wrong shape or holds NaN or
+        inf, or H, C or G is not finite (data out of floating-point range).
+    ClosureError
+        The loops do not close at ``q_a``.
+    SingularConfiguration
+        The passive coordinates are not locally determined by ``q_a``.
+
+    Notes
+    -----
     Built by ``mech.state(q_a, v_a, q_guess, backend=...)``
     (:mod:`prr_dyn.model.backend`): ``State(mech, ...)`` is the Pinocchio
     path, the reference; the compiled path
@@ -67,8 +102,14 @@ class State:
     """
 
     backend = "pinocchio"
+    mechanism: Mechanism
+    q_a: np.ndarray
+    v_a: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
 
-    def __init__(self, mech, q_a, v_a=None, q_guess=None):
+    def __init__(self, mech: Mechanism, q_a: ArrayLike, v_a: ArrayLike | None = None,
+                 q_guess: ArrayLike | None = None) -> None:
         n, model = mech.n, mech.model
         self.mechanism = mech
         self.q_a = as_vector(q_a, n, "q_a")
@@ -94,7 +135,7 @@ class State:
             raise InputValueError(f"{self.mechanism.name}: H, C or G is not finite at q_a={self.q_a}, "
                                   f"v_a={self.v_a} (velocity or inertia out of floating-point range)")
 
-    def __getattr__(self, name):
+    def __getattr__(self, name: str) -> Any:
         # only reached for attributes not yet computed (a compiled-path state)
         fill = _LAZY.get(name)
         if fill is None or "q" not in self.__dict__:
@@ -106,21 +147,21 @@ class State:
         return f"State(q_a={self.q_a}, v_a={self.v_a})"
 
 
-def constraint_jacobian(mech, q: np.ndarray) -> np.ndarray:
+def constraint_jacobian(mech: Mechanism, q: np.ndarray) -> np.ndarray:
     """K at q (rows × nv), by Pinocchio (:func:`prr_dyn.model.closure.jacobian`)."""
     pin.computeJointJacobians(mech.model, mech.data, q)
     pin.updateFramePlacements(mech.model, mech.data)
     return closure.jacobian(mech, mech.data)
 
 
-def constraint_rate(mech, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+def constraint_rate(mech: Mechanism, q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """K̇ at (q, v), by Pinocchio (:func:`prr_dyn.model.closure.jacobian_time_variation`)."""
     pin.computeJointJacobiansTimeVariation(mech.model, mech.data, q, v)
     pin.updateFramePlacements(mech.model, mech.data)
     return closure.jacobian_time_variation(mech, mech.data)
 
 
-def tree_terms(mech, q: np.ndarray, v: np.ndarray):
+def tree_terms(mech: Mechanism, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Tree mass matrix M (symmetric), Coriolis matrix C_tree (Ṁ = C_tree + C_treeᵀ)
     and generalized gravity g at (q, v), by Pinocchio."""
     model, data = mech.model, mech.data
@@ -130,23 +171,23 @@ def tree_terms(mech, q: np.ndarray, v: np.ndarray):
             pin.computeGeneralizedGravity(model, data, q).copy())
 
 
-def _lazy_K(s):
+def _lazy_K(s: State) -> dict[str, Any]:
     K = constraint_jacobian(s.mechanism, s.q)
     return {"K": K, "singularity": closure.homogenized_inverse_condition(s.mechanism, K[:, s.mechanism.idx_p])}
 
 
-def _lazy_tree(s):
+def _lazy_tree(s: State) -> dict[str, Any]:
     return dict(zip(("M", "C_tree", "g_tree"), tree_terms(s.mechanism, s.q, s.v)))
 
 
 #: attribute → function of the state giving it (and its companions), for
 #: the attributes the compiled path leaves to first access
-_LAZY = {"K": _lazy_K, "singularity": _lazy_K,
+_LAZY: dict[str, Callable[[State], dict[str, Any]]] = {"K": _lazy_K, "singularity": _lazy_K,
          "Kdot": lambda s: {"Kdot": constraint_rate(s.mechanism, s.q, s.v)},
          "M": _lazy_tree, "C_tree": _lazy_tree, "g_tree": _lazy_tree}
 
 
-def twist_shaping_matrix(mech, K: np.ndarray) -> np.ndarray:
+def twist_shaping_matrix(mech: Mechanism, K: np.ndarray) -> np.ndarray:
     """T = ∂q/∂q_a with T_a = I, T_p = −K_p⁺ K_a (nv × n), so that K T = 0."""
     T = np.zeros((mech.model.nv, mech.n))
     T[mech.idx_a] = np.eye(mech.n)
@@ -155,7 +196,8 @@ def twist_shaping_matrix(mech, K: np.ndarray) -> np.ndarray:
     return T
 
 
-def twist_shaping_derivative(mech, K, Kdot, T, v_a) -> np.ndarray:
+def twist_shaping_derivative(mech: Mechanism, K: np.ndarray, Kdot: np.ndarray, T: np.ndarray,
+                             v_a: np.ndarray) -> np.ndarray:
     """Ṫ along the motion with velocity v_a: Ṫ_a = 0, K_p Ṫ_p = −K̇ T.
 
     K̇ is the time derivative along v = T v_a, so Ṫ depends linearly on v_a.
@@ -166,9 +208,29 @@ def twist_shaping_derivative(mech, K, Kdot, T, v_a) -> np.ndarray:
     return Tdot
 
 
-def inverse_dynamics(state: State, qdd_a) -> np.ndarray:
-    """τ_a = H q̈_a + C q̇_a + G (2.7), computed as Tᵀ·rnea(q, v, T q̈_a + Ṫ q̇_a)
-    (N | N·m), by the back end that built ``state``."""
+def inverse_dynamics(state: State, qdd_a: ArrayLike) -> np.ndarray:
+    """Actuator forces that give the actuated accelerations ``qdd_a``.
+
+    τ_a = H q̈_a + C q̇_a + G (2.7), computed as Tᵀ·rnea(q, v, T q̈_a + Ṫ q̇_a),
+    by the back end that built ``state``.
+
+    Parameters
+    ----------
+    state : State
+        The consistent state (``mech.state(q_a, v_a)``).
+    qdd_a : array_like, shape (n,)
+        Actuated accelerations (m/s² | rad/s²).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        Actuator forces τ_a (N for prismatic, N·m for revolute joints).
+
+    Raises
+    ------
+    InputValueError
+        ``qdd_a`` has the wrong shape or holds NaN or inf.
+    """
     mech = state.mechanism
     if state.backend != "pinocchio":
         return mech._queries.inverse_dynamics(state, qdd_a)
@@ -178,17 +240,49 @@ def inverse_dynamics(state: State, qdd_a) -> np.ndarray:
 
 
 def bias_force(state: State) -> np.ndarray:
-    """C q̇_a + G (N or N·m): the inverse dynamics at q̈_a = 0."""
+    """Bias force C q̇_a + G of (2.7): the inverse dynamics at q̈_a = 0.
+
+    Parameters
+    ----------
+    state : State
+        The consistent state.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        C q̇_a + G (N | N·m per actuated joint).
+    """
     mech = state.mechanism
     if state.backend != "pinocchio":
         return mech._queries.bias_force(state)
     return state.T.T @ pin.rnea(mech.model, mech.data, state.q, state.v, state.Tdot @ state.v_a)
 
 
-def forward_dynamics(state: State, tau_a) -> np.ndarray:
-    """q̈_a = H⁻¹(τ_a − C q̇_a − G) (2.7) (m/s² | rad/s²), by a Cholesky solve
-    (LDLᵀ on the compiled back end). :class:`SingularConfiguration` if H is
-    not positive definite, :class:`InputValueError` if q̈_a overflows."""
+def forward_dynamics(state: State, tau_a: ArrayLike) -> np.ndarray:
+    """Actuated accelerations under the actuator forces ``tau_a``.
+
+    q̈_a = H⁻¹(τ_a − C q̇_a − G) (2.7), by a Cholesky solve (LDLᵀ on the
+    compiled back end).
+
+    Parameters
+    ----------
+    state : State
+        The consistent state (``mech.state(q_a, v_a)``).
+    tau_a : array_like, shape (n,)
+        Actuator forces (N for prismatic, N·m for revolute joints).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        Actuated accelerations q̈_a (m/s² | rad/s²).
+
+    Raises
+    ------
+    InputValueError
+        ``tau_a`` has the wrong shape or holds NaN or inf, or q̈_a overflows.
+    SingularConfiguration
+        H (2.8) is not positive definite at this state.
+    """
     if state.backend != "pinocchio":
         return state.mechanism._queries.forward_dynamics(state, tau_a)
     tau_a = as_vector(tau_a, state.mechanism.n, "tau_a")

@@ -19,10 +19,17 @@ from __future__ import annotations
 import os
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from prr_dyn.errors import InputValueError
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from prr_dyn.simulation.config import PlantConfig, SensorConfig
+    from prr_dyn.thesis.experiments import Setup
 
 __all__ = ["BatchResult", "simulate_batch", "estimate_summary", "ESTIMATE_BAND"]
 
@@ -53,6 +60,7 @@ class BatchResult:
 
     @property
     def us_per_sample(self) -> float:
+        """Wall time per simulated sample, over all runs (µs)."""
         return 1e6 * self.wall_s / max(self.runs * (self.samples - 1), 1)
 
 
@@ -60,7 +68,8 @@ class BatchResult:
 ESTIMATE_BAND = 0.05
 
 
-def estimate_summary(t, theta_hat, theta_true, active, band: float = ESTIMATE_BAND) -> dict:
+def estimate_summary(t: ArrayLike, theta_hat: ArrayLike, theta_true: ArrayLike, active: ArrayLike,
+                     band: float = ESTIMATE_BAND) -> dict:
     """What a run's estimates did: ``final`` θ̂ at the last sample,
     ``true`` the plant's θ (set units), ``error_percent`` 100 (θ̂ − θ)/θ at
     the end (NaN where θ = 0), ``final_abs`` θ̂ − θ at the end (set units),
@@ -77,7 +86,7 @@ def estimate_summary(t, theta_hat, theta_true, active, band: float = ESTIMATE_BA
             "projection_active_samples": int(np.count_nonzero(np.asarray(active)))}
 
 
-def _as_list(value, name):
+def _as_list(value: Any, name: str) -> tuple[list[Any], bool]:
     """(list, is_list): a list/tuple argument as given, anything else as one entry."""
     if isinstance(value, (list, tuple)):
         if not value:
@@ -86,7 +95,7 @@ def _as_list(value, name):
     return [value], False
 
 
-def _batch_size(args: dict, runs) -> int:
+def _batch_size(args: dict, runs: int | None) -> int:
     sizes = {k: len(v) for k, (v, is_list) in args.items() if is_list}
     if runs is not None:
         if not (isinstance(runs, (int, np.integer)) and runs >= 1):
@@ -99,14 +108,16 @@ def _batch_size(args: dict, runs) -> int:
     return distinct.pop() if distinct else 1
 
 
-def _finite(name, a, allow_inf=False):
+def _finite(name: str, a: ArrayLike, allow_inf: bool = False) -> None:
     from prr_dyn.simulation.loop import check_finite
     check_finite(f"simulate_batch: {name}", a, allow_inf)
 
 
-def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller_options=None,
-                   plants=None, q0=None, runs: int | None = None, payload: bool = False,
-                   sensors=None, signals: bool = False, threads: int | None = None) -> BatchResult:
+def simulate_batch(experiment: str | Setup, controller: str = "as", *, seeds: int | list[int] | None = None,
+                   controller_options: dict | list[dict] | None = None,
+                   plants: PlantConfig | list[PlantConfig] | None = None, q0: ArrayLike | None = None,
+                   runs: int | None = None, payload: bool = False, sensors: SensorConfig | None = None,
+                   signals: bool = False, threads: int | None = None) -> BatchResult:
     """Run a batch of closed loops of ``experiment`` (a preset name or an
     :class:`~prr_dyn.thesis.experiments.Setup`) under the built-in
     ``controller``.
@@ -118,6 +129,48 @@ def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller
     position (m | rad; default the reference's start); ``runs``: B when no
     argument is a list. ``signals=True`` keeps every run's SimResult.
     ``threads``: default the number of CPUs.
+
+    Parameters
+    ----------
+    experiment : str or Setup
+        A preset name (:func:`prr_dyn.thesis.experiments.setup`) or a setup.
+    controller : str, optional
+        A registry name with a compiled law
+        (:data:`prr_dyn.control.registry.CONTROLLERS`); default ``"as"``.
+    seeds : int or list of int, optional
+        Encoder-noise seeds (≥ 0); default the sensors' seed.
+    controller_options : dict or list of dict, optional
+        Registry options per run (gains, in the units of each law); they
+        must keep the law's structure.
+    plants : PlantConfig or list of PlantConfig, optional
+        The plant per run; default the setup's.
+    q0 : array_like, shape (n,) or (B, n), optional
+        Initial actuated position (m | rad); default the reference's start.
+    runs : int, optional
+        Number of runs B when no argument is a list.
+    payload : bool, optional
+        With a preset name: the preset's payload plant.
+    sensors : SensorConfig, optional
+        Encoder quantization and noise; default :class:`SensorConfig()`.
+    signals : bool, optional
+        Keep every run's :class:`~prr_dyn.simulation.simulator.SimResult`.
+    threads : int, optional
+        Threads of the mapped compiled loop; default the number of CPUs.
+
+    Returns
+    -------
+    BatchResult
+        Metrics per run (:func:`prr_dyn.simulation.metrics.compute`), the
+        runs' signals if asked, wall and CPU time (s), estimate summaries.
+
+    Raises
+    ------
+    InputValueError
+        List arguments of different lengths or empty, a bad seed, option,
+        plant, start or thread count, non-finite inputs, or a controller
+        without a compiled law.
+    ClosureError
+        The loop does not close at a start or during a run.
     """
     from prr_dyn.control import base, registry
     from prr_dyn.control.laws import reference_rows
@@ -180,7 +233,11 @@ def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller
     # (a seed sweep shares all but the noise): controller → (object, law,
     # parameters); plant → γ and its start; (controller, y0) → initial state
     controllers, geometries, plant_vectors, states = {}, {}, {}, {}
-    law = None
+    law: Any = None
+    acc0: Any
+    p_law: Any
+    p_plant: Any
+    starts: list[dict]
     acc0, p_law, p_plant, plants_used, ctrls, starts = [], [], [], [], [], []
     start_of = []                                # index in starts of each run's start
     data = np.empty((B, N - 1, rows.shape[1] + n))
@@ -241,6 +298,9 @@ def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller
     acc, O = cl.iterate(acc0, data, p_law, p_plant, runs=B, threads=threads,
                         stop_on_failure=False)
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
+    table: dict[str, list]
+    results: list | None
+    estimates: dict[str, Any]
     table, results, estimates = {}, [] if signals else None, {}
     S, nv = law.state.size, mech.model.nv
     fl = cl.final
@@ -273,7 +333,7 @@ def simulate_batch(experiment, controller: str = "as", *, seeds=None, controller
         m = metrics.compute(mech, res, ref, lim)
         for k, v in m.items():
             table.setdefault(k, []).append(v)
-        if signals:
+        if results is not None:
             results.append(res)
     if estimates:
         estimates = {k: np.array(v) for k, v in estimates.items()}

@@ -21,10 +21,16 @@ from __future__ import annotations
 import importlib
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from prr_dyn.errors import ExperimentFileError, InputValueError, UnreachablePose
+
+if TYPE_CHECKING:
+    from prr_dyn.model.mechanism import Mechanism
+    from prr_dyn.simulation.config import PlantConfig
+    from prr_dyn.simulation.trajectory import Reference
 
 __all__ = ["Experiment", "Payload", "Setup", "setup", "resolve", "preset_names", "check_joint_limits",
            "PRESET_MODULES", "DEFAULT_OMEGA_MAX", "DEFAULT_ALPHA_MAX"]
@@ -135,11 +141,11 @@ class Experiment:
 @dataclass
 class Setup:
     """Everything a run needs: mechanism, experiment, reference, plant."""
-    mech: object
+    mech: Mechanism
     experiment: Experiment
     payload: bool
-    reference: object
-    plant: object
+    reference: Reference
+    plant: PlantConfig
     dt: float
     extra: dict = field(default_factory=dict)
 

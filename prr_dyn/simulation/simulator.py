@@ -44,6 +44,7 @@ from __future__ import annotations
 import time
 import weakref
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
@@ -56,6 +57,13 @@ from prr_dyn.symbolic.step import friction_vector
 
 from .config import (ENCODER_COUNTS, SCREW_LEAD, PlantConfig, SensorConfig, drive_armature,  # noqa: F401
                      drive_damping, urdf_force_limit)
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from prr_dyn.control.base import Controller
+    from prr_dyn.model.mechanism import Mechanism
+    from prr_dyn.simulation.trajectory import Reference
 
 __all__ = ["PlantConfig", "SensorConfig", "Simulator", "SimResult", "Resources", "resources",
            "SCREW_LEAD", "ENCODER_COUNTS", "drive_armature", "drive_damping", "urdf_force_limit"]
@@ -70,15 +78,15 @@ class Resources:
     (:class:`~prr_dyn.symbolic.reduced.ReducedFunctions`), ``compiled``
     (:class:`~prr_dyn.symbolic.fast.Compiled`: closure, hcg, Y, ...),
     ``step`` (:class:`~prr_dyn.symbolic.fast.Compiled`: step, task, plant_fd, model)."""
-    funcs: object
-    compiled: object
-    step: object
+    funcs: Any
+    compiled: Any
+    step: Any
 
 
 _RESOURCES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
-def resources(mech, substeps: int | None = None) -> Resources:
+def resources(mech: Mechanism, substeps: int | None = None) -> Resources:
     """The :class:`Resources` of ``mech``, built (and compiled, cached on
     disk) on first use and kept for the mechanism's lifetime."""
     from prr_dyn.symbolic import export, reduced, step
@@ -138,10 +146,34 @@ class Simulator:
     ``Simulator(mech, plant=None, sensors=None, dt=1e-3, substeps=None)``;
     :meth:`run` takes a controller (:class:`prr_dyn.control.base.Controller`)
     and a :class:`prr_dyn.simulation.trajectory.Reference` sampled at ``dt``.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        The mechanism (:func:`prr_dyn.load`).
+    plant : PlantConfig, optional
+        The plant: inertial parameters π, armature, drive friction, force
+        limits (N | N·m), delay, drive lag, calibration errors; default
+        :meth:`PlantConfig.default` (the URDF model and its drives).
+    sensors : SensorConfig, optional
+        Encoder quantization δ (m | rad), noise standard deviation and
+        seed; default :class:`SensorConfig()`.
+    dt : float, optional
+        Control period Δt (s), the sample time of the reference; default
+        1e-3 (1 kHz).
+    substeps : int, optional
+        RK4 substeps per control period; default
+        :data:`prr_dyn.symbolic.step.DEFAULT_SUBSTEPS`.
+
+    Raises
+    ------
+    InputValueError
+        ``dt`` is not a positive number, or the plant's π has the wrong
+        length (10 per body).
     """
 
-    def __init__(self, mech, plant: PlantConfig | None = None, sensors: SensorConfig | None = None,
-                 dt: float = 1e-3, substeps: int | None = None):
+    def __init__(self, mech: Mechanism, plant: PlantConfig | None = None, sensors: SensorConfig | None = None,
+                 dt: float = 1e-3, substeps: int | None = None) -> None:
         if not (np.isfinite(dt) and dt > 0):
             raise InputValueError(f"dt must be > 0 s, got {dt!r}")
         self.mech = mech
@@ -154,8 +186,9 @@ class Simulator:
         self.geometry = as_geometry(mech, self.plant.geometry)
         self.res = resources(mech, substeps)
 
-    def run(self, controller, reference=None, *, steps: int | None = None, q0=None, dq0=None,
-            q_guess=None, progress: bool = True, label: str = "", compiled: bool | None = None
+    def run(self, controller: Controller, reference: Reference | None = None, *, steps: int | None = None,
+            q0: ArrayLike | None = None, dq0: ArrayLike | None = None,
+            q_guess: ArrayLike | None = None, progress: bool = True, label: str = "", compiled: bool | None = None
             ) -> SimResult:
         """Run from (q0, dq0) (default: the reference's first sample, at rest)
         for ``len(reference)`` samples (or ``steps`` + 1 without a reference).
@@ -173,7 +206,45 @@ class Simulator:
         compiled loop (:class:`InputValueError` if the controller has no law).
         ``progress``: a bar on stderr for the Python loop
         (:func:`prr_dyn.progress.bar`: terminal only, after 1 s of wall time;
-        a compiled run is a few calls of ≤ 100 samples and shows none)."""
+        a compiled run is a few calls of ≤ 100 samples and shows none).
+
+        Parameters
+        ----------
+        controller : Controller
+            A discrete-time controller (``step(t, y, ref) -> τ``), e.g.
+            from :func:`prr_dyn.control.registry.make`.
+        reference : Reference, optional
+            Joint-space reference sampled at the simulator's ``dt``.
+        steps : int, optional
+            Number of steps without a reference (N = steps + 1 samples).
+        q0, dq0 : array_like, shape (n,), optional
+            Initial actuated position (m | rad) and velocity (m/s | rad/s).
+        q_guess : array_like, shape (nq,), optional
+            Warm start of the initial closure solve.
+        progress : bool, optional
+            Progress bar on stderr (Python loop only).
+        label : str, optional
+            Label of the progress bar; default the controller's name.
+        compiled : bool, optional
+            None: the compiled loop when the controller has a law; True:
+            require it; False: the Python loop.
+
+        Returns
+        -------
+        SimResult
+            Logged signals at the samples t_k (s): q_a, q̇_a, q, encoder
+            readings, commanded and applied τ (N | N·m), closure residuals,
+            task poses (m, rad).
+
+        Raises
+        ------
+        InputValueError
+            A reference sampled at another ``dt``, neither a reference nor
+            ``steps`` ≥ 1, a wrong shape or non-finite start, or
+            ``compiled=True`` for a controller without a compiled law.
+        ClosureError
+            The loop does not close at the start or during a step.
+        """
         start = self.start(reference, steps=steps, q0=q0, dq0=dq0, q_guess=q_guess)
         if compiled is not False:
             from prr_dyn.simulation import loop
@@ -185,8 +256,9 @@ class Simulator:
                 return loop.run(self, controller, law, reference, start)
         return self._run_python(controller, reference, start, progress, label)
 
-    def start(self, reference=None, *, steps=None, q0=None, dq0=None, q_guess=None,
-              geometry=None) -> dict:
+    def start(self, reference: Reference | None = None, *, steps: int | None = None, q0: ArrayLike | None = None,
+              dq0: ArrayLike | None = None, q_guess: ArrayLike | None = None,
+              geometry: ArrayLike | None = None) -> dict:
         """The run's start: N samples, initial q_a, q̇_a, q closed for the plant's
         geometry (``geometry``: γ of another plant, default the simulator's), noise (N, n)."""
         mech, n, dt = self.mech, self.mech.n, self.dt
@@ -218,14 +290,15 @@ class Simulator:
         return rng.normal(size=(N, n)) * self.sensors.noise_std if self.sensors.noise_std > 0 \
             else np.zeros((N, n))
 
-    def first_reading(self, q_a, noise) -> np.ndarray:
+    def first_reading(self, q_a: np.ndarray, noise: np.ndarray) -> np.ndarray:
         """The encoder reading y_0 = δ·round((q_a + n_0)/δ) of the first sample
         (the later ones come out of the compiled step)."""
         d = self.sensors.resolution
         y = q_a + noise
         return d * np.round(y / d) if d > 0 else y
 
-    def _run_python(self, controller, reference, start, progress, label) -> SimResult:
+    def _run_python(self, controller: Controller, reference: Reference | None, start: dict, progress: bool,
+                    label: str) -> SimResult:
         mech, n, dt = self.mech, self.mech.n, self.dt
         N, q_a, v_a, full, noise = (start[k] for k in ("N", "q_a", "v_a", "full", "noise"))
         step = self.res.step.step
@@ -249,7 +322,7 @@ class Simulator:
         Q[0], DQ[0], QF[0] = q_a, v_a, full
         if reference is not None:
             rs = reference.sample(0)
-            at = rs.at
+            at: Callable[[int], Any] = rs.at
         else:
             at = lambda k: None  # noqa: E731
         bar = progress_bar(N - 1, label or getattr(controller, "name", "run"), enabled=progress,
@@ -303,8 +376,9 @@ class Simulator:
         bar.close()
         return self.result(controller, t, Q, DQ, QF, Y, TC, TA, RES, VRES, wall)
 
-    def result(self, controller, t, Q, DQ, QF, Y, TC, TA, RES, VRES, wall, pose=None,
-               geometry=None) -> SimResult:
+    def result(self, controller: Controller, t: np.ndarray, Q: np.ndarray, DQ: np.ndarray, QF: np.ndarray,
+               Y: np.ndarray, TC: np.ndarray, TA: np.ndarray, RES: np.ndarray, VRES: np.ndarray, wall: float,
+               pose: np.ndarray | None = None, geometry: np.ndarray | None = None) -> SimResult:
         """The :class:`SimResult` of logged arrays (the initial closure residual
         and, unless given, the task poses computed here, for the plant's
         geometry: ``geometry`` (γ) of another plant, default the simulator's)."""
@@ -315,7 +389,7 @@ class Simulator:
         return SimResult(t, Q, DQ, QF, Y, TC, TA, RES, VRES, pose, wall, self.dt,
                          getattr(controller, "name", type(controller).__name__), diag)
 
-    def poses(self, q_full: np.ndarray, geometry=None) -> np.ndarray:
+    def poses(self, q_full: np.ndarray, geometry: ArrayLike | None = None) -> np.ndarray:
         """Task poses of closed configurations (N, nq) → (N, m) for the plant's
         true geometry (``geometry``: γ, default the simulator's): one mapped call."""
         N = q_full.shape[0]

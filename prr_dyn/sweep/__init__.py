@@ -15,21 +15,60 @@ payloads, plant profiles and variations, and replicates (docs/sweeps.md):
 """
 from __future__ import annotations
 
+import argparse
 import json
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from distributed import Client
+
+    from prr_dyn.sweep.keys import RunSpec
+    from prr_dyn.sweep.spec import Spec
 
 __all__ = ["run_sweep", "add_subparser"]
 
 
-def run_sweep(spec, out, *, scheduler: str | None = None, client=None, progress: bool = True,
-              figures: bool = True) -> dict:
-    """Run ``spec`` (a :class:`~prr_dyn.sweep.spec.Spec` or the path of a
-    spec file) and write its outputs into ``out``. Returns the summary:
-    ``runs`` (number), ``results`` (the CSV's path), ``parquet``,
-    ``figures``, ``intervals`` (:func:`prr_dyn.sweep.output.intervals`),
-    ``wall_s``; also written as ``summary.json``. ``scheduler``/``client``:
-    :func:`prr_dyn.sweep.runner.execute`."""
+def run_sweep(spec: Spec | str | Path, out: str | Path, *, scheduler: str | None = None,
+              client: Client | None = None, progress: bool = True, figures: bool = True) -> dict:
+    """Run a sweep and write its table, intervals and figures.
+
+    The entry point of ``prr-dyn sweep`` (docs/sweeps.md).
+
+    Parameters
+    ----------
+    spec : Spec or str or Path
+        A :class:`~prr_dyn.sweep.spec.Spec` or the path of a spec file (YAML).
+    out : str or Path
+        Output directory (results table, ``summary.json``, figures).
+    scheduler : str, optional
+        Address of a running Dask scheduler ("tcp://host:port"), or
+        ``"synchronous"`` (no Dask); default a local cluster in this process
+        (:func:`prr_dyn.sweep.runner.execute`).
+    client : distributed.Client, optional
+        An existing Dask client to run on.
+    progress : bool, optional
+        A progress bar on stderr.
+    figures : bool, optional
+        Write the interval figures.
+
+    Returns
+    -------
+    dict
+        ``runs`` (number), ``results`` (the CSV's path), ``parquet``,
+        ``figures`` (paths), ``intervals``
+        (:func:`prr_dyn.sweep.output.intervals`), ``wall_s`` (s); also
+        written as ``summary.json``.
+
+    Raises
+    ------
+    SweepSpecError
+        The spec file is missing or malformed, a field has a wrong value, an
+        experiment, payload or plant does not set up, or a metric is unknown.
+    SchedulerUnreachable
+        The scheduler cannot be reached within the connect timeout.
+    """
     from prr_dyn.errors import SweepSpecError
     from prr_dyn.sweep import keys, output, runner
     from prr_dyn.sweep import spec as specs
@@ -38,7 +77,7 @@ def run_sweep(spec, out, *, scheduler: str | None = None, client=None, progress:
     runs = keys.expand(sp)
     _check_inputs(sp, runs)
 
-    def check(rows):
+    def check(rows: list[dict]) -> None:
         missing = [m for m in sp.metrics if m not in rows[0]]
         if missing:
             known = [k for k, v in rows[0].items() if isinstance(v, float)]
@@ -58,7 +97,7 @@ def run_sweep(spec, out, *, scheduler: str | None = None, client=None, progress:
     return res
 
 
-def _check_inputs(sp, runs) -> None:
+def _check_inputs(sp: Spec, runs: list[RunSpec]) -> None:
     """Every (experiment, payload) sets up and every (plant, variation) is
     accepted here, before any task is sent: bad input fails at once, naming
     the field (the compiled libraries are not needed for this)."""
@@ -78,7 +117,7 @@ def _check_inputs(sp, runs) -> None:
             raise SweepSpecError(f"sweep spec {sp.source}: field 'plants': {exc}") from None
 
 
-def _cli(args) -> int:
+def _cli(args: argparse.Namespace) -> int:
     res = run_sweep(args.spec, args.out, scheduler=args.scheduler, progress=not args.json)
     if args.json:
         print(json.dumps(res, indent=2))
@@ -88,7 +127,7 @@ def _cli(args) -> int:
     return 0
 
 
-def add_subparser(sub) -> None:
+def add_subparser(sub: Any) -> None:
     """Register ``prr-dyn sweep``."""
     p = sub.add_parser("sweep", help="run a grid or random draw of experiments on Dask")
     p.add_argument("spec", help="sweep specification (YAML, docs/sweeps.md)")

@@ -25,9 +25,15 @@ A progress bar (:func:`prr_dyn.progress.bar`) counts finished runs.
 from __future__ import annotations
 
 import os
+from typing import TYPE_CHECKING, Any, Callable
 
 from prr_dyn.errors import InputValueError, SchedulerUnreachable
 from prr_dyn.progress import bar as progress_bar
+
+if TYPE_CHECKING:
+    from distributed import Client, LocalCluster
+
+    from prr_dyn.sweep.keys import RunSpec
 
 __all__ = ["execute", "groups", "connect", "GROUP_SIZE", "CONNECT_TIMEOUT_S"]
 
@@ -38,16 +44,16 @@ GROUP_SIZE = 64
 CONNECT_TIMEOUT_S = 3
 
 
-def groups(runs, size: int = GROUP_SIZE) -> list:
+def groups(runs: list[RunSpec], size: int = GROUP_SIZE) -> list[list[int]]:
     """Lists of indices into ``runs``: runs of one (experiment, controller,
     duration) in their order, cut into pieces of at most ``size``."""
-    by = {}
+    by: dict[tuple, list[int]] = {}
     for i, r in enumerate(runs):
         by.setdefault((r.experiment, r.controller, r.duration), []).append(i)
     return [idx[k:k + size] for idx in by.values() for k in range(0, len(idx), size)]
 
 
-def connect(address: str):
+def connect(address: str | None) -> Client:
     """A ``distributed.Client`` of the scheduler at ``address``
     ("tcp://host:port" or "host:port"), or :class:`SchedulerUnreachable`
     after :data:`CONNECT_TIMEOUT_S` s."""
@@ -61,15 +67,16 @@ def connect(address: str):
                                    f"{CONNECT_TIMEOUT_S} s ({type(exc).__name__}: {exc})") from None
 
 
-def _local_client():
+def _local_client() -> tuple[Client, LocalCluster]:
     from distributed import Client, LocalCluster
     cluster = LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
                            dashboard_address=None)
     return Client(cluster), cluster
 
 
-def execute(runs, *, base: str = ".", scheduler: str | None = None, client=None,
-            progress: bool = True, check=None, bar=None) -> list:
+def execute(runs: list[RunSpec], *, base: str = ".", scheduler: str | None = None, client: Client | None = None,
+            progress: bool = True, check: Callable[[list[dict]], None] | None = None,
+            bar: Any = None) -> list:
     """The rows of ``runs`` (:func:`prr_dyn.sweep.execute.run_group`), in
     their order (module docstring). ``check(rows)`` is called on the first
     finished group (e.g. to refuse a metric the runs do not have before the
@@ -78,10 +85,10 @@ def execute(runs, *, base: str = ".", scheduler: str | None = None, client=None,
     import contextlib
     from prr_dyn.sweep.execute import run_group
     parts = groups(runs)
-    rows = [None] * len(runs)
+    rows: list[Any] = [None] * len(runs)
     with (contextlib.nullcontext(bar) if bar is not None else
           progress_bar(len(runs), "sweep", enabled=progress, unit="run")) as bar:
-        def take(idx, got, first):
+        def take(idx: list[int], got: list[dict], first: bool) -> None:
             if first and check is not None:
                 check(got)
             for i, row in zip(idx, got):
@@ -92,7 +99,7 @@ def execute(runs, *, base: str = ".", scheduler: str | None = None, client=None,
             for n, idx in enumerate(parts):
                 take(idx, run_group([runs[i] for i in idx], base, os.cpu_count()), n == 0)
             return rows
-        owned = []                    # what this call opened, closed at the end
+        owned: list[Any] = []         # what this call opened, closed at the end
         if client is None and scheduler is None:
             client, cluster = _local_client()
             owned = [client, cluster]
