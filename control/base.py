@@ -41,10 +41,20 @@ the previous sample), J_p = J_x⁻¹ (4.7). All compiled CasADi calls (~1 µs).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from prr_dyn.errors import ClosureError, InputValueError, SingularConfiguration
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from prr_dyn.model.friction import DriveFriction
+    from prr_dyn.model.mechanism import Mechanism
+    from prr_dyn.simulation.experiment import Experiment
+    from prr_dyn.simulation.simulator import Resources
+    from prr_dyn.simulation.trajectory import Reference, ReferenceSample
 
 __all__ = ["Controller", "ControllerContext", "ControllerModel", "VelocityEstimator",
            "ZeroController", "DEFAULT_VELOCITY_CUTOFF_HZ", "gain_vector", "checked_bandwidth",
@@ -58,7 +68,7 @@ __all__ = ["Controller", "ControllerContext", "ControllerModel", "VelocityEstima
 DEFAULT_VELOCITY_CUTOFF_HZ = 200.0
 
 
-def checked_bandwidth(value, controller: str) -> float:
+def checked_bandwidth(value: float, controller: str) -> float:
     """A closed-loop bandwidth ω (rad/s): finite and > 0, else InputValueError."""
     w = float(value)
     if not (np.isfinite(w) and w > 0):
@@ -66,7 +76,7 @@ def checked_bandwidth(value, controller: str) -> float:
     return w
 
 
-def gain_vector(value, n: int, name: str) -> np.ndarray:
+def gain_vector(value: ArrayLike, n: int, name: str) -> np.ndarray:
     """A gain as an (n,) vector (a scalar is repeated); finite and >= 0."""
     a = np.asarray(value, float)
     if a.ndim == 0:
@@ -77,7 +87,7 @@ def gain_vector(value, n: int, name: str) -> np.ndarray:
     return a
 
 
-def feedforward_friction(context, option):
+def feedforward_friction(context: ControllerContext, option: bool | DriveFriction | None) -> DriveFriction | None:
     """The drive friction a model-based controller feeds forward, f̂(v̂) added
     to its force (the ``friction_feedforward`` option of ct, sync, as,
     adaptive, cs): ``False``/None → None (the thesis's controllers: off);
@@ -110,7 +120,10 @@ class VelocityEstimator:
     ``cutoff_hz = inf`` gives the plain backward difference. Started at rest
     (v̂ = 0 at the first reading)."""
 
-    def __init__(self, dt: float, cutoff_hz: float = DEFAULT_VELOCITY_CUTOFF_HZ):
+    y: Any          # last reading (n,), None until reset()
+    v: Any          # estimate (n,), None until reset()
+
+    def __init__(self, dt: float, cutoff_hz: float = DEFAULT_VELOCITY_CUTOFF_HZ) -> None:
         if not (cutoff_hz > 0):
             raise InputValueError(f"velocity cut-off must be > 0 Hz, got {cutoff_hz!r}")
         self.dt = dt
@@ -119,11 +132,12 @@ class VelocityEstimator:
         self.y = None
         self.v = None
 
-    def reset(self, y0) -> None:
+    def reset(self, y0: ArrayLike) -> None:
+        """Start at rest (v̂ = 0) at the reading ``y0`` (m | rad)."""
         self.y = np.array(y0, float)
         self.v = np.zeros_like(self.y)
 
-    def update(self, y) -> np.ndarray:
+    def update(self, y: np.ndarray) -> np.ndarray:
         """The new estimate (a new array) from the reading y."""
         self.v = self.alpha * self.v + self._gain * (y - self.y)
         self.y = y.copy()
@@ -147,7 +161,8 @@ class ControllerModel:
     them before calling it again.
     """
 
-    def __init__(self, mech, armature, pi=None, resources=None, friction=None):
+    def __init__(self, mech: Mechanism, armature: ArrayLike, pi: ArrayLike | None = None,
+                 resources: Resources | None = None, friction: DriveFriction | None = None) -> None:
         from prr_dyn.model.friction import DriveFriction
         from prr_dyn.simulation.simulator import resources as _resources
         if friction is not None and not (isinstance(friction, DriveFriction) and friction.n == mech.n):
@@ -173,7 +188,7 @@ class ControllerModel:
         self._mv = self._model.views
 
     # -- configuration ---------------------------------------------------
-    def closure(self, q_a) -> np.ndarray:
+    def closure(self, q_a: np.ndarray) -> np.ndarray:
         """Full closed configuration q (nq,) at q_a, Newton warm-started from
         the previous call's solution."""
         q, _, ok = self._closure(q_a, self._guess)
@@ -184,11 +199,12 @@ class ControllerModel:
         self._guess[:] = q
         return self._guess
 
-    def reset(self, q_guess=None) -> None:
+    def reset(self, q_guess: np.ndarray | None = None) -> None:
+        """Warm-start the next closure solve from ``q_guess`` (nq,), default neutral."""
         self._guess[:] = self.mech.neutral if q_guess is None else q_guess
 
     # -- dynamics ---------------------------------------------------------
-    def hcg(self, q_a, dq_a):
+    def hcg(self, q_a: np.ndarray, dq_a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(H + diag(armature), C, G) (2.7)-(2.9) at (q_a, q̇_a), the closure
         solved in the same compiled call. URDF π only; with a custom π use
         :meth:`inertia`, :meth:`coriolis_times`, :meth:`gravity`."""
@@ -196,7 +212,7 @@ class ControllerModel:
         v = self._mv
         return v[2], v[3], v[4]
 
-    def _query(self, q_a, dq_a, ddq_a=None):
+    def _query(self, q_a: np.ndarray, dq_a: np.ndarray, ddq_a: np.ndarray | None = None) -> None:
         if self.custom_pi:
             raise InputValueError("hcg() and inverse_dynamics() use the URDF's π; with a custom "
                                   "π use inertia(), coriolis_times(), gravity()")
@@ -214,19 +230,19 @@ class ControllerModel:
             self._model.eval()
         self._guess[:] = mo[0]
 
-    def inverse_dynamics(self, q_a, dq_a, ddq_a) -> np.ndarray:
+    def inverse_dynamics(self, q_a: np.ndarray, dq_a: np.ndarray, ddq_a: np.ndarray) -> np.ndarray:
         """τ = (H + diag(armature)) q̈_a + C q̇_a + G (2.7) at the configuration
         q_a (one compiled call with the closure)."""
         self._query(q_a, dq_a, ddq_a)
         return self._mo[5]
 
-    def slotine_li(self, q_a, dq_a, u, du) -> np.ndarray:
+    def slotine_li(self, q_a: np.ndarray, dq_a: np.ndarray, u: np.ndarray, du: np.ndarray) -> np.ndarray:
         """Y (n × n_π) with Y π = H u̇ + C(q, q̇) u + G, (5.7), *without* the
         armature term diag(armature) u̇ (known, added by the caller)."""
         q = self.closure(q_a)
         return self._ysl(q, dq_a, u, du)
 
-    def inertia(self, q_a) -> np.ndarray:
+    def inertia(self, q_a: np.ndarray) -> np.ndarray:
         """H(q; π) + diag(armature) for this model's π."""
         n = self.n
         H = np.zeros((n, n))
@@ -237,22 +253,23 @@ class ControllerModel:
             H[:, i] = self.slotine_li(q_a, z, z, e) @ self.pi - self.gravity(q_a)
         return H + self._arm_diag
 
-    def coriolis_times(self, q_a, dq_a, u) -> np.ndarray:
+    def coriolis_times(self, q_a: np.ndarray, dq_a: np.ndarray, u: np.ndarray) -> np.ndarray:
         """C(q, q̇) u for this model's π."""
         z = np.zeros(self.n)
         return self.slotine_li(q_a, dq_a, u, z) @ self.pi - self.gravity(q_a)
 
-    def gravity(self, q_a) -> np.ndarray:
+    def gravity(self, q_a: np.ndarray) -> np.ndarray:
+        """G(q; π) for this model's π (N | N·m)."""
         z = np.zeros(self.n)
         return self.slotine_li(q_a, z, z, z) @ self.pi
 
     # -- kinematics ---------------------------------------------------------
-    def task(self, q_a, dq_a=None):
+    def task(self, q_a: np.ndarray, dq_a: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(pose, J_x, J̇_x q̇_a) of the configuration q_a: forward kinematics."""
         q = self.closure(q_a)
         return self._task(q, np.zeros(self.n) if dq_a is None else dq_a)
 
-    def jacobian_p(self, q_a) -> np.ndarray:
+    def jacobian_p(self, q_a: np.ndarray) -> np.ndarray:
         """J_p (4.7) = J_x⁻¹ at the measured configuration (a new array)."""
         _, Jx, _ = self.task(q_a)
         try:
@@ -267,16 +284,17 @@ class ControllerContext:
     the sample period ``dt`` (s), the drives' ``force_limit`` (n,), the
     experiment (a :class:`prr_dyn.simulation.experiment.Experiment` or None, e.g. for
     the ρ of (6.11)) and the reference (for design-time quantities)."""
-    mech: object
+    mech: Mechanism
     model: ControllerModel
     dt: float
     force_limit: np.ndarray
-    experiment: object = None
-    reference: object = None
+    experiment: Experiment | None = None
+    reference: Reference | None = None
     options: dict = field(default_factory=dict)
 
     @property
     def n(self) -> int:
+        """Number of actuated joints."""
         return self.mech.n
 
 
@@ -285,7 +303,8 @@ class Controller:
     velocity estimate first. ``name`` is the registry name."""
     name = "base"
 
-    def __init__(self, context: ControllerContext, *, velocity_cutoff_hz: float = DEFAULT_VELOCITY_CUTOFF_HZ):
+    def __init__(self, context: ControllerContext, *,
+                 velocity_cutoff_hz: float = DEFAULT_VELOCITY_CUTOFF_HZ) -> None:
         self.context = context
         self.model = context.model
         self.n = context.n
@@ -294,29 +313,31 @@ class Controller:
         self.velocity = VelocityEstimator(self.dt, velocity_cutoff_hz)
         self.error_velocity = VelocityEstimator(self.dt, velocity_cutoff_hz)
 
-    def reset(self, t0: float, y0, ref0) -> None:
+    def reset(self, t0: float, y0: np.ndarray, ref0: ReferenceSample | None) -> None:
         """Start at time t0 with the first reading y0 and reference sample ref0."""
         self.velocity.reset(y0)
         self.error_velocity.reset(np.zeros(self.n) if ref0 is None else ref0.q - y0)
         self.model.reset(None if ref0 is None or getattr(self.context.reference, "q_full", None) is None
-                         else self.context.reference.q_full[ref0.k])
+                         else self.context.reference.q_full[ref0.k])  # type: ignore[union-attr]  # getattr checked it
         self._reset(t0, np.asarray(y0, float), ref0)
 
-    def _reset(self, t0, y0, ref0) -> None:
+    def _reset(self, t0: float, y0: np.ndarray, ref0: ReferenceSample | None) -> None:
         pass
 
-    def tracking_error(self, y, ref) -> tuple[np.ndarray, np.ndarray]:
+    def tracking_error(self, y: np.ndarray, ref: ReferenceSample) -> tuple[np.ndarray, np.ndarray]:
         """(e, ė̂): e = q_d − y and its rate from differences of e (call once
         per sample; module docstring: why the error, not v̂ − q̇_d)."""
         e = ref.q - y
         return e, self.error_velocity.update(e)
 
-    def step(self, t: float, y, ref) -> np.ndarray:
+    def step(self, t: float, y: np.ndarray, ref: ReferenceSample) -> np.ndarray:
         """τ_k (n,) from the reading y_k and the reference sample ref_k."""
         dy = self.velocity.update(y)
         return self.compute(t, y, dy, ref)
 
-    def compute(self, t, y, dy, ref) -> np.ndarray:
+    def compute(self, t: float, y: np.ndarray, dy: np.ndarray, ref: ReferenceSample) -> np.ndarray:
+        """τ_k (n,) (N | N·m) from the reading ``y``, its velocity estimate
+        ``dy`` and the reference sample: what a subclass implements."""
         raise NotImplementedError
 
     def gains(self) -> dict:
@@ -332,5 +353,5 @@ class ZeroController(Controller):
     """τ = 0 (open loop; energy and free-motion tests)."""
     name = "zero"
 
-    def compute(self, t, y, dy, ref):
+    def compute(self, t: float, y: np.ndarray, dy: np.ndarray, ref: ReferenceSample) -> np.ndarray:
         return np.zeros(self.n)

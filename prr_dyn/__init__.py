@@ -15,7 +15,13 @@ kinematics, properties), ``identification`` (parameters, regressor),
 trajectory, metrics, runner), ``thesis`` (the P-R-R's analytic IK, the
 thesis's presets, ``prr-dyn reproduce``); controllers in ``prr_dyn.control``.
 """
+from typing import TYPE_CHECKING, Any
+
 from prr_dyn.errors import PrrDynError
+
+if TYPE_CHECKING:
+    from prr_dyn.model.mechanism import BUILTIN, Mechanism, load
+    from prr_dyn.model.state import State, bias_force, forward_dynamics, inverse_dynamics
 
 __all__ = ["load", "Mechanism", "State", "forward_dynamics", "inverse_dynamics",
            "bias_force", "BUILTIN", "PrrDynError"]
@@ -30,7 +36,7 @@ _LAZY = {"load": "prr_dyn.model.mechanism", "Mechanism": "prr_dyn.model.mechanis
          "bias_force": "prr_dyn.model.state"}
 
 
-def __getattr__(name):
+def __getattr__(name: str) -> Any:
     module = _LAZY.get(name)
     if module is None:
         raise AttributeError(f"module 'prr_dyn' has no attribute {name!r}")
@@ -40,5 +46,5 @@ def __getattr__(name):
     return value
 
 
-def __dir__():
+def __dir__() -> list[str]:
     return sorted(set(globals()) | set(_LAZY))

@@ -31,7 +31,8 @@ the inverse of the thesis's J_p (4.7) for a non-redundant mechanism.
 from __future__ import annotations
 
 import weakref
-from typing import TYPE_CHECKING, Any, Callable
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
@@ -64,7 +65,7 @@ def spatial_orientation(mech: Mechanism) -> bool:
     return sum(c.startswith("r") for c in mech.task_coordinates) >= 2
 
 
-_R0: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_R0: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def reference_rotation(mech: Mechanism) -> np.ndarray:

@@ -23,7 +23,8 @@ torques in N·m, T dimensionless or m/rad or rad/m.
 """
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Callable
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin

@@ -43,8 +43,9 @@ from __future__ import annotations
 
 import time
 import weakref
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Callable
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -83,7 +84,7 @@ class Resources:
     step: Any
 
 
-_RESOURCES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_RESOURCES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def resources(mech: Mechanism, substeps: int | None = None) -> Resources:

@@ -25,7 +25,8 @@ A progress bar (:func:`prr_dyn.progress.bar`) counts finished runs.
 from __future__ import annotations
 
 import os
-from typing import TYPE_CHECKING, Any, Callable
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
 from prr_dyn.errors import InputValueError, SchedulerUnreachable
 from prr_dyn.progress import bar as progress_bar
