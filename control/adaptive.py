@@ -10,162 +10,64 @@ of the symbolic layer (``ControllerModel.slotine_li``) times the parameter
 set's E, and τ_fixed = Y_π π_fixed + diag(armature) dū/dt is the part θ does
 not change (the known armature, the rest of the model). θ defaults to the
 thesis's (m_platform, m_link, m_bracket) (:func:`prr_dyn.identification.parameters.thesis_set`),
-θ̂(0) = (3.90, 0.32, 3.3) kg; any :class:`~prr_dyn.identification.parameters.ParameterSet`
-can be given (``parameter_set=``, ``theta0=``).
-
-**Drive friction (beyond the thesis, which names it as future work in
-§5.3).** ``friction="per_joint"`` or ``"shared"`` appends the friction
-coefficients (b, F_c, F_s) of :func:`~prr_dyn.identification.friction.friction_set`
-to θ (θ̂(0) of them: the declared friction, else 0); then
-Y θ + τ_fixed = Ĥ dū/dt + Ĉ ū + Ĝ + Φ(v̂) F θ, the friction columns at the
-*velocity estimate* v̂ of the reading (the velocity at which Ĉ is
-evaluated), not at ū (q̇_r): the plant's friction acts at its velocity,
-so with θ̂ = θ the law's friction term equals the plant's where v̂ = q̇;
-with Φ(ū) a residual
-r̄ᵀ(f(q̇) − f(ū)) would stay in V̇ (5.15), not sign-definite for Stribeck
-friction, and the Coulomb switch tanh(v/ε) (ε = 1 mm/s) would act at the
-zero crossings of ū instead of those of q̇. The price: at rest encoder
-noise in v̂ flips tanh(v̂/ε) (the velocity quantum 1.5 mm/s exceeds ε), a
-force ripple of ±F̂_c. The prediction term uses the interval's
-difference velocity v_m, as Y_p and Y_b (:mod:`prr_dyn.identification.regressor`).
-The consistency projection acts on the inertial part and clips friction
-coefficients at 0. ``friction=None`` (default) is the thesis's law,
-unchanged. ``friction_feedforward=True`` instead feeds the *declared*
-friction forward, f̂(v̂) in τ_fixed (:func:`~prr_dyn.control.base.feedforward_friction`);
-both at once are refused.
+θ̂(0) = :data:`THETA0` (kg); any :class:`~prr_dyn.identification.parameters.ParameterSet`
+can be given (``parameter_set=``, ``theta0=``). ``friction=`` appends drive
+friction coefficients (b, F_c, F_s) to θ, their columns Φ(v̂) F at the
+velocity estimate v̂ (:func:`~prr_dyn.identification.friction.friction_set`).
 
 Bounded-gain-forgetting estimator (5.8)-(5.10) in the composite form of
-Slotine & Li (1989) (docs/departures.md §4), continuous time::
+Slotine & Li (1989) (docs/departures.md §4, §9), continuous time::
 
     dθ̂/dt      = −P̄ (Y_dᵀ r̄ + Wᵀ R (W θ̂ + w₀ − τ_f))                (5.8)
     d(P̄⁻¹)/dt  = −λ(t) P̄⁻¹ + Wᵀ R W                                 (5.9)
     λ(t)       = λ₀ (1 − ‖S⁻¹P̄S⁻¹‖₂ / k₀)                            (5.10)
 
-* Y_d = Y(q, q̇^d, q̇^d, q̈^d) E (+ Φ(q̇^d) F): the tracking term's regressor,
-  the control law's Slotine-Li regressor at the *measured* configuration
-  but the *reference's* velocity and acceleration (the desired compensation
-  of Sadegh & Horowitz 1990; ``adaptation="desired"``, default). The
-  control law (5.7) keeps the measured Y. ``adaptation="measured"`` puts
-  the measured Y in (5.8) too (this module's earlier law): with encoder
-  noise, dū/dt = q̈^d − Λė*̂ and r̄ = ė̂ + Λe* carry the same differentiated
-  noise, so E[Yᵀr̄] ≠ 0 at rest (≈ −Λ H_θ E[ė̂²] for the mass columns) and
-  the masses rise without any motion (docs/identification.md, "Why the
-  estimates drifted"). With Y_d, V̇ (5.15) gains r̄ᵀ(Y − Y_d)θ̃, which
-  vanishes with the tracking errors (Y − Y_d is linear in ė, e*, ė* for the
-  inertial columns): V̇ ≤ 0 holds where ‖r̄‖ K_r dominates c‖θ̃‖‖(ė, e*, ė*)‖,
-  a local statement (for the friction columns only where the velocity error
-  is small against the smoothing ε);
+* Y_d = Y(q, q̇^d, q̇^d, q̈^d) E (+ Φ(q̇^d) F): the Slotine-Li regressor at
+  the *measured* configuration and the *reference's* velocity and
+  acceleration (``adaptation="desired"``, default; ``"measured"`` uses the
+  control law's Y);
 * W, w₀, τ_f: the prediction regressor, its θ-independent column and the
-  applied force, passed through the same low-pass F_m(s) = (λ_f/(s + λ_f))^m,
-  order m = 2 by default (``filter_order``)
-  (:class:`prr_dyn.identification.regressor.FilteredRegressor`, the momentum form
-  τ = d/dt(H q̇) − Cᵀq̇ + G): W θ + w₀ = τ_f, no q̈ needed. With m = 1 the
-  momentum H v of the differenced reading reaches W through F_1(s)·s, i.e.
-  the encoder signal through F_1(s)s², whose gain grows as λ_f ω up to the
-  Nyquist rate: quantization and noise then dominate W and w₀ (the
-  armature's column), an errors-in-variables bias (+1005 % on m_link by
-  least squares over a whole ch5-quad run). m = 2 bounds that gain by λ_f²
-  (+7.7 %). P̄ is γ×γ (γ = number of estimated parameters), symmetric, not
-  diagonal.
-* S = diag(s): the parameter scale (``scale``; default
-  :func:`parameter_scale`): the estimator runs on θ/s, i.e. P̄(0) = c S²
-  and (5.10) bounds the scaled P̄' = S⁻¹P̄S⁻¹. The law is (5.8)-(5.10) with
-  that P̄ (the same V, (5.15), in θ̃ᵀP̄⁻¹θ̃ = (θ̃/s)ᵀP̄'⁻¹(θ̃/s)). s = |θ̂(0)|
-  makes P̄(0) a relative prior (each mass uncertain in proportion to its
-  size); for parameters starting at 0 it is the size at which a unit of
-  the parameter acts on W as a kilogram does: a mass m moving at v enters
-  W as ≈ m λ_f v after a speed change, a viscous b as b v, a Coulomb F as
-  F, hence s_b = λ_f, s_F = λ_f v_c. With c I in mixed units (kg and
-  N s/m) the damping's information (R v² Δt per sample, ≈ 0.3 (m/s)² s/kg ×
-  0.02) stayed far below its prior and b̂ did not move, the Coulomb
-  coefficients took up the damping instead;
-* R = ρ diag(K_r)⁻¹ (s/kg; the diagonal of the gain matrix K_r) weights the prediction error and gives (5.8)/(5.9)
-  consistent units (with ρ = 1 the two terms of (5.8) are commensurate:
-  r̄ ≈ Yθ̃/K_r where the feedback carries the model error). For Γ = 0 and
-  τ_f = Wθ + w₀, V (5.12) = ½[r̄ᵀHr̄ + θ̃ᵀP̄⁻¹θ̃ + e*ᵀK_e e*] then has
-  V̇ = −r̄ᵀK_r r̄ − e*ᵀΛK_e e* − ½θ̃ᵀWᵀRWθ̃ − ½λθ̃ᵀP̄⁻¹θ̃ ≤ 0 (5.15), for any ρ,
-  while the projection onto the physically consistent set is inactive
-  (it is not in the P̄⁻¹ metric, so the argument does not cover it).
-  **Departure from the thesis (a projection, not a change of the law):**
-  after every update θ̂ is projected onto the physically consistent set of
-  the parameter set — masses ≥ 0, pseudo-inertias ⪰ 0 for full inertial
-  sets (:mod:`prr_dyn.identification.consistency`) — for every parameter
-  set, not only the thesis's (for which it is the clip θ̂ ≥ 0 it always had).
-  Default ρ = 1000, k₀ = 100, c = 10 (kg s²/m² for masses), λ₀ = 10 s⁻¹,
-  λ_f = 50 s⁻¹, from an estimator study (default plant and sensors; the
-  multi-sine of :func:`prr_dyn.thesis.reproduce.excitation_reference` and the ch. 5
-  presets): the tracking term's regressor carries the unfiltered q̈^d
-  pulses of the trapezoids and the differentiated encoder noise through
-  dū/dt, and with ρ = 1 it drove the estimates far off (−77 % on m_link on
-  the multi-sine with k₀ρ = 10³); what sets the convergence rate along the
-  weakest direction is the product k₀ρ (adaptation rate ≈ k₀ρ × the
-  information rate, ≈ 4·10⁻⁵ s⁻¹ at ρ = 1 there): k₀ρ = 10⁵ reaches 0.01 %
-  in 6 s with exact measurements.
-* λ₀ is a rate (1/s): the thesis's per-sample factor 0.95-0.997 at 1 kHz is
-  −ln(λ₀)/Δt = 3-51 s⁻¹; default 0.99 per sample ↔ 10.05 s⁻¹. k₀ bounds
-  ‖P̄'‖₂ (spectral norm); P̄'(0) = c I, c = ``p0`` < k₀. The study that
-  chose ρ, k₀, c, λ_f (above) ran with m = 1, the measured Y and S = I;
-  with the present defaults the defaults were checked, not re-tuned
-  (scripts/study_convergence.py): a larger k₀ makes the unexcited
-  directions swing (k₀ = 10³: m_link −23 … +141 % on ch5-quad).
+  applied force, through the low-pass F_m(s) = (λ_f/(s + λ_f))^m (m =
+  ``filter_order``, default 2; :class:`prr_dyn.identification.regressor.FilteredRegressor`,
+  the momentum form τ = d/dt(H q̇) − Cᵀq̇ + G): W θ + w₀ = τ_f, no q̈ needed;
+  P̄ is γ×γ (γ estimated parameters), symmetric;
+* S = diag(s), the parameter scale (``scale``; default
+  :func:`parameter_scale`): the estimator runs on θ/s, P̄(0) = c S², and
+  (5.10) bounds P̄' = S⁻¹P̄S⁻¹;
+* R = ρ diag(K_r)⁻¹ (s/kg) weights the prediction error;
+* after every update θ̂ is projected onto the physically consistent set of
+  the parameter set (masses ≥ 0, pseudo-inertias ⪰ 0:
+  :mod:`prr_dyn.identification.consistency`), a departure from the thesis;
+* λ₀ is a rate (1/s): a per-sample factor f at Δt is −ln(f)/Δt; k₀ bounds
+  ‖P̄'‖₂; P̄'(0) = c I, c = ``p0`` < k₀.
 
 **Discretization (1 kHz).** At sample k, with Δt the period:
 
 1. prediction data of the last hold interval [t_{k−1}, t_k): configuration
-   q_m = (y_k + y_{k−1})/2, velocity v_m = (y_k − y_{k−1})/Δt (plain
-   difference: second-order accurate at the interval's midpoint), and the
-   force τ_{k−1} the drive held over it (clipped at the force limit, which
-   the controller knows) — all three belong to t_{k−1/2}, so the sampled
-   momentum identity is consistent and the Tustin filter integrates the
-   piecewise-constant force exactly. Y_p, Y_b at (q_m, v_m) go through the
-   filter → W, w₀, τ_f (skipped at k = 0);
+   q_m = (y_k + y_{k−1})/2, velocity v_m = (y_k − y_{k−1})/Δt and the force
+   τ_{k−1} the drive held over it (clipped at the force limit; τ_{k−2} with
+   ``delay=1``; through the assumed drive lag with ``drive_lag``). Y_p, Y_b
+   at (q_m, v_m) go through the filter → W, w₀, τ_f (skipped at k = 0);
 2. information matrix, exact for the forgetting: Q = P̄⁻¹,
    Q_k = e^{−λ_{k−1}Δt} Q_{k−1} + Δt WᵀRW with λ_{k−1} = λ₀ max(0, 1 −
-   ‖P̄_{k−1}‖∞/k₀); P̄_k = Q_k⁻¹ (symmetrized). (5.10) is evaluated with the
-   max-row-sum norm ‖P̄‖∞ in place of ‖P̄‖₂: for symmetric P̄ it is an upper
-   bound, ‖P̄‖₂ ≤ ‖P̄‖∞ (equal for P̄ = c I, e.g. at t = 0), found without an
-   eigenvalue solve, so the compiled law (:mod:`prr_dyn.control.laws`) and
-   this reference compute the same λ. The guarantee holds with it: λ > 0
-   only while ‖P̄‖₂ ≤ ‖P̄‖∞ < k₀, Q_k ⪰ e^{−λΔt}Q_{k−1} gives
-   ‖P̄_k‖₂ ≤ e^{λΔt}‖P̄_{k−1}‖₂ ≤ p e^{λ₀Δt(1 − p/k₀)} at p = ‖P̄_{k−1}‖₂, and
-   that map is monotone on [0, k₀] for λ₀Δt < 1 with fixed point k₀, so
-   ‖P̄‖₂ ≤ k₀ and P̄ stays positive definite (forgetting only stops
-   earlier when P̄ is far from a multiple of I);
-3. estimate, the prediction term implicit (backward Euler, unconditionally
-   stable) and the tracking term explicit, in the scaled parameters
-   ϑ = θ/s (W, Y_d times S; Q the information of ϑ)::
+   ‖P̄_{k−1}‖∞/k₀); P̄_k = Q_k⁻¹ (symmetrized). (5.10) uses the
+   max-row-sum norm ‖P̄‖∞ ≥ ‖P̄‖₂ (no eigenvalue solve, the same λ in the
+   compiled law :mod:`prr_dyn.control.laws`); ‖P̄‖₂ ≤ k₀ still holds, so P̄
+   stays positive definite;
+3. estimate, the prediction term implicit (backward Euler) and the tracking
+   term explicit, in the scaled parameters ϑ = θ/s (W, Y_d times S; Q the
+   information of ϑ)::
 
        (Q_k + Δt WᵀRW) ϑ_k = Q_k ϑ_{k−1} − Δt Y_dᵀ r̄ + Δt WᵀR (τ_f − w₀)
 
-   θ̂_k = S ϑ_k, with Y_d, r̄ of sample k (Y_d at θ-independent arguments
-   q̂, q̇^d, q̈^d);
+   θ̂_k = S ϑ_k, with Y_d, r̄ of sample k;
 4. τ_k from (5.7) with θ̂_k.
 
-**Computation delay** (``delay`` 0 or 1 samples, default 0). A drive that
-applies the force one sample late (the ``lab`` plant) held τ_{k−2}, not
-τ_{k−1}, over [t_{k−1}, t_k); step 1 then pairs the interval with the wrong
-force, an error ≈ Δt dτ_f/dt in the prediction that biases the estimate
-(on the lab plant b −24 … −10 %, m_bracket +14 %: docs/identification.md).
-``delay=1`` pairs τ_{k−2} (0 at k = 1, the drive's initial hold); the
-control law (5.7) is unchanged by it. **Drive lag** (``drive_lag`` T_a, s,
-default 0): a drive whose current loop lags (``PlantConfig.drive_lag``)
-applies over the interval the lag's mean of the force it received; with
-``drive_lag`` the prediction pairs the interval with that mean, running the
-same lag (:func:`prr_dyn.model.drive_lag.lag_step`, from 0 at the first
-interval) on the force it pairs.
-
 ``make_adaptive`` is the same controller with Γ = 0 ("adaptive control
-without synchronization", the thesis's comparison); ``make_as`` the A-S
-law with Γ of the synchronized gain rule (ΛΓ = 0.06). Gains K_r, K_e, Λ by
-the bandwidth rule of :mod:`prr_dyn.control.synchronized`, ω tuned by
-``prr-dyn tune prr-tuning --controllers as adaptive``.
-
-After a run, :meth:`AdaptiveSynchronized.run_summary` adds ``theta_hat``
-(final estimate) and ``theta_true`` (the plant's masses: least squares of
-the plant's π onto the set's mass rows, e.g. 4.891 kg for the platform
-with the 0.846 kg payload) to the runner's JSON, objects keyed by
-parameter name (kg); ``history`` holds θ̂, ‖P̄‖₂, λ_min(P̄), λ(t) and
-Q = P̄⁻¹ per sample.
+without synchronization"); ``make_as`` the A-S law with Γ of the
+synchronized gain rule (ΛΓ = 0.06). Gains K_r, K_e, Λ by the bandwidth rule
+of :mod:`prr_dyn.control.synchronized`. Why each of these choices, the
+defaults' origin and the reports: docs/controllers.md, "as and adaptive".
 """
 from __future__ import annotations
 
@@ -205,10 +107,7 @@ DEFAULT_FILTER = 50.0
 #: ρ: R = ρ diag(1/K_r) (see the module docstring).
 DEFAULT_RHO = 1000.0
 #: ω (rad/s) chosen by ``prr-dyn tune prr-tuning --controllers as adaptive``
-#: (the one protocol, gain matrices ∝ Ĥ₀: grid point 18 of 24 for both; max
-#: joint error 0.0153 mm (as), 0.0148 mm (adaptive) on the tuning triangle;
-#: ripple-limited above 446 rad/s; the error is at the encoder-noise floor
-#: from ~200 rad/s on).
+#: (docs/controllers.md, "as and adaptive").
 TUNED_BANDWIDTH_AS = 247.1
 TUNED_BANDWIDTH_ADAPTIVE = 247.1
 
@@ -229,31 +128,63 @@ def default_parameter_set(mech):
 
 
 class AdaptiveSynchronized(Synchronized):
-    """A-S (5.7)-(5.10) (module docstring). Options as
-    :class:`~prr_dyn.control.synchronized.Synchronized` plus
-    ``parameter_set`` (a ParameterSet; default the thesis set), ``theta0``
-    (kg), ``lambda0`` (1/s), ``k0``, ``p0``, ``filter`` λ_f (1/s), ``weight``
-    R (s/kg; number or n numbers; default ρ/K_r), ``rho`` ρ (default 1000),
-    ``adapt`` (False freezes θ̂),
-    ``theta_bounds``: ``"default"`` projects θ̂ onto the physically
-    consistent set of the parameter set after every update (masses ≥ 0 kg;
-    pseudo-inertias ⪰ 0 for full inertial sets:
-    :class:`~prr_dyn.identification.consistency.ConsistencyProjection`; for
-    the thesis set exactly the box masses ≥ 0); a (lower, upper) box instead;
-    ``None`` switches the projection off; ``friction`` None | "per_joint" |
-    "shared" | "declared": estimate the drive friction too (module docstring;
-    "declared": per joint, the terms the mechanism declares);
-    ``friction_feedforward`` (Synchronized's option) feeds the declared
-    friction forward instead (then it is also in the prediction's known
-    part w₀); ``filter_order`` m (1 | 2) of the prediction filter;
-    ``adaptation`` "desired" | "measured" (the tracking term's regressor);
-    ``scale`` the parameter scale s (default :func:`parameter_scale`);
-    ``delay`` the samples of computation delay the prediction assumes,
-    ``drive_lag`` the drive's current-loop time constant (s) it assumes.
+    """A-S (5.7)-(5.10) (module docstring).
 
     The parameter set defaults to the experiment's (``parameters`` of an
     experiment file), else the thesis set on the P-R-R, else one mass per
-    link with a mass (:func:`default_parameter_set`)."""
+    link with a mass (:func:`default_parameter_set`).
+
+    Parameters
+    ----------
+    context : ControllerContext
+        Mechanism, controller model, Δt (s), force limits, experiment,
+        reference.
+    parameter_set : ParameterSet, optional
+        The estimated parameters θ.
+    theta0 : array_like, optional
+        θ̂(0) in the set's units (kg for masses); default :data:`THETA0` for
+        the thesis set, else the set's nominal values.
+    lambda0 : float, optional
+        Forgetting rate λ₀ (1/s), in [0, 1/Δt).
+    k0, p0 : float, optional
+        k₀, the bound of ‖P̄'‖₂, and c, P̄'(0) = c I, with 0 < c < k₀.
+    filter : float, optional
+        λ_f (1/s) of the prediction filter.
+    weight : float or array_like of n floats, optional
+        R (s/kg), ≥ 0; default ρ / diag(K_r).
+    rho : float, optional
+        ρ of the default R, > 0.
+    adapt : bool, optional
+        False freezes θ̂.
+    theta_bounds : "default", (lower, upper) or None, optional
+        "default" projects θ̂ onto the physically consistent set after every
+        update (:class:`~prr_dyn.identification.consistency.ConsistencyProjection`);
+        a box (set units) instead; None: no projection.
+    friction : {None, "per_joint", "shared", "declared"}, optional
+        Also estimate drive friction coefficients (b, F_c, F_s).
+    filter_order : {1, 2}, optional
+        Order m of the prediction filter.
+    scale : array_like, optional
+        Parameter scale s (set units); default :func:`parameter_scale`.
+    adaptation : {"desired", "measured"}, optional
+        The regressor of the tracking term of (5.8).
+    delay : {0, 1}, optional
+        Samples of computation delay the prediction assumes.
+    drive_lag : float, optional
+        The drive's current-loop time constant the prediction assumes (s).
+    **kw
+        The options of :class:`~prr_dyn.control.synchronized.Synchronized`
+        (gains, ζ, estimators, feed-forward; ``friction_feedforward``
+        feeds the declared friction forward and is refused together with
+        ``friction``).
+
+    Raises
+    ------
+    InputValueError
+        An unknown option value, a θ̂(0) of the wrong size or not physically
+        consistent, estimator constants out of range, a negative or
+        non-finite weight, or friction both estimated and fed forward.
+    """
     name = "as"
 
     def __init__(self, context: ControllerContext, *, parameter_set=None, theta0=None,
@@ -479,8 +410,22 @@ class AdaptiveSynchronized(Synchronized):
 
 
 class Adaptive(AdaptiveSynchronized):
-    """Adaptive control without synchronization: (5.7)-(5.10) with Γ = 0
-    (enforced: a ``gamma`` option is refused)."""
+    """Adaptive control without synchronization: (5.7)-(5.10) with Γ = 0.
+
+    Parameters
+    ----------
+    context : ControllerContext
+        As for :class:`AdaptiveSynchronized`.
+    **options
+        The options of :class:`AdaptiveSynchronized`, without a non-zero
+        ``gamma``.
+
+    Raises
+    ------
+    InputValueError
+        A non-zero ``gamma`` (use ``as``), or as for
+        :class:`AdaptiveSynchronized`.
+    """
     name = "adaptive"
 
     def __init__(self, context: ControllerContext, **options):

@@ -2,31 +2,19 @@
 
 With the controller's model (H including the armature, C, G; no damping,
 no payload: :class:`~prr_dyn.control.base.ControllerModel`), evaluated at
-the measured configuration y and velocity estimate v̂:
+the measured configuration y and velocity estimate v̂, the inverse-dynamics
+form of (2.7):
 
-    τ = Ĥ(y) (q̈_d + K_d ė̂ + K_p e) + Ĉ(y, v̂) v̂ + Ĝ(y),   e = q_d − y
+    τ = Ĥ(y) (q̈_d + K_d ė̂ + K_p e + K_i ∫e dt) + Ĉ(y, v̂) v̂ + Ĝ(y),   e = q_d − y
 
 with ė̂ the filtered difference of e (``error_velocity``, see
-:mod:`prr_dyn.control.base`).
-
-the inverse-dynamics form of (2.7). With an exact model and exact
-measurements the closed loop is ë + K_d ė + K_p e = 0 per joint (the
+:mod:`prr_dyn.control.base`). With an exact model and exact measurements
+the closed loop is ë + K_d ė + K_p e = 0 per joint (the
 feedback-linearized loop of (6.23)); K_p = ω², K_d = 2ω places a double
-pole at −ω (critical damping).
-
-Feed-forward acceleration: τ_k is held over [t_k, t_{k+1}), so by default
-(``feedforward="hold"``) q̈_d is the mean desired acceleration over that
-interval, (q̇_d(t_{k+1}) − q̇_d(t_k))/Δt (``ReferenceSample.ddq_hold``): the
-discrete-time inverse of the held double integrator. The trapezoids of the
-thesis switch acceleration inside a sample (their 80-124 m/s² phases last
-2 ms); ``feedforward="sample"`` uses q̈_d(t_k) instead and leaves an error of
-up to ½ q̈ Δt² per misaligned switch. ω (rad/s) is chosen by
-``prr-dyn tune prr-tuning``, the same protocol as the PID's; explicit
-``kp`` (s⁻²), ``kd`` (s⁻¹) override it. An optional integral gain ``ki``
-(s⁻³) adds Ĥ K_i ∫e dt (default 0: plain computed torque).
-``friction_feedforward=True`` adds the declared drive friction f̂(v̂) at the
-velocity estimate (:func:`~prr_dyn.control.base.feedforward_friction`;
-default off).
+pole at −ω (ω in rad/s). q̈_d is by default the desired acceleration's mean
+over the hold interval (``feedforward="hold"``,
+``ReferenceSample.ddq_hold``), else q̈_d(t_k) (``"sample"``).
+docs/controllers.md, "ct".
 """
 from __future__ import annotations
 
@@ -38,14 +26,37 @@ from .base import Controller, ControllerContext, checked_bandwidth, feedforward_
 
 __all__ = ["ComputedTorque", "make", "TUNED_BANDWIDTH"]
 
-#: ω (rad/s) chosen by ``prr-dyn tune prr-tuning`` (same protocol as the PID):
-#: the minimum of the max joint error on the tuning triangle (0.0131 mm;
-#: larger ω admissible up to 446 rad/s but with larger error, ripple-limited
-#: from 517 rad/s).
+#: ω (rad/s) chosen by ``prr-dyn tune prr-tuning`` (same protocol as the PID;
+#: docs/controllers.md, "ct").
 TUNED_BANDWIDTH = 286.4
 
 
 class ComputedTorque(Controller):
+    """Computed torque (module docstring).
+
+    Parameters
+    ----------
+    context : ControllerContext
+        Mechanism, controller model, Δt (s), force limits, reference.
+    bandwidth : float, optional
+        ω of the gain rule (rad/s); default :data:`TUNED_BANDWIDTH` unless
+        ``kp`` is given.
+    kp, kd, ki : float or array_like of n floats, optional
+        Explicit gains (s⁻², s⁻¹, s⁻³), finite and ≥ 0; ``ki`` default 0.
+    feedforward : {"hold", "sample"}, optional
+        q̈_d as the held-interval mean (default) or at t_k.
+    friction_feedforward : bool or DriveFriction, optional
+        Add a drive friction f̂(v̂) at the velocity estimate
+        (:func:`~prr_dyn.control.base.feedforward_friction`); default off.
+    **kw
+        ``velocity_cutoff_hz`` (Hz) of :class:`~prr_dyn.control.base.Controller`.
+
+    Raises
+    ------
+    InputValueError
+        An unknown ``feedforward``, a non-positive bandwidth, a negative or
+        non-finite gain, or no friction to feed forward.
+    """
     name = "ct"
 
     def __init__(self, context: ControllerContext, *, bandwidth=None, kp=None, kd=None, ki=0.0,

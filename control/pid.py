@@ -6,23 +6,18 @@ filtered difference of e (:class:`~prr_dyn.control.base.VelocityEstimator`,
 
     τ_i = K_p,i e_i + K_i,i ∫ e_i dt + K_d,i ė_i
 
-No model, no feed-forward, no coupling between joints: each slider is
-treated as an isolated mass, as in the thesis's experiments (Table 5.1:
-"PID Control" K_p, K_i, K_d). The thesis's printed gains (K_p = 1.8 "N",
-K_d = 0.015 "N·s") are in the units of its DSP software, not SI
-(docs/departures.md §7). Here the gains are placed by one parameter, the
-closed-loop bandwidth ω (rad/s), on the nominal joint mass m̂_i (the i-th
-diagonal entry of the controller's H + armature at the reference's start):
-the closed loop of m̂ s² + K_d s + K_p + K_i/s then has a triple pole at −ω,
+No model, no feed-forward, no coupling between joints (Table 5.1, "PID
+Control"). The gains are SI (docs/departures.md §7), placed by the
+closed-loop bandwidth ω (rad/s) on the nominal joint mass m̂_i (the i-th
+diagonal entry of the controller's H + armature at the reference's start,
+kg | kg·m²), a triple pole of m̂ s² + K_d s + K_p + K_i/s at −ω:
 
     K_p = 3 m̂ ω²,   K_i = m̂ ω³,   K_d = 3 m̂ ω          (SI: N/m, N/(m s), N s/m)
 
-and ω is chosen by ``prr-dyn tune prr-tuning`` (the one tuning protocol
-for every controller). Explicit ``kp``, ``ki``, ``kd`` override it.
-
-Integration is rectangular (forward Euler) at Δt with conditional
-anti-windup: the integrator holds while the command is saturated and the
-error would drive it further into saturation.
+Explicit ``kp``, ``ki``, ``kd`` override the rule. Integration is
+rectangular (forward Euler) at Δt with conditional anti-windup: the
+integrator holds while the command is saturated and the error would drive
+it further into saturation. docs/controllers.md, "pid".
 """
 from __future__ import annotations
 
@@ -34,9 +29,7 @@ from .base import Controller, ControllerContext, checked_bandwidth, gain_vector
 __all__ = ["PID", "make", "TUNED_BANDWIDTH"]
 
 #: Closed-loop bandwidth ω (rad/s) chosen by ``prr-dyn tune prr-tuning``
-#: (grid point 18 of 24; max joint error 0.288 mm on the tuning triangle;
-#: the next point, 286 rad/s, exceeds the 40 N ripple bound; triangle tuning
-#: path, default sensors and force limits: see that script).
+#: (docs/controllers.md, "pid").
 TUNED_BANDWIDTH = 247.1
 
 
@@ -51,6 +44,27 @@ def nominal_masses(context: ControllerContext) -> np.ndarray:
 
 
 class PID(Controller):
+    """Independent-joint PID (module docstring).
+
+    Parameters
+    ----------
+    context : ControllerContext
+        Mechanism, controller model, Δt (s), force limits, reference.
+    bandwidth : float, optional
+        ω of the gain rule (rad/s); default :data:`TUNED_BANDWIDTH` unless
+        ``kp`` is given.
+    kp, ki, kd : float or array_like of n floats, optional
+        Explicit gains, N/m, N/(m·s), N·s/m (N·m/rad, N·m/(rad·s),
+        N·m·s/rad for revolute joints); finite and ≥ 0. Without a bandwidth
+        an omitted ``ki`` or ``kd`` is 0.
+    **kw
+        ``velocity_cutoff_hz`` (Hz) of :class:`~prr_dyn.control.base.Controller`.
+
+    Raises
+    ------
+    InputValueError
+        A non-positive bandwidth, or a negative or non-finite gain.
+    """
     name = "pid"
 
     def __init__(self, context: ControllerContext, *, bandwidth=None, kp=None, ki=None, kd=None,

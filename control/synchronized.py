@@ -3,85 +3,41 @@
 Errors, thesis sign (e = q − q^d, actual minus desired), with the corrections
 of docs/departures.md §1-§3:
 
-* synchronization error (3.5)/(5.1), read with ė(t) as its first term::
+* synchronization error (3.5)/(5.1), with ė(t) as its first term::
 
       M(t) = I − J_p(q) (J_p^d)⁻¹,        ‖M‖∞ = max absolute row sum
       E(t) = M q̇^d / max(‖M‖∞, ζ)
       ε(t) = ė(t) + E(t)
 
-  J_p = J_x⁻¹ (4.7) of the *measured* configuration (forward kinematics of
-  the encoder reading: closure solve, :meth:`ControllerModel.jacobian_p`),
-  J_p^d of the desired pose (``ReferenceSample.Jp``).
-  ``zeta`` ζ = 1 by default (dimensionless: M is joint-to-joint). Then, as
-  long as ‖M‖∞ ≤ 1 — everywhere near the path: ‖M‖∞ is of the order of the
-  pose error over the link length, ~1e-3 — E = M q̇^d = (J_p^d − J_p) ẋ^d
-  and ε = J_p(q) (ẋ − ẋ^d) exactly: the platform's velocity error reflected
-  onto the joints, (3.4). A smaller ζ amplifies the Jacobian term by 1/ζ;
-  the bound only caps E at |q̇^d| when the Jacobians differ by more than ζ.
+  J_p = J_x⁻¹ (4.7) of the *measured* configuration
+  (:meth:`ControllerModel.jacobian_p`), J_p^d of the desired pose
+  (``ReferenceSample.Jp``); ζ dimensionless, default 1;
 * coupling error (3.6) e* = e + Γ ε;
 * command vector (3.7) ū = q̇^d − Λ e*;
-* r̄ := q̇ − ū = ė + Λ e* (not ė* + Λ e*, which it is only for Γ = 0:
-  docs/departures.md §3).
+* r̄ := q̇ − ū = ė + Λ e* (docs/departures.md §3).
 
 Control law (3.10) as corrected (docs/departures.md §2; the form (5.7) prints)::
 
       τ = Ĥ(q) dū/dt + Ĉ(q, q̇) ū + Ĝ(q) − K_r r̄ − K_e e*
 
 so that with an exact model the closed loop is (3.12),
-H dr̄/dt + C r̄ + K_r r̄ + K_e e* = 0.
+H dr̄/dt + C r̄ + K_r r̄ + K_e e* = 0. The controller reads only the
+encoders: ė̂ is the base class's ``error_velocity`` estimate, ė*̂ a second
+estimator (``accel_cutoff_hz``) applied to the coupling error of each
+sample, dū/dt = q̈^d − Λ ė*̂ with q̈^d the held-interval mean
+(``feedforward="hold"``) or q̈^d(t_k) (``"sample"``), and Ĉ is evaluated
+at the velocity estimate.
 
-**How dū/dt is formed.** dū/dt = q̈^d − Λ ė*, and ė* = ė + Γ(ë + Ė) contains
-the joint acceleration error. The controller never reads the plant's
-velocity or acceleration; at each 1 kHz sample it forms
-
-* ė̂ = the base class's ``error_velocity`` estimate: backward difference of
-  the encoder-based error through the shared 200 Hz first-order low-pass
-  (:class:`~prr_dyn.control.base.VelocityEstimator`; the sign flipped to
-  e = y − q^d);
-* ė*̂ = a second estimator of the same kind (``accel_cutoff_hz``, default
-  200 Hz) applied to the coupling error ê*_k = e_k + Γ(ė̂_k + E_k) computed
-  at each sample, i.e. a filtered difference of a filtered difference of
-  the encoder signal: ë and Ė are never formed separately. For Γ = 0 this
-  is the filtered difference of e, as the D-term of the PID/CT baselines;
-* q̈^d: by default the mean desired acceleration over the hold interval,
-  ``ReferenceSample.ddq_hold`` (as the computed-torque baseline;
-  ``feedforward="sample"`` uses q̈^d(t_k)).
-
-Then r̄ = ė̂ + Λ e* (the velocity q̇ = q̇^d + ė̂, consistent with the error
-differences: see :mod:`prr_dyn.control.base` on why), dū/dt = q̈^d − Λ ė*̂,
-and Ĉ is evaluated at the velocity estimate v̂ of the reading. Γ ≠ 0 feeds
-the (one-sample-old, filtered) acceleration estimate back through −ĤΛΓë̂:
-for ΛΓ ≪ 1 (0.06 below) this is a small, stable addition of inertia.
-
-**Gains (SI).** The thesis's printed gains are in its DSP software's units
-(docs/departures.md §7), but two ratios of them are dimensionless and are
-kept: ΛΓ = 0.06 (Table 4.2 text: Λ = 0.06, Γ = 1.0; Table 5.1: Λ = 1.04,
-Γ = 0.06 → 0.062; Table 5.3: 0.052) and K_e / (K_r Λ) = 2.2 / (15 · 1.04) =
-0.141 (Table 5.1, A-S). One parameter, the bandwidth ω (rad/s), then places
-the Γ = 0 loop linearized on the nominal inertia Ĥ₀ (Ĥ + armature at the
-reference's start), Ĥ₀ ë + (Ĥ₀Λ + K_r) ė + (K_rΛ + K_e) e = 0, at a double
-pole −ω in *every* mode::
+Gain rule (SI), from the bandwidth ω (rad/s) and the nominal inertia Ĥ₀
+(Ĥ + armature at the reference's start, kg | kg·m²)::
 
       Λ = (2 − κ) ω I,   K_r = κ ω Ĥ₀,   K_e = (1 − κ)² ω² Ĥ₀,   Γ = 0.06 / Λ
 
-so that this loop is Ĥ₀(ë + 2ωė + ω²e) = 0, the computed-torque
-baseline's, whatever the coupling of Ĥ₀. κ = 0.6485 is the root of
-(1 − κ)² = 0.141 κ (2 − κ) (the other root, 1.351, swaps the roles of Λ
-and K_r Ĥ₀⁻¹). ω is chosen by the one tuning protocol, ``prr-dyn tune``
-(:data:`TUNED_BANDWIDTH` on the P-R-R's ``prr-tuning``).
-
-**Gain matrices (a change of the gain rule, not of the law (3.10)).**
-K_r and K_e are symmetric positive-definite *matrices* (the thesis's are
-diagonal); the stability argument of (3.12) holds for any SPD K_r, K_e.
-The earlier rule, K_r = κ ω diag(Ĥ₀), K_e = (1 − κ)² ω² diag(Ĥ₀)
-(``gain_inertia="diagonal"``), places the poles only where Ĥ₀ is nearly
-diagonal: on a Gough-Stewart platform without drive armature the
-eigenvalues of diag(Ĥ₀)^{-1/2} Ĥ₀ diag(Ĥ₀)^{-1/2} spread over 0.22-2.2, the
-light modes get up to 4.5 ω, beyond what a 1 kHz loop holds, and the run
-saturates the drives (``prr-dyn reproduce``, "Beyond the thesis"); on the
-P-R-R (0.89-1.21 with its armature) the two rules nearly agree. Explicit
-``lam`` (1/s), ``gamma`` (s), ``kr`` (N s/m), ``ke`` (N/m) — numbers or n
-numbers, i.e. diagonal matrices — override the rule entry by entry.
+which places the Γ = 0 loop linearized on Ĥ₀ at a double pole −ω in every
+mode; ΛΓ = 0.06 and K_e/(K_rΛ) = 0.141 are the thesis's dimensionless
+ratios (κ = :data:`KAPPA`). Units: Λ 1/s, Γ s, K_r N·s/m, K_e N/m
+(N·m·s/rad, N·m/rad for revolute joints). The derivation, the options and
+the choice of ω are in docs/controllers.md, "sync".
 """
 from __future__ import annotations
 
@@ -102,18 +58,39 @@ KAPPA = 0.6485
 LAMBDA_GAMMA = 0.06
 #: ζ of (3.5)/(5.1) (dimensionless; see the module docstring).
 DEFAULT_ZETA = 1.0
-#: ω (rad/s) chosen by ``prr-dyn tune prr-tuning --controllers sync`` (the
-#: one protocol, gain matrices ∝ Ĥ₀: grid point 19 of 24; max joint error
-#: 0.0141 mm on the tuning triangle; ripple-limited above 446 rad/s (517 rad/s:
-#: 61.9 N > 40 N)).
+#: ω (rad/s) chosen by ``prr-dyn tune prr-tuning --controllers sync``
+#: (docs/controllers.md, "sync").
 TUNED_BANDWIDTH = 286.4
 
 
 def design_gains(inertia, bandwidth: float, *, kappa: float = KAPPA,
                  lambda_gamma: float = LAMBDA_GAMMA) -> dict:
-    """Λ (1/s) and Γ (s) per joint, K_r (N s/m) and K_e (N/m) as n × n
-    matrices, from the nominal inertia Ĥ₀ (n × n, kg; n masses for a
-    diagonal one) and the bandwidth ω (rad/s): module docstring."""
+    """The gains of the bandwidth rule (module docstring).
+
+    Parameters
+    ----------
+    inertia : array_like, shape (n, n) or (n,)
+        Nominal inertia Ĥ₀ (kg | kg·m²), symmetric positive definite; n
+        masses for a diagonal one.
+    bandwidth : float
+        ω (rad/s), > 0.
+    kappa : float, optional
+        κ in (0, 2); default :data:`KAPPA`.
+    lambda_gamma : float, optional
+        ΛΓ (dimensionless); default :data:`LAMBDA_GAMMA`.
+
+    Returns
+    -------
+    dict
+        ``lam`` Λ (n,) (1/s), ``gamma`` Γ (n,) (s), ``kr`` K_r (n × n,
+        N·s/m) and ``ke`` K_e (n × n, N/m).
+
+    Raises
+    ------
+    InputValueError
+        A non-positive ω, κ outside (0, 2), or Ĥ₀ not symmetric positive
+        definite.
+    """
     w = float(bandwidth)
     if not (np.isfinite(w) and w > 0):
         raise InputValueError(f"bandwidth must be > 0 rad/s, got {bandwidth!r}")
@@ -174,15 +151,35 @@ def nominal_inertia(context: ControllerContext, rule: str = "matrix") -> np.ndar
 class Synchronized(Controller):
     """The synchronized law (3.10) as corrected (module docstring).
 
-    Options: ``bandwidth`` ω (rad/s, default :data:`TUNED_BANDWIDTH`);
-    ``lam`` Λ (1/s), ``gamma`` Γ (s), ``kr`` K_r (N s/m), ``ke`` K_e (N/m):
-    numbers or n numbers (diagonal), override the bandwidth rule;
-    ``gain_inertia`` "matrix" (default) | "diagonal": the rule's Ĥ₀; ``zeta`` ζ;
-    ``accel_cutoff_hz`` the ė* estimator's low-pass; ``feedforward``
-    "hold" | "sample"; ``velocity_cutoff_hz`` (base class);
-    ``friction_feedforward`` (default False): True adds the declared drive
-    friction f̂(v̂) at the velocity estimate
-    (:func:`~prr_dyn.control.base.feedforward_friction`).
+    Parameters
+    ----------
+    context : ControllerContext
+        Mechanism, controller model, Δt (s), force limits, reference.
+    bandwidth : float, optional
+        ω of the gain rule (rad/s); default :data:`TUNED_BANDWIDTH` unless
+        ``lam``, ``kr`` and ``ke`` are all given.
+    lam, gamma, kr, ke : float or array_like of n floats, optional
+        Λ (1/s), Γ (s), K_r (N·s/m | N·m·s/rad), K_e (N/m | N·m/rad) as
+        diagonal matrices, each overriding the rule.
+    zeta : float, optional
+        ζ of (3.5)/(5.1) (dimensionless), > 0; default 1.
+    accel_cutoff_hz : float, optional
+        Low-pass cut-off of the ė* estimator (Hz).
+    feedforward : {"hold", "sample"}, optional
+        q̈^d as the held-interval mean (default) or at t_k.
+    gain_inertia : {"matrix", "diagonal"}, optional
+        Ĥ₀ of the rule: the full matrix (default) or its diagonal.
+    friction_feedforward : bool or DriveFriction, optional
+        Add a drive friction f̂(v̂) at the velocity estimate
+        (:func:`~prr_dyn.control.base.feedforward_friction`); default off.
+    **kw
+        ``velocity_cutoff_hz`` (Hz) of :class:`~prr_dyn.control.base.Controller`.
+
+    Raises
+    ------
+    InputValueError
+        An unknown ``feedforward`` or ``gain_inertia``, a non-positive ω or
+        ζ, a negative or non-finite gain, or no friction to feed forward.
     """
     name = "sync"
 
