@@ -136,7 +136,7 @@ class SynchronizationError:
 
 def nominal_inertia(context: ControllerContext, rule: str = "matrix") -> np.ndarray:
     """Ĥ₀ = Ĥ + armature (n × n, kg) at the reference's first sample
-    (``rule="diagonal"``: its diagonal only, the earlier rule)."""
+    (``rule="diagonal"``: its diagonal only)."""
     mech, ref = context.mech, context.reference
     q_a = ref.q[0] if ref is not None else mech.neutral[mech.idx_qa]
     H, _, _ = context.model.hcg(q_a, np.zeros(mech.n))

@@ -26,37 +26,12 @@ data: the law is the same for every loop, only the matrices change.
 
 Ĥ, Ĉ, Ĝ are the controller model's (:class:`~prr_dyn.control.base.ControllerModel`:
 URDF + armature, no damping, no payload). ``friction_feedforward`` (default
-False, the thesis's law) adds the declared drive friction f̂(v̂) at the
-velocity estimate to τ_k, as ct, sync, as and adaptive do
-(:func:`~prr_dyn.control.base.feedforward_friction`: True → the declared
-friction, or a :class:`~prr_dyn.model.friction.DriveFriction`, e.g. the
-lab plant's ``plants.lab_friction(mech)``); the design does not change.
-
-Changed with the discrete design (for code that runs this law elsewhere):
-the state-space matrices are those of a system designed in discrete time
-(``Kd`` is ``design.combination.K`` itself, not a Tustin image), their
-size is the discrete K̄*'s order (``gains()["controller_order"]``), and
-``gains()["discretization"]`` says ``"none (designed at 1 kHz)"`` or
-``"tustin"``. The law's shape, input (e_k, ê_k) and output v_k are unchanged.
-
-After a run, :meth:`CSController.run_summary` adds ``specs`` to the runner's
-summary: for the combination and each sample of the design that ran, each
-specification's ``value``, ``bound`` and ``met`` on the linear loop of the
-design (``linear``: the 1 kHz loop for the discrete design) and measured in
-the nonlinear simulation (``nonlinear``: the same experiment, plant and
-sensors, one run per sample): PPA and ST from the true platform pose of the
-run; for R the value is the loop's ‖T*‖∞ and the bound 1/M* with M*
-measured along the run (eigenvalues of H_p⁻¹Ĥ at the visited
-configurations, :func:`.specs.run_mismatch`), the perturbation gain the run
-actually had (null when plant and model inertias agree: R cannot be judged).
-``sampled_data`` gives PPA and ST of the run's discrete controller on the
-1 kHz linear loop (:func:`.specs.sampled_data_values`) and ``encoder_sd_m``,
-the standard deviation of the task error the run's encoders add on that
-loop (:mod:`.noise`). ``other_design``
-holds the same table for the other design (the continuous diagnostic when
-the discrete one runs), its runs included; ``robustness`` (combination
-runs only) the runs on every vertex of the parameter box and with the
-payload (:func:`.robustness.box_runs`).
+False, the thesis's law) adds a drive friction f̂(v̂) at the velocity
+estimate to τ_k (:func:`~prr_dyn.control.base.feedforward_friction`); the
+design does not change. After a run, :meth:`CSController.run_summary` adds
+``specs`` to the runner's summary: each specification's value, bound and
+whether it is met, on the design's linear loop and in the nonlinear run
+(docs/controllers.md, "cs").
 """
 from __future__ import annotations
 
@@ -90,9 +65,33 @@ def _design_for(context: ControllerContext, **kw):
 
 
 class CSController(Controller):
-    """C-S controller; ``sample=None`` runs the combination, ``sample="H1"``
-    one sample controller of the design; ``design``: ``"discrete"`` (the
-    1 kHz design, default) or ``"continuous"`` (the diagnostic)."""
+    """The C-S controller (module docstring).
+
+    Parameters
+    ----------
+    context : ControllerContext
+        Mechanism, controller model, Δt (s), force limits, experiment (its
+        path and geometry set the design), reference.
+    sample : str, optional
+        None runs the combination; a sample name ("H1", "H2", "H3") that
+        sample controller alone.
+    design : {"discrete", "continuous"}, optional
+        The 1 kHz design (default) or the continuous diagnostic.
+    with_summary : bool, optional
+        Compute :meth:`run_summary` (its runs) after a run.
+    friction_feedforward : bool or DriveFriction, optional
+        Add a drive friction f̂(v̂) at the velocity estimate; default off.
+    **design_options
+        Options of :func:`.design.design` (``samples``, ``sigma`` (m),
+        ``ppa_bound`` (%), ``band`` (m), ``settle_after`` (s), ``box``,
+        ``r_bound``, ``kappa``).
+
+    Raises
+    ------
+    InputValueError
+        An unknown ``design`` or ``sample``, infeasible specifications, or
+        no friction to feed forward.
+    """
     name = "cs"
 
     def __init__(self, context: ControllerContext, *, sample: str | None = None,

@@ -3,68 +3,28 @@ samples, the specifications, the LP and the combined controller, built on
 the loop that runs (the 1 kHz discrete loop of :mod:`.sampled`, default) or,
 as a diagnostic, on the continuous loop of :mod:`.samples`.
 
-Gains (SI; docs/departures.md §7: the printed K_p = 2.0, 1.8, 3.2 and
-K_d = 0.016, 0.012, 0.012 are in the units of the laboratory's software and
-give settling times of minutes in SI). K_p = ω², K_d = 2ζω (1/s², 1/s) on the
-feedback-linearized double integrator (6.22), chosen by the rule of
+Sample gains (SI; docs/departures.md §7): K_p = ω², K_d = 2ζω (1/s², 1/s)
+on the feedback-linearized double integrator (6.22), ω (rad/s) and ζ
+(dimensionless) per sample (:data:`DISCRETE_SAMPLES`, :data:`DEFAULT_SAMPLES`
+for the continuous diagnostic), chosen by the rule of
 :func:`.search.search_samples` (a grid of ω, ζ; three samples that each meet
 at least one specification and none all, whose LP has the largest smallest
-slack with every λᵢ ≥ 5 %), run on each design's own loop:
+slack with every λᵢ ≥ 5 %), run on each design's own loop.
 
-==========  ======  ============  =======  ====================================
-design      sample  ω rad/s       ζ        misses (on its loop)
-==========  ======  ============  =======  ====================================
-continuous  H1      60            0.7      PPA, ST
-continuous  H2      60            1.0      PPA, ST
-continuous  H3      100           0.4      R
-discrete    H1      30            3.0      PPA, ST (robust)
-discrete    H2      250           0.5      PPA (robust), R
-discrete    H3      300           2.0      PPA (robust), R
-==========  ======  ============  =======  ====================================
+Specifications (the bounds are choices, defaults below):
 
-(the continuous samples are those of the earlier search on ω ≤ 100 rad/s,
-whose ζ grid was not recorded: re-run on :data:`.search.OMEGAS_CONTINUOUS`
-× :data:`.search.ZETAS` the rule picks (60, 0.5), (80, 2.0), (100, 0.3);
-they are kept unchanged as the diagnostic. The discrete search runs on
-:data:`.search.OMEGAS_DISCRETE` × :data:`.search.ZETAS_DISCRETE`, ω up to
-300 rad/s, ζ up to 3.)
-
-Specifications (bounds are choices; the thesis's 1.8 %, 0.14 s, 1 dB belong
-to its hardware and its non-SI gains):
-
-* PPA ≤ 0.05 % of the 30 mm step (15 µm);
-* ST: ‖Δx‖ ≤ 5 µm (about three encoder counts of 1.5 µm) from 30 ms after the
-  end of the motion on;
+* PPA ≤ :data:`DEFAULT_PPA_BOUND` % of the 30 mm step;
+* ST: ‖Δx‖ ≤ :data:`DEFAULT_BAND` m from :data:`DEFAULT_SETTLE_AFTER` s
+  after the end of the motion on;
 * R: ‖T*‖∞ ≤ 1/M* with M* from :class:`~.specs.ParameterBox` (6.84)-(6.85).
 
 On the discrete loop PPA and ST are the worst over the nominal plant, every
 vertex of the parameter box and the payload (:mod:`.specs`, "Robust test
 signals"), and the LP is the multi-model LP of :mod:`.multimodel` (the
-continuous diagnostic keeps (6.6), :mod:`.lp`).
-
-Measured (``prr-dyn run ch6-step --controller cs --json``): the continuous
-design meets all three on its linear loop, but on the 1 kHz run its
-combination has PPA 0.074 % (the sampled-data loop it leaves out, the
-zero-order hold, held feed-forward and estimator lag, predicts 0.074 %).
-The discrete design, λ = (0.052, 0.672, 0.277), meets PPA (0.0490 % linear
-over the box, 0.0440 % nominal run), ST (3.8 µm linear over the box, 2.9 µm
-run) and R (1.583 ≤ 1.639); every sample misses one on the 1 kHz loop. Its
-runs over the box: :mod:`.robustness`.
-
-The encoder. :mod:`.noise` puts the encoder's reading error into the
-1 kHz loop (an input at the measurement) and into PPA and ST as κ times its
-deviation (``kappa``; convex, imposed by the multi-model LP's cuts). With
-these samples the LP is feasible up to κ = 0.566 (the combination's
-deviation is 0.54 µm, 3.6 % of the 15 µm PPA bound, against a slack of
-2.0 %), and no triple of the search admits κ = 1 (900 s of the rule with
-κ = 1: none feasible). At κ = 0.5 the runs over the box are no better than
-at κ = 0 (PPA missed in 21 of 170 runs over 10 seeds at both; ``python
-scripts/cs_noise.py``): the encoder's realized share varies from seed to
-seed by more than the design can move, and the heaviest half-inertia vertex
-misses PPA with exact encoders too (0.0507 %, the second-order term the
-test signals leave out). The design therefore keeps κ = 0
-(:data:`DEFAULT_KAPPA`); the encoder's deviation is reported with every
-loop's sampled-data values.
+continuous diagnostic keeps (6.6), :mod:`.lp`). The encoder's reading error
+can enter PPA and ST as κ times its deviation (``kappa``, :mod:`.noise`;
+default :data:`DEFAULT_KAPPA`). The samples' history and what each design
+meets, measured: docs/controllers.md, "cs", and docs/departures.md §6.
 """
 from __future__ import annotations
 
@@ -88,7 +48,7 @@ DEFAULT_PPA_BOUND = 0.05      # %
 DEFAULT_BAND = 5e-6           # m
 DEFAULT_SETTLE_AFTER = 0.03   # s after the end of the motion
 #: The multiple κ of the encoder's deviation in PPA and ST (:mod:`.noise`):
-#: 0, the encoder left out (module docstring, "The encoder").
+#: 0, the encoder left out (docs/departures.md §6, "The encoder in the design").
 DEFAULT_KAPPA = 0.0
 
 

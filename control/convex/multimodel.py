@@ -9,11 +9,11 @@ box stable (small gain, (6.73)-(6.78)) but bounds the loop's gain from ς to
 v, not its error: at a vertex the loop sees a larger ς (the mass error
 times the feed-forward acceleration) and nothing in (6.6) bounds the
 resulting PPA. Imposing PPA over the vertices through Jensen fails for a
-different reason: no synchronized PD on the 1 kHz loop has a worst-case PPA
-below 0.0548 % over the box (the error of a 2 ms acceleration pulse builds
-up before any feedback acts), so Σλⱼ φ_PPA(H̄ⱼ) > 0.05 % for every λ, while
-the error of the combination itself, in which the samples' errors partly
-cancel, can meet it.
+different reason: no synchronized PD of the grid on the 1 kHz loop meets
+PPA at every vertex (the error of a 2 ms acceleration pulse builds up
+before any feedback acts; docs/departures.md §6), so Σλⱼ φ_PPA(H̄ⱼ)
+exceeds the bound for every λ, while the error of the combination itself,
+in which the samples' errors partly cancel, can meet it.
 
 Why it stays an LP. Each test signal ς_c (a plant's perturbation (6.49),
 first order: :mod:`.specs`, "Robust test signals") drives the same discrete

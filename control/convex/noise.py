@@ -30,16 +30,12 @@ loop and the multi-model LP (:mod:`.multimodel`) imposes it by the same
 supporting hyperplanes (:func:`cut`).
 
 Why a multiple of the deviation, not the worst case. With |n_k| ≤ δ/2 + 3σ
-the worst case of the noise's part is that bound times the ℓ1 norm of J_k H,
-3.4 for the discrete combination: 10 µm, twice the ST band; even the
-quantization alone (δ/2) gives 2.6 µm of the 15 µm PPA bound, more than
-any PPA margin of the samples leaves (docs/departures.md §6). A worst-case
-bound on an unbounded Gaussian does not exist, and one on the quantization
-alone is reached only by a reading error that stays at +δ/2 in phase with
-the loop's impulse response, which a dithered encoder does not produce.
-Even one deviation is more than the discrete design's samples admit (κ ≤
-0.566), and a smaller κ does not change its runs: the design keeps κ = 0
-(:mod:`.design`, "The encoder").
+the worst case of the noise's part is that bound times the ℓ1 norm of J_k H;
+a worst-case bound on an unbounded Gaussian does not exist, and one on the
+quantization alone is reached only by a reading error that stays at +δ/2 in
+phase with the loop's impulse response, which a dithered encoder does not
+produce. What these bounds are for the ``ch6-step`` design, and why it keeps
+κ = 0: docs/departures.md §6, "The encoder in the design".
 """
 from __future__ import annotations
 

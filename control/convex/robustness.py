@@ -9,18 +9,9 @@ Per plant: whether the run is stable (it completes, its error stays finite
 and is back inside the ST band over the last :data:`TAIL` s), and PPA and ST
 measured as in :mod:`.controller` (true platform pose). R is not judged
 per plant: it is the loop's ‖T*‖∞ against 1/M* over the whole box, a
-property of the design (:mod:`.specs`).
-
-Measured on ``ch6-step`` (the discrete design's combination, whose
-multi-model LP imposes PPA and ST on the linear loop of every one of these
-plants, :mod:`.multimodel`): every run stable, ST ≤ 4.1 µm everywhere; PPA
-≤ 0.05 % with the payload (0.0434 %) and at 14 of the 16 vertices, 0.0504 %
-and 0.0503 % at two with half the datasheet drive inertia (the encoder's
-noise, which the linear loop leaves out, adds up to 7 % to PPA;
-docs/departures.md §6). Over 10 encoder seeds (``seeds``; ``python
-scripts/cs_noise.py``) the eight half-inertia vertices miss PPA in 1-5 of
-the 10 runs each, the others and the payload never; with exact encoders
-only the heaviest half-inertia vertex misses (0.0507 %).
+property of the design (:mod:`.specs`). ``seeds`` repeats the runs over
+encoder noise seeds. What the ``ch6-step`` design meets over the box:
+docs/departures.md §6.
 """
 from __future__ import annotations
 

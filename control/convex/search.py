@@ -1,9 +1,7 @@
 """The rule that picks the sample controllers of the C-S design (ch. 6.4).
 
 The thesis gives its three samples without saying how they were found. The
-rule used here (the continuous design's samples came from an earlier run of
-it on a ζ grid that was not recorded; the 1 kHz design's are its result on
-:data:`OMEGAS_DISCRETE` × :data:`ZETAS`):
+rule used here:
 
 1. candidates: synchronized PDs K_p = ω², K_d = 2ζω (1/s², 1/s) on a grid
    of ω (rad/s) and ζ, each evaluated on the design's loop
@@ -15,14 +13,11 @@ it on a ζ grid that was not recorded; the 1 kHz design's are its result on
    named H1, H2, H3 in order of (ω, ζ). The LP is the design's: (6.6) on
    the continuous loop, the multi-model LP of :mod:`.multimodel` on the
    1 kHz loop. Triples are solved in decreasing order of an upper bound of
-   their slack and the search stops when the bound cannot beat the best.
+   their slack and the search stops when the bound cannot beat the best
+   (or a time limit is reached: then the best of the triples solved).
 
-The discrete design's samples come from this rule on the full discrete grid
-(129 stable candidates, 81 admissible, 31 783 triples with a positive
-bound), stopped after 600 s of solving triples, not exhaustively
-(``python scripts/cs_search.py --max-seconds 600``: 873 s wall on a loaded
-2-core machine): the chosen triple is the best of those solved (slack
-2.0 %; the next found had 1.4 %).
+The samples of the designs and how they were found: docs/controllers.md,
+"cs".
 """
 from __future__ import annotations
 

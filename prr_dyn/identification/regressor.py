@@ -42,11 +42,9 @@ encoder signal reaches W through F_m(s) s²: for m = 1 its gain λω grows up
 to the Nyquist rate (≈ 1.6·10⁵ s⁻² at λ = 50 s⁻¹, 1 kHz), and quantization
 and noise (1.5 µm) make a W noise of several newtons, correlated with the
 force the feedback derives from the same readings, an errors-in-variables
-bias; for m = 2 the gain is bounded by λ² (2.5·10³ s⁻²). Measured on the
-data of one ch5-quad run (default encoders, known damping, least squares
-over the run): m = 1 puts m_link at +1005 %, m = 2 at +7.7 %, and both
-recover it to 0.05 % from the true positions (docs/identification.md, "Why
-the estimates drifted").
+bias; for m = 2 the gain is bounded by λ² (2.5·10³ s⁻²). The bias each
+order leaves on a ch5-quad run: docs/identification.md, "Why the estimates
+drifted".
 
 **Drive friction.** With friction f(q̇) = Φ(q̇) F θ in the plant
 (:mod:`prr_dyn.identification.friction`) the momentum form reads

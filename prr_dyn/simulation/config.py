@@ -44,13 +44,13 @@ def urdf_force_limit(mech) -> np.ndarray:
 
 def drive_armature(mech) -> np.ndarray:
     """Reflected motor inertia per actuated joint from the URDF's
-    transmissions (kg | kg m²): ≈ 14.26 kg on each P-R-R slider (thesis drive)."""
+    transmissions (kg | kg m²), N²J_m of each drive."""
     return mech.drive_armature.copy()
 
 
 def drive_damping(mech) -> np.ndarray:
     """Viscous damping per actuated joint from the URDF (joint ``<dynamics
-    damping>`` + reflected ``<motorDamping>``): ≈ 8.29 N s/m on each P-R-R slider."""
+    damping>`` + reflected ``<motorDamping>``), N s/m | N m s/rad."""
     return mech.drive_damping.copy()
 
 

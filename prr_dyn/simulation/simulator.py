@@ -26,9 +26,8 @@ The plant (:class:`~prr_dyn.simulation.config.PlantConfig`) is the URDF model pl
 the reflected motor inertia (armature) and the friction of the drive
 (:class:`~prr_dyn.model.friction.DriveFriction`: viscous, Coulomb,
 Stribeck) its ``<transmission>``, ``<dynamics>`` and ``<friction>``
-declare (:mod:`prr_dyn.model.drives`; for the P-R-R the thesis's drive,
-Table 4.1: J_m (2π/lead)² = 1.3e-5 kg m² · (2π/0.006 m)² ≈ 14.26 kg and
-b_m (2π/lead)² = 7.559e-6 · (2π/0.006)² ≈ 8.29 N s/m, no Coulomb friction),
+declare (:mod:`prr_dyn.model.drives`; the P-R-R's, from the thesis's
+Table 4.1: docs/departures.md, "Numbers taken from the thesis"),
 the force limits of its ``<limit effort>``, optionally a different π (a
 payload), the computation delay and the drive lag. Named plants (``ideal``, ``lab``) are
 in :mod:`prr_dyn.simulation.plants`. The controllers' model
