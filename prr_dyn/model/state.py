@@ -57,7 +57,8 @@ class State:
 
     Construction solves the loop closure Φ(q_a, q_p) = 0 for the passive
     coordinates (Newton, warm-started) and evaluates T, Ṫ, H (2.8), C (2.9)
-    and G at that configuration.
+    and G at that configuration. Usually built by
+    ``mech.state(q_a, v_a, q_guess, backend=...)``.
 
     Parameters
     ----------
@@ -71,6 +72,28 @@ class State:
         Full configuration that warm-starts the closure solve; default the
         mechanism's neutral configuration (the assembly branch).
 
+    Attributes
+    ----------
+    q_a, v_a : numpy.ndarray, shape (n,)
+        Actuated coordinates (m | rad) and velocities (m/s | rad/s).
+    q, v : numpy.ndarray, shapes (nq,), (nv,)
+        Full tree configuration and velocity, Φ(q) = 0, K v = 0.
+    K, Kdot : numpy.ndarray, shape (rows, nv)
+        Constraint Jacobian and its time derivative.
+    T, Tdot : numpy.ndarray, shape (nv, n)
+        Twist-shaping matrix ∂q/∂q_a (1 | m/rad | rad/m) and its time
+        derivative (per s).
+    M, C_tree, g_tree : numpy.ndarray
+        Tree mass matrix, Coriolis matrix and generalized gravity.
+    H, C, G : numpy.ndarray, shapes (n, n), (n, n), (n,)
+        Inertia (2.8) (kg | kg·m | kg·m²), Coriolis (2.9)
+        (kg/s | kg·m/s | kg·m²/s) and gravity (N | N·m) in actuated
+        coordinates.
+    singularity : float
+        Homogenized inverse condition number of K_p (1 = best, 0 = singular).
+    backend : str
+        "pinocchio", "compiled" or "vm" (CasADi's virtual machine).
+
     Raises
     ------
     InputValueError
@@ -83,23 +106,11 @@ class State:
 
     Notes
     -----
-    Built by ``mech.state(q_a, v_a, q_guess, backend=...)``
-    (:mod:`prr_dyn.model.backend`): ``State(mech, ...)`` is the Pinocchio
-    path, the reference; the compiled path
+    ``State(mech, ...)`` is the Pinocchio path, the reference
+    (:mod:`prr_dyn.model.backend`); the compiled path
     (:class:`prr_dyn.symbolic.queries.CompiledQueries`) gives the same
     attributes, computing K, K̇, M, C_tree, g_tree and ``singularity`` with
     Pinocchio on first access.
-
-    Attributes (numpy arrays)
-    -------------------------
-    q_a, v_a : actuated coordinates and velocities (n,)
-    q, v : full tree configuration (nq,) and velocity (nv,), Φ(q) = 0, K v = 0
-    K, Kdot : constraint Jacobian and its time derivative (rows × nv)
-    T, Tdot : twist-shaping matrix ∂q/∂q_a and its time derivative (nv × n)
-    M, C_tree, g_tree : tree mass matrix, Coriolis matrix, gravity
-    H, C, G : inertia (2.8), Coriolis (2.9) and gravity in actuated coordinates
-    singularity : homogenized inverse condition number of K_p (1 = best)
-    backend : "pinocchio", "compiled" or "vm" (CasADi's virtual machine)
     """
 
     backend = "pinocchio"

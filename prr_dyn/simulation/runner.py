@@ -31,12 +31,18 @@ import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from prr_dyn.simulation import experiment as experiments
 from prr_dyn.simulation import metrics
 from prr_dyn.errors import InputValueError, PrrDynError
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from prr_dyn.simulation.config import PlantConfig, SensorConfig
 
 __all__ = ["Run", "simulate", "write_outputs", "markdown_table", "add_subparser"]
 
@@ -79,16 +85,61 @@ def _parse_options(pairs) -> dict:
     return out
 
 
-def simulate(experiment: str, controller: str = "pid", *, payload: bool = False, sensors=None,
-             plant=None, setup=None, controller_options=None, progress: bool = False,
-             model_armature=None) -> Run:
+def simulate(experiment: str | Path | experiments.Experiment, controller: str = "pid", *,
+             payload: bool = False, sensors: SensorConfig | None = None, plant: PlantConfig | None = None,
+             setup: experiments.Setup | None = None, controller_options: dict | None = None,
+             progress: bool = False, model_armature: ArrayLike | None = None) -> Run:
     """Set up ``experiment`` (a preset name, an experiment file or an
     :class:`~prr_dyn.simulation.experiment.Experiment`), build ``controller``
     through the registry, simulate.
 
     ``plant`` (a :class:`~prr_dyn.simulation.simulator.PlantConfig`) and ``sensors``
     override the defaults; ``model_armature`` the controller model's armature
-    (default: the plant's, a datasheet value)."""
+    (default: the plant's, a datasheet value).
+
+    Parameters
+    ----------
+    experiment : str or Path or Experiment
+        A preset name (``prr_dyn.simulation.experiment.preset_names()``),
+        the path of an experiment file (YAML), or an experiment.
+    controller : str, optional
+        A registry name (:data:`prr_dyn.control.registry.CONTROLLERS`);
+        default ``"pid"``.
+    payload : bool, optional
+        The experiment's payload variant.
+    sensors : SensorConfig, optional
+        Encoder quantization (m | rad), noise and seed; default
+        :class:`~prr_dyn.simulation.simulator.SensorConfig()`.
+    plant : PlantConfig, optional
+        The plant (π, armature, friction, force limits in N | N·m, delay,
+        drive lag, calibration errors); default the experiment's.
+    setup : Setup, optional
+        A setup already built (:func:`prr_dyn.simulation.experiment.setup`);
+        ``experiment`` and ``payload`` are then not used.
+    controller_options : dict, optional
+        The controller's options (SI units; docs/controllers.md), over the
+        experiment's defaults.
+    progress : bool, optional
+        A progress bar on stderr (terminal only).
+    model_armature : array_like, shape (n,), optional
+        Reflected motor inertia the controller's model knows (kg | kg·m²).
+
+    Returns
+    -------
+    Run
+        The setup, the controller, the
+        :class:`~prr_dyn.simulation.simulator.SimResult` and the metrics
+        (:func:`prr_dyn.simulation.metrics.compute`).
+
+    Raises
+    ------
+    InputValueError
+        An unknown experiment or controller, or bad options.
+    ExperimentFileError
+        An experiment file that is missing or malformed.
+    ClosureError
+        The loop does not close at the start or during the run.
+    """
     from prr_dyn.control import base, registry
     from prr_dyn.simulation.simulator import Simulator
     st = setup or experiments.setup(experiment, payload=payload, plant=plant)
