@@ -371,7 +371,7 @@ def test_combination_on_the_box_and_the_payload(cs_run, ddes):
 #: the encoder dominates: H3 measured 12.2 % (1.59 µm, 1.3σ) and 3.2 µm
 #: (2.6σ), so 15 % and 4 µm (3.2σ: a maximum over the ~300 samples of the
 #: ST window of a noise of deviation σ reaches about 3σ). The encoder's
-#: share is not in the design (control/convex/design.py, "The encoder"), so
+#: share is not in the design (docs/departures.md §6, κ = 0), so
 #: the linear prediction has no noise band to tighten this by.
 SD_PPA_RTOL = 0.03
 SD_ST_ATOL = 2e-6

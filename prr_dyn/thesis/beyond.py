@@ -127,7 +127,7 @@ def _matched(st, run):
 def _coupled(st, run):
     """The same path without the drives' armature (plant and model): H is
     strongly coupled, and the synchronized law's gains must follow Ĥ₀
-    (:mod:`prr_dyn.control.synchronized`, "Gain matrices")."""
+    (docs/controllers.md, "sync": gain matrices)."""
     import numpy as np
 
     from prr_dyn.simulation.simulator import PlantConfig
