@@ -147,10 +147,12 @@ class VelocityEstimator:
 class ControllerModel:
     """The controller's model of the plant, as compiled model queries.
 
-    ``ControllerModel(mech, armature, pi=None, resources=None, friction=None)``.
-    ``pi`` are the inertial parameters the controller believes (default: the
-    URDF's); ``armature`` (n,) the reflected motor inertias it knows (added
-    to H); ``friction`` the drive friction it knows (a
+    ``ControllerModel(mech, armature, pi=None, resources=None, friction=None)``:
+    ``mech`` the mechanism; ``resources`` its compiled functions (default
+    :func:`prr_dyn.simulation.simulator.resources`); ``pi`` the inertial
+    parameters the controller believes (10 per body; default: the URDF's);
+    ``armature`` (n,) the reflected motor inertias it knows (kg | kg·m²,
+    added to H); ``friction`` the drive friction it knows (a
     :class:`~prr_dyn.model.friction.DriveFriction`, or None), fed forward by
     the controllers asked to (``friction_feedforward=True``,
     :func:`feedforward_friction`) and by nothing else: H, C, G and the
@@ -300,7 +302,23 @@ class ControllerContext:
 
 class Controller:
     """Base class. Subclasses implement :meth:`compute`; :meth:`step` forms the
-    velocity estimate first. ``name`` is the registry name."""
+    velocity estimate first. ``name`` is the registry name.
+
+    Parameters
+    ----------
+    context : ControllerContext
+        Mechanism, controller model, sample period Δt (s), force limits
+        (N | N·m), experiment, reference.
+    velocity_cutoff_hz : float, optional
+        Cut-off f_c (Hz) of the velocity estimators' low-pass
+        (:class:`VelocityEstimator`); ``inf`` for the plain backward
+        difference.
+
+    Raises
+    ------
+    InputValueError
+        A non-positive cut-off.
+    """
     name = "base"
 
     def __init__(self, context: ControllerContext, *,
