@@ -36,7 +36,7 @@ Pinocchio in the controllers): H, C, G of the *controller's* model (URDF +
 armature, no damping, no payload; another π can be given), the Slotine-Li
 regressor Y(q, q̇, u, u̇) of (5.7), the task pose and Jacobian of the
 measured configuration (forward kinematics: closure solve warm-started from
-the previous sample), J_p = J_x⁻¹ (4.7). All compiled CasADi calls (~1 µs).
+the previous sample), J_p = J_x⁻¹ (4.7), all compiled CasADi calls.
 """
 from __future__ import annotations
 
@@ -60,11 +60,8 @@ __all__ = ["Controller", "ControllerContext", "ControllerModel", "VelocityEstima
            "ZeroController", "DEFAULT_VELOCITY_CUTOFF_HZ", "gain_vector", "checked_bandwidth",
            "feedforward_friction"]
 
-#: Cut-off of the velocity estimator's low-pass (Hz). The encoder's 1.5 µm
-#: count differentiated at 1 kHz is a 1.5 mm/s velocity quantum; a 200 Hz
-#: first-order filter (α = e^{−2π·200·Δt} ≈ 0.28 at 1 kHz) spreads it over
-#: ~1 ms at a lag of ~0.8 ms — below the 1 ms sample period, so it costs
-#: little phase at the loop bandwidths the baselines reach (≤ 40 Hz).
+#: Cut-off of the velocity estimator's low-pass (Hz); why 200 Hz:
+#: docs/controllers.md, "Shared pieces".
 DEFAULT_VELOCITY_CUTOFF_HZ = 200.0
 
 
