@@ -26,7 +26,7 @@ Of a *planar* mechanism (:func:`planar_axis`) only the in-plane entries
 (a tilted axis, a z offset of a loop anchor) cannot be closed by planar
 motions — in the built machine the joints' play along their axes absorbs
 it — and leaving these entries out keeps the plant's functions planar
-(constant zeros fold away: half the instructions). A non-zero inactive
+(constant zeros fold away; docs/calibration-errors.md). A non-zero inactive
 entry is an :class:`InputValueError`.
 
 The functions here are numeric (NumPy, Pinocchio) and generic: nothing is

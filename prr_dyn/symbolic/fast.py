@@ -2,9 +2,9 @@
 
 :class:`FastFunction` is the fast call path: ``Function.buffer()`` with
 input and output numpy arrays bound once (no argument conversion per call):
-``f.eval()`` after writing ``f.inputs`` costs 0.2-0.8 µs for the planar
-built-in mechanisms; ``f.call(*args)`` adds ~0.2 µs per input for the copy
-(``scripts/bench_export.py``). :class:`Compiled` holds a set of them.
+the fastest call is ``f.eval()`` after writing ``f.inputs``; ``f(*args)``
+adds a copy of each input. What a call costs: docs/architecture.md, "The
+compiled functions and their cache". :class:`Compiled` holds a set of them.
 
 Storage: every input and output is dense, column-major (Fortran order), as
 in CasADi; SI units.
