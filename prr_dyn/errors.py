@@ -6,6 +6,9 @@ all, and the command line turns them into one line on stderr (exit status 2)
 instead of a traceback. Each class names one cause; the message says which
 file, joint, link or value it is about.
 """
+from __future__ import annotations
+
+from collections.abc import Iterable
 
 
 class PrrDynError(Exception):
@@ -46,12 +49,13 @@ class OutsideLimitsError(AssemblyError):
         The loops whose closure rows depend on these joints.
     """
 
-    def __init__(self, message: str, joints=(), values=(), limits=(), loops=()):
+    def __init__(self, message: str, joints: Iterable[str] = (), values: Iterable[float] = (),
+                 limits: Iterable[tuple[float, float]] = (), loops: Iterable[str] = ()) -> None:
         super().__init__(message)
         self.joints, self.values = tuple(joints), tuple(values)
         self.limits, self.loops = tuple(limits), tuple(loops)
 
-    def __reduce__(self):
+    def __reduce__(self) -> tuple[type, tuple]:
         return type(self), (str(self), self.joints, self.values, self.limits, self.loops)
 
 

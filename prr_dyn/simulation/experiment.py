@@ -21,10 +21,16 @@ from __future__ import annotations
 import importlib
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from prr_dyn.errors import ExperimentFileError, InputValueError, UnreachablePose
+
+if TYPE_CHECKING:
+    from prr_dyn.model.mechanism import Mechanism
+    from prr_dyn.simulation.config import PlantConfig
+    from prr_dyn.simulation.trajectory import Reference
 
 __all__ = ["Experiment", "Payload", "Setup", "setup", "resolve", "preset_names", "check_joint_limits",
            "PRESET_MODULES", "DEFAULT_OMEGA_MAX", "DEFAULT_ALPHA_MAX"]
@@ -139,11 +145,11 @@ class Setup:
     ``payload``: whether the experiment's payload is in the plant (asked for
     with ``payload=True`` for a preset's payload variant, always for an
     experiment file's payload)."""
-    mech: object
+    mech: Mechanism
     experiment: Experiment
     payload: bool
-    reference: object
-    plant: object
+    reference: Reference
+    plant: PlantConfig
     dt: float
     extra: dict = field(default_factory=dict)
 
