@@ -31,7 +31,10 @@ Every controller is tuned the same way, so that comparisons are fair:
    force limit (N or N·m), at every drive: the standard deviation of τ over the last
    :data:`RIPPLE_WINDOW_S` (0.25 s) of the run, which ends at rest (the
    sensors' noise fed back through the gains, which heats motors and
-   excites the structure on a real machine).
+   excites the structure on a real machine). A path whose final rest is
+   shorter than 0.25 s is measured over its whole final rest
+   (:func:`ripple_window`); one whose final rest is shorter than
+   :data:`MIN_RIPPLE_WINDOW_S` is refused, naming the dwell it needs.
 
 :func:`tune` returns every grid point and the chosen one; the tuned ω of
 the thesis's controllers is written into the controller modules by hand
@@ -47,13 +50,49 @@ import numpy as np
 from prr_dyn.errors import InputValueError, PrrDynError
 
 __all__ = ["GRID", "QUICK_GRID", "MAX_SATURATED", "RIPPLE_FRACTION", "RIPPLE_WINDOW_S",
-           "evaluate", "tune", "format_result", "add_subparser"]
+           "MIN_RIPPLE_WINDOW_S", "final_rest", "ripple_window", "evaluate", "yaml_lines", "tune",
+           "format_result", "add_subparser"]
 
 GRID = np.geomspace(20.0, 600.0, 24)
 QUICK_GRID = np.geomspace(20.0, 600.0, 8)
 MAX_SATURATED = 0.02
 RIPPLE_FRACTION = 0.01
 RIPPLE_WINDOW_S = 0.25
+#: Shortest ripple window (s): 50 samples at 1 kHz estimate a standard
+#: deviation to about 10 % (relative standard error 1/√(2N)).
+MIN_RIPPLE_WINDOW_S = 0.05
+
+
+def final_rest(reference) -> int:
+    """Samples of the rest that ends ``reference``
+    (:class:`~prr_dyn.simulation.trajectory.Reference`): those after the last
+    one where a desired joint velocity or acceleration is nonzero."""
+    moving = np.flatnonzero(np.any(reference.dq != 0.0, axis=1) | np.any(reference.ddq != 0.0, axis=1))
+    return len(reference.t) - 1 - (int(moving[-1]) if moving.size else -1)
+
+
+def ripple_window(st) -> int:
+    """Samples over which the force ripple at rest is measured on the setup
+    ``st``: the last :data:`RIPPLE_WINDOW_S` of the run, or the whole final
+    rest when that is shorter (the run's last sample is left out: its force
+    is not applied).
+
+    Raises
+    ------
+    InputValueError
+        The final rest is shorter than :data:`MIN_RIPPLE_WINDOW_S`; the
+        message names the dwell (s) the path needs.
+    """
+    rest = final_rest(st.reference) - 1
+    window = min(int(round(RIPPLE_WINDOW_S / st.dt)), rest)
+    need = int(np.ceil(MIN_RIPPLE_WINDOW_S / st.dt))
+    if window < need:
+        raise InputValueError(
+            f"{st.experiment.name}: the path ends with a rest of {max(rest, 0) * st.dt:.3f} s, too short "
+            f"to measure the force ripple at rest (tuning needs at least {MIN_RIPPLE_WINDOW_S} s, "
+            f"ideally {RIPPLE_WINDOW_S} s): give the experiment a dwell (or a duration past the last "
+            f"arrival) of at least {(need + 1) * st.dt:.3f} s")
+    return window
 
 
 def evaluate(st, controller: str, bandwidth: float, options=None) -> dict:
@@ -72,7 +111,7 @@ def evaluate(st, controller: str, bandwidth: float, options=None) -> dict:
     except PrrDynError as exc:
         return {"bandwidth": float(bandwidth), "ok": False, "why": str(exc)[:80]}
     m = run.metrics
-    window = int(RIPPLE_WINDOW_S / st.dt)
+    window = ripple_window(st)
     std = np.std(run.result.tau[-window - 1:-1], axis=0)
     lim = np.broadcast_to(np.asarray(st.plant.force_limit, float), std.shape)
     criterion = "max_error_q_" + joint_metric_names(st.mech)[0][1]
@@ -82,7 +121,7 @@ def evaluate(st, controller: str, bandwidth: float, options=None) -> dict:
         row[f"rms_error_q_{unit}"] = max(m[f"rms_error_q_{unit}"])
     drives = drive_metric_names(st.mech)
     for what, unit in dict.fromkeys(drives):
-        row[f"ripple_{unit}"] = float(max(x for x, d in zip(std, drives) if d == (what, unit)))
+        row[f"ripple_{unit}"] = float(max(x for x, d in zip(std, drives, strict=True) if d == (what, unit)))
         row[f"peak_{what}_{unit}"] = m[f"peak_{what}_{unit}"]
     sat = m["saturated_fraction"]
     bad = [w for w, b in (("saturation", sat > MAX_SATURATED),
@@ -99,6 +138,7 @@ def tune(controller: str, st, grid=GRID, options=None, bar=None) -> dict:
     grid = np.asarray(grid, float)
     if grid.ndim != 1 or grid.size == 0 or not np.all(np.isfinite(grid)) or np.any(grid <= 0):
         raise InputValueError(f"the bandwidth grid must be positive numbers (rad/s), got {grid}")
+    ripple_window(st)                      # a path too short to judge is refused before any run
     rows = []
     for w in grid:
         rows.append(evaluate(st, controller, w, options))
@@ -122,7 +162,7 @@ def format_result(res, st) -> str:
     cols += [(f"peak_{w}_{u}", f"peak {u}", ".1f") for w, u in drives]
     width = [max(9, len(h)) for _, h, _ in cols]
     out = [f"== {res['controller']} on {st.experiment.name} ({st.reference.t[-1]:.2f} s) ==",
-           f"{'ω rad/s':>9s} " + " ".join(f"{h:>{n}s}" for (_, h, _), n in zip(cols, width))
+           f"{'ω rad/s':>9s} " + " ".join(f"{h:>{n}s}" for (_, h, _), n in zip(cols, width, strict=True))
            + "  verdict"]
     for r in res["rows"]:
         if "criterion" not in r:
@@ -131,12 +171,33 @@ def format_result(res, st) -> str:
             continue
         vals = [100 * r[k] if k == "saturated_fraction" else r[k] for k, _, _ in cols]
         out.append(f"{r['bandwidth']:9.1f} " + " ".join(f"{v:>{n}{f}}" for v, (_, _, f), n
-                                                         in zip(vals, cols, width))
+                                                         in zip(vals, cols, width, strict=True))
                    + f"  {'ok' if r['ok'] else 'rejected: ' + r['why']}")
     b = res["best"]
-    out.append(f"chosen: TUNED_BANDWIDTH = {b['bandwidth']:.1f}   # max |e| "
-               f"{b[b['criterion']]:.4f} {b['criterion'].rsplit('_', 1)[1]}"
-               if b else "no feasible bandwidth on the grid")
+    if b:
+        out.append(f"chosen: TUNED_BANDWIDTH = {b['bandwidth']:.1f}   # max |e| "
+                   f"{b[b['criterion']]:.4f} {b['criterion'].rsplit('_', 1)[1]}")
+    else:
+        lim = np.broadcast_to(np.asarray(st.plant.force_limit, float), (st.mech.n,))
+        bounds = ", ".join(sorted({f"{RIPPLE_FRACTION * x:g} {u}" for x, (_, u) in
+                                   zip(lim, drive_metric_names(st.mech), strict=True)}))
+        out.append(f"no feasible bandwidth on the grid: every point failed its run or was rejected "
+                   f"(saturated samples > {100 * MAX_SATURATED:g} %, or force ripple at rest over the last "
+                   f"{ripple_window(st) * st.dt:.3f} s > {100 * RIPPLE_FRACTION:g} % of the drive's force "
+                   f"limit: {bounds})")
+    return "\n".join(out)
+
+
+def yaml_lines(results) -> str:
+    """The ``controllers:`` entry of an experiment file
+    (:mod:`prr_dyn.simulation.experiment_file`) holding the bandwidths (rad/s)
+    that :func:`tune` chose; controllers without a feasible one are left
+    out, with a comment."""
+    out = ["controllers:"]
+    for r in results:
+        b = r["best"]
+        out.append(f"  {r['controller']}: {{bandwidth: {b['bandwidth']:.1f}}}" if b else
+                   f"  # {r['controller']}: no feasible bandwidth on the grid")
     return "\n".join(out)
 
 
@@ -157,6 +218,9 @@ def _cli(args) -> int:
         print(json.dumps(results, indent=2))
     else:
         print("\n\n".join(format_result(r, st) for r in results))
+        print(f"\n# paste into the experiment file (bandwidths in rad/s, tuned on {exp.name}, "
+              f"plant {args.plant}):")
+        print(yaml_lines(results))
     return 0
 
 
