@@ -14,9 +14,10 @@
     Write self-contained C of one controller sample and a harness that
     replays a recorded Python run (:mod:`prr_dyn.control.laws.deploy`).
 
-``prr-dyn run EXPERIMENT [--controller NAME] [--payload] [--out DIR] [--json]``
+``prr-dyn run EXPERIMENT [--controller NAME] [--payload] [--out DIR] [--json] [--no-animation]``
     Simulate an experiment, a preset or an experiment file (YAML,
-    docs/experiments.md), on any mechanism (:mod:`prr_dyn.simulation.runner`).
+    docs/experiments.md), on any mechanism (:mod:`prr_dyn.simulation.runner`);
+    the outputs include ``animation.html``, the motion in 3D.
 
 ``prr-dyn tune EXPERIMENT [--controllers NAME ...] [--quick] [--json]``
     The one tuning protocol on an experiment's path (:mod:`prr_dyn.simulation.tuning`).
@@ -24,6 +25,11 @@
 ``prr-dyn reproduce [--out DIR] [--runs N] [--quick]``
     Every thesis experiment implemented so far, one report, its claims
     judged over N runs (:mod:`prr_dyn.thesis.reproduce`).
+
+``prr-dyn view [MODEL] [--yaml FILE] [--out FILE.html]``
+    One self-contained HTML page with the assembled mechanism in 3D:
+    actuated joints, loop closures, task frame (:mod:`prr_dyn.interop.view`,
+    docs/viewer.md).
 
 ``prr-dyn sweep SPEC.yaml --out DIR [--scheduler ADDRESS] [--json]``
     A grid or random draw of runs on Dask, a tidy table and plots
@@ -96,6 +102,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_reproduce(sub)  # prr-dyn reproduce [--out DIR] (prr_dyn/thesis/reproduce.py)
     from prr_dyn.sweep import add_subparser as add_sweep
     add_sweep(sub)      # prr-dyn sweep SPEC.yaml --out DIR (prr_dyn/sweep/)
+    from prr_dyn.interop.view import add_subparser as add_view
+    add_view(sub)       # prr-dyn view [MODEL] [--out FILE.html] (prr_dyn/interop/view.py)
     return parser
 
 

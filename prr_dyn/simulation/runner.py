@@ -1,4 +1,4 @@
-"""``prr-dyn run EXPERIMENT [--controller NAME] [--payload] [--plant ideal|lab] [--plant-variation K] [--out DIR] [--json]``.
+"""``prr-dyn run EXPERIMENT [--controller NAME] [--payload] [--plant ideal|lab] [--plant-variation K] [--out DIR] [--json] [--no-animation]``.
 
 Simulates an experiment — a preset (the thesis's, :mod:`prr_dyn.thesis.experiments`)
 or an experiment file (YAML, :mod:`prr_dyn.simulation.experiment_file`), on
@@ -16,7 +16,10 @@ only for a profile other than ``ideal``):
 * ``pose_errors.png``, ``joint_errors.png`` (errors against time, as the
   thesis's Figures 4.14/4.15, 5.5/5.6) and ``path.png`` (platform path);
 * ``table.md``: the metrics beside the thesis's table for that experiment;
-* ``metrics.json``: the metrics, gains, ``wall_s`` and ``real_time_factor``.
+* ``metrics.json``: the metrics, gains, ``wall_s`` and ``real_time_factor``;
+* ``animation.html``: the motion in 3D with the desired and actual paths of
+  the task frame, one self-contained page (:func:`write_animation`;
+  ``--no-animation`` leaves it out).
 
 ``--json`` prints the metrics plus ``wall_s`` and ``real_time_factor`` on
 stdout. A progress bar (tqdm) appears on stderr once a run has taken more
@@ -38,7 +41,7 @@ from prr_dyn.simulation import experiment as experiments
 from prr_dyn.simulation import metrics
 from prr_dyn.errors import InputValueError, PrrDynError
 
-__all__ = ["Run", "simulate", "write_outputs", "markdown_table", "add_subparser"]
+__all__ = ["Run", "simulate", "write_outputs", "write_animation", "markdown_table", "add_subparser"]
 
 
 @dataclass
@@ -242,7 +245,40 @@ def markdown_table(run: Run) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_outputs(run: Run, out) -> dict:
+def write_animation(run: Run, path) -> Path:
+    """Write the run's motion as one self-contained HTML page (3D, play/pause,
+    time slider; :func:`prr_dyn.interop.view.animation_html`): the true closed
+    configurations, at most :data:`~prr_dyn.interop.view.MAX_FRAMES` frames,
+    and the desired and actual paths of the task frame.
+
+    Parameters
+    ----------
+    run : Run
+    path : str or Path
+        The ``.html`` file to write.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    PrrDynError
+        The file cannot be written.
+    """
+    from prr_dyn.interop import view
+    exp = run.setup.experiment
+    title = (f"{exp.name}{' + payload' if run.setup.payload else ''}: {run.controller.name}, "
+             f"{run.result.duration:.3f} s simulated")
+    page = view.animation_html(run.setup.mech, run.result.t, run.result.q_full,
+                               run.setup.reference.q_full, title=title)
+    return view.write_html(path, page)
+
+
+def write_outputs(run: Run, out, *, animation: bool = True) -> dict:
+    """Write the run's files into directory ``out`` (module docstring);
+    ``animation=False`` leaves out ``animation.html``."""
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InputValueError(f"--out {out}: exists and is not a directory")
@@ -254,8 +290,9 @@ def write_outputs(run: Run, out) -> dict:
         (out / "metrics.json").write_text(json.dumps(run.summary, indent=2))
     except OSError as exc:
         raise PrrDynError(f"cannot write the run into {out}: {exc.strerror or exc}") from None
+    anim = write_animation(run, out / "animation.html") if animation else None
     return {"csv": out / "signals.csv", "table": out / "table.md", "json": out / "metrics.json",
-            "figures": figs}
+            "figures": figs, "animation": anim}
 
 
 # --------------------------------------------------------------------------
@@ -283,7 +320,7 @@ def _cli(args) -> int:
     tag = "" if args.plant == "ideal" else f"-{args.plant}{args.plant_variation}"
     out = Path(args.out) if args.out else Path("runs") / (
         f"{exp.name}{'-payload' if args.payload else ''}-{args.controller}{tag}")
-    paths = write_outputs(run, out)
+    paths = write_outputs(run, out, animation=not args.no_animation)
     summary = run.summary
     summary["total_wall_s"] = time.perf_counter() - t0
     if args.json:
@@ -291,7 +328,8 @@ def _cli(args) -> int:
     else:
         print(markdown_table(run))
         print(f"wrote {paths['csv']}, {paths['table']}, {paths['json']}, "
-              f"{', '.join(str(p) for p in paths['figures'])}")
+              f"{', '.join(str(p) for p in paths['figures'])}"
+              + (f", {paths['animation']}" if paths["animation"] else ""))
     return 0
 
 
@@ -316,4 +354,6 @@ def add_subparser(sub) -> None:
     p.add_argument("--set", action="append", metavar="NAME=VALUE",
                    help="controller option, e.g. --set bandwidth=100 (repeatable)")
     p.add_argument("--json", action="store_true", help="print metrics, wall_s, real_time_factor as JSON")
+    p.add_argument("--no-animation", action="store_true",
+                   help="do not write animation.html (the 3D motion, docs/viewer.md)")
     p.set_defaults(func=_cli)
