@@ -272,3 +272,12 @@ def test_bad_input(prr, tmp_path, capsys):
         view.animation_html(prr, [0.0, 0.1, 0.2], q, q[:2])
     assert cli.main(["view", "prr", "--out", str(tmp_path)]) == 2
     assert "is a directory" in capsys.readouterr().err
+
+
+def test_reproduce_links_animations(quad_run, tmp_path):
+    from prr_dyn.thesis import reproduce
+    md = reproduce.animations(tmp_path, {"ch5-quad": {"as": quad_run}}, [("ch5-quad", "as")])
+    assert "- [ch5-quad, `as`](ch5-quad_as_animation.html)" in md
+    assert "prrDyn" in (tmp_path / "ch5-quad_as_animation.html").read_text()
+    labels = {label for label, _ in reproduce.ANIMATIONS}
+    assert labels == {"ch5-quad", "stewart-6dof"}      # one per mechanism: P-R-R, Stewart

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import base64
 import html
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -191,9 +192,11 @@ class _Scene:
     """Collects meshcat commands (lowered dicts) under the root path."""
 
     def __init__(self):
-        import meshcat.commands as c
-        import meshcat.geometry as g
-        from meshcat.path import Path as MPath
+        with warnings.catch_warnings():    # meshcat's package imports its zmq server (deprecated API)
+            warnings.simplefilter("ignore", DeprecationWarning)
+            import meshcat.commands as c
+            import meshcat.geometry as g
+            from meshcat.path import Path as MPath
         self.c, self.g, self.MPath = c, g, MPath
         self.commands = []
 
@@ -293,11 +296,11 @@ def _build_scene(mech, q0: np.ndarray):
         if kind == "multi":
             sc.put(names, g.Sphere(size), mat, np.eye(4))
         elif kind == "revolute":
-            sc.put(names, g.Cylinder(4 * size, size), mat,
-                   _segment_transform(-2 * size * axis, 2 * size * axis))
+            sc.put(names, g.Cylinder(2.5 * size, size), mat,
+                   _segment_transform(-1.25 * size * axis, 1.25 * size * axis))
         else:
-            T = _segment_transform(-3 * size * axis, 3 * size * axis)
-            sc.put(names, g.Box([1.2 * size, 6 * size, 1.2 * size]), mat, T)
+            T = _segment_transform(-1.5 * size * axis, 1.5 * size * axis)
+            sc.put(names, g.Box([size, 3 * size, size]), mat, T)
 
     # loop closures
     loop_mat = sc.phong(COLOURS["loop"])
@@ -378,7 +381,7 @@ def _place_camera(sc: _Scene, points: np.ndarray, L: float) -> None:
 def _line(sc: _Scene, names, points: np.ndarray, colour: int):
     g = sc.g
     obj = g.Line(g.PointsGeometry(np.asarray(points, np.float32).T),
-                 g.LineBasicMaterial(color=colour, linewidth=2))
+                 g.LineBasicMaterial(color=colour, linewidth=2, depthTest=False))   # drawn over bodies
     sc.put_object(names, obj)
 
 
@@ -396,7 +399,7 @@ def _viewer_script() -> str:
                           f"({exc.strerror or exc}): reinstall meshcat") from None
 
 
-def _legend(mech, info, extra: list[str]) -> str:
+def _legend(mech, info, extra: list[str], clock: bool = False) -> str:
     model = mech.model
     e = html.escape
     act = ", ".join(e(j) for j in mech.actuated_joints)
@@ -423,7 +426,8 @@ def _legend(mech, info, extra: list[str]) -> str:
         rows.append("mesh files not drawn: " + ", ".join(e(m) for m in shown)
                     + (f" and {more} more" if more > 0 else ""))
     rows += extra
-    return "<br>".join(rows)
+    head = rows[0] + (" &nbsp; <span id='prr-time'></span>" if clock else "")
+    return f"<summary>{head}</summary>" + "<br>".join(rows[1:])
 
 
 _PAGE = """<!DOCTYPE html>
@@ -434,14 +438,15 @@ _PAGE = """<!DOCTYPE html>
 <style>
 body {{ margin: 0; font: 12px sans-serif; background: linear-gradient(#ffffff, #d5dae2); }}
 #meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}
-#prr-legend {{ position: absolute; left: 8px; top: 8px; max-width: 45vw; padding: 6px 8px;
-  background: rgba(255, 255, 255, 0.85); border-radius: 4px; line-height: 1.4; }}
+#prr-legend {{ position: absolute; left: 8px; bottom: 8px; max-width: 45vw; padding: 4px 8px;
+  background: rgba(255, 255, 255, 0.85); border-radius: 4px; line-height: 1.35; font-size: 11px; }}
+#prr-legend summary {{ cursor: pointer; }}
 #prr-time {{ font-weight: bold; }}
 </style>
 </head>
 <body>
 <div id="meshcat-pane"></div>
-<div id="prr-legend">{legend}</div>
+<details id="prr-legend" open>{legend}</details>
 <script>
 {viewer_script}
 </script>
@@ -459,6 +464,7 @@ body {{ margin: 0; font: 12px sans-serif; background: linear-gradient(#ffffff, #
   var label = document.getElementById("prr-time");
   if (duration > 0) {{
     viewer.gui.open();
+    viewer.gui.__folders["Scene"].close();
     var tick = function () {{
       label.textContent = "t = " + viewer.animator.time.toFixed(3) + " s of " + duration.toFixed(3) + " s";
       requestAnimationFrame(tick);
@@ -481,7 +487,7 @@ def _page(mech, sc: _Scene, info, *, title: str, extra=(), duration: float = 0.0
     import umsgpack
     import json
     packed = [base64.b64encode(umsgpack.packb(cmd)).decode("ascii") for cmd in sc.commands]
-    return _PAGE.format(title=html.escape(title), legend=_legend(mech, info, list(extra)),
+    return _PAGE.format(title=html.escape(title), legend=_legend(mech, info, list(extra), duration > 0),
                         viewer_script=_viewer_script(), commands=json.dumps(packed),
                         duration=repr(float(duration)))
 
@@ -613,7 +619,7 @@ def animation_html(mech, t, q_full, q_desired=None, *, title: str | None = None,
     sc.raw(cmd)
     duration = float(t[-1] - t[0])
     extra.append(f"{len(idx)} frames of {len(t)} samples; play, pause and time in the "
-                 "controls' Animations folder (top right) &nbsp; <span id='prr-time'></span>")
+                 "controls' Animations folder (top right)")
     title = title or f"{mech.name}: prr-dyn animation"
     return _page(mech, sc, info, title=title, extra=[html.escape(title)] + extra, duration=duration)
 

@@ -35,12 +35,15 @@ table), ``claims.json`` (each claim with ``claim``, ``verdict``,
 ``mean_difference``, ``ci95``, ``runs``), figures (``<run>_pose_errors_mm_deg.png``,
 ``<run>_joint_errors_mm.png``: errors of all controllers of a table against
 time, as Figs 4.14/4.15, 5.5/5.6; ``<run>_estimates_kg.png``: θ̂ against time,
-as Fig. 5.8), and ``json/<run>-<controller>.json``, the runner's JSON
-summary of every run.
+as Fig. 5.8), ``json/<run>-<controller>.json``, the runner's JSON
+summary of every run, and one animation per mechanism
+(``<run>_<controller>_animation.html``, :data:`ANIMATIONS`;
+:func:`prr_dyn.simulation.runner.write_animation`) of a run it makes anyway.
 
 ``--quick`` runs the same code path in a few seconds: every reference cut
 to its first :data:`QUICK_DURATION` s (ch6-step's 0.5 s step is kept whole:
-its settling specification needs the end of the motion), 3 repetitions, no figures; the
+its settling specification needs the end of the motion), 3 repetitions, no figures or
+animations; the
 report says so at its top, and its numbers are not to be compared with the
 thesis's. The full run's wall time is stated in the README. A progress bar
 over the runs (tqdm, on stderr) shows only on a terminal.
@@ -120,6 +123,8 @@ STYLE = {"as": "-", "sync": "-", "adaptive": "--", "pid": ":", "cs": "-"}
 EXCITATION_RUNS = (("excitation-exact", "matched structure, exact encoders", True),
                    ("excitation-default", "default plant and encoders", False))
 EXCITATION_CONTROLLERS = ("as", "adaptive")
+#: One animation per mechanism: (run label, controller) of a run the report makes anyway.
+ANIMATIONS = (("ch5-quad", "as"), (beyond.EXPERIMENT, "ct"))
 #: Length (s) of every run in ``--quick`` mode, except ch6-step (kept whole).
 QUICK_DURATION = 0.1
 #: Number of simulations of a full report (the progress bar's total).
@@ -188,6 +193,18 @@ def _estimates(runs):
                      ") kg, error (" + ", ".join(f"{s['theta_error_percent'][k]:+.2f}" for k in names) +
                      ") %")
     return lines
+
+
+def animations(out: Path, all_runs: dict, which=ANIMATIONS) -> list[str]:
+    """Write ``<run>_<controller>_animation.html`` into ``out`` for each
+    (run label, controller) of ``which`` found in ``all_runs`` ({label:
+    {controller: Run}}); returns the report's markdown section linking them."""
+    md = ["## Animations", "", "The motion in 3D, with the desired and actual paths of the task "
+          "frame (one self-contained page each, opens offline in a browser; docs/viewer.md):", ""]
+    for label, c in which:
+        path = runner.write_animation(all_runs[label][c], Path(out) / f"{label}_{c}_animation.html")
+        md.append(f"- [{label}, `{c}`]({path.name})")
+    return md + [""]
 
 
 def reproduce(out="runs/reproduce", progress: bool = True, quick: bool = False,
@@ -312,6 +329,8 @@ def _reproduce(out: Path, quick: bool, bar, n_runs: int) -> dict:
     md += md_b
     verdicts += verdicts_b
     all_runs[beyond.EXPERIMENT] = runs_b
+    if not quick:
+        md += animations(out, all_runs)
     md += ["## The thesis's qualitative claims in simulation", "",
            f"Each comparison on paired differences d = e_A − e_B of the largest max-abs joint "
            f"error (mm) over the same {n_runs} runs (noise seeds × plant variations); "
