@@ -483,10 +483,23 @@ body {{ margin: 0; font: 12px sans-serif; background: linear-gradient(#ffffff, #
 """
 
 
-def _page(mech, sc: _Scene, info, *, title: str, extra=(), duration: float = 0.0) -> str:
+def _pack(cmd: dict) -> bytes:
+    """A lowered meshcat command as the msgpack bytes meshcat's server sends;
+    meshcat's numpy arrays are ``umsgpack.Ext`` (typed-array extension
+    codes), packed here with msgpack's compiled packer."""
+    import msgpack
     import umsgpack
+
+    def ext(obj):
+        if isinstance(obj, umsgpack.Ext):
+            return msgpack.ExtType(obj.type, obj.data)
+        raise TypeError(f"cannot pack {type(obj).__name__}")
+    return msgpack.packb(cmd, default=ext, use_bin_type=True)
+
+
+def _page(mech, sc: _Scene, info, *, title: str, extra=(), duration: float = 0.0) -> str:
     import json
-    packed = [base64.b64encode(umsgpack.packb(cmd)).decode("ascii") for cmd in sc.commands]
+    packed = [base64.b64encode(_pack(cmd)).decode("ascii") for cmd in sc.commands]
     return _PAGE.format(title=html.escape(title), legend=_legend(mech, info, list(extra), duration > 0),
                         viewer_script=_viewer_script(), commands=json.dumps(packed),
                         duration=repr(float(duration)))
