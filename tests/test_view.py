@@ -108,6 +108,8 @@ def test_view_stewart_offline_and_drawn(browser, tmp_path, capsys):
     # not blank: the mechanism covers a real part of the canvas (it spans
     # about half its height); 2 % excludes a stray line or a lone marker
     assert drawn(img).mean() > 0.02
+    # each marker covers hundreds of pixels at this size; 50 and 20 rule out
+    # antialiasing fringes of other colours
     assert colour_mask(img, *RED).sum() > 50          # the six prismatic legs
     assert colour_mask(img, *MAGENTA).sum() > 20      # the five ball closures
 
@@ -142,8 +144,9 @@ def test_run_animation_moves(browser, quad_run, tmp_path):
     mech, r = quad_run.setup.mech, quad_run.result
     body = mech.model.frames[mech.task_frame].parentJoint
     name = mech.model.names[body]
-    # two times: the start and the sample farthest from it
-    k2 = int(np.argmax(np.linalg.norm(r.pose[:, :2] - r.pose[0, :2], axis=1)))
+    # two times: the start and the key frame farthest from it
+    keys = view.frame_indices(len(r.t))
+    k2 = int(keys[np.argmax(np.linalg.norm(r.pose[keys, :2] - r.pose[0, :2], axis=1))])
     t1, t2 = 0.0, float(r.t[k2] - r.t[0])
     p = Page(browser, path)
     p.check_offline()
@@ -161,23 +164,28 @@ def test_run_animation_moves(browser, quad_run, tmp_path):
     img1, s1 = at(t1)
     img1b, _ = at(t1)
     img2, s2 = at(t2)
-    # the body is where the forward kinematics of the run puts it: key
-    # frames are stored in float32 (three.js), ~1e-7 m at these sizes,
-    # and the far sample is a key frame only up to the frame stride, over
-    # which the platform moves less than 1 mm at the path's speed
+    # the body is where the forward kinematics of the run puts it at both
+    # key frames: three.js stores key values and times in float32, ~6e-8 m
+    # at positions below 1 m, plus the interpolation over a float32-rounded
+    # time (~1e-7 s at the platform's < 1 m/s); 1e-6 m is ten times that
     data = mech.model.createData()
     for s, k in ((s1, 0), (s2, k2)):
         pin.forwardKinematics(mech.model, data, r.q_full[k])
-        assert np.allclose(s[:3], data.oMi[body].translation, atol=1e-3)
+        assert np.allclose(s[:3], data.oMi[body].translation, rtol=0, atol=1e-6)
     # the crop around the body, at both places on the screen
     x0, x1 = int(min(s1[3], s2[3])) - 60, int(max(s1[3], s2[3])) + 60
     y0, y1 = int(min(s1[4], s2[4])) - 60, int(max(s1[4], s2[4])) + 60
     crop = (slice(max(y0, 0), y1), slice(max(x0, 0), x1))
-    assert np.hypot(*(s2[3:] - s1[3:])) > 5            # it moved on the screen (pixels)
+    # it moved on the screen: the path spans tens of millimetres, tens of
+    # pixels at this framing; 5 pixels is well above a rounding of the projection
+    assert np.hypot(*(s2[3:] - s1[3:])) > 5
     same = np.abs(img1[crop] - img1b[crop]).max(axis=2) > 40
     moved = np.abs(img1[crop] - img2[crop]).max(axis=2) > 40
     assert same.sum() == 0                               # one time, one picture
-    assert moved.sum() > 100                             # two times, the body drawn elsewhere
+    # two times: the platform and its links drawn elsewhere change far more
+    # than 100 pixels (a marker alone covers hundreds); a one-pixel jitter
+    # along edges would not reach it
+    assert moved.sum() > 100
 
 
 def test_run_writes_animation_unless_told_not(quad_run, tmp_path, monkeypatch):

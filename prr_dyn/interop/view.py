@@ -542,8 +542,26 @@ def scene_html(mech, q=None) -> str:
 
 
 def frame_indices(n_samples: int, max_frames: int = MAX_FRAMES) -> np.ndarray:
-    """Indices of at most ``max_frames`` samples out of ``n_samples``, evenly
-    strided, the first and the last included."""
+    """The samples an animation keeps.
+
+    Parameters
+    ----------
+    n_samples : int
+        Number of samples of the motion (at least 1).
+    max_frames : int
+        Largest number of frames (at least 2).
+
+    Returns
+    -------
+    np.ndarray of int
+        At most ``max_frames`` increasing indices, evenly strided, the first
+        and the last sample included.
+
+    Raises
+    ------
+    InputValueError
+        ``n_samples`` < 1 or ``max_frames`` < 2.
+    """
     if n_samples < 1 or max_frames < 2:
         raise InputValueError(f"frame_indices: need at least 1 sample and max_frames >= 2, got "
                               f"{n_samples} samples, max_frames {max_frames}")

@@ -196,9 +196,23 @@ def _estimates(runs):
 
 
 def animations(out: Path, all_runs: dict, which=ANIMATIONS) -> list[str]:
-    """Write ``<run>_<controller>_animation.html`` into ``out`` for each
-    (run label, controller) of ``which`` found in ``all_runs`` ({label:
-    {controller: Run}}); returns the report's markdown section linking them."""
+    """The report's animations, one per mechanism.
+
+    Parameters
+    ----------
+    out : Path
+        The report's directory.
+    all_runs : dict
+        {run label: {controller: Run}}, the runs the report made.
+    which : sequence of (str, str)
+        (run label, controller) of each animation, default :data:`ANIMATIONS`.
+
+    Returns
+    -------
+    list of str
+        The markdown section linking ``<run>_<controller>_animation.html``,
+        written into ``out`` (:func:`prr_dyn.simulation.runner.write_animation`).
+    """
     md = ["## Animations", "", "The motion in 3D, with the desired and actual paths of the task "
           "frame (one self-contained page each, opens offline in a browser; docs/viewer.md):", ""]
     for label, c in which:
