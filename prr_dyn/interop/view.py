@@ -399,18 +399,25 @@ def _viewer_script() -> str:
                           f"({exc.strerror or exc}): reinstall meshcat") from None
 
 
+def _listed(items, most: int = 8, rest: str = " (the controls' scene tree lists all)") -> str:
+    """The first ``most`` of ``items``, escaped, joined by commas, and how many
+    more there are (followed by ``rest``)."""
+    shown = [html.escape(str(x)) for x in items[:most]]
+    more = len(items) - len(shown)
+    return ", ".join(shown) + (f" and {more} more{rest}" if more > 0 else "")
+
+
 def _legend(mech, info, extra: list[str], clock: bool = False) -> str:
     model = mech.model
-    e = html.escape
-    act = ", ".join(e(j) for j in mech.actuated_joints)
-    loops = ", ".join(f"{e(lf.name)} ({lf.kind})" for lf in mech.loop_frames) or "none"
-    rows = [f"<b>{e(mech.name)}</b>: {mech.n} actuated, {mech.n_p} passive coordinates, "
+    loops = _listed([f"{lf.name} ({lf.kind})" for lf in mech.loop_frames]) or "none"
+    rows = [f"<b>{html.escape(mech.name)}</b>: {mech.n} actuated, {mech.n_p} passive coordinates, "
             f"{len(mech.loop_frames)} loop(s)",
-            f"<span style='color:#d62728'>&#9632;</span> actuated joints: {act}",
+            f"<span style='color:#d62728'>&#9632;</span> actuated joints: {_listed(mech.actuated_joints)}",
             "<span style='color:#555'>&#9632;</span> passive joints",
             f"<span style='color:#d000d0'>&#9632;</span> loop closures (sphere: predecessor anchor, "
             f"wireframe: successor anchor): {loops}",
-            f"task frame <b>{e(model.frames[mech.task_frame].name)}</b>: axes x red, y green, z blue"]
+            f"task frame <b>{html.escape(model.frames[mech.task_frame].name)}</b>: axes x red, "
+            "y green, z blue"]
     if info["n_visual_bodies"] == info["n_bodies"]:
         rows.append("bodies: the URDF's visual geometry")
     else:
@@ -421,10 +428,8 @@ def _legend(mech, info, extra: list[str], clock: bool = False) -> str:
                     f"<span style='color:#4f81bd'>&#9632;</span> ellipsoids of equal inertia, "
                     f"where {why}")
     if info["missing"]:
-        shown = info["missing"][:8]
-        more = len(info["missing"]) - len(shown)
-        rows.append("mesh files not drawn: " + ", ".join(e(m) for m in shown)
-                    + (f" and {more} more" if more > 0 else ""))
+        rows.append(f"mesh files not drawn ({len(info['missing'])}): "
+                    + _listed(info["missing"], rest=""))
     rows += extra
     head = rows[0] + (" &nbsp; <span id='prr-time'></span>" if clock else "")
     return f"<summary>{head}</summary>" + "<br>".join(rows[1:])
@@ -439,7 +444,8 @@ _PAGE = """<!DOCTYPE html>
 body {{ margin: 0; font: 12px sans-serif; background: linear-gradient(#ffffff, #d5dae2); }}
 #meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}
 #prr-legend {{ position: absolute; left: 8px; bottom: 8px; max-width: 45vw; padding: 4px 8px;
-  background: rgba(255, 255, 255, 0.85); border-radius: 4px; line-height: 1.35; font-size: 11px; }}
+  background: rgba(255, 255, 255, 0.85); border-radius: 4px; line-height: 1.35; font-size: 11px;
+  max-height: 40vh; overflow-y: auto; }}
 #prr-legend summary {{ cursor: pointer; }}
 #prr-time {{ font-weight: bold; }}
 </style>
