@@ -231,19 +231,42 @@ def test_meshes_drawn_when_present(tmp_path):
     from lxml import etree
     (tmp_path / "meshes").mkdir()
     trimesh.creation.box(extents=(0.02, 0.02, 0.1)).export(tmp_path / "meshes" / "arm.stl")
+    trimesh.creation.icosphere(subdivisions=1, radius=0.03).export(tmp_path / "meshes" / "ball.obj")
     robot = etree.fromstring((Path(prr_dyn.__file__).parents[1] / "urdf" / "five_bar.urdf").read_bytes())
     for link, filename in (("proximal_1", "package://demo/meshes/arm.stl"),
-                           ("distal_1", "package://demo/meshes/gone.stl")):
+                           ("distal_1", "meshes/ball.obj"),
+                           ("distal_2", "package://demo/meshes/gone.stl")):
         vis = etree.SubElement(robot.find(f"link[@name='{link}']"), "visual")
         etree.SubElement(etree.SubElement(vis, "geometry"), "mesh", filename=filename)
     (tmp_path / "five_bar.urdf").write_bytes(etree.tostring(robot))
     page = view.scene_html(prr_dyn.load(tmp_path / "five_bar.urdf"))
-    assert "package://demo/meshes/gone.stl (not found)" in page
-    assert "arm.stl" not in page.split("mesh files not drawn")[1].split("<br>")[0]
-    visual = [c for c in commands(page) if c["type"] == "set_object" and "/visual/" in c["path"]]
-    assert [c["path"].rsplit("/", 1)[1] for c in visual] == ["proximal_1_0"]
-    index = visual[0]["object"]["geometries"][0]["data"]["index"]
-    assert len(index["array"].data) // 4 == 3 * 12              # a box: 12 triangles, uint32 indices
+    listed = page.split("mesh files not drawn")[1].split("<br>")[0]
+    assert "package://demo/meshes/gone.stl (not found)" in listed
+    assert "arm.stl" not in listed and "ball.obj" not in listed
+    visual = {c["path"].rsplit("/", 1)[1]: c for c in commands(page)
+              if c["type"] == "set_object" and "/visual/" in c["path"]}
+    assert sorted(visual) == ["distal_1_0", "proximal_1_0"]
+    # triangles (uint32 indices, 3 a face): a box has 12, an icosahedron
+    # subdivided once 20 * 4 = 80
+    for name, faces in (("proximal_1_0", 12), ("distal_1_0", 80)):
+        index = visual[name]["object"]["geometries"][0]["data"]["index"]
+        assert len(index["array"].data) // 4 == 3 * faces, name
+
+
+def test_collada_meshes_of_example_robot_data():
+    """The UR5 of example-robot-data (a test dependency) ships its DAE meshes
+    under ``package://example-robot-data/robots/...`` names."""
+    from importlib import metadata
+    robots = Path(str(metadata.distribution("example-robot-data").locate_file(
+        "cmeel.prefix/share/example-robot-data/robots")))
+    urdf = robots / "ur_description" / "urdf" / "ur5_robot.urdf"
+    tree = pin.buildModelFromUrdf(str(urdf))
+    mech = prr_dyn.load(urdf, actuated=[tree.names[j] for j in range(1, tree.njoints)])
+    page = view.scene_html(mech)
+    assert "mesh files not drawn" not in page
+    meshes = [c for c in commands(page) if c["type"] == "set_object" and "/visual/" in c["path"]]
+    assert len(meshes) == urdf.read_text().count("<visual")        # one mesh per visual
+    assert all(len(c["object"]["geometries"][0]["data"]["index"]["array"].data) > 0 for c in meshes)
 
 
 def test_inertia_ellipsoid_recovers_semi_axes():

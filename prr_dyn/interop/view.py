@@ -106,22 +106,22 @@ def _inertia_ellipsoid(inertia: pin.Inertia, floor: float):
 
 
 def _resolve_mesh(filename: str, base: Path) -> Path | None:
-    """The file a URDF mesh name points at, looked up beside the URDF
-    (``package://pkg/a/b.stl`` → ``a/b.stl`` or ``pkg/a/b.stl`` under the
-    URDF's folder or its parent; ``file://`` and plain paths as given or
-    relative to the folder); None if none exists."""
-    name = filename
-    candidates = []
-    if name.startswith("package://"):
-        rest = name[len("package://"):].lstrip("/")
-        parts = Path(rest).parts
-        tails = [Path(rest)] + ([Path(*parts[1:])] if len(parts) > 1 else [])
-        candidates = [root / t for root in (base, base.parent) for t in tails]
+    """The file a URDF mesh name points at, or None if there is none.
+
+    ``package://pkg/a/b.stl`` names a file of a ROS package, whose folder
+    prr-dyn does not know: it is looked up as ``pkg/a/b.stl``, then ``a/b.stl``,
+    then ``b.stl`` (longest first) in the URDF's folder and its ancestors
+    (nearest first). ``file://`` and plain names are taken as given, relative
+    to the URDF's folder.
+    """
+    if filename.startswith("package://"):
+        parts = Path(filename[len("package://"):].lstrip("/")).parts
+        roots = [base, *list(base.parents)[:6]]
+        candidates = (root / Path(*parts[k:]) for k in range(len(parts)) for root in roots)
     else:
-        if name.startswith("file://"):
-            name = name[len("file://"):]
+        name = filename[len("file://"):] if filename.startswith("file://") else filename
         p = Path(name)
-        candidates = [p] if p.is_absolute() else [base / p]
+        candidates = iter([p if p.is_absolute() else base / p])
     return next((c for c in candidates if c.is_file()), None)
 
 
@@ -317,7 +317,7 @@ def _build_scene(mech, q0: np.ndarray):
     sc.transform((_body_name(model, ft.parentJoint), f"task frame {ft.name}"), ft.placement.homogeneous)
     sc.put_object(("world", "world axes"), g.triad(0.25 * L))
 
-    info = {"missing": missing, "n_visual_bodies": len(with_visual),
+    info = {"missing": missing, "n_visual_bodies": len(with_visual - {0}),
             "n_bodies": model.njoints - 1, "has_visuals": bool(visuals)}
     return sc, info
 
@@ -688,11 +688,8 @@ def write_html(path, page: str) -> Path:
 
 def _cli(args) -> int:
     from prr_dyn.model.mechanism import load
-    out = Path(args.out) if args.out else None
-    if out is not None and out.is_dir():
-        raise InputValueError(f"--out {out}: is a directory, expected an .html file name")
     mech = load(args.model, args.yaml)
-    path = write_html(out or Path(f"{mech.name}-view.html"), scene_html(mech))
+    path = write_html(Path(args.out) if args.out else Path(f"{mech.name}-view.html"), scene_html(mech))
     print(f"{mech!r}")
     print(f"wrote {path}")
     return 0
