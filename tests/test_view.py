@@ -312,3 +312,19 @@ def test_reproduce_links_animations(quad_run, tmp_path):
     assert "prrDyn" in (tmp_path / "ch5-quad_as_animation.html").read_text()
     labels = {label for label, _ in reproduce.ANIMATIONS}
     assert labels == {"ch5-quad", "stewart-6dof"}      # one per mechanism: P-R-R, Stewart
+
+
+def test_page_states_closure_residual(prr):
+    def residual(page):
+        return float(re.search(r"largest closure residual at this configuration: ([^ ]+)", page).group(1))
+    # at the assembled reference the loops close to the load's 1e-14 m (per
+    # metre of L); shown with 2 digits
+    assert residual(view.scene_html(prr)) <= 1e-13
+    # moving the first slider 10 mm with the passive joints held translates
+    # its chain, and what it carries, rigidly by 10 mm along the slider: a
+    # loop it closes opens by that vector, whose largest world component
+    # (the residual shown) is between 10/sqrt(3) = 5.77 mm and 10 mm; the
+    # page rounds to two digits, hence 5.7 mm
+    q = prr.neutral.copy()
+    q[prr.idx_qa[0]] += 0.01
+    assert 5.7e-3 <= residual(view.scene_html(prr, q)) <= 1.0e-2

@@ -8,7 +8,8 @@ The page works offline, opened as a file: meshcat's bundled viewer script
 msgpack commands, the ones meshcat's server would send; nothing is fetched.
 Why meshcat: docs/viewer.md.
 
-What is drawn, from the ``pin.Model`` and the loop frames only:
+What is drawn, from the ``pin.Model``, the loop frames and the URDF's
+``<visual>`` elements, nothing specific to one mechanism:
 
 * every moving body (one per Pinocchio joint) as a *skeleton*: a cylinder
   from its joint origin to each point it carries (the origins of its child
@@ -21,9 +22,8 @@ What is drawn, from the ``pin.Model`` and the loop frames only:
   sphere for a multi-DoF one): red and larger for actuated joints, grey for
   passive ones;
 * each loop closure as a magenta sphere at the predecessor anchor and a
-  wireframe sphere around the successor anchor (they coincide on an
-  assembled configuration; a gap shows a residual) and a magenta segment
-  between the two;
+  wireframe sphere around the successor anchor (they are concentric on an
+  assembled configuration; the page states the largest closure residual);
 * the task frame as axes (x red, y green, z blue), the world frame as
   smaller axes;
 * for a motion, the path of the task frame's origin: desired (black) and
@@ -535,15 +535,19 @@ def scene_html(mech, q=None) -> str:
     """
     q = _check_configurations(mech, mech.neutral if q is None else q, "scene_html q")[0]
     sc, info = _build_scene(mech, q)
+    from prr_dyn.model import closure
     data = mech.model.createData()
-    for j, T in enumerate(_body_transforms(mech, data, q), start=1):
+    transforms = _body_transforms(mech, data, q)
+    for j, T in enumerate(transforms, start=1):
         sc.transform((mech.model.names[j],), T)
-    pts = [T[:3, 3] for T in _body_transforms(mech, data, q)]
+    pts = [T[:3, 3] for T in transforms]
     pts += [p for pair in _loop_points(mech, data, q) for p in pair]
     pts.append(data.oMf[mech.task_frame].translation)
     _place_camera(sc, np.array(pts), mech.characteristic_length)
-    gap = max((float(np.linalg.norm(a - b)) for a, b in _loop_points(mech, data, q)), default=0.0)
-    extra = [f"largest gap between loop anchors: {gap:.1e} m"] if mech.loop_frames else []
+    extra = []
+    if mech.loop_frames:
+        worst = float(np.abs(closure.residual(mech, data, q)).max())
+        extra.append(f"largest closure residual at this configuration: {worst:.1e} (m, rad)")
     return _page(mech, sc, info, title=f"{mech.name}: prr-dyn view", extra=extra)
 
 
