@@ -1,4 +1,4 @@
-"""``prr-dyn run EXPERIMENT [--controller NAME] [--payload] [--plant ideal|lab] [--plant-variation K] [--out DIR] [--json]``.
+"""``prr-dyn run EXPERIMENT [--controller NAME] [--payload] [--plant ideal|lab] [--plant-variation K] [--out DIR] [--json] [--no-animation]``.
 
 Simulates an experiment — a preset (the thesis's, :mod:`prr_dyn.thesis.experiments`)
 or an experiment file (YAML, :mod:`prr_dyn.simulation.experiment_file`), on
@@ -21,7 +21,10 @@ only for a profile other than ``ideal``):
 * ``metrics.json``: the metrics (:mod:`prr_dyn.simulation.metrics`: the
   unit in every name, mm/deg and N/Nm by the joint's and the coordinate's
   kind), ``payload`` (true whenever a payload is in the plant), gains,
-  ``wall_s`` and ``real_time_factor``.
+  ``wall_s`` and ``real_time_factor``;
+* ``animation.html``: the motion in 3D with the desired and actual paths of
+  the task frame, one self-contained page (:func:`write_animation`;
+  ``--no-animation`` leaves it out).
 
 ``--json`` prints the metrics plus ``wall_s`` and ``real_time_factor`` on
 stdout. A progress bar (tqdm) appears on stderr once a run has taken more
@@ -49,7 +52,7 @@ if TYPE_CHECKING:
 
     from prr_dyn.simulation.config import PlantConfig, SensorConfig
 
-__all__ = ["Run", "simulate", "write_outputs", "markdown_table", "add_subparser"]
+__all__ = ["Run", "simulate", "write_outputs", "write_animation", "markdown_table", "add_subparser"]
 
 
 @dataclass
@@ -297,7 +300,40 @@ def markdown_table(run: Run) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_outputs(run: Run, out) -> dict:
+def write_animation(run: Run, path) -> Path:
+    """Write the run's motion as one self-contained HTML page (3D, play/pause,
+    time slider; :func:`prr_dyn.interop.view.animation_html`): the true closed
+    configurations, at most :data:`~prr_dyn.interop.view.MAX_FRAMES` frames,
+    and the desired and actual paths of the task frame.
+
+    Parameters
+    ----------
+    run : Run
+    path : str or Path
+        The ``.html`` file to write.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    PrrDynError
+        The file cannot be written.
+    """
+    from prr_dyn.interop import view
+    exp = run.setup.experiment
+    title = (f"{exp.name}{' + payload' if run.setup.payload else ''}: {run.controller.name}, "
+             f"{run.result.duration:.3f} s simulated")
+    page = view.animation_html(run.setup.mech, run.result.t, run.result.q_full,
+                               run.setup.reference.q_full, title=title)
+    return view.write_html(path, page)
+
+
+def write_outputs(run: Run, out, *, animation: bool = True) -> dict:
+    """Write the run's files into directory ``out`` (module docstring);
+    ``animation=False`` leaves out ``animation.html``."""
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InputValueError(f"--out {out}: exists and is not a directory")
@@ -309,8 +345,9 @@ def write_outputs(run: Run, out) -> dict:
         (out / "metrics.json").write_text(json.dumps(run.summary, indent=2))
     except OSError as exc:
         raise PrrDynError(f"cannot write the run into {out}: {exc.strerror or exc}") from None
+    anim = write_animation(run, out / "animation.html") if animation else None
     return {"csv": out / "signals.csv", "table": out / "table.md", "json": out / "metrics.json",
-            "figures": figs}
+            "figures": figs, "animation": anim}
 
 
 # --------------------------------------------------------------------------
@@ -338,7 +375,7 @@ def _cli(args) -> int:
     tag = "" if args.plant == "ideal" else f"-{args.plant}{args.plant_variation}"
     out = Path(args.out) if args.out else Path("runs") / (
         f"{exp.name}{'-payload' if args.payload else ''}-{args.controller}{tag}")
-    paths = write_outputs(run, out)
+    paths = write_outputs(run, out, animation=not args.no_animation)
     summary = run.summary
     summary["total_wall_s"] = time.perf_counter() - t0
     if args.json:
@@ -346,7 +383,8 @@ def _cli(args) -> int:
     else:
         print(markdown_table(run))
         print(f"wrote {paths['csv']}, {paths['table']}, {paths['json']}, "
-              f"{', '.join(str(p) for p in paths['figures'])}")
+              f"{', '.join(str(p) for p in paths['figures'])}"
+              + (f", {paths['animation']}" if paths["animation"] else ""))
     return 0
 
 
@@ -371,4 +409,6 @@ def add_subparser(sub) -> None:
     p.add_argument("--set", action="append", metavar="NAME=VALUE",
                    help="controller option, e.g. --set bandwidth=100 (repeatable)")
     p.add_argument("--json", action="store_true", help="print metrics, wall_s, real_time_factor as JSON")
+    p.add_argument("--no-animation", action="store_true",
+                   help="do not write animation.html (the 3D motion, docs/viewer.md)")
     p.set_defaults(func=_cli)
