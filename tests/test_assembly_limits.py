@@ -244,3 +244,11 @@ def test_verbatim_true_talos_is_refused():
     assert set(exc.joints) == {"leg_left_shin_joint", "leg_right_shin_joint"}
     assert set(exc.loops) == {"closedloop1_A__closedloop1_B", "closedloop2_A__closedloop2_B"}
     assert_outside(exc, urdf_limits((TALOS / "robot.urdf").read_text()))
+
+
+def test_builtin_name_is_not_shadowed_by_a_directory(tmp_path, monkeypatch):
+    # A folder named like a built-in in the working directory (a run's
+    # output folder, say) is not a model file: the built-in loads.
+    (tmp_path / "prr").mkdir()
+    monkeypatch.chdir(tmp_path)
+    assert prr_dyn.load("prr").name == "prr"

@@ -501,7 +501,7 @@ def load(model: str | Path | None = None, yaml_path: str | Path | None = None, *
     name = None
     if model is None:
         model = "prr"
-    if isinstance(model, str) and model in BUILTIN and not Path(model).exists():
+    if isinstance(model, str) and model in BUILTIN and not Path(model).is_file():
         name = model
         urdf_file, yaml_file = BUILTIN[model]
         model = builtin_path(urdf_file)
