@@ -38,7 +38,11 @@ import argparse
 import json
 import sys
 
+from prr_dyn import progress
 from prr_dyn.errors import PrrDynError
+
+#: Seconds before ``prr-dyn check`` reports its stages (a short check prints no progress).
+CHECK_DELAY = progress.INTERVAL / 5
 
 
 def _check(args) -> int:
@@ -47,8 +51,12 @@ def _check(args) -> int:
 
     if args.samples < 1 or args.seed < 0:
         raise PrrDynError("--samples must be at least 1 and --seed at least 0")
-    mech = load(args.model, args.yaml)
-    report = properties.run(mech, samples=args.samples, seed=args.seed)
+    # off a terminal: a line per stage once the check has run CHECK_DELAY s
+    with progress.activity("check", delay=CHECK_DELAY) as task:
+        task.stage(f"loading {args.model}")
+        mech = load(args.model, args.yaml)
+        task.stage(f"property suite, {args.samples} samples")
+        report = properties.run(mech, samples=args.samples, seed=args.seed)
     if args.json:
         print(json.dumps(report.as_dict(), indent=2))
     else:
@@ -102,7 +110,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        return args.func(args)
+        # off a terminal, a line at least every progress.INTERVAL s whatever the
+        # command does (a compile, one long step); its own progress lines come first
+        with progress.activity(args.command, delay=progress.INTERVAL):
+            return args.func(args)
     except PrrDynError as exc:
         print(f"prr-dyn: error: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 2

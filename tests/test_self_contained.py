@@ -113,10 +113,13 @@ def test_reproduce_report_points_nowhere_outside(tmp_path, capsys):
     """The report (and every run summary) that ``prr-dyn reproduce`` writes,
     from the real report code path on short runs (``--quick``: 0.1 s runs and
     the whole ch6-step, no figures; the full report takes tens of seconds). Its
-    progress bar is on, and silent because stderr is not a terminal here."""
+    progress is on; stderr is not a terminal here, so it writes plain progress
+    lines and nothing else (no bar, no carriage return)."""
+    from prr_dyn.progress import PREFIX
     from prr_dyn.thesis import beyond, reproduce
     res = reproduce.reproduce(tmp_path, progress=True, quick=True)
-    assert capsys.readouterr().err == ""
+    err = capsys.readouterr().err
+    assert "\r" not in err and all(line.startswith(PREFIX) for line in err.splitlines()), err
     report = Path(res["report"]).read_text()
     for heading in ("Table 4.2", "Table 4.3", "Table 5.2", "Table 5.4", "Table 5.5", "Table 5.6",
                     "persistently exciting", "ch. 6: convex synchronized control",

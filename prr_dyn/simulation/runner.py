@@ -275,7 +275,7 @@ def _cli(args) -> int:
     t0 = time.perf_counter()
     st = experiments.setup(exp, payload=args.payload)
     st.plant = plants.plant_profile(st, args.plant, args.plant_variation)
-    run = simulate(exp, args.controller, setup=st, progress=not args.json,
+    run = simulate(exp, args.controller, setup=st, progress=True,   # on stderr: --json keeps stdout clean
                    controller_options=plants.tuned_options(   # the gains tuned on that plant
                        args.plant, args.controller,
                        exp.controller_options(args.controller, _parse_options(args.set))))

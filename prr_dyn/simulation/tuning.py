@@ -127,7 +127,7 @@ def _cli(args) -> int:
     st.plant = plants.plant_profile(st, args.plant, args.plant_variation)
     from prr_dyn.progress import bar as progress_bar
     grid = QUICK_GRID if args.quick else GRID
-    with progress_bar(len(grid) * len(args.controllers), "tuning", enabled=not args.json,
+    with progress_bar(len(grid) * len(args.controllers), "tuning", enabled=True,
                       unit="run") as bar:
         results = [tune(c, st, grid, bar=bar) for c in args.controllers]
     if args.json:

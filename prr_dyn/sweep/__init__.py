@@ -79,7 +79,7 @@ def _check_inputs(sp, runs) -> None:
 
 
 def _cli(args) -> int:
-    res = run_sweep(args.spec, args.out, scheduler=args.scheduler, progress=not args.json)
+    res = run_sweep(args.spec, args.out, scheduler=args.scheduler, progress=True)   # on stderr: --json keeps stdout clean
     if args.json:
         print(json.dumps(res, indent=2))
     else:
