@@ -87,8 +87,12 @@ def section(out: Path, figures, run):
     # below one encoder count the controllers cannot tell two errors apart
     count = SensorConfig().resolution * 1e3
     w = {c: max(r.metrics["max_abs_error_q_mm"]) for c, r in runs.items()}
+    why = {"as": "its mass estimates start 20 % low on a path that does not excite them, so its "
+                 "feed-forward stays off where ct's model is exact (the section's note)"}
     verdicts = [(exp.name, f"{c} at least as accurate as ct (to one {count:.2g} mm encoder count)",
-                 w[c] <= w["ct"] + count, f"{w[c]:.4f} vs {w['ct']:.4f} mm") for c in ("sync", "as")]
+                 w[c] <= w["ct"] + count, f"{w[c]:.4f} vs {w['ct']:.4f} mm",
+                 f"{w[c]:.4f} mm against ct's {w['ct']:.4f} mm" + (f": {why[c]}" if c in why else ""))
+                for c in ("sync", "as")]
     low = min(float(runs[c].controller.history["theta_hat"].min()) for c in ("as", "adaptive"))
     verdicts.append((exp.name, "every mass estimate ≥ 0 at every sample (physically consistent)",
                      low >= 0, f"min {low:.4f} kg"))

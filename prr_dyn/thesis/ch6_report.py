@@ -90,6 +90,28 @@ def _claim(sp: dict, box: dict | None):
     return holds_lin, holds_run, nums
 
 
+def _why(sp: dict, box: dict | None, on_run: bool) -> str:
+    """Why the ch. 6 claim does not hold (one clause, from the numbers):
+    the specifications the combination misses, the samples that meet all
+    alone (the claim says none does), on the linear loop or on the runs."""
+    loops = sp["loops"]
+    if "combination" not in loops:
+        return "the LP finds no combination (infeasible)"
+    where = "nonlinear" if on_run else "linear"
+    names = ("PPA", "ST") if on_run else specs.SPEC_NAMES
+    missed = [n for n in names if loops["combination"][where][n]["met"] is False]
+    if on_run and box is not None and "combination" in box:
+        missed += [f"{n} over the parameter box" for n in ("PPA", "ST")
+                   if box["combination"][n] > sp["bounds"][n]]
+    met = [k for k, ok in (_run_verdicts(sp, box) if on_run else
+                           {k: _all_met(v["linear"][n] for n in specs.SPEC_NAMES)
+                            for k, v in loops.items()}).items() if ok and k != "combination"]
+    parts = ([f"the combination misses {', '.join(missed)}"] if missed else []) + \
+        ([f"sample{'s' if len(met) > 1 else ''} {', '.join(met)} already meet{'' if len(met) > 1 else 's'} "
+          "every specification alone"] if met else [])
+    return "; ".join(parts) or "the combination misses a specification"
+
+
 _BOX = {}
 
 
@@ -160,13 +182,16 @@ def section(run) -> tuple[list, list]:
     md += ch6_lab.section(run)
     row = claim_row(run, box)
     hl_c, hr_c, nums_c = _claim(cont, None)
+    # (run, check, holds, numbers, why it does not hold)
     rows = [("ch6-step", "C-S (discrete design): the LP combination meets PPA, ST, R (PPA and ST at "
              f"every vertex of the parameter box and with the payload) and no sample does, on the "
              f"linear loop ({SAMPLE_RULE})",
-             row["linear"], row["numbers"]),
+             row["linear"], row["numbers"], _why(sp, box, False)),
             ("ch6-step", "C-S (discrete design): the same on the nonlinear 1 kHz runs", row["run"],
-             row["numbers"]),
+             row["numbers"], _why(sp, box, True)),
             ("ch6-step", "C-S (continuous design): the LP combination meets PPA, ST, R and no sample "
-             "does, on the linear loop (samples: an earlier run of the search)", hl_c, nums_c),
-            ("ch6-step", "C-S (continuous design): the same on the nonlinear 1 kHz run", hr_c, nums_c)]
+             "does, on the linear loop (samples: an earlier run of the search)", hl_c, nums_c,
+             _why(cont, None, False)),
+            ("ch6-step", "C-S (continuous design): the same on the nonlinear 1 kHz run", hr_c, nums_c,
+             _why(cont, None, True))]
     return md, rows

@@ -29,7 +29,10 @@ B" is judged on the paired differences (holds / fails / not
 distinguishable, :mod:`prr_dyn.simulation.statistics`; docs/experiments.md,
 "Statistics of the report").
 
-It writes into DIR (default ``runs/reproduce``): ``report.md`` (every
+It writes into DIR (default ``runs/reproduce``): ``report.md`` (first a
+summary generated from the results, :func:`summary`: the verdict counts,
+which plant's columns compare with the thesis and why, one line per
+failed claim or check with its cause and a link to its section; then every
 table beside the thesis's numbers, the parameter estimates, the claims
 table), ``claims.json`` (each claim with ``claim``, ``verdict``,
 ``mean_difference``, ``ci95``, ``runs``), figures (``<run>_pose_errors_mm_deg.png``,
@@ -42,8 +45,8 @@ summary of every run.
 to its first :data:`QUICK_DURATION` s (ch6-step's 0.5 s step is kept whole:
 its settling specification needs the end of the motion), 3 repetitions, no figures; the
 report says so at its top, and its numbers are not to be compared with the
-thesis's. The full run's wall time is stated in the README. A progress bar
-over the runs (tqdm, on stderr) shows only on a terminal.
+thesis's. Progress over the runs goes to stderr (:mod:`prr_dyn.progress`:
+a bar on a terminal, plain lines elsewhere).
 """
 from __future__ import annotations
 
@@ -122,6 +125,11 @@ EXCITATION_RUNS = (("excitation-exact", "matched structure, exact encoders", Tru
 EXCITATION_CONTROLLERS = ("as", "adaptive")
 #: Length (s) of every run in ``--quick`` mode, except ch6-step (kept whole).
 QUICK_DURATION = 0.1
+#: The top of a ``--quick`` report.
+QUICK_BANNER = [f"**Quick run** (`prr-dyn reproduce --quick`): every run but ch6-step cut to its "
+                f"first {QUICK_DURATION} s, and no figures. It checks that the pipeline works; its "
+                "numbers are not comparable with the thesis's. Run `prr-dyn reproduce` for "
+                "the report.", ""]
 #: Number of simulations of a full report (the progress bar's total).
 N_RUNS = (sum(len(c) for _, _, c in RUNS) + len(EXCITATION_RUNS) * len(EXCITATION_CONTROLLERS) + 1
           + beyond.N_RUNS)
@@ -229,10 +237,7 @@ def _reproduce(out: Path, quick: bool, bar, n_runs: int) -> dict:
 
     md = ["# prr-dyn: the thesis's experiments reproduced in simulation", ""]
     if quick:
-        md += [f"**Quick run** (`prr-dyn reproduce --quick`): every run but ch6-step cut to its "
-               f"first {QUICK_DURATION} s, and no figures. It checks that the pipeline works; its "
-               "numbers are not comparable with the thesis's. Run `prr-dyn reproduce` for "
-               "the report.", ""]
+        md += QUICK_BANNER
     md += ["Plants (`prr_dyn/simulation/plants.py`): " + ", ".join(f"`{p}`" for p in stats.plants) +
            "; `ideal` is the URDF + thesis drives (14.26 kg reflected motor inertia, 8.29 N s/m "
            "viscous damping that no controller models, 4000 N drive limits). Default encoders "
@@ -250,6 +255,7 @@ def _reproduce(out: Path, quick: bool, bar, n_runs: int) -> dict:
            "`simulate_batch`). The figures, estimates and JSON summaries: one run each "
            "(noise seed 0, plant `ideal`).", ""]
     verdicts, claims, all_runs = [], [], {}
+    sections, thesis_cells = {}, []         # for the summary: headings, (plant, sim, thesis)
     for name, payload, ctrls in RUNS:
         label = _label(name, payload)
         st = experiments.setup(name, payload=payload, mech=mech)
@@ -260,8 +266,13 @@ def _reproduce(out: Path, quick: bool, bar, n_runs: int) -> dict:
         all_runs[label] = runs
         thesis = st.experiment.thesis_table(payload)
         ref = runs[ctrls[0]].setup.reference
-        md += _table(f"## {thesis[0] if thesis else label}: {label} ({st.experiment.title}, "
-                     f"§{st.experiment.section}; {ref.t[-1]:.3f} s)", name, payload, ctrls, stats, thesis)
+        table = _table(f"## {thesis[0] if thesis else label}: {label} ({st.experiment.title}, "
+                       f"§{st.experiment.section}; {ref.t[-1]:.3f} s)", name, payload, ctrls, stats, thesis)
+        sections[label] = heading_of(table)
+        md += table
+        if thesis:
+            thesis_cells += [(p, stats.interval(name, payload, p, c, key).mean, thesis[1][c][key])
+                             for p in stats.plants for c in ctrls if c in thesis[1] for key, _ in ROWS]
         md += ["", f"(mean ± 95 % interval over {n_runs} runs per column.)", ""] + _estimates(runs)
         figs = figures(label, runs)
         md += [""] + [f"![{f.stem}]({f.name})" for f in figs] + [""]
@@ -270,10 +281,16 @@ def _reproduce(out: Path, quick: bool, bar, n_runs: int) -> dict:
             th = runs["as"].summary["theta_error_percent"]
             ok = max(abs(v) for v in th.values()) <= 1.0
             verdicts.append((label, "A-S estimates reach the true masses (≤ 1 %), one run", ok,
-                             ", ".join(f"{k} {v:+.1f} %" for k, v in th.items())))
+                             ", ".join(f"{k} {v:+.1f} %" for k, v in th.items()),
+                             "estimates off by " + ", ".join(f"{k} {v:+.1f} %" for k, v in th.items()
+                                                             if abs(v) > 1.0)
+                             + ": the ch. 5 presets do not excite every parameter (the section "
+                             "on estimator convergence runs an exciting path)"))
     # estimator convergence on the exciting trajectory
     duration = QUICK_DURATION if quick else 6.0
-    md += ["## Estimator convergence on a persistently exciting trajectory (Theorem 2)", "",
+    exc_heading = "Estimator convergence on a persistently exciting trajectory (Theorem 2)"
+    sections.update({key: exc_heading for key, _, _ in EXCITATION_RUNS})
+    md += [f"## {exc_heading}", "",
            "The ch. 5 presets are not persistently exciting (the 0.2 s line has milliseconds of "
            "acceleration, and G = 0 on the horizontal plane): the information matrix of the "
            "prediction regressor has a condition number of ~10⁴-10⁵ on them, its weakest direction "
@@ -301,6 +318,7 @@ def _reproduce(out: Path, quick: bool, bar, n_runs: int) -> dict:
         (out / "json" / "ch6-step-cs.json").write_text(json.dumps(s6, indent=2, default=float))
         from prr_dyn.thesis import ch6_report
         md6, rows6 = ch6_report.section(r6)
+        sections["ch6-step"] = heading_of(md6)
         md += md6
         verdicts += rows6
         all_runs["ch6-step"] = {"cs": r6}
@@ -309,10 +327,11 @@ def _reproduce(out: Path, quick: bool, bar, n_runs: int) -> dict:
         md += ["## ch. 6", "", f"not run: {exc6}", ""]
     # beyond the thesis: the Gough-Stewart platform (prr_dyn.thesis.beyond)
     md_b, runs_b, verdicts_b = beyond.section(out, figures, run)
+    sections[beyond.EXPERIMENT] = heading_of(md_b)
     md += md_b
     verdicts += verdicts_b
     all_runs[beyond.EXPERIMENT] = runs_b
-    md += ["## The thesis's qualitative claims in simulation", "",
+    md += [f"## {CLAIMS_HEADING}", "",
            f"Each comparison on paired differences d = e_A − e_B of the largest max-abs joint "
            f"error (mm) over the same {n_runs} runs (noise seeds × plant variations); "
            "`claims.json` lists them with `claim`, `verdict`, `mean_difference`, `ci95`, `runs`.", "",
@@ -322,12 +341,136 @@ def _reproduce(out: Path, quick: bool, bar, n_runs: int) -> dict:
            f"[{c.ci95[0]:+.5f}, {c.ci95[1]:+.5f}] | {c.runs} |" for c in claims]
     md += ["", "Checks of one run each (noise seed 0, plant `ideal`):", "",
            "| run | check | holds | numbers |", "|---|---|---|---|"]
-    md += [f"| {a} | {b} | {'yes' if c else 'no'} | {d} |" for a, b, c, d in verdicts]
+    md += [f"| {v[0]} | {v[1]} | {'yes' if v[2] else 'no'} | {v[3]} |" for v in verdicts]
     md += ["", f"Wall time {time.perf_counter() - t0:.1f} s."]
+    sections[CLAIMS_SECTION] = CLAIMS_HEADING
     claims = [c.as_dict() for c in claims]
+    lead = summary(claims, verdicts, sections, thesis_ratios(thesis_cells), n_runs,
+                   SensorConfig().resolution / MM, quick)
+    top = 2 + (len(QUICK_BANNER) if quick else 0)       # after the title and the quick run's banner
+    md = md[:top] + lead + md[top:]
     (out / "claims.json").write_text(json.dumps(claims, indent=2))
     (out / "report.md").write_text("\n".join(md) + "\n")
     return {"report": out / "report.md", "runs": all_runs, "claims": claims, "verdicts": verdicts}
+
+
+# ----------------------------------------------------------------- the summary
+#: Key of the claims table in the ``sections`` map of :func:`summary`.
+CLAIMS_SECTION = "claims"
+CLAIMS_HEADING = "The thesis's qualitative claims in simulation"
+
+
+def anchor(heading: str) -> str:
+    """The link target of a markdown heading (GitHub's rule: lower case,
+    punctuation dropped, spaces as hyphens)."""
+    import re
+    return "#" + re.sub(r"[^\w\- ]", "", heading.strip().lower()).replace(" ", "-")
+
+
+def heading_of(lines) -> str | None:
+    """The first level-2 heading of report lines, without its ``## ``."""
+    return next((x[3:] for x in lines if x.startswith("## ")), None)
+
+
+def thesis_ratios(cells) -> dict:
+    """{plant: geometric mean of sim / thesis} over ``cells``, a list of
+    (plant, simulated mean, thesis value) of the table entries (m, mm or
+    deg: a ratio of like quantities); entries with a zero side are left out."""
+    by = {}
+    for plant, sim, th in cells:
+        if sim > 0 and th > 0:
+            by.setdefault(plant, []).append(np.log(sim / th))
+    return {p: float(np.exp(np.mean(v))) for p, v in by.items()}
+
+
+def _plant_of(context: str) -> tuple[str, str]:
+    """(run label, plant) of a claim's ``context`` ("LABEL, plant PLANT")."""
+    label, _, plant = context.partition(", plant ")
+    return label, plant
+
+
+def summary(claims, checks, sections, ratios, n_runs, count_mm, quick=False) -> list:
+    """The report's first section, from its results (no verdict is written in advance).
+
+    Parameters
+    ----------
+    claims : list of dict
+        :meth:`~prr_dyn.simulation.statistics.Claim.as_dict` of every claim
+        (``context``: "LABEL, plant PLANT").
+    checks : list of tuple
+        The single-run checks: (run label, check, holds, numbers) and
+        optionally a fifth element, the cause of a failed check.
+    sections : dict
+        {run label: its section's heading} (links), and
+        :data:`CLAIMS_SECTION` for the claims table.
+    ratios : dict
+        {plant: geometric mean of simulated / thesis error over the tables}
+        (:func:`thesis_ratios`).
+    n_runs : int
+        Runs per claim.
+    count_mm : float
+        One encoder count (mm): differences below it are below what the
+        controllers can measure.
+    quick : bool
+        A ``--quick`` report (says its verdicts mean nothing).
+
+    Returns
+    -------
+    list of str
+        Markdown lines.
+    """
+    from prr_dyn.simulation.statistics import VERDICTS
+
+    def link(label):
+        h = sections.get(label)
+        return f"[{label}]({anchor(h)})" if h else label
+
+    md = ["## Summary", ""]
+    if quick:
+        md += ["*Quick run: the verdicts below come from cut runs and say nothing about the thesis.*", ""]
+    counts = {v: sum(c["verdict"] == v for c in claims) for v in VERDICTS}
+    plants = sorted({_plant_of(c["context"])[1] for c in claims})
+    md += [f"**Claims** (\"A beats B\" on paired runs, {n_runs} per claim, "
+           f"[table]({anchor(sections.get(CLAIMS_SECTION, CLAIMS_HEADING))})): {len(claims)} judged, "
+           + ", ".join(f"{counts[v]} {v}" for v in VERDICTS) + "; per plant: "
+           + "; ".join(f"`{p}` " + ", ".join(
+               f"{sum(c['verdict'] == v and _plant_of(c['context'])[1] == p for c in claims)} {v}"
+               for v in VERDICTS) for p in plants) + ".", ""]
+    n_checks = len(checks)
+    md += [f"**Single-run checks**: {sum(bool(c[2]) for c in checks)} of {n_checks} hold.", ""]
+    if "lab" in ratios and "ideal" in ratios:
+        md += [f"**Which columns compare with the thesis: `lab`.** The thesis measured a laboratory "
+               "P-R-R; the `lab` plant adds what such a rig has and the model leaves out (drive "
+               "friction, a one-sample computation delay, the current-loop lag, payload uncertainty, "
+               "calibration errors: docs/plant.md), `ideal` is the URDF model alone. Over the tables' "
+               f"entries (geometric mean of simulated / thesis), `lab` errors are {ratios['lab']:.2g}× "
+               f"the thesis's and `ideal` errors {ratios['ideal']:.2g}×: `ideal` errors are "
+               f"{ratios['lab'] / ratios['ideal']:.0f}× smaller than `lab` ones. Read `ideal` as what "
+               "the control laws reach on a perfect model, not as a comparison with the thesis.", ""]
+    else:
+        md += ["**Which columns compare with the thesis**: those of the plant closest to the "
+               "laboratory; ratios of simulated to thesis errors: "
+               + (", ".join(f"`{p}` {r:.2g}×" for p, r in ratios.items()) or "none") + ".", ""]
+    bad = [c for c in claims if c["verdict"] == VERDICTS[1]]
+    nos = [c for c in checks if not c[2]]
+    if bad or nos:
+        md += ["**What fails, and why** (one line each):", ""]
+    for c in bad:
+        label, plant = _plant_of(c["context"])
+        d, lo = c["mean_difference"], c["ci95"][0]
+        a_b = c["claim"].split(" (")[0]
+        b = a_b.split(" beats ")[-1]
+        why = (f"the difference, {d:.4f} mm on average, is below one encoder count ({count_mm:.4g} mm): "
+               "the two controllers differ by less than the encoders resolve" if d < count_mm else
+               f"{b}'s error is smaller by {d:.4f} mm on average (95 % interval from {lo:.4f} mm)")
+        where = "" if plant == "lab" else f" (plant `{plant}`: not the comparison with the thesis)"
+        md.append(f"- **fails**: {a_b}, {link(label)}, plant `{plant}`: {why}{where}.")
+    for c in nos:
+        cause = c[4] if len(c) > 4 and c[4] else f"measured: {c[3]}"
+        md.append(f"- **no**: {c[1]}, {link(c[0])}: {cause}.")
+    if bad or nos:
+        md.append("")
+    return md
 
 
 def _cli(args) -> int:
