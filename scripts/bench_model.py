@@ -6,7 +6,7 @@ built-in mechanism.
     python scripts/bench_model.py [--json]
 
 state             mech.state(q_a, v_a): closure from the neutral
-                  configuration, T, Ṫ, H, C, G (the README's first example)
+                  configuration, T, Ṫ, H, C, G (the first example of docs/python.md)
 state_warm        the same warm-started at the solved q (``q_guess``)
 forward_dynamics  q̈ = H⁻¹(τ − Cq̇ − G) given the State
 inverse_dynamics  τ = H q̈ + C q̇ + G given the State

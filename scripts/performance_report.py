@@ -11,7 +11,12 @@ child process with ``--json`` (stdout: the JSON; stderr passes through):
   ``--models`` (the closed loop, compiled against the Python loop);
 * ``python scripts/bench_export.py MODEL --json`` for every model of
   ``--models`` (model queries: Pinocchio, CasADi VM, compiled; cold build);
+* ``python scripts/bench_model.py --json`` (``mech.state`` and the dynamics
+  functions from Python, compiled against Pinocchio back end);
 * ``python scripts/bench_anchors.py --json`` when that script exists.
+
+``--save DIR`` also keeps each benchmark's JSON in DIR (to render again
+later from the files).
 
 With files, it reads saved JSON instead (the output of those commands) and
 recognises each by its keys; a file it does not recognise (e.g. from
@@ -79,6 +84,7 @@ def commands(models: list[str]) -> list[list[str]]:
     """The benchmark command lines, relative to the repository root."""
     cmds = [["python", "scripts/bench_loop.py", models[0], "--json"]]
     cmds += [["python", "scripts/bench_export.py", m, "--json"] for m in models]
+    cmds.append(["python", "scripts/bench_model.py", "--json"])
     if (ROOT / "scripts" / "bench_anchors.py").exists():
         cmds.append(["python", "scripts/bench_anchors.py", "--json"])
     return cmds
@@ -98,9 +104,11 @@ def run_benchmark(cmd: list[str]) -> dict:
 
 
 def kind(data) -> str:
-    """Which benchmark printed ``data``: ``loop``, ``export`` or ``other``."""
+    """Which benchmark printed ``data``: ``loop``, ``export``, ``model`` or ``other``."""
     if not isinstance(data, dict):
         return "other"
+    if data and all(isinstance(v, dict) and {"compiled", "pinocchio"} <= set(v) for v in data.values()):
+        return "model"
     if "controllers" in data and "goals" in data:
         return "loop"
     if "context" in data and "build" in data:
@@ -115,6 +123,8 @@ def command_for(data: dict, path: str) -> str:
         return f"python scripts/bench_loop.py {data.get('model', 'prr')} --json"
     if k == "export":
         return f"python scripts/bench_export.py {data['context'].get('model', 'prr')} --json"
+    if k == "model":
+        return "python scripts/bench_model.py --json"
     return f"(saved JSON: {Path(path).name})"
 
 
@@ -193,6 +203,18 @@ def render_export(d: dict) -> list[str]:
     return lines
 
 
+def render_model(d: dict) -> list[str]:
+    """The Python-side query benchmark's section (µs per call, each back end)."""
+    lines = ["µs per call from Python; `state` solves the closure from the neutral configuration, "
+             "`state_warm` from the solved one.", ""]
+    rows = []
+    for model, r in d.items():
+        for q in r["compiled"]:
+            rows.append([model, q, r["compiled"][q], r["pinocchio"].get(q),
+                         r["pinocchio"][q] / r["compiled"][q] if q in r["pinocchio"] else None])
+    return lines + _table(["model", "query", "compiled µs", "Pinocchio µs", "ratio"], rows)
+
+
 def _leaves(x, prefix=""):
     if isinstance(x, dict):
         for k, v in x.items():
@@ -211,7 +233,7 @@ def render_other(d) -> list[str]:
 
 
 RENDER = {"loop": ("Closed loop", render_loop), "export": ("Model queries and compilation", render_export),
-          "other": ("Other benchmark", render_other)}
+          "model": ("Dynamics queries from Python", render_model), "other": ("Other benchmark", render_other)}
 
 
 def render(results: list[dict], mach: dict, ran_here: bool) -> str:
@@ -248,6 +270,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(ROOT / "docs" / "performance.md"))
     ap.add_argument("--models", nargs="+", default=["prr", "stewart"],
                     help="models to benchmark (bench_loop: the first one)")
+    ap.add_argument("--save", default=None, help="directory to keep each benchmark's JSON in")
     args = ap.parse_args(argv)
     if args.saved:
         results = []
@@ -260,6 +283,11 @@ def main(argv=None) -> int:
                             "load_after": None})
     else:
         results = [run_benchmark(c) for c in commands(args.models)]
+        if args.save:
+            Path(args.save).mkdir(parents=True, exist_ok=True)
+            for k, r in enumerate(results):
+                name = Path(r["command"].split()[1]).stem + "".join(f"_{a}" for a in r["command"].split()[2:-1])
+                (Path(args.save) / f"{k:02d}_{name}.json").write_text(json.dumps(r["data"], indent=2))
     Path(args.out).write_text(render(results, machine(), ran_here=not args.saved))
     print(f"performance_report: wrote {args.out}", file=sys.stderr)
     return 0
