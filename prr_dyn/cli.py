@@ -43,6 +43,9 @@ from prr_dyn.errors import PrrDynError
 
 #: Seconds before ``prr-dyn check`` reports its stages (a short check prints no progress).
 CHECK_DELAY = progress.INTERVAL / 5
+#: Seconds of silence before any command's first progress line off a terminal
+#: (then one at least every ``progress.INTERVAL`` s: no silence beyond 15 s).
+COMMAND_DELAY = 1.2 * progress.INTERVAL
 
 
 def _check(args) -> int:
@@ -111,8 +114,10 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         # off a terminal, a line at least every progress.INTERVAL s whatever the
-        # command does (a compile, one long step); its own progress lines come first
-        with progress.activity(args.command, delay=progress.INTERVAL):
+        # command does (a compile, one long step), the first after COMMAND_DELAY s
+        # (a quick command, or a quick error, prints nothing); the command's own
+        # progress lines take precedence
+        with progress.activity(args.command, delay=COMMAND_DELAY):
             return args.func(args)
     except PrrDynError as exc:
         print(f"prr-dyn: error: {type(exc).__name__}: {exc}", file=sys.stderr)

@@ -101,11 +101,11 @@ class LineProgress:
     def set_description(self, desc: str = "", refresh: bool = True) -> None:
         self.desc = desc
 
-    def close(self) -> None:
-        """End the task: a last line if it printed any."""
+    def close(self, final: bool = True) -> None:
+        """End the task: a last line "(done)" if it printed any and ``final``."""
         if self.closed:
             return
-        if self.last is not None:
+        if self.last is not None and final:
             self.emit(done=True)
         self.closed = True
         with _lock:
@@ -115,8 +115,8 @@ class LineProgress:
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
-        self.close()
+    def __exit__(self, exc_type, exc, tb):
+        self.close(final=exc_type is None)       # an error says so itself: no "(done)"
         return False
 
     # -- lines

@@ -6,6 +6,7 @@ import json
 import pytest
 
 from prr_dyn import cli
+from prr_dyn.progress import PREFIX
 from prr_dyn.thesis import experiments
 from prr_dyn.control import registry
 from prr_dyn.errors import InputValueError
@@ -83,7 +84,8 @@ def test_cli_bad_input_exit_2(capsys):
     for argv in (["run", "ch9"], ["run", "ch4-line", "--controller", "nope"],
                  ["run", "ch4-line", "--payload"], ["run", "ch6-step", "--set", "junk"]):
         assert cli.main(argv) == 2
-        err = capsys.readouterr().err.strip().splitlines()
+        # progress lines (prr_dyn.progress, off a terminal) may precede a slow error
+        err = [x for x in capsys.readouterr().err.strip().splitlines() if not x.startswith(PREFIX)]
         assert len(err) == 1 and err[0].startswith("prr-dyn: error: InputValueError")
 
 

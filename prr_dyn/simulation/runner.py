@@ -272,13 +272,14 @@ def _cli(args) -> int:
                               f"{', '.join(plants.profile_names())})")
     if args.plant_variation < 0:
         raise InputValueError(f"--plant-variation must be >= 0, got {args.plant_variation}")
+    options = _parse_options(args.set)                  # a bad --set before the setup's work
     t0 = time.perf_counter()
     st = experiments.setup(exp, payload=args.payload)
     st.plant = plants.plant_profile(st, args.plant, args.plant_variation)
     run = simulate(exp, args.controller, setup=st, progress=True,   # on stderr: --json keeps stdout clean
                    controller_options=plants.tuned_options(   # the gains tuned on that plant
                        args.plant, args.controller,
-                       exp.controller_options(args.controller, _parse_options(args.set))))
+                       exp.controller_options(args.controller, options)))
     run.plant_profile = (args.plant, args.plant_variation)
     tag = "" if args.plant == "ideal" else f"-{args.plant}{args.plant_variation}"
     out = Path(args.out) if args.out else Path("runs") / (
