@@ -4,11 +4,11 @@ Everything goes to stderr, so stdout stays clean for ``--json`` and pipes.
 
 * On a terminal: a tqdm bar (:func:`bar`), as it always was.
 * When stderr is not a terminal (a log file, CI, a pipe): plain lines,
-  ``[prr-dyn] WHAT: DONE/TOTAL UNITs, ELAPSED s elapsed (STAGE)``, one when a
-  task starts (after its ``delay``), one when its stage changes, one at its
-  end, and one at least every :data:`INTERVAL` seconds while it runs, from a
-  background ticker, so that no command is silent for longer than that even
-  when one step (a compile, one long run) takes minutes.
+  ``[prr-dyn] WHAT: DONE/TOTAL UNITs, ELAPSED s elapsed (STAGE)``: one when
+  the task's stage changes, at least one every :data:`INTERVAL` seconds
+  while it runs (from a background ticker, so even one step that takes
+  minutes, a compile or one long run, is not silent), and a last one,
+  ``(done)``, if it printed any; nothing before its ``delay`` is over.
 
 Three entry points:
 
