@@ -15,8 +15,10 @@ child process with ``--json`` (stdout: the JSON; stderr passes through):
   functions from Python, compiled against Pinocchio back end);
 * ``python scripts/bench_anchors.py --json`` when that script exists.
 
-``--save DIR`` also keeps each benchmark's JSON in DIR (to render again
-later from the files).
+``--save DIR`` also keeps each benchmark's JSON in DIR, wrapped with its
+command, wall time and load averages (``{"command", "wall_s",
+"load_before", "load_after", "data"}``), to render again later from the
+files; such a wrapper is read back as it was measured.
 
 With files, it reads saved JSON instead (the output of those commands) and
 recognises each by its keys; a file it does not recognise (e.g. from
@@ -249,8 +251,15 @@ def render(results: list[dict], mach: dict, ran_here: bool) -> str:
              f"- written {mach['date_utc']}"
              + ("" if ran_here else " from saved JSON (machine fields: the machine that wrote the page)"),
              "- load average (1 / 5 / 15 min) before and after each benchmark: in its section. "
-             "The load counts other jobs on the machine; at a load near or above the core count "
-             "the timings are slower than on an idle machine (about 2x at worst).", ""]
+             "It counts the other jobs on the machine; above the core count they compete with "
+             "the benchmark for the cores, and its times are longer than on an idle machine."]
+    loads = [la[0] for r in results for la in (r.get("load_before"), r.get("load_after")) if la]
+    if loads and mach["cores"]:
+        lo, hi = min(loads), max(loads)
+        lines.append(f"- this page: 1-min load average {lo:.1f} to {hi:.1f} on {mach['cores']} cores"
+                     + (f", up to {hi / mach['cores']:.1f} jobs per core: a shared, busy machine"
+                        if hi > mach["cores"] else ""))
+    lines.append("")
     for r in results:
         title, fn = RENDER[kind(r["data"])]
         d = r["data"] if isinstance(r["data"], dict) else {}
@@ -276,6 +285,9 @@ def main(argv=None) -> int:
         results = []
         for f in args.saved:
             data = json.loads(Path(f).read_text())
+            if isinstance(data, dict) and {"command", "data"} <= set(data):    # written by --save
+                results.append(data)
+                continue
             # bench_loop records its own load average; the others do not
             la = data.get("load_average_1min") if isinstance(data, dict) else None
             results.append({"command": command_for(data, f) if isinstance(data, dict) else f, "data": data,
@@ -287,7 +299,7 @@ def main(argv=None) -> int:
             Path(args.save).mkdir(parents=True, exist_ok=True)
             for k, r in enumerate(results):
                 name = Path(r["command"].split()[1]).stem + "".join(f"_{a}" for a in r["command"].split()[2:-1])
-                (Path(args.save) / f"{k:02d}_{name}.json").write_text(json.dumps(r["data"], indent=2))
+                (Path(args.save) / f"{k:02d}_{name}.json").write_text(json.dumps(r, indent=2))
     Path(args.out).write_text(render(results, machine(), ran_here=not args.saved))
     print(f"performance_report: wrote {args.out}", file=sys.stderr)
     return 0

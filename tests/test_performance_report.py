@@ -65,3 +65,14 @@ def test_model_queries_are_rendered(tmp_path):
     pr.main([str(f), "--out", str(out)])
     page = out.read_text()
     assert "Command: `python scripts/bench_model.py --json`" in page and "| prr | state | 6 | 300 | 50 |" in page
+
+
+def test_a_saved_wrapper_keeps_command_wall_time_and_load(tmp_path):
+    f = tmp_path / "00_bench_loop_prr.json"
+    f.write_text(json.dumps({"command": "python scripts/bench_loop.py prr --json", "wall_s": 40.0,
+                             "load_before": [9.0, 8.0, 7.0], "load_after": [3.0, 2.0, 1.0], "data": LOOP}))
+    out = tmp_path / "p.md"
+    pr.main([str(f), "--out", str(out)])
+    page = out.read_text()
+    assert "(40 s wall). Load average before: 9.00 / 8.00 / 7.00; after: 3.00 / 2.00 / 1.00." in page
+    assert "1-min load average 3.0 to 9.0 on" in page
