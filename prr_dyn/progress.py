@@ -259,9 +259,26 @@ def activity(desc: str, *, enabled: bool = True, delay: float = 0.0, stream=None
     """Progress of an uncounted task with stages (``stage("loading")``).
 
     On a terminal it prints nothing; elsewhere, a line per stage and one at
-    least every ``interval`` s (:class:`LineProgress`). Parameters as
-    :func:`bar`. Returns an object with ``stage(str)`` and ``close()``, also
-    a context manager."""
+    least every ``interval`` s (:class:`LineProgress`).
+
+    Parameters
+    ----------
+    desc : str
+        What the task is.
+    enabled : bool
+        False: report nothing.
+    delay : float
+        Seconds (wall) of silence at the start: short tasks stay silent.
+    stream : file, optional
+        Where to write (default ``sys.stderr``).
+    interval : float, optional
+        Longest silence (s) (default :data:`INTERVAL`).
+
+    Returns
+    -------
+    object
+        ``stage(str)``, ``close()``; a context manager.
+    """
     stream = sys.stderr if stream is None else stream
     if not enabled or _is_terminal(stream):
         return _Silent()

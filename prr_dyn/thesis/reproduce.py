@@ -361,21 +361,54 @@ CLAIMS_HEADING = "The thesis's qualitative claims in simulation"
 
 
 def anchor(heading: str) -> str:
-    """The link target of a markdown heading (GitHub's rule: lower case,
-    punctuation dropped, spaces as hyphens)."""
+    """The link target of a markdown heading.
+
+    Parameters
+    ----------
+    heading : str
+        The heading's text, without its ``#`` marks.
+
+    Returns
+    -------
+    str
+        ``#`` and the heading by GitHub's rule: lower case, punctuation
+        dropped, spaces as hyphens.
+    """
     import re
     return "#" + re.sub(r"[^\w\- ]", "", heading.strip().lower()).replace(" ", "-")
 
 
 def heading_of(lines) -> str | None:
-    """The first level-2 heading of report lines, without its ``## ``."""
+    """The first level-2 heading of report lines.
+
+    Parameters
+    ----------
+    lines : list of str
+        Markdown lines of a report section.
+
+    Returns
+    -------
+    str or None
+        The heading's text without its ``## ``, None if there is none.
+    """
     return next((x[3:] for x in lines if x.startswith("## ")), None)
 
 
 def thesis_ratios(cells) -> dict:
-    """{plant: geometric mean of sim / thesis} over ``cells``, a list of
-    (plant, simulated mean, thesis value) of the table entries (m, mm or
-    deg: a ratio of like quantities); entries with a zero side are left out."""
+    """How far each plant's simulated errors are from the thesis's.
+
+    Parameters
+    ----------
+    cells : list of tuple
+        (plant, simulated mean, thesis value) of every table entry that has
+        a thesis value (mm or deg; each ratio is of like quantities).
+
+    Returns
+    -------
+    dict
+        {plant: geometric mean of simulated / thesis} (dimensionless);
+        entries with a zero or negative side are left out.
+    """
     by = {}
     for plant, sim, th in cells:
         if sim > 0 and th > 0:
