@@ -19,8 +19,9 @@ only for a profile other than ``ideal``):
 * ``metrics.json``: the metrics, gains, ``wall_s`` and ``real_time_factor``.
 
 ``--json`` prints the metrics plus ``wall_s`` and ``real_time_factor`` on
-stdout. A progress bar (tqdm) appears on stderr once a run has taken more
-than a second, only on a terminal and never with ``--json``. Bad input (unknown experiment or controller, bad
+stdout. Progress goes to stderr once a run has taken more than a second
+(:mod:`prr_dyn.progress`: a bar on a terminal, plain lines elsewhere), so
+``--json`` output stays clean. Bad input (unknown experiment or controller, bad
 options) raises :class:`~prr_dyn.errors.InputValueError`: one line on
 stderr, exit status 2.
 """

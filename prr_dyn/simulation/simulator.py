@@ -171,8 +171,9 @@ class Simulator:
         law cannot follow it exactly (nq ≠ nv, or an A-S projection that is
         not a clip: :func:`prr_dyn.control.laws.unsupported`). ``compiled=True`` requires the
         compiled loop (:class:`InputValueError` if the controller has no law).
-        ``progress``: a bar on stderr for the Python loop
-        (:func:`prr_dyn.progress.bar`: terminal only, after 1 s of wall time;
+        ``progress``: progress on stderr for the Python loop
+        (:func:`prr_dyn.progress.bar`: after 1 s of wall time; a bar on a
+        terminal, plain lines elsewhere;
         a compiled run is a few calls of ≤ 100 samples and shows none)."""
         start = self.start(reference, steps=steps, q0=q0, dq0=dq0, q_guess=q_guess)
         if compiled is not False:
