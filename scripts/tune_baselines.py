@@ -6,7 +6,7 @@ protocol and its criterion).
 controllers' model along every P-R-R preset (the basis of the force limit).
 
 Run: ``python scripts/tune_baselines.py [--controllers pid ct] [--quick] [--json]``
-(a progress bar on stderr, terminal only, not with ``--json``).
+(progress on stderr: a bar on a terminal, plain lines elsewhere).
 """
 from __future__ import annotations
 

@@ -205,8 +205,8 @@ def reproduce(out="runs/reproduce", progress: bool = True, quick: bool = False,
     comparison on every plant (default :data:`~prr_dyn.thesis.repeated.DEFAULT_RUNS`,
     :data:`~prr_dyn.thesis.repeated.QUICK_RUNS` with ``quick``); ``quick``:
     every run but ch6-step cut to :data:`QUICK_DURATION` s, and no figures
-    (a smoke test of the whole pipeline); ``progress``: one bar over the
-    runs on stderr (terminal only)."""
+    (a smoke test of the whole pipeline); ``progress``: progress over the
+    runs on stderr (:mod:`prr_dyn.progress`: a bar on a terminal, lines elsewhere)."""
     from prr_dyn.simulation.plants import profile_names
     runs = repeated.check_runs((repeated.QUICK_RUNS if quick else repeated.DEFAULT_RUNS)
                                if runs is None else runs)
