@@ -27,8 +27,9 @@ only for a profile other than ``ideal``):
   ``--no-animation`` leaves it out).
 
 ``--json`` prints the metrics plus ``wall_s`` and ``real_time_factor`` on
-stdout. A progress bar (tqdm) appears on stderr once a run has taken more
-than a second, only on a terminal and never with ``--json``. Bad input (unknown experiment or controller, bad
+stdout. Progress goes to stderr once a run has taken more than a second
+(:mod:`prr_dyn.progress`: a bar on a terminal, plain lines elsewhere), so
+``--json`` output stays clean. Bad input (unknown experiment or controller, bad
 options) raises :class:`~prr_dyn.errors.InputValueError`: one line on
 stderr, exit status 2.
 """
@@ -364,13 +365,14 @@ def _cli(args) -> int:
                               f"{', '.join(plants.profile_names())})")
     if args.plant_variation < 0:
         raise InputValueError(f"--plant-variation must be >= 0, got {args.plant_variation}")
+    options = _parse_options(args.set)                  # a bad --set before the setup's work
     t0 = time.perf_counter()
     st = experiments.setup(exp, payload=args.payload)
     st.plant = plants.plant_profile(st, args.plant, args.plant_variation)
-    run = simulate(exp, args.controller, setup=st, progress=not args.json,
+    run = simulate(exp, args.controller, setup=st, progress=True,   # on stderr: --json keeps stdout clean
                    controller_options=plants.tuned_options(   # the gains tuned on that plant
                        args.plant, args.controller,
-                       exp.controller_options(args.controller, _parse_options(args.set))))
+                       exp.controller_options(args.controller, options)))
     run.plant_profile = (args.plant, args.plant_variation)
     tag = "" if args.plant == "ideal" else f"-{args.plant}{args.plant_variation}"
     out = Path(args.out) if args.out else Path("runs") / (

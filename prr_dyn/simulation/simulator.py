@@ -204,9 +204,10 @@ class Simulator:
         law cannot follow it exactly (nq ≠ nv, or an A-S projection that is
         not a clip: :func:`prr_dyn.control.laws.unsupported`). ``compiled=True`` requires the
         compiled loop (:class:`InputValueError` if the controller has no law).
-        ``progress``: a bar on stderr for the Python loop
-        (:func:`prr_dyn.progress.bar`: terminal only, after 1 s of wall time;
-        a compiled run is a few calls of ≤ 100 samples and shows none).
+        ``progress``: progress on stderr for the Python loop
+        (:func:`prr_dyn.progress.bar`: after 1 s of wall time; a bar on a
+        terminal, plain lines elsewhere; a compiled run is a few calls of
+        ≤ 100 samples and shows none).
 
         Parameters
         ----------
@@ -222,7 +223,7 @@ class Simulator:
         q_guess : array_like, shape (nq,), optional
             Warm start of the initial closure solve.
         progress : bool, optional
-            Progress bar on stderr (Python loop only).
+            Progress on stderr (Python loop only).
         label : str, optional
             Label of the progress bar; default the controller's name.
         compiled : bool, optional
