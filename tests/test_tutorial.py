@@ -2,9 +2,8 @@
 empty directory (file blocks written, shell blocks through bash, Python
 blocks in one namespace).
 
-A block marked ``<!-- file: NAME -->`` is written to NAME; one marked
-``<!-- needs: prr-dyn view -->`` is skipped only when the ``view`` command
-does not exist. Every shell command must exit with status 0 (bash -e).
+A block marked ``<!-- file: NAME -->`` is written to NAME. Every shell
+command must exit with status 0 (bash -e).
 
 The tutorial's mechanism is new to the compile cache, so a cold run compiles
 its model, step and loop libraries (about a minute on 2 cores). To keep the
@@ -33,12 +32,6 @@ def blocks(text: str) -> list[tuple[str, str, str]]:
     return [(m["tag"] or "", m["lang"], m["body"]) for m in BLOCK.finditer(text)]
 
 
-def has_command(name: str) -> bool:
-    from prr_dyn.cli import build_parser
-    sub = next(a for a in build_parser()._actions if a.dest == "command")
-    return name in sub.choices
-
-
 def tutorial_cache() -> str:
     if os.environ.get("PRR_DYN_TUTORIAL_CACHE"):
         return os.environ["PRR_DYN_TUTORIAL_CACHE"]
@@ -58,12 +51,9 @@ def test_tutorial_runs(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     env = dict(os.environ, PATH=os.pathsep.join([str(Path(sys.executable).parent), os.environ["PATH"]]))
     namespace: dict = {"__name__": "tutorial"}
-    skipped = []
     for tag, lang, body in blocks(PAGE.read_text()):
         if tag.startswith("file:"):
             Path(tag.split(":", 1)[1].strip()).write_text(body)
-        elif tag.startswith("needs: prr-dyn ") and not has_command(tag.split()[-1]):
-            skipped.append(body.strip())
         elif lang == "sh":
             proc = subprocess.run(["bash", "-e", "-c", body], cwd=tmp_path, env=env, text=True,
                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, timeout=600)
@@ -77,5 +67,4 @@ def test_tutorial_runs(tmp_path, monkeypatch):
     assert (tmp_path / "rpr3_c" / "rpr3_dyn.h").is_file() and (tmp_path / "rpr3.xml").is_file()
     exp = __import__("yaml").safe_load((tmp_path / "rpr3-triangle.yaml").read_text())
     assert set(exp["controllers"]) == {"pid", "ct", "sync", "as", "adaptive"}
-    if skipped:
-        print("skipped (command absent):", skipped)
+    assert "<html" in (tmp_path / "rpr3-view.html").read_text()[:2000].lower()
