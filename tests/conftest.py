@@ -26,8 +26,13 @@ def private_compile_cache(tmp_path_factory):
     """Compiled libraries go to a temporary directory of this session
     (``$PRR_DYN_CACHE``, read by :func:`prr_dyn.cache.cache_dir`),
     never into the user's cache; subprocesses started by the tests inherit it.
-    Each built-in mechanism is compiled once per session (~2 s each)."""
-    path = tmp_path_factory.mktemp("prr_dyn_cache")
+    Each built-in mechanism is compiled once per session (~2 s each).
+    ``$PRR_DYN_TEST_CACHE``, if set, names the directory instead: the
+    mutation check (scripts/mutation_check.py) shares one cache over its
+    runs (a library's cache name carries a hash of its generated source)."""
+    import os
+    shared = os.environ.get("PRR_DYN_TEST_CACHE")
+    path = Path(shared) if shared else tmp_path_factory.mktemp("prr_dyn_cache")
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("PRR_DYN_CACHE", str(path))
         yield path

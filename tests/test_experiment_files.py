@@ -57,6 +57,16 @@ def test_bad_fields_are_named(changes, field):
         parse(**changes)
 
 
+def test_angles_in_degrees_are_converted_to_radians():
+    """units.angle: deg scales the angular coordinates only (90° = π/2 rad,
+    −45° = −π/4 rad), lengths by their own unit; rad is the default."""
+    e = parse(coordinates=["x", "rz"], units={"length": "mm", "angle": "deg"},
+              vertices=[[10, 90], [20, -45]])
+    np.testing.assert_allclose(e.vertices, [[0.01, np.pi / 2], [0.02, -np.pi / 4]], rtol=1e-15)
+    e = parse(coordinates=["x", "rz"], units={"length": "m"}, vertices=[[0.01, 0.5], [0.02, 1.0]])
+    np.testing.assert_allclose(e.vertices, [[0.01, 0.5], [0.02, 1.0]], rtol=0)
+
+
 def test_wrong_coordinates_and_unknown_links_are_named_at_setup(five_bar):
     with pytest.raises(ExperimentFileError, match="field 'coordinates'"):
         experiment.setup(parse(coordinates=["x", "y"]), mech=five_bar)

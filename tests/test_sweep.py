@@ -66,6 +66,22 @@ def test_seed_derives_from_the_key_not_the_order():
     assert keys.RunSpec("ch5-line", False, "as", (), "ideal", 3, 7).plant_variation == 7
 
 
+def test_plant_variation_is_shared_across_experiments_and_controllers():
+    """The documented pairing of plants (keys module docstring): without a
+    variation in the spec, replicate r is the same plant draw in every
+    experiment, payload and controller and under any gains; another replicate
+    or another plant profile is another draw."""
+    ref = keys.RunSpec("ch5-line", False, "as", (("bandwidth", 100.0),), "lab", 2)
+    for other in (keys.RunSpec("ch4-quad", False, "as", (("bandwidth", 100.0),), "lab", 2),
+                  keys.RunSpec("ch5-line", True, "pid", (), "lab", 2),
+                  keys.RunSpec("ch6-step", False, "cs", (("bandwidth", 50.0),), "lab", 2)):
+        assert other.key != ref.key                     # other runs ...
+        assert other.plant_variation == ref.plant_variation, other   # ... of the same plant
+    assert keys.RunSpec("ch5-line", False, "as", (), "lab", 3).plant_variation != ref.plant_variation
+    assert keys.RunSpec("ch5-line", False, "as", (), "ideal", 2).plant_variation != ref.plant_variation
+    assert 0 <= ref.plant_variation < keys.VARIATION_RANGE
+
+
 def test_rows_do_not_depend_on_the_order_of_the_runs():
     """The runs of a spec, shuffled, give each run the same row bit for bit
     (the groups, batches and threads differ)."""
