@@ -420,12 +420,23 @@ def test_joint_errors_name_the_joint(tmp_path, old, new, error, match):
         prr_dyn.load(write(tmp_path, edit_joint("elbow_1", old, new)))
 
 
-def test_limit_without_bounds_is_not_rejected_by_validation():
-    """Pinocchio accepts a <limit> without lower/upper; so does the validation."""
-    from lxml import etree
-    from prr_dyn.model import validation
+def test_limit_without_bounds_is_not_rejected_by_validation(tmp_path):
+    """Pinocchio accepts a <limit> without lower/upper; so does the
+    validation: the joint loads unbounded (±inf) with its effort limit, where
+    the same element with lower > upper is refused."""
+    import prr_dyn
     text = edit_joint("elbow_1", LIMIT, '<limit effort="20" velocity="20"/>')
-    validation.validate_urdf(etree.fromstring(text.encode()), "m.urdf")
+    path = tmp_path / "m.urdf"
+    path.write_text(text)
+    mech = prr_dyn.load(path)
+    j = mech.model.getJointId("elbow_1")
+    iq, iv = mech.model.idx_qs[j], mech.model.idx_vs[j]
+    assert (mech.model.lowerPositionLimit[iq], mech.model.upperPositionLimit[iq]) == (-np.inf, np.inf)
+    assert mech.model.effortLimit[iv] == 20.0
+    bad = tmp_path / "bad.urdf"
+    bad.write_text(edit_joint("elbow_1", LIMIT, '<limit lower="1" upper="0" effort="20" velocity="20"/>'))
+    with pytest.raises(errors.JointDefinitionError, match="lower limit 1 > upper limit 0"):
+        prr_dyn.load(bad)
 
 
 def test_joint_named_like_a_link_resolves_to_the_link(tmp_path, five_bar):

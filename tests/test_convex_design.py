@@ -209,11 +209,12 @@ def test_design_reproduces_the_thesis_pattern(des, ddes, kind):
     """No sample meets all three specifications; the combination does, on
     the design's linear loop; λ is a convex combination with every sample used."""
     des = des if kind == "continuous" else ddes
-    t = des.table()
+    psi = des.problem.bounds           # the specifications' bounds ψ (6.13)-(6.19)
     for s in des.samples:
-        assert not all(t[s.name][k]["met"] for k in specs.SPEC_NAMES)
-        assert any(t[s.name][k]["met"] for k in specs.SPEC_NAMES)
-    assert all(t["combination"][k]["met"] for k in specs.SPEC_NAMES)
+        v = des.values[s.name]         # evaluated on the loop closed with the sample
+        assert not all(v[k] <= psi[k] for k in specs.SPEC_NAMES)
+        assert any(v[k] <= psi[k] for k in specs.SPEC_NAMES)
+    assert all(des.values["combination"][k] <= psi[k] for k in specs.SPEC_NAMES)
     assert des.lp.feasible and np.all(des.lp.lam > 0)
     # the combination's values are at most the LP's guarantee Φλ (Jensen)
     for i, k in enumerate(specs.SPEC_NAMES):
@@ -451,8 +452,13 @@ def test_report_section_and_claim_rows(cs_run):
     text = "\n".join(md)
     assert "Design on the 1 kHz loop" in text and "Continuous design (diagnostic" in text
     assert "| payload |" in text and text.count("| vertex(") == 16
-    rob = cs_run.summary["specs"]["robustness"]
-    box_ok = all(r["PPA"]["met"] and r["ST"]["met"] for r in rob.values())
+    # the verdict on the runs, from the runs' values and the design's bounds ψ
+    # (not from the report's flags): PPA and ST on the nominal run and on every
+    # run of the box and the payload
+    psi = cs_run.controller.design.problem.bounds
+    sp = cs_run.summary["specs"]
+    runs = list(sp["robustness"].values()) + [sp["loops"]["combination"]["nonlinear"]]
+    box_ok = all(r[k]["value"] <= psi[k] for r in runs for k in ("PPA", "ST"))
     verdict = {(r[1].split(":")[0], "run" in r[1].split(":")[1].split("(")[0]): r[2] for r in rows}
     assert verdict == {("C-S (discrete design)", False): True, ("C-S (discrete design)", True): box_ok,
                        ("C-S (continuous design)", False): True,

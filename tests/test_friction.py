@@ -1,6 +1,5 @@
 """Drive friction model (prr_dyn.model.friction): the linear form the
 regressor uses equals the force the plant applies."""
-import casadi as ca
 import numpy as np
 import pytest
 
@@ -9,17 +8,35 @@ from prr_dyn.model.friction import DriveFriction
 
 
 def test_basis_times_coefficients_is_the_force():
+    """The linear form the regressor uses (basis · coefficients) is the force
+    the plant applies: the identification's columns and the plant's
+    friction are two codes of docs/plant.md's f(v)."""
     fr = DriveFriction.make(3, viscous=[8.0, 9.0, 10.0], coulomb=[20.0, 25.0, 30.0],
                             static=[30.0, 35.0, 40.0], stribeck_velocity=0.01, smoothing=1e-3)
     v = np.array([-0.2, 3e-4, 0.015])
-    f = fr.force(v)
     lin = np.einsum("ij,ij->i", fr.basis(v), fr.coefficients)
-    # the two are the same expression rearranged: round-off of O(40 N) terms
-    assert np.allclose(f, lin, rtol=0, atol=1e-12)
-    # CasADi symbols give the same numbers
-    x = ca.SX.sym("v", 3)
-    g = ca.Function("g", [x], [fr.force(x)])
-    assert np.allclose(np.asarray(g(v)).ravel(), f, rtol=0, atol=1e-12)
+    # the same terms summed in another order: round-off of O(40 N) terms
+    np.testing.assert_allclose(fr.force(v), lin, rtol=0, atol=1e-12)
+
+
+def test_force_in_its_limiting_regimes():
+    """f(v) = b v + tanh(v/ε)[F_c + (F_s − F_c) e^{−(v/v_s)²}] (docs/plant.md)
+    in the regimes where it is known without the formula: far above v_s only
+    b v + F_c is left (v = 10 v_s: e^{−100} < 1e-43, tanh(v/ε) = 1 in double
+    precision); between ε and v_s the break-away force F_s (v = v_s/100 =
+    100 ε: e^{−(v/v_s)²} = 1 − 1e-4, tanh = 1: within 1.1e-4 of F_s − F_c); below ε
+    the linear stick b v + (F_s/ε) v (tanh x = x − x³/3: 1e-4 relative at
+    x = 1/60); f(0) = 0; odd."""
+    b, Fc, Fs, vs, eps = 8.0, 20.0, 30.0, 0.01, 1e-6
+    fr = DriveFriction.make(1, viscous=b, coulomb=Fc, static=Fs, stribeck_velocity=vs, smoothing=eps)
+    f = lambda v: float(fr.force(np.array([v]))[0])
+    assert f(0.1) == pytest.approx(b * 0.1 + Fc, rel=1e-14, abs=0)
+    assert f(vs / 100) == pytest.approx(b * vs / 100 + Fs, rel=0, abs=1.1e-4 * (Fs - Fc))
+    v = eps / 60
+    assert f(v) == pytest.approx(b * v + Fs * v / eps, rel=1e-4)
+    assert f(0.0) == 0.0
+    for v in (3e-7, 2e-3, 0.5):
+        assert f(-v) == -f(v)
 
 
 def test_friction_opposes_motion_and_dips_past_break_away():

@@ -22,6 +22,8 @@ from prr_dyn.thesis import experiments
 from prr_dyn.thesis import prr as prr_mod
 
 DT = 1e-3
+#: the model queries of the expected values: Pinocchio's algorithms, not the compiled back end
+PIN = "pinocchio"
 
 
 def matched(mech, sensors=None):
@@ -47,7 +49,7 @@ def sliced(ref, k0, N):
 
 def h_hat(mech, plant, q, v=None):
     """Ĥ = H + diag(armature), C, G of the controllers' model at (q, v), by Pinocchio."""
-    s = mech.state(q, np.zeros(mech.n) if v is None else v)
+    s = mech.state(q, np.zeros(mech.n) if v is None else v, backend=PIN)
     return s.H + np.diag(plant.armature), s.C, s.G
 
 
@@ -79,7 +81,7 @@ def test_pid_integral_removes_constant_disturbance(five_bar, five_bar_hold):
     e^{-24}·(polynomial) after 0.4 s, so 1 % of the PD's offset G/K_p is a loose bound."""
     q0, out = five_bar_hold
     ctrl, res = out["pid"]
-    G = five_bar.state(q0, np.zeros(five_bar.n)).G
+    G = five_bar.state(q0, np.zeros(five_bar.n), backend=PIN).G
     assert np.all(np.abs(G) > 0.1)                  # the disturbance is there
     offset = np.abs(G / ctrl.kp)
     assert np.all(np.abs(q0 - res.q[-1]) < 1e-2 * offset)
@@ -94,7 +96,7 @@ def test_pid_proportional_gain_balances_gravity(five_bar, five_bar_hold):
     q0, out = five_bar_hold
     ctrl, res = out["pd"]
     e = q0 - res.q[-1]
-    G = five_bar.state(res.q[-1], np.zeros(five_bar.n)).G
+    G = five_bar.state(res.q[-1], np.zeros(five_bar.n), backend=PIN).G
     np.testing.assert_allclose(ctrl.kp * e, G, rtol=1e-3)
     assert np.all(np.sign(e) == np.sign(G))         # it sags the way gravity pulls
 
@@ -187,11 +189,7 @@ def test_sync_coupling_of_a_disturbed_joint(prr, line):
         runs[key] = (ctrl, sim.run(ctrl, ref, q0=ref.q[0] + offset, progress=False))
     ctrl, res = runs["sync"]
     y0 = res.y[0]
-    geom = prr_mod.geometry(prr)
-    Jp = prr_mod.jacobian_p(geom, task_pose(prr.state(y0, np.zeros(3))), q=y0)
-    Jpd = prr_mod.jacobian_p(geom, ref.x[0], q=ref.q[0])
-    M = np.eye(3) - Jp @ np.linalg.inv(Jpd)
-    E0 = M @ ref.dq[0] / max(np.abs(M).sum(axis=1).max(), ctrl.sync.zeta)
+    E0 = coupling_E(prr, y0, ref, 0, ctrl.sync.zeta)
     e0 = y0 - ref.q[0]
     H, _, G = h_hat(prr, plant, y0)
     K = ctrl.kr @ np.diag(ctrl.lam) + ctrl.ke
@@ -282,6 +280,54 @@ def test_estimator_prediction_update_descends_its_error_gradient(update_data):
     bound = np.abs(P).sum(axis=1).max()
     np.testing.assert_allclose(pb.item(), bound, rtol=1e-10)
     np.testing.assert_allclose(lam_n.item(), d["lam0"] * max(0.0, 1 - bound / d["k0"]), rtol=1e-10)
+
+
+def coupling_E(prr, y, ref, k, zeta):
+    """E of (3.5) at reading y against reference sample k, J_p by the analytic (4.7)."""
+    geom = prr_mod.geometry(prr)
+    Jp = prr_mod.jacobian_p(geom, task_pose(prr.state(y, np.zeros(3), backend=PIN)), q=y)
+    Jpd = prr_mod.jacobian_p(geom, ref.x[k], q=ref.q[k])
+    M = np.eye(3) - Jp @ np.linalg.inv(Jpd)
+    return M @ ref.dq[k] / max(np.abs(M).sum(axis=1).max(), zeta)
+
+
+@pytest.mark.parametrize("name", ["as", "adaptive"])
+def test_first_estimator_update_of_a_run_is_the_tracking_gradient_step(prr, line, with_masses, name):
+    """The compiled law's first sample of a run started in ch4-line's cruise,
+    0.5 mm off on joint 1 (at rest, exact sensors, matched plant). Sample 0
+    has no prediction data (W = 0), so (5.8) is the explicit tracking step
+    θ̂₀ − θ̂(0) = −Δt P̄ Y_dᵀ r̄₀, P̄ = S (e^{−λ(0)Δt} Q(0))⁻¹ S, Q(0) = I/p₀,
+    λ(0) from (5.10), r̄₀ = Λ e*₀ (ė̂ = 0), e*₀ = e₀ + Γ E₀. Y_dᵀ r̄₀ is the
+    gradient over θ of r̄₀ᵀ τ_d(θ), τ_d = H(y₀) q̈_d + C(y₀, q̇_d) q̇_d + G of
+    the mechanism *with those masses* (Pinocchio on an edited URDF: no
+    regressor, no symbolic layer), a difference per unit mass — exact, τ_d
+    being affine in the masses. rtol 1e-6: the mass differences of 1 kg
+    cancel the fixed part of H (O(10 kg)) to ~1e-15 relative, and the
+    edited URDF's masses are printed to 17 digits."""
+    from prr_dyn.identification.parameters import THESIS_GROUPS
+    k0 = int(np.argmax(np.abs(line.reference.dq).max(axis=1)))
+    ref = sliced(line.reference, k0, 2)
+    plant, sim = matched(prr)
+    ctrl = controller(prr, plant, sim, ref, name, experiment=line.experiment)
+    res = sim.run(ctrl, ref, q0=ref.q[0] + np.array([0.5e-3, 0.0, 0.0]), progress=False)
+    est = ctrl.estimator
+    theta0 = est.theta0
+    y0 = res.y[0]
+    e0 = y0 - ref.q[0]
+    rbar = ctrl.lam * (e0 + ctrl.gamma * coupling_E(prr, y0, ref, 0, ctrl.sync.zeta))
+
+    def tau_d(theta):
+        masses = {link: m for (group, links), m in zip(THESIS_GROUPS.items(), theta) for link in links}
+        s = with_masses("prr", masses).state(y0, ref.dq[0])
+        return s.H @ ref.ddq_hold[0] + s.C @ ref.dq[0] + s.G
+    base_tau = tau_d(theta0)
+    grad = np.array([rbar @ (tau_d(theta0 + e) - base_tau) for e in np.eye(3)])
+    lam = est.lambda0 * max(0.0, 1 - est.p0 / est.k0)
+    S = np.diag(est.scale)
+    P = S @ np.linalg.inv(np.exp(-lam * DT) * np.eye(3) / est.p0) @ S
+    step = ctrl.history["theta_hat"][0] - theta0
+    assert np.abs(step).max() > 1e-9                         # kg: the estimate moves
+    np.testing.assert_allclose(step, -DT * P @ grad, rtol=1e-6)
 
 
 # -- C-S: the discrete K̄*_d and the computed-torque outer loop (6.21) -------------------

@@ -233,38 +233,60 @@ def test_batch_runs_plants_with_different_friction(prr):
     assert b.metrics["max_abs_error_x_mm"][1] > b.metrics["max_abs_error_x_mm"][0]
 
 
+def _stick_rate_by_hand(mech, friction, dt):
+    """h max(F_s, F_c) / (ε m_i) per drive, m_i = 1/(H + J)⁻¹_ii the apparent
+    mass at neutral with the other joints free (docs/plant.md, "Integrator"),
+    H by Pinocchio's crba through the closure (``mech.state``)."""
+    H = mech.state(mech.neutral[mech.idx_qa], backend="pinocchio").H + np.diag(mech.drive_armature)
+    return dt * np.maximum(friction.static, friction.coulomb) * np.diag(np.linalg.inv(H)) \
+        / friction.smoothing
+
+
 def test_lab_profile_draws_depend_on_the_variation_only(prr):
-    """The lab plant: same variation → same plant; another variation →
-    another carried mass, within ±PAYLOAD_TOLERANCE of the platform's;
-    friction and delay as declared by the profile."""
+    """The lab plant as docs/plant.md specifies it: same variation → same
+    plant; the carried mass (the task frame's body) uniform within ± 2 % of
+    the platform's over the variations, every other body unchanged; 40 N
+    Coulomb friction on each slider and its 50 N s/m added to the viscous
+    part; a delay of 1 sample; a stick rate below 1 (one accurate RK4 substep)."""
     st = experiments.setup("ch4-line", mech=prr)
-    a, a2, b = (plants.plant_profile(st, "lab", k) for k in (3, 3, 4))
+    a, a2 = (plants.plant_profile(st, "lab", 3) for _ in range(2))
     np.testing.assert_array_equal(a.pi, a2.pi)
     j = prr.model.frames[prr.task_frame].parentJoint
     m0 = st.plant.pi[10 * (j - 1)]
-    dm = [p.pi[10 * (j - 1)] - m0 for p in (a, b)]
-    assert dm[0] != dm[1]
-    assert max(abs(d) for d in dm) <= plants.PAYLOAD_TOLERANCE * m0
+    draws = [plants.plant_profile(st, "lab", k) for k in range(16)]
+    rel = np.array([(p.pi[10 * (j - 1)] - m0) / m0 for p in draws])
+    assert np.abs(rel).max() <= 0.02                       # docs/plant.md: ± 2 %
+    # 16 uniform draws: the range covers more than a third of the ± 2 % band
+    # unless the draws are not spread (P < 1e-6 for a uniform law)
+    assert rel.max() - rel.min() > 0.04 / 3 and len(set(rel)) == 16
     others = np.delete(np.arange(st.plant.pi.size), np.arange(10 * (j - 1), 10 * j))
     np.testing.assert_array_equal(a.pi[others], st.plant.pi[others])
-    assert a.delay == plants.LAB_DELAY == 1
-    np.testing.assert_allclose(a.friction.coulomb, plants.PRR_SLIDER.coulomb)
-    np.testing.assert_allclose(a.damping, st.plant.damping + plants.PRR_SLIDER.viscous)
-    # the smoothed stick stays within one accurate RK4 substep (docs/plant.md)
-    assert plants.stick_rate(prr, a.friction, st.dt).max() < 1.0
+    assert a.delay == 1
+    np.testing.assert_allclose(a.friction.coulomb, 40.0, rtol=1e-12)
+    np.testing.assert_allclose(a.damping - st.plant.damping, 50.0, rtol=1e-12)
+    assert _stick_rate_by_hand(prr, a.friction, st.dt).max() < 1.0
     with pytest.raises(errors.InputValueError, match="unknown plant profile 'bench'"):
         plants.plant_profile(st, "bench")
 
 
 def test_lab_friction_of_other_mechanisms_keeps_the_step_accurate(five_bar):
-    """A mechanism without a named lab drive: Coulomb friction 1 % of its
-    effort limit, ε raised so that h F_s/(ε m) ≤ STICK_RATE_BOUND."""
+    """A mechanism without a named lab drive (docs/plant.md): Coulomb
+    friction 1 % of its effort limit added to the declared, break-away 1.3
+    times that, ε raised (never lowered) so that the stick rate
+    h F_s/(ε m) ≤ 0.5; the rate computed here from Pinocchio's H. 1e-12:
+    round-off of the rescaling of ε, which makes the bound an equality at
+    the stiffest drive."""
     fr = plants.lab_friction(five_bar)
+    declared = five_bar.drive_friction
     lim = np.asarray(five_bar.model.effortLimit)[five_bar.idx_a]
-    np.testing.assert_allclose(fr.coulomb, plants.LAB_COULOMB_FRACTION * lim)
-    assert np.all(fr.smoothing >= five_bar.drive_friction.smoothing)
-    # the bound, to the round-off of the rescaling
-    assert plants.stick_rate(five_bar, fr, 1e-3).max() <= plants.STICK_RATE_BOUND * (1 + 1e-12)
+    np.testing.assert_allclose(fr.coulomb - declared.coulomb, 0.01 * lim, rtol=1e-12)
+    np.testing.assert_allclose(fr.static - declared.static, 1.3 * 0.01 * lim, rtol=1e-12)
+    assert np.all(fr.smoothing >= declared.smoothing)
+    rate = _stick_rate_by_hand(five_bar, fr, 1e-3)
+    assert rate.max() <= 0.5 * (1 + 1e-12)
+    raised = fr.smoothing > declared.smoothing
+    assert raised.any()                                  # the five-bar's light links need it
+    np.testing.assert_allclose(rate[raised], 0.5, rtol=1e-12)   # raised just enough
 
 
 def test_run_cli_refuses_an_unknown_plant(capsys):

@@ -88,15 +88,30 @@ def test_hcg(case):
     assert np.all(worst <= RTOL), worst
 
 
-def test_gravity_is_nonzero(case):
-    """The five-bar moves in the vertical plane: G and Y's gravity columns ≠ 0."""
-    mech, F, states, qdd = case
-    if mech.name != "five_bar":
-        pytest.skip("the P-R-R moves in a horizontal plane")
-    s = states[0]
-    assert np.linalg.norm(s.G) > 1e-2
-    Y0 = np.array(F.Y(s.q, np.zeros(mech.n), np.zeros(mech.n)))
-    assert np.linalg.norm(Y0) > 1e-2
+@pytest.mark.parametrize("name", ["five_bar", "prr"])
+def test_gravity_is_the_gradient_of_the_potential_energy(symbolic_case, name):
+    """G(q_a) = ∂U/∂q_a along the closed chain, U = Σ m_i g·c_i by
+    Pinocchio's computePotentialEnergy at the closed configuration, the
+    gradient by central differences (h = 1e-6: truncation h²·U‴ ~ 1e-12 N m,
+    round-off eps·U/h ~ 1e-10 N m; 1e-8 absolute bounds both). The five-bar
+    moves in the vertical plane (G ≠ 0), the P-R-R in a horizontal one (G = 0)."""
+    mech, F, states, _ = symbolic_case(name, N_STATES)
+    data = mech.model.createData()
+
+    def U(q_a, guess):
+        return pin.computePotentialEnergy(mech.model, data, mech.state(q_a, q_guess=guess, backend="pinocchio").q)
+    h = 1e-6
+    norms = []
+    for s in states[:5]:
+        G = np.array(F.hcg(s.q, s.v_a)[2], float).ravel()
+        grad = np.array([(U(s.q_a + h * e, s.q) - U(s.q_a - h * e, s.q)) / (2 * h)
+                         for e in np.eye(mech.n)])
+        np.testing.assert_allclose(G, grad, rtol=0, atol=1e-8)
+        norms.append(np.linalg.norm(G))
+    if name == "five_bar":
+        assert min(norms) > 1e-2
+    else:
+        assert max(norms) <= 1e-12
 
 
 def test_regressor_against_pinocchio(case):
@@ -180,8 +195,8 @@ def test_closure_reports_failure(case):
             mech.state(q_a)
         except ClosureError:
             break
-    else:
-        pytest.skip("no unreachable actuated coordinates found")
+    else:       # every built-in has unreachable actuated coordinates within ±3 of neutral
+        pytest.fail("no unreachable actuated coordinates found")
     q, r, ok = F.closure(q_a, mech.neutral)
     assert float(ok) == 0.0
     assert np.abs(np.array(r)).max() > F.tolerance
