@@ -91,13 +91,14 @@ def test_pid_integral_removes_constant_disturbance(five_bar, five_bar_hold):
 def test_pid_proportional_gain_balances_gravity(five_bar, five_bar_hold):
     """Without K_i the loop settles where K_p e = G(q) (e = q_d − q): the
     statics of the held pose, G by Pinocchio at the final configuration.
-    1e-3 relative: the slowest PD pole (K_p, K_d of ω = 60 rad/s on
-    m̂ ≈ 3.7e-3 kg m², ≈ −20 rad/s) leaves e^{-8} of the transient."""
+    The PD on the coupled H (K_p = 3m̂ω², K_d = 3m̂ω, ω = 60 rad/s) has
+    complex poles decaying at ≥ 1.3ω, so after 0.4 s e^{−30} of the
+    transient is left; 1e-9 relative is round-off of the equilibrium."""
     q0, out = five_bar_hold
     ctrl, res = out["pd"]
     e = q0 - res.q[-1]
     G = five_bar.state(res.q[-1], np.zeros(five_bar.n), backend=PIN).G
-    np.testing.assert_allclose(ctrl.kp * e, G, rtol=1e-3)
+    np.testing.assert_allclose(ctrl.kp * e, G, rtol=1e-9)
     assert np.all(np.sign(e) == np.sign(G))         # it sags the way gravity pulls
 
 
@@ -110,8 +111,10 @@ def test_ct_regulates_as_its_linear_loop(prr):
     decouples it from the others. ω = 40 rad/s, ωΔt = 0.04: the zero-order
     hold and the velocity estimate (a 200 Hz low-pass of a backward
     difference, lag ≈ 1.3 ms) delay the loop by ≈ 2 samples, a deviation
-    ≤ 2ωΔt·max|ė/ω| ≈ 0.03 e₀; 0.05 e₀ bounds it. A K_p off by 2 (or K_d of
-    the wrong sign) moves the response by > 0.2 e₀."""
+    ≤ 2ωΔt·max|ė/ω| = 2ωΔt e₀/e ≈ 0.03 e₀; 0.05 e₀ bounds it (a K_p off by
+    2 moves the response by ~0.3 e₀). A law that left out H's off-diagonal
+    terms (|H_ij/H_ii| ≈ 0.25 on the P-R-R) would couple the joints at that
+    fraction of e₀; 1e-3 e₀ is two orders below."""
     plant, sim = matched(prr)
     q0 = prr.neutral[prr.idx_qa]
     ref = trajectory.constant_reference(prr, q0, 151)
@@ -122,7 +125,7 @@ def test_ct_regulates_as_its_linear_loop(prr):
     e = q0 - res.q
     expected = -e0 * (1 + w * t) * np.exp(-w * t)
     assert np.abs(e[:, 0] - expected).max() < 0.05 * e0
-    assert np.abs(e[:, 1:]).max() < 0.01 * e0       # decoupled: 1 % (round-off of the model is far below)
+    assert np.abs(e[:, 1:]).max() < 1e-3 * e0       # decoupled by the model's H
 
 
 def test_ct_tracks_to_the_zero_order_hold_floor(prr, line):
@@ -131,9 +134,10 @@ def test_ct_tracks_to_the_zero_order_hold_floor(prr, line):
     force realizes the interval's mean acceleration, so where q̈_d jumps by
     Δ at a fraction s of a sample the position misses by Δ s(1 − s) Δt²/2,
     at most Δ Δt²/8 (the zero-order-hold floor); the feedback removes it
-    before the next switch. The bound is that floor plus 2 % for the model
-    frozen at t_k over the interval (H changes by ~1e-3 relative in 1 ms at
-    cruise speed). Without the feed-forward the error is ~q̈_d/ω² ≈ 1 mm."""
+    before the next switch. The bound is that floor plus 2 % for what the
+    model frozen at t_k adds over the interval (Ĥ, Ĉ change along the path
+    by O(q̇Δt/L) ≈ 1e-3 per sample at 0.16 m/s, L ~ 0.2 m). Without the
+    feed-forward the error is ~q̈_d/ω² ≈ 1 mm."""
     plant, sim = matched(prr)
     ref = line.reference.head(300)
     ctrl = controller(prr, plant, sim, ref, "ct")
