@@ -270,13 +270,17 @@ def test_discrete_design_meets_the_specifications_on_the_run(cs_run):
     every sample misses one on the run or the design (R); the continuous
     design's combination misses PPA on the run."""
     rep = cs_run.summary["specs"]
+    psi = cs_run.controller.design.problem.bounds        # ψ of (6.13)-(6.19)
+
+    def meets(entry, k):                                 # from the value, not the report's flag
+        return entry[k]["value"] <= psi[k]
     c = rep["loops"]["combination"]
-    assert c["nonlinear"]["PPA"]["met"] and c["nonlinear"]["ST"]["met"]
-    assert c["linear"]["R"]["met"] and c["nonlinear"]["R"]["met"] is None
+    assert meets(c["nonlinear"], "PPA") and meets(c["nonlinear"], "ST")
+    assert meets(c["linear"], "R") and c["nonlinear"]["R"]["met"] is None
     for name in ("H1", "H2", "H3"):
         loop = rep["loops"][name]
-        assert not (loop["nonlinear"]["PPA"]["met"] and loop["nonlinear"]["ST"]["met"]
-                    and loop["linear"]["R"]["met"]), name
+        assert not (meets(loop["nonlinear"], "PPA") and meets(loop["nonlinear"], "ST")
+                    and meets(loop["linear"], "R")), name
     assert not rep["other_design"]["loops"]["combination"]["nonlinear"]["PPA"]["met"]
 
 
