@@ -209,11 +209,12 @@ def test_design_reproduces_the_thesis_pattern(des, ddes, kind):
     """No sample meets all three specifications; the combination does, on
     the design's linear loop; λ is a convex combination with every sample used."""
     des = des if kind == "continuous" else ddes
-    t = des.table()
+    psi = des.problem.bounds           # the specifications' bounds ψ (6.13)-(6.19)
     for s in des.samples:
-        assert not all(t[s.name][k]["met"] for k in specs.SPEC_NAMES)
-        assert any(t[s.name][k]["met"] for k in specs.SPEC_NAMES)
-    assert all(t["combination"][k]["met"] for k in specs.SPEC_NAMES)
+        v = des.values[s.name]         # evaluated on the loop closed with the sample
+        assert not all(v[k] <= psi[k] for k in specs.SPEC_NAMES)
+        assert any(v[k] <= psi[k] for k in specs.SPEC_NAMES)
+    assert all(des.values["combination"][k] <= psi[k] for k in specs.SPEC_NAMES)
     assert des.lp.feasible and np.all(des.lp.lam > 0)
     # the combination's values are at most the LP's guarantee Φλ (Jensen)
     for i, k in enumerate(specs.SPEC_NAMES):
@@ -269,13 +270,17 @@ def test_discrete_design_meets_the_specifications_on_the_run(cs_run):
     every sample misses one on the run or the design (R); the continuous
     design's combination misses PPA on the run."""
     rep = cs_run.summary["specs"]
+    psi = cs_run.controller.design.problem.bounds        # ψ of (6.13)-(6.19)
+
+    def meets(entry, k):                                 # from the value, not the report's flag
+        return entry[k]["value"] <= psi[k]
     c = rep["loops"]["combination"]
-    assert c["nonlinear"]["PPA"]["met"] and c["nonlinear"]["ST"]["met"]
-    assert c["linear"]["R"]["met"] and c["nonlinear"]["R"]["met"] is None
+    assert meets(c["nonlinear"], "PPA") and meets(c["nonlinear"], "ST")
+    assert meets(c["linear"], "R") and c["nonlinear"]["R"]["met"] is None
     for name in ("H1", "H2", "H3"):
         loop = rep["loops"][name]
-        assert not (loop["nonlinear"]["PPA"]["met"] and loop["nonlinear"]["ST"]["met"]
-                    and loop["linear"]["R"]["met"]), name
+        assert not (meets(loop["nonlinear"], "PPA") and meets(loop["nonlinear"], "ST")
+                    and meets(loop["linear"], "R")), name
     assert not rep["other_design"]["loops"]["combination"]["nonlinear"]["PPA"]["met"]
 
 
@@ -451,8 +456,13 @@ def test_report_section_and_claim_rows(cs_run):
     text = "\n".join(md)
     assert "Design on the 1 kHz loop" in text and "Continuous design (diagnostic" in text
     assert "| payload |" in text and text.count("| vertex(") == 16
-    rob = cs_run.summary["specs"]["robustness"]
-    box_ok = all(r["PPA"]["met"] and r["ST"]["met"] for r in rob.values())
+    # the verdict on the runs, from the runs' values and the design's bounds ψ
+    # (not from the report's flags): PPA and ST on the nominal run and on every
+    # run of the box and the payload
+    psi = cs_run.controller.design.problem.bounds
+    sp = cs_run.summary["specs"]
+    runs = list(sp["robustness"].values()) + [sp["loops"]["combination"]["nonlinear"]]
+    box_ok = all(r[k]["value"] <= psi[k] for r in runs for k in ("PPA", "ST"))
     verdict = {(r[1].split(":")[0], "run" in r[1].split(":")[1].split("(")[0]): r[2] for r in rows}
     assert verdict == {("C-S (discrete design)", False): True, ("C-S (discrete design)", True): box_ok,
                        ("C-S (continuous design)", False): True,
