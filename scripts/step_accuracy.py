@@ -31,7 +31,8 @@ import numpy as np
 
 #: max |Δq_a| (m | rad) of each run against the 10-substep reference, as
 #: measured with the step of DEFAULT_SUBSTEPS = 1 (python scripts/step_accuracy.py;
-#: docs/architecture.md, "Accuracy"). The bound is BOUND_FACTOR times it.
+#: the accuracy table of docs/architecture.md, "Where a compiled sample's
+#: time goes"). The bound is BOUND_FACTOR times it.
 BASELINE = {"ch5-quad as": 7.75e-10, "ch4-line pid": 2.84e-6, "five_bar": 1.17e-11,
             "delta": 4.57e-13, "stewart": 4.16e-14}
 #: Bound / baseline: the values are the step's truncation error, repeated to
