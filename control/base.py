@@ -65,6 +65,20 @@ __all__ = ["Controller", "ControllerContext", "ControllerModel", "VelocityEstima
 DEFAULT_VELOCITY_CUTOFF_HZ = 200.0
 
 
+def gain_units(mech) -> tuple[str, str]:
+    """The (effort, coordinate) unit names in the keys of
+    :meth:`Controller.gains`, by the drives' joint type: ``("N", "m")`` when
+    every drive is prismatic, ``("Nm", "rad")`` (N·m per rad) when every
+    drive is revolute, ``("N_or_Nm", "m_or_rad")`` for a mix (each joint's
+    gain in its own SI unit)."""
+    revolute = np.asarray(mech.revolute_v)[mech.idx_a]
+    if not revolute.any():
+        return "N", "m"
+    if revolute.all():
+        return "Nm", "rad"
+    return "N_or_Nm", "m_or_rad"
+
+
 def checked_bandwidth(value: float, controller: str) -> float:
     """A closed-loop bandwidth ω (rad/s): finite and > 0, else InputValueError."""
     w = float(value)

@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 
-from .base import Controller, ControllerContext, checked_bandwidth, gain_vector
+from .base import Controller, ControllerContext, checked_bandwidth, gain_units, gain_vector
 
 __all__ = ["PID", "make", "TUNED_BANDWIDTH"]
 
@@ -100,8 +100,9 @@ class PID(Controller):
         return tau
 
     def gains(self) -> dict:
-        return {"kp_N_per_m": self.kp.tolist(), "ki_N_per_m_s": self.ki.tolist(),
-                "kd_N_s_per_m": self.kd.tolist(), "bandwidth_rad_s": self.bandwidth}
+        f, c = gain_units(self.context.mech)
+        return {f"kp_{f}_per_{c}": self.kp.tolist(), f"ki_{f}_per_{c}_s": self.ki.tolist(),
+                f"kd_{f}_s_per_{c}": self.kd.tolist(), "bandwidth_rad_s": self.bandwidth}
 
 
 def make(context: ControllerContext, **options) -> PID:

@@ -46,7 +46,7 @@ import numpy as np
 from prr_dyn.errors import InputValueError, SingularConfiguration
 
 from .base import (DEFAULT_VELOCITY_CUTOFF_HZ, Controller, ControllerContext, VelocityEstimator,
-                   feedforward_friction, gain_vector)
+                   feedforward_friction, gain_units, gain_vector)
 
 __all__ = ["SynchronizationError", "Synchronized", "make", "design_gains", "nominal_inertia",
            "TUNED_BANDWIDTH",
@@ -251,8 +251,9 @@ class Synchronized(Controller):
         return tau
 
     def gains(self) -> dict:
+        f, c = gain_units(self.context.mech)
         return {"lambda_per_s": self.lam.tolist(), "gamma_s": self.gamma.tolist(),
-                "kr_N_s_per_m": self.kr.tolist(), "ke_N_per_m": self.ke.tolist(),
+                f"kr_{f}_s_per_{c}": self.kr.tolist(), f"ke_{f}_per_{c}": self.ke.tolist(),
                 "gain_inertia": self.gain_inertia,
                 "zeta": self.sync.zeta, "bandwidth_rad_s": self.bandwidth}
 

@@ -174,3 +174,11 @@ def test_mismatched_task_element_names_its_coordinates(five_bar):
     with pytest.raises(ExperimentFileError, match=r"its <task> names x z") as info:
         experiment.setup(exp, mech=five_bar)
     assert "add <task" not in str(info.value)
+
+
+def test_gain_names_carry_the_drives_units():
+    from prr_dyn.control.base import gain_units
+    assert gain_units(prr_dyn.load("prr")) == ("N", "m")            # three sliders
+    assert gain_units(prr_dyn.load("five_bar")) == ("Nm", "rad")    # two revolute drives
+    mixed = SimpleNamespace(revolute_v=np.array([False, True, False, True]), idx_a=np.array([0, 1]))
+    assert gain_units(mixed) == ("N_or_Nm", "m_or_rad")
