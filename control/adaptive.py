@@ -74,7 +74,6 @@ from __future__ import annotations
 import numpy as np
 
 from prr_dyn.errors import InputValueError
-
 from prr_dyn.identification.regressor import DEFAULT_FILTER_ORDER, FilteredRegressor
 from prr_dyn.model.drive_lag import checked_lag, lag_coefficients, lag_step
 

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import numpy as np
 
-
 from .base import Controller, ControllerContext, checked_bandwidth, gain_vector
 
 __all__ = ["PID", "make", "TUNED_BANDWIDTH"]

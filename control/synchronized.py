@@ -45,8 +45,14 @@ import numpy as np
 
 from prr_dyn.errors import InputValueError, SingularConfiguration
 
-from .base import (DEFAULT_VELOCITY_CUTOFF_HZ, Controller, ControllerContext, VelocityEstimator,
-                   feedforward_friction, gain_vector)
+from .base import (
+    DEFAULT_VELOCITY_CUTOFF_HZ,
+    Controller,
+    ControllerContext,
+    VelocityEstimator,
+    feedforward_friction,
+    gain_vector,
+)
 
 __all__ = ["SynchronizationError", "Synchronized", "make", "design_gains", "nominal_inertia",
            "TUNED_BANDWIDTH",

@@ -55,8 +55,8 @@ import numpy as np
 import pinocchio as pin
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import bench_loop        # noqa: E402  (scripts/, for plant_step_us)
-import compare_mujoco    # noqa: E402  (scripts/, for its inputs and MuJoCo's defaults)
+import bench_loop  # noqa: E402  (scripts/, for plant_step_us)
+import compare_mujoco  # noqa: E402  (scripts/, for its inputs and MuJoCo's defaults)
 
 import prr_dyn  # noqa: E402
 from prr_dyn.errors import InputValueError, PrrDynError  # noqa: E402

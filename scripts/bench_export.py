@@ -42,9 +42,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import statistics
-import os
 import sys
 import tempfile
 import time

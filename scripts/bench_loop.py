@@ -153,6 +153,7 @@ def _options(name, mech) -> dict:
     if name not in ("as", "adaptive") or mech.name == "prr":
         return {}
     import pinocchio as pin
+
     from prr_dyn.identification.parameters import link_inertia, mass_set
     links = [f.name for f in mech.model.frames if f.type == pin.FrameType.BODY and f.parentJoint > 0
              and link_inertia(mech, f.name)[1].mass > 0]

@@ -18,13 +18,12 @@ from __future__ import annotations
 
 import argparse
 import json
+
 import numpy as np
+from bench_export import median_us  # one timing protocol for every benchmark (scripts/)
 
 import prr_dyn
-from prr_dyn.model import closure
-from prr_dyn.model import properties
-
-from bench_export import median_us   # one timing protocol for every benchmark (scripts/)
+from prr_dyn.model import closure, properties
 
 BACKENDS = ("compiled", "pinocchio")
 

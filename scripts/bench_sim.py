@@ -16,9 +16,9 @@ import time
 
 import numpy as np
 
-from prr_dyn.thesis import experiments
 from prr_dyn.control import registry
 from prr_dyn.simulation.runner import simulate
+from prr_dyn.thesis import experiments
 
 
 def main(argv=None) -> int:

@@ -18,7 +18,8 @@ import json
 
 
 def main(argv=None) -> int:
-    from prr_dyn.simulation import experiment as experiments, plants
+    from prr_dyn.simulation import experiment as experiments
+    from prr_dyn.simulation import plants
     from prr_dyn.simulation.runner import simulate
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--experiments", nargs="+", default=["ch4-line", "ch4-quad"])

@@ -50,8 +50,8 @@ _DESIGNS = {}
 
 def _design_for(context: ControllerContext, **kw):
     """The design of the context's experiment (cached per experiment and options)."""
-    from prr_dyn.thesis import experiments
     from prr_dyn.simulation.simulator import PlantConfig
+    from prr_dyn.thesis import experiments
     exp, ref = context.experiment, context.reference
     if exp is None or ref is None:
         raise InputValueError("the cs controller needs an experiment and its reference "
@@ -207,6 +207,7 @@ def spec_report(design, run, design_option: str | None = None, include_main: boo
     design, ``include_main``), the other loops are simulated on its setup."""
     from prr_dyn.simulation import runner
     from prr_dyn.simulation.config import SensorConfig
+
     from .noise import EncoderNoise
     encoder = EncoderNoise.of(SensorConfig())          # the sensors of the runs below
     b = design.problem.bounds

@@ -159,9 +159,9 @@ def mismatch_bound(mech, box: ParameterBox | None = None, poses=None, model_pi=N
     inertia), so its extremes over the box are at vertices: U and L are
     exact over the box (maxima over the 16 vertices) and sampled over the
     workspace."""
-    from prr_dyn.thesis import prr
     from prr_dyn.identification.parameters import _pi0, thesis_set
     from prr_dyn.simulation.simulator import drive_armature
+    from prr_dyn.thesis import prr
     box = box or ParameterBox()
     dyn = Dynamics(mech)
     pset = thesis_set(mech)

@@ -66,7 +66,7 @@ class EncoderNoise:
                 raise InputValueError(f"encoder noise: {k} must be finite and >= 0, got {v!r}")
 
     @classmethod
-    def of(cls, sensors, kappa: float = KAPPA) -> "EncoderNoise":
+    def of(cls, sensors, kappa: float = KAPPA) -> EncoderNoise:
         """From a :class:`prr_dyn.simulation.config.SensorConfig`."""
         return cls(float(sensors.resolution), float(sensors.noise_std), float(kappa))
 

@@ -45,7 +45,7 @@ class Channels:
     discrete: bool = False
 
     @classmethod
-    def of(cls, cl, n: int) -> "Channels":
+    def of(cls, cl, n: int) -> Channels:
         """The channels of closed loop ``cl`` (by its time domain)."""
         return cls(n, isinstance(cl, DiscreteStateSpace))
 

@@ -82,12 +82,20 @@ import numpy as np
 from prr_dyn.errors import InputValueError
 
 from .hinf import hinf_norm
+from .mismatch import (
+    Dynamics,
+    MismatchBound,
+    ParameterBox,
+    box_plants,
+    mismatch_bound,
+    perturbation_signal,
+    run_mismatch,
+    workspace_poses,
+)
 from .noise import EncoderNoise, cross_gram, impulse_responses
 from .noise import worst as noise_worst
-from .mismatch import (Dynamics, MismatchBound, ParameterBox, box_plants, mismatch_bound,
-                       perturbation_signal, run_mismatch, workspace_poses)
-from .samples import T_star, error_map
 from .sampled import discrete_plant, reference_residual
+from .samples import T_star, error_map
 from .statespace import DiscreteStateSpace, StateSpace, lft
 
 __all__ = ["SPEC_NAMES", "SPEC_UNITS", "SpecProblem", "sampled_data_values",
@@ -232,7 +240,7 @@ class SpecProblem:
                 "encoder_share_m": float(share.max())}
 
 
-def sampled_data_values(problem: "SpecProblem", Kd, alpha: float,
+def sampled_data_values(problem: SpecProblem, Kd, alpha: float,
                         encoder: EncoderNoise | None = None) -> dict:
     """PPA and ST (and the settling time) of the discrete controller ``Kd``
     (input (e_k, ê_k), output v_k, as :class:`~.controller.CSController`

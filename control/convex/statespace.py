@@ -66,7 +66,7 @@ class StateSpace:
         object.__setattr__(self, "C", C)
         object.__setattr__(self, "D", D)
 
-    def _like(self, A, B, C, D) -> "StateSpace":
+    def _like(self, A, B, C, D) -> StateSpace:
         """A system of the same time domain (and sample time)."""
         return StateSpace(A, B, C, D)
 
@@ -85,7 +85,7 @@ class StateSpace:
         return self.D.shape
 
     @classmethod
-    def static(cls, D) -> "StateSpace":
+    def static(cls, D) -> StateSpace:
         D = _mat(D, "D")
         return cls(np.zeros((0, 0)), np.zeros((0, D.shape[1])), np.zeros((D.shape[0], 0)), D)
 
@@ -124,26 +124,26 @@ class StateSpace:
         return bool(np.all(p.real < -margin)) if p.size else True
 
     # -- algebra -------------------------------------------------------------
-    def __mul__(self, k: float) -> "StateSpace":
+    def __mul__(self, k: float) -> StateSpace:
         return self._like(self.A, self.B, k * self.C, k * self.D)
 
     __rmul__ = __mul__
 
-    def __add__(self, other: "StateSpace") -> "StateSpace":
+    def __add__(self, other: StateSpace) -> StateSpace:
         return parallel([self, other])
 
-    def sub(self, rows, cols) -> "StateSpace":
+    def sub(self, rows, cols) -> StateSpace:
         """The subsystem from inputs ``cols`` to outputs ``rows`` (index arrays or slices)."""
         return self._like(self.A, self.B[:, cols], self.C[rows, :], self.D[rows][:, cols])
 
-    def minreal(self, tol: float = 1e-10) -> "StateSpace":
+    def minreal(self, tol: float = 1e-10) -> StateSpace:
         """A minimal realization: remove uncontrollable, then unobservable
         states by orthogonal staircase reduction (see :func:`_controllable_part`)."""
         A, B, C = _controllable_part(self.A, self.B, self.C, tol)
         At, Ct, Bt = _controllable_part(A.T, C.T, B.T, tol)
         return self._like(At.T, Bt.T, Ct.T, self.D)
 
-    def discretize(self, dt: float, method: str = "tustin") -> "DiscreteStateSpace":
+    def discretize(self, dt: float, method: str = "tustin") -> DiscreteStateSpace:
         """x_{k+1} = Ad x_k + Bd u_k, y_k = Cd x_k + Dd u_k.
 
         ``tustin``: s = (2/Δt)(z − 1)/(z + 1) (bilinear; maps the open left half
@@ -218,14 +218,14 @@ class DiscreteStateSpace(StateSpace):
             raise InputValueError(f"sample time must be > 0 s, got {self.dt!r}")
         object.__setattr__(self, "dt", float(self.dt))
 
-    def _like(self, A, B, C, D) -> "DiscreteStateSpace":
+    def _like(self, A, B, C, D) -> DiscreteStateSpace:
         return DiscreteStateSpace(A, B, C, D, self.dt)
 
     def _points(self, omega) -> np.ndarray:
         return np.exp(1j * np.asarray(omega, float) * self.dt)
 
     @classmethod
-    def static(cls, D, dt: float = 1e-3) -> "DiscreteStateSpace":
+    def static(cls, D, dt: float = 1e-3) -> DiscreteStateSpace:
         D = _mat(D, "D")
         return cls(np.zeros((0, 0)), np.zeros((0, D.shape[1])), np.zeros((D.shape[0], 0)), D, dt)
 

@@ -17,7 +17,7 @@ from .common import Law, build_law, reference_rows
 
 __all__ = ["Law", "law_for", "spec_for", "unsupported", "reference_rows"]
 
-_CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def _spec(controller):
@@ -30,6 +30,7 @@ def _spec(controller):
     from prr_dyn.control.convex.controller import CSController
     from prr_dyn.control.pid import PID
     from prr_dyn.control.synchronized import Synchronized
+
     from .adaptive import AdaptiveLaw
     from .cs import ConvexLaw
     from .pid import ComputedTorqueLaw, PIDLaw

@@ -101,7 +101,7 @@ class Limits:
             raise InputValueError(f"task box lower {self.lower} must be below upper {self.upper}")
 
     @classmethod
-    def of(cls, experiment, **kw) -> "Limits":
+    def of(cls, experiment, **kw) -> Limits:
         """The limits of an :class:`~prr_dyn.simulation.experiment.Experiment`."""
         return cls(experiment.v_max, experiment.a_max, experiment.omega_max, experiment.alpha_max, **kw)
 
@@ -138,7 +138,7 @@ class FourierTrajectory:
         return _hcat(a_free, aK), _hcat(b_free, bK)
 
     @classmethod
-    def at_rest(cls, start, a_free, b_free, period: float, periods: int = 1) -> "FourierTrajectory":
+    def at_rest(cls, start, a_free, b_free, period: float, periods: int = 1) -> FourierTrajectory:
         a, b = cls.complete(np.atleast_2d(np.asarray(a_free, float)), np.atleast_2d(np.asarray(b_free, float)))
         return cls(np.asarray(start, float), a, b, float(period), int(periods))
 
@@ -184,7 +184,7 @@ class FourierTrajectory:
                 "period": self.period, "periods": self.periods}
 
     @classmethod
-    def from_dict(cls, d: dict, periods: int | None = None) -> "FourierTrajectory":
+    def from_dict(cls, d: dict, periods: int | None = None) -> FourierTrajectory:
         return cls(np.array(d["start"], float), np.array(d["a"], float), np.array(d["b"], float),
                    float(d["period"]), int(d["periods"] if periods is None else periods))
 

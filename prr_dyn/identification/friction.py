@@ -56,7 +56,7 @@ class FrictionMap:
     smoothing: np.ndarray
 
     @classmethod
-    def make(cls, F, stribeck_velocity, smoothing) -> "FrictionMap":
+    def make(cls, F, stribeck_velocity, smoothing) -> FrictionMap:
         F = np.asarray(F, float)
         if F.ndim != 2 or F.shape[0] % 3 or not np.all(np.isfinite(F)):
             raise InputValueError(f"friction map F must be a finite (3n × p) array, got shape {F.shape}")
@@ -65,7 +65,7 @@ class FrictionMap:
                    _positive(smoothing, n, "smoothing"))
 
     @classmethod
-    def zeros(cls, like: "FrictionMap", p: int) -> "FrictionMap":
+    def zeros(cls, like: FrictionMap, p: int) -> FrictionMap:
         """p columns without friction, with ``like``'s basis (to stack sets)."""
         return cls(np.zeros((like.F.shape[0], p)), like.stribeck_velocity, like.smoothing)
 
@@ -78,7 +78,7 @@ class FrictionMap:
         """Indices of the θ entries the map uses (nonzero columns of F)."""
         return np.flatnonzero(np.any(self.F != 0, axis=0))
 
-    def hstack(self, other: "FrictionMap") -> "FrictionMap":
+    def hstack(self, other: FrictionMap) -> FrictionMap:
         """The map of θ = (θ_self, θ_other): F = [F_self F_other]; the two
         bases must agree (one v_s and ε per joint)."""
         if other.F.shape[0] != self.F.shape[0]:

@@ -96,7 +96,7 @@ def base_parameters(W, names=None, tol: float = 1e-9) -> BaseParameters:
     scale = np.linalg.norm(W, axis=0)
     scale[scale == 0] = 1.0
     Ws = W / scale
-    import scipy.linalg           # lazily: over 0.5 s to import, needed only here
+    import scipy.linalg  # lazily: over 0.5 s to import, needed only here
     _, R, P = scipy.linalg.qr(Ws, mode="economic", pivoting=True)
     d = np.abs(np.diag(R))
     r = int(np.sum(d > tol * d[0])) if d.size and d[0] > 0 else 0

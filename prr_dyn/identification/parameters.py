@@ -55,9 +55,16 @@ from prr_dyn.model.build import body_name
 from prr_dyn.model.state import as_vector
 
 from .friction import FrictionMap, friction_set
+
 # the least-squares part (its own module), importable from here beside the sets it serves
-from .least_squares import (BaseParameters, Identification, base_parameters, identify,
-                            stacked_regressor, stacked_velocities)
+from .least_squares import (
+    BaseParameters,
+    Identification,
+    base_parameters,
+    identify,
+    stacked_regressor,
+    stacked_velocities,
+)
 
 __all__ = ["ParameterSet", "MASS_INERTIA", "BaseParameters", "Identification", "full_set", "mass_set",
            "thesis_set", "payload_set", "friction_set", "link_inertia", "base_parameters", "identify",
@@ -144,7 +151,7 @@ class ParameterSet:
         """τ_fixed = Y π_fixed: the part of τ that θ does not change."""
         return np.asarray(Y, float) @ self.pi_fixed
 
-    def __add__(self, other: "ParameterSet") -> "ParameterSet":
+    def __add__(self, other: ParameterSet) -> ParameterSet:
         """Concatenate θ = (θ_self, θ_other): E = [E_self E_other],
         π_fixed = π_fixed,self + π_fixed,other (other is usually additive),
         F = [F_self F_other] (zeros where a set has no friction)."""

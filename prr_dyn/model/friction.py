@@ -97,7 +97,7 @@ class DriveFriction:
 
     @classmethod
     def make(cls, n: int, viscous=0.0, coulomb=0.0, static=None, stribeck_velocity=None,
-             smoothing=None, joints=None) -> "DriveFriction":
+             smoothing=None, joints=None) -> DriveFriction:
         """Broadcast scalars to n joints and check signs; ``static`` defaults
         to ``coulomb`` (no Stribeck dip), v_s and ε to the class defaults.
         ``joints`` (names) only make the error messages name the joint."""
@@ -119,7 +119,7 @@ class DriveFriction:
         return cls(b, fc, fs, vs, eps)
 
     @classmethod
-    def none(cls, n: int) -> "DriveFriction":
+    def none(cls, n: int) -> DriveFriction:
         """No friction (b = F_c = F_s = 0)."""
         return cls.make(n)
 

@@ -52,7 +52,7 @@ def _task_residual(mech, data, pose_target, R0):
     return r
 
 
-_DATA: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_DATA: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def solve(mech, pose, q_guess=None, *, tol: float = IK_TOLERANCE,

@@ -37,8 +37,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
-from prr_dyn.model.closure import SINGULARITY_THRESHOLD
 from prr_dyn.errors import SingularConfiguration
+from prr_dyn.model.closure import SINGULARITY_THRESHOLD
 from prr_dyn.model.state import State
 
 if TYPE_CHECKING:

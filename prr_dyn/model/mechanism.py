@@ -19,11 +19,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
-from prr_dyn.model import assembly, backend as _backend, build, closure, mobility
+from prr_dyn.errors import ActuationError, MobilityError, ModelFileError, UnsupportedJointError
+from prr_dyn.model import assembly, build, closure, mobility
+from prr_dyn.model import backend as _backend
 from prr_dyn.model import drives as drives_module
 from prr_dyn.model.description import Description, read_description
 from prr_dyn.model.validation import check_inertia
-from prr_dyn.errors import ActuationError, MobilityError, ModelFileError, UnsupportedJointError
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from prr_dyn.errors import LoopDefinitionError, ModelFileError
-from prr_dyn.safe_yaml import read_yaml
 from prr_dyn.model.description import LOOP_KINDS, Anchor, LoopClosure
+from prr_dyn.safe_yaml import read_yaml
 
 #: YAML ``joint_type`` values: a ball joint (Pinocchio's spherical joint,
 #: nq = 4, nv = 3), a universal joint of two revolutes about the named axes

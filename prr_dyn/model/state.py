@@ -29,8 +29,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
-from prr_dyn.model import closure
 from prr_dyn.errors import InputValueError, SingularConfiguration
+from prr_dyn.model import closure
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike

@@ -153,7 +153,7 @@ class SensorConfig:
     seed: int = 0
 
     @classmethod
-    def exact(cls) -> "SensorConfig":
+    def exact(cls) -> SensorConfig:
         """No quantization, no noise (model-checking runs)."""
         return cls(0.0, 0.0, 0)
 

@@ -245,7 +245,7 @@ def loop_functions(law, res, mech) -> dict:
     return out
 
 
-_LOOPS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_LOOPS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def _law_sources() -> bytes:
@@ -332,6 +332,7 @@ def run(sim, controller, law, reference, start):
     :meth:`Simulator.start`): the same samples and readings as the Python
     loop; the controller's Python object gets the final state and logs."""
     import time
+
     from prr_dyn.control.laws import reference_rows
     mech, dt = sim.mech, sim.dt
     N, q_a, v_a, full, noise = (start[k] for k in ("N", "q_a", "v_a", "full", "noise"))

@@ -49,14 +49,21 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from prr_dyn.errors import ClosureError, InputValueError
-from prr_dyn.progress import bar as progress_bar
-from prr_dyn.model.state import as_vector
 from prr_dyn.model.drive_lag import lag_coefficients, lag_step
 from prr_dyn.model.geometry import as_geometry
+from prr_dyn.model.state import as_vector
+from prr_dyn.progress import bar as progress_bar
 from prr_dyn.symbolic.step import friction_vector
 
-from .config import (ENCODER_COUNTS, SCREW_LEAD, PlantConfig, SensorConfig, drive_armature,  # noqa: F401
-                     drive_damping, urdf_force_limit)
+from .config import (  # noqa: F401
+    ENCODER_COUNTS,
+    SCREW_LEAD,
+    PlantConfig,
+    SensorConfig,
+    drive_armature,
+    drive_damping,
+    urdf_force_limit,
+)
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike

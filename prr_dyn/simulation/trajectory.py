@@ -35,8 +35,8 @@ from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
-from prr_dyn.model.closure import SINGULARITY_THRESHOLD
 from prr_dyn.errors import InputValueError, SingularConfiguration, UnreachablePose
+from prr_dyn.model.closure import SINGULARITY_THRESHOLD
 
 __all__ = ["Profile", "trapezoid", "jerk_limited", "Segment", "TaskTrajectory",
            "task_trajectory", "Reference", "ReferenceSample", "to_joint_space",
@@ -269,11 +269,11 @@ class ReferenceSample:
     sample for later must copy the arrays it needs."""
     __slots__ = ("ref", "k", "t", "q", "dq", "ddq", "ddq_hold", "x", "dx", "ddx", "Jp")
 
-    def __init__(self, ref: "Reference", k: int):
+    def __init__(self, ref: Reference, k: int):
         self.ref = ref
         self.at(k)
 
-    def at(self, k: int) -> "ReferenceSample":
+    def at(self, k: int) -> ReferenceSample:
         r = self.ref
         self.k, self.t = k, r.t[k]
         self.q, self.dq, self.ddq = r.q[k], r.dq[k], r.ddq[k]
@@ -318,7 +318,7 @@ class Reference:
     def __len__(self) -> int:
         return self.t.size
 
-    def head(self, k: int) -> "Reference":
+    def head(self, k: int) -> Reference:
         """The first ``k`` samples (all of them if there are fewer) as a run
         on the whole reference sees them: the sampled arrays cut,
         ``ddq_hold`` that of the whole reference (the last kept sample's

@@ -84,6 +84,7 @@ def execute(runs: list[RunSpec], *, base: str = ".", scheduler: str | None = Non
     rest has run); what it raises cancels the remaining tasks. ``bar``: a
     progress bar of the caller to update (default a new one, if ``progress``)."""
     import contextlib
+
     from prr_dyn.sweep.execute import run_group
     parts = groups(runs)
     rows: list[Any] = [None] * len(runs)

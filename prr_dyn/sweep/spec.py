@@ -28,7 +28,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
 
-
 from prr_dyn.errors import SweepSpecError
 from prr_dyn.safe_yaml import read_yaml
 

@@ -29,6 +29,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import casadi as ca
+
 from prr_dyn import cache as _cache
 from prr_dyn.errors import PrrDynError
 

@@ -18,7 +18,6 @@ in CasADi; SI units (m, rad, s, kg, N, N m).
 """
 from __future__ import annotations
 
-
 import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING, Any

@@ -12,7 +12,9 @@ import casadi as ca
 import pinocchio as pin
 
 from . import tree
-from .se3 import compose as _compose, exp3, perturb, se3 as _se3
+from .se3 import compose as _compose
+from .se3 import exp3, perturb
+from .se3 import se3 as _se3
 
 __all__ = ["joint_placements", "frame_placement", "perturb", "exp3", "log3"]
 

@@ -144,7 +144,7 @@ def query_functions(mech, funcs: reduced.ReducedFunctions | None = None) -> dict
             "forward_dynamics": fd}
 
 
-def load_queries(mech, *, cache=None) -> "CompiledQueries":
+def load_queries(mech, *, cache=None) -> CompiledQueries:
     """The :class:`CompiledQueries` of ``mech``: the cached library, built on
     a cache miss; CasADi's VM with a :class:`RuntimeWarning` if no compiler
     works."""

@@ -66,12 +66,13 @@ import numpy as np
 import pinocchio as pin
 
 from prr_dyn import cache as _cache
+from prr_dyn.errors import InputValueError, MobilityError
 from prr_dyn.model import closure as _closure
 from prr_dyn.model.geometry import layout as _geometry_layout
-from prr_dyn.errors import InputValueError, MobilityError
 
 from . import lie, tree
-from .newton import NEWTON_ITERATIONS, closure_function, solve as _solve
+from .newton import NEWTON_ITERATIONS, closure_function
+from .newton import solve as _solve
 from .placements import frame_placement, joint_placements, log3
 from .se3 import modelled
 

@@ -74,14 +74,13 @@ import numpy as np
 
 from prr_dyn.errors import InputValueError
 from prr_dyn.model.friction import friction_force
+from prr_dyn.model.geometry import layout as geometry_layout
 from prr_dyn.model.kinematics import pose_coordinates
 
-from prr_dyn.model.geometry import layout as geometry_layout
-
 from . import build, lie, newton, reduced, tree
-from .se3 import modelled
 from .codegen import c_prefix
 from .fast import Compiled
+from .se3 import modelled
 
 __all__ = ["StepFunctions", "step_functions", "load_step", "symbolic_step", "DEFAULT_SUBSTEPS", "STEP_NAMES",
            "FRICTION_FIELDS", "friction_vector", "drive_friction_force"]

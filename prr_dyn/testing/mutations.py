@@ -85,7 +85,7 @@ class Case:
         return {"base": self.base, "mutations": [[m.op, m.site, m.arg] for m in self.mutations]}
 
     @staticmethod
-    def from_dict(d: dict) -> "Case":
+    def from_dict(d: dict) -> Case:
         return Case(d["base"], tuple(Mutation(*m) for m in d["mutations"]))
 
 

@@ -132,8 +132,8 @@ def _coupled(st, run):
     (docs/controllers.md, "sync": gain matrices)."""
     import numpy as np
 
-    from prr_dyn.simulation.simulator import PlantConfig
     from prr_dyn.control.synchronized import TUNED_BANDWIDTH
+    from prr_dyn.simulation.simulator import PlantConfig
     exp, mech = st.experiment, st.mech
     w = TUNED_BANDWIDTH             # the P-R-R's tuned ω, as a user would first try it
     plant = PlantConfig.default(mech, armature=0.0, damping=0.0)

@@ -154,8 +154,8 @@ def reasons(rep: dict) -> dict:
         if base[k]["met"]:
             continue
         m0 = base[k]["mean"]
-        hits = sorted(((cases[f"lab+ff, {a}"][k]["mean"], a) for a in ABLATIONS
-                       if cases[f"lab+ff, {a}"][k]["mean"] < 0.75 * m0))
+        hits = sorted((cases[f"lab+ff, {a}"][k]["mean"], a) for a in ABLATIONS
+                       if cases[f"lab+ff, {a}"][k]["mean"] < 0.75 * m0)
         both = cases[BOTH_OFF]
         out[k] = (f"mean {m0 * scale:.4g} {unit}; "
                   + (", ".join(f"{a} → {v * scale:.4g} {unit}" for v, a in hits) or "no single element")
