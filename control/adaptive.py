@@ -115,7 +115,7 @@ def _is_prr(mech) -> bool:
     """Whether ``mech`` has the links of the thesis's parameter groups."""
     from prr_dyn.identification.parameters import THESIS_GROUPS
     links = {f.name for f in mech.model.frames}
-    return all(l in links for ls in THESIS_GROUPS.values() for l in ls)
+    return all(link in links for group in THESIS_GROUPS.values() for link in group)
 
 
 def default_parameter_set(mech):

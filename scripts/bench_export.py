@@ -132,8 +132,8 @@ class PinSlotineLi:
             model.inertias[b] = zero
         for b in range(1, model.njoints):
             cols = []
-            for I in self.inertias:
-                model.inertias[b] = I
+            for inertia in self.inertias:
+                model.inertias[b] = inertia
                 M = pin.crba(model, data, q)
                 M = np.triu(M) + np.triu(M, 1).T
                 Ct = pin.computeCoriolisMatrix(model, data, q, v)
@@ -234,7 +234,7 @@ def _run(model_name, n_states, n_batch, budget_s, cache) -> dict:
                 got = got if isinstance(got, list) else [got]
                 diff = max(diff, *(_rel(g, r) for g, r in zip(got, ref)))
         a = args(name, 0)
-        p_us = median_us(lambda: pin_fn[name](*a), budget_s)
+        p_us = median_us(lambda f=pin_fn[name], a=a: f(*a), budget_s)
         timings = {}
         for label, ff in (("casadi_vm_us", vm[name]), ("compiled_us", lib.fast[name])):
             for dst, src in zip(ff.inputs, a):
@@ -242,7 +242,7 @@ def _run(model_name, n_states, n_batch, budget_s, cache) -> dict:
             timings[label] = median_us(ff.eval, budget_s)
         fast = lib.fast[name]
         call = fast.call
-        timings["compiled_call_us"] = median_us(lambda: call(*a), budget_s)
+        timings["compiled_call_us"] = median_us(lambda call=call, a=a: call(*a), budget_s)
         out[name] = {"pinocchio_us": p_us, **timings,
                      "speedup_vs_pinocchio": p_us / timings["compiled_us"],
                      "speedup_call_vs_pinocchio": p_us / timings["compiled_call_us"],

@@ -38,10 +38,10 @@ def bench(name: str) -> dict:
         tau = s.H @ np.ones(mech.n)
         qdd = np.ones(mech.n)
         out[backend] = {
-            "state": median_us(lambda: mech.state(q_a, v_a, backend=backend)),
-            "state_warm": median_us(lambda: mech.state(q_a, v_a, q, backend=backend)),
-            "forward_dynamics": median_us(lambda: prr_dyn.forward_dynamics(s, tau)),
-            "inverse_dynamics": median_us(lambda: prr_dyn.inverse_dynamics(s, qdd)),
+            "state": median_us(lambda b=backend: mech.state(q_a, v_a, backend=b)),
+            "state_warm": median_us(lambda b=backend: mech.state(q_a, v_a, q, backend=b)),
+            "forward_dynamics": median_us(lambda s=s, tau=tau: prr_dyn.forward_dynamics(s, tau)),
+            "inverse_dynamics": median_us(lambda s=s, qdd=qdd: prr_dyn.inverse_dynamics(s, qdd)),
         }
     guess = mech.state(q_a + 1e-4, q_guess=q).q
     out["pinocchio"]["closure"] = median_us(lambda: closure.solve(mech, mech.data, q_a, guess))

@@ -62,7 +62,7 @@ def box_runs(setup, design: str = "discrete", sample: str | None = None, box=Non
             bad = {"stable": False, "error": str(exc)}
             out.update({k: bad if seeds is None else [bad] * len(seed_list) for k in names})
             continue
-        for (name, s), res in zip(runs, batch.results):
+        for (name, _), res in zip(runs, batch.results, strict=True):
             entry = judge(res.pose, ref, problem)
             if seeds is None:
                 out[name] = entry

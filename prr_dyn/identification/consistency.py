@@ -75,11 +75,11 @@ def pseudo_inertia(pi) -> np.ndarray:
     pi = np.asarray(pi, float)
     m, h = pi[..., 0], pi[..., 1:4]
     xx, xy, yy, xz, yz, zz = (pi[..., k] for k in range(4, 10))
-    I = np.stack([np.stack([xx, xy, xz], -1), np.stack([xy, yy, yz], -1),
+    inertia = np.stack([np.stack([xx, xy, xz], -1), np.stack([xy, yy, yz], -1),
                   np.stack([xz, yz, zz], -1)], -2)
     tr = xx + yy + zz
     J = np.zeros(pi.shape[:-1] + (4, 4))
-    J[..., :3, :3] = 0.5 * tr[..., None, None] * np.eye(3) - I
+    J[..., :3, :3] = 0.5 * tr[..., None, None] * np.eye(3) - inertia
     J[..., :3, 3] = h
     J[..., 3, :3] = h
     J[..., 3, 3] = m
@@ -91,8 +91,9 @@ def parameters_of_pseudo_inertia(J) -> np.ndarray:
     (Σ = ½ tr(I) 1 − I gives I = tr(Σ) 1 − Σ)."""
     J = 0.5 * (np.asarray(J, float) + np.asarray(J, float).T)
     S = J[:3, :3]
-    I = np.trace(S) * np.eye(3) - S
-    return np.array([J[3, 3], *J[:3, 3], I[0, 0], I[0, 1], I[1, 1], I[0, 2], I[1, 2], I[2, 2]])
+    inertia = np.trace(S) * np.eye(3) - S
+    return np.array([J[3, 3], *J[:3, 3], inertia[0, 0], inertia[0, 1], inertia[1, 1],
+                     inertia[0, 2], inertia[1, 2], inertia[2, 2]])
 
 
 def jacobi_eigh(A, sweeps: int = JACOBI_SWEEPS):

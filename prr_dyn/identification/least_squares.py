@@ -110,8 +110,8 @@ def base_parameters(W, names=None, tol: float = 1e-9) -> BaseParameters:
     B[:, dep] = beta
     labels = []
     for k in range(r):
-        terms = [names[ind[k]]] + [f"{beta[k, l]:+.6g}*{names[dep[l]]}" for l in range(len(dep))
-                                   if abs(beta[k, l]) > 1e-12]
+        terms = [names[ind[k]]] + [f"{beta[k, j]:+.6g}*{names[dep[j]]}" for j in range(len(dep))
+                                   if abs(beta[k, j]) > 1e-12]
         labels.append(" ".join(terms))
     return BaseParameters(np.asarray(ind), B, tuple(labels), r, float(d[r - 1] / d[0]))
 

@@ -274,12 +274,12 @@ def payload_set(mech, link: str, point, *, mass: float = 1.0, inertia=None,
     point = as_vector(point, 3, "point")
     if not (np.isfinite(mass) and mass > 0):
         raise InputValueError(f"payload mass must be > 0 kg, got {mass!r}")
-    I = np.zeros((3, 3)) if inertia is None else np.asarray(inertia, float)
-    if I.shape != (3, 3) or not np.all(np.isfinite(I)) or not np.allclose(I, I.T) \
-            or np.linalg.eigvalsh(0.5 * (I + I.T))[0] < -1e-15:
+    Ic = np.zeros((3, 3)) if inertia is None else np.asarray(inertia, float)
+    if Ic.shape != (3, 3) or not np.all(np.isfinite(Ic)) or not np.allclose(Ic, Ic.T) \
+            or np.linalg.eigvalsh(0.5 * (Ic + Ic.T))[0] < -1e-15:
         raise InputValueError("payload inertia must be a symmetric positive semidefinite 3×3 matrix")
     frame = model.frames[model.getFrameId(link, pin.FrameType.BODY)]
-    unit = frame.placement.act(pin.Inertia(1.0, point, I / mass))
+    unit = frame.placement.act(pin.Inertia(1.0, point, Ic / mass))
     n_pi = 10 * (model.njoints - 1)
     E = np.zeros((n_pi, 1))
     j = frame.parentJoint

@@ -274,10 +274,10 @@ def to_mjcf(mech: Mechanism, *, timestep: float = DEFAULT_TIMESTEP,
     def emit(parent_el: Any, b: _Body) -> None:
         el = etree.SubElement(parent_el, "body", name=b.name, pos=_fmt(b.placement.translation),
                               quat=_fmt(_quat_wxyz(b.placement.rotation)))
-        I = b.inertia
-        if I.mass > 0:
-            Ic = I.inertia
-            etree.SubElement(el, "inertial", pos=_fmt(I.lever), mass=_fmt(I.mass),
+        inertia = b.inertia
+        if inertia.mass > 0:
+            Ic = inertia.inertia
+            etree.SubElement(el, "inertial", pos=_fmt(inertia.lever), mass=_fmt(inertia.mass),
                              fullinertia=_fmt([Ic[0, 0], Ic[1, 1], Ic[2, 2],
                                                Ic[0, 1], Ic[0, 2], Ic[1, 2]]))
         for jt in b.joints:

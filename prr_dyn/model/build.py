@@ -132,8 +132,8 @@ def _children(model: pin.Model, j: int) -> list[int]:
 
 
 def _is_massless(model: pin.Model, j: int) -> bool:
-    I = model.inertias[j]
-    return I.mass == 0 and not np.any(I.inertia)
+    inertia = model.inertias[j]
+    return inertia.mass == 0 and not np.any(inertia.inertia)
 
 
 def revolute_balls(model: pin.Model, keep: set[str]) -> list[tuple[int, int, int]]:

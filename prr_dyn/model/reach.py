@@ -70,7 +70,7 @@ class Polygon:
 
     def _worst(self) -> int:
         total = sum(self.longest)
-        return int(np.argmax([s - (total - l) for s, l in zip(self.shortest, self.longest)]))
+        return int(np.argmax([lo - (total - hi) for lo, hi in zip(self.shortest, self.longest, strict=True)]))
 
     @property
     def gap(self) -> float:
@@ -89,7 +89,7 @@ class Polygon:
                   if slides else "")
         side = (f"{self.shortest[k]:.4g} m" if self.shortest[k] == self.longest[k]
                 else f"at least {self.shortest[k]:.4g} m")
-        rigid = all(s == l for s, l in zip(self.shortest, self.longest))
+        rigid = all(lo == hi for lo, hi in zip(self.shortest, self.longest, strict=True))
         reach = (f"is longer than its other {len(self.links) - 1} sides together" if rigid else
                  f"is longer than its other {len(self.links) - 1} sides reach together at most")
         return (f"loop {self.loop!r} cannot close {where}: the joint origins on its path form a "

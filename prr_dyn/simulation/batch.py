@@ -195,7 +195,12 @@ def simulate_batch(experiment: str | Setup, controller: str = "as", *, seeds: in
         _finite("q0", q0a)
         args["q0"] = (list(q0a), q0a.shape[0] > 1)
     B = _batch_size(args, runs)
-    pick = {k: (lambda v: (lambda i: v[0][i] if v[1] else v[0][0]))(v) for k, v in args.items()}
+
+    def pick(key: str, i: int) -> Any:
+        """Run ``i``'s entry of ``args[key]``: its own, or the one shared by all runs."""
+        values, per_run = args[key]
+        return values[i] if per_run else values[0]
+
     for s in args["seeds"][0]:
         if s is not None and not (isinstance(s, (int, np.integer)) and s >= 0):
             raise InputValueError(f"simulate_batch: seeds must be integers >= 0, got {s!r}")
@@ -243,9 +248,9 @@ def simulate_batch(experiment: str | Setup, controller: str = "as", *, seeds: in
     data = np.empty((B, N - 1, rows.shape[1] + n))
     data[:, :, :rows.shape[1]] = rows[:N - 1]
     for i in range(B):
-        opts = pick["controller_options"](i)
+        opts = pick("controller_options", i)
         key = repr(sorted(opts.items()))
-        plant = pick["plants"](i)
+        plant = pick("plants", i)
         if key not in controllers:
             model = base.ControllerModel(mech, plant.armature, resources=sim.res)
             ctx = base.ControllerContext(mech, model, st.dt, plant.force_limit, st.experiment, ref)
@@ -261,8 +266,8 @@ def simulate_batch(experiment: str | Setup, controller: str = "as", *, seeds: in
             law = law or lw
             controllers[key] = (ctrl, lw.params_of(ctrl))
         ctrl, pl = controllers[key]
-        noise = sim.noise(N, pick["seeds"](i))
-        qa = ref.q[0].copy() if "q0" not in args else np.array(pick["q0"](i))
+        noise = sim.noise(N, pick("seeds", i))
+        qa = ref.q[0].copy() if "q0" not in args else np.array(pick("q0", i))
         if id(plant) not in geometries:
             geometries[id(plant)] = as_geometry(mech, plant.geometry)     # closed for its geometry
         gamma = geometries[id(plant)]
@@ -295,8 +300,8 @@ def simulate_batch(experiment: str | Setup, controller: str = "as", *, seeds: in
     for K in loop.CHUNKS:        # build the mapped functions before the clock starts
         cl.batch(K, min(B, loop.GROUP_PER_THREAD * threads), threads)
     wall0, cpu0 = time.perf_counter(), time.process_time()
-    acc, O = cl.iterate(acc0, data, p_law, p_plant, runs=B, threads=threads,
-                        stop_on_failure=False)
+    acc, outputs = cl.iterate(acc0, data, p_law, p_plant, runs=B, threads=threads,
+                              stop_on_failure=False)
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
     table: dict[str, list]
     results: list | None
@@ -305,7 +310,7 @@ def simulate_batch(experiment: str | Setup, controller: str = "as", *, seeds: in
     S, nv = law.state.size, mech.model.nv
     fl = cl.final
     for i in range(B):
-        out = cl.split_outputs(O[i])
+        out = cl.split_outputs(outputs[i])
         loop.raise_first_failure(mech, t, out, ctrls[i])
         s0, end = acc0[i], cl.split_state(acc[i])
         fl.inputs[0][:], fl.inputs[1][:], fl.inputs[2][:], fl.inputs[3][:] = \

@@ -180,7 +180,7 @@ class CompiledLoop:
     def _iterate(self, acc, data, pl, pp, runs, threads, stop_on_failure):
         steps = data.shape[1]
         acc = acc.copy()
-        O = np.zeros((runs, self.n_out, steps))
+        outputs = np.zeros((runs, self.n_out, steps))
         k = 0
         ok_rows = [3 * self.n + 2, 3 * self.n + 3]
         while k < steps:
@@ -193,11 +193,11 @@ class CompiledLoop:
             fi[3][:] = pp.ravel()
             f.eval()
             acc = f.outputs[0].reshape(runs, self.n_acc).copy()
-            O[:, :, k:k + K] = f.outputs[1].reshape(self.n_out, K, runs, order="F").transpose(2, 0, 1)
+            outputs[:, :, k:k + K] = f.outputs[1].reshape(self.n_out, K, runs, order="F").transpose(2, 0, 1)
             k += K
-            if stop_on_failure and (O[:, ok_rows, k - K:k] != 1.0).any():
-                return acc, O[:, :, :k]
-        return acc, O
+            if stop_on_failure and (outputs[:, ok_rows, k - K:k] != 1.0).any():
+                return acc, outputs[:, :, :k]
+        return acc, outputs
 
 
 def _body(law, step_fun, pose_fun, mech):
@@ -349,8 +349,8 @@ def run(sim, controller, law, reference, start):
     p_plant = plant_vector(sim.plant, dt, d, start["geometry"])
     check_finite(f"{law.name} law: initial state", acc0)
     check_finite(f"{law.name} law: parameters", p_law, allow_inf=True)
-    acc, O = cl.iterate(acc0, data, p_law, p_plant)
-    out = cl.split_outputs(O[0])
+    acc, outputs = cl.iterate(acc0, data, p_law, p_plant)
+    out = cl.split_outputs(outputs[0])
     raise_first_failure(mech, t, out, controller)
     st = cl.split_state(acc[0])
     fl = cl.final
