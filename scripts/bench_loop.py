@@ -278,7 +278,8 @@ def main(argv=None) -> int:
             g["met"] = bool(g["measured"] >= g["goal"]) if "_ge_" in k else \
                 bool(g["measured"] <= g["goal"])
     from prr_dyn.simulation.loop import opt_in_flags
-    report = {"model": mech.name, "flags": opt_in_flags() or "size policy", "controllers": rows, "plant_step_us": step_us, "batch": batch,
+    report = {"model": mech.name, "flags": opt_in_flags() or "size policy", "controllers": rows,
+              "plant_step_us": step_us, "batch": batch,
               "goals": goals, "load_average_1min": os.getloadavg()[0], "cpus": os.cpu_count()}
     if args.json:
         print(json.dumps(report, indent=2))

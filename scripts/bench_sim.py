@@ -55,7 +55,8 @@ def main(argv=None) -> int:
         return 0
     print(f"{args.experiment}: {rows[0]['simulated_s']:.3f} s simulated, {rows[0]['samples']} samples, "
           f"{args.repeat} repeats")
-    print(f"{'controller':10s} {'wall best s':>11s} {'wall med s':>10s} {'RTF best':>9s} {'RTF med':>8s} {'µs/sample':>10s}")
+    print(f"{'controller':10s} {'wall best s':>11s} {'wall med s':>10s} {'RTF best':>9s} {'RTF med':>8s} "
+          f"{'µs/sample':>10s}")
     for r in rows:
         print(f"{r['controller']:10s} {r['wall_best_s']:11.4f} {r['wall_median_s']:10.4f} "
               f"{r['rtf_best']:9.1f} {r['rtf_median']:8.1f} {r['us_per_sample_median']:10.1f}")

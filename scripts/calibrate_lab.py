@@ -202,7 +202,8 @@ def main(argv=None) -> int:
                                          for n in EXPERIMENTS}}
     out = {"runs_per_evaluation": len(cal.runs), "seeds": args.seeds, "variations": args.variations,
            "bounds_s": [lo, hi], "evaluations": cal.evaluations, "windows_met": bool(met),
-           "drive_lag_s": chosen["drive_lag_s"], "diagnostics_drive_lag_s": lag, "pid_bandwidth_rad_s": chosen["pid_bandwidth_rad_s"],
+           "drive_lag_s": chosen["drive_lag_s"], "diagnostics_drive_lag_s": lag,
+           "pid_bandwidth_rad_s": chosen["pid_bandwidth_rad_s"],
            "result": chosen, "plants_py_drive_lag_s": plants.LAB_DRIVE_LAG,
            "plants_py_evaluation": held, "plants_py_holds_result": holds,
            "pid_error_against_bandwidth_mm": {str(w): v for w, v in diag.items()},

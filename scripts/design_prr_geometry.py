@@ -233,8 +233,8 @@ def kinv_fast(J, Lh):
     bad = ~np.all(np.isfinite(Jh), axis=(-1, -2))
     Jh = np.where(bad[..., None, None], 0.0, Jh)
     c0, c1, c2 = Jh[..., 0], Jh[..., 1], Jh[..., 2]        # columns (G,N,3)
-    a00 = np.sum(c0 * c0, -1); a11 = np.sum(c1 * c1, -1); a22 = np.sum(c2 * c2, -1)
-    a01 = np.sum(c0 * c1, -1); a02 = np.sum(c0 * c2, -1); a12 = np.sum(c1 * c2, -1)
+    a00, a11, a22 = np.sum(c0 * c0, -1), np.sum(c1 * c1, -1), np.sum(c2 * c2, -1)
+    a01, a02, a12 = np.sum(c0 * c1, -1), np.sum(c0 * c2, -1), np.sum(c1 * c2, -1)
     qm = (a00 + a11 + a22) / 3.0
     p1 = a01 ** 2 + a02 ** 2 + a12 ** 2
     p2 = (a00 - qm) ** 2 + (a11 - qm) ** 2 + (a22 - qm) ** 2 + 2.0 * p1
@@ -318,7 +318,10 @@ def objective_batch(x, poses):
     """-(worst kappa^-1) + penalties, for x of shape (G, 9)."""
     m = metrics(x, poses)
     G = x.shape[0]
-    red = lambda a: a.reshape(G, -1)
+
+    def red(a):
+        return a.reshape(G, -1)
+
     viol = (
         np.maximum(0, AB_MIN - red(m["ab_meas"]).min(1)) / AB_MIN
         + np.maximum(0, red(np.abs(m["q"])).max(1) - Q_LIM) / Q_LIM
@@ -451,10 +454,10 @@ def search(workers=2, verbose=False):
     x_best, v_best = (x3, v3) if v3 <= v2[ib] else (s2[ib], v2[ib])
     log(f"  stage 3 done at {time.perf_counter() - t0:.1f} s; kappa^-1 {-v_best:.6f}")
     info = dict(
-        method=("Sobol sample (scipy.stats.qmc, seed %d, %d points) scored by the "
-                "penalised objective on a 3x3x3 grid; SLSQP max-min from the best %d "
-                "(3x3x3 grid), then the best %d distinct ones on 7x7x3, then the best "
-                "on 15x15x5" % (SOBOL_SEED, N_SAMPLES, N_STARTS, N_STAGE2)),
+        method=(f"Sobol sample (scipy.stats.qmc, seed {SOBOL_SEED:d}, {N_SAMPLES:d} points) scored by the "
+                f"penalised objective on a 3x3x3 grid; SLSQP max-min from the best {N_STARTS:d} "
+                f"(3x3x3 grid), then the best {N_STAGE2:d} distinct ones on 7x7x3, then the best "
+                "on 15x15x5"),
         stage1_best_kinv_7x7x3=(-v1[order[:10]]).tolist(),
         stage2_kinv_15x15x5=(-v2).tolist(),
         final_kinv_15x15x5=-v_best,
@@ -532,7 +535,10 @@ def reachable_scan(x, mode):
     step = 0.005
     xs = P_HOME[0] + np.arange(-0.3, 0.3 + 1e-9, step)
     ys = P_HOME[1] + np.arange(-0.3, 0.3 + 1e-9, step)
-    rnd = lambda v: float(np.round(v, 6))
+
+    def rnd(v):
+        return float(np.round(v, 6))
+
     for phi_deg in (40.0, 45.0, 50.0):
         X, Y = np.meshgrid(xs, ys, indexing="ij")
         poses = np.stack([X.ravel(), Y.ravel(), np.full(X.size, np.deg2rad(phi_deg))], -1)
@@ -669,11 +675,11 @@ def build_report(x, info):
                   "rotation column (m/rad) divided by L, i.e. phi_dot measured as the "
                   "speed L*phi_dot of a point at radius L"),
             beta_i="angle of B_i -> C_i at home, in the fixed frame",
-            fold_criterion=("(B_i - C_i).r_i/(l ||r_i||) >= cos(%g deg) and B_i at least "
-                            "%g m outside the 150x30 mm plate footprint" % (OUT_MAX_DEG, FOOT_MIN)),
+            fold_criterion=(f"(B_i - C_i).r_i/(l ||r_i||) >= cos({OUT_MAX_DEG:g} deg) and B_i at least "
+                            f"{FOOT_MIN:g} m outside the 150x30 mm plate footprint"),
             link_collision=("link i modelled as the stadium of radius 15 mm around segment "
                             "B_iC_i (170 x 30 mm with rounded ends, one layer): segments >= "
-                            "%g m apart" % SEP_MIN),
+                            f"{SEP_MIN:g} m apart"),
         ),
         guide_angles_deg=ALPHA_DEG.tolist(),
         guide_dirs=A_DIR.tolist(),
@@ -724,7 +730,10 @@ def build_report(x, info):
 
 
 def print_summary(rep):
-    f6 = lambda v: "(" + ", ".join(f"{a:+.6f}" for a in v) + ")"
+
+    def f6(v):
+        return "(" + ", ".join(f"{a:+.6f}" for a in v) + ")"
+
     print("P-R-R geometry (SI units: m, rad)")
     print(f"  guides alpha = {rep['guide_angles_deg']} deg, l = {rep['l']} m, "
           f"q in [{rep['joint_limits'][0]}, {rep['joint_limits'][1]}] m (home at mid stroke)")

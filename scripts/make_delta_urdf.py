@@ -265,7 +265,8 @@ def report(path: Path) -> None:
           f"z = {neutral_depth(GEOMETRY):.4f} m): kappa^-1 min {mus.min():.4f} at {np.round(c[k], 4)} "
           f"(design formula {kinv_design.min():.4f}), at neutral {task_singularity(mech.state(np.zeros(3))):.4f}; "
           f"arm angle travel {np.degrees(np.abs(theta - GEOMETRY['theta0']).max()):.1f} deg; elbow angle "
-          f"{np.degrees(elbow.min()):.1f}..{np.degrees(elbow.max()):.1f} deg; swing <= {np.degrees(swing.max()):.1f} deg; "
+          f"{np.degrees(elbow.min()):.1f}..{np.degrees(elbow.max()):.1f} deg; "
+          f"swing <= {np.degrees(swing.max()):.1f} deg; "
           f"max |s2_1a| {s2_max:.1e} rad; task position vs design point {pose_err:.1e} m")
 
 

@@ -98,7 +98,8 @@ def make(geometry: dict) -> str:
                    '    <type>transmission_interface/SimpleTransmission</type>\n'
                    f'    <joint name="slider_{k}"><hardwareInterface>hardware_interface/EffortJointInterface'
                    '</hardwareInterface></joint>\n'
-                   f'    <actuator name="motor_{k}"><mechanicalReduction>{f(2 * np.pi / SCREW_LEAD)}</mechanicalReduction>'
+                   f'    <actuator name="motor_{k}">'
+                   f'<mechanicalReduction>{f(2 * np.pi / SCREW_LEAD)}</mechanicalReduction>'
                    f'<motorInertia>{f(MOTOR_INERTIA)}</motorInertia><motorDamping>{f(MOTOR_DAMPING)}</motorDamping>'
                    '</actuator>\n'
                    '  </transmission>\n')

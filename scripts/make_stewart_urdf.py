@@ -154,7 +154,8 @@ def feasible(geometry, poses) -> tuple[bool, float]:
     """(constraints hold, worst κ⁻¹) over ``poses``."""
     kinv, dl, tb, tp, B, P = analyse(geometry, poses)
     length = np.linalg.norm(P - B, axis=2)
-    if np.abs(dl).max() > LEG_TRAVEL_MAX or length.min() < LEG_LENGTH_RANGE[0] or length.max() > LEG_LENGTH_RANGE[1] or max(tb.max(), tp.max()) > JOINT_DEFLECTION_MAX:
+    if (np.abs(dl).max() > LEG_TRAVEL_MAX or length.min() < LEG_LENGTH_RANGE[0]
+            or length.max() > LEG_LENGTH_RANGE[1] or max(tb.max(), tp.max()) > JOINT_DEFLECTION_MAX):
         return False, kinv.min()
     p = platform_points(geometry["theta_p"])
     if min(np.linalg.norm(B[0] - B[5]), np.linalg.norm(B[0] - B[1]), np.linalg.norm(p[0] - p[1])) < MIN_PAIR_GAP:

@@ -57,9 +57,11 @@ def box(m, a, b, c):
     return m * (b * b + c * c) / 12, m * (a * a + c * c) / 12, m * (a * a + b * b) / 12
 
 
-def link(name, m=None, principal=None, com=(0.0, 0.0, 0.0), R=np.eye(3)) -> str:
+def link(name, m=None, principal=None, com=(0.0, 0.0, 0.0), R=None) -> str:
     """A ``<link>``; with ``m`` an ``<inertial>`` of principal moments
-    ``principal`` about the centre of mass ``com``, principal axes ``R``."""
+    ``principal`` about the centre of mass ``com``, principal axes ``R``
+    (None: the identity)."""
+    R = np.eye(3) if R is None else R
     if m is None:
         return f'  <link name="{name}"/>\n'
     ixx, iyy, izz = principal
@@ -70,9 +72,11 @@ def link(name, m=None, principal=None, com=(0.0, 0.0, 0.0), R=np.eye(3)) -> str:
             '    </inertial>\n  </link>\n')
 
 
-def joint(name, kind, parent, child, xyz=(0.0, 0.0, 0.0), R=np.eye(3), axis=(0, 0, 1),
+def joint(name, kind, parent, child, xyz=(0.0, 0.0, 0.0), R=None, axis=(0, 0, 1),
           limit=None) -> str:
-    """A ``<joint>``; ``limit`` = (lower, upper, effort, velocity) or None (fixed)."""
+    """A ``<joint>``; ``limit`` = (lower, upper, effort, velocity) or None (fixed);
+    ``R`` the rotation of the joint frame (None: the identity)."""
+    R = np.eye(3) if R is None else R
     out = (f'  <joint name="{name}" type="{kind}">\n    <parent link="{parent}"/>\n'
            f'    <child link="{child}"/>\n    <origin xyz="{vec(xyz)}" rpy="{rpy(R)}"/>\n')
     if kind != "fixed":

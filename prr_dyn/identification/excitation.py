@@ -313,7 +313,10 @@ def reference_peaks(mech, ref) -> dict:
     rows, cols = conditioning_scales(mech)
     Jh = cols[None, :, None] * ref.Jp / rows[None, None, :]       # (J_h)⁻¹: same σ ratio
     sv = np.linalg.svd(Jh, compute_uv=False)
-    norm = lambda z, m: float(np.linalg.norm(z[:, m], axis=1).max()) if m.any() else 0.0
+
+    def norm(z: np.ndarray, m: np.ndarray) -> float:
+        return float(np.linalg.norm(z[:, m], axis=1).max()) if m.any() else 0.0
+
     return {"v": norm(ref.dx, ~ang), "a": norm(ref.ddx, ~ang), "omega": norm(ref.dx, ang),
             "alpha": norm(ref.ddx, ang), "conditioning": float((sv[:, -1] / sv[:, 0]).min())}
 

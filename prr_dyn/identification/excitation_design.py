@@ -134,7 +134,10 @@ def _guesses(mech, ik, X):
 def _peaks(P, a, b, ang):
     """Largest translational / angular norms of a P-product (numpy)."""
     z = a @ P[0] + b @ P[1]
-    n = lambda m: np.linalg.norm(z[m], axis=0).max() if m.any() else 0.0
+
+    def n(m):
+        return np.linalg.norm(z[m], axis=0).max() if m.any() else 0.0
+
     return n(~ang), n(ang)
 
 

@@ -43,7 +43,8 @@ from prr_dyn.model.friction import DriveFriction
 __all__ = ["PROFILES", "plant_profile", "profile_names", "variation_rng", "lab_friction",
            "payload_draw", "SliderFriction", "PRR_SLIDER", "LAB_DRIVES", "LAB_FRICTION_SCALE",
            "LAB_COULOMB_FRACTION", "LAB_STATIC_RATIO", "STICK_RATE_BOUND", "PAYLOAD_TOLERANCE",
-           "LAB_DELAY", "LAB_DRIVE_LAG", "LAB_DRIVE_LAG_BOUNDS", "stick_rate", "LAB_FRICTION_SCALE_BOUNDS", "LAB_GEOMETRY", "geometry_draw",
+           "LAB_DELAY", "LAB_DRIVE_LAG", "LAB_DRIVE_LAG_BOUNDS", "stick_rate", "LAB_FRICTION_SCALE_BOUNDS",
+           "LAB_GEOMETRY", "geometry_draw",
            "lab_plant", "TUNED_OPTIONS", "tuned_options", "GAIN_OPTIONS"]
 
 

@@ -395,6 +395,9 @@ def constant_reference(mech, q_a, N: int, dt: float = 1e-3) -> Reference:
     pose, Jx, _ = res.step.task(full, np.zeros(mech.n))
     t = np.arange(N) * dt
     z = np.zeros((N, mech.n))
-    rep = lambda a: np.repeat(np.asarray(a, float)[None], N, axis=0)
+
+    def rep(a):
+        return np.repeat(np.asarray(a, float)[None], N, axis=0)
+
     return Reference(t, rep(q_a), z, z.copy(), rep(pose), z.copy(), z.copy(),
                      rep(np.linalg.inv(Jx)), rep(full), None)

@@ -4,7 +4,8 @@ The schema (docs/sweeps.md has it with examples)::
 
     experiment: ch5-line            # or experiments: [...]; presets, shipped files or paths (relative to the spec)
     controllers: [as, adaptive]     # or controller: as; registered controller names
-    gains:                          # optional: per controller, option -> value | [values] | {uniform|log_uniform: [lo, hi]}
+    gains:                          # optional: per controller, option -> value | [values]
+                                    #   | {uniform|log_uniform: [lo, hi]}
       as: {bandwidth: [100, 200]}
     payload: false                  # or payloads: [false, true] (experiments with a payload variant)
     plant: ideal                    # or plants: [...]; plant profile names (prr_dyn.simulation.plants)

@@ -25,7 +25,8 @@ the controllers do not know the calibration errors.
     controller's model lacks (a payload: ``ParameterSet.pi``; friction) and
     N plant variations cost no compile. ``q`` must be consistent (Φ(q) = 0).
 
-``step(q_a, dq_a, q_guess, tau_a, pi, armature, friction, h, noise, resolution, geometry) -> q_a⁺, dq_a⁺, q⁺, residual, velocity_residual, converged, y⁺``
+``step(q_a, dq_a, q_guess, tau_a, pi, armature, friction, h, noise, resolution, geometry)``
+    ``-> q_a⁺, dq_a⁺, q⁺, residual, velocity_residual, converged, y⁺``.
     One plant step of length ``h`` (s) under a constant (zero-order-hold)
     τ_a: ``substeps`` classical Runge-Kutta-4 steps of the ODE
     d/dt (q_a, q̇_a) = (q̇_a, plant_fd(closure(q_a), q̇_a, τ_a)) — the state is
@@ -53,10 +54,12 @@ the controllers do not know the calibration errors.
     (m; planar angles or rotation-vector components, rad, as
     :func:`prr_dyn.model.kinematics.task_pose`), the task
     Jacobian J_x = ∂pose/∂q · T (ẋ = J_x q̇_a; for the P-R-R J_x = J_p⁻¹ of
-    (4.7)) and the velocity-product term J̇_x q̇_a (ẍ = J_x q̈_a + J̇_x q̇_a). Nominal geometry (the controllers' kinematics).
+    (4.7)) and the velocity-product term J̇_x q̇_a (ẍ = J_x q̈_a + J̇_x q̇_a).
+    Nominal geometry (the controllers' kinematics).
 
-``plant_closure(q_a, q_guess, geometry) -> q, residual, converged``, ``plant_phi(q, geometry) -> residual``, ``plant_pose(q, geometry) -> pose``
-    The plant's closure (the start of a run), max |Φ(q)| (m) and the task
+``plant_closure(q_a, q_guess, geometry) -> q, residual, converged``
+    With ``plant_phi(q, geometry) -> residual`` and
+    ``plant_pose(q, geometry) -> pose``: the plant's closure (the start of a run), max |Φ(q)| (m) and the task
     pose of the *true* geometry: the logged pose is the one a measurement
     of the real platform would give, so tracking errors in task space
     include the calibration errors the controllers do not know.
