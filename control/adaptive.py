@@ -400,11 +400,11 @@ class AdaptiveSynchronized(Synchronized):
         if fr is None and getattr(plant, "damping", None) is not None:
             fr = DriveFriction.make(self.n, viscous=plant.damping)
         th, tt = self.theta_hat, self.theta_true(plant.pi, fr)
-        pct = [None if t == 0 else 100 * (h - t) / t for h, t in zip(th.tolist(), tt.tolist())]
-        return {"theta_hat": dict(zip(names, th.tolist())),
-                "theta_true": dict(zip(names, tt.tolist())),
-                "theta_error_percent": dict(zip(names, pct)),
-                "theta0": dict(zip(names, self.estimator.theta0.tolist())),
+        pct = [None if t == 0 else 100 * (h - t) / t for h, t in zip(th.tolist(), tt.tolist(), strict=True)]
+        return {"theta_hat": dict(zip(names, th.tolist(), strict=True)),
+                "theta_true": dict(zip(names, tt.tolist(), strict=True)),
+                "theta_error_percent": dict(zip(names, pct, strict=True)),
+                "theta0": dict(zip(names, self.estimator.theta0.tolist(), strict=True)),
                 "P_norm_final": self.estimator.p_norm}
 
 

@@ -232,12 +232,14 @@ def _run(model_name, n_states, n_batch, budget_s, cache) -> dict:
             for path in (vm[name], lib.fast[name]):
                 got = path(*a)
                 got = got if isinstance(got, list) else [got]
-                diff = max(diff, *(_rel(g, r) for g, r in zip(got, ref)))
+                # strict=False: the compiled closure also returns residual and
+                # converged, the Pinocchio reference q alone; compare the outputs both have
+                diff = max(diff, *(_rel(g, r) for g, r in zip(got, ref, strict=False)))
         a = args(name, 0)
         p_us = median_us(lambda f=pin_fn[name], a=a: f(*a), budget_s)
         timings = {}
         for label, ff in (("casadi_vm_us", vm[name]), ("compiled_us", lib.fast[name])):
-            for dst, src in zip(ff.inputs, a):
+            for dst, src in zip(ff.inputs, a, strict=True):
                 dst[:] = src
             timings[label] = median_us(ff.eval, budget_s)
         fast = lib.fast[name]

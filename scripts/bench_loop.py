@@ -199,7 +199,7 @@ def bench_controller(name, st, repeat):
     fl.inputs[2][:] = law.ref.pack({k: v for k, v in zip(
         ("t", "q", "dq", "ddq", "ddq_hold", "Jp"),
         (run.t[-1], st.reference.q[-1], st.reference.dq[-1], st.reference.ddq[-1],
-         st.reference.ddq_hold[-1], st.reference.Jp[-1]))})
+         st.reference.ddq_hold[-1], st.reference.Jp[-1]), strict=True)})
     fl.inputs[3][:] = law.params_of(ctrl)
     out["law_us"] = _per_call_us(fl)
     out["law_in_motion_us"] = law_in_motion_us(sim, st, law, cl, make(), repeat)

@@ -192,13 +192,13 @@ def main(argv=None) -> int:
         diag[w] = {n: ci95(cal.worst_errors(n, lag, options={"bandwidth": w}))[0]
                    for n in DIAGNOSTIC_EXPERIMENTS}
     tuned = {"bandwidth": chosen["pid_bandwidth_rad_s"]}
-    ch5 = {n: dict(zip(("mean_mm", "ci95_half_mm"), ci95(cal.worst_errors(n, lag, options=tuned))),
+    ch5 = {n: dict(zip(("mean_mm", "ci95_half_mm"), ci95(cal.worst_errors(n, lag, options=tuned)), strict=True),
                    thesis_mm=thesis_worst(n)) for n in DIAGNOSTIC_EXPERIMENTS[len(EXPERIMENTS):]}
     others = {}
     for c in args.controllers:
         opts = plants.tuned_options("lab", c)
         others[c] = {"options": opts, **{n: dict(zip(("mean_mm", "ci95_half_mm"),
-                                                     ci95(cal.worst_errors(n, lag, c, opts))))
+                                                     ci95(cal.worst_errors(n, lag, c, opts)), strict=True))
                                          for n in EXPERIMENTS}}
     out = {"runs_per_evaluation": len(cal.runs), "seeds": args.seeds, "variations": args.variations,
            "bounds_s": [lo, hi], "evaluations": cal.evaluations, "windows_met": bool(met),

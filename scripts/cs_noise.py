@@ -42,7 +42,7 @@ def main(argv=None) -> int:
             continue
         P = d.problem
         E = np.linalg.norm(P.case_errors(d.combination.closed_loop, st.mech.n), axis=2)
-        lin = dict(zip(P.signal_names, 100.0 * E.max(axis=1) / P.translation))
+        lin = dict(zip(P.signal_names, 100.0 * E.max(axis=1) / P.translation, strict=True))
         opts = {"kappa": kappa}
         exact = robustness.box_runs(st, problem=P, sensors=SensorConfig.exact(), design_options=opts)
         noisy = robustness.box_runs(st, problem=P, seeds=seeds, design_options=opts)

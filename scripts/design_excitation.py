@@ -50,7 +50,7 @@ def describe(mech, ref, pset, limits):
               for k, lim in (("v", "v_max"), ("a", "a_max"), ("omega", "omega_max"), ("alpha", "alpha_max"))}
     return {"duration_s": float(ref.t[-1]), "lambda_min_N2": info.lambda_min,
             "condition_number": info.condition_number, "peaks": peaks, "within_limits": within,
-            "relative_std": dict(zip(info.names, info.relative_std.tolist()))}
+            "relative_std": dict(zip(info.names, info.relative_std.tolist(), strict=True))}
 
 
 def main() -> int:

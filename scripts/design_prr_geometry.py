@@ -349,7 +349,7 @@ def path_poses(n_per_seg=50):
     pts = []
     for verts in EXPERIMENT_PATHS.values():
         v = np.array([(x, y, np.deg2rad(p)) for x, y, p in verts])
-        for a, b in zip(v[:-1], v[1:]):
+        for a, b in zip(v[:-1], v[1:], strict=True):
             t = np.linspace(0, 1, n_per_seg)[:, None]
             pts.append(a + t * (b - a))
     return np.concatenate(pts)

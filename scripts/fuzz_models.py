@@ -60,7 +60,7 @@ def main(argv=None) -> int:
         print(f"  {key:{width}s}  {table[key]:5d}")
     warned = sum(1 for o in outcomes if o.warnings)
     print(f"  ({warned} case(s) emitted Python warnings; slowest case {max(o.seconds for o in outcomes):.2f} s)")
-    failures = [(c, r, o) for c, r, o in zip(cases, rendered, outcomes) if o.failed]
+    failures = [(c, r, o) for c, r, o in zip(cases, rendered, outcomes, strict=True) if o.failed]
     for case, (_, _, labels), o in failures:
         print(f"\nFAILURE {o.kind} {o.error or ''}: {case.base}: {'; '.join(labels)}\n  {o.message}\n  {o.detail}")
     if args.messages:
@@ -71,7 +71,7 @@ def main(argv=None) -> int:
     if args.json:
         with open(args.json, "w") as f:
             json.dump([{"case": c.as_dict(), "labels": r[2], "outcome": o.__dict__}
-                       for c, r, o in zip(cases, rendered, outcomes)], f, indent=1)
+                       for c, r, o in zip(cases, rendered, outcomes, strict=True)], f, indent=1)
     return 1 if failures else 0
 
 

@@ -254,7 +254,7 @@ def report(path: Path) -> None:
     kinv_design, theta, elbow, swing = analyse(GEOMETRY, c)
     s2 = mech.model.idx_qs[mech.model.getJointId("s2_1a")]
     mus, s2_max, pose_err, guess = [], 0.0, 0.0, None
-    for ck, th in zip(c, theta):
+    for ck, th in zip(c, theta, strict=True):
         st = mech.state(th - GEOMETRY["theta0"], q_guess=guess)
         mus.append(task_singularity(st))
         s2_max = max(s2_max, abs(st.q[s2]))

@@ -255,7 +255,7 @@ def report(path: Path) -> None:
           f"(design formula {characteristic_length(GEOMETRY):.6f} m)")
     mus, s2, pose_err = [], [], 0.0
     s2_index = mech.model.idx_qs[mech.model.getJointId("s2_1")]
-    for pose, dq in zip(poses, dl):
+    for pose, dq in zip(poses, dl, strict=True):
         st = mech.state(dq)
         mus.append(task_singularity(st))
         s2.append(abs(st.q[s2_index]))

@@ -142,7 +142,7 @@ def design(setup, *, discrete: bool = True, samples=None, sigma: float = DEFAULT
     plant = prob.plant(n)
     loops = [s.closed_loop(plant) for s in samp]
     errors = [prob.case_errors(cl, n) for cl in loops]
-    values = {s.name: prob.evaluate(cl, n, errors=e) for s, cl, e in zip(samp, loops, errors)}
+    values = {s.name: prob.evaluate(cl, n, errors=e) for s, cl, e in zip(samp, loops, errors, strict=True)}
     Phi = np.array([[values[s.name][k] for s in samp] for k in specs.SPEC_NAMES])
     Psi = np.array([prob.bounds[k] for k in specs.SPEC_NAMES])
     if discrete:

@@ -225,7 +225,7 @@ class SpecProblem:
         phi = noise_worst(errs, None if G is None else G[0, 0])[0]     # (C, N)
         share = phi[0] - np.linalg.norm(errs[0], axis=1)
         err_nom = phi[0]
-        for name, err in zip(self.signal_names, phi):
+        for name, err in zip(self.signal_names, phi, strict=True):
             vals = {"PPA": 100.0 * float(err.max()) / self.translation,
                     "ST": float(err[after].max()) if after.any() else 0.0}
             for k in vals:

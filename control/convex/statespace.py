@@ -291,13 +291,16 @@ def parallel(systems, weights=None) -> StateSpace:
     """Σ wᵢ Gᵢ (same input and output sizes): block-diagonal A."""
     systems = list(systems)
     weights = np.ones(len(systems)) if weights is None else np.asarray(weights, float)
+    if weights.shape != (len(systems),):
+        raise InputValueError(f"parallel: {len(systems)} systems need {len(systems)} weights, "
+                              f"got shape {weights.shape}")
     shape = systems[0].shape
     if any(g.shape != shape for g in systems):
         raise InputValueError("parallel: all systems must have the same input and output sizes")
     A = scipy.linalg.block_diag(*[g.A for g in systems]) if any(g.nx for g in systems) else np.zeros((0, 0))
     B = np.vstack([g.B for g in systems])
-    C = np.hstack([w * g.C for g, w in zip(systems, weights)])
-    D = sum(w * g.D for g, w in zip(systems, weights))
+    C = np.hstack([w * g.C for g, w in zip(systems, weights, strict=True)])
+    D = sum(w * g.D for g, w in zip(systems, weights, strict=True))
     _same_domain(systems)
     return systems[0]._like(A, B, C, D)
 

@@ -109,7 +109,7 @@ def combine(samples, lam, nominal: int | None = None, tol: float = MINREAL_TOL,
     if not K0s.closed_loop(plant).is_stable():
         raise InputValueError(f"nominal sample {K0s.name!r} does not stabilize the plant")
     Qs = [youla_parameter(s, K0s, plant) for s in samples]
-    for s, Q in zip(samples, Qs):
+    for s, Q in zip(samples, Qs, strict=True):
         if not Q.is_stable():
             raise InputValueError(f"sample {s.name!r} does not stabilize the plant (Q unstable)")
     keep = [i for i in range(len(samples)) if i != k0 and lam[i] > 0]

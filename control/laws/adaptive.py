@@ -212,9 +212,11 @@ class AdaptiveLaw(LawSpec):
             return ca.if_else(started, update, ca.if_else(on, start, keep))
         m = ctrl.filter.order
         zp, zb, zt = ([x[f"{k}{j}"] for j in range(1, m + 1)] for k in ("zp", "zb", "zt"))
-        zp = [pick(u, Ap, o) for u, o in zip(tustin_cascade(zp, Ap, x["Ap_last"], a, b), zp)]
-        zb = [pick(u, ca.MX.zeros(n, g + 1), o) for u, o in zip(tustin_cascade(zb, Ab, x["Ab_last"], a, b), zb)]
-        zt = [pick(u, ca.MX.zeros(n), o) for u, o in zip(tustin_cascade(zt, tau_in, x["tau_in_last"], a, b), zt)]
+        zp = [pick(u, Ap, o) for u, o in zip(tustin_cascade(zp, Ap, x["Ap_last"], a, b), zp, strict=True)]
+        zb = [pick(u, ca.MX.zeros(n, g + 1), o)
+              for u, o in zip(tustin_cascade(zb, Ab, x["Ab_last"], a, b), zb, strict=True)]
+        zt = [pick(u, ca.MX.zeros(n), o)
+              for u, o in zip(tustin_cascade(zt, tau_in, x["tau_in_last"], a, b), zt, strict=True)]
         lower = Ap if m == 1 else zp[m - 2]          # F_{m-1}[Y_p]
         Wa = p["flam"] * (lower - zp[m - 1]) + zb[m - 1]
         tf = zt[m - 1]

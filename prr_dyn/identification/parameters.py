@@ -175,7 +175,7 @@ class ParameterSet:
 
     def describe(self) -> str:
         return "\n".join(f"theta[{k}] {n} [{u}] nominal {v:.6g}"
-                         for k, (n, u, v) in enumerate(zip(self.names, self.units, self.nominal)))
+                         for k, (n, u, v) in enumerate(zip(self.names, self.units, self.nominal, strict=True)))
 
 
 def _pi0(model) -> np.ndarray:

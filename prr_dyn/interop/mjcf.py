@@ -267,9 +267,9 @@ def to_mjcf(mech: Mechanism, *, timestep: float = DEFAULT_TIMESTEP,
     for s_name, M in world.sites:
         etree.SubElement(wb, "site", name=s_name, pos=_fmt(M.translation),
                          quat=_fmt(_quat_wxyz(M.rotation)))
-    arm = dict(zip(mech.actuated_joints, mech.drive_armature))
-    dmp = dict(zip(mech.actuated_joints, mech.drive_damping))
-    fc = dict(zip(mech.actuated_joints, mech.drive_friction.coulomb))
+    arm = dict(zip(mech.actuated_joints, mech.drive_armature, strict=True))
+    dmp = dict(zip(mech.actuated_joints, mech.drive_damping, strict=True))
+    fc = dict(zip(mech.actuated_joints, mech.drive_friction.coulomb, strict=True))
 
     def emit(parent_el: Any, b: _Body) -> None:
         el = etree.SubElement(parent_el, "body", name=b.name, pos=_fmt(b.placement.translation),
@@ -308,7 +308,7 @@ def to_mjcf(mech: Mechanism, *, timestep: float = DEFAULT_TIMESTEP,
             etree.SubElement(eq, kinds[lf.kind], name=lf.name, site1=f"{lf.name}__pred",
                              site2=f"{lf.name}__succ", solref=_fmt(solref), solimp=_fmt(solimp))
     act = etree.SubElement(root, "actuator")
-    for j, jid in zip(mech.actuated_joints, mech.idx_a):
+    for j, jid in zip(mech.actuated_joints, mech.idx_a, strict=True):
         effort = model.effortLimit[jid]
         attrs = dict(name=j, joint=j, gear="1")
         if np.isfinite(effort) and effort > 0:

@@ -107,7 +107,7 @@ def joint_box(model: pin.Model) -> Box:
             lo, hi = (-np.inf if lo <= -1e300 else lo), (np.inf if hi >= 1e300 else hi)
             if np.isfinite(lo) or np.isfinite(hi):
                 rows.append((model.names[j], i, model.idx_vs[j], lo, hi))
-    cols = list(zip(*rows)) if rows else [(), (), (), (), ()]
+    cols = list(zip(*rows, strict=True)) if rows else [(), (), (), (), ()]
     return Box(tuple(cols[0]), np.array(cols[1], int), np.array(cols[2], int),
                np.array(cols[3], float), np.array(cols[4], float))
 
@@ -381,7 +381,7 @@ def _outside_limits_error(mech, box, q, out, within, starts) -> OutsideLimitsErr
     ids = {model.getJointId(j) for j in joints}
     loops = [lf.name for lf in mech.loop_frames if ids & set(reach.loop_path(model, lf))]
     listed = ", ".join(f"{j!r} = {v:.4g} {unit(model, j)} (limits [{lo:.4g}, {hi:.4g}])"
-                       for j, v, (lo, hi) in zip(joints, values, limits))
+                       for j, v, (lo, hi) in zip(joints, values, limits, strict=True))
     head = _proof(within) if within else (f"no start assembles the loops within the joints' "
                                           f"limits ({starts} starts)")
     return OutsideLimitsError(

@@ -183,9 +183,9 @@ def drive_friction(description, actuated, mechanism: str = "") -> DriveFriction:
     n = len(actuated)
     jf = [declared.get(j, JointFriction()) for j in actuated]
     dr = [drives.get(j, Drive()) for j in actuated]
-    viscous = np.array([f.damping + d.damping for f, d in zip(jf, dr)], float)
-    coulomb = np.array([f.friction + d.coulomb for f, d in zip(jf, dr)], float)
-    static = np.array([c if f.static is None else f.static for f, c in zip(jf, coulomb)], float)
+    viscous = np.array([f.damping + d.damping for f, d in zip(jf, dr, strict=True)], float)
+    coulomb = np.array([f.friction + d.coulomb for f, d in zip(jf, dr, strict=True)], float)
+    static = np.array([c if f.static is None else f.static for f, c in zip(jf, coulomb, strict=True)], float)
     vs = np.array([DriveFriction.DEFAULT_STRIBECK_VELOCITY if f.stribeck_velocity is None
                    else f.stribeck_velocity for f in jf], float)
     eps = np.array([DriveFriction.DEFAULT_SMOOTHING if f.smoothing is None else f.smoothing

@@ -154,8 +154,8 @@ def _common_link(model: pin.Model, i: int, j: int) -> int:
 
 def _length_range(d: np.ndarray, axes: list, slides: list) -> tuple[float, float]:
     """min and max of ‖d + Σ s_k u_k‖ (m) over s_k ∈ [lower_k, upper_k]."""
-    d = d + sum((s.lower * u for u, s in zip(axes, slides) if s.lower == s.upper), np.zeros(3))
-    moving = [(u, s) for u, s in zip(axes, slides) if s.lower != s.upper]   # a locked joint is rigid
+    d = d + sum((s.lower * u for u, s in zip(axes, slides, strict=True) if s.lower == s.upper), np.zeros(3))
+    moving = [(u, s) for u, s in zip(axes, slides, strict=True) if s.lower != s.upper]   # a locked joint is rigid
     axes, slides = [u for u, _ in moving], [s for _, s in moving]
     if not axes:
         n = float(np.linalg.norm(d))
@@ -165,7 +165,7 @@ def _length_range(d: np.ndarray, axes: list, slides: list) -> tuple[float, float
     shortest = float(np.linalg.norm(U @ lsq_linear(U, -d, bounds=(lo, hi), method="bvls").x + d))
     if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))) or len(axes) > MAX_CORNER_SLIDES:
         return shortest, np.inf
-    longest = max(float(np.linalg.norm(d + U @ np.array(c))) for c in product(*zip(lo, hi)))
+    longest = max(float(np.linalg.norm(d + U @ np.array(c))) for c in product(*zip(lo, hi, strict=True)))
     return shortest, longest
 
 
@@ -199,8 +199,10 @@ def polygon(mech, data: pin.Data, loop, travel=None) -> Polygon | None:
     ja, jb = model.frames[loop.pred_frame].parentJoint, model.frames[loop.succ_frame].parentJoint
     # links[k] lies between node k and node k+1; node 0 is the predecessor
     # anchor, nodes 1..n the path's joints, node n+1 the successor anchor
-    links = [build.body_name(model, ja)] + [build.body_name(model, _common_link(model, lo, hi))
-                                            for lo, hi in zip(path[:-1], path[1:])] + [build.body_name(model, jb)]
+    links = ([build.body_name(model, ja)]
+             + [build.body_name(model, _common_link(model, lo, hi))
+                for lo, hi in zip(path[:-1], path[1:], strict=True)]
+             + [build.body_name(model, jb)])
     M_pred, M_succ = data.oMf[loop.pred_frame], data.oMf[loop.succ_frame]
     vertices = [(0, M_pred.translation)] + [(k + 1, data.oMi[j].translation) for k, j in enumerate(path)
                                             if _pivot(model, j)] + [(len(path) + 1, M_succ.translation)]
@@ -214,7 +216,7 @@ def polygon(mech, data: pin.Data, loop, travel=None) -> Polygon | None:
         return (-u if j in on_a else u), Slide(model.names[j], float(lo), float(hi))
 
     sides = []                                     # (first node, last node, d, axes, slides)
-    for (p, a), (r, b) in zip(vertices[:-1], vertices[1:]):
+    for (p, a), (r, b) in zip(vertices[:-1], vertices[1:], strict=True):
         moving = [slide(k) for k in range(p + 1, r)]
         sides.append([p, r, b - a, [m[0] for m in moving], [m[1] for m in moving]])
     if loop.kind == "frame" and len(vertices) >= 3:

@@ -42,7 +42,7 @@ def read_yaml_side_file(path: Path, frame_names: set[str], joint_names: set[str]
     if not isinstance(pairs, list) or not isinstance(types, list) or len(types) != len(pairs):
         raise LoopDefinitionError(f"{source}: 'closed_loop' and 'type' must be lists of equal length")
     loops = []
-    for k, (pair, kind) in enumerate(zip(pairs, types)):
+    for k, (pair, kind) in enumerate(zip(pairs, types, strict=True)):
         if not (isinstance(pair, (list, tuple)) and len(pair) == 2):
             raise LoopDefinitionError(f"{source}: closed_loop[{k}] is not a pair of frame names")
         kind = LOOP_KINDS.get(str(kind).lower())
@@ -72,7 +72,7 @@ def _read_joint_types(data: dict, source: str, joint_names: set[str] | None):
     if not (isinstance(names, list) and isinstance(types, list) and len(names) == len(types)):
         raise ModelFileError(f"{source}: 'joint_name' and 'joint_type' must be lists of equal length")
     out, notes = [], []
-    for k, (name, kind) in enumerate(zip(names, types)):
+    for k, (name, kind) in enumerate(zip(names, types, strict=True)):
         if str(kind).upper() not in JOINT_TYPES:
             raise ModelFileError(f"{source}: joint_type[{k}]={kind!r} (joint {name!r}); expected one "
                                  f"of {list(JOINT_TYPES)}")

@@ -189,7 +189,7 @@ def _lazy_K(s: State) -> dict[str, Any]:
 
 
 def _lazy_tree(s: State) -> dict[str, Any]:
-    return dict(zip(("M", "C_tree", "g_tree"), tree_terms(s.mechanism, s.q, s.v)))
+    return dict(zip(("M", "C_tree", "g_tree"), tree_terms(s.mechanism, s.q, s.v), strict=True))
 
 
 #: attribute → function of the state giving it (and its companions), for

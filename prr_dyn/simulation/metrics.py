@@ -112,7 +112,7 @@ def compute(mech, result, reference, force_limit=None) -> dict:
         out["max_position_error_mm"] = float(np.linalg.norm(ex[:, pos], axis=1).max() * MM)
     if spatial_orientation(mech) and {"rx", "ry", "rz"} <= set(mech.task_coordinates):
         rows = [mech.task_coordinates.index(c) for c in ("rx", "ry", "rz")]
-        ang = [orientation_error(xd[rows], x[rows]) for xd, x in zip(reference.x, result.pose)]
+        ang = [orientation_error(xd[rows], x[rows]) for xd, x in zip(reference.x, result.pose, strict=True)]
         out["max_orientation_error_deg"] = float(np.max(ang) * DEG)
     eq = reference.q - result.q
     by_unit: dict = {}
@@ -132,7 +132,7 @@ def compute(mech, result, reference, force_limit=None) -> dict:
     peak = np.abs(tau).max(axis=0)
     drives = drive_metric_names(mech)
     for kind in dict.fromkeys(drives):
-        out["peak_{}_{}".format(*kind)] = float(max(x for x, d in zip(peak, drives) if d == kind))
+        out["peak_{}_{}".format(*kind)] = float(max(x for x, d in zip(peak, drives, strict=True) if d == kind))
     for i, (what, unit) in enumerate(drives):
         out[f"peak_{what}_q{i + 1}_{unit}"] = float(peak[i])
     if force_limit is not None:

@@ -82,7 +82,7 @@ def evaluate(st, controller: str, bandwidth: float, options=None) -> dict:
         row[f"rms_error_q_{unit}"] = max(m[f"rms_error_q_{unit}"])
     drives = drive_metric_names(st.mech)
     for what, unit in dict.fromkeys(drives):
-        row[f"ripple_{unit}"] = float(max(x for x, d in zip(std, drives) if d == (what, unit)))
+        row[f"ripple_{unit}"] = float(max(x for x, d in zip(std, drives, strict=True) if d == (what, unit)))
         row[f"peak_{what}_{unit}"] = m[f"peak_{what}_{unit}"]
     sat = m["saturated_fraction"]
     bad = [w for w, b in (("saturation", sat > MAX_SATURATED),
@@ -122,7 +122,7 @@ def format_result(res, st) -> str:
     cols += [(f"peak_{w}_{u}", f"peak {u}", ".1f") for w, u in drives]
     width = [max(9, len(h)) for _, h, _ in cols]
     out = [f"== {res['controller']} on {st.experiment.name} ({st.reference.t[-1]:.2f} s) ==",
-           f"{'ω rad/s':>9s} " + " ".join(f"{h:>{n}s}" for (_, h, _), n in zip(cols, width))
+           f"{'ω rad/s':>9s} " + " ".join(f"{h:>{n}s}" for (_, h, _), n in zip(cols, width, strict=True))
            + "  verdict"]
     for r in res["rows"]:
         if "criterion" not in r:
@@ -131,7 +131,7 @@ def format_result(res, st) -> str:
             continue
         vals = [100 * r[k] if k == "saturated_fraction" else r[k] for k, _, _ in cols]
         out.append(f"{r['bandwidth']:9.1f} " + " ".join(f"{v:>{n}{f}}" for v, (_, _, f), n
-                                                         in zip(vals, cols, width))
+                                                         in zip(vals, cols, width, strict=True))
                    + f"  {'ok' if r['ok'] else 'rejected: ' + r['why']}")
     b = res["best"]
     out.append(f"chosen: TUNED_BANDWIDTH = {b['bandwidth']:.1f}   # max |e| "

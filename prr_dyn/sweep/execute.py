@@ -128,5 +128,5 @@ def _run_group(runs, base, threads):
         by_options.setdefault(r.options, []).append(i)
     for idx in by_options.values():
         sub = [runs[i] for i in idx]
-        rows.update(zip(idx, _rows(sub, _batch(sub, base, threads), base)))
+        rows.update(zip(idx, _rows(sub, _batch(sub, base, threads), base), strict=True))
     return [rows[i] for i in range(len(runs))]

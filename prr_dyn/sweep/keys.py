@@ -98,7 +98,7 @@ class RunSpec:
 
 def _grid_options(axes: dict) -> list:
     names = list(axes)
-    return [tuple(zip(names, combo)) for combo in itertools.product(*(axes[n] for n in names))]
+    return [tuple(zip(names, combo, strict=True)) for combo in itertools.product(*(axes[n] for n in names))]
 
 
 def _draw(rng, axis):

@@ -68,9 +68,9 @@ def intervals(rows, metrics) -> list:
     for cfg, rs in by.items():
         for m in metrics:
             vals = [r[m] for r in rs]
-            entry = dict(zip(CONFIG_FIELDS, cfg), metric=m, runs=len(vals))
+            entry = dict(zip(CONFIG_FIELDS, cfg, strict=True), metric=m, runs=len(vals))
             if len(vals) >= 2:
-                ci = mean_ci(vals, name=f"{m} of {dict(zip(CONFIG_FIELDS, cfg))}")
+                ci = mean_ci(vals, name=f"{m} of {dict(zip(CONFIG_FIELDS, cfg, strict=True))}")
                 entry.update(mean=ci.mean, ci95=[ci.low, ci.high])
             else:
                 entry.update(mean=float(vals[0]), ci95=None)
@@ -95,7 +95,7 @@ def write_figures(summary, metrics, out: Path) -> list:
         panels = list(dict.fromkeys((e["experiment"], e["payload"]) for e in entries))
         plants = list(dict.fromkeys(e["plant"] for e in entries))
         fig, axes = plt.subplots(1, len(panels), figsize=(max(6.0, 4.5 * len(panels)), 3.8), squeeze=False)
-        for ax, (exp, pay) in zip(axes[0], panels):
+        for ax, (exp, pay) in zip(axes[0], panels, strict=True):
             es = [e for e in entries if (e["experiment"], e["payload"]) == (exp, pay)]
             labels = list(dict.fromkeys(_label(e) for e in es))
             for j, p in enumerate(plants):

@@ -93,7 +93,7 @@ def execute(runs: list[RunSpec], *, base: str = ".", scheduler: str | None = Non
         def take(idx: list[int], got: list[dict], first: bool) -> None:
             if first and check is not None:
                 check(got)
-            for i, row in zip(idx, got):
+            for i, row in zip(idx, got, strict=True):
                 rows[i] = row
             bar.update(len(idx))
 

@@ -110,7 +110,7 @@ class FastFunction:
                 try:
                     if len(args) != len(ins):
                         raise TypeError(f"{len(args)} arguments")
-                    for dst, src in zip(ins, args):
+                    for dst, src in zip(ins, args, strict=True):
                         dst[:] = src
                 except (ValueError, TypeError) as exc:
                     raise bad(args, exc) from None

@@ -293,7 +293,7 @@ def run_cases(files: list, case_timeout: float = 10.0, startup_timeout: float = 
                 if single.kind in ("hang", "crash"):
                     single.detail += f" (confirmed alone; in the batch: {outcome.detail})"
                 results[index] = single
-        for (urdf, yaml_text), outcome in zip(files, (results[i] for i in range(len(files)))):
+        for (urdf, yaml_text), outcome in zip(files, (results[i] for i in range(len(files))), strict=True):
             if outcome.kind == "typed" and not names_an_element(outcome.message, urdf, yaml_text):
                 outcome.kind = "unnamed"
         return [results[i] for i in range(len(files))]

@@ -69,7 +69,7 @@ def _table(cols, rows):
     :mod:`prr_dyn.simulation.metrics` (φ is the model's rz)."""
     keys = ["max_abs_error_x_mm", "max_abs_error_y_mm", "max_abs_error_rz_deg",
             "max_abs_error_q1_mm", "max_abs_error_q2_mm", "max_abs_error_q3_mm"]
-    return {c: dict(zip(keys, [r[i] for r in rows])) for i, c in enumerate(cols)}
+    return {c: dict(zip(keys, [r[i] for r in rows], strict=True)) for i, c in enumerate(cols)}
 
 
 #: The thesis's tables of maximum absolute errors (mm, deg), keyed
