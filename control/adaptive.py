@@ -74,7 +74,6 @@ from __future__ import annotations
 import numpy as np
 
 from prr_dyn.errors import InputValueError
-
 from prr_dyn.identification.regressor import DEFAULT_FILTER_ORDER, FilteredRegressor
 from prr_dyn.model.drive_lag import checked_lag, lag_coefficients, lag_step
 
@@ -116,7 +115,7 @@ def _is_prr(mech) -> bool:
     """Whether ``mech`` has the links of the thesis's parameter groups."""
     from prr_dyn.identification.parameters import THESIS_GROUPS
     links = {f.name for f in mech.model.frames}
-    return all(l in links for ls in THESIS_GROUPS.values() for l in ls)
+    return all(link in links for group in THESIS_GROUPS.values() for link in group)
 
 
 def default_parameter_set(mech):
@@ -401,11 +400,11 @@ class AdaptiveSynchronized(Synchronized):
         if fr is None and getattr(plant, "damping", None) is not None:
             fr = DriveFriction.make(self.n, viscous=plant.damping)
         th, tt = self.theta_hat, self.theta_true(plant.pi, fr)
-        pct = [None if t == 0 else 100 * (h - t) / t for h, t in zip(th.tolist(), tt.tolist())]
-        return {"theta_hat": dict(zip(names, th.tolist())),
-                "theta_true": dict(zip(names, tt.tolist())),
-                "theta_error_percent": dict(zip(names, pct)),
-                "theta0": dict(zip(names, self.estimator.theta0.tolist())),
+        pct = [None if t == 0 else 100 * (h - t) / t for h, t in zip(th.tolist(), tt.tolist(), strict=True)]
+        return {"theta_hat": dict(zip(names, th.tolist(), strict=True)),
+                "theta_true": dict(zip(names, tt.tolist(), strict=True)),
+                "theta_error_percent": dict(zip(names, pct, strict=True)),
+                "theta0": dict(zip(names, self.estimator.theta0.tolist(), strict=True)),
                 "P_norm_final": self.estimator.p_norm}
 
 

@@ -153,6 +153,7 @@ def _options(name, mech) -> dict:
     if name not in ("as", "adaptive") or mech.name == "prr":
         return {}
     import pinocchio as pin
+
     from prr_dyn.identification.parameters import link_inertia, mass_set
     links = [f.name for f in mech.model.frames if f.type == pin.FrameType.BODY and f.parentJoint > 0
              and link_inertia(mech, f.name)[1].mass > 0]
@@ -198,7 +199,7 @@ def bench_controller(name, st, repeat):
     fl.inputs[2][:] = law.ref.pack({k: v for k, v in zip(
         ("t", "q", "dq", "ddq", "ddq_hold", "Jp"),
         (run.t[-1], st.reference.q[-1], st.reference.dq[-1], st.reference.ddq[-1],
-         st.reference.ddq_hold[-1], st.reference.Jp[-1]))})
+         st.reference.ddq_hold[-1], st.reference.Jp[-1]), strict=True)})
     fl.inputs[3][:] = law.params_of(ctrl)
     out["law_us"] = _per_call_us(fl)
     out["law_in_motion_us"] = law_in_motion_us(sim, st, law, cl, make(), repeat)
@@ -277,7 +278,8 @@ def main(argv=None) -> int:
             g["met"] = bool(g["measured"] >= g["goal"]) if "_ge_" in k else \
                 bool(g["measured"] <= g["goal"])
     from prr_dyn.simulation.loop import opt_in_flags
-    report = {"model": mech.name, "flags": opt_in_flags() or "size policy", "controllers": rows, "plant_step_us": step_us, "batch": batch,
+    report = {"model": mech.name, "flags": opt_in_flags() or "size policy", "controllers": rows,
+              "plant_step_us": step_us, "batch": batch,
               "goals": goals, "load_average_1min": os.getloadavg()[0], "cpus": os.cpu_count()}
     if args.json:
         print(json.dumps(report, indent=2))

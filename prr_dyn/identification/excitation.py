@@ -101,7 +101,7 @@ class Limits:
             raise InputValueError(f"task box lower {self.lower} must be below upper {self.upper}")
 
     @classmethod
-    def of(cls, experiment, **kw) -> "Limits":
+    def of(cls, experiment, **kw) -> Limits:
         """The limits of an :class:`~prr_dyn.simulation.experiment.Experiment`."""
         return cls(experiment.v_max, experiment.a_max, experiment.omega_max, experiment.alpha_max, **kw)
 
@@ -138,7 +138,7 @@ class FourierTrajectory:
         return _hcat(a_free, aK), _hcat(b_free, bK)
 
     @classmethod
-    def at_rest(cls, start, a_free, b_free, period: float, periods: int = 1) -> "FourierTrajectory":
+    def at_rest(cls, start, a_free, b_free, period: float, periods: int = 1) -> FourierTrajectory:
         a, b = cls.complete(np.atleast_2d(np.asarray(a_free, float)), np.atleast_2d(np.asarray(b_free, float)))
         return cls(np.asarray(start, float), a, b, float(period), int(periods))
 
@@ -184,7 +184,7 @@ class FourierTrajectory:
                 "period": self.period, "periods": self.periods}
 
     @classmethod
-    def from_dict(cls, d: dict, periods: int | None = None) -> "FourierTrajectory":
+    def from_dict(cls, d: dict, periods: int | None = None) -> FourierTrajectory:
         return cls(np.array(d["start"], float), np.array(d["a"], float), np.array(d["b"], float),
                    float(d["period"]), int(d["periods"] if periods is None else periods))
 
@@ -313,7 +313,10 @@ def reference_peaks(mech, ref) -> dict:
     rows, cols = conditioning_scales(mech)
     Jh = cols[None, :, None] * ref.Jp / rows[None, None, :]       # (J_h)⁻¹: same σ ratio
     sv = np.linalg.svd(Jh, compute_uv=False)
-    norm = lambda z, m: float(np.linalg.norm(z[:, m], axis=1).max()) if m.any() else 0.0
+
+    def norm(z: np.ndarray, m: np.ndarray) -> float:
+        return float(np.linalg.norm(z[:, m], axis=1).max()) if m.any() else 0.0
+
     return {"v": norm(ref.dx, ~ang), "a": norm(ref.ddx, ~ang), "omega": norm(ref.dx, ang),
             "alpha": norm(ref.ddx, ang), "conditioning": float((sv[:, -1] / sv[:, 0]).min())}
 

@@ -96,7 +96,7 @@ def base_parameters(W, names=None, tol: float = 1e-9) -> BaseParameters:
     scale = np.linalg.norm(W, axis=0)
     scale[scale == 0] = 1.0
     Ws = W / scale
-    import scipy.linalg           # lazily: over 0.5 s to import, needed only here
+    import scipy.linalg  # lazily: over 0.5 s to import, needed only here
     _, R, P = scipy.linalg.qr(Ws, mode="economic", pivoting=True)
     d = np.abs(np.diag(R))
     r = int(np.sum(d > tol * d[0])) if d.size and d[0] > 0 else 0
@@ -110,8 +110,8 @@ def base_parameters(W, names=None, tol: float = 1e-9) -> BaseParameters:
     B[:, dep] = beta
     labels = []
     for k in range(r):
-        terms = [names[ind[k]]] + [f"{beta[k, l]:+.6g}*{names[dep[l]]}" for l in range(len(dep))
-                                   if abs(beta[k, l]) > 1e-12]
+        terms = [names[ind[k]]] + [f"{beta[k, j]:+.6g}*{names[dep[j]]}" for j in range(len(dep))
+                                   if abs(beta[k, j]) > 1e-12]
         labels.append(" ".join(terms))
     return BaseParameters(np.asarray(ind), B, tuple(labels), r, float(d[r - 1] / d[0]))
 

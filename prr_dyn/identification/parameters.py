@@ -55,9 +55,16 @@ from prr_dyn.model.build import body_name
 from prr_dyn.model.state import as_vector
 
 from .friction import FrictionMap, friction_set
+
 # the least-squares part (its own module), importable from here beside the sets it serves
-from .least_squares import (BaseParameters, Identification, base_parameters, identify,
-                            stacked_regressor, stacked_velocities)
+from .least_squares import (
+    BaseParameters,
+    Identification,
+    base_parameters,
+    identify,
+    stacked_regressor,
+    stacked_velocities,
+)
 
 __all__ = ["ParameterSet", "MASS_INERTIA", "BaseParameters", "Identification", "full_set", "mass_set",
            "thesis_set", "payload_set", "friction_set", "link_inertia", "base_parameters", "identify",
@@ -144,7 +151,7 @@ class ParameterSet:
         """τ_fixed = Y π_fixed: the part of τ that θ does not change."""
         return np.asarray(Y, float) @ self.pi_fixed
 
-    def __add__(self, other: "ParameterSet") -> "ParameterSet":
+    def __add__(self, other: ParameterSet) -> ParameterSet:
         """Concatenate θ = (θ_self, θ_other): E = [E_self E_other],
         π_fixed = π_fixed,self + π_fixed,other (other is usually additive),
         F = [F_self F_other] (zeros where a set has no friction)."""
@@ -168,7 +175,7 @@ class ParameterSet:
 
     def describe(self) -> str:
         return "\n".join(f"theta[{k}] {n} [{u}] nominal {v:.6g}"
-                         for k, (n, u, v) in enumerate(zip(self.names, self.units, self.nominal)))
+                         for k, (n, u, v) in enumerate(zip(self.names, self.units, self.nominal, strict=True)))
 
 
 def _pi0(model) -> np.ndarray:
@@ -267,12 +274,12 @@ def payload_set(mech, link: str, point, *, mass: float = 1.0, inertia=None,
     point = as_vector(point, 3, "point")
     if not (np.isfinite(mass) and mass > 0):
         raise InputValueError(f"payload mass must be > 0 kg, got {mass!r}")
-    I = np.zeros((3, 3)) if inertia is None else np.asarray(inertia, float)
-    if I.shape != (3, 3) or not np.all(np.isfinite(I)) or not np.allclose(I, I.T) \
-            or np.linalg.eigvalsh(0.5 * (I + I.T))[0] < -1e-15:
+    Ic = np.zeros((3, 3)) if inertia is None else np.asarray(inertia, float)
+    if Ic.shape != (3, 3) or not np.all(np.isfinite(Ic)) or not np.allclose(Ic, Ic.T) \
+            or np.linalg.eigvalsh(0.5 * (Ic + Ic.T))[0] < -1e-15:
         raise InputValueError("payload inertia must be a symmetric positive semidefinite 3×3 matrix")
     frame = model.frames[model.getFrameId(link, pin.FrameType.BODY)]
-    unit = frame.placement.act(pin.Inertia(1.0, point, I / mass))
+    unit = frame.placement.act(pin.Inertia(1.0, point, Ic / mass))
     n_pi = 10 * (model.njoints - 1)
     E = np.zeros((n_pi, 1))
     j = frame.parentJoint

@@ -267,17 +267,17 @@ def to_mjcf(mech: Mechanism, *, timestep: float = DEFAULT_TIMESTEP,
     for s_name, M in world.sites:
         etree.SubElement(wb, "site", name=s_name, pos=_fmt(M.translation),
                          quat=_fmt(_quat_wxyz(M.rotation)))
-    arm = dict(zip(mech.actuated_joints, mech.drive_armature))
-    dmp = dict(zip(mech.actuated_joints, mech.drive_damping))
-    fc = dict(zip(mech.actuated_joints, mech.drive_friction.coulomb))
+    arm = dict(zip(mech.actuated_joints, mech.drive_armature, strict=True))
+    dmp = dict(zip(mech.actuated_joints, mech.drive_damping, strict=True))
+    fc = dict(zip(mech.actuated_joints, mech.drive_friction.coulomb, strict=True))
 
     def emit(parent_el: Any, b: _Body) -> None:
         el = etree.SubElement(parent_el, "body", name=b.name, pos=_fmt(b.placement.translation),
                               quat=_fmt(_quat_wxyz(b.placement.rotation)))
-        I = b.inertia
-        if I.mass > 0:
-            Ic = I.inertia
-            etree.SubElement(el, "inertial", pos=_fmt(I.lever), mass=_fmt(I.mass),
+        inertia = b.inertia
+        if inertia.mass > 0:
+            Ic = inertia.inertia
+            etree.SubElement(el, "inertial", pos=_fmt(inertia.lever), mass=_fmt(inertia.mass),
                              fullinertia=_fmt([Ic[0, 0], Ic[1, 1], Ic[2, 2],
                                                Ic[0, 1], Ic[0, 2], Ic[1, 2]]))
         for jt in b.joints:
@@ -308,7 +308,7 @@ def to_mjcf(mech: Mechanism, *, timestep: float = DEFAULT_TIMESTEP,
             etree.SubElement(eq, kinds[lf.kind], name=lf.name, site1=f"{lf.name}__pred",
                              site2=f"{lf.name}__succ", solref=_fmt(solref), solimp=_fmt(solimp))
     act = etree.SubElement(root, "actuator")
-    for j, jid in zip(mech.actuated_joints, mech.idx_a):
+    for j, jid in zip(mech.actuated_joints, mech.idx_a, strict=True):
         effort = model.effortLimit[jid]
         attrs = dict(name=j, joint=j, gear="1")
         if np.isfinite(effort) and effort > 0:

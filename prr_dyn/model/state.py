@@ -29,8 +29,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
-from prr_dyn.model import closure
 from prr_dyn.errors import InputValueError, SingularConfiguration
+from prr_dyn.model import closure
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike
@@ -189,7 +189,7 @@ def _lazy_K(s: State) -> dict[str, Any]:
 
 
 def _lazy_tree(s: State) -> dict[str, Any]:
-    return dict(zip(("M", "C_tree", "g_tree"), tree_terms(s.mechanism, s.q, s.v)))
+    return dict(zip(("M", "C_tree", "g_tree"), tree_terms(s.mechanism, s.q, s.v), strict=True))
 
 
 #: attribute → function of the state giving it (and its companions), for

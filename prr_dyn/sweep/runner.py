@@ -84,6 +84,7 @@ def execute(runs: list[RunSpec], *, base: str = ".", scheduler: str | None = Non
     rest has run); what it raises cancels the remaining tasks. ``bar``: a
     progress bar of the caller to update (default a new one, if ``progress``)."""
     import contextlib
+
     from prr_dyn.sweep.execute import run_group
     parts = groups(runs)
     rows: list[Any] = [None] * len(runs)
@@ -92,7 +93,7 @@ def execute(runs: list[RunSpec], *, base: str = ".", scheduler: str | None = Non
         def take(idx: list[int], got: list[dict], first: bool) -> None:
             if first and check is not None:
                 check(got)
-            for i, row in zip(idx, got):
+            for i, row in zip(idx, got, strict=True):
                 rows[i] = row
             bar.update(len(idx))
 
