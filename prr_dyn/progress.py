@@ -88,15 +88,17 @@ class LineProgress:
     # -- the tqdm subset the callers use
     def update(self, k: int = 1) -> None:
         """Count ``k`` more steps done (a line only if the interval is over)."""
-        self.n += k
-        self._maybe_emit(force=False)
+        with _lock:                      # the ticker thread reads n and last
+            self.n += k
+            self._maybe_emit(force=False)
 
     def set_postfix_str(self, s: str = "", refresh: bool = True) -> None:
         """Enter stage ``s``: one line per stage."""
         s = str(s)
-        if s != self.stage_name:
-            self.stage_name = s
-            self._maybe_emit(force=True)
+        with _lock:                      # else the ticker may print the new stage too
+            if s != self.stage_name:
+                self.stage_name = s
+                self._maybe_emit(force=True)
 
     def set_description(self, desc: str = "", refresh: bool = True) -> None:
         self.desc = desc

@@ -37,7 +37,6 @@ import datetime as _dt
 import json
 import os
 import platform
-import shlex
 import subprocess
 import sys
 import time

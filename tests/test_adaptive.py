@@ -1,20 +1,18 @@
 """Adaptive synchronized (A-S) control (5.7)-(5.10) and its estimator."""
 from __future__ import annotations
 
-
 import numpy as np
 import pytest
 
-from prr_dyn.thesis import experiments
-from prr_dyn.thesis import reproduce
-from prr_dyn.simulation import trajectory
 from prr_dyn.control import base, registry
 from prr_dyn.control.adaptive import THETA0, BGFEstimator
+from prr_dyn.errors import InputValueError
 from prr_dyn.identification.parameters import THESIS_GROUPS, thesis_set
 from prr_dyn.model.properties import sample_states
-from prr_dyn.errors import InputValueError
+from prr_dyn.simulation import trajectory
 from prr_dyn.simulation.runner import simulate
 from prr_dyn.simulation.simulator import PlantConfig, SensorConfig, Simulator
+from prr_dyn.thesis import experiments, reproduce
 
 TRUE = np.array([4.045, 0.363, 3.512])      # the URDF's masses = the plant's (no payload)
 

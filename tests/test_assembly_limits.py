@@ -54,7 +54,7 @@ def assert_outside(exc, limits: dict) -> None:
     """The error's joints are outside the limits the URDF gives them, by
     more than the tolerance; its fields and message agree."""
     assert exc.joints and len(exc.joints) == len(exc.values) == len(exc.limits)
-    for joint, value, lim in zip(exc.joints, exc.values, exc.limits):
+    for joint, value, lim in zip(exc.joints, exc.values, exc.limits, strict=True):
         assert lim == limits[joint]
         assert value < lim[0] - assembly.LIMIT_TOLERANCE or value > lim[1] + assembly.LIMIT_TOLERANCE
         assert repr(joint) in str(exc)

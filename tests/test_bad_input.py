@@ -57,6 +57,7 @@ def test_loop_not_closed_at_neutral_is_assembled(tmp_path):
     """A distal link 1 cm shorter: neutral no longer closes; the load moves
     to the nearest assembled configuration and says so."""
     import pinocchio as pin
+
     from prr_dyn.model import closure
     text = FIVE_BAR.replace('<successor link="distal_1"><origin xyz="0.16 0 0"/>',
                             '<successor link="distal_1"><origin xyz="0.15 0 0"/>')

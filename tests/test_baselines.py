@@ -6,12 +6,12 @@ import json
 import pytest
 
 from prr_dyn import cli
-from prr_dyn.progress import PREFIX
-from prr_dyn.thesis import experiments
 from prr_dyn.control import registry
 from prr_dyn.errors import InputValueError
+from prr_dyn.progress import PREFIX
 from prr_dyn.simulation.runner import simulate
 from prr_dyn.simulation.simulator import PlantConfig, SensorConfig
+from prr_dyn.thesis import experiments
 
 PRESETS = [(n, p) for n in experiments.names()
            for p in ([False, True] if experiments.get(n).payload_variant else [False])]

@@ -29,7 +29,7 @@ def test_batch_runs_equal_single_runs(line):
     assert b.runs == 3 and b.metrics["max_abs_error_x_mm"].shape == (3,)
     assert b.metrics["max_abs_error_q_mm"].shape == (3, 3)
     cases = [(0, {}, line.plant), (7, {"bandwidth": 150.0}, line.plant), (7, {}, heavy)]
-    for res, (seed, opts, plant) in zip(b.results, cases):
+    for res, (seed, opts, plant) in zip(b.results, cases, strict=True):
         st = dataclasses.replace(line, plant=plant)
         one = runner.simulate("ch5-line", "pid", setup=st, sensors=SensorConfig(seed=seed),
                               controller_options=opts)

@@ -78,7 +78,7 @@ def test_polygon_sides_are_configuration_invariant():
         data = model.createData()
         pin.framesForwardKinematics(model, data, q)
         polygons.append([reach.polygon(mech, data, lf) for lf in mech.loop_frames])
-    judged = [(a, b) for a, b in zip(*polygons) if a is not None]
+    judged = [(a, b) for a, b in zip(*polygons, strict=True) if a is not None]
     assert len(judged) >= 6          # the rods' and the 4-bar's loops (pistons are prismatic)
     for a, b in judged:
         assert np.abs(np.subtract(a.lengths, b.lengths)).max() <= 1e-13, a.loop
@@ -211,7 +211,8 @@ def test_q0_selects_the_start(tmp_path):
     start = pin.neutral(b.model)
     for joint, value in q0.items():
         start[b.model.idx_qs[b.model.getJointId(joint)]] = value
-    dist = lambda m: np.linalg.norm(pin.difference(m.model, start, m.neutral))
+    def dist(m):
+        return np.linalg.norm(pin.difference(m.model, start, m.neutral))
     assert dist(b) < dist(a)
     yaml_text = builtin_path("five_bar.yaml").read_text()
     (tmp_path / "plain.yaml").write_text(yaml_text)

@@ -296,8 +296,7 @@ def test_jacobi_projection_equals_eigh():
     repeated-eigenvalue, widely scaled (1e-6..1e2) and already consistent J.
     Tolerance 1e-13 ‖J‖_max: both are backward stable (~10 ε ‖J‖); measured
     ≤ 4e-15."""
-    from prr_dyn.identification.consistency import (body_projection, parameters_of_pseudo_inertia,
-                                                    pseudo_inertia)
+    from prr_dyn.identification.consistency import body_projection, parameters_of_pseudo_inertia, pseudo_inertia
     f = body_projection()
     rng = np.random.default_rng(3)
     for trial in range(400):
@@ -321,6 +320,7 @@ def test_round_off_fixed_part_is_consistent():
     compiled law applies; exact zeros stay consistent and a real negative
     mass does not."""
     import pinocchio as pin
+
     from prr_dyn.identification.consistency import ConsistencyProjection
     from prr_dyn.identification.parameters import link_inertia, mass_set
     from prr_dyn.model.mechanism import load
@@ -344,6 +344,7 @@ def test_loop_functions_share_one_c_file(tmp_path):
     one file per function repeats it in each (what made a 6-UPS loop
     library 16 MB and its compile minutes long)."""
     import casadi as ca
+
     from prr_dyn.symbolic import codegen
     x, X = ca.SX.sym("x", 3), ca.MX.sym("X", 3)
     step = ca.Function("shared_step", [x], [ca.sin(x) * ca.dot(ca.cos(x), x)])
@@ -365,6 +366,7 @@ def test_nq_different_from_nv_has_no_law(prr):
     """The compiled laws and loop carry q as nv coordinates: a mechanism with
     nq != nv (a continuous joint on SO(2)) gets no law, with the reason."""
     import types
+
     from prr_dyn.control.laws import unsupported
     ctrl = PID.__new__(PID)                  # only the mechanism is consulted
     model = types.SimpleNamespace(nq=prr.model.nv + 1, nv=prr.model.nv)

@@ -76,7 +76,8 @@ def test_old_estimator_drifts_new_one_stays_in_band(prr):
     first second)."""
     old, true = _deviation(prr, **OLD)
     new, _ = _deviation(prr)
-    pct = lambda h: 100 * (h[:, :3] - true[:3]) / true[:3]
+    def pct(h):
+        return 100 * (h[:, :3] - true[:3]) / true[:3]
     print(f"old: final {pct(old)[-1].round(1)} %; new: range {pct(new).min(0).round(1)} … "
           f"{pct(new).max(0).round(1)} %, dampings {new[-1, [3, 6, 9]].round(3)} N s/m")
     assert pct(old)[-1, 1] > 100

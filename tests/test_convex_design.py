@@ -4,11 +4,10 @@ design (a diagnostic) and the design on the 1 kHz loop that runs."""
 import numpy as np
 import pytest
 
-from prr_dyn.thesis import experiments
-from prr_dyn.thesis import prr
 from prr_dyn.control.convex import design, samples, specs, sync_error, youla
 from prr_dyn.control.convex.statespace import DiscreteStateSpace, parallel
 from prr_dyn.errors import InputValueError, SingularConfiguration
+from prr_dyn.thesis import experiments, prr
 
 N = 3
 #: Frequencies (rad/s) at which closed loops are compared: 0.1 to 10⁴,
@@ -43,7 +42,7 @@ def cs_run(setup):
     """``prr-dyn run ch6-step --controller cs`` (the discrete design) with its summary."""
     from prr_dyn.simulation import runner
     run = runner.simulate("ch6-step", "cs", setup=setup)
-    run.summary                       # builds the specs block (sample runs, box runs)
+    _ = run.summary                   # builds the specs block (sample runs, box runs)
     return run
 
 
@@ -114,7 +113,7 @@ def _blocks_close(a, b):
     blocks = [(ch.z_p, ch.w_tilde), (ch.z_p, ch.w_varsigma), (ch.z_delta, ch.w_tilde),
               (ch.z_delta, ch.w_varsigma)]
     worst = 0.0
-    for A, B in zip(a.freqresp(OMEGA), b.freqresp(OMEGA)):
+    for A, B in zip(a.freqresp(OMEGA), b.freqresp(OMEGA), strict=True):
         for r, c in blocks:
             nb = np.linalg.norm(B[r, c], 2)
             if nb > 0:
@@ -162,7 +161,7 @@ def test_discrete_youla_closes_to_the_convex_combination(ddes, seed):
     assert cl.is_stable()
     ref = parallel([s.closed_loop(P) for s in ddes.samples], lam)
     worst = 0.0
-    for A, B in zip(cl.freqresp(OMEGA_D), ref.freqresp(OMEGA_D)):
+    for A, B in zip(cl.freqresp(OMEGA_D), ref.freqresp(OMEGA_D), strict=True):
         for r, c in [(slice(0, 2 * N), slice(0, 2 * N)), (slice(2 * N, 3 * N), slice(0, 2 * N)),
                      (slice(0, 2 * N), slice(2 * N, 3 * N))]:          # … and the reading error
             worst = max(worst, np.linalg.norm(A[r, c] - B[r, c], 2) / np.linalg.norm(B[r, c], 2))
@@ -200,7 +199,7 @@ def test_jensen_for_each_specification(des, ddes, kind):
         comb = youla.combine(des.samples, lam, plant=P.plant(N))
         v = P.evaluate(comb.closed_loop, N)
         for k in specs.SPEC_NAMES:
-            rhs = sum(l * x[k] for l, x in zip(lam, vals))
+            rhs = sum(weight * x[k] for weight, x in zip(lam, vals, strict=True))
             assert v[k] <= rhs * (1 + JENSEN_RTOL), (k, lam, v[k], rhs)
 
 
@@ -312,6 +311,7 @@ def test_discrete_design_with_the_encoder_share(ddes):
     value by at most that share. With one deviation (κ = 1) these samples
     are infeasible (docs/departures.md §6)."""
     import dataclasses
+
     from prr_dyn.control.convex import multimodel, noise
     from prr_dyn.simulation.config import SensorConfig
     P = dataclasses.replace(ddes.problem, encoder=noise.EncoderNoise.of(SensorConfig(), 0.5))
@@ -353,7 +353,7 @@ def test_combination_on_the_box_and_the_payload(cs_run, ddes):
     P = ddes.problem
     assert list(rob) == list(P.cases)
     E = P.case_errors(ddes.combination.closed_loop, N)
-    lin = dict(zip(P.signal_names, np.linalg.norm(E, axis=2)))
+    lin = dict(zip(P.signal_names, np.linalg.norm(E, axis=2), strict=True))
     after = P.t >= P.t_f + P.settle_after - 1e-12
     for name, r in rob.items():
         assert r["stable"] and r["ST"]["met"], name

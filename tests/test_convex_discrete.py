@@ -109,13 +109,13 @@ def test_discrete_plant_is_the_zoh_double_integrator_with_the_estimator():
     n = 3
     est = VelocityEstimator(DT)
     P = sampled.discrete_plant(n, DT, est.alpha)
-    I, Z = np.eye(n), np.zeros((n, n))
-    dbl = StateSpace(np.block([[Z, I], [Z, Z]]), np.vstack([Z, I]), np.eye(2 * n),
+    Id, Z = np.eye(n), np.zeros((n, n))
+    dbl = StateSpace(np.block([[Z, Id], [Z, Z]]), np.vstack([Z, Id]), np.eye(2 * n),
                      np.zeros((2 * n, n))).discretize(DT, "zoh")
     assert np.allclose(P.A[:2 * n, :2 * n], dbl.A, atol=1e-15)
     assert np.allclose(P.B[:2 * n, n:2 * n], dbl.B, atol=1e-18)      # ς
     assert np.allclose(P.B[:2 * n, 3 * n:], dbl.B, atol=1e-18)       # v
-    assert np.allclose(P.B[:n, :n], -I)                               # r
+    assert np.allclose(P.B[:n, :n], -Id)                              # r
     assert np.all(P.B[:2 * n, 2 * n:3 * n] == 0)                      # n
     # the reading and its rate against the estimator on random error and
     # reading-error sequences

@@ -6,7 +6,7 @@ import types
 import numpy as np
 import pytest
 
-from prr_dyn.control.convex import multimodel, noise, samples, sampled
+from prr_dyn.control.convex import multimodel, noise, sampled, samples
 from prr_dyn.control.convex.statespace import DiscreteStateSpace
 from prr_dyn.errors import InputValueError
 from prr_dyn.simulation.config import SensorConfig

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from prr_dyn.control import base, registry
-from prr_dyn.control.laws.controller import LawController
 from prr_dyn.control.convex.robustness import judge
+from prr_dyn.control.laws.controller import LawController
 from prr_dyn.simulation import plants
 from prr_dyn.simulation.simulator import Simulator
 from prr_dyn.thesis import experiments

@@ -8,7 +8,8 @@ import numpy as np
 from prr_dyn.control import pid
 from prr_dyn.control.convex import design, sync_error
 from prr_dyn.control.convex.samples import SampleController
-from prr_dyn.thesis import experiments, prr as prr_module
+from prr_dyn.thesis import experiments
+from prr_dyn.thesis import prr as prr_module
 
 #: Printed gains. Ch. 4-5 PID (Table 5.1, §4.4.1): K_p = 1.8 "N",
 #: K_i = 1.0, K_d = 0.015 "N·s". Ch. 6 PD samples (Table 6.1): K_p = 2.0,
@@ -42,7 +43,7 @@ def test_printed_pid_gains_in_si_do_not_control_the_slider(prr):
     s = prr.state(prr.neutral[prr.idx_a])
     masses = np.diag(s.H) + prr.drive_armature
     assert np.all(masses > 14.0)                           # the armature dominates
-    for m, b in zip(masses, prr.drive_damping):
+    for m, b in zip(masses, prr.drive_damping, strict=True):
         tau_printed = slowest_time_constant(pid_poles(m, *PRINTED_PID, damping=b))
         assert tau_printed > MINUTES_S, (m, tau_printed)
         w = pid.TUNED_BANDWIDTH

@@ -30,8 +30,8 @@ def test_lag_discretization_is_exact_for_a_held_command():
     ell0, c = np.array([120.0, -3.0]), np.array([-40.0, 7.5])
     mean, ell1 = lag_step(c, ell0, a, b)
     np.testing.assert_allclose(ell1, c + (ell0 - c) * np.exp(-dt / T), rtol=1e-14)
-    quad = [integrate.quad(lambda t: ci + (li - ci) * np.exp(-t / T), 0, dt)[0] / dt
-            for ci, li in zip(c, ell0)]
+    quad = [integrate.quad(lambda t, ci=ci, li=li: ci + (li - ci) * np.exp(-t / T), 0, dt)[0] / dt
+            for ci, li in zip(c, ell0, strict=True)]
     np.testing.assert_allclose(mean, quad, rtol=1e-12)
     # a constant command is reached: unit gain at rest
     ell = ell0

@@ -8,8 +8,7 @@ import pinocchio as pin
 import pytest
 
 import prr_dyn
-from prr_dyn.model import kinematics
-from prr_dyn.model import properties
+from prr_dyn.model import kinematics, properties
 
 
 def states(mech, n=30, seed=5):
@@ -24,7 +23,8 @@ def test_T_is_derivative_of_closure(closed_chain):
     for s in states(closed_chain):
         cols = []
         for j in range(closed_chain.n):
-            e = np.zeros(closed_chain.n); e[j] = h
+            e = np.zeros(closed_chain.n)
+            e[j] = h
             qp = closed_chain.state(s.q_a + e, q_guess=s.q).q
             qm = closed_chain.state(s.q_a - e, q_guess=s.q).q
             cols.append((qp - qm) / (2 * h))
@@ -68,7 +68,7 @@ def test_power_balance(closed_chain):
         qdd = rng.normal(size=closed_chain.n) * np.abs(s.v_a).max()
         tau = prr_dyn.inverse_dynamics(s, qdd)
 
-        def E(t):
+        def E(t, s=s, qdd=qdd):
             st = closed_chain.state(s.q_a + s.v_a * t + 0.5 * qdd * t * t, s.v_a + qdd * t, q_guess=s.q)
             return np.array([energy(st)])
         dE = properties.richardson(E, properties.richardson_step(s))[0]
@@ -137,18 +137,21 @@ def test_pinocchio_constraint_models_agree(closed_chain):
     mech = closed_chain
     data = mech.model.createData()
     for s in states(mech, 10):
-        q_off = s.q.copy(); q_off[mech.idx_p] += 0.01
+        q_off = s.q.copy()
+        q_off[mech.idx_p] += 0.01
         pin.forwardKinematics(mech.model, data, q_off)
         pin.computeJointJacobians(mech.model, data, q_off)
         pin.updateFramePlacements(mech.model, data)
         ours = closure.residual(mech, mech.model.createData(), q_off).reshape(-1, 3)
-        for k, (cm, lf) in enumerate(zip(mech.constraint_models, mech.loop_frames)):
-            cd = cm.createData(); cm.calc(mech.model, data, cd)
+        for k, (cm, lf) in enumerate(zip(mech.constraint_models, mech.loop_frames, strict=True)):
+            cd = cm.createData()
+            cm.calc(mech.model, data, cd)
             R_pred = data.oMf[lf.pred_frame].rotation
             # 1e-15 m: both are differences of the same placements (≈ 0.1 m)
             np.testing.assert_allclose(cd.constraint_position_error, -R_pred.T @ ours[k], rtol=0, atol=1e-15)
         pin.forwardKinematics(mech.model, data, s.q)
         pin.computeJointJacobians(mech.model, data, s.q)
         for cm in mech.constraint_models:
-            cd = cm.createData(); cm.calc(mech.model, data, cd)
+            cd = cm.createData()
+            cm.calc(mech.model, data, cd)
             assert np.abs(cm.jacobian(mech.model, data, cd) @ s.T).max() < 1e-12

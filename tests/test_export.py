@@ -91,9 +91,9 @@ def test_compiled_equals_symbolic(setup, compiled):
             ref = sym.call(list(args))
             got = fast(*args)
             got = got if isinstance(got, list) else [got]
-            worst = max(worst, *(_rel(g, r) for g, r in zip(got, ref)))
+            worst = max(worst, *(_rel(g, r) for g, r in zip(got, ref, strict=True)))
             ext = lib.functions[name].call(list(args))    # casadi.external, ordinary call
-            worst = max(worst, *(_rel(g, r) for g, r in zip(ext, ref)))
+            worst = max(worst, *(_rel(g, r) for g, r in zip(ext, ref, strict=True)))
         assert worst <= RTOL, (name, worst)
 
 
@@ -128,7 +128,7 @@ def test_casadi_round_trip(setup):
         f = getattr(F, name)
         assert g.name_in() == f.name_in() and g.name_out() == f.name_out()
         args = _inputs(mech, F, name, states[3], rng)
-        for a, b in zip(g.call(list(args)), f.call(list(args))):
+        for a, b in zip(g.call(list(args)), f.call(list(args)), strict=True):
             np.testing.assert_array_equal(np.array(a), np.array(b))
 
 
@@ -249,7 +249,7 @@ def test_standalone_c(setup, tmp_path):
     r = subprocess.run([str(exe)], input=stdin, capture_output=True, text=True, check=True)
     lines = r.stdout.split()
     pos = 0
-    for name, a in zip(names, args):
+    for name, a in zip(names, args, strict=True):
         assert lines[pos] == name
         pos += 1
         for ref in getattr(F, name).call(list(a)):

@@ -29,7 +29,8 @@ def test_force_in_its_limiting_regimes():
     x = 1/60); f(0) = 0; odd."""
     b, Fc, Fs, vs, eps = 8.0, 20.0, 30.0, 0.01, 1e-6
     fr = DriveFriction.make(1, viscous=b, coulomb=Fc, static=Fs, stribeck_velocity=vs, smoothing=eps)
-    f = lambda v: float(fr.force(np.array([v]))[0])
+    def f(v):
+        return float(fr.force(np.array([v]))[0])
     assert f(0.1) == pytest.approx(b * 0.1 + Fc, rel=1e-14, abs=0)
     assert f(vs / 100) == pytest.approx(b * vs / 100 + Fs, rel=0, abs=1.1e-4 * (Fs - Fc))
     v = eps / 60

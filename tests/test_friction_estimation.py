@@ -3,7 +3,6 @@
 fed forward by the model-based controllers)."""
 from __future__ import annotations
 
-
 import numpy as np
 import pytest
 

@@ -38,7 +38,7 @@ def describe(case, outcome) -> str:
 def test_mutated_models_end_in_success_or_a_named_typed_error(batch):
     batch = list(dict.fromkeys(batch))          # the first example repeats one case
     outcomes = run_cases([case.render()[:2] for case in batch], CASE_TIMEOUT)
-    failures = [describe(c, o) for c, o in zip(batch, outcomes) if o.failed]
+    failures = [describe(c, o) for c, o in zip(batch, outcomes, strict=True) if o.failed]
     assert not failures, f"{len(failures)} of {len(batch)} cases failed:\n" + "\n".join(failures)
 
 

@@ -18,12 +18,13 @@ import pytest
 import prr_dyn
 from prr_dyn.errors import InputValueError
 from prr_dyn.model import geometry
-from prr_dyn.model.kinematics import pose_coordinates
 from prr_dyn.model.friction import DriveFriction
-from prr_dyn.symbolic.step import friction_vector
+from prr_dyn.model.kinematics import pose_coordinates
 from prr_dyn.model.mechanism import builtin_path
 from prr_dyn.symbolic import reduced
-from prr_dyn.thesis import experiments, prr as prr_thesis
+from prr_dyn.symbolic.step import friction_vector
+from prr_dyn.thesis import experiments
+from prr_dyn.thesis import prr as prr_thesis
 
 ROUND_OFF = 1e-12
 
@@ -42,7 +43,7 @@ def _state(mech, funcs, qa, gamma=None):
 
 def _max_diff(a, b):
     a, b = (x if isinstance(x, (tuple, list)) else [x] for x in (a, b))
-    return max(float(np.abs(np.array(x) - np.array(y)).max()) for x, y in zip(a, b))
+    return max(float(np.abs(np.array(x) - np.array(y)).max()) for x, y in zip(a, b, strict=True))
 
 
 def test_layout_names_and_planar_mask(prr, five_bar):
@@ -51,10 +52,10 @@ def test_layout_names_and_planar_mask(prr, five_bar):
     assert lay.names[:6] == tuple(f"slider_1.{c}" for c in geometry.COMPONENTS)
     assert "wrist_2.succ.dy" in lay.names
     assert geometry.is_planar(prr)
-    assert [c for c, a in zip(lay.names[:6], lay.active[:6]) if a] == ["slider_1.dx", "slider_1.dy",
+    assert [c for c, a in zip(lay.names[:6], lay.active[:6], strict=True) if a] == ["slider_1.dx", "slider_1.dy",
                                                                        "slider_1.rz"]
     assert geometry.planar_axis(five_bar) == 1                   # moves in x-z planes
-    assert [c for c, a in zip(geometry.COMPONENTS, geometry.layout(five_bar).active) if a] == \
+    assert [c for c, a in zip(geometry.COMPONENTS, geometry.layout(five_bar).active[:6], strict=True) if a] == \
         ["dx", "dz", "ry"]
     delta = prr_dyn.load("delta")
     assert not geometry.is_planar(delta) and geometry.layout(delta).active.all()
@@ -107,7 +108,7 @@ def test_gamma_equals_an_edited_urdf(prr, plant_funcs, tmp_path):
                                                                  edited.model.frames[f].placement)
     names = {lay.names[k] for k in np.flatnonzero(np.abs(gamma) > 1e-15)}
     assert {"slider_2.rz", "elbow_3.dx", "elbow_3.dy", "wrist_1.dx", "wrist_2.succ.dx"} <= names
-    assert names <= {n for n, a in zip(lay.names, lay.active) if a}
+    assert names <= {n for n, a in zip(lay.names, lay.active, strict=True) if a}
     gamma = geometry.as_geometry(prr, np.where(np.abs(gamma) > 1e-15, gamma, 0.0))
 
     ref = reduced.reduced_functions(edited)
@@ -183,7 +184,7 @@ def test_perturbed_plant_closes_along_a_run_and_costs_no_compile(line, monkeypat
     from prr_dyn.simulation.batch import simulate_batch
     batch = simulate_batch(line, "pid", plants=[plants[0], line.plant, plants[1]], seeds=[0, 0, 0],
                            signals=True, threads=1)
-    for got, want in zip(batch.results[::2], results):          # each run closed for its own γ
+    for got, want in zip(batch.results[::2], results, strict=True):          # each run closed for its own γ
         assert np.abs(got.q_full - want.q_full).max() <= ROUND_OFF
         assert np.abs(got.pose - want.pose).max() <= ROUND_OFF
         assert got.closure_residual.max() <= ROUND_OFF

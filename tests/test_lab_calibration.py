@@ -17,7 +17,8 @@ from prr_dyn.cli import main as cli_main
 from prr_dyn.control import pid
 from prr_dyn.simulation import plants, tuning
 from prr_dyn.simulation.batch import simulate_batch
-from prr_dyn.thesis import experiments, prr as prr_thesis
+from prr_dyn.thesis import experiments
+from prr_dyn.thesis import prr as prr_thesis
 
 #: Lead of the P-R-R's ball screw (m per revolution, thesis §4.2): the
 #: Coulomb force F at the slider is 2π T / lead for a torque T at the motor.

@@ -276,7 +276,8 @@ def test_estimator_prediction_update_descends_its_error_gradient(update_data):
     th = th.ravel()
     Q_expected = np.exp(-d["lam"] * d["dt"]) * d["Q"] + d["dt"] * W.T @ np.diag(R) @ W
     np.testing.assert_allclose(Qn, Q_expected, rtol=1e-12)
-    J = lambda x: 0.5 * (W @ x - rhs) @ np.diag(R) @ (W @ x - rhs)
+    def J(x):
+        return 0.5 * (W @ x - rhs) @ np.diag(R) @ (W @ x - rhs)
     np.testing.assert_allclose(Q_expected @ (th - d["theta"]), -d["dt"] * _grad(J, th), rtol=1e-7,
                                atol=1e-12)
     assert J(th) < J(d["theta"])
@@ -321,7 +322,7 @@ def test_first_estimator_update_of_a_run_is_the_tracking_gradient_step(prr, line
     rbar = ctrl.lam * (e0 + ctrl.gamma * coupling_E(prr, y0, ref, 0, ctrl.sync.zeta))
 
     def tau_d(theta):
-        masses = {link: m for (group, links), m in zip(THESIS_GROUPS.items(), theta) for link in links}
+        masses = {link: m for (group, links), m in zip(THESIS_GROUPS.items(), theta, strict=True) for link in links}
         s = with_masses("prr", masses).state(y0, ref.dq[0])
         return s.H @ ref.ddq_hold[0] + s.C @ ref.dq[0] + s.G
     base_tau = tau_d(theta0)

@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 
 import prr_dyn
-from prr_dyn.identification import parameters as P
 from prr_dyn.errors import InputValueError
+from prr_dyn.identification import parameters as P
 
 FIVE_BAR_GROUPS = {"m_proximal": ("proximal_1", "proximal_2"), "m_distal": ("distal_1", "distal_2")}
 
@@ -95,8 +95,8 @@ def test_exact_recovery_mass_set_with_payload(five_bar_samples, with_masses):
 
 def test_payload_with_inertia_scales_with_mass(five_bar_samples):
     mech, _, _ = five_bar_samples
-    I = np.diag([1e-5, 2e-5, 3e-5])
-    ps = P.payload_set(mech, "distal_2", [0.1, 0.0, 0.01], mass=0.1, inertia=I)
+    inertia_payload = np.diag([1e-5, 2e-5, 3e-5])
+    ps = P.payload_set(mech, "distal_2", [0.1, 0.0, 0.01], mass=0.1, inertia=inertia_payload)
     body = 10 * (mech.model.frames[mech.model.getFrameId("distal_2")].parentJoint - 1)
     pi = ps.pi([0.2])[body:body + 10]
     assert pi[0] == pytest.approx(0.2)

@@ -225,7 +225,7 @@ def test_batch_runs_plants_with_different_friction(prr):
     lab = plants.plant_profile(st, "lab", 0)
     assert st.plant.drive_lag == 0 and lab.drive_lag > 0
     b = simulate_batch(st, "pid", plants=[st.plant, lab], signals=True, threads=1)
-    for res, plant in zip(b.results, (st.plant, lab)):
+    for res, plant in zip(b.results, (st.plant, lab), strict=True):
         sim = Simulator(prr, plant, dt=st.dt)
         one = sim.run(_controller(st, sim, "pid"), st.reference, compiled=True, progress=False)
         for f in ("y", "q", "tau_cmd", "tau"):

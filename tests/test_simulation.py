@@ -5,11 +5,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from prr_dyn.simulation import simulator as simulation
-from prr_dyn.model import state
 from prr_dyn.control.base import ControllerContext, ControllerModel, ZeroController
 from prr_dyn.errors import InputValueError
+from prr_dyn.model import state
 from prr_dyn.model.friction import DriveFriction
+from prr_dyn.simulation import simulator as simulation
 from prr_dyn.symbolic.step import friction_vector
 
 

@@ -15,6 +15,7 @@ import pytest
 import prr_dyn
 from prr_dyn.model import closure, properties
 from prr_dyn.symbolic import build
+
 EXPECTED = {  # name: (actuated joints, tree joints nv, loops, task coordinates)
     "stewart": ([f"leg_{k}" for k in range(1, 7)], 21, 5, ("x", "y", "z", "rx", "ry", "rz")),
     "delta": ([f"motor_{k}" for k in range(1, 4)], 18, 5, ("x", "y", "z")),
@@ -64,7 +65,7 @@ def test_stewart_legs_are_prismatic_between_the_joint_centres():
     states, _ = properties.sample_states(mech, 5, seed=3)
     for s in states:
         pin.forwardKinematics(model, data, s.q)
-        for k, qa in zip(range(1, 7), s.q_a):
+        for k, qa in zip(range(1, 7), s.q_a, strict=True):
             leg = model.getJointId(f"leg_{k}")
             L0 = np.linalg.norm(model.jointPlacements[leg].translation)
             length = np.linalg.norm(data.oMi[leg].translation - data.oMi[model.getJointId(f"u1_{k}")].translation)

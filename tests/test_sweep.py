@@ -111,7 +111,7 @@ def test_local_cluster_equals_the_local_run(tmp_path):
     import pyarrow.parquet as pq
     dist = pq.read_table(res["parquet"]).to_pylist()
     assert len(dist) == len(local) == 12
-    for a, b in zip(local, dist):
+    for a, b in zip(local, dist, strict=True):
         assert a == b                 # every column, floats compared exactly
 
 

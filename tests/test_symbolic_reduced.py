@@ -9,8 +9,8 @@ import pinocchio as pin
 import pytest
 
 import prr_dyn
-from prr_dyn.model import closure
 from prr_dyn.errors import ClosureError
+from prr_dyn.model import closure
 from prr_dyn.symbolic import reduced
 
 N_STATES = 100
@@ -117,14 +117,14 @@ def test_gravity_is_the_gradient_of_the_potential_energy(symbolic_case, name):
 def test_regressor_against_pinocchio(case):
     mech, F, states, qdd = case
     worst = max(_rel(F.Y(s.q, s.v_a, a), _pin_reduced_regressor(mech, s, a))
-                for s, a in zip(states, qdd))
+                for s, a in zip(states, qdd, strict=True))
     assert worst <= RTOL
 
 
 def test_regressor_times_pi_is_inverse_dynamics(case):
     mech, F, states, qdd = case
     worst_Y = worst_id = 0.0
-    for s, a in zip(states, qdd):
+    for s, a in zip(states, qdd, strict=True):
         tau = prr_dyn.inverse_dynamics(s, a)
         worst_Y = max(worst_Y, _rel(np.array(F.Y(s.q, s.v_a, a)) @ F.pi, tau))
         worst_id = max(worst_id, _rel(F.inverse_dynamics(s.q, s.v_a, a), tau))
@@ -134,7 +134,7 @@ def test_regressor_times_pi_is_inverse_dynamics(case):
 def test_slotine_li_with_u_equal_velocity_is_Y(case):
     mech, F, states, qdd = case
     worst = max(_rel(F.Y_slotine_li(s.q, s.v_a, s.v_a, a), F.Y(s.q, s.v_a, a))
-                for s, a in zip(states, qdd))
+                for s, a in zip(states, qdd, strict=True))
     assert worst <= RTOL
 
 
@@ -143,7 +143,7 @@ def test_slotine_li_is_H_du_plus_C_u_plus_G(case):
     mech, F, states, qdd = case
     rng = np.random.default_rng(2)
     worst = 0.0
-    for s, a in zip(states, qdd):
+    for s, a in zip(states, qdd, strict=True):
         u = rng.normal(size=mech.n) * 0.2
         ref = s.H @ a + s.C @ u + s.G
         worst = max(worst, _rel(np.array(F.Y_slotine_li(s.q, s.v_a, u, a)) @ F.pi, ref))
@@ -165,7 +165,7 @@ def test_forward_dynamics(case):
     1e-16 round-off of τ by cond(H) ≤ 1e4 at the sampled states (measured ≤ 2e-13)."""
     mech, F, states, qdd = case
     worst = max(_rel(F.forward_dynamics(s.q, s.v_a, prr_dyn.inverse_dynamics(s, a)), a)
-                for s, a in zip(states, qdd))
+                for s, a in zip(states, qdd, strict=True))
     assert worst <= 1e-10
 
 
@@ -260,5 +260,5 @@ def test_reduced_functions_come_from_the_cache(monkeypatch, tmp_path):
     for name in F.names:
         f, g = getattr(F, name), getattr(G, name)
         args = [rng.normal(size=f.size_in(i)) for i in range(f.n_in())]
-        for a, b in zip(f.call(args), g.call(args)):
+        for a, b in zip(f.call(args), g.call(args), strict=True):
             np.testing.assert_array_equal(np.array(a), np.array(b))

@@ -4,9 +4,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from prr_dyn.thesis import prr as prr_mod
 from prr_dyn.control.synchronized import SynchronizationError
 from prr_dyn.errors import InputValueError
+from prr_dyn.thesis import prr as prr_mod
 
 
 def lyapunov_313(err, gains):

@@ -4,10 +4,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from prr_dyn.thesis import experiments
-from prr_dyn.simulation import trajectory
-from prr_dyn.thesis import prr as prr_mod
 from prr_dyn.errors import InputValueError
+from prr_dyn.simulation import trajectory
+from prr_dyn.thesis import experiments
+from prr_dyn.thesis import prr as prr_mod
 
 REL = 1e-9   # limits hold to round-off of the closed-form profile
 

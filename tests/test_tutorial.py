@@ -56,7 +56,7 @@ def test_tutorial_runs(tmp_path, monkeypatch):
             Path(tag.split(":", 1)[1].strip()).write_text(body)
         elif lang == "sh":
             proc = subprocess.run(["bash", "-e", "-c", body], cwd=tmp_path, env=env, text=True,
-                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, timeout=600)
+                                  capture_output=True, timeout=600)
             assert proc.returncode == 0, f"{body}\n--- stdout\n{proc.stdout}\n--- stderr\n{proc.stderr}"
         elif lang == "python":
             exec(compile(body, f"{PAGE.name} block", "exec"), namespace)

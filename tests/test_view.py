@@ -70,6 +70,7 @@ class Page:
 
     def pixels(self) -> np.ndarray:
         from io import BytesIO
+
         from PIL import Image
         return np.asarray(Image.open(BytesIO(self.page.screenshot())).convert("RGB"), int)
 
@@ -272,10 +273,10 @@ def test_collada_meshes_of_example_robot_data():
 def test_inertia_ellipsoid_recovers_semi_axes():
     # a solid ellipsoid of mass m and semi-axes (a, b, c) has I_x = m (b² + c²) / 5, ...
     m, axes = 2.5, np.array([0.3, 0.1, 0.05])
-    I = m / 5 * np.diag([axes[1] ** 2 + axes[2] ** 2, axes[0] ** 2 + axes[2] ** 2,
+    inertia = m / 5 * np.diag([axes[1] ** 2 + axes[2] ** 2, axes[0] ** 2 + axes[2] ** 2,
                          axes[0] ** 2 + axes[1] ** 2])
     R = pin.exp3(np.array([0.3, -0.7, 0.2]))
-    T, radii = view._inertia_ellipsoid(pin.Inertia(m, np.array([0.1, 0.2, 0.3]), R @ I @ R.T), 1e-6)
+    T, radii = view._inertia_ellipsoid(pin.Inertia(m, np.array([0.1, 0.2, 0.3]), R @ inertia @ R.T), 1e-6)
     # eigh of a well-conditioned 3×3: relative round-off ~1e-15, 1e-9 leaves margin
     order = np.argsort(radii)[::-1]
     assert np.allclose(radii[order], axes, rtol=1e-9)

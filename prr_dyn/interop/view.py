@@ -647,7 +647,7 @@ def animation_html(mech, t, q_full, q_desired=None, *, title: str | None = None,
     stride = max(1, len(t) // 2000)
     actual = _task_positions(mech, data, q_full[::stride])
     _line(sc, ("paths", "actual path"), actual, COLOURS["actual"])
-    extra = [f"<span style='color:#ff7f0e'>&#9632;</span> actual path of the task frame"]
+    extra = ["<span style='color:#ff7f0e'>&#9632;</span> actual path of the task frame"]
     points += list(actual)
     if q_desired is not None:
         desired = _task_positions(mech, data, q_desired[::stride])

@@ -30,8 +30,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from prr_dyn.errors import (InertiaError, JointDefinitionError, MasslessMotionError, ModelFileError,
-                            TreeError)
+from prr_dyn.errors import InertiaError, JointDefinitionError, MasslessMotionError, ModelFileError, TreeError
 
 #: Joint types of the URDF specification (urdfdom refuses any other).
 URDF_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")

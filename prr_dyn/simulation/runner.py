@@ -1,4 +1,5 @@
-"""``prr-dyn run EXPERIMENT [--controller NAME] [--payload] [--plant ideal|lab] [--plant-variation K] [--out DIR] [--json] [--no-animation]``.
+"""``prr-dyn run EXPERIMENT [--controller NAME] [--payload] [--plant ideal|lab]
+[--plant-variation K] [--out DIR] [--json] [--no-animation]``.
 
 Simulates an experiment — a preset (the thesis's, :mod:`prr_dyn.thesis.experiments`)
 or an experiment file (YAML, :mod:`prr_dyn.simulation.experiment_file`), on
@@ -44,9 +45,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from prr_dyn.errors import InputValueError, PrrDynError
 from prr_dyn.simulation import experiment as experiments
 from prr_dyn.simulation import metrics
-from prr_dyn.errors import InputValueError, PrrDynError
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike
@@ -206,7 +207,7 @@ def panel_figure(plt, path: Path, panels, ylabels, title: str, *, styles=None, h
     legend is drawn when a panel has more than one series."""
     styles = styles or {}
     fig, axes = plt.subplots(len(panels), 1, sharex=True, figsize=(7, 2.2 * len(panels)), squeeze=False)
-    for k, (ax, series, ylabel) in enumerate(zip(axes[:, 0], panels, ylabels)):
+    for k, (ax, series, ylabel) in enumerate(zip(axes[:, 0], panels, ylabels, strict=True)):
         for label, (t, y) in series.items():
             ax.plot(t, y, styles.get(label, "-"), lw=0.8, label=label)
         if hlines is not None:

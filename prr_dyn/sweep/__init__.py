@@ -124,7 +124,8 @@ def _check_inputs(sp: Spec, runs: list[RunSpec]) -> None:
 
 
 def _cli(args: argparse.Namespace) -> int:
-    res = run_sweep(args.spec, args.out, scheduler=args.scheduler, progress=True)   # on stderr: --json keeps stdout clean
+    # progress goes to stderr: --json keeps stdout clean
+    res = run_sweep(args.spec, args.out, scheduler=args.scheduler, progress=True)
     if args.json:
         print(json.dumps(res, indent=2))
     else:

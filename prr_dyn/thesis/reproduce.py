@@ -81,13 +81,13 @@ EXCITATION = {"centre": (35 * MM, 35 * MM, 45 * DEG),
 def excitation_reference(mech, duration: float = 6.0, dt: float = 1e-3, scale: float = 1.0):
     """The multi-sine :data:`EXCITATION` (amplitudes × ``scale``) as a
     :class:`~prr_dyn.simulation.trajectory.Reference` through the P-R-R's IK (4.4)."""
-    from prr_dyn.thesis import experiments
     from prr_dyn.simulation import trajectory
+    from prr_dyn.thesis import experiments
     N = int(round(duration / dt)) + 1
     t = np.arange(N) * dt
     m = len(EXCITATION["centre"])
     x, dx, ddx = np.zeros((N, m)), np.zeros((N, m)), np.zeros((N, m))
-    for k, (c, terms) in enumerate(zip(EXCITATION["centre"], EXCITATION["terms"])):
+    for k, (c, terms) in enumerate(zip(EXCITATION["centre"], EXCITATION["terms"], strict=True)):
         x[:, k] = c
         for a, f in terms:
             a, w = a * scale, 2 * np.pi * f
@@ -102,9 +102,9 @@ def excitation_reference(mech, duration: float = 6.0, dt: float = 1e-3, scale: f
 def excitation_setup(mech=None, duration: float = 6.0, dt: float = 1e-3, plant=None, scale=1.0):
     """An :class:`~prr_dyn.thesis.experiments.Setup` on the excitation trajectory
     (default plant: URDF + drives)."""
-    from prr_dyn.thesis import experiments
     from prr_dyn.model import mechanism
     from prr_dyn.simulation.simulator import PlantConfig
+    from prr_dyn.thesis import experiments
     mech = mech or mechanism.load("prr")
     ref = excitation_reference(mech, duration, dt, scale)
     c = np.array(EXCITATION["centre"])
@@ -163,7 +163,7 @@ def _figures(out: Path, label, runs) -> list:
                  for coord, _, _ in names]
         files.append(runner.panel_figure(
             plt, out / f"{label}_{kind}.png", panels,
-            [f"{c} error ({unit})" for c, (_, unit, _) in zip(shown, names)],
+            [f"{c} error ({unit})" for c, (_, unit, _) in zip(shown, names, strict=True)],
             f"{label}: {'pose' if pose else 'joint position'} errors (desired − actual)", styles=STYLE))
     adaptive = {c: r for c, r in runs.items() if hasattr(r.controller, "history")}
     if adaptive:
