@@ -31,12 +31,33 @@
 
 MODEL is a built-in name (``prr``, ``five_bar``, ``five_bar_yaml``, ``stewart``,
 ``delta``) or a URDF path; default ``prr``.
+
+Exit status, every command:
+
+* **0** the command ran. A verdict is a result: a claim of ``reproduce``
+  that "fails" or is "not distinguishable", a sweep whose runs fail, are
+  still exit 0.
+* **1** ``check`` ran and a property failed (the report says which).
+* **2** bad input: a wrong argument or option (argparse's usage line and
+  message), or a typed error (:class:`prr_dyn.errors.PrrDynError`: a model,
+  experiment or sweep file, a value, an unreachable pose, a closure that
+  fails, ...) or an output path that cannot be written (:class:`OSError`).
+  stderr then holds one line ``prr-dyn: error: <class>: <message>`` naming
+  the cause; no traceback.
+* **3** an internal error: any other exception is a bug of prr-dyn, never
+  the user's input. One line ``prr-dyn: internal error: ...`` on stderr
+  asks to report it (with ``PRR_DYN_TRACEBACK=1`` the traceback follows).
+
+``scripts/fuzz_cli.py`` checks this contract on random command lines and
+mutated input files.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
+import traceback
 
 from prr_dyn.errors import PrrDynError
 
@@ -45,8 +66,7 @@ def _check(args) -> int:
     from prr_dyn.model import properties
     from prr_dyn.model.mechanism import load
 
-    if args.samples < 1 or args.seed < 0:
-        raise PrrDynError("--samples must be at least 1 and --seed at least 0")
+    properties.check_arguments(args.samples, args.seed)     # before the load: it may take seconds
     mech = load(args.model, args.yaml)
     report = properties.run(mech, samples=args.samples, seed=args.seed)
     if args.json:
@@ -55,8 +75,10 @@ def _check(args) -> int:
         print(f"{mech!r}")
         for line in mech.load_report.lines():
             print(f"load: {line}")
-        print(f"samples: {report.samples} consistent states (rejected {report.rejected_samples}), "
-              f"seed {args.seed}")
+        rejected = (f"rejected {report.rejected_samples}: "
+                    f"{properties.format_reasons(report.rejected_reasons)}" if report.rejected_samples
+                    else "rejected 0")
+        print(f"samples: {report.samples} consistent states ({rejected}), seed {args.seed}")
         print(f"{'property':36s} {'value':>24s} {'threshold':>16s}  result")
         verdicts = report.verdicts()
         for key, bound in report.thresholds.items():
@@ -70,7 +92,7 @@ def _check(args) -> int:
                 shown, limit = f"{value:.3e}", (f"> {bound:g}" if key == "min_eig_H" else f"<= {bound:.0e}")
             print(f"{key:36s} {shown:>24s} {limit:>16s}  {'ok' if verdicts[key] else 'FAIL'}")
         print("PASSED" if report.passed else "FAILED")
-    return 0 if report.passed else 1
+    return EXIT_OK if report.passed else EXIT_CHECK_FAILED
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -99,16 +121,43 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv=None) -> int:
+#: Exit status of each outcome (module docstring).
+EXIT_OK, EXIT_CHECK_FAILED, EXIT_BAD_INPUT, EXIT_INTERNAL_ERROR = 0, 1, 2, 3
+
+
+def dispatch(argv=None) -> int:
+    """Parse ``argv`` and run the command: the exit status of the module
+    docstring for success, a failed check and bad input (argparse exits
+    with 2 itself, by :class:`SystemExit`). Any other exception propagates:
+    it is a bug (:func:`main` turns it into exit status 3)."""
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
     except PrrDynError as exc:
-        print(f"prr-dyn: error: {type(exc).__name__}: {exc}", file=sys.stderr)
-        return 2
+        print(f"prr-dyn: error: {type(exc).__name__}: {one_line(exc)}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     except OSError as exc:            # an output directory that cannot be written, a full disk
-        print(f"prr-dyn: error: {type(exc).__name__}: {exc}", file=sys.stderr)
-        return 2
+        print(f"prr-dyn: error: {type(exc).__name__}: {one_line(exc)}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+def one_line(exc: BaseException) -> str:
+    """The message of ``exc`` on one line (a multi-line message, e.g. a YAML
+    parser's with its context, joined by " | ")."""
+    return " | ".join(line.strip() for line in str(exc).splitlines() if line.strip())
+
+
+def main(argv=None) -> int:
+    """The ``prr-dyn`` entry point: :func:`dispatch`, with the last-resort
+    handler of exit status 3 (module docstring)."""
+    try:
+        return dispatch(argv)
+    except Exception as exc:          # a bug, never bad input: every input error is typed
+        print(f"prr-dyn: internal error: {type(exc).__name__}: {one_line(exc)} (a bug of prr-dyn: "
+              "please report it with the command line)", file=sys.stderr)
+        if os.environ.get("PRR_DYN_TRACEBACK"):
+            traceback.print_exc()
+        return EXIT_INTERNAL_ERROR
 
 
 if __name__ == "__main__":

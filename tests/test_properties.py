@@ -103,7 +103,7 @@ def test_serial_robot_reduced_equals_tree(serial_robot):
     mech = serial_robot
     mech.backend = "pinocchio"
     states, rejected = properties.sample_states(mech, 20, seed=2)
-    assert rejected == 0
+    assert not rejected, rejected
     for s in states:
         np.testing.assert_array_equal(s.T, np.eye(mech.n))
         np.testing.assert_array_equal(s.Tdot, 0.0)

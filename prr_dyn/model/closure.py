@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from prr_dyn.errors import ClosureError, SingularConfiguration
+from prr_dyn.errors import ClosureError, NonFiniteResultError, SingularConfiguration
 
 LWA = pin.LOCAL_WORLD_ALIGNED
 
@@ -79,12 +79,49 @@ def _stack(mech, data, getter) -> np.ndarray:
 
 def homogenized_inverse_condition(mech, K_p: np.ndarray) -> float:
     """σ_min/σ_max of K_p made dimensionless with the characteristic length L:
-    revolute columns (m/rad) are divided by L, angular rows multiplied by L."""
+    revolute columns (m/rad) are divided by L, angular rows multiplied by L
+    (:func:`inverse_condition`)."""
     if K_p.shape[1] == 0:
         return 1.0
     Kh = (mech.row_scale[:, None] * K_p) * mech.passive_column_scale[None, :]
-    s = np.linalg.svd(Kh, compute_uv=False)
-    return float(s[K_p.shape[1] - 1] / s[0]) if s[0] > 0 else 0.0
+    return inverse_condition(Kh, K_p.shape[1], f"{mech.name}: the passive constraint Jacobian K_p")
+
+
+def inverse_condition(A: np.ndarray, rank: int, what: str) -> float:
+    """σ_rank/σ_1 of the (dimensionless) matrix ``A``: 1 for the best
+    conditioned, 0 if σ_1 = 0.
+
+    Parameters
+    ----------
+    A : ndarray
+        The homogenized matrix (rows × columns), already dimensionless.
+    rank : int
+        Which singular value is the smallest that counts (the number of
+        columns for K_p, of rows for a task Jacobian).
+    what : str
+        What ``A`` is, for the messages.
+
+    Returns
+    -------
+    float
+        σ_rank/σ_1, in [0, 1].
+
+    Raises
+    ------
+    NonFiniteResultError
+        ``A`` holds NaN or inf (a state computed out of floating-point range).
+    SingularConfiguration
+        LAPACK's SVD does not converge on the finite ``A``: its conditioning
+        cannot be established, so the configuration is not accepted as regular.
+    """
+    if not np.all(np.isfinite(A)):
+        raise NonFiniteResultError(f"{what} holds NaN or inf")
+    try:
+        s = np.linalg.svd(A, compute_uv=False)
+    except np.linalg.LinAlgError:
+        raise SingularConfiguration(f"{what}: the SVD did not converge (entries "
+                                    f"{np.abs(A).min():.3g} ... {np.abs(A).max():.3g})") from None
+    return float(s[rank - 1] / s[0]) if s[0] > 0 else 0.0
 
 
 def solve(mech, data: pin.Data, q_a: np.ndarray, q_guess: np.ndarray | None = None,

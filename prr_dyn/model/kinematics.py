@@ -35,7 +35,7 @@ import weakref
 import numpy as np
 import pinocchio as pin
 
-from prr_dyn.model.closure import SINGULARITY_THRESHOLD
+from prr_dyn.model.closure import SINGULARITY_THRESHOLD, inverse_condition
 from prr_dyn.errors import SingularConfiguration
 from prr_dyn.model.state import State
 
@@ -140,8 +140,8 @@ def task_singularity(state: State) -> float:
     L = mech.characteristic_length
     rows = np.array([L if c.startswith("r") else 1.0 for c in mech.task_coordinates])
     cols = np.where(mech.revolute_v[mech.idx_a], 1.0 / L, 1.0)
-    s = np.linalg.svd(rows[:, None] * J * cols[None, :], compute_uv=False)
-    return float(s[-1] / s[0]) if s[0] > 0 else 0.0
+    return inverse_condition(rows[:, None] * J * cols[None, :], min(J.shape),
+                             f"{mech.name}: the task Jacobian J_x")
 
 
 def check_task_regular(state: State) -> float:

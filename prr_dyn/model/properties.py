@@ -30,12 +30,14 @@ finite difference of H itself, with the closure solved at every point.
 """
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
 
-from prr_dyn.errors import InputValueError, NonFiniteResultError, PrrDynError
+from prr_dyn.errors import (ClosureError, InputValueError, NonFiniteResultError, PrrDynError,
+                            SingularConfiguration, UnreachablePose)
 from prr_dyn.model.state import State, forward_dynamics
 
 #: Motion of the fastest joint (rad, or m per characteristic length L) over
@@ -113,7 +115,10 @@ def sample_states(mech, n: int, seed: int = 0, q_scale: float = 1.0):
     value, or the passive one below :data:`MIN_SAMPLE_SINGULARITY` (closed chains only: near a singularity,
     where a finite-difference step of the checks may leave the workspace),
     is rejected and counted, and so is one where the closure fails at the
-    widest finite-difference stencil point (±1e-2 s). Returns (states, rejected).
+    widest finite-difference stencil point (±1e-2 s), or whose matrices are
+    not finite. Returns (states, rejected), ``rejected`` a
+    :class:`collections.Counter` of the rejected draws by reason
+    (:func:`rejection_reason`).
     """
     from prr_dyn.model.kinematics import task_singularity
 
@@ -122,7 +127,7 @@ def sample_states(mech, n: int, seed: int = 0, q_scale: float = 1.0):
     dq = np.where(revolute, 0.2, 0.1 * mech.characteristic_length) * q_scale
     dv = np.where(revolute, 1.0, mech.characteristic_length)
     q_a0 = mech.neutral[mech.idx_qa]
-    states, rejected = [], 0
+    states, rejected = [], Counter()
     if mech.loops:
         s0 = mech.state(q_a0)
         min_passive = max(SAMPLE_REGULARITY * s0.singularity, MIN_SAMPLE_SINGULARITY)
@@ -136,15 +141,54 @@ def sample_states(mech, n: int, seed: int = 0, q_scale: float = 1.0):
             state = mech.state(q_a, direction * target / max(tree_rate(state, direction), 1e-12),
                                q_guess=state.q)
             if mech.loops and (state.singularity < min_passive or task_singularity(state) < min_task):
-                raise PrrDynError("near-singular sample")
+                raise SingularConfiguration("near-singular sample")
+        except PrrDynError as exc:
+            rejected[rejection_reason(exc)] += 1
+            _give_up(mech, n, rejected, exc)
+            continue
+        try:
             for t in (-max(ORDER_STEPS), max(ORDER_STEPS)):   # the widest stencil must close
                 along(state, t)
-            states.append(state)
-        except PrrDynError:
-            rejected += 1
-            if rejected > 10 * n + 100:
-                raise
+        except PrrDynError as exc:
+            rejected[f"stencil {rejection_reason(exc)}"] += 1
+            _give_up(mech, n, rejected, exc)
+            continue
+        states.append(state)
     return states, rejected
+
+
+#: Reason of a rejected sample, by the class of the error that rejected it
+#: (the first class in this order that the error is an instance of).
+REJECTION_REASONS = ((ClosureError, "closure failed"), (SingularConfiguration, "near-singular"),
+                     (UnreachablePose, "outside limits"), (NonFiniteResultError, "non-finite"),
+                     (InputValueError, "non-finite"))
+
+
+def rejection_reason(exc: PrrDynError) -> str:
+    """Why a sampled state was rejected (:data:`REJECTION_REASONS`; the
+    error's class name for any other typed error). An :class:`InputValueError`
+    here is :class:`~prr_dyn.model.state.State`'s check that H, C and G are
+    finite: the sampler's own inputs are finite by construction."""
+    for cls, reason in REJECTION_REASONS:
+        if isinstance(exc, cls):
+            return reason
+    return type(exc).__name__
+
+
+def _give_up(mech, n: int, rejected: Counter, exc: PrrDynError) -> None:
+    """Raise the last error, with the counts, once more than 10 n + 100
+    draws were rejected (no region around the neutral configuration that
+    the checks can use)."""
+    total = sum(rejected.values())
+    if total > 10 * n + 100:
+        raise type(exc)(f"{mech.name}: {total} sampled states rejected before {n} consistent ones "
+                        f"were found ({format_reasons(rejected)}); last: {exc}") from exc
+
+
+def format_reasons(rejected) -> str:
+    """"near-singular 9, closure failed 4" (largest count first), or "none"."""
+    return ", ".join(f"{k} {v}" for k, v in sorted(rejected.items(), key=lambda kv: (-kv[1], kv[0]))) \
+        or "none"
 
 
 def along(state: State, t: float) -> State:
@@ -282,6 +326,8 @@ class Report:
     samples: int
     rejected_samples: int
     values: dict = field(default_factory=dict)
+    #: rejected draws by reason (:func:`rejection_reason`); they sum to ``rejected_samples``
+    rejected_reasons: dict = field(default_factory=dict)
     thresholds: dict = field(default_factory=lambda: dict(THRESHOLDS))
 
     def verdicts(self) -> dict:
@@ -306,7 +352,8 @@ class Report:
 
     def as_dict(self) -> dict:
         d = {"mechanism": self.mechanism, "samples": self.samples,
-             "rejected_samples": self.rejected_samples}
+             "rejected_samples": self.rejected_samples,
+             "rejected_reasons": dict(self.rejected_reasons)}
         d.update(self.values)
         d["thresholds"] = {k: list(v) if isinstance(v, tuple) else v for k, v in self.thresholds.items()}
         d["checks"] = self.verdicts()
@@ -314,12 +361,17 @@ class Report:
         return d
 
 
-def run(mech, samples: int = 50, seed: int = 0) -> Report:
-    """Sample consistent states and aggregate the worst residuals."""
+def check_arguments(samples, seed) -> None:
+    """:class:`InputValueError` unless ``samples`` ≥ 1 and ``seed`` ≥ 0 are whole numbers."""
     if not (isinstance(samples, (int, np.integer)) and samples >= 1):
         raise InputValueError(f"samples must be a whole number >= 1, got {samples!r}")
     if not (isinstance(seed, (int, np.integer)) and seed >= 0):
         raise InputValueError(f"seed must be a whole number >= 0, got {seed!r}")
+
+
+def run(mech, samples: int = 50, seed: int = 0) -> Report:
+    """Sample consistent states and aggregate the worst residuals."""
+    check_arguments(samples, seed)
     states, rejected = sample_states(mech, samples, seed)
     rng = np.random.default_rng(seed + 1)
     rows = [check_state(s, rng) for s in states]
@@ -339,4 +391,4 @@ def run(mech, samples: int = 50, seed: int = 0) -> Report:
     if bad:
         raise NonFiniteResultError(f"{mech.name}: the property checks {bad} gave NaN or inf "
                                    "(data out of floating-point range)")
-    return Report(mech.name, len(states), rejected, values)
+    return Report(mech.name, len(states), sum(rejected.values()), values, rejected_reasons=dict(rejected))

@@ -107,7 +107,12 @@ def closure_function(mech, q, phi, Kr, rows, tol, max_iter, method="rootfinder",
 
     def result(qk, g_in):
         res = phi_fun(qk, *g_in)
-        ok = ca.if_else(ca.mmax(ca.fabs(res)) <= tol, 1, 0)
+        # every row compared on its own: mmax skips NaN (C fmax), so a NaN
+        # residual would pass max|Φ| <= tol; a comparison with NaN is false
+        ok = 1
+        for i in range(res.shape[0]):
+            ok = ca.logic_and(ok, ca.fabs(res[i]) <= tol)
+        ok = ca.if_else(ok, 1, 0)
         return [qk, res, ok]
 
     names = (["q_a", "q_guess"] + (["geometry"] if sg else []), ["q", "residual", "converged"])
