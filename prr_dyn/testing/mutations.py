@@ -73,7 +73,7 @@ class Case:
         labels = []
         for m in self.mutations:
             if m.op in YAML_OPS:
-                data, label = _apply_yaml(data, m, _names(root))
+                data, label = apply_yaml(data, m, _names(root))
             else:
                 label = _apply_urdf(root, m)
             labels.append(label)
@@ -214,7 +214,10 @@ def _set(node, path, value):
     _get(node, path[:-1])[path[-1]] = value
 
 
-def _apply_yaml(data, m: Mutation, names: list) -> tuple:
+def apply_yaml(data, m: Mutation, names: list) -> tuple:
+    """Apply the YAML operator ``m`` to ``data`` (parsed YAML, changed in
+    place where it is a mapping); ``names`` are the strings a leaf may be set
+    to besides :data:`YAML_JUNK`. Returns (data, label)."""
     if not isinstance(data, dict) or not data:
         return data, "(YAML no longer a mapping: mutation skipped)"
     keys = list(data)
@@ -272,6 +275,13 @@ def cases(max_mutations: int = 3) -> st.SearchStrategy:
 def draw_cases(n: int, seed: int = 0, max_mutations: int = 3) -> list:
     """``n`` distinct cases drawn by hypothesis with a fixed ``seed``
     (reproducible; no example database)."""
+    return draw_distinct(cases(max_mutations), n, seed)
+
+
+def draw_distinct(strategy: st.SearchStrategy, n: int, seed: int = 0) -> list:
+    """``n`` distinct (hashable) examples of ``strategy`` drawn by hypothesis
+    with a fixed ``seed``, in the order drawn (reproducible; no example
+    database)."""
     from hypothesis import HealthCheck, Phase, given, settings
     from hypothesis import seed as with_seed
 
@@ -284,7 +294,7 @@ def draw_cases(n: int, seed: int = 0, max_mutations: int = 3) -> list:
         @with_seed(1000 * seed + attempt)
         @settings(max_examples=need + need // 5 + 10, database=None, deadline=None,
                   phases=[Phase.generate], suppress_health_check=list(HealthCheck))
-        @given(cases(max_mutations))
+        @given(strategy)
         def collect(case):
             found.setdefault(case, None)
         collect()

@@ -174,7 +174,7 @@ def misbehave(urdf_path: str, yaml_path: str | None) -> Outcome:
 
 
 # -- child ----------------------------------------------------------------------
-def _child(cases_file: str, start: int, case_timeout: float, target: str) -> None:
+def _child(cases_file: str, start: int, case_timeout: float, target: str, mode: str = "files") -> None:
     import importlib
 
     module, function = target.split(":")
@@ -189,16 +189,20 @@ def _child(cases_file: str, start: int, case_timeout: float, target: str) -> Non
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(start, len(cases)):
             print(f"start {i}", flush=True)
-            urdf = Path(tmp) / f"case_{i}.urdf"
-            urdf.write_text(cases[i]["urdf"])
-            yaml_path = None
-            if cases[i]["yaml"] is not None:
-                yaml_path = Path(tmp) / f"case_{i}.yaml"
-                yaml_path.write_text(cases[i]["yaml"])
+            if mode == "files":
+                urdf = Path(tmp) / f"case_{i}.urdf"
+                urdf.write_text(cases[i]["urdf"])
+                yaml_path = None
+                if cases[i]["yaml"] is not None:
+                    yaml_path = Path(tmp) / f"case_{i}.yaml"
+                    yaml_path.write_text(cases[i]["yaml"])
+                args = (str(urdf), None if yaml_path is None else str(yaml_path))
+            else:                                       # "payload": the case itself
+                args = (cases[i],)
             t0 = time.perf_counter()
             signal.setitimer(signal.ITIMER_REAL, case_timeout)
             try:
-                outcome = run(str(urdf), None if yaml_path is None else str(yaml_path))
+                outcome = run(*args)
             except CaseTimeout:
                 outcome = Outcome("hang", detail=f"in-process timer: no result within {case_timeout} s")
             finally:
@@ -215,7 +219,7 @@ def _reader(stream, lines: queue.Queue) -> None:
 
 
 def _run_batch(cases_file: str, start: int, n: int, case_timeout: float, startup_timeout: float,
-               results: dict, target: str) -> tuple[int | None, Outcome | None]:
+               results: dict, target: str, mode: str = "files") -> tuple[int | None, Outcome | None]:
     """Run cases start.. in one child, filling ``results``; return (index,
     outcome) of a case that hung or crashed the child, or (None, None)."""
     # the child's own timer fires first; the watchdog, WATCHDOG_MARGIN later,
@@ -224,7 +228,7 @@ def _run_batch(cases_file: str, start: int, n: int, case_timeout: float, startup
     with tempfile.TemporaryFile("w+") as err:
         # run as a script: the child imports prr_dyn only if the target does
         proc = subprocess.Popen([sys.executable, __file__, cases_file, str(start), str(case_timeout),
-                                 target],
+                                 target, mode],
                                 stdout=subprocess.PIPE, stderr=err, text=True, start_new_session=True)
         lines: queue.Queue = queue.Queue()
         threading.Thread(target=_reader, args=(proc.stdout, lines), daemon=True).start()
@@ -275,37 +279,52 @@ def run_cases(files: list, case_timeout: float = 10.0, startup_timeout: float = 
     case, ``startup_timeout`` (s) for a child to start its first case;
     ``target`` ("module:function") is what each case runs, :func:`exercise`
     by default."""
+    outcomes = _run_all([{"urdf": u, "yaml": y} for u, y in files], case_timeout, startup_timeout,
+                        target, "files")
+    for (urdf, yaml_text), outcome in zip(files, outcomes):
+        if outcome.kind == "typed" and not names_an_element(outcome.message, urdf, yaml_text):
+            outcome.kind = "unnamed"
+    return outcomes
+
+
+def run_payloads(payloads: list, case_timeout: float, startup_timeout: float, target: str) -> list:
+    """Outcomes of ``payloads`` (JSON-serializable cases), in order, as
+    :func:`run_cases` runs files (batches, attribution, the confirming
+    rerun): the child calls ``target(payload)`` ("module:function",
+    returning an :class:`Outcome`) for each, under ``case_timeout`` (s)."""
+    return _run_all(list(payloads), case_timeout, startup_timeout, target, "payload")
+
+
+def _run_all(cases: list, case_timeout: float, startup_timeout: float, target: str, mode: str) -> list:
     with tempfile.TemporaryDirectory() as tmp:
         cases_file = str(Path(tmp) / "cases.json")
-        Path(cases_file).write_text(json.dumps([{"urdf": u, "yaml": y} for u, y in files]))
+        Path(cases_file).write_text(json.dumps(cases))
         results: dict = {}
         start = 0
-        while start < len(files):
-            index, outcome = _run_batch(cases_file, start, len(files), case_timeout, startup_timeout,
-                                        results, target)
+        while start < len(cases):
+            index, outcome = _run_batch(cases_file, start, len(cases), case_timeout, startup_timeout,
+                                        results, target, mode)
             if index is None:
                 break
             results[index] = outcome
             start = index + 1
         for index, outcome in list(results.items()):      # in-child timeouts, kills, crashes
             if outcome.kind in ("hang", "crash"):
-                single = _run_single(files[index], 2 * case_timeout, startup_timeout, tmp, target)
+                single = _run_single(cases[index], 2 * case_timeout, startup_timeout, tmp, target, mode)
                 if single.kind in ("hang", "crash"):
                     single.detail += f" (confirmed alone; in the batch: {outcome.detail})"
                 results[index] = single
-        for (urdf, yaml_text), outcome in zip(files, (results[i] for i in range(len(files)))):
-            if outcome.kind == "typed" and not names_an_element(outcome.message, urdf, yaml_text):
-                outcome.kind = "unnamed"
-        return [results[i] for i in range(len(files))]
+        return [results[i] for i in range(len(cases))]
 
 
-def _run_single(pair, case_timeout: float, startup_timeout: float, tmp: str, target: str) -> Outcome:
+def _run_single(case: dict, case_timeout: float, startup_timeout: float, tmp: str, target: str,
+                mode: str) -> Outcome:
     one = str(Path(tmp) / "single.json")
-    Path(one).write_text(json.dumps([{"urdf": pair[0], "yaml": pair[1]}]))
+    Path(one).write_text(json.dumps([case]))
     results: dict = {}
-    index, outcome = _run_batch(one, 0, 1, case_timeout, startup_timeout, results, target)
+    index, outcome = _run_batch(one, 0, 1, case_timeout, startup_timeout, results, target, mode)
     return outcome if index is not None else results[0]
 
 
 if __name__ == "__main__":
-    _child(sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), sys.argv[4])
+    _child(sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), sys.argv[4], sys.argv[5])
