@@ -37,7 +37,8 @@ Exit status, every command:
 * **0** the command ran. A verdict is a result: a claim of ``reproduce``
   that "fails" or is "not distinguishable", a sweep whose runs fail, are
   still exit 0.
-* **1** ``check`` ran and a property failed (the report says which).
+* **1** a check ran and failed: ``check``'s property suite (the report
+  says which property), or the replay of ``export --controller ... --check``.
 * **2** bad input: a wrong argument or option (argparse's usage line and
   message), or a typed error (:class:`prr_dyn.errors.PrrDynError`: a model,
   experiment or sweep file, a value, an unreachable pose, a closure that

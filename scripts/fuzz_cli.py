@@ -55,6 +55,8 @@ def main(argv=None) -> int:
     parser.add_argument("--commands", nargs="+", default=list(cli_fuzz.COMMANDS))
     parser.add_argument("--warm", action="store_true", help="build the compile cache first")
     parser.add_argument("--json", default=None, help="write every case and outcome here")
+    parser.add_argument("--budget", type=float, default=None,
+                        help="seconds: start no batch after this (the rest is reported as not run)")
     args = parser.parse_args(argv)
 
     target = "prr_dyn.testing.cli_fuzz:run_command"
@@ -68,11 +70,18 @@ def main(argv=None) -> int:
     t1 = time.perf_counter()
     outcomes = []
     for k in range(0, len(cases), args.batch):
-        outcomes += run_payloads([c.as_dict() for c in cases[k:k + args.batch]], args.timeout, 120.0,
-                                 target)
-        done = len(outcomes)
-        print(f"  {done}/{len(cases)} cases, {time.perf_counter() - t1:.0f} s, violations so far "
+        if args.budget is not None and time.perf_counter() - t1 > args.budget:
+            print(f"  time budget {args.budget:g} s spent: {len(cases) - k} cases not run",
+                  file=sys.stderr, flush=True)
+            cases = cases[:k]
+            break
+        batch = run_payloads([c.as_dict() for c in cases[k:k + args.batch]], args.timeout, 120.0, target)
+        outcomes += batch
+        print(f"  {len(outcomes)}/{len(cases)} cases, {time.perf_counter() - t1:.0f} s, violations so far "
               f"{sum(o.kind in FAILING for o in outcomes)}", file=sys.stderr, flush=True)
+        for c, o in zip(cases[k:], batch):
+            if o.kind in LISTED:
+                print(f"  {o.kind}: {c.command}", file=sys.stderr, flush=True)
     t2 = time.perf_counter()
 
     names = {"ok": "success", "typed": "typed error", "check_failed": "check failed",

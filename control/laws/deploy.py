@@ -372,10 +372,12 @@ def extend_export_parser(parser) -> None:
             return model_export(args)
         if args.compile:
             raise InputValueError("--compile builds the model library; with --controller use --check")
+        from prr_dyn.control import registry
         from prr_dyn.model.mechanism import load
-        mech = load(args.model, args.yaml)
+        registry.factory(args.controller)          # typed errors before the load and the recorded run
         if args.samples is not None and args.samples < 2:
             raise InputValueError(f"--samples must be at least 2, got {args.samples}")
+        mech = load(args.model, args.yaml)
         exp = args.experiment or ("ch5-line" if mech.name == "prr" else None)
         paths = write_controller(mech, args.controller, args.out, experiment=exp, samples=args.samples)
         for kind, p in paths.items():

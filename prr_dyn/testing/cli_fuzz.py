@@ -23,7 +23,7 @@ reads, drawn by hypothesis (:func:`draw`):
 so a bug shows as the exception itself), in a fresh working directory
 holding the case's files; ``{dir}`` in an argument is that directory. Its
 outcome ``kind``: ``ok``, ``typed`` (exit 2, the error's class in
-``error``), ``check_failed`` (exit 1 of ``check``), or a violation:
+``error``), ``check_failed`` (exit 1 of ``check`` or ``export --check``), or a violation:
 ``traceback`` (an exception escaped), ``contract`` (another exit status,
 or exit 2 without its one line); the sandbox adds ``hang`` (the time
 limit) and ``crash``.
@@ -278,16 +278,16 @@ def run_command(case: dict) -> Outcome:
                            traceback.format_exc(limit=-8))
         finally:
             os.chdir(cwd)
-    return classify(case["argv"][0], status, err.getvalue())
+    return classify(case["argv"], status, err.getvalue())
 
 
-def classify(command: str, status, stderr: str) -> Outcome:
-    """The outcome of a command that returned ``status`` with ``stderr``."""
+def classify(argv, status, stderr: str) -> Outcome:
+    """The outcome of the command ``argv`` that returned ``status`` with ``stderr``."""
     lines = [line for line in stderr.splitlines() if line.strip()]
     errors = [line for line in lines if line.startswith("prr-dyn") and ": error: " in line]
     if status == 0:
         return Outcome("ok")
-    if status == 1 and command == "check":
+    if status == 1 and (argv[0] == "check" or argv[0] == "export" and "--check" in argv):
         return Outcome("check_failed")
     if status == 2 and len(errors) == 1 and lines[-1] == errors[0]:
         head = errors[0].split(": error: ", 1)[1]

@@ -1,4 +1,7 @@
-"""Load and check model files in a child process under a time limit.
+"""Load and check model files in a child process under a time limit
+(:func:`run_cases`), or run any other JSON-described case there
+(:func:`run_payloads`, e.g. a ``prr-dyn`` command line of
+:mod:`prr_dyn.testing.cli_fuzz`).
 
 A hang inside compiled code (Pinocchio, urdfdom, LAPACK) cannot be
 interrupted from Python, so every case runs in a child process. To keep the
