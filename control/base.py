@@ -59,8 +59,11 @@ DEFAULT_VELOCITY_CUTOFF_HZ = 200.0
 
 
 def checked_bandwidth(value, controller: str) -> float:
-    """A closed-loop bandwidth ω (rad/s): finite and > 0, else InputValueError."""
-    w = float(value)
+    """A closed-loop bandwidth ω (rad/s): a finite number > 0, else InputValueError."""
+    try:
+        w = float(value)
+    except (TypeError, ValueError):
+        w = float("nan")                 # not a number ("x", [1, 2], None): the message below
     if not (np.isfinite(w) and w > 0):
         raise InputValueError(f"{controller} bandwidth must be > 0 rad/s, got {value!r}")
     return w
@@ -68,7 +71,10 @@ def checked_bandwidth(value, controller: str) -> float:
 
 def gain_vector(value, n: int, name: str) -> np.ndarray:
     """A gain as an (n,) vector (a scalar is repeated); finite and >= 0."""
-    a = np.asarray(value, float)
+    try:
+        a = np.asarray(value, float)
+    except (TypeError, ValueError):      # not numbers ("x", {"k": 1}, ragged lists): the message below
+        a = np.full(n, np.nan)
     if a.ndim == 0:
         a = np.full(n, float(a))
     if a.shape != (n,) or not np.all(np.isfinite(a)) or np.any(a < 0):

@@ -90,7 +90,7 @@ import numpy as np
 from prr_dyn.errors import InputValueError, SingularConfiguration
 
 from .base import (DEFAULT_VELOCITY_CUTOFF_HZ, Controller, ControllerContext, VelocityEstimator,
-                   feedforward_friction, gain_vector)
+                   checked_bandwidth, feedforward_friction, gain_vector)
 
 __all__ = ["SynchronizationError", "Synchronized", "make", "design_gains", "nominal_inertia",
            "TUNED_BANDWIDTH",
@@ -114,9 +114,7 @@ def design_gains(inertia, bandwidth: float, *, kappa: float = KAPPA,
     """Λ (1/s) and Γ (s) per joint, K_r (N s/m) and K_e (N/m) as n × n
     matrices, from the nominal inertia Ĥ₀ (n × n, kg; n masses for a
     diagonal one) and the bandwidth ω (rad/s): module docstring."""
-    w = float(bandwidth)
-    if not (np.isfinite(w) and w > 0):
-        raise InputValueError(f"bandwidth must be > 0 rad/s, got {bandwidth!r}")
+    w = checked_bandwidth(bandwidth, "synchronized")
     if not (0 < kappa < 2):
         raise InputValueError(f"kappa must be in (0, 2), got {kappa!r}")
     H0 = np.asarray(inertia, float)
@@ -134,7 +132,10 @@ class SynchronizationError:
     (3.5)/(5.1) with ė as the first term (docs/departures.md §1)."""
 
     def __init__(self, zeta: float = DEFAULT_ZETA):
-        z = float(zeta)
+        try:
+            z = float(zeta)
+        except (TypeError, ValueError):
+            z = float("nan")             # not a number: the message below
         if not (np.isfinite(z) and z > 0):
             raise InputValueError(f"zeta must be > 0, got {zeta!r}")
         self.zeta = z
