@@ -10,7 +10,7 @@ import pytest
 
 import prr_dyn
 from prr_dyn import cli
-from prr_dyn.errors import NonFiniteResultError
+from prr_dyn.errors import InputValueError, NonFiniteResultError
 from prr_dyn.model import closure, properties
 from prr_dyn.model.mechanism import Mechanism
 from prr_dyn.testing import cli_fuzz
@@ -101,3 +101,18 @@ def test_fuzzed_commands_keep_the_contract(command):
             bad.append(f"{case.command} [{case.label}]: {outcome.kind} {outcome.error} "
                        f"{outcome.message}\n{outcome.detail}")
     assert not bad, "\n".join(bad)
+
+
+@pytest.mark.parametrize("value", ["x", [1, 2], {"k": 1}, None])
+def test_a_bandwidth_that_is_not_a_number_is_a_typed_error(value):
+    """``--set bandwidth='"x"'`` reached float() and ended in a ValueError traceback."""
+    from prr_dyn.control.base import checked_bandwidth
+    with pytest.raises(InputValueError, match="pid bandwidth must be > 0"):
+        checked_bandwidth(value, "pid")
+
+
+@pytest.mark.parametrize("value", ["x", {"k": 1}, [1, "x"], [[1, 2], [3]]])
+def test_a_gain_that_is_not_numbers_is_a_typed_error(value):
+    from prr_dyn.control.base import gain_vector
+    with pytest.raises(InputValueError, match="gain kp must be a number or 2 numbers"):
+        gain_vector(value, 2, "kp")
