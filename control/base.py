@@ -58,14 +58,23 @@ __all__ = ["Controller", "ControllerContext", "ControllerModel", "VelocityEstima
 DEFAULT_VELOCITY_CUTOFF_HZ = 200.0
 
 
+#: Largest closed-loop bandwidth accepted (rad/s): far beyond the Nyquist
+#: frequency of any sampled controller here (π/Δt = 3.1e3 rad/s at 1 kHz),
+#: and small enough that the gains m ω³ stay in floating-point range for
+#: every inertia the loader accepts (≤ 1e150 kg m², validation.H_MAX).
+MAX_BANDWIDTH = 1e6
+
+
 def checked_bandwidth(value, controller: str) -> float:
-    """A closed-loop bandwidth ω (rad/s): a finite number > 0, else InputValueError."""
+    """A closed-loop bandwidth ω (rad/s): a number in (0, :data:`MAX_BANDWIDTH`],
+    else InputValueError."""
     try:
         w = float(value)
     except (TypeError, ValueError):
         w = float("nan")                 # not a number ("x", [1, 2], None): the message below
-    if not (np.isfinite(w) and w > 0):
-        raise InputValueError(f"{controller} bandwidth must be > 0 rad/s, got {value!r}")
+    if not (np.isfinite(w) and 0 < w <= MAX_BANDWIDTH):
+        raise InputValueError(f"{controller} bandwidth must be > 0 and <= {MAX_BANDWIDTH:.0e} rad/s, "
+                              f"got {value!r}")
     return w
 
 

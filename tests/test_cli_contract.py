@@ -103,9 +103,10 @@ def test_fuzzed_commands_keep_the_contract(command):
     assert not bad, "\n".join(bad)
 
 
-@pytest.mark.parametrize("value", ["x", [1, 2], {"k": 1}, None])
+@pytest.mark.parametrize("value", ["x", [1, 2], {"k": 1}, None, 1e300])
 def test_a_bandwidth_that_is_not_a_number_is_a_typed_error(value):
-    """``--set bandwidth='"x"'`` reached float() and ended in a ValueError traceback."""
+    """``--set bandwidth='"x"'`` reached float() and ended in a ValueError
+    traceback; ``bandwidth=1e300`` in an OverflowError of the PID gains m ω³."""
     from prr_dyn.control.base import checked_bandwidth
     with pytest.raises(InputValueError, match="pid bandwidth must be > 0"):
         checked_bandwidth(value, "pid")
