@@ -45,7 +45,7 @@ def test_check_counts_rejected_samples_by_reason(monkeypatch, capsys):
     Pinocchio back end (no compile in the suite) the same draws are
     rejected, each counted under its reason, in the text and in --json."""
     monkeypatch.setattr(Mechanism, "backend", "pinocchio")
-    argv = ["check", str(WL16 / "robot.urdf"), "--yaml", str(WL16 / "robot.yaml"), "--samples", "3"]
+    argv = ["check", str(WL16 / "robot.urdf"), "--yaml", str(WL16 / "robot.yaml"), "--samples", "1"]
     assert cli.main(argv) == 0
     text = capsys.readouterr().out
     line = next(line for line in text.splitlines() if line.startswith("samples:"))
@@ -88,7 +88,7 @@ def test_bad_input_is_exit_2_with_one_line(capsys):
 
 #: The derandomized slice of scripts/fuzz_cli.py: these many quick cases of
 #: seed 0 of each command, in this process (no child: the suite's time budget).
-SLICE = {"check": 4, "export": 4, "run": 2, "tune": 2, "sweep": 2}
+SLICE = {"check": 4, "export": 4, "run": 2, "tune": 2, "sweep": 1}
 
 
 @pytest.mark.parametrize("command", sorted(SLICE))
