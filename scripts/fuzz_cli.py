@@ -38,7 +38,7 @@ FAILING = ("traceback", "contract", "crash")
 def warm_cases() -> list:
     """The unmutated command of each kind on every model and experiment file they use."""
     out = [cli_fuzz.Case(("check", *m, "--samples", "1")) for m in cli_fuzz.vendored_models()]
-    for name, data in cli_fuzz.experiment_bases().items():
+    for data in cli_fuzz.experiment_bases().values():
         files = (("exp.yaml", cli_fuzz.yaml.safe_dump(data)),)
         for c in ("pid", "ct"):
             out.append(cli_fuzz.Case(("run", "{dir}/exp.yaml", "--controller", c, "--out", "{dir}/o",

@@ -8,7 +8,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import prr_dyn
 from prr_dyn import cli
 from prr_dyn.errors import InputValueError, NonFiniteResultError
 from prr_dyn.model import closure, properties
@@ -28,7 +27,7 @@ def test_compiled_closure_reports_a_nan_residual_as_not_converged(five_bar):
     for i in five_bar.idx_p:                         # a NaN in one passive start coordinate
         guess = five_bar.neutral.copy()
         guess[i] = np.nan                            # the five-bar's nq = nv: q index = v index
-        q, residual, converged = (np.asarray(x).ravel() for x in f(q_a, guess))
+        _, residual, converged = (np.asarray(x).ravel() for x in f(q_a, guess))
         assert not np.all(np.isfinite(residual))
         assert converged[0] == 0.0
 

@@ -91,7 +91,7 @@ YAML_NAMES = ("five_bar", "stewart", "prr", "pid", "ct", "mm", "deg", "m", "x", 
               "random", "max_joint_error_mm", "uniform")
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def vendored_models() -> list[tuple[str, ...]]:
     """The model arguments of ``check``/``export``: each built-in name, and
     each collection model with its YAML side file (and its published one
@@ -105,7 +105,7 @@ def vendored_models() -> list[tuple[str, ...]]:
     return out
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def experiment_bases() -> dict[str, dict]:
     """The shipped experiment files, parsed, each path shrunk to
     :data:`PATH_SCALE` of its size about its first vertex and without
