@@ -65,7 +65,7 @@ __all__ = ["Controller", "ControllerContext", "ControllerModel", "VelocityEstima
 DEFAULT_VELOCITY_CUTOFF_HZ = 200.0
 
 
-def gain_units(mech) -> tuple[str, str]:
+def gain_units(mech: Mechanism) -> tuple[str, str]:
     """The (effort, coordinate) unit names in the keys of
     :meth:`Controller.gains`, by the drives' joint type: ``("N", "m")`` when
     every drive is prismatic, ``("Nm", "rad")`` (N·m per rad) when every
@@ -79,17 +79,32 @@ def gain_units(mech) -> tuple[str, str]:
     return "N_or_Nm", "m_or_rad"
 
 
-def checked_bandwidth(value: float, controller: str) -> float:
-    """A closed-loop bandwidth ω (rad/s): finite and > 0, else InputValueError."""
-    w = float(value)
-    if not (np.isfinite(w) and w > 0):
-        raise InputValueError(f"{controller} bandwidth must be > 0 rad/s, got {value!r}")
+#: Largest closed-loop bandwidth accepted (rad/s): far beyond the Nyquist
+#: frequency of any sampled controller here (π/Δt = 3.1e3 rad/s at 1 kHz),
+#: and small enough that the gains m ω³ stay in floating-point range for
+#: every inertia the loader accepts (≤ 1e150 kg m², validation.H_MAX).
+MAX_BANDWIDTH = 1e6
+
+
+def checked_bandwidth(value: Any, controller: str) -> float:
+    """A closed-loop bandwidth ω (rad/s): a number in (0, :data:`MAX_BANDWIDTH`],
+    else InputValueError."""
+    try:
+        w = float(value)
+    except (TypeError, ValueError):
+        w = float("nan")                 # not a number ("x", [1, 2], None): the message below
+    if not (np.isfinite(w) and 0 < w <= MAX_BANDWIDTH):
+        raise InputValueError(f"{controller} bandwidth must be > 0 and <= {MAX_BANDWIDTH:.0e} rad/s, "
+                              f"got {value!r}")
     return w
 
 
 def gain_vector(value: ArrayLike, n: int, name: str) -> np.ndarray:
     """A gain as an (n,) vector (a scalar is repeated); finite and >= 0."""
-    a = np.asarray(value, float)
+    try:
+        a = np.asarray(value, float)
+    except (TypeError, ValueError):      # not numbers ("x", {"k": 1}, ragged lists): the message below
+        a = np.full(n, np.nan)
     if a.ndim == 0:
         a = np.full(n, float(a))
     if a.shape != (n,) or not np.all(np.isfinite(a)) or np.any(a < 0):

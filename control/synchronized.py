@@ -50,6 +50,7 @@ from .base import (
     Controller,
     ControllerContext,
     VelocityEstimator,
+    checked_bandwidth,
     feedforward_friction,
     gain_units,
     gain_vector,
@@ -95,12 +96,11 @@ def design_gains(inertia, bandwidth: float, *, kappa: float = KAPPA,
     Raises
     ------
     InputValueError
-        A non-positive ω, κ outside (0, 2), or Ĥ₀ not symmetric positive
+        A non-positive or non-numeric ω (or one above
+        :data:`~prr_dyn.control.base.MAX_BANDWIDTH`), κ outside (0, 2), or Ĥ₀ not symmetric positive
         definite.
     """
-    w = float(bandwidth)
-    if not (np.isfinite(w) and w > 0):
-        raise InputValueError(f"bandwidth must be > 0 rad/s, got {bandwidth!r}")
+    w = checked_bandwidth(bandwidth, "synchronized")
     if not (0 < kappa < 2):
         raise InputValueError(f"kappa must be in (0, 2), got {kappa!r}")
     H0 = np.asarray(inertia, float)
@@ -118,7 +118,10 @@ class SynchronizationError:
     (3.5)/(5.1) with ė as the first term (docs/departures.md §1)."""
 
     def __init__(self, zeta: float = DEFAULT_ZETA):
-        z = float(zeta)
+        try:
+            z = float(zeta)
+        except (TypeError, ValueError):
+            z = float("nan")             # not a number: the message below
         if not (np.isfinite(z) and z > 0):
             raise InputValueError(f"zeta must be > 0, got {zeta!r}")
         self.zeta = z

@@ -287,7 +287,7 @@ def check_inertia(mech) -> None:
     pin.forwardKinematics(model, data, q, v)
     scale = max(np.abs(v).max(), 1e-300)
     moved = [j for j in range(1, model.njoints) if np.abs(data.v[j].vector).max() > 1e-9 * scale]
-    direction = {j: round(float(c), 3) for j, c in zip(mech.actuated_joints, u) if abs(c) > 1e-6}
+    direction = {j: round(float(c), 3) for j, c in zip(mech.actuated_joints, u, strict=True) if abs(c) > 1e-6}
     what = (f"moves only links {_links_of(model, moved)}, whose mass and inertia for that motion "
             "are zero or negligible" if moved else "moves no link at all")
     raise MasslessMotionError(
