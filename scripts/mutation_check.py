@@ -157,11 +157,11 @@ MUTATIONS = [
              "r[:, 0] * b[:, 1] - r[:, 1] * b[:, 0]", "r[:, 0] * b[:, 1] + r[:, 1] * b[:, 0]",
              ("tests/test_prr.py::test_jacobian_p_against_finite_differences",)),
     Mutation("interop-mjcf-centre-of-mass-sign", "prr_dyn/interop/mjcf.py",
-             'pos=_fmt(I.lever), mass=_fmt(I.mass)', 'pos=_fmt(-I.lever), mass=_fmt(I.mass)',
+             'pos=_fmt(inertia.lever), mass=_fmt(inertia.mass)', 'pos=_fmt(-inertia.lever), mass=_fmt(inertia.mass)',
              ("tests/test_mjcf.py::test_mass_matrix_and_gravity_equal_pinocchio_at_keyframe",)),
     Mutation("cli-bad-input-exit-code", "prr_dyn/cli.py",
-             '{exc}", file=sys.stderr)\n        return 2\n    except OSError',
-             '{exc}", file=sys.stderr)\n        return 1\n    except OSError',
+             '{one_line(exc)}", file=sys.stderr)\n        return EXIT_BAD_INPUT\n    except OSError',
+             '{one_line(exc)}", file=sys.stderr)\n        return EXIT_CHECK_FAILED\n    except OSError',
              ("tests/test_baselines.py::test_cli_bad_input_exit_2",)),
 ]
 
