@@ -43,9 +43,7 @@ def row(name: str) -> dict:
     if start == "hanging":
         q_a0, q_guess = _hanging(mech)
     if start == "gravity held":                  # τ = G(q₀) + ±5 N cosines (tests/test_mjcf.py)
-        G0 = mech.state(mech.neutral[mech.idx_qa], backend="pinocchio").G
-        amp = 5.0 * np.where(np.arange(mech.n) % 2 == 0, 1.0, -1.0)
-        forces = mujoco_check.sine_forces(amp, 1.5 + 0.2 * np.arange(mech.n), np.pi / 2, G0)
+        forces = mujoco_check.gravity_held_forces(mech)
     M = mujoco_check.mujoco_mass_matrix(mech)
     Mp = pin.crba(mech.model, mech.model.createData(), mech.neutral)
     Mp = np.triu(Mp) + np.triu(Mp, 1).T

@@ -159,10 +159,7 @@ def test_open_loop_stewart_stays_with_prr_dyn():
     stewart): loop gap 1.2e-9 m, leg deviation 3.8e-9 m, passive 1.9e-8 rad;
     bounds 1e-7, 5-80× above (MuJoCo's defaults: 3.9e-4 m, 1.1e-3 m, 5.5e-3 rad)."""
     mech = prr_dyn.load("stewart")
-    G0 = mech.state(mech.neutral[mech.idx_qa], backend="pinocchio").G
-    amp = 5.0 * np.where(np.arange(mech.n) % 2 == 0, 1.0, -1.0)
-    r = mujoco_check.compare_open_loop(
-        mech, mujoco_check.sine_forces(amp, 1.5 + 0.2 * np.arange(mech.n), np.pi / 2, G0), 1.0)
+    r = mujoco_check.compare_open_loop(mech, mujoco_check.gravity_held_forces(mech), 1.0)
     assert r.max_travel > 5e-3
     assert r.max_loop_gap <= 1e-7
     assert r.max_joint_deviation <= 1e-7
