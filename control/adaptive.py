@@ -75,10 +75,11 @@ import numpy as np
 
 from prr_dyn.errors import InputValueError
 from prr_dyn.identification.regressor import DEFAULT_FILTER_ORDER, FilteredRegressor
-from prr_dyn.model.drive_lag import checked_lag, lag_coefficients, lag_step
+from prr_dyn.model.drive_lag import checked_lag, lag_coefficients
 
 from .base import ControllerContext
 from .estimator import BGFEstimator, parameter_scale, speed_scale
+from .laws.adaptive import AdaptiveLaw
 from .synchronized import Synchronized
 
 __all__ = ["AdaptiveSynchronized", "BGFEstimator", "make_as", "make_adaptive", "THETA0",
@@ -185,6 +186,7 @@ class AdaptiveSynchronized(Synchronized):
         non-finite weight, or friction both estimated and fed forward.
     """
     name = "as"
+    law_spec = AdaptiveLaw
 
     def __init__(self, context: ControllerContext, *, parameter_set=None, theta0=None,
                  lambda0: float = DEFAULT_LAMBDA0, k0: float = DEFAULT_K0, p0: float = DEFAULT_P0,
@@ -262,86 +264,22 @@ class AdaptiveSynchronized(Synchronized):
         self.lambda0, self.k0, self.p0, self.lam_f = float(lambda0), float(k0), float(p0), float(filter)
         self._E, self._pi_fixed = self.pset.E, self.pset.pi_fixed
         self._fmap = self.pset.friction if self.pset.has_friction else None
-        self._arm = self.model.armature
-        c = self.model.res.compiled
-        self._Yp, self._Yb = c.Y_momentum, c.Y_momentum_bias
         self._hist = []
 
     # -- state ---------------------------------------------------------------------
     def _reset(self, t0, y0, ref0):
-        super()._reset(t0, y0, ref0)
-        self.estimator.reset()
-        self.filter.reset()
-        self._y_prev = None
-        self._tau_prev = None
-        self._tau_prev2 = None
-        self._lag = np.zeros(self.n)        # the assumed drive lag's output at the sample
+        self.estimator.reset()              # the reports' values until a run loads the law's
         self._hist = []
+
+    def non_finite_message(self, t: float) -> str:
+        est = self.estimator
+        return (f"the estimator diverged (θ̂ not finite) at t = {t:.4f} s: its gains are too large "
+                f"for this parameter set (p0 = {est.p0}, k0 = {est.k0})")
 
     @property
     def theta_hat(self) -> np.ndarray:
+        """θ̂ (set units, kg for masses) at the end of the last run (θ̂(0) before one)."""
         return self.estimator.theta.copy()
-
-    # -- one sample -------------------------------------------------------------
-    def _prediction(self, y):
-        """(W, τ_f − w₀) of the last hold interval (step 1), or (None, None)."""
-        if self._y_prev is None:
-            return None, None
-        qm = 0.5 * (y + self._y_prev)
-        vm = (y - self._y_prev) / self.dt
-        q = self.model.closure(qm).copy()
-        Yp, Yb = self._Yp(q, vm), self._Yb(q, vm)
-        YbE = Yb @ self._E
-        if self._fmap is not None:          # friction: algebraic in v, filtered as the bias
-            YbE = YbE + self._fmap.regressor(vm)
-        fixed_b = Yb @ self._pi_fixed
-        if self.friction is not None:       # declared friction fed forward: known, in w₀
-            fixed_b = fixed_b + self.friction.force(vm)
-        Ap = np.column_stack([Yp @ self._E, Yp @ self._pi_fixed + self._arm * vm])
-        Ab = np.column_stack([YbE, fixed_b])
-        applied, self._lag = lag_step(self._tau_prev2 if self.delay else self._tau_prev, self._lag,
-                                      *self._lag_ab)
-        Wa, tf = self.filter.update(Ap, Ab, applied)
-        g = self.pset.size
-        return Wa[:, :g], tf - Wa[:, g]
-
-    def _desired_regressor(self, y, ref):
-        """Y_d of the adaptation's tracking term: the Slotine-Li regressor at
-        the measured configuration with the reference's velocity and
-        acceleration, Y(q, q̇^d, q̇^d, q̈^d) E + Φ(q̇^d) F (module
-        docstring, the item on Y_d)."""
-        ddq_d = ref.ddq_hold if self.feedforward == "hold" else ref.ddq
-        Yd = self.model.slotine_li(y, ref.dq, ref.dq, ddq_d) @ self._E
-        if self._fmap is not None:
-            Yd = Yd + self._fmap.regressor(ref.dq)
-        return Yd
-
-    def compute(self, t, y, dy, ref):
-        err = self.errors(y, ref)
-        Ypi = self.model.slotine_li(y, dy, err["u"], err["du"])
-        Y = Ypi @ self._E
-        if self._fmap is not None:          # friction columns at the velocity estimate v̂
-            Y = Y + self._fmap.regressor(dy)
-        fixed = Ypi @ self._pi_fixed + self._arm * err["du"]
-        if self.friction is not None:       # declared friction fed forward
-            fixed = fixed + self.friction.force(dy)
-        # after the regressor at y: the closure at the interval's midpoint is
-        # then the warm start of the next sample's, half a sample closer
-        Ya = Y if self.adaptation == "measured" else self._desired_regressor(y, ref)
-        W, rhs = self._prediction(y)
-        est = self.estimator
-        if self.adapt:
-            est.update(Ya, err["r"], W, rhs, self.R)
-        theta = est.theta
-        tau = Y @ theta + fixed + self.feedback(err)                       # (5.7)
-        lim = self.force_limit
-        self._tau_prev2 = np.zeros(self.n) if self._tau_prev is None else self._tau_prev
-        self._tau_prev = np.minimum(np.maximum(tau, -lim), lim)
-        self._y_prev = y.copy()
-        self._hist.append(np.concatenate([[t], theta, [est.p_bound, est.lam, est.active if self.adapt else 0],
-                                          est.Q.ravel()]))
-        self.last = err
-        return tau
 
     # -- reports -----------------------------------------------------------------
     @property

@@ -13,8 +13,9 @@ the closed loop is ë + K_d ė + K_p e = 0 per joint (the
 feedback-linearized loop of (6.23)); K_p = ω², K_d = 2ω places a double
 pole at −ω (ω in rad/s). q̈_d is by default the desired acceleration's mean
 over the hold interval (``feedforward="hold"``,
-``ReferenceSample.ddq_hold``), else q̈_d(t_k) (``"sample"``).
-docs/controllers.md, "ct".
+``ReferenceSample.ddq_hold``), else q̈_d(t_k) (``"sample"``). The sample
+is defined once, as the compiled law
+:class:`~prr_dyn.control.laws.pid.ComputedTorqueLaw`. docs/controllers.md, "ct".
 """
 from __future__ import annotations
 
@@ -22,7 +23,9 @@ import numpy as np
 
 from prr_dyn.errors import InputValueError
 
-from .base import Controller, ControllerContext, checked_bandwidth, feedforward_friction, gain_vector
+from .base import ControllerContext, checked_bandwidth, feedforward_friction, gain_vector
+from .laws.controller import LawController
+from .laws.pid import ComputedTorqueLaw
 
 __all__ = ["ComputedTorque", "make", "TUNED_BANDWIDTH"]
 
@@ -31,7 +34,7 @@ __all__ = ["ComputedTorque", "make", "TUNED_BANDWIDTH"]
 TUNED_BANDWIDTH = 286.4
 
 
-class ComputedTorque(Controller):
+class ComputedTorque(LawController):
     """Computed torque (module docstring).
 
     Parameters
@@ -58,6 +61,7 @@ class ComputedTorque(Controller):
         non-finite gain, or no friction to feed forward.
     """
     name = "ct"
+    law_spec = ComputedTorqueLaw
 
     def __init__(self, context: ControllerContext, *, bandwidth=None, kp=None, kd=None, ki=0.0,
                  feedforward: str = "hold", friction_feedforward=False, **kw):
@@ -79,21 +83,8 @@ class ComputedTorque(Controller):
         self.kd = gain_vector(kd if kd is not None else kd0, n, "kd")
         self.ki = gain_vector(ki, n, "ki")
         self.bandwidth = bandwidth
+        #: ∫e dt (m s | rad s) at the end of the last run
         self.integral = np.zeros(n)
-
-    def _reset(self, t0, y0, ref0):
-        self.integral = np.zeros(self.n)
-
-    def compute(self, t, y, dy, ref):
-        e, de = self.tracking_error(y, ref)
-        v = (ref.ddq_hold if self.feedforward == "hold" else ref.ddq) + self.kd * de + self.kp * e
-        if self.ki.any():
-            v = v + self.ki * self.integral
-            self.integral += e * self.dt
-        tau = self.model.inverse_dynamics(y, dy, v).copy()   # Ĥ v + Ĉ v̂ + Ĝ, one call
-        if self.friction is not None:
-            tau += self.friction.force(dy)
-        return tau
 
     def gains(self) -> dict:
         return {"kp_per_s2": self.kp.tolist(), "kd_per_s": self.kd.tolist(),

@@ -1,8 +1,9 @@
-"""The bounded-gain-forgetting composite estimator of A-S and adaptive
-control (5.8)-(5.10), one sample at a time, and its default parameter
-scale. The law, its units and its discretization are in the docstring of
-:mod:`prr_dyn.control.adaptive` (steps 2-3 and the item on the parameter scale S there);
-the compiled law's update is :func:`prr_dyn.control.laws.adaptive.bgf_function`.
+"""The constants and the reported state of the bounded-gain-forgetting
+composite estimator of A-S and adaptive control (5.8)-(5.10), and its
+default parameter scale. The law, its units and its discretization are in
+the docstring of :mod:`prr_dyn.control.adaptive` (steps 2-3 and the item
+on the parameter scale S there); the update itself is defined once, in the
+sample law: :func:`prr_dyn.control.laws.adaptive.bgf_function`.
 """
 from __future__ import annotations
 
@@ -14,9 +15,13 @@ __all__ = ["BGFEstimator", "parameter_scale", "speed_scale"]
 
 
 class BGFEstimator:
-    """The discrete bounded-gain-forgetting composite estimator
-    (:mod:`prr_dyn.control.adaptive`, steps 2-3). ``theta0`` (γ,), ``p0`` = c, ``k0``, ``lambda0``
-    (1/s), ``dt`` (s). State: ``theta``, ``Q`` = P̄⁻¹, ``P`` = P̄, ``lam``."""
+    """The validated constants of the discrete bounded-gain-forgetting
+    composite estimator (:mod:`prr_dyn.control.adaptive`, steps 2-3):
+    ``theta0`` (γ,), ``p0`` = c, ``k0``, ``lambda0`` (1/s), ``dt`` (s), the
+    box ``bounds`` and the ``projection``. ``theta``, ``Q`` = P̄⁻¹, ``P`` =
+    P̄, ``lam``, ``p_bound``: the estimator's state at the end of the last
+    run (written by the law's ``load``), its initial values after
+    :meth:`reset`."""
 
     def __init__(self, theta0, *, p0: float, k0: float, lambda0: float, dt: float, bounds=None,
                  projection=None, scale=None):
@@ -72,44 +77,6 @@ class BGFEstimator:
     def p_min(self) -> float:
         """λ_min(P̄) = 1/λ_max(Q)."""
         return 1.0 / float(np.linalg.eigvalsh(self.Q)[-1])
-
-    def update(self, Y=None, r=None, W=None, pred_rhs=None, R=None) -> np.ndarray:
-        """One sample: tracking data Y (n × γ), r̄ (n,); prediction data W
-        (n × γ), pred_rhs = τ_f − w₀ (n,), weight R (n,) (diagonal). Either
-        pair may be None. Returns θ̂_k (a view: copy to keep)."""
-        dt, sc = self.dt, self.scale
-        th = self.theta / sc                               # scaled parameters θ/s
-        Y = None if Y is None else Y * sc
-        W = None if W is None else W * sc
-        Qp = np.exp(-self.lam * dt) * self.Q
-        A = Qp.copy()
-        b = Qp @ th
-        if W is not None:
-            WR = W.T * R                                   # Wᵀ R  (γ × n)
-            WRW = WR @ W
-            Qp = Qp + dt * WRW
-            A = Qp + dt * WRW
-            b = Qp @ th + dt * (WR @ pred_rhs)
-        if Y is not None:
-            b = b - dt * (Y.T @ r)
-        self.Q = 0.5 * (Qp + Qp.T)
-        prev = self.theta
-        self.theta = np.linalg.solve(A, b) * sc
-        raw = self.theta
-        if not np.all(np.isfinite(self.theta)):
-            raise InputValueError(f"the estimator diverged (θ̂ not finite): its gains are too large "
-                                  f"for this parameter set (p0 = {self.p0}, k0 = {self.k0})")
-        if self.bounds is not None:
-            self.theta = np.clip(self.theta, *self.bounds)
-        if self.projection is not None:
-            self.theta = self.projection(self.theta, prev)
-        #: entries the box or the projection changed in the last update
-        self.active = int(np.count_nonzero(self.theta != raw))
-        self.P = np.linalg.inv(self.Q)
-        self.P = 0.5 * (self.P + self.P.T)
-        self.p_bound = float(np.abs(self.P).sum(axis=1).max())   # ‖P̄‖∞ ≥ ‖P̄‖₂
-        self.lam = self.lambda0 * max(0.0, 1.0 - self.p_bound / self.k0)
-        return self.theta
 
 
 def parameter_scale(pset, theta0, lam_f: float, speed) -> np.ndarray:

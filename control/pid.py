@@ -17,13 +17,16 @@ kg | kg·m²), a triple pole of m̂ s² + K_d s + K_p + K_i/s at −ω:
 Explicit ``kp``, ``ki``, ``kd`` override the rule. Integration is
 rectangular (forward Euler) at Δt with conditional anti-windup: the
 integrator holds while the command is saturated and the error would drive
-it further into saturation. docs/controllers.md, "pid".
+it further into saturation. The sample is defined once, as the compiled
+law :class:`~prr_dyn.control.laws.pid.PIDLaw`. docs/controllers.md, "pid".
 """
 from __future__ import annotations
 
 import numpy as np
 
-from .base import Controller, ControllerContext, checked_bandwidth, gain_units, gain_vector
+from .base import ControllerContext, checked_bandwidth, gain_units, gain_vector
+from .laws.controller import LawController
+from .laws.pid import PIDLaw
 
 __all__ = ["PID", "make", "TUNED_BANDWIDTH"]
 
@@ -42,7 +45,7 @@ def nominal_masses(context: ControllerContext) -> np.ndarray:
     return np.diag(H).copy()
 
 
-class PID(Controller):
+class PID(LawController):
     """Independent-joint PID (module docstring).
 
     Parameters
@@ -65,6 +68,7 @@ class PID(Controller):
         A non-positive bandwidth, or a negative or non-finite gain.
     """
     name = "pid"
+    law_spec = PIDLaw
 
     def __init__(self, context: ControllerContext, *, bandwidth=None, kp=None, ki=None, kd=None,
                  **kw):
@@ -82,21 +86,8 @@ class PID(Controller):
         self.ki = gain_vector(ki if ki is not None else (ki0 if ki0 is not None else 0.0), n, "ki")
         self.kd = gain_vector(kd if kd is not None else (kd0 if kd0 is not None else 0.0), n, "kd")
         self.bandwidth = bandwidth
+        #: ∫e dt (m s | rad s) at the end of the last run
         self.integral = np.zeros(n)
-
-    def _reset(self, t0, y0, ref0):
-        self.integral = np.zeros(self.n)
-
-    def compute(self, t, y, dy, ref):
-        e, de = self.tracking_error(y, ref)
-        tau = self.kp * e + self.ki * self.integral + self.kd * de
-        lim = self.force_limit
-        if (np.abs(tau) > lim).any():
-            # conditional integration: hold where saturated and e pushes further out
-            hold = ((tau > lim) & (e > 0)) | ((tau < -lim) & (e < 0))
-            e = np.where(hold, 0.0, e)
-        self.integral += e * self.dt
-        return tau
 
     def gains(self) -> dict:
         f, c = gain_units(self.context.mech)

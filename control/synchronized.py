@@ -43,11 +43,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from prr_dyn.errors import InputValueError, SingularConfiguration
+from prr_dyn.errors import InputValueError
 
 from .base import (
     DEFAULT_VELOCITY_CUTOFF_HZ,
-    Controller,
     ControllerContext,
     VelocityEstimator,
     checked_bandwidth,
@@ -55,8 +54,10 @@ from .base import (
     gain_units,
     gain_vector,
 )
+from .laws.controller import LawController
+from .laws.sync import SynchronizedLaw
 
-__all__ = ["SynchronizationError", "Synchronized", "make", "design_gains", "nominal_inertia",
+__all__ = ["checked_zeta", "Synchronized", "make", "design_gains", "nominal_inertia",
            "TUNED_BANDWIDTH",
            "KAPPA", "LAMBDA_GAMMA", "DEFAULT_ZETA"]
 
@@ -113,35 +114,15 @@ def design_gains(inertia, bandwidth: float, *, kappa: float = KAPPA,
             "gamma": lambda_gamma / lam}
 
 
-class SynchronizationError:
-    """ε = ė + E, E = (I − J_p (J_p^d)⁻¹) q̇^d / max(‖I − J_p (J_p^d)⁻¹‖∞, ζ):
-    (3.5)/(5.1) with ė as the first term (docs/departures.md §1)."""
-
-    def __init__(self, zeta: float = DEFAULT_ZETA):
-        try:
-            z = float(zeta)
-        except (TypeError, ValueError):
-            z = float("nan")             # not a number: the message below
-        if not (np.isfinite(z) and z > 0):
-            raise InputValueError(f"zeta must be > 0, got {zeta!r}")
-        self.zeta = z
-
-    def coupling_term(self, Jp, Jp_d, dq_d):
-        """(E (n,), ‖I − J_p (J_p^d)⁻¹‖∞): the second term of (3.5)."""
-        Jp, Jp_d = np.asarray(Jp, float), np.asarray(Jp_d, float)
-        n = Jp.shape[0]
-        try:
-            A = np.linalg.solve(Jp_d.T, Jp.T).T          # J_p (J_p^d)⁻¹
-        except np.linalg.LinAlgError:
-            raise SingularConfiguration("desired Jacobian J_p^d is singular") from None
-        M = np.eye(n) - A
-        norm = float(np.abs(M).sum(axis=1).max())
-        return M @ np.asarray(dq_d, float) / max(norm, self.zeta), norm
-
-    def __call__(self, de, Jp, Jp_d, dq_d) -> np.ndarray:
-        """ε (n,) from ė = q̇ − q̇^d (n,), J_p (measured), J_p^d, q̇^d."""
-        E, _ = self.coupling_term(Jp, Jp_d, dq_d)
-        return np.asarray(de, float) + E
+def checked_zeta(zeta) -> float:
+    """ζ of (3.5)/(5.1) (dimensionless): a finite number > 0, else InputValueError."""
+    try:
+        z = float(zeta)
+    except (TypeError, ValueError):
+        z = float("nan")             # not a number: the message below
+    if not (np.isfinite(z) and z > 0):
+        raise InputValueError(f"zeta must be > 0, got {zeta!r}")
+    return z
 
 
 def nominal_inertia(context: ControllerContext, rule: str = "matrix") -> np.ndarray:
@@ -158,7 +139,7 @@ def nominal_inertia(context: ControllerContext, rule: str = "matrix") -> np.ndar
     return H
 
 
-class Synchronized(Controller):
+class Synchronized(LawController):
     """The synchronized law (3.10) as corrected (module docstring).
 
     Parameters
@@ -192,6 +173,7 @@ class Synchronized(Controller):
         ζ, a negative or non-finite gain, or no friction to feed forward.
     """
     name = "sync"
+    law_spec = SynchronizedLaw
 
     def __init__(self, context: ControllerContext, *, bandwidth=None, lam=None, gamma=None,
                  kr=None, ke=None, zeta: float = DEFAULT_ZETA,
@@ -217,55 +199,17 @@ class Synchronized(Controller):
         self.gamma = gain_vector(gamma if gamma is not None else
                                  (g["gamma"] if g else LAMBDA_GAMMA / np.maximum(self.lam, 1e-300)),
                                  n, "gamma")
-        self.sync = SynchronizationError(zeta)
+        #: ζ of (3.5)/(5.1) (dimensionless)
+        self.zeta = checked_zeta(zeta)
+        #: the ė* estimator's constants (its state is the law's)
         self.estar_velocity = VelocityEstimator(self.dt, accel_cutoff_hz)
-        self.last = {}
-
-    # -- the errors of one sample ------------------------------------------------
-    def errors(self, y, ref) -> dict:
-        """e, ė̂, E, ε, e*, ė*̂, ū, dū/dt, r̄ (n,) at this sample (thesis sign);
-        advances the error estimators (call once per sample)."""
-        e = y - ref.q
-        de = -self.error_velocity.update(ref.q - y)          # ė̂ (base estimator, sign flipped)
-        Jp = self.model.jacobian_p(y)
-        E, norm = self.sync.coupling_term(Jp, ref.Jp, ref.dq)
-        eps = de + E                                          # (3.5)/(5.1)
-        estar = e + self.gamma * eps                          # (3.6)
-        destar = self.estar_velocity.update(estar)            # ė*̂: filtered difference of e*
-        u = ref.dq - self.lam * estar                         # (3.7)
-        ddq_d = ref.ddq_hold if self.feedforward == "hold" else ref.ddq
-        du = ddq_d - self.lam * destar                        # dū/dt
-        r = de + self.lam * estar                             # r̄ := q̇ − ū
-        return {"e": e, "de": de, "E": E, "M_norm": norm, "eps": eps, "estar": estar,
-                "destar": destar, "u": u, "du": du, "r": r}
-
-    def _reset(self, t0, y0, ref0):
-        e0 = y0 - ref0.q
-        # ė̂(0) = 0 (base estimators start at rest); E at the first reading
-        Jp = self.model.jacobian_p(y0)
-        E, _ = self.sync.coupling_term(Jp, ref0.Jp, ref0.dq)
-        self.estar_velocity.reset(e0 + self.gamma * E)
-        self.last = {}
-
-    def feedback(self, err) -> np.ndarray:
-        """−K_r r̄ − K_e e* of (3.10)/(5.7)."""
-        return -(self.kr @ err["r"]) - self.ke @ err["estar"]
-
-    def compute(self, t, y, dy, ref):
-        err = self.errors(y, ref)
-        H, C, G = self.model.hcg(y, dy)
-        tau = H @ err["du"] + C @ err["u"] + G + self.feedback(err)       # (3.10)
-        if self.friction is not None:
-            tau = tau + self.friction.force(dy)
-        self.last = err
-        return tau
 
     def gains(self) -> dict:
         f, c = gain_units(self.context.mech)
         return {"lambda_per_s": self.lam.tolist(), "gamma_s": self.gamma.tolist(),
                 f"kr_{f}_s_per_{c}": self.kr.tolist(), f"ke_{f}_per_{c}": self.ke.tolist(),
                 "gain_inertia": self.gain_inertia,
-                "zeta": self.sync.zeta, "bandwidth_rad_s": self.bandwidth}
+                "zeta": self.zeta, "bandwidth_rad_s": self.bandwidth}
 
 
 def make(context: ControllerContext, **options) -> Synchronized:

@@ -180,10 +180,12 @@ def run_from_offset(mech, st, controller, **options):
 def true_errors(mech, res, ref, gains, zeta=1.0):
     """e, ė, ε, e*, ū, r̄ (N × n) from the plant's true q, q̇ (thesis sign), and H, C."""
     from prr_dyn.control.base import ControllerModel
-    from prr_dyn.control.synchronized import SynchronizationError
     from prr_dyn.simulation.simulator import drive_armature
     model = ControllerModel(mech, drive_armature(mech))
-    sync = SynchronizationError(zeta)
+
+    def sync(de, Jp, Jp_d, dq_d):        # ε = ė + E of (3.5), written out here (not the law's)
+        M = np.eye(len(de)) - Jp @ np.linalg.inv(Jp_d)
+        return de + M @ dq_d / max(np.abs(M).sum(axis=1).max(), zeta)
     lam, gam = np.asarray(gains["lambda_per_s"]), np.asarray(gains["gamma_s"])
     N = len(res.t)
     out = {k: np.zeros((N, mech.n)) for k in ("e", "de", "eps", "estar", "u", "r")}

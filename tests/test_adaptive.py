@@ -1,12 +1,14 @@
 """Adaptive synchronized (A-S) control (5.7)-(5.10) and its estimator."""
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
 from prr_dyn.control import base, registry
-from prr_dyn.control.adaptive import THETA0, BGFEstimator
-from prr_dyn.errors import InputValueError
+from prr_dyn.control.adaptive import THETA0
+from prr_dyn.control.laws.adaptive import bgf_function
 from prr_dyn.identification.parameters import THESIS_GROUPS, thesis_set
 from prr_dyn.model.properties import sample_states
 from prr_dyn.simulation import trajectory
@@ -78,12 +80,17 @@ def test_P_positive_definite_and_bounded_through_long_dwell(prr):
     ‖P̄‖₂ < k₀ (and ≤ ‖P̄‖∞), the forgetting stops as ‖P̄‖∞ (the bound
     (5.10) is evaluated with) → k₀, and the joints hold the set point to the
     encoder's resolution."""
-    est = BGFEstimator(THETA0, p0=10.0, k0=100.0, lambda0=10.0, dt=1e-3)
-    for _ in range(100_000):
-        est.update()
-    ev = np.linalg.eigvalsh(est.P)
-    assert ev[0] > 0 and est.p_norm < est.k0 and est.p_norm > 0.999 * est.k0
-    np.testing.assert_allclose(est.theta, THETA0)
+    g, k0, p0 = len(THETA0), 100.0, 10.0
+    dwell = bgf_function(3, g).mapaccum("dwell", 100_000, 3)       # the law's update, no data
+    zeros = np.zeros((3, g))
+    out = dwell(theta=np.asarray(THETA0, float), Q=np.eye(g) / p0, lam=10.0 * (1 - p0 / k0),
+                Y=zeros, r=np.zeros(3), W=zeros, rhs=np.zeros(3), R=np.ones(3), dt=1e-3,
+                lambda0=10.0, k0=k0, lower=np.full(g, -np.inf), upper=np.full(g, np.inf),
+                floor=np.full(g, -np.inf), scale=np.ones(g))
+    Q = np.array(out["Q_next"])[:, -g:]
+    p_norm = 1.0 / np.linalg.eigvalsh(Q)[0]
+    assert np.linalg.eigvalsh(np.linalg.inv(Q))[0] > 0 and 0.999 * k0 < p_norm < k0
+    np.testing.assert_allclose(np.array(out["theta_next"])[:, -1], THETA0)
     mech = prr
     st = experiments.setup("ch5-line", mech=mech)
     ref = trajectory.constant_reference(mech, st.reference.q[-1], 8001)
@@ -145,33 +152,16 @@ def test_slotine_li_regressor_times_theta_is_H_C_G_of_those_masses(prr, with_mas
     assert worst <= 1e-11, worst
 
 
-class Recorder:
-    """Wraps an adaptive controller; records per sample the reading y, the
-    velocity estimate v̂, the controller's errors (ū, dū/dt, r̄, e*), θ̂_k, τ_k,
-    and the prediction data (W, τ_f − w₀) its estimator was given."""
-
-    def __init__(self, inner):
-        self.inner, self.name, self.log, self.pred = inner, inner.name, [], []
-        est = inner.estimator
-        update = est.update
-
-        def spy(Y=None, r=None, W=None, pred_rhs=None, R=None):
-            self.pred.append(None if W is None else (W.copy(), pred_rhs.copy()))
-            return update(Y, r, W, pred_rhs, R)
-        est.update = spy
-
-    def reset(self, t0, y0, ref0):
-        self.inner.reset(t0, y0, ref0)
-
-    def step(self, t, y, ref):
-        tau = self.inner.step(t, y, ref)
-        c = self.inner
-        self.log.append(dict(y=y.copy(), v=c.velocity.v.copy(), theta=c.theta_hat,
-                             tau=tau.copy(), **{k: c.last[k].copy() for k in ("u", "du", "r", "estar")}))
-        return tau
-
-    def diagnostics(self):
-        return {}
+def logged_samples(ctrl, res):
+    """Per sample of a run: the reading y, the velocity estimate v̂, the
+    law's ū, dū/dt, r̄, e*, θ̂_k, τ_k and the prediction data (W, τ_f − w₀)
+    the estimator was given (None at sample 0: no hold interval yet), from
+    the law's logs."""
+    lg = ctrl.run_logs
+    return [dict(y=res.y[k], v=lg["v"][k], theta=lg["theta"][k], tau=res.tau_cmd[k],
+                 u=lg["u"][k], du=lg["du"][k], r=lg["r"][k], estar=lg["estar"][k],
+                 pred=None if k == 0 else (lg["W"][k], lg["pred_rhs"][k]))
+            for k in range(len(res.t))]
 
 
 @pytest.fixture(scope="module", params=["as", "adaptive"])
@@ -183,9 +173,9 @@ def recorded_run(request, prr):
     sim = Simulator(prr, plant, SensorConfig.exact(), dt=st.dt)
     model = base.ControllerModel(prr, plant.armature, resources=sim.res)
     ctx = base.ControllerContext(prr, model, st.dt, plant.force_limit, st.experiment, st.reference)
-    rec = Recorder(registry.make(request.param, ctx))
-    sim.run(rec, st.reference, progress=False)
-    return rec, plant
+    ctrl = registry.make(request.param, ctx)
+    res = sim.run(ctrl, st.reference, progress=False)
+    return SimpleNamespace(inner=ctrl, log=logged_samples(ctrl, res)), plant
 
 
 def test_force_is_the_law_57_from_H_C_G_of_the_estimate(recorded_run, with_masses):
@@ -227,7 +217,7 @@ def test_prediction_regressor_matches_the_plant(recorded_run):
     force) describe the simulated plant, which integrates its own dynamics."""
     rec, _ = recorded_run
     theta = thesis_set(rec.inner.context.mech).nominal
-    pred = [p for p in rec.pred if p is not None]
+    pred = [entry["pred"] for entry in rec.log if entry["pred"] is not None]
     assert len(pred) == len(rec.log) - 1                  # every sample but the first
     scale = max(np.abs(rhs).max() for _, rhs in pred)
     worst = max(np.abs(W @ theta - rhs).max() for W, rhs in pred)
@@ -235,64 +225,74 @@ def test_prediction_regressor_matches_the_plant(recorded_run):
     assert worst <= PREDICTION_RTOL * scale, (worst, scale)
 
 
+def _bgf_step(theta, Q, lam, Y, r, W, rhs, R, *, dt, lambda0, k0):
+    """One update of the law's estimator (scale 1, no box, no floor)."""
+    g = len(theta)
+    out = bgf_function(len(r), g)(theta=theta, Q=Q, lam=lam, Y=Y, r=r, W=W, rhs=rhs, R=R, dt=dt,
+                                  lambda0=lambda0, k0=k0, lower=np.full(g, -np.inf),
+                                  upper=np.full(g, np.inf), floor=np.full(g, -np.inf),
+                                  scale=np.ones(g))
+    return (np.array(out["theta_next"]).ravel(), np.array(out["Q_next"]),
+            float(out["lam_next"]), float(out["P_bound"]))
+
+
 def test_bgf_estimator_step_is_its_documented_discretization():
-    """One step of :class:`BGFEstimator` against the equations of the module
-    docstring (steps 2-3), solved here directly. This is a specification
-    check of the discretization, not an independent physics check (that is
-    what the Lyapunov, convergence and law tests above do): it fixes the
-    forgetting factor e^{−λ_{k−1}Δt}, the implicit prediction term and the
-    explicit tracking term. A consistent prediction (τ_f − w₀ = Wθ*) then
-    makes θ* a fixed point: the estimate converges to it."""
+    """One update of the law's estimator (:func:`bgf_function`) against the
+    equations of the module docstring of prr_dyn.control.adaptive (steps
+    2-3), solved here directly. This is a specification check of the
+    discretization, not an independent physics check (that is what the
+    Lyapunov, convergence and law tests do): it fixes the forgetting factor
+    e^{−λ_{k−1}Δt}, the implicit prediction term and the explicit tracking
+    term. A consistent prediction (τ_f − w₀ = Wθ*) then makes θ* a fixed
+    point: the estimate converges to it."""
     rng = np.random.default_rng(3)
     dt, lam0, k0, p0 = 1e-3, 10.0, 100.0, 10.0
-    est = BGFEstimator(THETA0, p0=p0, k0=k0, lambda0=lam0, dt=dt)
     W, Y = rng.normal(size=(3, 3)) * 20, rng.normal(size=(3, 3)) * 20
     r, rhs, R = rng.normal(size=3) * 1e-3, rng.normal(size=3) * 50, np.full(3, 1e3 / 5e3)
-    theta0, Q0 = est.theta.copy(), est.Q.copy()
+    theta0, Q0 = np.asarray(THETA0, float), np.eye(3) / p0
     lam = lam0 * (1 - p0 / k0)
     WRW = W.T @ np.diag(R) @ W
     Q1 = np.exp(-lam * dt) * Q0 + dt * WRW
     theta1 = np.linalg.solve(Q1 + dt * WRW, Q1 @ theta0 - dt * Y.T @ r + dt * W.T @ (R * rhs))
-    est.update(Y, r, W, rhs, R)
-    np.testing.assert_allclose(est.Q, Q1, rtol=1e-14)
-    np.testing.assert_allclose(est.theta, theta1, rtol=1e-12)   # two 3×3 solves: κ·eps
-    assert est.p_norm == pytest.approx(1 / np.linalg.eigvalsh(Q1)[0], rel=1e-13)
-    p = np.abs(np.linalg.inv(Q1)).sum(axis=1).max()               # ‖P̄‖∞, the bound (5.10) uses
-    assert est.p_bound == pytest.approx(p, rel=1e-13)
-    assert est.lam == pytest.approx(lam0 * max(0.0, 1 - p / k0), rel=1e-13)
+    kw = dict(dt=dt, lambda0=lam0, k0=k0)
+    th, Q, lam_n, p_bound = _bgf_step(theta0, Q0, lam, Y, r, W, rhs, R, **kw)
+    np.testing.assert_allclose(Q, Q1, rtol=1e-14)
+    np.testing.assert_allclose(th, theta1, rtol=1e-12)   # two 3×3 solves: κ·eps
+    p = np.abs(np.linalg.inv(Q1)).sum(axis=1).max()      # ‖P̄‖∞, the bound (5.10) uses
+    assert p_bound == pytest.approx(p, rel=1e-13)
+    assert lam_n == pytest.approx(lam0 * max(0.0, 1 - p / k0), rel=1e-13)
     target = np.array([4.5, 0.4, 3.0])
-    err0 = np.linalg.norm(est.theta - target)
+    err0 = np.linalg.norm(th - target)
+    zY, zr = np.zeros((3, 3)), np.zeros(3)
     for _ in range(2000):
-        est.update(None, None, W, W @ target, R)
-    assert np.linalg.norm(est.theta - target) <= 1e-6 * err0      # measured 2.8e-8
-    est.theta = target.copy()
-    est.update(None, None, W, W @ target, R)
-    np.testing.assert_allclose(est.theta, target, rtol=1e-13)     # a fixed point, to round-off
+        th, Q, lam_n, _ = _bgf_step(th, Q, lam_n, zY, zr, W, W @ target, R, **kw)
+    assert np.linalg.norm(th - target) <= 1e-6 * err0      # measured 2.8e-8
+    th, *_ = _bgf_step(target.copy(), Q, lam_n, zY, zr, W, W @ target, R, **kw)
+    # a fixed point, to the round-off of the law's closed-form 3×3 solve:
+    # backward error ~ κ(A)·ε, A = Q + Δt WᵀRW (κ measured 2.2e3: bound 4.9e-12; error 3e-13)
+    A = Q + dt * W.T @ np.diag(R) @ W
+    np.testing.assert_allclose(th, target, rtol=10 * np.linalg.cond(A) * np.finfo(float).eps)
 
 
 def test_compiled_update_keeps_a_diverged_estimate_non_finite():
     """A non-finite update (here an infinite prediction datum, as an
-    overflowing P̄ gives) makes the reference raise "diverged"; the compiled
-    update must not hide it behind the box or the mass floor (C's fmax maps
-    NaN to the bound: 0 kg), so that the loop raises the same error at the
-    first non-finite force (prr_dyn.simulation.loop.raise_first_failure)."""
-    from prr_dyn.control.laws.adaptive import bgf_function
+    overflowing P̄ gives) must not be hidden behind the box or the mass
+    floor (C's fmax maps NaN to the bound: 0 kg), so that both loops raise
+    "diverged" at the first non-finite force
+    (:meth:`AdaptiveSynchronized.non_finite_message`)."""
     dt, lam0, k0, p0 = 1e-3, 10.0, 100.0, 10.0
-    est = BGFEstimator(THETA0, p0=p0, k0=k0, lambda0=lam0, dt=dt, bounds=(np.zeros(3), np.full(3, 50.0)))
     W, R = np.eye(3), np.ones(3)
     rhs = np.array([np.inf, 1.0, 1.0])
-    with pytest.raises(InputValueError, match="diverged"), np.errstate(invalid="ignore"):
-        est.update(None, None, W, rhs, R)
     g = len(THETA0)
-    est = BGFEstimator(THETA0, p0=p0, k0=k0, lambda0=lam0, dt=dt)
-    out = bgf_function(3, g)(theta=np.asarray(THETA0, float), Q=est.Q, lam=est.lam, Y=np.zeros((3, g)),
+    Q0, lam = np.eye(g) / p0, lam0 * (1 - p0 / k0)
+    out = bgf_function(3, g)(theta=np.asarray(THETA0, float), Q=Q0, lam=lam, Y=np.zeros((3, g)),
                              r=np.zeros(3), W=W, rhs=rhs, R=R, dt=dt, lambda0=lam0, k0=k0,
                              lower=np.zeros(g), upper=np.full(g, 50.0), floor=np.zeros(g),
                              scale=np.ones(g))
     theta = np.asarray(out["theta_next"]).ravel()
     assert not np.all(np.isfinite(theta)), theta
     ok = np.asarray(THETA0, float)
-    out = bgf_function(3, g)(theta=ok, Q=est.Q, lam=est.lam, Y=np.zeros((3, g)), r=np.zeros(3), W=W,
+    out = bgf_function(3, g)(theta=ok, Q=Q0, lam=lam, Y=np.zeros((3, g)), r=np.zeros(3), W=W,
                              rhs=W @ ok, R=R, dt=dt, lambda0=lam0, k0=k0, lower=np.zeros(g),
                              upper=np.full(g, 50.0), floor=np.zeros(g), scale=np.ones(g))
     np.testing.assert_allclose(np.asarray(out["theta_next"]).ravel(), ok, rtol=1e-13)  # fixed point

@@ -1,15 +1,19 @@
-"""Compiled sample laws (prr_dyn.control.laws) and the compiled closed loop
-(prr_dyn.simulation.loop) against the Python references.
+"""The sample laws (prr_dyn.control.laws) in the two simulation loops: the
+Python loop (the law evaluated sample by sample, the plant step called
+from Python) and the compiled closed loop (prr_dyn.simulation.loop: law and
+plant in one compiled function, chunks of samples per call).
 
-Every preset, every built-in controller the thesis runs on it, the first
-samples of the run (the motion's start: the trapezoid's acceleration
-switches, the estimator's first updates). The same plant and sensors
-(seeded noise and quantization) close both loops; the encoder sequences
-must be identical and the runs equal to 1e-12 relative. Why 1e-12: the two
-differ only in the order of floating-point operations (CasADi's symbolic
-QR against LAPACK for J_p (J_p^d)⁻¹, the estimator's 3×3 solve and
-inverse; measured ≤ 3e-14 relative on τ), which the stable closed loop
-does not amplify; a wrong sign or a missed state update shows as ~1e-3.
+Each law has one definition, so these tests check the loops, not the laws
+(the laws' behaviour: tests/test_law_behaviour.py): every preset, every
+built-in controller the thesis runs on it, the first samples of the run
+(the motion's start: the trapezoid's acceleration switches, the
+estimator's first updates). The same plant and sensors (seeded noise and
+quantization) close both loops; the encoder sequences must be identical
+and the runs equal to 1e-12 relative. Why 1e-12: the two differ only in
+the order of floating-point operations (the compiled code against CasADi's
+virtual machine, one fused function against separate calls; measured ≤
+3e-14 relative on τ), which the stable closed loop does not amplify; a
+state not carried between samples or chunks shows as ~1e-3.
 """
 from __future__ import annotations
 
@@ -20,7 +24,6 @@ import pytest
 
 from prr_dyn.control import base, registry
 from prr_dyn.control.laws import law_for, spec_for
-from prr_dyn.control.laws.controller import LawController
 from prr_dyn.control.pid import PID
 from prr_dyn.errors import ClosureError, InputValueError
 from prr_dyn.simulation.simulator import Simulator
@@ -82,38 +85,42 @@ def test_compiled_law_same_run(prr, experiment, controller):
 
 
 def test_law_state_written_back(prr):
-    """After a run the wrapped Python controller holds the law's final state:
-    it continues the run exactly as the compiled law would."""
+    """After a compiled run the controller holds the law's final state and
+    its logs, and continues the run: its next step equals the law function
+    at that state."""
     st, sim = setup_of(prr, "ch5-line")
     ref = st.reference.head(120)
-    wrapped = LawController(make(st, sim, "as"))
-    sim.run(wrapped, ref, progress=False)
-    wrapped.finish(ref.t)
-    py = wrapped.python
-    law = wrapped.law
+    ctrl = make(st, sim, "as")
+    sim.run(ctrl, ref, progress=False, compiled=True)
+    law = ctrl.law
+    x0 = np.array(ctrl.law_state)
     y = ref.q[-1] + 3e-6
     sample = ref.sample(len(ref) - 1)
-    x0 = law.state_of(py)
-    np.testing.assert_array_equal(x0, wrapped.fast.inputs[0])
     tau_c, _, _ = law.function(x0, y, law.ref.pack({"t": sample.t, "q": sample.q, "dq": sample.dq,
                                                     "ddq": sample.ddq, "ddq_hold": sample.ddq_hold,
-                                                    "Jp": sample.Jp}), law.params_of(py))
-    tau_p = py.step(sample.t, y, sample)
+                                                    "Jp": sample.Jp}), law.params_of(ctrl))
+    tau_p = ctrl.step(sample.t, y, sample)
     np.testing.assert_allclose(np.array(tau_c).ravel(), tau_p, rtol=1e-12)
+    theta = ctrl.history["theta_hat"]
+    assert theta.shape == (120, 3) and not np.allclose(theta[-1], theta[0])     # the logs loaded
+    np.testing.assert_array_equal(ctrl.theta_hat, law.state.unpack(x0)["theta"])
 
 
 def test_user_controller_has_no_law(prr):
-    """A subclass is not a built-in law (it may change any step): it runs in Python."""
+    """A subclass that defines its own ``step`` is not a built-in law: it
+    runs in the Python loop; one that keeps the law's step (here another
+    ``gains``) keeps the law."""
     class Mine(PID):
-        def compute(self, t, y, dy, ref):
+        def step(self, t, y, ref):
             return np.zeros(self.n)
     st, sim = setup_of(prr, "ch5-line")
     model = base.ControllerModel(st.mech, st.plant.armature, resources=sim.res)
     ctx = base.ControllerContext(st.mech, model, st.dt, st.plant.force_limit, None, st.reference)
-    class Tweaked(PID):                  # same compute, another gains(): still user code
-        pass
+    class Tweaked(PID):                  # the law's step, another gains()
+        def gains(self):
+            return {}
     assert spec_for(Mine(ctx)) is None and law_for(Mine(ctx)) is None
-    assert spec_for(Tweaked(ctx)) is None
+    assert spec_for(Tweaked(ctx)) is not None
     assert spec_for(PID(ctx)) is not None
     with pytest.raises(InputValueError, match="no compiled law"):
         sim.run(Mine(ctx), st.reference.head(5), compiled=True)
@@ -168,57 +175,29 @@ def test_compiled_path_bad_input_is_typed(prr, monkeypatch):
 @pytest.mark.parametrize("experiment,controller", [("ch5-line", "pid"), ("ch5-line", "ct"),
                                                    ("ch4-line", "sync"), ("ch5-line", "as"),
                                                    ("ch6-step", "cs")])
-def test_compiled_init_equals_reset(prr, experiment, controller):
-    """init(y0, r0, p, q_guess) is the state the Python reset leaves."""
-    from prr_dyn.control.laws import reference_rows
+def test_law_outputs_are_dense(prr, experiment, controller):
+    """Compiled code writes outputs by their sparsity: every output of the
+    law and of its init must be dense (a structural zero left sparse would
+    keep a stale value in the caller's buffer)."""
     st, sim = setup_of(prr, experiment)
-    ctrl = make(st, sim, controller)
-    law = law_for(ctrl)
-    y0 = st.reference.q[0] + np.array([1.5e-6, -3e-6, 0.0])
-    ctrl.reset(0.0, y0, st.reference.sample(0))
-    x_py = law.state_of(ctrl)
-    x0, ok = law.init(y0, reference_rows(st.reference)[0], law.params_of(ctrl), st.reference.q_full[0])
-    assert float(ok) == 1.0
-    np.testing.assert_allclose(np.array(x0).ravel(), x_py, rtol=1e-12, atol=1e-15)
-    # compiled code writes outputs by their sparsity: every output must be dense
+    law = law_for(make(st, sim, controller))
     for f in (law.function, law.init):
         assert all(f.sparsity_out(i).is_dense() for i in range(f.n_out())), f.name()
 
 
 def test_sync_gain_matrices_and_diagonal_rule(prr):
-    """The law takes K_r, K_e as full matrices: with the default rule (∝ Ĥ₀,
-    coupled on the P-R-R) and with ``gain_inertia="diagonal"`` it runs the
-    Python reference's loop (identical readings, 1e-12 as above)."""
+    """The law takes K_r, K_e as full matrices: the default rule's are ∝ Ĥ₀,
+    coupled on the P-R-R, ``gain_inertia="diagonal"`` gives their diagonal;
+    both reach the law's parameters unchanged."""
     st, sim = setup_of(prr, "ch4-line")
-    ref = st.reference.head(120)
-    kr = make(st, sim, "sync").kr
+    full, diag = make(st, sim, "sync"), make(st, sim, "sync", gain_inertia="diagonal")
+    kr = full.kr
     assert np.abs(kr - np.diag(np.diag(kr))).max() > 1e-3 * np.abs(kr).max()   # coupled gains
-    for opts in ({}, {"gain_inertia": "diagonal"}):
-        a = sim.run(make(st, sim, "sync", **opts), ref, progress=False, compiled=False)
-        b = sim.run(make(st, sim, "sync", **opts), ref, progress=False, compiled=True)
-        assert_same_run(a, b)
-
-
-def test_numerical_estimator_update_compiled_same_run(prr):
-    """A parameter set above SYMBOLIC_SOLVE (the masses and per-joint
-    friction, 12 parameters) factorizes the information matrix numerically
-    in the generated C (LDL) instead of the symbolic solve and inverse: the
-    compiled loop closes the same run as the Python reference (LAPACK LU),
-    1e-12 and θ̂ to 1e-12 as above (both factorizations backward stable on
-    the symmetric positive-definite matrix; measured 2e-16 on τ)."""
-    from prr_dyn.control.laws.adaptive import SYMBOLIC_SOLVE
-    st, sim = setup_of(prr, "ch5-line")
-    ref = st.reference.head(SAMPLES)
-    py = make(st, sim, "as", friction="per_joint")
-    assert py.pset.size > SYMBOLIC_SOLVE
-    a = sim.run(py, ref, progress=False, compiled=False)
-    comp = make(st, sim, "as", friction="per_joint")
-    b = sim.run(comp, ref, progress=False, compiled=True)
-    assert_same_run(a, b)
-    ha, hb = py.history, comp.history
-    scale = np.abs(ha["theta_hat"]).max(axis=0)          # friction entries start at 0
-    assert np.abs(hb["theta_hat"] - ha["theta_hat"]).max(axis=0).max() <= 1e-12 * scale.max()
-    np.testing.assert_allclose(hb["P_bound"], ha["P_bound"], rtol=1e-12)
+    np.testing.assert_allclose(diag.kr, np.diag(np.diag(kr)), rtol=1e-15)
+    for c in (full, diag):
+        p = c.law.params.unpack(c.law.params_of(c))
+        np.testing.assert_array_equal(p["kr"], c.kr)
+        np.testing.assert_array_equal(p["ke"], c.ke)
 
 
 def _one_full_body(prr, joint: int):
@@ -232,31 +211,32 @@ def _one_full_body(prr, joint: int):
                         full.E[:, cols], fixed, full.nominal[cols])
 
 
-def test_full_body_projection_runs_compiled(prr):
+def test_full_body_projection_keeps_the_body_consistent(prr):
     """A-S estimating a full body's 10 parameters projects its pseudo-inertia
-    onto the PSD cone by the fixed-operation Jacobi projection, the same
-    CasADi function in the reference and the law: it has a law, and the law
-    (on CasADi's VM, the compiled code's operations; no compile in the
-    suite) closes the same run as the Python reference (1e-12, module
-    docstring)."""
+    onto the PSD cone by the fixed-operation Jacobi projection inside the
+    law: the law exists, θ̂ moves, and over the run every θ̂ is a physically
+    consistent body (pseudo-inertia eigenvalues ≥ −1e-12 of its largest:
+    the Jacobi sweeps' round-off)."""
+    from prr_dyn.identification.consistency import pseudo_inertia
     st, sim = setup_of(prr, "ch5-line")
     ref = st.reference.head(40)
     pset = _one_full_body(prr, prr.model.njoints - 1)
-    opts = {"parameter_set": pset, "theta0": pset.nominal}
-    ctrl = make(st, sim, "as", **opts)
+    ctrl = make(st, sim, "as", parameter_set=pset, theta0=pset.nominal)
     assert law_for(ctrl) is not None and ctrl.estimator.projection.full_bodies
-    a = sim.run(make(st, sim, "as", **opts), ref, progress=False, compiled=False)
-    b = sim.run(LawController(ctrl), ref, progress=False, compiled=False)
-    assert_same_run(a, b)
+    sim.run(ctrl, ref, progress=False, compiled=False)
+    theta = ctrl.history["theta_hat"]
+    assert not np.allclose(theta[-1], theta[0])
+    for th in theta:
+        ev = np.linalg.eigvalsh(pseudo_inertia(th))
+        assert ev.min() >= -1e-12 * ev.max()
 
 
-def test_projection_that_may_bisect_runs_in_python(prr):
+def test_projection_that_may_bisect_is_refused(prr):
     """A parameter that is neither a mass, a friction coefficient nor a full
-    body (here one inertia entry of a body) can leave Θ after a clip: the
-    reference bisects, which the compiled law does not express. It has no
-    law (the reason named), ``Simulator.run`` takes the Python loop (bit for
-    bit ``compiled=False``) and ``compiled=True`` is refused. The thesis's
-    mass set has a law."""
+    body (here one inertia entry of a body) can leave Θ after a clip and
+    would need a bisection, which the law does not express: the controller
+    is refused with the reason and what to estimate instead; a box instead
+    of the projection has a law. The thesis's mass set has a law."""
     from prr_dyn.control.laws import unsupported
     from prr_dyn.identification.parameters import ParameterSet, full_set
     st, sim = setup_of(prr, "ch5-line")
@@ -268,26 +248,32 @@ def test_projection_that_may_bisect_runs_in_python(prr):
                         full.E[:, others] @ full.nominal[others], full.nominal[[k]])
     opts = {"parameter_set": pset, "theta0": pset.nominal}
     ctrl = make(st, sim, "as", **opts)
-    assert law_for(ctrl) is None and "may bisect" in unsupported(ctrl)
+    assert law_for(ctrl) is None and "may need to bisect" in unsupported(ctrl)
     assert law_for(make(st, sim, "as")) is not None
-    a = sim.run(ctrl, ref, progress=False)
-    b = sim.run(make(st, sim, "as", **opts), ref, progress=False, compiled=False)
-    np.testing.assert_array_equal(a.tau_cmd, b.tau_cmd)
-    with pytest.raises(InputValueError, match="may bisect"):
-        sim.run(make(st, sim, "as", **opts), ref, progress=False, compiled=True)
+    for compiled in (None, False):
+        with pytest.raises(InputValueError, match="may need to bisect"):
+            sim.run(make(st, sim, "as", **opts), ref, progress=False, compiled=compiled)
+    box = make(st, sim, "as", theta_bounds=(pset.nominal * 0.5, pset.nominal * 2), **opts)
+    assert law_for(box) is not None
 
 
-def test_parameter_set_too_large_to_compile_runs_in_python(prr):
-    """Above MAX_PARAMETERS the compiled estimator update is not built: the
-    P-R-R's full set (90 parameters) has no law, the reason names the count."""
-    from prr_dyn.control.laws import unsupported
+def test_parameter_set_too_large_to_compile_runs_uncompiled(prr):
+    """Above MAX_PARAMETERS the compiled loop is not built (the reason names
+    the count): the P-R-R's full set (90 parameters) runs the same law in
+    the Python loop, and ``compiled=True`` is refused."""
+    from prr_dyn.control.laws import uncompiled
     from prr_dyn.control.laws.adaptive import MAX_PARAMETERS
     from prr_dyn.identification.parameters import full_set
     st, sim = setup_of(prr, "ch5-line")
     pset = full_set(prr)
     assert pset.size > MAX_PARAMETERS
     ctrl = make(st, sim, "as", parameter_set=pset, theta0=pset.nominal)
-    assert law_for(ctrl) is None and f"{pset.size} parameters" in unsupported(ctrl)
+    assert f"{pset.size} parameters" in uncompiled(ctrl)
+    r = sim.run(ctrl, st.reference.head(5), progress=False)
+    assert np.all(np.isfinite(r.tau_cmd)) and ctrl.history["theta_hat"].shape == (5, pset.size)
+    with pytest.raises(InputValueError, match=f"{pset.size} parameters"):
+        sim.run(make(st, sim, "as", parameter_set=pset, theta0=pset.nominal),
+                st.reference.head(5), progress=False, compiled=True)
 
 
 def test_jacobi_projection_equals_eigh():

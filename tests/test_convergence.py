@@ -14,7 +14,6 @@ import pytest
 
 from prr_dyn.control import base, registry
 from prr_dyn.control.adaptive import THETA0
-from prr_dyn.control.laws.controller import LawController
 from prr_dyn.errors import InputValueError
 from prr_dyn.identification.friction import friction_set
 from prr_dyn.identification.parameters import thesis_set
@@ -132,29 +131,6 @@ def test_declared_friction_option_is_the_declared_set(prr):
     np.testing.assert_array_equal(option.estimator.theta, by_hand.estimator.theta)
     with pytest.raises(InputValueError, match="friction must be one of"):
         registry.make("as", _context(st, sim), friction="declard")
-
-
-@pytest.mark.parametrize("options", [{}, OLD, {"masses": "known"}])
-def test_compiled_law_equals_python(prr, options):
-    """The compiled law (its CasADi graph, sample by sample) and the Python
-    class, new default and old options, and the masses at their centres of
-    mass (rotational inertia known, the lab study's set), 150 samples of
-    ch5-quad with friction: identical readings, τ to 1e-12 relative (floating-point order
-    only, as tests/test_compiled_laws.py), θ̂/s (the scaled parameters the
-    estimator solves for) to 2e-12 of their largest entry (the solve's
-    round-off is absolute at that scale)."""
-    st, sim = _setup(prr)
-    ref = st.reference.head(150)
-    py = _make(st, sim, **options)
-    a = sim.run(py, ref, progress=False, compiled=False)
-    wrapped = LawController(_make(st, sim, **options))
-    b = sim.run(wrapped, ref, progress=False)
-    wrapped.finish(ref.t)
-    np.testing.assert_array_equal(a.y, b.y)
-    assert np.abs(a.tau_cmd - b.tau_cmd).max() <= 1e-12 * np.abs(a.tau_cmd).max()
-    sc = py.estimator.scale
-    h1, h2 = py.history["theta_hat"] / sc, wrapped.python.history["theta_hat"] / sc
-    assert np.abs(h1 - h2).max() <= 2e-12 * np.abs(h1).max()
 
 
 def test_estimator_options_bad_input(prr):

@@ -9,7 +9,6 @@ import pytest
 
 from prr_dyn.control import base, registry
 from prr_dyn.control.convex.robustness import judge
-from prr_dyn.control.laws.controller import LawController
 from prr_dyn.simulation import plants
 from prr_dyn.simulation.simulator import Simulator
 from prr_dyn.thesis import experiments
@@ -35,26 +34,14 @@ def _make(st, sim, **options):
 
 
 
-def test_cs_friction_feedforward_compiled_equals_python(lab):
-    """The compiled law (the cs law's CasADi graph with the friction blocks,
-    driven sample by sample: :class:`LawController`) and the Python
-    controller on the lab plant (delay, calibration
-    errors, Coulomb/Stribeck friction): identical encoder sequences, the
-    runs equal to 1e-12 relative (the order of floating-point operations
-    only, as tests/test_compiled_laws.py; a wrong or missing friction term
-    is the fed-forward force itself, tens of N); and the feed-forward acts:
-    the commanded force differs from the plain law's by more than 10 N
-    (the lab's 40-52 N Coulomb/break-away friction while moving)."""
+def test_cs_friction_feedforward_acts(lab):
+    """The cs law with the friction blocks on the lab plant (delay,
+    calibration errors, Coulomb/Stribeck friction): the feed-forward acts,
+    the commanded force differs from the plain law's by more than 10 N (the
+    lab's 40-52 N Coulomb/break-away friction while moving)."""
     st, sim, fr = lab
     ref = st.reference.head(SAMPLES)
     a = sim.run(_make(st, sim, friction_feedforward=fr), ref, progress=False, compiled=False)
-    wrapped = LawController(_make(st, sim, friction_feedforward=fr))
-    b = sim.run(wrapped, ref, progress=False)
-    wrapped.finish(ref.t)
-    np.testing.assert_array_equal(a.y, b.y)
-    for f in ("tau_cmd", "q", "dq", "pose"):
-        x, y = getattr(a, f), getattr(b, f)
-        assert np.abs(x - y).max() <= 1e-12 * np.abs(x).max(), f
     plain = sim.run(_make(st, sim), ref, progress=False, compiled=False)
     assert np.abs(plain.tau_cmd - a.tau_cmd).max() > 10.0
 

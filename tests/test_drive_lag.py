@@ -90,14 +90,8 @@ def test_as_prediction_told_the_drive_pairs_the_applied_force(prr):
                                      st.dt, st.plant.force_limit, st.experiment, st.reference)
         opts = {"delay": 1, "drive_lag": st.plant.drive_lag} if told else {}
         ctrl = registry.make("as", ctx, **st.experiment.controller_options("as"), **opts)
-        forces, update = [], ctrl.filter.update
-
-        def record(Ap, Ab, tau, update=update, forces=forces):
-            forces.append(np.array(tau, float))
-            return update(Ap, Ab, tau)
-        ctrl.filter.update = record
         res = sim.run(ctrl, st.reference, compiled=False, progress=False)
-        seen[told] = (np.array(forces), res.tau)
+        seen[told] = (ctrl.run_logs["tau_in"][1:], res.tau)       # the filter's force input, k >= 1
     forces, applied = seen[True]
     assert forces.shape == (len(applied) - 1, 3)        # one interval per sample from k = 1
     np.testing.assert_array_equal(forces, applied[:-1])

@@ -9,7 +9,6 @@ import pytest
 import prr_dyn
 from prr_dyn.control import base, registry
 from prr_dyn.control.laws import law_for
-from prr_dyn.control.laws.controller import LawController
 from prr_dyn.errors import InputValueError
 from prr_dyn.identification import parameters as P
 from prr_dyn.identification.consistency import ConsistencyProjection
@@ -233,34 +232,21 @@ def _make(st, sim, name, **options):
 @pytest.mark.parametrize("name,options", [
     ("as", {"friction": "per_joint"}), ("adaptive", {"friction": "shared"}),
     ("sync", {"friction_feedforward": "lab"}), ("ct", {"friction_feedforward": "lab"})])
-def test_compiled_law_with_friction_equals_python(prr, name, options):
-    """The compiled law (its CasADi graph, driven sample by sample) and the
-    Python class with friction columns (estimated) or declared friction (fed
-    forward): identical readings, τ to 1e-12 relative (the order of
-    floating-point operations only, as tests/test_compiled_laws.py). θ̂/s
-    (the scaled parameters the estimator solves for, s its parameter scale)
-    over the whole run to 2e-12 of max |θ̂/s|: the 6- or 12-parameter solve's
-    round-off is absolute at the scale of the largest scaled entry, so the
-    small ones are compared on that scale; it accumulates over the samples
-    (measured 7e-14 and 1e-13 after 200 samples); a wrong friction column is
-    an O(1e-3) error."""
+def test_law_with_friction_acts(prr, name, options):
+    """The laws with friction columns (estimated) or declared friction (fed
+    forward), 200 samples of ch5-quad: the friction entries of θ̂ adapt
+    (A-S: 3 masses + 9 per-joint coefficients; adaptive: 3 + 3 shared), or
+    the fed-forward force changes the command by more than 0.5 N (the
+    declared lab friction is tens of N while the sliders move)."""
     st, sim = _setup(prr)
     if options.get("friction_feedforward") == "lab":
         options = {"friction_feedforward": lab_friction()}
     ref = st.reference.head(200)
     py = _make(st, sim, name, **options)
     a = sim.run(py, ref, progress=False, compiled=False)
-    wrapped = LawController(_make(st, sim, name, **options))
-    b = sim.run(wrapped, ref, progress=False)
-    wrapped.finish(ref.t)
-    np.testing.assert_array_equal(a.y, b.y)
-    assert np.abs(a.tau_cmd - b.tau_cmd).max() <= 1e-12 * np.abs(a.tau_cmd).max()
     if name in ("as", "adaptive"):
         g = py.pset.size
         assert g == (12 if name == "as" else 6) and py.pset.has_friction
-        sc = py.estimator.scale
-        h1, h2 = py.history["theta_hat"] / sc, wrapped.python.history["theta_hat"] / sc
-        assert np.abs(h1 - h2).max() <= 2e-12 * np.abs(h1).max()
         assert np.any(py.estimator.theta[3:] != py.estimator.theta0[3:])     # friction adapted
     else:
         plain = sim.run(_make(st, sim, name), ref, progress=False, compiled=False)

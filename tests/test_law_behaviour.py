@@ -193,7 +193,7 @@ def test_sync_coupling_of_a_disturbed_joint(prr, line):
         runs[key] = (ctrl, sim.run(ctrl, ref, q0=ref.q[0] + offset, progress=False))
     ctrl, res = runs["sync"]
     y0 = res.y[0]
-    E0 = coupling_E(prr, y0, ref, 0, ctrl.sync.zeta)
+    E0 = coupling_E(prr, y0, ref, 0, ctrl.zeta)
     e0 = y0 - ref.q[0]
     H, _, G = h_hat(prr, plant, y0)
     K = ctrl.kr @ np.diag(ctrl.lam) + ctrl.ke
@@ -319,7 +319,7 @@ def test_first_estimator_update_of_a_run_is_the_tracking_gradient_step(prr, line
     theta0 = est.theta0
     y0 = res.y[0]
     e0 = y0 - ref.q[0]
-    rbar = ctrl.lam * (e0 + ctrl.gamma * coupling_E(prr, y0, ref, 0, ctrl.sync.zeta))
+    rbar = ctrl.lam * (e0 + ctrl.gamma * coupling_E(prr, y0, ref, 0, ctrl.zeta))
 
     def tau_d(theta):
         masses = {link: m for (group, links), m in zip(THESIS_GROUPS.items(), theta, strict=True) for link in links}

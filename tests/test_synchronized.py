@@ -4,7 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from prr_dyn.control.synchronized import SynchronizationError
+from prr_dyn.control.laws.sync import coupling_function
+from prr_dyn.control.synchronized import checked_zeta
 from prr_dyn.errors import InputValueError
 from prr_dyn.thesis import prr as prr_mod
 
@@ -30,17 +31,21 @@ def test_synchronization_error_is_the_reflected_platform_velocity_error(prr):
     dxd = np.array([0.12, -0.05, 0.3])
     dx = dxd + np.array([2e-3, 1e-3, -0.01])
     dqd, dq = Jd @ dxd, J @ dx
-    s = SynchronizationError(1.0)
-    E, norm = s.coupling_term(J, Jd, dqd)
+    coupling = coupling_function(3, 3)              # the law's own (3.5) term
+
+    def term(Jp, Jp_d, zeta):
+        E, norm = coupling(Jp, Jp_d, dqd, zeta)
+        return np.array(E).ravel(), float(norm)
+    E, norm = term(J, Jd, 1.0)
     assert 0 < norm < 1
-    np.testing.assert_allclose(s(dq - dqd, J, Jd, dqd), J @ (dx - dxd), atol=1e-15)
-    E0, n0 = s.coupling_term(Jd, Jd, dqd)
+    np.testing.assert_allclose((dq - dqd) + E, J @ (dx - dxd), atol=1e-15)
+    E0, n0 = term(Jd, Jd, 1.0)
     assert n0 < 1e-12 and np.abs(E0).max() < 1e-15
-    small = SynchronizationError(norm / 2)          # ‖M‖∞ > ζ: E = M q̇^d / ‖M‖∞
-    M = np.eye(3) - J @ np.linalg.inv(Jd)
-    np.testing.assert_allclose(small.coupling_term(J, Jd, dqd)[0], M @ dqd / norm, rtol=1e-12)
-    with pytest.raises(InputValueError):
-        SynchronizationError(0.0)
+    M = np.eye(3) - J @ np.linalg.inv(Jd)           # ‖M‖∞ > ζ: E = M q̇^d / ‖M‖∞
+    np.testing.assert_allclose(term(J, Jd, norm / 2)[0], M @ dqd / norm, rtol=1e-12)
+    for bad in (0.0, -1.0, float("nan"), "x"):
+        with pytest.raises(InputValueError):
+            checked_zeta(bad)
 
 
 # ---------------------------------------------------------------------------

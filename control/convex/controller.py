@@ -39,7 +39,9 @@ import numpy as np
 
 from prr_dyn.errors import InputValueError
 
-from ..base import Controller, ControllerContext, feedforward_friction
+from ..base import ControllerContext, feedforward_friction
+from ..laws.controller import LawController
+from ..laws.cs import ConvexLaw
 from . import design as design_mod
 from . import specs
 
@@ -64,7 +66,7 @@ def _design_for(context: ControllerContext, **kw):
     return _DESIGNS[key]
 
 
-class CSController(Controller):
+class CSController(LawController):
     """The C-S controller (module docstring).
 
     Parameters
@@ -93,6 +95,7 @@ class CSController(Controller):
         no friction to feed forward.
     """
     name = "cs"
+    law_spec = ConvexLaw
 
     def __init__(self, context: ControllerContext, *, sample: str | None = None,
                  design: str = "discrete", with_summary: bool = True, friction_feedforward=False,
@@ -119,23 +122,9 @@ class CSController(Controller):
             K = d.samples[names.index(sample)].controller()
             self.Kd = d.samples[names.index(sample)].controller(self.dt)
         self.K = K
+        #: state of K̄*_d at the end of the last run
         self.x = np.zeros(self.Kd.nx)
         self._summary = None
-
-    def _reset(self, t0, y0, ref0):
-        self.x = np.zeros(self.Kd.nx)
-
-    def compute(self, t, y, dy, ref):
-        # ė from differences of e = q_d − y (base docstring: differencing e
-        # treats q_d and y alike), held-interval mean acceleration feed-forward
-        de = self.error_velocity.update(ref.q - y)
-        yy = np.concatenate([y - ref.q, -de])
-        Kd = self.Kd
-        v = Kd.C @ self.x + Kd.D @ yy
-        self.x = Kd.A @ self.x + Kd.B @ yy
-        H, C, G = self.model.hcg(y, dy)
-        tau = H @ (ref.ddq_hold + v) + C @ dy + G
-        return tau if self.friction is None else tau + self.friction.force(dy)
 
     def gains(self) -> dict:
         d = self.design

@@ -32,7 +32,8 @@ _BGF = {}
 #: generated code; now only up to :data:`SYMBOLIC_SOLVE`): measured on the
 #: loaded 2-core machine, the five-bar's full set (40) made its closed-loop
 #: test 85 s compiled (the compilation) against 4.6 s on the Python loop;
-#: the 21 masses of the Gough-Stewart compile. Larger sets run in Python.
+#: the 21 masses of the Gough-Stewart compile. Larger sets run uncompiled
+#: (:meth:`AdaptiveLaw.uncompiled`), the same law evaluated by CasADi.
 MAX_PARAMETERS = 32
 
 
@@ -112,15 +113,24 @@ class AdaptiveLaw(LawSpec):
 
     def unsupported(self, ctrl):
         """Why the law cannot follow ``ctrl``, or None: its consistency
-        projection is not of the fixed-operation form (a structure the
-        reference bisects)."""
-        if ctrl.pset.size > MAX_PARAMETERS:
-            return (f"{ctrl.pset.size} parameters: the compiled estimator update (a "
-                    f"{ctrl.pset.size} x {ctrl.pset.size} solve and inverse) is built for at most "
-                    f"{MAX_PARAMETERS}")
+        projection is not of the fixed-operation form (a clip at 0 of masses
+        and friction coefficients, then the projection of full bodies'
+        pseudo-inertias); a parameter set holding part of a body's inertia
+        would need a bisection back into the consistent set."""
         if projection_floor(ctrl.estimator.projection, ctrl.pset.size) is None:
             return (f"the consistency projection of {list(ctrl.pset.names)} is not a clip at 0 "
-                    "with full-body projections (the reference may bisect)")
+                    "with full-body projections (it may need to bisect); estimate masses, friction "
+                    "coefficients or all 10 parameters of a body, or give theta_bounds (a box) "
+                    "or theta_bounds=None")
+        return None
+
+    def uncompiled(self, ctrl):
+        """More than :data:`MAX_PARAMETERS` parameters: the compiled loop is
+        not built (its C takes too long to compile); the law runs uncompiled."""
+        if ctrl.pset.size > MAX_PARAMETERS:
+            return (f"{ctrl.pset.size} parameters: the compiled estimator update (a "
+                    f"{ctrl.pset.size} x {ctrl.pset.size} solve and inverse) is compiled for at most "
+                    f"{MAX_PARAMETERS}")
         return None
 
     def key(self, ctrl):
@@ -173,7 +183,14 @@ class AdaptiveLaw(LawSpec):
                    ("P_bound", 1, "gain", "||P||_inf used in (5.10)"),
                    ("lam_f", 1, "1/s", "forgetting factor after the update"),
                    ("active", 1, "1", "entries of theta the box or the projection changed"),
-                   ("Q", (g, g), "inverse gain", "information matrix after the update")]
+                   ("Q", (g, g), "inverse gain", "information matrix after the update"),
+                   ("u", n, "m/s | rad/s", "command vector u (3.7)"),
+                   ("du", n, "m/s^2 | rad/s^2", "du/dt"),
+                   ("r", n, "m/s | rad/s", "r = de + Lambda e*"),
+                   ("W", (n, g), "regressor", "filtered prediction regressor W (0 at sample 0)"),
+                   ("pred_rhs", n, "N | N m", "tau_f - w0 of the prediction (0 at sample 0)"),
+                   ("tau_in", n, "N | N m", "force the prediction assumes the drive applied over the "
+                    "last hold interval (0 at sample 0)")]
         return sb, pb, lb
 
     def sample(self, ctrl, x, y, dy, e, de, r, p, model):
@@ -241,7 +258,9 @@ class AdaptiveLaw(LawSpec):
             "tau_in_last": ca.if_else(on, tau_in, x["tau_in_last"]),
             "theta": theta, "Q": Q, "lam_f": lam_f, "p_bound": pbound}
         log = {k: err[k] for k in ("eps", "estar", "M_norm")} | {
-            "theta": theta, "P_bound": pbound, "lam_f": lam_f, "active": active, "Q": Q}
+            "theta": theta, "P_bound": pbound, "lam_f": lam_f, "active": active, "Q": Q,
+            "u": err["u"], "du": err["du"], "r": err["r"], "W": W, "pred_rhs": rhs,
+            "tau_in": ca.if_else(on, tau_in, ca.MX.zeros(n))}
         return tau, nxt, log
 
     def initial(self, ctrl, y0, r, p, model):
@@ -264,42 +283,15 @@ class AdaptiveLaw(LawSpec):
             "fa": flt._a, "fb": flt._b, "flam": flt.lam, "delay": float(ctrl.delay),
             "lag_a": ctrl._lag_ab[0], "lag_b": ctrl._lag_ab[1]}
 
-    def state(self, ctrl):
-        est, flt = ctrl.estimator, ctrl.filter
-        n, g = ctrl.n, ctrl.pset.size
-        count = 0 if ctrl._y_prev is None else (1 if flt._zp is None else 2)
-        zeros = np.zeros((n, g + 1))
-        prev = flt._prev or (zeros, zeros, np.zeros(n))
-        return SynchronizedLaw().state(ctrl) | {
-            "count": count,
-            "y_last": ctrl.velocity.y if ctrl._y_prev is None else ctrl._y_prev,
-            "tau_last": np.zeros(n) if ctrl._tau_prev is None else ctrl._tau_prev,
-            "tau_last2": np.zeros(n) if ctrl._tau_prev2 is None else ctrl._tau_prev2,
-            "lag_out": ctrl._lag,
-            **{f"{k}{j + 1}": (zero if z is None else z[j]) for k, z, zero in
-               (("zp", flt._zp, zeros), ("zb", flt._zb, zeros), ("zt", flt._zt, np.zeros(n)))
-               for j in range(flt.order)},
-            "Ap_last": prev[0], "Ab_last": prev[1], "tau_in_last": prev[2],
-            "theta": est.theta, "Q": est.Q, "lam_f": est.lam, "p_bound": est.p_bound}
-
     def load(self, ctrl, x, logs):
         SynchronizedLaw().load(ctrl, x, logs)
-        est, flt = ctrl.estimator, ctrl.filter
+        est = ctrl.estimator
         g = ctrl.pset.size
         # a 1 × 1 block unpacks as a vector (layouts keep (k, 1) blocks flat)
         est.theta, est.Q = x["theta"], np.reshape(x["Q"], (g, g))
         est.lam, est.p_bound = float(x["lam_f"][0]), float(x["p_bound"][0])
         est.P = np.linalg.inv(est.Q)
         est.P = 0.5 * (est.P + est.P.T)
-        count = int(x["count"][0])
-        ctrl._y_prev = x["y_last"] if count > 0 else None
-        ctrl._tau_prev = x["tau_last"] if count > 0 else None
-        ctrl._tau_prev2 = x["tau_last2"] if count > 0 else None
-        ctrl._lag = x["lag_out"]
-        if count > 1:
-            flt._zp, flt._zb, flt._zt = ([x[f"{k}{j}"] for j in range(1, flt.order + 1)]
-                                         for k in ("zp", "zb", "zt"))
-            flt._prev = (x["Ap_last"], x["Ab_last"], x["tau_in_last"])
         if logs:
             N, g = logs["theta"].shape
             # one (N, row) block: the history's rows stacked (not N row objects)

@@ -24,7 +24,8 @@ closure warm start; its parameters with their coefficient α, (1 − α)/Δt,
 Δt, the force limit, the model's armature and the neutral configuration
 (the cold start when a warm start fails, as ``ControllerModel.closure``).
 The log always holds ``model_ok`` = 1 iff every closure solve of the
-sample converged (the Python reference raises ``ClosureError`` instead).
+sample converged (the Python loop raises ``ClosureError`` from it) and
+``v``, the velocity estimate of the reading.
 """
 from __future__ import annotations
 
@@ -246,8 +247,14 @@ class LawSpec:
     name = ""
 
     def unsupported(self, ctrl):
-        """Why this law cannot follow ``ctrl`` exactly (an option it cannot
-        express), or None; the controller then runs through the Python loop."""
+        """Why this law cannot follow ``ctrl`` (an option it cannot express),
+        or None; the controller is then refused with this reason."""
+        return None
+
+    def uncompiled(self, ctrl):
+        """Why this law is not compiled into the simulation loop (e.g. too
+        large to compile in the build budget), or None; it then runs in the
+        Python loop, evaluated by CasADi."""
         return None
 
     def key(self, ctrl) -> tuple:
@@ -268,9 +275,6 @@ class LawSpec:
         return {}
 
     def params(self, ctrl) -> dict:
-        return {}
-
-    def state(self, ctrl) -> dict:
         return {}
 
     def load(self, ctrl, x: dict, logs: dict) -> None:
@@ -299,11 +303,8 @@ class Law:
         return self.params.pack(base | self.spec.params(ctrl))
 
     def state_of(self, ctrl) -> np.ndarray:
-        """The state of ``ctrl`` now (after its ``reset``), as a vector."""
-        c = ctrl
-        base = {"y_prev": c.velocity.y, "v": c.velocity.v, "e_prev": c.error_velocity.y,
-                "de": c.error_velocity.v, "q_guess": c.model._guess}
-        return self.state.pack(base | self.spec.state(ctrl))
+        """The law state of ``ctrl`` after its ``reset`` (its ``init``), a copy."""
+        return np.array(ctrl.law_state, float)
 
     def load(self, ctrl, x, logs=None, t=None) -> None:
         """Put the state vector ``x`` (and the (N, log size) ``logs`` of the
@@ -338,7 +339,8 @@ def build_law(spec: LawSpec, ctrl, res) -> Law:
         ("armature", n, "kg | kg m^2", "reflected motor inertia in the model"),
         ("neutral", nv, "m | rad", "closure cold start")] + list(p_blocks))
     ref = reference_layout(n, m)
-    log = Layout("log", [("model_ok", 1, "1", "1 iff every closure solve converged")]
+    log = Layout("log", [("model_ok", 1, "1", "1 iff every closure solve converged"),
+                         ("v", n, "m/s | rad/s", "velocity estimate of the reading")]
                  + list(l_blocks))
     X, Y, R, P = (ca.MX.sym(k, lay.size) for k, lay in
                   (("x", state), ("y", Layout("y", [("y", n)])), ("r", ref), ("p", params)))
@@ -349,7 +351,7 @@ def build_law(spec: LawSpec, ctrl, res) -> Law:
     de = estimator_update(p["alpha"], p["vgain"], x["e_prev"], x["de"], e)
     tau, nxt, lg = spec.sample(ctrl, x, Y, dy, e, de, r, p, model)
     nxt = {"y_prev": Y, "v": dy, "e_prev": e, "de": de, "q_guess": model.guess} | nxt
-    lg = {"model_ok": model.converged()} | lg
+    lg = {"model_ok": model.converged(), "v": dy} | lg
     f = ca.Function(f"law_{spec.name}", [X, Y, R, P], [ca.densify(tau), state.join(nxt), log.join(lg)],
                     ["x", "y", "r", "p"], ["tau", "x_next", "log"])
     return Law(spec.name, f, state, params, ref, log, spec, (spec.name, n, nv, m) + tuple(spec.key(ctrl)),

@@ -54,8 +54,5 @@ class ConvexLaw(LawSpec):
         Kd = ctrl.Kd
         return {"A": Kd.A, "B": Kd.B, "C": Kd.C, "D": Kd.D} | friction_params(ctrl)
 
-    def state(self, ctrl):
-        return {"xk": ctrl.x}
-
     def load(self, ctrl, x, logs):
         ctrl.x = x["xk"]

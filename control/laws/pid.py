@@ -1,5 +1,5 @@
 """The PID law (:mod:`prr_dyn.control.pid`) and the computed-torque law
-(:mod:`prr_dyn.control.computed_torque`) as compiled sample laws."""
+(:mod:`prr_dyn.control.computed_torque`): their one definition, as sample laws."""
 from __future__ import annotations
 
 import casadi as ca
@@ -11,9 +11,6 @@ __all__ = ["PIDLaw", "ComputedTorqueLaw"]
 
 class _IntegralState:
     """The controller state of a law whose only state is ∫e (m s | rad s)."""
-
-    def state(self, ctrl):
-        return {"integral": ctrl.integral}
 
     def load(self, ctrl, x, logs):
         ctrl.integral = x["integral"]

@@ -12,9 +12,10 @@ _COUPLING = {}
 
 
 def coupling_function(n: int, m: int) -> ca.Function:
-    """coupling(J_p, J_p^d, q̇_d, ζ) -> (E, ‖M‖∞): the second term of (3.5)/(5.1),
-    M = I − J_p (J_p^d)⁻¹, E = M q̇_d / max(‖M‖∞, ζ)
-    (:meth:`~prr_dyn.control.synchronized.SynchronizationError.coupling_term`)."""
+    """coupling(J_p, J_p^d, q̇_d, ζ) -> (E, ‖M‖∞): the second term of (3.5)/(5.1)
+    with ė as its first term (docs/departures.md §1), M = I − J_p (J_p^d)⁻¹,
+    ‖M‖∞ the max absolute row sum, E = M q̇_d / max(‖M‖∞, ζ); J_p (n × m)
+    of the measured configuration, J_p^d of the desired pose (4.7)."""
     if (n, m) not in _COUPLING:
         Jp, Jpd = ca.SX.sym("Jp", n, m), ca.SX.sym("Jp_d", n, m)
         dq, zeta = ca.SX.sym("dq_d", n), ca.SX.sym("zeta")
@@ -28,8 +29,11 @@ def coupling_function(n: int, m: int) -> ca.Function:
 
 
 def sync_errors(ctrl, x, y, de_base, r, p, model) -> dict:
-    """e, ė̂, E, ε, e*, ė*̂, ū, dū/dt, r̄ (thesis sign) and the next e*
-    estimator state, as :meth:`~prr_dyn.control.synchronized.Synchronized.errors`."""
+    """The errors of one sample, thesis sign (e = y − q^d), with the
+    corrections of docs/departures.md §1-§3: ė̂ (the base estimator's, sign
+    flipped), E and ε = ė + E (3.5)/(5.1), e* = e + Γ ε (3.6), ė*̂ (the
+    second estimator on e*), ū = q̇^d − Λ e* (3.7), dū/dt = q̈^d − Λ ė*̂,
+    r̄ = ė + Λ e*; the A-S law (5.1)-(5.4) uses the same."""
     e = y - r["q"]
     de = -de_base
     Jp = model.jacobian_p(y)
@@ -91,10 +95,7 @@ class SynchronizedLaw(LawSpec):
     def params(self, ctrl):
         ev = ctrl.estar_velocity
         return {"lam": ctrl.lam, "gamma": ctrl.gamma, "kr": ctrl.kr, "ke": ctrl.ke,
-                "zeta": ctrl.sync.zeta, "alpha2": ev.alpha, "vgain2": ev._gain} | friction_params(ctrl)
-
-    def state(self, ctrl):
-        return {"estar_prev": ctrl.estar_velocity.y, "destar": ctrl.estar_velocity.v}
+                "zeta": ctrl.zeta, "alpha2": ev.alpha, "vgain2": ev._gain} | friction_params(ctrl)
 
     def load(self, ctrl, x, logs):
         ctrl.estar_velocity.y, ctrl.estar_velocity.v = x["estar_prev"], x["destar"]

@@ -289,12 +289,9 @@ def raise_first_failure(mech, t, out, controller=None) -> None:
     finite: θ̂ left the finite numbers, which the reference's estimator
     reports (the drive's clip would hide it from the plant)."""
     bad = np.flatnonzero((out["log"][:, 0] != 1.0) | (out["converged"] != 1.0))
-    est = getattr(controller, "estimator", None)
-    nan = np.flatnonzero(~np.isfinite(out["tau_cmd"]).all(axis=1)) if est is not None else []
+    nan = np.flatnonzero(~np.isfinite(out["tau_cmd"]).all(axis=1))
     if len(nan) and (not bad.size or nan[0] <= bad[0]):
-        raise InputValueError(f"the estimator diverged (θ̂ not finite) at t = {t[int(nan[0])]:.4f} s: "
-                              f"its gains are too large for this parameter set (p0 = {est.p0}, "
-                              f"k0 = {est.k0})")
+        raise InputValueError(controller.non_finite_message(t[int(nan[0])]))
     if bad.size:
         k = int(bad[0])
         if out["log"][k, 0] != 1.0:
@@ -312,9 +309,13 @@ def closure_failure(mech, t, q, where: str) -> ClosureError:
 
 
 def law_of(controller):
-    """The compiled law of a built-in controller object, or None."""
-    from prr_dyn.control.laws import law_for
-    return law_for(controller) if hasattr(controller, "context") else None
+    """The law of a built-in controller object to compile into the loop, or
+    None (not a built-in controller, or a law that runs uncompiled:
+    :func:`prr_dyn.control.laws.uncompiled`)."""
+    from prr_dyn.control.laws import law_for, uncompiled
+    if not hasattr(controller, "context") or uncompiled(controller) is not None:
+        return None
+    return law_for(controller)
 
 
 def why_not(controller, reference) -> str:
@@ -323,8 +324,8 @@ def why_not(controller, reference) -> str:
         return "no reference was given"
     if not hasattr(controller, "context"):
         return "not a built-in controller"
-    from prr_dyn.control.laws import unsupported
-    return unsupported(controller) or "the law was not built"
+    from prr_dyn.control.laws import uncompiled
+    return uncompiled(controller) or "the law was not built"
 
 
 def run(sim, controller, law, reference, start):
@@ -372,6 +373,6 @@ def run(sim, controller, law, reference, start):
     RES = np.concatenate([[0.0], out["residual"]])
     VRES = np.concatenate([[0.0], out["velocity_residual"]])
     logs = np.vstack([out["log"], fl.outputs[2]])
-    law.load(controller, fl.outputs[1], logs, t)
+    controller.load_run(fl.outputs[1], logs, t)
     pose = np.vstack([sim.res.step.plant_pose(full, start["geometry"]), out["pose"]])
     return sim.result(controller, t, Q, DQ, QF, Y, TC, TA, RES, VRES, wall, pose=pose)

@@ -393,6 +393,9 @@ class Simulator:
         gamma = self.geometry if geometry is None else geometry
         RES[0] = float(self.res.step.plant_phi(QF[0], gamma)[0])
         pose = self.poses(QF, gamma) if pose is None else pose
+        finish = getattr(controller, "finish", None)
+        if finish is not None:          # a built-in controller: its law's state and logs into its reports
+            finish()
         diag = controller.diagnostics() if hasattr(controller, "diagnostics") else {}
         return SimResult(t, Q, DQ, QF, Y, TC, TA, RES, VRES, pose, wall, self.dt,
                          getattr(controller, "name", type(controller).__name__), diag)
