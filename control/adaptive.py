@@ -120,10 +120,11 @@ def _is_prr(mech) -> bool:
 
 
 def default_parameter_set(mech):
-    """One mass (kg, geometry known) per link with a mass, named ``m_<link>``."""
-    from prr_dyn.identification.parameters import mass_set
+    """One mass (kg, geometry known) per moving link with a mass, named
+    ``m_<link>`` (links fixed to the ground do not enter the dynamics)."""
+    from prr_dyn.identification.parameters import link_inertia, mass_set
     groups = {f"m_{name}": (name,) for name, li in mech.description.inertials.items()
-              if li.mass > 0 and mech.model.existFrame(name)}
+              if li.mass > 0 and mech.model.existFrame(name) and link_inertia(mech, name)[0] > 0}
     return mass_set(mech, groups)
 
 

@@ -32,8 +32,8 @@ compiles its own library and an unmutated one is reused.
 
 Adding a mutation is one entry of :data:`MUTATIONS`. The catching tests
 must be behaviour or property tests (a physical property, a value derived
-by hand or by a different computation), never the compiled = Python
-equality tests of ``tests/test_compiled_laws.py``.
+by hand or by a different computation), never the loop-equality tests of
+``tests/test_compiled_laws.py``.
 """
 from __future__ import annotations
 

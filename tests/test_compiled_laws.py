@@ -348,17 +348,40 @@ def test_loop_functions_share_one_c_file(tmp_path):
     assert src.count("sin(") == per_file[0]                       # and once in the one file
 
 
-def test_nq_different_from_nv_has_no_law(prr):
-    """The compiled laws and loop carry q as nv coordinates: a mechanism with
-    nq != nv (a continuous joint on SO(2)) gets no law, with the reason."""
-    import types
+def test_ball_joint_mechanism_runs_its_law_uncompiled():
+    """A mechanism with a ball joint (nq = 9 ≠ nv = 8: the joint's unit
+    quaternion) has laws (the closure's warm start carries nq coordinates)
+    but no compiled loop (it carries q as nv numbers): the reason names nq
+    and nv, ``compiled=True`` is refused, and the Python loop runs ct and as
+    with finite forces and a unit quaternion in the law's final state."""
+    from pathlib import Path
 
-    from prr_dyn.control.laws import unsupported
-    ctrl = PID.__new__(PID)                  # only the mechanism is consulted
-    model = types.SimpleNamespace(nq=prr.model.nv + 1, nv=prr.model.nv)
-    ctrl.context = types.SimpleNamespace(mech=types.SimpleNamespace(name="m", model=model))
-    nv = prr.model.nv
-    assert f"nq = {nv + 1} != nv = {nv}" in unsupported(ctrl) and spec_for(ctrl) is None
+    import prr_dyn
+    from prr_dyn.control.laws import uncompiled
+    from prr_dyn.simulation import trajectory
+    from prr_dyn.simulation.simulator import PlantConfig
+    root = Path(__file__).parent / "data" / "example_parallel_robots" / "5bar_linkage_iso6d"
+    mech = prr_dyn.load(root / "robot.urdf", root / "robot.yaml")
+    nq, nv = mech.model.nq, mech.model.nv
+    assert nq == nv + 1
+    plant = PlantConfig.default(mech)
+    sim = Simulator(mech, plant, dt=1e-3)
+    qa0 = mech.neutral[mech.idx_qa]
+    ref = trajectory.constant_reference(mech, qa0, 30)
+    for name in ("ct", "as"):
+        model = base.ControllerModel(mech, plant.armature, resources=sim.res)
+        ctx = base.ControllerContext(mech, model, 1e-3, plant.force_limit, None, ref)
+        ctrl = registry.make(name, ctx)
+        assert f"nq = {nq} != nv = {nv}" in uncompiled(ctrl)
+        with pytest.raises(InputValueError, match="has no compiled law"):
+            sim.run(ctrl, ref, progress=False, compiled=True)
+        r = sim.run(ctrl, ref, progress=False)
+        assert np.all(np.isfinite(r.tau_cmd))
+        q = ctrl.law.state.unpack(ctrl.law_state)["q_guess"]
+        assert q.shape == (nq,)
+        quaternions = [q[mech.model.joints[j].idx_q:mech.model.joints[j].idx_q + 4]
+                       for j in range(1, mech.model.njoints) if mech.model.joints[j].nq == 4]
+        assert quaternions and all(abs(np.linalg.norm(x) - 1) < 1e-12 for x in quaternions)
 
 
 def test_loop_functions_are_hot():

@@ -41,30 +41,30 @@ def spec_for(controller):
 
 
 def unsupported(controller):
-    """Why a controller has no law, or None: not a built-in controller, q
-    not a vector of nv coordinates (nq != nv: ball, free or continuous
-    joints; the laws carry q as nv numbers), or an option the law cannot
-    express (:meth:`~.common.LawSpec.unsupported`). A built-in controller
-    raises it as an :class:`~prr_dyn.errors.InputValueError` when first
-    reset."""
+    """Why a controller has no law, or None: not a built-in controller, or
+    an option the law cannot express (:meth:`~.common.LawSpec.unsupported`).
+    A built-in controller raises it as an
+    :class:`~prr_dyn.errors.InputValueError` when first reset."""
     spec = _spec(controller)
     if spec is None:
         return "not a built-in controller class"
-    model = controller.context.mech.model
-    if model.nq != model.nv:
-        return (f"{controller.context.mech.name}: nq = {model.nq} != nv = {model.nv} (ball, free or "
-                "continuous joints); the laws carry q as nv coordinates")
     return spec.unsupported(controller)
 
 
 def uncompiled(controller):
     """Why a built-in controller's law is not compiled into the simulation
-    loop, or None (:meth:`~.common.LawSpec.uncompiled`, e.g. an A-S
-    parameter set too large to compile in the build budget): the law then
+    loop, or None: the compiled loop carries q as a vector of nv coordinates
+    (a mechanism with nq != nv, e.g. a ball joint's quaternion, runs the
+    Python loop), or :meth:`~.common.LawSpec.uncompiled` (e.g. an A-S
+    parameter set too large to compile in the build budget). The law then
     runs sample by sample through the Python loop, evaluated by CasADi."""
     spec = spec_for(controller)
     if spec is None:
         return unsupported(controller)
+    model = controller.context.mech.model
+    if model.nq != model.nv:
+        return (f"{controller.context.mech.name}: nq = {model.nq} != nv = {model.nv} (ball "
+                "joints); the compiled loop needs nq = nv")
     return spec.uncompiled(controller)
 
 

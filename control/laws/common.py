@@ -1,5 +1,5 @@
-"""What every compiled sample law shares: the :class:`Law` object, the
-velocity estimators and the controller's model queries on CasADi symbols.
+"""What every sample law shares: the :class:`Law` object, the velocity
+estimators and the controller's model queries on CasADi symbols.
 
 A law is one ``casadi.Function``
 
@@ -8,14 +8,16 @@ A law is one ``casadi.Function``
 of the controller state ``x``, the encoder reading ``y`` (n,) (m | rad),
 the reference sample ``r`` and the parameters ``p`` (gains, filter
 coefficients, the model's armature, ...), each a flat vector of a named
-:class:`~.layout.Layout`. It transcribes the ``compute`` of the Python
-controller it is built from (:mod:`prr_dyn.control`, the readable
-reference), step for step and with the *same* symbolic model functions
-(:mod:`prr_dyn.symbolic.reduced`: closure, H C G, Slotine-Li and momentum
-regressors; :mod:`prr_dyn.symbolic.step`: task Jacobian). The closure's
-warm start ``q_guess`` is part of the state and is chained through the
-sample's model queries in the Python reference's order, so that both solve
-the same Newton problems from the same starting points.
+:class:`~.layout.Layout`. It is the one definition of a built-in
+controller's sample (the controller object, a
+:class:`~.controller.LawController`, holds its options and gains), written
+with the symbolic model functions (:mod:`prr_dyn.symbolic.reduced`:
+closure, H C G, Slotine-Li and momentum regressors;
+:mod:`prr_dyn.symbolic.step`: task Jacobian). The closure's warm start
+``q_guess`` is part of the state and is chained through the sample's model
+queries in order, so that every evaluation (CasADi's, the compiled loop's,
+the exported C) solves the same Newton problems from the same starting
+points.
 
 Every law's state begins with the two velocity estimators of
 :class:`~prr_dyn.control.base.Controller` (of the reading and of the error
@@ -139,8 +141,8 @@ class SymbolicModel:
     def closure(self, q_a):
         """q at q_a from the warm start. A second query at the same q_a right
         after a solve reuses its q: Newton from a converged start returns the
-        start unchanged (bitwise: the residual test precedes any step), which
-        is what the reference's repeated solve computes."""
+        start unchanged (bitwise: the residual test precedes any step), so the
+        repeated solve is skipped."""
         if self._last is not None and self._last[0] is q_a and self._last[1] is self.guess:
             return self.guess
         q, ok = self._fb(q_a, self.guess, self.neutral)
@@ -271,7 +273,7 @@ class LawSpec:
 
     def initial(self, ctrl, y0, r, p, model) -> dict:
         """This law's state blocks after ``reset`` at the first reading y0
-        (symbolic, as the reference's ``_reset``); default all zero."""
+        (symbolic); default all zero."""
         return {}
 
     def params(self, ctrl) -> dict:
@@ -322,14 +324,15 @@ class Law:
 def build_law(spec: LawSpec, ctrl, res) -> Law:
     """The :class:`Law` of controller ``ctrl`` (resources ``res`` of its mechanism)."""
     mech = ctrl.context.mech
-    n, nv, m = mech.n, mech.model.nv, len(mech.task_coordinates)
+    n, nq, m = mech.n, mech.model.nq, len(mech.task_coordinates)
     s_blocks, p_blocks, l_blocks = spec.blocks(ctrl)
     state = Layout("state", [
         ("y_prev", n, "m | rad", "last encoder reading (velocity estimator)"),
         ("v", n, "m/s | rad/s", "velocity estimate of the reading"),
         ("e_prev", n, "m | rad", "last error q_d - y (error-rate estimator)"),
         ("de", n, "m/s | rad/s", "estimate of the rate of q_d - y"),
-        ("q_guess", nv, "m | rad", "closure warm start: full configuration of the last solve")]
+        ("q_guess", nq, "m | rad", "closure warm start: full configuration of the last solve "
+         "(nq coordinates: a ball joint's unit quaternion)")]
         + list(s_blocks))
     params = Layout("params", [
         ("alpha", 1, "1", "velocity low-pass coefficient exp(-2 pi f_c dt)"),
@@ -337,7 +340,7 @@ def build_law(spec: LawSpec, ctrl, res) -> Law:
         ("dt", 1, "s", "sample period"),
         ("force_limit", n, "N | N m", "drive force limit (the drive clips)"),
         ("armature", n, "kg | kg m^2", "reflected motor inertia in the model"),
-        ("neutral", nv, "m | rad", "closure cold start")] + list(p_blocks))
+        ("neutral", nq, "m | rad", "closure cold start")] + list(p_blocks))
     ref = reference_layout(n, m)
     log = Layout("log", [("model_ok", 1, "1", "1 iff every closure solve converged"),
                          ("v", n, "m/s | rad/s", "velocity estimate of the reading")]
@@ -354,17 +357,17 @@ def build_law(spec: LawSpec, ctrl, res) -> Law:
     lg = {"model_ok": model.converged(), "v": dy} | lg
     f = ca.Function(f"law_{spec.name}", [X, Y, R, P], [ca.densify(tau), state.join(nxt), log.join(lg)],
                     ["x", "y", "r", "p"], ["tau", "x_next", "log"])
-    return Law(spec.name, f, state, params, ref, log, spec, (spec.name, n, nv, m) + tuple(spec.key(ctrl)),
+    return Law(spec.name, f, state, params, ref, log, spec, (spec.name, n, nq, m) + tuple(spec.key(ctrl)),
                _init_function(spec, ctrl, res, state, ref, params))
 
 
 def _init_function(spec, ctrl, res, state, ref, params) -> ca.Function:
-    """init(y0, r0, p, q_guess) -> x0: the state after the reference's
+    """init(y0, r0, p, q_guess) -> x0: the state after the controller's
     ``reset(t0, y0, r0)`` with the closure warm start q_guess (the
     reference's first closed configuration, or the neutral one)."""
-    n, nv = ctrl.n, ctrl.context.mech.model.nv
+    n, nq = ctrl.n, ctrl.context.mech.model.nq
     Y0, R0, P, G0 = ca.MX.sym("y0", n), ca.MX.sym("r0", ref.size), ca.MX.sym("p", params.size), \
-        ca.MX.sym("q_guess", nv)
+        ca.MX.sym("q_guess", nq)
     r, p = ref.split(R0), params.split(P)
     model = SymbolicModel(res, ctrl.context.mech, G0, p["armature"], p["neutral"])
     own = spec.initial(ctrl, Y0, r, p, model)

@@ -58,7 +58,7 @@ class ComputedTorqueLaw(_IntegralState, LawSpec):
         ff = r["ddq_hold"] if ctrl.feedforward == "hold" else r["ddq"]
         v = ff + p["kd"] * de + p["kp"] * e
         integral = x["integral"]
-        if ctrl.ki.any():                     # structural, as the reference's branch
+        if ctrl.ki.any():                     # structural: no integral state without K_i
             v = v + p["ki"] * integral
             integral = integral + e * p["dt"]
         tau = friction_feedforward(ctrl, model.inverse_dynamics(y, dy, v), dy, p)

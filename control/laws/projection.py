@@ -5,7 +5,7 @@ The mass and friction columns are clipped at 0 inside the estimator update
 (:func:`~.adaptive.bgf_function`'s ``floor``); :func:`full_body_projection`
 then replaces each full inertial body's 10 columns by the nearest body with
 a positive-semidefinite pseudo-inertia, through the same CasADi function as
-the Python reference (:func:`~prr_dyn.identification.consistency.body_projection`:
+the identification layer (:func:`~prr_dyn.identification.consistency.body_projection`:
 a fixed number of Jacobi sweeps of the 4 × 4 pseudo-inertia, no data-dependent
 branch). Units are those of the parameter set (kg, kg m, kg m²).
 """

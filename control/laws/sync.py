@@ -1,5 +1,5 @@
-"""The synchronized law (3.10) (:class:`~prr_dyn.control.synchronized.Synchronized`)
-as a compiled sample law; :func:`sync_errors` also serves the A-S law."""
+"""The synchronized law (3.10) (:class:`~prr_dyn.control.synchronized.Synchronized`):
+its one definition, as a sample law; :func:`sync_errors` also serves the A-S law."""
 from __future__ import annotations
 
 import casadi as ca
@@ -83,7 +83,7 @@ class SynchronizedLaw(LawSpec):
         return tau, self.next_state(err), {k: err[k] for k in ("eps", "estar", "M_norm")}
 
     def initial(self, ctrl, y0, r, p, model):
-        """e* estimator at e*(0) = e0 + Γ E(y0), ė* = 0 (the reference's ``_reset``)."""
+        """e* estimator at e*(0) = e0 + Γ E(y0), ė* = 0 (ė̂(0) = 0: the estimators start at rest)."""
         n, m = r["Jp"].shape
         E, _ = coupling_function(n, m)(model.jacobian_p(y0), r["Jp"], r["dq"], p["zeta"])
         return {"estar_prev": (y0 - r["q"]) + p["gamma"] * E}

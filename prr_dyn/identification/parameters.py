@@ -240,6 +240,9 @@ def mass_set(mech, groups: dict, inertia: str = "scaled") -> ParameterSet:
                 raise InputValueError(f"link {link!r} appears in two parameter groups")
             seen.add(link)
             j, body = link_inertia(mech, link)
+            if j == 0:
+                raise InputValueError(f"{mech.name}: link {link!r} is fixed to the ground (it does "
+                                      "not move): its mass has no effect on the dynamics")
             if body.mass <= 0:
                 raise InputValueError(f"{mech.name}: link {link!r} has no mass: it cannot be "
                                       "parametrized by its mass")
