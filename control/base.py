@@ -10,7 +10,7 @@ sample period Δt (1 ms in the thesis):
 
 * ``y_k`` (n,) are encoder positions of the actuated joints (m | rad), as
   measured (quantized, noisy). Nothing else of the plant is visible.
-* ``ref_k`` is a :class:`prr_dyn.simulation.trajectory.ReferenceSample`: desired joint
+* ``ref_k`` is a :class:`prr_dyn.reference.trajectory.ReferenceSample`: desired joint
   q, q̇, q̈ and task x, ẋ, ẍ and J_p^d = J_p at the desired pose (4.7), i.e.
   everything the synchronization errors (3.5)/(5.1) and (6.15)-(6.19) need
   on the reference side.
@@ -41,22 +41,21 @@ the previous sample), J_p = J_x⁻¹ (4.7), all compiled CasADi calls.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 from prr_dyn.errors import ClosureError, InputValueError, SingularConfiguration
+from prr_dyn.model.friction import DriveFriction
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike
 
-    from prr_dyn.model.friction import DriveFriction
     from prr_dyn.model.mechanism import Mechanism
-    from prr_dyn.simulation.experiment import Experiment
-    from prr_dyn.simulation.simulator import Resources
-    from prr_dyn.simulation.trajectory import Reference, ReferenceSample
+    from prr_dyn.reference.trajectory import Reference, ReferenceSample
+    from prr_dyn.symbolic.resources import Resources
 
-__all__ = ["Controller", "ControllerContext", "ControllerModel", "VelocityEstimator",
+__all__ = ["Controller", "ControllerContext", "ControllerModel", "ControlTask", "VelocityEstimator",
            "ZeroController", "DEFAULT_VELOCITY_CUTOFF_HZ", "gain_vector", "checked_bandwidth",
            "feedforward_friction"]
 
@@ -123,7 +122,6 @@ def feedforward_friction(context: ControllerContext, option: bool | DriveFrictio
     → that one. Evaluated at the velocity estimate v̂ of the reading (the
     plant's friction acts at the plant's velocity, which v̂ estimates; see
     docs/identification.md)."""
-    from prr_dyn.model.friction import DriveFriction
     if option is None or option is False:
         return None
     if option is True:
@@ -175,7 +173,7 @@ class ControllerModel:
 
     ``ControllerModel(mech, armature, pi=None, resources=None, friction=None)``:
     ``mech`` the mechanism; ``resources`` its compiled functions (default
-    :func:`prr_dyn.simulation.simulator.resources`); ``pi`` the inertial
+    :func:`prr_dyn.symbolic.resources.resources`); ``pi`` the inertial
     parameters the controller believes (10 per body; default: the URDF's);
     ``armature`` (n,) the reflected motor inertias it knows (kg | kg·m²,
     added to H); ``friction`` the drive friction it knows (a
@@ -191,8 +189,7 @@ class ControllerModel:
 
     def __init__(self, mech: Mechanism, armature: ArrayLike, pi: ArrayLike | None = None,
                  resources: Resources | None = None, friction: DriveFriction | None = None) -> None:
-        from prr_dyn.model.friction import DriveFriction
-        from prr_dyn.simulation.simulator import resources as _resources
+        from prr_dyn.symbolic.resources import resources as _resources  # CasADi: on first use
         if friction is not None and not (isinstance(friction, DriveFriction) and friction.n == mech.n):
             raise InputValueError(f"controller model friction must be a DriveFriction of {mech.n} "
                                   f"drives or None, got {friction!r}")
@@ -306,17 +303,41 @@ class ControllerModel:
             raise SingularConfiguration(f"{self.mech.name}: task Jacobian singular at q_a = {q_a}") from None
 
 
+class ControlTask(Protocol):
+    """What a controller may read of the experiment it runs: the controllers
+    are below the simulation layer, so they know an experiment only by this
+    view (:class:`prr_dyn.simulation.experiment.Experiment` is one).
+
+    ``name`` (a cache key of the cs design), ``vertices`` (k × m, the task
+    path's poses: the ρ of (6.11)), :meth:`parameter_set` and
+    :meth:`initial_estimate` (the adaptive controllers' θ and θ̂(0))."""
+
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def vertices(self) -> np.ndarray: ...
+
+    def parameter_set(self, mech: Mechanism) -> Any:
+        """The estimated parameters on ``mech`` (a
+        :class:`~prr_dyn.identification.parameters.ParameterSet`), or None
+        for the controller's default."""
+
+    def initial_estimate(self, pset: Any) -> Any:
+        """θ̂(0) of ``pset`` ((g,) array), or None for its nominal values."""
+
+
 @dataclass
 class ControllerContext:
     """What a controller factory gets: the mechanism, its :class:`ControllerModel`,
     the sample period ``dt`` (s), the drives' ``force_limit`` (n,), the
-    experiment (a :class:`prr_dyn.simulation.experiment.Experiment` or None, e.g. for
-    the ρ of (6.11)) and the reference (for design-time quantities)."""
+    experiment (a :class:`ControlTask`, e.g. for the ρ of (6.11), or None) and
+    the reference (for design-time quantities)."""
     mech: Mechanism
     model: ControllerModel
     dt: float
     force_limit: np.ndarray
-    experiment: Experiment | None = None
+    experiment: ControlTask | None = None
     reference: Reference | None = None
     options: dict = field(default_factory=dict)
 

@@ -28,7 +28,7 @@
 
 ``prr-dyn view [MODEL] [--yaml FILE] [--out FILE.html]``
     One self-contained HTML page with the assembled mechanism in 3D:
-    actuated joints, loop closures, task frame (:mod:`prr_dyn.interop.view`,
+    actuated joints, loop closures, task frame (:mod:`prr_dyn.simulation.view`,
     docs/viewer.md).
 
 ``prr-dyn sweep SPEC.yaml --out DIR [--scheduler ADDRESS] [--json]``
@@ -142,8 +142,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_reproduce(sub)  # prr-dyn reproduce [--out DIR] (prr_dyn/thesis/reproduce.py)
     from prr_dyn.sweep import add_subparser as add_sweep
     add_sweep(sub)      # prr-dyn sweep SPEC.yaml --out DIR (prr_dyn/sweep/)
-    from prr_dyn.interop.view import add_subparser as add_view
-    add_view(sub)       # prr-dyn view [MODEL] [--out FILE.html] (prr_dyn/interop/view.py)
+    from prr_dyn.simulation.view import add_subparser as add_view
+    add_view(sub)       # prr-dyn view [MODEL] [--out FILE.html] (prr_dyn/simulation/view.py)
     return parser
 
 

@@ -67,7 +67,7 @@ def _per_call_us(fast, calls: int = 2000, repeat: int = 3) -> float:
 
 
 def _setups(mech, samples):
-    from prr_dyn.simulation import trajectory
+    from prr_dyn.reference import trajectory
     from prr_dyn.simulation.simulator import PlantConfig
     from prr_dyn.thesis import experiments
     if mech.name == "prr":

@@ -146,7 +146,7 @@ MUTATIONS = [
     Mutation("symbolic-gravity-sign", "prr_dyn/symbolic/tree.py",
              "acc = [(-g_lin, -g_ang)]", "acc = [(g_lin, -g_ang)]",
              ("tests/test_symbolic_tree.py::test_gravity",)),
-    Mutation("simulation-hold-acceleration-sign", "prr_dyn/simulation/trajectory.py",
+    Mutation("simulation-hold-acceleration-sign", "prr_dyn/reference/trajectory.py",
              "h[:-1] = np.diff(self.dq, axis=0) / self.dt", "h[:-1] = -np.diff(self.dq, axis=0) / self.dt",
              (LB + "test_ct_tracks_to_the_zero_order_hold_floor",)),
     Mutation("sweep-noise-seed-keyed-by-controller", "prr_dyn/sweep/keys.py",

@@ -150,7 +150,7 @@ OFFSET = np.array([0.4e-3, -0.3e-3, 0.25e-3])
 def fine_setup(mech, name="ch4-line", duration=0.4):
     """Preset ``name``'s path at FINE_DT, cut at ``duration``, plant = the
     controllers' model (no damping, no payload)."""
-    from prr_dyn.simulation import trajectory
+    from prr_dyn.reference import trajectory
     from prr_dyn.simulation.simulator import PlantConfig
     from prr_dyn.thesis import experiments
     exp = experiments.get(name)

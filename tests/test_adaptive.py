@@ -9,7 +9,7 @@ from prr_dyn.control.adaptive import THETA0, BGFEstimator
 from prr_dyn.errors import InputValueError
 from prr_dyn.identification.parameters import THESIS_GROUPS, thesis_set
 from prr_dyn.model.properties import sample_states
-from prr_dyn.simulation import trajectory
+from prr_dyn.reference import trajectory
 from prr_dyn.simulation.runner import simulate
 from prr_dyn.simulation.simulator import PlantConfig, SensorConfig, Simulator
 from prr_dyn.thesis import experiments, reproduce

@@ -99,7 +99,7 @@ def test_information_matches_an_independent_regressor(prr, prr_ik):
 
 
 def test_information_of_a_motion_without_velocity_is_singular(prr):
-    from prr_dyn.simulation.trajectory import constant_reference
+    from prr_dyn.reference.trajectory import constant_reference
     ref = constant_reference(prr, prr.neutral[prr.idx_a], 5)
     info = ex.information(prr, ref, thesis_set(prr))
     assert info.lambda_min == pytest.approx(0.0, abs=1e-12)

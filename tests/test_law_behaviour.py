@@ -16,7 +16,7 @@ import pytest
 
 from prr_dyn.control import base, registry
 from prr_dyn.model.kinematics import task_pose
-from prr_dyn.simulation import trajectory
+from prr_dyn.reference import trajectory
 from prr_dyn.simulation.simulator import PlantConfig, SensorConfig, Simulator
 from prr_dyn.thesis import experiments
 from prr_dyn.thesis import prr as prr_mod

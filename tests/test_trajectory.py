@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from prr_dyn.errors import InputValueError
-from prr_dyn.simulation import trajectory
+from prr_dyn.reference import trajectory
 from prr_dyn.thesis import experiments
 from prr_dyn.thesis import prr as prr_mod
 

@@ -1,4 +1,4 @@
-"""The 3D view (prr_dyn.interop.view): ``prr-dyn view`` and the
+"""The 3D view (prr_dyn.simulation.view): ``prr-dyn view`` and the
 ``animation.html`` of ``prr-dyn run``, checked in a real headless Chromium
 (Debian's ``chromium``, driven by Playwright; .ci/run installs it): the page
 loads offline with no console error and fetches nothing, it is not blank,
@@ -21,7 +21,7 @@ import pytest
 import prr_dyn
 from prr_dyn import cli
 from prr_dyn.errors import InputValueError
-from prr_dyn.interop import view
+from prr_dyn.simulation import view
 
 DATA = Path(__file__).parent / "data" / "example_parallel_robots"
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"

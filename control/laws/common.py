@@ -74,7 +74,7 @@ def friction_feedforward(ctrl, tau, v, p):
 
 
 def reference_layout(n: int, m: int) -> Layout:
-    """The reference sample (:class:`~prr_dyn.simulation.trajectory.ReferenceSample`)
+    """The reference sample (:class:`~prr_dyn.reference.trajectory.ReferenceSample`)
     as a flat vector."""
     return Layout("reference", [
         ("t", 1, "s", "sample time t_k"),
@@ -87,7 +87,7 @@ def reference_layout(n: int, m: int) -> Layout:
 
 def reference_rows(reference) -> np.ndarray:
     """(N, size) rows of :func:`reference_layout` for every sample of a
-    :class:`~prr_dyn.simulation.trajectory.Reference`."""
+    :class:`~prr_dyn.reference.trajectory.Reference`."""
     cached = reference.__dict__.get("_law_rows")
     if cached is not None and cached[0] == reference.q.shape:
         return cached[1]

@@ -52,6 +52,7 @@ import casadi as ca
 import numpy as np
 
 from prr_dyn.errors import InputValueError
+from prr_dyn.symbolic.fast import FastFunction
 
 __all__ = ["pseudo_inertia", "parameters_of_pseudo_inertia", "is_consistent", "jacobi_eigh",
            "body_projection", "ConsistencyProjection", "CONSISTENCY_TOLERANCE", "JACOBI_SWEEPS"]
@@ -160,7 +161,6 @@ def _body_call(pi) -> np.ndarray:
     """:func:`body_projection` of one body's π (10,), numerically (a copy)."""
     f = body_projection()
     if len(_BODY) == 1:
-        from prr_dyn.symbolic.fast import FastFunction
         _BODY.append(FastFunction(f))
     return _BODY[1](pi).copy()
 

@@ -49,6 +49,9 @@ import numpy as np
 
 from prr_dyn.errors import InputValueError, SingularConfiguration, UnreachablePose
 from prr_dyn.model.friction import BASIS_NAMES, DriveFriction, friction_basis
+from prr_dyn.reference import trajectory
+from prr_dyn.reference.trajectory import check_joint_limits
+from prr_dyn.symbolic.resources import resources
 
 __all__ = ["FourierTrajectory", "Limits", "Information", "friction_columns", "friction_names",
            "declared_friction", "parameter_scale", "information", "reference_peaks",
@@ -78,7 +81,7 @@ def _positive(x, name):
 
 @dataclass(frozen=True)
 class Limits:
-    """Velocity and acceleration limits of a trajectory (:mod:`prr_dyn.simulation.trajectory`'s
+    """Velocity and acceleration limits of a trajectory (:mod:`prr_dyn.reference.trajectory`'s
     meaning): v_max (m/s), a_max (m/s²) on the norm of the translational
     rows, omega_max (rad/s), alpha_max (rad/s²) on the norm of the angular
     rows; ``lower``/``upper`` an optional task box (m, rad; None: no box);
@@ -284,10 +287,9 @@ class Information:
 
 def information(mech, ref, pset, *, friction: DriveFriction | None = None, scale=None,
                 noise: float = DEFAULT_TORQUE_NOISE, compiled=None) -> Information:
-    """W (module docstring) of any :class:`~prr_dyn.simulation.trajectory.Reference`
+    """W (module docstring) of any :class:`~prr_dyn.reference.trajectory.Reference`
     over all its samples, with the compiled π-regressor Y (2.7) at the
     reference's closed configurations ``ref.q_full``, q̇_a, q̈_a."""
-    from prr_dyn.simulation.simulator import resources
     friction = friction or declared_friction(mech)
     s = parameter_scale(mech, pset, friction) if scale is None else np.asarray(scale, float)
     Yf = (compiled or resources(mech).compiled).fast["Y"]
@@ -326,7 +328,6 @@ def check_reference(mech, ref, limits: Limits, name: str = "excitation") -> dict
     ``limits``: :class:`InputValueError` naming the limit exceeded,
     :class:`UnreachablePose` for the task box or a joint limit,
     :class:`SingularConfiguration` below ``limits.min_conditioning``."""
-    from prr_dyn.simulation.experiment import check_joint_limits
     peaks = reference_peaks(mech, ref)
     for key, lim, unit in (("v", "v_max", "m/s"), ("a", "a_max", "m/s²"),
                            ("omega", "omega_max", "rad/s"), ("alpha", "alpha_max", "rad/s²")):
@@ -349,10 +350,9 @@ def check_reference(mech, ref, limits: Limits, name: str = "excitation") -> dict
 
 
 def fourier_reference(mech, traj: FourierTrajectory, *, dt: float = 1e-3, ik=None):
-    """The :class:`~prr_dyn.simulation.trajectory.Reference` of ``traj``
+    """The :class:`~prr_dyn.reference.trajectory.Reference` of ``traj``
     sampled every ``dt`` over its periods (through ``ik``, default the
-    generic IK, :func:`~prr_dyn.simulation.trajectory.to_joint_space`)."""
-    from prr_dyn.simulation import trajectory
+    generic IK, :func:`~prr_dyn.reference.trajectory.to_joint_space`)."""
     N = int(round(traj.duration / _positive(dt, "dt"))) + 1
     t = np.arange(N) * dt
     x, dx, ddx = (z.T.copy() for z in traj.evaluate(t))

@@ -50,6 +50,7 @@ import casadi as ca
 import numpy as np
 
 from prr_dyn.errors import InputValueError, UnreachablePose
+from prr_dyn.symbolic import reduced, step
 
 from . import excitation as ex
 
@@ -95,7 +96,6 @@ def log_power_trace(W, doublings: int):
 def _symbolic(mech, pset, friction, scale):
     """(ik, sample): ik(q_guess, x) -> q the closed configuration at pose x;
     sample(q, dx, ddx) -> (Ỹᵀ Ỹ, β) at one sample."""
-    from prr_dyn.symbolic import reduced, step
     funcs = reduced.reduced_functions(mech)
     task = step.step_functions(mech, funcs).task
     nv, n = mech.model.nv, mech.n

@@ -107,7 +107,7 @@ def solve(mech, pose, q_guess=None, *, tol: float = IK_TOLERANCE,
 
 def inverse_kinematics(mech):
     """pose → q_a (n,) by :func:`solve`, warm-started from the previous
-    solution (for :func:`prr_dyn.simulation.trajectory.to_joint_space`)."""
+    solution (for :func:`prr_dyn.reference.trajectory.to_joint_space`)."""
     last = {"q": mech.neutral.copy()}
 
     def ik(pose):

@@ -29,7 +29,7 @@ if TYPE_CHECKING:
     from numpy.typing import ArrayLike
 
     from prr_dyn.simulation.config import PlantConfig, SensorConfig
-    from prr_dyn.thesis.experiments import Setup
+    from prr_dyn.simulation.experiment import Setup
 
 __all__ = ["BatchResult", "simulate_batch", "estimate_summary", "ESTIMATE_BAND"]
 
@@ -118,8 +118,8 @@ def simulate_batch(experiment: str | Setup, controller: str = "as", *, seeds: in
                    plants: PlantConfig | list[PlantConfig] | None = None, q0: ArrayLike | None = None,
                    runs: int | None = None, payload: bool = False, sensors: SensorConfig | None = None,
                    signals: bool = False, threads: int | None = None) -> BatchResult:
-    """Run a batch of closed loops of ``experiment`` (a preset name or an
-    :class:`~prr_dyn.thesis.experiments.Setup`) under the built-in
+    """Run a batch of closed loops of ``experiment`` (a preset name, an
+    experiment file or a :class:`~prr_dyn.simulation.experiment.Setup`) under the built-in
     ``controller``.
 
     ``seeds``: int or list of ints (encoder noise; default the sensors');
@@ -133,7 +133,8 @@ def simulate_batch(experiment: str | Setup, controller: str = "as", *, seeds: in
     Parameters
     ----------
     experiment : str or Setup
-        A preset name (:func:`prr_dyn.thesis.experiments.setup`) or a setup.
+        A preset name or an experiment file
+        (:func:`prr_dyn.simulation.experiment.setup`), or a setup.
     controller : str, optional
         A registry name with a compiled law
         (:data:`prr_dyn.control.registry.CONTROLLERS`); default ``"as"``.
@@ -175,10 +176,10 @@ def simulate_batch(experiment: str | Setup, controller: str = "as", *, seeds: in
     from prr_dyn.control import base, registry
     from prr_dyn.control.laws import reference_rows
     from prr_dyn.model.geometry import as_geometry
+    from prr_dyn.simulation import experiment as experiments
     from prr_dyn.simulation import loop, metrics
     from prr_dyn.simulation.simulator import PlantConfig, SensorConfig, Simulator
     from prr_dyn.symbolic.step import FRICTION_FIELDS
-    from prr_dyn.thesis import experiments
 
     st = experiments.setup(experiment, payload=payload) if isinstance(experiment, str) else experiment
     mech, ref, n = st.mech, st.reference, st.mech.n

@@ -25,12 +25,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from prr_dyn.errors import ExperimentFileError, InputValueError, UnreachablePose
+from prr_dyn.errors import ExperimentFileError, InputValueError
+from prr_dyn.reference import trajectory
+from prr_dyn.reference.trajectory import check_joint_limits
 
 if TYPE_CHECKING:
     from prr_dyn.model.mechanism import Mechanism
+    from prr_dyn.reference.trajectory import Reference
     from prr_dyn.simulation.config import PlantConfig
-    from prr_dyn.simulation.trajectory import Reference
 
 __all__ = ["Experiment", "Payload", "Setup", "setup", "resolve", "preset_names", "check_joint_limits",
            "PRESET_MODULES", "DEFAULT_OMEGA_MAX", "DEFAULT_ALPHA_MAX"]
@@ -192,22 +194,6 @@ def resolve(experiment) -> Experiment:
                           f"{', '.join(preset_names())}; or the path of an experiment file)")
 
 
-def check_joint_limits(mech, reference, name: str = "") -> None:
-    """:class:`UnreachablePose` naming the joint and the time if the
-    reference's closed configurations leave a joint's URDF limits (the
-    workspace of the joints; infinite limits are not checked)."""
-    lo, hi = mech.model.lowerPositionLimit, mech.model.upperPositionLimit
-    Q = reference.q_full
-    bad = (Q < lo[None, :] - 1e-12) | (Q > hi[None, :] + 1e-12)
-    if bad.any():
-        k, i = np.argwhere(bad)[0]
-        joint = next(mech.model.names[j] for j in range(1, mech.model.njoints)
-                     if mech.model.idx_qs[j] <= i < mech.model.idx_qs[j] + mech.model.nqs[j])
-        raise UnreachablePose(f"{mech.name}: the path of {name!r} leaves the limits of joint "
-                              f"{joint!r} at t = {reference.t[k]:.4f} s: {Q[k, i]:.6g} not in "
-                              f"[{lo[i]:.6g}, {hi[i]:.6g}]")
-
-
 def setup(experiment, *, payload: bool = False, mech=None, dt: float = 1e-3,
           profile: str = "trapezoid", j_max: float | None = None, plant=None) -> Setup:
     """Build the reference and the plant of ``experiment`` (an
@@ -218,7 +204,6 @@ def setup(experiment, *, payload: bool = False, mech=None, dt: float = 1e-3,
     generic Newton IK); ``payload=True`` adds the payload of an experiment
     with a payload variant (:class:`InputValueError` otherwise)."""
     from prr_dyn.model import mechanism
-    from prr_dyn.simulation import trajectory
     from prr_dyn.simulation.simulator import PlantConfig
     exp = resolve(experiment)
     if payload and not exp.payload_variant:

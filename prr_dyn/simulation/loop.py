@@ -26,12 +26,12 @@ substep count into one shared library (cached on disk like the model's,
 :func:`prr_dyn.symbolic.build.load_library`, the one compile path), with
 that path's flag policy (a source above 1 MB, a 6-UPS's, at -O0: cold
 compile time first) unless ``$PRR_DYN_O1`` is set: then at -O1, an opt-in
-for speed (:func:`opt_in_flags`; the simulator's plant step library too).
+for speed (:func:`~prr_dyn.symbolic.resources.opt_in_flags`, re-exported
+here; the simulator's plant step library too).
 """
 from __future__ import annotations
 
 import hashlib
-import os
 import weakref
 from pathlib import Path
 
@@ -42,10 +42,11 @@ from prr_dyn.errors import ClosureError, InputValueError
 from prr_dyn.model.drive_lag import lag_coefficients, lag_step
 from prr_dyn.symbolic import build, codegen
 from prr_dyn.symbolic.fast import Compiled, FastFunction
+from prr_dyn.symbolic.resources import OPT_IN_FLAGS, opt_in_flags
 from prr_dyn.symbolic.step import FRICTION_FIELDS, friction_vector, symbolic_step
 
 __all__ = ["CompiledLoop", "compiled_loop", "CHUNKS", "plant_vector", "initial_state", "last_applied",
-           "check_finite", "opt_in_flags"]
+           "check_finite", "opt_in_flags", "OPT_IN_FLAGS"]
 
 #: Chunk lengths (samples) of the compiled iteration, largest first: a run
 #: of N samples takes ⌊(N−1)/100⌋ + (digit sums) calls, at most 27 besides
@@ -55,19 +56,6 @@ CHUNKS = (100, 10, 1)
 #: Runs per thread in one mapped call of a batch (a group); the mapped
 #: functions are built per group size, not per batch size.
 GROUP_PER_THREAD = 8
-
-#: Flags of every per-sample library (the compiled loops, the plant step)
-#: when ``$PRR_DYN_O1`` is set (any non-empty value; separate cache
-#: entries). Measured with ``scripts/bench_loop.py``: docs/architecture.md,
-#: "Where a compiled sample's time goes".
-OPT_IN_FLAGS = ("-fPIC", "-O1")
-
-
-def opt_in_flags():
-    """:data:`OPT_IN_FLAGS` if ``$PRR_DYN_O1`` is set, else None (the
-    compile path's size policy, :func:`prr_dyn.symbolic.build.optimization_flags`)."""
-    return OPT_IN_FLAGS if os.environ.get("PRR_DYN_O1") else None
-
 
 def plant_vector(plant, dt: float, resolution: float, geometry) -> np.ndarray:
     """[π, armature, friction (5n, :func:`~prr_dyn.symbolic.step.friction_vector`),

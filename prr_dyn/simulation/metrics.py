@@ -98,7 +98,7 @@ def drive_metric_names(mech) -> list:
 
 def compute(mech, result, reference, force_limit=None) -> dict:
     """The metrics of a :class:`~prr_dyn.simulation.simulator.SimResult` against its
-    :class:`~prr_dyn.simulation.trajectory.Reference` (a dict of floats and lists)."""
+    :class:`~prr_dyn.reference.trajectory.Reference` (a dict of floats and lists)."""
     out = {}
     ex = reference.x - result.pose
     for k, (c, unit, s) in enumerate(task_metric_names(mech)):

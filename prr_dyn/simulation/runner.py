@@ -304,8 +304,8 @@ def markdown_table(run: Run) -> str:
 
 def write_animation(run: Run, path) -> Path:
     """Write the run's motion as one self-contained HTML page (3D, play/pause,
-    time slider; :func:`prr_dyn.interop.view.animation_html`): the true closed
-    configurations, at most :data:`~prr_dyn.interop.view.MAX_FRAMES` frames,
+    time slider; :func:`prr_dyn.simulation.view.animation_html`): the true closed
+    configurations, at most :data:`~prr_dyn.simulation.view.MAX_FRAMES` frames,
     and the desired and actual paths of the task frame.
 
     Parameters
@@ -324,7 +324,7 @@ def write_animation(run: Run, path) -> Path:
     PrrDynError
         The file cannot be written.
     """
-    from prr_dyn.interop import view
+    from prr_dyn.simulation import view
     exp = run.setup.experiment
     title = (f"{exp.name}{' + payload' if run.setup.payload else ''}: {run.controller.name}, "
              f"{run.result.duration:.3f} s simulated")

@@ -41,7 +41,6 @@ SI units: m, rad, s, kg, N (N m for revolute joints).
 from __future__ import annotations
 
 import time
-import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -53,6 +52,7 @@ from prr_dyn.model.drive_lag import lag_coefficients, lag_step
 from prr_dyn.model.geometry import as_geometry
 from prr_dyn.model.state import as_vector
 from prr_dyn.progress import bar as progress_bar
+from prr_dyn.symbolic.resources import Resources, resources
 from prr_dyn.symbolic.step import friction_vector
 
 from .config import (  # noqa: F401
@@ -70,44 +70,10 @@ if TYPE_CHECKING:
 
     from prr_dyn.control.base import Controller
     from prr_dyn.model.mechanism import Mechanism
-    from prr_dyn.simulation.trajectory import Reference
+    from prr_dyn.reference.trajectory import Reference
 
 __all__ = ["PlantConfig", "SensorConfig", "Simulator", "SimResult", "Resources", "resources",
            "SCREW_LEAD", "ENCODER_COUNTS", "drive_armature", "drive_damping", "urdf_force_limit"]
-
-# --------------------------------------------------------------------------
-# compiled resources, shared per mechanism
-# --------------------------------------------------------------------------
-
-@dataclass
-class Resources:
-    """Symbolic and compiled functions of one mechanism: ``funcs``
-    (:class:`~prr_dyn.symbolic.reduced.ReducedFunctions`), ``compiled``
-    (:class:`~prr_dyn.symbolic.fast.Compiled`: closure, hcg, Y, ...),
-    ``step`` (:class:`~prr_dyn.symbolic.fast.Compiled`: step, task, plant_fd, model)."""
-    funcs: Any
-    compiled: Any
-    step: Any
-
-
-_RESOURCES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-
-
-def resources(mech: Mechanism, substeps: int | None = None) -> Resources:
-    """The :class:`Resources` of ``mech``, built (and compiled, cached on
-    disk) on first use and kept for the mechanism's lifetime."""
-    from prr_dyn.symbolic import export, reduced, step
-    substeps = step.DEFAULT_SUBSTEPS if substeps is None else substeps
-    per = _RESOURCES.setdefault(mech, {})
-    if substeps not in per:
-        base = next(iter(per.values()), None)
-        funcs = base.funcs if base else reduced.reduced_functions(mech)
-        compiled = base.compiled if base else export.load_compiled(mech, funcs=funcs)
-        from prr_dyn.simulation.loop import opt_in_flags
-        per[substeps] = Resources(funcs, compiled, step.load_step(mech, funcs, substeps=substeps,
-                                                                  flags=opt_in_flags()))
-    return per[substeps]
-
 
 # --------------------------------------------------------------------------
 # result
@@ -152,7 +118,7 @@ class Simulator:
 
     ``Simulator(mech, plant=None, sensors=None, dt=1e-3, substeps=None)``;
     :meth:`run` takes a controller (:class:`prr_dyn.control.base.Controller`)
-    and a :class:`prr_dyn.simulation.trajectory.Reference` sampled at ``dt``.
+    and a :class:`prr_dyn.reference.trajectory.Reference` sampled at ``dt``.
 
     Parameters
     ----------

@@ -65,7 +65,7 @@ MIN_RIPPLE_WINDOW_S = 0.05
 
 def final_rest(reference) -> int:
     """Samples of the rest that ends ``reference``
-    (:class:`~prr_dyn.simulation.trajectory.Reference`): those after the last
+    (:class:`~prr_dyn.reference.trajectory.Reference`): those after the last
     one where a desired joint velocity or acceleration is nonzero."""
     moving = np.flatnonzero(np.any(reference.dq != 0.0, axis=1) | np.any(reference.ddq != 0.0, axis=1))
     return len(reference.t) - 1 - (int(moving[-1]) if moving.size else -1)

@@ -80,8 +80,8 @@ EXCITATION = {"centre": (35 * MM, 35 * MM, 45 * DEG),
 
 def excitation_reference(mech, duration: float = 6.0, dt: float = 1e-3, scale: float = 1.0):
     """The multi-sine :data:`EXCITATION` (amplitudes × ``scale``) as a
-    :class:`~prr_dyn.simulation.trajectory.Reference` through the P-R-R's IK (4.4)."""
-    from prr_dyn.simulation import trajectory
+    :class:`~prr_dyn.reference.trajectory.Reference` through the P-R-R's IK (4.4)."""
+    from prr_dyn.reference import trajectory
     from prr_dyn.thesis import experiments
     N = int(round(duration / dt)) + 1
     t = np.arange(N) * dt

@@ -594,7 +594,7 @@ def animation_html(mech, t, q_full, q_desired=None, *, title: str | None = None,
         :attr:`~prr_dyn.simulation.simulator.SimResult.q_full`.
     q_desired : array_like of float, shape (N, nq), optional
         The desired closed configurations (e.g.
-        :attr:`~prr_dyn.simulation.trajectory.Reference.q_full`); the path
+        :attr:`~prr_dyn.reference.trajectory.Reference.q_full`); the path
         of the task frame's origin is drawn for both.
     title : str, optional
         Page title and first legend line.
