@@ -9,11 +9,14 @@ actuated coordinates (Ren 2006, ch. 2: natural orthogonal complement)::
     s.H, s.C, s.G                                    # (2.8), (2.9), gravity
     prr_dyn.forward_dynamics(s, [1.0, 0.0, 0.0])     # m/s² from N
 
-Layers (sub-packages): ``model`` (description, mechanism, closure, state,
-kinematics, properties), ``identification`` (parameters, regressor),
-``symbolic`` (CasADi model and export), ``simulation`` (simulator,
-trajectory, metrics, runner), ``thesis`` (the P-R-R's analytic IK, the
-thesis's presets, ``prr-dyn reproduce``); controllers in ``prr_dyn.control``.
+Layers (sub-packages, from the bottom up; docs/architecture.md, "Layout",
+enforced by the import-linter contract of pyproject.toml): ``model``
+(description, mechanism, closure, state, kinematics, properties),
+``symbolic`` (CasADi model and export), ``reference`` (trajectories),
+``identification`` (parameters, regressor), ``prr_dyn.control``
+(controllers), ``simulation`` (simulator, metrics, runner), ``sweep``,
+``thesis`` (the P-R-R's analytic IK, the thesis's presets, ``prr-dyn
+reproduce``) and ``interop`` (MJCF), ``cli``.
 """
 from typing import TYPE_CHECKING, Any
 

@@ -23,6 +23,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from prr_dyn.control import base, registry
+from prr_dyn.control.laws import reference_rows
 from prr_dyn.errors import InputValueError
 
 if TYPE_CHECKING:
@@ -173,8 +175,6 @@ def simulate_batch(experiment: str | Setup, controller: str = "as", *, seeds: in
     ClosureError
         The loop does not close at a start or during a run.
     """
-    from prr_dyn.control import base, registry
-    from prr_dyn.control.laws import reference_rows
     from prr_dyn.model.geometry import as_geometry
     from prr_dyn.simulation import experiment as experiments
     from prr_dyn.simulation import loop, metrics

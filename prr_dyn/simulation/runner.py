@@ -45,6 +45,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from prr_dyn.control import base, registry
 from prr_dyn.errors import InputValueError, PrrDynError
 from prr_dyn.simulation import experiment as experiments
 from prr_dyn.simulation import metrics
@@ -150,7 +151,6 @@ def simulate(experiment: str | Path | experiments.Experiment, controller: str = 
     ClosureError
         The loop does not close at the start or during the run.
     """
-    from prr_dyn.control import base, registry
     from prr_dyn.simulation.simulator import Simulator
     st = setup or experiments.setup(experiment, payload=payload, plant=plant)
     if plant is not None and setup is not None:
@@ -357,7 +357,6 @@ def write_outputs(run: Run, out, *, animation: bool = True) -> dict:
 # --------------------------------------------------------------------------
 
 def _cli(args) -> int:
-    from prr_dyn.control import registry
     from prr_dyn.simulation import plants
     exp = experiments.resolve(args.experiment)          # typed errors before any work
     registry.factory(args.controller)
@@ -393,7 +392,6 @@ def _cli(args) -> int:
 
 def add_subparser(sub) -> None:
     """Register ``prr-dyn run``."""
-    from prr_dyn.control import registry
     p = sub.add_parser("run", help="simulate an experiment (preset or file) under a controller")
     p.add_argument("experiment", help=f"preset ({', '.join(experiments.preset_names())}) or "
                                       "experiment file (YAML, docs/experiments.md)")
