@@ -19,6 +19,11 @@ one with an injected breach.
 grimp reads every import statement of a module, at module level, inside a
 function or under ``if TYPE_CHECKING:``, so a function-level import that
 reaches a higher layer breaks the contract like any other.
+
+Written against import-linter 2.18 and grimp 3.21 (the ``test`` extra asks
+for import-linter >= 2.18): the graph builder and the package finder are
+theirs to replace (``settings.GRAPH_BUILDER``, grimp's ``PACKAGE_FINDER``),
+and the contract uses ``ignored_imports``, the name 2.18 reads.
 """
 from __future__ import annotations
 
