@@ -10,9 +10,10 @@
     Write C sources and header, ``.casadi`` files and a README of the
     symbolic model (:mod:`prr_dyn.symbolic.export`).
 
-``prr-dyn export [MODEL] --controller NAME --out DIR [--experiment PRESET] [--check]``
+``prr-dyn export [MODEL] --controller NAME --out DIR [--experiment EXP] [--set NAME=VALUE ...] [--check]``
     Write self-contained C of one controller sample and a harness that
-    replays a recorded Python run (:mod:`prr_dyn.control.laws.deploy`).
+    replays the run ``prr-dyn run EXP --controller NAME [--set ...]`` makes
+    (:mod:`prr_dyn.interop.controller_export`, :mod:`prr_dyn.control.deploy`).
 
 ``prr-dyn run EXPERIMENT [--controller NAME] [--payload] [--out DIR] [--json] [--no-animation]``
     Simulate an experiment, a preset or an experiment file (YAML,
@@ -132,7 +133,7 @@ def build_parser() -> argparse.ArgumentParser:
     check.set_defaults(func=_check)
     from prr_dyn.symbolic.export import add_subparser as add_export
     add_export(sub)     # prr-dyn export [MODEL] --out DIR (prr_dyn/symbolic/export.py)
-    from prr_dyn.control.laws.deploy import extend_export_parser
+    from prr_dyn.interop.controller_export import extend_export_parser
     extend_export_parser(sub.choices["export"])   # ... --controller NAME (a deployable controller)
     from prr_dyn.simulation.runner import add_subparser as add_run
     add_run(sub)        # prr-dyn run EXPERIMENT [--controller NAME] ... (prr_dyn/simulation/runner.py)

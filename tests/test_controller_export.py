@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from prr_dyn import cli
-from prr_dyn.control.laws import deploy
+from prr_dyn.control import deploy
 from prr_dyn.symbolic.build import find_compiler
 
 pytestmark = pytest.mark.skipif(find_compiler() is None, reason="no C compiler")

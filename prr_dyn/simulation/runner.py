@@ -52,9 +52,13 @@ from prr_dyn.simulation import metrics
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike
 
+    from prr_dyn.control.base import Controller
+    from prr_dyn.model.mechanism import Mechanism
     from prr_dyn.simulation.config import PlantConfig, SensorConfig
+    from prr_dyn.simulation.simulator import Simulator
 
-__all__ = ["Run", "simulate", "write_outputs", "write_animation", "markdown_table", "add_subparser"]
+__all__ = ["Run", "simulate", "prepare", "run_setup", "write_outputs", "write_animation", "markdown_table",
+           "add_subparser"]
 
 
 @dataclass
@@ -150,11 +154,52 @@ def simulate(experiment: str | Path | experiments.Experiment, controller: str = 
     ClosureError
         The loop does not close at the start or during the run.
     """
-    from prr_dyn.control import base, registry
-    from prr_dyn.simulation.simulator import Simulator
     st = setup or experiments.setup(experiment, payload=payload, plant=plant)
     if plant is not None and setup is not None:
         st.plant = plant
+    sim, ctrl = prepare(st, controller, sensors=sensors, controller_options=controller_options,
+                        model_armature=model_armature)
+    res = sim.run(ctrl, st.reference, progress=progress,
+                  label=f"{st.experiment.name} {controller}")
+    return Run(st, ctrl, res, metrics.compute(st.mech, res, st.reference, st.plant.force_limit))
+
+
+def prepare(st: experiments.Setup, controller: str, *, sensors: SensorConfig | None = None,
+            controller_options: dict | None = None,
+            model_armature: ArrayLike | None = None) -> tuple[Simulator, Controller]:
+    """The simulator and the controller of a run of ``st``, as :func:`simulate`
+    runs them (and ``prr-dyn export --controller ... --experiment``
+    records them, :mod:`prr_dyn.interop.controller_export`).
+
+    Parameters
+    ----------
+    st : Setup
+        Mechanism, experiment, reference, plant and Δt (s).
+    controller : str
+        A registry name (:data:`prr_dyn.control.registry.CONTROLLERS`).
+    sensors : SensorConfig, optional
+        Encoder quantization (m | rad), noise and seed; default
+        :class:`~prr_dyn.simulation.simulator.SensorConfig()`.
+    controller_options : dict, optional
+        The controller's options (SI units), over the experiment's
+        ``controllers:`` entry for ``controller``.
+    model_armature : array_like, shape (n,), optional
+        Reflected motor inertia the controller's model knows (kg | kg·m²);
+        default the plant's.
+
+    Returns
+    -------
+    (Simulator, Controller)
+        The simulator of ``st``'s plant at ``st.dt`` and a new controller
+        (:func:`prr_dyn.control.registry.make`), not yet reset.
+
+    Raises
+    ------
+    InputValueError
+        An unknown controller, an unknown option or an option with a bad value.
+    """
+    from prr_dyn.control import base, registry
+    from prr_dyn.simulation.simulator import Simulator
     sim = Simulator(st.mech, st.plant, sensors, dt=st.dt)
     arm = st.plant.armature if model_armature is None else np.asarray(model_armature, float)
     model = base.ControllerModel(st.mech, arm, resources=sim.res)
@@ -162,9 +207,66 @@ def simulate(experiment: str | Path | experiments.Experiment, controller: str = 
                                  st.reference)
     ctrl = registry.make(controller, ctx, **st.experiment.controller_options(controller,
                                                                            controller_options))
-    res = sim.run(ctrl, st.reference, progress=progress,
-                  label=f"{st.experiment.name} {controller}")
-    return Run(st, ctrl, res, metrics.compute(st.mech, res, st.reference, st.plant.force_limit))
+    return sim, ctrl
+
+
+def run_setup(experiment: str | Path | experiments.Experiment, controller: str, *,
+              set_options: list[str] | None = None, payload: bool = False, plant: str = "ideal",
+              variation: int = 0, mech: Mechanism | None = None) -> tuple[experiments.Setup, dict]:
+    """The setup and the controller options of ``prr-dyn run EXPERIMENT
+    --controller NAME [--set NAME=VALUE ...] [--payload] [--plant P]
+    [--plant-variation K]``: the experiment's ``controllers:`` entry for the
+    controller, the ``--set`` values over it, and the gains tuned on plant
+    profile ``plant`` when neither sets a gain
+    (:func:`prr_dyn.simulation.plants.tuned_options`). The one path of
+    ``prr-dyn run`` and ``prr-dyn export --controller ... --experiment``.
+
+    Parameters
+    ----------
+    experiment : str or Path or Experiment
+        A preset name, a shipped experiment file's name, the path of an
+        experiment file (YAML) or an experiment.
+    controller : str
+        A registry name.
+    set_options : list of str, optional
+        ``NAME=VALUE`` pairs (``--set``; VALUE a number or JSON, SI units).
+    payload : bool, optional
+        The experiment's payload variant.
+    plant : str, optional
+        Plant profile (:data:`prr_dyn.simulation.plants.PROFILES`); default ``"ideal"``.
+    variation : int, optional
+        Variation number (≥ 0) of the profile's random draws.
+    mech : Mechanism, optional
+        The experiment's mechanism, already loaded (default: loaded from
+        the experiment's model, as ``prr-dyn run`` does).
+
+    Returns
+    -------
+    (Setup, dict)
+        The setup (its plant the profile's) and the controller options.
+
+    Raises
+    ------
+    InputValueError
+        An unknown experiment, controller or plant profile, a negative
+        variation or a malformed ``--set`` pair (all before the setup's work).
+    ExperimentFileError
+        An experiment file that is missing or malformed.
+    """
+    from prr_dyn.control import registry
+    from prr_dyn.simulation import plants
+    exp = experiments.resolve(experiment)               # typed errors before any work
+    registry.factory(controller)
+    if plant not in plants.PROFILES:
+        raise InputValueError(f"--plant {plant!r}: unknown plant profile (known: "
+                              f"{', '.join(plants.profile_names())})")
+    if variation < 0:
+        raise InputValueError(f"--plant-variation must be >= 0, got {variation}")
+    options = _parse_options(set_options)               # a bad --set before the setup's work
+    st = experiments.setup(exp, payload=payload, mech=mech)
+    st.plant = plants.plant_profile(st, plant, variation)
+    # the gains tuned on that plant
+    return st, plants.tuned_options(plant, controller, exp.controller_options(controller, options))
 
 
 # --------------------------------------------------------------------------
@@ -357,23 +459,12 @@ def write_outputs(run: Run, out, *, animation: bool = True) -> dict:
 # --------------------------------------------------------------------------
 
 def _cli(args) -> int:
-    from prr_dyn.control import registry
-    from prr_dyn.simulation import plants
-    exp = experiments.resolve(args.experiment)          # typed errors before any work
-    registry.factory(args.controller)
-    if args.plant not in plants.PROFILES:
-        raise InputValueError(f"--plant {args.plant!r}: unknown plant profile (known: "
-                              f"{', '.join(plants.profile_names())})")
-    if args.plant_variation < 0:
-        raise InputValueError(f"--plant-variation must be >= 0, got {args.plant_variation}")
-    options = _parse_options(args.set)                  # a bad --set before the setup's work
     t0 = time.perf_counter()
-    st = experiments.setup(exp, payload=args.payload)
-    st.plant = plants.plant_profile(st, args.plant, args.plant_variation)
+    st, options = run_setup(args.experiment, args.controller, set_options=args.set, payload=args.payload,
+                            plant=args.plant, variation=args.plant_variation)
+    exp = st.experiment
     run = simulate(exp, args.controller, setup=st, progress=True,   # on stderr: --json keeps stdout clean
-                   controller_options=plants.tuned_options(   # the gains tuned on that plant
-                       args.plant, args.controller,
-                       exp.controller_options(args.controller, options)))
+                   controller_options=options)
     run.plant_profile = (args.plant, args.plant_variation)
     tag = "" if args.plant == "ideal" else f"-{args.plant}{args.plant_variation}"
     out = Path(args.out) if args.out else Path("runs") / (

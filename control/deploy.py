@@ -38,70 +38,12 @@ import numpy as np
 
 from prr_dyn.errors import InputValueError, PrrDynError
 
-__all__ = ["write_controller", "record_run", "TOLERANCE"]
+__all__ = ["write_controller", "build_and_check", "c_prefix", "TOLERANCE"]
 
 #: The harness's per-sample bound on the relative force difference: C and
 #: the Python reference differ by the order of floating-point operations
 #: only (generated C against numpy/LAPACK), ≤ 3e-14 measured.
 TOLERANCE = 1e-12
-
-
-class _Recorder:
-    """Wraps a controller in the Python loop: records (y_k, row_k, τ_k)."""
-
-    def __init__(self, inner, rows):
-        self.inner, self.rows, self.name, self.log = inner, rows, inner.name, []
-
-    def reset(self, t0, y0, ref0):
-        self.inner.reset(t0, y0, ref0)
-
-    def step(self, t, y, ref):
-        tau = self.inner.step(t, y, ref)
-        self.log.append((y.copy(), self.rows[ref.k], tau.copy()))
-        return tau
-
-    def diagnostics(self):
-        return {}
-
-
-def record_run(mech, controller: str, *, experiment: str | None = None, samples: int | None = None,
-               options=None):
-    """(law, params, x0, records (y, r, τ) per sample, closure warm start) of a
-    Python-reference run."""
-    import dataclasses
-
-    from prr_dyn.control import base, registry
-    from prr_dyn.simulation.simulator import PlantConfig, Simulator
-    from prr_dyn.thesis import experiments
-
-    from . import law_for, reference_rows
-    if experiment is not None:
-        st = experiments.setup(experiment, mech=mech)
-        ref, plant, exp = st.reference, st.plant, st.experiment
-    else:
-        from prr_dyn.simulation import trajectory
-        ref = trajectory.constant_reference(mech, mech.neutral[mech.idx_qa], 201)
-        plant, exp = PlantConfig.default(mech), None
-    if samples is not None and samples < len(ref):
-        hold = ref.ddq_hold[:samples]
-        ref = dataclasses.replace(ref, **{f: getattr(ref, f)[:samples] for f in
-                                          ("t", "q", "dq", "ddq", "x", "dx", "ddx", "Jp", "q_full")})
-        ref._ddq_hold = hold
-    sim = Simulator(mech, plant)
-
-    def make():
-        model = base.ControllerModel(mech, plant.armature, resources=sim.res)
-        ctx = base.ControllerContext(mech, model, sim.dt, plant.force_limit, exp, ref)
-        return registry.make(controller, ctx, **(options or {}))
-    ctrl = make()
-    law = law_for(ctrl)
-    if law is None:
-        raise InputValueError(f"controller {controller!r} has no compiled law to export")
-    rec = _Recorder(ctrl, reference_rows(ref))
-    sim.run(rec, ref, progress=False, compiled=False)
-    first = make()
-    first.reset(0.0, rec.log[0][0], ref.sample(0))
-    return law, law.params_of(first), law.state_of(first), rec.log, ref.q_full[0].copy()
 
 
 def _csv(path: Path, header, rows) -> None:
@@ -278,17 +220,59 @@ int main(int argc, char **argv) {{
 """
 
 
-def write_controller(mech, controller: str, out_dir, *, experiment: str | None = None,
-                     samples: int | None = None, options=None) -> dict:
-    """Write the deployable controller and its replay harness (module
-    docstring) into ``out_dir``; returns {kind: path}."""
+def c_prefix(mech, controller: str) -> str:
+    """The prefix of the exported C names: ``<model>_<controller>`` (e.g. ``prr_as``)."""
+    from prr_dyn.symbolic import codegen
+    return f"{codegen.c_prefix(mech)}_{re.sub(r'[^0-9A-Za-z_]', '_', controller)}"
+
+
+def write_controller(law, mech, controller: str, out_dir, *, params, x0, q_guess, records,
+                     recorded: str = "", tolerance: float = TOLERANCE) -> dict:
+    """Write the deployable controller of ``law`` and its replay harness
+    (module docstring) into ``out_dir``.
+
+    Parameters
+    ----------
+    law : Law
+        The compiled sample law (:func:`prr_dyn.control.laws.law_for`).
+    mech : Mechanism
+        The mechanism the law controls.
+    controller : str
+        The controller's registry name (in the C names and the header).
+    out_dir : str or Path
+        Output directory (created).
+    params : array_like, shape (law.params.size,)
+        The law's parameters (SI units, the header's layout p).
+    x0 : array_like, shape (law.state.size,)
+        The state after ``reset`` at the first reading of ``records``.
+    q_guess : array_like, shape (nv,)
+        Warm start of the reset's closure solve (m | rad).
+    records : sequence of (y, r, tau)
+        Per sample the reading (m | rad), the reference row (the header's
+        layout r) and the force the law commanded (N | N·m).
+    recorded : str, optional
+        What the records are (one phrase, for the README).
+    tolerance : float, optional
+        The harness's bound on the per-sample relative force difference
+        (and on the relative error of the initial state).
+
+    Returns
+    -------
+    dict
+        kind → path of every file written.
+
+    Raises
+    ------
+    InputValueError
+        ``out_dir`` exists and is not a directory.
+    PrrDynError
+        A file cannot be written.
+    """
     from prr_dyn.symbolic import codegen
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise InputValueError(f"--out {out}: exists and is not a directory")
-    law, params, x0, log, q_guess = record_run(mech, controller, experiment=experiment,
-                                               samples=samples, options=options)
-    prefix = f"{codegen.c_prefix(mech)}_{re.sub(r'[^0-9A-Za-z_]', '_', controller)}"
+    prefix = c_prefix(mech, controller)
     fname = f"{prefix}_law"
     iname = f"{prefix}_init"
     fns = {"step": codegen.renamed(law.function, fname), "init": codegen.renamed(law.init, iname)}
@@ -305,14 +289,14 @@ def write_controller(mech, controller: str, out_dir, *, experiment: str | None =
         paths["c"] = out / f"{prefix}_controller.c"
         paths["c"].write_text(_source(prefix, fname, iname))
         paths["harness"] = out / "harness.c"
-        paths["harness"].write_text(_harness(prefix, TOLERANCE))
+        paths["harness"].write_text(_harness(prefix, tolerance))
         _csv(out / "params.csv", _names(law.params), [params])
         _csv(out / "x0.csv", _names(law.state), [x0])
         _csv(out / "q_guess.csv", [f"q_guess[{i}]" for i in range(len(q_guess))], [q_guess])
         ref_names = [f"r_{c}" for c in _names(law.ref)]
         _csv(out / "run.csv", [f"y[{i}]" for i in range(mech.n)] + ref_names
              + [f"tau[{i}]" for i in range(mech.n)],
-             [np.concatenate([y, r, tau]) for y, r, tau in log])
+             [np.concatenate([y, r, tau]) for y, r, tau in records])
         paths.update(params=out / "params.csv", x0=out / "x0.csv", q_guess=out / "q_guess.csv",
                      run=out / "run.csv")
         srcs = " ".join(["harness.c", f"{prefix}_controller.c", *(p.name for p in sources.values())])
@@ -324,10 +308,9 @@ def write_controller(mech, controller: str, out_dir, *, experiment: str | None =
             f"# `{controller}` controller of `{mech.name}` as C\n\n"
             f"`{prefix}_controller.h` documents the call and the layouts (state, reference, "
             f"parameters, log) with units. `make check` builds `harness` and replays `run.csv` "
-            f"({len(log)} samples of the Python reference, "
-            f"{'experiment ' + experiment if experiment else 'holding the neutral pose'}): "
+            f"({len(records)} samples{': ' + recorded if recorded else ''}): "
             f"it prints the largest per-sample relative force difference and exits 0 iff it is "
-            f"<= {TOLERANCE:g}.\n")
+            f"<= {tolerance:g}.\n")
     except OSError as exc:
         raise PrrDynError(f"cannot write the controller export into {out}: {exc.strerror or exc}") from None
     return paths
@@ -349,42 +332,3 @@ def build_and_check(out_dir) -> tuple[int, str]:
     r = subprocess.run([str(exe), str(out)], capture_output=True, text=True, timeout=600,
                        env=dict(os.environ))
     return r.returncode, r.stdout + r.stderr
-
-
-def extend_export_parser(parser) -> None:
-    """Add ``--controller NAME [--experiment PRESET] [--samples N] [--check]`` to
-    ``prr-dyn export``: with ``--controller`` it writes the deployable
-    controller (:func:`write_controller`) instead of the model export."""
-    parser.add_argument("--controller", default=None,
-                        help="write the C of this controller's sample law and a replay harness")
-    parser.add_argument("--experiment", default=None,
-                        help="preset whose reference and gains the recorded run uses "
-                             "(default ch5-line for prr, else holding the neutral pose)")
-    parser.add_argument("--samples", type=int, default=None, help="samples of the recorded run")
-    parser.add_argument("--check", action="store_true",
-                        help="compile the harness and replay the run (exit 1 if it does not match)")
-    model_export = parser.get_default("func")
-
-    def run(args):
-        if args.controller is None:
-            if args.check or args.experiment or args.samples is not None:
-                raise InputValueError("--check, --experiment and --samples need --controller NAME")
-            return model_export(args)
-        if args.compile:
-            raise InputValueError("--compile builds the model library; with --controller use --check")
-        from prr_dyn.control import registry
-        from prr_dyn.model.mechanism import load
-        registry.factory(args.controller)          # typed errors before the load and the recorded run
-        if args.samples is not None and args.samples < 2:
-            raise InputValueError(f"--samples must be at least 2, got {args.samples}")
-        mech = load(args.model, args.yaml, allow_outside_limits=args.allow_outside_limits)
-        exp = args.experiment or ("ch5-line" if mech.name == "prr" else None)
-        paths = write_controller(mech, args.controller, args.out, experiment=exp, samples=args.samples)
-        for kind, p in paths.items():
-            print(f"{kind:9s} {p}")
-        if args.check:
-            status, text = build_and_check(args.out)
-            print(text.strip())
-            return 0 if status == 0 else 1
-        return 0
-    parser.set_defaults(func=run)
