@@ -3,9 +3,11 @@ compiled by the test and replayed against the recorded closed-loop run."""
 from __future__ import annotations
 
 import ctypes
+import os
 import re
 import shutil
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -47,14 +49,16 @@ def test_exported_as_controller_replays_the_recorded_run(tmp_path, capsys):
     without heap allocation or CasADi runtime, compiled here and driven
     through its two entry points: from the recorded run's first reading its
     init gives the recorded reset state, and sample by sample its step
-    gives the recorded forces (the simulator's closed loop, 120 samples).
-    Tolerance 1e-10 of the largest force (and of each state entry, with a
-    1e-15 floor for entries that are round-off of 0): the C evaluates the
-    expressions of the law that made the run in another order (the compiler's,
-    CasADi's symbolic 3×3 solves against the compiled library's); the
-    estimator's solve has condition ≲ 1e3, so the difference is ≲ 1e3·1e2
-    eps ≈ 2e-11. The same comparison with one gain changed by 1e-6 relative
-    fails, so the comparison is sharp enough to see a wrong parameter."""
+    gives the recorded forces (the compiled law in the simulator's closed
+    loop, ch5-line, 120 samples). Tolerance 1e-10 of the largest force (and
+    of each state entry, with a 1e-15 floor for entries that are round-off
+    of 0): this library is built by the test with its own flags, which may
+    round differently from the loop's library (a compiler that contracts
+    a*b + c into a fused multiply-add in one build only); the estimator's
+    solve has condition ≲ 1e3, so such a difference is ≲ 1e3·1e2 eps ≈ 2e-11
+    (0 measured with the system compiler). The same comparison with one gain
+    changed by 1e-6 relative fails, so the comparison is sharp enough to see
+    a wrong parameter."""
     out = tmp_path / "as"
     assert cli.main(["export", "prr", "--controller", "as", "--out", str(out), "--samples", "120"]) == 0
     sources = [p.read_text() for p in out.glob("*.c")]
@@ -114,3 +118,86 @@ def test_exported_as_controller_replays_the_recorded_run(tmp_path, capsys):
 def test_export_unknown_controller_is_a_typed_error(tmp_path, capsys):
     assert cli.main(["export", "prr", "--controller", "nope", "--out", str(tmp_path / "x")]) == 2
     assert "unknown controller 'nope'" in capsys.readouterr().err
+
+
+#: A short P-R-R experiment file: the start of ch5-line's move (generic
+#: Newton IK), with a controllers: entry for pid.
+PRR_EXPERIMENT = """\
+name: prr-export-short
+title: the start of a short P-R-R move
+model: prr
+units: {length: mm, angle: deg}
+coordinates: [x, y, rz]
+vertices:
+  - [0, 0, 44.33]
+  - [5, 3, 45.03]
+limits: {v_max: 0.261, a_max: 124}
+duration: 0.05
+controllers:
+  pid: {bandwidth: 90}
+"""
+
+
+def _export(tmp_path, name, *extra):
+    out = tmp_path / name
+    status = cli.main(["export", "prr", "--controller", "pid", "--out", str(out), "--samples", "40", *extra])
+    return status, out
+
+
+def test_export_uses_the_experiment_files_options_and_set(tmp_path, capsys):
+    """The exported law has the gains ``prr-dyn run FILE --controller pid
+    [--set ...]`` uses: the file's controllers: entry (ω = 90 rad/s), then
+    --set over it (ω = 150 rad/s). The pid rule K_p = 3 m̂ ω², K_i = m̂ ω³,
+    K_d = 3 m̂ ω with m̂ fixed by the setup, so the ratios of the two exports'
+    gains are (150/90)², (150/90)³, 150/90 to rounding (1e-12 relative;
+    ignoring the file's entry would give the ratios of 150 to the default
+    247.1 rad/s, ignoring --set 1). The file is given as a path; the
+    harness replays the run through the C and passes (exit 0)."""
+    exp = tmp_path / "prr-short.yaml"
+    exp.write_text(PRR_EXPERIMENT)
+    status, base = _export(tmp_path, "file", "--experiment", str(exp))
+    assert status == 0
+    status, tuned = _export(tmp_path, "set", "--experiment", str(exp), "--set", "bandwidth=150", "--check")
+    assert status == 0, capsys.readouterr()
+    text = capsys.readouterr().out
+    assert "max_relative_error" in text and "options bandwidth=150" in text
+    assert "options bandwidth=150" in (tuned / "README.md").read_text()
+    names = (base / "params.csv").read_text().splitlines()[0].split(",")
+    p0, p1 = _csv(base / "params.csv")[0], _csv(tuned / "params.csv")[0]
+
+    def gain(p, k):
+        return np.array([p[names.index(f"{k}[{i}]")] for i in range(3)])
+
+    r = 150 / 90
+    for k, power in (("kp", 2), ("ki", 3), ("kd", 1)):
+        np.testing.assert_allclose(gain(p1, k) / gain(p0, k), r ** power, rtol=1e-12, err_msg=k)
+    # every other parameter (dt, force limits) is the same
+    other = [i for i, nm in enumerate(names) if not nm.startswith(("kp", "ki", "kd"))]
+    np.testing.assert_array_equal(p0[other], p1[other])
+    assert _csv(tuned / "run.csv").shape[0] == 40
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--experiment", "no-such-experiment"], "InputValueError: unknown experiment 'no-such-experiment'"),
+    (["--experiment", "stewart-6dof"], "InputValueError: experiment 'stewart-6dof' runs on model 'stewart'"),
+    (["--experiment", "ch5-line", "--set", "no_such_gain=1"], "InputValueError: controller 'pid': bad options"),
+    (["--set", "bandwidth"], "InputValueError: --set expects NAME=VALUE"),
+])
+def test_export_bad_experiment_or_option_is_exit_2_with_one_line(tmp_path, capsys, args, message):
+    status, out = _export(tmp_path, "bad", *args)
+    err = capsys.readouterr().err
+    assert status == 2 and err.count("\n") == 1 and err.startswith("prr-dyn: error: "), err
+    assert message in err, err
+    assert not out.exists()
+
+
+@pytest.mark.skipif(os.environ.get("PRR_DYN_STEWART_EXPORT") != "1",
+                    reason="about 1-2 min: set PRR_DYN_STEWART_EXPORT=1 (scripts/check_controller_export.py)")
+def test_stewart_as_export_checks_by_name_and_path():
+    """The done criterion on the Gough-Stewart platform: ``prr-dyn export
+    stewart --controller as --experiment stewart-6dof --check`` exits 0,
+    with the experiment named and given as a path."""
+    import sys
+    script = Path(__file__).resolve().parents[1] / "scripts" / "check_controller_export.py"
+    r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=1800)
+    assert r.returncode == 0, r.stdout + r.stderr
