@@ -36,11 +36,19 @@ from __future__ import annotations
 import os
 import re
 import subprocess
+from collections.abc import Iterable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from prr_dyn.errors import InputValueError, PrrDynError
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from prr_dyn.control.laws.common import Law
+    from prr_dyn.model.mechanism import Mechanism
 
 __all__ = ["write_controller", "build_and_check", "c_prefix", "TOLERANCE"]
 
@@ -58,21 +66,21 @@ __all__ = ["write_controller", "build_and_check", "c_prefix", "TOLERANCE"]
 TOLERANCE = 1e-12
 
 
-def _csv(path: Path, header, rows) -> None:
+def _csv(path: Path, header: Sequence[str], rows: Iterable[ArrayLike]) -> None:
     with open(path, "w") as fh:
         fh.write(",".join(header) + "\n")
         for row in rows:
-            fh.write(",".join(f"{v:.17g}" for v in row) + "\n")
+            fh.write(",".join(f"{v:.17g}" for v in np.asarray(row, float).ravel()) + "\n")
 
 
-def _names(layout) -> list:
-    out = []
+def _names(layout: Any) -> list[str]:
+    out: list[str] = []
     for b in layout.blocks:
         out += [b.name] if b.size == 1 else [f"{b.name}[{i}]" for i in range(b.size)]
     return out
 
 
-def _header(prefix, name, law, mech, sizes) -> str:
+def _header(prefix: str, name: str, law: Law, mech: Mechanism, sizes: dict[str, int]) -> str:
     n = mech.n
     doc = "\n".join([
         f"/* {prefix}_controller.h: the '{name}' controller of {mech.name}, one sample per call.",
@@ -120,7 +128,7 @@ int {prefix}_controller_step(const double *x, const double *y, const double *r, 
 """
 
 
-def _source(prefix, fname, iname) -> str:
+def _source(prefix: str, fname: str, iname: str) -> str:
     P = prefix.upper()
     return f"""/* {prefix}_controller.c: static work arrays around the generated law. */
 #include "{prefix}_law.h"
@@ -151,7 +159,7 @@ int {prefix}_controller_init(const double *y0, const double *r0, const double *p
 """
 
 
-def _harness(prefix, tol) -> str:
+def _harness(prefix: str, tol: float) -> str:
     P = prefix.upper()
     return f"""/* harness.c: replay run.csv through {prefix}_controller_step and compare tau. */
 #include <math.h>
@@ -232,14 +240,15 @@ int main(int argc, char **argv) {{
 """
 
 
-def c_prefix(mech, controller: str) -> str:
+def c_prefix(mech: Mechanism, controller: str) -> str:
     """The prefix of the exported C names: ``<model>_<controller>`` (e.g. ``prr_as``)."""
     from prr_dyn.symbolic import codegen
     return f"{codegen.c_prefix(mech)}_{re.sub(r'[^0-9A-Za-z_]', '_', controller)}"
 
 
-def write_controller(law, mech, controller: str, out_dir, *, params, x0, q_guess, records,
-                     recorded: str = "", tolerance: float = TOLERANCE) -> dict:
+def write_controller(law: Law, mech: Mechanism, controller: str, out_dir: str | Path, *, params: ArrayLike,
+                     x0: ArrayLike, q_guess: ArrayLike, records: Sequence[tuple[ArrayLike, ArrayLike, ArrayLike]],
+                     recorded: str = "", tolerance: float = TOLERANCE) -> dict[str, Path]:
     """Write the deployable controller of ``law`` and its replay harness
     (module docstring) into ``out_dir``.
 
@@ -304,7 +313,8 @@ def write_controller(law, mech, controller: str, out_dir, *, params, x0, q_guess
         paths["harness"].write_text(_harness(prefix, tolerance))
         _csv(out / "params.csv", _names(law.params), [params])
         _csv(out / "x0.csv", _names(law.state), [x0])
-        _csv(out / "q_guess.csv", [f"q_guess[{i}]" for i in range(len(q_guess))], [q_guess])
+        guess = np.asarray(q_guess, float).ravel()
+        _csv(out / "q_guess.csv", [f"q_guess[{i}]" for i in range(guess.size)], [guess])
         ref_names = [f"r_{c}" for c in _names(law.ref)]
         _csv(out / "run.csv", [f"y[{i}]" for i in range(mech.n)] + ref_names
              + [f"tau[{i}]" for i in range(mech.n)],
@@ -328,7 +338,7 @@ def write_controller(law, mech, controller: str, out_dir, *, params, x0, q_guess
     return paths
 
 
-def build_and_check(out_dir) -> tuple[int, str]:
+def build_and_check(out_dir: str | Path) -> tuple[int, str]:
     """Compile the harness with the system compiler and run it: (exit status, stdout)."""
     from prr_dyn.symbolic.build import find_compiler
     cc = find_compiler()

@@ -25,9 +25,10 @@ generation below it, in the control layer, takes the recorded run as data.
 """
 from __future__ import annotations
 
+import argparse
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -35,6 +36,9 @@ from prr_dyn.control import deploy
 from prr_dyn.errors import InputValueError
 from prr_dyn.simulation import experiment as experiments
 from prr_dyn.simulation import runner
+
+if TYPE_CHECKING:
+    from prr_dyn.model.mechanism import Mechanism
 
 __all__ = ["Recording", "record", "export_controller", "extend_export_parser", "HOLD_DURATION",
            "DEFAULT_EXPERIMENTS"]
@@ -80,7 +84,7 @@ class Recording:
         return f"the compiled law in the closed loop, {what}" + (f", options {opts}" if opts else "")
 
 
-def _model_files(model, yaml) -> tuple:
+def _model_files(model: str | Path | None, yaml: str | Path | None) -> tuple[Path, Path | None]:
     """(URDF, side file or None), resolved: a built-in name and its file are the same model."""
     from prr_dyn.model.mechanism import BUILTIN, builtin_path
     model = "prr" if model is None else model
@@ -91,7 +95,7 @@ def _model_files(model, yaml) -> tuple:
     return Path(model).resolve(), Path(yaml).resolve() if yaml else None
 
 
-def _check_model(model, yaml, exp: experiments.Experiment) -> None:
+def _check_model(model: str | Path, yaml: str | Path | None, exp: experiments.Experiment) -> None:
     """:class:`InputValueError` if MODEL (and ``--yaml``) are not the model the experiment runs on."""
     if _model_files(model, yaml) != _model_files(exp.model, exp.yaml):
         side = f" with {exp.yaml}" if exp.yaml else ""
@@ -100,7 +104,7 @@ def _check_model(model, yaml, exp: experiments.Experiment) -> None:
                               "the experiment names")
 
 
-def hold_experiment(mech, duration: float = HOLD_DURATION) -> experiments.Experiment:
+def hold_experiment(mech: Mechanism, duration: float = HOLD_DURATION) -> experiments.Experiment:
     """An experiment that holds ``mech`` at its neutral pose for ``duration`` s
     (two equal vertices; no payload, the controllers' default options)."""
     from prr_dyn.model.kinematics import task_pose
@@ -111,8 +115,10 @@ def hold_experiment(mech, duration: float = HOLD_DURATION) -> experiments.Experi
         model=mech.name, source="hold")
 
 
-def record(model, controller: str, *, experiment=None, set_options: list[str] | None = None,
-           samples: int | None = None, yaml=None, allow_outside_limits: bool = False) -> Recording:
+def record(model: str | Path, controller: str, *,
+           experiment: str | Path | experiments.Experiment | None = None,
+           set_options: list[str] | None = None, samples: int | None = None, yaml: str | Path | None = None,
+           allow_outside_limits: bool = False) -> Recording:
     """Record the run of ``controller``'s compiled law (module docstring).
 
     Parameters
@@ -189,7 +195,8 @@ def record(model, controller: str, *, experiment=None, set_options: list[str] | 
                      records, st, options, ctrl)
 
 
-def export_controller(model, controller: str, out_dir, **kwargs: Any) -> tuple[Recording, dict]:
+def export_controller(model: str | Path, controller: str, out_dir: str | Path,
+                      **kwargs: Any) -> tuple[Recording, dict[str, Path]]:
     """:func:`record` the run (``kwargs``: its keywords) and write the C
     controller with it as the harness's replay into ``out_dir``
     (:func:`prr_dyn.control.deploy.write_controller`).
@@ -209,7 +216,7 @@ def export_controller(model, controller: str, out_dir, **kwargs: Any) -> tuple[R
     return rec, paths
 
 
-def extend_export_parser(parser) -> None:
+def extend_export_parser(parser: argparse.ArgumentParser) -> None:
     """Add ``--controller NAME [--experiment EXP] [--set NAME=VALUE ...]
     [--samples N] [--check]`` to ``prr-dyn export``: with ``--controller`` it
     writes the deployable controller (:func:`export_controller`) instead of
@@ -229,7 +236,7 @@ def extend_export_parser(parser) -> None:
                              "(exit 1 if it does not match the compiled law)")
     model_export = parser.get_default("func")
 
-    def run(args):
+    def run(args: argparse.Namespace) -> int:
         if args.controller is None:
             if args.check or args.experiment or args.samples is not None or args.set:
                 raise InputValueError("--check, --experiment, --set and --samples need --controller NAME")
