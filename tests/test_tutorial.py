@@ -39,6 +39,12 @@ def tutorial_cache() -> str:
     return os.path.join(base, "prr_dyn", "tutorial")
 
 
+def exp_as_bandwidth(directory: Path) -> float:
+    """The bandwidth (rad/s) step 7 wrote for ``as`` into the tutorial's experiment file."""
+    doc = __import__("yaml").safe_load((directory / "rpr3-triangle.yaml").read_text())
+    return doc["controllers"]["as"]["bandwidth"]
+
+
 def test_blocks_are_found():
     found = blocks(PAGE.read_text())
     langs = [lang for _, lang, _ in found]
@@ -65,6 +71,8 @@ def test_tutorial_runs(tmp_path, monkeypatch):
     # what the blocks made
     assert (tmp_path / "runs" / "as" / "metrics.json").is_file()
     assert (tmp_path / "rpr3_c" / "rpr3_dyn.h").is_file() and (tmp_path / "rpr3.xml").is_file()
+    # the exported A-S law carries the tuned bandwidth of the experiment file
+    assert f"options bandwidth={exp_as_bandwidth(tmp_path)}" in (tmp_path / "rpr3_as" / "README.md").read_text()
     exp = __import__("yaml").safe_load((tmp_path / "rpr3-triangle.yaml").read_text())
     assert set(exp["controllers"]) == {"pid", "ct", "sync", "as", "adaptive"}
     assert "<html" in (tmp_path / "rpr3-view.html").read_text()[:2000].lower()
