@@ -12,9 +12,11 @@ Prints per command the exit status, the wall time (s) and the harness's
 report (largest per-sample relative force difference and of the initial
 state); exit status 0 iff both commands exit 0.
 
-Too long for the test suite (about a minute per command on two cores, most
-of it the C compiler on the 2.3 MB law source); ``PRR_DYN_STEWART_EXPORT=1
-pytest tests/test_controller_export.py`` runs this script as a test.
+Too long for the test suite: 35-75 s per command on two cores shared with
+other work and a warm compile cache, most of it the C compiler on the
+2.3 MB law source (4 min for both in the test suite's cold private cache);
+``PRR_DYN_STEWART_EXPORT=1 pytest tests/test_controller_export.py -k stewart``
+runs this script as a test.
 """
 from __future__ import annotations
 

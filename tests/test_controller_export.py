@@ -192,7 +192,7 @@ def test_export_bad_experiment_or_option_is_exit_2_with_one_line(tmp_path, capsy
 
 
 @pytest.mark.skipif(os.environ.get("PRR_DYN_STEWART_EXPORT") != "1",
-                    reason="about 1-2 min: set PRR_DYN_STEWART_EXPORT=1 (scripts/check_controller_export.py)")
+                    reason="about 4 min: set PRR_DYN_STEWART_EXPORT=1 (scripts/check_controller_export.py)")
 def test_stewart_as_export_checks_by_name_and_path():
     """The done criterion on the Gough-Stewart platform: ``prr-dyn export
     stewart --controller as --experiment stewart-6dof --check`` exits 0,

@@ -61,7 +61,8 @@ class Recording:
     reference's first closed configuration); ``records`` per sample
     (reading y, reference row r, commanded force τ in N | N·m); ``setup``
     the run's :class:`~prr_dyn.simulation.experiment.Setup`; ``options``
-    the controller options it was made with; ``mech`` its mechanism."""
+    the controller options it was made with; ``controller`` the controller
+    object, left reset at the first reading; ``mech`` the mechanism."""
     law: Any
     params: np.ndarray
     x0: np.ndarray
@@ -177,21 +178,20 @@ def record(model: str | Path, controller: str, *,
                                   "does not set it")
         experiment = exp
     st, options = runner.run_setup(experiment, controller, set_options=set_options, mech=mech)
-    if samples is not None:
-        st.reference = st.reference.head(samples)
+    # the controller of the whole run (its context holds the whole reference), run on its head
     sim, ctrl = runner.prepare(st, controller, controller_options=options)
     law = law_for(ctrl)
     if law is None:
         raise InputValueError(f"controller {controller!r} has no compiled law to export: "
                               f"{unsupported(ctrl) or 'the law was not built'}")
-    res = sim.run(ctrl, st.reference, progress=True, compiled=True,
-                  label=f"{st.experiment.name} {controller}")
-    rows = reference_rows(st.reference)
+    ref = st.reference if samples is None else st.reference.head(samples)
+    res = sim.run(ctrl, ref, progress=True, compiled=True, label=f"{st.experiment.name} {controller}")
+    rows = reference_rows(ref)
     records = [(res.y[k].copy(), rows[k], res.tau_cmd[k].copy()) for k in range(len(res.t))]
     # the state after reset at the first reading, as the loop formed it (reset again:
     # the run left the controller at its final state)
-    ctrl.reset(res.t[0], res.y[0].copy(), st.reference.sample(0))
-    return Recording(law, law.params_of(ctrl), law.state_of(ctrl), st.reference.q_full[0].copy(),
+    ctrl.reset(res.t[0], res.y[0].copy(), ref.sample(0))
+    return Recording(law, law.params_of(ctrl), law.state_of(ctrl), ref.q_full[0].copy(),
                      records, st, options, ctrl)
 
 

@@ -233,6 +233,11 @@ def export_cases(draw, quick: bool = False) -> Case:
     elif kind == 2:
         argv = ("export", *model, "--controller", draw(st.sampled_from(CONTROLLERS)), "--out", "{dir}/c",
                 "--samples", draw(st.sampled_from(("50", "1", "x"))))
+        if len(model) == 1 and draw(st.booleans()):      # the run of a mutated experiment file, --set
+            files, _ = draw(experiment_file())
+            argv += ("--experiment", "{dir}/exp.yaml")
+            for value in draw(st.lists(st.sampled_from(SET_VALUES), max_size=2)):
+                argv += ("--set", value)
     else:
         argv = ("export", *model) + draw(st.sampled_from((("--check",), ("--compile",), ("--samples", "5"),
                                                           ("--experiment", "ch5-line"))))
