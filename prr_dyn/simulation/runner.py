@@ -199,7 +199,7 @@ def prepare(st: experiments.Setup, controller: str, *, sensors: SensorConfig | N
     InputValueError
         An unknown controller, an unknown option or an option with a bad value.
     """
-    from prr_dyn.control import base, registry
+    from prr_dyn.control import registry
     from prr_dyn.simulation.simulator import Simulator
     sim = Simulator(st.mech, st.plant, sensors, dt=st.dt)
     arm = st.plant.armature if model_armature is None else np.asarray(model_armature, float)
