@@ -138,3 +138,11 @@ class SweepSpecError(InputValueError):
 class SchedulerUnreachable(PrrDynError):
     """The Dask scheduler of a sweep cannot be reached within the connect
     timeout (the message names the address and the timeout)."""
+
+
+class ControllerScopeError(PrrDynError):
+    """A controller's design does not cover this mechanism or experiment:
+    an assumption of its mathematics fails (e.g. the convex synchronized
+    design of thesis ch. 6 needs as many drives as task coordinates, a task
+    Jacobian of full rank and a path that translates the task frame); the
+    message names the assumption and the numbers that break it."""

@@ -14,8 +14,9 @@ import argparse
 
 import numpy as np
 
-from prr_dyn.control.convex import design, robustness
+from prr_dyn.control.convex import design
 from prr_dyn.simulation.config import SensorConfig
+from prr_dyn.simulation.cs_report import box_runs
 from prr_dyn.thesis import experiments
 
 
@@ -23,7 +24,7 @@ def kappa_max(st, lo=0.0, hi=2.0, steps=10) -> float:
     """The largest κ in [lo, hi] (bisection) for which the design's LP is feasible."""
     for _ in range(steps):
         mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if design.design(st, kappa=mid).lp.feasible else (lo, mid)
+        lo, hi = (mid, hi) if design.design(st, kappa=mid, sensors=SensorConfig()).lp.feasible else (lo, mid)
     return lo
 
 
@@ -36,7 +37,7 @@ def main(argv=None) -> int:
     print(f"largest feasible kappa with the design's samples: {kappa_max(st):.3f}")
     seeds = list(range(a.seeds))
     for kappa in a.kappa:
-        d = design.design(st, kappa=kappa)
+        d = design.design(st, kappa=kappa, sensors=SensorConfig())
         if not d.lp.feasible:
             print(f"\nkappa {kappa:g}: {d.lp.message()}")
             continue
@@ -44,8 +45,8 @@ def main(argv=None) -> int:
         E = np.linalg.norm(P.case_errors(d.combination.closed_loop, st.mech.n), axis=2)
         lin = dict(zip(P.signal_names, 100.0 * E.max(axis=1) / P.translation, strict=True))
         opts = {"kappa": kappa}
-        exact = robustness.box_runs(st, problem=P, sensors=SensorConfig.exact(), design_options=opts)
-        noisy = robustness.box_runs(st, problem=P, seeds=seeds, design_options=opts)
+        exact = box_runs(st, problem=P, sensors=SensorConfig.exact(), design_options=opts)
+        noisy = box_runs(st, problem=P, seeds=seeds, design_options=opts)
         print(f"\nkappa {kappa:g}: {d.lp.message()}\n")
         print("| plant | PPA lin. (%) | PPA run, exact encoders (%) | PPA run mean / max (%) | "
               f"PPA missed (of {len(seeds)}) | ST run max (µm) | ST missed |")

@@ -7,7 +7,7 @@ import pytest
 from prr_dyn.control.convex import design, samples, specs, sync_error, youla
 from prr_dyn.control.convex.statespace import DiscreteStateSpace, parallel
 from prr_dyn.errors import InputValueError, SingularConfiguration
-from prr_dyn.thesis import experiments, prr
+from prr_dyn.thesis import ch6_inputs, experiments, prr
 
 N = 3
 #: Frequencies (rad/s) at which closed loops are compared: 0.1 to 10⁴,
@@ -51,7 +51,7 @@ def cs_run(setup):
 def test_rho_from_inverse_kinematics_and_S(prr):
     geom = prr_module_geometry(prr)
     start, end = experiments.get("ch6-step").vertices[[0, -1]]
-    rho = sync_error.joint_travel(geom, start, end)
+    rho = ch6_inputs.joint_travel(geom, start, end)
     # the 270° guide moves by exactly −30 mm under a 30 mm y-translation
     assert rho[1] == pytest.approx(-0.03, abs=1e-12)
     S = sync_error.synchronization_matrix(rho)

@@ -126,12 +126,16 @@ def test_multimodel_lp_meets_what_jensen_cannot():
 
 def test_multimodel_lp_infeasibility_is_certified():
     """‖(4λ₁ − 1, 1)‖ ≥ 1 > 0.5 for every λ: the cut LP is infeasible and
-    names PPA; bad shapes are refused."""
+    names PPA; bad shapes are refused (errors of another number of samples
+    than the bounds', T* of another number of controllers; any number d >= 1
+    of task rows is a shape: the positional task coordinates of a mechanism)."""
     from prr_dyn.control.convex import multimodel
     errors, T, b, spec = _two_sample_problem(0.5)
     res = multimodel.solve(errors, T, b, spec, 1.0)
     assert not res.feasible and res.lam is None and "PPA" in res.conflict
     with pytest.raises(InputValueError):
-        multimodel.solve(errors[:, :, :, :1], T, b, spec, 1.0)
+        multimodel.solve(errors[:, :, :-1, :], T, b, spec, 1.0)
+    with pytest.raises(InputValueError):
+        multimodel.solve(errors[..., :0], T, b, spec, 1.0)
     with pytest.raises(InputValueError):
         multimodel.solve(errors, T[:1], b, spec, 1.0)

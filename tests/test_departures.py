@@ -8,7 +8,7 @@ import numpy as np
 from prr_dyn.control import pid
 from prr_dyn.control.convex import design, sync_error
 from prr_dyn.control.convex.samples import SampleController
-from prr_dyn.thesis import experiments
+from prr_dyn.thesis import ch6_inputs, experiments
 from prr_dyn.thesis import prr as prr_module
 
 #: Printed gains. Ch. 4-5 PID (Table 5.1, §4.4.1): K_p = 1.8 "N",
@@ -58,7 +58,7 @@ def test_printed_ch6_gains_in_si_take_minutes_to_settle(prr):
     the design settle in milliseconds."""
     geom = prr_module.geometry(prr)
     start, end = experiments.get("ch6-step").vertices[[0, -1]]
-    S = sync_error.synchronization_matrix(sync_error.joint_travel(geom, start, end))
+    S = sync_error.synchronization_matrix(ch6_inputs.joint_travel(geom, start, end))
     coupling = sync_error.coupling_matrix(S, sync_error.SIGMA_THESIS)
     for k, (kp, kd) in enumerate(PRINTED_PD):
         poles = SampleController(f"printed H{k + 1}", kp, kd, coupling).closed_loop().poles()

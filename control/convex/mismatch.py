@@ -14,8 +14,11 @@ workspace and a :class:`ParameterBox` of plant parameters, and
 M* = max(1 − L, U − 1) (6.84), so that the robustness specification is
 ‖T*‖∞ ≤ 1/M* (6.85). :mod:`.specs` uses both.
 
-All model queries run on the compiled functions of
-:func:`prr_dyn.simulation.simulator.resources` (SI units: kg, m, N).
+All model queries run on the compiled functions of the mechanism (those
+of :class:`~prr_dyn.control.base.ControllerModel`; SI units: kg, m, N). A
+plant here is what the perturbation depends on, its π, drive inertia and
+damping (:class:`PlantParameters`; a
+:class:`~prr_dyn.simulation.config.PlantConfig` has the same fields).
 """
 from __future__ import annotations
 
@@ -26,23 +29,26 @@ import numpy as np
 
 from prr_dyn.errors import InputValueError
 
-__all__ = ["Dynamics", "perturbation_signal", "ParameterBox", "MismatchBound", "workspace_poses",
-           "mismatch_bound", "box_plants", "run_mismatch"]
+from ..base import ControllerModel
+
+__all__ = ["Dynamics", "PlantParameters", "perturbation_signal", "perturbation_signals", "ParameterBox",
+           "MismatchBound", "workspace_poses", "mismatch_bound", "box_plants", "run_mismatch"]
 
 
 # --------------------------------------------------------------------------
-# model queries on the compiled functions of prr_dyn.simulation.simulator
+# model queries on the compiled functions of the mechanism
 # --------------------------------------------------------------------------
 
 class Dynamics:
     """H(q; π), C(q, q̇; π)q̇ + G(q; π) of a mechanism for any π, from the
     compiled Slotine-Li regressor Y (Y π = H u̇ + C(q, q̇)u + G), at closed
-    configurations q (nv,). Inertias exclude the armature (added by callers)."""
+    configurations q (nv,). Inertias exclude the armature (added by callers).
+    ``res``: the mechanism's compiled functions (default those of its
+    :class:`~prr_dyn.control.base.ControllerModel`)."""
 
-    def __init__(self, mech):
-        from prr_dyn.simulation.simulator import resources
+    def __init__(self, mech, res=None):
         self.mech = mech
-        self.res = resources(mech)
+        self.res = res if res is not None else ControllerModel(mech, mech.drive_armature).res
         self.Y = self.res.compiled.Y_slotine_li
         self.n = mech.n
 
@@ -67,27 +73,63 @@ class Dynamics:
         return np.array(self.Y(q_full, dq_a, dq_a, z), float) @ pi
 
 
+@dataclass(frozen=True)
+class PlantParameters:
+    """The plant as the perturbation ς sees it: π (n_π,), drive inertia
+    ``armature`` (n,) kg | kg m², viscous ``damping`` (n,) N s/m | N m s/rad."""
+    pi: np.ndarray
+    armature: np.ndarray
+    damping: np.ndarray
+
+    @classmethod
+    def default(cls, mech, *, pi=None, armature=None) -> PlantParameters:
+        """The URDF's π, the declared drives' inertia and viscous friction
+        (the defaults of :meth:`~prr_dyn.simulation.config.PlantConfig.default`)."""
+        from prr_dyn.identification.parameters import _pi0
+        return cls(_pi0(mech.model) if pi is None else np.asarray(pi, float),
+                   mech.drive_armature.copy() if armature is None else np.asarray(armature, float),
+                   np.asarray(mech.drive_friction.viscous, float).copy())
+
+
 def perturbation_signal(mech, reference, plant, model_pi=None, model_armature=None,
-                        feedforward=None) -> np.ndarray:
-    """ς(t_k) (N, n) along ``reference`` (module docstring): plant =
-    :class:`prr_dyn.simulation.simulator.PlantConfig`; model: π (default the URDF's)
-    and armature (default the plant's, the datasheet value); ``feedforward``
-    (N, n) the q̈^d the controller feeds forward (default ``reference.ddq``;
-    the 1 kHz loop feeds the held-interval mean ``reference.ddq_hold``)."""
+                        feedforward=None, dyn=None) -> np.ndarray:
+    """ς(t_k) (N, n) along ``reference`` (module docstring): ``plant`` has
+    ``pi``, ``armature``, ``damping`` (:class:`PlantParameters` or a
+    PlantConfig); model: π (default the URDF's) and armature (default the
+    plant's, the datasheet value); ``feedforward`` (N, n) the q̈^d the
+    controller feeds forward (default ``reference.ddq``; the 1 kHz loop
+    feeds the held-interval mean ``reference.ddq_hold``); ``dyn`` a
+    :class:`Dynamics` of ``mech`` to reuse."""
+    return perturbation_signals(mech, reference, [(plant, feedforward)], model_pi, model_armature,
+                                dyn)[0]
+
+
+def perturbation_signals(mech, reference, cases, model_pi=None, model_armature=None,
+                         dyn=None) -> list:
+    """[ς (N, n)] of :func:`perturbation_signal` for each (plant,
+    feedforward) of ``cases``, in one pass over the reference (the model
+    regressors at each sample are shared by every case)."""
     from prr_dyn.identification.parameters import _pi0
-    dyn = Dynamics(mech)
+    dyn = dyn or Dynamics(mech)
     pi_m = _pi0(mech.model) if model_pi is None else np.asarray(model_pi, float)
-    arm_m = plant.armature if model_armature is None else np.asarray(model_armature, float)
-    out = np.zeros_like(reference.q)
-    acc = reference.ddq if feedforward is None else np.asarray(feedforward, float)
+    outs = [np.zeros_like(reference.q) for _ in cases]
+    accs = [reference.ddq if ff is None else np.asarray(ff, float) for _, ff in cases]
+    arms = [plant.armature if model_armature is None else np.asarray(model_armature, float)
+            for plant, _ in cases]
     for k in range(len(reference)):
-        qf, dq, ddq = reference.q_full[k], reference.dq[k], acc[k]
+        qf, dq = reference.q_full[k], reference.dq[k]
         Yh = dyn.inertia_regressors(qf)
-        Hp = np.einsum("ijk,k->ji", Yh, plant.pi) + np.diag(plant.armature)
-        Hm = np.einsum("ijk,k->ji", Yh, pi_m) + np.diag(arm_m)
-        eta = dyn.bias(qf, dq, plant.pi) - dyn.bias(qf, dq, pi_m) + plant.damping * dq
-        out[k] = np.linalg.solve(Hp, Hm @ ddq - eta) - ddq
-    return out
+        z = np.zeros(dyn.n)
+        Yb = np.array(dyn.Y(qf, dq, dq, z), float)
+        b_m = Yb @ pi_m
+        H_m0 = np.einsum("ijk,k->ji", Yh, pi_m)
+        for (plant, _), acc, arm_m, out in zip(cases, accs, arms, outs, strict=True):
+            ddq = acc[k]
+            Hp = np.einsum("ijk,k->ji", Yh, plant.pi) + np.diag(plant.armature)
+            Hm = H_m0 + np.diag(arm_m)
+            eta = Yb @ plant.pi - b_m + plant.damping * dq
+            out[k] = np.linalg.solve(Hp, Hm @ ddq - eta) - ddq
+    return outs
 
 
 # --------------------------------------------------------------------------
@@ -126,6 +168,16 @@ class ParameterBox:
                                             self.armature_factor):
             yield np.array([a, b, c]), f
 
+    def parameter_set(self, mech):
+        """θ → π: the thesis set (:func:`prr_dyn.identification.parameters.thesis_set`)."""
+        from prr_dyn.identification.parameters import thesis_set
+        return thesis_set(mech)
+
+    def describe(self) -> dict:
+        return {"parameters": {k: [float(x) for x in getattr(self, k)]
+                               for k in ("m_platform", "m_link", "m_bracket")},
+                "units": ["kg"] * 3, "armature_factor": [float(x) for x in self.armature_factor]}
+
 
 @dataclass(frozen=True)
 class MismatchBound:
@@ -150,40 +202,47 @@ def workspace_poses(n_xy: int = 5, n_phi: int = 3):
     return [np.array([x, y, p]) for x in xs for y in xs for p in ph]
 
 
-def mismatch_bound(mech, box: ParameterBox | None = None, poses=None, model_pi=None,
-                   model_armature=None) -> MismatchBound:
-    """L, U over ``poses`` (default :func:`workspace_poses`) and the box.
+def mismatch_bound(mech, box=None, poses=None, model_pi=None, model_armature=None,
+                   configurations=None) -> MismatchBound:
+    """L, U over the workspace sample and the box (default the thesis's
+    :class:`ParameterBox`; any box with ``vertices()`` and
+    ``parameter_set(mech)``, e.g. :class:`~.inputs.MassBox`).
+
+    The workspace sample: closed ``configurations`` (q (nq,) each) with
+    their task ``poses`` (for the report of where the extremes are), or,
+    without configurations, ``poses`` (default :func:`workspace_poses`)
+    closed by the generic inverse kinematics
+    (:func:`prr_dyn.model.inverse_kinematics.solve`) from the neutral
+    configuration.
 
     For a fixed direction x the ratio xᵀĤx / xᵀH_p(θ)x is a ratio of a fixed
     number and an affine function of θ (H_p is affine in θ and in the drive
     inertia), so its extremes over the box are at vertices: U and L are
-    exact over the box (maxima over the 16 vertices) and sampled over the
+    exact over the box (maxima over its vertices) and sampled over the
     workspace."""
-    from prr_dyn.identification.parameters import _pi0, thesis_set
-    from prr_dyn.simulation.simulator import drive_armature
-    from prr_dyn.thesis import prr
+    from prr_dyn.identification.parameters import _pi0
     box = box or ParameterBox()
+    if configurations is None:
+        from prr_dyn.model import inverse_kinematics
+        poses = workspace_poses() if poses is None else poses
+        configurations = [inverse_kinematics.solve(mech, p, mech.neutral) for p in poses]
+    elif poses is None or len(poses) != len(configurations):
+        raise InputValueError("mismatch_bound: give one task pose per configuration")
     dyn = Dynamics(mech)
-    pset = thesis_set(mech)
+    pset = box.parameter_set(mech)
     pi_m = _pi0(mech.model) if model_pi is None else np.asarray(model_pi, float)
-    arm0 = drive_armature(mech)
+    arm0 = mech.drive_armature.copy()
     arm_m = arm0 if model_armature is None else np.asarray(model_armature, float)
-    geom = prr.geometry(mech)
-    poses = workspace_poses() if poses is None else poses
     L, U = np.inf, -np.inf
     wL = wU = {}
     verts = list(box.vertices())
-    guess = mech.neutral
-    from prr_dyn.model import closure
-    for pose in poses:
-        qa = prr.inverse_kinematics(geom, pose)
-        qf = closure.solve(mech, mech.data, qa, guess)
+    for pose, qf in zip(poses, configurations, strict=True):
         Yh = dyn.inertia_regressors(qf)
         Hm = np.einsum("ijk,k->ji", Yh, pi_m) + np.diag(arm_m)
         for theta, f in verts:
             Hp = np.einsum("ijk,k->ji", Yh, pset.pi(theta)) + np.diag(f * arm0)
             ev = np.sort(np.linalg.eigvals(np.linalg.solve(Hp, Hm)).real)
-            where = {"pose": pose.tolist(), "theta_kg": theta.tolist(), "armature_factor": f}
+            where = {"pose": np.asarray(pose).tolist(), "theta_kg": theta.tolist(), "armature_factor": f}
             if ev[0] < L:
                 L, wL = float(ev[0]), where
             if ev[-1] > U:
@@ -191,22 +250,20 @@ def mismatch_bound(mech, box: ParameterBox | None = None, poses=None, model_pi=N
     return MismatchBound(L, U, max(1.0 - L, U - 1.0, 0.0), wL, wU)
 
 
-def box_plants(mech, box: ParameterBox | None = None, payload_pi=None) -> dict:
-    """{name: PlantConfig} of the plants the robustness of a run is checked
-    on: every vertex of ``box`` (masses θ, drive inertia f·J_datasheet; the
-    default damping and force limits) and, if given, the plant with the
-    payload's π. Names: ``vertex(θ kg; f)`` and ``payload``."""
-    from prr_dyn.identification.parameters import thesis_set
-    from prr_dyn.simulation.simulator import PlantConfig, drive_armature
+def box_plants(mech, box=None, payload_pi=None) -> dict:
+    """{name: PlantParameters} of the plants the robustness of a run is
+    checked on: every vertex of ``box`` (θ of its parameter set, drive
+    inertia f·J_datasheet; the declared damping) and, if given, the plant
+    with the payload's π. Names: ``vertex(θ kg; f)`` and ``payload``."""
     box = box or ParameterBox()
-    pset = thesis_set(mech)
-    arm0 = drive_armature(mech)
+    pset = box.parameter_set(mech)
+    arm0 = mech.drive_armature.copy()
     out = {}
     for theta, f in box.vertices():
         name = "vertex(" + ", ".join(f"{x:g}" for x in theta) + f" kg; {f:g})"
-        out[name] = PlantConfig.default(mech, pi=pset.pi(theta), armature=f * arm0)
+        out[name] = PlantParameters.default(mech, pi=pset.pi(theta), armature=f * arm0)
     if payload_pi is not None:
-        out["payload"] = PlantConfig.default(mech, pi=payload_pi)
+        out["payload"] = PlantParameters.default(mech, pi=payload_pi)
     return out
 
 

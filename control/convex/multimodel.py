@@ -103,9 +103,9 @@ def solve(errors, T, bounds, spec, r_bound: float, names=("PPA", "ST", "R"),
     errors = np.asarray(errors, float)
     bounds = np.asarray(bounds, float)
     T = list(T)
-    if errors.ndim != 4 or errors.shape[3] != 2 or errors.shape[1:3] != bounds.shape \
+    if errors.ndim != 4 or errors.shape[3] < 1 or errors.shape[1:3] != bounds.shape \
             or len(T) != errors.shape[0] or np.shape(spec) != bounds.shape:
-        raise InputValueError(f"multimodel.solve: errors {errors.shape} must be (m, C, N, 2) with "
+        raise InputValueError(f"multimodel.solve: errors {errors.shape} must be (m, C, N, d) with "
                               f"bounds and spec (C, N) {bounds.shape} and one T* per sample ({len(T)})")
     if not (np.all(np.isfinite(errors)) and np.all(bounds > 0) and r_bound > 0):
         raise InputValueError("multimodel.solve: errors must be finite, bounds > 0")

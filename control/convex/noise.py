@@ -114,7 +114,7 @@ def worst(V, M) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     responses, M (N, 2, 2) the encoder's (κs)²Γ_k (None: no encoder, φ = ‖V‖)."""
     nv = np.linalg.norm(V, axis=-1)
     with np.errstate(invalid="ignore", divide="ignore"):
-        u = np.where(nv[..., None] > 0, V / nv[..., None], np.array([1.0, 0.0]))
+        u = np.where(nv[..., None] > 0, V / nv[..., None], np.eye(V.shape[-1])[0])
     if M is None:
         return nv, u, None
     ev, vec = np.linalg.eigh(M)                               # ascending

@@ -29,7 +29,9 @@ Specifications
 * ``PPA`` (percent path accuracy, ch. 6.4): the platform position error
   through the *linearized* task map, Δx(t) = J_x(q^d(t)) e(t), J_x = J_p⁻¹
   (4.7), as a percentage of the commanded translation:
-  φ_PPA = 100 · max_t ‖Δx_xy(t)‖₂ / ‖x_end − x_start‖₂  [%]. A maximum of
+  φ_PPA = 100 · max_t ‖Δx_xy(t)‖₂ / ‖x_end − x_start‖₂  [%] (on any
+  mechanism Δx_xy is the positional task rows and the denominator the
+  design step's translation, :class:`~.inputs.CSDesignInputs`). A maximum of
   norms of linear maps of H̄: convex.
 * ``ST`` (settling, docs/departures.md §8): settling time is only quasi-convex;
   the convex form is "the error is within the band after T":
@@ -86,9 +88,11 @@ from .mismatch import (
     Dynamics,
     MismatchBound,
     ParameterBox,
+    PlantParameters,
     box_plants,
     mismatch_bound,
     perturbation_signal,
+    perturbation_signals,
     run_mismatch,
     workspace_poses,
 )
@@ -101,8 +105,8 @@ from .statespace import DiscreteStateSpace, StateSpace, lft
 __all__ = ["SPEC_NAMES", "SPEC_UNITS", "SpecProblem", "sampled_data_values",
            "settling_time", "problem_for",
            # from .mismatch, importable from here too
-           "Dynamics", "MismatchBound", "ParameterBox", "box_plants", "mismatch_bound",
-           "perturbation_signal", "run_mismatch", "workspace_poses"]
+           "Dynamics", "MismatchBound", "ParameterBox", "PlantParameters", "box_plants", "mismatch_bound",
+           "perturbation_signal", "perturbation_signals", "run_mismatch", "workspace_poses"]
 
 SPEC_NAMES = ("PPA", "ST", "R")
 SPEC_UNITS = {"PPA": "%", "ST": "m", "R": "ratio"}
@@ -116,8 +120,8 @@ SPEC_UNITS = {"PPA": "%", "ST": "m", "R": "ratio"}
 class SpecProblem:
     """Everything the specifications of one experiment need.
 
-    t (N,) s; varsigma (N, n) the test signal ς; J_task (N, 2, n): rows x, y of
-    J_x = J_p⁻¹ at the desired configurations; translation (m) the commanded
+    t (N,) s; varsigma (N, n) the test signal ς; J_task (N, d, n): the rows
+    ``rows`` of J_x = J_p⁻¹ at the desired configurations; translation (m) the commanded
     platform translation; t_f (s) end of the motion; settle_after T (s) and
     band (m) of ST; robustness bound 1/M*; ``discrete``: the problem of the
     1 kHz loop (module docstring; ``residual`` r_k (N, n), ``alpha`` the
@@ -125,7 +129,8 @@ class SpecProblem:
     {name: ς (N, n)} further test signals for the specifications named in
     ``robust`` (their value is the worst over the nominal signal and the cases);
     ``encoder``: the reading error whose share :mod:`.noise` adds to PPA and
-    ST on the 1 kHz loop (None: left out).
+    ST on the 1 kHz loop (None: left out); ``rows``: the task coordinates
+    of J_task (the positional ones; x, y on the P-R-R).
     """
     t: np.ndarray
     varsigma: np.ndarray
@@ -144,6 +149,7 @@ class SpecProblem:
     cases: dict = field(default_factory=dict)
     robust: tuple = ("PPA", "ST")
     encoder: EncoderNoise | None = None
+    rows: tuple = (0, 1)
 
     @property
     def bounds(self) -> dict:
@@ -284,35 +290,51 @@ def settling_time(t, err, band, t_f) -> float:
 
 
 def problem_for(setup, *, settle_after: float = 0.05, band: float = 5e-6, ppa_bound: float = 0.25,
-                box: ParameterBox | None = None, r_bound: float | None = None,
+                box=None, r_bound: float | None = None,
                 discrete: bool = False, alpha: float | None = None,
                 cases: dict | None = None, robust=("PPA", "ST"),
-                encoder: EncoderNoise | None = None) -> SpecProblem:
-    """The :class:`SpecProblem` of an experiment setup
-    (:func:`prr_dyn.thesis.experiments.setup`): ς from the setup's plant against the
+                encoder: EncoderNoise | None = None, inputs=None) -> SpecProblem:
+    """The :class:`SpecProblem` of an experiment setup (``mech``,
+    ``reference``, ``plant``, ``dt``): ς from the setup's plant against the
     default controller model, J_x along the reference, M* over ``box``.
     ``discrete``: the problem of the 1 kHz loop with estimator pole ``alpha``
-    (module docstring); ``cases``: {name: PlantConfig} of further plants
+    (module docstring); ``cases``: {name: plant} of further plants
     whose ς are robust test signals of the specifications in ``robust``;
-    ``encoder``: the reading error of the 1 kHz loop (:mod:`.noise`)."""
+    ``encoder``: the reading error of the 1 kHz loop (:mod:`.noise`);
+    ``inputs``: the :class:`~.inputs.CSDesignInputs` (the translation of
+    PPA, the task rows, the box and the workspace sample of M*; without
+    them: the x, y rows, the reference's end-to-end translation, ``box``
+    over :func:`workspace_poses`)."""
     ref = setup.reference
     mech = setup.mech
     if discrete and not (alpha is not None and 0 <= alpha < 1):
         raise InputValueError(f"a discrete problem needs the estimator pole alpha in [0, 1), got {alpha!r}")
     hold = ref.ddq_hold
-    vs = perturbation_signal(mech, ref, setup.plant, feedforward=hold if discrete else None)
-    vs_hold = vs if discrete else perturbation_signal(mech, ref, setup.plant, feedforward=hold)
-    extra_cases = {name: perturbation_signal(mech, ref, pl, feedforward=hold if discrete else None)
-                   for name, pl in (cases or {}).items()}
-    J = np.linalg.inv(ref.Jp)[:, :2, :]
+    ff = hold if discrete else None
+    names = list(cases or {})
+    todo = [(setup.plant, ff)] + ([] if discrete else [(setup.plant, hold)]) \
+        + [(cases[k], ff) for k in names]
+    signals = perturbation_signals(mech, ref, todo)
+    vs = signals[0]
+    vs_hold = vs if discrete else signals[1]
+    extra_cases = dict(zip(names, signals[1 if discrete else 2:], strict=True))
+    rows = (0, 1) if inputs is None else tuple(inputs.rows)
+    J = np.linalg.inv(ref.Jp)[:, list(rows), :]
     moving = np.nonzero(np.abs(ref.dx).max(axis=1) > 0)[0]
     t_f = float(ref.t[moving[-1] + 1]) if moving.size and moving[-1] + 1 < len(ref) else float(ref.t[-1])
-    trans = float(np.linalg.norm(ref.x[-1, :2] - ref.x[0, :2]))
+    if inputs is None:
+        trans = float(np.linalg.norm(ref.x[-1, :2] - ref.x[0, :2]))
+    else:
+        trans = float(inputs.translation)
+        box = inputs.box
     if trans <= 0:
         raise InputValueError("the experiment does not translate the platform: PPA is undefined")
     mb = None
     if r_bound is None:
-        mb = mismatch_bound(mech, box)
+        if inputs is None:
+            mb = mismatch_bound(mech, box)
+        else:
+            mb = mismatch_bound(mech, box, poses=inputs.poses, configurations=inputs.configurations)
         r_bound = mb.bound
     extra = {"q": ref.q.copy(), "dq": ref.dq.copy(), "ddq": ref.ddq.copy(),
              "ddq_hold": hold.copy(), "varsigma_hold": vs_hold}
@@ -320,4 +342,4 @@ def problem_for(setup, *, settle_after: float = 0.05, band: float = 5e-6, ppa_bo
                        ppa_bound, mb, extra=extra, discrete=bool(discrete),
                        residual=reference_residual(ref.q, ref.dq, setup.dt) if discrete else None,
                        alpha=float(alpha) if discrete else None, cases=extra_cases,
-                       robust=tuple(robust), encoder=encoder if discrete else None)
+                       robust=tuple(robust), encoder=encoder if discrete else None, rows=rows)

@@ -10,7 +10,7 @@ and the coupling error (6.19)  ē* = (I + σS) e.
 
 Read with care (docs/departures.md §6):
 
-* ρ comes from the inverse kinematics (4.4) of the trajectory's end points,
+* ρ comes from the inverse kinematics ((4.4) on the P-R-R) of the design step's end points,
   ρ = q(x_end) − q(x_start) (m), never the printed (23.025, 9.159, −30.583) mm.
 * S has units 1/m, so σ is a length (m): the thesis's "σ = diag{0.2}" is
   0.2 mm = 2·10⁻⁴ m (:data:`SIGMA_THESIS`), and σS is dimensionless.
@@ -43,11 +43,11 @@ MIN_TRAVEL = 1e-6
 MAX_COUPLING_CONDITION = 100.0
 
 
-def joint_travel(geom, start_pose, end_pose) -> np.ndarray:
-    """ρ = q(end) − q(start) (m) by the P-R-R inverse kinematics (4.4) of the
-    end points (x, y, φ) (m, m, rad) of the desired trajectory (6.11)."""
-    from prr_dyn.thesis import prr
-    return prr.inverse_kinematics(geom, end_pose) - prr.inverse_kinematics(geom, start_pose)
+def joint_travel(ik, start_pose, end_pose) -> np.ndarray:
+    """ρ = q(end) − q(start) (m | rad) (6.11) by the inverse kinematics
+    ``ik`` (pose → actuated q; on the P-R-R its (4.4)) of the end points of
+    the desired trajectory (task coordinates, m and rad)."""
+    return np.asarray(ik(end_pose), float) - np.asarray(ik(start_pose), float)
 
 
 def synchronization_matrix(rho) -> np.ndarray:

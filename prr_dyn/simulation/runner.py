@@ -76,9 +76,21 @@ class Run:
         if self.plant_profile is not None:
             out.update(plant=self.plant_profile[0], plant_variation=self.plant_profile[1])
         out.update(self.result.diagnostics or {})
-        if hasattr(self.controller, "run_summary"):      # e.g. cs: "specs"
-            out.update(self.controller.run_summary(self))
+        report = _run_report(self.controller)
+        if report is not None:                            # e.g. cs: "specs"
+            out.update(report.run_summary(self))
         return out
+
+
+def _run_report(controller):
+    """The module that reports a run of ``controller`` beyond the metrics
+    (``run_summary(run)``, ``run_markdown(run)``), or None: the cs
+    controller's (:mod:`prr_dyn.simulation.cs_report`, which simulates its
+    samples and the parameter box)."""
+    if getattr(controller, "name", None) == "cs":
+        from prr_dyn.simulation import cs_report  # same layer; it imports this module
+        return cs_report
+    return None
 
 
 def _parse_options(pairs) -> dict:
@@ -297,8 +309,9 @@ def markdown_table(run: Run) -> str:
     g = run.controller.gains()
     if g:
         lines += ["", "Gains (SI): " + "; ".join(f"{k} = {v}" for k, v in g.items())]
-    if hasattr(run.controller, "run_markdown"):            # e.g. cs: Table 6.1
-        lines += ["", run.controller.run_markdown(run)]
+    report = _run_report(run.controller)
+    if report is not None:                                 # e.g. cs: Table 6.1
+        lines += ["", report.run_markdown(run)]
     return "\n".join(lines) + "\n"
 
 

@@ -78,6 +78,8 @@ def run_case(st, prob, plant_list, seeds, ff, sensors=None, design_options=None)
     runs = [(p, s) for p in plant_list for s in seeds]
     opts = {"with_summary": False, "design": "discrete", "friction_feedforward": ff,
             **(design_options or {})}
+    if opts.get("kappa", 0):                    # the encoders the design assumes: the default ones
+        opts.setdefault("sensors", SensorConfig())
     b = simulate_batch(st, "cs", controller_options=opts, plants=[p for p, _ in runs],
                        seeds=[s for _, s in runs], sensors=sensors, signals=True)
     j = [judge(r.pose, st.reference, prob) for r in b.results]

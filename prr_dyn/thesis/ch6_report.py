@@ -126,7 +126,7 @@ def _box(run) -> dict:
 
 
 def _box_runs(run) -> dict:
-    from prr_dyn.control.convex.robustness import box_runs
+    from prr_dyn.simulation.cs_report import box_runs
     sp = run.summary["specs"]
     prob = run.controller.design.problem if run.controller.design.discrete else None
     box = {"combination": _worst(sp.get("robustness", {}))}

@@ -112,13 +112,22 @@ def prr_inverse_kinematics(mech):
     return lambda pose: prr.inverse_kinematics(geom, pose)
 
 
+def cs_design_inputs(mech, experiment, reference=None, **bounds):
+    """The ch. 6 design inputs of a P-R-R preset
+    (:func:`prr_dyn.thesis.ch6_inputs.thesis_inputs`): the ``design_inputs``
+    option of the presets' ``cs`` controller."""
+    from prr_dyn.thesis import ch6_inputs  # same layer; it imports this module
+    return ch6_inputs.thesis_inputs(mech, experiment, reference, **bounds)
+
+
 def _preset(name, title, section, vertices, v_max, a_max, **kw) -> Experiment:
     """A P-R-R preset: analytic IK (4.4), the ch. 5 payload where the thesis
-    has one, the thesis's tables."""
+    has one, the thesis's tables, the thesis's ch. 6 design inputs for ``cs``."""
     tables = {p: THESIS_TABLES[(name, p)] for p in (False, True) if (name, p) in THESIS_TABLES}
     payload = PAYLOAD if kw.get("payload_variant") else None
     return Experiment(name, title, section, vertices, v_max, a_max, model="prr", payload=payload,
-                      ik=prr_inverse_kinematics, tables=tables, source="preset", **kw)
+                      ik=prr_inverse_kinematics, tables=tables, source="preset",
+                      controllers={"cs": {"design_inputs": cs_design_inputs}}, **kw)
 
 
 #: ch. 5's payload: a point mass at the platform centre.
