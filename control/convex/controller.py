@@ -117,8 +117,11 @@ class CSController(Controller):
     Raises
     ------
     InputValueError
-        An unknown ``design`` or ``sample``, infeasible specifications, or
-        no friction to feed forward.
+        An unknown ``design`` or ``sample``, infeasible specifications with
+        ``infeasible="none"`` (the default runs the LP's maximin-slack
+        compromise and the report says so), or no friction to feed forward.
+    ControllerScopeError
+        A mechanism the ch. 6 design does not cover (:func:`.inputs.check_scope`).
     """
     name = "cs"
 
@@ -138,7 +141,7 @@ class CSController(Controller):
         self.with_summary = with_summary
         d = self.design
         if sample is None:
-            if d.combination is None:
+            if d.combination is None:       # infeasible="none"
                 raise InputValueError("the specifications are infeasible: " + d.lp.message())
             K = d.combination.K
             self.Kd = d.combination.discrete(self.dt)
@@ -170,13 +173,13 @@ class CSController(Controller):
 
     def gains(self) -> dict:
         d = self.design
-        out = {"sigma_m": d.sigma, "rho_m": d.rho.tolist(),
+        out = {"sigma_m": d.sigma, "rho_m": d.rho.tolist(), "lp_feasible": bool(d.lp.feasible),
                "samples": {s.name: {"kp_per_s2": s.kp.tolist(), "kd_per_s": s.kd.tolist()}
                            for s in d.samples},
                "controller_order": int(self.Kd.nx), "design": self.design_kind,
                "discretization": "none (designed at 1 kHz)" if self.design.discrete else "tustin"}
         if self.sample is None:
-            out["lambda"] = d.lp.lam.tolist()
+            out["lambda"] = (d.lp.lam if d.lp.feasible else d.lp.best).tolist()
         else:
             out["sample"] = self.sample
         return out

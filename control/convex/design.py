@@ -67,7 +67,10 @@ class Design:
     """Samples, the specification problem, Φ (specs × samples), Ψ, the LP
     result, the combination and the specification values of every loop;
     ``discrete``: designed on the 1 kHz loop (else the continuous diagnostic);
-    ``inputs``: the :class:`~.inputs.CSDesignInputs` it was made from."""
+    ``inputs``: the :class:`~.inputs.CSDesignInputs` it was made from;
+    ``compromise``: the LP is infeasible and ``combination`` is the
+    maximin-slack λ's (the specifications are not guaranteed, and are
+    reported as measured)."""
     rho: np.ndarray
     sigma: float
     coupling: np.ndarray
@@ -80,6 +83,7 @@ class Design:
     values: dict = field(default_factory=dict)      # loop name → spec values
     discrete: bool = False
     inputs: inputs_mod.CSDesignInputs | None = None
+    compromise: bool = False
 
     @property
     def name(self) -> str:
@@ -172,12 +176,19 @@ def problem(setup, *, discrete: bool = True, ppa_bound: float | None = None,
 def design(setup, *, discrete: bool = True, samples=None, sigma: float = DEFAULT_SIGMA,
            ppa_bound: float | None = None, band: float | None = None,
            settle_after: float | None = None, box=None, r_bound=None,
-           kappa: float = DEFAULT_KAPPA, sensors=None, inputs=None, design_inputs=None) -> Design:
+           kappa: float = DEFAULT_KAPPA, sensors=None, inputs=None, design_inputs=None,
+           infeasible: str = "compromise") -> Design:
     """The full design for an experiment setup (``mech``, ``experiment``,
     ``reference``, ``plant``, ``dt``; e.g.
     :func:`prr_dyn.simulation.experiment.setup`): on the 1 kHz loop
     (default) or, ``discrete=False``, the continuous diagnostic. What it
-    reads of the mechanism: :func:`resolve_inputs`."""
+    reads of the mechanism: :func:`resolve_inputs`. ``infeasible``: what an
+    infeasible LP gives, ``"compromise"`` (default) the combination of the
+    LP's maximin-slack λ (its smallest relative slack is negative: some
+    specification is missed, by the least relative margin the samples
+    allow; ``Design.compromise``), ``"none"`` no combination."""
+    if infeasible not in ("compromise", "none"):
+        raise InputValueError(f"infeasible must be 'compromise' or 'none', got {infeasible!r}")
     inp = resolve_inputs(setup, inputs=inputs, design_inputs=design_inputs, ppa_bound=ppa_bound,
                         band=band, settle_after=settle_after, box=box, r_bound=r_bound)
     rho = np.asarray(inp.rho, float)
@@ -199,7 +210,9 @@ def design(setup, *, discrete: bool = True, samples=None, sigma: float = DEFAULT
     else:
         res = lp.solve(Phi, Psi, specs.SPEC_NAMES)
     comb = None
-    if res.feasible:
-        comb = combine(samp, res.lam, plant=plant)
+    lam = res.lam if res.feasible else (res.best if infeasible == "compromise" else None)
+    if lam is not None:
+        comb = combine(samp, lam, plant=plant)
         values["combination"] = prob.evaluate(comb.closed_loop, n)
-    return Design(rho, sigma, M, samp, prob, Phi, Psi, res, comb, values, bool(discrete), inp)
+    return Design(rho, sigma, M, samp, prob, Phi, Psi, res, comb, values, bool(discrete), inp,
+                  compromise=not res.feasible and comb is not None)

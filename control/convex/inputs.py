@@ -234,7 +234,8 @@ def check_scope(mech) -> None:
 
 def link_families(mech):
     """One mass (kg, geometry known) per family of links: links named
-    ``<stem>_<k>`` with equal masses share ``m_<stem>``, any other link with
+    ``<stem>_<k>`` (k a number, optionally followed by letters: ``rod_1a``)
+    with equal masses share ``m_<stem>``, any other link with
     a mass has its own ``m_<link>`` (the links of
     :func:`prr_dyn.control.adaptive.default_parameter_set`)."""
     from prr_dyn.identification.parameters import SHARED_MASS_RTOL, mass_set
@@ -242,7 +243,7 @@ def link_families(mech):
              if li.mass > 0 and mech.model.existFrame(name)]
     groups: dict = {}
     for name, mass in links:
-        stem = re.sub(r"_\d+$", "", name)
+        stem = re.sub(r"_\d+[a-z]*$", "", name)
         groups.setdefault(stem, []).append((name, mass))
     out = {}
     for stem, members in groups.items():

@@ -47,14 +47,17 @@ class LPResult:
     diagnostic_67: dict = field(default_factory=dict)
     names: tuple = ()
     cuts: int = 0                 # cutting planes used (:mod:`.multimodel`; 0 for (6.6) itself)
+    best: np.ndarray | None = None  # the maximin-slack λ even if infeasible (the best compromise)
 
     def message(self) -> str:
         if self.feasible:
             return (f"feasible: lambda = {np.round(self.lam, 6).tolist()}, smallest relative "
                     f"slack {self.min_slack:.4g}")
+        y = np.asarray(self.certificate, float)
+        w = str(np.round(y, 6).tolist()) if y.size <= 12 else f"{int(np.sum(y > 0))} of {y.size} nonzero"
         return ("infeasible: no convex combination meets all specifications; the LP certificate "
-                f"points to {', '.join(self.conflict)} (weights "
-                f"{np.round(self.certificate, 6).tolist()})")
+                f"points to {', '.join(self.conflict)} (weights {w}; smallest relative slack "
+                f"{self.min_slack:.4g})")
 
 
 def condition_67(Phi, Psi) -> dict:
@@ -86,10 +89,10 @@ def solve(Phi, Psi, names=None) -> LPResult:
     scale = np.abs(Psi)
     lam, t, y = _maximin(Phi, Psi)
     diag = condition_67(Phi, Psi) if m_spec == m_samp else {}
+    best = np.clip(lam, 0, None)
+    best = best / best.sum()
     if t >= -LP_TOL:
-        lam = np.clip(lam, 0, None)
-        lam = lam / lam.sum()
-        return LPResult(True, lam, t, Phi @ lam, diagnostic_67=diag, names=names)
+        return LPResult(True, best, t, Phi @ best, diagnostic_67=diag, names=names, best=best)
     # deletion filter: an irreducible infeasible subset of the specification rows
     rows = [i for i in np.argsort(y * scale) if y[i] > 0]
     keep = list(rows)
@@ -107,7 +110,7 @@ def solve(Phi, Psi, names=None) -> LPResult:
     w = y * scale
     order = [i for i in np.argsort(-w) if w[i] > 0]
     return LPResult(False, None, t, Phi @ lam, tuple(dict.fromkeys(names[i] for i in order)), y,
-                    diagnostic_67=diag, names=names)
+                    diagnostic_67=diag, names=names, best=best)
 
 
 def _maximin(Phi, Psi):

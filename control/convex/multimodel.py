@@ -143,7 +143,7 @@ def solve(errors, T, bounds, spec, r_bound: float, names=("PPA", "ST", "R"),
             vals = np.array([ratio[spec == k].max() if np.any(spec == k) else 0.0
                              for k in names[:2]] + [r_load])
             return lp.LPResult(bool(t >= -lp.LP_TOL), lam, t, vals, names=tuple(names),
-                               cuts=len(rows))
+                               cuts=len(rows), best=lam)
     raise InputValueError(f"multimodel.solve: no convergence in {MAX_ITER} cutting-plane iterations")
 
 

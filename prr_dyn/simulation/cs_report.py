@@ -179,6 +179,12 @@ def spec_report(design, run, design_option: str | None = None, include_main: boo
            "M_star": design.problem.mismatch.M_star if design.problem.mismatch else None,
            "inputs": design.inputs.describe() if design.inputs is not None else None,
            "lambda": design.lp.lam.tolist() if design.lp.feasible else None,
+           "combination": ("the LP's lambda: every specification guaranteed on the linear loop"
+                           if design.lp.feasible else
+                           "the LP's maximin-slack lambda (LP infeasible: not every specification is "
+                           "met; the values say which)" if design.compromise else None),
+           "lambda_run": (design.lp.lam if design.lp.feasible else design.lp.best).tolist()
+           if design.combination is not None else None,
            "lp": design.lp.message(), "diagnostic_6_7": design.lp.diagnostic_67,
            "loops": {}}
     for name, r in runs.items():
