@@ -111,17 +111,22 @@ def estimator_alpha(dt: float) -> float:
     return float(np.exp(-2.0 * np.pi * DEFAULT_VELOCITY_CUTOFF_HZ * dt))
 
 
+#: The bounds' keys in :attr:`~.inputs.CSDesignInputs.scaling`.
+_SCALING_KEYS = {"ppa_bound": "PPA", "band": "ST_band", "settle_after": "ST_time", "r_bound": "R"}
+
+
 def resolve_inputs(setup, *, inputs=None, design_inputs=None, ppa_bound=None, band=None,
-                  settle_after=None, box=None, r_bound=None) -> inputs_mod.CSDesignInputs:
+                   settle_after=None, box=None, r_bound=None) -> inputs_mod.CSDesignInputs:
     """The :class:`~.inputs.CSDesignInputs` of ``setup`` (``mech``,
     ``experiment``, ``reference``): ``inputs`` if given, else made by the
     factory ``design_inputs``, else by the experiment's (its ``cs`` option
     ``design_inputs``), else by :func:`.inputs.generic_inputs`; the bounds
     given here (% , m, s) win over the factory's defaults, and ``box`` /
-    ``r_bound`` replace the inputs' box / R bound."""
+    ``r_bound`` replace the inputs' box / R bound. ``scaling`` says, for a
+    bound given, whether it is the experiment file's (``controllers.cs``)."""
+    exp = setup.experiment
     if inputs is None:
         factory = design_inputs
-        exp = setup.experiment
         if factory is None and exp is not None and hasattr(exp, "controller_options"):
             factory = exp.controller_options("cs").get("design_inputs")
         factory = factory or inputs_mod.generic_inputs
@@ -131,13 +136,19 @@ def resolve_inputs(setup, *, inputs=None, design_inputs=None, ppa_bound=None, ba
         given = {k: v for k, v in (("ppa_bound", ppa_bound), ("band", band),
                                    ("settle_after", settle_after)) if v is not None}
         if given:
-            inputs = replace(inputs, **given,
-                             scaling=dict(inputs.scaling, **{k: "given (option)" for k in given}))
+            inputs = replace(inputs, **given)
     if box is not None:
         inputs = replace(inputs, box=box)
     if r_bound is not None:
-        inputs = replace(inputs, r_bound=float(r_bound), scaling=dict(inputs.scaling, R="given (option)"))
-    return inputs
+        inputs = replace(inputs, r_bound=float(r_bound))
+    file_opts = exp.controllers.get("cs", {}) if exp is not None and hasattr(exp, "controllers") else {}
+    scaling = dict(inputs.scaling)
+    for key, value in (("ppa_bound", ppa_bound), ("band", band), ("settle_after", settle_after),
+                       ("r_bound", r_bound)):
+        if value is not None:
+            scaling[_SCALING_KEYS[key]] = ("given (experiment file, controllers.cs)"
+                                           if file_opts.get(key) == value else "given (option)")
+    return replace(inputs, scaling=scaling)
 
 
 def problem(setup, *, discrete: bool = True, ppa_bound: float | None = None,

@@ -22,6 +22,7 @@ The schema (docs/experiments.md has it with an example)::
     # or  parameters: full             # 10 inertial parameters per body
     controllers:                       # optional: options per controller (prr-dyn run --set wins)
       ct: {bandwidth: 300}             # e.g. the bandwidths prr-dyn tune chose on a tuning path
+      cs: {ppa_bound: 0.05, band: 7.0e-6, settle_after: 0.03}   # the C-S bounds: %, m, s
 
 Every field is checked when the file is read, and an error
 (:class:`~prr_dyn.errors.ExperimentFileError`) names the file and the
@@ -32,6 +33,12 @@ and whether the path stays in the workspace are checked when it is mapped
 to joint space (:func:`prr_dyn.simulation.experiment.setup`: the inverse
 kinematics and the joint limits). A ``payload`` is in the plant of every
 run of the file, and the run's ``payload`` flag says true.
+
+The bounds of the convex synchronized design (``controllers.cs``:
+``ppa_bound`` % of the design step, ``band`` m and ``settle_after`` s of
+ST, ``r_bound`` of R) are checked to be numbers > 0 (``settle_after``
+≥ 0); without them the design scales the thesis's
+(:mod:`prr_dyn.control.convex.inputs`, docs/controllers.md, "cs").
 
 Files shipped with prr-dyn (``prr_dyn/experiment_files/*.yaml``) are found
 by their stem, :func:`shipped`.
@@ -54,6 +61,10 @@ KEYS = ("name", "title", "model", "yaml", "allow_outside_limits", "units", "coor
 LENGTH_UNITS = {"m": 1.0, "mm": 1e-3}
 ANGLE_UNITS = {"rad": 1.0, "deg": np.pi / 180}
 TASK_NAMES = ("x", "y", "z", "rx", "ry", "rz")
+#: The bounds of the cs design an experiment file may set (``controllers.cs``),
+#: each a number > 0 (``settle_after`` >= 0): PPA %, ST band m, ST time s, R ratio.
+CS_BOUNDS = {"ppa_bound": "positive", "band": "positive", "settle_after": "nonnegative",
+             "r_bound": "positive"}
 
 
 def shipped() -> dict:
@@ -199,6 +210,11 @@ def _controllers(f: _Fields, value) -> dict:
             f.fail(f"controllers.{name}", f"must be a mapping option → value, got {opts!r}")
         if "bandwidth" in opts:
             f.number(opts["bandwidth"], f"controllers.{name}.bandwidth", positive=True)
+        if name == "cs":
+            for key, kind in CS_BOUNDS.items():
+                if key in opts:
+                    f.number(opts[key], f"controllers.cs.{key}", positive=kind == "positive",
+                             nonnegative=kind == "nonnegative")
         out[str(name)] = dict(opts)
     return out
 

@@ -77,16 +77,19 @@ class Run:
             out.update(plant=self.plant_profile[0], plant_variation=self.plant_profile[1])
         out.update(self.result.diagnostics or {})
         report = _run_report(self.controller)
-        if report is not None:                            # e.g. cs: "specs"
+        if report is not None:                            # cs: "specs"
             out.update(report.run_summary(self))
+        elif hasattr(self.controller, "run_summary"):     # e.g. the adaptive laws' estimates
+            out.update(self.controller.run_summary(self))
         return out
 
 
 def _run_report(controller):
     """The module that reports a run of ``controller`` beyond the metrics
-    (``run_summary(run)``, ``run_markdown(run)``), or None: the cs
-    controller's (:mod:`prr_dyn.simulation.cs_report`, which simulates its
-    samples and the parameter box)."""
+    (``run_summary(run)``, ``run_markdown(run)``), or None (then the
+    controller's own ``run_summary``/``run_markdown``, if it has them): the
+    cs controller's report simulates its samples and the parameter box, so
+    it lives in this layer (:mod:`prr_dyn.simulation.cs_report`)."""
     if getattr(controller, "name", None) == "cs":
         from prr_dyn.simulation import cs_report  # same layer; it imports this module
         return cs_report
@@ -310,8 +313,10 @@ def markdown_table(run: Run) -> str:
     if g:
         lines += ["", "Gains (SI): " + "; ".join(f"{k} = {v}" for k, v in g.items())]
     report = _run_report(run.controller)
-    if report is not None:                                 # e.g. cs: Table 6.1
+    if report is not None:                                 # cs: Table 6.1
         lines += ["", report.run_markdown(run)]
+    elif hasattr(run.controller, "run_markdown"):
+        lines += ["", run.controller.run_markdown(run)]
     return "\n".join(lines) + "\n"
 
 
