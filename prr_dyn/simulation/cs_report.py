@@ -163,13 +163,15 @@ def spec_report(design, run, design_option: str | None = None, include_main: boo
             opts["sample"] = name
         runs[name] = runner.simulate(run.setup.experiment.name, "cs", setup=run.setup,
                                      controller_options=opts)
+    coords = [run.setup.mech.task_coordinates[i] for i in design.problem.rows]
+    err = f"|task position error ({' '.join(coords)})|"
     out = {"design": design.name,
            "samples": {s.name: {"omega_rad_s": float(np.sqrt(s.kp[0])),
                                 "zeta": float(s.kd[0] / (2 * np.sqrt(s.kp[0])))} for s in design.samples},
            "bounds": {k: float(b[k]) for k in specs.SPEC_NAMES},
            "units": specs.SPEC_UNITS,
-           "definition": {"PPA": "100 max_t |platform xy error| / translation (%)",
-                          "ST": f"max |platform xy error| (m) for t >= t_f + {design.problem.settle_after} s "
+           "definition": {"PPA": f"100 max_t {err} / translation of the design step (%)",
+                          "ST": f"max {err} (m) for t >= t_f + {design.problem.settle_after} s "
                                 f"(t_f = {design.problem.t_f} s end of motion), bound = band",
                           "R": "||T*||_inf (ratio) <= 1/M*, (6.84)-(6.85)",
                           "linear": ("the 1 kHz linear loop (ZOH, held feed-forward, estimator; PPA and "
@@ -248,8 +250,14 @@ def specs_markdown(report: dict) -> str:
               "(held q̈^d_k, velocity estimator, the run's discrete controller; "
               "specs.sampled_data_values): the discrete design's own loop, a diagnostic for "
               "the continuous one.",
-              "The thesis's values were measured with its own specification definitions and "
-              "laboratory gains (not SI); ✗ marks a specification not met."]
+              ("The thesis's values were measured with its own specification definitions and "
+               "laboratory gains (not SI); " if thesis_cols else "")
+              + "✗ marks a specification not met."]
+    inp = report.get("inputs") or {}
+    if inp.get("scaling"):
+        lines.append("Bounds: " + "; ".join(f"{k} {inp['scaling'][k]}" for k in
+                                            ("PPA", "ST_band", "ST_time", "R") if k in inp["scaling"])
+                     + f" (design inputs: {inp.get('source')}).")
     return "\n".join(lines)
 
 
