@@ -48,7 +48,7 @@ The generic derivation
 * Workspace: :data:`PATH_SAMPLES` closed configurations along the
   reference, and the corners of the box spanned by the path's vertices
   (every task coordinate) that the inverse kinematics reaches within the
-  joint limits.
+  joint limits without leaving the path's assembly and working mode.
 * Bounds, unless given: PPA the thesis's :data:`THESIS_PPA_BOUND` % (a
   percentage of the step: dimensionless, unscaled); the ST band the
   thesis's :data:`THESIS_BAND` m scaled by the step's translation relative
@@ -309,8 +309,17 @@ def _box(mech, experiment) -> MassBox:
     return MassBox(pset, (1.0 - BOX_SPREAD) * nominal, (1.0 + BOX_SPREAD) * nominal, ARMATURE_FACTOR)
 
 
+def _branch(mech, q) -> float:
+    """sign det J_x at the closed configuration q: it changes where the
+    mechanism changes its assembly or working mode (through a singularity)."""
+    from prr_dyn.model import kinematics
+    return float(np.sign(np.linalg.det(kinematics.task_jacobian(mech.state(q[mech.idx_qa], q_guess=q)))))
+
+
 def _workspace(mech, experiment, reference) -> tuple[tuple, tuple, int]:
-    """(configurations, poses, corners not reached) of the module docstring."""
+    """(configurations, poses, corners not reached) of the module docstring:
+    a corner counts as reached if the inverse kinematics converges there
+    within the joint limits on the path's branch (sign of det J_x)."""
     from prr_dyn.model import closure, inverse_kinematics
     N = len(reference.t)
     ks = np.unique(np.linspace(0, N - 1, min(PATH_SAMPLES, N)).round().astype(int))
@@ -333,7 +342,7 @@ def _workspace(mech, experiment, reference) -> tuple[tuple, tuple, int]:
         except (UnreachablePose, ClosureError, SingularConfiguration):
             missed += 1
             continue
-        if np.any(q < qlo - 1e-12) or np.any(q > qhi + 1e-12):
+        if np.any(q < qlo - 1e-12) or np.any(q > qhi + 1e-12) or _branch(mech, q) != _branch(mech, guess):
             missed += 1
             continue
         confs.append(q)

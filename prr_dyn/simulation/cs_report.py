@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from prr_dyn.control.convex import design as design_mod
 from prr_dyn.control.convex import specs
 from prr_dyn.control.convex.noise import EncoderNoise
 from prr_dyn.control.convex.robustness import judge
@@ -80,7 +81,6 @@ def box_runs(setup, design: str = "discrete", sample: str | None = None, box=Non
     SensorConfig (default the simulator's, also the encoders of a design
     with ``kappa``); ``design_options``: further options of the design
     (e.g. ``{"kappa": 0.5}``)."""
-    from prr_dyn.control.convex import design as design_mod
     mech, ref = setup.mech, setup.reference
     opts = {**(design_options or {}), "with_summary": False, "design": design}
     if opts.get("kappa", 0):                # the encoders the design assumes: the default ones
