@@ -129,6 +129,28 @@ def test_more_drives_than_task_coordinates_is_out_of_scope():
         registry.make("cs", ctx)
 
 
+def test_a_free_motion_that_reaches_the_task_is_refused_at_load():
+    """The five-bar with one motor: its free motion moves the tip (the task
+    frame), not one body alone; the mechanism is refused when loaded, so no
+    controller (cs included) ever gets it."""
+    from prr_dyn.errors import MobilityError
+    from prr_dyn.model.mechanism import builtin_path
+    with pytest.raises(MobilityError, match="and the task frame"):
+        prr_dyn.load(builtin_path("five_bar.urdf"), actuated=["motor_1"])
+
+
+def test_unknown_or_bad_design_options_are_typed(five_bar):
+    """An option the design does not have, or a bound that is not a number,
+    is an InputValueError naming it (not a TypeError from inside the design)."""
+    from prr_dyn.errors import InputValueError
+    e = experiment_file.parse(FIVE_BAR, source="five_bar.yaml")
+    st = setup(e, mech=five_bar)
+    with pytest.raises(InputValueError, match="bandwidth"):
+        simulate(e, "cs", setup=st, controller_options={"bandwidth": 100.0})
+    with pytest.raises(InputValueError, match="band"):
+        simulate(e, "cs", setup=st, controller_options={"band": "wide"})
+
+
 def test_a_path_without_translation_is_out_of_scope(prr):
     """A pure rotation of the P-R-R platform: PPA (a percentage of the
     step's translation) is undefined, a typed error."""

@@ -55,6 +55,10 @@ __all__ = ["CSController", "DesignSetup", "make"]
 
 _DESIGNS = {}
 
+#: The keyword options of :func:`.design.design` a CSController passes on.
+DESIGN_OPTIONS = frozenset({"samples", "sigma", "ppa_bound", "band", "settle_after", "box", "r_bound",
+                            "kappa", "sensors", "inputs", "design_inputs", "infeasible"})
+
 
 @dataclass(frozen=True)
 class DesignSetup:
@@ -134,6 +138,11 @@ class CSController(Controller):
         if design not in ("discrete", "continuous"):
             raise InputValueError(f"design must be 'discrete' or 'continuous', got {design!r}")
         self.design_kind = design
+        unknown = sorted(set(design_options) - DESIGN_OPTIONS)
+        if unknown:
+            raise InputValueError(f"cs: unknown option(s) {', '.join(unknown)} (the controller's: sample, "
+                                  f"design, with_summary, friction_feedforward; the design's: "
+                                  f"{', '.join(sorted(DESIGN_OPTIONS))})")
         #: the options of :func:`.design.design` this controller was made with
         self.design_options = dict(design_options)
         self.design = _design_for(context, discrete=design == "discrete", **design_options)

@@ -153,6 +153,10 @@ class MassBox:
                 "units": list(self.pset.units), "armature_factor": [float(x) for x in self.armature_factor]}
 
 
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+
+
 @dataclass(frozen=True)
 class CSDesignInputs:
     """What the ch. 6 design needs (module docstring). ``rho`` (n,) m | rad;
@@ -177,16 +181,13 @@ class CSDesignInputs:
     source: str = "generic"
 
     def __post_init__(self):
-        for k in ("ppa_bound", "band"):
+        for k, low in (("ppa_bound", "> 0"), ("band", "> 0"), ("settle_after", ">= 0"), ("r_bound", "> 0")):
             v = getattr(self, k)
-            if isinstance(v, bool) or not (np.isfinite(v) and v > 0):
-                raise InputValueError(f"cs design: {k} must be a finite number > 0, got {v!r}")
-        if isinstance(self.settle_after, bool) or not (np.isfinite(self.settle_after)
-                                                       and self.settle_after >= 0):
-            raise InputValueError(f"cs design: settle_after must be a finite number >= 0 s, "
-                                  f"got {self.settle_after!r}")
-        if self.r_bound is not None and not (np.isfinite(self.r_bound) and self.r_bound > 0):
-            raise InputValueError(f"cs design: r_bound must be a finite number > 0, got {self.r_bound!r}")
+            if v is None and k == "r_bound":
+                continue
+            ok = _is_number(v) and np.isfinite(v) and (v >= 0 if low == ">= 0" else v > 0)
+            if not ok:
+                raise InputValueError(f"cs design: {k} must be a finite number {low}, got {v!r}")
         if not (np.isfinite(self.translation) and self.translation > 0):
             raise ControllerScopeError("cs design: the design step does not translate the task frame "
                                        "(PPA is a percentage of the translation, (6.90))")
@@ -260,6 +261,9 @@ def default_bounds(translation: float, *, ppa_bound=None, band=None, settle_afte
     """(ppa_bound %, band m, settle_after s, scaling): the bounds given
     (``where`` they came from), else the thesis's scaled to a design step of
     ``translation`` m (module docstring)."""
+    for k, v in (("ppa_bound", ppa_bound), ("band", band), ("settle_after", settle_after)):
+        if v is not None and not _is_number(v):
+            raise InputValueError(f"cs design: {k} must be a number, got {v!r}")
     ratio = translation / THESIS_STEP
     scaling = {"step_translation_m": float(translation), "thesis_step_m": THESIS_STEP,
                "step_ratio": float(ratio)}
