@@ -74,6 +74,8 @@ from prr_dyn.errors import (
     SingularConfiguration,
     UnreachablePose,
 )
+from prr_dyn.identification.parameters import SHARED_MASS_RTOL, mass_set
+from prr_dyn.model import closure, inverse_kinematics, kinematics
 
 __all__ = ["CSDesignInputs", "MassBox", "InputsFactory", "generic_inputs", "check_scope",
            "link_families", "position_rows", "default_bounds", "THESIS_STEP", "THESIS_PPA_BOUND",
@@ -239,7 +241,6 @@ def link_families(mech):
     with equal masses share ``m_<stem>``, any other link with
     a mass has its own ``m_<link>`` (the links of
     :func:`prr_dyn.control.adaptive.default_parameter_set`)."""
-    from prr_dyn.identification.parameters import SHARED_MASS_RTOL, mass_set
     links = [(name, li.mass) for name, li in mech.description.inertials.items()
              if li.mass > 0 and mech.model.existFrame(name)]
     groups: dict = {}
@@ -316,7 +317,6 @@ def _box(mech, experiment) -> MassBox:
 def _branch(mech, q) -> float:
     """sign det J_x at the closed configuration q: it changes where the
     mechanism changes its assembly or working mode (through a singularity)."""
-    from prr_dyn.model import kinematics
     return float(np.sign(np.linalg.det(kinematics.task_jacobian(mech.state(q[mech.idx_qa], q_guess=q)))))
 
 
@@ -324,7 +324,6 @@ def _workspace(mech, experiment, reference) -> tuple[tuple, tuple, int]:
     """(configurations, poses, corners not reached) of the module docstring:
     a corner counts as reached if the inverse kinematics converges there
     within the joint limits on the path's branch (sign of det J_x)."""
-    from prr_dyn.model import closure, inverse_kinematics
     N = len(reference.t)
     ks = np.unique(np.linspace(0, N - 1, min(PATH_SAMPLES, N)).round().astype(int))
     confs = [np.array(reference.q_full[k], float) for k in ks]

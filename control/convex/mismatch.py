@@ -28,6 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from prr_dyn.errors import InputValueError
+from prr_dyn.identification.parameters import _pi0, thesis_set
+from prr_dyn.model import inverse_kinematics
 
 from ..base import ControllerModel
 
@@ -85,7 +87,6 @@ class PlantParameters:
     def default(cls, mech, *, pi=None, armature=None) -> PlantParameters:
         """The URDF's π, the declared drives' inertia and viscous friction
         (the defaults of :meth:`~prr_dyn.simulation.config.PlantConfig.default`)."""
-        from prr_dyn.identification.parameters import _pi0
         return cls(_pi0(mech.model) if pi is None else np.asarray(pi, float),
                    mech.drive_armature.copy() if armature is None else np.asarray(armature, float),
                    np.asarray(mech.drive_friction.viscous, float).copy())
@@ -109,7 +110,6 @@ def perturbation_signals(mech, reference, cases, model_pi=None, model_armature=N
     """[ς (N, n)] of :func:`perturbation_signal` for each (plant,
     feedforward) of ``cases``, in one pass over the reference (the model
     regressors at each sample are shared by every case)."""
-    from prr_dyn.identification.parameters import _pi0
     dyn = dyn or Dynamics(mech)
     pi_m = _pi0(mech.model) if model_pi is None else np.asarray(model_pi, float)
     outs = [np.zeros_like(reference.q) for _ in cases]
@@ -170,7 +170,6 @@ class ParameterBox:
 
     def parameter_set(self, mech):
         """θ → π: the thesis set (:func:`prr_dyn.identification.parameters.thesis_set`)."""
-        from prr_dyn.identification.parameters import thesis_set
         return thesis_set(mech)
 
     def describe(self) -> dict:
@@ -220,10 +219,8 @@ def mismatch_bound(mech, box=None, poses=None, model_pi=None, model_armature=Non
     inertia), so its extremes over the box are at vertices: U and L are
     exact over the box (maxima over its vertices) and sampled over the
     workspace."""
-    from prr_dyn.identification.parameters import _pi0
     box = box or ParameterBox()
     if configurations is None:
-        from prr_dyn.model import inverse_kinematics
         poses = workspace_poses() if poses is None else poses
         configurations = [inverse_kinematics.solve(mech, p, mech.neutral) for p in poses]
     elif poses is None or len(poses) != len(configurations):
@@ -271,7 +268,6 @@ def run_mismatch(mech, q_full, plant, model_pi=None, model_armature=None) -> tup
     """(L, U, M*) of H_p⁻¹Ĥ along configurations ``q_full`` (N, nv) actually
     visited (e.g. a simulation), for a given plant: the perturbation gain the
     run really had."""
-    from prr_dyn.identification.parameters import _pi0
     dyn = Dynamics(mech)
     pi_m = _pi0(mech.model) if model_pi is None else np.asarray(model_pi, float)
     arm_m = plant.armature if model_armature is None else np.asarray(model_armature, float)
