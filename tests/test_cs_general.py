@@ -173,8 +173,8 @@ def test_experiment_file_bounds_are_checked():
 def test_prr_preset_through_the_interface():
     """ch6-step's design inputs are the thesis's (the P-R-R preset factory):
     ρ by (4.4), the 30 mm step, the thesis box (16 vertices) and payload,
-    M* over the workspace square (equal, to the Newton IK's round-off, to
-    M* from the generic IK of the same poses), and the bounds unscaled; the
+    M* over the workspace square (equal, to round-off, to M* from the
+    generic Newton IK of the same poses), and the bounds unscaled; the
     design from the inputs equals the design from the experiment."""
     from prr_dyn.thesis import ch6_inputs, experiments, prr
     st = experiments.setup("ch6-step")
@@ -193,8 +193,10 @@ def test_prr_preset_through_the_interface():
     assert d.inputs.source == inp.source and d.problem.translation == inp.translation
     assert list(d.problem.cases) == list(specs.box_plants(st.mech, specs.ParameterBox(), inp.payload_pi))
     generic_ik = specs.mismatch_bound(st.mech, specs.ParameterBox())      # poses by the Newton IK
-    # Newton's IK closes to ~1e-12 m: eigenvalues of H_p⁻¹Ĥ agree to ~1e-10
-    assert d.problem.mismatch.M_star == pytest.approx(generic_ik.M_star, rel=1e-8)
+    # the Newton IK converges to the analytic (4.4) configuration to round-off (measured: M*
+    # agrees to 7e-16 relative); 1e-12 leaves room for the solver's last step, and catches any
+    # other box or workspace (those move M* in its first digits)
+    assert d.problem.mismatch.M_star == pytest.approx(generic_ik.M_star, rel=1e-12)
     d2 = design.design(st, inputs=ch6_inputs.thesis_inputs(st.mech, st.experiment))
     np.testing.assert_array_equal(d2.lp.lam, d.lp.lam)
     # the generic derivation on the same experiment finds the same joint travels from the
