@@ -18,7 +18,13 @@ Modules (each cites its equations):
 * :mod:`.multimodel`: the 1 kHz design's LP, PPA and ST on every plant's loop;
 * :mod:`.youla`: K̄* via Q* = Σλᵢ Qᵢ (replaces the uncomputable (6.9));
 * :mod:`.search`: the rule that picks the sample controllers;
-* :mod:`.design`: the ch6-step design (on the 1 kHz loop; the continuous one
-  as a diagnostic); :mod:`.controller`: ``--controller cs``;
-* :mod:`.robustness`: the run over the parameter box and with the payload.
+* :mod:`.inputs`: what the design reads of a mechanism and an experiment
+  (ρ of the design step, the parameter box, the workspace sample of M*, the
+  payload, the bounds and their scaling), derived from any mechanism's
+  model (the thesis's P-R-R presets: :mod:`prr_dyn.thesis.ch6_inputs`);
+* :mod:`.design`: the design (on the 1 kHz loop; the continuous one as a
+  diagnostic); :mod:`.controller`: ``--controller cs``;
+* :mod:`.robustness`: the verdict on a run over the parameter box (the runs
+  and the run report simulate, above this layer:
+  :mod:`prr_dyn.simulation.cs_report`).
 """
