@@ -49,7 +49,7 @@ from prr_dyn.errors import InputValueError
 from ..base import Controller, ControllerContext, feedforward_friction
 from . import design as design_mod
 from .inputs import check_scope
-from .mismatch import PlantParameters
+from .mismatch import Dynamics, PlantParameters
 
 __all__ = ["CSController", "DesignSetup", "make"]
 
@@ -91,6 +91,7 @@ def _design_for(context: ControllerContext, **kw):
     key = (exp.name, id(context.mech), id(ref), context.dt,
            tuple(sorted((k, _key(v)) for k, v in kw.items())))
     if key not in _DESIGNS:
+        Dynamics.use(context.mech, context.model.res)   # no second ControllerModel (mismatch.Dynamics)
         st = DesignSetup(context.mech, exp, ref, PlantParameters.default(context.mech), context.dt)
         _DESIGNS[key] = design_mod.design(st, **kw)
     return _DESIGNS[key]

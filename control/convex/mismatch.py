@@ -23,6 +23,7 @@ damping (:class:`PlantParameters`; a
 from __future__ import annotations
 
 import itertools
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,16 +42,32 @@ __all__ = ["Dynamics", "PlantParameters", "perturbation_signal", "perturbation_s
 # model queries on the compiled functions of the mechanism
 # --------------------------------------------------------------------------
 
+#: The compiled functions of a mechanism a caller already has ({mech: resources}).
+_RESOURCES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
 class Dynamics:
     """H(q; π), C(q, q̇; π)q̇ + G(q; π) of a mechanism for any π, from the
     compiled Slotine-Li regressor Y (Y π = H u̇ + C(q, q̇)u + G), at closed
     configurations q (nv,). Inertias exclude the armature (added by callers).
-    ``res``: the mechanism's compiled functions (default those of its
-    :class:`~prr_dyn.control.base.ControllerModel`)."""
+    ``res``: the mechanism's compiled functions (default: those given to
+    :meth:`use`, else a :class:`~prr_dyn.control.base.ControllerModel`'s;
+    a new ControllerModel writes its armature into the mechanism's shared
+    compiled model, so callers that run a controller give theirs first)."""
+
+    @staticmethod
+    def use(mech, res) -> None:
+        """Take ``res`` (e.g. a controller model's ``res``) for ``mech`` from now on."""
+        _RESOURCES[mech] = res
 
     def __init__(self, mech, res=None):
         self.mech = mech
-        self.res = res if res is not None else ControllerModel(mech, mech.drive_armature).res
+        if res is None:
+            res = _RESOURCES.get(mech)
+        if res is None:
+            res = ControllerModel(mech, mech.drive_armature).res
+            _RESOURCES[mech] = res
+        self.res = res
         self.Y = self.res.compiled.Y_slotine_li
         self.n = mech.n
 
