@@ -1,7 +1,11 @@
 """The ch. 6.4 design on an experiment (the thesis's ``ch6-step``, or any
 mechanism in scope): three synchronized PD samples, the specifications, the
-LP and the combined controller, built on the loop that runs (the 1 kHz discrete loop of :mod:`.sampled`, default) or,
-as a diagnostic, on the continuous loop of :mod:`.samples`.
+LP and the combined controller, built on the loop that runs (the 1 kHz
+discrete loop of :mod:`.sampled`, default) or, as a diagnostic, on the
+continuous loop of :mod:`.samples`. The samples (ω, ζ) and σ are the same
+on every mechanism: they act on the feedback-linearized double integrator
+(6.22) of each joint, whatever its unit (σ, a length on the P-R-R's
+prismatic joints, is read in rad on a revolute one).
 
 Sample gains (SI; docs/departures.md §7): K_p = ω², K_d = 2ζω (1/s², 1/s)
 on the feedback-linearized double integrator (6.22), ω (rad/s) and ζ
