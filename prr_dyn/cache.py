@@ -50,7 +50,8 @@ def source_fingerprint() -> str:
 
 def model_hash(mech) -> str:
     """sha256 of what a mechanism's derived functions depend on: the URDF,
-    the loop anchor frames and placements, the actuated joints."""
+    the loop anchor frames and placements, the actuated joints, and the task
+    (its frame and coordinates: the task pose and Jacobian functions)."""
     d = mech.description
     h = hashlib.sha256()
     xml = d.urdf_xml.encode() if isinstance(d.urdf_xml, str) else bytes(d.urdf_xml)
@@ -60,6 +61,8 @@ def model_hash(mech) -> str:
         for f in (lp.pred_frame, lp.succ_frame):
             h.update(mech.model.frames[f].placement.homogeneous.tobytes())
     h.update(repr(tuple(mech.actuated_joints)).encode())
+    task = (getattr(mech, "task_frame", None), tuple(getattr(mech, "task_coordinates", ()) or ()))
+    h.update(repr(task).encode())
     return h.hexdigest()
 
 
