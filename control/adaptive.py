@@ -9,8 +9,11 @@ where Y θ + τ_fixed = Ĥ dū/dt + Ĉ(q, q̇) ū + Ĝ is the Slotine-Li regress
 of the symbolic layer (``ControllerModel.slotine_li``) times the parameter
 set's E, and τ_fixed = Y_π π_fixed + diag(armature) dū/dt is the part θ does
 not change (the known armature, the rest of the model). θ defaults to the
-thesis's (m_platform, m_link, m_bracket) (:func:`prr_dyn.identification.parameters.thesis_set`),
-θ̂(0) = :data:`THETA0` (kg); any :class:`~prr_dyn.identification.parameters.ParameterSet`
+experiment's parameter groups (``parameters`` of an experiment file; the
+P-R-R presets give the thesis's (m_platform, m_link, m_bracket) with
+θ̂(0) = (3.90, 0.32, 3.3) kg, :mod:`prr_dyn.thesis.experiments`), else one
+mass per link with a mass (:func:`default_parameter_set`) from the model's
+values; any :class:`~prr_dyn.identification.parameters.ParameterSet`
 can be given (``parameter_set=``, ``theta0=``). ``friction=`` appends drive
 friction coefficients (b, F_c, F_s) to θ, their columns Φ(v̂) F at the
 velocity estimate v̂ (:func:`~prr_dyn.identification.friction.friction_set`).
@@ -66,7 +69,9 @@ Slotine & Li (1989) (docs/departures.md §4, §9), continuous time::
 ``make_adaptive`` is the same controller with Γ = 0 ("adaptive control
 without synchronization"); ``make_as`` the A-S law with Γ of the
 synchronized gain rule (ΛΓ = 0.06). Gains K_r, K_e, Λ by the bandwidth rule
-of :mod:`prr_dyn.control.synchronized`. Why each of these choices, the
+of :mod:`prr_dyn.control.synchronized`, at the mechanism's ω
+(:func:`prr_dyn.control.synchronized.rule_bandwidth`, with Γ = 0 for
+``adaptive``) when neither the experiment nor the caller gives gains. Why each of these choices, the
 defaults' origin and the reports: docs/controllers.md, "as and adaptive".
 """
 from __future__ import annotations
@@ -82,10 +87,8 @@ from .estimator import BGFEstimator, parameter_scale, speed_scale
 from .laws.adaptive import AdaptiveLaw
 from .synchronized import Synchronized
 
-__all__ = ["AdaptiveSynchronized", "BGFEstimator", "make_as", "make_adaptive", "THETA0",
-           "default_parameter_set",
-           "TUNED_BANDWIDTH_AS", "TUNED_BANDWIDTH_ADAPTIVE", "DEFAULT_LAMBDA0", "DEFAULT_K0",
-           "DEFAULT_P0", "DEFAULT_FILTER"]
+__all__ = ["AdaptiveSynchronized", "BGFEstimator", "make_as", "make_adaptive",
+           "default_parameter_set", "DEFAULT_LAMBDA0", "DEFAULT_K0", "DEFAULT_P0", "DEFAULT_FILTER"]
 
 #: The ``friction`` option: None (θ as given), or friction coefficients
 #: (b, F_c, F_s) estimated per actuated joint or shared by all, or per joint
@@ -95,8 +98,6 @@ FRICTION_OPTIONS = (None, "per_joint", "shared", "declared")
 #: The ``adaptation`` option: the tracking term of (5.8) with the desired
 #: regressor Y_d (default) or the control law's measured Y.
 ADAPTATION_REGRESSORS = ("desired", "measured")
-#: θ̂(0) of the thesis's experiments (ch. 5.4): m_platform, m_link, m_bracket (kg).
-THETA0 = (3.90, 0.32, 3.3)
 #: λ₀ (1/s): per-sample forgetting factor 0.99 at 1 kHz (−ln 0.99 / 1 ms).
 DEFAULT_LAMBDA0 = -np.log(0.99) / 1e-3
 #: k₀ and c = P̄(0) (kg s²/m² for the thesis set): see the module docstring.
@@ -106,19 +107,6 @@ DEFAULT_P0 = 10.0
 DEFAULT_FILTER = 50.0
 #: ρ: R = ρ diag(1/K_r) (see the module docstring).
 DEFAULT_RHO = 1000.0
-#: ω (rad/s) chosen by ``prr-dyn tune prr-tuning --controllers as adaptive``
-#: (docs/controllers.md, "as and adaptive").
-TUNED_BANDWIDTH_AS = 247.1
-TUNED_BANDWIDTH_ADAPTIVE = 247.1
-
-
-def _is_prr(mech) -> bool:
-    """Whether ``mech`` has the links of the thesis's parameter groups."""
-    from prr_dyn.identification.parameters import THESIS_GROUPS
-    links = {f.name for f in mech.model.frames}
-    return all(link in links for group in THESIS_GROUPS.values() for link in group)
-
-
 def default_parameter_set(mech):
     """One mass (kg, geometry known) per link with a mass, named ``m_<link>``."""
     from prr_dyn.identification.parameters import mass_set
@@ -131,8 +119,8 @@ class AdaptiveSynchronized(Synchronized):
     """A-S (5.7)-(5.10) (module docstring).
 
     The parameter set defaults to the experiment's (``parameters`` of an
-    experiment file), else the thesis set on the P-R-R, else one mass per
-    link with a mass (:func:`default_parameter_set`).
+    experiment file or preset), else one mass per link with a mass
+    (:func:`default_parameter_set`).
 
     Parameters
     ----------
@@ -142,8 +130,8 @@ class AdaptiveSynchronized(Synchronized):
     parameter_set : ParameterSet, optional
         The estimated parameters θ.
     theta0 : array_like, optional
-        θ̂(0) in the set's units (kg for masses); default :data:`THETA0` for
-        the thesis set, else the set's nominal values.
+        θ̂(0) in the set's units (kg for masses); default the experiment's
+        ``theta0``, else the set's nominal values.
     lambda0 : float, optional
         Forgetting rate λ₀ (1/s), in [0, 1/Δt).
     k0, p0 : float, optional
@@ -197,17 +185,14 @@ class AdaptiveSynchronized(Synchronized):
         super().__init__(context, **kw)
         from prr_dyn.identification.consistency import ConsistencyProjection
         from prr_dyn.identification.friction import friction_set
-        from prr_dyn.identification.parameters import thesis_set
         exp = context.experiment
         if parameter_set is None and exp is not None and hasattr(exp, "parameter_set"):
             parameter_set = exp.parameter_set(context.mech)
             if theta0 is None and parameter_set is not None:
                 theta0 = exp.initial_estimate(parameter_set)
-        thesis = parameter_set is None and _is_prr(context.mech)
-        self.pset = thesis_set(context.mech) if thesis else \
-            (parameter_set if parameter_set is not None else default_parameter_set(context.mech))
+        self.pset = parameter_set if parameter_set is not None else default_parameter_set(context.mech)
         if theta0 is None:
-            theta0 = THETA0 if thesis else self.pset.nominal
+            theta0 = self.pset.nominal
         theta0 = np.asarray(theta0, float).ravel()
         if friction not in FRICTION_OPTIONS:
             raise InputValueError(f"friction must be one of {list(FRICTION_OPTIONS)}, got {friction!r}")
@@ -374,11 +359,9 @@ class Adaptive(AdaptiveSynchronized):
 
 def make_as(context: ControllerContext, **options) -> AdaptiveSynchronized:
     """Registry factory of ``as``: Γ by the synchronized gain rule (ΛΓ = 0.06)."""
-    options.setdefault("bandwidth", TUNED_BANDWIDTH_AS if options.get("kr") is None else None)
     return AdaptiveSynchronized(context, **options)
 
 
 def make_adaptive(context: ControllerContext, **options) -> Adaptive:
     """Registry factory of ``adaptive``: Γ = 0 (enforced by :class:`Adaptive`)."""
-    options.setdefault("bandwidth", TUNED_BANDWIDTH_ADAPTIVE if options.get("kr") is None else None)
     return Adaptive(context, **options)

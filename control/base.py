@@ -52,6 +52,7 @@ if TYPE_CHECKING:
 
     from prr_dyn.model.friction import DriveFriction
     from prr_dyn.model.mechanism import Mechanism
+    from prr_dyn.simulation.config import SensorConfig
     from prr_dyn.simulation.experiment import Experiment
     from prr_dyn.simulation.simulator import Resources
     from prr_dyn.simulation.trajectory import Reference, ReferenceSample
@@ -153,10 +154,17 @@ class VelocityEstimator:
         if not (cutoff_hz > 0):
             raise InputValueError(f"velocity cut-off must be > 0 Hz, got {cutoff_hz!r}")
         self.dt = dt
+        #: the low-pass cut-off f_c (Hz; inf for the plain difference)
+        self.cutoff_hz = float(cutoff_hz)
         self.alpha = 0.0 if np.isinf(cutoff_hz) else float(np.exp(-2 * np.pi * cutoff_hz * dt))
         self._gain = (1.0 - self.alpha) / dt
         self.y = None
         self.v = None
+
+    @property
+    def gain(self) -> float:
+        """g = (1 − α)/Δt (1/s): the jump of v̂ per unit step of the reading."""
+        return self._gain
 
     def reset(self, y0: ArrayLike) -> None:
         """Start at rest (v̂ = 0) at the reading ``y0`` (m | rad)."""
@@ -311,7 +319,13 @@ class ControllerContext:
     """What a controller factory gets: the mechanism, its :class:`ControllerModel`,
     the sample period ``dt`` (s), the drives' ``force_limit`` (n,), the
     experiment (a :class:`prr_dyn.simulation.experiment.Experiment` or None, e.g. for
-    the ρ of (6.11)) and the reference (for design-time quantities)."""
+    the ρ of (6.11) and its gains), the reference (for design-time
+    quantities), the encoders ``sensors`` (a
+    :class:`~prr_dyn.simulation.config.SensorConfig`, None for the default
+    one: the resolution δ (m | rad per count) of the gain rule,
+    :mod:`prr_dyn.control.gain_rule`) and the name of the plant profile
+    ``plant_profile`` the controller runs on (its tuned gains, if the
+    experiment has some: :func:`prr_dyn.control.registry.layered_options`)."""
     mech: Mechanism
     model: ControllerModel
     dt: float
@@ -319,6 +333,14 @@ class ControllerContext:
     experiment: Experiment | None = None
     reference: Reference | None = None
     options: dict = field(default_factory=dict)
+    sensors: SensorConfig | None = None
+    plant_profile: str = "ideal"
+
+    @property
+    def encoders(self) -> SensorConfig:
+        """The encoders: :attr:`sensors`, else the simulator's default."""
+        from prr_dyn.simulation.config import SensorConfig
+        return self.sensors if self.sensors is not None else SensorConfig()
 
     @property
     def n(self) -> int:
@@ -346,6 +368,16 @@ class Controller:
         A non-positive cut-off.
     """
     name = "base"
+    #: where the gains came from: "experiment", "tuned", "rule" or "set"
+    #: (set by :func:`prr_dyn.control.registry.make`; None when built directly)
+    gain_source: str | None = None
+    #: {gain option: source} of the gains given, and "bandwidth": "rule" when computed
+    gain_sources: dict | None = None
+    #: a sentence on the choice of the gains for the reports, or None
+    gain_note: str | None = None
+    #: the gain rule's choice (:class:`~prr_dyn.control.gain_rule.RuleChoice`)
+    #: when the controller computed its bandwidth, else None
+    rule: Any = None
 
     def __init__(self, context: ControllerContext, *,
                  velocity_cutoff_hz: float = DEFAULT_VELOCITY_CUTOFF_HZ) -> None:

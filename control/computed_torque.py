@@ -13,7 +13,12 @@ the closed loop is ë + K_d ė + K_p e = 0 per joint (the
 feedback-linearized loop of (6.23)); K_p = ω², K_d = 2ω places a double
 pole at −ω (ω in rad/s). q̈_d is by default the desired acceleration's mean
 over the hold interval (``feedforward="hold"``,
-``ReferenceSample.ddq_hold``), else q̈_d(t_k) (``"sample"``). The sample
+``ReferenceSample.ddq_hold``), else q̈_d(t_k) (``"sample"``). Without a
+bandwidth or gains (from the experiment or the caller) ω is the
+mechanism's (:mod:`prr_dyn.control.gain_rule`), with the count gain
+K_c = Ĥ₀ (ω² + 2ω g) (Ĥ₀ the model's H + armature at the reference's start;
+one count δ moves τ by Ĥ K_p δ and, through the estimator's jump g δ,
+g = (1 − α)/Δt, by Ĥ K_d g δ) and the force gains Ĥ₀ K_p, Ĥ₀ K_d. The sample
 is defined once, as the compiled law
 :class:`~prr_dyn.control.laws.pid.ComputedTorqueLaw`. docs/controllers.md, "ct".
 """
@@ -23,15 +28,22 @@ import numpy as np
 
 from prr_dyn.errors import InputValueError
 
-from .base import ControllerContext, checked_bandwidth, feedforward_friction, gain_vector
+from . import gain_rule
+from .base import ControllerContext, VelocityEstimator, checked_bandwidth, feedforward_friction, gain_vector
 from .laws.controller import LawController
 from .laws.pid import ComputedTorqueLaw
 
-__all__ = ["ComputedTorque", "make", "TUNED_BANDWIDTH"]
+__all__ = ["ComputedTorque", "make", "rule_bandwidth"]
 
-#: ω (rad/s) chosen by ``prr-dyn tune prr-tuning`` (same protocol as the PID;
-#: docs/controllers.md, "ct").
-TUNED_BANDWIDTH = 286.4
+
+def rule_bandwidth(context: ControllerContext, estimator: VelocityEstimator) -> gain_rule.RuleChoice:
+    """The gain rule's ω for computed torque
+    (:func:`prr_dyn.control.gain_rule.choose`, module docstring), with the
+    error's velocity estimator (its gain g = (1 − α)/Δt, 1/s)."""
+    H0 = gain_rule.start_inertia(context)
+    g = estimator.gain
+    return gain_rule.choose(context, "ct", count_gain=lambda w: H0 * (w ** 2 + 2 * w * g),
+                            pd_gains=lambda w: (H0 * w ** 2, H0 * 2 * w), estimator=estimator)
 
 
 class ComputedTorque(LawController):
@@ -42,8 +54,8 @@ class ComputedTorque(LawController):
     context : ControllerContext
         Mechanism, controller model, Δt (s), force limits, reference.
     bandwidth : float, optional
-        ω of the gain rule (rad/s); default :data:`TUNED_BANDWIDTH` unless
-        ``kp`` is given.
+        ω of the gain rule (rad/s); without it and without ``kp``, the
+        mechanism's (:func:`rule_bandwidth`).
     kp, kd, ki : float or array_like of n floats, optional
         Explicit gains (s⁻², s⁻¹, s⁻³), finite and ≥ 0; ``ki`` default 0.
     feedforward : {"hold", "sample"}, optional
@@ -73,7 +85,8 @@ class ComputedTorque(LawController):
         self.feedforward = feedforward
         n = self.n
         if bandwidth is None and kp is None:
-            bandwidth = TUNED_BANDWIDTH
+            self.rule = rule_bandwidth(context, self.error_velocity)
+            bandwidth = self.rule.bandwidth
         if bandwidth is not None:
             w = checked_bandwidth(bandwidth, "ct")
             kp0, kd0 = w ** 2, 2 * w

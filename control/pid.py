@@ -14,7 +14,12 @@ kg | kg·m²), a triple pole of m̂ s² + K_d s + K_p + K_i/s at −ω:
 
     K_p = 3 m̂ ω²,   K_i = m̂ ω³,   K_d = 3 m̂ ω          (SI: N/m, N/(m s), N s/m)
 
-Explicit ``kp``, ``ki``, ``kd`` override the rule. Integration is
+Explicit ``kp``, ``ki``, ``kd`` override the rule. Without a bandwidth or
+gains (from the experiment or the caller) ω is the mechanism's
+(:mod:`prr_dyn.control.gain_rule`), with the count gain
+K_c = diag(3 m̂ ω² + 3 m̂ ω g): one count δ moves τ_i by K_p δ and, through
+the estimator's jump g δ (g = (1 − α)/Δt, 1/s), by K_d g δ (the integral's
+K_i Δt δ per sample is left out: ≤ 1/(3 g) of the P term). Integration is
 rectangular (forward Euler) at Δt with conditional anti-windup: the
 integrator holds while the command is saturated and the error would drive
 it further into saturation. The sample is defined once, as the compiled
@@ -24,15 +29,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import ControllerContext, checked_bandwidth, gain_units, gain_vector
+from . import gain_rule
+from .base import ControllerContext, VelocityEstimator, checked_bandwidth, gain_units, gain_vector
 from .laws.controller import LawController
 from .laws.pid import PIDLaw
 
-__all__ = ["PID", "make", "TUNED_BANDWIDTH"]
-
-#: Closed-loop bandwidth ω (rad/s) chosen by ``prr-dyn tune prr-tuning``
-#: (docs/controllers.md, "pid").
-TUNED_BANDWIDTH = 247.1
+__all__ = ["PID", "make", "rule_bandwidth"]
 
 
 def nominal_masses(context: ControllerContext) -> np.ndarray:
@@ -45,6 +47,18 @@ def nominal_masses(context: ControllerContext) -> np.ndarray:
     return np.diag(H).copy()
 
 
+def rule_bandwidth(context: ControllerContext, estimator: VelocityEstimator) -> gain_rule.RuleChoice:
+    """The gain rule's ω for the PID (:func:`prr_dyn.control.gain_rule.choose`)
+    on the nominal masses m̂ (kg | kg·m²), with the error's velocity
+    estimator (its gain g = (1 − α)/Δt, 1/s)."""
+    m = nominal_masses(context)
+    g = estimator.gain
+    return gain_rule.choose(context, "pid",
+                            count_gain=lambda w: np.diag(3 * m * w ** 2 + 3 * m * w * g),
+                            pd_gains=lambda w: (np.diag(3 * m * w ** 2), np.diag(3 * m * w)),
+                            estimator=estimator)
+
+
 class PID(LawController):
     """Independent-joint PID (module docstring).
 
@@ -53,8 +67,8 @@ class PID(LawController):
     context : ControllerContext
         Mechanism, controller model, Δt (s), force limits, reference.
     bandwidth : float, optional
-        ω of the gain rule (rad/s); default :data:`TUNED_BANDWIDTH` unless
-        ``kp`` is given.
+        ω of the gain rule (rad/s); without it and without ``kp``, the
+        mechanism's (:func:`rule_bandwidth`).
     kp, ki, kd : float or array_like of n floats, optional
         Explicit gains, N/m, N/(m·s), N·s/m (N·m/rad, N·m/(rad·s),
         N·m·s/rad for revolute joints); finite and ≥ 0. Without a bandwidth
@@ -75,7 +89,8 @@ class PID(LawController):
         super().__init__(context, **kw)
         n = self.n
         if bandwidth is None and kp is None:
-            bandwidth = TUNED_BANDWIDTH
+            self.rule = rule_bandwidth(context, self.error_velocity)
+            bandwidth = self.rule.bandwidth
         if bandwidth is not None:
             w = checked_bandwidth(bandwidth, "pid")
             m = nominal_masses(context)

@@ -5,6 +5,22 @@ A factory is ``make(context: ControllerContext, **options) -> Controller``
 imported on first use, so that adding a controller is one line here (or a
 call of :func:`register` from anywhere) and a controller module that fails
 to import does not break the others.
+
+Gains come in layers (:func:`layered_options`), and every controller built
+by :func:`make` says which one its gains came from (``gain_source``, in the
+run's JSON and table):
+
+1. ``experiment`` / ``tuned``: the experiment's ``controllers`` entry (an
+   experiment file's: ``experiment``; the thesis's presets': ``tuned``);
+   on a plant profile other than ``ideal`` the experiment's options tuned
+   on that profile (``plant_controllers``, source ``tuned``) replace its
+   gains; without them the ideal plant's gains (or the rule) are used and
+   ``gain_note`` says so;
+2. ``set``: the caller's options (``--set``, ``controller_options``, a
+   sweep's): naming any gain (:data:`GAIN_OPTIONS`) replaces the gains of
+   the layer below (its other options stay);
+3. ``rule``: no layer names a gain: the controller computes its bandwidth
+   from the mechanism (:mod:`prr_dyn.control.gain_rule`).
 """
 from __future__ import annotations
 
@@ -20,7 +36,14 @@ if TYPE_CHECKING:
 #: A factory: ``make(context, **options) -> Controller``, or its "module:function".
 Factory = str | Callable[..., "Controller"]
 
-__all__ = ["CONTROLLERS", "register", "make", "names", "describe"]
+__all__ = ["CONTROLLERS", "GAIN_OPTIONS", "GAIN_SOURCES", "register", "make", "names", "describe",
+           "layered_options"]
+
+#: Options that set a controller's gains (rad/s, SI gains): a layer naming
+#: any of them replaces the gains of the layers below.
+GAIN_OPTIONS = ("bandwidth", "kp", "ki", "kd", "kr", "ke", "lam", "gamma")
+#: Where a run's gains came from (module docstring).
+GAIN_SOURCES = ("experiment", "tuned", "rule", "set")
 
 #: name → ("module:function", one-line description)
 CONTROLLERS: dict[str, tuple[Factory, str]] = {
@@ -77,6 +100,55 @@ def factory(name: str) -> Callable[..., Controller]:
     return f
 
 
+def _gains_of(options: dict) -> dict:
+    return {k: v for k, v in options.items() if k in GAIN_OPTIONS}
+
+
+def layered_options(name: str, experiment: Any = None, profile: str = "ideal",
+                    options: dict | None = None) -> tuple[dict, str, dict, str | None]:
+    """The options controller ``name`` runs with (module docstring).
+
+    Parameters
+    ----------
+    name : str
+        A registry name.
+    experiment : Experiment, optional
+        Its ``controllers``, ``gains_source`` and ``plant_controllers``.
+    profile : str, optional
+        The plant profile the controller runs on (default ``ideal``).
+    options : dict, optional
+        The caller's options (SI units).
+
+    Returns
+    -------
+    tuple
+        (options, source of the gains: "experiment", "tuned", "set" or
+        "rule", {gain option: source}, a note for the reports or None).
+    """
+    options = dict(options or {})
+    base: dict = {}
+    source, note = "rule", None
+    if experiment is not None:
+        base = dict(experiment.controllers.get(name, {}))
+        if _gains_of(base):
+            source = getattr(experiment, "gains_source", "experiment")
+        if profile != "ideal":
+            tuned = getattr(experiment, "plant_controllers", {}).get(profile, {}).get(name)
+            if tuned:
+                base = {k: v for k, v in base.items() if k not in GAIN_OPTIONS} | dict(tuned)
+                source = "tuned"
+            elif not _gains_of(options):
+                using = (f"its {source} gains for the ideal plant" if _gains_of(base)
+                         else "the gain rule's, from this mechanism")
+                note = (f"plant {profile!r}: {experiment.name} has no gains of {name} tuned on "
+                        f"this plant; using {using}")
+    if _gains_of(options):
+        base = {k: v for k, v in base.items() if k not in GAIN_OPTIONS}
+        source = "set"
+    merged = {**base, **options}
+    return merged, source, {k: source for k in _gains_of(merged)}, note
+
+
 def make(name: str, context: ControllerContext, **options: Any) -> Controller:
     """A new controller.
 
@@ -90,13 +162,16 @@ def make(name: str, context: ControllerContext, **options: Any) -> Controller:
         Mechanism, controller model, sample period Δt (s), force limits
         (N | N·m), experiment and reference.
     **options
-        The law's options (gains, bandwidths, ...), in SI units.
+        The law's options (gains, bandwidths, ...), in SI units, over the
+        experiment's (:func:`layered_options`, with ``context.experiment``
+        and ``context.plant_profile``).
 
     Returns
     -------
     Controller
         A discrete-time controller: ``reset(t0, y0, ref0)``, then
-        ``step(t, y, ref) -> τ`` (N | N·m) per sample.
+        ``step(t, y, ref) -> τ`` (N | N·m) per sample; ``gain_source``,
+        ``gain_sources`` and ``gain_note`` say where its gains came from.
 
     Raises
     ------
@@ -104,7 +179,15 @@ def make(name: str, context: ControllerContext, **options: Any) -> Controller:
         An unknown name, an unknown option or an option with a bad value.
     """
     f = factory(name)
+    merged, source, sources, note = layered_options(name, context.experiment, context.plant_profile,
+                                                    options)
     try:
-        return f(context, **options)
+        ctrl = f(context, **merged)
     except TypeError as exc:
-        raise InputValueError(f"controller {name!r}: bad options {sorted(options)}: {exc}") from None
+        raise InputValueError(f"controller {name!r}: bad options {sorted(merged)}: {exc}") from None
+    if getattr(ctrl, "rule", None) is not None:
+        sources["bandwidth"] = "rule"
+    ctrl.gain_source, ctrl.gain_sources = source, sources
+    rule_note = getattr(getattr(ctrl, "rule", None), "note", "")
+    ctrl.gain_note = "; ".join(x for x in (note, rule_note) if x) or None
+    return ctrl

@@ -38,6 +38,16 @@ mode; ΛΓ = 0.06 and K_e/(K_rΛ) = 0.141 are the thesis's dimensionless
 ratios (κ = :data:`KAPPA`). Units: Λ 1/s, Γ s, K_r N·s/m, K_e N/m
 (N·m·s/rad, N·m/rad for revolute joints). The derivation, the options and
 the choice of ω are in docs/controllers.md, "sync".
+
+Without a bandwidth or gains (from the experiment or the caller) ω is the
+mechanism's (:mod:`prr_dyn.control.gain_rule`), with the count gain of
+one count δ of the reading: e* jumps by (1 + Γg)δ, ė̂ by gδ and ė*̂ by
+g*(1 + Γg)δ (g, g* = (1 − α)/Δt of the two estimators, 1/s), so
+
+      K_c = Ĥ₀ Λ g* D + K_r (g I + Λ D) + K_e D,     D = I + Γ g
+
+(every term of the same sign in τ), and the force gains K_rΛ + K_e
+(position) and Ĥ₀Λ + K_r (velocity) of the Γ = 0 loop.
 """
 from __future__ import annotations
 
@@ -45,6 +55,7 @@ import numpy as np
 
 from prr_dyn.errors import InputValueError
 
+from . import gain_rule
 from .base import (
     DEFAULT_VELOCITY_CUTOFF_HZ,
     ControllerContext,
@@ -58,8 +69,7 @@ from .laws.controller import LawController
 from .laws.sync import SynchronizedLaw
 
 __all__ = ["checked_zeta", "Synchronized", "make", "design_gains", "nominal_inertia",
-           "TUNED_BANDWIDTH",
-           "KAPPA", "LAMBDA_GAMMA", "DEFAULT_ZETA"]
+           "rule_bandwidth", "KAPPA", "LAMBDA_GAMMA", "DEFAULT_ZETA"]
 
 #: K_r = κ m̂ ω: the root of (1 − κ)² = 0.141 κ(2 − κ), K_e/(K_rΛ) of Table 5.1.
 KAPPA = 0.6485
@@ -67,9 +77,6 @@ KAPPA = 0.6485
 LAMBDA_GAMMA = 0.06
 #: ζ of (3.5)/(5.1) (dimensionless; see the module docstring).
 DEFAULT_ZETA = 1.0
-#: ω (rad/s) chosen by ``prr-dyn tune prr-tuning --controllers sync``
-#: (docs/controllers.md, "sync").
-TUNED_BANDWIDTH = 286.4
 
 
 def design_gains(inertia, bandwidth: float, *, kappa: float = KAPPA,
@@ -139,6 +146,36 @@ def nominal_inertia(context: ControllerContext, rule: str = "matrix") -> np.ndar
     return H
 
 
+def rule_bandwidth(context: ControllerContext, estimator: VelocityEstimator,
+                   estar_estimator: VelocityEstimator, gain_inertia: str = "matrix",
+                   gamma=None, name: str = "sync") -> gain_rule.RuleChoice:
+    """The gain rule's ω for the synchronized law and its adaptive forms
+    (:func:`prr_dyn.control.gain_rule.choose`, module docstring): the gains
+    of :func:`design_gains` on the ``gain_inertia`` rule's Ĥ₀, Γ = ``gamma``
+    (s, n values) or ΛΓ = :data:`LAMBDA_GAMMA`, the estimators of ė and ė*
+    (their gains g, g*, 1/s)."""
+    H = gain_rule.start_inertia(context)
+    Hg = nominal_inertia(context, gain_inertia)
+    g, g2 = estimator.gain, estar_estimator.gain
+    n = H.shape[0]
+
+    def gains(w):
+        d = design_gains(Hg, w)
+        gam = d["gamma"] if gamma is None else gain_vector(gamma, n, "gamma")
+        return np.diag(d["lam"]), d["kr"], d["ke"], np.diag(1.0 + gam * g)
+
+    def count_gain(w):
+        lam, kr, ke, D = gains(w)
+        return H @ lam * g2 @ D + kr @ (g * np.eye(n) + lam @ D) + ke @ D
+
+    def pd_gains(w):
+        lam, kr, ke, _ = gains(w)
+        return kr @ lam + ke, H @ lam + kr
+
+    return gain_rule.choose(context, name, count_gain=count_gain, pd_gains=pd_gains,
+                            estimator=estimator)
+
+
 class Synchronized(LawController):
     """The synchronized law (3.10) as corrected (module docstring).
 
@@ -147,8 +184,8 @@ class Synchronized(LawController):
     context : ControllerContext
         Mechanism, controller model, Δt (s), force limits, reference.
     bandwidth : float, optional
-        ω of the gain rule (rad/s); default :data:`TUNED_BANDWIDTH` unless
-        ``lam``, ``kr`` and ``ke`` are all given.
+        ω of the gain rule (rad/s); without it, and unless ``lam``, ``kr``
+        and ``ke`` are all given, the mechanism's (:func:`rule_bandwidth`).
     lam, gamma, kr, ke : float or array_like of n floats, optional
         Λ (1/s), Γ (s), K_r (N·s/m | N·m·s/rad), K_e (N/m | N·m/rad) as
         diagonal matrices, each overriding the rule.
@@ -186,8 +223,12 @@ class Synchronized(LawController):
             raise InputValueError(f"feedforward must be 'hold' or 'sample', got {feedforward!r}")
         self.feedforward = feedforward
         n = self.n
+        #: the ė* estimator's constants (its state is the law's)
+        self.estar_velocity = VelocityEstimator(self.dt, accel_cutoff_hz)
         if bandwidth is None and None in (lam, kr, ke):
-            bandwidth = TUNED_BANDWIDTH
+            self.rule = rule_bandwidth(context, self.error_velocity, self.estar_velocity,
+                                       gain_inertia, gamma, self.name)
+            bandwidth = self.rule.bandwidth
         g = design_gains(nominal_inertia(context, gain_inertia), bandwidth) \
             if bandwidth is not None else {}
         self.bandwidth = None if bandwidth is None else float(bandwidth)
@@ -201,8 +242,6 @@ class Synchronized(LawController):
                                  n, "gamma")
         #: ζ of (3.5)/(5.1) (dimensionless)
         self.zeta = checked_zeta(zeta)
-        #: the ė* estimator's constants (its state is the law's)
-        self.estar_velocity = VelocityEstimator(self.dt, accel_cutoff_hz)
 
     def gains(self) -> dict:
         f, c = gain_units(self.context.mech)

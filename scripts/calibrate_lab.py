@@ -29,7 +29,7 @@ lab's tuned PID bandwidth the one tuned there), and then shows what PID's
 error does against its bandwidth at the result's lag on the ch4 presets
 and on ch. 5's (Tables 5.2 and 5.4), PID at its tuned bandwidth on ch. 5's,
 and what the other controllers give on the lab plant for the same runs,
-with the gains tuned on it (:data:`~prr_dyn.simulation.plants.TUNED_OPTIONS`).
+with the gains tuned on it (:data:`~prr_dyn.thesis.experiments.LAB_TUNED`).
 
 Run: ``python scripts/calibrate_lab.py [--seeds 4] [--variations 3]
 [--steps 5] [--controllers ct sync as adaptive] [--json]`` (about a minute
@@ -156,6 +156,7 @@ def line(row) -> str:
 
 def main(argv=None) -> int:
     from prr_dyn.simulation import plants
+    from prr_dyn.thesis.experiments import LAB_TUNED
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, default=4, help="noise seeds per variation (default 4)")
     ap.add_argument("--variations", type=int, default=3, help="lab plant variations (default 3)")
@@ -184,7 +185,7 @@ def main(argv=None) -> int:
     lag = chosen["drive_lag_s"]
     held = cal.evaluate(plants.LAB_DRIVE_LAG)
     holds = held["in_windows"] and \
-        plants.TUNED_OPTIONS["lab"]["pid"]["bandwidth"] == round(held["pid_bandwidth_rad_s"], 1)
+        LAB_TUNED["pid"]["bandwidth"] == round(held["pid_bandwidth_rad_s"], 1)
     if holds:                                   # the lab plant as plants.py holds it
         lag = plants.LAB_DRIVE_LAG
     diag = {}
@@ -196,7 +197,7 @@ def main(argv=None) -> int:
                    thesis_mm=thesis_worst(n)) for n in DIAGNOSTIC_EXPERIMENTS[len(EXPERIMENTS):]}
     others = {}
     for c in args.controllers:
-        opts = plants.tuned_options("lab", c)
+        opts = dict(LAB_TUNED.get(c, {}))
         others[c] = {"options": opts, **{n: dict(zip(("mean_mm", "ci95_half_mm"),
                                                      ci95(cal.worst_errors(n, lag, c, opts)), strict=True))
                                          for n in EXPERIMENTS}}

@@ -47,7 +47,6 @@ from dataclasses import replace
 import numpy as np
 
 import prr_dyn
-from prr_dyn.control.adaptive import THETA0
 from prr_dyn.identification import excitation
 from prr_dyn.identification.friction import friction_set
 from prr_dyn.identification.parameters import thesis_set
@@ -59,6 +58,7 @@ from prr_dyn.simulation.runner import simulate
 from prr_dyn.simulation.simulator import PlantConfig, SensorConfig
 from prr_dyn.simulation.statistics import mean_ci
 from prr_dyn.thesis import experiments, reproduce
+from prr_dyn.thesis.experiments import THETA0
 
 #: the band of the convergence time (relative error, %)
 BAND = 100 * ESTIMATE_BAND
@@ -66,7 +66,8 @@ BAND = 100 * ESTIMATE_BAND
 
 def _setup(mech, ref, name):
     exp = Experiment(name, f"{name} (estimator study, not a thesis preset)", "5.3",
-                     np.array([ref.x[0], ref.x[-1]]), 0.0, 0.0, duration=float(ref.t[-1]))
+                     np.array([ref.x[0], ref.x[-1]]), 0.0, 0.0, duration=float(ref.t[-1]),
+                     **experiments.prr_controllers())
     return Setup(mech, exp, False, ref, PlantConfig.default(mech), 1e-3)
 
 
@@ -126,7 +127,7 @@ def _run(setup, plant, friction=True, told=True, profile="lab", **options):
     setup = replace(setup, plant=plant)
     t0 = time.perf_counter()
     run = simulate(setup.experiment, "as", setup=setup, controller_options=tuned_options(
-        profile, "as", controller_options(setup.mech, plant, friction, told, **options)))
+        profile, "as", controller_options(setup.mech, plant, friction, told, **options), setup.experiment))
     out = analyse(run)
     out["wall_s"] = time.perf_counter() - t0
     return out
@@ -144,7 +145,8 @@ def batch_study(setup, geometry: bool, runs: int, sensors=None, **estimator) -> 
     (``sensors``: a SensorConfig, default the default encoders;
     ``estimator``: further A-S options, e.g. ``lambda0``)."""
     plants = [lab_plant(setup, geometry, v) for v in range(runs)]
-    opts = tuned_options("lab", "as", {**controller_options(setup.mech, plants[0], True), **estimator})
+    opts = tuned_options("lab", "as", {**controller_options(setup.mech, plants[0], True), **estimator},
+                         setup.experiment)
     t0 = time.perf_counter()
     b = simulate_batch(setup, "as", seeds=list(range(runs)), plants=plants, controller_options=opts,
                        sensors=sensors)

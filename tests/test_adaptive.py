@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 
 from prr_dyn.control import base, registry
-from prr_dyn.control.adaptive import THETA0
 from prr_dyn.control.laws.adaptive import bgf_function
 from prr_dyn.identification.parameters import THESIS_GROUPS, thesis_set
 from prr_dyn.model.properties import sample_states
@@ -15,6 +14,7 @@ from prr_dyn.simulation import trajectory
 from prr_dyn.simulation.runner import simulate
 from prr_dyn.simulation.simulator import PlantConfig, SensorConfig, Simulator
 from prr_dyn.thesis import experiments, reproduce
+from prr_dyn.thesis.experiments import THETA0
 
 TRUE = np.array([4.045, 0.363, 3.512])      # the URDF's masses = the plant's (no payload)
 
@@ -96,8 +96,10 @@ def test_P_positive_definite_and_bounded_through_long_dwell(prr):
     ref = trajectory.constant_reference(mech, st.reference.q[-1], 8001)
     sim = Simulator(mech, st.plant, SensorConfig(), dt=1e-3)
     model = base.ControllerModel(mech, st.plant.armature, resources=sim.res)
-    ctx = base.ControllerContext(mech, model, 1e-3, st.plant.force_limit, None, ref)
+    # the preset's θ (the thesis's set from θ̂(0) = THETA0) and tuned ω
+    ctx = base.ControllerContext(mech, model, 1e-3, st.plant.force_limit, st.experiment, ref)
     ctrl = registry.make("as", ctx)
+    assert ctrl.gain_source == "tuned" and ctrl.pset.names == tuple(THESIS_GROUPS)
     res = sim.run(ctrl, ref, progress=False)
     h = ctrl.history
     assert np.all(h["P_min_eig"] > 0)

@@ -13,13 +13,13 @@ import numpy as np
 import pytest
 
 from prr_dyn.control import base, registry
-from prr_dyn.control.adaptive import THETA0
 from prr_dyn.errors import InputValueError
 from prr_dyn.identification.friction import friction_set
 from prr_dyn.identification.parameters import thesis_set
 from prr_dyn.model.friction import DriveFriction
 from prr_dyn.simulation.simulator import Simulator
 from prr_dyn.thesis import experiments
+from prr_dyn.thesis.experiments import THETA0
 
 #: the estimator before the fix, as options of today's controller
 OLD = {"filter_order": 1, "adaptation": "measured", "scale": 1.0}

@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from prr_dyn.control import pid
 from prr_dyn.control.convex import design, sync_error
 from prr_dyn.control.convex.samples import SampleController
 from prr_dyn.thesis import experiments
 from prr_dyn.thesis import prr as prr_module
+from prr_dyn.thesis.experiments import TUNED_BANDWIDTH
 
 #: Printed gains. Ch. 4-5 PID (Table 5.1, §4.4.1): K_p = 1.8 "N",
 #: K_i = 1.0, K_d = 0.015 "N·s". Ch. 6 PD samples (Table 6.1): K_p = 2.0,
@@ -46,7 +46,7 @@ def test_printed_pid_gains_in_si_do_not_control_the_slider(prr):
     for m, b in zip(masses, prr.drive_damping, strict=True):
         tau_printed = slowest_time_constant(pid_poles(m, *PRINTED_PID, damping=b))
         assert tau_printed > MINUTES_S, (m, tau_printed)
-        w = pid.TUNED_BANDWIDTH
+        w = TUNED_BANDWIDTH["pid"]
         kp, ki, kd = 3 * m * w**2, m * w**3, 3 * m * w      # control/pid.py's rule
         assert slowest_time_constant(pid_poles(m, kp, ki, kd)) < FAST_S
 

@@ -14,11 +14,12 @@ import pytest
 
 from prr_dyn import errors
 from prr_dyn.cli import main as cli_main
-from prr_dyn.control import pid
 from prr_dyn.simulation import plants, tuning
 from prr_dyn.simulation.batch import simulate_batch
+from prr_dyn.simulation.experiment import resolve
 from prr_dyn.thesis import experiments
 from prr_dyn.thesis import prr as prr_thesis
+from prr_dyn.thesis.experiments import LAB_TUNED, TUNED_BANDWIDTH
 
 #: Lead of the P-R-R's ball screw (m per revolution, thesis §4.2): the
 #: Coulomb force F at the slider is 2π T / lead for a torque T at the motor.
@@ -60,12 +61,16 @@ def test_lab_geometry_is_a_draw_within_the_tolerances(prr, five_bar):
 
 
 def test_tuned_options_are_the_callers_unless_gains_are_given():
-    assert plants.tuned_options("lab", "pid") == plants.TUNED_OPTIONS["lab"]["pid"]
-    assert plants.tuned_options("ideal", "pid") == {}
+    exp = experiments.get("ch4-line")
+    assert plants.tuned_options("lab", "pid", experiment=exp) == LAB_TUNED["pid"]
+    assert plants.tuned_options("ideal", "pid", experiment=exp) == {}
     # options that set no gain are kept beside the tuned gains
-    assert plants.tuned_options("lab", "as", {"k0": 2.0}) == {**plants.TUNED_OPTIONS["lab"]["as"], "k0": 2.0}
+    assert plants.tuned_options("lab", "as", {"k0": 2.0}, exp) == {**LAB_TUNED["as"], "k0": 2.0}
     # any gain of the caller's: the profile's gains are not mixed in
-    assert plants.tuned_options("lab", "pid", {"kp": 1e5}) == {"kp": 1e5}
+    assert plants.tuned_options("lab", "pid", {"kp": 1e5}, exp) == {"kp": 1e5}
+    # the lab tuning is the P-R-R presets': an experiment without it has none
+    assert plants.tuned_options("lab", "pid", experiment=resolve("stewart-6dof")) == {}
+    assert plants.tuned_options("lab", "pid") == {}
     with pytest.raises(errors.InputValueError, match="unknown plant profile 'bench'"):
         plants.tuned_options("bench", "pid")
 
@@ -98,10 +103,10 @@ def test_delay_and_lag_limit_pid_and_the_lab_gains_keep_it_stable(prr):
     st = experiments.setup("ch4-line", mech=prr)
     lab = plants.plant_profile(st, "lab", 0)
     no_lag = dataclasses.replace(lab, drive_lag=0.0)
-    w_lab = plants.TUNED_OPTIONS["lab"]["pid"]["bandwidth"]
+    w_lab = LAB_TUNED["pid"]["bandwidth"]
     w_next = tuning.GRID[np.argmin(np.abs(tuning.GRID - w_lab)) + 1]   # 136.7 rad/s
     res = simulate_batch(st, "pid", plants=[st.plant, lab, lab, no_lag, lab], seeds=0, threads=1,
-                         controller_options=[{"bandwidth": pid.TUNED_BANDWIDTH}] * 2
+                         controller_options=[{"bandwidth": TUNED_BANDWIDTH["pid"]}] * 2
                          + [{"bandwidth": w_lab}] + [{"bandwidth": w_next}] * 2)
     sat = res.metrics["saturated_fraction"]
     err = res.metrics["max_abs_error_q_mm"].max(axis=1)

@@ -262,16 +262,15 @@ def test_a_plant_profile_runs_with_the_gains_tuned_on_it():
     """A lab run without gains uses the gains tuned on the lab plant (as
     `prr-dyn run --plant lab` does): its row equals the row of the same run
     with those gains given explicitly, and differs from the ideal plant's gains."""
-    from prr_dyn.simulation.plants import TUNED_OPTIONS
-    tuned = TUNED_OPTIONS["lab"]["pid"]
+    from prr_dyn.thesis.experiments import LAB_TUNED, TUNED_BANDWIDTH
+    tuned = LAB_TUNED["pid"]
     doc = {"experiment": "ch5-line", "controllers": ["pid"], "seeds": 1, "plant": "lab",
            "duration": 0.05}
     row = runner.execute(keys.expand(specs.parse(doc)), scheduler="synchronous", progress=False)[0]
     given = dict(doc, gains={"pid": {k: [v] for k, v in tuned.items()}})
     row_given = runner.execute(keys.expand(specs.parse(given)), scheduler="synchronous",
                                progress=False)[0]
-    from prr_dyn.control.pid import TUNED_BANDWIDTH
-    ideal = dict(doc, gains={"pid": {"bandwidth": [TUNED_BANDWIDTH]}})
+    ideal = dict(doc, gains={"pid": {"bandwidth": [TUNED_BANDWIDTH["pid"]]}})
     row_ideal = runner.execute(keys.expand(specs.parse(ideal)), scheduler="synchronous",
                                progress=False)[0]
     assert row["max_joint_error_mm"] == row_given["max_joint_error_mm"]

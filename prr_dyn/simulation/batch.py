@@ -253,7 +253,8 @@ def simulate_batch(experiment: str | Setup, controller: str = "as", *, seeds: in
         plant = pick("plants", i)
         if key not in controllers:
             model = base.ControllerModel(mech, plant.armature, resources=sim.res)
-            ctx = base.ControllerContext(mech, model, st.dt, plant.force_limit, st.experiment, ref)
+            ctx = base.ControllerContext(mech, model, st.dt, plant.force_limit, st.experiment, ref,
+                                         sensors=sensors)
             ctrl = registry.make(controller, ctx, **opts)
             lw = loop.law_of(ctrl)
             if lw is None:

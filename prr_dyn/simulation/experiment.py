@@ -79,7 +79,12 @@ class Experiment:
     the mechanism's task coordinates (None: not checked); ``source``: the
     file it was read from ("preset" for a preset); ``controllers``: default
     options per controller for this experiment, {name: {option: value}}
-    (e.g. the bandwidth ``prr-dyn tune`` chose for this mechanism).
+    (e.g. the bandwidth ``prr-dyn tune`` chose for this mechanism), whose
+    gains are reported with the source ``gains_source`` ("experiment" for a
+    file, "tuned" for the thesis's presets); ``plant_controllers``: the
+    options tuned on a plant profile, {profile: {controller: {option:
+    value}}}, used in place of ``controllers``' gains on that profile
+    (:func:`prr_dyn.control.registry.layered_options`).
     """
     name: str
     title: str
@@ -104,6 +109,8 @@ class Experiment:
     source: str = ""
     coordinates: tuple | None = None
     controllers: dict = field(default_factory=dict)
+    gains_source: str = "experiment"
+    plant_controllers: dict = field(default_factory=dict)
 
     def thesis_table(self, payload: bool):
         """(label, {column: {metric: value}}) printed beside the run, or None."""

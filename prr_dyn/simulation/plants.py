@@ -27,7 +27,10 @@ step and loop (π, friction, delay, geometry): N variations cost no compile.
     (:func:`lab_plant`). The lag is what ``scripts/calibrate_lab.py``
     searches against the thesis's PID errors (the friction scale
     :data:`LAB_FRICTION_SCALE` stays at its prior); the controllers run on
-    it with the gains tuned on it (:data:`TUNED_OPTIONS`, :func:`tuned_options`).
+    it with the gains tuned on it where the experiment has some (the P-R-R
+    presets' ``plant_controllers``, :data:`prr_dyn.thesis.experiments.LAB_TUNED`;
+    :func:`tuned_options`), else with the experiment's gains or the gain
+    rule, and the run's report says so.
 """
 from __future__ import annotations
 
@@ -37,6 +40,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pinocchio as pin
 
+from prr_dyn.control.registry import GAIN_OPTIONS as _GAIN_OPTIONS
 from prr_dyn.errors import InputValueError
 from prr_dyn.model.friction import DriveFriction
 
@@ -45,7 +49,7 @@ __all__ = ["PROFILES", "plant_profile", "profile_names", "variation_rng", "lab_f
            "LAB_COULOMB_FRACTION", "LAB_STATIC_RATIO", "STICK_RATE_BOUND", "PAYLOAD_TOLERANCE",
            "LAB_DELAY", "LAB_DRIVE_LAG", "LAB_DRIVE_LAG_BOUNDS", "stick_rate", "LAB_FRICTION_SCALE_BOUNDS",
            "LAB_GEOMETRY", "geometry_draw",
-           "lab_plant", "TUNED_OPTIONS", "tuned_options", "GAIN_OPTIONS"]
+           "lab_plant", "tuned_options", "GAIN_OPTIONS"]
 
 
 def _ideal(setup, variation: int):
@@ -261,45 +265,24 @@ def _lab(setup, variation: int):
 #: name -> function(setup, variation) -> PlantConfig
 PROFILES = {"ideal": _ideal, "lab": _lab}
 
-#: Controller options tuned on a profile's plant, {profile: {controller:
-#: options}}: a controller runs with the gains tuned on the plant it runs
-#: on, as the thesis's were tuned on its hardware. The ideal plant's are the
-#: controller modules' ``TUNED_BANDWIDTH`` (no entry here). The lab's, by
-#: ``prr-dyn tune prr-tuning --plant lab --controllers pid ct sync as adaptive``
-#: (variation 0; the criterion of :mod:`prr_dyn.simulation.tuning`):
-#:
-#: * pid ω = 118.0 rad/s (max |e| 0.803 mm on the tuning path): from
-#:   136.7 rad/s on the loop oscillates against the force limits
-#:   (saturated 47-95 % of the run; the ideal plant's 247.1 rad/s 95 %):
-#:   with K_d/m̂ = 3ω the loop crosses over near 3ω, where the sample of
-#:   delay and the drive lag cost 3ω(1.5Δt) + atan(3ω T_a) rad of phase;
-#: * ct and sync ω = 183.8 rad/s (0.323 and 0.320 mm): 213.1 rad/s exceeds
-#:   the ripple bound for ct (57 N), and from 247.1 rad/s both saturate
-#:   60-69 % of the run;
-#: * as ω = 183.8 rad/s (0.739 mm; 213.1 exceeds the ripple bound, 57 N),
-#:   adaptive ω = 158.5 rad/s (0.802 mm; 183.8 gives 0.860, 213.1 exceeds
-#:   the ripple bound, 305 N); both saturate 0.3-0.6 % of the run at every
-#:   ω (the start, where θ̂(0) is far from the plant's).
-TUNED_OPTIONS = {"lab": {"pid": {"bandwidth": 118.0}, "ct": {"bandwidth": 183.8},
-                         "sync": {"bandwidth": 183.8}, "as": {"bandwidth": 183.8},
-                         "adaptive": {"bandwidth": 158.5}}}
-
-#: Options that set a controller's gains: options naming any of them are
-#: the caller's gains, and a profile's :data:`TUNED_OPTIONS` are not added.
-GAIN_OPTIONS = ("bandwidth", "kp", "ki", "kd", "kr", "ke", "lam", "gamma")
+#: Options that set a controller's gains (:data:`prr_dyn.control.registry.GAIN_OPTIONS`).
+GAIN_OPTIONS = _GAIN_OPTIONS
 
 
-def tuned_options(profile: str, controller: str, options=None) -> dict:
-    """``options`` (a dict, default empty) with the gains tuned on plant
-    ``profile`` for ``controller`` (:data:`TUNED_OPTIONS`) added when
-    ``options`` sets none of :data:`GAIN_OPTIONS`; an unknown profile is an
-    :class:`~prr_dyn.errors.InputValueError`."""
+def tuned_options(profile: str, controller: str, options=None, experiment=None) -> dict:
+    """``options`` (a dict, default empty) over the gains of ``controller``
+    tuned on plant ``profile`` for ``experiment`` (its ``plant_controllers``,
+    e.g. the P-R-R presets' :data:`~prr_dyn.thesis.experiments.LAB_TUNED`),
+    added when ``options`` sets none of :data:`GAIN_OPTIONS`; without an
+    experiment, or one with no such tuning, ``options`` alone. An unknown
+    profile is an :class:`~prr_dyn.errors.InputValueError`."""
     if profile not in PROFILES:
         raise InputValueError(f"unknown plant profile {profile!r} (known: {', '.join(PROFILES)})")
     options = dict(options or {})
-    if any(k in options for k in GAIN_OPTIONS):
+    if any(k in options for k in GAIN_OPTIONS) or experiment is None:
         return options
-    return {**TUNED_OPTIONS.get(profile, {}).get(controller, {}), **options}
+    tuned = getattr(experiment, "plant_controllers", {}).get(profile, {}).get(controller, {})
+    return {**tuned, **options}
 
 
 def profile_names() -> list:

@@ -68,11 +68,22 @@ class Run:
 
     @property
     def summary(self) -> dict:
+        """The metrics, the run's identity, the gains and where they came
+        from: ``gain_source`` ("experiment", "tuned", "rule" or "set",
+        :mod:`prr_dyn.control.registry`), ``gain_sources`` per gain option,
+        ``gain_rule`` (the rule's ω and its limits, when it chose ω) and
+        ``gain_note`` (when there is one)."""
         out = dict(self.metrics)
-        out.update(experiment=self.setup.experiment.name, controller=self.controller.name,
+        c = self.controller
+        out.update(experiment=self.setup.experiment.name, controller=c.name,
                    payload=self.setup.payload, duration_s=self.result.duration,
                    wall_s=self.result.wall_s, real_time_factor=self.result.real_time_factor,
-                   gains=self.controller.gains())
+                   gains=c.gains(), gain_source=getattr(c, "gain_source", None),
+                   gain_sources=getattr(c, "gain_sources", None))
+        if getattr(c, "rule", None) is not None:
+            out["gain_rule"] = c.rule.as_dict()
+        if getattr(c, "gain_note", None):
+            out["gain_note"] = c.gain_note
         if self.plant_profile is not None:
             out.update(plant=self.plant_profile[0], plant_variation=self.plant_profile[1])
         out.update(self.result.diagnostics or {})
@@ -98,7 +109,8 @@ def _parse_options(pairs) -> dict:
 def simulate(experiment: str | Path | experiments.Experiment, controller: str = "pid", *,
              payload: bool = False, sensors: SensorConfig | None = None, plant: PlantConfig | None = None,
              setup: experiments.Setup | None = None, controller_options: dict | None = None,
-             progress: bool = False, model_armature: ArrayLike | None = None) -> Run:
+             progress: bool = False, model_armature: ArrayLike | None = None,
+             plant_profile: str = "ideal") -> Run:
     """Set up ``experiment`` (a preset name, an experiment file or an
     :class:`~prr_dyn.simulation.experiment.Experiment`), build ``controller``
     through the registry, simulate.
@@ -128,11 +140,16 @@ def simulate(experiment: str | Path | experiments.Experiment, controller: str = 
         ``experiment`` and ``payload`` are then not used.
     controller_options : dict, optional
         The controller's options (SI units; docs/controllers.md), over the
-        experiment's defaults.
+        experiment's (:func:`prr_dyn.control.registry.layered_options`:
+        naming a gain replaces the experiment's gains; the run's
+        ``gain_source`` is then ``set``).
     progress : bool, optional
         A progress bar on stderr (terminal only).
     model_armature : array_like, shape (n,), optional
         Reflected motor inertia the controller's model knows (kg | kg·m²).
+    plant_profile : str, optional
+        The name of the plant's profile (``plant`` is built from it by the
+        caller): the experiment's gains tuned on it are used, if any.
 
     Returns
     -------
@@ -159,9 +176,8 @@ def simulate(experiment: str | Path | experiments.Experiment, controller: str = 
     arm = st.plant.armature if model_armature is None else np.asarray(model_armature, float)
     model = base.ControllerModel(st.mech, arm, resources=sim.res)
     ctx = base.ControllerContext(st.mech, model, st.dt, st.plant.force_limit, st.experiment,
-                                 st.reference)
-    ctrl = registry.make(controller, ctx, **st.experiment.controller_options(controller,
-                                                                           controller_options))
+                                 st.reference, sensors=sim.sensors, plant_profile=plant_profile)
+    ctrl = registry.make(controller, ctx, **(controller_options or {}))
     res = sim.run(ctrl, st.reference, progress=progress,
                   label=f"{st.experiment.name} {controller}")
     return Run(st, ctrl, res, metrics.compute(st.mech, res, st.reference, st.plant.force_limit))
@@ -295,11 +311,30 @@ def markdown_table(run: Run) -> str:
         shown = ", ".join(f"{x:.4g}" for x in v) if isinstance(v, list) else f"{v:.4g}"
         lines.append(f"| {k} | {shown} |")
     g = run.controller.gains()
+    source = getattr(run.controller, "gain_source", None)
     if g:
-        lines += ["", "Gains (SI): " + "; ".join(f"{k} = {v}" for k, v in g.items())]
+        lines += ["", f"Gains (SI{', from the ' + _SOURCE_WORDS.get(source, source) if source else ''}): "
+                  + "; ".join(f"{k} = {v}" for k, v in g.items())]
+    rule = getattr(run.controller, "rule", None)
+    if rule is not None:
+        lines += ["", f"Gain rule: ω = {rule.bandwidth:.1f} rad/s, set by the {rule.binding} limit "
+                  f"(chatter {_rad(rule.chatter_limit)}, sampling {_rad(rule.sampling_limit)}, "
+                  f"force {_rad(rule.force_limit)}; chatter at rest {rule.chatter:.3g} against the "
+                  f"bound {rule.ripple_bound:.3g}; docs/controllers.md, \"Gains\")."]
+    if getattr(run.controller, "gain_note", None):
+        lines += ["", f"Note: {run.controller.gain_note}."]
     if hasattr(run.controller, "run_markdown"):            # e.g. cs: Table 6.1
         lines += ["", run.controller.run_markdown(run)]
     return "\n".join(lines) + "\n"
+
+
+#: The table's words for a gain source.
+_SOURCE_WORDS = {"experiment": "experiment file", "tuned": "tuned presets (prr-dyn tune)",
+                 "rule": "gain rule of this mechanism", "set": "caller (--set)"}
+
+
+def _rad(w: float) -> str:
+    return f"{w:.1f} rad/s" if np.isfinite(w) else "none"
 
 
 def write_animation(run: Run, path) -> Path:
@@ -371,9 +406,7 @@ def _cli(args) -> int:
     st = experiments.setup(exp, payload=args.payload)
     st.plant = plants.plant_profile(st, args.plant, args.plant_variation)
     run = simulate(exp, args.controller, setup=st, progress=True,   # on stderr: --json keeps stdout clean
-                   controller_options=plants.tuned_options(   # the gains tuned on that plant
-                       args.plant, args.controller,
-                       exp.controller_options(args.controller, options)))
+                   controller_options=options, plant_profile=args.plant)  # the gains tuned on that plant, if any
     run.plant_profile = (args.plant, args.plant_variation)
     tag = "" if args.plant == "ideal" else f"-{args.plant}{args.plant_variation}"
     out = Path(args.out) if args.out else Path("runs") / (
@@ -405,7 +438,8 @@ def add_subparser(sub) -> None:
     p.add_argument("--plant", default="ideal",
                    help="plant profile: ideal (URDF drives, no delay) or lab (drive friction, "
                         "uncertain payload, calibration errors, one-sample delay, drive lag; the controllers "
-                        "then run with the gains tuned on it; docs/plant.md)")
+                        "then run with the gains tuned on it where the experiment has them, else with "
+                        "the experiment's or the gain rule's, and the report says so; docs/plant.md)")
     p.add_argument("--plant-variation", type=int, default=0, metavar="K",
                    help="variation number of the plant profile's random draws (default 0)")
     p.add_argument("--out", default=None, help="output directory (default runs/<experiment>-<controller>)")

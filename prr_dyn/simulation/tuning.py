@@ -15,8 +15,8 @@ Every controller is tuned the same way, so that comparisons are fair:
    :class:`~prr_dyn.simulation.simulator.SensorConfig` (encoder counts,
    0.5-count noise, seed 0); the controller's model with armature, without
    friction or payload. A controller is tuned on the plant it will run on:
-   the ideal plant's ω are the controller modules' ``TUNED_BANDWIDTH``, the
-   ``lab`` plant's are :data:`prr_dyn.simulation.plants.TUNED_OPTIONS`.
+   the P-R-R's ω on the ideal plant are :data:`prr_dyn.thesis.experiments.TUNED_BANDWIDTH`,
+   on the ``lab`` plant :data:`prr_dyn.thesis.experiments.LAB_TUNED`.
 3. **One parameter per controller**, the closed-loop bandwidth ω (rad/s;
    each controller's docstring says where it puts its poles). Grid:
    :data:`GRID`, 24 values geometric from 20 to 600 rad/s (``--quick``: 8).
@@ -36,10 +36,13 @@ Every controller is tuned the same way, so that comparisons are fair:
    (:func:`ripple_window`); one whose final rest is shorter than
    :data:`MIN_RIPPLE_WINDOW_S` is refused, naming the dwell it needs.
 
-:func:`tune` returns every grid point and the chosen one; the tuned ω of
-the thesis's controllers is written into the controller modules by hand
-(``TUNED_BANDWIDTH``; for the ``lab`` plant into
-:data:`~prr_dyn.simulation.plants.TUNED_OPTIONS`); the command prints the line.
+:func:`tune` returns every grid point and the chosen one; the command
+prints the ``controllers:`` entry of an experiment file (:func:`yaml_lines`).
+The P-R-R's tuned ω are written into its presets by hand
+(:data:`prr_dyn.thesis.experiments.TUNED_BANDWIDTH`, for the ``lab`` plant
+:data:`~prr_dyn.thesis.experiments.LAB_TUNED`). A controller given no gains
+at all uses the gain rule (:mod:`prr_dyn.control.gain_rule`), which keeps
+within (b) and (c) by construction.
 """
 from __future__ import annotations
 
@@ -175,7 +178,7 @@ def format_result(res, st) -> str:
                    + f"  {'ok' if r['ok'] else 'rejected: ' + r['why']}")
     b = res["best"]
     if b:
-        out.append(f"chosen: TUNED_BANDWIDTH = {b['bandwidth']:.1f}   # max |e| "
+        out.append(f"chosen: bandwidth = {b['bandwidth']:.1f} rad/s   # max |e| "
                    f"{b[b['criterion']]:.4f} {b['criterion'].rsplit('_', 1)[1]}")
     else:
         lim = np.broadcast_to(np.asarray(st.plant.force_limit, float), (st.mech.n,))

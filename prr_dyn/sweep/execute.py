@@ -76,14 +76,14 @@ def setup_of(experiment: str, payload: bool, base: str = ".", duration: float | 
 
 
 def _batch(runs, base, threads):
+    from prr_dyn.control.registry import layered_options
     from prr_dyn.simulation.batch import simulate_batch
-    from prr_dyn.simulation.plants import plant_profile, tuned_options
+    from prr_dyn.simulation.plants import plant_profile
     st = setup_of(runs[0].experiment, False, base, runs[0].duration)
     plants = [plant_profile(setup_of(r.experiment, r.payload, base, r.duration), r.plant,
                             r.plant_variation) for r in runs]
-    # each plant's tuned gains unless the run sets gains (as `prr-dyn run --plant`)
-    options = [tuned_options(r.plant, r.controller,
-                             st.experiment.controller_options(r.controller, dict(r.options)))
+    # the experiment's gains, each plant's tuned ones unless the run sets gains (as `prr-dyn run --plant`)
+    options = [layered_options(r.controller, st.experiment, r.plant, dict(r.options))[0]
                for r in runs]
     return simulate_batch(st, runs[0].controller, seeds=[r.noise_seed for r in runs],
                           controller_options=options, plants=plants, threads=threads)

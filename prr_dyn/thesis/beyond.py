@@ -136,10 +136,10 @@ def _coupled(st, run):
     (docs/controllers.md, "sync": gain matrices)."""
     import numpy as np
 
-    from prr_dyn.control.synchronized import TUNED_BANDWIDTH
     from prr_dyn.simulation.simulator import PlantConfig
+    from prr_dyn.thesis.experiments import TUNED_BANDWIDTH
     exp, mech = st.experiment, st.mech
-    w = TUNED_BANDWIDTH             # the P-R-R's tuned ω, as a user would first try it
+    w = TUNED_BANDWIDTH["sync"]     # the P-R-R's tuned ω, as a user would first try it
     plant = PlantConfig.default(mech, armature=0.0, damping=0.0)
     cases = (("ct", "ct", {}), ("sync", "sync (K_r, K_e ∝ Ĥ₀)", {}),
              ("sync", "sync (K_r, K_e ∝ diag Ĥ₀)", {"gain_inertia": "diagonal"}))

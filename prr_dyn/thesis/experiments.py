@@ -30,6 +30,15 @@ geometry center", modelled as a point mass at the platform centre
 (``platform_center``; its own rotational inertia is not given). It is in
 the plant, never in the controllers' model.
 
+Gains (``controllers``, source ``tuned``): every preset runs each
+controller at the bandwidth the one tuning protocol chose for the P-R-R
+(``prr-dyn tune prr-tuning``, :mod:`prr_dyn.simulation.tuning`; the ideal
+plant: :data:`TUNED_BANDWIDTH`; the ``lab`` plant: :data:`LAB_TUNED`). The
+adaptive controllers estimate the thesis's θ = (m_platform, m_link,
+m_bracket) (``parameters``: :data:`~prr_dyn.identification.parameters.THESIS_GROUPS`)
+from θ̂(0) = :data:`THETA0`. These are the P-R-R's: on another mechanism a
+controller given no gains uses its gain rule (:mod:`prr_dyn.control.gain_rule`).
+
 The thesis's tables hold the maximum absolute errors of the experiments, in
 the metric names of :mod:`prr_dyn.simulation.metrics`. The presets are
 :class:`~prr_dyn.simulation.experiment.Experiment` objects like those of an
@@ -44,12 +53,41 @@ from prr_dyn.simulation.experiment import Experiment, Payload, Setup
 from prr_dyn.simulation.experiment import setup as _setup
 
 __all__ = ["Experiment", "PRESETS", "get", "names", "Setup", "setup", "PAYLOAD_MASS", "PAYLOAD",
-           "THESIS_TABLES", "THESIS_COORDINATES", "prr_inverse_kinematics", "payload_pi"]
+           "THESIS_TABLES", "THESIS_COORDINATES", "prr_inverse_kinematics", "payload_pi",
+           "TUNED_BANDWIDTH", "LAB_TUNED", "THETA0", "prr_controllers"]
 
 MM, DEG = 1e-3, np.pi / 180
 
 #: kg: platform with payload 4.891 kg − platform 4.045 kg (ch. 5).
 PAYLOAD_MASS = 4.891 - 4.045
+
+#: Closed-loop bandwidth ω (rad/s) per controller chosen by ``prr-dyn tune
+#: prr-tuning --controllers pid ct sync as adaptive`` on the ideal plant
+#: (docs/controllers.md, each controller's "Tuned ω").
+TUNED_BANDWIDTH = {"pid": 247.1, "ct": 286.4, "sync": 286.4, "as": 247.1, "adaptive": 247.1}
+
+#: Controller options tuned on the ``lab`` plant (variation 0) by ``prr-dyn
+#: tune prr-tuning --plant lab --controllers pid ct sync as adaptive`` (the
+#: criterion of :mod:`prr_dyn.simulation.tuning`):
+#:
+#: * pid ω = 118.0 rad/s (max |e| 0.803 mm on the tuning path): from
+#:   136.7 rad/s on the loop oscillates against the force limits
+#:   (saturated 47-95 % of the run; the ideal plant's 247.1 rad/s 95 %):
+#:   with K_d/m̂ = 3ω the loop crosses over near 3ω, where the sample of
+#:   delay and the drive lag cost 3ω(1.5Δt) + atan(3ω T_a) rad of phase;
+#: * ct and sync ω = 183.8 rad/s (0.323 and 0.320 mm): 213.1 rad/s exceeds
+#:   the ripple bound for ct (57 N), and from 247.1 rad/s both saturate
+#:   60-69 % of the run;
+#: * as ω = 183.8 rad/s (0.739 mm; 213.1 exceeds the ripple bound, 57 N),
+#:   adaptive ω = 158.5 rad/s (0.802 mm; 183.8 gives 0.860, 213.1 exceeds
+#:   the ripple bound, 305 N); both saturate 0.3-0.6 % of the run at every
+#:   ω (the start, where θ̂(0) is far from the plant's).
+LAB_TUNED = {"pid": {"bandwidth": 118.0}, "ct": {"bandwidth": 183.8},
+             "sync": {"bandwidth": 183.8}, "as": {"bandwidth": 183.8},
+             "adaptive": {"bandwidth": 158.5}}
+
+#: θ̂(0) of the thesis's experiments (ch. 5.4): m_platform, m_link, m_bracket (kg).
+THETA0 = (3.90, 0.32, 3.3)
 
 _QUAD = [(5, 0), (40, 10), (60, 70), (30, 50), (5, 0)]
 
@@ -112,13 +150,26 @@ def prr_inverse_kinematics(mech):
     return lambda pose: prr.inverse_kinematics(geom, pose)
 
 
+def prr_controllers() -> dict:
+    """The :class:`Experiment` fields every P-R-R experiment shares (the
+    presets and the estimator studies on other P-R-R paths): the tuned
+    gains (``controllers``, source ``tuned``; ``plant_controllers`` of the
+    ``lab`` plant) and the thesis's θ with its θ̂(0) (module docstring)."""
+    from prr_dyn.identification.parameters import THESIS_GROUPS
+    return {"controllers": {c: {"bandwidth": w} for c, w in TUNED_BANDWIDTH.items()},
+            "gains_source": "tuned", "plant_controllers": {"lab": LAB_TUNED},
+            "parameters": dict(THESIS_GROUPS),
+            "theta0": dict(zip(THESIS_GROUPS, THETA0, strict=True))}
+
+
 def _preset(name, title, section, vertices, v_max, a_max, **kw) -> Experiment:
     """A P-R-R preset: analytic IK (4.4), the ch. 5 payload where the thesis
-    has one, the thesis's tables."""
+    has one, the thesis's tables, the tuned gains and the thesis's θ."""
     tables = {p: THESIS_TABLES[(name, p)] for p in (False, True) if (name, p) in THESIS_TABLES}
     payload = PAYLOAD if kw.get("payload_variant") else None
     return Experiment(name, title, section, vertices, v_max, a_max, model="prr", payload=payload,
-                      ik=prr_inverse_kinematics, tables=tables, source="preset", **kw)
+                      ik=prr_inverse_kinematics, tables=tables, source="preset",
+                      **prr_controllers(), **kw)
 
 
 #: ch. 5's payload: a point mass at the platform centre.

@@ -110,7 +110,7 @@ def excitation_setup(mech=None, duration: float = 6.0, dt: float = 1e-3, plant=N
     c = np.array(EXCITATION["centre"])
     exp = experiments.Experiment("excitation", "multi-sine (estimator study, not a thesis preset)",
                                  "5.3 (Theorem 2)", np.array([ref.x[0], c]), 0.0, 0.0,
-                                 duration=float(ref.t[-1]))
+                                 duration=float(ref.t[-1]), **experiments.prr_controllers())
     return experiments.Setup(mech, exp, False, ref, plant or PlantConfig.default(mech), dt)
 
 
