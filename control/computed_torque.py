@@ -43,7 +43,8 @@ def rule_bandwidth(context: ControllerContext, estimator: VelocityEstimator) -> 
     H0 = gain_rule.start_inertia(context)
     g = estimator.gain
     return gain_rule.choose(context, "ct", count_gain=lambda w: H0 * (w ** 2 + 2 * w * g),
-                            pd_gains=lambda w: (H0 * w ** 2, H0 * 2 * w), estimator=estimator)
+                            pd_gains=lambda w: (H0 * w ** 2, H0 * 2 * w), crossover=2.0,
+                            estimator=estimator)
 
 
 class ComputedTorque(LawController):

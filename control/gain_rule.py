@@ -22,13 +22,18 @@ force limits (N | N·m) and q̈_d the path's accelerations:
    (1 %) of the smallest force limit at every drive. (For 0.5-count noise
    the ripple's standard deviation in open loop is ~0.72 of this step;
    the rest covers the closed loop's amplification near crossover.)
-2. **Sampling.** The loop's crossover ω_c = c ω, c the largest eigenvalue
-   of Ĥ₀⁻¹ K_d(1) (3 for pid's K_d = 3 m̂ ω on the diagonal of a
-   decoupled Ĥ₀, 2 for the others; larger for a diagonal rule on a coupled
-   inertia), stays at or below ω_c,max = min(:data:`CROSSOVER_DT` / Δt,
-   π f_c): a sample of delay (zero-order hold and backward difference)
-   costs ω_c Δt = 0.6 rad (34°) of phase at crossover, and the estimator's
-   low-pass atan(ω_c / 2π f_c) ≤ 27° more at 200 Hz. ω_sampling = ω_c,max / c.
+2. **Sampling.** The loop's crossover ω_c = c ω stays at or below
+   ω_c,max = min(:data:`CROSSOVER_DT` / Δt, π f_c): a sample of delay
+   (zero-order hold and backward difference) costs ω_c Δt = 0.6 rad (34°)
+   of phase at crossover, and the estimator's low-pass atan(ω_c / 2π f_c)
+   ≤ 27° more at 200 Hz; ω_sampling = ω_c,max / c. On a decoupled inertia
+   c = c₀, the rule's K_d/(m̂ ω) (3 for pid, 2 for the others); a diagonal
+   rule on a coupled inertia moves the loop's modes by up to √μ, μ the
+   largest eigenvalue of Ĥ₀⁻¹ K_d(1) / c₀ (the rule's inertia over the
+   true one), so c = √(c₀ λ_max(Ĥ₀⁻¹ K_d(1))) = c₀ √μ. (The modes' K_d/H
+   grows by μ itself, but the measured limit follows √μ: pid at
+   158.5 rad/s on the 3-RPR, μ = 2.7, is stable and within the ripple
+   bound, which c₀μ would put at 74 rad/s.)
 3. **Force limits.** The peak force along the path, the feed-forward
    max_k |τ_ff,i| (τ_ff = Ĥ q̈_d + Ĉ q̇_d + Ĝ of the controller's model, at
    most :data:`FEEDFORWARD_SAMPLES` samples of the reference, those of the
@@ -172,7 +177,7 @@ def _largest(ok: Callable[[float], bool], hi: float) -> float | None:
 def choose(context: ControllerContext, controller: str, *,
            count_gain: Callable[[float], np.ndarray],
            pd_gains: Callable[[float], tuple[np.ndarray, np.ndarray]],
-           estimator: VelocityEstimator) -> RuleChoice:
+           crossover: float, estimator: VelocityEstimator) -> RuleChoice:
     """The rule's ω for one controller (module docstring).
 
     Parameters
@@ -188,6 +193,9 @@ def choose(context: ControllerContext, controller: str, *,
     pd_gains : callable
         ω → (K_p, K_d) (n × n, N/m and N·s/m | N·m/rad and N·m·s/rad): the
         loop's position and velocity gains, in force units.
+    crossover : float
+        c₀ = K_d/(m̂ ω) of the rule on a decoupled inertia (3 for pid, 2
+        for the others; dimensionless).
     estimator : VelocityEstimator
         The controller's estimator of ė (its cut-off f_c, Hz).
 
@@ -221,7 +229,8 @@ def choose(context: ControllerContext, controller: str, *,
                 "(--set bandwidth=..., or the experiment's controllers: entry)")
     else:
         w_chatter = np.inf
-    c = float(np.max(np.linalg.eigvals(np.linalg.solve(H0, pd_gains(1.0)[1])).real))
+    lam_max = float(np.max(np.linalg.eigvals(np.linalg.solve(H0, pd_gains(1.0)[1])).real))
+    c = float(np.sqrt(crossover * max(lam_max, crossover)))
     wc_max = min(CROSSOVER_DT / dt, np.pi * estimator.cutoff_hz)
     w_sampling = wc_max / c
     tff, acc = feedforward_peak(context)

@@ -56,7 +56,7 @@ def rule_bandwidth(context: ControllerContext, estimator: VelocityEstimator) -> 
     return gain_rule.choose(context, "pid",
                             count_gain=lambda w: np.diag(3 * m * w ** 2 + 3 * m * w * g),
                             pd_gains=lambda w: (np.diag(3 * m * w ** 2), np.diag(3 * m * w)),
-                            estimator=estimator)
+                            crossover=3.0, estimator=estimator)
 
 
 class PID(LawController):

@@ -17,8 +17,10 @@ run's JSON and table):
    gains; without them the ideal plant's gains (or the rule) are used and
    ``gain_note`` says so;
 2. ``set``: the caller's options (``--set``, ``controller_options``, a
-   sweep's): naming any gain (:data:`GAIN_OPTIONS`) replaces the gains of
-   the layer below (its other options stay);
+   sweep's), each over the experiment's option of the same name; the run's
+   ``gain_source`` is ``set`` when they name a gain (:data:`GAIN_OPTIONS`),
+   and ``gain_sources`` gives the source of each gain option (e.g.
+   ``kp`` set, ``bandwidth`` tuned: the PID's K_i, K_d from the tuned ω);
 3. ``rule``: no layer names a gain: the controller computes its bandwidth
    from the mechanism (:mod:`prr_dyn.control.gain_rule`).
 """
@@ -39,8 +41,7 @@ Factory = str | Callable[..., "Controller"]
 __all__ = ["CONTROLLERS", "GAIN_OPTIONS", "GAIN_SOURCES", "register", "make", "names", "describe",
            "layered_options"]
 
-#: Options that set a controller's gains (rad/s, SI gains): a layer naming
-#: any of them replaces the gains of the layers below.
+#: Options that set a controller's gains (rad/s, SI gains).
 GAIN_OPTIONS = ("bandwidth", "kp", "ki", "kd", "kr", "ke", "lam", "gamma")
 #: Where a run's gains came from (module docstring).
 GAIN_SOURCES = ("experiment", "tuned", "rule", "set")
@@ -142,11 +143,10 @@ def layered_options(name: str, experiment: Any = None, profile: str = "ideal",
                          else "the gain rule's, from this mechanism")
                 note = (f"plant {profile!r}: {experiment.name} has no gains of {name} tuned on "
                         f"this plant; using {using}")
+    sources = {k: source for k in _gains_of(base)} | {k: "set" for k in _gains_of(options)}
     if _gains_of(options):
-        base = {k: v for k, v in base.items() if k not in GAIN_OPTIONS}
         source = "set"
-    merged = {**base, **options}
-    return merged, source, {k: source for k in _gains_of(merged)}, note
+    return {**base, **options}, source, sources, note
 
 
 def make(name: str, context: ControllerContext, **options: Any) -> Controller:

@@ -173,7 +173,7 @@ def rule_bandwidth(context: ControllerContext, estimator: VelocityEstimator,
         return kr @ lam + ke, H @ lam + kr
 
     return gain_rule.choose(context, name, count_gain=count_gain, pd_gains=pd_gains,
-                            estimator=estimator)
+                            crossover=2.0, estimator=estimator)
 
 
 class Synchronized(LawController):

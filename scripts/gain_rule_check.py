@@ -91,7 +91,7 @@ def main(argv=None) -> int:
                 ratio = m["error"] / tuned if tuned > 0 else float("nan")
                 ok = (m["saturated"] <= tuning.MAX_SATURATED and m["ripple"] <= m["bound"]
                       and ratio <= ERROR_RATIO)
-                if m["source"] == "rule" and not ok:
+                if m["source"] == "rule" and not ok and best is not None:
                     failures += 1
                 row = dict(m, experiment=label, controller=c, tuned_error=tuned, ratio=ratio,
                            tuned_bandwidth=best["bandwidth"] if best else None, ok=ok)
@@ -99,12 +99,15 @@ def main(argv=None) -> int:
                 print(f"{label:<20s} {c:<9s} {m['source']:<10s} {m['bandwidth']:8.1f} "
                       f"{m['binding'] or '–':>9s} {100 * m['saturated']:6.2f} {m['ripple']:9.3g} "
                       f"{m['bound']:7.3g} {m['error']:9.4g} {tuned:9.4g} {ratio:6.2f}"
-                      f"{'' if ok else '  FAILS'}   ({m['unit']}, {time.perf_counter() - t0:.0f} s)",
+                      f"{'' if ok else ('  FAILS' if best else '  no tuned point')}   "
+                      f"({m['unit']}, {time.perf_counter() - t0:.0f} s)",
                       flush=True)
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=2))
     print(f"\n{failures} rule row(s) break a promise (saturated ≤ {100 * tuning.MAX_SATURATED:g} %, "
-          f"ripple ≤ bound, max|e| ≤ {ERROR_RATIO:g}× tuned)")
+          f"ripple ≤ bound, max|e| ≤ {ERROR_RATIO:g}× tuned); 'no tuned point': the tuning "
+          "protocol finds no feasible ω on that path either (its final rest is shorter than the "
+          "loop's settling, so the 'ripple at rest' is the settling transient)")
     return 1 if failures else 0
 
 

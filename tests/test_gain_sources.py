@@ -89,13 +89,18 @@ def test_a_preset_run_reports_tuned(prr):
 
 
 def test_layers():
-    """The caller's gains replace the experiment's (its other options
-    stay); options without gains leave the experiment's gains; an
-    experiment without gains for the lab plant says so."""
+    """Each option of the caller's replaces the experiment's of that name,
+    and each gain names its source; options without gains leave the
+    source the experiment's; the lab tuning replaces the ideal plant's
+    gains; an experiment without gains for the lab plant says so."""
     exp = dataclasses.replace(PRESETS["ch4-line"], controllers={"pid": {"bandwidth": 200.0,
                                                                          "velocity_cutoff_hz": 150.0}})
     assert registry.layered_options("pid", exp, options={"kp": 1e5})[:3] == (
-        {"velocity_cutoff_hz": 150.0, "kp": 1e5}, "set", {"kp": "set"})
+        {"bandwidth": 200.0, "velocity_cutoff_hz": 150.0, "kp": 1e5}, "set",
+        {"bandwidth": "tuned", "kp": "set"})
+    assert registry.layered_options("pid", exp, "lab", {"kp": 1e5})[:3] == (
+        {"velocity_cutoff_hz": 150.0, "bandwidth": LAB_TUNED["pid"]["bandwidth"], "kp": 1e5}, "set",
+        {"bandwidth": "tuned", "kp": "set"})
     assert registry.layered_options("pid", exp, options={"velocity_cutoff_hz": 100.0})[:2] == (
         {"bandwidth": 200.0, "velocity_cutoff_hz": 100.0}, "tuned")
     stewart = experiments.resolve("stewart-6dof")

@@ -137,10 +137,10 @@ def test_ct_tracks_to_the_zero_order_hold_floor(prr, line):
     before the next switch. The bound is that floor plus 2 % for what the
     model frozen at t_k adds over the interval (Ĥ, Ĉ change along the path
     by O(q̇Δt/L) ≈ 1e-3 per sample at 0.16 m/s, L ~ 0.2 m). Without the
-    feed-forward the error is ~q̈_d/ω² ≈ 1 mm."""
+    feed-forward the error is ~q̈_d/ω² ≈ 1 mm. At the preset's tuned ω."""
     plant, sim = matched(prr)
     ref = line.reference.head(300)
-    ctrl = controller(prr, plant, sim, ref, "ct")
+    ctrl = controller(prr, plant, sim, ref, "ct", experiment=line.experiment)
     res = sim.run(ctrl, ref, progress=False)
     jump = np.abs(np.diff(ref.ddq, axis=0)).max()
     floor = jump * DT ** 2 / 8
