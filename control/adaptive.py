@@ -76,6 +76,9 @@ defaults' origin and the reports: docs/controllers.md, "as and adaptive".
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Any
+
 import numpy as np
 
 from prr_dyn.errors import InputValueError
@@ -85,9 +88,10 @@ from prr_dyn.model.drive_lag import checked_lag, lag_coefficients
 from .base import ControllerContext
 from .estimator import BGFEstimator, parameter_scale, speed_scale
 from .laws.adaptive import AdaptiveLaw
-from .synchronized import Synchronized
+from .options import option, parse
+from .synchronized import Synchronized, SynchronizedOptions
 
-__all__ = ["AdaptiveSynchronized", "BGFEstimator", "make_as", "make_adaptive",
+__all__ = ["AdaptiveSynchronized", "AdaptiveOptions", "BGFEstimator", "make_as", "make_adaptive",
            "default_parameter_set", "DEFAULT_LAMBDA0", "DEFAULT_K0", "DEFAULT_P0", "DEFAULT_FILTER"]
 
 #: The ``friction`` option: None (θ as given), or friction coefficients
@@ -107,6 +111,64 @@ DEFAULT_P0 = 10.0
 DEFAULT_FILTER = 50.0
 #: ρ: R = ρ diag(1/K_r) (see the module docstring).
 DEFAULT_RHO = 1000.0
+
+
+@dataclass(frozen=True)
+class AdaptiveOptions(SynchronizedOptions):
+    """Options of ``as`` and ``adaptive``
+    (:class:`~prr_dyn.control.adaptive.AdaptiveSynchronized`; ``adaptive``
+    refuses a non-zero ``gamma``), beside those of ``sync``.
+
+    parameter_set : ParameterSet or None
+        θ (default the experiment's, else one mass per link).
+    theta0 : list of floats or None
+        θ̂(0) (set units, kg for masses).
+    lambda0 : float
+        Forgetting rate λ₀ (1/s).
+    k0, p0 : float
+        Bound of ‖P̄'‖₂ and P̄'(0) = c I (dimensionless, scaled).
+    filter : float
+        λ_f of the prediction filter (1/s).
+    weight : float, list of n floats or None
+        R (s/kg); default ρ / diag(K_r).
+    rho : float
+        ρ of the default R.
+    adapt : bool
+        False freezes θ̂.
+    theta_bounds : "default", (lower, upper) or None
+        The projection after every update.
+    friction : {None, "per_joint", "shared", "declared"}
+        Also estimate drive friction.
+    filter_order : {1, 2}
+        Order of the prediction filter.
+    scale : list of floats or None
+        Parameter scale (set units).
+    adaptation : {"desired", "measured"}
+        Regressor of the tracking term of (5.8).
+    delay : {0, 1}
+        Samples of computation delay the prediction assumes.
+    drive_lag : float
+        The drive's current-loop time constant the prediction assumes (s).
+    """
+    parameter_set: Any = option(None, "any")
+    theta0: Any = option(None, "numbers", "set units (kg)")
+    lambda0: float = option(DEFAULT_LAMBDA0, "number", "1/s", none=False)
+    k0: float = option(DEFAULT_K0, "number", none=False)
+    p0: float = option(DEFAULT_P0, "number", none=False)
+    filter: float = option(DEFAULT_FILTER, "number", "1/s", none=False)
+    weight: Any = option(None, "numbers", "s/kg")
+    rho: float = option(DEFAULT_RHO, "number", none=False)
+    adapt: bool = option(True, "bool", none=False)
+    theta_bounds: Any = option("default", "any")
+    friction: str | None = option(None, "choice", choices=(None, "per_joint", "shared", "declared"))
+    filter_order: int = option(DEFAULT_FILTER_ORDER, "int", none=False)
+    scale: Any = option(None, "numbers", "set units")
+    adaptation: str = option("desired", "choice", choices=("desired", "measured"), none=False)
+    delay: int = option(0, "int", none=False)
+    drive_lag: float = option(0.0, "number", "s", none=False)
+    controller = "as"
+
+
 def default_parameter_set(mech):
     """One mass (kg, geometry known) per link with a mass, named ``m_<link>``."""
     from prr_dyn.identification.parameters import mass_set
@@ -357,11 +419,17 @@ class Adaptive(AdaptiveSynchronized):
         super().__init__(context, **options)
 
 
-def make_as(context: ControllerContext, **options) -> AdaptiveSynchronized:
-    """Registry factory of ``as``: Γ by the synchronized gain rule (ΛΓ = 0.06)."""
-    return AdaptiveSynchronized(context, **options)
+def make_as(context: ControllerContext, **options: Any) -> AdaptiveSynchronized:
+    """Registry factory of ``as``: Γ by the synchronized gain rule (ΛΓ = 0.06);
+    the options as :class:`AdaptiveOptions` (:func:`~prr_dyn.control.options.parse`)."""
+    return AdaptiveSynchronized.from_options(context, parse(AdaptiveOptions, options, "as"))
 
 
-def make_adaptive(context: ControllerContext, **options) -> Adaptive:
-    """Registry factory of ``adaptive``: Γ = 0 (enforced by :class:`Adaptive`)."""
-    return Adaptive(context, **options)
+def make_adaptive(context: ControllerContext, **options: Any) -> Adaptive:
+    """Registry factory of ``adaptive``: Γ = 0 (enforced by :class:`Adaptive`);
+    the options as :class:`AdaptiveOptions`."""
+    return Adaptive.from_options(context, parse(AdaptiveOptions, options, "adaptive"))
+
+
+make_as.options_class = AdaptiveOptions  # type: ignore[attr-defined]  # read by registry.options
+make_adaptive.options_class = AdaptiveOptions  # type: ignore[attr-defined]

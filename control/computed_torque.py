@@ -24,6 +24,9 @@ is defined once, as the compiled law
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Any
+
 import numpy as np
 
 from prr_dyn.errors import InputValueError
@@ -32,8 +35,31 @@ from . import gain_rule
 from .base import ControllerContext, VelocityEstimator, checked_bandwidth, feedforward_friction, gain_vector
 from .laws.controller import LawController
 from .laws.pid import ComputedTorqueLaw
+from .options import ControllerOptions, option, parse
 
-__all__ = ["ComputedTorque", "make", "rule_bandwidth"]
+__all__ = ["ComputedTorque", "ComputedTorqueOptions", "make", "rule_bandwidth"]
+
+
+@dataclass(frozen=True)
+class ComputedTorqueOptions(ControllerOptions):
+    """Options of ``ct`` (:class:`~prr_dyn.control.computed_torque.ComputedTorque`).
+
+    bandwidth : float or None
+        ω (rad/s); None: the mechanism's rule.
+    kp, kd, ki : float, list of n floats or None
+        Explicit gains (s⁻², s⁻¹, s⁻³); ``ki`` default 0.
+    feedforward : {"hold", "sample"}
+        q̈_d as the held-interval mean or at t_k.
+    friction_feedforward : bool or DriveFriction
+        Feed a drive friction forward at the velocity estimate.
+    """
+    bandwidth: float | None = option(None, "number", "rad/s")
+    kp: Any = option(None, "numbers", "1/s²")
+    kd: Any = option(None, "numbers", "1/s")
+    ki: Any = option(0.0, "numbers", "1/s³", none=False)
+    feedforward: str = option("hold", "choice", choices=("hold", "sample"), none=False)
+    friction_feedforward: Any = option(False, "any")
+    controller = "ct"
 
 
 def rule_bandwidth(context: ControllerContext, estimator: VelocityEstimator) -> gain_rule.RuleChoice:
@@ -105,6 +131,10 @@ class ComputedTorque(LawController):
                 "ki_per_s3": self.ki.tolist(), "bandwidth_rad_s": self.bandwidth}
 
 
-def make(context: ControllerContext, **options) -> ComputedTorque:
-    """Registry factory: ``ComputedTorque(context, **options)``."""
-    return ComputedTorque(context, **options)
+def make(context: ControllerContext, **options: Any) -> ComputedTorque:
+    """Registry factory: the options as :class:`ComputedTorqueOptions`
+    (:func:`~prr_dyn.control.options.parse`), then :meth:`ComputedTorque.from_options`."""
+    return ComputedTorque.from_options(context, parse(ComputedTorqueOptions, options, "ct"))
+
+
+make.options_class = ComputedTorqueOptions  # type: ignore[attr-defined]  # read by registry.options

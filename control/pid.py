@@ -27,14 +27,35 @@ law :class:`~prr_dyn.control.laws.pid.PIDLaw`. docs/controllers.md, "pid".
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Any
+
 import numpy as np
 
 from . import gain_rule
 from .base import ControllerContext, VelocityEstimator, checked_bandwidth, gain_units, gain_vector
 from .laws.controller import LawController
 from .laws.pid import PIDLaw
+from .options import ControllerOptions, option, parse
 
-__all__ = ["PID", "make", "rule_bandwidth"]
+__all__ = ["PID", "PIDOptions", "make", "rule_bandwidth"]
+
+
+@dataclass(frozen=True)
+class PIDOptions(ControllerOptions):
+    """Options of ``pid`` (:class:`~prr_dyn.control.pid.PID`).
+
+    bandwidth : float or None
+        ω of the gain rule (rad/s); None: the mechanism's rule.
+    kp, ki, kd : float, list of n floats or None
+        Explicit gains (N/m, N/(m·s), N·s/m; N·m/rad, N·m/(rad·s),
+        N·m·s/rad for a revolute joint).
+    """
+    bandwidth: float | None = option(None, "number", "rad/s")
+    kp: Any = option(None, "numbers", "N/m | N·m/rad")
+    ki: Any = option(None, "numbers", "N/(m·s) | N·m/(rad·s)")
+    kd: Any = option(None, "numbers", "N·s/m | N·m·s/rad")
+    controller = "pid"
 
 
 def nominal_masses(context: ControllerContext) -> np.ndarray:
@@ -110,6 +131,11 @@ class PID(LawController):
                 f"kd_{f}_s_per_{c}": self.kd.tolist(), "bandwidth_rad_s": self.bandwidth}
 
 
-def make(context: ControllerContext, **options) -> PID:
-    """Registry factory: ``PID(context, **options)``."""
-    return PID(context, **options)
+def make(context: ControllerContext, **options: Any) -> PID:
+    """Registry factory: the options as :class:`PIDOptions` (:func:`~prr_dyn.control.options.parse`:
+    an unknown or ill-typed option is an InputValueError naming it), then
+    :meth:`PID.from_options`."""
+    return PID.from_options(context, parse(PIDOptions, options, "pid"))
+
+
+make.options_class = PIDOptions  # type: ignore[attr-defined]  # read by registry.options

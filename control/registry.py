@@ -23,6 +23,11 @@ run's JSON and table):
    ``kp`` set, ``bandwidth`` tuned: the PID's K_i, K_d from the tuned ω);
 3. ``rule``: no layer names a gain: the controller computes its bandwidth
    from the mechanism (:mod:`prr_dyn.control.gain_rule`).
+
+The built-in controllers' options are typed: each factory maps them onto
+its frozen options dataclass (:func:`options`, :mod:`prr_dyn.control.options`),
+so an unknown or ill-typed option, from ``--set``, an experiment file or a
+sweep, is an :class:`InputValueError` naming it.
 """
 from __future__ import annotations
 
@@ -39,7 +44,7 @@ if TYPE_CHECKING:
 Factory = str | Callable[..., "Controller"]
 
 __all__ = ["CONTROLLERS", "GAIN_OPTIONS", "GAIN_SOURCES", "register", "make", "names", "describe",
-           "layered_options"]
+           "layered_options", "options", "option_names"]
 
 #: Options that set a controller's gains (rad/s, SI gains).
 GAIN_OPTIONS = ("bandwidth", "kp", "ki", "kd", "kr", "ke", "lam", "gamma")
@@ -147,6 +152,24 @@ def layered_options(name: str, experiment: Any = None, profile: str = "ideal",
     if _gains_of(options):
         source = "set"
     return {**base, **options}, source, sources, note
+
+
+def options(name: str, mapping: dict | None = None) -> Any:
+    """The options dataclass of controller ``name`` from ``mapping``
+    (:func:`prr_dyn.control.options.parse`: an unknown or ill-typed option
+    is an :class:`InputValueError` naming it and listing the known ones),
+    or ``mapping`` itself (a dict) for a controller without one (a
+    registered factory with no ``options_class``)."""
+    from prr_dyn.control.options import parse
+    cls = getattr(factory(name), "options_class", None)
+    return dict(mapping or {}) if cls is None else parse(cls, mapping, name)
+
+
+def option_names(name: str) -> list | None:
+    """The option names of controller ``name`` (its options dataclass's
+    fields), or None for a controller without a dataclass."""
+    cls = getattr(factory(name), "options_class", None)
+    return None if cls is None else cls.names()
 
 
 def make(name: str, context: ControllerContext, **options: Any) -> Controller:

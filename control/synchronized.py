@@ -51,6 +51,9 @@ g*(1 + Γg)δ (g, g* = (1 − α)/Δt of the two estimators, 1/s), so
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Any
+
 import numpy as np
 
 from prr_dyn.errors import InputValueError
@@ -67,9 +70,10 @@ from .base import (
 )
 from .laws.controller import LawController
 from .laws.sync import SynchronizedLaw
+from .options import ControllerOptions, option, parse
 
 __all__ = ["checked_zeta", "Synchronized", "make", "design_gains", "nominal_inertia",
-           "rule_bandwidth", "KAPPA", "LAMBDA_GAMMA", "DEFAULT_ZETA"]
+           "rule_bandwidth", "SynchronizedOptions", "KAPPA", "LAMBDA_GAMMA", "DEFAULT_ZETA"]
 
 #: K_r = κ m̂ ω: the root of (1 − κ)² = 0.141 κ(2 − κ), K_e/(K_rΛ) of Table 5.1.
 KAPPA = 0.6485
@@ -77,6 +81,36 @@ KAPPA = 0.6485
 LAMBDA_GAMMA = 0.06
 #: ζ of (3.5)/(5.1) (dimensionless; see the module docstring).
 DEFAULT_ZETA = 1.0
+
+
+@dataclass(frozen=True)
+class SynchronizedOptions(ControllerOptions):
+    """Options of ``sync`` (:class:`~prr_dyn.control.synchronized.Synchronized`).
+
+    bandwidth : float or None
+        ω (rad/s); None: the mechanism's rule.
+    lam, gamma, kr, ke : float, list of n floats or None
+        Λ (1/s), Γ (s), K_r (N·s/m | N·m·s/rad), K_e (N/m | N·m/rad).
+    zeta : float
+        ζ of (3.5)/(5.1) (dimensionless).
+    accel_cutoff_hz : float
+        Cut-off of the ė* estimator (Hz).
+    feedforward : {"hold", "sample"}
+    gain_inertia : {"matrix", "diagonal"}
+        Ĥ₀ of the gain rule.
+    friction_feedforward : bool or DriveFriction
+    """
+    bandwidth: float | None = option(None, "number", "rad/s")
+    lam: Any = option(None, "numbers", "1/s")
+    gamma: Any = option(None, "numbers", "s")
+    kr: Any = option(None, "numbers", "N·s/m | N·m·s/rad")
+    ke: Any = option(None, "numbers", "N/m | N·m/rad")
+    zeta: float = option(DEFAULT_ZETA, "number", none=False)
+    accel_cutoff_hz: float = option(DEFAULT_VELOCITY_CUTOFF_HZ, "number", "Hz", none=False)
+    feedforward: str = option("hold", "choice", choices=("hold", "sample"), none=False)
+    gain_inertia: str = option("matrix", "choice", choices=("matrix", "diagonal"), none=False)
+    friction_feedforward: Any = option(False, "any")
+    controller = "sync"
 
 
 def design_gains(inertia, bandwidth: float, *, kappa: float = KAPPA,
@@ -251,6 +285,10 @@ class Synchronized(LawController):
                 "zeta": self.zeta, "bandwidth_rad_s": self.bandwidth}
 
 
-def make(context: ControllerContext, **options) -> Synchronized:
-    """Registry factory: ``Synchronized(context, **options)``."""
-    return Synchronized(context, **options)
+def make(context: ControllerContext, **options: Any) -> Synchronized:
+    """Registry factory: the options as :class:`SynchronizedOptions`
+    (:func:`~prr_dyn.control.options.parse`), then :meth:`Synchronized.from_options`."""
+    return Synchronized.from_options(context, parse(SynchronizedOptions, options, "sync"))
+
+
+make.options_class = SynchronizedOptions  # type: ignore[attr-defined]  # read by registry.options

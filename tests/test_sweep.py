@@ -140,7 +140,7 @@ def test_random_draws_are_reproducible_and_in_range():
 
 def test_grid_covers_every_combination():
     sp = specs.parse({"experiment": "ch5-line", "controllers": ["as", "pid"], "plants": ["ideal"],
-                      "gains": {"as": {"bandwidth": [100, 200], "gamma_s": [0.01, 0.02]}},
+                      "gains": {"as": {"bandwidth": [100, 200], "gamma": [0.01, 0.02]}},
                       "seeds": [5, 9], "variations": 2})
     runs = keys.expand(sp)
     assert len(runs) == (4 + 1) * 2 * 2                  # (as: 2×2 gains, pid: 1) × variations × seeds

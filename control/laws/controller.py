@@ -49,6 +49,14 @@ class LawController(Controller):
 
     _law: Law | None = None
 
+    @classmethod
+    def from_options(cls, context: Any, options: Any) -> LawController:
+        """The controller of ``context`` (a ControllerContext) with
+        ``options``, its :class:`~prr_dyn.control.options.ControllerOptions`
+        dataclass (validated field names and kinds): the one entry point the
+        registry's factories use."""
+        return cls(context, **options.kwargs())
+
     @property
     def law(self) -> Law:
         """The :class:`~.common.Law` of this controller's options (built

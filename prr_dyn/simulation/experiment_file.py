@@ -189,6 +189,8 @@ def _parameters(f: _Fields, value):
 
 
 def _controllers(f: _Fields, value) -> dict:
+    from prr_dyn.control import registry
+    from prr_dyn.errors import InputValueError
     if value is None:
         return {}
     if not isinstance(value, dict):
@@ -199,6 +201,11 @@ def _controllers(f: _Fields, value) -> dict:
             f.fail(f"controllers.{name}", f"must be a mapping option → value, got {opts!r}")
         if "bandwidth" in opts:
             f.number(opts["bandwidth"], f"controllers.{name}.bandwidth", positive=True)
+        if name in registry.CONTROLLERS:         # the controller's typed options (names and kinds)
+            try:
+                registry.options(name, opts)
+            except InputValueError as exc:
+                f.fail(f"controllers.{name}", str(exc))
         out[str(name)] = dict(opts)
     return out
 

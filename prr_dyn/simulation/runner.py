@@ -402,6 +402,7 @@ def _cli(args) -> int:
     if args.plant_variation < 0:
         raise InputValueError(f"--plant-variation must be >= 0, got {args.plant_variation}")
     options = _parse_options(args.set)                  # a bad --set before the setup's work
+    registry.options(args.controller, exp.controller_options(args.controller, options))
     t0 = time.perf_counter()
     st = experiments.setup(exp, payload=args.payload)
     st.plant = plants.plant_profile(st, args.plant, args.plant_variation)

@@ -178,6 +178,7 @@ def parse(doc, *, source: str = "<spec>", base: Path = Path(".")) -> Spec:
         v = doc["variations"]
         variations = tuple(range(_int(source, "variations", v, 1))) if not isinstance(v, list) else \
             _list(source, "variations", v, lambda n, x: _int(source, n, x, 0))
+    from prr_dyn.control import registry
     gains = {}
     g = doc.get("gains") or {}
     if not isinstance(g, dict):
@@ -188,9 +189,12 @@ def parse(doc, *, source: str = "<spec>", base: Path = Path(".")) -> Spec:
                        f"{list(got['controller'])}")
         if not isinstance(opts, dict) or not opts:
             raise _err(source, f"gains.{c}", f"must map option names to values, got {opts!r}")
+        known = registry.option_names(c) if c in registry.CONTROLLERS else None
         for o in opts:
             if not (isinstance(o, str) and o.isidentifier()):
                 raise _err(source, f"gains.{c}", f"option name {o!r} is not an identifier")
+            if known is not None and o not in known:
+                raise _err(source, f"gains.{c}.{o}", f"unknown option of {c} (known: {', '.join(known)})")
         gains[c] = {o: _axis(source, f"gains.{c}.{o}", v, mode) for o, v in sorted(opts.items())}
     draws = None
     if mode == "random":
