@@ -19,7 +19,8 @@ gains (from the experiment or the caller) ω is the mechanism's
 (:mod:`prr_dyn.control.gain_rule`), with the count gain
 K_c = diag(3 m̂ ω² + 3 m̂ ω g): one count δ moves τ_i by K_p δ and, through
 the estimator's jump g δ (g = (1 − α)/Δt, 1/s), by K_d g δ (the integral's
-K_i Δt δ per sample is left out: ≤ 1/(3 g) of the P term). Integration is
+K_i Δt δ per sample is left out: ωΔt/3 of the P term, ≤ 0.07 below the
+rule's sampling limit at 1 kHz). Integration is
 rectangular (forward Euler) at Δt with conditional anti-windup: the
 integrator holds while the command is saturated and the error would drive
 it further into saturation. The sample is defined once, as the compiled

@@ -313,8 +313,8 @@ def markdown_table(run: Run) -> str:
     g = run.controller.gains()
     source = getattr(run.controller, "gain_source", None)
     if g:
-        lines += ["", f"Gains (SI{', from the ' + _SOURCE_WORDS.get(source, source) if source else ''}): "
-                  + "; ".join(f"{k} = {v}" for k, v in g.items())]
+        where = f"; source `{source}`: {_SOURCE_WORDS.get(source, source)}" if source else ""
+        lines += ["", f"Gains (SI{where}): " + "; ".join(f"{k} = {v}" for k, v in g.items())]
     rule = getattr(run.controller, "rule", None)
     if rule is not None:
         lines += ["", f"Gain rule: ω = {rule.bandwidth:.1f} rad/s, set by the {rule.binding} limit "
@@ -329,8 +329,9 @@ def markdown_table(run: Run) -> str:
 
 
 #: The table's words for a gain source.
-_SOURCE_WORDS = {"experiment": "experiment file", "tuned": "tuned presets (prr-dyn tune)",
-                 "rule": "gain rule of this mechanism", "set": "caller (--set)"}
+_SOURCE_WORDS = {"experiment": "the experiment file's controllers entry",
+                 "tuned": "the P-R-R presets' tuning (prr-dyn tune)",
+                 "rule": "the gain rule of this mechanism", "set": "the caller's options (--set)"}
 
 
 def _rad(w: float) -> str:
