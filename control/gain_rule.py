@@ -82,7 +82,9 @@ class RuleChoice:
     where not limiting), ``binding`` (which of "chatter", "sampling",
     "force" set ω), ``count`` δ (m | rad), ``ripple_bound`` (N | N·m),
     ``chatter`` (the chatter force at ω, largest over the drives, N | N·m),
-    ``crossover_ratio`` c, ``note`` (a sentence, or "")."""
+    ``crossover_ratio`` c, ``note`` (a sentence, or ""), ``count_gain``
+    K_c(ω) (n × n nested lists, N/m | N·m/rad: the force change at drive i
+    per unit step of encoder j)."""
     bandwidth: float
     chatter_limit: float
     sampling_limit: float
@@ -93,13 +95,15 @@ class RuleChoice:
     chatter: float
     crossover_ratio: float
     note: str = ""
+    count_gain: tuple = ()
 
     def as_dict(self) -> dict:
         """The fields, named with their units (for the run's JSON)."""
         d = asdict(self)
         units = {"bandwidth": "rad_s", "chatter_limit": "rad_s", "sampling_limit": "rad_s",
                  "force_limit": "rad_s", "count": "m_or_rad", "ripple_bound": "N_or_Nm",
-                 "chatter": "N_or_Nm"}
+                 "chatter": "N_or_Nm", "count_gain": "N_per_m_or_Nm_per_rad"}
+        d["count_gain"] = [list(row) for row in self.count_gain]
         return {(f"{k}_{units[k]}" if k in units else k): (None if isinstance(v, float)
                                                            and not np.isfinite(v) else v)
                 for k, v in d.items()}
@@ -252,5 +256,7 @@ def choose(context: ControllerContext, controller: str, *,
     limits = {"chatter": w_chatter, "sampling": w_sampling, "force": w_force}
     binding = min(limits, key=lambda k: limits[k])
     w = float(limits[binding])
+    Kc = np.atleast_2d(count_gain(w))
     return RuleChoice(w, float(w_chatter), float(w_sampling), float(w_force), binding, delta, bound,
-                      chatter(w) if delta > 0 else 0.0, c, note)
+                      chatter(w) if delta > 0 else 0.0, c, note,
+                      tuple(tuple(float(x) for x in row) for row in Kc))

@@ -130,3 +130,34 @@ def test_cli_set_and_lab_plant(tmp_path, capsys):
     assert "has no gains of ct tuned on this plant; using the gain rule's" in table
     summary = json.loads((tmp_path / "b" / "metrics.json").read_text())
     assert summary["gain_source"] == "rule" and "gain_note" in summary
+
+
+@pytest.mark.parametrize("controller", CONTROLLERS)
+def test_count_gain_is_the_laws_jump(prr, controller):
+    """The rule's count gain K_c is what the law does: at rest on a
+    constant reference, a one-count step of encoder j moves the forces by
+    K_c[:, j] δ at once (the law's sample against the rule's formula).
+    1e-4 of the column's largest entry: the law's Ĥ(y) at the stepped
+    reading, Ĉ(y, v̂)ū and the adaptive law's first update differ from
+    the formula's Ĥ₀ by O(δ/L) and O(gδ) terms (measured ≤ 1.3e-5; pid's
+    integral enters a sample later). A missing D term is a factor ~4, the
+    Γ g² term of sync and as 7 %."""
+    from prr_dyn.control.base import ControllerContext, ControllerModel
+    from prr_dyn.simulation import trajectory
+    from prr_dyn.simulation.simulator import SensorConfig, Simulator
+    st = experiments.setup("ch4-line", mech=prr)
+    q0 = st.reference.q[0]
+    ref = trajectory.constant_reference(prr, q0, 4)
+    sim = Simulator(prr, st.plant, SensorConfig(), dt=st.dt)
+    ctx = ControllerContext(prr, ControllerModel(prr, st.plant.armature, resources=sim.res), st.dt,
+                            st.plant.force_limit, None, ref)
+    ctrl = registry.make(controller, ctx)
+    Kc, delta = np.array(ctrl.rule.count_gain), ctrl.rule.count
+    for j in range(prr.n):
+        ctrl.reset(0.0, q0, ref.sample(0))
+        tau0 = ctrl.step(0.0, q0, ref.sample(0))
+        y = q0.copy()
+        y[j] += delta
+        jump = ctrl.step(st.dt, y, ref.sample(1)) - tau0
+        np.testing.assert_allclose(np.abs(jump), np.abs(Kc[:, j]) * delta, rtol=0,
+                                   atol=1e-4 * np.abs(Kc[:, j]).max() * delta)
