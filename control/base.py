@@ -46,6 +46,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 
 from prr_dyn.errors import ClosureError, InputValueError, SingularConfiguration
+from prr_dyn.model.encoders import SensorConfig
 from prr_dyn.model.friction import DriveFriction
 
 if TYPE_CHECKING:
@@ -151,10 +152,17 @@ class VelocityEstimator:
         if not (cutoff_hz > 0):
             raise InputValueError(f"velocity cut-off must be > 0 Hz, got {cutoff_hz!r}")
         self.dt = dt
+        #: the low-pass cut-off f_c (Hz; inf for the plain difference)
+        self.cutoff_hz = float(cutoff_hz)
         self.alpha = 0.0 if np.isinf(cutoff_hz) else float(np.exp(-2 * np.pi * cutoff_hz * dt))
         self._gain = (1.0 - self.alpha) / dt
         self.y = None
         self.v = None
+
+    @property
+    def gain(self) -> float:
+        """g = (1 − α)/Δt (1/s): the jump of v̂ per unit step of the reading."""
+        return self._gain
 
     def reset(self, y0: ArrayLike) -> None:
         """Start at rest (v̂ = 0) at the reading ``y0`` (m | rad)."""
@@ -331,8 +339,13 @@ class ControlTask(Protocol):
 class ControllerContext:
     """What a controller factory gets: the mechanism, its :class:`ControllerModel`,
     the sample period ``dt`` (s), the drives' ``force_limit`` (n,), the
-    experiment (a :class:`ControlTask`, e.g. for the ρ of (6.11), or None) and
-    the reference (for design-time quantities)."""
+    experiment (a :class:`ControlTask`, e.g. for the ρ of (6.11) and its
+    gains, or None), the reference (for design-time quantities), the
+    encoders ``sensors`` (a :class:`~prr_dyn.model.encoders.SensorConfig`,
+    None for the default one: the resolution δ (m | rad per count) of the
+    gain rule, :mod:`prr_dyn.control.gain_rule`) and the name of the plant
+    profile ``plant_profile`` the controller runs on (its tuned gains, if
+    the experiment has some: :func:`prr_dyn.control.registry.layered_options`)."""
     mech: Mechanism
     model: ControllerModel
     dt: float
@@ -340,6 +353,13 @@ class ControllerContext:
     experiment: ControlTask | None = None
     reference: Reference | None = None
     options: dict = field(default_factory=dict)
+    sensors: SensorConfig | None = None
+    plant_profile: str = "ideal"
+
+    @property
+    def encoders(self) -> SensorConfig:
+        """The encoders: :attr:`sensors`, else the simulator's default."""
+        return self.sensors if self.sensors is not None else SensorConfig()
 
     @property
     def n(self) -> int:
@@ -367,6 +387,16 @@ class Controller:
         A non-positive cut-off.
     """
     name = "base"
+    #: where the gains came from: "experiment", "tuned", "rule" or "set"
+    #: (set by :func:`prr_dyn.control.registry.make`; None when built directly)
+    gain_source: str | None = None
+    #: {gain option: source} of the gains given, and "bandwidth": "rule" when computed
+    gain_sources: dict | None = None
+    #: a sentence on the choice of the gains for the reports, or None
+    gain_note: str | None = None
+    #: the gain rule's choice (:class:`~prr_dyn.control.gain_rule.RuleChoice`)
+    #: when the controller computed its bandwidth, else None
+    rule: Any = None
 
     def __init__(self, context: ControllerContext, *,
                  velocity_cutoff_hz: float = DEFAULT_VELOCITY_CUTOFF_HZ) -> None:

@@ -14,7 +14,13 @@ kg | kg·m²), a triple pole of m̂ s² + K_d s + K_p + K_i/s at −ω:
 
     K_p = 3 m̂ ω²,   K_i = m̂ ω³,   K_d = 3 m̂ ω          (SI: N/m, N/(m s), N s/m)
 
-Explicit ``kp``, ``ki``, ``kd`` override the rule. Integration is
+Explicit ``kp``, ``ki``, ``kd`` override the rule. Without a bandwidth or
+gains (from the experiment or the caller) ω is the mechanism's
+(:mod:`prr_dyn.control.gain_rule`), with the count gain
+K_c = diag(3 m̂ ω² + 3 m̂ ω g): one count δ moves τ_i by K_p δ and, through
+the estimator's jump g δ (g = (1 − α)/Δt, 1/s), by K_d g δ (the integral's
+K_i Δt δ per sample is left out: ωΔt/3 of the P term, ≤ 0.07 below the
+rule's sampling limit at 1 kHz). Integration is
 rectangular (forward Euler) at Δt with conditional anti-windup: the
 integrator holds while the command is saturated and the error would drive
 it further into saturation. The sample is defined once, as the compiled
@@ -22,17 +28,35 @@ law :class:`~prr_dyn.control.laws.pid.PIDLaw`. docs/controllers.md, "pid".
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Any
+
 import numpy as np
 
-from .base import ControllerContext, checked_bandwidth, gain_units, gain_vector
+from . import gain_rule
+from .base import ControllerContext, VelocityEstimator, checked_bandwidth, gain_units, gain_vector
 from .laws.controller import LawController
 from .laws.pid import PIDLaw
+from .options import ControllerOptions, option, parse
 
-__all__ = ["PID", "make", "TUNED_BANDWIDTH"]
+__all__ = ["PID", "PIDOptions", "make", "rule_bandwidth"]
 
-#: Closed-loop bandwidth ω (rad/s) chosen by ``prr-dyn tune prr-tuning``
-#: (docs/controllers.md, "pid").
-TUNED_BANDWIDTH = 247.1
+
+@dataclass(frozen=True)
+class PIDOptions(ControllerOptions):
+    """Options of ``pid`` (:class:`~prr_dyn.control.pid.PID`).
+
+    bandwidth : float or None
+        ω of the gain rule (rad/s); None: the mechanism's rule.
+    kp, ki, kd : float, list of n floats or None
+        Explicit gains (N/m, N/(m·s), N·s/m; N·m/rad, N·m/(rad·s),
+        N·m·s/rad for a revolute joint).
+    """
+    bandwidth: float | None = option(None, "number", "rad/s")
+    kp: Any = option(None, "numbers", "N/m | N·m/rad")
+    ki: Any = option(None, "numbers", "N/(m·s) | N·m/(rad·s)")
+    kd: Any = option(None, "numbers", "N·s/m | N·m·s/rad")
+    controller = "pid"
 
 
 def nominal_masses(context: ControllerContext) -> np.ndarray:
@@ -45,6 +69,18 @@ def nominal_masses(context: ControllerContext) -> np.ndarray:
     return np.diag(H).copy()
 
 
+def rule_bandwidth(context: ControllerContext, estimator: VelocityEstimator) -> gain_rule.RuleChoice:
+    """The gain rule's ω for the PID (:func:`prr_dyn.control.gain_rule.choose`)
+    on the nominal masses m̂ (kg | kg·m²), with the error's velocity
+    estimator (its gain g = (1 − α)/Δt, 1/s)."""
+    m = nominal_masses(context)
+    g = estimator.gain
+    return gain_rule.choose(context, "pid",
+                            count_gain=lambda w: np.diag(3 * m * w ** 2 + 3 * m * w * g),
+                            pd_gains=lambda w: (np.diag(3 * m * w ** 2), np.diag(3 * m * w)),
+                            crossover=3.0, estimator=estimator)
+
+
 class PID(LawController):
     """Independent-joint PID (module docstring).
 
@@ -53,8 +89,8 @@ class PID(LawController):
     context : ControllerContext
         Mechanism, controller model, Δt (s), force limits, reference.
     bandwidth : float, optional
-        ω of the gain rule (rad/s); default :data:`TUNED_BANDWIDTH` unless
-        ``kp`` is given.
+        ω of the gain rule (rad/s); without it and without ``kp``, the
+        mechanism's (:func:`rule_bandwidth`).
     kp, ki, kd : float or array_like of n floats, optional
         Explicit gains, N/m, N/(m·s), N·s/m (N·m/rad, N·m/(rad·s),
         N·m·s/rad for revolute joints); finite and ≥ 0. Without a bandwidth
@@ -75,7 +111,8 @@ class PID(LawController):
         super().__init__(context, **kw)
         n = self.n
         if bandwidth is None and kp is None:
-            bandwidth = TUNED_BANDWIDTH
+            self.rule = rule_bandwidth(context, self.error_velocity)
+            bandwidth = self.rule.bandwidth
         if bandwidth is not None:
             w = checked_bandwidth(bandwidth, "pid")
             m = nominal_masses(context)
@@ -95,6 +132,11 @@ class PID(LawController):
                 f"kd_{f}_s_per_{c}": self.kd.tolist(), "bandwidth_rad_s": self.bandwidth}
 
 
-def make(context: ControllerContext, **options) -> PID:
-    """Registry factory: ``PID(context, **options)``."""
-    return PID(context, **options)
+def make(context: ControllerContext, **options: Any) -> PID:
+    """Registry factory: the options as :class:`PIDOptions` (:func:`~prr_dyn.control.options.parse`:
+    an unknown or ill-typed option is an InputValueError naming it), then
+    :meth:`PID.from_options`."""
+    return PID.from_options(context, parse(PIDOptions, options, "pid"))
+
+
+make.options_class = PIDOptions  # type: ignore[attr-defined]  # read by registry.options

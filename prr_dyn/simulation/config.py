@@ -14,21 +14,12 @@ import numpy as np
 
 from prr_dyn.errors import InputValueError
 from prr_dyn.model.drive_lag import checked_lag
+from prr_dyn.model.encoders import ENCODER_COUNTS, SCREW_LEAD, SensorConfig  # re-exported
 from prr_dyn.model.friction import DriveFriction
 from prr_dyn.model.state import as_vector
 
 __all__ = ["PlantConfig", "SensorConfig", "SCREW_LEAD", "ENCODER_COUNTS", "drive_armature",
            "drive_damping", "urdf_force_limit"]
-
-#: Thesis Table 4.1: ball-screw lead (m), for the default encoder resolution.
-#: (The drives' motor inertia and damping are in the URDF's transmissions.)
-SCREW_LEAD = 6e-3
-
-#: Encoder counts per motor revolution. The thesis names the motor (Aerotech
-#: BM200 with built-in rotary encoder) but not the resolution; 4000 counts
-#: (a 1000-line encoder read in quadrature) is that motor's standard option,
-#: giving δ = lead / 4000 = 1.5 µm per count at the slider.
-ENCODER_COUNTS = 4000
 
 def urdf_force_limit(mech) -> np.ndarray:
     """Actuator force limits (N | N m) of the actuated joints: the URDF's
@@ -136,29 +127,3 @@ def _vec(x, n, name, allow_inf=False):
     if np.any(np.isnan(a)) or (not allow_inf and not np.all(np.isfinite(a))):
         raise InputValueError(f"{name} holds NaN{'' if allow_inf else ' or inf'}: {a}")
     return a
-
-
-@dataclass(frozen=True)
-class SensorConfig:
-    """Encoders: quantization ``resolution`` (m | rad per count; 0 = none),
-    additive Gaussian noise of standard deviation ``noise_std`` (same unit)
-    before quantization, from ``numpy.random.default_rng(seed)``.
-
-    Default: δ = lead / :data:`ENCODER_COUNTS` = 1.5 µm and noise of 0.5
-    count (electrical noise and the screw's small backlash/compliance that a
-    rigid-body plant does not model), seed 0.
-    """
-    resolution: float = SCREW_LEAD / ENCODER_COUNTS
-    noise_std: float = 0.5 * SCREW_LEAD / ENCODER_COUNTS
-    seed: int = 0
-
-    @classmethod
-    def exact(cls) -> SensorConfig:
-        """No quantization, no noise (model-checking runs)."""
-        return cls(0.0, 0.0, 0)
-
-    def __post_init__(self):
-        for k in ("resolution", "noise_std"):
-            v = getattr(self, k)
-            if not (np.isfinite(v) and v >= 0):
-                raise InputValueError(f"sensor {k} must be >= 0, got {v!r}")

@@ -200,6 +200,8 @@ def _parameters(f: _Fields, value):
 
 
 def _controllers(f: _Fields, value) -> dict:
+    from prr_dyn.control import registry
+    from prr_dyn.errors import InputValueError
     if value is None:
         return {}
     if not isinstance(value, dict):
@@ -215,6 +217,11 @@ def _controllers(f: _Fields, value) -> dict:
                 if key in opts:
                     f.number(opts[key], f"controllers.cs.{key}", positive=kind == "positive",
                              nonnegative=kind == "nonnegative")
+        if name in registry.CONTROLLERS:         # the controller's typed options (names and kinds)
+            try:
+                registry.options(name, opts)
+            except InputValueError as exc:
+                f.fail(f"controllers.{name}", str(exc))
         out[str(name)] = dict(opts)
     return out
 
