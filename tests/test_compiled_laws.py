@@ -371,7 +371,9 @@ def test_ball_joint_mechanism_runs_its_law_uncompiled():
     for name in ("ct", "as"):
         model = base.ControllerModel(mech, plant.armature, resources=sim.res)
         ctx = base.ControllerContext(mech, model, 1e-3, plant.force_limit, None, ref)
-        ctrl = registry.make(name, ctx)
+        # explicit gains: the rule refuses this mechanism (its 1e-2 N m chatter
+        # bound is below one encoder count's force at any ω)
+        ctrl = registry.make(name, ctx, bandwidth=50.0)
         assert f"nq = {nq} != nv = {nv}" in uncompiled(ctrl)
         with pytest.raises(InputValueError, match="has no compiled law"):
             sim.run(ctrl, ref, progress=False, compiled=True)
