@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from prr_dyn.control import deploy
+from prr_dyn.control import deploy, registry
 from prr_dyn.errors import InputValueError
 from prr_dyn.simulation import experiment as experiments
 from prr_dyn.simulation import runner
@@ -82,7 +82,9 @@ class Recording:
         exp = self.setup.experiment
         what = f"experiment {exp.name}" if exp.source != "hold" else "holding the neutral pose"
         opts = ", ".join(f"{k}={v}" for k, v in self.options.items())
-        return f"the compiled law in the closed loop, {what}" + (f", options {opts}" if opts else "")
+        source = getattr(self.controller, "gain_source", None)
+        return (f"the compiled law in the closed loop, {what}" + (f", options {opts}" if opts else "")
+                + (f" (gains: {source})" if source else ""))
 
 
 def _model_files(model: str | Path | None, yaml: str | Path | None) -> tuple[Path, Path | None]:
@@ -157,7 +159,6 @@ def record(model: str | Path, controller: str, *,
     ClosureError
         The loop does not close during the run.
     """
-    from prr_dyn.control import registry
     from prr_dyn.control.laws import law_for, reference_rows, unsupported
     registry.factory(controller)              # typed errors before the load and the run
     if samples is not None and (isinstance(samples, bool) or samples < 2):
@@ -191,8 +192,10 @@ def record(model: str | Path, controller: str, *,
     # the state after reset at the first reading, as the loop formed it (reset again:
     # the run left the controller at its final state)
     ctrl.reset(res.t[0], res.y[0].copy(), ref.sample(0))
+    # the options the controller was built with: the experiment's, under the --set ones
+    merged = registry.layered_options(controller, st.experiment, "ideal", options)[0]
     return Recording(law, law.params_of(ctrl), law.state_of(ctrl), ref.q_full[0].copy(),
-                     records, st, options, ctrl)
+                     records, st, merged, ctrl)
 
 
 def export_controller(model: str | Path, controller: str, out_dir: str | Path,
