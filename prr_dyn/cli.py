@@ -106,10 +106,10 @@ def _check(args) -> int:
         for key, bound in report.thresholds.items():
             value = report.values[key]
             if key == "skew_fd_order" and value is None:
-                shown, limit = "exact differences", f"[{bound[0]}, {bound[1]}]"
-            elif key == "skew_fd_order":
+                shown, limit = "exact differences", f">= {bound:g}"
+            elif key == "skew_fd_order":              # the median [range]; every sample >= bound
                 lo, hi = report.values["skew_fd_order_range"]
-                shown, limit = f"{value:.3f} [{lo:.2f}, {hi:.2f}]", f"[{bound[0]}, {bound[1]}]"
+                shown, limit = f"{value:.3f} [{lo:.2f}, {hi:.2f}]", f">= {bound:g}"
             else:
                 shown, limit = f"{value:.3e}", (f"> {bound:g}" if key == "min_eig_H" else f"<= {bound:.0e}")
             print(f"{key:36s} {shown:>24s} {limit:>16s}  {'ok' if verdicts[key] else 'FAIL'}")

@@ -113,3 +113,91 @@ def test_serial_robot_reduced_equals_tree(serial_robot):
     report = properties.run(mech, samples=20, seed=2)
     failed = {k: v for k, v in check(report.values).items() if not v[2]}
     assert not failed, failed
+
+
+# The acceptance rule of skew_fd_order (properties.fd_order_holds) on
+# synthetic H(t) = H0 + P f(t) with P symmetric, so that every number is known
+# in closed form: Ḣ(0) = P f'(0), and C = Ḣ(0)/2 + W (W skew) is a correct
+# Coriolis matrix (Ḣ − 2C = −2W is skew), C = −Ḣ(0)/2 + W a wrong-sign one.
+_RNG = np.random.default_rng(0)
+_A = _RNG.normal(size=(3, 3))
+H0 = _A @ _A.T + 3 * np.eye(3)
+P = _A + _A.T
+W = np.array([[0.0, 1.0, -2.0], [-1.0, 0.0, 0.5], [2.0, -0.5, 0.0]])
+
+
+def synthetic_order(f, C) -> tuple[float, tuple]:
+    """(observed order, steps used) of the plain central differences of H0 + P f(t)."""
+    def H_of(t):
+        return H0 + P * f(t)
+    steps, plain = properties.order_residuals(H_of, C)
+    return properties.observed_order(plain), steps
+
+
+def test_super_convergent_order_passes():
+    """f = t + t³ + 0.92e4 t⁵: E(h) = P(h² + 0.92e4 h⁴), the h⁴ term 0.92 of the
+    h² term at h₀ = 1e-2 s and of the same sign, so the observed order over
+    1e-2 … 2.5e-3 s is 2 + ½ log₂(1.92/1.0575) = 2.43 (the WL16-like sample at
+    seed 7 showed 2.45) while the derivative is correct. The relative
+    residual at h₀ is ~2e-4, below ASYMPTOTIC_RESIDUAL, so the steps are
+    not halved: this is the case the former bound [1.7, 2.3] failed."""
+    def f(t):
+        return t + t ** 3 + 0.92e4 * t ** 5
+    order, steps = synthetic_order(f, P / 2 + W)
+    assert steps == properties.ORDER_STEPS
+    # the residual's scale ‖D(h)‖ + 2‖C‖ changes with h by ~2e-4 relative, which
+    # moves the order by ~1e-4 (measured 4.5e-5): 1e-3
+    assert order == pytest.approx(2 + 0.5 * np.log2(1.92 / (1 + 0.92 / 16)), abs=1e-3)
+    assert order > 2.3
+    assert properties.fd_order_holds(order)
+
+
+@pytest.mark.parametrize("fast, rate", [(np.sin, 320.0), (np.sinh, 200.0)])
+def test_fast_motion_is_measured_where_the_difference_is_asymptotic(fast, rate):
+    """f = fast(ωt)/ω, f'(0) = 1, C = Ḣ/2 + 10 W (a Coriolis matrix with a
+    large skew part, which dominates the residual's scale): at ωh₀ = 3.2
+    (sin) the alternating higher-order terms oppose the h² term and the order
+    over the fixed steps is 1.69, below MIN_FD_ORDER for a correct
+    derivative; at ωh₀ = 2 (sinh, every term of one sign) it is above 2.
+    Halving the steps while the differences at the two largest differ by
+    more than ASYMPTOTIC_CHANGE brings both within 0.05 of 2 (the next
+    term is (ωh)²/20 ≈ 0.05 relative at the largest step used)."""
+    def f(t):
+        return fast(rate * t) / rate
+    C = P / 2 + 10 * W
+    fixed = properties.observed_order(
+        [properties.skew_residual(P * fast(rate * h) / (rate * h), C) for h in properties.ORDER_STEPS])
+    order, steps = synthetic_order(f, C)
+    assert steps[0] < properties.ORDER_STEPS[0]
+    assert abs(order - 2) < 0.05, order
+    assert properties.fd_order_holds(order)
+    if fast is np.sin:
+        assert not properties.fd_order_holds(fixed), fixed       # what the halving is for
+    else:
+        assert fixed > 2, fixed
+
+
+@pytest.mark.parametrize("case", ["first order", "wrong sign", "wrong C"])
+def test_wrong_derivative_fails_the_order(case):
+    """The rule can fail. First order: f = t + 5 t|t| is odd but not smooth at
+    0, D(h) = P(1 + 5h), E = 5hP, order 1 exactly. Wrong sign: C = −Ḣ/2 + W
+    makes S + Sᵀ = 2(D + P) ≈ 4P at every step, order ≈ 0. Wrong C: C = Ḣ/2 +
+    W + 1e-3 P leaves an h-independent defect 2e-3 P, which dominates the
+    h² truncation of f = sin t at every step (≤ 1.7e-5 relative), order ≈ 0."""
+    C, f = {"first order": (P / 2 + W, lambda t: t + 5 * t * abs(t)),
+            "wrong sign": (-P / 2 + W, lambda t: t + t ** 3),
+            "wrong C": (P / 2 + W + 1e-3 * P, np.sin)}[case]
+    order, _ = synthetic_order(f, C)
+    assert order < 1.05, order
+    assert not properties.fd_order_holds(order)
+
+
+def test_report_verdict_uses_the_smallest_sample_order():
+    """Report.verdicts: the per-sample minimum decides, any maximum is accepted."""
+    def verdict(lo, hi):
+        report = properties.Report("synthetic", 2, 0, {"skew_fd_order": 2.0, "skew_fd_order_range": [lo, hi]},
+                                   thresholds={"skew_fd_order": properties.MIN_FD_ORDER})
+        return report.verdicts()["skew_fd_order"]
+    assert verdict(1.9987, 2.4504)           # WL16-like at seed 7, 20 samples (fixed steps)
+    assert not verdict(1.0, 2.0)             # one sample converging at first order
+    assert not verdict(0.01, 2.0)            # one sample with an h-independent defect

@@ -13,9 +13,12 @@ skew                          ‖S + Sᵀ‖ / (‖Ḣ‖ + 2‖C‖), S = Ḣ �
                               Richardson-extrapolated central differences of
                               H along the constrained motion
 skew_fd_order                 log₂ of the ratio of the plain central-difference
-                              skew residuals at h, h/2 (h = 1e-2, 5e-3, 2.5e-3 s);
-                              None if every difference is exact (H constant
-                              along the motion, e.g. a Cartesian robot)
+                              skew residuals at h, h/2 (h = 1e-2, 5e-3, 2.5e-3 s,
+                              halved until asymptotic, :func:`order_residuals`),
+                              at least :data:`MIN_FD_ORDER` at every sample
+                              (:func:`fd_order_holds`); None if every
+                              difference is exact (H constant along the
+                              motion, e.g. a Cartesian robot)
 Tdot                          ‖Ṫ_fd − Ṫ‖ / ‖Ṫ‖ (Richardson)
 Mdot                          ‖Ṁ_fd − (C_tree + C_treeᵀ)‖ / ‖Ṁ‖ (Richardson)
 forward_dynamics              ‖q̈ − q̈_pin‖ / ‖q̈_pin‖, q̈ = H⁻¹(τ − Cq̇ − G),
@@ -64,6 +67,19 @@ STEP_HALVINGS = 3
 #: Steps (s) of the plain central differences whose observed order is reported.
 ORDER_STEPS = (1e-2, 5e-3, 2.5e-3)
 
+#: The order is measured where the difference is asymptotic: while the
+#: central differences D at the two largest steps differ by more than this
+#: fraction of ‖D(h/2)‖, every step is halved (at most ORDER_HALVINGS
+#: times, the largest then 1.25e-3 s). The test looks at H alone, never at
+#: C, so it cannot excuse a wrong C (whose residual stays O(1) at every
+#: step, order ≈ 0). For a motion of frequency ω, ‖D(h) − D(h/2)‖/‖Ḣ‖ ≈
+#: ¾ (ωh)²/6 and the h⁴ term relative to the h² term is ρ ≈ (ωh)²/20 ≈
+#: 0.4 × that change, which shifts the observed order by ≈ 0.7ρ
+#: (fd_order_holds): at 0.1, by ≈ 0.03, a tenth of the margin of
+#: MIN_FD_ORDER.
+ASYMPTOTIC_CHANGE = 0.1
+ORDER_HALVINGS = 3
+
 #: Samples of a closed chain whose homogenized inverse condition number
 #: (passive K_p or task Jacobian) is below this fraction of its value at the
 #: neutral configuration are rejected: the checks' finite-difference steps
@@ -77,6 +93,15 @@ SAMPLE_REGULARITY = 0.25
 #: ≤ 2.2e-9 at μ ≥ 6.8e-4); at 3e-4 it stays under half the 1e-8 thresholds.
 MIN_SAMPLE_SINGULARITY = 3e-4
 
+#: Smallest observed order of the plain central-difference skew residual
+#: accepted at a sample (:func:`fd_order_holds`): an h-independent defect
+#: gives 0, a first-order one 1; 1.7 leaves 0.3 below the asymptotic 2 for
+#: higher-order terms of a correct derivative that oppose the h² term at
+#: the largest step (an h⁴ term of relative size ρ there lowers the order
+#: by −½ log₂((1 − ρ)/(1 − ρ/16)), 0.3 at ρ ≈ 0.35; ASYMPTOTIC_RESIDUAL
+#: keeps ρ near 0.04).
+MIN_FD_ORDER = 1.7
+
 #: Thresholds and why they are that size.
 THRESHOLDS = {
     # TᵀMT in float64: a few ulps per entry after O(nv²) products.
@@ -86,8 +111,8 @@ THRESHOLDS = {
     # Richardson truncation and round-off, measured ≤ 6.1e-10 (RICHARDSON_DISPLACEMENT);
     # 1e-8 leaves three decades of margin while a wrong C gives O(1).
     "max_skew_residual": 1e-8,
-    # the plain central difference is second order: 2 ± 0.3.
-    "skew_fd_order": (1.7, 2.3),
+    # a lower bound only, at every sample: fd_order_holds says why.
+    "skew_fd_order": MIN_FD_ORDER,
     # Same Richardson error budget as the skew check, on T and on M.
     "max_Tdot_residual": 1e-8,
     "max_Mdot_residual": 1e-8,
@@ -240,6 +265,61 @@ def observed_order(residuals) -> float | None:
     return float(np.mean([np.log2(a / b) for a, b in pairs])) if pairs else None
 
 
+def order_residuals(H_of, C: np.ndarray) -> tuple[tuple, list]:
+    """(steps, plain skew residuals) of the central differences of ``H_of``
+    at :data:`ORDER_STEPS`, every step halved while the differences at the
+    two largest differ by more than :data:`ASYMPTOTIC_CHANGE` relative (at
+    most :data:`ORDER_HALVINGS` times; a halving reuses two differences)."""
+    steps = tuple(ORDER_STEPS)
+    D = [central_difference(H_of, h) for h in steps]
+    for _ in range(ORDER_HALVINGS):
+        if not np.linalg.norm(D[0] - D[1]) > ASYMPTOTIC_CHANGE * np.linalg.norm(D[1]):
+            break
+        steps = steps[1:] + (steps[-1] / 2,)
+        D = D[1:] + [central_difference(H_of, steps[-1])]
+    return steps, [skew_residual(d, C) for d in D]
+
+
+def fd_order_holds(order: float | None, bound: float = MIN_FD_ORDER) -> bool:
+    """Whether a sample's observed order of the plain central-difference skew
+    residual (:func:`observed_order` over :data:`ORDER_STEPS`) is that of a
+    correct Ḣ: ``order`` ≥ ``bound``; None (every difference exact: no
+    truncation error to measure) holds, ``max_skew_residual`` decides.
+
+    Why a lower bound only. For H smooth along the path, the central
+    difference D(h) = (H(h) − H(−h))/2h has the error E(h) = D(h) − Ḣ =
+    a₂h² + a₄h⁴ + … (even powers only: the odd terms of the Taylor series
+    cancel; a₂ = H⁽³⁾/6, a₄ = H⁽⁵⁾/120, all symmetric). S + Sᵀ with
+    S = D − 2C is 2(D − (C + Cᵀ)) = 2(E + Δ), Δ = Ḣ − (C + Cᵀ) the model's
+    defect, zero for a correct C. The mean of the log₂ ratios over the
+    halvings telescopes to the order between the largest and the smallest
+    step, h₀ and h₀/4:
+
+        order = 2 + ½ log₂(‖a₂ + a₄h₀² + …‖ / ‖a₂ + a₄h₀²/16 + …‖)   (Δ = 0),
+
+    exactly 2 in the limit h₀ → 0, above 2 where the higher-order terms add
+    to the h² term at h₀ (the largest step is not yet asymptotic), below 2
+    where they oppose it. The faults the check exists for lower the order:
+    a wrong C, a wrong sign of Ḣ, an inconsistent Ṫ leave Δ ≠ 0, so the
+    residual tends to ‖Δ‖ and the order to 0 once ‖E(h₀/4)‖ < ‖Δ‖; an H(t)
+    that is not smooth at t = 0 (a closure that jumps branch between −h
+    and h, an error term t|t|) leaves an odd error c·h, order 1. None of
+    them raises the order above 2 except a Δ that happens to cancel
+    E(h₀/4); such a Δ is as large as the truncation error E(h₀/4) of a
+    plain difference, and ``max_skew_residual`` (Richardson: its error is
+    O(h⁴) + Δ) fails it whatever the order once it exceeds 1e-8.
+    An order above 2 is therefore super-convergence of a correct
+    derivative, not a failure. The former upper bound 2.3 failed the
+    WL16-like leg of the collection (seed 7), where ‖Ḣ‖/‖H‖ ≈ 200 s⁻¹ so
+    that ωh ≈ 2 at h₀ = 1e-2 s (relative residual 1.9 there): the orders of
+    the two halvings were 2.76 and 2.14, then 2.03, 2.01, 2.00 over the
+    next three halvings, with a Richardson skew residual of 3.0e-10 (the
+    steps are now halved into the asymptotic range, :func:`order_residuals`,
+    which gives 2.02 there).
+    """
+    return order is None or order >= bound
+
+
 def check_state(state: State, rng: np.random.Generator) -> dict:
     """All residuals of the module docstring at one state."""
     mech, model = state.mechanism, state.mechanism.model
@@ -257,7 +337,8 @@ def check_state(state: State, rng: np.random.Generator) -> dict:
     out = {"symmetry_H": _rel(state.H, state.H.T),
            "min_eig_H": float(np.linalg.eigvalsh(0.5 * (state.H + state.H.T))[0]),
            "skew": skew}
-    plain = [skew_residual(central_difference(H_of, h), state.C) for h in ORDER_STEPS]
+    steps, plain = order_residuals(H_of, state.C)
+    out["skew_fd_steps"] = steps
     out["skew_fd_plain"] = plain
     out["skew_fd_order"] = observed_order(plain)
     Tdot_fd = richardson(lambda t: along(state, t).T, h)
@@ -347,8 +428,8 @@ class Report:
                 if v is None:                 # exact differences: max_skew_residual decides
                     out[key] = True
                     continue
-                lo, hi = self.values["skew_fd_order_range"]
-                out[key] = bound[0] <= lo and hi <= bound[1]
+                lo, _ = self.values["skew_fd_order_range"]
+                out[key] = fd_order_holds(lo, bound)
             else:
                 out[key] = v <= bound
         return out
