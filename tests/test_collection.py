@@ -122,6 +122,62 @@ def test_idle_motions_are_found_and_locked(name, idle):
     assert np.linalg.matrix_rank(s.K[:, mech.idx_p]) == mech.n_p
 
 
+def test_wound_up_passive_angles_are_wrapped():
+    """Delta-like: from a cold start, Newton's least-squares steps wound its
+    passive revolutes up by whole turns (|q| up to 1455 rad, more than half of
+    the draws beyond 7 rad), where an ulp of the angle (2e-13 rad) held the
+    closure residual above its 1e-14 tolerance: ``check --samples 20 --seed 0``
+    and ``--samples 5 --seed 9`` stopped on a ClosureError (residual 1.03e-14
+    and 1.03e-13). The solve now keeps every passive angle whose limits span at
+    most a turn within a turn of their middle (the same configuration), and
+    both checks pass."""
+    mech = load("robot_delta")
+    index, centre = closure.wrapped_passive_angles(mech)
+    assert len(index) == mech.n_p            # every passive joint of this model is a revolute within a turn
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        q_a = mech.neutral[mech.idx_qa] + rng.uniform(-0.2, 0.2, mech.n)
+        try:
+            q = mech.state(q_a).q
+        except errors.PrrDynError:           # a draw that does not close (typed): the check rejects it
+            continue
+        assert np.all(np.abs(q[index] - centre) <= np.pi)
+    for samples, seed in ((20, 0), (5, 9)):
+        assert properties.run(mech, samples=samples, seed=seed).passed
+
+
+def test_wrapping_moves_by_whole_turns_only():
+    """An angle within [c − π, c + π) is returned bit for bit; any other moves
+    by a whole number of turns (the same cos and sin, to round-off of the
+    angle's size: 1455 rad has ulps of 2.3e-13)."""
+    inside = np.array([-np.pi, -1.0, 0.0, 3.0, np.pi - 1e-12])
+    np.testing.assert_array_equal(closure.wrapped(inside, np.zeros(5)), inside)
+    np.testing.assert_array_equal(closure.wrapped(inside + 0.5, np.full(5, 0.5)), inside + 0.5)
+    wound = np.array([-1455.11165, 395.98, 2 * np.pi * 7 + 0.25])
+    w = closure.wrapped(wound, np.zeros(3))
+    assert np.all((-np.pi <= w) & (w < np.pi))
+    turns = (wound - w) / (2 * np.pi)
+    np.testing.assert_allclose(turns, np.round(turns), rtol=0, atol=1e-12)
+
+
+def test_stagnation_is_accepted_only_at_the_round_off_floor(five_bar):
+    """The round-off floor of a loop is 32 eps per joint of its two chains,
+    times max(1, L) (1.1e-14 ... 1.6e-14 on the Delta-like linkage, 5 to 7
+    joints); the five-bar with its proximal links turned outward cannot
+    close: Newton stagnates at the geometric mismatch (the distal links
+    ~0.02 m short), decades above its floor, and that stays a ClosureError
+    naming the loop (the Python solve itself, as the compiled back end's
+    fallback uses it)."""
+    mech = load("robot_delta")
+    for lp in mech.loop_frames:
+        floor = closure.roundoff_floor(mech, lp.name)
+        assert 5 * 32 * np.finfo(float).eps <= floor <= 7 * 32 * np.finfo(float).eps
+    assert closure.roundoff_floor(mech, "?") == 0.0
+    assert closure.roundoff_floor(five_bar, "tip") < 1e-13
+    with pytest.raises(errors.ClosureError, match=r"loop 'tip' does not close .* residual 0\.0"):
+        closure.solve(five_bar, five_bar.model.createData(), np.array([-1.2, 1.2]))
+
+
 def test_redundant_rows_are_accepted():
     """Delta-like: three 6d loops on a planar linkage, 18 rows of rank 9."""
     report = load("robot_delta").load_report

@@ -43,6 +43,20 @@ SINGULARITY_THRESHOLD = 1e-6
 #: metre-sized mechanism.
 CLOSURE_TOLERANCE = 1e-14
 
+#: Round-off floor of Φ per joint of a loop's two chains, in units of the
+#: machine epsilon (times max(1, L), like the tolerance): each joint's
+#: placement composed into a frame adds a few ulps to its rotation (entries
+#: O(1)) and to its position (≤ L-sized), so the residual of an angular row
+#: cannot get below ~eps per joint, whatever q. Newton that stagnates (no
+#: step lowers max|Φ|) below this floor has converged to round-off: measured
+#: at most 7.3 eps per joint over 8 Newton iterations past convergence at 60
+#: configurations of each of 7 collection models (the iso6d five-bar; 4.6 on
+#: the Delta-like linkage, 10.3 there before wrapped_passive_angles, when its
+#: 5-7 joints per loop stagnated at 1.0e-14 ... 1.8e-14 > CLOSURE_TOLERANCE);
+#: 32 leaves a factor 4. A closure that has no
+#: solution stagnates at the geometric mismatch, decades above.
+ROUNDOFF_ULPS_PER_JOINT = 32
+
 
 def residual(mech, data: pin.Data, q: np.ndarray) -> np.ndarray:
     """Closure residual Φ(q) (m and rad), all loops stacked; updates
@@ -131,7 +145,9 @@ def solve(mech, data: pin.Data, q_a: np.ndarray, q_guess: np.ndarray | None = No
     Newton on the passive coordinates, Δv_p = −K_p⁺Φ applied as
     q ← q ⊕ Δv (``pin.integrate``: exact on SO(3) for spherical joints), with backtracking on
     ‖Φ‖, from ``q_guess`` (warm start; default the neutral configuration),
-    to max|Φ| ≤ ``CLOSURE_TOLERANCE``·max(1, L). Raises
+    to max|Φ| ≤ ``CLOSURE_TOLERANCE``·max(1, L), or to a stagnation (no
+    step lowers max|Φ|) below the round-off floor of the worst loop
+    (:func:`roundoff_floor`). Raises
     :class:`ClosureError` naming the loop with the largest residual if it
     does not converge, :class:`SingularConfiguration` if it converges at a
     singular configuration.
@@ -139,11 +155,14 @@ def solve(mech, data: pin.Data, q_a: np.ndarray, q_guess: np.ndarray | None = No
     model = mech.model
     q = (mech.neutral if q_guess is None else q_guess).copy()
     q[mech.idx_qa] = q_a
+    wrap, centre = wrapped_passive_angles(mech)
+    q[wrap] = wrapped(q[wrap], centre)
     tol = CLOSURE_TOLERANCE * max(1.0, mech.characteristic_length)
     if not mech.loop_frames:
         return q
     r = residual(mech, data, q)
     norm = np.abs(r).max()
+    stagnated = False
     for _ in range(max_iter):
         if norm <= tol:
             break
@@ -162,14 +181,73 @@ def solve(mech, data: pin.Data, q_a: np.ndarray, q_guess: np.ndarray | None = No
                 break
             step *= 0.5
         else:
-            break  # no descent: stagnation at round-off or a genuine failure
+            stagnated = True  # no descent: stagnation at round-off or a genuine failure
+            break
         q, r, norm = q_try, r_try, norm_try
+        q[wrap] = wrapped(q[wrap], centre)            # the same configuration
     if not norm <= tol:
         worst = mech.loop_of_row[int(np.argmax(np.abs(r)))] if np.all(np.isfinite(r)) else "?"
+        if stagnated and norm <= roundoff_floor(mech, worst):
+            return q
         raise ClosureError(f"{mech.name}: loop {worst!r} does not close at actuated "
                            f"coordinates {np.array2string(np.asarray(q_a), precision=6)}: "
                            f"residual {norm:.3g} (tolerance {tol:.1g})")
     return q
+
+
+def wrapped_passive_angles(mech) -> tuple[np.ndarray, np.ndarray]:
+    """(q indices, centres c) of the passive revolute joints with one angle
+    coordinate whose position limits span at most a turn (or are infinite;
+    c = the middle of the limits, else 0), which :func:`solve` keeps in
+    [c − π, c + π): an angle within its limits is never moved, and any other
+    is moved by whole turns only, the same configuration. Newton's
+    least-squares steps from a cold start wind such a joint up by whole
+    turns (measured up to 1455 rad on the collection's Delta-like linkage),
+    where its ulps (2e-13 rad) hold max|Φ| above CLOSURE_TOLERANCE. A
+    joint whose limits span more than a turn is left alone."""
+    model = mech.model
+    passive = set(mech.idx_p.tolist())
+    index, centre = [], []
+    for j in range(1, model.njoints):
+        i = model.idx_qs[j]
+        if not (model.nqs[j] == 1 and model.nvs[j] == 1 and model.idx_vs[j] in passive
+                and model.joints[j].shortname().startswith("JointModelR")):
+            continue
+        lo, hi = float(model.lowerPositionLimit[i]), float(model.upperPositionLimit[i])
+        if _limited(lo) and _limited(hi):
+            if hi - lo > 2 * np.pi:
+                continue
+            index.append(i)
+            centre.append(0.5 * (lo + hi))
+        elif not _limited(lo) and not _limited(hi):
+            index.append(i)
+            centre.append(0.0)
+    return np.array(index, int), np.array(centre, float)
+
+
+def _limited(bound: float) -> bool:
+    """A position limit, not ±inf or ±DBL_MAX (what a URDF joint without
+    limits can be given)."""
+    return abs(bound) < 1e300
+
+
+def wrapped(angles: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    """``angles`` (rad) shifted by whole turns into [centre − π, centre + π)."""
+    return angles - 2 * np.pi * np.floor((angles - centre + np.pi) / (2 * np.pi))
+
+
+def roundoff_floor(mech, loop_name: str) -> float:
+    """Largest max|Φ| (m, rad) that is round-off for loop ``loop_name``:
+    ``ROUNDOFF_ULPS_PER_JOINT`` · eps · (joints from the root to its two
+    frames) · max(1, L); ``0`` for an unknown loop ("?": a NaN residual)."""
+    model = mech.model
+    for lp in mech.loop_frames:
+        if lp.name == loop_name:
+            joints = sum(len(model.supports[model.frames[f].parentJoint]) - 1
+                         for f in (lp.pred_frame, lp.succ_frame))
+            return (ROUNDOFF_ULPS_PER_JOINT * float(np.finfo(float).eps) * joints
+                    * max(1.0, mech.characteristic_length))
+    return 0.0
 
 
 def check_regular(mech, K: np.ndarray, q_a) -> float:

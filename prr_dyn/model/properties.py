@@ -119,7 +119,9 @@ THRESHOLDS = {
     # Two independent O(nv³) factorizations of a matrix with condition
     # number ≲ 1e4, proximal regularization mu = 1e-12: ~1e-12; margin 1e3.
     "max_forward_dynamics_residual": 1e-9,
-    # Newton stops at CLOSURE_TOLERANCE (1e-14 m per metre of mechanism).
+    # Newton stops at CLOSURE_TOLERANCE (1e-14 m per metre of mechanism), or
+    # stagnates at the round-off floor (closure.roundoff_floor: ≤ 7e-14 for the
+    # 10 joints of a loop's chains, measured ≤ 1.8e-14 on the collection).
     "max_closure_residual": 1e-13,
     # K T = 0 to round-off of the least-squares solve for T.
     "max_velocity_constraint_residual": 1e-12,
