@@ -6,7 +6,8 @@ print one row per run:
     model, seed, samples, exit status, verdict (PASSED, FAILED, ERROR,
     CRASH), failing properties, error class, seconds
 
-and a summary per model. A collection model runs with its YAML side file
+and a summary per model, the typed errors' messages and any warning on
+stderr (e.g. a compiled library that could not be built). A collection model runs with its YAML side file
 (the index's ``yaml``: the published file, or prr-dyn's completion of it)
 and, where that is a completion, also with the published file verbatim
 (``name [published]``).
@@ -63,6 +64,7 @@ class Run:
     error: str
     message: str
     seconds: float
+    warnings: list
 
 
 def models() -> list[Model]:
@@ -110,7 +112,8 @@ def run_one(model: Model, seed: int, samples: int) -> Run:
             error, message = lines[-1].group(1), lines[-1].group(2)
         else:
             error, message = "unknown", stderr.strip()[-300:]
-    return Run(model, seed, samples, status, verdict, failing, error, message, seconds)
+    warned = [line.strip() for line in stderr.splitlines() if "Warning" in line]
+    return Run(model, seed, samples, status, verdict, failing, error, message, seconds, warned)
 
 
 def seed_list(text: str) -> list[int]:
@@ -196,6 +199,14 @@ def main(argv=None) -> int:
         print("\ntyped errors (exit 2):")
         for (name, error, message), where in reasons.items():
             print(f"  {name} ({', '.join(where)}): {error}: {message}")
+    warned: dict = {}
+    for r in runs:
+        for line in r.warnings:
+            warned.setdefault((r.model.name, line[:300]), []).append(f"seed {r.seed}/{r.samples}")
+    if warned:                   # e.g. a compiled library that could not be built: CasADi's VM instead
+        print("\nwarnings (stderr):")
+        for (name, line), where in warned.items():
+            print(f"  {name} ({', '.join(where)}): {line}")
     for r in bad:
         print(f"\nBAD {r.model.name} seed {r.seed} samples {r.samples}: exit {r.status} {r.verdict} "
               f"{','.join(r.failing)} {r.error} {r.message}")
@@ -206,7 +217,7 @@ def write_json(path: str, runs: list[Run]) -> None:
     Path(path).write_text(json.dumps(
         [{"model": r.model.name, "valid": r.model.valid, "seed": r.seed, "samples": r.samples,
           "exit": r.status, "verdict": r.verdict, "failing": r.failing, "error": r.error,
-          "message": r.message, "seconds": r.seconds} for r in runs], indent=1))
+          "message": r.message, "seconds": r.seconds, "warnings": r.warnings} for r in runs], indent=1))
 
 
 if __name__ == "__main__":

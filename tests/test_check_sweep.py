@@ -63,6 +63,16 @@ def test_sweep_exit_status(monkeypatch, capsys, model, main, code):
     assert "check sweep: 2 runs" in capsys.readouterr().out
 
 
+def test_warnings_are_kept(monkeypatch, capsys):
+    """A warning on stderr (the compiled library replaced by CasADi's VM) is listed, not swallowed."""
+    line = "RuntimeWarning: prr_dyn: building or loading the compiled library failed: x"
+    monkeypatch.setattr(sweep.cli, "main", stub(0, {"passed": True, "checks": {}}, err=line))
+    assert sweep.run_one(VALID, 0, 5).warnings == [line]
+    monkeypatch.setattr(sweep, "models", lambda: [VALID])
+    assert sweep.main(["--seeds", "0", "--samples", "5", "--quiet"]) == 0
+    assert line in capsys.readouterr().out
+
+
 def test_seed_list():
     assert sweep.seed_list("0-3") == [0, 1, 2, 3]
     assert sweep.seed_list("2,5-6") == [2, 5, 6]
