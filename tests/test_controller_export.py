@@ -180,7 +180,8 @@ def test_export_uses_the_experiment_files_options_and_set(tmp_path, capsys):
 @pytest.mark.parametrize("args, message", [
     (["--experiment", "no-such-experiment"], "InputValueError: unknown experiment 'no-such-experiment'"),
     (["--experiment", "stewart-6dof"], "InputValueError: experiment 'stewart-6dof' runs on model 'stewart'"),
-    (["--experiment", "ch5-line", "--set", "no_such_gain=1"], "InputValueError: controller 'pid': unknown option(s) 'no_such_gain' (known: "),
+    (["--experiment", "ch5-line", "--set", "no_such_gain=1"],
+     "InputValueError: controller 'pid': unknown option(s) 'no_such_gain' (known: "),
     (["--set", "bandwidth"], "InputValueError: --set expects NAME=VALUE"),
 ])
 def test_export_bad_experiment_or_option_is_exit_2_with_one_line(tmp_path, capsys, args, message):
