@@ -387,7 +387,7 @@ class Controller:
         A non-positive cut-off.
     """
     name = "base"
-    #: where the gains came from: "experiment", "tuned", "rule" or "set"
+    #: where the gains came from: "experiment", "tuned", "rule", "design" or "set"
     #: (set by :func:`prr_dyn.control.registry.make`; None when built directly)
     gain_source: str | None = None
     #: {gain option: source} of the gains given, and "bandwidth": "rule" when computed

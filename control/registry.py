@@ -22,7 +22,9 @@ run's JSON and table):
    and ``gain_sources`` gives the source of each gain option (e.g.
    ``kp`` set, ``bandwidth`` tuned: the PID's K_i, K_d from the tuned ω);
 3. ``rule``: no layer names a gain: the controller computes its bandwidth
-   from the mechanism (:mod:`prr_dyn.control.gain_rule`).
+   from the mechanism (:mod:`prr_dyn.control.gain_rule`); ``design`` for a
+   controller whose gains are its design's (``gain_origin``: cs, the ch. 6
+   convex design on this mechanism).
 
 The built-in controllers' options are typed: each factory maps them onto
 its frozen options dataclass (:func:`options`, :mod:`prr_dyn.control.options`),
@@ -49,7 +51,7 @@ __all__ = ["CONTROLLERS", "GAIN_OPTIONS", "GAIN_SOURCES", "register", "make", "n
 #: Options that set a controller's gains (rad/s, SI gains).
 GAIN_OPTIONS = ("bandwidth", "kp", "ki", "kd", "kr", "ke", "lam", "gamma")
 #: Where a run's gains came from (module docstring).
-GAIN_SOURCES = ("experiment", "tuned", "rule", "set")
+GAIN_SOURCES = ("experiment", "tuned", "rule", "design", "set")
 
 #: name → ("module:function", one-line description)
 CONTROLLERS: dict[str, tuple[Factory, str]] = {
@@ -210,6 +212,9 @@ def make(name: str, context: ControllerContext, **options: Any) -> Controller:
         raise InputValueError(f"controller {name!r}: bad options {sorted(merged)}: {exc}") from None
     if getattr(ctrl, "rule", None) is not None:
         sources["bandwidth"] = "rule"
+    origin = getattr(type(ctrl), "gain_origin", None)
+    if origin is not None and source == "rule":       # no layer gave gains: the design's
+        source = origin
     ctrl.gain_source, ctrl.gain_sources = source, sources
     rule_note = getattr(getattr(ctrl, "rule", None), "note", "")
     ctrl.gain_note = "; ".join(x for x in (note, rule_note) if x) or None

@@ -161,3 +161,37 @@ def test_count_gain_is_the_laws_jump(prr, controller):
         jump = ctrl.step(st.dt, y, ref.sample(1)) - tau0
         np.testing.assert_allclose(np.abs(jump), np.abs(Kc[:, j]) * delta, rtol=0,
                                    atol=1e-4 * np.abs(Kc[:, j]).max() * delta)
+
+
+def test_stewart_with_its_entries_reports_experiment():
+    """stewart-6dof with its ``controllers:`` entries (short path): every
+    controller runs at the file's tuned ω, source ``experiment``, ≤ 2 %
+    saturated samples."""
+    exp = experiments.resolve("stewart-6dof")
+    v = exp.vertices
+    cut = dataclasses.replace(exp, vertices=np.array([v[0], v[0] + 0.2 * (v[1] - v[0])]), dwell=0.1,
+                              duration=None)
+    st = experiments.setup(cut)
+    for c in CONTROLLERS:
+        out = simulate(cut, c, setup=st).summary
+        assert out["gain_source"] == "experiment" and out["gain_sources"] == {"bandwidth": "experiment"}, c
+        assert out["gains"]["bandwidth_rad_s"] == exp.controllers[c]["bandwidth"], c
+        assert out["saturated_fraction"] <= tuning.MAX_SATURATED, c
+
+
+def test_cs_on_the_3rpr_reports_its_design():
+    """cs on the 3-RPR (a mechanism that exists only as this suite's URDF),
+    its first segment: it designs and runs, ≤ 2 % saturated samples, and
+    names its gains' source ``design`` (its K̄*_d, not a bandwidth rule).
+    On 30 % of that segment one of the thesis's samples no longer
+    stabilizes the 1 kHz loop with the step's coupling: a typed error
+    naming the sample and what to change."""
+    from prr_dyn.errors import InputValueError
+    st = experiments.setup(short(str(THREE_RPR), 1.0))
+    out = simulate(st.experiment, "cs", setup=st).summary
+    assert out["gain_source"] == "design"
+    assert out["saturated_fraction"] <= tuning.MAX_SATURATED
+    assert "specs" in out and out["specs"]
+    st = experiments.setup(short(str(THREE_RPR), 0.3))
+    with pytest.raises(InputValueError, match=r"sample\(s\) H\d.* do not stabilize the 1 kHz loop"):
+        simulate(st.experiment, "cs", setup=st)

@@ -132,6 +132,9 @@ class CSController(LawController):
     """
     name = "cs"
     law_spec = ConvexLaw
+    #: the run's ``gain_source``: K̄*_d is the ch. 6 design's on this mechanism
+    #: (its samples, their LP's λ), not a bandwidth rule
+    gain_origin = "design"
 
     def __init__(self, context: ControllerContext, *, sample: str | None = None,
                  design: str = "discrete", with_summary: bool = True, friction_feedforward=False,

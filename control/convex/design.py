@@ -215,6 +215,14 @@ def design(setup, *, discrete: bool = True, samples=None, sigma: float = DEFAULT
     n = setup.mech.n
     plant = prob.plant(n)
     loops = [s.closed_loop(plant) for s in samp]
+    unstable = [s.name for s, cl in zip(samp, loops, strict=True) if not cl.is_stable()]
+    if unstable:
+        raise InputValueError(
+            f"cs design on {setup.mech.name}: sample(s) {', '.join(unstable)} of "
+            f"{[tuple(x) for x in samples]} (name, ω rad/s, ζ) do not stabilize the "
+            f"{'1 kHz' if discrete else 'continuous'} loop with the coupling of this step "
+            f"(ρ = {np.round(rho, 6).tolist()} m | rad, σ = {sigma}); give other samples "
+            "(the cs option samples) or a longer design step")
     errors = [prob.case_errors(cl, n) for cl in loops]
     values = {s.name: prob.evaluate(cl, n, errors=e) for s, cl, e in zip(samp, loops, errors, strict=True)}
     Phi = np.array([[values[s.name][k] for s in samp] for k in specs.SPEC_NAMES])

@@ -453,7 +453,9 @@ def markdown_table(run: Run) -> str:
 #: The table's words for a gain source.
 _SOURCE_WORDS = {"experiment": "the experiment file's controllers entry",
                  "tuned": "the P-R-R presets' tuning (prr-dyn tune)",
-                 "rule": "the gain rule of this mechanism", "set": "the caller's options (--set)"}
+                 "rule": "the gain rule of this mechanism",
+                 "design": "the controller's design on this mechanism (ch. 6)",
+                 "set": "the caller's options (--set)"}
 
 
 def _rad(w: float) -> str:
