@@ -228,7 +228,7 @@ def verify_import(copy: Path, env: dict, m: Mutation | None) -> None:
 
 
 def run_tests(copy: Path, env: dict, tests, timeout: float):
-    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests]
+    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-n", "0", "-p", "no:cacheprovider", *tests]  # serial: few tests
     t0 = time.monotonic()
     try:
         r = subprocess.run(cmd, cwd=copy, env=env, capture_output=True, text=True, timeout=timeout)

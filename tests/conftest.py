@@ -32,7 +32,15 @@ def private_compile_cache(tmp_path_factory):
     runs (a library's cache name carries a hash of its generated source)."""
     import os
     shared = os.environ.get("PRR_DYN_TEST_CACHE")
-    path = Path(shared) if shared else tmp_path_factory.mktemp("prr_dyn_cache")
+    if shared:
+        path = Path(shared)
+    elif os.environ.get("PYTEST_XDIST_WORKER"):
+        # pytest -n: the workers of one run share one cache (entries are written
+        # under a temporary name and renamed, so concurrent writers are safe)
+        path = tmp_path_factory.getbasetemp().parent / "prr_dyn_cache"
+        path.mkdir(exist_ok=True)
+    else:
+        path = tmp_path_factory.mktemp("prr_dyn_cache")
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("PRR_DYN_CACHE", str(path))
         yield path

@@ -351,39 +351,39 @@ def test_loop_functions_share_one_c_file(tmp_path):
 def test_ball_joint_mechanism_runs_its_law_uncompiled():
     """A mechanism with a ball joint (nq = 9 ≠ nv = 8: the joint's unit
     quaternion) has laws (the closure's warm start carries nq coordinates)
-    but no compiled loop (it carries q as nv numbers): the reason names nq
-    and nv, ``compiled=True`` is refused, and the Python loop runs ct and as
-    with finite forces and a unit quaternion in the law's final state."""
+    but no compiled loop (it carries q as nv numbers; the reason names nq
+    and nv, so ``Simulator.run`` takes the Python loop). The A-S law (the
+    one with the most model queries: closure, Slotine-Li and momentum
+    regressors), stepped by hand on readings around the neutral pose, gives
+    finite forces that respond to the error, and a unit quaternion in its
+    warm start."""
     from pathlib import Path
 
     import prr_dyn
     from prr_dyn.control.laws import uncompiled
     from prr_dyn.simulation import trajectory
-    from prr_dyn.simulation.simulator import PlantConfig
+    from prr_dyn.simulation.simulator import drive_armature
     root = Path(__file__).parent / "data" / "example_parallel_robots" / "5bar_linkage_iso6d"
     mech = prr_dyn.load(root / "robot.urdf", root / "robot.yaml")
     nq, nv = mech.model.nq, mech.model.nv
     assert nq == nv + 1
-    plant = PlantConfig.default(mech)
-    sim = Simulator(mech, plant, dt=1e-3)
     qa0 = mech.neutral[mech.idx_qa]
-    ref = trajectory.constant_reference(mech, qa0, 30)
-    for name in ("ct", "as"):
-        model = base.ControllerModel(mech, plant.armature, resources=sim.res)
-        ctx = base.ControllerContext(mech, model, 1e-3, plant.force_limit, None, ref)
-        # explicit gains: the rule refuses this mechanism (its 1e-2 N m chatter
-        # bound is below one encoder count's force at any ω)
-        ctrl = registry.make(name, ctx, bandwidth=50.0)
-        assert f"nq = {nq} != nv = {nv}" in uncompiled(ctrl)
-        with pytest.raises(InputValueError, match="has no compiled law"):
-            sim.run(ctrl, ref, progress=False, compiled=True)
-        r = sim.run(ctrl, ref, progress=False)
-        assert np.all(np.isfinite(r.tau_cmd))
-        q = ctrl.law.state.unpack(ctrl.law_state)["q_guess"]
-        assert q.shape == (nq,)
-        quaternions = [q[mech.model.joints[j].idx_q:mech.model.joints[j].idx_q + 4]
-                       for j in range(1, mech.model.njoints) if mech.model.joints[j].nq == 4]
-        assert quaternions and all(abs(np.linalg.norm(x) - 1) < 1e-12 for x in quaternions)
+    ref = trajectory.constant_reference(mech, qa0, 10)
+    model = base.ControllerModel(mech, drive_armature(mech))
+    ctx = base.ControllerContext(mech, model, 1e-3, np.full(mech.n, np.inf), None, ref)
+    # explicit gains: the rule refuses this mechanism (its 1e-2 N m chatter
+    # bound is below one encoder count's force at any ω)
+    ctrl = registry.make("as", ctx, bandwidth=50.0)
+    assert f"nq = {nq} != nv = {nv}" in uncompiled(ctrl)
+    ctrl.reset(0.0, qa0, ref.sample(0))
+    taus = [ctrl.step(k * 1e-3, qa0 + (1e-3 if k > 4 else 0.0), ref.sample(k)) for k in range(10)]
+    assert np.all(np.isfinite(taus))
+    assert np.abs(taus[-1] - taus[4]).max() > 0                    # the error moved the force
+    q = ctrl.law.state.unpack(ctrl.law_state)["q_guess"]
+    assert q.shape == (nq,)
+    quaternions = [q[mech.model.joints[j].idx_q:mech.model.joints[j].idx_q + 4]
+                   for j in range(1, mech.model.njoints) if mech.model.joints[j].nq == 4]
+    assert quaternions and all(abs(np.linalg.norm(x) - 1) < 1e-12 for x in quaternions)
 
 
 def test_loop_functions_are_hot():

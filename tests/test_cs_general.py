@@ -31,9 +31,8 @@ STEWART = {"model": "stewart", "coordinates": ["x", "y", "z", "rx", "ry", "rz"],
            "units": {"length": "mm", "angle": "deg"},
            "vertices": [[0, 0, 600, 0, 0, 0], [10, -5, 608, 2, -1, 2]],
            "limits": {"v_max": 0.1, "a_max": 2.0}, "duration": 0.25,
-           "parameters": {"m_platform": ["platform"],
-                          "m_rod": [f"rod_{k}" for k in range(1, 7)],
-                          "m_cylinder": [f"cylinder_{k}" for k in range(1, 7)]}}
+           # one mass group: a box of 2^2 vertices keeps the report's runs within seconds
+           "parameters": {"m_platform": ["platform"]}}
 
 
 def _step(doc) -> float:

@@ -142,7 +142,9 @@ def test_cache_is_reused(setup, compiled, monkeypatch):
     again = export.load_compiled(mech, funcs=F, cache=cache)
     assert again.library == lib.library and again.library.stat().st_mtime_ns == mtime
     assert calls == []
-    assert not list(cache.glob("*.tmp")) and not list(cache.glob(".objects.*"))  # no temporaries left
+    # no temporary of this library's build left (its own name: with pytest -n another
+    # worker may be building another library, with its objects, in the same cache)
+    assert not list(cache.glob(f".{lib.library.name}.*.tmp"))
 
 
 def test_cache_key_covers_flags_compiler_and_identity(setup):

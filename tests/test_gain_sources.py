@@ -45,7 +45,8 @@ def test_rule_gains_keep_the_drives_out_of_saturation(short_setup, controller):
     """No gains anywhere: the controller's ω is the rule's, the drives
     saturate on ≤ 2 % of the samples (the tuning protocol's bound), and the
     run's JSON names the source of every gain."""
-    run = simulate(short_setup.experiment, controller, setup=short_setup)
+    # the Python loop: the same law, none of the compiles of a loop per law (short runs)
+    run = simulate(short_setup.experiment, controller, setup=short_setup, compiled=False)
     out = json.loads(json.dumps(run.summary))
     assert out["saturated_fraction"] <= tuning.MAX_SATURATED
     assert out["gain_source"] == "rule" and out["gain_sources"] == {"bandwidth": "rule"}
@@ -173,7 +174,7 @@ def test_stewart_with_its_entries_reports_experiment():
                               duration=None)
     st = experiments.setup(cut)
     for c in CONTROLLERS:
-        out = simulate(cut, c, setup=st).summary
+        out = simulate(cut, c, setup=st, compiled=False).summary
         assert out["gain_source"] == "experiment" and out["gain_sources"] == {"bandwidth": "experiment"}, c
         assert out["gains"]["bandwidth_rad_s"] == exp.controllers[c]["bandwidth"], c
         assert out["saturated_fraction"] <= tuning.MAX_SATURATED, c

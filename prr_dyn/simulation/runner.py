@@ -130,7 +130,7 @@ def simulate(experiment: str | Path | experiments.Experiment, controller: str = 
              payload: bool = False, sensors: SensorConfig | None = None, plant: PlantConfig | None = None,
              setup: experiments.Setup | None = None, controller_options: dict | None = None,
              progress: bool = False, model_armature: ArrayLike | None = None,
-             plant_profile: str = "ideal") -> Run:
+             plant_profile: str = "ideal", compiled: bool | None = None) -> Run:
     """Set up ``experiment`` (a preset name, an experiment file or an
     :class:`~prr_dyn.simulation.experiment.Experiment`), build ``controller``
     through the registry, simulate.
@@ -170,6 +170,10 @@ def simulate(experiment: str | Path | experiments.Experiment, controller: str = 
     plant_profile : str, optional
         The name of the plant's profile (``plant`` is built from it by the
         caller): the experiment's gains tuned on it are used, if any.
+    compiled : bool, optional
+        :meth:`~prr_dyn.simulation.simulator.Simulator.run`'s: None the
+        compiled loop when the controller's law compiles, False the Python
+        loop (the same law, nothing to compile: for short runs).
 
     Returns
     -------
@@ -192,7 +196,7 @@ def simulate(experiment: str | Path | experiments.Experiment, controller: str = 
         st.plant = plant
     sim, ctrl = prepare(st, controller, sensors=sensors, controller_options=controller_options,
                         model_armature=model_armature, plant_profile=plant_profile)
-    res = sim.run(ctrl, st.reference, progress=progress,
+    res = sim.run(ctrl, st.reference, progress=progress, compiled=compiled,
                   label=f"{st.experiment.name} {controller}")
     return Run(st, ctrl, res, metrics.compute(st.mech, res, st.reference, st.plant.force_limit))
 
