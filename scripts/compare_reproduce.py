@@ -3,8 +3,7 @@
 Every JSON file under the first directory (``claims.json``, ``json/*.json``)
 is flattened to {path: value} and compared with its namesake under the
 second: numbers by relative difference (wall times and real-time factors
-skipped), everything
-else for equality. Prints the differing entries (up to ``--show``), the
+skipped), everything else for equality. Prints the differing entries (up to ``--show``), the
 count and the largest relative difference of a number present in both;
 exits 1 if that exceeds ``--rtol`` (default 0: bit-identical numbers).
 
