@@ -61,12 +61,8 @@ class PIDOptions(ControllerOptions):
 
 def nominal_masses(context: ControllerContext) -> np.ndarray:
     """diag(H + armature) (kg | kg m²) of the controller's model at the
-    reference's first sample (the neutral configuration without one)."""
-    mech = context.mech
-    ref = context.reference
-    q_a = ref.q[0] if ref is not None else mech.neutral[mech.idx_qa]
-    H, _, _ = context.model.hcg(q_a, np.zeros(mech.n))
-    return np.diag(H).copy()
+    reference's first sample (:func:`prr_dyn.control.gain_rule.start_inertia`)."""
+    return np.diag(gain_rule.start_inertia(context)).copy()
 
 
 def rule_bandwidth(context: ControllerContext, estimator: VelocityEstimator) -> gain_rule.RuleChoice:

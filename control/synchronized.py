@@ -166,18 +166,15 @@ def checked_zeta(zeta) -> float:
     return z
 
 
-def nominal_inertia(context: ControllerContext, rule: str = "matrix") -> np.ndarray:
+def nominal_inertia(context: ControllerContext, rule: str = "matrix",
+                    H: np.ndarray | None = None) -> np.ndarray:
     """Ĥ₀ = Ĥ + armature (n × n, kg) at the reference's first sample
-    (``rule="diagonal"``: its diagonal only)."""
-    mech, ref = context.mech, context.reference
-    q_a = ref.q[0] if ref is not None else mech.neutral[mech.idx_qa]
-    H, _, _ = context.model.hcg(q_a, np.zeros(mech.n))
-    H = np.array(H, float)
-    if rule == "diagonal":
-        return np.diag(np.diag(H))
-    if rule != "matrix":
+    (:func:`prr_dyn.control.gain_rule.start_inertia`, or ``H`` if given;
+    ``rule="diagonal"``: its diagonal only)."""
+    if rule not in ("matrix", "diagonal"):
         raise InputValueError(f"gain_inertia must be 'matrix' or 'diagonal', got {rule!r}")
-    return H
+    H = gain_rule.start_inertia(context) if H is None else np.asarray(H, float)
+    return np.diag(np.diag(H)) if rule == "diagonal" else H
 
 
 def rule_bandwidth(context: ControllerContext, estimator: VelocityEstimator,
@@ -189,7 +186,7 @@ def rule_bandwidth(context: ControllerContext, estimator: VelocityEstimator,
     (s, n values) or ΛΓ = :data:`LAMBDA_GAMMA`, the estimators of ė and ė*
     (their gains g, g*, 1/s)."""
     H = gain_rule.start_inertia(context)
-    Hg = nominal_inertia(context, gain_inertia)
+    Hg = nominal_inertia(context, gain_inertia, H)
     g, g2 = estimator.gain, estar_estimator.gain
     n = H.shape[0]
 

@@ -149,9 +149,6 @@ class LawController(Controller):
         """The error of a non-finite force at time t (s) (both loops raise it)."""
         return f"{self.name}: the law's force is not finite at t = {t:.4f} s"
 
-    def compute(self, t: float, y: np.ndarray, dy: np.ndarray, ref: Any) -> np.ndarray:
-        raise InputValueError(f"{self.name}: the sample is the compiled law; call step()")
-
     def finish(self) -> None:
         """Write the state and the logs of the samples run by :meth:`step`
         into the Python attributes the reports read (``load`` of the law's
