@@ -383,6 +383,8 @@ def test_ball_joint_mechanism_runs_its_law_uncompiled():
     assert q.shape == (nq,)
     quaternions = [q[mech.model.joints[j].idx_q:mech.model.joints[j].idx_q + 4]
                    for j in range(1, mech.model.njoints) if mech.model.joints[j].nq == 4]
+    # the closure's Newton steps are group steps (exp map): the norm stays 1 to
+    # round-off, a few ulps per step over 10 samples (1e-12 leaves 4 orders)
     assert quaternions and all(abs(np.linalg.norm(x) - 1) < 1e-12 for x in quaternions)
 
 
