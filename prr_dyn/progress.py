@@ -299,6 +299,10 @@ class _Building:
             self.inner.set_postfix_str(name)
         self.inner.update(1)
 
+    def stage(self, name: str) -> None:
+        """What the build does now (before or between files: "deriving", "linking")."""
+        self.inner.set_postfix_str(name)
+
     def close(self) -> None:
         self.inner.close()
 
@@ -326,7 +330,8 @@ def building(what: str, files: int, *, enabled: bool = True, delay: float = 0.0,
     Returns
     -------
     object
-        ``file_done(name="")`` after each file, ``close()``; a context manager.
+        ``file_done(name="")`` after each file, ``stage(name)``, ``close()``;
+        a context manager.
     """
     return _Building(bar(files, f"building {what}", enabled=enabled, delay=delay, unit="file",
                          stream=stream, interval=interval))

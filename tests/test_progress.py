@@ -109,3 +109,32 @@ def test_bar_is_drawn_on_a_terminal_and_silent_when_disabled(monkeypatch):
     with progress.bar(3, "demo", delay=60.0) as b:      # a short task stays silent
         b.update(3)
     assert term.getvalue() == ""
+
+
+def test_a_slow_first_compile_shows_its_progress_in_a_log(tmp_path):
+    """A compile of more than PROGRESS_DELAY (2 s) prints what it builds, files
+    done out of the total and the time elapsed, into a log (stderr not a
+    terminal). The compiler is made slow (2.5 s per object, longer than the
+    delay) so that a one-function library takes a few seconds."""
+    slow = tmp_path / "slow-cc"
+    slow.write_text('#!/bin/sh\ncase " $* " in *" -c "*) sleep 2.5;; esac\nexec cc "$@"\n')
+    slow.chmod(0o755)
+    code = ("import casadi as ca\n"
+            "from prr_dyn.model.mechanism import load\n"
+            "from prr_dyn.symbolic import build\n"
+            "x = ca.SX.sym('x')\n"
+            "lib = build.load_library(load('prr'), {'f': ca.Function('f', [x], [2 * x])}, 'demo', 'demo_lib',\n"
+            "                         what='a demo library')\n"
+            "assert lib.backend == 'compiled' and lib.f(3.0)[0] == 6.0\n")
+    env = dict(os.environ, CC=str(slow), PRR_DYN_CACHE=str(tmp_path / "cache"), PRR_DYN_PROGRESS_INTERVAL="60")
+    log = tmp_path / "log.txt"
+    with open(log, "w") as err:
+        subprocess.run([sys.executable, "-c", code], env=env, stderr=err, check=True, timeout=120)
+    m = _lines(io.StringIO(log.read_text()))
+    assert m and m[0]["what"] == "building a demo library of prr"
+    assert m[0]["total"] == "1" and int(m[-1]["elapsed"]) >= 2
+    assert (m[-1]["done"], m[-1]["stage"]) == ("1", "done")
+    # warm: the same library loads from the cache, silently
+    with open(log, "w") as err:
+        subprocess.run([sys.executable, "-c", code], env=env, stderr=err, check=True, timeout=120)
+    assert not log.read_text().strip()

@@ -296,14 +296,25 @@ def simulate_batch(experiment: str | Setup, controller: str = "as", *, seeds: in
     _finite("controller parameters", p_law, allow_inf=True)
     _finite("plant parameters", p_plant, allow_inf=True)
 
-    cl = loop.compiled_loop(law, sim.res, mech)
+    # runs of plants without calibration errors go through the loop whose step
+    # folds them out, the others through the one that models them: each run is
+    # its single compiled run (Simulator.run), to the last bit
+    with_errors = np.array([bool(np.any(starts[start_of[i]]["geometry"])) for i in range(B)])
+    groups = {flag: np.flatnonzero(with_errors == flag) for flag in (False, True)}
+    loops = {flag: loop.compiled_loop(law, sim.res, mech, geometry=flag)
+             for flag, idx in groups.items() if idx.size}
+    cl = next(iter(loops.values()))           # the law and the output layout: either
     t = np.arange(N) * st.dt
     pose0 = np.vstack([sim.poses(s["full"][None], s["geometry"]) for s in starts])[start_of]
-    for K in loop.CHUNKS:        # build the mapped functions before the clock starts
-        cl.batch(K, min(B, loop.GROUP_PER_THREAD * threads), threads)
+    for flag, c in loops.items():            # build the mapped functions before the clock starts
+        for K in loop.CHUNKS:
+            c.batch(K, min(groups[flag].size, loop.GROUP_PER_THREAD * threads), threads)
     wall0, cpu0 = time.perf_counter(), time.process_time()
-    acc, outputs = cl.iterate(acc0, data, p_law, p_plant, runs=B, threads=threads,
-                              stop_on_failure=False)
+    acc, outputs = np.zeros((B, cl.n_acc)), np.zeros((B, cl.n_out, N - 1))
+    for flag, c in loops.items():
+        idx = groups[flag]
+        acc[idx], outputs[idx] = c.iterate(acc0[idx], data[idx], p_law[idx], p_plant[idx], runs=idx.size,
+                                           threads=threads, stop_on_failure=False)
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
     table: dict[str, list]
     results: list | None

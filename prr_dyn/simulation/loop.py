@@ -218,10 +218,20 @@ def _body(law, step_fun, pose_fun, mech):
                        ["acc_next", "out"])
 
 
-def loop_functions(law, res, mech) -> dict:
-    """name → casadi.Function: ``chunk<K>`` for K in :data:`CHUNKS` and ``law``."""
-    sym = symbolic_step(res.step, mech, res.funcs)
-    body = _body(law, sym.step, sym.plant_pose, mech)
+def loop_functions(law, res, mech, geometry: bool = False) -> dict:
+    """name → casadi.Function: ``chunk<K>`` for K in :data:`CHUNKS` and ``law``;
+    ``geometry``: with the plant step that models calibration errors
+    (:meth:`~prr_dyn.symbolic.resources.Resources.step_for`). A compiled
+    step library's ``step`` and ``plant_pose`` are called as they are (its
+    externals: the loop's C calls them, compiled once for every law);
+    on the VM the loop holds their symbolic graphs."""
+    lib = res.step_for(np.ones(1) if geometry else np.zeros(1))
+    if lib.backend == "compiled":
+        step_fun, pose_fun = lib.functions["step"], lib.functions["plant_pose"]
+    else:
+        sym = symbolic_step(lib, mech, res.funcs)
+        step_fun, pose_fun = sym.step, sym.plant_pose
+    body = _body(law, step_fun, pose_fun, mech)
     out = {"law": law.function}
     for K in CHUNKS:
         acc, d, pl, pp = (ca.MX.sym(nm, body.size1_in(i), 1 if i != 1 else K)
@@ -245,26 +255,31 @@ def _law_sources() -> bytes:
     return h.digest()
 
 
-def compiled_loop(law, res, mech, *, cache=None) -> CompiledLoop:
+def compiled_loop(law, res, mech, *, cache=None, geometry: bool = False) -> CompiledLoop:
     """The :class:`CompiledLoop` of ``law`` (built and compiled once, cached
     in memory and, through :func:`prr_dyn.symbolic.build.load_library`, on
-    disk; CasADi's VM if the plant step is not compiled or no compiler works)."""
+    disk; CasADi's VM if the plant step is not compiled or no compiler works).
+    ``geometry``: for plants with calibration errors (γ ≠ 0), whose step
+    models them (another library)."""
     per = _LOOPS.setdefault(mech, {})
-    key = law.key + (res.step.substeps,)
+    key = law.key + (res.step.substeps,) + (("geometry",) if geometry else ())
     if key in per:
         return per[key]
     names = ("law",) + tuple(f"chunk{K}" for K in CHUNKS)
-    if res.step.backend == "compiled":
+    step_lib = res.step_for(np.ones(1) if geometry else np.zeros(1))
+    if step_lib.backend == "compiled":
         prefix = f"{codegen.c_prefix(mech)}_loop_{law.name}"
-        # the law's structure (sizes, parameter set, options) and the code that
-        # derives it (the laws and this module; the model's is in the key) select the library
-        tag = hashlib.sha256(repr(key).encode() + _law_sources()).hexdigest()[:16]
-        lib = build.load_library(mech, lambda: loop_functions(law, res, mech), prefix,
+        # the law's structure (sizes, parameter set, options), the code that
+        # derives it (the laws and this module; the model's is in the key) and
+        # the step library it calls (its name holds its own key) select the library
+        tag = hashlib.sha256(repr(key).encode() + _law_sources()
+                             + Path(step_lib.library).name.encode()).hexdigest()[:16]
+        lib = build.load_library(mech, lambda: loop_functions(law, res, mech, geometry), prefix,
                                  f"{prefix}_{tag}", names=names, cache=cache,
-                                 what="the compiled loop", one_file=True,
-                                 flags=opt_in_flags())
+                                 what=f"the compiled {law.name} loop", one_file=True,
+                                 flags=opt_in_flags(), link=(Path(step_lib.library).resolve(),))
     else:
-        lib = Compiled(loop_functions(law, res, mech), "vm", None)
+        lib = Compiled(loop_functions(law, res, mech, geometry), "vm", None)
     loop = CompiledLoop(law, mech, lib.functions, lib.backend, lib.library)
     per[key] = loop
     return loop
@@ -325,7 +340,7 @@ def run(sim, controller, law, reference, start):
     from prr_dyn.control.laws import reference_rows
     mech, dt = sim.mech, sim.dt
     N, q_a, v_a, full, noise = (start[k] for k in ("N", "q_a", "v_a", "full", "noise"))
-    cl = compiled_loop(law, sim.res, mech)
+    cl = compiled_loop(law, sim.res, mech, geometry=bool(np.any(start["geometry"])))
     d = sim.sensors.resolution
     wall0 = time.perf_counter()
     y0 = sim.first_reading(q_a, noise[0])

@@ -275,7 +275,7 @@ class Simulator:
                     label: str) -> SimResult:
         mech, n, dt = self.mech, self.mech.n, self.dt
         N, q_a, v_a, full, noise = (start[k] for k in ("N", "q_a", "v_a", "full", "noise"))
-        step = self.res.step.step
+        step = self.res.step_for(start["geometry"]).step
         si, so = step.inputs, step.outputs
         si[4][:] = self.plant.pi
         si[5][:] = self.plant.armature

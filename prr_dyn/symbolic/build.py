@@ -25,19 +25,20 @@ import shutil
 import subprocess
 import tempfile
 import warnings
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 
 import casadi as ca
 
 from prr_dyn import cache as _cache
+from prr_dyn import progress
 from prr_dyn.errors import PrrDynError
 
 from .codegen import generate_sources, prefixed_functions
 from .fast import Compiled
 
 __all__ = ["find_compiler", "cache_key", "optimization_flags", "compile_library",
-           "load_library", "BASE_FLAGS", "HOT", "SMALL_SOURCE", "LARGE_SOURCE", "JOBS"]
+           "load_library", "BASE_FLAGS", "HOT", "SMALL_SOURCE", "LARGE_SOURCE", "JOBS", "PROGRESS_DELAY"]
 
 #: Flags of every object. No -ffast-math (it reorders float operations and
 #: assumes no NaN, which breaks the NaN checks and agreement with the VM to
@@ -66,6 +67,11 @@ SMALL_SOURCE = 200_000
 
 #: Above this size (bytes) a source compiles with -O0 even if hot.
 LARGE_SOURCE = 1_000_000
+
+#: Seconds (wall) a build runs before its progress shows (stderr,
+#: :func:`prr_dyn.progress.building`: what is built, files done out of the
+#: total, elapsed): a warm cache or a small library stays silent.
+PROGRESS_DELAY = 2.0
 
 #: Compiler processes at once (the development machine has 2 cores).
 JOBS = max(1, min(2, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 2))
@@ -115,23 +121,28 @@ def _run(cmd, what):
 
 
 def compile_library(sources: dict, so_path: Path, compiler: tuple[str, str], flags: dict,
-                    jobs: int = JOBS) -> Path:
+                    jobs: int = JOBS, on_file=None, link=()) -> Path:
     """Compile ``sources`` ({name: C path}) to objects, ``jobs`` at a time,
     largest first, with ``flags[name]``; link them into ``so_path``
-    (through a temporary file and an atomic rename)."""
+    (through a temporary file and an atomic rename), with the shared
+    libraries ``link`` (absolute paths) whose functions they call.
+    ``on_file(name)`` is called as each object is done (progress)."""
     so_path = Path(so_path)
     with tempfile.TemporaryDirectory(prefix=".objects.", dir=so_path.parent) as tmp:
         order = sorted(sources, key=lambda k: -Path(sources[k]).stat().st_size)
         objects = {k: Path(tmp) / f"{Path(sources[k]).stem}.o" for k in order}
         with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
-            for fut in [pool.submit(_run, [compiler[0], *flags[k], "-c", str(sources[k]), "-o",
-                                           str(objects[k])], sources[k]) for k in order]:
+            futures = {pool.submit(_run, [compiler[0], *flags[k], "-c", str(sources[k]), "-o",
+                                          str(objects[k])], sources[k]): k for k in order}
+            for fut in as_completed(futures):
                 fut.result()
+                if on_file is not None:
+                    on_file(futures[fut])
         fd, out = tempfile.mkstemp(prefix=f".{so_path.name}.", suffix=".tmp", dir=so_path.parent)
         os.close(fd)
         try:
-            _run([compiler[0], "-shared", *BASE_FLAGS, *map(str, objects.values()), "-o", out, "-lm"],
-                 so_path.name)
+            _run([compiler[0], "-shared", *BASE_FLAGS, *map(str, objects.values()), *map(str, link),
+                  "-o", out, "-lm"], so_path.name)
             os.replace(out, so_path)
         finally:
             if os.path.exists(out):
@@ -141,7 +152,7 @@ def compile_library(sources: dict, so_path: Path, compiler: tuple[str, str], fla
 
 def load_library(mech, functions, prefix: str, basename: str, *, names=None, symbolic=None,
                  cache: str | Path | None = None, flags=None, what: str = "model functions",
-                 one_file: bool = False) -> Compiled:
+                 one_file: bool = False, link=()) -> Compiled:
     """``functions`` compiled into the cache and loaded (C names
     ``<prefix>_<name>``), or on CasADi's VM (one :class:`RuntimeWarning` per
     process) if no compiler works.
@@ -153,7 +164,10 @@ def load_library(mech, functions, prefix: str, basename: str, *, names=None, sym
     :func:`optimization_flags` for every file. ``one_file``: every function
     in one C file (:func:`~prr_dyn.symbolic.codegen.generate_sources`; the
     flags of its first function), for functions that share most of their
-    code.
+    code. ``link``: compiled libraries (absolute paths) whose functions
+    ``functions`` call as ``casadi.external`` s (the compiled loop calls the
+    plant step's library): the generated C declares them, the link resolves
+    them, and the library's key must name them (the caller's ``basename``).
     """
     global _warned_vm
     build = functions if callable(functions) else (lambda: functions)
@@ -168,12 +182,18 @@ def load_library(mech, functions, prefix: str, basename: str, *, names=None, sym
             per_file = None
             if not so.is_file():
                 directory.mkdir(parents=True, exist_ok=True)
-                with tempfile.TemporaryDirectory(dir=directory) as tmp:
-                    sources, _ = generate_sources(prefixed_functions(build(), prefix), Path(tmp), basename,
+                files = 1 if one_file else len(names)
+                with tempfile.TemporaryDirectory(dir=directory) as tmp, \
+                        progress.building(f"{what} of {mech.name}", files, delay=PROGRESS_DELAY) as shown:
+                    shown.stage("deriving the functions")
+                    fns = build()
+                    shown.stage("writing C")
+                    sources, _ = generate_sources(prefixed_functions(fns, prefix), Path(tmp), basename,
                                                   one_file=one_file)
                     per_file = {k: tuple(flags) if flags else optimization_flags(k, p)
                                 for k, p in sources.items()}
-                    compile_library(sources, so, cc, per_file)
+                    shown.stage("compiling")
+                    compile_library(sources, so, cc, per_file, on_file=shown.file_done, link=link)
             loaded = {k: ca.external(f"{prefix}_{k}", str(so)) for k in names}
             return Compiled(loaded, "compiled", so, symbolic, per_file)
         except (PrrDynError, OSError, RuntimeError, subprocess.SubprocessError) as exc:

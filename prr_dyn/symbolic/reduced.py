@@ -76,7 +76,7 @@ from .newton import solve as _solve
 from .placements import frame_placement, joint_placements, log3
 from .se3 import modelled
 
-__all__ = ["ReducedFunctions", "reduced_functions", "frame_placement", "joint_placements",
+__all__ = ["ReducedFunctions", "reduced_functions", "twist_shaping", "frame_placement", "joint_placements",
            "log3", "NEWTON_ITERATIONS", "ROW_TOLERANCE"]
 
 #: A row of K is "identically zero" if no entry exceeds this, relative to
@@ -161,6 +161,49 @@ def _residual(mech, oMi, gamma=None):
     return ca.vertcat(*out) if out else ca.SX(0, 1)
 
 
+def twist_shaping(model, q, Kr, dq, independent, dependent):
+    """T = ∂q/∂q_i and Ṫ (SX, nv × n) of the split (q_i, q_d) at a consistent
+    q (thesis ch. 2, the natural orthogonal complement in any independent
+    coordinates; the actuated split is q_i = q_a)::
+
+        T_i = I,  T_d = −K_d⁺ K_i                 K T = 0
+        K̇ = ∂(K v)/∂q (v = T q̇_i; symmetry of ∂²Φ; with ball joints K's rate along q̇ = Q(q) v)
+        Ṫ_i = 0,  Ṫ_d = −K_d⁺ K̇ T
+
+    ``Kr`` the kept rows of the tangent K (rows × nv) at the symbol ``q``,
+    ``dq`` the independent velocities (n,; None: T only, Ṫ None, and
+    ``q`` may be an expression), ``independent`` / ``dependent``
+    velocity indices. A block-diagonal K_d (one block per leg,
+    :mod:`prr_dyn.model.coordinates`) keeps its blocks through CasADi's
+    sparse symbolic QR."""
+    nv, n = model.nv, len(independent)
+    T = ca.SX(nv, n)
+    for k, i in enumerate(independent):
+        T[i, k] = 1
+    if dependent:
+        Td = -_solve(Kr[:, dependent], Kr[:, independent])
+        for k, i in enumerate(dependent):
+            T[i, :] = Td[k, :]
+    if dq is None:
+        return T, None
+    v = ca.mtimes(T, dq)
+    w = ca.SX.sym("w", nv)
+    # K̇ = ∂(K w)/∂q |_(w = v) by the symmetry of ∂²Φ; on the group (ball joints)
+    # ∂²Φ(q ⊕ δ)/∂δ² is not symmetric: K̇ is then K's rate along q̇ = Q(q) v
+    if not dependent:
+        Kdot = ca.SX(0, nv)
+    elif model.nq == nv:
+        Kdot = ca.substitute(ca.jacobian(ca.mtimes(Kr, w), q), w, v)
+    else:
+        Kdot = lie.rate(model, Kr, q, v)
+    Tdot = ca.SX(nv, n)
+    if dependent:
+        Tdd = -_solve(Kr[:, dependent], ca.mtimes(Kdot, T))
+        for k, i in enumerate(dependent):
+            Tdot[i, :] = Tdd[k, :]
+    return T, Tdot
+
+
 def _kept_rows(mech, phi_fun, K_sx) -> np.ndarray:
     """Rows of K that are not identically zero (structurally or numerically)."""
     nrows = K_sx.shape[0]
@@ -241,28 +284,8 @@ def _build(mech, newton_iterations: int, closure_method: str, geometry: bool = F
 
     # T, Tdot at a consistent q
     dq_a = ca.SX.sym("dq_a", n)
-    T = ca.SX(nv, n)
-    for k, i in enumerate(ia):
-        T[i, k] = 1
-    if ip:
-        Tp = -_solve(Kr[:, ip], Kr[:, ia])
-        for k, i in enumerate(ip):
-            T[i, :] = Tp[k, :]
+    T, Tdot = twist_shaping(model, q, Kr, dq_a, ia, ip)
     v = ca.mtimes(T, dq_a)
-    w = ca.SX.sym("w", nv)
-    # K̇ = ∂(K w)/∂q |_(w = v) by the symmetry of ∂²Φ; on the group (ball joints)
-    # ∂²Φ(q ⊕ δ)/∂δ² is not symmetric: K̇ is then K's rate along q̇ = Q(q) v
-    if not ip:
-        Kdot = ca.SX(0, nv)
-    elif model.nq == nv:
-        Kdot = ca.substitute(ca.jacobian(ca.mtimes(Kr, w), q), w, v)
-    else:
-        Kdot = lie.rate(model, Kr, q, v)
-    Tdot = ca.SX(nv, n)
-    if ip:
-        Tdp = -_solve(Kr[:, ip], ca.mtimes(Kdot, T))
-        for k, i in enumerate(ip):
-            Tdot[i, :] = Tdp[k, :]
 
     # tree quantities with the model's pi (constants) and with symbolic pi
     pi = ca.SX.sym("pi", n_pi)

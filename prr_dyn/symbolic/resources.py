@@ -44,10 +44,26 @@ class Resources:
     """Symbolic and compiled functions of one mechanism: ``funcs``
     (:class:`~prr_dyn.symbolic.reduced.ReducedFunctions`), ``compiled``
     (:class:`~prr_dyn.symbolic.fast.Compiled`: closure, hcg, Y, ...),
-    ``step`` (:class:`~prr_dyn.symbolic.fast.Compiled`: step, task, plant_fd, model)."""
+    ``step`` (:class:`~prr_dyn.symbolic.fast.Compiled`: step, task, plant_fd,
+    model; its ``step`` for plants without calibration errors, γ = 0).
+    :meth:`step_for` gives the step library of a plant's γ."""
     funcs: Any
     compiled: Any
     step: Any
+    mech: Any = None
+    geometry_step: Any = None
+
+    def step_for(self, geometry: Any) -> Any:
+        """The step library for calibration errors ``geometry`` (γ): ``step``
+        if γ = 0, else the variant whose ``step`` models γ (built on first
+        use: a plant with calibration errors pays its compile then)."""
+        import numpy as np
+        if not np.any(np.asarray(geometry, float)):
+            return self.step
+        if self.geometry_step is None:
+            self.geometry_step = step.load_step(self.mech, self.funcs, substeps=self.step.substeps,
+                                                flags=opt_in_flags(), geometry=True)
+        return self.geometry_step
 
 
 _RESOURCES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
@@ -63,5 +79,6 @@ def resources(mech: Mechanism, substeps: int | None = None) -> Resources:
         funcs = base.funcs if base else reduced.reduced_functions(mech)
         compiled = base.compiled if base else export.load_compiled(mech, funcs=funcs)
         per[substeps] = Resources(funcs, compiled, step.load_step(mech, funcs, substeps=substeps,
-                                                                  flags=opt_in_flags()))
+                                                                  flags=opt_in_flags(), geometry=False),
+                                  mech)
     return per[substeps]

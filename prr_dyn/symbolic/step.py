@@ -76,6 +76,7 @@ import casadi as ca
 import numpy as np
 
 from prr_dyn.errors import InputValueError
+from prr_dyn.model.coordinates import independent_coordinates
 from prr_dyn.model.friction import friction_force
 from prr_dyn.model.geometry import layout as geometry_layout
 from prr_dyn.model.kinematics import pose_coordinates
@@ -165,9 +166,18 @@ class StepFunctions:
 
 
 def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
-                   substeps: int = DEFAULT_SUBSTEPS) -> StepFunctions:
-    """Build the :class:`StepFunctions` of ``mech`` (a few hundred ms)."""
+                   substeps: int = DEFAULT_SUBSTEPS, geometry: bool = True) -> StepFunctions:
+    """Build the :class:`StepFunctions` of ``mech`` (a few hundred ms).
+
+    ``geometry=False``: the ``step`` of a plant without calibration errors,
+    its RK4 kernels built at γ = 0, where the calibration errors fold out
+    (a 6-UPS's step: half the C, 40 % less time per call). Its ``geometry``
+    input stays, for the same signature, and must be zero: a nonzero γ
+    makes ``converged`` 0 (the callers choose the variant by γ,
+    :meth:`prr_dyn.symbolic.resources.Resources.step_for`). The other
+    functions take γ in both variants."""
     _check_substeps(substeps)
+    nominal = not geometry
     funcs = funcs or reduced.reduced_functions(mech)
     plant = reduced.reduced_functions(mech, geometry=True)    # the plant's: γ last input
     model = mech.model
@@ -225,9 +235,14 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
     # -- the RK4 stages' functions (SX, called, one copy each in the C): the
     # forward dynamics with T, Ṫ q̇_a and the stage's max |Φ| (one graph: shared
     # kinematics), and the inner stages' closure (prediction + Newton step)
-    plant_fd_T = ca.Function("plant_fd_T", [q, dq_a, tau, pi, arm, fric, gam],
-                             ca.cse([ddq, Tg, ca.mtimes(Tdotg, dq_a), _max_abs(plant.phi(q, gam))]))
-    stage = _stage_closure(mech, plant, n_g)
+    fd_out = [ddq, Tg, ca.mtimes(Tdotg, dq_a), _max_abs(plant.phi(q, gam))]
+    if nominal:
+        fd_out = ca.substitute(fd_out, [gam], [ca.DM.zeros(n_g)])    # SX: the zeros fold out
+    plant_fd_T = ca.Function("plant_fd_T", [q, dq_a, tau, pi, arm, fric, gam], ca.cse(fd_out))
+    stage = _stage_closure(mech, plant, n_g, nominal=nominal)
+    split, _ = independent_coordinates(mech)
+    if split is not None:           # the same ODE and stages, by per-leg solves
+        plant_fd_T, stage, vres = _structured_kernels(mech, plant, split, n_g, nominal)
 
     # -- RK4 step (MX: the substeps' start and the end solve the closure by a rootfinder)
     Q_a, V_a, Qg = ca.MX.sym("q_a", n), ca.MX.sym("dq_a", n), ca.MX.sym("q_guess", model.nq)
@@ -236,24 +251,48 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
     Noise, Res = ca.MX.sym("noise", n), ca.MX.sym("resolution")
     Gam = ca.MX.sym("geometry", n_g)
     oks = []
+    ia = [int(i) for i in mech.idx_qa]
+
+    # the closure at q_a: ``guess`` with q_a in place if that is closed (the
+    # rule: the previous sample's q⁺, or the substep's prediction after its
+    # Newton step), else the convergent solve from it. The rootfinder returns
+    # such a guess bit for bit, after a Jacobian evaluation that the
+    # conditional call skips (its branches are functions of their own
+    # inputs: an expression's if_else would re-evaluate the whole step in it)
+    qa_s, g_s, gam_s = ca.MX.sym("q_a", n), ca.MX.sym("q_guess", model.nq), ca.MX.sym("geometry", n_g)
+    start_s = ca.MX(g_s)
+    start_s[ia] = qa_s
+    keep = ca.Function("closed_kept", [qa_s, g_s, gam_s], [ca.vertcat(start_s, 1)])
+    qs_s, _, ok_s = plant.closure(qa_s, g_s, gam_s)
+    solve = ca.Function("closed_solved", [qa_s, g_s, gam_s], [ca.vertcat(qs_s, ok_s)])
+    r_s = plant.phi(start_s, gam_s)
+    ready_s = 1
+    for i in range(r_s.shape[0]):              # row by row: a NaN fails (as the rootfinder's)
+        ready_s = ca.logic_and(ready_s, ca.fabs(r_s[i]) <= plant.tolerance)
+    ready = ca.Function("closed_ready", [qa_s, g_s, gam_s], [ready_s])
+    conditional = ca.Function.if_else("closed_or_solved", keep, solve)
 
     def closed(qa, guess):
-        qf, _, ok = plant.closure(qa, guess, Gam)
-        oks.append(ok)
-        return qf
+        out = conditional(ready(qa, guess, Gam), qa, guess, Gam)
+        oks.append(out[-1])
+        return out[:-1]
 
     hs = h / substeps
+    stage_ok = STAGE_TOLERANCE * max(1.0, mech.characteristic_length)
     qa, va, guess = Q_a, V_a, Qg
     for _ in range(substeps):
         # the substep's start from the warm start (the previous sample's q⁺:
-        # already closed, the rootfinder's first check exits); the next start
-        # or the end from the substep's prediction (after its Newton step)
+        # already closed); the next start or the end from the substep's
+        # prediction (after its Newton step)
         qa, va, guess, stage_res = _rk4_substep(
             lambda qs, vs: plant_fd_T(qs, vs, Tau, Pi, Arm, Fric, Gam),
             lambda *a: stage(*a, Gam), closed(qa, guess), qa, va, hs)
-        oks.append(ca.if_else(stage_res <= STAGE_TOLERANCE * max(1.0, mech.characteristic_length), 1, 0))
+        oks.append(ca.if_else(stage_res <= stage_ok, 1, 0))
     q_end = closed(qa, guess)
+    v_end = vres(q_end, va, Gam)
     res_max = _max_abs(plant.phi(q_end, Gam))
+    if nominal and n_g:                         # a γ this variant does not model: not converged
+        oks.append(ca.if_else(ca.mmax(ca.fabs(Gam)) == 0, 1, 0))
     ok = oks[0]
     for o in oks[1:]:
         ok = ca.fmin(ok, o)
@@ -262,7 +301,7 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
     raw = qa + Noise
     y = ca.if_else(Res > 0, Res * ca.floor(raw / ca.fmax(Res, 1e-300) + 0.5), raw)
     step = ca.Function("step", [Q_a, V_a, Qg, Tau, Pi, Arm, Fric, h, Noise, Res, Gam],
-                       [qa, va, q_end, res_max, vres(q_end, va, Gam), ok, y],
+                       [qa, va, q_end, res_max, v_end, ok, y],
                        ["q_a", "dq_a", "q_guess", "tau_a", "pi", "armature", "friction", "h",
                         "noise", "resolution", "geometry"],
                        ["q_a_next", "dq_a_next", "q_next", "residual", "velocity_residual",
@@ -283,23 +322,94 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
                          int(substeps))
 
 
-def _stage_closure(mech, plant, n_g) -> ca.Function:
+def _stage_closure(mech, plant, n_g, nominal=False) -> ca.Function:
     """stage(q_prev, T, bias, d_qa, geometry) -> q: the closure at
     q_a,prev + Δq_a from the closed q_prev, predicted to second order,
     q̃ = q_prev ⊕ (T Δq_a + ½ bias) (``bias`` = c² Ṫ q̇_a for a Δq_a ≈ c q̇_a;
     T, Ṫ q̇_a at q_prev: ∂q/∂q_a = T, and along q̇_a the second derivative is
     Ṫ q̇_a), exact on the actuated coordinates, then
-    :data:`STAGE_NEWTON_STEPS` Newton steps on the passive ones (SX)."""
+    :data:`STAGE_NEWTON_STEPS` Newton steps on the passive ones (SX);
+    ``nominal``: built at γ = 0 (the input stays, unused)."""
     model = mech.model
     n, nq, nv = mech.n, model.nq, model.nv
     ip, rows = [int(i) for i in mech.idx_p], [int(r) for r in plant.rows]
     q0, T, bias = ca.SX.sym("q_prev", nq), ca.SX.sym("T", nv, n), ca.SX.sym("bias", nv)
     d, gam = ca.SX.sym("d_qa", n), ca.SX.sym("geometry", n_g)
     qs = lie.integrate(model, q0, ca.mtimes(T, d) + 0.5 * bias)
+    g_k = ca.DM.zeros(n_g) if nominal else gam
     for _ in range(STAGE_NEWTON_STEPS if ip and rows else 0):
-        qs = newton.newton_step(model, ip, plant.phi(qs, gam)[rows], plant.K(qs, gam)[rows, ip], qs)
+        qs = newton.newton_step(model, ip, plant.phi(qs, g_k)[rows], plant.K(qs, g_k)[rows, ip], qs)
     return ca.Function("stage_closure", [q0, T, bias, d, gam], [ca.cse(qs)],
                        ["q_prev", "T", "bias", "d_qa", "geometry"], ["q"])
+
+
+def _structured_kernels(mech, plant, split, n_g, nominal=False):
+    """The RK4 stages' kernels (forward dynamics, inner-stage closure,
+    velocity residual) of the actuated step, computed through the
+    loop-decoupling split q = (q_i, q_d) of :mod:`prr_dyn.model.coordinates`:
+    the same ODE in the same coordinates as ``plant_fd_T`` and
+    :func:`_stage_closure` (equal to round-off), with every solve on K_d,
+    one small block per leg, and n × n solves with T_a = ∂q_a/∂q_i, instead
+    of solves on the coupled K_p. With T_i, Ṫ_i of the split
+    (:func:`~prr_dyn.symbolic.reduced.twist_shaping`), T_a = T_i[actuated],
+    q̇_i = T_a⁻¹ q̇_a and b = Ṫ_i q̇_i (thesis ch. 2 in the coordinates q_i)::
+
+        (T_iᵀ M T_i + T_aᵀ diag(armature) T_a) q̈_i
+            = T_aᵀ (τ_a − f(q̇_a) − diag(armature) b_a) − T_iᵀ RNEA(q, T_i q̇_i, b)
+        q̈_a = T_a q̈_i + b_a
+
+    (the drive forces mapped by the virtual work of q̇_a = T_a q̇_i). The
+    kernels pass [T_i; T_a] and b where the actuated kernels pass T and
+    Ṫ q̇_a = b − T_i T_a⁻¹ b_a: the stage's prediction q_prev ⊕ (T Δq_a + ½ c² Ṫ q̇_a)
+    is q_prev + T_i T_a⁻¹ (Δq_a − ½ c² b_a) + ½ c² b. Its Newton step at
+    fixed q_a (K Δq = −Φ, Δq_a = 0): w = K_d⁻¹ Φ on the dependent
+    coordinates (zero on q_i), Δq = T_i T_a⁻¹ w_a − w. ``nominal``: built at
+    γ = 0 (the input stays, unused)."""
+    model = mech.model
+    nv, n, nq = model.nv, mech.n, model.nq
+    ii, dd = [int(i) for i in split.independent], [int(i) for i in split.dependent]
+    ia, rows = [int(i) for i in mech.idx_a], [int(r) for r in plant.rows]
+    tf = tree.tree_functions(model, geometry=not nominal)
+    q = ca.SX.sym("q", nq)
+    dq_a, tau = ca.SX.sym("dq_a", n), ca.SX.sym("tau_a", n)
+    pi, arm = ca.SX.sym("pi", tree.N_PI * (model.njoints - 1)), ca.SX.sym("armature", n)
+    fric, gam = ca.SX.sym("friction", len(FRICTION_FIELDS) * n), ca.SX.sym("geometry", n_g)
+    g_k = ca.DM.zeros(n_g) if nominal else gam            # nominal: γ folds out
+    gj = None if nominal else modelled(gam, geometry_layout(mech).active)[:6 * (model.njoints - 1)]
+
+    Kr = plant.K(q, g_k)[rows, :]
+    dq_i = ca.SX.sym("dq_i", n)
+    Ti, Tdi = reduced.twist_shaping(model, q, Kr, dq_i, ii, dd)
+    Ta = Ti[ia, :]
+    vi = ca.solve(Ta, dq_a)
+    b = ca.substitute(ca.mtimes(Tdi, dq_i), dq_i, vi)
+    M = tf.M(q, pi) if nominal else tf.M(q, pi, gj)
+    H = ca.mtimes(Ti.T, ca.mtimes(M, Ti))
+    H = ca.triu(H) + ca.triu(H, False).T + ca.mtimes(Ta.T, ca.mtimes(ca.diag(arm), Ta))
+    bias = ca.mtimes(Ti.T, tree.rnea(model, q, ca.mtimes(Ti, vi), b, pi, geometry=gj))
+    # the armature's force diag(armature) q̈_a = diag(armature) (T_a q̈_i + b_a)
+    drive = tau - drive_friction_force(dq_a, fric) - arm * b[ia]
+    ddq_i = ca.solve(H, ca.mtimes(Ta.T, drive) - bias)
+    ddq_a = ca.mtimes(Ta, ddq_i) + b[ia]
+    fd = ca.Function("structured_fd", [q, dq_a, tau, pi, arm, fric, gam],
+                     [ca.densify(x) for x in ca.cse([ddq_a, ca.vertcat(Ti, Ta), b, _max_abs(plant.phi(q, g_k))])])
+    vres = ca.Function("structured_velocity_residual", [q, dq_a, gam],
+                       [ca.mmax(ca.fabs(ca.mtimes(Kr, ca.mtimes(Ti, vi))))])
+
+    q0, P, bs = ca.SX.sym("q_prev", nq), ca.SX.sym("T", nv + n, n), ca.SX.sym("bias", nv)
+    d = ca.SX.sym("d_qa", n)
+    qs = q0 + ca.mtimes(P[:nv, :], ca.solve(P[nv:, :], d - 0.5 * bs[ia])) + 0.5 * bs
+    for _ in range(STAGE_NEWTON_STEPS):
+        Kq = plant.K(qs, g_k)[rows, :]
+        Tq, _ = reduced.twist_shaping(model, qs, Kq, None, ii, dd)
+        w = ca.SX.zeros(nv)
+        wd = newton.solve(Kq[:, dd], plant.phi(qs, g_k)[rows])
+        for k, i in enumerate(dd):
+            w[i] = wd[k]
+        qs = qs + ca.mtimes(Tq, ca.solve(Tq[ia, :], w[ia])) - w
+    stage = ca.Function("structured_stage", [q0, P, bs, d, gam], [ca.densify(ca.cse(qs))],
+                        ["q_prev", "T", "bias", "d_qa", "geometry"], ["q"])
+    return fd, stage, vres
 
 
 def _rk4_substep(fd, stage, q1, qa, va, h):
@@ -346,24 +456,28 @@ def _pose(mech, q, geometry=None):
 
 
 def load_step(mech, funcs: reduced.ReducedFunctions | None = None, *,
-              substeps: int = DEFAULT_SUBSTEPS, cache=None, flags=None) -> Compiled:
+              substeps: int = DEFAULT_SUBSTEPS, cache=None, flags=None, geometry: bool = True) -> Compiled:
     """Compile (once, cached; :func:`prr_dyn.symbolic.build.load_library`,
     the path of :func:`prr_dyn.symbolic.export.load_compiled`) and load the
     step functions (attribute access: ``s.step``, ``s.task``, ``s.plant_fd``,
     ``s.model``); the VM with a warning if no compiler works. With a warm
-    cache nothing is derived and ``symbolic`` is None."""
+    cache nothing is derived and ``symbolic`` is None. ``geometry``: the
+    variant of ``step`` (:func:`step_functions`; False: a plant without
+    calibration errors, ``lib.geometry`` says which)."""
     _check_substeps(substeps)
     built = []
 
     def build_functions():
-        built.append(step_functions(mech, funcs, substeps=substeps))
+        built.append(step_functions(mech, funcs, substeps=substeps, geometry=geometry))
         return built[0].functions()
 
-    prefix = f"{c_prefix(mech)}_step{int(substeps)}"
+    prefix = f"{c_prefix(mech)}_step{int(substeps)}{'' if geometry else 'n'}"
     lib = build.load_library(mech, build_functions, prefix, f"{prefix}_sim", names=STEP_NAMES,
-                             cache=cache, flags=flags, what="the simulator's step")
+                             cache=cache, flags=flags,
+                             what="the simulator's step" + ("" if geometry else " (nominal geometry)"))
     lib.symbolic = built[0] if built else None
     lib.substeps = int(substeps)
+    lib.geometry = bool(geometry)
     return lib
 
 
@@ -372,5 +486,5 @@ def symbolic_step(lib: Compiled, mech, funcs: reduced.ReducedFunctions | None = 
     derived now (once) if the library came from a warm cache (the compiled
     closed loop and the compiled laws are built from them)."""
     if lib.symbolic is None:
-        lib.symbolic = step_functions(mech, funcs, substeps=lib.substeps)
+        lib.symbolic = step_functions(mech, funcs, substeps=lib.substeps, geometry=lib.geometry)
     return lib.symbolic
