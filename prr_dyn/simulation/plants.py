@@ -24,9 +24,11 @@ step and loop (π, friction, delay, geometry): N variations cost no compile.
     geometric calibration errors within the mechanism's tolerances
     (:func:`geometry_draw`), a one-sample computation delay, the drives'
     current-loop lag :data:`LAB_DRIVE_LAG`, the encoders as in every run
-    (:func:`lab_plant`). The lag is what ``scripts/calibrate_lab.py``
-    searches against the thesis's PID errors (the friction scale
-    :data:`LAB_FRICTION_SCALE` stays at its prior); the controllers run on
+    (:func:`lab_plant`). Four of its magnitudes (the drive lag, the
+    Coulomb and viscous friction levels, the size of the calibration
+    errors: :data:`LAB_PARAMETERS`) are identified by
+    ``scripts/identify_lab.py`` on the thesis's ch. 4 tables (4.2, 4.3) and
+    stored in ``lab_fit.json`` beside this module (:data:`LAB_FIT`); the controllers run on
     it with the gains tuned on it where the experiment has some (the P-R-R
     presets' ``plant_controllers``, :data:`prr_dyn.thesis.experiments.LAB_TUNED`;
     :func:`tuned_options`), else with the experiment's gains or the gain
@@ -35,7 +37,9 @@ step and loop (π, friction, delay, geometry): N variations cost no compile.
 from __future__ import annotations
 
 import hashlib
+import json
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -48,7 +52,8 @@ __all__ = ["PROFILES", "plant_profile", "profile_names", "variation_rng", "lab_f
            "payload_draw", "SliderFriction", "PRR_SLIDER", "LAB_DRIVES", "LAB_FRICTION_SCALE",
            "LAB_COULOMB_FRACTION", "LAB_STATIC_RATIO", "STICK_RATE_BOUND", "PAYLOAD_TOLERANCE",
            "LAB_DELAY", "LAB_DRIVE_LAG", "LAB_DRIVE_LAG_BOUNDS", "stick_rate", "LAB_FRICTION_SCALE_BOUNDS",
-           "LAB_GEOMETRY", "geometry_draw",
+           "LAB_GEOMETRY", "geometry_draw", "LAB_PARAMETERS", "LAB_FIT", "LAB_VISCOUS_SCALE",
+           "LAB_VISCOUS_SCALE_BOUNDS", "LAB_GEOMETRY_SCALE", "LAB_GEOMETRY_SCALE_BOUNDS", "load_fit",
            "lab_plant", "tuned_options", "GAIN_OPTIONS"]
 
 
@@ -99,17 +104,6 @@ PRR_SLIDER = SliderFriction(viscous=50.0, coulomb=40.0, static=52.0, stribeck_ve
 #: Lab drive friction of named mechanisms (``mech.name``), every actuated joint alike.
 LAB_DRIVES = {"prr": PRR_SLIDER}
 
-#: The one scale of the lab friction (viscous, Coulomb, static and ε added
-#: to the declared friction are multiplied by it; ε with the forces, so that
-#: the smoothed stick's stiffness F_s/ε and with it h F_s/(ε m) do not
-#: change). ``scripts/calibrate_lab.py`` searches it within
-#: :data:`LAB_FRICTION_SCALE_BOUNDS` against the thesis's PID errors
-#: (docs/plant.md, "Calibration"): over the whole range PID's worst error
-#: moves by under 3 % (the delay, not the friction, sets it), so the PID
-#: errors do not identify the friction and the scale stays at the datasheet
-#: reasoning of :data:`PRR_SLIDER`, 1.
-LAB_FRICTION_SCALE = 1.0
-
 #: Physical range of :data:`LAB_FRICTION_SCALE`: Coulomb 20-100 N at the
 #: slider, i.e. 0.02-0.1 N m at the motor through the 6 mm lead (a
 #: preloaded miniature ball screw's starting torque alone is ~0.01-0.05 N m;
@@ -148,10 +142,68 @@ LAB_DELAY = 1
 #: a high-inductance motor winding).
 LAB_DRIVE_LAG_BOUNDS = (1e-4, 1.5e-3)
 
-#: The drives' current-loop time constant T_a (s) of the lab plant, the
-#: value ``scripts/calibrate_lab.py`` found against the thesis's PID errors
-#: (docs/plant.md, "Calibration").
-LAB_DRIVE_LAG = 6.8e-4
+#: Physical range of :data:`LAB_VISCOUS_SCALE`: 10-200 N s/m added to the
+#: declared viscous damping, i.e. 2-40 N at the presets' 0.2 m/s (a
+#: lightly greased screw and guide up to a cold, stiff grease).
+LAB_VISCOUS_SCALE_BOUNDS = (0.2, 4.0)
+
+#: Physical range of :data:`LAB_GEOMETRY_SCALE`, the factor on the
+#: mechanism's geometric tolerances (P-R-R: 0.05-0.1 mm, 0.05°,
+#: :data:`prr_dyn.thesis.prr.CALIBRATION_TOLERANCES`) within which the
+#: calibration errors are drawn: 0 (a perfectly calibrated machine) to 3
+#: (0.15-0.3 mm and 0.15°: a fixture measured with a caliper, not a
+#: coordinate measuring machine).
+LAB_GEOMETRY_SCALE_BOUNDS = (0.0, 3.0)
+
+#: The identified parameters of the lab plant, in the fit's order:
+#: name → (physical range, unit, what it is). Ranges: the constants'
+#: ``*_BOUNDS`` (each with its reason).
+LAB_PARAMETERS = {
+    "drive_lag": (LAB_DRIVE_LAG_BOUNDS, "s", "the drives' current-loop time constant T_a"),
+    "friction_scale": (LAB_FRICTION_SCALE_BOUNDS, "1",
+                       "factor on the Coulomb and break-away friction (and ε) of PRR_SLIDER"),
+    "viscous_scale": (LAB_VISCOUS_SCALE_BOUNDS, "1", "factor on the viscous friction added by PRR_SLIDER"),
+    "geometry_scale": (LAB_GEOMETRY_SCALE_BOUNDS, "1",
+                       "factor on the geometric tolerances of the calibration errors' draw"),
+}
+
+#: The stored identification (``lab_fit.json`` beside this module, written
+#: by ``python scripts/identify_lab.py --write``): ``parameters`` (name →
+#: ``value``, ``ci95``, ``unit``), the ``gains`` it was fitted at, the
+#: ``command`` that produced it.
+_FIT_FILE = Path(__file__).with_name("lab_fit.json")
+
+
+def load_fit(path=None) -> dict:
+    """The stored identification of the lab plant (:data:`LAB_FIT`) from
+    ``path`` (default ``lab_fit.json`` beside this module); a value outside
+    its range of :data:`LAB_PARAMETERS`, or a parameter missing, is an
+    :class:`~prr_dyn.errors.InputValueError`."""
+    fit = json.loads(Path(path or _FIT_FILE).read_text())
+    for name, ((lo, hi), _, _) in LAB_PARAMETERS.items():
+        v = fit.get("parameters", {}).get(name, {}).get("value")
+        if not (isinstance(v, (int, float)) and lo <= v <= hi):
+            raise InputValueError(f"lab fit {path or _FIT_FILE}: {name} = {v!r} is not in [{lo}, {hi}]")
+    return fit
+
+
+LAB_FIT = load_fit()
+
+#: The factor on :data:`PRR_SLIDER`'s Coulomb and break-away friction (and
+#: on ε with them, so that the smoothed stick's stiffness F_s/ε and with it
+#: h F_s/(ε m) do not change): identified (:data:`LAB_FIT`).
+LAB_FRICTION_SCALE = float(LAB_FIT["parameters"]["friction_scale"]["value"])
+
+#: The factor on :data:`PRR_SLIDER`'s added viscous friction: identified (:data:`LAB_FIT`).
+LAB_VISCOUS_SCALE = float(LAB_FIT["parameters"]["viscous_scale"]["value"])
+
+#: The factor on the geometric tolerances of the calibration errors' draw:
+#: identified (:data:`LAB_FIT`).
+LAB_GEOMETRY_SCALE = float(LAB_FIT["parameters"]["geometry_scale"]["value"])
+
+#: The drives' current-loop time constant T_a (s) of the lab plant:
+#: identified (:data:`LAB_FIT`).
+LAB_DRIVE_LAG = float(LAB_FIT["parameters"]["drive_lag"]["value"])
 
 
 def variation_rng(profile: str, variation: int) -> np.random.Generator:
@@ -171,19 +223,24 @@ def stick_rate(mech, friction: DriveFriction, dt: float) -> np.ndarray:
         / friction.smoothing
 
 
-def lab_friction(mech, scale: float = LAB_FRICTION_SCALE, dt: float = 1e-3) -> DriveFriction:
+def lab_friction(mech, scale: float = LAB_FRICTION_SCALE, dt: float = 1e-3,
+                 viscous_scale: float | None = None) -> DriveFriction:
     """The lab's drive friction of ``mech``: its declared friction
-    (``mech.drive_friction``) plus, times ``scale``, the mechanism's entry of
-    :data:`LAB_DRIVES` or else the generic rule (:data:`LAB_COULOMB_FRACTION`
-    of the effort limit, :data:`LAB_STATIC_RATIO`, ε raised to keep
-    :func:`stick_rate` at ``dt`` (s) ≤ :data:`STICK_RATE_BOUND`)."""
-    if not (np.isfinite(scale) and scale >= 0):
-        raise InputValueError(f"lab friction scale must be >= 0, got {scale!r}")
+    (``mech.drive_friction``) plus the mechanism's entry of
+    :data:`LAB_DRIVES`, its Coulomb, break-away and ε times ``scale`` and
+    its viscous term times ``viscous_scale`` (None: ``scale``), or else the
+    generic rule (:data:`LAB_COULOMB_FRACTION` of the effort limit times
+    ``scale``, :data:`LAB_STATIC_RATIO`, ε raised to keep :func:`stick_rate`
+    at ``dt`` (s) ≤ :data:`STICK_RATE_BOUND`)."""
+    viscous_scale = scale if viscous_scale is None else viscous_scale
+    for name, v in (("scale", scale), ("viscous scale", viscous_scale)):
+        if not (np.isfinite(v) and v >= 0):
+            raise InputValueError(f"lab friction {name} must be >= 0, got {v!r}")
     fr, n = mech.drive_friction, mech.n
     entry = LAB_DRIVES.get(mech.name)
     if entry is not None:
         return DriveFriction.make(
-            n, fr.viscous + scale * entry.viscous, fr.coulomb + scale * entry.coulomb,
+            n, fr.viscous + viscous_scale * entry.viscous, fr.coulomb + scale * entry.coulomb,
             fr.static + scale * entry.static, np.full(n, entry.stribeck_velocity),
             np.full(n, (scale if scale > 0 else 1.0) * entry.smoothing), joints=mech.actuated_joints)
     lim = np.asarray(mech.model.effortLimit, float)[mech.idx_a]
@@ -234,28 +291,37 @@ def payload_draw(setup, rng, tolerance: float = PAYLOAD_TOLERANCE) -> np.ndarray
 LAB_GEOMETRY = {"prr": "prr_dyn.thesis.prr:calibration_errors"}
 
 
-def geometry_draw(mech, rng):
-    """γ of ``mech`` from its :data:`LAB_GEOMETRY` entry, or None (nominal)."""
+def geometry_draw(mech, rng, scale: float = 1.0):
+    """γ of ``mech`` from its :data:`LAB_GEOMETRY` entry times ``scale``
+    (the draw is uniform within the tolerances, so this is the draw within
+    ``scale`` × the tolerances from the same generator), or None (nominal)."""
     import importlib
+    if not (np.isfinite(scale) and scale >= 0):
+        raise InputValueError(f"lab geometry scale must be >= 0, got {scale!r}")
     entry = LAB_GEOMETRY.get(mech.name)
     if entry is None:
         return None
     module, _, attr = entry.partition(":")
-    return getattr(importlib.import_module(module), attr)(mech, rng)
+    return scale * getattr(importlib.import_module(module), attr)(mech, rng)
 
 
 def lab_plant(setup, variation: int = 0, friction_scale: float = LAB_FRICTION_SCALE,
-              drive_lag: float = LAB_DRIVE_LAG):
+              drive_lag: float = LAB_DRIVE_LAG, viscous_scale: float = LAB_VISCOUS_SCALE,
+              geometry_scale: float = LAB_GEOMETRY_SCALE):
     """The ``lab`` plant of ``setup``, variation ``variation``, with the
-    added friction at ``friction_scale`` (:func:`lab_friction`): one draw
-    of the carried mass (:func:`payload_draw`) and then of the geometric
-    calibration errors (:func:`geometry_draw`) from
+    added friction at ``friction_scale`` and ``viscous_scale``
+    (:func:`lab_friction`): one draw of the carried mass
+    (:func:`payload_draw`) and then of the geometric calibration errors
+    within ``geometry_scale`` × the tolerances (:func:`geometry_draw`) from
     :func:`variation_rng`, the one-sample delay :data:`LAB_DELAY`, the
-    drives' current-loop lag ``drive_lag`` (s, default :data:`LAB_DRIVE_LAG`)."""
+    drives' current-loop lag ``drive_lag`` (s). The defaults are the
+    identified values (:data:`LAB_FIT`)."""
     rng = variation_rng("lab", variation)
     pi = payload_draw(setup, rng)
-    return replace(setup.plant, pi=pi, friction=lab_friction(setup.mech, friction_scale, setup.dt),
-                   delay=LAB_DELAY, geometry=geometry_draw(setup.mech, rng), drive_lag=drive_lag)
+    return replace(setup.plant, pi=pi,
+                   friction=lab_friction(setup.mech, friction_scale, setup.dt, viscous_scale),
+                   delay=LAB_DELAY, geometry=geometry_draw(setup.mech, rng, geometry_scale),
+                   drive_lag=drive_lag)
 
 
 def _lab(setup, variation: int):

@@ -49,6 +49,7 @@ from __future__ import annotations
 import numpy as np
 
 from prr_dyn.errors import InputValueError
+from prr_dyn.simulation import plants as _plants
 from prr_dyn.simulation.experiment import Experiment, Payload, Setup
 from prr_dyn.simulation.experiment import setup as _setup
 
@@ -66,25 +67,14 @@ PAYLOAD_MASS = 4.891 - 4.045
 #: (docs/controllers.md, each controller's "Tuned ω").
 TUNED_BANDWIDTH = {"pid": 247.1, "ct": 286.4, "sync": 286.4, "as": 247.1, "adaptive": 247.1}
 
-#: Controller options tuned on the ``lab`` plant (variation 0) by ``prr-dyn
-#: tune prr-tuning --plant lab --controllers pid ct sync as adaptive`` (the
-#: criterion of :mod:`prr_dyn.simulation.tuning`):
-#:
-#: * pid ω = 118.0 rad/s (max |e| 0.803 mm on the tuning path): from
-#:   136.7 rad/s on the loop oscillates against the force limits
-#:   (saturated 47-95 % of the run; the ideal plant's 247.1 rad/s 95 %):
-#:   with K_d/m̂ = 3ω the loop crosses over near 3ω, where the sample of
-#:   delay and the drive lag cost 3ω(1.5Δt) + atan(3ω T_a) rad of phase;
-#: * ct and sync ω = 183.8 rad/s (0.323 and 0.320 mm): 213.1 rad/s exceeds
-#:   the ripple bound for ct (57 N), and from 247.1 rad/s both saturate
-#:   60-69 % of the run;
-#: * as ω = 183.8 rad/s (0.739 mm; 213.1 exceeds the ripple bound, 57 N),
-#:   adaptive ω = 158.5 rad/s (0.802 mm; 183.8 gives 0.860, 213.1 exceeds
-#:   the ripple bound, 305 N); both saturate 0.3-0.6 % of the run at every
-#:   ω (the start, where θ̂(0) is far from the plant's).
-LAB_TUNED = {"pid": {"bandwidth": 118.0}, "ct": {"bandwidth": 183.8},
-             "sync": {"bandwidth": 183.8}, "as": {"bandwidth": 183.8},
-             "adaptive": {"bandwidth": 158.5}}
+#: Controller options tuned on the ``lab`` plant (variation 0) by the one
+#: tuning protocol (:mod:`prr_dyn.simulation.tuning`, ``prr-dyn tune
+#: prr-tuning --plant lab --controllers pid ct sync as adaptive``) at the
+#: identified parameters: the ``gains`` that ``scripts/identify_lab.py``
+#: stored with them (:data:`prr_dyn.simulation.plants.LAB_FIT`; the fit and
+#: the tuning alternate until the tuned PID and sync bandwidths are those
+#: the fit ran at; docs/plant.md, "Identification").
+LAB_TUNED = {c: dict(g) for c, g in _plants.LAB_FIT["gains"].items()}
 
 #: θ̂(0) of the thesis's experiments (ch. 5.4): m_platform, m_link, m_bracket (kg).
 THETA0 = (3.90, 0.32, 3.3)

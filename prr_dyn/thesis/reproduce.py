@@ -34,7 +34,10 @@ summary generated from the results, :func:`summary`: the verdict counts,
 which plant's columns compare with the thesis and why, one line per
 failed claim or check with its cause and a link to its section; then every
 table beside the thesis's numbers, the parameter estimates, the claims
-table), ``claims.json`` (each claim with ``claim``, ``verdict``,
+table), ``calibration.json`` (the ``lab`` plant's rows of the fit, Tables 4.2
+and 4.3, and of the validation, Tables 5.2-5.6, each simulated mean and
+95 % interval beside the thesis's number, the identified parameters with
+their intervals: :mod:`prr_dyn.thesis.calibration`), ``claims.json`` (each claim with ``claim``, ``verdict``,
 ``mean_difference``, ``ci95``, ``runs``), figures (``<run>_pose_errors_mm_deg.png``,
 ``<run>_joint_errors_mm.png``: errors of all controllers of a table against
 time, as Figs 4.14/4.15, 5.5/5.6; ``<run>_estimates_kg.png``: θ̂ against time,
@@ -322,6 +325,10 @@ def _reproduce(out: Path, quick: bool, bar, n_runs: int) -> dict:
                                                              if abs(v) > 1.0)
                              + ": the ch. 5 presets do not excite every parameter (the section "
                              "on estimator convergence runs an exciting path)"))
+    # the lab plant's identification judged on the tables (prr_dyn.thesis.calibration)
+    md_cal = calibration_section(out, stats)
+    sections["calibration"] = heading_of(md_cal)
+    md += md_cal
     # estimator convergence on the exciting trajectory
     duration = QUICK_DURATION if quick else 6.0
     exc_heading = "Estimator convergence on a persistently exciting trajectory (Theorem 2)"
@@ -390,6 +397,40 @@ def _reproduce(out: Path, quick: bool, bar, n_runs: int) -> dict:
     (out / "claims.json").write_text(json.dumps(claims, indent=2))
     (out / "report.md").write_text("\n".join(md) + "\n")
     return {"report": out / "report.md", "runs": all_runs, "claims": claims, "verdicts": verdicts}
+
+
+def calibration_section(out: Path, stats) -> list:
+    """Write ``calibration.json`` from the repeated runs on the ``lab``
+    plant and return the report's calibration section.
+
+    Parameters
+    ----------
+    out : Path
+        The report's directory.
+    stats : Repeated
+        The repeated runs (:func:`prr_dyn.thesis.repeated.run`); their
+        ``lab`` columns are the fit's and the validation's rows: the runs
+        of Tables 4.2-5.6 the report makes anyway, at the identified
+        parameters (:data:`prr_dyn.simulation.plants.LAB_FIT`).
+
+    Returns
+    -------
+    list of str
+        Markdown lines (:func:`prr_dyn.thesis.calibration.section`); none
+        if the report has no ``lab`` plant.
+    """
+    from prr_dyn.simulation.plants import LAB_FIT
+    from prr_dyn.thesis import calibration
+    if "lab" not in stats.plants:
+        return []
+
+    def interval(name, payload, controller, metric):
+        return stats.interval(name, payload, "lab", controller, metric)
+
+    doc = calibration.document(calibration.rows(calibration.FIT_TABLES, interval),
+                               calibration.rows(calibration.VALIDATION_TABLES, interval), LAB_FIT)
+    (out / "calibration.json").write_text(json.dumps(doc, indent=2, default=float))
+    return calibration.section(doc, stats.runs)
 
 
 # ----------------------------------------------------------------- the summary
