@@ -3,11 +3,12 @@
 The parameters (:data:`prr_dyn.simulation.plants.LAB_PARAMETERS`, each
 within its physical range): the drives' current-loop lag T_a, the factors
 on the Coulomb and on the viscous friction of the sliders, and the factor
-on the geometric tolerances of the calibration errors. The delay (one
-sample), the encoders (the thesis's 1.5 µm counts) and the ±2 % carried
-mass stay at their stated values: the delay is an integer of the loop's
-structure, the encoders are the thesis's, and the payload draw moves no
-joint error by 1 % (docs/plant.md).
+on the geometric tolerances of the calibration errors; and the computation
+delay, 0 or 1 sample (:data:`~prr_dyn.simulation.plants.LAB_DELAY_CHOICES`),
+fitted as a choice: the whole fit runs for each and the smaller cost wins.
+The encoders (the thesis's 1.5 µm counts, 0.5-count noise) and the ±2 %
+carried mass stay at their stated values: the encoders are the thesis's
+hardware, and the payload draw moves no joint error by 1 % (docs/plant.md).
 
 Protocol:
 
@@ -24,7 +25,10 @@ Protocol:
    and ``--starts`` − 1 seeded uniform starts. The best start wins.
 3. **Intervals**: the linearized 95 % interval of each parameter,
    ± t_{0.975, m−p} √diag(s² (JᵀJ)⁻¹), s² = Σ r²/(m − p), J the residuals'
-   Jacobian in the parameters' units at the optimum (m rows, p parameters).
+   Jacobian in the parameters' units at the optimum (m rows, p parameters),
+   stored as ``ci95_linearized``; ``ci95`` is its intersection with the
+   physical range, and ``identified`` says whether the linearized interval
+   is narrower than the range (else the tables do not determine it).
 4. **Gains**: the fit runs at fixed gains (first the stored ones); then every
    controller is retuned on the fitted plant (variation 0) by the one
    tuning protocol (:func:`prr_dyn.simulation.tuning.tune` on
@@ -69,6 +73,7 @@ class Identification:
         self.setups = {k: experiment.setup(k[0], payload=k[1]) for k in keys}
         self.tuning = experiment.setup(TUNING_PATH)
         self.runs, self.threads = list(range(runs)), threads
+        self.delay = plants.LAB_DELAY
         self.evaluations = 0
 
     def params(self, z) -> dict:
@@ -90,7 +95,8 @@ class Identification:
                 continue
             st = self.setups[(name, payload)]
             res = simulate_batch(st, c, seeds=self.runs, controller_options=gains[c], threads=self.threads,
-                                 plants=[plants.lab_plant(st, v, **params) for v in self.runs])
+                                 plants=[plants.lab_plant(st, v, **params, delay=self.delay)
+                                         for v in self.runs])
             metrics[(name, payload, c)] = res.metrics
         self.evaluations += 1
         return calibration.rows(tables, lambda n, p, c, m: mean_ci(metrics[(n, p, c)][m],
@@ -118,7 +124,7 @@ class Identification:
         from prr_dyn.simulation import plants, tuning
         st = self.tuning
         nominal = st.plant
-        st.plant = plants.lab_plant(st, 0, **params)
+        st.plant = plants.lab_plant(st, 0, **params, delay=self.delay)
         try:
             out = {}
             for c in CONTROLLERS:
@@ -166,8 +172,10 @@ def intervals(ident: Identification, best: dict, gains: dict) -> dict:
     half = stats.t.ppf(0.975, m - p) * np.sqrt(np.maximum(np.diag(cov), 0.0))
     out = {}
     for k, name in enumerate(ident.names):
-        v = best["parameters"][name]
-        out[name] = {"value": v, "ci95": [v - half[k], v + half[k]], "unit": _unit(name)}
+        v, lo, hi = best["parameters"][name], ident.lo[k], ident.hi[k]
+        out[name] = {"value": v, "ci95": [max(v - half[k], lo), min(v + half[k], hi)],
+                     "ci95_linearized": [v - half[k], v + half[k]], "identified": bool(2 * half[k] < hi - lo),
+                     "unit": _unit(name)}
     return out
 
 
@@ -197,31 +205,44 @@ def main(argv=None) -> int:
 
     ident = Identification(args.runs)
     prior = {k: plants.LAB_FIT["parameters"][k]["value"] for k in ident.names}
-    rng = np.random.default_rng(0)
-    starts = [ident.z_of(prior)] + [rng.uniform(0.1, 0.9, len(ident.names)) for _ in range(args.starts - 1)]
-    gains = plants.LAB_FIT["gains"]
-    rounds = []
-    for k in range(args.rounds):
-        log(f"round {k}: fit at gains " + ", ".join(f"{c} {g['bandwidth']}" for c, g in gains.items()))
-        best = fit(ident, gains, starts, args.max_nfev, log)
-        tuned = ident.tune(best["parameters"])
-        rounds.append({"gains": gains, "best": best, "tuned": tuned})
-        log("  retuned: " + ", ".join(f"{c} {g['bandwidth']}" for c, g in tuned.items()))
-        moved = any(tuned[c] != gains[c] for c in ("pid", "sync"))
-        gains = tuned
-        if not moved:
-            break
-        starts = [np.asarray(best["z"])]
+    by_delay = {}
+    for delay in plants.LAB_DELAY_CHOICES:
+        ident.delay = delay
+        rng = np.random.default_rng(0)
+        starts = [ident.z_of(prior)] + [rng.uniform(0.1, 0.9, len(ident.names)) for _ in range(args.starts - 1)]
+        gains = plants.LAB_FIT["gains"]
+        rounds = []
+        for k in range(args.rounds):
+            log(f"delay {delay}, round {k}: fit at gains "
+                + ", ".join(f"{c} {g['bandwidth']}" for c, g in gains.items()))
+            best = fit(ident, gains, starts, args.max_nfev, log)
+            tuned = ident.tune(best["parameters"])
+            rounds.append({"gains": gains, "best": best, "tuned": tuned})
+            log("  retuned: " + ", ".join(f"{c} {g['bandwidth']}" for c, g in tuned.items()))
+            moved = any(tuned[c] != gains[c] for c in ("pid", "sync"))
+            gains = tuned
+            if not moved:
+                break
+            starts = [np.asarray(best["z"])]
+        by_delay[delay] = {"best": best, "rounds": rounds, "gains": gains}
+    delay = min(by_delay, key=lambda d: by_delay[d]["best"]["cost"])
+    ident.delay = delay
+    best, rounds, gains = (by_delay[delay][k] for k in ("best", "rounds", "gains"))
+    log(f"delay {delay} sample(s): cost {best['cost']:.4f} (" + ", ".join(
+        f"delay {d}: {v['best']['cost']:.4f}" for d, v in by_delay.items()) + ")")
     params = intervals(ident, best, rounds[-1]["gains"])
     fit_rows = ident.rows(best["parameters"], gains, calibration.FIT_TABLES)
     val_rows = ident.rows(best["parameters"], gains, calibration.VALIDATION_TABLES)
     fs, vs = calibration.summary(fit_rows), calibration.summary(val_rows)
     command = (f"python scripts/identify_lab.py --runs {args.runs} --starts {args.starts} --rounds "
                f"{args.rounds} --max-nfev {args.max_nfev} --write")
-    out = {"command": command, "parameters": params, "gains": gains, "runs_per_row": args.runs,
+    delay_entry = {"value": delay, "unit": "samples", "choices": list(plants.LAB_DELAY_CHOICES),
+                   "cost_per_choice": {str(d): v["best"]["cost"] for d, v in by_delay.items()}}
+    out = {"command": command, "parameters": params, "delay": delay_entry, "gains": gains,
+           "runs_per_row": args.runs,
            "fixed_point": len(rounds) < args.rounds or all(rounds[-1]["tuned"][c] == rounds[-1]["gains"][c]
                                                            for c in ("pid", "sync")),
-           "rounds": rounds, "fit_summary": fs, "validation_summary": vs,
+           "rounds": {str(d): v["rounds"] for d, v in by_delay.items()}, "fit_summary": fs, "validation_summary": vs,
            "evaluations": ident.evaluations, "wall_s": round(time.perf_counter() - t0, 1)}
     if args.json:
         print(json.dumps(out, indent=2, default=float))
@@ -229,7 +250,7 @@ def main(argv=None) -> int:
         log("\nparameters (95 % linearized intervals):")
         for n, p in params.items():
             log(f"  {n:15s} {p['value']:.5g} [{p['ci95'][0]:.4g}, {p['ci95'][1]:.4g}] {p['unit']}  "
-                f"range {plants.LAB_PARAMETERS[n][0]}")
+                f"range {plants.LAB_PARAMETERS[n][0]}{'' if p['identified'] else '  (not identified)'}")
         log(f"fit: median |rel. error| {100 * fs['all']['median']:.1f} %, worst {100 * fs['all']['worst']:.1f} %")
         log(f"validation: median {100 * vs['all']['median']:.1f} %, worst {100 * vs['all']['worst']:.1f} %, "
             f"targets {'met' if vs['targets_met'] else 'NOT met'}")
@@ -245,7 +266,7 @@ def main(argv=None) -> int:
                 f"thesis {r['thesis']:.4f} ({100 * r['relative_error']:+.1f} %)")
         log(f"{ident.evaluations} evaluations, {time.perf_counter() - t0:.0f} s")
     if args.write:
-        stored = {k: out[k] for k in ("command", "parameters", "gains", "runs_per_row", "fixed_point")}
+        stored = {k: out[k] for k in ("command", "parameters", "delay", "gains", "runs_per_row", "fixed_point")}
         stored["fit_cost"] = best["cost"]
         stored["validation_median"] = vs["all"]["median"]
         path = Path(plants.__file__).with_name("lab_fit.json")

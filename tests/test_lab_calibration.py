@@ -1,10 +1,10 @@
-"""The calibrated ``lab`` profile (docs/plant.md, "Calibration"): its
+"""The identified ``lab`` profile (docs/plant.md, "Identification"): its
 constants (friction, drive lag) within their stated physical bounds, its
 geometric draw, the gains tuned on it, and the mechanism by which it
 raises PID's error (the delay and the drive lag limit its bandwidth).
 
-The calibration claim itself (PID's worst error against the thesis's) is
-checked by ``scripts/calibrate_lab.py``, not here."""
+The identification itself (least squares on the thesis's ch. 4 tables) is
+``scripts/identify_lab.py``; its rows and targets: tests/test_lab_identification.py."""
 from __future__ import annotations
 
 import dataclasses
@@ -27,7 +27,7 @@ LEAD = 0.006
 
 
 def test_lab_friction_within_its_physical_bounds(prr):
-    """The scale sits in its bounds; at both bounds the Coulomb force is
+    """The identified scale sits in its bounds; at both bounds the Coulomb force is
     the stated 0.02-0.1 N m at the motor, the break-away above it, and the
     smoothed stick keeps one RK4 substep accurate (ε scales with the forces)."""
     lo, hi = plants.LAB_FRICTION_SCALE_BOUNDS
@@ -54,9 +54,10 @@ def test_lab_geometry_is_a_draw_within_the_tolerances(prr, five_bar):
     assert np.abs(a.geometry - b.geometry).max() > 0
     rng = plants.variation_rng("lab", 2)
     rng.uniform(-1.0, 1.0)                      # the payload's draw comes first
-    np.testing.assert_array_equal(a.geometry, prr_thesis.calibration_errors(prr, rng))
+    np.testing.assert_array_equal(a.geometry,
+                                  plants.LAB_GEOMETRY_SCALE * prr_thesis.calibration_errors(prr, rng))
     tol = max(t for pair in prr_thesis.CALIBRATION_TOLERANCES.values() for t in pair)
-    assert np.abs(a.geometry).max() <= tol
+    assert np.abs(a.geometry).max() <= plants.LAB_GEOMETRY_SCALE * tol
     assert plants.geometry_draw(five_bar, plants.variation_rng("lab", 0)) is None
 
 
@@ -92,28 +93,29 @@ def test_lab_drive_lag_within_its_physical_bounds():
 
 def test_delay_and_lag_limit_pid_and_the_lab_gains_keep_it_stable(prr):
     """ch4-line, one batch: PID at the ideal plant's tuned ω on the ideal
-    plant and on the lab plant; at the lab's tuned ω on the lab plant; at
-    the next grid point (136.7 rad/s, the tuned ω without the lag) on the
-    lab plant without its drive lag and with it. The sample of delay at the
-    ideal's ω makes the loop oscillate against the force limits (most
-    samples saturated, the ideal run none); the drive lag does the same one
-    grid point above the lab's tuned ω, where the plant without it is
-    stable. So the lag is what lowers PID's bandwidth, and with it raises
-    its error above the lag-free plant's (what the calibration rests on)."""
+    plant and on the lab plant; at the lab's tuned ω on the lab plant; two
+    grid points above it (136.7 rad/s; the point between, 118.0 rad/s, the
+    protocol rejects for its force ripple at rest on the tuning path) on
+    the lab plant without its drive lag and with it. The sample of delay
+    at the ideal's ω makes the loop oscillate against the force limits
+    (most samples saturated, the ideal run none); the drive lag does the
+    same at 136.7 rad/s, where the plant without it is stable. So the lag
+    is what lowers PID's bandwidth, and with it raises its error above the
+    lag-free plant's (what the identification rests on)."""
     st = experiments.setup("ch4-line", mech=prr)
     lab = plants.plant_profile(st, "lab", 0)
     no_lag = dataclasses.replace(lab, drive_lag=0.0)
     w_lab = LAB_TUNED["pid"]["bandwidth"]
-    w_next = tuning.GRID[np.argmin(np.abs(tuning.GRID - w_lab)) + 1]   # 136.7 rad/s
+    w_next = tuning.GRID[np.argmin(np.abs(tuning.GRID - w_lab)) + 2]   # 136.7 rad/s
     res = simulate_batch(st, "pid", plants=[st.plant, lab, lab, no_lag, lab], seeds=0, threads=1,
                          controller_options=[{"bandwidth": TUNED_BANDWIDTH["pid"]}] * 2
                          + [{"bandwidth": w_lab}] + [{"bandwidth": w_next}] * 2)
     sat = res.metrics["saturated_fraction"]
     err = res.metrics["max_abs_error_q_mm"].max(axis=1)
     assert sat[0] == 0 and sat[2] == 0 and sat[3] == 0
-    # a limit cycle, not a transient clip (measured 98 % and 43 % of the samples)
+    # a limit cycle, not a transient clip (measured 99 % and 65 % of the samples)
     assert sat[1] > 0.5 and sat[4] > 0.2
-    # measured 0.66 against 0.23 mm (ideal) and 0.51 mm (no lag, 136.7 rad/s);
+    # measured 0.68 against 0.23 mm (ideal) and 0.51 mm (no lag, 136.7 rad/s);
     # run to run (seeds, variations) they vary by ~0.002 mm, so these
     # factors fail only if the mechanism is gone
     assert err[2] > 1.5 * err[0]

@@ -25,7 +25,8 @@ def _interval(value, runs=4):
 def _scaled(factor):
     """An interval function whose means are the thesis's times ``factor(row)``."""
     def interval(name, payload, controller, metric):
-        th = experiments.THESIS_TABLES[(name, payload)][1][controller][metric]
+        row = metric.replace("measured_", "")                  # the thesis's row of a sim metric
+        th = experiments.THESIS_TABLES[(name, payload)][1][controller][row]
         return _interval(th * factor(name, payload, controller, metric))
     return interval
 
@@ -134,3 +135,23 @@ def test_geometry_and_viscous_scales(prr):
         plants.lab_friction(prr, 1.0, viscous_scale=-1.0)
     with pytest.raises(errors.InputValueError, match="geometry scale"):
         plants.lab_plant(st, 0, geometry_scale=float("nan"))
+
+
+def test_measured_pose_errors_see_no_calibration_error(prr):
+    """The encoders' pose error (J_x e_q, the thesis's way of measuring):
+    on the ideal plant it is the true pose error to first order (within
+    3 %: the second-order term is |e_q|/L ≈ 1 mm / 0.1 m of it); on the
+    lab plant without any tracking error it would be 0 while the true pose
+    error is the calibration error, so there it is the smaller one."""
+    from prr_dyn.simulation import metrics
+    from prr_dyn.simulation.batch import simulate_batch
+    st = experiments.setup("ch5-line", mech=prr)
+    ideal = simulate_batch(st, "pid", seeds=[0], controller_options={"bandwidth": 118.0}, threads=1).metrics
+    lab = simulate_batch(st, "pid", seeds=[0], plants=[plants.lab_plant(st, 0, geometry_scale=3.0)],
+                         controller_options={"bandwidth": 118.0}, threads=1).metrics
+    for k in ("x_mm", "y_mm", "rz_deg"):
+        np.testing.assert_allclose(ideal[f"max_abs_measured_error_{k}"], ideal[f"max_abs_error_{k}"], rtol=0.03)
+    assert lab["max_abs_measured_error_rz_deg"] < lab["max_abs_error_rz_deg"]
+    e = metrics.measured_pose_errors(st.reference, st.reference.q)          # no joint error: no pose error
+    assert e.shape == st.reference.x.shape and not np.any(e)
+    assert metrics.measured_pose_errors(st.reference, st.reference.q[:, :2]) is None

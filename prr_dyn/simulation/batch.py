@@ -45,7 +45,11 @@ class BatchResult:
     (s); ``samples``: samples per run; ``dt`` (s); ``cpu_s``: process CPU
     time of the compiled loops, every thread (s); ``estimates``: for a law
     that estimates parameters θ (A-S, adaptive), :func:`estimate_summary`
-    of each run stacked ((B, p) arrays, ``names`` once), else None."""
+    of each run stacked ((B, p) arrays, ``names`` once), else None;
+    ``logs`` (with ``signals=True``): per run the compiled law's logged
+    quantities at every sample, {name: (N, ...) array} (e.g. the
+    synchronized laws' ``eps`` ε and ``estar`` e*, (3.5)-(3.6)), else None;
+    ``controllers`` (with ``signals=True``): the runs' controller objects (their gains)."""
     metrics: dict
     results: list | None
     wall_s: float
@@ -54,6 +58,8 @@ class BatchResult:
     dt: float
     cpu_s: float = float("nan")
     estimates: dict | None = None
+    logs: list | None = None
+    controllers: list | None = None
 
     @property
     def real_time_factor(self) -> float:
@@ -129,7 +135,8 @@ def simulate_batch(experiment: str | Setup, controller: str = "as", *, seeds: in
     gains); ``plants``: a :class:`~prr_dyn.simulation.simulator.PlantConfig`
     or a list (default the setup's); ``q0``: (n,) or (B, n) initial actuated
     position (m | rad; default the reference's start); ``runs``: B when no
-    argument is a list. ``signals=True`` keeps every run's SimResult.
+    argument is a list. ``signals=True`` keeps every run's SimResult, the
+    law's logs and the controllers.
     ``threads``: default the number of CPUs.
 
     Parameters
@@ -156,7 +163,8 @@ def simulate_batch(experiment: str | Setup, controller: str = "as", *, seeds: in
     sensors : SensorConfig, optional
         Encoder quantization and noise; default :class:`SensorConfig()`.
     signals : bool, optional
-        Keep every run's :class:`~prr_dyn.simulation.simulator.SimResult`.
+        Keep every run's :class:`~prr_dyn.simulation.simulator.SimResult`,
+        the compiled law's logs and the controllers.
     threads : int, optional
         Threads of the mapped compiled loop; default the number of CPUs.
 
@@ -309,6 +317,7 @@ def simulate_batch(experiment: str | Setup, controller: str = "as", *, seeds: in
     results: list | None
     estimates: dict[str, Any]
     table, results, estimates = {}, [] if signals else None, {}
+    law_logs: list | None = [] if signals else None
     S, nv = law.state.size, mech.model.nv
     fl = cl.final
     for i in range(B):
@@ -318,8 +327,10 @@ def simulate_batch(experiment: str | Setup, controller: str = "as", *, seeds: in
         fl.inputs[0][:], fl.inputs[1][:], fl.inputs[2][:], fl.inputs[3][:] = \
             end["x"], end["y"], rows[N - 1], p_law[i]
         fl.eval()              # the law at the last reading (its force is never applied)
+        logs = np.vstack([out["log"], fl.outputs[2]])
+        if law_logs is not None:
+            law_logs.append({k: law.log.columns(logs, k) for k in law.log.names()})
         if "theta" in law.log.names() and hasattr(ctrls[i], "theta_true"):
-            logs = np.vstack([out["log"], fl.outputs[2]])
             est = estimate_summary(t, law.log.columns(logs, "theta"),
                                    ctrls[i].theta_true(plants_used[i].pi, plants_used[i].friction),
                                    law.log.columns(logs, "active")[:, 0])
@@ -346,4 +357,4 @@ def simulate_batch(experiment: str | Setup, controller: str = "as", *, seeds: in
         estimates = {k: np.array(v) for k, v in estimates.items()}
         estimates["names"] = tuple(ctrls[0].pset.names)
     return BatchResult({k: np.array(v) for k, v in table.items()}, results, wall, B, N, st.dt, cpu,
-                       estimates or None)
+                       estimates or None, law_logs, ctrls if signals else None)

@@ -13,6 +13,14 @@ N·m); only these names are converted. Over the whole run:
   coordinate c, named as the model's ``<task coordinates>`` name it (x, y,
   z in mm; rx, ry, rz in deg, one per rotation-vector component,
   :mod:`prr_dyn.model.kinematics`);
+* ``max_abs_measured_error_<c>_<unit>`` per task coordinate c: the pose
+  error as joint encoders measure it, x_d − x̂ with x̂ the forward
+  kinematics of the actuated joints' positions on the *nominal* geometry
+  (a machine whose sensors measure only its active joints, as the
+  thesis's P-R-R, §4.2, sees no calibration error in its pose errors), to
+  first order J_x(x_d)(q_d − q_a) with J_x = J_p⁻¹ of the reference
+  (:func:`measured_pose_errors`; the second-order term is |e_q|/L of it,
+  under 2 % for the P-R-R's errors below 2 mm on links of ~0.1 m);
 * ``max_position_error_mm``: max over t of the Euclidean distance of the
   desired and the actual task-frame positions (all position coordinates);
 * ``max_orientation_error_deg`` (spatial tasks with rx, ry and rz): max
@@ -41,7 +49,7 @@ from prr_dyn.errors import InputValueError
 from prr_dyn.model.kinematics import orientation_error, spatial_orientation
 
 __all__ = ["compute", "task_metric_names", "joint_metric_names", "drive_metric_names",
-           "time_in_band"]
+           "time_in_band", "measured_pose_errors"]
 
 MM, DEG = 1e3, 180 / np.pi
 
@@ -96,6 +104,35 @@ def drive_metric_names(mech) -> list:
     return [("force", "N") if p else ("torque", "Nm") for p in _is_prismatic(mech)]
 
 
+def measured_pose_errors(reference, q):
+    """Pose errors as the actuated joints' encoders measure them, to first order.
+
+    Parameters
+    ----------
+    reference : Reference
+        Its ``q`` (N, n) and ``Jp`` (N, n, m), q̇ = J_p ẋ (4.7) on the
+        nominal geometry.
+    q : ndarray, shape (N, n)
+        The actuated joints' positions (m | rad).
+
+    Returns
+    -------
+    ndarray, shape (N, m), or None
+        J_x (q_d − q_a) per sample (m | rad), J_x = J_p⁺ (the inverse of a
+        square J_p), cached on the reference; None if the reference has no
+        finite J_p of that shape.
+    """
+    Jp = getattr(reference, "Jp", None)
+    q = np.asarray(q, float)
+    if Jp is None or np.ndim(Jp) != 3 or Jp.shape[:2] != q.shape or not np.all(np.isfinite(Jp)):
+        return None
+    Jx = reference.__dict__.get("_measured_Jx")
+    if Jx is None:
+        Jx = np.linalg.pinv(Jp)
+        reference.__dict__["_measured_Jx"] = Jx
+    return np.einsum("kij,kj->ki", Jx, reference.q - q)
+
+
 def compute(mech, result, reference, force_limit=None) -> dict:
     """The metrics of a :class:`~prr_dyn.simulation.simulator.SimResult` against its
     :class:`~prr_dyn.reference.trajectory.Reference` (a dict of floats and lists)."""
@@ -107,6 +144,10 @@ def compute(mech, result, reference, force_limit=None) -> dict:
             e = (e + np.pi) % (2 * np.pi) - np.pi
         out[f"max_abs_error_{c}_{unit}"] = float(np.abs(e).max() * s)
         out[f"rms_error_{c}_{unit}"] = float(np.sqrt(np.mean(e ** 2)) * s)
+    em = measured_pose_errors(reference, result.q)
+    if em is not None:
+        for k, (c, unit, s) in enumerate(task_metric_names(mech)):
+            out[f"max_abs_measured_error_{c}_{unit}"] = float(np.abs(em[:, k]).max() * s)
     pos = [k for k, (c, unit, _) in enumerate(task_metric_names(mech)) if unit == "mm"]
     if pos:
         out["max_position_error_mm"] = float(np.linalg.norm(ex[:, pos], axis=1).max() * MM)

@@ -22,11 +22,12 @@ step and loop (π, friction, delay, geometry): N variations cost no compile.
     reasons: docs/plant.md): drive friction (viscous, Coulomb, Stribeck;
     :func:`lab_friction`), an uncertain carried mass (:func:`payload_draw`),
     geometric calibration errors within the mechanism's tolerances
-    (:func:`geometry_draw`), a one-sample computation delay, the drives'
+    (:func:`geometry_draw`), a computation delay :data:`LAB_DELAY`, the drives'
     current-loop lag :data:`LAB_DRIVE_LAG`, the encoders as in every run
     (:func:`lab_plant`). Four of its magnitudes (the drive lag, the
     Coulomb and viscous friction levels, the size of the calibration
-    errors: :data:`LAB_PARAMETERS`) are identified by
+    errors: :data:`LAB_PARAMETERS`) and the delay
+    (:data:`LAB_DELAY_CHOICES`) are identified by
     ``scripts/identify_lab.py`` on the thesis's ch. 4 tables (4.2, 4.3) and
     stored in ``lab_fit.json`` beside this module (:data:`LAB_FIT`); the controllers run on
     it with the gains tuned on it where the experiment has some (the P-R-R
@@ -51,7 +52,8 @@ from prr_dyn.model.friction import DriveFriction
 __all__ = ["PROFILES", "plant_profile", "profile_names", "variation_rng", "lab_friction",
            "payload_draw", "SliderFriction", "PRR_SLIDER", "LAB_DRIVES", "LAB_FRICTION_SCALE",
            "LAB_COULOMB_FRACTION", "LAB_STATIC_RATIO", "STICK_RATE_BOUND", "PAYLOAD_TOLERANCE",
-           "LAB_DELAY", "LAB_DRIVE_LAG", "LAB_DRIVE_LAG_BOUNDS", "stick_rate", "LAB_FRICTION_SCALE_BOUNDS",
+           "LAB_DELAY", "LAB_DELAY_CHOICES", "LAB_DRIVE_LAG", "LAB_DRIVE_LAG_BOUNDS", "stick_rate",
+           "LAB_FRICTION_SCALE_BOUNDS",
            "LAB_GEOMETRY", "geometry_draw", "LAB_PARAMETERS", "LAB_FIT", "LAB_VISCOUS_SCALE",
            "LAB_VISCOUS_SCALE_BOUNDS", "LAB_GEOMETRY_SCALE", "LAB_GEOMETRY_SCALE_BOUNDS", "load_fit",
            "lab_plant", "tuned_options", "GAIN_OPTIONS"]
@@ -128,11 +130,12 @@ STICK_RATE_BOUND = 0.5
 #: the platform.
 PAYLOAD_TOLERANCE = 0.02
 
-#: Samples of computation delay: the thesis's DSP board samples at 1 ms
-#: (§4.2) without saying when the command is written; a controller that
-#: writes the force computed from y_k at the next sampling instant (the
-#: usual interrupt-driven loop) delays it by one sample, the worst case.
-LAB_DELAY = 1
+#: Samples of computation delay the lab plant may have: the thesis's DSP
+#: board samples at 1 ms (§4.2) without saying when the command is
+#: written: 0 if the force computed from y_k is written at once, 1 if at
+#: the next sampling instant (the usual interrupt-driven loop). Which one
+#: is identified with the other parameters (:data:`LAB_FIT`).
+LAB_DELAY_CHOICES = (0, 1)
 
 #: Physical range of the drives' current-loop time constant T_a (s;
 #: :mod:`prr_dyn.model.drive_lag`): the BM200's servo amplifier of the
@@ -177,13 +180,17 @@ _FIT_FILE = Path(__file__).with_name("lab_fit.json")
 def load_fit(path=None) -> dict:
     """The stored identification of the lab plant (:data:`LAB_FIT`) from
     ``path`` (default ``lab_fit.json`` beside this module); a value outside
-    its range of :data:`LAB_PARAMETERS`, or a parameter missing, is an
+    its range of :data:`LAB_PARAMETERS`, a delay not in
+    :data:`LAB_DELAY_CHOICES`, or a parameter missing, is an
     :class:`~prr_dyn.errors.InputValueError`."""
     fit = json.loads(Path(path or _FIT_FILE).read_text())
     for name, ((lo, hi), _, _) in LAB_PARAMETERS.items():
         v = fit.get("parameters", {}).get(name, {}).get("value")
         if not (isinstance(v, (int, float)) and lo <= v <= hi):
             raise InputValueError(f"lab fit {path or _FIT_FILE}: {name} = {v!r} is not in [{lo}, {hi}]")
+    d = fit.get("delay", {}).get("value")
+    if isinstance(d, bool) or d not in LAB_DELAY_CHOICES:
+        raise InputValueError(f"lab fit {path or _FIT_FILE}: delay = {d!r} is not one of {LAB_DELAY_CHOICES}")
     return fit
 
 
@@ -200,6 +207,10 @@ LAB_VISCOUS_SCALE = float(LAB_FIT["parameters"]["viscous_scale"]["value"])
 #: The factor on the geometric tolerances of the calibration errors' draw:
 #: identified (:data:`LAB_FIT`).
 LAB_GEOMETRY_SCALE = float(LAB_FIT["parameters"]["geometry_scale"]["value"])
+
+#: Samples of computation delay of the lab plant, one of
+#: :data:`LAB_DELAY_CHOICES`: identified (:data:`LAB_FIT`).
+LAB_DELAY = int(LAB_FIT["delay"]["value"])
 
 #: The drives' current-loop time constant T_a (s) of the lab plant:
 #: identified (:data:`LAB_FIT`).
@@ -307,20 +318,20 @@ def geometry_draw(mech, rng, scale: float = 1.0):
 
 def lab_plant(setup, variation: int = 0, friction_scale: float = LAB_FRICTION_SCALE,
               drive_lag: float = LAB_DRIVE_LAG, viscous_scale: float = LAB_VISCOUS_SCALE,
-              geometry_scale: float = LAB_GEOMETRY_SCALE):
+              geometry_scale: float = LAB_GEOMETRY_SCALE, delay: int = LAB_DELAY):
     """The ``lab`` plant of ``setup``, variation ``variation``, with the
     added friction at ``friction_scale`` and ``viscous_scale``
     (:func:`lab_friction`): one draw of the carried mass
     (:func:`payload_draw`) and then of the geometric calibration errors
     within ``geometry_scale`` × the tolerances (:func:`geometry_draw`) from
-    :func:`variation_rng`, the one-sample delay :data:`LAB_DELAY`, the
+    :func:`variation_rng`, ``delay`` samples of computation delay, the
     drives' current-loop lag ``drive_lag`` (s). The defaults are the
     identified values (:data:`LAB_FIT`)."""
     rng = variation_rng("lab", variation)
     pi = payload_draw(setup, rng)
     return replace(setup.plant, pi=pi,
                    friction=lab_friction(setup.mech, friction_scale, setup.dt, viscous_scale),
-                   delay=LAB_DELAY, geometry=geometry_draw(setup.mech, rng, geometry_scale),
+                   delay=delay, geometry=geometry_draw(setup.mech, rng, geometry_scale),
                    drive_lag=drive_lag)
 
 

@@ -26,7 +26,7 @@ from prr_dyn.errors import InputValueError
 from prr_dyn.thesis.experiments import THESIS_TABLES
 
 __all__ = ["FIT_TABLES", "VALIDATION_TABLES", "MEDIAN_TARGET", "CLASS_TARGET", "KINDS", "row_kind",
-           "row_specs", "rows", "summary", "document", "section", "log_residuals"]
+           "sim_metric", "row_specs", "rows", "summary", "document", "section", "log_residuals"]
 
 #: (preset, payload) of the tables the lab plant is fitted on: Tables 4.2, 4.3.
 FIT_TABLES = (("ch4-line", False), ("ch4-quad", False))
@@ -50,6 +50,17 @@ def row_kind(metric: str) -> str:
         if metric.startswith(stem):
             return kind
     raise InputValueError(f"not a row of the thesis's tables: {metric!r}")
+
+
+def sim_metric(metric: str) -> str:
+    """The simulated metric a thesis row is compared with: the joint rows
+    their own; the pose rows (x, y, φ) the pose error as the encoders
+    measure it (``max_abs_measured_error_*``, :func:`prr_dyn.simulation.metrics.measured_pose_errors`):
+    the thesis's P-R-R measured only its sliders (§4.2, its encoders on the
+    motors), so its pose errors are the forward kinematics of the measured
+    joints on the nominal geometry, blind to the calibration errors."""
+    kind = row_kind(metric)
+    return metric if kind == "joint" else metric.replace("max_abs_error_", "max_abs_measured_error_", 1)
 
 
 def row_specs(tables) -> list:
@@ -76,20 +87,23 @@ def rows(tables, interval) -> list:
     interval : callable
         ``interval(preset, payload, controller, metric)`` → the
         :class:`~prr_dyn.simulation.statistics.Interval` of the metric over
-        the runs (mm or deg, as the metric's name says).
+        the runs (mm or deg, as the metric's name says); ``metric`` is
+        the row's :func:`sim_metric`.
 
     Returns
     -------
     list of dict
-        ``table``, ``row`` (the metric's name, with its unit), ``kind``,
+        ``table``, ``row`` (the thesis's row as a metric name, with its
+        unit), ``sim_metric`` (what it is compared with), ``kind``,
         ``experiment``, ``payload``, ``controller``, ``sim_mean``, ``ci95``
         ([low, high] of the mean), ``runs``, ``thesis`` and
         ``relative_error`` ((sim − thesis)/thesis, a fraction).
     """
     out = []
     for name, payload, label, c, metric, th in row_specs(tables):
-        iv = interval(name, payload, c, metric)
-        out.append({"table": label, "row": metric, "kind": row_kind(metric), "experiment": name,
+        iv = interval(name, payload, c, sim_metric(metric))
+        out.append({"table": label, "row": metric, "sim_metric": sim_metric(metric),
+                    "kind": row_kind(metric), "experiment": name,
                     "payload": payload, "controller": c, "sim_mean": iv.mean, "ci95": [iv.low, iv.high],
                     "runs": iv.runs, "thesis": th, "relative_error": iv.mean / th - 1.0})
     return out

@@ -18,7 +18,7 @@ holds, fails, or not distinguishable.
 from __future__ import annotations
 
 __all__ = ["DEFAULT_RUNS", "QUICK_RUNS", "METRIC", "CLAIMS", "check_runs", "run_specs", "Repeated",
-           "run"]
+           "run", "GAMMA0_CLAIM", "gamma0_claims"]
 
 #: Repetitions of every comparison (noise seeds × plant variations).
 DEFAULT_RUNS = 30
@@ -98,3 +98,64 @@ def run(comparisons, runs: int, *, duration=None, bar=None) -> Repeated:
     plants = profile_names()
     specs = run_specs(comparisons, plants, check_runs(runs), duration)
     return Repeated(execute(specs, scheduler="synchronous", progress=False, bar=bar), runs, plants)
+
+
+#: The claim of the thesis's own definition of its adaptive controller (§5.4.1):
+#: the A-S law with Γ = 0 at A-S's gains otherwise.
+GAMMA0_CLAIM = "A-S beats adaptive at A-S's gains with Γ = 0"
+
+
+def gamma0_claims(comparisons, stats: Repeated, *, duration=None, bar=None) -> list:
+    """"A-S beats adaptive" judged the thesis's way: adaptive at A-S's gains.
+
+    Parameters
+    ----------
+    comparisons : sequence
+        (preset, payload, controllers) of the report; those with both
+        ``as`` and ``adaptive`` are judged.
+    stats : Repeated
+        The repeated runs (:func:`run`): A-S's values, and adaptive's
+        where its tuned gains are A-S's (then no run is added).
+    duration : float, optional
+        References cut to this many s (as the repeated runs).
+    bar : optional
+        A progress bar to update with the added runs.
+
+    Returns
+    -------
+    list of Claim
+        One per comparison and plant, on the paired differences of
+        :data:`METRIC` (mm) over the same replicates; ``context`` says
+        whether adaptive's runs are the tuned ones (same gains) or added.
+    """
+    from prr_dyn.control.registry import layered_options
+    from prr_dyn.simulation.statistics import paired_claim
+    from prr_dyn.sweep.keys import RunSpec
+    from prr_dyn.sweep.runner import execute
+    from prr_dyn.thesis import experiments
+    jobs, added = [], []
+    for name, payload, ctrls in comparisons:
+        if not {"as", "adaptive"} <= set(ctrls):
+            continue
+        exp = experiments.get(name)
+        for plant in stats.plants:
+            g_as = layered_options("as", exp, plant)[0]
+            same = layered_options("adaptive", exp, plant)[0] == g_as
+            jobs.append((name, payload, plant, g_as, same))
+            if not same:
+                added += [RunSpec(name, payload, "adaptive", tuple(sorted(g_as.items())), plant, r, None, duration)
+                          for r in range(stats.runs)]
+    rows = execute(added, scheduler="synchronous", progress=False, bar=bar) if added else []
+    extra = {}
+    for r in rows:
+        extra.setdefault((r["experiment"], r["payload"], r["plant"]), {})[r["replicate"]] = r[METRIC]
+    out = []
+    for name, payload, plant, g_as, same in jobs:
+        b = stats.values(name, payload, plant, "adaptive", METRIC) if same else \
+            [v for _, v in sorted(extra[(name, payload, plant)].items())]
+        label = f"{name}{'-payload' if payload else ''}"
+        how = "the tuned runs: same gains" if same else f"added runs at {g_as}"
+        out.append(paired_claim(f"{GAMMA0_CLAIM} ({METRIC}; {how})",
+                                stats.values(name, payload, plant, "as", METRIC), b, metric=METRIC,
+                                context=f"{label}, plant {plant}"))
+    return out

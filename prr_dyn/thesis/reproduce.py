@@ -325,6 +325,8 @@ def _reproduce(out: Path, quick: bool, bar, n_runs: int) -> dict:
                                                              if abs(v) > 1.0)
                              + ": the ch. 5 presets do not excite every parameter (the section "
                              "on estimator convergence runs an exciting path)"))
+    # "A-S beats adaptive" the thesis's way too: adaptive = A-S at its gains with Γ = 0 (§5.4.1)
+    claims += repeated.gamma0_claims(RUNS, stats, duration=QUICK_DURATION if quick else None, bar=bar)
     # the lab plant's identification judged on the tables (prr_dyn.thesis.calibration)
     md_cal = calibration_section(out, stats)
     sections["calibration"] = heading_of(md_cal)
@@ -378,7 +380,11 @@ def _reproduce(out: Path, quick: bool, bar, n_runs: int) -> dict:
         md += animations(out, all_runs)
     md += [f"## {CLAIMS_HEADING}", "",
            f"Each comparison on paired differences d = e_A − e_B of the largest max-abs joint "
-           f"error (mm) over the same {n_runs} runs (noise seeds × plant variations); "
+           f"error (mm) over the same {n_runs} runs (noise seeds × plant variations). \"A-S beats "
+           f"adaptive\" is judged twice: with each law at its own tuned gains, and the thesis's way "
+           f"(§5.4.1: its adaptive controller is the A-S law with Γ = 0, the same gains otherwise), "
+           f"the claim \"{repeated.GAMMA0_CLAIM}\"; where the protocol tuned both to the same bandwidth the two "
+           f"judgments are of the same runs. "
            "`claims.json` lists them with `claim`, `verdict`, `mean_difference`, `ci95`, `runs`.", "",
            "| run | claim | verdict | mean d (mm) | 95 % interval of d (mm) | runs |",
            "|---|---|---|---|---|---|"]
