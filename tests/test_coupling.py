@@ -69,3 +69,20 @@ def test_adaptive_has_no_coupling_force_and_as_has_some(prr):
             assert s["rms"] == 0.0 and s["peak"] == 0.0
         else:
             assert 0.0 < s["rms"] < 1.0
+
+
+def test_gamma0_claims_reuse_the_tuned_runs_when_the_gains_agree():
+    """A-S and adaptive are tuned to the same bandwidth on both plants, so
+    the thesis's Γ = 0 judgment pairs the tuned runs themselves (no run is
+    added) and its difference is A-S's minus adaptive's, run by run."""
+    from prr_dyn.thesis import repeated
+    for tuned in (experiments.TUNED_BANDWIDTH, {c: g["bandwidth"] for c, g in experiments.LAB_TUNED.items()}):
+        assert tuned["as"] == tuned["adaptive"]
+    rows = [{"experiment": "ch5-line", "payload": False, "plant": p, "controller": c, "replicate": r,
+             repeated.METRIC: (0.5 if c == "as" else 0.6) + 0.01 * r}
+            for p in ("ideal", "lab") for c in ("as", "adaptive") for r in range(4)]
+    stats = repeated.Repeated(rows, 4, ["ideal", "lab"])
+    claims = repeated.gamma0_claims([("ch5-line", False, ("as", "adaptive", "pid"))], stats)
+    assert [c.context for c in claims] == ["ch5-line, plant ideal", "ch5-line, plant lab"]
+    for c in claims:
+        assert c.verdict == "holds" and c.mean_difference == pytest.approx(-0.1) and "same gains" in c.claim

@@ -86,10 +86,12 @@ def test_calibration_document_has_the_issue_fields(tmp_path):
     for key in ("fit", "validation"):
         for r in doc[key]:
             assert {"table", "row", "controller", "sim_mean", "ci95", "thesis", "relative_error"} <= set(r)
-    assert set(doc["parameters"]) == set(plants.LAB_PARAMETERS)
-    for p in doc["parameters"].values():
+    assert set(doc["parameters"]) == set(plants.LAB_PARAMETERS) | {"delay"}
+    for name in plants.LAB_PARAMETERS:
+        p = doc["parameters"][name]
         lo, hi = p["bounds"]
-        assert lo <= p["value"] <= hi
+        assert lo <= p["value"] <= hi and lo <= p["ci95"][0] <= p["ci95"][1] <= hi
+    assert doc["parameters"]["delay"]["value"] in plants.LAB_DELAY_CHOICES
     md = calibration.section(doc, 4)
     assert md[0].startswith("## Calibration") and any("not met" in x or "met" in x for x in md)
     assert sum(x.startswith("| Table") for x in md) == 24 + 72 + 12     # rows + class lines

@@ -26,7 +26,7 @@ from prr_dyn.errors import InputValueError
 from prr_dyn.thesis.experiments import THESIS_TABLES
 
 __all__ = ["FIT_TABLES", "VALIDATION_TABLES", "MEDIAN_TARGET", "CLASS_TARGET", "KINDS", "row_kind",
-           "sim_metric", "row_specs", "rows", "summary", "document", "section", "log_residuals"]
+           "sim_metric", "row_specs", "rows", "summary", "document", "section", "summary_line", "log_residuals"]
 
 #: (preset, payload) of the tables the lab plant is fitted on: Tables 4.2, 4.3.
 FIT_TABLES = (("ch4-line", False), ("ch4-quad", False))
@@ -139,11 +139,13 @@ def summary(table_rows) -> dict:
 def document(fit_rows, validation_rows, fit) -> dict:
     """The content of ``calibration.json``: ``fit`` and ``validation`` (row
     lists of :func:`rows`), ``parameters`` (the stored identification's,
-    name → ``value``, ``ci95``, ``unit``, ``bounds``), their ``summary``
+    name → ``value``, ``ci95``, ``unit``, ``bounds``; the delay, a choice,
+    with its ``choices``), their ``summary``
     (:func:`summary`), the ``targets`` and the ``command`` that made the fit."""
     from prr_dyn.simulation.plants import LAB_PARAMETERS
     params = {k: {**fit["parameters"][k], "bounds": list(LAB_PARAMETERS[k][0]),
                   "description": LAB_PARAMETERS[k][2]} for k in LAB_PARAMETERS}
+    params["delay"] = {**fit["delay"], "description": "samples of computation delay (a choice, not an interval)"}
     return {"fit": fit_rows, "validation": validation_rows, "parameters": params,
             "fit_summary": summary(fit_rows), "validation_summary": summary(validation_rows),
             "targets": {"median": MEDIAN_TARGET, "row_class_median": CLASS_TARGET},
@@ -155,6 +157,8 @@ def _pct(x: float) -> str:
 
 
 def _value(name: str, p: dict) -> str:
+    if "choices" in p:
+        return f"`{name}` = {p['value']} {p['unit']} (of {p['choices']})"
     scale, unit = (1e3, "ms") if p["unit"] == "s" else (1.0, "")
     ci = p.get("ci95")
     ci_text = f" [{scale * ci[0]:.3g}, {scale * ci[1]:.3g}]" if ci else " (no interval)"
@@ -171,7 +175,11 @@ def section(doc: dict, runs: int) -> list:
           f"{val['all']['rows']} rows of Tables 5.2, 5.4, 5.5 and 5.6 (A-S, adaptive, PID), which the fit "
           f"did not see (`calibration.json`; fit: `{doc['command']}`). Fitted values, 95 % intervals "
           "(linearized, from the fit's Jacobian and residual spread): "
-          + "; ".join(_value(k, p) for k, p in doc["parameters"].items()) + ".", "",
+          + "; ".join(_value(k, p) for k, p in doc["parameters"].items()) + " (a parameter whose "
+          "interval spans its whole range is not determined by the fit's rows). The pose rows are "
+          "compared with the pose error as the joint encoders measure it (`sim_metric` "
+          "`max_abs_measured_error_*`: the thesis measured only its sliders, §4.2), the joint rows "
+          "with the joint errors.", "",
           f"Relative error (sim − thesis)/thesis of the mean over {runs} runs per row. Fit: median "
           f"|error| {100 * fit['all']['median']:.0f} %, worst {100 * fit['all']['worst']:.0f} %. "
           f"**Validation: median {100 * val['all']['median']:.0f} %** (target ≤ "
@@ -207,3 +215,15 @@ def log_residuals(table_rows) -> np.ndarray:
     if np.any(sim <= 0) or not np.all(np.isfinite(sim)):
         raise InputValueError("a simulated error is not a positive finite number")
     return np.log(sim / th)
+
+
+def summary_line(doc: dict, link: str) -> list:
+    """The report summary's lines on the calibration (markdown), from
+    :func:`document`'s ``doc``; ``link``: the section's anchor."""
+    val = doc["validation_summary"]
+    w = val["worst_class"]
+    return [f"**Calibration of the `lab` plant** ([section]({link}), `calibration.json`): fitted on "
+            f"Tables 4.2-4.3, validated on Tables 5.2-5.6: median |relative error| "
+            f"{100 * val['all']['median']:.0f} % (target ≤ {100 * MEDIAN_TARGET:.0f} %), worst row class "
+            f"{w['table']} `{w['controller']}` {w['kind']} {100 * w['median']:.0f} % (target ≤ "
+            f"{100 * CLASS_TARGET:.0f} %): **{'met' if val['targets_met'] else 'not met'}**.", ""]

@@ -328,7 +328,7 @@ def _reproduce(out: Path, quick: bool, bar, n_runs: int) -> dict:
     # "A-S beats adaptive" the thesis's way too: adaptive = A-S at its gains with Γ = 0 (§5.4.1)
     claims += repeated.gamma0_claims(RUNS, stats, duration=QUICK_DURATION if quick else None, bar=bar)
     # the lab plant's identification judged on the tables (prr_dyn.thesis.calibration)
-    md_cal = calibration_section(out, stats)
+    md_cal, cal_doc = calibration_section(out, stats)
     sections["calibration"] = heading_of(md_cal)
     md += md_cal
     # estimator convergence on the exciting trajectory
@@ -398,6 +398,10 @@ def _reproduce(out: Path, quick: bool, bar, n_runs: int) -> dict:
     claims = [c.as_dict() for c in claims]
     lead = summary(claims, verdicts, sections, thesis_ratios(thesis_cells), n_runs,
                    SensorConfig().resolution / MM, quick)
+    if cal_doc is not None:
+        from prr_dyn.thesis import calibration
+        at = 4 if quick else 2                          # after the heading (and the quick run's note)
+        lead = lead[:at] + calibration.summary_line(cal_doc, anchor(sections["calibration"])) + lead[at:]
     top = 2 + (len(QUICK_BANNER) if quick else 0)       # after the title and the quick run's banner
     md = md[:top] + lead + md[top:]
     (out / "claims.json").write_text(json.dumps(claims, indent=2))
@@ -405,7 +409,7 @@ def _reproduce(out: Path, quick: bool, bar, n_runs: int) -> dict:
     return {"report": out / "report.md", "runs": all_runs, "claims": claims, "verdicts": verdicts}
 
 
-def calibration_section(out: Path, stats) -> list:
+def calibration_section(out: Path, stats) -> tuple[list, dict | None]:
     """Write ``calibration.json`` from the repeated runs on the ``lab``
     plant and return the report's calibration section.
 
@@ -421,14 +425,15 @@ def calibration_section(out: Path, stats) -> list:
 
     Returns
     -------
-    list of str
-        Markdown lines (:func:`prr_dyn.thesis.calibration.section`); none
-        if the report has no ``lab`` plant.
+    tuple
+        Markdown lines (:func:`prr_dyn.thesis.calibration.section`) and
+        the content of ``calibration.json``; ``([], None)`` if the report
+        has no ``lab`` plant.
     """
     from prr_dyn.simulation.plants import LAB_FIT
     from prr_dyn.thesis import calibration
     if "lab" not in stats.plants:
-        return []
+        return [], None
 
     def interval(name, payload, controller, metric):
         return stats.interval(name, payload, "lab", controller, metric)
@@ -436,7 +441,7 @@ def calibration_section(out: Path, stats) -> list:
     doc = calibration.document(calibration.rows(calibration.FIT_TABLES, interval),
                                calibration.rows(calibration.VALIDATION_TABLES, interval), LAB_FIT)
     (out / "calibration.json").write_text(json.dumps(doc, indent=2, default=float))
-    return calibration.section(doc, stats.runs)
+    return calibration.section(doc, stats.runs), doc
 
 
 # ----------------------------------------------------------------- the summary
