@@ -20,9 +20,13 @@ SAMPLES = 200
 
 @pytest.fixture(scope="module")
 def lab(prr):
+    """The lab plant, variation 0, with the sliders' friction at its
+    datasheet magnitudes (factor 1: 40 N Coulomb, 52 N break-away, 50 N s/m
+    added), on which the feed-forward's effect was measured; the
+    identified plant has about half of it (docs/plant.md, "Identification")."""
     st = experiments.setup("ch6-step", mech=prr)
-    st.plant = plants.plant_profile(st, "lab", 0)
-    return st, Simulator(prr, st.plant, dt=st.dt), plants.lab_friction(prr, dt=st.dt)
+    st.plant = plants.lab_plant(st, 0, friction_scale=1.0, viscous_scale=1.0)
+    return st, Simulator(prr, st.plant, dt=st.dt), plants.lab_friction(prr, 1.0, st.dt, 1.0)
 
 
 def _make(st, sim, **options):

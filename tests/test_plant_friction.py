@@ -247,7 +247,8 @@ def test_lab_profile_draws_depend_on_the_variation_only(prr):
     plant; the carried mass (the task frame's body) uniform within ± 2 % of
     the platform's over the variations, every other body unchanged; 40 N
     Coulomb friction on each slider and its 50 N s/m added to the viscous
-    part; a delay of 1 sample; a stick rate below 1 (one accurate RK4 substep)."""
+    part, each times its identified factor; the identified delay; a stick
+    rate below 1 (one accurate RK4 substep)."""
     st = experiments.setup("ch4-line", mech=prr)
     a, a2 = (plants.plant_profile(st, "lab", 3) for _ in range(2))
     np.testing.assert_array_equal(a.pi, a2.pi)
@@ -261,9 +262,9 @@ def test_lab_profile_draws_depend_on_the_variation_only(prr):
     assert rel.max() - rel.min() > 0.04 / 3 and len(set(rel)) == 16
     others = np.delete(np.arange(st.plant.pi.size), np.arange(10 * (j - 1), 10 * j))
     np.testing.assert_array_equal(a.pi[others], st.plant.pi[others])
-    assert a.delay == 1
-    np.testing.assert_allclose(a.friction.coulomb, 40.0, rtol=1e-12)
-    np.testing.assert_allclose(a.damping - st.plant.damping, 50.0, rtol=1e-12)
+    assert a.delay == plants.LAB_DELAY
+    np.testing.assert_allclose(a.friction.coulomb, 40.0 * plants.LAB_FRICTION_SCALE, rtol=1e-12)
+    np.testing.assert_allclose(a.damping - st.plant.damping, 50.0 * plants.LAB_VISCOUS_SCALE, rtol=1e-12)
     assert _stick_rate_by_hand(prr, a.friction, st.dt).max() < 1.0
     with pytest.raises(errors.InputValueError, match="unknown plant profile 'bench'"):
         plants.plant_profile(st, "bench")

@@ -234,21 +234,26 @@ def stick_rate(mech, friction: DriveFriction, dt: float) -> np.ndarray:
         / friction.smoothing
 
 
-def lab_friction(mech, scale: float = LAB_FRICTION_SCALE, dt: float = 1e-3,
+def lab_friction(mech, scale: float | None = None, dt: float = 1e-3,
                  viscous_scale: float | None = None) -> DriveFriction:
     """The lab's drive friction of ``mech``: its declared friction
     (``mech.drive_friction``) plus the mechanism's entry of
-    :data:`LAB_DRIVES`, its Coulomb, break-away and ε times ``scale`` and
-    its viscous term times ``viscous_scale`` (None: ``scale``), or else the
-    generic rule (:data:`LAB_COULOMB_FRACTION` of the effort limit times
-    ``scale``, :data:`LAB_STATIC_RATIO`, ε raised to keep :func:`stick_rate`
-    at ``dt`` (s) ≤ :data:`STICK_RATE_BOUND`)."""
-    viscous_scale = scale if viscous_scale is None else viscous_scale
+    :data:`LAB_DRIVES`, its Coulomb, break-away and ε times ``scale``
+    (None: the identified :data:`LAB_FRICTION_SCALE`) and its viscous term
+    times ``viscous_scale`` (None: the identified :data:`LAB_VISCOUS_SCALE`),
+    or else the generic rule (:data:`LAB_COULOMB_FRACTION` of the effort
+    limit times ``scale``, None: 1, as no table identifies it;
+    :data:`LAB_STATIC_RATIO`, ε raised to keep :func:`stick_rate` at ``dt``
+    (s) ≤ :data:`STICK_RATE_BOUND`)."""
+    entry = LAB_DRIVES.get(mech.name)
+    if scale is None:
+        scale = LAB_FRICTION_SCALE if entry is not None else 1.0
+    if viscous_scale is None:
+        viscous_scale = LAB_VISCOUS_SCALE
     for name, v in (("scale", scale), ("viscous scale", viscous_scale)):
         if not (np.isfinite(v) and v >= 0):
             raise InputValueError(f"lab friction {name} must be >= 0, got {v!r}")
     fr, n = mech.drive_friction, mech.n
-    entry = LAB_DRIVES.get(mech.name)
     if entry is not None:
         return DriveFriction.make(
             n, fr.viscous + viscous_scale * entry.viscous, fr.coulomb + scale * entry.coulomb,
@@ -316,12 +321,12 @@ def geometry_draw(mech, rng, scale: float = 1.0):
     return scale * getattr(importlib.import_module(module), attr)(mech, rng)
 
 
-def lab_plant(setup, variation: int = 0, friction_scale: float = LAB_FRICTION_SCALE,
-              drive_lag: float = LAB_DRIVE_LAG, viscous_scale: float = LAB_VISCOUS_SCALE,
+def lab_plant(setup, variation: int = 0, friction_scale: float | None = None,
+              drive_lag: float = LAB_DRIVE_LAG, viscous_scale: float | None = None,
               geometry_scale: float = LAB_GEOMETRY_SCALE, delay: int = LAB_DELAY):
     """The ``lab`` plant of ``setup``, variation ``variation``, with the
     added friction at ``friction_scale`` and ``viscous_scale``
-    (:func:`lab_friction`): one draw of the carried mass
+    (:func:`lab_friction`; None: its defaults): one draw of the carried mass
     (:func:`payload_draw`) and then of the geometric calibration errors
     within ``geometry_scale`` × the tolerances (:func:`geometry_draw`) from
     :func:`variation_rng`, ``delay`` samples of computation delay, the
