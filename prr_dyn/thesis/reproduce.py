@@ -384,7 +384,9 @@ def _reproduce(out: Path, quick: bool, bar, n_runs: int) -> dict:
            f"adaptive\" is judged twice: with each law at its own tuned gains, and the thesis's way "
            f"(§5.4.1: its adaptive controller is the A-S law with Γ = 0, the same gains otherwise), "
            f"the claim \"{repeated.GAMMA0_CLAIM}\"; where the protocol tuned both to the same bandwidth the two "
-           f"judgments are of the same runs. "
+           f"judgments are of the same runs. What makes the two laws differ (each part of the lab "
+           "plant switched off in turn) and the coupling term's share of the control force per run: "
+           "`python scripts/as_vs_adaptive.py` (docs/experiments.md, \"A-S against adaptive\"). "
            "`claims.json` lists them with `claim`, `verdict`, `mean_difference`, `ci95`, `runs`.", "",
            "| run | claim | verdict | mean d (mm) | 95 % interval of d (mm) | runs |",
            "|---|---|---|---|---|---|"]
