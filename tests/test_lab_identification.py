@@ -157,3 +157,33 @@ def test_measured_pose_errors_see_no_calibration_error(prr):
     e = metrics.measured_pose_errors(st.reference, st.reference.q)          # no joint error: no pose error
     assert e.shape == st.reference.x.shape and not np.any(e)
     assert metrics.measured_pose_errors(st.reference, st.reference.q[:, :2]) is None
+
+
+def _identify_script():
+    import importlib.util
+    import sys
+    from pathlib import Path
+    path = Path(__file__).resolve().parent.parent / "scripts" / "identify_lab.py"
+    spec = importlib.util.spec_from_file_location("identify_lab", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["identify_lab"] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_identification_script_reproduces_the_stored_point():
+    """scripts/identify_lab.py's coordinates map each range onto [0, 1] and
+    back; its residuals at the stored values, with the stored gains and 2
+    runs, are the 24 rows' ln(sim/thesis), finite, and their cost is the
+    stored fit's within 5 % (the fit averaged 6 runs; the runs differ only
+    in the encoder noise and the ±2 % mass draw, which move a row's mean by
+    about 1 %: measured 0.3 % on the cost)."""
+    ident = _identify_script().Identification(runs=2)
+    stored = {k: plants.LAB_FIT["parameters"][k]["value"] for k in ident.names}
+    z = ident.z_of(stored)
+    assert np.all((0 <= z) & (z <= 1))
+    for k, v in ident.params(z).items():
+        assert v == pytest.approx(stored[k], rel=1e-12)
+    r = ident.residuals(z, plants.LAB_FIT["gains"])
+    assert r.shape == (24,) and np.all(np.isfinite(r))
+    assert 0.5 * float(r @ r) == pytest.approx(plants.LAB_FIT["fit_cost"], rel=0.05)
