@@ -34,7 +34,10 @@ summary generated from the results, :func:`summary`: the verdict counts,
 which plant's columns compare with the thesis and why, one line per
 failed claim or check with its cause and a link to its section; then every
 table beside the thesis's numbers, the parameter estimates, the claims
-table), ``claims.json`` (each claim with ``claim``, ``verdict``,
+table), ``calibration.json`` (the ``lab`` plant's rows of the fit, Tables 4.2
+and 4.3, and of the validation, Tables 5.2-5.6, each simulated mean and
+95 % interval beside the thesis's number, the identified parameters with
+their intervals: :mod:`prr_dyn.thesis.calibration`), ``claims.json`` (each claim with ``claim``, ``verdict``,
 ``mean_difference``, ``ci95``, ``runs``), figures (``<run>_pose_errors_mm_deg.png``,
 ``<run>_joint_errors_mm.png``: errors of all controllers of a table against
 time, as Figs 4.14/4.15, 5.5/5.6; ``<run>_estimates_kg.png``: θ̂ against time,
@@ -322,6 +325,12 @@ def _reproduce(out: Path, quick: bool, bar, n_runs: int) -> dict:
                                                              if abs(v) > 1.0)
                              + ": the ch. 5 presets do not excite every parameter (the section "
                              "on estimator convergence runs an exciting path)"))
+    # "A-S beats adaptive" the thesis's way too: adaptive = A-S at its gains with Γ = 0 (§5.4.1)
+    claims += repeated.gamma0_claims(RUNS, stats, duration=QUICK_DURATION if quick else None, bar=bar)
+    # the lab plant's identification judged on the tables (prr_dyn.thesis.calibration)
+    md_cal, cal_doc = calibration_section(out, stats)
+    sections["calibration"] = heading_of(md_cal)
+    md += md_cal
     # estimator convergence on the exciting trajectory
     duration = QUICK_DURATION if quick else 6.0
     exc_heading = "Estimator convergence on a persistently exciting trajectory (Theorem 2)"
@@ -371,7 +380,13 @@ def _reproduce(out: Path, quick: bool, bar, n_runs: int) -> dict:
         md += animations(out, all_runs)
     md += [f"## {CLAIMS_HEADING}", "",
            f"Each comparison on paired differences d = e_A − e_B of the largest max-abs joint "
-           f"error (mm) over the same {n_runs} runs (noise seeds × plant variations); "
+           f"error (mm) over the same {n_runs} runs (noise seeds × plant variations). \"A-S beats "
+           f"adaptive\" is judged twice: with each law at its own tuned gains, and the thesis's way "
+           f"(§5.4.1: its adaptive controller is the A-S law with Γ = 0, the same gains otherwise), "
+           f"the claim \"{repeated.GAMMA0_CLAIM}\"; where the protocol tuned both to the same bandwidth the two "
+           f"judgments are of the same runs. What makes the two laws differ (each part of the lab "
+           "plant switched off in turn) and the coupling term's share of the control force per run: "
+           "`python scripts/as_vs_adaptive.py` (docs/experiments.md, \"A-S against adaptive\"). "
            "`claims.json` lists them with `claim`, `verdict`, `mean_difference`, `ci95`, `runs`.", "",
            "| run | claim | verdict | mean d (mm) | 95 % interval of d (mm) | runs |",
            "|---|---|---|---|---|---|"]
@@ -385,11 +400,50 @@ def _reproduce(out: Path, quick: bool, bar, n_runs: int) -> dict:
     claims = [c.as_dict() for c in claims]
     lead = summary(claims, verdicts, sections, thesis_ratios(thesis_cells), n_runs,
                    SensorConfig().resolution / MM, quick)
+    if cal_doc is not None:
+        from prr_dyn.thesis import calibration
+        at = 4 if quick else 2                          # after the heading (and the quick run's note)
+        lead = lead[:at] + calibration.summary_line(cal_doc, anchor(sections["calibration"])) + lead[at:]
     top = 2 + (len(QUICK_BANNER) if quick else 0)       # after the title and the quick run's banner
     md = md[:top] + lead + md[top:]
     (out / "claims.json").write_text(json.dumps(claims, indent=2))
     (out / "report.md").write_text("\n".join(md) + "\n")
     return {"report": out / "report.md", "runs": all_runs, "claims": claims, "verdicts": verdicts}
+
+
+def calibration_section(out: Path, stats) -> tuple[list, dict | None]:
+    """Write ``calibration.json`` from the repeated runs on the ``lab``
+    plant and return the report's calibration section.
+
+    Parameters
+    ----------
+    out : Path
+        The report's directory.
+    stats : Repeated
+        The repeated runs (:func:`prr_dyn.thesis.repeated.run`); their
+        ``lab`` columns are the fit's and the validation's rows: the runs
+        of Tables 4.2-5.6 the report makes anyway, at the identified
+        parameters (:data:`prr_dyn.simulation.plants.LAB_FIT`).
+
+    Returns
+    -------
+    tuple
+        Markdown lines (:func:`prr_dyn.thesis.calibration.section`) and
+        the content of ``calibration.json``; ``([], None)`` if the report
+        has no ``lab`` plant.
+    """
+    from prr_dyn.simulation.plants import LAB_FIT
+    from prr_dyn.thesis import calibration
+    if "lab" not in stats.plants:
+        return [], None
+
+    def interval(name, payload, controller, metric):
+        return stats.interval(name, payload, "lab", controller, metric)
+
+    doc = calibration.document(calibration.rows(calibration.FIT_TABLES, interval),
+                               calibration.rows(calibration.VALIDATION_TABLES, interval), LAB_FIT)
+    (out / "calibration.json").write_text(json.dumps(doc, indent=2, default=float))
+    return calibration.section(doc, stats.runs), doc
 
 
 # ----------------------------------------------------------------- the summary
