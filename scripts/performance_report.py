@@ -1,19 +1,21 @@
 #!/usr/bin/env python3
 """Write docs/performance.md from the JSON the benchmark scripts print.
 
-    python scripts/performance_report.py [--out docs/performance.md] [--models prr stewart]
+    python scripts/performance_report.py [--out docs/performance.md] [--models prr five_bar delta stewart]
+        [--export-models prr stewart]
     python scripts/performance_report.py SAVED.json [SAVED.json ...] [--out FILE]
 
 Without files, it runs the benchmarks itself, one after the other, each as a
 child process with ``--json`` (stdout: the JSON; stderr passes through):
 
-* ``python scripts/bench_loop.py MODEL --json`` for the first model of
+* ``python scripts/bench_loop.py MODEL --json`` for every model of
   ``--models`` (the closed loop, compiled against the Python loop);
+* ``python scripts/bench_anchors.py MODELS --json`` (the plant step against
+  MuJoCo and Pinocchio's C++, every model in one process);
 * ``python scripts/bench_export.py MODEL --json`` for every model of
-  ``--models`` (model queries: Pinocchio, CasADi VM, compiled; cold build);
+  ``--export-models`` (model queries: Pinocchio, CasADi VM, compiled; cold build);
 * ``python scripts/bench_model.py --json`` (``mech.state`` and the dynamics
-  functions from Python, compiled against Pinocchio back end);
-* ``python scripts/bench_anchors.py --json`` when that script exists.
+  functions from Python, compiled against Pinocchio back end).
 
 ``--save DIR`` also keeps each benchmark's JSON in DIR, wrapped with its
 command, wall time and load averages (``{"command", "wall_s",
@@ -81,13 +83,16 @@ def machine() -> dict:
 
 
 # ------------------------------------------------------------------ benchmarks
-def commands(models: list[str]) -> list[list[str]]:
-    """The benchmark command lines, relative to the repository root."""
-    cmds = [["python", "scripts/bench_loop.py", models[0], "--json"]]
-    cmds += [["python", "scripts/bench_export.py", m, "--json"] for m in models]
-    cmds.append(["python", "scripts/bench_model.py", "--json"])
+def commands(models: list[str], export_models: list[str] | None = None) -> list[list[str]]:
+    """The benchmark command lines, relative to the repository root: the
+    closed loop of every model, the anchors of all of them in one process,
+    the model queries of ``export_models`` (default: ``models``) and the
+    Python-side dynamics."""
+    cmds = [["python", "scripts/bench_loop.py", m, "--json"] for m in models]
     if (ROOT / "scripts" / "bench_anchors.py").exists():
-        cmds.append(["python", "scripts/bench_anchors.py", "--json"])
+        cmds.append(["python", "scripts/bench_anchors.py", *models, "--json"])
+    cmds += [["python", "scripts/bench_export.py", m, "--json"] for m in (export_models or models)]
+    cmds.append(["python", "scripts/bench_model.py", "--json"])
     return cmds
 
 
@@ -276,8 +281,10 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("saved", nargs="*", help="saved JSON files of the benchmark scripts (default: run them)")
     ap.add_argument("--out", default=str(ROOT / "docs" / "performance.md"))
-    ap.add_argument("--models", nargs="+", default=["prr", "stewart"],
-                    help="models to benchmark (bench_loop: the first one)")
+    ap.add_argument("--models", nargs="+", default=["prr", "five_bar", "delta", "stewart"],
+                    help="models of the closed-loop and anchor benchmarks")
+    ap.add_argument("--export-models", nargs="+", default=["prr", "stewart"],
+                    help="models of the model-query benchmark (bench_export: cold builds included)")
     ap.add_argument("--save", default=None, help="directory to keep each benchmark's JSON in")
     args = ap.parse_args(argv)
     if args.saved:
@@ -293,7 +300,7 @@ def main(argv=None) -> int:
                             "wall_s": None, "load_before": None if la is None else (la,),
                             "load_after": None})
     else:
-        results = [run_benchmark(c) for c in commands(args.models)]
+        results = [run_benchmark(c) for c in commands(args.models, args.export_models)]
         if args.save:
             Path(args.save).mkdir(parents=True, exist_ok=True)
             for k, r in enumerate(results):

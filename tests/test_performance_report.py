@@ -51,10 +51,11 @@ def test_saved_json_of_each_kind_is_rendered(tmp_path):
 def test_commands_include_anchors_only_when_the_script_exists(monkeypatch, tmp_path):
     monkeypatch.setattr(pr, "ROOT", tmp_path)
     (tmp_path / "scripts").mkdir()
-    assert [c[1] for c in pr.commands(["prr", "stewart"])] == \
-        ["scripts/bench_loop.py", "scripts/bench_export.py", "scripts/bench_export.py", "scripts/bench_model.py"]
+    assert [c[1:3] for c in pr.commands(["prr", "stewart"], ["prr"])] == \
+        [["scripts/bench_loop.py", "prr"], ["scripts/bench_loop.py", "stewart"],
+         ["scripts/bench_export.py", "prr"], ["scripts/bench_model.py", "--json"]]
     (tmp_path / "scripts" / "bench_anchors.py").write_text("")
-    assert pr.commands(["prr"])[-1] == ["python", "scripts/bench_anchors.py", "--json"]
+    assert ["python", "scripts/bench_anchors.py", "prr", "stewart", "--json"] in pr.commands(["prr", "stewart"])
 
 
 def test_model_queries_are_rendered(tmp_path):
