@@ -19,10 +19,12 @@ URDF path) and every built-in controller:
 On the P-R-R the runs are the thesis presets (ch5-quad; ch6-step for cs);
 other models hold their neutral pose for ``--samples`` samples (the cost of
 a sample does not depend on the motion beyond the Newton iterations).
-Goals (the 2-core development machine): every controller ≥ 100× real time;
-compiled closed-loop sample ≤ 1.5× the plant step; compiled A-S sample
-(law alone, in motion) ≤ 5 µs; 1000 runs of ch5-line with A-S ≤ 2 s;
-off the P-R-R, A-S ≥ 20× real time. The report gives measured against
+Goals (the 2-core development machine): on the P-R-R every controller ≥ 100×
+real time, compiled closed-loop sample ≤ 1.5× the plant step, plant step
+≤ 4.5 µs, compiled A-S sample (law alone, in motion) ≤ 5 µs, 1000 runs of
+ch5-line with A-S ≤ 2 s; off the P-R-R (the 6-UPS's goals) plant step ≤ 35
+µs per 1 ms, CT ≥ 20× and A-S ≥ 12× real time, their laws in motion ≤ 15
+and ≤ 45 µs. The report gives measured against
 goal and, for the real-time and ratio goals, the ``limit``: the value with
 nothing but the law and the plant step (law in motion + step: no Python,
 no copies), which no change around them can pass. The A-S sample's two
@@ -260,19 +262,34 @@ def main(argv=None) -> int:
     # "limit": what the loop would reach with nothing but the law (in
     # motion) and the plant step, i.e. without any cost around them; a goal
     # beyond its limit needs a cheaper law or step, not a cheaper loop
-    goals = {
-        "every_controller_cpu_rtf_ge_100": {"goal": 100.0, "measured": min(
-            r["compiled_cpu_real_time_factor"] for r in rows),
-            "limit": min(r["law_and_step_real_time_factor"] for r in rows)},
-        "sample_over_plant_step_le_1.5": {"goal": 1.5, "measured": max(r["sample_over_plant_step"] for r in rows),
-                                          "limit": max(r["law_and_step_over_plant_step"] for r in rows)},
-        "as_law_us_le_5": {"goal": 5.0, "measured": as_row["law_in_motion_us"] if as_row else None},
-    }
-    if mech.name != "prr":
-        goals["as_cpu_rtf_ge_20"] = {"goal": 20.0, "measured": as_row["compiled_cpu_real_time_factor"]
-                                     if as_row else None,
-                                     "limit": as_row["law_and_step_real_time_factor"] if as_row else None,
-                                     "plant_step_alone_real_time_factor": 1e6 * 1e-3 / step_us}
+    if mech.name == "prr":
+        goals = {
+            "every_controller_cpu_rtf_ge_100": {"goal": 100.0, "measured": min(
+                r["compiled_cpu_real_time_factor"] for r in rows),
+                "limit": min(r["law_and_step_real_time_factor"] for r in rows)},
+            "sample_over_plant_step_le_1.5": {"goal": 1.5,
+                                              "measured": max(r["sample_over_plant_step"] for r in rows),
+                                              "limit": max(r["law_and_step_over_plant_step"] for r in rows)},
+            "plant_step_us_le_4.5": {"goal": 4.5, "measured": step_us},
+            "as_law_us_le_5": {"goal": 5.0, "measured": as_row["law_in_motion_us"] if as_row else None},
+        }
+    else:
+        # a platform's goals (the 6-UPS's: half MuJoCo's cost at matched
+        # accuracy for the step; CT and A-S fast enough for 30-run statistics)
+        ct_row = next((r for r in rows if r["controller"] == "ct"), None)
+
+        def field(row, key):
+            return row[key] if row else None
+        goals = {
+            "plant_step_us_le_35": {"goal": 35.0, "measured": step_us},
+            "ct_cpu_rtf_ge_20": {"goal": 20.0, "measured": field(ct_row, "compiled_cpu_real_time_factor"),
+                                 "limit": field(ct_row, "law_and_step_real_time_factor")},
+            "as_cpu_rtf_ge_12": {"goal": 12.0, "measured": field(as_row, "compiled_cpu_real_time_factor"),
+                                 "limit": field(as_row, "law_and_step_real_time_factor"),
+                                 "plant_step_alone_real_time_factor": 1e6 * 1e-3 / step_us},
+            "ct_law_us_le_15": {"goal": 15.0, "measured": field(ct_row, "law_in_motion_us")},
+            "as_law_us_le_45": {"goal": 45.0, "measured": field(as_row, "law_in_motion_us")},
+        }
     for k, g in goals.items():
         if g["measured"] is not None:
             g["met"] = bool(g["measured"] >= g["goal"]) if "_ge_" in k else \
