@@ -76,8 +76,8 @@ from .newton import solve as _solve
 from .placements import frame_placement, joint_placements, log3
 from .se3 import modelled
 
-__all__ = ["ReducedFunctions", "reduced_functions", "twist_shaping", "frame_placement", "joint_placements",
-           "log3", "NEWTON_ITERATIONS", "ROW_TOLERANCE"]
+__all__ = ["ReducedFunctions", "reduced_functions", "twist_shaping", "actuated_shaping", "frame_placement",
+           "joint_placements", "log3", "NEWTON_ITERATIONS", "ROW_TOLERANCE"]
 
 #: A row of K is "identically zero" if no entry exceeds this, relative to
 #: max |K|, at the neutral and at random configurations.
@@ -204,6 +204,33 @@ def twist_shaping(model, q, Kr, dq, independent, dependent):
     return T, Tdot
 
 
+def actuated_shaping(mech, q, Kr, dq_a):
+    """T = ∂q/∂q_a and Ṫ (SX, nv × n) at a consistent q: :func:`twist_shaping`
+    of the actuated split, or, where the loops decouple
+    (:func:`prr_dyn.model.coordinates.independent_coordinates`: one block
+    of K_d per leg), through that split: with T_i, Ṫ_i of q_i, T_a = T_i[actuated]
+    and q̇_i = T_a⁻¹ q̇_a,
+
+        T = T_i T_a⁻¹,   Ṫ = (Ṫ_i − T Ṫ_a) T_a⁻¹   (Ṫ_a = Ṫ_i[actuated])
+
+    (differentiate T T_a = T_i), the same matrices by per-leg solves and one
+    n × n solve instead of solves on the coupled K_p."""
+    from prr_dyn.model.coordinates import independent_coordinates
+    model = mech.model
+    ia, ip = [int(i) for i in mech.idx_a], [int(i) for i in mech.idx_p]
+    split, _ = independent_coordinates(mech)
+    if split is None:
+        return twist_shaping(model, q, Kr, dq_a, ia, ip)
+    n = mech.n
+    dq_i = ca.SX.sym("dq_i", n)
+    Ti, Tdi = twist_shaping(model, q, Kr, dq_i, [int(i) for i in split.independent],
+                            [int(i) for i in split.dependent])
+    Tinv = ca.solve(Ti[ia, :], ca.SX.eye(n))
+    T = ca.mtimes(Ti, Tinv)
+    Tdi = ca.substitute(Tdi, dq_i, ca.mtimes(Tinv, dq_a))
+    return T, ca.mtimes(Tdi - ca.mtimes(T, Tdi[ia, :]), Tinv)
+
+
 def _kept_rows(mech, phi_fun, K_sx) -> np.ndarray:
     """Rows of K that are not identically zero (structurally or numerically)."""
     nrows = K_sx.shape[0]
@@ -260,7 +287,7 @@ def reduced_functions(mech, *, newton_iterations: int = NEWTON_ITERATIONS,
 def _build(mech, newton_iterations: int, closure_method: str, geometry: bool = False) -> ReducedFunctions:
     model = mech.model
     nv, n = model.nv, mech.n
-    ia, ip = [int(i) for i in mech.idx_a], [int(i) for i in mech.idx_p]
+    ip = [int(i) for i in mech.idx_p]
     tf = tree.tree_functions(model, geometry=geometry)
     pi0 = tf.pi0
     n_pi = pi0.size
@@ -284,7 +311,7 @@ def _build(mech, newton_iterations: int, closure_method: str, geometry: bool = F
 
     # T, Tdot at a consistent q
     dq_a = ca.SX.sym("dq_a", n)
-    T, Tdot = twist_shaping(model, q, Kr, dq_a, ia, ip)
+    T, Tdot = actuated_shaping(mech, q, Kr, dq_a)
     v = ca.mtimes(T, dq_a)
 
     # tree quantities with the model's pi (constants) and with symbolic pi
