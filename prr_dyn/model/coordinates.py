@@ -95,7 +95,7 @@ def independent_coordinates(mech) -> tuple[IndependentCoordinates | None, str]:
     K = closure.jacobian(mech, data)
     rows = np.flatnonzero(np.abs(K).max(axis=1) > 1e-12 * max(np.abs(K).max(), 1e-300))
     Kd = K[np.ix_(rows, dependent)] * np.where(mech.revolute_v[dependent], 1.0 / mech.characteristic_length, 1.0)
-    if Kd.shape[0] != Kd.shape[1]:
+    if Kd.size == 0 or Kd.shape[0] != Kd.shape[1]:
         return None, f"{Kd.shape[0]} closure rows for {Kd.shape[1]} dependent coordinates"
     sv = np.linalg.svd(Kd, compute_uv=False)
     cond_d = sv[0] / sv[-1] if sv[-1] > 0 else np.inf
