@@ -37,7 +37,10 @@ table beside the thesis's numbers, the parameter estimates, the claims
 table), ``calibration.json`` (the ``lab`` plant's rows of the fit, Tables 4.2
 and 4.3, and of the validation, Tables 5.2-5.6, each simulated mean and
 95 % interval beside the thesis's number, the identified parameters with
-their intervals: :mod:`prr_dyn.thesis.calibration`), ``claims.json`` (each claim with ``claim``, ``verdict``,
+their intervals: :mod:`prr_dyn.thesis.calibration`), ``estimation.json``
+(each mass parameter's Cramér-Rao bound from the encoder noise beside the
+spread of batch least squares and of the online estimate over the runs of
+the multi-sine: :mod:`prr_dyn.thesis.estimation`), ``claims.json`` (each claim with ``claim``, ``verdict``,
 ``mean_difference``, ``ci95``, ``runs``), figures (``<run>_pose_errors_mm_deg.png``,
 ``<run>_joint_errors_mm.png``: errors of all controllers of a table against
 time, as Figs 4.14/4.15, 5.5/5.6; ``<run>_estimates_kg.png``: θ̂ against time,
@@ -131,6 +134,11 @@ STYLE = {"as": "-", "sync": "-", "adaptive": "--", "pid": ":", "cs": "-"}
 EXCITATION_RUNS = (("excitation-exact", "matched structure, exact encoders", True),
                    ("excitation-default", "default plant and encoders", False))
 EXCITATION_CONTROLLERS = ("as", "adaptive")
+#: The estimation study's controllers (:func:`estimation_section`) and its
+#: plant: ``ideal`` without the viscous damping no controller models, so
+#: that θ is the whole difference between the model and the plant.
+ESTIMATION_CONTROLLERS = ("as", "adaptive")
+ESTIMATION_PLANT = "ideal without its unmodelled damping"
 #: One animation per mechanism: (run label, controller) of a run the report makes anyway.
 ANIMATIONS = (("ch5-quad", "as"), (beyond.EXPERIMENT, "ct"))
 #: Length (s) of every run in ``--quick`` mode, except ch6-step (kept whole).
@@ -142,7 +150,7 @@ QUICK_BANNER = [f"**Quick run** (`prr-dyn reproduce --quick`): every run but ch6
                 "the report.", ""]
 #: Number of simulations of a full report (the progress bar's total).
 N_RUNS = (sum(len(c) for _, _, c in RUNS) + len(EXCITATION_RUNS) * len(EXCITATION_CONTROLLERS) + 1
-          + beyond.N_RUNS)
+          + beyond.N_RUNS + len(ESTIMATION_CONTROLLERS))
 
 
 def _label(name, payload):
@@ -355,6 +363,10 @@ def _reproduce(out: Path, quick: bool, bar, n_runs: int) -> dict:
         md += [f"  ![{f.stem}]({f.name})" for f in figs if "estimates" in f.name]
         all_runs[key] = runs
     md += [""]
+    # the estimates against their Cramér-Rao bounds (prr_dyn.thesis.estimation)
+    md_est = estimation_section(out, mech, quick, n_runs, bar)
+    sections["estimation"] = heading_of(md_est)
+    md += md_est
     # ch. 6
     try:
         st6 = experiments.setup("ch6-step", mech=mech)
@@ -444,6 +456,46 @@ def calibration_section(out: Path, stats) -> tuple[list, dict | None]:
                                calibration.rows(calibration.VALIDATION_TABLES, interval), LAB_FIT)
     (out / "calibration.json").write_text(json.dumps(doc, indent=2, default=float))
     return calibration.section(doc, stats.runs), doc
+
+
+#: Window (half-samples) of the ``--quick`` study: its runs are too short for the default.
+QUICK_WINDOW = 20
+
+
+def estimation_section(out: Path, mech, quick: bool, n_runs: int, bar) -> list:
+    """Write ``estimation.json`` and return the report's section on it.
+
+    Parameters
+    ----------
+    out : Path
+        The report's directory.
+    mech : Mechanism
+        The P-R-R.
+    quick : bool
+        ``--quick``: runs cut to :data:`QUICK_DURATION` s, windows of :data:`QUICK_WINDOW`.
+    n_runs : int
+        Runs per controller (the repeated runs' number, ≥ 30 for the criterion).
+    bar : progress bar
+        One step per controller.
+
+    Returns
+    -------
+    list of str
+        Markdown lines (:func:`prr_dyn.thesis.estimation.section`): the multi-sine
+        :data:`EXCITATION` under each of :data:`ESTIMATION_CONTROLLERS`, ``n_runs``
+        noise seeds, plant :data:`ESTIMATION_PLANT`, default encoders.
+    """
+    from prr_dyn.simulation.simulator import PlantConfig
+    from prr_dyn.thesis import estimation
+    st = excitation_setup(mech, duration=QUICK_DURATION if quick else 6.0,
+                          plant=PlantConfig.default(mech, damping=0.0))
+    studies = {}
+    for c in ESTIMATION_CONTROLLERS:
+        bar.set_postfix_str(f"estimation {c}")
+        studies[f"multi-sine, {c} runs"] = estimation.study(st, c, n_runs,
+                                                             window=QUICK_WINDOW if quick else None)
+        bar.update(1)
+    return estimation.write(out, studies, plant=ESTIMATION_PLANT)[0]
 
 
 # ----------------------------------------------------------------- the summary
