@@ -105,16 +105,21 @@ def excitation_reference(mech, duration: float = 6.0, dt: float = 1e-3, scale: f
     return trajectory.to_joint_space(task, mech, experiments.prr_inverse_kinematics(mech))
 
 
-def excitation_setup(mech=None, duration: float = 6.0, dt: float = 1e-3, plant=None, scale=1.0):
+def excitation_setup(mech=None, duration: float = 6.0, dt: float = 1e-3, plant=None, scale=1.0,
+                     reference=None):
     """An :class:`~prr_dyn.thesis.experiments.Setup` on the excitation trajectory
-    (default plant: URDF + drives)."""
+    (default plant: URDF + drives); ``reference``: another exciting
+    Reference instead of the multi-sine (e.g. the designed one,
+    :func:`prr_dyn.identification.excitation.exciting_reference`; then
+    ``duration`` and ``scale`` are its own)."""
     from prr_dyn.model import mechanism
     from prr_dyn.simulation.simulator import PlantConfig
     from prr_dyn.thesis import experiments
     mech = mech or mechanism.load("prr")
-    ref = excitation_reference(mech, duration, dt, scale)
-    c = np.array(EXCITATION["centre"])
-    exp = experiments.Experiment("excitation", "multi-sine (estimator study, not a thesis preset)",
+    ref = excitation_reference(mech, duration, dt, scale) if reference is None else reference
+    c = np.array(EXCITATION["centre"]) if reference is None else ref.x[-1]
+    what = "multi-sine" if reference is None else "exciting trajectory"
+    exp = experiments.Experiment("excitation", f"{what} (estimator study, not a thesis preset)",
                                  "5.3 (Theorem 2)", np.array([ref.x[0], c]), 0.0, 0.0,
                                  duration=float(ref.t[-1]), **experiments.prr_controllers())
     return experiments.Setup(mech, exp, False, ref, plant or PlantConfig.default(mech), dt)
