@@ -3,46 +3,52 @@ efficiency of batch least squares and of the online estimators against them.
 
 **Data.** A closed-loop run records, at the samples t_k = k Δt, the encoder
 readings y_k (n,) (m | rad) and the applied force τ_k (n,) (N | N m; the
-drive holds it over [t_k, t_{k+1})). No q̈ and no filter are needed: the
-momentum form of (2.7) (the identity of the prediction regressor of the
-composite law (5.8), :mod:`prr_dyn.identification.regressor`),
-τ = d/dt((H + A) q̇) − Cᵀq̇ + G with A = diag(armature), integrated over a
-window [t_a, t_b] of half-samples t_k − Δt/2, reads
+drive holds it over [t_k, t_{k+1})). No q̈ and no filter state are needed:
+the momentum form of (2.7) (the identity behind the prediction regressor of
+the composite law (5.8), :mod:`prr_dyn.identification.regressor`),
+τ = d/dt(p) − Cᵀq̇ + G with the momentum p = (H + A) q̇, A = diag(armature),
+at the half-samples t_k − Δt/2 (velocity v_k = (y_k − y_{k−1})/Δt,
+configuration (y_k + y_{k−1})/2 there: second-order accurate), reads per
+half-sample step p_{k+1} − p_k = T_k − B_k π with the exact integral of the
+held force T_k = Δt (τ_{k−1} + τ_k)/2 and the trapezoidal integral B_k of
+Y_b (Y_b π = G − Cᵀq̇, Y_p π = H q̇: the compiled ``Y_momentum_bias``,
+``Y_momentum``). Summed against a window w_k = sin²(π (k − a)/L), k = a … b
+= a + L (zero at both ends; summation by parts moves the difference onto w):
 
-    Z_j π = ∫τ dt − A (v_b − v_a),    Z_j = Y_p(b) − Y_p(a) + ∫ Y_b dt
+    Z_j π = Σ_k w_k T_k + Σ_k Δw_k A v_k,    Z_j = Σ_k w_k B_k − Σ_k Δw_k Y_p,k
 
-with Y_p π = H q̇ and Y_b π = G − Cᵀq̇ (the compiled ``Y_momentum``,
-``Y_momentum_bias``), the velocity v_k = (y_k − y_{k−1})/Δt and the
-configuration (y_k + y_{k−1})/2 at t_k − Δt/2 (second-order accurate
-there), the force integral exact for the held force, the bias integral by
-the trapezoidal rule. For θ of a :class:`~prr_dyn.identification.parameters.ParameterSet`
-(π = E θ + π_fixed) the window gives n equations A_j θ = b_j (:func:`momentum_regression`).
+(Δw_k = w_k − w_{k−1}). For θ of a :class:`~prr_dyn.identification.parameters.ParameterSet`
+(π = E θ + π_fixed) each window gives n equations A_j θ = b_j
+(:func:`momentum_regression`; A_j in N s per set unit, b_j in N s | N m s).
 
 **Noise model (units stated).** Each reading is y = q + n with n the
 encoder's additive Gaussian noise of standard deviation ``noise_std`` σ_g
 (m) plus the quantization error of resolution δ (m), taken as independent
 and uniform (variance δ²/12: the 0.5-count noise dithers the quantizer),
 so σ_y² = σ_g² + δ²/12 (m², per joint and sample; :func:`reading_variance`;
-1.5 µm counts and 0.5-count noise: σ_y = 0.87 µm). It reaches a window only
-through the two end velocities: δv = (n_k − n_{k−1})/Δt, of variance
-σ_v² = 2σ_y²/Δt² ((m/s)²), so the window's equation error (N s | N m s:
-an impulse) is e_j = H_b δv_b − H_a δv_a, Gaussian with covariance
+1.5 µm counts and 0.5-count noise: σ_y = 0.866 µm). It reaches a window
+through the momenta: e_j = −Σ_k Δw_k H̃_k (n_k − n_{k−1})/Δt (N s | N m s,
+H̃ = H + A of the model at the measured configuration), linear in the
+readings' noise, reading i with the coefficient
+G_i = (Δw_{i+1} H̃_{i+1} − Δw_i H̃_i)/Δt (kg/s), so the window's error is
+Gaussian with covariance
 
-    Σ_j = σ_v² (H_a H_aᵀ + H_b H_bᵀ)        (H including the armature)
+    Σ_j = σ_y² Σ_i G_i G_iᵀ        ((N s)²)
 
 and independent between windows that share no reading (consecutive windows
 skip one half-sample, :func:`windows`). Left out: the noise through the
-bias integral ∫ Cᵀ δv dt (C q̇ is small against H q̈, and the integral
-averages the noise) and the dependence of H on the ~1 µm position noise.
+bias term Σ w_k B_k (C q̇ is small against H q̈, and the window averages
+it), the dependence of H on the ~1 µm position noise, and the regressor
+Z_j's own noise (errors in variables: a bias of order (noise/signal)²).
 
 **Bound and estimator.** With Σ_j known, the Fisher information of θ in
 the windows is I = Σ_j A_jᵀ Σ_j⁻¹ A_j (the run's trajectory, noise-free
 regressors), the Cramér-Rao bound on the standard deviation of any
 unbiased estimate of θ_i is √(I⁻¹)_ii (set units, kg for masses;
 :func:`cramer_rao`), and weighted least squares with the weights Σ_j⁻¹
-reaches it (Gauss-Markov; :func:`batch_least_squares`). The regressor
-measured from the readings carries the same noise (errors in variables),
-a bias of order (noise/signal)² that the report measures.
+reaches it (Gauss-Markov; :func:`batch_least_squares`) up to the terms
+left out, which the report measures (spread against bound, bias against
+the 95 % interval of the mean).
 
 SI units throughout.
 """
