@@ -153,9 +153,10 @@ QUICK_BANNER = [f"**Quick run** (`prr-dyn reproduce --quick`): every run but ch6
                 f"first {QUICK_DURATION} s, and no figures. It checks that the pipeline works; its "
                 "numbers are not comparable with the thesis's. Run `prr-dyn reproduce` for "
                 "the report.", ""]
-#: Number of simulations of a full report (the progress bar's total).
+#: Number of single simulations of a full report (the progress bar adds the repeated
+#: runs and the estimation batches, ESTIMATION_CONTROLLERS).
 N_RUNS = (sum(len(c) for _, _, c in RUNS) + len(EXCITATION_RUNS) * len(EXCITATION_CONTROLLERS) + 1
-          + beyond.N_RUNS + len(ESTIMATION_CONTROLLERS))
+          + beyond.N_RUNS)
 
 
 def _label(name, payload):
@@ -262,7 +263,7 @@ def reproduce(out="runs/reproduce", progress: bool = True, quick: bool = False,
     from prr_dyn.simulation.plants import profile_names
     runs = repeated.check_runs((repeated.QUICK_RUNS if quick else repeated.DEFAULT_RUNS)
                                if runs is None else runs)
-    total = N_RUNS + len(repeated.run_specs(RUNS, profile_names(), runs))
+    total = N_RUNS + len(ESTIMATION_CONTROLLERS) + len(repeated.run_specs(RUNS, profile_names(), runs))
     with progress_bar(total, "reproduce", enabled=progress, unit="run") as bar:
         return _reproduce(Path(out), quick, bar, runs)
 
