@@ -134,7 +134,25 @@ def section(doc: dict) -> list[str]:
                   f"{r['mean_error_percent']:+.4f} | [{r['ci95'][0]:.5f}, {r['ci95'][1]:.5f}] | "
                   f"{r['true']:.4f} | {'yes' if unb else 'no'} |")
     bad = [r for r in doc["rows"] if not all(_verdict(r))]
-    md += ["", f"{len(doc['rows']) - len(bad)} of {len(doc['rows'])} rows meet both criteria."]
+    md += ["", f"{len(doc['rows']) - len(bad)} of {len(doc['rows'])} rows meet both criteria. The bound "
+           "is that of the windows: the whole record carries more information, so an estimator may "
+           "beat it. Where a row does not meet a criterion, in numbers:", ""]
+    sampling = 1 / np.sqrt(2 * (n - 1))
+    for r in bad:
+        eff, unb = _verdict(r)
+        what = []
+        if not eff:
+            what.append(f"spread {r['ratio']:.2f}× the bound, {(r['ratio'] - 1) / sampling:.1f} sampling "
+                        f"standard deviations ({100 * sampling:.0f} %) above 1")
+        if not unb:
+            bias = r["mean_error_percent"] / 100 * r["true"]
+            what.append(f"mean off by {1e3 * bias:+.3f} g = {bias / r['crb']:+.2f} bounds, beyond the interval's "
+                        f"half-width {1e3 * (r['ci95'][1] - r['ci95'][0]) / 2:.3f} g")
+        md.append(f"- {r['trajectory']}, {r['estimator']}, {r['parameter']}: " + "; ".join(what) + ".")
+    md += ["", "Causes (docs/excitation.md, \"Bounds from the encoder noise, measured\"): the regressor "
+           "built from the same noisy readings as the feedback's force (errors in variables), the "
+           "terms the window equations leave out, and for the online estimate the forgetting "
+           "(λ₀ = 10 /s: θ̂(end) weights the last ~0.1 s)."]
     return md + [""]
 
 
