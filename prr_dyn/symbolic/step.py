@@ -227,22 +227,23 @@ def step_functions(mech, funcs: reduced.ReducedFunctions | None = None, *,
     task = ca.Function("task", [q, dq_a], [ca.densify(ca.cse(x)) for x in (pose, Jx, Jdot_dq)],
                        ["q", "dq_a"], ["pose", "J_x", "Jdot_dq"])
 
-    # -- velocity constraint residual  K T dq_a (the plant's) -------------------
-    Tg, Tdotg = plant.T(q, dq_a, gam)         # the plant's (also the RK4 stages')
-    vres = ca.Function("velocity_residual", [q, dq_a, gam],
-                       [ca.mmax(ca.fabs(ca.mtimes(plant.K(q, gam), ca.mtimes(Tg, dq_a))))])
-
     # -- the RK4 stages' functions (SX, called, one copy each in the C): the
     # forward dynamics with T, Ṫ q̇_a and the stage's max |Φ| (one graph: shared
-    # kinematics), and the inner stages' closure (prediction + Newton step)
-    fd_out = [ddq, Tg, ca.mtimes(Tdotg, dq_a), _max_abs(plant.phi(q, gam))]
-    if nominal:
-        fd_out = ca.substitute(fd_out, [gam], [ca.DM.zeros(n_g)])    # SX: the zeros fold out
-    plant_fd_T = ca.Function("plant_fd_T", [q, dq_a, tau, pi, arm, fric, gam], ca.cse(fd_out))
-    stage = _stage_closure(mech, plant, n_g, nominal=nominal)
+    # kinematics), the inner stages' closure (prediction + Newton step) and the
+    # end's velocity constraint residual max |K T q̇_a| (the plant's); where the
+    # loops decouple, the same ODE and stages by per-leg solves
     split, _ = independent_coordinates(mech)
-    if split is not None:           # the same ODE and stages, by per-leg solves
+    if split is not None:
         plant_fd_T, stage, vres = _structured_kernels(mech, plant, split, n_g, nominal)
+    else:
+        Tg, Tdotg = plant.T(q, dq_a, gam)
+        vres = ca.Function("velocity_residual", [q, dq_a, gam],
+                           [ca.mmax(ca.fabs(ca.mtimes(plant.K(q, gam), ca.mtimes(Tg, dq_a))))])
+        fd_out = [ddq, Tg, ca.mtimes(Tdotg, dq_a), _max_abs(plant.phi(q, gam))]
+        if nominal:
+            fd_out = ca.substitute(fd_out, [gam], [ca.DM.zeros(n_g)])    # SX: the zeros fold out
+        plant_fd_T = ca.Function("plant_fd_T", [q, dq_a, tau, pi, arm, fric, gam], ca.cse(fd_out))
+        stage = _stage_closure(mech, plant, n_g, nominal=nominal)
 
     # -- RK4 step (MX: the substeps' start and the end solve the closure by a rootfinder)
     Q_a, V_a, Qg = ca.MX.sym("q_a", n), ca.MX.sym("dq_a", n), ca.MX.sym("q_guess", model.nq)
