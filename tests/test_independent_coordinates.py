@@ -28,7 +28,7 @@ def test_split_found_on_platforms_and_refused_elsewhere(prr, five_bar):
     assert why == "" and split.body == "wrist_1"
     assert sorted(split.independent) == [0, 1, 2]        # slider_1, elbow_1, wrist_1
     assert [len(b) for b in split.blocks] == [2, 2]       # one block per leg
-    assert max(split.condition) < 1e3
+    assert max(split.condition) < 1e3     # measured 1.4 and 50: far from the 1e6 refusal, far from 1
     none, why = independent_coordinates(five_bar)
     assert none is None and "two loops" in why
     none, why = independent_coordinates(load("delta"))
@@ -70,12 +70,16 @@ def test_structured_kernels_equal_the_actuated_ones(prr, with_errors):
         Tdq = (Tdot @ dq).ravel()
         bb = b.ravel()
         assert np.allclose(bb - T @ bb[mech.idx_a], Tdq, rtol=0, atol=REL * max(1, np.abs(Tdq).max()))
+        # q is closed to the closure tolerance (1e-14 m per metre) and K T = 0 holds to round-off of
+        # velocities ~0.3 m/s: both far below 1e-13, while a wrong T would leave O(|dq|)
         assert res.item() < 1e-13 and float(vres(q, dq, gamma)) < 1e-13
         # the inner stage: prediction + Newton step, against the actuated stage closure
         d = rng.uniform(-1e-4, 1e-4, mech.n)
         bias = 1e-6 * bb
         q_s = np.array(stage(q, P, bias, d, gamma)).ravel()
         q_ref = np.array(step._stage_closure(mech, plant_rf, n_g)(q, T, 1e-6 * Tdq, d, gamma)).ravel()
+        # same prediction and Newton step through two factorizations: round-off of entries ~1 (~1e-15);
+        # a wrong step differs by the prediction's O(|d|²) ≈ 1e-8
         assert np.abs(q_s - q_ref).max() < 1e-13
 
 
@@ -102,4 +106,6 @@ def test_variants_agree_at_nominal_geometry(prr):
             plant.armature, step.friction_vector(plant.friction), 1e-3, np.zeros(prr.n), 0.0, np.zeros(n_g)]
     a, b = ([np.array(x).ravel() for x in f(*args)] for f in fns)
     for x, y in zip(a[:3], b[:3], strict=True):
+        # the variants differ only by folded zeros (x + 0·y): a few ulps of entries ≤ 1e-1 after one
+        # 1 ms step; a different ODE in one variant would differ at the step's own scale (~1e-4)
         assert np.abs(x - y).max() < 1e-15
